@@ -1,0 +1,223 @@
+//! The acting loop (DESIGN §3): step K environments with batched inference, track the causal
+//! option distribution ζ per environment, and record one [`Rollout`].
+//!
+//! Per step and env: sample a_t, record log π_θ(a_t|s_t,z) and Ψ_t, then
+//! ζ_{t+1}(z') = Σ_z ζ_t(z) π_θ(a_t|s_t,z) Ψ_t[z,z'] / α_t, reset to 1/n after a done step.
+//! Vnext is filled as the next values arrive: 0 when terminated, V(final_obs) when truncated,
+//! V(s_{t+1}) otherwise and the bootstrap V(s_T) after the last step.
+use super::sampling::{gaussian_log_prob, mixture, sample_index};
+use super::EpisodeStats;
+use crate::env::{EnvError, Space, VecEnv, VecStep};
+use crate::model::{ActOut, InferenceNet, ModelError};
+use crate::option_math::zeta_step;
+use crate::trajectory::{Rollout, RolloutShape};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rand_distr::StandardNormal;
+use serde::{Deserialize, Serialize};
+
+/// Environments, their ζ, the sampling RNG and episode statistics: everything acting carries
+/// from one rollout to the next (and into a checkpoint).
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Collector {
+    envs: VecEnv,
+    n_options: usize,
+    /// ζ per env, E×n.
+    zeta: Vec<f32>,
+    rng: ChaCha8Rng,
+    stats: EpisodeStats,
+    env_steps: u64,
+    #[serde(skip)]
+    scratch: Scratch,
+}
+
+/// Per-step buffers, reused so a step allocates nothing after warm-up.
+#[derive(Clone, Debug, Default)]
+struct Scratch {
+    act: ActOut,
+    psi: Vec<f32>,
+    actions: Vec<f32>,
+    env_actions: Vec<f32>,
+    mix: Vec<f32>,
+    pi_a: Vec<f32>,
+    zeta_next: Vec<f32>,
+    final_obs: Vec<f32>,
+    step: VecStep,
+}
+
+impl Collector {
+    /// `n_envs` copies of `env_id`, env i first reset with seed + i; the sampling RNG is seeded
+    /// from `seed` on a stream separate from the envs'.
+    pub fn new(env_id: &str, n_envs: usize, n_options: usize, seed: u64) -> Result<Self, EnvError> {
+        let envs = VecEnv::new(env_id, n_envs, seed)?;
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        rng.set_stream(1);
+        Ok(Self {
+            envs,
+            n_options,
+            zeta: vec![1.0 / n_options as f32; n_envs * n_options],
+            rng,
+            stats: EpisodeStats::default(),
+            env_steps: 0,
+            scratch: Scratch::default(),
+        })
+    }
+
+    /// The rollout shape this collector fills with `n_steps` per env.
+    pub fn shape(&self, n_steps: usize) -> RolloutShape {
+        RolloutShape {
+            n_envs: self.envs.num_envs(),
+            n_steps,
+            n_options: self.n_options,
+            obs_dim: self.envs.observation_space().raw_dim(),
+            act_dim: self.envs.action_space().raw_dim(),
+        }
+    }
+
+    /// Episode statistics so far.
+    pub fn stats(&self) -> &EpisodeStats {
+        &self.stats
+    }
+
+    /// Environment steps taken so far (all envs).
+    pub fn env_steps(&self) -> u64 {
+        self.env_steps
+    }
+
+    /// Fills `rollout` (whose shape must come from [`Collector::shape`]) with one rollout.
+    pub fn collect(&mut self, policy: &InferenceNet, rollout: &mut Rollout) -> Result<(), ActingError> {
+        let shape = rollout.shape;
+        let (n, e_len, t_len) = (self.n_options, shape.n_envs, shape.n_steps);
+        let (obs_dim, act_dim) = (shape.obs_dim, shape.act_dim);
+        let action_space = self.envs.action_space();
+        let s = &mut self.scratch;
+        s.actions.resize(e_len * act_dim, 0.0);
+        s.pi_a.resize(n, 0.0);
+        s.zeta_next.resize(n, 0.0);
+
+        for t in 0..t_len {
+            let obs = self.envs.obs();
+            policy.act_step(obs, &mut s.act)?;
+            for e in 0..e_len {
+                let i = rollout.index(e, t);
+                rollout.obs[i * obs_dim..(i + 1) * obs_dim].copy_from_slice(&obs[e * obs_dim..(e + 1) * obs_dim]);
+                rollout.zeta[i * n..(i + 1) * n].copy_from_slice(&self.zeta[e * n..(e + 1) * n]);
+                rollout.value[i * n..(i + 1) * n].copy_from_slice(&s.act.values[e * n..(e + 1) * n]);
+                if t > 0 && !rollout.done[i - 1] {
+                    rollout.value_next[(i - 1) * n..i * n].copy_from_slice(&s.act.values[e * n..(e + 1) * n]);
+                }
+                let zeta = &self.zeta[e * n..(e + 1) * n];
+                let action = &mut s.actions[e * act_dim..(e + 1) * act_dim];
+                let log_pi = &mut rollout.log_pi[i * n..(i + 1) * n];
+                match &action_space {
+                    Space::Discrete(a_len) => {
+                        let dist = &s.act.dist[e * n * a_len..(e + 1) * n * a_len];
+                        s.mix.resize(*a_len, 0.0);
+                        mixture(zeta, dist, &mut s.mix);
+                        let a = sample_index(&s.mix, self.rng.random::<f64>());
+                        action[0] = a as f32;
+                        for z in 0..n {
+                            log_pi[z] = dist[z * a_len + a];
+                        }
+                    }
+                    Space::Box { .. } => {
+                        let means = &s.act.dist[e * n * act_dim..(e + 1) * n * act_dim];
+                        let log_std = &s.act.log_std;
+                        let z = sample_index(zeta, self.rng.random::<f64>());
+                        for (d, a) in action.iter_mut().enumerate() {
+                            let eps: f32 = self.rng.sample(StandardNormal);
+                            *a = means[z * act_dim + d] + log_std[z * act_dim + d].exp() * eps;
+                        }
+                        for (zz, lp) in log_pi.iter_mut().enumerate() {
+                            let r = zz * act_dim..(zz + 1) * act_dim;
+                            *lp = gaussian_log_prob(action, &means[r.clone()], &log_std[r]);
+                        }
+                    }
+                }
+                rollout.actions[i * act_dim..(i + 1) * act_dim].copy_from_slice(action);
+            }
+
+            s.psi.resize(e_len * n * n, 0.0);
+            policy.transition_after_act(&s.act, &s.actions, &mut s.psi)?;
+            for e in 0..e_len {
+                let i = rollout.index(e, t);
+                let psi = &s.psi[e * n * n..(e + 1) * n * n];
+                rollout.psi[i * n * n..(i + 1) * n * n].copy_from_slice(psi);
+                for (p, &lp) in s.pi_a.iter_mut().zip(&rollout.log_pi[i * n..(i + 1) * n]) {
+                    *p = lp.exp();
+                }
+                zeta_step(&self.zeta[e * n..(e + 1) * n], &s.pi_a, psi, &mut s.zeta_next);
+                self.zeta[e * n..(e + 1) * n].copy_from_slice(&s.zeta_next);
+            }
+
+            clip_actions(&action_space, &s.actions, &mut s.env_actions);
+            self.envs.step(&s.env_actions, &mut s.step)?;
+            self.env_steps += e_len as u64;
+            self.stats.extend(&s.step.episodes);
+
+            s.final_obs.clear();
+            for e in 0..e_len {
+                let i = rollout.index(e, t);
+                let (term, trunc) = (s.step.terminated[e], s.step.truncated[e]);
+                rollout.reward[i] = s.step.reward[e];
+                rollout.terminated[i] = term;
+                rollout.truncated[i] = trunc;
+                rollout.done[i] = term || trunc;
+                if term || trunc {
+                    self.zeta[e * n..(e + 1) * n].fill(1.0 / n as f32);
+                    rollout.value_next[i * n..(i + 1) * n].fill(0.0);
+                }
+                if trunc {
+                    s.final_obs.extend_from_slice(&s.step.final_obs[e * obs_dim..(e + 1) * obs_dim]);
+                }
+            }
+            if !s.final_obs.is_empty() {
+                // Truncated, not terminated: the episode would have gone on, so bootstrap from
+                // the value of its last observation (SB3 does the same through the reward).
+                policy.act_step(&s.final_obs, &mut s.act)?;
+                let mut j = 0;
+                for e in 0..e_len {
+                    if s.step.truncated[e] {
+                        let i = rollout.index(e, t);
+                        rollout.value_next[i * n..(i + 1) * n].copy_from_slice(&s.act.values[j * n..(j + 1) * n]);
+                        j += 1;
+                    }
+                }
+            }
+        }
+
+        // Bootstrap V(s_T) for streams whose last step did not end an episode.
+        policy.act_step(self.envs.obs(), &mut s.act)?;
+        for e in 0..e_len {
+            let i = rollout.index(e, t_len - 1);
+            if !rollout.done[i] {
+                rollout.value_next[i * n..(i + 1) * n].copy_from_slice(&s.act.values[e * n..(e + 1) * n]);
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Why a rollout could not be collected.
+#[derive(Debug, thiserror::Error)]
+pub enum ActingError {
+    /// An environment rejected a step.
+    #[error(transparent)]
+    Env(#[from] EnvError),
+    /// The policy's forward pass rejected its input (a spec/env mismatch).
+    #[error(transparent)]
+    Model(#[from] ModelError),
+}
+
+/// Clips continuous actions to the space bounds for the env (the policy's log-prob uses the
+/// unclipped action, as SB3 does); discrete actions pass through.
+fn clip_actions(space: &Space, actions: &[f32], out: &mut Vec<f32>) {
+    out.clear();
+    out.extend_from_slice(actions);
+    if let Space::Box { low, high } = space {
+        let d = low.len();
+        for (k, a) in out.iter_mut().enumerate() {
+            *a = a.clamp(low[k % d], high[k % d]);
+        }
+    }
+}

@@ -1,0 +1,9 @@
+//! Acting: the loop every actor (and the in-process learner) runs to collect rollouts.
+mod collector;
+mod episode_stats;
+mod sampling;
+
+pub use collector::{ActingError, Collector};
+pub use episode_stats::{EpisodeStats, WINDOW};
+
+pub use sampling::{gaussian_log_prob, mixture, sample_index};

@@ -1,0 +1,70 @@
+//! The algorithms this crate trains.
+use serde::{Deserialize, Serialize};
+use std::fmt;
+use std::str::FromStr;
+
+/// Which objective the learner optimises. All three share the PPO machinery; they differ in the
+/// advantage they feed it (DESIGN §5).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Algo {
+    /// Sequential Option Advantage Propagation: GOA advantages, causal option weights ζ/α.
+    Soap,
+    /// PPO via Expectation Maximisation: forward-backward posterior J, PPOEM GAE Q.
+    Ppoem,
+    /// Plain PPO without options (n = 1, no transition model).
+    Ppo,
+}
+
+impl Algo {
+    /// Every algorithm id, for error messages and `--help`.
+    pub const ALL: [Algo; 3] = [Algo::Soap, Algo::Ppoem, Algo::Ppo];
+
+    /// The id as written on the command line and in config files.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Algo::Soap => "soap",
+            Algo::Ppoem => "ppoem",
+            Algo::Ppo => "ppo",
+        }
+    }
+
+    /// Whether this algorithm uses options (a transition model and n > 1 heads).
+    pub fn uses_options(self) -> bool {
+        !matches!(self, Algo::Ppo)
+    }
+}
+
+impl fmt::Display for Algo {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+/// An algorithm id that is not one of [`Algo::ALL`].
+#[derive(Debug, thiserror::Error)]
+#[error("unknown algo '{0}' (known: soap, ppoem, ppo)")]
+pub struct UnknownAlgo(pub String);
+
+impl FromStr for Algo {
+    type Err = UnknownAlgo;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        Algo::ALL
+            .into_iter()
+            .find(|a| a.as_str().eq_ignore_ascii_case(s))
+            .ok_or_else(|| UnknownAlgo(s.to_string()))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn parses_known_and_rejects_unknown() {
+        assert_eq!("SOAP".parse::<Algo>().unwrap(), Algo::Soap);
+        assert_eq!("ppoem".parse::<Algo>().unwrap(), Algo::Ppoem);
+        let err = "ppo2".parse::<Algo>().unwrap_err().to_string();
+        assert!(err.contains("ppo2") && err.contains("soap"), "{err}");
+    }
+}

@@ -1,0 +1,13 @@
+//! Run configuration: what the user typed (validated) becomes a [`TrainConfig`].
+//!
+//! Precedence, lowest first: SB3 defaults → the paper's per-environment settings ([`env_defaults`])
+//! → a TOML/YAML file → `--set key=value` overrides → explicit CLI flags.
+mod algo;
+mod env_defaults;
+mod layered;
+mod params;
+
+pub use algo::Algo;
+pub use env_defaults::{env_defaults, EnvDefaults};
+pub use layered::{ConfigError, ConfigLayers};
+pub use params::{OptionParams, PpoParams, TrainConfig};

@@ -1,0 +1,170 @@
+//! Hyperparameters: one struct for the PPO machinery every algorithm shares, one for the option
+//! model, and the run-level [`TrainConfig`] that holds both.
+//!
+//! Defaults are Stable-Baselines3's PPO defaults (the paper's base implementation); the paper's
+//! per-environment settings are layered on top by [`super::env_defaults`].
+use super::Algo;
+use crate::optim::Schedule;
+use serde::{Deserialize, Serialize};
+
+/// PPO hyperparameters, named as SB3/rl-zoo name them so their config files translate 1:1.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PpoParams {
+    /// Adam step size: a constant ("3e-4") or rl-zoo's linear decay to 0 ("lin_3e-4").
+    pub learning_rate: Schedule,
+    /// Environments stepped together by one actor (SB3 `n_envs`).
+    pub n_envs: usize,
+    /// Steps per environment per rollout; one update consumes `n_steps × n_envs` steps.
+    pub n_steps: usize,
+    /// Minibatch size; a rollout smaller than this is one minibatch (as SB3 slices it).
+    pub batch_size: usize,
+    /// Passes over each rollout.
+    pub n_epochs: usize,
+    /// Discount factor γ.
+    pub gamma: f64,
+    /// GAE λ, also used by the option GAE of SOAP and PPOEM.
+    pub gae_lambda: f64,
+    /// PPO clip ε on the probability ratio (SOAP clips p_new into [(1−ε)p_old, (1+ε)p_old]).
+    pub clip_range: Schedule,
+    /// Normalise advantages per minibatch (SB3 `normalize_advantage`).
+    pub norm_adv: bool,
+    /// Entropy bonus coefficient.
+    pub ent_coef: f64,
+    /// Value loss coefficient.
+    pub vf_coef: f64,
+    /// Global gradient-norm clip.
+    pub max_grad_norm: f64,
+    /// Stop an update's epochs early when a minibatch's approx_kl exceeds 1.5 × this (SB3 semantics).
+    pub target_kl: Option<f64>,
+    /// Adam ε (PyTorch's default 1e-8 is what SB3 overrides to 1e-5).
+    pub adam_eps: f64,
+    /// Widths of each of the three tanh trunks (policy, value, transition).
+    pub net_arch: Vec<usize>,
+}
+
+impl Default for PpoParams {
+    fn default() -> Self {
+        Self {
+            learning_rate: Schedule::Constant(3e-4),
+            n_envs: 1,
+            n_steps: 2048,
+            batch_size: 64,
+            n_epochs: 10,
+            gamma: 0.99,
+            gae_lambda: 0.95,
+            clip_range: Schedule::Constant(0.2),
+            norm_adv: true,
+            ent_coef: 0.0,
+            vf_coef: 0.5,
+            max_grad_norm: 0.5,
+            target_kl: None,
+            adam_eps: 1e-5,
+            net_arch: vec![64, 64],
+        }
+    }
+}
+
+/// The option model of SOAP and PPOEM (ignored by PPO, which has exactly one option).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct OptionParams {
+    /// Number of discrete options n (the paper uses 4).
+    pub n_options: usize,
+    /// Width of the transition model's feature mixer.
+    pub transition_width: usize,
+    /// Depth L of the transition model's feature mixer.
+    pub transition_depth: usize,
+}
+
+impl Default for OptionParams {
+    fn default() -> Self {
+        Self { n_options: 4, transition_width: 128, transition_depth: 2 }
+    }
+}
+
+/// Everything one training run needs, validated.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TrainConfig {
+    /// Environment id (`corridor-l20`, `CartPole-v1`, ...).
+    pub env: String,
+    /// Algorithm.
+    pub algo: Algo,
+    /// Environment steps to train for (summed over all envs), as SB3's `total_timesteps`.
+    pub total_steps: u64,
+    /// Seed of parameters, environments and sampling.
+    pub seed: u64,
+    /// PPO machinery.
+    #[serde(default)]
+    pub ppo: PpoParams,
+    /// Option model.
+    #[serde(default)]
+    pub options: OptionParams,
+}
+
+impl TrainConfig {
+    /// Options the model really has: n for the option algorithms, 1 for PPO.
+    pub fn n_options(&self) -> usize {
+        if self.algo.uses_options() {
+            self.options.n_options
+        } else {
+            1
+        }
+    }
+
+    /// Steps one rollout (= one update) consumes.
+    pub fn rollout_steps(&self) -> usize {
+        self.ppo.n_steps * self.ppo.n_envs
+    }
+
+    /// Minibatch size actually used: SB3 slices `batch_size` chunks out of the rollout, so a
+    /// rollout smaller than `batch_size` becomes one minibatch.
+    pub fn minibatch_size(&self) -> usize {
+        self.ppo.batch_size.min(self.rollout_steps())
+    }
+
+    /// Checks what serde cannot: positive sizes and probabilities in range.
+    pub fn validate(&self) -> Result<(), String> {
+        let p = &self.ppo;
+        let positive = [
+            ("ppo.n_envs", p.n_envs),
+            ("ppo.n_steps", p.n_steps),
+            ("ppo.batch_size", p.batch_size),
+            ("ppo.n_epochs", p.n_epochs),
+            ("options.n_options", self.options.n_options),
+            ("options.transition_width", self.options.transition_width),
+            ("options.transition_depth", self.options.transition_depth),
+        ];
+        if let Some((name, _)) = positive.iter().find(|(_, v)| *v == 0) {
+            return Err(format!("{name} must be at least 1"));
+        }
+        if p.net_arch.is_empty() || p.net_arch.contains(&0) {
+            return Err("ppo.net_arch must be a non-empty list of positive widths".into());
+        }
+        for (name, v) in [("ppo.gamma", p.gamma), ("ppo.gae_lambda", p.gae_lambda)] {
+            if !(0.0..=1.0).contains(&v) {
+                return Err(format!("{name} must be in [0, 1], got {v}"));
+            }
+        }
+        for (name, v) in [
+            ("ppo.ent_coef", p.ent_coef),
+            ("ppo.vf_coef", p.vf_coef),
+            ("ppo.max_grad_norm", p.max_grad_norm),
+            ("ppo.adam_eps", p.adam_eps),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(format!("{name} must be a finite non-negative number, got {v}"));
+            }
+        }
+        if let Some(kl) = p.target_kl {
+            if !(kl.is_finite() && kl > 0.0) {
+                return Err(format!("ppo.target_kl must be positive, got {kl}"));
+            }
+        }
+        if self.total_steps == 0 {
+            return Err("total_steps must be at least 1".into());
+        }
+        Ok(())
+    }
+}

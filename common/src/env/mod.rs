@@ -1,0 +1,25 @@
+//! Environments by id, gymnasium semantics, and SB3-style vectorised stepping (DESIGN §7).
+//!
+//! `obs_0 = reset(seed)`, `(obs_{t+1}, r_t, terminated_t, truncated_t) = step(a_t)`.
+//!
+//! # Layout
+//! - [`space`]: `Space` (Discrete / Box), raw and feature widths.
+//! - [`environment`]: the `Environment` trait, `Action`, `StepOutcome`, `EnvKind`, `make_env`, `EnvError`.
+//! - [`corridor`]: `corridor-l{L}`, the paper's memory task.
+//! - [`cartpole`]: `CartPole-v1`, bit-exact with gymnasium 1.x.
+//! - [`vec_env`]: `VecEnv`, auto-reset, final observations, episode statistics.
+//! - [`exact_float`]: bit-exact serde for float state in checkpoints.
+pub mod cartpole;
+pub mod corridor;
+pub mod environment;
+pub mod exact_float;
+pub mod space;
+pub mod vec_env;
+
+pub use cartpole::{CartPole, CARTPOLE_MAX_EPISODE_STEPS};
+pub use corridor::{Corridor, CorridorCell};
+pub use environment::{
+    make_env, Action, EnvError, EnvKind, Environment, StepOutcome, KNOWN_ENV_IDS,
+};
+pub use space::{discrete_index, Space};
+pub use vec_env::{EpisodeInfo, VecEnv, VecStep};

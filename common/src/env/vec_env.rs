@@ -1,0 +1,311 @@
+//! Vectorised stepping with SB3 `DummyVecEnv` + `Monitor` semantics. For env i at step t:
+//!
+//! ```text
+//! (o', r, term, trunc) = env_i.step(a_i)
+//! final_obs_i = o'                                   (the observation that ended the step)
+//! obs_i       = env_i.reset(None) if term ∨ trunc else o'
+//! ret_i += r, len_i += 1; on term ∨ trunc report (i, ret_i, len_i) and zero them
+//! ```
+//! So the observation returned for a done env is the first observation of its next episode
+//! and the learner bootstraps a truncated step from `V(final_obs_i)` (DESIGN §4). The first
+//! reset seeds env i with `seed + i` (SB3's `VecEnv.seed`); every later reset continues that
+//! env's own RNG, so a run is a pure function of `(id, num_envs, seed, actions)`.
+use serde::{Deserialize, Serialize};
+
+use super::environment::{make_env, Action, EnvError, EnvKind, Environment};
+use super::exact_float;
+use super::space::{discrete_index, Space};
+
+/// One finished episode, as SB3's `Monitor` reports it in `info["episode"]`.
+#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq)]
+pub struct EpisodeInfo {
+    /// Which env of the vector finished.
+    pub env_index: usize,
+    /// Undiscounted episodic return Σ r_t (CleanRL's `charts/episodic_return`).
+    pub ret: f64,
+    /// Episode length in steps (`charts/episodic_length`).
+    pub len: u64,
+}
+
+/// The result of one vectorised step; reused across steps so stepping does not allocate.
+#[derive(Clone, Debug, Default)]
+pub struct VecStep {
+    /// r_t per env.
+    pub reward: Vec<f32>,
+    /// Whether env i reached a terminal state (bootstrap 0).
+    pub terminated: Vec<bool>,
+    /// Whether env i hit its time limit (bootstrap from `final_obs`).
+    pub truncated: Vec<bool>,
+    /// E × raw_dim: the observation each step produced before any auto-reset. Meaningful only
+    /// where done (it equals the current observation elsewhere).
+    pub final_obs: Vec<f32>,
+    /// Episodes finished in this step, in env order.
+    pub episodes: Vec<EpisodeInfo>,
+}
+
+/// E environments of one id stepped in lockstep; serialises whole (env states, RNGs,
+/// current observations, episode accumulators) so a checkpoint restores bit-for-bit.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct VecEnv {
+    id: String,
+    envs: Vec<EnvKind>,
+    /// Current observations, E × raw_dim.
+    #[serde(with = "exact_float::f32_vec")]
+    obs: Vec<f32>,
+    /// Running episodic return per env.
+    #[serde(with = "exact_float::f64_vec")]
+    episode_return: Vec<f64>,
+    /// Running episode length per env.
+    episode_len: Vec<u64>,
+}
+
+impl VecEnv {
+    /// `seed`: env i is reset with seed + i on the first reset (SB3 convention), later resets
+    /// continue each env's RNG. Errors on an unknown id or `num_envs == 0`.
+    pub fn new(id: &str, num_envs: usize, seed: u64) -> Result<Self, EnvError> {
+        if num_envs == 0 {
+            return Err(EnvError::InvalidParameter {
+                reason: "a vector env needs at least one env".to_owned(),
+            });
+        }
+        let first = make_env(id)?;
+        let raw_dim = first.observation_space().raw_dim();
+        let mut envs = vec![first; num_envs];
+        let mut obs = vec![0.0; num_envs * raw_dim];
+        for (i, (env, row)) in envs
+            .iter_mut()
+            .zip(obs.chunks_exact_mut(raw_dim))
+            .enumerate()
+        {
+            env.reset(Some(seed.wrapping_add(i as u64)), row);
+        }
+        Ok(Self {
+            id: id.to_owned(),
+            envs,
+            obs,
+            episode_return: vec![0.0; num_envs],
+            episode_len: vec![0; num_envs],
+        })
+    }
+
+    /// The env id every member was built from.
+    pub fn id(&self) -> &str {
+        &self.id
+    }
+
+    /// E, the number of envs.
+    pub fn num_envs(&self) -> usize {
+        self.envs.len()
+    }
+
+    /// The observation space shared by every member.
+    pub fn observation_space(&self) -> Space {
+        self.envs[0].observation_space()
+    }
+
+    /// The action space shared by every member.
+    pub fn action_space(&self) -> Space {
+        self.envs[0].action_space()
+    }
+
+    /// Current observations, E × raw_dim, row-major.
+    pub fn obs(&self) -> &[f32] {
+        &self.obs
+    }
+
+    /// The members, for inspection (e.g. a corridor's target in evaluation reports).
+    pub fn envs(&self) -> &[EnvKind] {
+        &self.envs
+    }
+
+    /// Step every env with actions (E × action raw_dim f32, discrete as index-as-f32). Fills
+    /// `out`. All actions are validated before any env moves, so an error leaves the vector
+    /// env exactly as it was.
+    pub fn step(&mut self, actions: &[f32], out: &mut VecStep) -> Result<(), EnvError> {
+        let num_envs = self.envs.len();
+        let action_space = self.action_space();
+        let act_dim = action_space.raw_dim();
+        let obs_dim = self.observation_space().raw_dim();
+        if actions.len() != num_envs * act_dim {
+            return Err(EnvError::BufferLength {
+                what: "actions",
+                expected: num_envs * act_dim,
+                got: actions.len(),
+            });
+        }
+        for row in actions.chunks_exact(act_dim.max(1)) {
+            validate(&action_space, row)?;
+        }
+
+        out.reward.resize(num_envs, 0.0);
+        out.terminated.resize(num_envs, false);
+        out.truncated.resize(num_envs, false);
+        out.final_obs.resize(num_envs * obs_dim, 0.0);
+        out.episodes.clear();
+
+        for i in 0..num_envs {
+            let row = &actions[i * act_dim..(i + 1) * act_dim];
+            let action = match action_space {
+                // Validated above: an exact index in range.
+                Space::Discrete(n) => Action::Discrete(discrete_index(row[0], n).unwrap_or(0)),
+                Space::Box { .. } => Action::Continuous(row),
+            };
+            let final_row = &mut out.final_obs[i * obs_dim..(i + 1) * obs_dim];
+            let outcome = self.envs[i].step(action, final_row)?;
+            let obs_row = &mut self.obs[i * obs_dim..(i + 1) * obs_dim];
+            out.reward[i] = outcome.reward as f32;
+            out.terminated[i] = outcome.terminated;
+            out.truncated[i] = outcome.truncated;
+            self.episode_return[i] += outcome.reward;
+            self.episode_len[i] += 1;
+            if outcome.done() {
+                out.episodes.push(EpisodeInfo {
+                    env_index: i,
+                    ret: self.episode_return[i],
+                    len: self.episode_len[i],
+                });
+                self.episode_return[i] = 0.0;
+                self.episode_len[i] = 0;
+                self.envs[i].reset(None, obs_row);
+            } else {
+                obs_row.copy_from_slice(final_row);
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Checks one env's action row against the action space (the row already has raw_dim f32s).
+fn validate(space: &Space, row: &[f32]) -> Result<(), EnvError> {
+    let ok = match space {
+        Space::Discrete(n) => discrete_index(row[0], *n).is_some(),
+        Space::Box { .. } => row.iter().all(|v| v.is_finite()),
+    };
+    if ok {
+        Ok(())
+    } else {
+        Err(EnvError::InvalidAction {
+            action: format!("{row:?}"),
+            space: space.clone(),
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::env::Corridor;
+
+    #[test]
+    fn first_reset_seeds_env_i_with_seed_plus_i() {
+        let venv = VecEnv::new("CartPole-v1", 3, 40).unwrap();
+        for i in 0..3 {
+            let mut env = make_env("CartPole-v1").unwrap();
+            let mut obs = [0.0f32; 4];
+            env.reset(Some(40 + i as u64), &mut obs);
+            assert_eq!(&venv.obs()[i * 4..i * 4 + 4], &obs);
+        }
+        assert_ne!(&venv.obs()[0..4], &venv.obs()[4..8]);
+    }
+
+    #[test]
+    fn auto_reset_keeps_final_obs_and_reports_episodes() {
+        // corridor-l2: every episode is 3 steps; the terminal observation is yellow or grey
+        // and the next observation is blue or red.
+        let mut venv = VecEnv::new("corridor-l2", 2, 7).unwrap();
+        let mut out = VecStep::default();
+        let mut finished = Vec::new();
+        for t in 0..9 {
+            venv.step(&[0.0, 1.0], &mut out).unwrap();
+            let done = (t + 1) % 3 == 0;
+            assert_eq!(out.terminated, vec![done; 2]);
+            assert_eq!(out.truncated, vec![false; 2]);
+            if done {
+                for i in 0..2 {
+                    let end = out.final_obs[i] as usize;
+                    assert!(end == Corridor::YELLOW || end == Corridor::GREY);
+                    assert!(out.reward[i] == 1.0 || out.reward[i] == -1.0);
+                    // Yellow means the final step was taken on the target: +1.
+                    assert_eq!(out.reward[i] == 1.0, end == Corridor::YELLOW);
+                    let start = venv.obs()[i] as usize;
+                    assert!(start == Corridor::BLUE || start == Corridor::RED);
+                }
+                finished.extend(out.episodes.iter().copied());
+            } else {
+                assert!(out.episodes.is_empty());
+                assert_eq!(out.final_obs, venv.obs());
+            }
+        }
+        assert_eq!(finished.len(), 6);
+        assert!(finished.iter().all(|e| e.len == 3 && e.ret.abs() == 1.0));
+        assert_eq!(
+            finished.iter().map(|e| e.env_index).collect::<Vec<_>>(),
+            [0, 1, 0, 1, 0, 1]
+        );
+    }
+
+    #[test]
+    fn cartpole_episode_stats_match_step_counts() {
+        let mut venv = VecEnv::new("CartPole-v1", 4, 0).unwrap();
+        let mut out = VecStep::default();
+        let mut lens = [0u64; 4];
+        let mut seen = 0;
+        for t in 0..400 {
+            let actions: Vec<f32> = (0..4).map(|i| ((t * 31 + i * 17) % 3 % 2) as f32).collect();
+            venv.step(&actions, &mut out).unwrap();
+            for (i, len) in lens.iter_mut().enumerate() {
+                *len += 1;
+                assert_eq!(out.reward[i], 1.0);
+                if out.terminated[i] || out.truncated[i] {
+                    let e = out.episodes.iter().find(|e| e.env_index == i).unwrap();
+                    assert_eq!((e.len, e.ret), (*len, *len as f64));
+                    *len = 0;
+                    seen += 1;
+                }
+            }
+        }
+        assert!(seen > 4, "bang-bang actions end episodes quickly");
+    }
+
+    #[test]
+    fn bad_actions_are_rejected_before_any_env_moves() {
+        let mut venv = VecEnv::new("corridor-l3", 3, 1).unwrap();
+        let before = serde_json::to_string(&venv).unwrap();
+        let mut out = VecStep::default();
+        for bad in [
+            vec![0.0, 1.0],
+            vec![0.0, 1.0, 2.0],
+            vec![0.0, 0.5, 1.0],
+            vec![0.0, f32::NAN, 0.0],
+        ] {
+            assert!(venv.step(&bad, &mut out).is_err(), "{bad:?}");
+            assert_eq!(serde_json::to_string(&venv).unwrap(), before);
+        }
+        assert!(VecEnv::new("corridor-l3", 0, 1).is_err());
+        assert!(matches!(
+            VecEnv::new("nope", 2, 1),
+            Err(EnvError::UnknownId { .. })
+        ));
+    }
+
+    #[test]
+    fn checkpoint_round_trip_continues_bit_for_bit() {
+        let mut a = VecEnv::new("CartPole-v1", 3, 5).unwrap();
+        let mut out_a = VecStep::default();
+        let mut out_b = VecStep::default();
+        let policy = |t: usize| -> Vec<f32> { (0..3).map(|i| ((t + i) % 2) as f32).collect() };
+        for t in 0..37 {
+            a.step(&policy(t), &mut out_a).unwrap();
+        }
+        let mut b: VecEnv = serde_json::from_str(&serde_json::to_string(&a).unwrap()).unwrap();
+        assert_eq!(b.id(), "CartPole-v1");
+        for t in 37..300 {
+            a.step(&policy(t), &mut out_a).unwrap();
+            b.step(&policy(t), &mut out_b).unwrap();
+            let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(a.obs()), bits(b.obs()), "t={t}");
+            assert_eq!(bits(&out_a.final_obs), bits(&out_b.final_obs));
+            assert_eq!(out_a.episodes, out_b.episodes);
+        }
+    }
+}

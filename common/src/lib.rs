@@ -1,0 +1,22 @@
+//! soap-rl common crate: the schema-and-math crate that `actor` and `learner` share.
+//!
+//! # Layout
+//! - [`config`]: hyperparameters (SB3 names, the paper's defaults) and layered loading.
+//! - [`trajectory`]: the rollout format actors record (DESIGN §3).
+//! - [`acting`]: the acting loop: batched inference, ζ tracking, rollout collection.
+//! - [`option_math`]: the causal option forward (ζ, α), SOAP GAE per option, GOA, PPOEM posterior.
+//! - [`env`]: environments by id (`corridor-l{L}`, `CartPole-v1`) and vectorised stepping.
+//! - [`model`]: the candle option policy (per-option heads, option values, transition model).
+//! - [`loss`]: SOAP, PPOEM and PPO minibatch losses.
+//! - [`optim`]: Adam with a checkpointable state, gradient-norm clipping, schedules.
+pub mod acting;
+pub mod config;
+pub mod env;
+pub mod loss;
+pub mod model;
+pub mod optim;
+pub mod option_math;
+pub mod trajectory;
+
+pub use candle_core;
+pub use candle_nn;

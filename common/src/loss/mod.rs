@@ -1,0 +1,23 @@
+//! Minibatch losses (DESIGN §5): SOAP's option-weighted clipped surrogate on the joint option
+//! policy `p = π_θ·π_ψ` with the GOA advantage, PPOEM's posterior-weighted surrogate, and PPO.
+//!
+//! # Layout
+//! - [`batch`]: [`Minibatch`], [`LossCoefs`], [`LossOutput`], [`LossError`].
+//! - [`normalize`]: [`normalize_adv`], SB3 advantage normalisation.
+//! - [`soap`]: [`soap_loss`].
+//! - [`ppoem`]: [`ppoem_loss`].
+//! - [`ppo`]: [`ppo_loss`].
+pub mod batch;
+pub mod normalize;
+pub mod ppo;
+pub mod ppoem;
+pub mod soap;
+
+#[cfg(test)]
+mod tests;
+
+pub use batch::{LossCoefs, LossError, LossOutput, Minibatch};
+pub use normalize::normalize_adv;
+pub use ppo::ppo_loss;
+pub use ppoem::ppoem_loss;
+pub use soap::soap_loss;

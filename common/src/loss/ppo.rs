@@ -1,0 +1,50 @@
+//! The PPO loss (SB3 / CleanRL), mean over samples, with `r = exp(log π_new(a|s) − log π_old(a|s))`:
+//! `L_pi = −min(A·r, A·clip(r, 1−ε, 1+ε))`, `L_v = (R − V)²`, `L = L_pi + vf_coef·L_v − ent_coef·H`.
+//!
+//! The single-option case of the option policy: n = 1, no transition model needed (a one-option
+//! transition model, if present, is ignored since π_ψ ≡ 1). A is normalised over the minibatch
+//! when `norm_adv`. SOAP with n = 1 must reproduce this loss and its gradients (DESIGN §6.3).
+
+use super::batch::{batch_len, field, ratio_stats, scalar, LossCoefs, LossError, LossOutput, Minibatch};
+use super::normalize::normalize_adv;
+use crate::model::OptionPolicy;
+
+/// PPO's clipped surrogate, value loss and entropy bonus on one minibatch of a one-option model.
+pub fn ppo_loss(model: &OptionPolicy, mb: &Minibatch, c: &LossCoefs) -> Result<LossOutput, LossError> {
+    let n = model.spec().n_options;
+    if n != 1 {
+        return Err(LossError::Options { algo: "PPO", needed: "n_options = 1", n });
+    }
+    let b = batch_len(mb)?;
+    let dt = model.dtype();
+    let log_pi_old = field(&mb.log_pi_old, "log_pi_old", &[b, 1], dt)?;
+    let returns = field(&mb.returns, "returns", &[b, 1], dt)?;
+    let adv = field(&mb.adv, "adv (PPO A)", &[b, 1], dt)?;
+
+    let feats = model.features(&mb.obs)?;
+    let (log_pi, entropy) = model.log_prob_entropy(&feats, &mb.actions)?;
+    let adv = if c.norm_adv { normalize_adv(&adv)? } else { adv };
+
+    let eps = c.clip_coef;
+    let log_ratio = log_pi.sub(&log_pi_old)?;
+    let ratio = log_ratio.exp()?;
+    let surr = adv.mul(&ratio)?.minimum(&adv.mul(&ratio.clamp(1.0 - eps, 1.0 + eps)?)?)?;
+    let policy_loss = surr.mean_all()?.neg()?;
+
+    let values = model.values(&feats)?;
+    let value_loss = returns.sub(&values)?.sqr()?.mean_all()?;
+    let entropy_mean = entropy.mean_all()?;
+    let loss = policy_loss
+        .add(&value_loss.affine(c.vf_coef, 0.0)?)?
+        .sub(&entropy_mean.affine(c.ent_coef, 0.0)?)?;
+
+    let (approx_kl, clipfrac) = ratio_stats(&ratio, Some(&log_ratio), eps)?;
+    Ok(LossOutput {
+        loss,
+        policy_loss: scalar(&policy_loss)?,
+        value_loss: scalar(&value_loss)?,
+        entropy: scalar(&entropy_mean)?,
+        approx_kl,
+        clipfrac,
+    })
+}

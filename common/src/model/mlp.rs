@@ -1,0 +1,94 @@
+//! A tanh MLP trunk, `h_k = tanh(W_k·h_{k−1} + b_k)` with `h_0` the features (SB3 MlpPolicy).
+//!
+//! Each of the policy, value and transition networks owns one trunk; layer `k` is named
+//! `{prefix}.trunk.{k}.weight` / `.bias`.
+
+use candle_core::{Module, Tensor};
+use candle_nn::{Linear, VarBuilder};
+
+use super::init::ParamFactory;
+
+/// Name of the trunk sub-prefix inside a network's prefix (`policy.trunk.0.weight`, ...).
+pub const TRUNK: &str = "trunk";
+
+/// A stack of linear layers, each followed by tanh.
+#[derive(Clone, Debug)]
+pub struct Mlp {
+    layers: Vec<Linear>,
+}
+
+impl Mlp {
+    /// Builds `in_dim → hidden[0] → … → hidden[last]` under `{vb}.trunk.{k}`, orthogonal with
+    /// `gain`, zero biases.
+    pub fn new(
+        factory: &ParamFactory,
+        vb: &VarBuilder,
+        in_dim: usize,
+        hidden: &[usize],
+        gain: f64,
+    ) -> candle_core::Result<Self> {
+        let vb = vb.pp(TRUNK);
+        let mut layers = Vec::with_capacity(hidden.len());
+        let mut width = in_dim;
+        for (k, &out) in hidden.iter().enumerate() {
+            layers.push(factory.linear(&vb.pp(k), width, out, gain)?);
+            width = out;
+        }
+        Ok(Self { layers })
+    }
+
+    /// The layers in order, for code that mirrors the forward pass.
+    pub fn layers(&self) -> &[Linear] {
+        &self.layers
+    }
+}
+
+impl Module for Mlp {
+    fn forward(&self, xs: &Tensor) -> candle_core::Result<Tensor> {
+        let mut h = xs.clone();
+        for layer in &self.layers {
+            h = layer.forward(&h)?.tanh()?;
+        }
+        Ok(h)
+    }
+}
+
+/// Checkpoint keys of a trunk's layers: `(weight, bias)` names for `k = 0..depth`.
+pub fn trunk_param_names(prefix: &str, depth: usize) -> Vec<(String, String)> {
+    (0..depth)
+        .map(|k| (format!("{prefix}.{TRUNK}.{k}.weight"), format!("{prefix}.{TRUNK}.{k}.bias")))
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use candle_core::{DType, Device};
+    use candle_nn::VarMap;
+
+    #[test]
+    fn trunk_is_tanh_of_affine_maps() -> candle_core::Result<()> {
+        let varmap = VarMap::new();
+        let factory = ParamFactory::new(&varmap, 11, DType::F64, &Device::Cpu);
+        let vb = factory.var_builder().pp("policy");
+        let mlp = Mlp::new(&factory, &vb, 3, &[4, 2], 1.0)?;
+        let x = Tensor::new(&[[0.5f64, -1.0, 2.0]], &Device::Cpu)?;
+        let got = mlp.forward(&x)?.to_vec2::<f64>()?;
+        // Independent evaluation from the stored weights.
+        let mut h = vec![0.5f64, -1.0, 2.0];
+        for (w_name, b_name) in trunk_param_names("policy", 2) {
+            let data = varmap.data().lock().unwrap();
+            let w = data[&w_name].as_tensor().to_vec2::<f64>()?;
+            let b = data[&b_name].as_tensor().to_vec1::<f64>()?;
+            h = w
+                .iter()
+                .zip(&b)
+                .map(|(row, bi)| (row.iter().zip(&h).map(|(a, x)| a * x).sum::<f64>() + bi).tanh())
+                .collect();
+        }
+        for (g, w) in got[0].iter().zip(&h) {
+            assert!((g - w).abs() < 1e-12, "{g} vs {w}");
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,24 @@
+//! The option policy (DESIGN §2): `p_Θ(a, z' | s, z) = π_θ(a | s, z) · π_ψ(z' | s, a, z)` and
+//! the option values `V_φ(s, z)`, in candle for training and as a plain-f32 mirror for acting.
+//!
+//! # Layout
+//! - [`spec`]: [`PolicySpec`] (sizes, spaces), [`ActionKind`], [`ModelError`].
+//! - [`init`]: seeded orthogonal initialisation and the named-parameter factory.
+//! - [`mlp`]: the tanh trunk.
+//! - [`transition`]: π_ψ with its feature mixer and switch gate; action embeddings.
+//! - [`option_policy`]: [`OptionPolicy`], the candle model.
+//! - [`infer`]: [`InferenceNet`] / [`ActOut`], the allocation-free f32 forward for actors.
+pub mod infer;
+pub mod init;
+pub mod mlp;
+pub mod option_policy;
+pub mod spec;
+pub mod transition;
+
+#[cfg(test)]
+mod tests;
+
+pub use infer::{ActOut, InferenceNet};
+pub use option_policy::OptionPolicy;
+pub use spec::{ActionKind, ModelError, PolicySpec};
+pub use transition::TransitionModel;

@@ -1,0 +1,191 @@
+//! The option policy in candle (DESIGN §2): the joint option policy
+//! `p_Θ(a, z' | s, z) = π_θ(a | s, z) · π_ψ(z' | s, a, z)` and the option values `V_φ(s, z)`.
+//!
+//! Three separate tanh trunks on the features (policy, value, transition). The action head is
+//! Linear(64 → n·|A|) logits (discrete) or Linear(64 → n·dim) means with a state-independent
+//! `log_std` (n, dim) (continuous); the value head is Linear(64 → n). Checkpoint keys:
+//! `policy.trunk.{k}.*`, `policy.head.*`, `log_std`, `value.trunk.{k}.*`, `value.head.*`,
+//! `transition.*` (see [`super::transition`]).
+
+use candle_core::{DType, Device, Module, Tensor, D};
+use candle_nn::{Linear, VarMap};
+
+use super::init::{ParamFactory, ACTION_HEAD_GAIN, TRUNK_GAIN, UNIT_GAIN};
+use super::mlp::Mlp;
+use super::spec::{ActionKind, PolicySpec};
+use super::transition::{continuous_actions, discrete_indices, one_hot, TransitionModel};
+
+/// Prefix of the sub-policy network π_θ.
+pub const POLICY: &str = "policy";
+/// Prefix of the option-value network V_φ.
+pub const VALUE: &str = "value";
+/// Prefix of the transition network π_ψ.
+pub const TRANSITION: &str = "transition";
+/// Sub-prefix of the action and value heads.
+pub const HEAD: &str = "head";
+/// Key of the state-independent log standard deviation (continuous actions only).
+pub const LOG_STD: &str = "log_std";
+
+/// ½·ln(2π), the Gaussian normaliser per action dimension.
+const HALF_LN_2PI: f64 = 0.918_938_533_204_672_7;
+
+/// The option policy: sub-policies, option values and the option transition model, with
+/// parameters in a caller-owned [`VarMap`] so the optimiser and checkpoints see them by name.
+#[derive(Clone, Debug)]
+pub struct OptionPolicy {
+    spec: PolicySpec,
+    dtype: DType,
+    device: Device,
+    policy_trunk: Mlp,
+    action_head: Linear,
+    log_std: Option<Tensor>,
+    value_trunk: Mlp,
+    value_head: Linear,
+    transition: Option<TransitionModel>,
+}
+
+impl OptionPolicy {
+    /// Builds the layers on `varmap` and initialises every parameter from `seed` (orthogonal,
+    /// gains √2 trunks, 0.01 action head, 1.0 value head and transition model; zero biases), f32.
+    pub fn new(spec: &PolicySpec, varmap: &VarMap, seed: u64) -> candle_core::Result<Self> {
+        Self::new_with_dtype(spec, varmap, seed, DType::F32)
+    }
+
+    /// As [`OptionPolicy::new`] with parameters in `dtype` (f64 for gradient-check tests).
+    pub fn new_with_dtype(spec: &PolicySpec, varmap: &VarMap, seed: u64, dtype: DType) -> candle_core::Result<Self> {
+        spec.validate().map_err(|e| candle_core::Error::Msg(e.to_string()))?;
+        let device = Device::Cpu;
+        let factory = ParamFactory::new(varmap, seed, dtype, &device);
+        let root = factory.var_builder();
+        let n = spec.n_options;
+        let feat = spec.feature_dim();
+
+        let policy_vb = root.pp(POLICY);
+        let policy_trunk = Mlp::new(&factory, &policy_vb, feat, &spec.hidden, TRUNK_GAIN)?;
+        let action_head =
+            factory.linear(&policy_vb.pp(HEAD), spec.trunk_out(), n * spec.action_params(), ACTION_HEAD_GAIN)?;
+        let log_std = match spec.action_kind() {
+            ActionKind::Discrete(_) => None,
+            ActionKind::Continuous(dim) => Some(factory.set(&root, LOG_STD, &[n, dim], vec![0.0; n * dim])?),
+        };
+
+        let value_vb = root.pp(VALUE);
+        let value_trunk = Mlp::new(&factory, &value_vb, feat, &spec.hidden, TRUNK_GAIN)?;
+        let value_head = factory.linear(&value_vb.pp(HEAD), spec.trunk_out(), n, UNIT_GAIN)?;
+
+        let transition = if spec.with_transition {
+            Some(TransitionModel::new(spec, &factory, &root.pp(TRANSITION))?)
+        } else {
+            None
+        };
+        Ok(Self {
+            spec: spec.clone(),
+            dtype,
+            device,
+            policy_trunk,
+            action_head,
+            log_std,
+            value_trunk,
+            value_head,
+            transition,
+        })
+    }
+
+    /// The spec the layers were built from.
+    pub fn spec(&self) -> &PolicySpec {
+        &self.spec
+    }
+
+    /// Parameter dtype (f32 unless built with [`OptionPolicy::new_with_dtype`]).
+    pub fn dtype(&self) -> DType {
+        self.dtype
+    }
+
+    /// Device of the parameters (always the CPU).
+    pub fn device(&self) -> &Device {
+        &self.device
+    }
+
+    /// Raw observations (B × raw_dim, any float dtype; discrete obs as index) → features
+    /// (B × feature_dim) in the model dtype, one-hot where discrete (out-of-range → zero row).
+    pub fn features(&self, obs: &Tensor) -> candle_core::Result<Tensor> {
+        let raw = self.spec.raw_obs_dim();
+        let obs = match obs.rank() {
+            1 if raw == 1 => obs.unsqueeze(1)?,
+            2 if obs.dim(1)? == raw => obs.clone(),
+            _ => candle_core::bail!("observations must have shape (B, {raw}), got {:?}", obs.shape()),
+        };
+        match self.spec.obs_space {
+            crate::env::Space::Discrete(k) => one_hot(&discrete_indices(&obs)?, k, self.dtype),
+            crate::env::Space::Box { .. } => obs.to_dtype(self.dtype),
+        }
+    }
+
+    /// Per-option log π_θ(a | s, z) for given actions (discrete: u32 (B); continuous: (B, dim))
+    /// → (B, n), and per-option entropies H(π_θ(·|s,z)) (B, n).
+    pub fn log_prob_entropy(&self, feats: &Tensor, actions: &Tensor) -> candle_core::Result<(Tensor, Tensor)> {
+        let dist = self.action_dist(feats)?;
+        let (batch, n, _) = dist.dims3()?;
+        match (self.spec.action_kind(), &self.log_std) {
+            (ActionKind::Discrete(_), _) => {
+                let idx = discrete_indices(actions)?.reshape((batch, 1, 1))?.broadcast_as((batch, n, 1))?.contiguous()?;
+                let log_prob = dist.gather(&idx, 2)?.squeeze(2)?;
+                let entropy = dist.exp()?.mul(&dist)?.sum(D::Minus1)?.neg()?;
+                Ok((log_prob, entropy))
+            }
+            (ActionKind::Continuous(dim), Some(log_std)) => {
+                let a = continuous_actions(actions, dim, self.dtype)?.unsqueeze(1)?;
+                let z = a.broadcast_sub(&dist)?.broadcast_div(&log_std.exp()?.unsqueeze(0)?)?;
+                // log N(a; μ, σ) = −½z² − log σ − ½ln 2π, summed over dimensions.
+                let log_prob = z.sqr()?.affine(-0.5, -HALF_LN_2PI)?.broadcast_sub(&log_std.unsqueeze(0)?)?.sum(D::Minus1)?;
+                let entropy = log_std.affine(1.0, 0.5 + HALF_LN_2PI)?.sum(D::Minus1)?.unsqueeze(0)?.broadcast_as((batch, n))?;
+                Ok((log_prob, entropy.contiguous()?))
+            }
+            (ActionKind::Continuous(_), None) => candle_core::bail!("continuous policy without log_std"),
+        }
+    }
+
+    /// Per-option action distribution parameters: discrete → log-softmax logits (B, n, |A|);
+    /// continuous → means (B, n, dim).
+    pub fn action_dist(&self, feats: &Tensor) -> candle_core::Result<Tensor> {
+        let batch = feats.dim(0)?;
+        let out = self.action_head.forward(&self.policy_trunk.forward(feats)?)?;
+        let out = out.reshape((batch, self.spec.n_options, self.spec.action_params()))?;
+        match self.spec.action_kind() {
+            ActionKind::Discrete(_) => candle_nn::ops::log_softmax(&out, D::Minus1),
+            ActionKind::Continuous(_) => Ok(out),
+        }
+    }
+
+    /// The state-independent log standard deviation (n, dim); `None` for discrete actions.
+    pub fn log_std(&self) -> Option<Tensor> {
+        self.log_std.clone()
+    }
+
+    /// Option values V(s, z) → (B, n).
+    pub fn values(&self, feats: &Tensor) -> candle_core::Result<Tensor> {
+        self.value_head.forward(&self.value_trunk.forward(feats)?)
+    }
+
+    /// π_ψ(z' | s, a, z) → (B, n, n), rows over z' summing to 1; the identity when the spec has
+    /// no transition model.
+    pub fn transition(&self, feats: &Tensor, actions: &Tensor) -> candle_core::Result<Tensor> {
+        match &self.transition {
+            Some(model) => model.forward(feats, actions),
+            None => {
+                let batch = feats.dim(0)?;
+                let n = self.spec.n_options;
+                Tensor::eye(n, self.dtype, &self.device)?.unsqueeze(0)?.broadcast_as((batch, n, n))?.contiguous()
+            }
+        }
+    }
+
+    /// The joint option policy p_Θ(a, z' | s, z) = π_θ(a|s,z)·π_ψ(z'|s,a,z) → (B, n, n), with the
+    /// per-option log π_θ (B, n) and entropies (B, n) it was built from.
+    pub fn joint(&self, feats: &Tensor, actions: &Tensor) -> candle_core::Result<(Tensor, Tensor, Tensor)> {
+        let (log_prob, entropy) = self.log_prob_entropy(feats, actions)?;
+        let psi = self.transition(feats, actions)?;
+        let joint = psi.broadcast_mul(&log_prob.exp()?.unsqueeze(2)?)?;
+        Ok((joint, log_prob, entropy))
+    }
+}

@@ -1,0 +1,186 @@
+//! The option-policy specification (DESIGN §2): n options, the spaces, and the layer sizes of
+//! `p_Θ(a, z' | s, z) = π_θ(a | s, z) · π_ψ(z' | s, a, z)` and `V_φ(s, z)`.
+//!
+//! Derived sizes (feature width, action-head width, action-embedding width) are computed here
+//! once, so the candle model and the plain-f32 inference mirror cannot disagree on them.
+
+use serde::{Deserialize, Serialize};
+use thiserror::Error;
+
+use crate::env::Space;
+
+/// Everything that fixes the shape of an option policy; serialised into checkpoints so a
+/// restored learner or a fresh actor rebuilds exactly the same layers.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PolicySpec {
+    /// Number of options `n` (paper: 4; 1 reduces SOAP to PPO).
+    pub n_options: usize,
+    /// Observation space; discrete observations are one-hot encoded into features.
+    pub obs_space: Space,
+    /// Action space: `Discrete` → per-option categorical, `Box` → per-option diagonal Gaussian.
+    pub action_space: Space,
+    /// Widths of each of the three tanh trunks (SB3 MlpPolicy: `[64, 64]`).
+    pub hidden: Vec<usize>,
+    /// Width of each feature-mixer layer of the transition model (128).
+    pub transition_width: usize,
+    /// Number of feature-mixer layers `L` of the transition model (2).
+    pub transition_depth: usize,
+    /// Whether the transition model π_ψ exists (false for plain PPO: π_ψ is then the identity).
+    pub with_transition: bool,
+}
+
+/// How actions are represented, derived from [`PolicySpec::action_space`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ActionKind {
+    /// `k` discrete actions; a raw action is its index.
+    Discrete(usize),
+    /// A `dim`-dimensional real action vector.
+    Continuous(usize),
+}
+
+/// Errors building a model or its inference mirror; inputs come from configs and checkpoints.
+#[derive(Debug, Error)]
+pub enum ModelError {
+    /// The spec cannot describe a network (zero options, empty spaces, zero widths, ...).
+    #[error("invalid policy spec: {0}")]
+    InvalidSpec(String),
+    /// A parameter the spec requires is absent from the weights.
+    #[error("missing parameter {0:?}")]
+    MissingParam(String),
+    /// A parameter has a different shape than the spec implies.
+    #[error("parameter {name:?} has shape {got:?}, expected {expected:?}")]
+    ParamShape {
+        /// Checkpoint key of the parameter.
+        name: String,
+        /// Shape implied by the spec.
+        expected: Vec<usize>,
+        /// Shape found in the weights.
+        got: Vec<usize>,
+    },
+    /// An input buffer's length does not match the spec.
+    #[error("{what}: got {got} values, expected a multiple of {per_sample}")]
+    InputLen {
+        /// Which input (observations, actions, output buffer).
+        what: &'static str,
+        /// Length received.
+        got: usize,
+        /// Values per sample the spec implies.
+        per_sample: usize,
+    },
+    /// An error from candle while reading the weights.
+    #[error(transparent)]
+    Candle(#[from] candle_core::Error),
+}
+
+impl PolicySpec {
+    /// A spec with the paper's layer sizes (`[64, 64]` trunks, mixer 2 × 128) and a transition model.
+    pub fn new(n_options: usize, obs_space: Space, action_space: Space) -> Self {
+        Self {
+            n_options,
+            obs_space,
+            action_space,
+            hidden: vec![64, 64],
+            transition_width: 128,
+            transition_depth: 2,
+            with_transition: true,
+        }
+    }
+
+    /// Rejects specs that cannot be built, so the layer code can index freely.
+    pub fn validate(&self) -> Result<(), ModelError> {
+        let bad = |msg: String| Err(ModelError::InvalidSpec(msg));
+        if self.n_options == 0 {
+            return bad("n_options must be at least 1".into());
+        }
+        if self.hidden.is_empty() || self.hidden.contains(&0) {
+            return bad(format!("hidden widths must be non-empty and positive, got {:?}", self.hidden));
+        }
+        if self.with_transition && (self.transition_width == 0 || self.transition_depth == 0) {
+            return bad("transition_width and transition_depth must be positive".into());
+        }
+        for (what, space) in [("obs_space", &self.obs_space), ("action_space", &self.action_space)] {
+            match space {
+                Space::Discrete(0) => return bad(format!("{what} is Discrete(0)")),
+                Space::Box { low, high } if low.is_empty() || low.len() != high.len() => {
+                    return bad(format!("{what} Box has {} low and {} high bounds", low.len(), high.len()))
+                }
+                _ => {}
+            }
+        }
+        Ok(())
+    }
+
+    /// Width of the network input (one-hot width for discrete observations).
+    pub fn feature_dim(&self) -> usize {
+        self.obs_space.feature_dim()
+    }
+
+    /// f32s per raw observation (1 for a discrete index).
+    pub fn raw_obs_dim(&self) -> usize {
+        self.obs_space.raw_dim()
+    }
+
+    /// f32s per raw action (1 for a discrete index).
+    pub fn raw_action_dim(&self) -> usize {
+        self.action_space.raw_dim()
+    }
+
+    /// Whether actions are discrete or continuous, with their size.
+    pub fn action_kind(&self) -> ActionKind {
+        match &self.action_space {
+            Space::Discrete(k) => ActionKind::Discrete(*k),
+            Space::Box { low, .. } => ActionKind::Continuous(low.len()),
+        }
+    }
+
+    /// Per-option width of the action head: `|A|` logits or `dim` means.
+    pub fn action_params(&self) -> usize {
+        match self.action_kind() {
+            ActionKind::Discrete(k) | ActionKind::Continuous(k) => k,
+        }
+    }
+
+    /// Width of the transition model's action embedding (one-hot `|A|` or the raw vector).
+    pub fn action_embed_dim(&self) -> usize {
+        self.action_params()
+    }
+
+    /// Width of the last trunk layer, the input of every head.
+    pub fn trunk_out(&self) -> usize {
+        self.hidden.last().copied().unwrap_or(0)
+    }
+
+    /// Width of the mixer output `m = [x, h_L]` with `x = [trunk_out, a_embed]`.
+    pub fn mixer_out(&self) -> usize {
+        self.trunk_out() + self.action_embed_dim() + self.transition_width
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn corridor_sizes() {
+        let spec = PolicySpec::new(4, Space::Discrete(5), Space::Discrete(2));
+        spec.validate().unwrap();
+        assert_eq!(spec.feature_dim(), 5);
+        assert_eq!(spec.raw_obs_dim(), 1);
+        assert_eq!(spec.action_kind(), ActionKind::Discrete(2));
+        assert_eq!(spec.mixer_out(), 64 + 2 + 128);
+    }
+
+    #[test]
+    fn invalid_specs_are_rejected() {
+        let mut spec = PolicySpec::new(0, Space::Discrete(5), Space::Discrete(2));
+        assert!(matches!(spec.validate(), Err(ModelError::InvalidSpec(_))));
+        spec.n_options = 2;
+        spec.hidden = vec![64, 0];
+        assert!(spec.validate().is_err());
+        spec.hidden = vec![64];
+        spec.action_space = Space::Box { low: vec![0.0], high: vec![] };
+        assert!(spec.validate().is_err());
+        spec.action_space = Space::Discrete(0);
+        assert!(spec.validate().is_err());
+    }
+}

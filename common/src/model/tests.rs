@@ -1,0 +1,260 @@
+//! Model tests: initialisation gains, π_ψ structure, Gaussian log-probabilities against the
+//! closed form, and the f32 inference mirror against the candle model.
+
+use candle_core::{DType, Device, Tensor};
+use candle_nn::VarMap;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rand_distr::StandardNormal;
+
+use super::{ActOut, InferenceNet, OptionPolicy, PolicySpec};
+use crate::env::Space;
+
+fn corridor_spec() -> PolicySpec {
+    PolicySpec::new(4, Space::Discrete(5), Space::Discrete(2))
+}
+
+fn continuous_spec() -> PolicySpec {
+    let bounds = |d: usize| Space::Box { low: vec![-1.0; d], high: vec![1.0; d] };
+    PolicySpec::new(3, bounds(4), bounds(2))
+}
+
+fn param(varmap: &VarMap, name: &str) -> Tensor {
+    varmap.data().lock().unwrap()[name].as_tensor().clone()
+}
+
+/// Adds N(0, scale²) noise to every parameter so tests do not sit at the symmetric init.
+fn perturb(varmap: &VarMap, scale: f64, seed: u64) {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let data = varmap.data().lock().unwrap();
+    let mut names: Vec<&String> = data.keys().collect();
+    names.sort();
+    for name in names {
+        let var = &data[name];
+        let noise: Vec<f64> = (0..var.elem_count()).map(|_| scale * rng.sample::<f64, _>(StandardNormal)).collect();
+        let noise = Tensor::from_vec(noise, var.shape(), &Device::Cpu).unwrap().to_dtype(var.dtype()).unwrap();
+        var.set(&var.as_tensor().add(&noise).unwrap()).unwrap();
+    }
+}
+
+fn random_obs(spec: &PolicySpec, batch: usize, rng: &mut ChaCha8Rng) -> Vec<f32> {
+    match &spec.obs_space {
+        Space::Discrete(k) => (0..batch).map(|_| rng.random_range(0..*k) as f32).collect(),
+        Space::Box { low, .. } => (0..batch * low.len()).map(|_| rng.sample::<f32, _>(StandardNormal)).collect(),
+    }
+}
+
+fn random_actions(spec: &PolicySpec, batch: usize, rng: &mut ChaCha8Rng) -> Vec<f32> {
+    match &spec.action_space {
+        Space::Discrete(k) => (0..batch).map(|_| rng.random_range(0..*k) as f32).collect(),
+        Space::Box { low, .. } => (0..batch * low.len()).map(|_| rng.sample::<f32, _>(StandardNormal)).collect(),
+    }
+}
+
+/// Raw f32 actions as the tensor the candle model expects (u32 indices or (B, dim) f32).
+fn action_tensor(spec: &PolicySpec, actions: &[f32]) -> Tensor {
+    match &spec.action_space {
+        Space::Discrete(_) => Tensor::from_vec(actions.iter().map(|&a| a as u32).collect::<Vec<_>>(), actions.len(), &Device::Cpu).unwrap(),
+        Space::Box { low, .. } => Tensor::from_vec(actions.to_vec(), (actions.len() / low.len(), low.len()), &Device::Cpu).unwrap(),
+    }
+}
+
+fn flat(t: &Tensor) -> Vec<f32> {
+    t.to_dtype(DType::F32).unwrap().flatten_all().unwrap().to_vec1::<f32>().unwrap()
+}
+
+fn assert_close(got: &[f32], want: &[f32], tol: f32, what: &str) {
+    assert_eq!(got.len(), want.len(), "{what}: lengths");
+    for (i, (g, w)) in got.iter().zip(want).enumerate() {
+        assert!((g - w).abs() <= tol * (1.0 + w.abs()), "{what}[{i}]: {g} vs {w}");
+    }
+}
+
+/// `M·Mᵀ` for a row-major matrix.
+fn gram(m: &[Vec<f32>]) -> Vec<Vec<f64>> {
+    m.iter().map(|a| m.iter().map(|b| a.iter().zip(b).map(|(x, y)| f64::from(*x) * f64::from(*y)).sum()).collect()).collect()
+}
+
+fn assert_gram_is(m: &[Vec<f32>], gain: f64, what: &str) {
+    for (i, row) in gram(m).iter().enumerate() {
+        for (j, v) in row.iter().enumerate() {
+            let want = if i == j { gain * gain } else { 0.0 };
+            assert!((v - want).abs() < 1e-5 * (1.0 + gain * gain), "{what} gram[{i},{j}] = {v}, want {want}");
+        }
+    }
+}
+
+fn transpose(m: &[Vec<f32>]) -> Vec<Vec<f32>> {
+    (0..m[0].len()).map(|j| m.iter().map(|r| r[j]).collect()).collect()
+}
+
+#[test]
+fn init_uses_orthogonal_gains_and_zero_biases() {
+    let varmap = VarMap::new();
+    OptionPolicy::new(&corridor_spec(), &varmap, 0).unwrap();
+    // Tall (64 × 5) first trunk layer: orthonormal columns with gain √2.
+    let w0 = param(&varmap, "policy.trunk.0.weight").to_vec2::<f32>().unwrap();
+    assert_gram_is(&transpose(&w0), std::f64::consts::SQRT_2, "policy.trunk.0");
+    let w1 = param(&varmap, "value.trunk.1.weight").to_vec2::<f32>().unwrap();
+    assert_gram_is(&w1, std::f64::consts::SQRT_2, "value.trunk.1");
+    // Wide heads: orthonormal rows with gains 0.01 (action) and 1 (value, transition).
+    assert_gram_is(&param(&varmap, "policy.head.weight").to_vec2::<f32>().unwrap(), 0.01, "policy.head");
+    assert_gram_is(&param(&varmap, "value.head.weight").to_vec2::<f32>().unwrap(), 1.0, "value.head");
+    assert_gram_is(&param(&varmap, "transition.logits.weight").to_vec2::<f32>().unwrap(), 1.0, "transition.logits");
+    let data = varmap.data().lock().unwrap();
+    for (name, var) in data.iter().filter(|(k, _)| k.ends_with(".bias")) {
+        assert!(flat(var.as_tensor()).iter().all(|&b| b == 0.0), "{name} not zero");
+    }
+    assert!(data.contains_key("transition.mixer.1.weight") && data.contains_key("transition.gate.weight"));
+}
+
+#[test]
+fn features_one_hot_discrete_observations() {
+    let varmap = VarMap::new();
+    let model = OptionPolicy::new(&corridor_spec(), &varmap, 0).unwrap();
+    let obs = Tensor::new(&[[3f32], [0.], [4.]], &Device::Cpu).unwrap();
+    let feats = model.features(&obs).unwrap().to_vec2::<f32>().unwrap();
+    assert_eq!(feats, vec![vec![0., 0., 0., 1., 0.], vec![1., 0., 0., 0., 0.], vec![0., 0., 0., 0., 1.]]);
+}
+
+#[test]
+fn psi_rows_sum_to_one_and_closed_gate_is_identity() {
+    for spec in [corridor_spec(), continuous_spec()] {
+        let varmap = VarMap::new();
+        let model = OptionPolicy::new(&spec, &varmap, 1).unwrap();
+        perturb(&varmap, 0.3, 2);
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let batch = 6;
+        let obs = Tensor::from_vec(random_obs(&spec, batch, &mut rng), (batch, spec.raw_obs_dim()), &Device::Cpu).unwrap();
+        let actions = action_tensor(&spec, &random_actions(&spec, batch, &mut rng));
+        let feats = model.features(&obs).unwrap();
+        let psi = model.transition(&feats, &actions).unwrap().to_vec3::<f32>().unwrap();
+        let n = spec.n_options;
+        let mut off_diagonal = 0.0f32;
+        for block in &psi {
+            for (z, row) in block.iter().enumerate() {
+                assert!((row.iter().sum::<f32>() - 1.0).abs() < 1e-5, "row sums to {}", row.iter().sum::<f32>());
+                assert!(row.iter().all(|&p| p > 0.0));
+                off_diagonal += row.iter().enumerate().filter(|(zp, _)| *zp != z).map(|(_, p)| p).sum::<f32>();
+            }
+        }
+        assert!(off_diagonal > 0.1, "an open gate must switch options sometimes");
+        // Close the gate: σ(−40 − 1) ≈ 0 gives π_ψ ≈ I.
+        let gate_bias = varmap.data().lock().unwrap()["transition.gate.bias"].clone();
+        gate_bias.set(&Tensor::new(&[-40f32], &Device::Cpu).unwrap()).unwrap();
+        let gate_w = varmap.data().lock().unwrap()["transition.gate.weight"].clone();
+        gate_w.set(&gate_w.zeros_like().unwrap()).unwrap();
+        let psi = model.transition(&feats, &actions).unwrap().to_vec3::<f32>().unwrap();
+        for block in &psi {
+            for (z, row) in block.iter().enumerate() {
+                for (zp, p) in row.iter().enumerate() {
+                    let want = if z == zp { 1.0 } else { 0.0 };
+                    assert!((p - want).abs() < 1e-6, "psi[{z},{zp}] = {p} with n = {n}");
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn no_transition_model_means_identity() {
+    let mut spec = corridor_spec();
+    spec.with_transition = false;
+    let varmap = VarMap::new();
+    let model = OptionPolicy::new(&spec, &varmap, 0).unwrap();
+    assert!(!varmap.data().lock().unwrap().keys().any(|k| k.starts_with("transition")));
+    let feats = model.features(&Tensor::new(&[[1f32], [2.]], &Device::Cpu).unwrap()).unwrap();
+    let psi = model.transition(&feats, &Tensor::new(&[0u32, 1], &Device::Cpu).unwrap()).unwrap();
+    let eye = Tensor::eye(4, DType::F32, &Device::Cpu).unwrap().to_vec2::<f32>().unwrap();
+    assert_eq!(psi.to_vec3::<f32>().unwrap(), vec![eye.clone(), eye]);
+}
+
+#[test]
+fn gaussian_log_prob_and_entropy_match_closed_form() {
+    let spec = continuous_spec();
+    let varmap = VarMap::new();
+    let model = OptionPolicy::new_with_dtype(&spec, &varmap, 4, DType::F64).unwrap();
+    perturb(&varmap, 0.5, 5);
+    let mut rng = ChaCha8Rng::seed_from_u64(6);
+    let obs = Tensor::from_vec(random_obs(&spec, 3, &mut rng), (3, 4), &Device::Cpu).unwrap();
+    let actions = [0.3f32, -1.2, 0.0, 0.7, 2.0, -0.1];
+    let feats = model.features(&obs).unwrap();
+    let (lp, ent) = model.log_prob_entropy(&feats, &action_tensor(&spec, &actions)).unwrap();
+    let means = model.action_dist(&feats).unwrap().to_vec3::<f64>().unwrap();
+    let log_std = model.log_std().unwrap().to_vec2::<f64>().unwrap();
+    let (lp, ent) = (lp.to_vec2::<f64>().unwrap(), ent.to_vec2::<f64>().unwrap());
+    for b in 0..3 {
+        for z in 0..3 {
+            let mut want_lp = 0.0;
+            let mut want_ent = 0.0;
+            for d in 0..2 {
+                let sigma = log_std[z][d].exp();
+                let a = f64::from(actions[b * 2 + d]);
+                let dens = (-(a - means[b][z][d]).powi(2) / (2.0 * sigma * sigma)).exp() / (sigma * (2.0 * std::f64::consts::PI).sqrt());
+                want_lp += dens.ln();
+                want_ent += 0.5 * (2.0 * std::f64::consts::PI * std::f64::consts::E * sigma * sigma).ln();
+            }
+            assert!((lp[b][z] - want_lp).abs() < 1e-10, "log_prob[{b},{z}]");
+            assert!((ent[b][z] - want_ent).abs() < 1e-10, "entropy[{b},{z}]");
+        }
+    }
+}
+
+/// Candle forward vs the f32 mirror on random inputs, for a spec.
+fn check_inference_mirror(spec: &PolicySpec, batch: usize) {
+    let varmap = VarMap::new();
+    let model = OptionPolicy::new(spec, &varmap, 8).unwrap();
+    perturb(&varmap, 0.3, 9);
+    let net = InferenceNet::from_varmap(spec, &varmap).unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(10);
+    let mut out = ActOut::default();
+    let mut psi = vec![0.0f32; batch * spec.n_options * spec.n_options];
+    let mut psi_cached = psi.clone();
+    for _round in 0..2 {
+        let obs = random_obs(spec, batch, &mut rng);
+        let actions = random_actions(spec, batch, &mut rng);
+        net.act_step(&obs, &mut out).unwrap();
+        net.transition_step(&obs, &actions, &mut psi).unwrap();
+        net.transition_after_act(&out, &actions, &mut psi_cached).unwrap();
+        let feats = model.features(&Tensor::from_vec(obs.clone(), (batch, spec.raw_obs_dim()), &Device::Cpu).unwrap()).unwrap();
+        assert_eq!(out.batch, batch);
+        assert_close(&out.dist, &flat(&model.action_dist(&feats).unwrap()), 1e-5, "dist");
+        assert_close(&out.values, &flat(&model.values(&feats).unwrap()), 1e-5, "values");
+        let want_psi = flat(&model.transition(&feats, &action_tensor(spec, &actions)).unwrap());
+        assert_close(&psi, &want_psi, 1e-5, "psi");
+        assert_close(&psi_cached, &want_psi, 1e-5, "psi after act");
+        if let Some(log_std) = model.log_std() {
+            assert_close(&out.log_std, &flat(&log_std), 1e-6, "log_std");
+        }
+    }
+}
+
+#[test]
+fn inference_net_matches_candle_discrete() {
+    check_inference_mirror(&corridor_spec(), 7);
+    check_inference_mirror(&corridor_spec(), 1);
+}
+
+#[test]
+fn inference_net_matches_candle_continuous() {
+    check_inference_mirror(&continuous_spec(), 5);
+    let mut deep = continuous_spec();
+    deep.transition_depth = 3;
+    deep.hidden = vec![32, 16, 8];
+    check_inference_mirror(&deep, 2);
+}
+
+#[test]
+fn inference_net_rejects_bad_inputs() {
+    let spec = corridor_spec();
+    let varmap = VarMap::new();
+    OptionPolicy::new(&spec, &varmap, 0).unwrap();
+    let net = InferenceNet::from_varmap(&spec, &varmap).unwrap();
+    let mut psi = vec![0.0; 16];
+    assert!(net.transition_step(&[1.0], &[0.0, 1.0], &mut psi).is_err());
+    assert!(net.transition_step(&[1.0], &[0.0], &mut psi[..3]).is_err());
+    let mut wrong = spec.clone();
+    wrong.hidden = vec![32, 32];
+    assert!(InferenceNet::from_varmap(&wrong, &varmap).is_err());
+    assert!(InferenceNet::from_varmap(&spec, &VarMap::new()).is_err());
+}

@@ -1,0 +1,116 @@
+//! The option transition model (DESIGN §2):
+//! `π_ψ(·|s,a,z) = (1−1e−8)·[(1−g)·I + g·softmax_{z'}(Linear(m))] + 1e−8/n`,
+//! with the switch gate `g = σ(Linear(m → 1) − 1)` and the feature-mixer output
+//! `m = [x, h_L]`, `x = [trunk(s), embed(a)]`, `h_1 = tanh(W_1·x)`, `h_k = tanh(W_k·[x, h_{k−1}])`.
+//!
+//! The identity term makes options sticky at initialisation (the gate starts near σ(−1)).
+//! Parameters: `transition.trunk.*`, `transition.mixer.{k}.*`, `transition.logits.*`,
+//! `transition.gate.*`.
+
+use candle_core::{DType, Module, Tensor, D};
+use candle_nn::{Linear, VarBuilder};
+
+use super::init::{ParamFactory, TRUNK_GAIN, UNIT_GAIN};
+use super::mlp::Mlp;
+use super::spec::{ActionKind, PolicySpec};
+
+/// Offset subtracted from the gate logit so that switching starts unlikely (σ(−1) ≈ 0.27).
+pub const GATE_BIAS: f64 = -1.0;
+/// Weight of the uniform smoothing that keeps every π_ψ entry strictly positive.
+pub const PSI_SMOOTHING: f64 = 1e-8;
+
+/// Sub-prefix of the feature-mixer layers.
+pub const MIXER: &str = "mixer";
+/// Sub-prefix of the `n·n` transition-logit layer.
+pub const LOGITS: &str = "logits";
+/// Sub-prefix of the switch-gate layer.
+pub const GATE: &str = "gate";
+
+/// π_ψ(z' | s, a, z) as a network: its own trunk, the feature mixer and the two heads.
+#[derive(Clone, Debug)]
+pub struct TransitionModel {
+    n: usize,
+    kind: ActionKind,
+    trunk: Mlp,
+    mixer: Vec<Linear>,
+    logits: Linear,
+    gate: Linear,
+}
+
+impl TransitionModel {
+    /// Builds the layers under `vb` (conventionally the `transition` prefix).
+    pub fn new(spec: &PolicySpec, factory: &ParamFactory, vb: &VarBuilder) -> candle_core::Result<Self> {
+        let n = spec.n_options;
+        let trunk = Mlp::new(factory, vb, spec.feature_dim(), &spec.hidden, TRUNK_GAIN)?;
+        let x_dim = spec.trunk_out() + spec.action_embed_dim();
+        let mixer_vb = vb.pp(MIXER);
+        let mut mixer = Vec::with_capacity(spec.transition_depth);
+        for k in 0..spec.transition_depth {
+            let in_dim = if k == 0 { x_dim } else { x_dim + spec.transition_width };
+            mixer.push(factory.linear(&mixer_vb.pp(k), in_dim, spec.transition_width, UNIT_GAIN)?);
+        }
+        let logits = factory.linear(&vb.pp(LOGITS), spec.mixer_out(), n * n, UNIT_GAIN)?;
+        let gate = factory.linear(&vb.pp(GATE), spec.mixer_out(), 1, UNIT_GAIN)?;
+        Ok(Self { n, kind: spec.action_kind(), trunk, mixer, logits, gate })
+    }
+
+    /// π_ψ(z' | s, a, z) for features (B × feature_dim) and actions → (B, n, n), rows over z'.
+    pub fn forward(&self, feats: &Tensor, actions: &Tensor) -> candle_core::Result<Tensor> {
+        let batch = feats.dim(0)?;
+        let n = self.n;
+        let trunk_out = self.trunk.forward(feats)?;
+        let a_embed = embed_actions(self.kind, actions, feats.dtype())?;
+        let x = Tensor::cat(&[&trunk_out, &a_embed], 1)?;
+        let mut h = self.mixer[0].forward(&x)?.tanh()?;
+        for layer in &self.mixer[1..] {
+            h = layer.forward(&Tensor::cat(&[&x, &h], 1)?)?.tanh()?;
+        }
+        let m = Tensor::cat(&[&x, &h], 1)?;
+        let switch = candle_nn::ops::softmax(&self.logits.forward(&m)?.reshape((batch, n, n))?, D::Minus1)?;
+        let gate = candle_nn::ops::sigmoid(&self.gate.forward(&m)?.affine(1.0, GATE_BIAS)?)?.reshape((batch, 1, 1))?;
+        let stay = gate.affine(-1.0, 1.0)?;
+        let eye = Tensor::eye(n, feats.dtype(), feats.device())?.unsqueeze(0)?;
+        let psi = eye.broadcast_mul(&stay)?.add(&switch.broadcast_mul(&gate)?)?;
+        psi.affine(1.0 - PSI_SMOOTHING, PSI_SMOOTHING / n as f64)
+    }
+
+    /// The trunk, for the inference mirror.
+    pub fn trunk(&self) -> &Mlp {
+        &self.trunk
+    }
+}
+
+/// Discrete action indices (B, u32) from a (B) or (B, 1) tensor of any dtype.
+pub fn discrete_indices(actions: &Tensor) -> candle_core::Result<Tensor> {
+    let idx = match actions.rank() {
+        1 => actions.clone(),
+        2 if actions.dim(1)? == 1 => actions.squeeze(1)?,
+        _ => candle_core::bail!("discrete actions must have shape (B) or (B, 1), got {:?}", actions.shape()),
+    };
+    idx.to_dtype(DType::U32)
+}
+
+/// One-hot rows (B, k) in `dtype` for u32 indices (B); out-of-range indices give a zero row.
+pub fn one_hot(idx: &Tensor, k: usize, dtype: DType) -> candle_core::Result<Tensor> {
+    let classes = Tensor::arange(0u32, k as u32, idx.device())?.unsqueeze(0)?;
+    idx.unsqueeze(1)?.broadcast_eq(&classes)?.to_dtype(dtype)
+}
+
+/// The transition model's action embedding: one-hot for discrete actions, the raw vector
+/// (B, dim) for continuous ones.
+pub fn embed_actions(kind: ActionKind, actions: &Tensor, dtype: DType) -> candle_core::Result<Tensor> {
+    match kind {
+        ActionKind::Discrete(k) => one_hot(&discrete_indices(actions)?, k, dtype),
+        ActionKind::Continuous(dim) => continuous_actions(actions, dim, dtype),
+    }
+}
+
+/// Continuous actions as (B, dim) in `dtype`; a (B) tensor is accepted when dim = 1.
+pub fn continuous_actions(actions: &Tensor, dim: usize, dtype: DType) -> candle_core::Result<Tensor> {
+    let a = match (actions.rank(), dim) {
+        (1, 1) => actions.unsqueeze(1)?,
+        (2, _) if actions.dim(1)? == dim => actions.clone(),
+        _ => candle_core::bail!("continuous actions must have shape (B, {dim}), got {:?}", actions.shape()),
+    };
+    a.to_dtype(dtype)
+}

@@ -1,0 +1,16 @@
+//! Optimisation: Adam `θ ← θ − lr·m̂/(√v̂ + ε)` with a checkpointable state, global
+//! gradient-norm clipping, and rl-zoo style hyperparameter schedules.
+//!
+//! # Layout
+//! - [`adam`]: [`Adam`], [`AdamConfig`], [`AdamState`], [`sorted_vars`].
+//! - [`clip`]: [`clip_grad_norm`].
+//! - [`schedule`]: [`Schedule`] (`"3e-4"`, `"lin_3e-4"`), [`ScheduleError`].
+pub mod adam;
+pub mod clip;
+pub mod error;
+pub mod schedule;
+
+pub use adam::{sorted_vars, Adam, AdamConfig, AdamState};
+pub use clip::clip_grad_norm;
+pub use error::OptimError;
+pub use schedule::{Schedule, ScheduleError};
