@@ -1,1 +1,48 @@
+//! Helpers for the black-box tests: find the release binaries, run them in scratch run dirs.
+//!
+//! The binaries are built by `make test` (`cargo build --release --bins`) before the suite runs;
+//! `SOAP_BIN_DIR` points elsewhere when they live in another target dir.
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
 
+/// The workspace root (this crate lives in `tests/`).
+pub fn workspace_root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).parent().expect("tests/ has a parent").to_path_buf()
+}
+
+/// Path of a workspace binary, failing the test with a hint when it has not been built.
+pub fn bin(name: &str) -> PathBuf {
+    let dir = std::env::var_os("SOAP_BIN_DIR")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| workspace_root().join("target").join("release"));
+    let path = dir.join(name);
+    assert!(
+        path.exists(),
+        "{} not found: build it first with `cargo build --release --bins` (make test does)",
+        path.display()
+    );
+    path
+}
+
+/// A fresh, empty directory under the system temp dir, unique per test and process.
+pub fn scratch_dir(tag: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("soap-tests-{}-{tag}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).expect("create scratch dir");
+    dir
+}
+
+/// Runs `learner` with `args`, single-threaded as in production.
+pub fn learner(args: &[&str]) -> Output {
+    Command::new(bin("learner"))
+        .args(args)
+        .env("RAYON_NUM_THREADS", "1")
+        .output()
+        .expect("spawn learner")
+}
+
+/// Reads and parses `dir/summary.json`.
+pub fn summary(dir: &Path) -> serde_json::Value {
+    let text = std::fs::read_to_string(dir.join("summary.json")).expect("summary.json written");
+    serde_json::from_str(&text).expect("summary.json is JSON")
+}

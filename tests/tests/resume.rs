@@ -1,0 +1,52 @@
+//! `--resume` continues bit-for-bit: stopping at half the budget and resuming gives the same
+//! parameters, optimiser state and progress rows as one uninterrupted run.
+use soap_tests::{learner, scratch_dir};
+use std::path::Path;
+
+fn train(dir: &Path, extra: &[&str]) {
+    let mut args = vec!["--run-dir", dir.to_str().unwrap(), "--quiet"];
+    args.extend_from_slice(extra);
+    let out = learner(&args);
+    assert!(out.status.success(), "learner {args:?}: {}", String::from_utf8_lossy(&out.stderr));
+}
+
+/// progress.csv without the wall-clock `sps` column (column 6), which legitimately differs.
+fn progress_without_sps(dir: &Path) -> Vec<String> {
+    std::fs::read_to_string(dir.join("progress.csv"))
+        .unwrap()
+        .lines()
+        .map(|l| l.split(',').enumerate().filter(|(i, _)| *i != 5).map(|(_, c)| c).collect::<Vec<_>>().join(","))
+        .collect()
+}
+
+fn resume_is_bit_exact(env: &str, algo: &str, total: &str, half: &str) {
+    let base = ["--env", env, "--algo", algo, "--seed", "5", "--total-steps", total];
+    let straight = scratch_dir(&format!("straight-{env}-{algo}"));
+    train(&straight, &base);
+
+    let split = scratch_dir(&format!("split-{env}-{algo}"));
+    let mut first = base.to_vec();
+    first.extend_from_slice(&["--stop-at", half]);
+    train(&split, &first);
+    let s = soap_tests::summary(&split);
+    assert!(s["env_steps"].as_u64().unwrap() < total.parse::<u64>().unwrap(), "stopped early");
+    train(&split, &["--resume", split.to_str().unwrap()]);
+
+    for file in ["model.safetensors", "optimizer.safetensors"] {
+        let a = std::fs::read(straight.join("checkpoint").join(file)).unwrap();
+        let b = std::fs::read(split.join("checkpoint").join(file)).unwrap();
+        assert!(a == b, "{file} differs between the straight and the resumed run");
+    }
+    assert_eq!(progress_without_sps(&straight), progress_without_sps(&split));
+}
+
+#[test]
+fn resume_continues_bit_for_bit_soap_corridor() {
+    resume_is_bit_exact("corridor-l3", "soap", "2048", "1024");
+}
+
+#[test]
+fn resume_continues_bit_for_bit_ppo_cartpole() {
+    // CartPole has linear lr/clip schedules, 8 envs and truncation: all must survive a resume.
+    resume_is_bit_exact("CartPole-v1", "ppo", "4096", "2048");
+}
