@@ -8,7 +8,7 @@ include $(ROOT)/mk/gym.mk
 
 RUN_DIR ?= runs/make-run
 
-.PHONY: all setup tools build run test bench clean
+.PHONY: all setup tools build run test bench clean figures
 
 all: build
 
@@ -40,3 +40,17 @@ bench:
 clean:
 	$(CARGO) clean
 	rm -rf .build runs
+
+## figures: the issue's learning figures (corridor L=3/10/20 × 5 seeds for SOAP and PPOEM at the
+## paper budgets, PPO on corridor-l20 and CartPole, SOAP on CartPole); one summary line per run.
+FIG_DIR ?= runs/figures
+SEEDS ?= 1 2 3 4 5
+figures: build
+	@mkdir -p $(FIG_DIR)
+	@for algo in soap ppoem; do for L in 3 10 20; do for s in $(SEEDS); do \
+	  $(ROOT)/target/release/learner --env corridor-l$$L --algo $$algo --seed $$s --quiet \
+	    --run-dir $(FIG_DIR)/corridor-l$$L-$$algo-s$$s; done; done; done
+	@for s in $(SEEDS); do $(ROOT)/target/release/learner --env corridor-l20 --algo ppo --seed $$s --quiet \
+	    --run-dir $(FIG_DIR)/corridor-l20-ppo-s$$s; done
+	@for algo in ppo soap; do $(ROOT)/target/release/learner --env CartPole-v1 --algo $$algo --seed 1 --quiet \
+	    --run-dir $(FIG_DIR)/CartPole-v1-$$algo-s1; done

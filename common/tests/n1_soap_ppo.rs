@@ -96,7 +96,7 @@ fn check(action_space: Space, seed: u64) {
     compare_outputs(&soap_loss(&soap_model, &mb, &coefs).unwrap(), &ppo_loss(&ppo_model, &mb, &coefs).unwrap());
 
     // One Adam step of each net on its own loss moves both to the same perturbed policy.
-    let config = AdamConfig { lr: 0.03, ..AdamConfig::default() };
+    let config = AdamConfig { lr: 0.01, ..AdamConfig::default() };
     let mut soap_opt = Adam::new(&soap_vars, config).unwrap();
     let mut ppo_opt = Adam::new(&ppo_vars, config).unwrap();
     soap_opt.step(&soap_loss(&soap_model, &mb, &coefs).unwrap().loss.backward().unwrap()).unwrap();
@@ -116,6 +116,7 @@ fn check(action_space: Space, seed: u64) {
     assert!(ppo_out.clipfrac > 0.0 && ppo_out.clipfrac < 1.0, "clipping must be active on some samples, clipfrac {}", ppo_out.clipfrac);
     assert!(ppo_out.approx_kl > 1e-5, "the policy must have moved");
     compare_outputs(&soap_out, &ppo_out);
+    eprintln!("seed {seed}: clipfrac {}, approx_kl {:.3e}", ppo_out.clipfrac, ppo_out.approx_kl);
 
     let soap_grads = soap_out.loss.backward().unwrap();
     let ppo_grads = ppo_out.loss.backward().unwrap();
@@ -128,7 +129,7 @@ fn check(action_space: Space, seed: u64) {
             let scale = ppo_grad.iter().fold(0.0f32, |m, g| m.max(g.abs()));
             assert!(scale > 0.0, "{name} has a zero gradient: the comparison would be vacuous");
             for (i, (s, p)) in soap_grad.iter().zip(&ppo_grad).enumerate() {
-                assert!((s - p).abs() <= 1e-5 * (1.0 + scale), "grad {name}[{i}]: SOAP {s} vs PPO {p}");
+                assert!((s - p).abs() <= 1e-5 * scale.max(1e-3), "grad {name}[{i}]: SOAP {s} vs PPO {p}");
             }
         } else {
             let max = soap_grad.map_or(0.0, |g| g.iter().fold(0.0f32, |m, x| m.max(x.abs())));
