@@ -31,7 +31,14 @@ fn minibatch(model: &OptionPolicy, rng: &mut ChaCha8Rng) -> Minibatch {
     let n = N_OPTIONS;
     let obs: Vec<f32> = (0..BATCH).map(|_| rng.random_range(0..5) as f32).collect();
     let obs = Tensor::from_vec(obs, (BATCH, 1), &dev).unwrap();
-    let actions = Tensor::from_vec((0..BATCH).map(|_| rng.random_range(0..2u32)).collect::<Vec<_>>(), BATCH, &dev).unwrap();
+    let actions = Tensor::from_vec(
+        (0..BATCH)
+            .map(|_| rng.random_range(0..2u32))
+            .collect::<Vec<_>>(),
+        BATCH,
+        &dev,
+    )
+    .unwrap();
     let feats = model.features(&obs).unwrap();
     let (p_old, log_pi_old, _) = model.joint(&feats, &actions).unwrap();
     let psi_old = model.transition(&feats, &actions).unwrap().detach();
@@ -41,8 +48,19 @@ fn minibatch(model: &OptionPolicy, rng: &mut ChaCha8Rng) -> Minibatch {
         row.iter_mut().for_each(|z| *z /= sum);
     }
     let zeta = Tensor::from_vec(zeta, (BATCH, n), &dev).unwrap();
-    let alpha = p_old.detach().sum(2).unwrap().mul(&zeta).unwrap().sum(1).unwrap();
-    let noise = |rng: &mut ChaCha8Rng| (0..BATCH * n).map(|_| rng.random::<f32>() * 2.0 - 1.0).collect::<Vec<_>>();
+    let alpha = p_old
+        .detach()
+        .sum(2)
+        .unwrap()
+        .mul(&zeta)
+        .unwrap()
+        .sum(1)
+        .unwrap();
+    let noise = |rng: &mut ChaCha8Rng| {
+        (0..BATCH * n)
+            .map(|_| rng.random::<f32>() * 2.0 - 1.0)
+            .collect::<Vec<_>>()
+    };
     Minibatch {
         obs,
         actions,
@@ -75,6 +93,21 @@ fn bench_update(c: &mut Criterion) {
             black_box(norm)
         })
     });
+    // Breakdown of the update: loss forward only, and forward + backward.
+    group.bench_function("corridor_n4_batch64_forward", |b| {
+        b.iter(|| black_box(soap_loss(&model, &mb, &coefs).unwrap().loss))
+    });
+    group.bench_function("corridor_n4_batch64_forward_backward", |b| {
+        b.iter(|| {
+            black_box(
+                soap_loss(&model, &mb, &coefs)
+                    .unwrap()
+                    .loss
+                    .backward()
+                    .unwrap(),
+            )
+        })
+    });
     group.finish();
     assert_eq!(model.dtype(), DType::F32);
 }
@@ -93,7 +126,8 @@ fn bench_act(c: &mut Criterion) {
         b.iter(|| {
             obs = (obs + 1.0) % 5.0;
             net.act_step(black_box(&[obs]), &mut out).unwrap();
-            net.transition_after_act(&out, black_box(&[1.0]), &mut psi).unwrap();
+            net.transition_after_act(&out, black_box(&[1.0]), &mut psi)
+                .unwrap();
             black_box(psi[0])
         })
     });
@@ -101,7 +135,8 @@ fn bench_act(c: &mut Criterion) {
         b.iter(|| {
             obs = (obs + 1.0) % 5.0;
             net.act_step(black_box(&[obs]), &mut out).unwrap();
-            net.transition_step(black_box(&[obs]), black_box(&[1.0]), &mut psi).unwrap();
+            net.transition_step(black_box(&[obs]), black_box(&[1.0]), &mut psi)
+                .unwrap();
             black_box(psi[0])
         })
     });

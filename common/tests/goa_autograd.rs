@@ -24,7 +24,9 @@ fn v1(t: &Tensor) -> Vec<f64> {
 }
 
 fn randn(rng: &mut ChaCha8Rng, len: usize, scale: f64) -> Vec<f64> {
-    (0..len).map(|_| scale * rng.sample::<f64, _>(StandardNormal)).collect()
+    (0..len)
+        .map(|_| scale * rng.sample::<f64, _>(StandardNormal))
+        .collect()
 }
 
 /// Moves every parameter away from the near-symmetric initialisation so options differ.
@@ -34,7 +36,8 @@ fn perturb(varmap: &VarMap, rng: &mut ChaCha8Rng) {
     names.sort();
     for name in names {
         let var = &data[name];
-        let noise = Tensor::from_vec(randn(rng, var.elem_count(), 0.4), var.dims(), &Device::Cpu).unwrap();
+        let noise =
+            Tensor::from_vec(randn(rng, var.elem_count(), 0.4), var.dims(), &Device::Cpu).unwrap();
         var.set(&var.as_tensor().add(&noise).unwrap()).unwrap();
     }
 }
@@ -49,22 +52,37 @@ struct Trajectory {
 
 fn trajectory(spec: &PolicySpec, t_len: usize, rng: &mut ChaCha8Rng) -> Trajectory {
     let obs = match &spec.obs_space {
-        Space::Discrete(k) => (0..t_len).map(|_| rng.random_range(0..*k) as f32).collect::<Vec<_>>(),
-        Space::Box { low, .. } => (0..t_len * low.len()).map(|_| rng.sample::<f32, _>(StandardNormal)).collect(),
+        Space::Discrete(k) => (0..t_len)
+            .map(|_| rng.random_range(0..*k) as f32)
+            .collect::<Vec<_>>(),
+        Space::Box { low, .. } => (0..t_len * low.len())
+            .map(|_| rng.sample::<f32, _>(StandardNormal))
+            .collect(),
     };
     let obs = Tensor::from_vec(obs, (t_len, spec.raw_obs_dim()), &Device::Cpu).unwrap();
     let actions = match &spec.action_space {
-        Space::Discrete(k) => {
-            Tensor::from_vec((0..t_len).map(|_| rng.random_range(0..*k as u32)).collect::<Vec<_>>(), t_len, &Device::Cpu).unwrap()
-        }
-        Space::Box { low, .. } => {
-            Tensor::from_vec(randn(rng, t_len * low.len(), 0.7), (t_len, low.len()), &Device::Cpu).unwrap()
-        }
+        Space::Discrete(k) => Tensor::from_vec(
+            (0..t_len)
+                .map(|_| rng.random_range(0..*k as u32))
+                .collect::<Vec<_>>(),
+            t_len,
+            &Device::Cpu,
+        )
+        .unwrap(),
+        Space::Box { low, .. } => Tensor::from_vec(
+            randn(rng, t_len * low.len(), 0.7),
+            (t_len, low.len()),
+            &Device::Cpu,
+        )
+        .unwrap(),
     };
     let mut done: Vec<bool> = (0..t_len).map(|_| rng.random_bool(0.15)).collect();
     done[rng.random_range(2..t_len - 2)] = true;
     Trajectory { obs, actions, done }
 }
+
+/// Per-parameter gradients, flattened, in sorted-name order.
+type Grads = Vec<Vec<f64>>;
 
 /// ∇S by autograd through the ζ recursion; also returns the ζ (T×n) and α (T) values, and
 /// the gradient of the same surrogate with ζ frozen (no temporal propagation).
@@ -73,7 +91,7 @@ fn autograd_through_zeta(
     varmap: &VarMap,
     traj: &Trajectory,
     adv: &[f64],
-) -> (Vec<Vec<f64>>, Vec<Vec<f64>>, Vec<f64>, Vec<f64>) {
+) -> (Grads, Grads, Vec<f64>, Vec<f64>) {
     let n = model.spec().n_options;
     let feats = model.features(&traj.obs).unwrap();
     let (p, _, _) = model.joint(&feats, &traj.actions).unwrap();
@@ -90,17 +108,28 @@ fn autograd_through_zeta(
         let c_t = (0..n).map(|z| adv[t * n + z] * zeta_values[z]).sum::<f64>() / alpha_value;
         surrogate = surrogate.add(&alpha_t.affine(c_t, 0.0).unwrap()).unwrap();
         // Same surrogate with ζ_t a constant: only the immediate term of the gradient.
-        let frozen_alpha = zeta.detach().matmul(&p.get(t).unwrap()).unwrap().sum_all().unwrap();
+        let frozen_alpha = zeta
+            .detach()
+            .matmul(&p.get(t).unwrap())
+            .unwrap()
+            .sum_all()
+            .unwrap();
         frozen = frozen.add(&frozen_alpha.affine(c_t, 0.0).unwrap()).unwrap();
         zetas.extend(zeta_values);
         alphas.push(alpha_value);
-        zeta = if done { uniform.clone() } else { joint_t.broadcast_div(&alpha_t).unwrap() };
+        zeta = if done {
+            uniform.clone()
+        } else {
+            joint_t.broadcast_div(&alpha_t).unwrap()
+        };
     }
     let grads = surrogate.backward().unwrap();
     let frozen_grads = frozen.backward().unwrap();
     let (mut g, mut g_frozen) = (Vec::new(), Vec::new());
     for var in sorted(varmap) {
-        g.push(v1(grads.get(var.as_tensor()).expect("every parameter of p_Θ gets a gradient")));
+        g.push(v1(grads
+            .get(var.as_tensor())
+            .expect("every parameter of p_Θ gets a gradient")));
         g_frozen.push(v1(frozen_grads.get(var.as_tensor()).unwrap()));
     }
     (g, g_frozen, zetas, alphas)
@@ -114,9 +143,13 @@ fn sorted(varmap: &VarMap) -> Vec<soap_common::candle_core::Var> {
 }
 
 /// Largest |a − b| over all parameters, relative to the largest |a|.
-fn rel_diff(a: &[Vec<f64>], b: &[Vec<f64>]) -> f64 {
+fn rel_diff(a: &Grads, b: &Grads) -> f64 {
     let scale = a.iter().flatten().fold(0.0f64, |m, x| m.max(x.abs()));
-    let diff = a.iter().flatten().zip(b.iter().flatten()).fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
+    let diff = a
+        .iter()
+        .flatten()
+        .zip(b.iter().flatten())
+        .fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
     diff / scale.max(1e-300)
 }
 
@@ -129,7 +162,8 @@ fn check(spec: &PolicySpec, t_len: usize, seed: u64) {
     let traj = trajectory(spec, t_len, &mut rng);
     let adv = randn(&mut rng, t_len * n, 1.0);
 
-    let (grad_autograd, grad_frozen, zeta, alpha) = autograd_through_zeta(&model, &varmap, &traj, &adv);
+    let (grad_autograd, grad_frozen, zeta, alpha) =
+        autograd_through_zeta(&model, &varmap, &traj, &adv);
 
     // The model's π and ψ as the recorded behaviour quantities of the stream.
     let feats = model.features(&traj.obs).unwrap();
@@ -138,10 +172,27 @@ fn check(spec: &PolicySpec, t_len: usize, seed: u64) {
     let psi = v1(&model.transition(&feats, &traj.actions).unwrap());
 
     // Independent check of the candle recursion against option_math's causal forward.
-    let (mut zeta_ref, mut alpha_ref, mut after) = (vec![0.0; t_len * n], vec![0.0; t_len], vec![0.0; n]);
-    zeta_forward(n, &vec![1.0 / n as f64; n], &log_pi, &psi, &traj.done, &mut zeta_ref, &mut alpha_ref, &mut after);
-    for (a, b) in zeta.iter().chain(&alpha).zip(zeta_ref.iter().chain(&alpha_ref)) {
-        assert!((a - b).abs() < 1e-12 * (1.0 + b.abs()), "ζ/α recursion: {a} vs {b}");
+    let (mut zeta_ref, mut alpha_ref, mut after) =
+        (vec![0.0; t_len * n], vec![0.0; t_len], vec![0.0; n]);
+    zeta_forward(
+        n,
+        &vec![1.0 / n as f64; n],
+        &log_pi,
+        &psi,
+        &traj.done,
+        &mut zeta_ref,
+        &mut alpha_ref,
+        &mut after,
+    );
+    for (a, b) in zeta
+        .iter()
+        .chain(&alpha)
+        .zip(zeta_ref.iter().chain(&alpha_ref))
+    {
+        assert!(
+            (a - b).abs() < 1e-12 * (1.0 + b.abs()),
+            "ζ/α recursion: {a} vs {b}"
+        );
     }
 
     let zeros = vec![0.0; t_len * n];
@@ -167,10 +218,16 @@ fn check(spec: &PolicySpec, t_len: usize, seed: u64) {
         .collect();
     let w = Tensor::from_vec(w, (t_len, n, n), &Device::Cpu).unwrap();
     let grads = p.mul(&w).unwrap().sum_all().unwrap().backward().unwrap();
-    let grad_goa: Vec<Vec<f64>> = sorted(&varmap).iter().map(|v| v1(grads.get(v.as_tensor()).unwrap())).collect();
+    let grad_goa: Grads = sorted(&varmap)
+        .iter()
+        .map(|v| v1(grads.get(v.as_tensor()).unwrap()))
+        .collect();
 
     let err = rel_diff(&grad_autograd, &grad_goa);
-    assert!(err < 1e-9, "n={n} T={t_len} seed={seed}: GOA gradient differs from autograd by {err:e} (relative)");
+    assert!(
+        err < 1e-9,
+        "n={n} T={t_len} seed={seed}: GOA gradient differs from autograd by {err:e} (relative)"
+    );
     // The test must be able to fail: dropping the temporal propagation changes the gradient.
     let frozen_err = rel_diff(&grad_autograd, &grad_frozen);
     eprintln!("n={n} T={t_len} seed={seed}: GOA vs autograd {err:.2e}, frozen-ζ vs autograd {frozen_err:.2e}");
@@ -179,12 +236,18 @@ fn check(spec: &PolicySpec, t_len: usize, seed: u64) {
 
 #[test]
 fn goa_matches_autograd() {
-    let box_space = |d: usize| Space::Box { low: vec![-1.0; d], high: vec![1.0; d] };
+    let box_space = |d: usize| Space::Box {
+        low: vec![-1.0; d],
+        high: vec![1.0; d],
+    };
     let mut cases = Vec::new();
     for (n, seed) in [(2usize, 1u64), (4, 2), (2, 3), (4, 4)] {
         cases.push((PolicySpec::new(n, box_space(3), Space::Discrete(3)), seed));
     }
-    cases.push((PolicySpec::new(4, Space::Discrete(5), Space::Discrete(2)), 5));
+    cases.push((
+        PolicySpec::new(4, Space::Discrete(5), Space::Discrete(2)),
+        5,
+    ));
     cases.push((PolicySpec::new(2, box_space(3), box_space(2)), 6));
     cases.push((PolicySpec::new(4, box_space(2), box_space(1)), 7));
     for (spec, seed) in cases {

@@ -21,21 +21,42 @@ use rand_distr::StandardNormal;
 const B: usize = 64;
 
 fn v1(t: &Tensor) -> Vec<f32> {
-    t.to_dtype(DType::F32).unwrap().flatten_all().unwrap().to_vec1::<f32>().unwrap()
+    t.to_dtype(DType::F32)
+        .unwrap()
+        .flatten_all()
+        .unwrap()
+        .to_vec1::<f32>()
+        .unwrap()
 }
 
 fn randn(rng: &mut ChaCha8Rng, len: usize, scale: f32) -> Vec<f32> {
-    (0..len).map(|_| scale * rng.sample::<f32, _>(StandardNormal)).collect()
+    (0..len)
+        .map(|_| scale * rng.sample::<f32, _>(StandardNormal))
+        .collect()
 }
 
 /// A batch collected by `behaviour` (the one-option SOAP net at its initial parameters).
 fn batch(behaviour: &OptionPolicy, rng: &mut ChaCha8Rng) -> Minibatch {
     let spec = behaviour.spec();
     let dev = Device::Cpu;
-    let obs = Tensor::from_vec(randn(rng, B * spec.raw_obs_dim(), 1.0), (B, spec.raw_obs_dim()), &dev).unwrap();
+    let obs = Tensor::from_vec(
+        randn(rng, B * spec.raw_obs_dim(), 1.0),
+        (B, spec.raw_obs_dim()),
+        &dev,
+    )
+    .unwrap();
     let actions = match &spec.action_space {
-        Space::Discrete(k) => Tensor::from_vec((0..B).map(|_| rng.random_range(0..*k as u32)).collect::<Vec<_>>(), B, &dev).unwrap(),
-        Space::Box { low, .. } => Tensor::from_vec(randn(rng, B * low.len(), 1.0), (B, low.len()), &dev).unwrap(),
+        Space::Discrete(k) => Tensor::from_vec(
+            (0..B)
+                .map(|_| rng.random_range(0..*k as u32))
+                .collect::<Vec<_>>(),
+            B,
+            &dev,
+        )
+        .unwrap(),
+        Space::Box { low, .. } => {
+            Tensor::from_vec(randn(rng, B * low.len(), 1.0), (B, low.len()), &dev).unwrap()
+        }
     };
     let feats = behaviour.features(&obs).unwrap();
     let (p_old, log_pi_old, _) = behaviour.joint(&feats, &actions).unwrap();
@@ -59,11 +80,19 @@ fn batch(behaviour: &OptionPolicy, rng: &mut ChaCha8Rng) -> Minibatch {
 }
 
 fn close(a: f32, b: f32, tol: f32, what: &str) {
-    assert!((a - b).abs() <= tol * (1.0 + a.abs().max(b.abs())), "{what}: SOAP {a} vs PPO {b}");
+    assert!(
+        (a - b).abs() <= tol * (1.0 + a.abs().max(b.abs())),
+        "{what}: SOAP {a} vs PPO {b}"
+    );
 }
 
 fn compare_outputs(soap: &LossOutput, ppo: &LossOutput) {
-    close(soap.loss.to_scalar::<f32>().unwrap(), ppo.loss.to_scalar::<f32>().unwrap(), 1e-5, "loss");
+    close(
+        soap.loss.to_scalar::<f32>().unwrap(),
+        ppo.loss.to_scalar::<f32>().unwrap(),
+        1e-5,
+        "loss",
+    );
     close(soap.policy_loss, ppo.policy_loss, 1e-5, "policy_loss");
     close(soap.value_loss, ppo.value_loss, 1e-5, "value_loss");
     close(soap.entropy, ppo.entropy, 1e-5, "entropy");
@@ -72,9 +101,15 @@ fn compare_outputs(soap: &LossOutput, ppo: &LossOutput) {
 }
 
 fn check(action_space: Space, seed: u64) {
-    let obs_space = Space::Box { low: vec![-1.0; 4], high: vec![1.0; 4] };
+    let obs_space = Space::Box {
+        low: vec![-1.0; 4],
+        high: vec![1.0; 4],
+    };
     let soap_spec = PolicySpec::new(1, obs_space.clone(), action_space.clone());
-    let ppo_spec = PolicySpec { with_transition: false, ..soap_spec.clone() };
+    let ppo_spec = PolicySpec {
+        with_transition: false,
+        ..soap_spec.clone()
+    };
     let (soap_vars, ppo_vars) = (VarMap::new(), VarMap::new());
     let soap_model = OptionPolicy::new(&soap_spec, &soap_vars, seed).unwrap();
     let ppo_model = OptionPolicy::new(&ppo_spec, &ppo_vars, seed).unwrap();
@@ -83,29 +118,67 @@ fn check(action_space: Space, seed: u64) {
     let ppo_named = sorted_vars(&ppo_vars).unwrap();
     let shared: Vec<&String> = ppo_named.iter().map(|(k, _)| k).collect();
     for (name, var) in &ppo_named {
-        let other = &soap_named.iter().find(|(k, _)| k == name).expect("shared parameter").1;
-        assert_eq!(v1(var.as_tensor()), v1(other.as_tensor()), "{name} differs at init");
+        let other = &soap_named
+            .iter()
+            .find(|(k, _)| k == name)
+            .expect("shared parameter")
+            .1;
+        assert_eq!(
+            v1(var.as_tensor()),
+            v1(other.as_tensor()),
+            "{name} differs at init"
+        );
     }
     assert!(soap_named.iter().any(|(k, _)| k.starts_with("transition.")));
 
     let mut rng = ChaCha8Rng::seed_from_u64(seed + 100);
     let mb = batch(&soap_model, &mut rng);
-    let coefs = LossCoefs { clip_coef: 0.2, ent_coef: 0.01, vf_coef: 0.5, norm_adv: true };
+    let coefs = LossCoefs {
+        clip_coef: 0.2,
+        ent_coef: 0.01,
+        vf_coef: 0.5,
+        norm_adv: true,
+    };
 
     // Before any update the ratios are 1: the two losses must already agree.
-    compare_outputs(&soap_loss(&soap_model, &mb, &coefs).unwrap(), &ppo_loss(&ppo_model, &mb, &coefs).unwrap());
+    compare_outputs(
+        &soap_loss(&soap_model, &mb, &coefs).unwrap(),
+        &ppo_loss(&ppo_model, &mb, &coefs).unwrap(),
+    );
 
     // One Adam step of each net on its own loss moves both to the same perturbed policy.
-    let config = AdamConfig { lr: 0.01, ..AdamConfig::default() };
+    let config = AdamConfig {
+        lr: 0.01,
+        ..AdamConfig::default()
+    };
     let mut soap_opt = Adam::new(&soap_vars, config).unwrap();
     let mut ppo_opt = Adam::new(&ppo_vars, config).unwrap();
-    soap_opt.step(&soap_loss(&soap_model, &mb, &coefs).unwrap().loss.backward().unwrap()).unwrap();
-    ppo_opt.step(&ppo_loss(&ppo_model, &mb, &coefs).unwrap().loss.backward().unwrap()).unwrap();
+    soap_opt
+        .step(
+            &soap_loss(&soap_model, &mb, &coefs)
+                .unwrap()
+                .loss
+                .backward()
+                .unwrap(),
+        )
+        .unwrap();
+    ppo_opt
+        .step(
+            &ppo_loss(&ppo_model, &mb, &coefs)
+                .unwrap()
+                .loss
+                .backward()
+                .unwrap(),
+        )
+        .unwrap();
     for (name, var) in &ppo_named {
         let soap_var = &soap_named.iter().find(|(k, _)| k == name).unwrap().1;
         let (a, b) = (v1(soap_var.as_tensor()), v1(var.as_tensor()));
         for (x, y) in a.iter().zip(&b) {
-            assert!((x - y).abs() < 1e-4, "{name} after one step: SOAP {x} vs PPO {y}");
+            assert!(
+                (x - y).abs() < 1e-4,
+                "{name} after one step: SOAP {x} vs PPO {y}"
+            );
         }
         // Continue from exactly the same point.
         soap_var.set(var.as_tensor()).unwrap();
@@ -113,10 +186,17 @@ fn check(action_space: Space, seed: u64) {
 
     let soap_out = soap_loss(&soap_model, &mb, &coefs).unwrap();
     let ppo_out = ppo_loss(&ppo_model, &mb, &coefs).unwrap();
-    assert!(ppo_out.clipfrac > 0.0 && ppo_out.clipfrac < 1.0, "clipping must be active on some samples, clipfrac {}", ppo_out.clipfrac);
+    assert!(
+        ppo_out.clipfrac > 0.0 && ppo_out.clipfrac < 1.0,
+        "clipping must be active on some samples, clipfrac {}",
+        ppo_out.clipfrac
+    );
     assert!(ppo_out.approx_kl > 1e-5, "the policy must have moved");
     compare_outputs(&soap_out, &ppo_out);
-    eprintln!("seed {seed}: clipfrac {}, approx_kl {:.3e}", ppo_out.clipfrac, ppo_out.approx_kl);
+    eprintln!(
+        "seed {seed}: clipfrac {}, approx_kl {:.3e}",
+        ppo_out.clipfrac, ppo_out.approx_kl
+    );
 
     let soap_grads = soap_out.loss.backward().unwrap();
     let ppo_grads = ppo_out.loss.backward().unwrap();
@@ -127,9 +207,15 @@ fn check(action_space: Space, seed: u64) {
             let ppo_grad = v1(ppo_grads.get(ppo_var.as_tensor()).expect("PPO gradient"));
             let soap_grad = soap_grad.unwrap_or_else(|| panic!("no SOAP gradient for {name}"));
             let scale = ppo_grad.iter().fold(0.0f32, |m, g| m.max(g.abs()));
-            assert!(scale > 0.0, "{name} has a zero gradient: the comparison would be vacuous");
+            assert!(
+                scale > 0.0,
+                "{name} has a zero gradient: the comparison would be vacuous"
+            );
             for (i, (s, p)) in soap_grad.iter().zip(&ppo_grad).enumerate() {
-                assert!((s - p).abs() <= 1e-5 * scale.max(1e-3), "grad {name}[{i}]: SOAP {s} vs PPO {p}");
+                assert!(
+                    (s - p).abs() <= 1e-5 * scale.max(1e-3),
+                    "grad {name}[{i}]: SOAP {s} vs PPO {p}"
+                );
             }
         } else {
             let max = soap_grad.map_or(0.0, |g| g.iter().fold(0.0f32, |m, x| m.max(x.abs())));
@@ -142,5 +228,11 @@ fn check(action_space: Space, seed: u64) {
 fn n1_soap_equals_ppo() {
     check(Space::Discrete(3), 1);
     check(Space::Discrete(5), 2);
-    check(Space::Box { low: vec![-1.0; 2], high: vec![1.0; 2] }, 3);
+    check(
+        Space::Box {
+            low: vec![-1.0; 2],
+            high: vec![1.0; 2],
+        },
+        3,
+    );
 }

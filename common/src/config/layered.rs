@@ -197,7 +197,7 @@ mod tests {
             .build()
             .unwrap();
         assert_eq!((c.ppo.n_steps, c.ppo.n_epochs, c.seed), (32, 2, 7));
-        assert_eq!(c.ppo.learning_rate.to_string(), "lin_1e-3");
+        assert_eq!(c.ppo.learning_rate, crate::optim::Schedule::Linear(1e-3));
         let yaml = dir.join("c.yaml");
         std::fs::write(&yaml, "algo: ppo\nppo:\n  n_steps: 16\n").unwrap();
         let c = layers().file(&yaml).unwrap().build().unwrap();

@@ -4,9 +4,9 @@
 //! # Layout
 //! - [`batch`]: [`Minibatch`], [`LossCoefs`], [`LossOutput`], [`LossError`].
 //! - [`normalize`]: [`normalize_adv`], SB3 advantage normalisation.
-//! - [`soap`]: [`soap_loss`].
-//! - [`ppoem`]: [`ppoem_loss`].
-//! - [`ppo`]: [`ppo_loss`].
+//! - [`soap`]: the SOAP loss, [`soap_loss`].
+//! - [`ppoem`]: the PPOEM loss, [`ppoem_loss`].
+//! - [`ppo`]: the PPO loss, [`ppo_loss`].
 pub mod batch;
 pub mod normalize;
 pub mod ppo;

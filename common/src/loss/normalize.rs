@@ -32,7 +32,12 @@ mod tests {
     fn matches_hand_computed_values() {
         // [1, 2, 3, 4]: mean 2.5, unbiased std √(5/3) = 1.2909944487358056.
         let x = Tensor::new(&[[1f32, 2.], [3., 4.]], &Device::Cpu).unwrap();
-        let got = normalize_adv(&x).unwrap().flatten_all().unwrap().to_vec1::<f32>().unwrap();
+        let got = normalize_adv(&x)
+            .unwrap()
+            .flatten_all()
+            .unwrap()
+            .to_vec1::<f32>()
+            .unwrap();
         let s = 1.290_994_448_735_805_6 + 1e-8;
         let want = [-1.5 / s, -0.5 / s, 0.5 / s, 1.5 / s];
         for (g, w) in got.iter().zip(want) {
@@ -43,8 +48,14 @@ mod tests {
     #[test]
     fn single_entry_and_constant_inputs_stay_finite() {
         let one = Tensor::new(&[3.5f32], &Device::Cpu).unwrap();
-        assert_eq!(normalize_adv(&one).unwrap().to_vec1::<f32>().unwrap(), vec![3.5]);
+        assert_eq!(
+            normalize_adv(&one).unwrap().to_vec1::<f32>().unwrap(),
+            vec![3.5]
+        );
         let flat = Tensor::new(&[2f32, 2., 2.], &Device::Cpu).unwrap();
-        assert_eq!(normalize_adv(&flat).unwrap().to_vec1::<f32>().unwrap(), vec![0.0, 0.0, 0.0]);
+        assert_eq!(
+            normalize_adv(&flat).unwrap().to_vec1::<f32>().unwrap(),
+            vec![0.0, 0.0, 0.0]
+        );
     }
 }

@@ -6,13 +6,19 @@
 //! (normalised over all (sample, z, z') entries when `norm_adv`); each option transition gets
 //! its own PPO ratio.
 
-use super::batch::{batch_len, field, ratio_stats, scalar, LossCoefs, LossError, LossOutput, Minibatch};
+use super::batch::{
+    batch_len, field, ratio_stats, scalar, LossCoefs, LossError, LossOutput, Minibatch,
+};
 use super::normalize::normalize_adv;
 use super::soap::mixture_ratio;
 use crate::model::OptionPolicy;
 
 /// PPOEM's posterior-weighted clipped surrogate, value loss and entropy bonus on one minibatch.
-pub fn ppoem_loss(model: &OptionPolicy, mb: &Minibatch, c: &LossCoefs) -> Result<LossOutput, LossError> {
+pub fn ppoem_loss(
+    model: &OptionPolicy,
+    mb: &Minibatch,
+    c: &LossCoefs,
+) -> Result<LossOutput, LossError> {
     let n = model.spec().n_options;
     let b = batch_len(mb)?;
     let dt = model.dtype();
@@ -22,7 +28,12 @@ pub fn ppoem_loss(model: &OptionPolicy, mb: &Minibatch, c: &LossCoefs) -> Result
     let psi_old = field(&mb.psi_old, "psi_old", &[b, n, n], dt)?;
     let returns = field(&mb.returns, "returns", &[b, n], dt)?;
     let q = field(&mb.adv, "adv (PPOEM Q)", &[b, n, n], dt)?;
-    let joint_post = field(mb.joint.as_ref().ok_or(LossError::MissingJoint)?, "joint (PPOEM J)", &[b, n, n], dt)?;
+    let joint_post = field(
+        mb.joint.as_ref().ok_or(LossError::MissingJoint)?,
+        "joint (PPOEM J)",
+        &[b, n, n],
+        dt,
+    )?;
 
     let feats = model.features(&mb.obs)?;
     let (p_new, _log_pi, entropy) = model.joint(&feats, &mb.actions)?;
@@ -37,7 +48,12 @@ pub fn ppoem_loss(model: &OptionPolicy, mb: &Minibatch, c: &LossCoefs) -> Result
 
     let values = model.values(&feats)?;
     let option_weight = joint_post.sum(2)?;
-    let value_loss = returns.sub(&values)?.sqr()?.mul(&option_weight)?.sum(1)?.mean_all()?;
+    let value_loss = returns
+        .sub(&values)?
+        .sqr()?
+        .mul(&option_weight)?
+        .sum(1)?
+        .mean_all()?;
     let entropy_mean = entropy.mean_all()?;
     let loss = policy_loss
         .add(&value_loss.affine(c.vf_coef, 0.0)?)?

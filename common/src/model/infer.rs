@@ -3,85 +3,21 @@
 //!
 //! Batch-1..8 candle calls cost 5–80 µs each; an actor stepping 100k+ env steps/s cannot
 //! afford them. Weights are copied out of a [`VarMap`] (or a name → tensor map decoded from
-//! safetensors) by checkpoint key; scratch buffers are reused, so after warm-up a step
-//! allocates nothing. Weights are stored transposed (`in × out`) so each layer is a sequence
-//! of contiguous axpys that vectorise, and zero inputs (one-hot features) are skipped.
+//! safetensors) by checkpoint key into the layers of [`super::dense`]; scratch buffers are
+//! reused, so after warm-up a step allocates nothing.
 
 use std::collections::HashMap;
 use std::sync::Mutex;
 
-use candle_core::{DType, Tensor};
+use candle_core::Tensor;
 use candle_nn::VarMap;
 
-use super::mlp::trunk_param_names;
+use super::activation::tanh_f32;
+use super::dense::{read, Dense, Trunk};
 use super::option_policy::{HEAD, LOG_STD, POLICY, TRANSITION, VALUE};
 use super::spec::{ActionKind, ModelError, PolicySpec};
 use super::transition::{GATE, GATE_BIAS, LOGITS, MIXER, PSI_SMOOTHING};
 use crate::env::Space;
-
-/// One linear layer `y = W·x + b` with `W` stored transposed.
-#[derive(Clone, Debug)]
-struct Dense {
-    out_dim: usize,
-    /// `in_dim × out_dim`, row `i` is column `i` of W.
-    wt: Vec<f32>,
-    bias: Vec<f32>,
-}
-
-impl Dense {
-    fn load(get: &dyn Fn(&str) -> Option<Tensor>, prefix: &str, in_dim: usize, out_dim: usize) -> Result<Self, ModelError> {
-        let w = read(get, &format!("{prefix}.weight"), &[out_dim, in_dim])?;
-        let bias = read(get, &format!("{prefix}.bias"), &[out_dim])?;
-        let mut wt = vec![0.0; in_dim * out_dim];
-        for o in 0..out_dim {
-            for i in 0..in_dim {
-                wt[i * out_dim + o] = w[o * in_dim + i];
-            }
-        }
-        Ok(Self { out_dim, wt, bias })
-    }
-
-    /// `y = W·x + b`; `y.len() == out_dim`, `x.len() == in_dim`.
-    fn forward(&self, x: &[f32], y: &mut [f32]) {
-        y.copy_from_slice(&self.bias);
-        for (xi, row) in x.iter().zip(self.wt.chunks_exact(self.out_dim)) {
-            if *xi != 0.0 {
-                y.iter_mut().zip(row).for_each(|(yo, w)| *yo += xi * w);
-            }
-        }
-    }
-}
-
-/// A tanh trunk; forward ping-pongs between two scratch buffers.
-#[derive(Clone, Debug)]
-struct Trunk {
-    layers: Vec<Dense>,
-}
-
-impl Trunk {
-    fn load(get: &dyn Fn(&str) -> Option<Tensor>, prefix: &str, in_dim: usize, hidden: &[usize]) -> Result<Self, ModelError> {
-        let mut layers = Vec::with_capacity(hidden.len());
-        let mut width = in_dim;
-        for ((w_name, _), &out) in trunk_param_names(prefix, hidden.len()).iter().zip(hidden) {
-            let layer_prefix = w_name.trim_end_matches(".weight");
-            layers.push(Dense::load(get, layer_prefix, width, out)?);
-            width = out;
-        }
-        Ok(Self { layers })
-    }
-
-    /// Writes tanh(…tanh(W_0·x)…) into `out` (length = last width), using `tmp` as scratch.
-    fn forward(&self, x: &[f32], tmp: &mut Vec<f32>, out: &mut Vec<f32>) {
-        for (k, layer) in self.layers.iter().enumerate() {
-            out.resize(layer.out_dim, 0.0);
-            layer.forward(if k == 0 { x } else { tmp.as_slice() }, out);
-            out.iter_mut().for_each(|v| *v = v.tanh());
-            // This layer's output becomes the next layer's input.
-            std::mem::swap(tmp, out);
-        }
-        std::mem::swap(tmp, out);
-    }
-}
 
 /// The transition model's layers after its trunk.
 #[derive(Clone, Debug)]
@@ -151,22 +87,36 @@ impl Clone for InferenceNet {
 impl InferenceNet {
     /// Copies the weights named by `spec` out of `varmap` (any float dtype, cast to f32).
     pub fn from_varmap(spec: &PolicySpec, varmap: &VarMap) -> Result<Self, ModelError> {
-        let data = varmap.data().lock().map_err(|_| ModelError::InvalidSpec("VarMap mutex poisoned".into()))?;
+        let data = varmap
+            .data()
+            .lock()
+            .map_err(|_| ModelError::InvalidSpec("VarMap mutex poisoned".into()))?;
         Self::from_fn(spec, &|name| data.get(name).map(|v| v.as_tensor().clone()))
     }
 
     /// Copies the weights out of a name → tensor map (e.g. `candle_core::safetensors::load_buffer`).
-    pub fn from_tensors(spec: &PolicySpec, tensors: &HashMap<String, Tensor>) -> Result<Self, ModelError> {
+    pub fn from_tensors(
+        spec: &PolicySpec,
+        tensors: &HashMap<String, Tensor>,
+    ) -> Result<Self, ModelError> {
         Self::from_fn(spec, &|name| tensors.get(name).cloned())
     }
 
-    fn from_fn(spec: &PolicySpec, get: &dyn Fn(&str) -> Option<Tensor>) -> Result<Self, ModelError> {
+    fn from_fn(
+        spec: &PolicySpec,
+        get: &dyn Fn(&str) -> Option<Tensor>,
+    ) -> Result<Self, ModelError> {
         spec.validate()?;
         let n = spec.n_options;
         let feat = spec.feature_dim();
         let hid = spec.trunk_out();
         let policy = Trunk::load(get, POLICY, feat, &spec.hidden)?;
-        let action_head = Dense::load(get, &format!("{POLICY}.{HEAD}"), hid, n * spec.action_params())?;
+        let action_head = Dense::load(
+            get,
+            &format!("{POLICY}.{HEAD}"),
+            hid,
+            n * spec.action_params(),
+        )?;
         let log_std = match spec.action_kind() {
             ActionKind::Discrete(_) => Vec::new(),
             ActionKind::Continuous(dim) => read(get, LOG_STD, &[n, dim])?,
@@ -185,7 +135,12 @@ impl InferenceNet {
             Some(TransitionHead {
                 trunk: Trunk::load(get, TRANSITION, feat, &spec.hidden)?,
                 mixer,
-                logits: Dense::load(get, &format!("{TRANSITION}.{LOGITS}"), spec.mixer_out(), n * n)?,
+                logits: Dense::load(
+                    get,
+                    &format!("{TRANSITION}.{LOGITS}"),
+                    spec.mixer_out(),
+                    n * n,
+                )?,
                 gate: Dense::load(get, &format!("{TRANSITION}.{GATE}"), spec.mixer_out(), 1)?,
             })
         } else {
@@ -219,7 +174,14 @@ impl InferenceNet {
         out.dist.resize(batch * n * per, 0.0);
         out.values.resize(batch * n, 0.0);
         out.log_std.clone_from(&self.log_std);
-        out.transition_trunk.resize(if self.transition.is_some() { batch * hid } else { 0 }, 0.0);
+        out.transition_trunk.resize(
+            if self.transition.is_some() {
+                batch * hid
+            } else {
+                0
+            },
+            0.0,
+        );
         let mut guard = self.scratch.lock().unwrap_or_else(|p| p.into_inner());
         let s = &mut *guard;
         for b in 0..batch {
@@ -231,7 +193,8 @@ impl InferenceNet {
                 dist.chunks_exact_mut(per).for_each(log_softmax_in_place);
             }
             self.value.forward(&s.feat, &mut s.tmp, &mut s.hidden);
-            self.value_head.forward(&s.hidden, &mut out.values[b * n..(b + 1) * n]);
+            self.value_head
+                .forward(&s.hidden, &mut out.values[b * n..(b + 1) * n]);
             if let Some(tr) = &self.transition {
                 tr.trunk.forward(&s.feat, &mut s.tmp, &mut s.hidden);
                 out.transition_trunk[b * hid..(b + 1) * hid].copy_from_slice(&s.hidden);
@@ -242,7 +205,12 @@ impl InferenceNet {
 
     /// π_ψ(z' | s, a, z) (B × n × n) for raw observations (B × raw_obs) and raw actions
     /// (B × raw_action, a discrete action as its index); the identity without a transition model.
-    pub fn transition_step(&self, obs: &[f32], actions: &[f32], out: &mut [f32]) -> Result<(), ModelError> {
+    pub fn transition_step(
+        &self,
+        obs: &[f32],
+        actions: &[f32],
+        out: &mut [f32],
+    ) -> Result<(), ModelError> {
         let raw = self.spec.raw_obs_dim();
         let batch = samples(obs.len(), raw, "observations")?;
         self.check_transition_io(batch, actions, out)?;
@@ -252,12 +220,21 @@ impl InferenceNet {
         };
         let mut guard = self.scratch.lock().unwrap_or_else(|p| p.into_inner());
         let s = &mut *guard;
-        let (ra, nn) = (self.spec.raw_action_dim(), self.spec.n_options * self.spec.n_options);
+        let (ra, nn) = (
+            self.spec.raw_action_dim(),
+            self.spec.n_options * self.spec.n_options,
+        );
         let mut trunk_out = std::mem::take(&mut s.hidden);
         for b in 0..batch {
             self.features(&obs[b * raw..(b + 1) * raw], &mut s.feat);
             tr.trunk.forward(&s.feat, &mut s.tmp, &mut trunk_out);
-            self.transition_head(tr, &trunk_out, &actions[b * ra..(b + 1) * ra], s, &mut out[b * nn..(b + 1) * nn]);
+            self.transition_head(
+                tr,
+                &trunk_out,
+                &actions[b * ra..(b + 1) * ra],
+                s,
+                &mut out[b * nn..(b + 1) * nn],
+            );
         }
         s.hidden = trunk_out;
         Ok(())
@@ -265,7 +242,12 @@ impl InferenceNet {
 
     /// As [`InferenceNet::transition_step`] for the observations of the last `act_step` call,
     /// reusing its transition-trunk output (the actor's usual order: act, then update ζ).
-    pub fn transition_after_act(&self, act: &ActOut, actions: &[f32], out: &mut [f32]) -> Result<(), ModelError> {
+    pub fn transition_after_act(
+        &self,
+        act: &ActOut,
+        actions: &[f32],
+        out: &mut [f32],
+    ) -> Result<(), ModelError> {
         let batch = act.batch;
         self.check_transition_io(batch, actions, out)?;
         let Some(tr) = &self.transition else {
@@ -274,28 +256,57 @@ impl InferenceNet {
         };
         let hid = self.spec.trunk_out();
         let mut guard = self.scratch.lock().unwrap_or_else(|p| p.into_inner());
-        let (ra, nn) = (self.spec.raw_action_dim(), self.spec.n_options * self.spec.n_options);
+        let (ra, nn) = (
+            self.spec.raw_action_dim(),
+            self.spec.n_options * self.spec.n_options,
+        );
         for b in 0..batch {
             let trunk_out = &act.transition_trunk[b * hid..(b + 1) * hid];
-            self.transition_head(tr, trunk_out, &actions[b * ra..(b + 1) * ra], &mut guard, &mut out[b * nn..(b + 1) * nn]);
+            self.transition_head(
+                tr,
+                trunk_out,
+                &actions[b * ra..(b + 1) * ra],
+                &mut guard,
+                &mut out[b * nn..(b + 1) * nn],
+            );
         }
         Ok(())
     }
 
-    fn check_transition_io(&self, batch: usize, actions: &[f32], out: &[f32]) -> Result<(), ModelError> {
+    fn check_transition_io(
+        &self,
+        batch: usize,
+        actions: &[f32],
+        out: &[f32],
+    ) -> Result<(), ModelError> {
         let ra = self.spec.raw_action_dim();
         let nn = self.spec.n_options * self.spec.n_options;
         if actions.len() != batch * ra {
-            return Err(ModelError::InputLen { what: "actions (one per observation)", got: actions.len(), per_sample: ra });
+            return Err(ModelError::InputLen {
+                what: "actions (one per observation)",
+                got: actions.len(),
+                per_sample: ra,
+            });
         }
         if out.len() != batch * nn {
-            return Err(ModelError::InputLen { what: "transition output (one n×n block per observation)", got: out.len(), per_sample: nn });
+            return Err(ModelError::InputLen {
+                what: "transition output (one n×n block per observation)",
+                got: out.len(),
+                per_sample: nn,
+            });
         }
         Ok(())
     }
 
     /// One sample's π_ψ from its transition-trunk output and raw action.
-    fn transition_head(&self, tr: &TransitionHead, trunk_out: &[f32], action: &[f32], s: &mut Scratch, out: &mut [f32]) {
+    fn transition_head(
+        &self,
+        tr: &TransitionHead,
+        trunk_out: &[f32],
+        action: &[f32],
+        s: &mut Scratch,
+        out: &mut [f32],
+    ) {
         let n = self.spec.n_options;
         s.x.clear();
         s.x.extend_from_slice(trunk_out);
@@ -318,7 +329,7 @@ impl InferenceNet {
             }
             s.h.resize(layer.out_dim, 0.0);
             layer.forward(&s.xh, &mut s.h);
-            s.h.iter_mut().for_each(|v| *v = v.tanh());
+            s.h.iter_mut().for_each(|v| *v = tanh_f32(*v));
         }
         s.xh.clear();
         s.xh.extend_from_slice(&s.x);
@@ -328,8 +339,15 @@ impl InferenceNet {
         s.gate.resize(1, 0.0);
         tr.gate.forward(&s.xh, &mut s.gate);
         let gate = 1.0 / (1.0 + (-(s.gate[0] + GATE_BIAS as f32)).exp());
-        let (keep, floor) = ((1.0 - PSI_SMOOTHING) as f32, (PSI_SMOOTHING / n as f64) as f32);
-        for (z, (row, logit_row)) in out.chunks_exact_mut(n).zip(s.logits.chunks_exact(n)).enumerate() {
+        let (keep, floor) = (
+            (1.0 - PSI_SMOOTHING) as f32,
+            (PSI_SMOOTHING / n as f64) as f32,
+        );
+        for (z, (row, logit_row)) in out
+            .chunks_exact_mut(n)
+            .zip(s.logits.chunks_exact(n))
+            .enumerate()
+        {
             let max = logit_row.iter().copied().fold(f32::NEG_INFINITY, f32::max);
             let sum: f32 = logit_row.iter().map(|l| (l - max).exp()).sum();
             for (zp, (p, l)) in row.iter_mut().zip(logit_row).enumerate() {
@@ -360,8 +378,12 @@ impl InferenceNet {
 
 /// Number of samples in a flat buffer of `len` values, `per` per sample.
 fn samples(len: usize, per: usize, what: &'static str) -> Result<usize, ModelError> {
-    if per == 0 || len % per != 0 {
-        return Err(ModelError::InputLen { what, got: len, per_sample: per });
+    if len.checked_rem(per) != Some(0) {
+        return Err(ModelError::InputLen {
+            what,
+            got: len,
+            per_sample: per,
+        });
     }
     Ok(len / per)
 }
@@ -373,19 +395,9 @@ fn identity(n: usize, out: &mut [f32]) {
         *v = if z == zp { 1.0 } else { 0.0 };
     }
 }
-
 /// `x ← x − logsumexp(x)`.
 fn log_softmax_in_place(x: &mut [f32]) {
     let max = x.iter().copied().fold(f32::NEG_INFINITY, f32::max);
     let lse = max + x.iter().map(|v| (v - max).exp()).sum::<f32>().ln();
     x.iter_mut().for_each(|v| *v -= lse);
-}
-
-/// A named tensor as f32, checked against the shape the spec implies.
-fn read(get: &dyn Fn(&str) -> Option<Tensor>, name: &str, shape: &[usize]) -> Result<Vec<f32>, ModelError> {
-    let t = get(name).ok_or_else(|| ModelError::MissingParam(name.to_string()))?;
-    if t.dims() != shape {
-        return Err(ModelError::ParamShape { name: name.to_string(), expected: shape.to_vec(), got: t.dims().to_vec() });
-    }
-    Ok(t.to_dtype(DType::F32)?.flatten_all()?.to_vec1::<f32>()?)
 }

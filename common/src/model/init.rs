@@ -45,7 +45,11 @@ pub fn orthogonal(rows: usize, cols: usize, gain: f64, rng: &mut ChaCha8Rng) -> 
     }
     // Work on the tall orientation: `tall_rows ≥ tall_cols`, columns to orthonormalise.
     let transpose = rows < cols;
-    let (tall_rows, tall_cols) = if transpose { (cols, rows) } else { (rows, cols) };
+    let (tall_rows, tall_cols) = if transpose {
+        (cols, rows)
+    } else {
+        (rows, cols)
+    };
     // Column-major storage of the tall matrix: column j is q[j*tall_rows..(j+1)*tall_rows].
     let mut q = vec![0.0f64; tall_rows * tall_cols];
     for j in 0..tall_cols {
@@ -104,7 +108,12 @@ pub struct ParamFactory {
 impl ParamFactory {
     /// A factory writing into `varmap`; parameters are drawn from per-name streams of `seed`.
     pub fn new(varmap: &VarMap, seed: u64, dtype: DType, device: &Device) -> Self {
-        Self { varmap: varmap.clone(), seed, dtype, device: device.clone() }
+        Self {
+            varmap: varmap.clone(),
+            seed,
+            dtype,
+            device: device.clone(),
+        }
     }
 
     /// The builder rooted at this factory's map, for naming layers with `pp(..)` prefixes.
@@ -113,9 +122,16 @@ impl ParamFactory {
     }
 
     /// Sets parameter `name` under `vb`'s prefix to `values` (row-major, `shape`) and returns it.
-    pub fn set(&self, vb: &VarBuilder, name: &str, shape: &[usize], values: Vec<f64>) -> candle_core::Result<Tensor> {
+    pub fn set(
+        &self,
+        vb: &VarBuilder,
+        name: &str,
+        shape: &[usize],
+        values: Vec<f64>,
+    ) -> candle_core::Result<Tensor> {
         let full = full_name(vb, name);
-        let value = Tensor::from_vec(values, Shape::from(shape.to_vec()), &self.device)?.to_dtype(self.dtype)?;
+        let value = Tensor::from_vec(values, Shape::from(shape.to_vec()), &self.device)?
+            .to_dtype(self.dtype)?;
         {
             let mut data = self
                 .varmap
@@ -135,9 +151,20 @@ impl ParamFactory {
 
     /// A linear layer `in_dim → out_dim` with an orthogonal weight of `gain` and a zero bias,
     /// named `{prefix}.weight` / `{prefix}.bias`.
-    pub fn linear(&self, vb: &VarBuilder, in_dim: usize, out_dim: usize, gain: f64) -> candle_core::Result<Linear> {
+    pub fn linear(
+        &self,
+        vb: &VarBuilder,
+        in_dim: usize,
+        out_dim: usize,
+        gain: f64,
+    ) -> candle_core::Result<Linear> {
         let mut rng = param_rng(self.seed, &full_name(vb, "weight"));
-        let weight = self.set(vb, "weight", &[out_dim, in_dim], orthogonal(out_dim, in_dim, gain, &mut rng))?;
+        let weight = self.set(
+            vb,
+            "weight",
+            &[out_dim, in_dim],
+            orthogonal(out_dim, in_dim, gain, &mut rng),
+        )?;
         let bias = self.set(vb, "bias", &[out_dim], vec![0.0; out_dim])?;
         Ok(Linear::new(weight, Some(bias)))
     }
@@ -183,7 +210,10 @@ mod tests {
             for j in 0..size {
                 let want = if i == j { gain * gain } else { 0.0 };
                 let got = g[i * size + j];
-                assert!((got - want).abs() < 1e-10, "gram[{i},{j}] = {got}, want {want}");
+                assert!(
+                    (got - want).abs() < 1e-10,
+                    "gram[{i},{j}] = {got}, want {want}"
+                );
             }
         }
     }
@@ -230,7 +260,10 @@ mod tests {
         let vb = factory.var_builder().pp("value").pp("head");
         let layer = factory.linear(&vb, 6, 3, 1.0)?;
         let names: Vec<String> = varmap.data().lock().unwrap().keys().cloned().collect();
-        assert!(names.contains(&"value.head.weight".to_string()), "{names:?}");
+        assert!(
+            names.contains(&"value.head.weight".to_string()),
+            "{names:?}"
+        );
         assert!(names.contains(&"value.head.bias".to_string()), "{names:?}");
         let bias = layer.bias().expect("bias").to_vec1::<f32>()?;
         assert_eq!(bias, vec![0.0; 3]);

@@ -6,6 +6,7 @@
 use candle_core::{Module, Tensor};
 use candle_nn::{Linear, VarBuilder};
 
+use super::activation::tanh;
 use super::init::ParamFactory;
 
 /// Name of the trunk sub-prefix inside a network's prefix (`policy.trunk.0.weight`, ...).
@@ -47,7 +48,7 @@ impl Module for Mlp {
     fn forward(&self, xs: &Tensor) -> candle_core::Result<Tensor> {
         let mut h = xs.clone();
         for layer in &self.layers {
-            h = layer.forward(&h)?.tanh()?;
+            h = tanh(&layer.forward(&h)?)?;
         }
         Ok(h)
     }
@@ -56,7 +57,12 @@ impl Module for Mlp {
 /// Checkpoint keys of a trunk's layers: `(weight, bias)` names for `k = 0..depth`.
 pub fn trunk_param_names(prefix: &str, depth: usize) -> Vec<(String, String)> {
     (0..depth)
-        .map(|k| (format!("{prefix}.{TRUNK}.{k}.weight"), format!("{prefix}.{TRUNK}.{k}.bias")))
+        .map(|k| {
+            (
+                format!("{prefix}.{TRUNK}.{k}.weight"),
+                format!("{prefix}.{TRUNK}.{k}.bias"),
+            )
+        })
         .collect()
 }
 

@@ -4,10 +4,14 @@
 //! # Layout
 //! - [`spec`]: [`PolicySpec`] (sizes, spaces), [`ActionKind`], [`ModelError`].
 //! - [`init`]: seeded orthogonal initialisation and the named-parameter factory.
+//! - [`activation`]: tanh through one `exp`, shared by the candle model and the mirror.
 //! - [`mlp`]: the tanh trunk.
+//! - [`dense`]: plain-f32 linear layers and trunks of the inference mirror.
 //! - [`transition`]: π_ψ with its feature mixer and switch gate; action embeddings.
 //! - [`option_policy`]: [`OptionPolicy`], the candle model.
 //! - [`infer`]: [`InferenceNet`] / [`ActOut`], the allocation-free f32 forward for actors.
+pub mod activation;
+pub mod dense;
 pub mod infer;
 pub mod init;
 pub mod mlp;

@@ -93,16 +93,26 @@ impl PolicySpec {
             return bad("n_options must be at least 1".into());
         }
         if self.hidden.is_empty() || self.hidden.contains(&0) {
-            return bad(format!("hidden widths must be non-empty and positive, got {:?}", self.hidden));
+            return bad(format!(
+                "hidden widths must be non-empty and positive, got {:?}",
+                self.hidden
+            ));
         }
         if self.with_transition && (self.transition_width == 0 || self.transition_depth == 0) {
             return bad("transition_width and transition_depth must be positive".into());
         }
-        for (what, space) in [("obs_space", &self.obs_space), ("action_space", &self.action_space)] {
+        for (what, space) in [
+            ("obs_space", &self.obs_space),
+            ("action_space", &self.action_space),
+        ] {
             match space {
                 Space::Discrete(0) => return bad(format!("{what} is Discrete(0)")),
                 Space::Box { low, high } if low.is_empty() || low.len() != high.len() => {
-                    return bad(format!("{what} Box has {} low and {} high bounds", low.len(), high.len()))
+                    return bad(format!(
+                        "{what} Box has {} low and {} high bounds",
+                        low.len(),
+                        high.len()
+                    ))
                 }
                 _ => {}
             }
@@ -178,7 +188,10 @@ mod tests {
         spec.hidden = vec![64, 0];
         assert!(spec.validate().is_err());
         spec.hidden = vec![64];
-        spec.action_space = Space::Box { low: vec![0.0], high: vec![] };
+        spec.action_space = Space::Box {
+            low: vec![0.0],
+            high: vec![],
+        };
         assert!(spec.validate().is_err());
         spec.action_space = Space::Discrete(0);
         assert!(spec.validate().is_err());

@@ -15,7 +15,10 @@ fn corridor_spec() -> PolicySpec {
 }
 
 fn continuous_spec() -> PolicySpec {
-    let bounds = |d: usize| Space::Box { low: vec![-1.0; d], high: vec![1.0; d] };
+    let bounds = |d: usize| Space::Box {
+        low: vec![-1.0; d],
+        high: vec![1.0; d],
+    };
     PolicySpec::new(3, bounds(4), bounds(2))
 }
 
@@ -31,8 +34,13 @@ fn perturb(varmap: &VarMap, scale: f64, seed: u64) {
     names.sort();
     for name in names {
         let var = &data[name];
-        let noise: Vec<f64> = (0..var.elem_count()).map(|_| scale * rng.sample::<f64, _>(StandardNormal)).collect();
-        let noise = Tensor::from_vec(noise, var.shape(), &Device::Cpu).unwrap().to_dtype(var.dtype()).unwrap();
+        let noise: Vec<f64> = (0..var.elem_count())
+            .map(|_| scale * rng.sample::<f64, _>(StandardNormal))
+            .collect();
+        let noise = Tensor::from_vec(noise, var.shape(), &Device::Cpu)
+            .unwrap()
+            .to_dtype(var.dtype())
+            .unwrap();
         var.set(&var.as_tensor().add(&noise).unwrap()).unwrap();
     }
 }
@@ -40,52 +48,90 @@ fn perturb(varmap: &VarMap, scale: f64, seed: u64) {
 fn random_obs(spec: &PolicySpec, batch: usize, rng: &mut ChaCha8Rng) -> Vec<f32> {
     match &spec.obs_space {
         Space::Discrete(k) => (0..batch).map(|_| rng.random_range(0..*k) as f32).collect(),
-        Space::Box { low, .. } => (0..batch * low.len()).map(|_| rng.sample::<f32, _>(StandardNormal)).collect(),
+        Space::Box { low, .. } => (0..batch * low.len())
+            .map(|_| rng.sample::<f32, _>(StandardNormal))
+            .collect(),
     }
 }
 
 fn random_actions(spec: &PolicySpec, batch: usize, rng: &mut ChaCha8Rng) -> Vec<f32> {
     match &spec.action_space {
         Space::Discrete(k) => (0..batch).map(|_| rng.random_range(0..*k) as f32).collect(),
-        Space::Box { low, .. } => (0..batch * low.len()).map(|_| rng.sample::<f32, _>(StandardNormal)).collect(),
+        Space::Box { low, .. } => (0..batch * low.len())
+            .map(|_| rng.sample::<f32, _>(StandardNormal))
+            .collect(),
     }
 }
 
 /// Raw f32 actions as the tensor the candle model expects (u32 indices or (B, dim) f32).
 fn action_tensor(spec: &PolicySpec, actions: &[f32]) -> Tensor {
     match &spec.action_space {
-        Space::Discrete(_) => Tensor::from_vec(actions.iter().map(|&a| a as u32).collect::<Vec<_>>(), actions.len(), &Device::Cpu).unwrap(),
-        Space::Box { low, .. } => Tensor::from_vec(actions.to_vec(), (actions.len() / low.len(), low.len()), &Device::Cpu).unwrap(),
+        Space::Discrete(_) => Tensor::from_vec(
+            actions.iter().map(|&a| a as u32).collect::<Vec<_>>(),
+            actions.len(),
+            &Device::Cpu,
+        )
+        .unwrap(),
+        Space::Box { low, .. } => Tensor::from_vec(
+            actions.to_vec(),
+            (actions.len() / low.len(), low.len()),
+            &Device::Cpu,
+        )
+        .unwrap(),
     }
 }
 
 fn flat(t: &Tensor) -> Vec<f32> {
-    t.to_dtype(DType::F32).unwrap().flatten_all().unwrap().to_vec1::<f32>().unwrap()
+    t.to_dtype(DType::F32)
+        .unwrap()
+        .flatten_all()
+        .unwrap()
+        .to_vec1::<f32>()
+        .unwrap()
 }
 
 fn assert_close(got: &[f32], want: &[f32], tol: f32, what: &str) {
     assert_eq!(got.len(), want.len(), "{what}: lengths");
     for (i, (g, w)) in got.iter().zip(want).enumerate() {
-        assert!((g - w).abs() <= tol * (1.0 + w.abs()), "{what}[{i}]: {g} vs {w}");
+        assert!(
+            (g - w).abs() <= tol * (1.0 + w.abs()),
+            "{what}[{i}]: {g} vs {w}"
+        );
     }
 }
 
 /// `M·Mᵀ` for a row-major matrix.
 fn gram(m: &[Vec<f32>]) -> Vec<Vec<f64>> {
-    m.iter().map(|a| m.iter().map(|b| a.iter().zip(b).map(|(x, y)| f64::from(*x) * f64::from(*y)).sum()).collect()).collect()
+    m.iter()
+        .map(|a| {
+            m.iter()
+                .map(|b| {
+                    a.iter()
+                        .zip(b)
+                        .map(|(x, y)| f64::from(*x) * f64::from(*y))
+                        .sum()
+                })
+                .collect()
+        })
+        .collect()
 }
 
 fn assert_gram_is(m: &[Vec<f32>], gain: f64, what: &str) {
     for (i, row) in gram(m).iter().enumerate() {
         for (j, v) in row.iter().enumerate() {
             let want = if i == j { gain * gain } else { 0.0 };
-            assert!((v - want).abs() < 1e-5 * (1.0 + gain * gain), "{what} gram[{i},{j}] = {v}, want {want}");
+            assert!(
+                (v - want).abs() < 1e-5 * (1.0 + gain * gain),
+                "{what} gram[{i},{j}] = {v}, want {want}"
+            );
         }
     }
 }
 
 fn transpose(m: &[Vec<f32>]) -> Vec<Vec<f32>> {
-    (0..m[0].len()).map(|j| m.iter().map(|r| r[j]).collect()).collect()
+    (0..m[0].len())
+        .map(|j| m.iter().map(|r| r[j]).collect())
+        .collect()
 }
 
 #[test]
@@ -93,19 +139,47 @@ fn init_uses_orthogonal_gains_and_zero_biases() {
     let varmap = VarMap::new();
     OptionPolicy::new(&corridor_spec(), &varmap, 0).unwrap();
     // Tall (64 × 5) first trunk layer: orthonormal columns with gain √2.
-    let w0 = param(&varmap, "policy.trunk.0.weight").to_vec2::<f32>().unwrap();
+    let w0 = param(&varmap, "policy.trunk.0.weight")
+        .to_vec2::<f32>()
+        .unwrap();
     assert_gram_is(&transpose(&w0), std::f64::consts::SQRT_2, "policy.trunk.0");
-    let w1 = param(&varmap, "value.trunk.1.weight").to_vec2::<f32>().unwrap();
+    let w1 = param(&varmap, "value.trunk.1.weight")
+        .to_vec2::<f32>()
+        .unwrap();
     assert_gram_is(&w1, std::f64::consts::SQRT_2, "value.trunk.1");
     // Wide heads: orthonormal rows with gains 0.01 (action) and 1 (value, transition).
-    assert_gram_is(&param(&varmap, "policy.head.weight").to_vec2::<f32>().unwrap(), 0.01, "policy.head");
-    assert_gram_is(&param(&varmap, "value.head.weight").to_vec2::<f32>().unwrap(), 1.0, "value.head");
-    assert_gram_is(&param(&varmap, "transition.logits.weight").to_vec2::<f32>().unwrap(), 1.0, "transition.logits");
+    assert_gram_is(
+        &param(&varmap, "policy.head.weight")
+            .to_vec2::<f32>()
+            .unwrap(),
+        0.01,
+        "policy.head",
+    );
+    assert_gram_is(
+        &param(&varmap, "value.head.weight")
+            .to_vec2::<f32>()
+            .unwrap(),
+        1.0,
+        "value.head",
+    );
+    assert_gram_is(
+        &param(&varmap, "transition.logits.weight")
+            .to_vec2::<f32>()
+            .unwrap(),
+        1.0,
+        "transition.logits",
+    );
     let data = varmap.data().lock().unwrap();
     for (name, var) in data.iter().filter(|(k, _)| k.ends_with(".bias")) {
-        assert!(flat(var.as_tensor()).iter().all(|&b| b == 0.0), "{name} not zero");
+        assert!(
+            flat(var.as_tensor()).iter().all(|&b| b == 0.0),
+            "{name} not zero"
+        );
     }
-    assert!(data.contains_key("transition.mixer.1.weight") && data.contains_key("transition.gate.weight"));
+    assert!(
+        data.contains_key("transition.mixer.1.weight")
+            && data.contains_key("transition.gate.weight")
+    );
 }
 
 #[test]
@@ -114,7 +188,14 @@ fn features_one_hot_discrete_observations() {
     let model = OptionPolicy::new(&corridor_spec(), &varmap, 0).unwrap();
     let obs = Tensor::new(&[[3f32], [0.], [4.]], &Device::Cpu).unwrap();
     let feats = model.features(&obs).unwrap().to_vec2::<f32>().unwrap();
-    assert_eq!(feats, vec![vec![0., 0., 0., 1., 0.], vec![1., 0., 0., 0., 0.], vec![0., 0., 0., 0., 1.]]);
+    assert_eq!(
+        feats,
+        vec![
+            vec![0., 0., 0., 1., 0.],
+            vec![1., 0., 0., 0., 0.],
+            vec![0., 0., 0., 0., 1.]
+        ]
+    );
 }
 
 #[test]
@@ -125,26 +206,53 @@ fn psi_rows_sum_to_one_and_closed_gate_is_identity() {
         perturb(&varmap, 0.3, 2);
         let mut rng = ChaCha8Rng::seed_from_u64(3);
         let batch = 6;
-        let obs = Tensor::from_vec(random_obs(&spec, batch, &mut rng), (batch, spec.raw_obs_dim()), &Device::Cpu).unwrap();
+        let obs = Tensor::from_vec(
+            random_obs(&spec, batch, &mut rng),
+            (batch, spec.raw_obs_dim()),
+            &Device::Cpu,
+        )
+        .unwrap();
         let actions = action_tensor(&spec, &random_actions(&spec, batch, &mut rng));
         let feats = model.features(&obs).unwrap();
-        let psi = model.transition(&feats, &actions).unwrap().to_vec3::<f32>().unwrap();
+        let psi = model
+            .transition(&feats, &actions)
+            .unwrap()
+            .to_vec3::<f32>()
+            .unwrap();
         let n = spec.n_options;
         let mut off_diagonal = 0.0f32;
         for block in &psi {
             for (z, row) in block.iter().enumerate() {
-                assert!((row.iter().sum::<f32>() - 1.0).abs() < 1e-5, "row sums to {}", row.iter().sum::<f32>());
+                assert!(
+                    (row.iter().sum::<f32>() - 1.0).abs() < 1e-5,
+                    "row sums to {}",
+                    row.iter().sum::<f32>()
+                );
                 assert!(row.iter().all(|&p| p > 0.0));
-                off_diagonal += row.iter().enumerate().filter(|(zp, _)| *zp != z).map(|(_, p)| p).sum::<f32>();
+                off_diagonal += row
+                    .iter()
+                    .enumerate()
+                    .filter(|(zp, _)| *zp != z)
+                    .map(|(_, p)| p)
+                    .sum::<f32>();
             }
         }
-        assert!(off_diagonal > 0.1, "an open gate must switch options sometimes");
+        assert!(
+            off_diagonal > 0.1,
+            "an open gate must switch options sometimes"
+        );
         // Close the gate: σ(−40 − 1) ≈ 0 gives π_ψ ≈ I.
         let gate_bias = varmap.data().lock().unwrap()["transition.gate.bias"].clone();
-        gate_bias.set(&Tensor::new(&[-40f32], &Device::Cpu).unwrap()).unwrap();
+        gate_bias
+            .set(&Tensor::new(&[-40f32], &Device::Cpu).unwrap())
+            .unwrap();
         let gate_w = varmap.data().lock().unwrap()["transition.gate.weight"].clone();
         gate_w.set(&gate_w.zeros_like().unwrap()).unwrap();
-        let psi = model.transition(&feats, &actions).unwrap().to_vec3::<f32>().unwrap();
+        let psi = model
+            .transition(&feats, &actions)
+            .unwrap()
+            .to_vec3::<f32>()
+            .unwrap();
         for block in &psi {
             for (z, row) in block.iter().enumerate() {
                 for (zp, p) in row.iter().enumerate() {
@@ -162,10 +270,22 @@ fn no_transition_model_means_identity() {
     spec.with_transition = false;
     let varmap = VarMap::new();
     let model = OptionPolicy::new(&spec, &varmap, 0).unwrap();
-    assert!(!varmap.data().lock().unwrap().keys().any(|k| k.starts_with("transition")));
-    let feats = model.features(&Tensor::new(&[[1f32], [2.]], &Device::Cpu).unwrap()).unwrap();
-    let psi = model.transition(&feats, &Tensor::new(&[0u32, 1], &Device::Cpu).unwrap()).unwrap();
-    let eye = Tensor::eye(4, DType::F32, &Device::Cpu).unwrap().to_vec2::<f32>().unwrap();
+    assert!(!varmap
+        .data()
+        .lock()
+        .unwrap()
+        .keys()
+        .any(|k| k.starts_with("transition")));
+    let feats = model
+        .features(&Tensor::new(&[[1f32], [2.]], &Device::Cpu).unwrap())
+        .unwrap();
+    let psi = model
+        .transition(&feats, &Tensor::new(&[0u32, 1], &Device::Cpu).unwrap())
+        .unwrap();
+    let eye = Tensor::eye(4, DType::F32, &Device::Cpu)
+        .unwrap()
+        .to_vec2::<f32>()
+        .unwrap();
     assert_eq!(psi.to_vec3::<f32>().unwrap(), vec![eye.clone(), eye]);
 }
 
@@ -179,7 +299,9 @@ fn gaussian_log_prob_and_entropy_match_closed_form() {
     let obs = Tensor::from_vec(random_obs(&spec, 3, &mut rng), (3, 4), &Device::Cpu).unwrap();
     let actions = [0.3f32, -1.2, 0.0, 0.7, 2.0, -0.1];
     let feats = model.features(&obs).unwrap();
-    let (lp, ent) = model.log_prob_entropy(&feats, &action_tensor(&spec, &actions)).unwrap();
+    let (lp, ent) = model
+        .log_prob_entropy(&feats, &action_tensor(&spec, &actions))
+        .unwrap();
     let means = model.action_dist(&feats).unwrap().to_vec3::<f64>().unwrap();
     let log_std = model.log_std().unwrap().to_vec2::<f64>().unwrap();
     let (lp, ent) = (lp.to_vec2::<f64>().unwrap(), ent.to_vec2::<f64>().unwrap());
@@ -190,9 +312,11 @@ fn gaussian_log_prob_and_entropy_match_closed_form() {
             for d in 0..2 {
                 let sigma = log_std[z][d].exp();
                 let a = f64::from(actions[b * 2 + d]);
-                let dens = (-(a - means[b][z][d]).powi(2) / (2.0 * sigma * sigma)).exp() / (sigma * (2.0 * std::f64::consts::PI).sqrt());
+                let dens = (-(a - means[b][z][d]).powi(2) / (2.0 * sigma * sigma)).exp()
+                    / (sigma * (2.0 * std::f64::consts::PI).sqrt());
                 want_lp += dens.ln();
-                want_ent += 0.5 * (2.0 * std::f64::consts::PI * std::f64::consts::E * sigma * sigma).ln();
+                want_ent +=
+                    0.5 * (2.0 * std::f64::consts::PI * std::f64::consts::E * sigma * sigma).ln();
             }
             assert!((lp[b][z] - want_lp).abs() < 1e-10, "log_prob[{b},{z}]");
             assert!((ent[b][z] - want_ent).abs() < 1e-10, "entropy[{b},{z}]");
@@ -215,12 +339,31 @@ fn check_inference_mirror(spec: &PolicySpec, batch: usize) {
         let actions = random_actions(spec, batch, &mut rng);
         net.act_step(&obs, &mut out).unwrap();
         net.transition_step(&obs, &actions, &mut psi).unwrap();
-        net.transition_after_act(&out, &actions, &mut psi_cached).unwrap();
-        let feats = model.features(&Tensor::from_vec(obs.clone(), (batch, spec.raw_obs_dim()), &Device::Cpu).unwrap()).unwrap();
+        net.transition_after_act(&out, &actions, &mut psi_cached)
+            .unwrap();
+        let feats = model
+            .features(
+                &Tensor::from_vec(obs.clone(), (batch, spec.raw_obs_dim()), &Device::Cpu).unwrap(),
+            )
+            .unwrap();
         assert_eq!(out.batch, batch);
-        assert_close(&out.dist, &flat(&model.action_dist(&feats).unwrap()), 1e-5, "dist");
-        assert_close(&out.values, &flat(&model.values(&feats).unwrap()), 1e-5, "values");
-        let want_psi = flat(&model.transition(&feats, &action_tensor(spec, &actions)).unwrap());
+        assert_close(
+            &out.dist,
+            &flat(&model.action_dist(&feats).unwrap()),
+            1e-5,
+            "dist",
+        );
+        assert_close(
+            &out.values,
+            &flat(&model.values(&feats).unwrap()),
+            1e-5,
+            "values",
+        );
+        let want_psi = flat(
+            &model
+                .transition(&feats, &action_tensor(spec, &actions))
+                .unwrap(),
+        );
         assert_close(&psi, &want_psi, 1e-5, "psi");
         assert_close(&psi_cached, &want_psi, 1e-5, "psi after act");
         if let Some(log_std) = model.log_std() {

@@ -10,6 +10,7 @@
 use candle_core::{DType, Module, Tensor, D};
 use candle_nn::{Linear, VarBuilder};
 
+use super::activation::tanh;
 use super::init::{ParamFactory, TRUNK_GAIN, UNIT_GAIN};
 use super::mlp::Mlp;
 use super::spec::{ActionKind, PolicySpec};
@@ -39,19 +40,39 @@ pub struct TransitionModel {
 
 impl TransitionModel {
     /// Builds the layers under `vb` (conventionally the `transition` prefix).
-    pub fn new(spec: &PolicySpec, factory: &ParamFactory, vb: &VarBuilder) -> candle_core::Result<Self> {
+    pub fn new(
+        spec: &PolicySpec,
+        factory: &ParamFactory,
+        vb: &VarBuilder,
+    ) -> candle_core::Result<Self> {
         let n = spec.n_options;
         let trunk = Mlp::new(factory, vb, spec.feature_dim(), &spec.hidden, TRUNK_GAIN)?;
         let x_dim = spec.trunk_out() + spec.action_embed_dim();
         let mixer_vb = vb.pp(MIXER);
         let mut mixer = Vec::with_capacity(spec.transition_depth);
         for k in 0..spec.transition_depth {
-            let in_dim = if k == 0 { x_dim } else { x_dim + spec.transition_width };
-            mixer.push(factory.linear(&mixer_vb.pp(k), in_dim, spec.transition_width, UNIT_GAIN)?);
+            let in_dim = if k == 0 {
+                x_dim
+            } else {
+                x_dim + spec.transition_width
+            };
+            mixer.push(factory.linear(
+                &mixer_vb.pp(k),
+                in_dim,
+                spec.transition_width,
+                UNIT_GAIN,
+            )?);
         }
         let logits = factory.linear(&vb.pp(LOGITS), spec.mixer_out(), n * n, UNIT_GAIN)?;
         let gate = factory.linear(&vb.pp(GATE), spec.mixer_out(), 1, UNIT_GAIN)?;
-        Ok(Self { n, kind: spec.action_kind(), trunk, mixer, logits, gate })
+        Ok(Self {
+            n,
+            kind: spec.action_kind(),
+            trunk,
+            mixer,
+            logits,
+            gate,
+        })
     }
 
     /// π_ψ(z' | s, a, z) for features (B × feature_dim) and actions → (B, n, n), rows over z'.
@@ -61,16 +82,20 @@ impl TransitionModel {
         let trunk_out = self.trunk.forward(feats)?;
         let a_embed = embed_actions(self.kind, actions, feats.dtype())?;
         let x = Tensor::cat(&[&trunk_out, &a_embed], 1)?;
-        let mut h = self.mixer[0].forward(&x)?.tanh()?;
+        let mut h = tanh(&self.mixer[0].forward(&x)?)?;
         for layer in &self.mixer[1..] {
-            h = layer.forward(&Tensor::cat(&[&x, &h], 1)?)?.tanh()?;
+            h = tanh(&layer.forward(&Tensor::cat(&[&x, &h], 1)?)?)?;
         }
         let m = Tensor::cat(&[&x, &h], 1)?;
-        let switch = candle_nn::ops::softmax(&self.logits.forward(&m)?.reshape((batch, n, n))?, D::Minus1)?;
-        let gate = candle_nn::ops::sigmoid(&self.gate.forward(&m)?.affine(1.0, GATE_BIAS)?)?.reshape((batch, 1, 1))?;
+        let switch =
+            candle_nn::ops::softmax(&self.logits.forward(&m)?.reshape((batch, n, n))?, D::Minus1)?;
+        let gate = candle_nn::ops::sigmoid(&self.gate.forward(&m)?.affine(1.0, GATE_BIAS)?)?
+            .reshape((batch, 1, 1))?;
         let stay = gate.affine(-1.0, 1.0)?;
         let eye = Tensor::eye(n, feats.dtype(), feats.device())?.unsqueeze(0)?;
-        let psi = eye.broadcast_mul(&stay)?.add(&switch.broadcast_mul(&gate)?)?;
+        let psi = eye
+            .broadcast_mul(&stay)?
+            .add(&switch.broadcast_mul(&gate)?)?;
         psi.affine(1.0 - PSI_SMOOTHING, PSI_SMOOTHING / n as f64)
     }
 
@@ -85,7 +110,10 @@ pub fn discrete_indices(actions: &Tensor) -> candle_core::Result<Tensor> {
     let idx = match actions.rank() {
         1 => actions.clone(),
         2 if actions.dim(1)? == 1 => actions.squeeze(1)?,
-        _ => candle_core::bail!("discrete actions must have shape (B) or (B, 1), got {:?}", actions.shape()),
+        _ => candle_core::bail!(
+            "discrete actions must have shape (B) or (B, 1), got {:?}",
+            actions.shape()
+        ),
     };
     idx.to_dtype(DType::U32)
 }
@@ -98,7 +126,11 @@ pub fn one_hot(idx: &Tensor, k: usize, dtype: DType) -> candle_core::Result<Tens
 
 /// The transition model's action embedding: one-hot for discrete actions, the raw vector
 /// (B, dim) for continuous ones.
-pub fn embed_actions(kind: ActionKind, actions: &Tensor, dtype: DType) -> candle_core::Result<Tensor> {
+pub fn embed_actions(
+    kind: ActionKind,
+    actions: &Tensor,
+    dtype: DType,
+) -> candle_core::Result<Tensor> {
     match kind {
         ActionKind::Discrete(k) => one_hot(&discrete_indices(actions)?, k, dtype),
         ActionKind::Continuous(dim) => continuous_actions(actions, dim, dtype),
@@ -106,11 +138,18 @@ pub fn embed_actions(kind: ActionKind, actions: &Tensor, dtype: DType) -> candle
 }
 
 /// Continuous actions as (B, dim) in `dtype`; a (B) tensor is accepted when dim = 1.
-pub fn continuous_actions(actions: &Tensor, dim: usize, dtype: DType) -> candle_core::Result<Tensor> {
+pub fn continuous_actions(
+    actions: &Tensor,
+    dim: usize,
+    dtype: DType,
+) -> candle_core::Result<Tensor> {
     let a = match (actions.rank(), dim) {
         (1, 1) => actions.unsqueeze(1)?,
         (2, _) if actions.dim(1)? == dim => actions.clone(),
-        _ => candle_core::bail!("continuous actions must have shape (B, {dim}), got {:?}", actions.shape()),
+        _ => candle_core::bail!(
+            "continuous actions must have shape (B, {dim}), got {:?}",
+            actions.shape()
+        ),
     };
     a.to_dtype(dtype)
 }

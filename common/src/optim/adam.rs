@@ -31,7 +31,12 @@ pub struct AdamConfig {
 
 impl Default for AdamConfig {
     fn default() -> Self {
-        Self { lr: 3e-4, beta1: 0.9, beta2: 0.999, eps: 1e-5 }
+        Self {
+            lr: 3e-4,
+            beta1: 0.9,
+            beta2: 0.999,
+            eps: 1e-5,
+        }
     }
 }
 
@@ -74,7 +79,12 @@ impl Adam {
             state.m.insert(name.clone(), vec![0.0; var.elem_count()]);
             state.v.insert(name.clone(), vec![0.0; var.elem_count()]);
         }
-        Ok(Self { config, names, vars, state })
+        Ok(Self {
+            config,
+            names,
+            vars,
+            state,
+        })
     }
 
     /// The hyperparameters in use.
@@ -112,7 +122,9 @@ impl Adam {
     pub fn load_state(&mut self, state: AdamState) -> Result<(), OptimError> {
         for (name, var) in self.names.iter().zip(&self.vars) {
             for (moment, map) in [("m", &state.m), ("v", &state.v)] {
-                let got = map.get(name).ok_or_else(|| OptimError::StateMismatch(format!("no {moment} for {name:?}")))?;
+                let got = map.get(name).ok_or_else(|| {
+                    OptimError::StateMismatch(format!("no {moment} for {name:?}"))
+                })?;
                 if got.len() != var.elem_count() {
                     return Err(OptimError::StateMismatch(format!(
                         "{moment} of {name:?} has {} values, the parameter has {}",
@@ -121,12 +133,16 @@ impl Adam {
                     )));
                 }
                 if got.iter().any(|x| !x.is_finite()) {
-                    return Err(OptimError::StateMismatch(format!("{moment} of {name:?} is not finite")));
+                    return Err(OptimError::StateMismatch(format!(
+                        "{moment} of {name:?} is not finite"
+                    )));
                 }
             }
         }
         if state.m.len() != self.names.len() || state.v.len() != self.names.len() {
-            return Err(OptimError::StateMismatch("state names parameters this model does not have".into()));
+            return Err(OptimError::StateMismatch(
+                "state names parameters this model does not have".into(),
+            ));
         }
         self.state = state;
         Ok(())
@@ -137,20 +153,41 @@ impl Adam {
     pub fn step(&mut self, grads: &GradStore) -> Result<(), OptimError> {
         self.state.step += 1;
         let t = self.state.step as i32;
-        let AdamConfig { lr, beta1, beta2, eps } = self.config;
+        let AdamConfig {
+            lr,
+            beta1,
+            beta2,
+            eps,
+        } = self.config;
         let step_size = (lr / (1.0 - beta1.powi(t))) as f32;
         let bias2_sqrt = (1.0 - beta2.powi(t)).sqrt() as f32;
         // 1 − β in f64 first, as torch does with its Python-float betas.
         let (b1, b2, eps) = (beta1 as f32, beta2 as f32, eps as f32);
         let (one_m_b1, one_m_b2) = ((1.0 - beta1) as f32, (1.0 - beta2) as f32);
         for (name, var) in self.names.iter().zip(&self.vars) {
-            let Some(grad) = grads.get(var.as_tensor()) else { continue };
+            let Some(grad) = grads.get(var.as_tensor()) else {
+                continue;
+            };
             let g = grad.to_dtype(DType::F32)?.flatten_all()?.to_vec1::<f32>()?;
-            let mut p = var.as_tensor().to_dtype(DType::F32)?.flatten_all()?.to_vec1::<f32>()?;
-            let m = self.state.m.get_mut(name).ok_or_else(|| OptimError::StateMismatch(name.clone()))?;
-            let v = self.state.v.get_mut(name).ok_or_else(|| OptimError::StateMismatch(name.clone()))?;
+            let mut p = var
+                .as_tensor()
+                .to_dtype(DType::F32)?
+                .flatten_all()?
+                .to_vec1::<f32>()?;
+            let m = self
+                .state
+                .m
+                .get_mut(name)
+                .ok_or_else(|| OptimError::StateMismatch(name.clone()))?;
+            let v = self
+                .state
+                .v
+                .get_mut(name)
+                .ok_or_else(|| OptimError::StateMismatch(name.clone()))?;
             if g.len() != p.len() || m.len() != p.len() || v.len() != p.len() {
-                return Err(OptimError::StateMismatch(format!("sizes of {name:?} changed")));
+                return Err(OptimError::StateMismatch(format!(
+                    "sizes of {name:?} changed"
+                )));
             }
             for (((pi, gi), mi), vi) in p.iter_mut().zip(&g).zip(m.iter_mut()).zip(v.iter_mut()) {
                 *mi = b1 * *mi + one_m_b1 * gi;
@@ -172,13 +209,23 @@ mod tests {
     fn one_param_map(value: f32) -> (VarMap, Var) {
         let varmap = VarMap::new();
         let var = Var::from_tensor(&Tensor::new(&[value], &Device::Cpu).unwrap()).unwrap();
-        varmap.data().lock().unwrap().insert("w".into(), var.clone());
+        varmap
+            .data()
+            .lock()
+            .unwrap()
+            .insert("w".into(), var.clone());
         (varmap, var)
     }
 
     /// Gradient store holding `g` for `var`, built from the loss g·w.
     fn grads_of(var: &Var, g: f32) -> GradStore {
-        var.as_tensor().affine(f64::from(g), 0.0).unwrap().sum_all().unwrap().backward().unwrap()
+        var.as_tensor()
+            .affine(f64::from(g), 0.0)
+            .unwrap()
+            .sum_all()
+            .unwrap()
+            .backward()
+            .unwrap()
     }
 
     #[test]
@@ -189,7 +236,14 @@ mod tests {
         //      m̂ = −0.055/0.19 = −0.289473684..., v̂ = 1.24975e−3/1.999e−3 = 0.625187593...,
         //      √v̂ = 0.790688... → w₂ = w₁ + 0.1·0.289473684/(0.790688 + 1e−5).
         let (varmap, var) = one_param_map(1.0);
-        let mut adam = Adam::new(&varmap, AdamConfig { lr: 0.1, ..AdamConfig::default() }).unwrap();
+        let mut adam = Adam::new(
+            &varmap,
+            AdamConfig {
+                lr: 0.1,
+                ..AdamConfig::default()
+            },
+        )
+        .unwrap();
         adam.step(&grads_of(&var, 0.5)).unwrap();
         let w1 = var.as_tensor().to_vec1::<f32>().unwrap()[0];
         assert!((w1 - 0.900_002).abs() < 1e-6, "w1 = {w1}");
@@ -200,7 +254,11 @@ mod tests {
         let state = adam.state();
         assert_eq!(state.step, 2);
         assert!((state.m["w"][0] + 0.055).abs() < 1e-7);
-        assert!((state.v["w"][0] / 1.24975e-3 - 1.0).abs() < 1e-5, "v = {}", state.v["w"][0]);
+        assert!(
+            (state.v["w"][0] / 1.24975e-3 - 1.0).abs() < 1e-5,
+            "v = {}",
+            state.v["w"][0]
+        );
     }
 
     #[test]
@@ -214,7 +272,10 @@ mod tests {
         b.load_state(serde_json::from_str(&json).unwrap()).unwrap();
         a.step(&grads_of(&var_a, -0.7)).unwrap();
         b.step(&grads_of(&var_b, -0.7)).unwrap();
-        assert_eq!(var_a.as_tensor().to_vec1::<f32>().unwrap(), var_b.as_tensor().to_vec1::<f32>().unwrap());
+        assert_eq!(
+            var_a.as_tensor().to_vec1::<f32>().unwrap(),
+            var_b.as_tensor().to_vec1::<f32>().unwrap()
+        );
     }
 
     #[test]
@@ -223,7 +284,10 @@ mod tests {
         let mut adam = Adam::new(&varmap, AdamConfig::default()).unwrap();
         let mut bad = adam.state();
         bad.m.insert("w".into(), vec![0.0, 0.0]);
-        assert!(matches!(adam.load_state(bad), Err(OptimError::StateMismatch(_))));
+        assert!(matches!(
+            adam.load_state(bad),
+            Err(OptimError::StateMismatch(_))
+        ));
         let mut extra = adam.state();
         extra.m.insert("other".into(), vec![0.0]);
         assert!(adam.load_state(extra).is_err());

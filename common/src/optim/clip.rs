@@ -16,12 +16,29 @@ pub const CLIP_EPS: f64 = 1e-6;
 /// Clips the gradients of `vars` in `grads` to a global norm of `max_norm` and returns the
 /// norm before clipping. Variables without a gradient do not count; a non-finite norm is
 /// returned as is and the gradients are left unscaled (the caller decides whether to skip).
-pub fn clip_grad_norm(grads: &mut GradStore, vars: &[Var], max_norm: f64) -> Result<f64, OptimError> {
+pub fn clip_grad_norm(
+    grads: &mut GradStore,
+    vars: &[Var],
+    max_norm: f64,
+) -> Result<f64, OptimError> {
     let mut sum_sq = 0.0f64;
     for var in vars {
         if let Some(g) = grads.get(var.as_tensor()) {
-            let values = g.to_dtype(DType::F64)?.flatten_all()?.to_vec1::<f64>()?;
-            sum_sq += values.iter().map(|x| x * x).sum::<f64>();
+            sum_sq += match g.dtype() {
+                DType::F32 => g
+                    .flatten_all()?
+                    .to_vec1::<f32>()?
+                    .iter()
+                    .map(|&x| f64::from(x) * f64::from(x))
+                    .sum::<f64>(),
+                _ => g
+                    .to_dtype(DType::F64)?
+                    .flatten_all()?
+                    .to_vec1::<f64>()?
+                    .iter()
+                    .map(|x| x * x)
+                    .sum::<f64>(),
+            };
         }
     }
     let total = sum_sq.sqrt();
@@ -44,22 +61,34 @@ mod tests {
 
     /// Grads of Σ c·w for w = (a, b): the gradient is c.
     fn setup(c_a: &[f32], c_b: &[f32]) -> (Vec<Var>, GradStore) {
-        let a = Var::from_tensor(&Tensor::zeros(c_a.len(), DType::F32, &Device::Cpu).unwrap()).unwrap();
-        let b = Var::from_tensor(&Tensor::zeros(c_b.len(), DType::F32, &Device::Cpu).unwrap()).unwrap();
+        let a =
+            Var::from_tensor(&Tensor::zeros(c_a.len(), DType::F32, &Device::Cpu).unwrap()).unwrap();
+        let b =
+            Var::from_tensor(&Tensor::zeros(c_b.len(), DType::F32, &Device::Cpu).unwrap()).unwrap();
         let loss = a
             .as_tensor()
             .mul(&Tensor::new(c_a, &Device::Cpu).unwrap())
             .unwrap()
             .sum_all()
             .unwrap()
-            .add(&b.as_tensor().mul(&Tensor::new(c_b, &Device::Cpu).unwrap()).unwrap().sum_all().unwrap())
+            .add(
+                &b.as_tensor()
+                    .mul(&Tensor::new(c_b, &Device::Cpu).unwrap())
+                    .unwrap()
+                    .sum_all()
+                    .unwrap(),
+            )
             .unwrap();
         let grads = loss.backward().unwrap();
         (vec![a, b], grads)
     }
 
     fn grad(grads: &GradStore, var: &Var) -> Vec<f32> {
-        grads.get(var.as_tensor()).unwrap().to_vec1::<f32>().unwrap()
+        grads
+            .get(var.as_tensor())
+            .unwrap()
+            .to_vec1::<f32>()
+            .unwrap()
     }
 
     #[test]
@@ -70,7 +99,10 @@ mod tests {
         assert!((total - 13.0).abs() < 1e-9);
         let scale = 0.5 / (13.0 + 1e-6);
         let want = [3.0 * scale, 4.0 * scale, 12.0 * scale];
-        let got: Vec<f32> = grad(&grads, &vars[0]).into_iter().chain(grad(&grads, &vars[1])).collect();
+        let got: Vec<f32> = grad(&grads, &vars[0])
+            .into_iter()
+            .chain(grad(&grads, &vars[1]))
+            .collect();
         for (g, w) in got.iter().zip(want) {
             assert!((f64::from(*g) - w).abs() < 1e-7, "{g} vs {w}");
         }

@@ -26,7 +26,10 @@ mod tests {
     #[test]
     fn messages_name_the_problem() {
         let e = OptimError::StateMismatch("no m for \"w\"".into());
-        assert_eq!(e.to_string(), "optimiser state does not match the parameters: no m for \"w\"");
+        assert_eq!(
+            e.to_string(),
+            "optimiser state does not match the parameters: no m for \"w\""
+        );
         let c: OptimError = candle_core::Error::Msg("boom".into()).into();
         assert!(c.to_string().contains("boom"));
     }

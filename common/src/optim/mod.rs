@@ -3,7 +3,7 @@
 //!
 //! # Layout
 //! - [`adam`]: [`Adam`], [`AdamConfig`], [`AdamState`], [`sorted_vars`].
-//! - [`clip`]: [`clip_grad_norm`].
+//! - [`clip`]: global gradient-norm clipping, [`clip_grad_norm`].
 //! - [`schedule`]: [`Schedule`] (`"3e-4"`, `"lin_3e-4"`), [`ScheduleError`].
 pub mod adam;
 pub mod clip;

@@ -27,7 +27,9 @@ pub enum Schedule {
 #[derive(Debug, Error, PartialEq, Eq)]
 pub enum ScheduleError {
     /// The number part is not a number.
-    #[error("bad schedule {input:?}: expected \"<number>\", \"const_<number>\" or \"lin_<number>\"")]
+    #[error(
+        "bad schedule {input:?}: expected \"<number>\", \"const_<number>\" or \"lin_<number>\""
+    )]
     Syntax {
         /// The rejected input.
         input: String,
@@ -60,16 +62,21 @@ impl FromStr for Schedule {
 
     fn from_str(s: &str) -> Result<Self, Self::Err> {
         let trimmed = s.trim();
-        let (make, number): (fn(f64) -> Schedule, &str) = if let Some(rest) = trimmed.strip_prefix("lin_") {
-            (Schedule::Linear, rest)
-        } else if let Some(rest) = trimmed.strip_prefix("const_") {
-            (Schedule::Constant, rest)
-        } else {
-            (Schedule::Constant, trimmed)
-        };
-        let value: f64 = number.parse().map_err(|_| ScheduleError::Syntax { input: s.to_string() })?;
+        let (make, number): (fn(f64) -> Schedule, &str) =
+            if let Some(rest) = trimmed.strip_prefix("lin_") {
+                (Schedule::Linear, rest)
+            } else if let Some(rest) = trimmed.strip_prefix("const_") {
+                (Schedule::Constant, rest)
+            } else {
+                (Schedule::Constant, trimmed)
+            };
+        let value: f64 = number.parse().map_err(|_| ScheduleError::Syntax {
+            input: s.to_string(),
+        })?;
         if !value.is_finite() || value < 0.0 {
-            return Err(ScheduleError::Value { input: s.to_string() });
+            return Err(ScheduleError::Value {
+                input: s.to_string(),
+            });
         }
         Ok(make(value))
     }
@@ -131,7 +138,10 @@ mod tests {
     fn parses_rl_zoo_notation() {
         assert_eq!("3e-4".parse::<Schedule>(), Ok(Schedule::Constant(3e-4)));
         assert_eq!("const_0.2".parse::<Schedule>(), Ok(Schedule::Constant(0.2)));
-        assert_eq!("lin_2.5e-4".parse::<Schedule>(), Ok(Schedule::Linear(2.5e-4)));
+        assert_eq!(
+            "lin_2.5e-4".parse::<Schedule>(),
+            Ok(Schedule::Linear(2.5e-4))
+        );
         assert_eq!(" 1 ".parse::<Schedule>(), Ok(Schedule::Constant(1.0)));
     }
 
@@ -148,26 +158,48 @@ mod tests {
     #[test]
     fn bad_strings_are_errors() {
         for bad in ["", "lin_", "linear_3e-4", "3e-4x", "lin_abc", "const_"] {
-            assert!(matches!(bad.parse::<Schedule>(), Err(ScheduleError::Syntax { .. })), "{bad:?}");
+            assert!(
+                matches!(bad.parse::<Schedule>(), Err(ScheduleError::Syntax { .. })),
+                "{bad:?}"
+            );
         }
         for bad in ["-1", "lin_inf", "NaN", "lin_-3e-4"] {
-            assert!(matches!(bad.parse::<Schedule>(), Err(ScheduleError::Value { .. })), "{bad:?}");
+            assert!(
+                matches!(bad.parse::<Schedule>(), Err(ScheduleError::Value { .. })),
+                "{bad:?}"
+            );
         }
         let msg = "lin_x".parse::<Schedule>().unwrap_err().to_string();
-        assert!(msg.contains("lin_x") && msg.contains("lin_<number>"), "{msg}");
+        assert!(
+            msg.contains("lin_x") && msg.contains("lin_<number>"),
+            "{msg}"
+        );
     }
 
     #[test]
     fn display_and_serde_round_trip() {
-        for s in [Schedule::Constant(3e-4), Schedule::Linear(2.5e-4), Schedule::Constant(0.2)] {
+        for s in [
+            Schedule::Constant(3e-4),
+            Schedule::Linear(2.5e-4),
+            Schedule::Constant(0.2),
+        ] {
             assert_eq!(s.to_string().parse::<Schedule>(), Ok(s));
             let json = serde_json::to_string(&s).unwrap();
             assert_eq!(serde_json::from_str::<Schedule>(&json).unwrap(), s);
         }
         assert_eq!(Schedule::Linear(0.001).to_string(), "lin_0.001");
-        assert_eq!(serde_json::from_str::<Schedule>("0.0003").unwrap(), Schedule::Constant(3e-4));
-        assert_eq!(serde_yaml::from_str::<Schedule>("lin_0.2").unwrap(), Schedule::Linear(0.2));
-        assert_eq!(toml::from_str::<std::collections::HashMap<String, Schedule>>("lr = 1").unwrap()["lr"], Schedule::Constant(1.0));
+        assert_eq!(
+            serde_json::from_str::<Schedule>("0.0003").unwrap(),
+            Schedule::Constant(3e-4)
+        );
+        assert_eq!(
+            serde_yaml::from_str::<Schedule>("lin_0.2").unwrap(),
+            Schedule::Linear(0.2)
+        );
+        assert_eq!(
+            toml::from_str::<std::collections::HashMap<String, Schedule>>("lr = 1").unwrap()["lr"],
+            Schedule::Constant(1.0)
+        );
         assert!(serde_json::from_str::<Schedule>("\"lin_q\"").is_err());
     }
 }

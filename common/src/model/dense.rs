@@ -1,0 +1,155 @@
+//! Plain-f32 layers of the inference mirror: `y = W·x + b` with `W` stored transposed
+//! (`in × out`), so a layer is a sequence of contiguous axpys over `y` that vectorise, and
+//! the tanh trunk `h_k = tanh(W_k·h_{k−1} + b_k)` built from them.
+//!
+//! Weights are read by checkpoint key and checked against the shapes the spec implies, so a
+//! checkpoint of another architecture is an error, not a silent misread.
+
+use candle_core::{DType, Tensor};
+
+use super::activation::tanh_f32;
+use super::mlp::trunk_param_names;
+use super::spec::ModelError;
+
+/// One linear layer `y = W·x + b` with `W` stored transposed.
+#[derive(Clone, Debug)]
+pub(crate) struct Dense {
+    pub(crate) out_dim: usize,
+    /// `in_dim × out_dim`, row `i` is column `i` of W.
+    wt: Vec<f32>,
+    bias: Vec<f32>,
+}
+
+impl Dense {
+    pub(crate) fn load(
+        get: &dyn Fn(&str) -> Option<Tensor>,
+        prefix: &str,
+        in_dim: usize,
+        out_dim: usize,
+    ) -> Result<Self, ModelError> {
+        let w = read(get, &format!("{prefix}.weight"), &[out_dim, in_dim])?;
+        let bias = read(get, &format!("{prefix}.bias"), &[out_dim])?;
+        let mut wt = vec![0.0; in_dim * out_dim];
+        for o in 0..out_dim {
+            for i in 0..in_dim {
+                wt[i * out_dim + o] = w[o * in_dim + i];
+            }
+        }
+        Ok(Self { out_dim, wt, bias })
+    }
+
+    /// `y = W·x + b`; `y.len() == out_dim`, `x.len() == in_dim`.
+    ///
+    /// Four input rows per pass over `y` (fewer loads/stores of `y`); rows whose four inputs
+    /// are all zero (one-hot features) are skipped.
+    pub(crate) fn forward(&self, x: &[f32], y: &mut [f32]) {
+        let out = self.out_dim;
+        y.copy_from_slice(&self.bias);
+        let mut rows = self.wt.chunks_exact(4 * out);
+        let mut xs = x.chunks_exact(4);
+        for (block, x4) in (&mut rows).zip(&mut xs) {
+            if x4.iter().all(|v| *v == 0.0) {
+                continue;
+            }
+            let (w0, rest) = block.split_at(out);
+            let (w1, rest) = rest.split_at(out);
+            let (w2, w3) = rest.split_at(out);
+            let (a, b, c, d) = (x4[0], x4[1], x4[2], x4[3]);
+            for ((((yo, p), q), r), s) in y.iter_mut().zip(w0).zip(w1).zip(w2).zip(w3) {
+                *yo += a * p + b * q + c * r + d * s;
+            }
+        }
+        for (xi, row) in xs
+            .remainder()
+            .iter()
+            .zip(rows.remainder().chunks_exact(out))
+        {
+            if *xi != 0.0 {
+                y.iter_mut().zip(row).for_each(|(yo, w)| *yo += xi * w);
+            }
+        }
+    }
+}
+
+/// A tanh trunk; forward ping-pongs between two scratch buffers.
+#[derive(Clone, Debug)]
+pub(crate) struct Trunk {
+    layers: Vec<Dense>,
+}
+
+impl Trunk {
+    pub(crate) fn load(
+        get: &dyn Fn(&str) -> Option<Tensor>,
+        prefix: &str,
+        in_dim: usize,
+        hidden: &[usize],
+    ) -> Result<Self, ModelError> {
+        let mut layers = Vec::with_capacity(hidden.len());
+        let mut width = in_dim;
+        for ((w_name, _), &out) in trunk_param_names(prefix, hidden.len()).iter().zip(hidden) {
+            let layer_prefix = w_name.trim_end_matches(".weight");
+            layers.push(Dense::load(get, layer_prefix, width, out)?);
+            width = out;
+        }
+        Ok(Self { layers })
+    }
+
+    /// Writes tanh(…tanh(W_0·x)…) into `out` (length = last width), using `tmp` as scratch.
+    pub(crate) fn forward(&self, x: &[f32], tmp: &mut Vec<f32>, out: &mut Vec<f32>) {
+        for (k, layer) in self.layers.iter().enumerate() {
+            out.resize(layer.out_dim, 0.0);
+            layer.forward(if k == 0 { x } else { tmp.as_slice() }, out);
+            out.iter_mut().for_each(|v| *v = tanh_f32(*v));
+            // This layer's output becomes the next layer's input.
+            std::mem::swap(tmp, out);
+        }
+        std::mem::swap(tmp, out);
+    }
+}
+/// A named tensor as f32, checked against the shape the spec implies.
+pub(crate) fn read(
+    get: &dyn Fn(&str) -> Option<Tensor>,
+    name: &str,
+    shape: &[usize],
+) -> Result<Vec<f32>, ModelError> {
+    let t = get(name).ok_or_else(|| ModelError::MissingParam(name.to_string()))?;
+    if t.dims() != shape {
+        return Err(ModelError::ParamShape {
+            name: name.to_string(),
+            expected: shape.to_vec(),
+            got: t.dims().to_vec(),
+        });
+    }
+    Ok(t.to_dtype(DType::F32)?.flatten_all()?.to_vec1::<f32>()?)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn dense_blocks_match_naive_product() {
+        // 7 inputs: one block of four plus a remainder of three, with a zero block skipped.
+        let (in_dim, out_dim) = (7, 5);
+        let wt: Vec<f32> = (0..in_dim * out_dim)
+            .map(|i| ((i * 37 % 11) as f32 - 5.0) / 7.0)
+            .collect();
+        let layer = Dense {
+            out_dim,
+            wt: wt.clone(),
+            bias: vec![0.5, -0.25, 0.0, 1.0, 2.0],
+        };
+        for x in [
+            vec![1.0f32, -2.0, 0.5, 3.0, 0.0, 1.5, -1.0],
+            vec![0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 2.0],
+        ] {
+            let mut y = vec![0.0; out_dim];
+            layer.forward(&x, &mut y);
+            for (o, yo) in y.iter().enumerate() {
+                let want: f32 =
+                    layer.bias[o] + (0..in_dim).map(|i| x[i] * wt[i * out_dim + o]).sum::<f32>();
+                assert!((yo - want).abs() < 1e-5, "y[{o}] = {yo}, want {want}");
+            }
+        }
+    }
+}
