@@ -13,6 +13,10 @@ use soap_common::model::{InferenceNet, OptionPolicy, PolicySpec};
 use soap_common::trajectory::Rollout;
 use std::time::Instant;
 
+/// Same allocator as the learner, so acting throughput is measured as a real actor runs.
+#[global_allocator]
+static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 /// Step environments with a freshly initialised option policy and report steps/s.
 #[derive(Debug, Parser)]
 #[command(name = "actor", version)]

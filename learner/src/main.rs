@@ -4,6 +4,11 @@ use soap_learner::cli::Cli;
 use soap_learner::train_local::{self, RunOptions};
 use std::process::ExitCode;
 
+/// candle allocates a fresh buffer for every op of every minibatch; mimalloc serves these
+/// small, short-lived allocations faster than the system allocator.
+#[global_allocator]
+static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 fn main() -> ExitCode {
     // candle is fastest here single-threaded (DESIGN §11); must happen before its pool starts.
     if std::env::var_os("RAYON_NUM_THREADS").is_none() {
