@@ -148,27 +148,10 @@ fn init_uses_orthogonal_gains_and_zero_biases() {
         .unwrap();
     assert_gram_is(&w1, std::f64::consts::SQRT_2, "value.trunk.1");
     // Wide heads: orthonormal rows with gains 0.01 (action) and 1 (value, transition).
-    assert_gram_is(
-        &param(&varmap, "policy.head.weight")
-            .to_vec2::<f32>()
-            .unwrap(),
-        0.01,
-        "policy.head",
-    );
-    assert_gram_is(
-        &param(&varmap, "value.head.weight")
-            .to_vec2::<f32>()
-            .unwrap(),
-        1.0,
-        "value.head",
-    );
-    assert_gram_is(
-        &param(&varmap, "transition.logits.weight")
-            .to_vec2::<f32>()
-            .unwrap(),
-        1.0,
-        "transition.logits",
-    );
+    for (name, gain) in [("policy.head", 0.01), ("value.head", 1.0), ("transition.logits", 1.0)] {
+        let w = param(&varmap, &format!("{name}.weight")).to_vec2::<f32>().unwrap();
+        assert_gram_is(&w, gain, name);
+    }
     let data = varmap.data().lock().unwrap();
     for (name, var) in data.iter().filter(|(k, _)| k.ends_with(".bias")) {
         assert!(
