@@ -16,15 +16,20 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;
 use serde::{Deserialize, Serialize};
 
-/// Environments, their ζ, the sampling RNG and episode statistics: everything acting carries
+/// Environments, their ζ, the sampling RNGs and episode statistics: everything acting carries
 /// from one rollout to the next (and into a checkpoint).
+///
+/// A collector may hold a slice `first_env..first_env + n_envs` of a run's environments. Each
+/// env has its own seed and sampling RNG keyed by its global index, so K actors holding slices
+/// of E envs act exactly as one collector of all E (DESIGN §6 property 4).
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Collector {
     envs: VecEnv,
     n_options: usize,
     /// ζ per env, E×n.
     zeta: Vec<f32>,
-    rng: ChaCha8Rng,
+    /// One sampling RNG per env (stream `ENV_RNG_STREAM + global index`).
+    rngs: Vec<ChaCha8Rng>,
     stats: EpisodeStats,
     env_steps: u64,
     #[serde(skip)]
@@ -46,17 +51,28 @@ struct Scratch {
 }
 
 impl Collector {
-    /// `n_envs` copies of `env_id`, env i first reset with seed + i; the sampling RNG is seeded
-    /// from `seed` on a stream separate from the envs'.
+    /// `n_envs` copies of `env_id`, env i first reset with seed + i; each env's sampling RNG is
+    /// seeded from `seed` on its own stream, separate from the envs' and the learner's.
     pub fn new(env_id: &str, n_envs: usize, n_options: usize, seed: u64) -> Result<Self, EnvError> {
-        let envs = VecEnv::new(env_id, n_envs, seed)?;
-        let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        rng.set_stream(1);
+        Self::slice(env_id, 0, n_envs, n_options, seed)
+    }
+
+    /// Envs `first_env..first_env + n_envs` of a run seeded with `seed`: the same envs and
+    /// sampling streams those indices have in [`Collector::new`] over the whole run.
+    pub fn slice(env_id: &str, first_env: usize, n_envs: usize, n_options: usize, seed: u64) -> Result<Self, EnvError> {
+        let envs = VecEnv::new(env_id, n_envs, seed.wrapping_add(first_env as u64))?;
+        let rngs = (0..n_envs)
+            .map(|i| {
+                let mut rng = ChaCha8Rng::seed_from_u64(seed);
+                rng.set_stream(ENV_RNG_STREAM + (first_env + i) as u64);
+                rng
+            })
+            .collect();
         Ok(Self {
             envs,
             n_options,
             zeta: vec![1.0 / n_options as f32; n_envs * n_options],
-            rng,
+            rngs,
             stats: EpisodeStats::default(),
             env_steps: 0,
             scratch: Scratch::default(),
@@ -109,12 +125,13 @@ impl Collector {
                 let zeta = &self.zeta[e * n..(e + 1) * n];
                 let action = &mut s.actions[e * act_dim..(e + 1) * act_dim];
                 let log_pi = &mut rollout.log_pi[i * n..(i + 1) * n];
+                let rng = &mut self.rngs[e];
                 match &action_space {
                     Space::Discrete(a_len) => {
                         let dist = &s.act.dist[e * n * a_len..(e + 1) * n * a_len];
                         s.mix.resize(*a_len, 0.0);
                         mixture(zeta, dist, &mut s.mix);
-                        let a = sample_index(&s.mix, self.rng.random::<f64>());
+                        let a = sample_index(&s.mix, rng.random::<f64>());
                         action[0] = a as f32;
                         for z in 0..n {
                             log_pi[z] = dist[z * a_len + a];
@@ -123,9 +140,9 @@ impl Collector {
                     Space::Box { .. } => {
                         let means = &s.act.dist[e * n * act_dim..(e + 1) * n * act_dim];
                         let log_std = &s.act.log_std;
-                        let z = sample_index(zeta, self.rng.random::<f64>());
+                        let z = sample_index(zeta, rng.random::<f64>());
                         for (d, a) in action.iter_mut().enumerate() {
-                            let eps: f32 = self.rng.sample(StandardNormal);
+                            let eps: f32 = rng.sample(StandardNormal);
                             *a = means[z * act_dim + d] + log_std[z * act_dim + d].exp() * eps;
                         }
                         for (zz, lp) in log_pi.iter_mut().enumerate() {
@@ -198,6 +215,9 @@ impl Collector {
     }
 }
 
+/// First ChaCha stream of the per-env sampling RNGs: far above the learner's streams (0–2).
+const ENV_RNG_STREAM: u64 = 1 << 32;
+
 /// Why a rollout could not be collected.
 #[derive(Debug, thiserror::Error)]
 pub enum ActingError {
@@ -218,6 +238,50 @@ fn clip_actions(space: &Space, actions: &[f32], out: &mut Vec<f32>) {
         let d = low.len();
         for (k, a) in out.iter_mut().enumerate() {
             *a = a.clamp(low[k % d], high[k % d]);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::candle_nn::VarMap;
+    use crate::env::{make_env, Environment};
+    use crate::model::{OptionPolicy, PolicySpec};
+
+    fn policy(env_id: &str, n: usize) -> InferenceNet {
+        let env = make_env(env_id).unwrap();
+        let spec = PolicySpec::new(n, env.observation_space(), env.action_space());
+        let varmap = VarMap::new();
+        OptionPolicy::new(&spec, &varmap, 7).unwrap();
+        InferenceNet::from_varmap(&spec, &varmap).unwrap()
+    }
+
+    /// Slices of a run's envs, collected separately, give exactly the whole collector's rollout:
+    /// what lets K actors reproduce single-process training.
+    #[test]
+    fn slices_act_like_the_whole() {
+        for env_id in ["corridor-l4", "CartPole-v1"] {
+            let net = policy(env_id, 3);
+            let mut whole = Collector::new(env_id, 5, 3, 11).unwrap();
+            let mut parts = [Collector::slice(env_id, 0, 2, 3, 11).unwrap(), Collector::slice(env_id, 2, 3, 3, 11).unwrap()];
+            let t_len = 40;
+            let mut all = Rollout::new(whole.shape(t_len));
+            let mut pieces: Vec<Rollout> = parts.iter().map(|c| Rollout::new(c.shape(t_len))).collect();
+            for _ in 0..3 {
+                whole.collect(&net, &mut all).unwrap();
+                for (c, r) in parts.iter_mut().zip(&mut pieces) {
+                    c.collect(&net, r).unwrap();
+                }
+                // Env-major layout: the whole rollout is the pieces' fields concatenated.
+                let cat = |f: fn(&Rollout) -> &Vec<f32>| pieces.iter().flat_map(|r| f(r).clone()).collect::<Vec<f32>>();
+                assert_eq!(all.actions, cat(|r| &r.actions), "{env_id}");
+                assert_eq!(all.obs, cat(|r| &r.obs), "{env_id}");
+                assert_eq!(all.zeta, cat(|r| &r.zeta), "{env_id}");
+                assert_eq!(all.value_next, cat(|r| &r.value_next), "{env_id}");
+                let done: Vec<bool> = pieces.iter().flat_map(|r| r.done.clone()).collect();
+                assert_eq!(all.done, done, "{env_id}");
+            }
         }
     }
 }
