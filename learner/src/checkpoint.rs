@@ -8,7 +8,7 @@ use crate::agent::Agent;
 use anyhow::{bail, Context, Result};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
-use soap_common::acting::Collector;
+use soap_common::acting::{Collector, EpisodeStats};
 use soap_common::candle_core::{safetensors, Device, Tensor};
 use soap_common::config::TrainConfig;
 use soap_common::optim::AdamState;
@@ -31,8 +31,15 @@ pub struct TrainState {
     pub adam_step: u64,
     /// Minibatch shuffling RNG.
     pub updater_rng: ChaCha8Rng,
-    /// Environments, ζ, sampling RNG, episode statistics.
-    pub collector: Collector,
+    /// Environments, ζ, sampling RNGs, episode statistics of an in-process run; `None` when
+    /// the envs live in actor processes (a distributed run).
+    pub collector: Option<Collector>,
+    /// Environment steps trained on (a distributed run; in-process runs count in `collector`).
+    #[serde(default)]
+    pub env_steps: u64,
+    /// Episode statistics reported by actors (a distributed run).
+    #[serde(default)]
+    pub stats: EpisodeStats,
 }
 
 /// The checkpoint directory of a run.

@@ -38,17 +38,7 @@ fn main() -> ExitCode {
     let opts = RunOptions { run_dir, resume: cli.resume.is_some(), stop_at: cli.stop_at, quiet: cli.quiet };
     match train_local::run(&config, &opts) {
         Ok(summary) => {
-            println!(
-                "{} {} seed {}: final_return_mean {} after {} env steps ({} episodes) in {:.1} s ({:.0} steps/s)",
-                summary.algo,
-                summary.env,
-                summary.seed,
-                summary.final_return_mean.map_or("n/a (no episode finished)".to_string(), |r| format!("{r:.4}")),
-                summary.env_steps,
-                summary.episodes,
-                summary.wall_s,
-                summary.sps
-            );
+            println!("{}", summary.line());
             ExitCode::SUCCESS
         }
         Err(e) => {

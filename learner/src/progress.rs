@@ -2,7 +2,9 @@
 //!
 //! Column names follow the issue contract; the metrics themselves are CleanRL's
 //! (`losses/approx_kl`, `losses/clipfrac`, `losses/explained_variance`, `charts/SPS`).
+use crate::update::UpdateStats;
 use anyhow::{Context, Result};
+use soap_common::acting::EpisodeStats;
 use std::fs::{File, OpenOptions};
 use std::io::{BufWriter, Write};
 use std::path::Path;
@@ -39,6 +41,26 @@ pub struct ProgressRow {
     pub clipfrac: f64,
     /// 1 − Var(R − V)/Var(R) on the rollout, with ζ-weighted option values.
     pub explained_variance: f64,
+}
+
+impl ProgressRow {
+    /// The row after an update: counters, the episode window and the update's losses.
+    pub fn new(env_steps: u64, updates: u64, episodes: &EpisodeStats, sps: f64, stats: &UpdateStats) -> Self {
+        Self {
+            env_steps,
+            updates,
+            episodes: episodes.total(),
+            ep_return_mean: episodes.mean_return(),
+            ep_len_mean: episodes.mean_len(),
+            sps,
+            policy_loss: stats.policy_loss,
+            value_loss: stats.value_loss,
+            entropy: stats.entropy,
+            approx_kl: stats.approx_kl,
+            clipfrac: stats.clipfrac,
+            explained_variance: stats.explained_variance,
+        }
+    }
 }
 
 impl ProgressRow {

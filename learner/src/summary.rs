@@ -1,5 +1,7 @@
 //! `RUN_DIR/summary.json`: the run's result in the paper's terms.
 use serde::{Deserialize, Serialize};
+use soap_common::acting::EpisodeStats;
+use soap_common::config::TrainConfig;
 
 /// The figures a run ends with.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -28,4 +30,47 @@ pub struct Summary {
     pub wall_s: f64,
     /// env_steps / wall_s.
     pub sps: f64,
+}
+
+impl Summary {
+    /// The summary of a run of `config` that trained on `env_steps` in `wall_s` seconds.
+    pub fn new(config: &TrainConfig, env_steps: u64, updates: u64, episodes: &EpisodeStats, wall_s: f64) -> Self {
+        let finite = |x: f64| x.is_finite().then_some(x);
+        Self {
+            env: config.env.clone(),
+            algo: config.algo.to_string(),
+            seed: config.seed,
+            n_options: config.n_options(),
+            env_steps,
+            total_steps: config.total_steps,
+            updates,
+            episodes: episodes.total(),
+            final_return_mean: finite(episodes.mean_return()),
+            final_len_mean: finite(episodes.mean_len()),
+            wall_s,
+            sps: env_steps as f64 / wall_s.max(1e-9),
+        }
+    }
+
+    /// Writes `run_dir/summary.json`.
+    pub fn write(&self, run_dir: &std::path::Path) -> anyhow::Result<()> {
+        use anyhow::Context;
+        let json = serde_json::to_string_pretty(self)?;
+        std::fs::write(run_dir.join("summary.json"), json).context("cannot write summary.json")
+    }
+
+    /// The one-line result both binaries print.
+    pub fn line(&self) -> String {
+        format!(
+            "{} {} seed {}: final_return_mean {} after {} env steps ({} episodes) in {:.1} s ({:.0} steps/s)",
+            self.algo,
+            self.env,
+            self.seed,
+            self.final_return_mean.map_or("n/a (no episode finished)".to_string(), |r| format!("{r:.4}")),
+            self.env_steps,
+            self.episodes,
+            self.wall_s,
+            self.sps
+        )
+    }
 }

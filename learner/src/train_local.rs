@@ -54,7 +54,10 @@ pub fn run(config: &TrainConfig, opts: &RunOptions) -> Result<Summary> {
         }
         checkpoint::restore_agent(&mut agent, &loaded)?;
         let s = loaded.state;
-        (s.collector, Updater::with_rng(s.updater_rng), s.updates, s.version, s.wall_s)
+        let Some(collector) = s.collector else {
+            bail!("checkpoint in {} is from a distributed run: resume it with --listen", opts.run_dir.display());
+        };
+        (collector, Updater::with_rng(s.updater_rng), s.updates, s.version, s.wall_s)
     } else {
         let collector = Collector::new(&config.env, config.ppo.n_envs, config.n_options(), config.seed)?;
         (collector, Updater::new(config.seed), 0, 0, 0.0)
@@ -77,21 +80,8 @@ pub fn run(config: &TrainConfig, opts: &RunOptions) -> Result<Summary> {
         updates += 1;
         version += 1;
         policy = agent.inference()?;
-        let ep = collector.stats();
-        progress.record(&ProgressRow {
-            env_steps,
-            updates,
-            episodes: ep.total(),
-            ep_return_mean: ep.mean_return(),
-            ep_len_mean: ep.mean_len(),
-            sps: progress.sps(env_steps),
-            policy_loss: stats.policy_loss,
-            value_loss: stats.value_loss,
-            entropy: stats.entropy,
-            approx_kl: stats.approx_kl,
-            clipfrac: stats.clipfrac,
-            explained_variance: stats.explained_variance,
-        })?;
+        let sps = progress.sps(env_steps);
+        progress.record(&ProgressRow::new(env_steps, updates, collector.stats(), sps, &stats))?;
     }
     progress.flush()?;
 
@@ -103,27 +93,13 @@ pub fn run(config: &TrainConfig, opts: &RunOptions) -> Result<Summary> {
         wall_s,
         adam_step: agent.adam.state().step,
         updater_rng: updater.rng.clone(),
-        collector: collector.clone(),
+        collector: Some(collector.clone()),
+        env_steps: collector.env_steps(),
+        stats: collector.stats().clone(),
     };
     checkpoint::save(&opts.run_dir, &agent, &state)?;
 
-    let ep = collector.stats();
-    let finite = |x: f64| x.is_finite().then_some(x);
-    let summary = Summary {
-        env: config.env.clone(),
-        algo: config.algo.to_string(),
-        seed: config.seed,
-        n_options: config.n_options(),
-        env_steps: collector.env_steps(),
-        total_steps: config.total_steps,
-        updates,
-        episodes: ep.total(),
-        final_return_mean: finite(ep.mean_return()),
-        final_len_mean: finite(ep.mean_len()),
-        wall_s,
-        sps: collector.env_steps() as f64 / wall_s.max(1e-9),
-    };
-    let json = serde_json::to_string_pretty(&summary)?;
-    std::fs::write(opts.run_dir.join("summary.json"), json).context("cannot write summary.json")?;
+    let summary = Summary::new(config, collector.env_steps(), updates, collector.stats(), wall_s);
+    summary.write(&opts.run_dir)?;
     Ok(summary)
 }

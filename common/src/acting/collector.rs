@@ -7,7 +7,7 @@
 //! V(s_{t+1}) otherwise and the bootstrap V(s_T) after the last step.
 use super::sampling::{gaussian_log_prob, mixture, sample_index};
 use super::EpisodeStats;
-use crate::env::{EnvError, Space, VecEnv, VecStep};
+use crate::env::{EnvError, EpisodeInfo, Space, VecEnv, VecStep};
 use crate::model::{ActOut, InferenceNet, ModelError};
 use crate::option_math::zeta_step;
 use crate::trajectory::{Rollout, RolloutShape};
@@ -32,6 +32,13 @@ pub struct Collector {
     rngs: Vec<ChaCha8Rng>,
     stats: EpisodeStats,
     env_steps: u64,
+    /// Global index of this collector's first env (0 unless it holds a slice).
+    #[serde(default)]
+    first_env: usize,
+    /// Episodes that finished during the last [`Collector::collect`], with global env indices:
+    /// what an actor reports with its chunk.
+    #[serde(skip)]
+    last_episodes: Vec<EpisodeInfo>,
     #[serde(skip)]
     scratch: Scratch,
 }
@@ -75,6 +82,8 @@ impl Collector {
             rngs,
             stats: EpisodeStats::default(),
             env_steps: 0,
+            first_env,
+            last_episodes: Vec::new(),
             scratch: Scratch::default(),
         })
     }
@@ -95,6 +104,16 @@ impl Collector {
         &self.stats
     }
 
+    /// Global index of the first env and the number of envs held.
+    pub fn env_range(&self) -> std::ops::Range<usize> {
+        self.first_env..self.first_env + self.envs.num_envs()
+    }
+
+    /// Episodes finished during the last rollout, env indices global.
+    pub fn last_episodes(&self) -> &[EpisodeInfo] {
+        &self.last_episodes
+    }
+
     /// Environment steps taken so far (all envs).
     pub fn env_steps(&self) -> u64 {
         self.env_steps
@@ -110,6 +129,7 @@ impl Collector {
         s.actions.resize(e_len * act_dim, 0.0);
         s.pi_a.resize(n, 0.0);
         s.zeta_next.resize(n, 0.0);
+        self.last_episodes.clear();
 
         for t in 0..t_len {
             let obs = self.envs.obs();
@@ -171,6 +191,8 @@ impl Collector {
             self.envs.step(&s.env_actions, &mut s.step)?;
             self.env_steps += e_len as u64;
             self.stats.extend(&s.step.episodes);
+            let first_env = self.first_env;
+            self.last_episodes.extend(s.step.episodes.iter().map(|ep| EpisodeInfo { env_index: ep.env_index + first_env, ..*ep }));
 
             s.final_obs.clear();
             for e in 0..e_len {

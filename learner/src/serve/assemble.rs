@@ -1,0 +1,218 @@
+//! Turning arriving chunks into the rollouts the update consumes (DESIGN §8).
+//!
+//! - Synchronous: one rollout per weights version, made of exactly one chunk per env slot of
+//!   that version, ordered by env index: the rollout a single process with all envs would have
+//!   collected, so the update is the same computation (property 4).
+//! - Asynchronous: chunks of any version within `max_policy_lag`, in arrival order, until the
+//!   rollout has the run's env count of streams; a chunk that overshoots is split by env and its
+//!   rest starts the next rollout. The behaviour probabilities recorded with each chunk are the
+//!   ratio's denominator, so stale data is corrected as PPO corrects its own epochs.
+use soap_common::trajectory::{Rollout, RolloutShape};
+use std::collections::BTreeMap;
+
+/// What happened to a chunk offered to a batch.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Offer {
+    /// Kept for the next rollout.
+    Taken,
+    /// Dropped: too old, or a slot already filled for this version.
+    Stale,
+}
+
+/// Collects one rollout per version from the env slots `0..n_envs`.
+#[derive(Debug)]
+pub struct SyncBatch {
+    n_envs: usize,
+    version: u64,
+    parts: BTreeMap<usize, Rollout>,
+    filled: usize,
+}
+
+impl SyncBatch {
+    /// Waits for version `version` chunks covering `n_envs` envs.
+    pub fn new(n_envs: usize, version: u64) -> Self {
+        Self { n_envs, version, parts: BTreeMap::new(), filled: 0 }
+    }
+
+    /// Offers the chunk of envs `first_env..` (non-overlapping ranges come from the registry).
+    pub fn offer(&mut self, first_env: usize, rollout: Rollout) -> Offer {
+        let overlaps = self.parts.iter().any(|(&f, r)| first_env < f + r.shape.n_envs && f < first_env + rollout.shape.n_envs);
+        if rollout.version != self.version || overlaps {
+            return Offer::Stale;
+        }
+        self.filled += rollout.shape.n_envs;
+        self.parts.insert(first_env, rollout);
+        Offer::Taken
+    }
+
+    /// The whole rollout once every env has delivered; then waits for `version + 1`.
+    pub fn take(&mut self) -> Option<Rollout> {
+        if self.filled < self.n_envs {
+            return None;
+        }
+        let parts: Vec<Rollout> = std::mem::take(&mut self.parts).into_values().collect();
+        self.filled = 0;
+        self.version += 1;
+        Some(concat(&parts))
+    }
+
+    /// Envs delivered for the current version.
+    pub fn filled(&self) -> usize {
+        self.filled
+    }
+}
+
+/// Collects `n_envs` streams of any recent version.
+#[derive(Debug)]
+pub struct AsyncBatch {
+    n_envs: usize,
+    max_policy_lag: u64,
+    parts: Vec<Rollout>,
+    filled: usize,
+}
+
+impl AsyncBatch {
+    /// Rollouts of `n_envs` streams; chunks more than `max_policy_lag` versions old are dropped.
+    pub fn new(n_envs: usize, max_policy_lag: u64) -> Self {
+        Self { n_envs, max_policy_lag, parts: Vec::new(), filled: 0 }
+    }
+
+    /// Offers a chunk while the learner is at version `current`.
+    pub fn offer(&mut self, rollout: Rollout, current: u64) -> Offer {
+        if current.saturating_sub(rollout.version) > self.max_policy_lag {
+            return Offer::Stale;
+        }
+        self.filled += rollout.shape.n_envs;
+        self.parts.push(rollout);
+        Offer::Taken
+    }
+
+    /// A rollout of exactly `n_envs` streams when enough have arrived; its version is the
+    /// oldest that contributed.
+    pub fn take(&mut self) -> Option<Rollout> {
+        if self.filled < self.n_envs {
+            return None;
+        }
+        let mut parts = std::mem::take(&mut self.parts);
+        let mut need = self.n_envs;
+        let mut used = Vec::new();
+        while need > 0 {
+            let part = parts.remove(0);
+            if part.shape.n_envs <= need {
+                need -= part.shape.n_envs;
+                used.push(part);
+            } else {
+                let (head, tail) = split_envs(&part, need);
+                used.push(head);
+                parts.insert(0, tail);
+                need = 0;
+            }
+        }
+        self.filled = parts.iter().map(|p| p.shape.n_envs).sum();
+        self.parts = parts;
+        Some(concat(&used))
+    }
+
+    /// Streams waiting.
+    pub fn filled(&self) -> usize {
+        self.filled
+    }
+}
+
+/// Env-major rollouts of equal steps side by side: each field is the parts' fields in order.
+pub fn concat(parts: &[Rollout]) -> Rollout {
+    let first = parts[0].shape;
+    let shape = RolloutShape { n_envs: parts.iter().map(|p| p.shape.n_envs).sum(), ..first };
+    let cat_f = |f: fn(&Rollout) -> &Vec<f32>| parts.iter().flat_map(|p| f(p).iter().copied()).collect::<Vec<f32>>();
+    let cat_b = |f: fn(&Rollout) -> &Vec<bool>| parts.iter().flat_map(|p| f(p).iter().copied()).collect::<Vec<bool>>();
+    Rollout {
+        shape,
+        obs: cat_f(|r| &r.obs),
+        actions: cat_f(|r| &r.actions),
+        reward: cat_f(|r| &r.reward),
+        terminated: cat_b(|r| &r.terminated),
+        truncated: cat_b(|r| &r.truncated),
+        done: cat_b(|r| &r.done),
+        zeta: cat_f(|r| &r.zeta),
+        log_pi: cat_f(|r| &r.log_pi),
+        psi: cat_f(|r| &r.psi),
+        value: cat_f(|r| &r.value),
+        value_next: cat_f(|r| &r.value_next),
+        version: parts.iter().map(|p| p.version).min().unwrap_or(0),
+    }
+}
+
+/// The first `k` env streams of `r` and the rest.
+pub fn split_envs(r: &Rollout, k: usize) -> (Rollout, Rollout) {
+    let s = r.shape;
+    let part = |envs: std::ops::Range<usize>| {
+        let steps = envs.start * s.n_steps..envs.end * s.n_steps;
+        let per = |w: usize| steps.start * w..steps.end * w;
+        Rollout {
+            shape: RolloutShape { n_envs: envs.len(), ..s },
+            obs: r.obs[per(s.obs_dim)].to_vec(),
+            actions: r.actions[per(s.act_dim)].to_vec(),
+            reward: r.reward[steps.clone()].to_vec(),
+            terminated: r.terminated[steps.clone()].to_vec(),
+            truncated: r.truncated[steps.clone()].to_vec(),
+            done: r.done[steps.clone()].to_vec(),
+            zeta: r.zeta[per(s.n_options)].to_vec(),
+            log_pi: r.log_pi[per(s.n_options)].to_vec(),
+            psi: r.psi[per(s.n_options * s.n_options)].to_vec(),
+            value: r.value[per(s.n_options)].to_vec(),
+            value_next: r.value_next[per(s.n_options)].to_vec(),
+            version: r.version,
+        }
+    };
+    (part(0..k), part(k..s.n_envs))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn rollout(n_envs: usize, tag: f32, version: u64) -> Rollout {
+        let shape = RolloutShape { n_envs, n_steps: 3, n_options: 2, obs_dim: 2, act_dim: 1 };
+        let mut r = Rollout::new(shape);
+        for (i, x) in r.obs.iter_mut().enumerate() {
+            *x = tag + i as f32;
+        }
+        r.zeta.iter_mut().enumerate().for_each(|(i, z)| *z = tag + i as f32);
+        r.version = version;
+        r
+    }
+
+    #[test]
+    fn split_then_concat_is_identity() {
+        let r = rollout(5, 0.0, 1);
+        let (a, b) = split_envs(&r, 2);
+        assert_eq!((a.shape.n_envs, b.shape.n_envs), (2, 3));
+        assert_eq!(concat(&[a, b]), r);
+    }
+
+    #[test]
+    fn sync_orders_by_env_and_refuses_stale_or_overlap() {
+        let mut batch = SyncBatch::new(3, 4);
+        assert_eq!(batch.offer(1, rollout(2, 100.0, 4)), Offer::Taken);
+        assert_eq!(batch.offer(1, rollout(2, 100.0, 4)), Offer::Stale);
+        assert_eq!(batch.offer(0, rollout(1, 0.0, 3)), Offer::Stale);
+        assert!(batch.take().is_none());
+        assert_eq!(batch.offer(0, rollout(1, 0.0, 4)), Offer::Taken);
+        let whole = batch.take().unwrap();
+        assert_eq!(whole, concat(&[rollout(1, 0.0, 4), rollout(2, 100.0, 4)]));
+        assert_eq!(batch.offer(0, rollout(1, 0.0, 4)), Offer::Stale, "now waiting for version 5");
+    }
+
+    #[test]
+    fn async_fills_exactly_and_keeps_the_rest() {
+        let mut batch = AsyncBatch::new(4, 2);
+        assert_eq!(batch.offer(rollout(3, 0.0, 5), 6), Offer::Taken);
+        assert_eq!(batch.offer(rollout(3, 50.0, 2), 6), Offer::Stale, "lag 4 > 2");
+        assert_eq!(batch.offer(rollout(3, 100.0, 6), 6), Offer::Taken);
+        let r = batch.take().unwrap();
+        assert_eq!(r.shape.n_envs, 4);
+        assert_eq!(r.version, 5);
+        assert_eq!(batch.filled(), 2);
+        assert!(batch.take().is_none());
+    }
+}

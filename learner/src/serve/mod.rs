@@ -1,0 +1,166 @@
+//! The distributed learner (`learner --listen ADDR`): gRPC server, optional shared-memory data
+//! plane, optional local actor processes, and the training loop (DESIGN §1, §8, §9).
+//!
+//! Threads: a tokio runtime serves gRPC (handlers validate chunks and queue them); the shm
+//! bridge thread, when enabled, does the same for iceoryx2 and publishes weights there; the
+//! calling thread trains (candle blocks, so it stays off the runtime) and publishes each new
+//! weights version to a `watch` channel that every subscriber reads.
+pub mod assemble;
+pub mod local_actors;
+pub mod registry;
+pub mod service;
+pub mod trainer;
+pub mod validate;
+
+use crate::update::UpdateStats;
+use registry::Registry;
+use soap_common::config::TrainConfig;
+use soap_common::env::EpisodeInfo;
+use soap_common::trajectory::Rollout;
+use soap_proto::{RunInfo, TrajectoryChunk, Weights};
+use std::net::SocketAddr;
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
+use tokio::sync::{mpsc, watch};
+use tonic::Status;
+use validate::{validate, ChunkSpec};
+
+/// How to serve, besides the config.
+#[derive(Clone, Debug)]
+pub struct ServeOptions {
+    /// Address to listen on (port 0 picks a free one; the bound address goes to
+    /// `RUN_DIR/listen.addr` and stdout).
+    pub listen: SocketAddr,
+    /// Output directory.
+    pub run_dir: PathBuf,
+    /// Continue from `run_dir/checkpoint`.
+    pub resume: bool,
+    /// Synchronous (reproducible) or asynchronous (throughput) mode.
+    pub sync: bool,
+    /// Async mode: drop chunks more than this many versions behind.
+    pub max_policy_lag: u64,
+    /// Actor processes to spawn on this host (shm transport when available).
+    pub local_actors: usize,
+    /// Envs per local actor (default: the run's envs split evenly).
+    pub actor_envs: Option<usize>,
+    /// Shared token every actor call must carry.
+    pub token: Option<String>,
+    /// Status also needs the token.
+    pub status_needs_token: bool,
+    /// Serve iceoryx2 shared memory for actors on this host.
+    pub shm: bool,
+    /// An actor silent this long is lost.
+    pub actor_timeout: Duration,
+    /// Checkpoint every this many updates (and at the end).
+    pub checkpoint_every: u64,
+    /// Inbound chunk size limit (gRPC decoding and shm payloads).
+    pub max_chunk_bytes: usize,
+    /// Bounded queue of validated chunks waiting for the trainer.
+    pub queue_chunks: usize,
+    /// TLS certificate and key (PEM) for the gRPC server.
+    pub tls: Option<(PathBuf, PathBuf)>,
+    /// Stop early at this many env steps (with a checkpoint), as in-process `--stop-at`.
+    pub stop_at: Option<u64>,
+    /// No console progress.
+    pub quiet: bool,
+}
+
+/// A validated, decoded chunk on its way to the trainer.
+#[derive(Debug)]
+pub struct Inbound {
+    /// Sender.
+    pub actor_id: u64,
+    /// Global index of the chunk's first env.
+    pub first_env: usize,
+    /// The steps.
+    pub rollout: Rollout,
+    /// Episodes it finished.
+    pub episodes: Vec<EpisodeInfo>,
+}
+
+/// The trainer's figures as `Status` shows them.
+#[derive(Clone, Debug, Default)]
+pub struct Progress {
+    /// Env steps trained on.
+    pub env_steps: u64,
+    /// Updates done.
+    pub updates: u64,
+    /// Env steps per second since start.
+    pub sps: f64,
+    /// Mean return of the last 100 episodes.
+    pub ep_return_mean: f64,
+    /// Mean length of the last 100 episodes.
+    pub ep_len_mean: f64,
+    /// Episodes reported.
+    pub episodes: u64,
+    /// Last update's losses.
+    pub losses: UpdateStats,
+    /// Checkpoints written.
+    pub checkpoints: u64,
+}
+
+/// State shared by the service, the shm bridge and the trainer.
+pub struct Shared {
+    /// What `GetRunInfo` returns.
+    pub info: RunInfo,
+    /// The run's config.
+    pub config: TrainConfig,
+    /// The config as actors receive it.
+    pub config_json: String,
+    /// Shape checks for chunks.
+    pub spec: ChunkSpec,
+    /// Shared token, if any.
+    pub token: Option<String>,
+    /// Whether `Status` needs the token too.
+    pub status_needs_token: bool,
+    /// Actors and counters.
+    pub registry: Mutex<Registry>,
+    /// Trainer figures.
+    pub progress: Mutex<Progress>,
+    /// Current weights version.
+    pub version: AtomicU64,
+    /// Validated chunks → trainer.
+    pub chunks: mpsc::Sender<Inbound>,
+    /// Capacity of `chunks` (for the queue depth).
+    pub queue_capacity: usize,
+    /// Current weights, read by every subscriber.
+    pub weights: watch::Sender<Arc<Weights>>,
+    /// Training is over (actors exit).
+    pub finished: AtomicBool,
+    /// SIGINT/SIGTERM or an internal error: stop and checkpoint.
+    pub shutdown: AtomicBool,
+}
+
+/// Validates `chunk` against its sender's registration and the run spec and decodes it; every
+/// refusal is counted and named (DESIGN §9).
+pub fn admit(shared: &Shared, chunk: TrajectoryChunk) -> Result<Inbound, Status> {
+    let current = shared.version.load(Ordering::SeqCst);
+    let mut reg = shared.registry.lock().expect("registry lock");
+    let id = chunk.actor_id;
+    let Some(actor) = reg.get_mut(id) else {
+        reg.counters.rejected_chunks += 1;
+        return Err(Status::failed_precondition(format!("actor {id} is not registered (lost after a timeout?): register again")));
+    };
+    actor.last_seen = std::time::Instant::now();
+    let (first_env, n_envs) = (actor.first_env, actor.n_envs);
+    if let Err(msg) = validate(&chunk, &shared.spec, first_env, n_envs, current) {
+        actor.rejected += 1;
+        reg.counters.rejected_chunks += 1;
+        return Err(Status::invalid_argument(format!("chunk {} from actor {id}: {msg}", chunk.seq)));
+    }
+    let lag = current - chunk.version;
+    actor.chunks += 1;
+    actor.steps += (n_envs * shared.spec.chunk_steps) as u64;
+    actor.policy_lag = lag;
+    reg.counters.accepted_chunks += 1;
+    reg.counters.lag_sum += lag;
+    drop(reg);
+    let episodes = soap_proto::chunk::episodes(&chunk);
+    let s = &shared.spec;
+    let rollout = soap_proto::chunk::decode(chunk, s.n_options, s.obs_dim, s.act_dim);
+    Ok(Inbound { actor_id: id, first_env, rollout, episodes })
+}
+
+pub use trainer::serve;

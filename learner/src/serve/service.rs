@@ -1,0 +1,198 @@
+//! The `soap.v1.Learner` gRPC service: the control plane for every actor and the data plane
+//! for actors that are not on the learner's host (DESIGN §1, §8, §9).
+//!
+//! Handlers only validate and hand over: a chunk is checked and decoded here, then queued for
+//! the training thread (bounded, so a fast actor is slowed by backpressure, not buffered
+//! without limit). Candle never runs on these tokio workers.
+use super::{admit, Shared};
+use soap_proto::learner_server::Learner;
+use soap_proto::{
+    HeartbeatReply, HeartbeatRequest, Losses, RegisterReply, RegisterRequest, RunInfo, RunInfoRequest, StatusReply,
+    StatusRequest, StreamSummary, TrajectoryChunk, Transport, Weights, WeightsRequest,
+};
+use std::sync::atomic::Ordering;
+use std::sync::Arc;
+use tokio::sync::mpsc;
+use tokio_stream::wrappers::ReceiverStream;
+use tonic::{Request, Response, Status, Streaming};
+
+/// Most envs one actor may ask for (a typo guard; sync runs are bounded by their slots anyway).
+const MAX_ACTOR_ENVS: u32 = 4096;
+
+/// The service over the run's shared state.
+#[derive(Clone)]
+pub struct LearnerService {
+    shared: Arc<Shared>,
+}
+
+impl LearnerService {
+    /// Serves `shared`.
+    pub fn new(shared: Arc<Shared>) -> Self {
+        Self { shared }
+    }
+
+    /// Refuses a call without the run's token (when the run has one), counting it.
+    fn authorize<T>(&self, request: &Request<T>) -> Result<(), Status> {
+        let Some(token) = &self.shared.token else { return Ok(()) };
+        let given = request.metadata().get("authorization").and_then(|v| v.to_str().ok()).unwrap_or("");
+        let expected = format!("Bearer {token}");
+        if constant_time_eq(given.as_bytes(), expected.as_bytes()) {
+            Ok(())
+        } else {
+            self.shared.registry.lock().expect("registry lock").counters.unauthenticated += 1;
+            Err(Status::unauthenticated("missing or wrong token: pass the run's --token (or SOAP_TOKEN)"))
+        }
+    }
+}
+
+/// Compares without an early exit, so response time does not reveal a matching prefix.
+fn constant_time_eq(a: &[u8], b: &[u8]) -> bool {
+    a.len() == b.len() && a.iter().zip(b).fold(0u8, |acc, (x, y)| acc | (x ^ y)) == 0
+}
+
+#[tonic::async_trait]
+impl Learner for LearnerService {
+    async fn get_run_info(&self, request: Request<RunInfoRequest>) -> Result<Response<RunInfo>, Status> {
+        self.authorize(&request)?;
+        Ok(Response::new(self.shared.info.clone()))
+    }
+
+    async fn register(&self, request: Request<RegisterRequest>) -> Result<Response<RegisterReply>, Status> {
+        self.authorize(&request)?;
+        let req = request.into_inner();
+        let shared = &self.shared;
+        if req.env_id != shared.config.env {
+            return Err(Status::invalid_argument(format!("this run trains {}, not {}", shared.config.env, req.env_id)));
+        }
+        if req.n_envs == 0 || req.n_envs > MAX_ACTOR_ENVS {
+            return Err(Status::invalid_argument(format!("n_envs {} is not in 1..={MAX_ACTOR_ENVS}", req.n_envs)));
+        }
+        let transport = match Transport::try_from(req.transport) {
+            Ok(Transport::Grpc) => Transport::Grpc,
+            Ok(Transport::Shm) if shared.info.shm_prefix.is_empty() => {
+                return Err(Status::failed_precondition("shared memory is disabled on this learner: use --transport grpc"));
+            }
+            Ok(Transport::Shm) => Transport::Shm,
+            _ => return Err(Status::invalid_argument("transport must be grpc or shm (an actor resolves auto itself)")),
+        };
+        if shared.finished.load(Ordering::SeqCst) {
+            return Err(Status::failed_precondition("training is over"));
+        }
+        let (actor_id, first_env) = shared
+            .registry
+            .lock()
+            .expect("registry lock")
+            .register(req.name, req.host, transport, req.n_envs as usize)
+            .map_err(|e| Status::resource_exhausted(e.to_string()))?;
+        Ok(Response::new(RegisterReply {
+            actor_id,
+            first_env: first_env as u32,
+            seed: shared.config.seed,
+            chunk_steps: shared.info.chunk_steps,
+            sync: shared.info.sync,
+            config_json: shared.config_json.clone(),
+            version: shared.version.load(Ordering::SeqCst),
+            run_id: shared.info.run_id.clone(),
+        }))
+    }
+
+    async fn stream_trajectories(&self, request: Request<Streaming<TrajectoryChunk>>) -> Result<Response<StreamSummary>, Status> {
+        self.authorize(&request)?;
+        let mut stream = request.into_inner();
+        let mut accepted = 0;
+        loop {
+            let chunk = match stream.message().await {
+                Ok(Some(chunk)) => chunk,
+                Ok(None) => return Ok(Response::new(StreamSummary { accepted })),
+                Err(status) => {
+                    // Undecodable or over the size limit: refused before any of it was used.
+                    self.shared.registry.lock().expect("registry lock").counters.rejected_chunks += 1;
+                    return Err(status);
+                }
+            };
+            let inbound = admit(&self.shared, chunk)?;
+            self.shared
+                .chunks
+                .send(inbound)
+                .await
+                .map_err(|_| Status::unavailable("the learner is shutting down"))?;
+            accepted += 1;
+        }
+    }
+
+    type SubscribeWeightsStream = ReceiverStream<Result<Weights, Status>>;
+
+    async fn subscribe_weights(&self, request: Request<WeightsRequest>) -> Result<Response<Self::SubscribeWeightsStream>, Status> {
+        self.authorize(&request)?;
+        let (tx, rx) = mpsc::channel(2);
+        let mut weights = self.shared.weights.subscribe();
+        tokio::spawn(async move {
+            loop {
+                // Latest wins: a slow subscriber skips versions rather than queueing them.
+                let current = weights.borrow_and_update().clone();
+                let finished = current.finished;
+                if tx.send(Ok(Weights::clone(&current))).await.is_err() || finished {
+                    break;
+                }
+                if weights.changed().await.is_err() {
+                    break;
+                }
+            }
+        });
+        Ok(Response::new(ReceiverStream::new(rx)))
+    }
+
+    async fn heartbeat(&self, request: Request<HeartbeatRequest>) -> Result<Response<HeartbeatReply>, Status> {
+        self.authorize(&request)?;
+        let req = request.into_inner();
+        let known = self.shared.registry.lock().expect("registry lock").touch(req.actor_id);
+        if !known {
+            return Err(Status::not_found(format!("actor {} is not registered (lost after a timeout?): register again", req.actor_id)));
+        }
+        Ok(Response::new(HeartbeatReply {
+            finished: self.shared.finished.load(Ordering::SeqCst),
+            version: self.shared.version.load(Ordering::SeqCst),
+        }))
+    }
+
+    async fn status(&self, request: Request<StatusRequest>) -> Result<Response<StatusReply>, Status> {
+        if self.shared.status_needs_token {
+            self.authorize(&request)?;
+        }
+        let shared = &self.shared;
+        let p = shared.progress.lock().expect("progress lock").clone();
+        let reg = shared.registry.lock().expect("registry lock");
+        let c = &reg.counters;
+        Ok(Response::new(StatusReply {
+            run_id: shared.info.run_id.clone(),
+            algo: shared.config.algo.to_string(),
+            env: shared.config.env.clone(),
+            version: shared.version.load(Ordering::SeqCst),
+            env_steps: p.env_steps,
+            total_steps: shared.config.total_steps,
+            updates: p.updates,
+            sps: p.sps,
+            ep_return_mean: p.ep_return_mean,
+            ep_len_mean: p.ep_len_mean,
+            episodes: p.episodes,
+            losses: Some(Losses {
+                policy_loss: p.losses.policy_loss,
+                value_loss: p.losses.value_loss,
+                entropy: p.losses.entropy,
+                approx_kl: p.losses.approx_kl,
+                clipfrac: p.losses.clipfrac,
+                explained_variance: p.losses.explained_variance,
+            }),
+            queue_depth: (shared.queue_capacity - shared.chunks.capacity()) as u64,
+            actors: reg.rows(),
+            mode: if shared.info.sync { "sync" } else { "async" }.to_string(),
+            rejected_chunks: c.rejected_chunks,
+            stale_chunks: c.stale_chunks,
+            lost_actors: c.lost_actors,
+            checkpoints: p.checkpoints,
+            finished: shared.finished.load(Ordering::SeqCst),
+            mean_policy_lag: c.lag_sum as f64 / c.accepted_chunks.max(1) as f64,
+            unauthenticated_calls: c.unauthenticated,
+        }))
+    }
+}

@@ -1,0 +1,282 @@
+//! `serve`: start the server, train on the chunks actors deliver, publish weights, checkpoint.
+//!
+//! The update itself is the in-process one ([`Updater::update`] on a [`Rollout`] of the run's
+//! env count); only where the rollout comes from differs (see [`super::assemble`]).
+use super::assemble::{AsyncBatch, Offer, SyncBatch};
+use super::registry::Registry;
+use super::service::LearnerService;
+use super::validate::ChunkSpec;
+use super::{local_actors, Inbound, Progress, ServeOptions, Shared};
+use crate::agent::Agent;
+use crate::checkpoint::{self, TrainState};
+use crate::progress::{ProgressLog, ProgressRow};
+use crate::summary::Summary;
+use crate::update::Updater;
+use anyhow::{bail, Context, Result};
+use soap_common::acting::EpisodeStats;
+use soap_common::config::TrainConfig;
+use soap_common::env::{make_env, Environment, Space};
+use soap_common::trajectory::Rollout;
+use soap_proto::learner_server::LearnerServer;
+use soap_proto::{EnvSpec, RunInfo, Weights};
+use std::collections::HashMap;
+use std::sync::atomic::Ordering;
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+use tokio::sync::{mpsc, watch};
+
+/// How often the loop wakes without a chunk to check timeouts and signals.
+const TICK: Duration = Duration::from_millis(100);
+/// How long actors get to see the final "finished" weights before the server stops.
+const FAREWELL: Duration = Duration::from_millis(1500);
+
+/// Trains `config` with actors that connect to `opts.listen`; returns the summary it writes.
+pub fn serve(config: &TrainConfig, opts: &ServeOptions) -> Result<Summary> {
+    let started = Instant::now();
+    std::fs::create_dir_all(&opts.run_dir).with_context(|| format!("cannot create {}", opts.run_dir.display()))?;
+    let probe = make_env(&config.env)?;
+    let mut agent = Agent::new(config, probe.observation_space(), probe.action_space())?;
+    let mut updater = Updater::new(config.seed);
+    let (mut updates, mut version, mut env_steps, mut stats, mut prior_wall) = (0u64, 0u64, 0u64, EpisodeStats::default(), 0.0);
+    if opts.resume {
+        let loaded = checkpoint::load(&opts.run_dir)?;
+        if loaded.state.config.algo != config.algo || loaded.state.config.env != config.env {
+            bail!("checkpoint in {} is for a different env/algo", opts.run_dir.display());
+        }
+        checkpoint::restore_agent(&mut agent, &loaded)?;
+        let s = loaded.state;
+        updater = Updater::with_rng(s.updater_rng);
+        // An in-process checkpoint counts its steps and episodes in its collector.
+        match &s.collector {
+            Some(c) => (env_steps, stats) = (c.env_steps(), c.stats().clone()),
+            None => (env_steps, stats) = (s.env_steps, s.stats.clone()),
+        }
+        (updates, version, prior_wall) = (s.updates, s.version, s.wall_s);
+    }
+    std::fs::write(opts.run_dir.join("config.toml"), toml::to_string(config)?).context("cannot write config.toml")?;
+
+    let n_envs = config.ppo.n_envs;
+    let run_id = format!("{}-{}-s{}-{}", config.env, config.algo, config.seed, std::process::id());
+    let (obs_space, action_space) = (probe.observation_space(), probe.action_space());
+    let n_actions = match action_space {
+        Space::Discrete(n) => Some(n),
+        Space::Box { .. } => None,
+    };
+    let spec = ChunkSpec {
+        n_options: config.n_options(),
+        obs_dim: obs_space.raw_dim(),
+        act_dim: action_space.raw_dim(),
+        n_actions,
+        chunk_steps: config.ppo.n_steps,
+    };
+    let shm_prefix = if opts.shm { format!("soap/{run_id}") } else { String::new() };
+    let info = RunInfo {
+        run_id: run_id.clone(),
+        env: Some(EnvSpec {
+            env_id: config.env.clone(),
+            obs_dim: spec.obs_dim as u32,
+            act_dim: spec.act_dim as u32,
+            n_actions: n_actions.unwrap_or(0) as u32,
+            n_options: spec.n_options as u32,
+        }),
+        shm_prefix,
+        sync: opts.sync,
+        chunk_steps: spec.chunk_steps as u32,
+        total_envs: n_envs as u32,
+        max_chunk_bytes: opts.max_chunk_bytes as u64,
+    };
+    let (chunk_tx, mut chunk_rx) = mpsc::channel::<Inbound>(opts.queue_chunks);
+    let first = Weights { version, safetensors: weights_bytes(&agent)?, finished: false };
+    let (weights_tx, _) = watch::channel(Arc::new(first));
+    let shared = Arc::new(Shared {
+        info,
+        config: config.clone(),
+        config_json: serde_json::to_string(config)?,
+        spec,
+        token: opts.token.clone(),
+        status_needs_token: opts.status_needs_token,
+        registry: Mutex::new(Registry::new(n_envs, opts.sync)),
+        progress: Mutex::new(Progress { env_steps, updates, ..Progress::default() }),
+        version: std::sync::atomic::AtomicU64::new(version),
+        chunks: chunk_tx,
+        queue_capacity: opts.queue_chunks,
+        weights: weights_tx,
+        finished: std::sync::atomic::AtomicBool::new(false),
+        shutdown: std::sync::atomic::AtomicBool::new(false),
+    });
+
+    let runtime = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .thread_name("learner-grpc")
+        .build()
+        .context("cannot start the tokio runtime")?;
+    let listener = runtime
+        .block_on(tokio::net::TcpListener::bind(opts.listen))
+        .with_context(|| format!("cannot listen on {}", opts.listen))?;
+    let addr = listener.local_addr()?;
+    std::fs::write(opts.run_dir.join("listen.addr"), addr.to_string()).context("cannot write listen.addr")?;
+    println!("learner: run {run_id} listening on {addr} ({} mode, {n_envs} envs)", if opts.sync { "sync" } else { "async" });
+    let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
+    let server = runtime.spawn(run_server(Arc::clone(&shared), listener, opts.clone(), stop_rx));
+    runtime.spawn(watch_signals(Arc::clone(&shared)));
+    let shm = if opts.shm { Some(super::shm_bridge::start(Arc::clone(&shared), opts)?) } else { None };
+    let mut children = local_actors::spawn(opts, addr, n_envs)?;
+
+    let label = format!("{} {} s{} ({})", config.algo, config.env, config.seed, if opts.sync { "sync" } else { "async" });
+    let mut progress = ProgressLog::open(&opts.run_dir, label, config.total_steps, env_steps, opts.quiet)?;
+    let mut sync_batch = SyncBatch::new(n_envs, version);
+    let mut async_batch = AsyncBatch::new(n_envs, opts.max_policy_lag);
+    let stop = opts.stop_at.unwrap_or(config.total_steps).min(config.total_steps);
+    let handle = runtime.handle().clone();
+    let mut result = Ok(());
+    while env_steps < stop && !shared.shutdown.load(Ordering::SeqCst) {
+        shared.registry.lock().expect("registry lock").expire(opts.actor_timeout);
+        if let Some(c) = children.as_mut() {
+            c.reap();
+        }
+        let Ok(Some(inbound)) = handle.block_on(async { tokio::time::timeout(TICK, chunk_rx.recv()).await }) else {
+            continue;
+        };
+        stats.extend(&inbound.episodes);
+        let offer = if opts.sync {
+            sync_batch.offer(inbound.first_env, inbound.rollout)
+        } else {
+            async_batch.offer(inbound.rollout, version)
+        };
+        if offer == Offer::Stale {
+            shared.registry.lock().expect("registry lock").counters.stale_chunks += 1;
+        }
+        while env_steps < stop {
+            let rollout: Option<Rollout> = if opts.sync { sync_batch.take() } else { async_batch.take() };
+            let Some(rollout) = rollout else { break };
+            env_steps += rollout.shape.len() as u64;
+            let progress_remaining = 1.0 - env_steps as f64 / config.total_steps as f64;
+            let update = match updater.update(&mut agent, config, &rollout, progress_remaining) {
+                Ok(u) => u,
+                Err(e) => {
+                    result = Err(e);
+                    break;
+                }
+            };
+            updates += 1;
+            version += 1;
+            shared.version.store(version, Ordering::SeqCst);
+            shared.weights.send_replace(Arc::new(Weights { version, safetensors: weights_bytes(&agent)?, finished: false }));
+            let sps = progress.sps(env_steps);
+            progress.record(&ProgressRow::new(env_steps, updates, &stats, sps, &update))?;
+            let mut p = shared.progress.lock().expect("progress lock");
+            *p = Progress {
+                env_steps,
+                updates,
+                sps,
+                ep_return_mean: stats.mean_return(),
+                ep_len_mean: stats.mean_len(),
+                episodes: stats.total(),
+                losses: update,
+                checkpoints: p.checkpoints,
+            };
+            drop(p);
+            if opts.checkpoint_every > 0 && updates % opts.checkpoint_every == 0 {
+                let state = train_state(config, updates, version, prior_wall + started.elapsed().as_secs_f64(), &agent, &updater, env_steps, &stats);
+                checkpoint::save(&opts.run_dir, &agent, &state)?;
+                shared.progress.lock().expect("progress lock").checkpoints += 1;
+            }
+        }
+        if result.is_err() {
+            break;
+        }
+    }
+    progress.flush()?;
+    let interrupted = env_steps < stop;
+    let wall_s = prior_wall + started.elapsed().as_secs_f64();
+    let state = train_state(config, updates, version, wall_s, &agent, &updater, env_steps, &stats);
+    checkpoint::save(&opts.run_dir, &agent, &state)?;
+    shared.progress.lock().expect("progress lock").checkpoints += 1;
+
+    // Tell actors to exit, give them a moment to hear it, then stop serving.
+    shared.finished.store(true, Ordering::SeqCst);
+    shared.weights.send_replace(Arc::new(Weights { version, safetensors: weights_bytes(&agent)?, finished: true }));
+    std::thread::sleep(FAREWELL);
+    if let Some(c) = children.as_mut() {
+        c.stop(Duration::from_secs(3));
+    }
+    drop(shm);
+    let _ = stop_tx.send(());
+    let _ = runtime.block_on(server);
+    runtime.shutdown_timeout(Duration::from_secs(1));
+    result?;
+    if interrupted && !opts.quiet {
+        println!("learner: stopped at {env_steps} env steps; checkpoint in {} (continue with --resume)", opts.run_dir.display());
+    }
+    let summary = Summary::new(config, env_steps, updates, &stats, wall_s);
+    summary.write(&opts.run_dir)?;
+    Ok(summary)
+}
+
+/// The checkpointed state of a distributed run (its envs live in the actors).
+#[allow(clippy::too_many_arguments)]
+fn train_state(config: &TrainConfig, updates: u64, version: u64, wall_s: f64, agent: &Agent, updater: &Updater, env_steps: u64, stats: &EpisodeStats) -> TrainState {
+    TrainState {
+        config: config.clone(),
+        updates,
+        version,
+        wall_s,
+        adam_step: agent.adam.state().step,
+        updater_rng: updater.rng.clone(),
+        collector: None,
+        env_steps,
+        stats: stats.clone(),
+    }
+}
+
+/// The current parameters as safetensors bytes.
+pub fn weights_bytes(agent: &Agent) -> Result<Vec<u8>> {
+    let data = agent.varmap.data().lock().map_err(|_| anyhow::anyhow!("VarMap lock poisoned"))?;
+    let tensors: HashMap<String, _> = data.iter().map(|(k, v)| (k.clone(), v.as_tensor().clone())).collect();
+    Ok(soap_proto::weights::encode(&tensors)?)
+}
+
+/// gRPC: the learner service, health (SERVING while training) and reflection.
+async fn run_server(shared: Arc<Shared>, listener: tokio::net::TcpListener, opts: ServeOptions, stop: tokio::sync::oneshot::Receiver<()>) -> Result<()> {
+    let (health, health_service) = tonic_health::server::health_reporter();
+    health.set_serving::<LearnerServer<LearnerService>>().await;
+    let reflection = tonic_reflection::server::Builder::configure()
+        .register_encoded_file_descriptor_set(soap_proto::FILE_DESCRIPTOR_SET)
+        .register_encoded_file_descriptor_set(tonic_health::pb::FILE_DESCRIPTOR_SET)
+        .build_v1()
+        .context("cannot build gRPC reflection")?;
+    let service = LearnerServer::new(LearnerService::new(shared))
+        .max_decoding_message_size(opts.max_chunk_bytes)
+        .max_encoding_message_size(usize::MAX);
+    let mut builder = tonic::transport::Server::builder();
+    if let Some((cert, key)) = &opts.tls {
+        let cert = std::fs::read(cert).with_context(|| format!("cannot read {}", cert.display()))?;
+        let key = std::fs::read(key).with_context(|| format!("cannot read {}", key.display()))?;
+        let tls = tonic::transport::ServerTlsConfig::new().identity(tonic::transport::Identity::from_pem(cert, key));
+        builder = builder.tls_config(tls).context("invalid TLS configuration")?;
+    }
+    builder
+        .add_service(health_service)
+        .add_service(reflection)
+        .add_service(service)
+        .serve_with_incoming_shutdown(tokio_stream::wrappers::TcpListenerStream::new(listener), async {
+            let _ = stop.await;
+        })
+        .await
+        .context("gRPC server failed")
+}
+
+/// SIGINT/SIGTERM: stop training, checkpoint, let actors go (DESIGN §9).
+async fn watch_signals(shared: Arc<Shared>) {
+    use tokio::signal::unix::{signal, SignalKind};
+    let (Ok(mut term), Ok(mut int)) = (signal(SignalKind::terminate()), signal(SignalKind::interrupt())) else {
+        return;
+    };
+    tokio::select! {
+        _ = term.recv() => {}
+        _ = int.recv() => {}
+    }
+    eprintln!("learner: signal received, writing a final checkpoint");
+    shared.shutdown.store(true, Ordering::SeqCst);
+}

@@ -1,0 +1,14 @@
+//! Compiles `soap.proto` with a vendored protoc, so a fresh machine needs no system protobuf,
+//! and keeps the descriptor set for gRPC server reflection.
+use std::path::PathBuf;
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let protoc = protoc_bin_vendored::protoc_bin_path()?;
+    std::env::set_var("PROTOC", protoc);
+    let out = PathBuf::from(std::env::var("OUT_DIR")?);
+    tonic_prost_build::configure()
+        .file_descriptor_set_path(out.join("soap_descriptor.bin"))
+        .compile_protos(&["soap.proto"], &["."])?;
+    println!("cargo:rerun-if-changed=soap.proto");
+    Ok(())
+}

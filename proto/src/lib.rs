@@ -1,0 +1,15 @@
+//! The `soap.v1` wire contract (`proto/soap.proto`): generated types and stubs, plus the
+//! conversions both ends share, so a chunk means the same on either side of either transport.
+#![allow(clippy::all)]
+
+mod generated {
+    #![allow(missing_docs)]
+    tonic::include_proto!("soap.v1");
+}
+pub mod chunk;
+pub mod weights;
+
+pub use generated::*;
+
+/// The encoded descriptor set, served by gRPC reflection so `grpcurl` needs no proto file.
+pub const FILE_DESCRIPTOR_SET: &[u8] = tonic::include_file_descriptor_set!("soap_descriptor");
