@@ -17,6 +17,7 @@ pub mod model;
 pub mod optim;
 pub mod option_math;
 pub mod trajectory;
+pub mod transport;
 
 pub use candle_core;
 pub use candle_nn;
