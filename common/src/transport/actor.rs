@@ -25,6 +25,8 @@ use super::services::{self, initial_slice_len, Channel, Svc, WEIGHTS_BUFFER};
 
 /// How often `open` looks for the learner's subscriber while it waits.
 const CONNECT_POLL: Duration = Duration::from_millis(5);
+/// How long `send_chunk` pauses before sending a chunk again that reached nobody.
+const RESEND_PAUSE: Duration = Duration::from_micros(50);
 
 /// An actor's handles on the learner's services for one run.
 pub struct ShmActor {
@@ -115,12 +117,19 @@ impl ShmActor {
         Ok(())
     }
 
+    /// A dead learner's subscriber stays registered until someone cleans it up; doing it
+    /// here lets the next send report [`ShmError::LearnerGone`] at once.
+    fn timed_out(&self) -> ShmError {
+        self.node.try_cleanup_dead_nodes();
+        ShmError::DeliveryTimeout { timeout: self.cfg.send_timeout }
+    }
+
     fn learner_connected(&self) -> bool {
         self.traj.dynamic_config().number_of_subscribers() > 0
     }
 
     /// Sends one chunk to the learner and wakes it. Blocks while the learner's buffer for
-    /// this actor is full, at most `send_timeout`, then fails with
+    /// this actor is full, about `send_timeout` at most, then fails with
     /// [`ShmError::DeliveryTimeout`] (the chunk was not delivered). Fails with
     /// [`ShmError::LearnerGone`] when no learner is connected (the chunk was not delivered)
     /// and with [`ShmError::TooLarge`] above `max_chunk_bytes`.
@@ -132,23 +141,28 @@ impl ShmActor {
                 max: self.cfg.max_chunk_bytes,
             });
         }
-        if !self.learner_connected() {
-            return Err(ShmError::LearnerGone { run_id: self.cfg.run_id.clone() });
-        }
-        let sample = self.traj_pub.loan_slice_uninit(bytes.len()).map_err(|e| match e {
-            LoanError::OutOfMemory => ShmError::alloc("a trajectory chunk")(e),
-            e => ShmError::ipc("loan a trajectory chunk")(e),
-        })?;
-        match sample.write_from_slice(bytes).send() {
-            Ok(0) => return Err(ShmError::LearnerGone { run_id: self.cfg.run_id.clone() }),
-            Ok(_) => {}
-            Err(SendError::UnableToDeliver) => {
-                // A dead learner's subscriber stays registered until someone cleans it up;
-                // doing it here lets the next send report LearnerGone at once.
-                self.node.try_cleanup_dead_nodes();
-                return Err(ShmError::DeliveryTimeout { timeout: self.cfg.send_timeout });
+        let deadline = Instant::now() + self.cfg.send_timeout;
+        loop {
+            if !self.learner_connected() {
+                return Err(ShmError::LearnerGone { run_id: self.cfg.run_id.clone() });
             }
-            Err(e) => return Err(ShmError::ipc("send a trajectory chunk")(e)),
+            let sample = self.traj_pub.loan_slice_uninit(bytes.len()).map_err(|e| match e {
+                LoanError::OutOfMemory => ShmError::alloc("a trajectory chunk")(e),
+                e => ShmError::ipc("loan a trajectory chunk")(e),
+            })?;
+            match sample.write_from_slice(bytes).send() {
+                Ok(0) => {}
+                Ok(_) => break,
+                Err(SendError::UnableToDeliver) => return Err(self.timed_out()),
+                Err(e) => return Err(ShmError::ipc("send a trajectory chunk")(e)),
+            }
+            // Delivered to nobody although the learner is connected: iceoryx2 drops the
+            // sample when the learner has just drained its queue but the publisher has not
+            // yet reclaimed the returned chunks. The next send reclaims them first.
+            if Instant::now() >= deadline {
+                return Err(self.timed_out());
+            }
+            thread::sleep(RESEND_PAUSE);
         }
         self.wake.notify().map_err(ShmError::ipc("wake the learner"))?;
         Ok(())

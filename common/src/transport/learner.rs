@@ -152,10 +152,14 @@ impl ShmLearner {
         state.cleanups
     }
 
-    /// Weights history reaches a new subscriber only when the publisher updates its
-    /// connections, which iceoryx2 does by itself only on the next publish.
+    /// Connects the learner's ports to actors that joined since the last call. Weights
+    /// history reaches a new subscriber only when the publisher updates its connections,
+    /// which iceoryx2 does by itself only on the next publish. The subscriber side matters
+    /// for actors that exit right after sending: iceoryx2 keeps a departed publisher's
+    /// queued chunks only for subscribers that had connected to it.
     fn serve_late_joiners(&self) {
-        // A failure concerns one new actor's connection; it retries on the next call.
+        // A failure concerns one new actor's connection; it is retried on the next call.
         let _ = self.weights_pub.update_connections();
+        let _ = self.traj_sub.update_connections();
     }
 }

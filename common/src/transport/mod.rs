@@ -10,6 +10,12 @@
 //! learner or returns an error), and the newest weights reach every actor, including one
 //! that joins late. Neither side blocks forever on a dead peer.
 //!
+//! Not guaranteed: chunks an actor sent but the learner had not yet received when the actor
+//! dropped its [`ShmActor`] are discarded by iceoryx2 0.10, so an actor that exits on purpose
+//! first waits for the learner's acknowledgement on the control plane (in sync mode, the next
+//! weights version). A `kill -9`'d actor's queued chunks stay readable until the learner's
+//! [`ShmLearner::cleanup_dead_nodes`] removes its ports.
+//!
 //! # Layout
 //! - [`config`]: [`ShmConfig`], the limits both sides agree on.
 //! - `services`: the three services' names and settings, shared by both sides.
