@@ -10,6 +10,7 @@
 //! - [`progress`], [`summary`]: `progress.csv`, the console ETA line, `summary.json`.
 //! - [`train_local`]: the single-machine loop (acting in-process).
 pub mod agent;
+pub mod serve;
 pub mod checkpoint;
 pub mod cli;
 pub mod minibatch;

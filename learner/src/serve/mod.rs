@@ -8,6 +8,7 @@
 pub mod assemble;
 pub mod local_actors;
 pub mod registry;
+pub mod shm_bridge;
 pub mod service;
 pub mod trainer;
 pub mod validate;

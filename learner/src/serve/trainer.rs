@@ -69,7 +69,7 @@ pub fn serve(config: &TrainConfig, opts: &ServeOptions) -> Result<Summary> {
         n_actions,
         chunk_steps: config.ppo.n_steps,
     };
-    let shm_prefix = if opts.shm { format!("soap/{run_id}") } else { String::new() };
+    let shm_prefix = if opts.shm { super::shm_bridge::config(&run_id, opts.max_chunk_bytes as u64).service_prefix() } else { String::new() };
     let info = RunInfo {
         run_id: run_id.clone(),
         env: Some(EnvSpec {
@@ -120,7 +120,7 @@ pub fn serve(config: &TrainConfig, opts: &ServeOptions) -> Result<Summary> {
     let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
     let server = runtime.spawn(run_server(Arc::clone(&shared), listener, opts.clone(), stop_rx));
     runtime.spawn(watch_signals(Arc::clone(&shared)));
-    let shm = if opts.shm { Some(super::shm_bridge::start(Arc::clone(&shared), opts)?) } else { None };
+    let shm = if opts.shm { Some(super::shm_bridge::start(Arc::clone(&shared))?) } else { None };
     let mut children = local_actors::spawn(opts, addr, n_envs)?;
 
     let label = format!("{} {} s{} ({})", config.algo, config.env, config.seed, if opts.sync { "sync" } else { "async" });

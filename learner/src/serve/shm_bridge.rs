@@ -1,0 +1,120 @@
+//! The learner's end of the shared-memory data plane: a thread that owns the iceoryx2 ports
+//! (they are not `Send`), feeds arriving chunks through the same validation as gRPC ones and
+//! republishes every new weights version for actors on this host.
+//!
+//! Payloads are the protobuf encodings of `TrajectoryChunk` and `Weights`, so both transports
+//! carry the same bytes and one validator guards both. A chunk that fails is dropped and
+//! counted (there is no caller to return an error to); the actor sees the count in `Status`.
+use super::{admit, Shared};
+use anyhow::{Context, Result};
+use prost::Message;
+use soap_common::transport::{ShmConfig, ShmLearner};
+use soap_proto::TrajectoryChunk;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+/// How long the thread sleeps waiting for a wake-up event before checking weights and stop.
+const POLL: Duration = Duration::from_millis(5);
+/// How often dead actors' ports are reclaimed (a `kill -9`'d actor leaves them behind).
+const CLEANUP_EVERY: Duration = Duration::from_secs(1);
+
+/// The running bridge; dropping it stops the thread.
+pub struct ShmBridge {
+    stop: Arc<AtomicBool>,
+    thread: Option<JoinHandle<()>>,
+}
+
+/// The shm config both ends derive from the run info (iceoryx2 insists they agree).
+pub fn config(run_id: &str, max_chunk_bytes: u64) -> ShmConfig {
+    let mut cfg = ShmConfig::new(run_id);
+    cfg.max_chunk_bytes = max_chunk_bytes as usize;
+    cfg
+}
+
+/// Creates the run's services (before any actor can register) and starts the thread.
+pub fn start(shared: Arc<Shared>) -> Result<ShmBridge> {
+    let cfg = config(&shared.info.run_id, shared.info.max_chunk_bytes);
+    let stop = Arc::new(AtomicBool::new(false));
+    let (ready_tx, ready_rx) = std::sync::mpsc::channel();
+    let thread_stop = Arc::clone(&stop);
+    let thread = std::thread::Builder::new()
+        .name("learner-shm".into())
+        .spawn(move || match ShmLearner::open(&cfg) {
+            Ok(learner) => {
+                let _ = ready_tx.send(Ok(()));
+                bridge(&learner, &shared, &thread_stop);
+            }
+            Err(e) => {
+                let _ = ready_tx.send(Err(e));
+            }
+        })
+        .context("cannot start the shm thread")?;
+    ready_rx
+        .recv()
+        .context("the shm thread died while starting")?
+        .context("cannot open the shared-memory services (use --no-shm to serve gRPC only)")?;
+    Ok(ShmBridge { stop, thread: Some(thread) })
+}
+
+impl Drop for ShmBridge {
+    fn drop(&mut self) {
+        self.stop.store(true, Ordering::SeqCst);
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}
+
+fn bridge(learner: &ShmLearner, shared: &Shared, stop: &AtomicBool) {
+    let mut weights = shared.weights.subscribe();
+    let mut buf = Vec::new();
+    let mut last_cleanup = Instant::now();
+    publish(learner, &weights.borrow_and_update());
+    while !stop.load(Ordering::SeqCst) {
+        if let Err(e) = learner.wait(POLL) {
+            eprintln!("learner: shm wait failed: {e}");
+            std::thread::sleep(POLL);
+        }
+        loop {
+            match learner.recv_chunk(&mut buf) {
+                Ok(true) => deliver(shared, &buf),
+                Ok(false) => break,
+                Err(e) => {
+                    eprintln!("learner: shm receive failed: {e}");
+                    break;
+                }
+            }
+        }
+        if weights.has_changed().unwrap_or(false) {
+            let w = weights.borrow_and_update().clone();
+            publish(learner, &w);
+        }
+        if last_cleanup.elapsed() > CLEANUP_EVERY {
+            learner.cleanup_dead_nodes();
+            last_cleanup = Instant::now();
+        }
+    }
+}
+
+/// Decodes, validates and queues one chunk; refusals are counted by [`admit`].
+fn deliver(shared: &Shared, bytes: &[u8]) {
+    let chunk = match TrajectoryChunk::decode(bytes) {
+        Ok(c) => c,
+        Err(_) => {
+            shared.registry.lock().expect("registry lock").counters.rejected_chunks += 1;
+            return;
+        }
+    };
+    if let Ok(inbound) = admit(shared, chunk) {
+        // Blocks while the trainer's queue is full: backpressure reaches the actors' sends.
+        let _ = shared.chunks.blocking_send(inbound);
+    }
+}
+
+fn publish(learner: &ShmLearner, weights: &soap_proto::Weights) {
+    if let Err(e) = learner.publish_weights(&weights.encode_to_vec()) {
+        eprintln!("learner: cannot publish weights over shm: {e}");
+    }
+}
