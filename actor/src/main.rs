@@ -1,70 +1,85 @@
-//! `actor`: steps K environments with batched inference and online ζ tracking.
-//!
-//! Until the learner's gRPC/shared-memory service exists, the actor runs standalone: it builds
-//! the option policy from a seed, collects rollouts with the same acting loop the learner uses
-//! in-process ([`soap_common::acting::Collector`]) and reports acting throughput, which is the
-//! actor-side cost a distributed run pays per environment step.
-use anyhow::{Context, Result};
-use clap::Parser;
-use soap_common::acting::Collector;
-use soap_common::candle_nn::VarMap;
-use soap_common::env::{make_env, Environment};
-use soap_common::model::{InferenceNet, OptionPolicy, PolicySpec};
-use soap_common::trajectory::Rollout;
-use std::time::Instant;
+//! `actor`: steps K environments with batched inference, tracks ζ per env (DESIGN §3) and
+//! streams fixed-length chunks to a learner (`--connect URL`), applying new weights between
+//! chunks. Without `--connect` it measures acting throughput alone.
+mod link;
+mod session;
+mod standalone;
 
-/// Same allocator as the learner, so acting throughput is measured as a real actor runs.
+use clap::Parser;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::Duration;
+
+/// Same allocator as the learner: inference allocates little, but chunks are rebuilt per send.
 #[global_allocator]
 static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
-/// Step environments with a freshly initialised option policy and report steps/s.
+/// Step environments for a learner, or measure acting throughput without one.
 #[derive(Debug, Parser)]
 #[command(name = "actor", version)]
-struct Cli {
-    /// Environment id: corridor-l{L} or CartPole-v1.
-    #[arg(long, default_value = "corridor-l20")]
-    env: String,
+pub struct Cli {
+    /// The learner, e.g. http://HOST:50051 (https:// with --tls-ca).
+    #[arg(long, value_name = "URL")]
+    pub connect: Option<String>,
     /// Environments stepped together (batched inference).
     #[arg(long, default_value_t = 8)]
-    envs: usize,
-    /// Options n of the policy (1 = no transition model, as PPO).
-    #[arg(long, default_value_t = 4)]
-    options: usize,
-    /// Steps per environment per rollout chunk.
-    #[arg(long, default_value_t = 64)]
-    chunk: usize,
-    /// Total environment steps to take (all envs).
-    #[arg(long, default_value_t = 100_000)]
-    steps: u64,
-    /// Seed of parameters, environments and sampling.
-    #[arg(long, default_value_t = 0)]
-    seed: u64,
+    pub envs: usize,
+    /// Data plane: shm (same host, iceoryx2), grpc, or auto (shm when the learner's services
+    /// are visible from here, else grpc).
+    #[arg(long, value_enum, default_value_t = TransportArg::Auto)]
+    pub transport: TransportArg,
+    /// Shared token of the run.
+    #[arg(long, env = "SOAP_TOKEN", hide_env_values = true)]
+    pub token: Option<String>,
+    /// Name shown in the learner's status (default hostname-pid).
+    #[arg(long)]
+    pub name: Option<String>,
+    /// CA certificate (PEM) to verify a TLS learner.
+    #[arg(long, value_name = "FILE")]
+    pub tls_ca: Option<PathBuf>,
+    /// Give up after this many seconds without reaching the learner.
+    #[arg(long, value_name = "SECS", default_value_t = 120.0)]
+    pub give_up_after: f64,
+    /// Standalone throughput measurement (without --connect).
+    #[command(flatten)]
+    pub bench: standalone::BenchArgs,
 }
 
-fn main() -> Result<()> {
+/// `--transport`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum TransportArg {
+    /// shm if possible, else grpc.
+    Auto,
+    /// iceoryx2 shared memory (the learner's host only).
+    Shm,
+    /// gRPC streaming (any host).
+    Grpc,
+}
+
+fn main() -> ExitCode {
     let cli = Cli::parse();
-    let probe = make_env(&cli.env)?;
-    let mut spec = PolicySpec::new(cli.options.max(1), probe.observation_space(), probe.action_space());
-    spec.with_transition = cli.options > 1;
-    let varmap = VarMap::new();
-    OptionPolicy::new(&spec, &varmap, cli.seed).context("cannot build the policy")?;
-    let policy = InferenceNet::from_varmap(&spec, &varmap)?;
-    let mut collector = Collector::new(&cli.env, cli.envs, spec.n_options, cli.seed)?;
-    let mut rollout = Rollout::new(collector.shape(cli.chunk));
-    let started = Instant::now();
-    while collector.env_steps() < cli.steps {
-        collector.collect(&policy, &mut rollout)?;
+    if cli.envs == 0 {
+        eprintln!("error: --envs must be at least 1");
+        return ExitCode::from(2);
     }
-    let secs = started.elapsed().as_secs_f64();
-    println!(
-        "{}: {} envs x {} options: {} env steps in {:.2} s = {:.0} env steps/s ({} episodes)",
-        cli.env,
-        cli.envs,
-        spec.n_options,
-        collector.env_steps(),
-        secs,
-        collector.env_steps() as f64 / secs,
-        collector.stats().total()
-    );
-    Ok(())
+    let Some(url) = cli.connect.clone() else {
+        return match standalone::run(&cli.bench, cli.envs) {
+            Ok(()) => ExitCode::SUCCESS,
+            Err(e) => {
+                eprintln!("error: {e:#}");
+                ExitCode::FAILURE
+            }
+        };
+    };
+    if !(cli.give_up_after > 0.0 && cli.give_up_after.is_finite()) {
+        eprintln!("error: --give-up-after must be a positive number of seconds");
+        return ExitCode::from(2);
+    }
+    match session::run(&url, &cli, Duration::from_secs_f64(cli.give_up_after)) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
 }

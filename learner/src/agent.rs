@@ -21,11 +21,7 @@ pub struct Agent {
 impl Agent {
     /// Fresh parameters initialised from `config.seed` (orthogonal, DESIGN §2).
     pub fn new(config: &TrainConfig, obs_space: Space, action_space: Space) -> Result<Self> {
-        let mut spec = PolicySpec::new(config.n_options(), obs_space, action_space);
-        spec.hidden = config.ppo.net_arch.clone();
-        spec.transition_width = config.options.transition_width;
-        spec.transition_depth = config.options.transition_depth;
-        spec.with_transition = config.algo.uses_options();
+        let spec = config.policy_spec(obs_space, action_space);
         spec.validate().context("invalid policy spec")?;
         let varmap = VarMap::new();
         let model = OptionPolicy::new(&spec, &varmap, config.seed).context("cannot build the option policy")?;

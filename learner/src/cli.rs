@@ -1,16 +1,21 @@
 //! Command line of the `learner` binary: flags → validated [`TrainConfig`] (stage one of the
 //! two-stage configuration; [`crate::train_local`] builds the runtime objects).
-use clap::Parser;
+use clap::{Parser, Subcommand};
 use soap_common::config::{ConfigError, ConfigLayers, TrainConfig};
+use std::net::SocketAddr;
 use std::path::PathBuf;
 
 /// Train option-based memory agents (SOAP, PPOEM) or PPO.
 ///
-/// Without --listen, acting runs in-process. Hyperparameters default to the paper's
+/// Without --listen, acting runs in-process. With --listen, actors (`actor --connect URL`, or
+/// --local-actors N started by the learner) step the environments and stream trajectories. Hyperparameters default to the paper's
 /// (SB3 defaults plus per-environment settings) and can be changed with --config and --set.
 #[derive(Debug, Parser)]
-#[command(name = "learner", version)]
+#[command(name = "learner", version, args_conflicts_with_subcommands = true)]
 pub struct Cli {
+    /// `learner status --connect URL`: query a running learner.
+    #[command(subcommand)]
+    pub command: Option<Command>,
     /// Environment id: corridor-l{L} (L >= 1) or CartPole-v1.
     #[arg(long)]
     pub env: Option<String>,
@@ -46,6 +51,71 @@ pub struct Cli {
     /// No console progress lines.
     #[arg(long)]
     pub quiet: bool,
+    /// Serve actors on this address (e.g. 0.0.0.0:50051; port 0 picks one, written to
+    /// RUN_DIR/listen.addr).
+    #[arg(long, value_name = "ADDR")]
+    pub listen: Option<SocketAddr>,
+    /// Synchronous mode (default): each update uses exactly n_steps × n_envs steps of the
+    /// current weights; reproduces single-process training.
+    #[arg(long, conflicts_with = "async_mode")]
+    pub sync: bool,
+    /// Asynchronous mode: actors never wait; chunks older than --max-policy-lag are dropped.
+    #[arg(long = "async")]
+    pub async_mode: bool,
+    /// Async mode: most versions a chunk's weights may be behind the learner's.
+    #[arg(long, value_name = "K", default_value_t = 4)]
+    pub max_policy_lag: u64,
+    /// Start N actor processes on this host (shared memory unless --no-shm).
+    #[arg(long, value_name = "N", default_value_t = 0)]
+    pub local_actors: usize,
+    /// Envs per local actor (default: ppo.n_envs / N).
+    #[arg(long, value_name = "K")]
+    pub actor_envs: Option<usize>,
+    /// Shared token every actor call must carry (`authorization: Bearer TOKEN`).
+    #[arg(long, env = "SOAP_TOKEN", hide_env_values = true)]
+    pub token: Option<String>,
+    /// Status also requires the token (by default anyone who can reach the port may read it).
+    #[arg(long)]
+    pub protect_status: bool,
+    /// Serve gRPC only (no iceoryx2 shared memory).
+    #[arg(long)]
+    pub no_shm: bool,
+    /// Seconds of silence after which an actor is lost and its envs are free.
+    #[arg(long, value_name = "SECS", default_value_t = 5.0)]
+    pub actor_timeout: f64,
+    /// Checkpoint every this many updates (and always at the end); 0 = only at the end.
+    #[arg(long, value_name = "UPDATES", default_value_t = 20)]
+    pub checkpoint_every: u64,
+    /// Largest trajectory chunk accepted, in MiB (gRPC decoding limit and shm payloads).
+    #[arg(long, value_name = "MIB", default_value_t = 16)]
+    pub max_chunk_mib: usize,
+    /// TLS certificate (PEM) for the gRPC server; needs --tls-key.
+    #[arg(long, value_name = "FILE", requires = "tls_key")]
+    pub tls_cert: Option<PathBuf>,
+    /// TLS private key (PEM).
+    #[arg(long, value_name = "FILE", requires = "tls_cert")]
+    pub tls_key: Option<PathBuf>,
+}
+
+/// Subcommands.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Print a running learner's Status (a table, or JSON with --json).
+    Status(StatusArgs),
+}
+
+/// `learner status`.
+#[derive(Debug, clap::Args)]
+pub struct StatusArgs {
+    /// The learner, e.g. http://127.0.0.1:50051.
+    #[arg(long, value_name = "URL")]
+    pub connect: String,
+    /// Print JSON instead of a table.
+    #[arg(long)]
+    pub json: bool,
+    /// Token, when the learner protects its status.
+    #[arg(long, env = "SOAP_TOKEN", hide_env_values = true)]
+    pub token: Option<String>,
 }
 
 impl Cli {

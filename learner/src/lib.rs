@@ -11,6 +11,7 @@
 //! - [`train_local`]: the single-machine loop (acting in-process).
 pub mod agent;
 pub mod serve;
+pub mod status_cli;
 pub mod checkpoint;
 pub mod cli;
 pub mod minibatch;

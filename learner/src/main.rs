@@ -1,6 +1,8 @@
 //! `learner`: parse flags, set up the thread pool, train, print the result.
 use clap::Parser;
-use soap_learner::cli::Cli;
+use soap_learner::cli::{Cli, Command};
+use soap_learner::serve::{self, ServeOptions};
+use std::time::Duration;
 use soap_learner::train_local::{self, RunOptions};
 use std::process::ExitCode;
 
@@ -15,6 +17,15 @@ fn main() -> ExitCode {
         std::env::set_var("RAYON_NUM_THREADS", "1");
     }
     let cli = Cli::parse();
+    if let Some(Command::Status(args)) = &cli.command {
+        return match soap_learner::status_cli::run(args) {
+            Ok(()) => ExitCode::SUCCESS,
+            Err(e) => {
+                eprintln!("error: {e:#}");
+                ExitCode::FAILURE
+            }
+        };
+    }
     let config = match &cli.resume {
         Some(dir) => match train_local::resume_config(dir, cli.total_steps) {
             Ok(c) => c,
@@ -35,8 +46,37 @@ fn main() -> ExitCode {
     let run_dir = cli.resume.clone().or(cli.run_dir.clone()).unwrap_or_else(|| {
         format!("runs/{}-{}-s{}", config.env, config.algo, config.seed).into()
     });
-    let opts = RunOptions { run_dir, resume: cli.resume.is_some(), stop_at: cli.stop_at, quiet: cli.quiet };
-    match train_local::run(&config, &opts) {
+    let resume = cli.resume.is_some();
+    let result = match cli.listen {
+        Some(listen) => {
+            if !(cli.actor_timeout > 0.0 && cli.actor_timeout.is_finite()) {
+                return usage_error("--actor-timeout must be a positive number of seconds");
+            }
+            let opts = ServeOptions {
+                listen,
+                run_dir,
+                resume,
+                sync: !cli.async_mode,
+                max_policy_lag: cli.max_policy_lag,
+                local_actors: cli.local_actors,
+                actor_envs: cli.actor_envs,
+                token: cli.token.clone(),
+                status_needs_token: cli.protect_status,
+                shm: !cli.no_shm,
+                actor_timeout: Duration::from_secs_f64(cli.actor_timeout),
+                checkpoint_every: cli.checkpoint_every,
+                max_chunk_bytes: cli.max_chunk_mib << 20,
+                queue_chunks: 64,
+                tls: cli.tls_cert.clone().zip(cli.tls_key.clone()),
+                stop_at: cli.stop_at,
+                quiet: cli.quiet,
+            };
+            serve::serve(&config, &opts)
+        }
+        None if cli.local_actors > 0 => return usage_error("--local-actors needs --listen ADDR"),
+        None => train_local::run(&config, &RunOptions { run_dir, resume, stop_at: cli.stop_at, quiet: cli.quiet }),
+    };
+    match result {
         Ok(summary) => {
             println!("{}", summary.line());
             ExitCode::SUCCESS

@@ -7,6 +7,7 @@ mod generated {
     tonic::include_proto!("soap.v1");
 }
 pub mod chunk;
+pub mod client;
 pub mod weights;
 
 pub use generated::*;

@@ -4,6 +4,8 @@
 //! Defaults are Stable-Baselines3's PPO defaults (the paper's base implementation); the paper's
 //! per-environment settings are layered on top by [`super::env_defaults`].
 use super::Algo;
+use crate::env::Space;
+use crate::model::PolicySpec;
 use crate::optim::Schedule;
 use serde::{Deserialize, Serialize};
 
@@ -111,6 +113,17 @@ impl TrainConfig {
         } else {
             1
         }
+    }
+
+    /// The network this config trains for the given spaces; the learner and every actor build
+    /// it from the same config, so their weights line up by name and shape.
+    pub fn policy_spec(&self, obs_space: Space, action_space: Space) -> PolicySpec {
+        let mut spec = PolicySpec::new(self.n_options(), obs_space, action_space);
+        spec.hidden = self.ppo.net_arch.clone();
+        spec.transition_width = self.options.transition_width;
+        spec.transition_depth = self.options.transition_depth;
+        spec.with_transition = self.algo.uses_options();
+        spec
     }
 
     /// Steps one rollout (= one update) consumes.

@@ -1,0 +1,59 @@
+//! `actor` without `--connect`: acting throughput alone. It builds a freshly initialised
+//! option policy, collects rollouts with the same loop a connected actor runs
+//! ([`soap_common::acting::Collector`]) and reports env steps/s: the actor-side cost a
+//! distributed run pays per environment step.
+use anyhow::{Context, Result};
+use soap_common::acting::Collector;
+use soap_common::candle_nn::VarMap;
+use soap_common::env::{make_env, Environment};
+use soap_common::model::{InferenceNet, OptionPolicy, PolicySpec};
+use soap_common::trajectory::Rollout;
+use std::time::Instant;
+
+/// What to measure.
+#[derive(Debug, clap::Args)]
+pub struct BenchArgs {
+    /// Environment id: corridor-l{L} or CartPole-v1.
+    #[arg(long, default_value = "corridor-l20")]
+    pub env: String,
+    /// Options n of the policy (1 = no transition model, as PPO).
+    #[arg(long, default_value_t = 4)]
+    pub options: usize,
+    /// Steps per environment per rollout chunk.
+    #[arg(long, default_value_t = 64)]
+    pub chunk: usize,
+    /// Total environment steps to take (all envs).
+    #[arg(long, default_value_t = 100_000)]
+    pub steps: u64,
+    /// Seed of parameters, environments and sampling.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+}
+
+/// Steps `n_envs` envs to `args.steps` and prints the throughput.
+pub fn run(args: &BenchArgs, n_envs: usize) -> Result<()> {
+    let probe = make_env(&args.env)?;
+    let mut spec = PolicySpec::new(args.options.max(1), probe.observation_space(), probe.action_space());
+    spec.with_transition = args.options > 1;
+    let varmap = VarMap::new();
+    OptionPolicy::new(&spec, &varmap, args.seed).context("cannot build the policy")?;
+    let policy = InferenceNet::from_varmap(&spec, &varmap)?;
+    let mut collector = Collector::new(&args.env, n_envs, spec.n_options, args.seed)?;
+    let mut rollout = Rollout::new(collector.shape(args.chunk));
+    let started = Instant::now();
+    while collector.env_steps() < args.steps {
+        collector.collect(&policy, &mut rollout)?;
+    }
+    let secs = started.elapsed().as_secs_f64();
+    println!(
+        "{}: {} envs x {} options: {} env steps in {:.2} s = {:.0} env steps/s ({} episodes)",
+        args.env,
+        n_envs,
+        spec.n_options,
+        collector.env_steps(),
+        secs,
+        collector.env_steps() as f64 / secs,
+        collector.stats().total()
+    );
+    Ok(())
+}

@@ -1,0 +1,90 @@
+//! `learner status --connect URL [--json]`: the `Status` reply as a table or as JSON.
+use crate::cli::StatusArgs;
+use anyhow::{Context, Result};
+use serde_json::{json, Value};
+use soap_proto::{StatusReply, StatusRequest, Transport};
+
+/// Queries the learner and prints its status.
+pub fn run(args: &StatusArgs) -> Result<()> {
+    let runtime = tokio::runtime::Builder::new_current_thread().enable_all().build()?;
+    let reply = runtime.block_on(async {
+        let mut client = soap_proto::client::connect(&args.connect, args.token.as_deref(), None, 64 << 20).await?;
+        let reply = client.status(StatusRequest {}).await.map_err(|s| anyhow::anyhow!("status: {}", s.message()))?;
+        anyhow::Ok(reply.into_inner())
+    })?;
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&to_json(&reply)).context("cannot format JSON")?);
+    } else {
+        print!("{}", table(&reply));
+    }
+    Ok(())
+}
+
+fn transport_name(t: i32) -> &'static str {
+    match Transport::try_from(t) {
+        Ok(Transport::Grpc) => "grpc",
+        Ok(Transport::Shm) => "shm",
+        _ => "unknown",
+    }
+}
+
+/// NaN (no episode yet) becomes null, as JSON has no NaN.
+fn num(x: f64) -> Value {
+    if x.is_finite() {
+        json!(x)
+    } else {
+        Value::Null
+    }
+}
+
+/// The reply with snake_case keys as in the proto.
+pub fn to_json(r: &StatusReply) -> Value {
+    let l = r.losses.clone().unwrap_or_default();
+    json!({
+        "run_id": r.run_id, "algo": r.algo, "env": r.env, "mode": r.mode, "finished": r.finished,
+        "version": r.version, "env_steps": r.env_steps, "total_steps": r.total_steps, "updates": r.updates,
+        "sps": num(r.sps), "ep_return_mean": num(r.ep_return_mean), "ep_len_mean": num(r.ep_len_mean),
+        "episodes": r.episodes,
+        "losses": {
+            "policy_loss": num(l.policy_loss), "value_loss": num(l.value_loss), "entropy": num(l.entropy),
+            "approx_kl": num(l.approx_kl), "clipfrac": num(l.clipfrac), "explained_variance": num(l.explained_variance),
+        },
+        "queue_depth": r.queue_depth, "rejected_chunks": r.rejected_chunks, "stale_chunks": r.stale_chunks,
+        "lost_actors": r.lost_actors, "unauthenticated_calls": r.unauthenticated_calls,
+        "checkpoints": r.checkpoints, "mean_policy_lag": num(r.mean_policy_lag),
+        "actors": r.actors.iter().map(|a| json!({
+            "id": a.id, "name": a.name, "host": a.host, "transport": transport_name(a.transport),
+            "envs": a.envs, "first_env": a.first_env, "steps": a.steps, "last_seen_s": num(a.last_seen_s),
+            "policy_lag": a.policy_lag, "connected": a.connected, "chunks": a.chunks, "rejected": a.rejected,
+        })).collect::<Vec<_>>(),
+    })
+}
+
+/// A fixed-width summary and one row per actor.
+pub fn table(r: &StatusReply) -> String {
+    let l = r.losses.clone().unwrap_or_default();
+    let mut out = format!(
+        "run {}  {} on {}  ({}{})\n\
+         version {}  env steps {}/{}  updates {}  sps {:.0}\n\
+         return {:.3}  length {:.1}  episodes {}\n\
+         policy_loss {:.4}  value_loss {:.4}  entropy {:.4}  approx_kl {:.4}  clipfrac {:.3}  explained_variance {:.3}\n\
+         queue {}  rejected {}  stale {}  lost actors {}  unauthenticated {}  checkpoints {}  mean lag {:.2}\n\n",
+        r.run_id, r.algo, r.env, r.mode, if r.finished { ", finished" } else { "" },
+        r.version, r.env_steps, r.total_steps, r.updates, r.sps,
+        r.ep_return_mean, r.ep_len_mean, r.episodes,
+        l.policy_loss, l.value_loss, l.entropy, l.approx_kl, l.clipfrac, l.explained_variance,
+        r.queue_depth, r.rejected_chunks, r.stale_chunks, r.lost_actors, r.unauthenticated_calls, r.checkpoints, r.mean_policy_lag,
+    );
+    out.push_str(&format!(
+        "{:>4} {:<20} {:<16} {:<9} {:>5} {:>10} {:>8} {:>9} {:>4} {:>9}\n",
+        "id", "name", "host", "transport", "envs", "steps", "chunks", "last_seen", "lag", "state"
+    ));
+    for a in &r.actors {
+        out.push_str(&format!(
+            "{:>4} {:<20} {:<16} {:<9} {:>5} {:>10} {:>8} {:>8.1}s {:>4} {:>9}\n",
+            a.id, a.name, a.host, transport_name(a.transport), a.envs, a.steps, a.chunks, a.last_seen_s, a.policy_lag,
+            if a.connected { "connected" } else { "lost" }
+        ));
+    }
+    out
+}
