@@ -66,7 +66,9 @@ fn main() -> ExitCode {
                 actor_timeout: Duration::from_secs_f64(cli.actor_timeout),
                 checkpoint_every: cli.checkpoint_every,
                 max_chunk_bytes: cli.max_chunk_mib << 20,
-                queue_chunks: 64,
+                // Async: a short queue keeps chunks fresh (every queued chunk ages while it
+                // waits); sync: room for one version's chunks from many actors.
+                queue_chunks: if cli.async_mode { 4 } else { 64 },
                 tls: cli.tls_cert.clone().zip(cli.tls_key.clone()),
                 stop_at: cli.stop_at,
                 quiet: cli.quiet,

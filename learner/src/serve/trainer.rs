@@ -138,14 +138,15 @@ pub fn serve(config: &TrainConfig, opts: &ServeOptions) -> Result<Summary> {
         let Ok(Some(inbound)) = handle.block_on(async { tokio::time::timeout(TICK, chunk_rx.recv()).await }) else {
             continue;
         };
-        stats.extend(&inbound.episodes);
         let offer = if opts.sync {
             sync_batch.offer(inbound.first_env, inbound.rollout)
         } else {
             async_batch.offer(inbound.rollout, version)
         };
-        if offer == Offer::Stale {
-            shared.registry.lock().expect("registry lock").counters.stale_chunks += 1;
+        // Episodes count when their steps are trained on, so returns describe the data used.
+        match offer {
+            Offer::Taken => stats.extend(&inbound.episodes),
+            Offer::Stale => shared.registry.lock().expect("registry lock").counters.stale_chunks += 1,
         }
         while env_steps < stop {
             let rollout: Option<Rollout> = if opts.sync { sync_batch.take() } else { async_batch.take() };
