@@ -17,7 +17,11 @@ const PATIENCE: Duration = Duration::from_secs(20);
 /// A run id unique to this process and call, so parallel tests never share services.
 fn run_id(test: &str) -> String {
     static N: AtomicU32 = AtomicU32::new(0);
-    format!("t-{test}-{}-{}", std::process::id(), N.fetch_add(1, Ordering::Relaxed))
+    format!(
+        "t-{test}-{}-{}",
+        std::process::id(),
+        N.fetch_add(1, Ordering::Relaxed)
+    )
 }
 
 fn config(test: &str) -> ShmConfig {
@@ -29,7 +33,9 @@ fn config(test: &str) -> ShmConfig {
 
 /// A chunk whose bytes say who sent it, its sequence number and its length.
 fn chunk(actor: u8, seq: u32, len: usize) -> Vec<u8> {
-    let mut out: Vec<u8> = (0..len).map(|i| (i as u8).wrapping_mul(31).wrapping_add(actor)).collect();
+    let mut out: Vec<u8> = (0..len)
+        .map(|i| (i as u8).wrapping_mul(31).wrapping_add(actor))
+        .collect();
     out[0] = actor;
     out[1..5].copy_from_slice(&seq.to_le_bytes());
     out
@@ -40,7 +46,10 @@ fn parse(bytes: &[u8]) -> (u8, u32) {
     let actor = bytes[0];
     let seq = u32::from_le_bytes(bytes[1..5].try_into().unwrap());
     let expected = chunk(actor, seq, bytes.len());
-    assert!(bytes == expected.as_slice(), "corrupt chunk from actor {actor} seq {seq}");
+    assert!(
+        bytes == expected.as_slice(),
+        "corrupt chunk from actor {actor} seq {seq}"
+    );
     (actor, seq)
 }
 
@@ -50,7 +59,11 @@ fn recv_n(learner: &ShmLearner, n: usize) -> Vec<Vec<u8>> {
     let mut got = Vec::new();
     let mut buf = Vec::new();
     while got.len() < n {
-        assert!(Instant::now() < deadline, "received {} of {n} chunks", got.len());
+        assert!(
+            Instant::now() < deadline,
+            "received {} of {n} chunks",
+            got.len()
+        );
         if learner.recv_chunk(&mut buf).unwrap() {
             got.push(buf.clone());
         } else {
@@ -63,7 +76,12 @@ fn recv_n(learner: &ShmLearner, n: usize) -> Vec<Vec<u8>> {
 /// Re-executes this test binary running only [`child_process_role`] as `role`.
 fn spawn_child(role: &str, cfg: &ShmConfig) -> Child {
     Command::new(std::env::current_exe().unwrap())
-        .args(["--exact", "child_process_role", "--nocapture", "--test-threads=1"])
+        .args([
+            "--exact",
+            "child_process_role",
+            "--nocapture",
+            "--test-threads=1",
+        ])
         .env(CHILD_ENV, format!("{role}:{}", cfg.run_id))
         .stdout(Stdio::null())
         .spawn()
@@ -85,7 +103,11 @@ fn two_actor_threads_deliver_every_chunk_in_order() {
             thread::spawn(move || {
                 let actor = ShmActor::open(&cfg).unwrap();
                 for seq in 0..per_actor {
-                    let len = if seq % 50 == 49 { SIZES[seq as usize / 50 % 5] } else { 4 << 10 };
+                    let len = if seq % 50 == 49 {
+                        SIZES[seq as usize / 50 % 5]
+                    } else {
+                        4 << 10
+                    };
                     actor.send_chunk(&chunk(id, seq, len.max(8))).unwrap();
                 }
             })
@@ -124,10 +146,16 @@ fn late_weights_subscriber_gets_current_version_and_only_the_newest() {
     }
     assert!(actor.latest_weights(&mut w).unwrap());
     assert_eq!(w, [7u8; 16]);
-    assert!(!actor.latest_weights(&mut w).unwrap(), "older versions were drained");
+    assert!(
+        !actor.latest_weights(&mut w).unwrap(),
+        "older versions were drained"
+    );
 
     let too_big = vec![0u8; cfg.max_weights_bytes + 1];
-    assert!(matches!(learner.publish_weights(&too_big), Err(ShmError::TooLarge { .. })));
+    assert!(matches!(
+        learner.publish_weights(&too_big),
+        Err(ShmError::TooLarge { .. })
+    ));
 }
 
 #[test]
@@ -137,7 +165,9 @@ fn oversize_chunk_is_an_error_and_the_limit_itself_works() {
     let learner = ShmLearner::open(&cfg).unwrap();
     let actor = ShmActor::open(&cfg).unwrap();
     let err = actor.send_chunk(&vec![0u8; (1 << 20) + 1]).unwrap_err();
-    assert!(matches!(err, ShmError::TooLarge { len, max, .. } if len == (1 << 20) + 1 && max == 1 << 20));
+    assert!(
+        matches!(err, ShmError::TooLarge { len, max, .. } if len == (1 << 20) + 1 && max == 1 << 20)
+    );
     assert!(err.to_string().contains("exceeds"), "{err}");
     actor.send_chunk(&chunk(0, 0, 1 << 20)).unwrap();
     let got = recv_n(&learner, 1);
@@ -151,6 +181,30 @@ fn actor_open_on_missing_run_errors() {
     let err = ShmActor::open(&cfg).unwrap_err();
     assert!(matches!(err, ShmError::RunNotFound { .. }), "{err:?}");
     assert!(err.to_string().contains("gRPC"), "{err}");
+}
+
+#[test]
+fn actors_beyond_the_limit_get_a_clear_error() {
+    let mut cfg = config("full");
+    cfg.max_actors = 1;
+    let _learner = ShmLearner::open(&cfg).unwrap();
+    let mut actors = Vec::new();
+    let err = loop {
+        match ShmActor::open(&cfg) {
+            Ok(actor) => actors.push(actor),
+            Err(e) => break e,
+        }
+        assert!(actors.len() <= 16, "no limit enforced");
+    };
+    assert!(matches!(err, ShmError::TooManyActors { .. }), "{err:?}");
+    assert!(actors.len() > cfg.max_actors, "spares for restarts");
+}
+
+#[test]
+fn handles_can_move_to_a_transport_thread() {
+    fn assert_send<T: Send>() {}
+    assert_send::<ShmLearner>();
+    assert_send::<ShmActor>();
 }
 
 #[test]
@@ -170,6 +224,30 @@ fn dropped_learner_makes_send_fail_instead_of_losing_chunks() {
     drop(learner);
     let err = actor.send_chunk(&chunk(0, 1, 64)).unwrap_err();
     assert!(matches!(err, ShmError::LearnerGone { .. }), "{err:?}");
+}
+
+#[test]
+fn stalled_learner_makes_send_time_out_then_recovers() {
+    let mut cfg = config("stalled");
+    cfg.send_timeout = Duration::from_millis(200);
+    let learner = ShmLearner::open(&cfg).unwrap();
+    let actor = ShmActor::open(&cfg).unwrap();
+    let started = Instant::now();
+    let (sent, err) = (0..100u32)
+        .find_map(|seq| {
+            actor
+                .send_chunk(&chunk(0, seq, 256))
+                .err()
+                .map(|e| (seq, e))
+        })
+        .expect("a learner that never reads must make sends fail");
+    assert!(matches!(err, ShmError::DeliveryTimeout { .. }), "{err:?}");
+    assert!(sent >= 1, "the buffer holds a few chunks first");
+    assert!(started.elapsed() < Duration::from_secs(3));
+    let got = recv_n(&learner, sent as usize);
+    assert_eq!(parse(got.last().unwrap()), (0, sent - 1));
+    actor.send_chunk(&chunk(0, sent, 256)).unwrap();
+    assert_eq!(parse(&recv_n(&learner, 1)[0]), (0, sent));
 }
 
 #[test]
@@ -247,10 +325,17 @@ fn killed_learner_process_does_not_hang_the_actor_and_a_restarted_one_takes_over
         .find_map(|seq| actor.send_chunk(&chunk(0, seq, 4096)).err())
         .expect("sends to a dead learner must fail");
     assert!(
-        matches!(err, ShmError::DeliveryTimeout { .. } | ShmError::LearnerGone { .. }),
+        matches!(
+            err,
+            ShmError::DeliveryTimeout { .. } | ShmError::LearnerGone { .. }
+        ),
         "{err:?}"
     );
-    assert!(started.elapsed() < Duration::from_secs(5), "took {:?}", started.elapsed());
+    assert!(
+        started.elapsed() < Duration::from_secs(5),
+        "took {:?}",
+        started.elapsed()
+    );
 
     // A restarted learner of the same run takes over the services the actor kept open.
     let learner = ShmLearner::open(&cfg).unwrap();
@@ -262,7 +347,9 @@ fn killed_learner_process_does_not_hang_the_actor_and_a_restarted_one_takes_over
 /// the parent test `kill -9`s. Without [`CHILD_ENV`] it does nothing.
 #[test]
 fn child_process_role() {
-    let Ok(spec) = std::env::var(CHILD_ENV) else { return };
+    let Ok(spec) = std::env::var(CHILD_ENV) else {
+        return;
+    };
     let (role, run) = spec.split_once(':').unwrap();
     let mut cfg = config("child");
     cfg.run_id = run.to_string();

@@ -10,17 +10,17 @@
 use std::thread;
 use std::time::{Duration, Instant};
 
-use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::notifier::{Notifier, NotifierCreateError};
 use iceoryx2::port::publisher::Publisher;
-use iceoryx2::port::subscriber::Subscriber;
-use iceoryx2::port::{BackpressureAction, LoanError, SendError};
+use iceoryx2::port::subscriber::{Subscriber, SubscriberCreateError};
+use iceoryx2::port::{BackpressureAction, BackpressureInfo, SendError};
 use iceoryx2::prelude::*;
 use iceoryx2::service::builder::event::EventOpenError;
 use iceoryx2::service::builder::publish_subscribe::PublishSubscribeOpenError;
 use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFactory;
 
 use super::config::ShmConfig;
-use super::error::ShmError;
+use super::error::{loan_error, publisher_error, ShmError};
 use super::services::{self, initial_slice_len, Channel, Svc, WEIGHTS_BUFFER};
 
 /// How often `open` looks for the learner's subscriber while it waits.
@@ -41,7 +41,9 @@ pub struct ShmActor {
 
 impl std::fmt::Debug for ShmActor {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("ShmActor").field("run_id", &self.cfg.run_id).finish_non_exhaustive()
+        f.debug_struct("ShmActor")
+            .field("run_id", &self.cfg.run_id)
+            .finish_non_exhaustive()
     }
 }
 
@@ -57,10 +59,20 @@ impl ShmActor {
             service: channel.name(cfg),
         };
 
-        let traj = services::traj(&node, cfg)?.open().map_err(|e| match e {
-            PublishSubscribeOpenError::DoesNotExist => not_found(Channel::Traj),
-            e => ShmError::ipc("open the trajectory service")(e),
-        })?;
+        let full = || ShmError::TooManyActors {
+            run_id: cfg.run_id.clone(),
+        };
+        let open_error = |channel: Channel, what: &'static str| {
+            move |e: PublishSubscribeOpenError| match e {
+                PublishSubscribeOpenError::DoesNotExist => not_found(channel),
+                PublishSubscribeOpenError::ExceedsMaxNumberOfNodes => full(),
+                e => ShmError::ipc(what)(e),
+            }
+        };
+
+        let traj = services::traj(&node, cfg)?
+            .open()
+            .map_err(open_error(Channel::Traj, "open the trajectory service"))?;
         let timeout = cfg.send_timeout;
         let traj_pub = traj
             .publisher_builder()
@@ -68,7 +80,7 @@ impl ShmActor {
             .initial_max_slice_len(initial_slice_len(cfg.max_chunk_bytes))
             .allocation_strategy(AllocationStrategy::PowerOfTwo)
             .backpressure_strategy(BackpressureStrategy::RetryUntilDelivered)
-            .set_backpressure_handler(move |info: &iceoryx2::port::BackpressureInfo| {
+            .set_backpressure_handler(move |info: &BackpressureInfo| {
                 if info.elapsed_time < timeout {
                     BackpressureAction::Retry
                 } else {
@@ -76,31 +88,42 @@ impl ShmActor {
                 }
             })
             .create()
-            .map_err(ShmError::alloc("the trajectory publisher"))?;
+            .map_err(publisher_error("the trajectory publisher", &cfg.run_id))?;
 
         let wake = services::wake(&node, cfg)?
             .open()
             .map_err(|e| match e {
                 EventOpenError::DoesNotExist => not_found(Channel::Wake),
+                EventOpenError::ExceedsMaxNumberOfNodes => full(),
                 e => ShmError::ipc("open the wake-up event service")(e),
             })?
             .notifier_builder()
             .create()
-            .map_err(ShmError::ipc("create the wake-up notifier"))?;
+            .map_err(|e| match e {
+                NotifierCreateError::ExceedsMaxSupportedNotifiers => full(),
+                e => ShmError::ipc("create the wake-up notifier")(e),
+            })?;
 
         let weights_sub = services::weights(&node, cfg)?
             .open()
-            .map_err(|e| match e {
-                PublishSubscribeOpenError::DoesNotExist => not_found(Channel::Weights),
-                e => ShmError::ipc("open the weights service")(e),
-            })?
+            .map_err(open_error(Channel::Weights, "open the weights service"))?
             .subscriber_builder()
             .buffer_size(WEIGHTS_BUFFER)
             .history_request(1)
             .create()
-            .map_err(ShmError::ipc("create the weights subscriber"))?;
+            .map_err(|e| match e {
+                SubscriberCreateError::ExceedsMaxSupportedSubscribers => full(),
+                e => ShmError::ipc("create the weights subscriber")(e),
+            })?;
 
-        let actor = Self { cfg: cfg.clone(), traj, traj_pub, wake, weights_sub, node };
+        let actor = Self {
+            cfg: cfg.clone(),
+            traj,
+            traj_pub,
+            wake,
+            weights_sub,
+            node,
+        };
         actor.wait_for_learner()?;
         Ok(actor)
     }
@@ -110,7 +133,9 @@ impl ShmActor {
         let deadline = Instant::now() + self.cfg.connect_timeout;
         while !self.learner_connected() {
             if Instant::now() >= deadline {
-                return Err(ShmError::LearnerGone { run_id: self.cfg.run_id.clone() });
+                return Err(ShmError::LearnerGone {
+                    run_id: self.cfg.run_id.clone(),
+                });
             }
             thread::sleep(CONNECT_POLL);
         }
@@ -121,7 +146,9 @@ impl ShmActor {
     /// here lets the next send report [`ShmError::LearnerGone`] at once.
     fn timed_out(&self) -> ShmError {
         self.node.try_cleanup_dead_nodes();
-        ShmError::DeliveryTimeout { timeout: self.cfg.send_timeout }
+        ShmError::DeliveryTimeout {
+            timeout: self.cfg.send_timeout,
+        }
     }
 
     fn learner_connected(&self) -> bool {
@@ -144,12 +171,14 @@ impl ShmActor {
         let deadline = Instant::now() + self.cfg.send_timeout;
         loop {
             if !self.learner_connected() {
-                return Err(ShmError::LearnerGone { run_id: self.cfg.run_id.clone() });
+                return Err(ShmError::LearnerGone {
+                    run_id: self.cfg.run_id.clone(),
+                });
             }
-            let sample = self.traj_pub.loan_slice_uninit(bytes.len()).map_err(|e| match e {
-                LoanError::OutOfMemory => ShmError::alloc("a trajectory chunk")(e),
-                e => ShmError::ipc("loan a trajectory chunk")(e),
-            })?;
+            let sample = self
+                .traj_pub
+                .loan_slice_uninit(bytes.len())
+                .map_err(loan_error("a trajectory chunk"))?;
             match sample.write_from_slice(bytes).send() {
                 Ok(0) => {}
                 Ok(_) => break,
@@ -164,7 +193,9 @@ impl ShmActor {
             }
             thread::sleep(RESEND_PAUSE);
         }
-        self.wake.notify().map_err(ShmError::ipc("wake the learner"))?;
+        self.wake
+            .notify()
+            .map_err(ShmError::ipc("wake the learner"))?;
         Ok(())
     }
 
@@ -172,8 +203,10 @@ impl ShmActor {
     /// contents), dropping older ones. Returns `false` without waiting when none arrived.
     pub fn latest_weights(&self, out: &mut Vec<u8>) -> Result<bool, ShmError> {
         let mut got = false;
-        while let Some(sample) =
-            self.weights_sub.receive().map_err(ShmError::ipc("receive weights"))?
+        while let Some(sample) = self
+            .weights_sub
+            .receive()
+            .map_err(ShmError::ipc("receive weights"))?
         {
             out.clear();
             out.extend_from_slice(sample.payload());

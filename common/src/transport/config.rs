@@ -60,7 +60,10 @@ impl ShmConfig {
     pub fn validate(&self) -> Result<(), ShmError> {
         let bad = |msg: String| Err(ShmError::InvalidConfig(msg));
         if self.run_id.is_empty() || self.run_id.len() > 64 {
-            return bad(format!("run id must have 1 to 64 characters, got {}", self.run_id.len()));
+            return bad(format!(
+                "run id must have 1 to 64 characters, got {}",
+                self.run_id.len()
+            ));
         }
         if let Some(c) = self
             .run_id

@@ -6,6 +6,9 @@
 
 use std::time::Duration;
 
+use iceoryx2::port::publisher::PublisherCreateError;
+use iceoryx2::port::LoanError;
+
 /// A boxed iceoryx2 error: its many error enums differ per call, and callers only need the
 /// message, so they are kept as the `source` of one variant.
 pub type IceoryxError = Box<dyn std::error::Error + Send + Sync + 'static>;
@@ -61,6 +64,17 @@ pub enum ShmError {
         timeout: Duration,
     },
 
+    /// The run already has as many actors as its services were created for (`max_actors`
+    /// plus a few spares for restarts).
+    #[error(
+        "run `{run_id}` already has the most actors its shared-memory services allow: start \
+         the learner with a larger max_actors, wait for its dead-node cleanup, or use gRPC"
+    )]
+    TooManyActors {
+        /// The full run.
+        run_id: String,
+    },
+
     /// A payload exceeds the size the services were created for.
     #[error("{what} of {len} bytes exceeds the configured limit of {max} bytes: split it or raise the limit")]
     TooLarge {
@@ -103,7 +117,10 @@ impl ShmError {
     where
         E: std::error::Error + Send + Sync + 'static,
     {
-        move |e| ShmError::Iceoryx { what, source: Box::new(e) }
+        move |e| ShmError::Iceoryx {
+            what,
+            source: Box::new(e),
+        }
     }
 
     /// Wraps an iceoryx2 allocation failure so the message points at `/dev/shm`.
@@ -111,7 +128,33 @@ impl ShmError {
     where
         E: std::error::Error + Send + Sync + 'static,
     {
-        move |e| ShmError::SharedMemoryExhausted { what, source: Box::new(e) }
+        move |e| ShmError::SharedMemoryExhausted {
+            what,
+            source: Box::new(e),
+        }
+    }
+}
+
+/// Maps a failed loan: only running out of memory points at `/dev/shm`.
+pub(crate) fn loan_error(what: &'static str) -> impl FnOnce(LoanError) -> ShmError {
+    move |e| match e {
+        LoanError::OutOfMemory => ShmError::alloc(what)(e),
+        e => ShmError::ipc("loan a shared-memory sample")(e),
+    }
+}
+
+/// Maps a failed publisher creation: a data segment that cannot be created points at
+/// `/dev/shm`, a full service at `max_actors`.
+pub(crate) fn publisher_error<'a>(
+    what: &'static str,
+    run_id: &'a str,
+) -> impl FnOnce(PublisherCreateError) -> ShmError + 'a {
+    move |e| match e {
+        PublisherCreateError::UnableToCreateDataSegment => ShmError::alloc(what)(e),
+        PublisherCreateError::ExceedsMaxSupportedPublishers => ShmError::TooManyActors {
+            run_id: run_id.to_string(),
+        },
+        e => ShmError::ipc("create a publisher")(e),
     }
 }
 
@@ -123,6 +166,9 @@ mod tests {
     fn allocation_failure_mentions_dev_shm_size() {
         let e = ShmError::alloc("trajectory chunk")(std::io::Error::other("out of memory"));
         let msg = e.to_string();
-        assert!(msg.contains("/dev/shm") && msg.contains("shm-size"), "{msg}");
+        assert!(
+            msg.contains("/dev/shm") && msg.contains("shm-size"),
+            "{msg}"
+        );
     }
 }

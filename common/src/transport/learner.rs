@@ -14,7 +14,7 @@ use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::*;
 
 use super::config::{ShmConfig, CHUNKS_IN_FLIGHT_PER_ACTOR};
-use super::error::ShmError;
+use super::error::{loan_error, publisher_error, ShmError};
 use super::services::{self, initial_slice_len, Svc};
 
 /// The learner's handles on one run's services. Dropping it disconnects its subscriber, so
@@ -31,7 +31,9 @@ pub struct ShmLearner {
 
 impl std::fmt::Debug for ShmLearner {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("ShmLearner").field("prefix", &self.prefix).finish_non_exhaustive()
+        f.debug_struct("ShmLearner")
+            .field("prefix", &self.prefix)
+            .finish_non_exhaustive()
     }
 }
 
@@ -53,7 +55,9 @@ impl ShmLearner {
             .open_or_create()
             .map_err(ShmError::ipc("create the trajectory service (an old one of this run with other limits may still be open by actors: stop them)"))?;
         if traj.dynamic_config().number_of_subscribers() > 0 {
-            return Err(ShmError::RunInUse { run_id: cfg.run_id.clone() });
+            return Err(ShmError::RunInUse {
+                run_id: cfg.run_id.clone(),
+            });
         }
         let traj_sub = traj
             .subscriber_builder()
@@ -70,7 +74,7 @@ impl ShmLearner {
             .initial_max_slice_len(initial_slice_len(cfg.max_weights_bytes))
             .allocation_strategy(AllocationStrategy::PowerOfTwo)
             .create()
-            .map_err(ShmError::alloc("the weights publisher"))?;
+            .map_err(publisher_error("the weights publisher", &cfg.run_id))?;
 
         let wake = services::wake(&node, cfg)?
             .open_or_create()
@@ -97,7 +101,11 @@ impl ShmLearner {
     /// Copies the next queued chunk (from any actor) into `out`, replacing its contents.
     /// Returns `false` without waiting when none is queued.
     pub fn recv_chunk(&self, out: &mut Vec<u8>) -> Result<bool, ShmError> {
-        match self.traj_sub.receive().map_err(ShmError::ipc("receive a chunk"))? {
+        match self
+            .traj_sub
+            .receive()
+            .map_err(ShmError::ipc("receive a chunk"))?
+        {
             Some(sample) => {
                 out.clear();
                 out.extend_from_slice(sample.payload());
@@ -134,7 +142,7 @@ impl ShmLearner {
         let sample = self
             .weights_pub
             .loan_slice_uninit(bytes.len())
-            .map_err(ShmError::alloc("a weights sample"))?;
+            .map_err(loan_error("a weights sample"))?;
         sample
             .write_from_slice(bytes)
             .send()

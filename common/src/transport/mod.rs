@@ -21,7 +21,7 @@
 //! - `services`: the three services' names and settings, shared by both sides.
 //! - [`learner`]: [`ShmLearner`], subscriber of chunks and publisher of weights.
 //! - [`actor`]: [`ShmActor`], publisher of chunks and subscriber of weights.
-//! - [`error`]: [`ShmError`].
+//! - [`error`]: [`ShmError`], what can go wrong and what to do about it.
 pub mod actor;
 pub mod config;
 pub mod error;
