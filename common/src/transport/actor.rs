@@ -161,13 +161,7 @@ impl ShmActor {
     /// [`ShmError::LearnerGone`] when no learner is connected (the chunk was not delivered)
     /// and with [`ShmError::TooLarge`] above `max_chunk_bytes`.
     pub fn send_chunk(&self, bytes: &[u8]) -> Result<(), ShmError> {
-        if bytes.len() > self.cfg.max_chunk_bytes {
-            return Err(ShmError::TooLarge {
-                what: "trajectory chunk",
-                len: bytes.len(),
-                max: self.cfg.max_chunk_bytes,
-            });
-        }
+        ShmError::check_len("trajectory chunk", bytes.len(), self.cfg.max_chunk_bytes)?;
         let deadline = Instant::now() + self.cfg.send_timeout;
         loop {
             if !self.learner_connected() {

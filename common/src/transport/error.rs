@@ -112,6 +112,14 @@ pub enum ShmError {
 }
 
 impl ShmError {
+    /// Refuses a payload above the limit the services were sized for, before it is copied.
+    pub(crate) fn check_len(what: &'static str, len: usize, max: usize) -> Result<(), Self> {
+        if len > max {
+            return Err(ShmError::TooLarge { what, len, max });
+        }
+        Ok(())
+    }
+
     /// Wraps an iceoryx2 error with the step that failed; used as `.map_err(ShmError::ipc("..."))`.
     pub(crate) fn ipc<E>(what: &'static str) -> impl FnOnce(E) -> Self
     where

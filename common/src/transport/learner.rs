@@ -132,13 +132,7 @@ impl ShmLearner {
     /// An actor's buffer keeps only the newest versions; an actor that connects later gets
     /// the last published payload.
     pub fn publish_weights(&self, bytes: &[u8]) -> Result<(), ShmError> {
-        if bytes.len() > self.cfg.max_weights_bytes {
-            return Err(ShmError::TooLarge {
-                what: "weights",
-                len: bytes.len(),
-                max: self.cfg.max_weights_bytes,
-            });
-        }
+        ShmError::check_len("weights", bytes.len(), self.cfg.max_weights_bytes)?;
         let sample = self
             .weights_pub
             .loan_slice_uninit(bytes.len())

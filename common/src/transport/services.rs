@@ -9,8 +9,9 @@
 //! - `soap/<run>/wake`: an event an actor notifies after each chunk, so the learner sleeps in
 //!   `wait` instead of polling.
 //!
-//! The learner `create`s these and the actors `open` them through the same builder
-//! functions, because iceoryx2 refuses to open a service whose settings differ.
+//! The learner creates these (or, after a restart, takes them over) and the actors only
+//! open them, both through the same builder functions, because iceoryx2 refuses to open a
+//! service whose settings differ.
 
 use std::sync::Once;
 
