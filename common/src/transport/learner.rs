@@ -129,8 +129,10 @@ impl ShmLearner {
     }
 
     /// Publishes a weights payload to every connected actor without waiting for any of them.
-    /// An actor's buffer keeps only the newest versions; an actor that connects later gets
-    /// the last published payload.
+    /// An actor's buffer keeps only the newest versions. An actor that connects later gets
+    /// the last published payload at the learner's next [`wait`](Self::wait),
+    /// [`cleanup_dead_nodes`](Self::cleanup_dead_nodes) or empty
+    /// [`recv_chunk`](Self::recv_chunk), or with the next publish.
     pub fn publish_weights(&self, bytes: &[u8]) -> Result<(), ShmError> {
         ShmError::check_len("weights", bytes.len(), self.cfg.max_weights_bytes)?;
         let sample = self
