@@ -2,7 +2,7 @@
 //!
 //! Both sides build the services from the same [`ShmConfig`]; iceoryx2 refuses to open a
 //! service whose quality-of-service settings differ from the creator's, so the limits live
-//! here once and [`super::services`] turns them into builders for both sides.
+//! here once and the private `services` module turns them into builders for both sides.
 
 use std::time::Duration;
 
