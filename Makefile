@@ -8,7 +8,7 @@ include $(ROOT)/mk/gym.mk
 
 RUN_DIR ?= runs/make-run
 
-.PHONY: all setup tools build run test bench clean figures
+.PHONY: all setup tools build run test bench bench-cluster clean figures
 
 all: build
 
@@ -36,6 +36,18 @@ test: setup build
 ## bench: criterion benchmarks of the GOA backward pass and one SOAP minibatch update.
 bench:
 	$(CARGO) bench -p soap-common
+
+## bench-cluster: issue 3's distributed figures. (1) cluster_bench: end-to-end env steps/s of
+## learner + N local actors (N = 1, 2, 4 x 8 envs) on corridor-l20 and CartPole-v1, sync/async,
+## shm/gRPC, against the in-process learner with the same n_envs (~10 min on 2 cores; table also in
+## runs/bench-cluster/table.md; BENCH_STEPS sets the per-run budget). (2) the gRPC transport alone
+## (learner/benches/transport.rs: chunk MB/s and chunks/s, weights latency to 4 subscribers) and
+## its shm counterpart (common/benches/shm.rs). RSS over a 10-minute async run: tests/bench/rss.sh.
+BENCH_STEPS ?= 50000
+bench-cluster: build
+	$(ROOT)/target/release/cluster_bench --steps $(BENCH_STEPS)
+	$(CARGO) bench -p soap-learner --bench transport
+	$(CARGO) bench -p soap-common --bench shm
 
 clean:
 	$(CARGO) clean

@@ -1,0 +1,249 @@
+//! End-to-end throughput of the distributed learner (issue 3, "Must show" figures).
+//!
+//! For every env × actors × mode × transport it runs
+//! `learner --listen 127.0.0.1:0 --local-actors N --actor-envs 8 --set ppo.n_envs=8N` (with
+//! `--no-shm` for gRPC, where the local actors then stream over loopback gRPC) for a fixed step
+//! budget and reports the learner's trained env steps / wall (its `summary.json`). Each
+//! (env, N) row also runs the in-process baseline (`learner` without `--listen`, same n_envs)
+//! in the same invocation, so the ratio compares like with like under the same machine load.
+//! Async runs poll `learner status --json` every second; the last reply gives the stale
+//! fraction (chunks dropped for lag / chunks admitted) and the mean policy lag.
+//!
+//! ```text
+//! cargo build --release --bins && target/release/cluster_bench [--steps 50000] [--algo soap]
+//!     [--envs corridor-l20,CartPole-v1] [--actors 1,2,4] [--modes sync,async]
+//!     [--transports shm,grpc] [--out runs/bench-cluster]
+//! ```
+//!
+//! A learner that has not exited 12 s after its last update is killed and its figure taken from
+//! the last `progress.csv` row instead (marked `*`).
+use serde_json::Value;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+/// What to run.
+struct Args {
+    steps: u64,
+    algo: String,
+    envs: Vec<String>,
+    actors: Vec<usize>,
+    modes: Vec<String>,
+    transports: Vec<String>,
+    out: PathBuf,
+    bin_dir: PathBuf,
+}
+
+/// One measured run.
+struct Row {
+    env: String,
+    actors: usize,
+    mode: String,
+    transport: String,
+    env_steps: u64,
+    wall_s: f64,
+    sps: f64,
+    /// The learner did not exit by itself; figures from progress.csv.
+    hung: bool,
+    stale_frac: Option<f64>,
+    mean_lag: Option<f64>,
+    load: f64,
+}
+
+fn parse_args() -> Args {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).parent().expect("tests/ has a parent").to_path_buf();
+    let list = |s: &str| s.split(',').map(str::to_string).collect::<Vec<_>>();
+    let mut a = Args {
+        steps: 50_000,
+        algo: "soap".into(),
+        envs: list("corridor-l20,CartPole-v1"),
+        actors: vec![1, 2, 4],
+        modes: list("sync,async"),
+        transports: list("shm,grpc"),
+        out: root.join("runs/bench-cluster"),
+        bin_dir: std::env::var_os("SOAP_BIN_DIR").map(PathBuf::from).unwrap_or_else(|| root.join("target/release")),
+    };
+    let mut it = std::env::args().skip(1);
+    while let Some(flag) = it.next() {
+        let mut val = || it.next().unwrap_or_else(|| panic!("{flag} needs a value"));
+        match flag.as_str() {
+            "--steps" => a.steps = val().parse().expect("--steps N"),
+            "--algo" => a.algo = val(),
+            "--envs" => a.envs = list(&val()),
+            "--actors" => a.actors = val().split(',').map(|s| s.parse().expect("--actors 1,2,4")).collect(),
+            "--modes" => a.modes = list(&val()),
+            "--transports" => a.transports = list(&val()),
+            "--out" => a.out = PathBuf::from(val()),
+            "-h" | "--help" => {
+                println!("cluster_bench [--steps N] [--algo A] [--envs E,..] [--actors 1,2,4] [--modes sync,async] [--transports shm,grpc] [--out DIR]");
+                std::process::exit(0);
+            }
+            other => panic!("unknown argument {other} (see --help)"),
+        }
+    }
+    a
+}
+
+fn loadavg() -> f64 {
+    std::fs::read_to_string("/proc/loadavg").ok().and_then(|s| s.split_whitespace().next()?.parse().ok()).unwrap_or(f64::NAN)
+}
+
+fn read_json(path: &Path) -> Option<Value> {
+    serde_json::from_str(&std::fs::read_to_string(path).ok()?).ok()
+}
+
+/// Last row of progress.csv: (env_steps, sps).
+fn last_progress(run_dir: &Path) -> Option<(u64, f64)> {
+    let text = std::fs::read_to_string(run_dir.join("progress.csv")).ok()?;
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next()?.split(',').collect();
+    let last: Vec<&str> = lines.filter(|l| !l.is_empty()).last()?.split(',').collect();
+    let col = |name: &str| header.iter().position(|h| *h == name).and_then(|i| last.get(i).copied());
+    Some((col("env_steps")?.parse().ok()?, col("sps")?.parse().ok()?))
+}
+
+fn learner_cmd(a: &Args, env: &str, n_envs: usize, run_dir: &Path) -> Command {
+    let mut cmd = Command::new(a.bin_dir.join("learner"));
+    cmd.args(["--env", env, "--algo", &a.algo, "--seed", "1", "--quiet", "--total-steps", &a.steps.to_string()])
+        .args(["--set", &format!("ppo.n_envs={n_envs}"), "--checkpoint-every", "0"])
+        .arg("--run-dir")
+        .arg(run_dir)
+        .env("RAYON_NUM_THREADS", "1")
+        .stdin(Stdio::null());
+    cmd
+}
+
+/// Waits for `child`, polling status (async runs) and killing it if it hangs after its last
+/// update; returns (summary or progress figures, hung, last status).
+fn supervise(a: &Args, mut child: Child, run_dir: &Path, poll_status: bool) -> (u64, f64, f64, bool, Option<Value>) {
+    let started = Instant::now();
+    let mut last_status: Option<Value> = None;
+    let mut done_at: Option<Instant> = None;
+    let mut last_poll = Instant::now();
+    let exited = loop {
+        if let Ok(Some(_)) = child.try_wait() {
+            break true;
+        }
+        if done_at.is_none() && last_progress(run_dir).is_some_and(|(s, _)| s >= a.steps) {
+            done_at = Some(Instant::now());
+        }
+        if done_at.is_some_and(|t| t.elapsed() > Duration::from_secs(12)) || started.elapsed() > Duration::from_secs(600) {
+            let _ = child.kill();
+            let _ = child.wait();
+            break false;
+        }
+        if poll_status && done_at.is_none() && last_poll.elapsed() > Duration::from_secs(1) {
+            last_poll = Instant::now();
+            if let Ok(addr) = std::fs::read_to_string(run_dir.join("listen.addr")) {
+                let out = Command::new(a.bin_dir.join("learner"))
+                    .args(["status", "--connect", &format!("http://{}", addr.trim()), "--json"])
+                    .stderr(Stdio::null())
+                    .output();
+                if let Some(v) = out.ok().filter(|o| o.status.success()).and_then(|o| serde_json::from_slice::<Value>(&o.stdout).ok()) {
+                    last_status = Some(v);
+                }
+            }
+        }
+        std::thread::sleep(Duration::from_millis(100));
+    };
+    match read_json(&run_dir.join("summary.json")).filter(|_| exited) {
+        Some(s) => {
+            let steps = s["env_steps"].as_u64().unwrap_or(0);
+            let wall = s["wall_s"].as_f64().unwrap_or(f64::NAN);
+            (steps, wall, steps as f64 / wall, false, last_status)
+        }
+        None => {
+            let (steps, sps) = last_progress(run_dir).unwrap_or((0, f64::NAN));
+            (steps, steps as f64 / sps, sps, true, last_status)
+        }
+    }
+}
+
+fn run_one(a: &Args, env: &str, n: usize, mode: &str, transport: &str) -> Row {
+    let tag = format!("{env}-{mode}-{transport}-a{n}");
+    let run_dir = a.out.join(&tag);
+    let _ = std::fs::remove_dir_all(&run_dir);
+    std::fs::create_dir_all(&run_dir).expect("create run dir");
+    let load = loadavg();
+    let log = std::fs::File::create(a.out.join(format!("{tag}.log"))).expect("log file");
+    let mut cmd = learner_cmd(a, env, 8 * n, &run_dir);
+    if mode != "local" {
+        cmd.args(["--listen", "127.0.0.1:0", "--local-actors", &n.to_string(), "--actor-envs", "8", &format!("--{mode}")]);
+        if transport == "grpc" {
+            cmd.arg("--no-shm");
+        }
+    }
+    let child = cmd.stdout(log.try_clone().expect("log")).stderr(log).spawn().expect("spawn learner");
+    let (env_steps, wall_s, sps, hung, status) = supervise(a, child, &run_dir, mode == "async");
+    let (stale_frac, mean_lag) = match &status {
+        Some(s) => {
+            let stale = s["stale_chunks"].as_f64().unwrap_or(0.0);
+            let admitted: f64 = s["actors"].as_array().map(|v| v.iter().filter_map(|r| r["chunks"].as_f64()).sum()).unwrap_or(0.0);
+            (Some(stale / admitted.max(1.0)), s["mean_policy_lag"].as_f64())
+        }
+        None => (None, None),
+    };
+    Row { env: env.into(), actors: n, mode: mode.into(), transport: transport.into(), env_steps, wall_s, sps, hung, stale_frac, mean_lag, load }
+}
+
+fn main() {
+    let a = parse_args();
+    std::fs::create_dir_all(&a.out).expect("create output dir");
+    for b in ["learner", "actor"] {
+        assert!(a.bin_dir.join(b).exists(), "{} missing: cargo build --release --bins", a.bin_dir.join(b).display());
+    }
+    let t0 = Instant::now();
+    println!(
+        "cluster_bench: {} {} steps per run, {} cores, load {:.2} at start",
+        a.algo,
+        a.steps,
+        std::thread::available_parallelism().map(|n| n.get()).unwrap_or(0),
+        loadavg()
+    );
+    let mut rows = Vec::new();
+    for env in &a.envs {
+        for &n in &a.actors {
+            let base = run_one(&a, env, n, "local", "-");
+            eprintln!("  {env} n_envs={} in-process: {:.0} steps/s", 8 * n, base.sps);
+            for mode in &a.modes {
+                for transport in &a.transports {
+                    let r = run_one(&a, env, n, mode, transport);
+                    eprintln!("  {env} {n}x8 {mode} {transport}: {:.0} steps/s{}", r.sps, if r.hung { " (hung at exit)" } else { "" });
+                    rows.push((r, base.sps));
+                }
+            }
+            rows.push((base, f64::NAN));
+        }
+    }
+    let table = render(&rows);
+    println!("{table}");
+    println!("total {:.0} s; load {:.2} at end. * = learner did not exit by itself (killed; sps from progress.csv).", t0.elapsed().as_secs_f64(), loadavg());
+    let _ = std::fs::write(a.out.join("table.md"), &table);
+}
+
+fn render(rows: &[(Row, f64)]) -> String {
+    let mut s = String::from(
+        "| env | actors×envs | mode | transport | env steps | wall s | steps/s | vs in-process | stale frac | mean lag | load1 |\n\
+         |---|---|---|---|---:|---:|---:|---:|---:|---:|---:|\n",
+    );
+    let opt = |v: Option<f64>, p: usize| v.map_or("-".to_string(), |x| format!("{x:.p$}"));
+    for (r, base) in rows {
+        let (mode, transport) = if r.mode == "local" { ("in-process", "-") } else { (r.mode.as_str(), r.transport.as_str()) };
+        s += &format!(
+            "| {} | {}×8 | {} | {} | {} | {:.1} | {:.0}{} | {} | {} | {} | {:.2} |\n",
+            r.env,
+            r.actors,
+            mode,
+            transport,
+            r.env_steps,
+            r.wall_s,
+            r.sps,
+            if r.hung { "*" } else { "" },
+            if base.is_nan() { "1.00".into() } else { format!("{:.2}", r.sps / base) },
+            opt(r.stale_frac, 3),
+            opt(r.mean_lag, 2),
+            r.load
+        );
+    }
+    s
+}
