@@ -20,6 +20,8 @@ use tokio::runtime::Runtime;
 
 /// Largest weights message accepted (a Humanoid network is a few MB).
 const MAX_WEIGHTS_BYTES: usize = 256 << 20;
+/// Longest wait for room in the learner's shared-memory queue.
+const SHM_SEND_TIMEOUT: Duration = Duration::from_secs(10);
 /// Heartbeat period; the learner's actor timeout is several of these.
 const HEARTBEAT: Duration = Duration::from_secs(1);
 /// First and largest pause between reconnection attempts.
@@ -100,6 +102,9 @@ pub fn run(url: &str, cli: &Cli, give_up: Duration) -> Result<()> {
 fn shm_config(info: &RunInfo) -> ShmConfig {
     let mut cfg = ShmConfig::new(info.run_id.clone());
     cfg.max_chunk_bytes = info.max_chunk_bytes as usize;
+    // Long enough for a learner busy with an update, short enough that a dead learner is
+    // noticed and the actor goes back to reconnecting.
+    cfg.send_timeout = SHM_SEND_TIMEOUT;
     cfg
 }
 

@@ -2,6 +2,8 @@
 //!
 //! The binaries are built by `make test` (`cargo build --release --bins`) before the suite runs;
 //! `SOAP_BIN_DIR` points elsewhere when they live in another target dir.
+pub mod cluster;
+
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 

@@ -107,6 +107,11 @@ impl Learner for LearnerService {
                 Err(status) => {
                     // Undecodable or over the size limit: refused before any of it was used.
                     self.shared.registry.lock().expect("registry lock").counters.rejected_chunks += 1;
+                    // tonic reports an oversized message as OutOfRange; gRPC's code for a
+                    // message over the receiver's limit is RESOURCE_EXHAUSTED.
+                    if status.code() == tonic::Code::OutOfRange {
+                        return Err(Status::resource_exhausted(format!("chunk refused: {}", status.message())));
+                    }
                     return Err(status);
                 }
             };

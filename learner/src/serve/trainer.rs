@@ -29,6 +29,8 @@ use tokio::sync::{mpsc, watch};
 const TICK: Duration = Duration::from_millis(100);
 /// How long actors get to see the final "finished" weights before the server stops.
 const FAREWELL: Duration = Duration::from_millis(1500);
+/// Longest wait for open gRPC streams to close at shutdown.
+const SERVER_DRAIN: Duration = Duration::from_secs(3);
 
 /// Trains `config` with actors that connect to `opts.listen`; returns the summary it writes.
 pub fn serve(config: &TrainConfig, opts: &ServeOptions) -> Result<Summary> {
@@ -188,6 +190,9 @@ pub fn serve(config: &TrainConfig, opts: &ServeOptions) -> Result<Summary> {
             break;
         }
     }
+    // No more chunks will be taken: closing the queue releases any sender waiting on it
+    // (a gRPC handler, the shm bridge) so shutdown cannot wait on a full queue.
+    drop(chunk_rx);
     progress.flush()?;
     let interrupted = env_steps < stop;
     let wall_s = prior_wall + started.elapsed().as_secs_f64();
@@ -204,7 +209,9 @@ pub fn serve(config: &TrainConfig, opts: &ServeOptions) -> Result<Summary> {
     }
     drop(shm);
     let _ = stop_tx.send(());
-    let _ = runtime.block_on(server);
+    // Graceful shutdown waits for open streams; an actor that never hangs up must not hold
+    // the learner, so the wait is bounded.
+    let _ = runtime.block_on(async { tokio::time::timeout(SERVER_DRAIN, server).await });
     runtime.shutdown_timeout(Duration::from_secs(1));
     result?;
     if interrupted && !opts.quiet {

@@ -1,0 +1,74 @@
+//! Distributed training through real processes on 127.0.0.1 (DESIGN §6 property 4, §8):
+//! synchronous runs equal in-process training, and corridor-l10 is learned over each transport.
+use soap_tests::cluster::{max_param_diff, params, start_actor, start_learner, status, wait_finished, wait_until};
+use soap_tests::{learner, scratch_dir, summary};
+use std::time::Duration;
+
+/// In-process training of `args` into `dir`.
+fn local(dir: &std::path::Path, args: &[&str]) {
+    let mut all = vec!["--run-dir", dir.to_str().unwrap(), "--quiet"];
+    all.extend_from_slice(args);
+    let out = learner(&all);
+    assert!(out.status.success(), "in-process run failed: {}", String::from_utf8_lossy(&out.stderr));
+}
+
+/// A learner in sync mode with one actor over shared memory and one over gRPC ends with the
+/// parameters of in-process training with the same seed and env count, and so does
+/// `--local-actors`. Corridor (SOAP, 2 envs) and CartPole (SOAP, 4 envs, 2 per actor).
+#[test]
+fn sync_distributed_equals_local() {
+    let cases: [(&str, &[&str], &str); 2] = [
+        ("corridor", &["--env", "corridor-l10", "--algo", "soap", "--seed", "3", "--total-steps", "6000", "--set", "ppo.n_envs=2"], "1"),
+        ("cartpole", &["--env", "CartPole-v1", "--algo", "soap", "--seed", "2", "--total-steps", "4096", "--set", "ppo.n_envs=4", "--set", "ppo.n_steps=128"], "2"),
+    ];
+    for (tag, args, per_actor) in cases {
+        let root = scratch_dir(&format!("sync-eq-{tag}"));
+        let local_dir = root.join("local");
+        local(&local_dir, args);
+        let reference = params(&local_dir);
+
+        let dist = root.join("distributed");
+        std::fs::create_dir_all(&dist).unwrap();
+        let (mut l, url) = start_learner(&dist, "127.0.0.1:0", args);
+        let _shm = start_actor(&url, &["--envs", per_actor, "--transport", "shm"]);
+        let _grpc = start_actor(&url, &["--envs", per_actor, "--transport", "grpc"]);
+        wait_finished(&mut l, Duration::from_secs(240), &dist);
+        let diff = max_param_diff(&reference, &params(&dist));
+        assert!(diff <= 1e-5, "{tag}: shm+grpc actors differ from in-process by {diff}");
+        assert_eq!(summary(&dist)["env_steps"], summary(&local_dir)["env_steps"]);
+
+        let spawned = root.join("local-actors");
+        std::fs::create_dir_all(&spawned).unwrap();
+        let mut with_local = args.to_vec();
+        with_local.extend_from_slice(&["--local-actors", "2"]);
+        let (mut l, _) = start_learner(&spawned, "127.0.0.1:0", &with_local);
+        wait_finished(&mut l, Duration::from_secs(240), &spawned);
+        let diff = max_param_diff(&reference, &params(&spawned));
+        assert!(diff <= 1e-5, "{tag}: --local-actors differs from in-process by {diff}");
+    }
+}
+
+/// SOAP learns corridor-l10 in the paper's 40k steps through a learner and two actor
+/// processes, over each transport.
+#[test]
+fn corridor_l10_learned_over_each_transport() {
+    for transport in ["shm", "grpc"] {
+        let dir = scratch_dir(&format!("learn-{transport}"));
+        let args = ["--env", "corridor-l10", "--algo", "soap", "--seed", "1", "--set", "ppo.n_envs=2"];
+        let (mut l, url) = start_learner(&dir, "127.0.0.1:0", &args);
+        let _a = start_actor(&url, &["--envs", "1", "--transport", transport]);
+        let _b = start_actor(&url, &["--envs", "1", "--transport", transport]);
+        // The status CLI lists both actors, connected, with the transport they use.
+        wait_until(Duration::from_secs(60), "two actors in status", || {
+            status(&url).is_some_and(|s| {
+                let rows = s["actors"].as_array().unwrap();
+                rows.len() == 2 && rows.iter().all(|a| a["connected"] == true && a["transport"] == transport)
+            })
+        });
+        wait_finished(&mut l, Duration::from_secs(300), &dir);
+        let s = summary(&dir);
+        let ret = s["final_return_mean"].as_f64().expect("episodes finished");
+        assert!(s["env_steps"].as_u64().unwrap() >= 40_000, "{transport}: {s}");
+        assert!(ret >= 0.9, "{transport}: final_return_mean {ret} < 0.9");
+    }
+}

@@ -1,0 +1,111 @@
+//! Faults a distributed run survives (DESIGN §9), with real processes on 127.0.0.1: an actor
+//! killed mid-run and restarted, the learner killed and restarted with `--resume`, and
+//! SIGTERM shutting everything down with a final checkpoint.
+use serde_json::Value;
+use soap_tests::cluster::{start_actor, start_learner, status, wait_finished, wait_until};
+use soap_tests::{scratch_dir, summary};
+use std::time::Duration;
+
+const ASYNC_CARTPOLE: [&str; 10] =
+    ["--env", "CartPole-v1", "--algo", "ppo", "--seed", "1", "--async", "--set", "ppo.n_envs=2", "--actor-timeout"];
+
+fn actors(s: &Value) -> &Vec<Value> {
+    s["actors"].as_array().expect("actors array")
+}
+
+fn connected(s: &Value) -> usize {
+    actors(s).iter().filter(|a| a["connected"] == true).count()
+}
+
+/// `kill -9` of one actor: the learner marks it lost and trains on with the other; a new
+/// actor registers and contributes; the run completes.
+#[test]
+fn killed_actor_is_survived_and_a_restarted_one_contributes() {
+    let dir = scratch_dir("fault-actor");
+    let mut args = ASYNC_CARTPOLE.to_vec();
+    args.extend_from_slice(&["2", "--total-steps", "60000"]);
+    let (mut l, url) = start_learner(&dir, "127.0.0.1:0", &args);
+    let mut victim = start_actor(&url, &["--envs", "1", "--transport", "grpc", "--name", "victim"]);
+    let _survivor = start_actor(&url, &["--envs", "1", "--transport", "shm", "--name", "survivor"]);
+    wait_until(Duration::from_secs(60), "both actors contributing", || {
+        status(&url).is_some_and(|s| actors(&s).iter().filter(|a| a["chunks"].as_u64() > Some(2)).count() == 2)
+    });
+    victim.kill();
+    wait_until(Duration::from_secs(30), "the lost actor in status", || {
+        status(&url).is_some_and(|s| s["lost_actors"] == 1 && connected(&s) == 1)
+    });
+    let before = status(&url).unwrap()["env_steps"].as_u64().unwrap();
+    wait_until(Duration::from_secs(60), "training to go on with one actor", || {
+        status(&url).is_some_and(|s| s["env_steps"].as_u64().unwrap() > before + 2000)
+    });
+
+    let _replacement = start_actor(&url, &["--envs", "1", "--transport", "grpc", "--name", "replacement"]);
+    wait_until(Duration::from_secs(60), "the restarted actor contributing", || {
+        status(&url).is_some_and(|s| {
+            actors(&s).iter().any(|a| a["name"] == "replacement" && a["connected"] == true && a["chunks"].as_u64() > Some(2))
+        })
+    });
+    wait_finished(&mut l, Duration::from_secs(300), &dir);
+    assert!(summary(&dir)["env_steps"].as_u64().unwrap() >= 60_000);
+}
+
+/// `kill -9` of the learner: restarted with `--resume` on the same address it continues from
+/// its checkpoint, and the running actors reconnect by themselves.
+#[test]
+fn killed_learner_resumes_and_actors_reconnect() {
+    let dir = scratch_dir("fault-learner");
+    let mut args = ASYNC_CARTPOLE.to_vec();
+    args.extend_from_slice(&["3", "--total-steps", "40000", "--checkpoint-every", "2"]);
+    let (mut l, url) = start_learner(&dir, "127.0.0.1:0", &args);
+    let addr = url.trim_start_matches("http://").to_string();
+    let mut a = start_actor(&url, &["--envs", "1", "--transport", "shm"]);
+    let mut b = start_actor(&url, &["--envs", "1", "--transport", "grpc"]);
+    wait_until(Duration::from_secs(60), "a few checkpoints", || {
+        status(&url).is_some_and(|s| s["checkpoints"].as_u64() >= Some(2))
+    });
+    l.kill();
+    let state: Value = serde_json::from_slice(&std::fs::read(dir.join("checkpoint/state.json")).unwrap()).unwrap();
+    let saved_updates = state["updates"].as_u64().unwrap();
+    assert!(saved_updates >= 4);
+
+    let (mut l2, url2) = start_learner(&dir, &addr, &["--resume", dir.to_str().unwrap(), "--async", "--actor-timeout", "3"]);
+    assert_eq!(url2, url);
+    wait_until(Duration::from_secs(60), "both actors back", || status(&url).is_some_and(|s| connected(&s) == 2));
+    let s = status(&url).unwrap();
+    assert!(s["updates"].as_u64().unwrap() >= saved_updates, "resumed from the checkpoint: {s}");
+    wait_finished(&mut l2, Duration::from_secs(300), &dir);
+    let done = summary(&dir);
+    assert!(done["env_steps"].as_u64().unwrap() >= 40_000);
+    assert!(done["updates"].as_u64().unwrap() > saved_updates);
+    // The actors hear that training is over and exit cleanly.
+    assert_eq!(a.wait_exit(Duration::from_secs(15)), Some(0));
+    assert_eq!(b.wait_exit(Duration::from_secs(15)), Some(0));
+}
+
+/// SIGTERM: the learner stops promptly, writes a final checkpoint and its local actors exit.
+#[test]
+fn sigterm_stops_learner_and_actors_with_a_checkpoint() {
+    let dir = scratch_dir("fault-sigterm");
+    let args = ["--env", "corridor-l20", "--algo", "soap", "--seed", "1", "--total-steps", "10000000", "--set", "ppo.n_envs=2", "--local-actors", "2"];
+    let (mut l, url) = start_learner(&dir, "127.0.0.1:0", &args);
+    wait_until(Duration::from_secs(60), "training under way", || {
+        status(&url).is_some_and(|s| s["updates"].as_u64() > Some(5) && connected(&s) == 2)
+    });
+    let pids: Vec<String> = std::fs::read_dir("/proc")
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .filter(|e| {
+            std::fs::read_to_string(e.path().join("cmdline")).is_ok_and(|c| c.contains(&url) && c.contains("actor"))
+        })
+        .map(|e| e.file_name().to_string_lossy().to_string())
+        .collect();
+    assert_eq!(pids.len(), 2, "two local actor processes");
+    l.signal("TERM");
+    assert_eq!(l.wait_exit(Duration::from_secs(20)), Some(0), "learner exits cleanly on SIGTERM");
+    let state: Value = serde_json::from_slice(&std::fs::read(dir.join("checkpoint/state.json")).unwrap()).unwrap();
+    assert!(state["updates"].as_u64().unwrap() > 5);
+    wait_until(Duration::from_secs(10), "local actors gone", || {
+        pids.iter().all(|p| !std::path::Path::new(&format!("/proc/{p}/cmdline")).exists()
+            || std::fs::read_to_string(format!("/proc/{p}/stat")).is_ok_and(|s| s.contains(") Z ")))
+    });
+}

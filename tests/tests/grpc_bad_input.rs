@@ -1,0 +1,114 @@
+//! Bad input over gRPC (DESIGN §9): wrong shapes, NaN rewards, ζ not summing to 1, a future
+//! version, a 100 MB chunk and a wrong token are each refused with the right status code and
+//! counted in `Status`; the weights stay unchanged and the learner keeps serving (health
+//! SERVING, a good chunk still accepted).
+use soap_proto::client::{connect, Client};
+use soap_proto::{RegisterRequest, RunInfoRequest, StatusRequest, TrajectoryChunk, Transport, WeightsRequest};
+use soap_tests::cluster::start_learner;
+use soap_tests::scratch_dir;
+use std::time::Duration;
+use tonic::Code;
+
+const TOKEN: &str = "s3cret-token";
+
+/// A well-formed corridor chunk (Discrete(5) one-hot obs, n = 4 options) for actor `id`.
+fn good_chunk(id: u64, n_steps: usize) -> TrajectoryChunk {
+    let n = 4;
+    TrajectoryChunk {
+        actor_id: id,
+        seq: 0,
+        version: 0,
+        first_env: 0,
+        n_envs: 1,
+        n_steps: n_steps as u32,
+        obs: vec![1.0; n_steps],
+        actions: vec![0.0; n_steps],
+        reward: vec![0.0; n_steps],
+        terminated: vec![0; n_steps],
+        truncated: vec![0; n_steps],
+        zeta: vec![0.25; n_steps * n],
+        log_pi: vec![-0.69; n_steps * n],
+        psi: vec![0.25; n_steps * n * n],
+        value: vec![0.0; n_steps * n],
+        value_next: vec![0.0; n_steps * n],
+        episodes: vec![],
+    }
+}
+
+/// Sends one chunk on a fresh stream; the call's status code.
+async fn send(client: &mut Client, chunk: TrajectoryChunk) -> Result<(), (Code, String)> {
+    let stream = tokio_stream_once(chunk);
+    client.stream_trajectories(stream).await.map(|_| ()).map_err(|s| (s.code(), s.message().to_string()))
+}
+
+fn tokio_stream_once(chunk: TrajectoryChunk) -> impl tokio_stream::Stream<Item = TrajectoryChunk> {
+    tokio_stream::iter(vec![chunk])
+}
+
+async fn counters(client: &mut Client) -> (u64, u64, u64) {
+    let s = client.status(StatusRequest {}).await.expect("status").into_inner();
+    (s.rejected_chunks, s.unauthenticated_calls, s.version)
+}
+
+#[test]
+fn bad_chunks_are_refused_counted_and_harmless() {
+    let dir = scratch_dir("grpc-bad-input");
+    let args = ["--env", "corridor-l3", "--algo", "soap", "--seed", "1", "--total-steps", "1000000", "--no-shm", "--token", TOKEN];
+    let (mut learner, url) = start_learner(&dir, "127.0.0.1:0", &args);
+    let rt = tokio::runtime::Builder::new_current_thread().enable_all().build().unwrap();
+    rt.block_on(async {
+        let mut client = connect(&url, Some(TOKEN), None, 256 << 20).await.expect("connect");
+        let info = client.get_run_info(RunInfoRequest {}).await.unwrap().into_inner();
+        let t = info.chunk_steps as usize;
+        let reg = RegisterRequest { name: "prober".into(), host: "test".into(), env_id: "corridor-l3".into(), n_envs: 1, transport: Transport::Grpc as i32 };
+        let id = client.register(reg.clone()).await.unwrap().into_inner().actor_id;
+        let mut weights = client.subscribe_weights(WeightsRequest { actor_id: id }).await.unwrap().into_inner();
+        let initial = weights.message().await.unwrap().expect("current weights first");
+        assert_eq!(initial.version, 0);
+
+        let cases: Vec<(&str, TrajectoryChunk, Code)> = vec![
+            ("wrong shape", TrajectoryChunk { obs: vec![1.0; t + 3], ..good_chunk(id, t) }, Code::InvalidArgument),
+            ("NaN reward", { let mut c = good_chunk(id, t); c.reward[5] = f32::NAN; c }, Code::InvalidArgument),
+            ("zeta sum", { let mut c = good_chunk(id, t); c.zeta[0] = 0.9; c }, Code::InvalidArgument),
+            ("future version", TrajectoryChunk { version: 7, ..good_chunk(id, t) }, Code::InvalidArgument),
+            ("100 MB", TrajectoryChunk { obs: vec![0.5; 25 << 20], ..good_chunk(id, t) }, Code::ResourceExhausted),
+        ];
+        let mut rejected = 0;
+        for (what, chunk, code) in cases {
+            let err = send(&mut client, chunk).await.expect_err(what);
+            assert_eq!(err.0, code, "{what}: {}", err.1);
+            rejected += 1;
+            let (r, _, version) = counters(&mut client).await;
+            assert_eq!(r, rejected, "{what} counted");
+            assert_eq!(version, 0, "{what}: nothing was trained");
+        }
+
+        // A wrong token, on a data call and on a control call.
+        let mut intruder = connect(&url, Some("wrong"), None, 1 << 20).await.unwrap();
+        let err = send(&mut intruder, good_chunk(id, t)).await.expect_err("wrong token");
+        assert_eq!(err.0, Code::Unauthenticated);
+        let err = intruder.register(reg).await.expect_err("wrong token register");
+        assert_eq!(err.code(), Code::Unauthenticated);
+        let mut anonymous = connect(&url, None, None, 1 << 20).await.unwrap();
+        assert_eq!(anonymous.get_run_info(RunInfoRequest {}).await.unwrap_err().code(), Code::Unauthenticated);
+        let (_, unauth, _) = counters(&mut client).await;
+        assert_eq!(unauth, 3);
+
+        // Still serving: health, and a good chunk is accepted and trained on (corridor runs
+        // one env, so one chunk is one update); only then do the weights change.
+        let channel = tonic::transport::Endpoint::from_shared(url.clone()).unwrap().connect().await.unwrap();
+        let mut health = tonic_health::pb::health_client::HealthClient::new(channel);
+        let h = health.check(tonic_health::pb::HealthCheckRequest { service: String::new() }).await.unwrap().into_inner();
+        assert_eq!(h.status, tonic_health::pb::health_check_response::ServingStatus::Serving as i32);
+        let h = health.check(tonic_health::pb::HealthCheckRequest { service: "soap.v1.Learner".into() }).await.unwrap().into_inner();
+        assert_eq!(h.status, tonic_health::pb::health_check_response::ServingStatus::Serving as i32);
+        send(&mut client, good_chunk(id, t)).await.expect("a good chunk is accepted");
+        let next = tokio::time::timeout(Duration::from_secs(30), weights.message()).await.expect("new weights").unwrap().unwrap();
+        assert_eq!(next.version, 1);
+        assert_ne!(next.safetensors, initial.safetensors);
+        let (r, _, _) = counters(&mut client).await;
+        assert_eq!(r, rejected, "the good chunk is not counted as rejected");
+    });
+    learner.signal("TERM");
+    assert_eq!(learner.wait_exit(Duration::from_secs(20)), Some(0));
+}
