@@ -23,10 +23,12 @@ setup: tools gym-reference
 build:
 	$(CARGO) build --release --workspace --bins
 
-## run: train SOAP on corridor-l20 for the paper's 100k steps and print the final return.
+## run: train SOAP on corridor-l20 for the paper's 100k steps with a learner and 2 actor processes
+## on loopback (shared memory; one env each, so ppo.n_envs=2), and print the final return.
 run: build
 	rm -rf $(RUN_DIR)
-	$(ROOT)/target/release/learner --env corridor-l20 --algo soap --total-steps 100000 --seed 1 --run-dir $(RUN_DIR)
+	$(ROOT)/target/release/learner --env corridor-l20 --algo soap --total-steps 100000 --seed 1 \
+	  --set ppo.n_envs=2 --listen 127.0.0.1:0 --local-actors 2 --run-dir $(RUN_DIR)
 	@cat $(RUN_DIR)/summary.json; echo
 
 ## test: the whole suite (unit, reference-vector, gymnasium parity, training smoke, black-box CLI).
