@@ -268,7 +268,9 @@ async fn run_server(shared: Arc<Shared>, listener: tokio::net::TcpListener, opts
         .add_service(health_service)
         .add_service(reflection)
         .add_service(service)
-        .serve_with_incoming_shutdown(tokio_stream::wrappers::TcpListenerStream::new(listener), async {
+        // Small messages (weights of a small net, heartbeats) must not wait for Nagle's algorithm:
+        // a sync run does one weights round trip per update.
+        .serve_with_incoming_shutdown(tonic::transport::server::TcpIncoming::from(listener).with_nodelay(Some(true)), async {
             let _ = stop.await;
         })
         .await
