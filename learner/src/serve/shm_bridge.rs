@@ -15,8 +15,9 @@ use std::sync::Arc;
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
-/// How long the thread sleeps waiting for a wake-up event before checking weights and stop.
-const POLL: Duration = Duration::from_millis(5);
+/// How long the thread sleeps waiting for a chunk's wake-up event before it checks for new
+/// weights: in sync mode every update waits for this hand-off, so it is short.
+const POLL: Duration = Duration::from_micros(500);
 /// How often dead actors' ports are reclaimed (a `kill -9`'d actor leaves them behind).
 const CLEANUP_EVERY: Duration = Duration::from_secs(1);
 
