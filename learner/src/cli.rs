@@ -116,6 +116,9 @@ pub struct StatusArgs {
     /// Token, when the learner protects its status.
     #[arg(long, env = "SOAP_TOKEN", hide_env_values = true)]
     pub token: Option<String>,
+    /// CA certificate (PEM) to verify a TLS learner (https:// URL).
+    #[arg(long, value_name = "FILE")]
+    pub tls_ca: Option<PathBuf>,
 }
 
 impl Cli {

@@ -6,9 +6,13 @@ use soap_proto::{StatusReply, StatusRequest, Transport};
 
 /// Queries the learner and prints its status.
 pub fn run(args: &StatusArgs) -> Result<()> {
+    let tls_ca = match &args.tls_ca {
+        Some(p) => Some(std::fs::read(p).with_context(|| format!("cannot read {}", p.display()))?),
+        None => None,
+    };
     let runtime = tokio::runtime::Builder::new_current_thread().enable_all().build()?;
     let reply = runtime.block_on(async {
-        let mut client = soap_proto::client::connect(&args.connect, args.token.as_deref(), None, 64 << 20).await?;
+        let mut client = soap_proto::client::connect(&args.connect, args.token.as_deref(), tls_ca.as_deref(), 64 << 20).await?;
         let reply = client.status(StatusRequest {}).await.map_err(|s| anyhow::anyhow!("status: {}", s.message()))?;
         anyhow::Ok(reply.into_inner())
     })?;
