@@ -100,8 +100,7 @@ pub fn run(url: &str, cli: &Cli, give_up: Duration) -> Result<()> {
 
 /// The shm config the learner derived from the same run info.
 fn shm_config(info: &RunInfo) -> ShmConfig {
-    let mut cfg = ShmConfig::new(info.run_id.clone());
-    cfg.max_chunk_bytes = info.max_chunk_bytes as usize;
+    let mut cfg = ShmConfig::for_run(info.run_id.clone(), info.max_chunk_bytes as usize);
     // Long enough for a learner busy with an update, short enough that a dead learner is
     // noticed and the actor goes back to reconnecting.
     cfg.send_timeout = SHM_SEND_TIMEOUT;

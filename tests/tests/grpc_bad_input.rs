@@ -53,7 +53,7 @@ async fn counters(client: &mut Client) -> (u64, u64, u64) {
 #[test]
 fn bad_chunks_are_refused_counted_and_harmless() {
     let dir = scratch_dir("grpc-bad-input");
-    let args = ["--env", "corridor-l3", "--algo", "soap", "--seed", "1", "--total-steps", "1000000", "--no-shm", "--token", TOKEN];
+    let args = ["--env", "corridor-l3", "--algo", "soap", "--seed", "1", "--total-steps", "1000000", "--no-shm", "--token", TOKEN, "--actor-timeout", "120"];
     let (mut learner, url) = start_learner(&dir, "127.0.0.1:0", &args);
     let rt = tokio::runtime::Builder::new_current_thread().enable_all().build().unwrap();
     rt.block_on(async {
@@ -108,6 +108,44 @@ fn bad_chunks_are_refused_counted_and_harmless() {
         assert_ne!(next.safetensors, initial.safetensors);
         let (r, _, _) = counters(&mut client).await;
         assert_eq!(r, rejected, "the good chunk is not counted as rejected");
+    });
+    learner.signal("TERM");
+    assert_eq!(learner.wait_exit(Duration::from_secs(20)), Some(0));
+}
+
+/// On the shared-memory path there is no caller to answer: bad payloads (undecodable bytes, a
+/// NaN reward) are dropped and counted, and a good chunk after them still trains.
+#[test]
+fn bad_shm_chunks_are_dropped_and_counted() {
+    use prost::Message;
+    use soap_common::transport::{ShmActor, ShmConfig};
+    let dir = scratch_dir("shm-bad-input");
+    let args = ["--env", "corridor-l3", "--algo", "soap", "--seed", "1", "--total-steps", "1000000", "--actor-timeout", "120"];
+    let (mut learner, url) = start_learner(&dir, "127.0.0.1:0", &args);
+    let rt = tokio::runtime::Builder::new_current_thread().enable_all().build().unwrap();
+    rt.block_on(async {
+        let mut client = connect(&url, None, None, 256 << 20).await.expect("connect");
+        let info = client.get_run_info(RunInfoRequest {}).await.unwrap().into_inner();
+        let t = info.chunk_steps as usize;
+        let shm = ShmActor::open(&ShmConfig::for_run(info.run_id.clone(), info.max_chunk_bytes as usize)).expect("shm on the learner's host");
+        let reg = RegisterRequest { name: "shm-prober".into(), host: "test".into(), env_id: "corridor-l3".into(), n_envs: 1, transport: Transport::Shm as i32 };
+        let id = client.register(reg).await.unwrap().into_inner().actor_id;
+        shm.send_chunk(b"definitely not protobuf \xff\xff\xff").unwrap();
+        let mut nan = good_chunk(id, t);
+        nan.reward[1] = f32::NAN;
+        shm.send_chunk(&nan.encode_to_vec()).unwrap();
+        let deadline = std::time::Instant::now() + Duration::from_secs(20);
+        while counters(&mut client).await.0 < 2 {
+            assert!(std::time::Instant::now() < deadline, "bad shm chunks not counted");
+            tokio::time::sleep(Duration::from_millis(50)).await;
+        }
+        assert_eq!(counters(&mut client).await, (2, 0, 0), "both dropped, nothing trained");
+        shm.send_chunk(&good_chunk(id, t).encode_to_vec()).unwrap();
+        while counters(&mut client).await.2 < 1 {
+            assert!(std::time::Instant::now() < deadline, "the good shm chunk was not trained on");
+            tokio::time::sleep(Duration::from_millis(50)).await;
+        }
+        assert_eq!(counters(&mut client).await.0, 2);
     });
     learner.signal("TERM");
     assert_eq!(learner.wait_exit(Duration::from_secs(20)), Some(0));

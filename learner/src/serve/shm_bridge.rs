@@ -27,16 +27,9 @@ pub struct ShmBridge {
     thread: Option<JoinHandle<()>>,
 }
 
-/// The shm config both ends derive from the run info (iceoryx2 insists they agree).
-pub fn config(run_id: &str, max_chunk_bytes: u64) -> ShmConfig {
-    let mut cfg = ShmConfig::new(run_id);
-    cfg.max_chunk_bytes = max_chunk_bytes as usize;
-    cfg
-}
-
 /// Creates the run's services (before any actor can register) and starts the thread.
 pub fn start(shared: Arc<Shared>) -> Result<ShmBridge> {
-    let cfg = config(&shared.info.run_id, shared.info.max_chunk_bytes);
+    let cfg = ShmConfig::for_run(shared.info.run_id.clone(), shared.info.max_chunk_bytes as usize);
     let stop = Arc::new(AtomicBool::new(false));
     let (ready_tx, ready_rx) = std::sync::mpsc::channel();
     let thread_stop = Arc::clone(&stop);

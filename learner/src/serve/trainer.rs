@@ -71,7 +71,7 @@ pub fn serve(config: &TrainConfig, opts: &ServeOptions) -> Result<Summary> {
         n_actions,
         chunk_steps: config.ppo.n_steps,
     };
-    let shm_prefix = if opts.shm { super::shm_bridge::config(&run_id, opts.max_chunk_bytes as u64).service_prefix() } else { String::new() };
+    let shm_prefix = if opts.shm { soap_common::transport::ShmConfig::for_run(run_id.clone(), opts.max_chunk_bytes).service_prefix() } else { String::new() };
     let info = RunInfo {
         run_id: run_id.clone(),
         env: Some(EnvSpec {
