@@ -5,6 +5,7 @@ CARGO ?= cargo
 export RAYON_NUM_THREADS ?= 1
 
 include $(ROOT)/mk/gym.mk
+include $(ROOT)/mk/mujoco.mk
 
 RUN_DIR ?= runs/make-run
 
@@ -17,11 +18,11 @@ tools:
 	@command -v cargo-nextest >/dev/null 2>&1 || $(CARGO) install cargo-nextest --locked
 
 ## setup: everything the tests need besides cargo's own fetches.
-setup: tools gym-reference
+setup: tools gym-reference $(MUJOCO_SETUP)
 
 ## build: release binaries (tests run in release too: one build of candle serves both).
 build:
-	$(CARGO) build --release --workspace --bins
+	$(CARGO) build --release --workspace --bins $(MUJOCO_CARGO_FEATURES)
 
 ## run: train SOAP on corridor-l20 for the paper's 100k steps and print the final return.
 run: build
@@ -31,11 +32,11 @@ run: build
 
 ## test: the whole suite (unit, reference-vector, gymnasium parity, training smoke, black-box CLI).
 test: setup build
-	$(CARGO) nextest run --release --workspace --no-fail-fast
+	$(CARGO) nextest run --release --workspace --no-fail-fast $(MUJOCO_CARGO_FEATURES)
 
 ## bench: criterion benchmarks of the GOA backward pass and one SOAP minibatch update.
 bench:
-	$(CARGO) bench -p soap-common
+	$(CARGO) bench -p soap-common $(if $(MUJOCO_CARGO_FEATURES),--features mujoco)
 
 clean:
 	$(CARGO) clean

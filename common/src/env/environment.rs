@@ -8,10 +8,14 @@ use serde::{Deserialize, Serialize};
 
 use super::cartpole::CartPole;
 use super::corridor::Corridor;
+#[cfg(feature = "mujoco")]
+use super::mujoco::MujocoEnv;
+use super::mujoco::MujocoTask;
 use super::space::Space;
 
 /// The ids and id patterns [`make_env`] understands, for error messages and `--help`.
-pub const KNOWN_ENV_IDS: &str = "corridor-l{L} (L >= 1, no leading zeros), CartPole-v1";
+pub const KNOWN_ENV_IDS: &str = "corridor-l{L} (L >= 1, no leading zeros), CartPole-v1, \
+    HalfCheetah-v5, Hopper-v5, Walker2d-v5, Ant-v5, Humanoid-v5, Swimmer-v5, Reacher-v5";
 
 /// An action handed to an environment; borrowing keeps continuous actions allocation-free.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -48,6 +52,12 @@ pub enum EnvError {
     /// The env id is neither a known id nor a well-formed instance of a known pattern.
     #[error("unknown env id `{id}`; known ids: {known}", known = KNOWN_ENV_IDS)]
     UnknownId {
+        /// The id as given.
+        id: String,
+    },
+    /// A MuJoCo env was requested from a build without the `mujoco` feature.
+    #[error("`{id}` needs MuJoCo, which this build lacks: run `make mujoco-setup` and build with `make build` (cargo feature `mujoco`)")]
+    MujocoUnavailable {
         /// The id as given.
         id: String,
     },
@@ -109,6 +119,9 @@ pub enum EnvKind {
     Corridor(Corridor),
     /// `CartPole-v1`: gymnasium's classic-control cart-pole with its 500-step limit.
     CartPole(CartPole),
+    /// The gymnasium v5 MuJoCo envs (`HalfCheetah-v5`, ...).
+    #[cfg(feature = "mujoco")]
+    Mujoco(MujocoEnv),
 }
 
 impl EnvKind {
@@ -117,6 +130,8 @@ impl EnvKind {
         match self {
             EnvKind::Corridor(env) => format!("corridor-l{}", env.length()),
             EnvKind::CartPole(_) => CARTPOLE_ID.to_owned(),
+            #[cfg(feature = "mujoco")]
+            EnvKind::Mujoco(env) => env.kind().id().to_owned(),
         }
     }
 }
@@ -126,6 +141,8 @@ impl Environment for EnvKind {
         match self {
             EnvKind::Corridor(env) => env.observation_space(),
             EnvKind::CartPole(env) => env.observation_space(),
+            #[cfg(feature = "mujoco")]
+            EnvKind::Mujoco(env) => env.observation_space(),
         }
     }
 
@@ -133,6 +150,8 @@ impl Environment for EnvKind {
         match self {
             EnvKind::Corridor(env) => env.action_space(),
             EnvKind::CartPole(env) => env.action_space(),
+            #[cfg(feature = "mujoco")]
+            EnvKind::Mujoco(env) => env.action_space(),
         }
     }
 
@@ -140,6 +159,8 @@ impl Environment for EnvKind {
         match self {
             EnvKind::Corridor(env) => env.reset(seed, obs),
             EnvKind::CartPole(env) => env.reset(seed, obs),
+            #[cfg(feature = "mujoco")]
+            EnvKind::Mujoco(env) => env.reset(seed, obs),
         }
     }
 
@@ -147,6 +168,8 @@ impl Environment for EnvKind {
         match self {
             EnvKind::Corridor(env) => env.step(action, obs),
             EnvKind::CartPole(env) => env.step(action, obs),
+            #[cfg(feature = "mujoco")]
+            EnvKind::Mujoco(env) => env.step(action, obs),
         }
     }
 }
@@ -165,6 +188,9 @@ pub fn make_env(id: &str) -> Result<EnvKind, EnvError> {
     if id == CARTPOLE_ID {
         return Ok(EnvKind::CartPole(CartPole::new()));
     }
+    if let Some(task) = MujocoTask::from_id(id) {
+        return make_mujoco(task);
+    }
     if let Some(digits) = id.strip_prefix(CORRIDOR_PREFIX) {
         let canonical = !digits.is_empty()
             && digits.bytes().all(|b| b.is_ascii_digit())
@@ -178,6 +204,20 @@ pub fn make_env(id: &str) -> Result<EnvKind, EnvError> {
             .map_err(|_| unknown());
     }
     Err(unknown())
+}
+
+/// A MuJoCo env (needs the `mujoco` feature and the assets from `make mujoco-setup`).
+#[cfg(feature = "mujoco")]
+fn make_mujoco(task: MujocoTask) -> Result<EnvKind, EnvError> {
+    MujocoEnv::new(task).map(EnvKind::Mujoco)
+}
+
+/// Without the `mujoco` feature: a clear error naming the setup target.
+#[cfg(not(feature = "mujoco"))]
+fn make_mujoco(task: MujocoTask) -> Result<EnvKind, EnvError> {
+    Err(EnvError::MujocoUnavailable {
+        id: task.id().to_owned(),
+    })
 }
 
 #[cfg(test)]
@@ -234,6 +274,16 @@ mod tests {
                 "{msg}"
             );
         }
+    }
+
+    #[cfg(not(feature = "mujoco"))]
+    #[test]
+    fn mujoco_ids_without_the_feature_name_the_setup_target() {
+        let msg = make_env("HalfCheetah-v5").unwrap_err().to_string();
+        assert!(
+            msg.contains("make mujoco-setup") && !msg.contains('\n'),
+            "{msg}"
+        );
     }
 
     #[test]

@@ -7,12 +7,14 @@
 //! - [`environment`]: the `Environment` trait, `Action`, `StepOutcome`, `EnvKind`, `make_env`, `EnvError`.
 //! - [`corridor`]: `corridor-l{L}`, the paper's memory task.
 //! - [`cartpole`]: `CartPole-v1`, bit-exact with gymnasium 1.x.
+//! - [`mujoco`]: the gymnasium v5 MuJoCo envs (`HalfCheetah-v5`, ...; cargo feature `mujoco`).
 //! - [`vec_env`]: `VecEnv`, auto-reset, final observations, episode statistics.
 //! - [`exact_float`]: bit-exact serde for float state in checkpoints.
 pub mod cartpole;
 pub mod corridor;
 pub mod environment;
 pub mod exact_float;
+pub mod mujoco;
 pub mod space;
 pub mod vec_env;
 
