@@ -5,15 +5,17 @@
 //! - [`trajectory`]: the rollout format actors record (DESIGN §3).
 //! - [`acting`]: the acting loop: batched inference, ζ tracking, rollout collection.
 //! - [`option_math`]: the causal option forward (ζ, α), SOAP GAE per option, GOA, PPOEM posterior.
-//! - [`env`]: environments by id (`corridor-l{L}`, `CartPole-v1`) and vectorised stepping.
+//! - [`env`]: environments by id (`corridor-l{L}`, `CartPole-v1`, MuJoCo v5) and vectorised stepping.
 //! - [`model`]: the candle option policy (per-option heads, option values, transition model).
 //! - [`loss`]: SOAP, PPOEM and PPO minibatch losses.
+//! - [`normalize`]: SB3 `VecNormalize`-equivalent observation/reward normalisation.
 //! - [`optim`]: Adam with a checkpointable state, gradient-norm clipping, schedules.
 pub mod acting;
 pub mod config;
 pub mod env;
 pub mod loss;
 pub mod model;
+pub mod normalize;
 pub mod optim;
 pub mod option_math;
 pub mod trajectory;

@@ -56,7 +56,10 @@ pub fn run(config: &TrainConfig, opts: &RunOptions) -> Result<Summary> {
         let s = loaded.state;
         (s.collector, Updater::with_rng(s.updater_rng), s.updates, s.version, s.wall_s)
     } else {
-        let collector = Collector::new(&config.env, config.ppo.n_envs, config.n_options(), config.seed)?;
+        let mut collector = Collector::new(&config.env, config.ppo.n_envs, config.n_options(), config.seed)?;
+        if config.ppo.normalize {
+            collector = collector.normalized(config.ppo.gamma);
+        }
         (collector, Updater::new(config.seed), 0, 0, 0.0)
     };
     std::fs::write(opts.run_dir.join("config.toml"), toml::to_string(config)?)

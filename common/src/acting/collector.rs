@@ -9,6 +9,7 @@ use super::sampling::{gaussian_log_prob, mixture, sample_index};
 use super::EpisodeStats;
 use crate::env::{EnvError, Space, VecEnv, VecStep};
 use crate::model::{ActOut, InferenceNet, ModelError};
+use crate::normalize::VecNormalize;
 use crate::option_math::zeta_step;
 use crate::trajectory::{Rollout, RolloutShape};
 use rand::{Rng, SeedableRng};
@@ -32,6 +33,11 @@ pub struct Collector {
     rngs: Vec<ChaCha8Rng>,
     stats: EpisodeStats,
     env_steps: u64,
+    /// SB3 `VecNormalize` statistics when the run normalises (rl-zoo `normalize: true`): the
+    /// policy and the rollout then see normalised observations and rewards, while the envs
+    /// and the episode statistics keep raw ones.
+    #[serde(default)]
+    normalizer: Option<VecNormalize>,
     #[serde(skip)]
     scratch: Scratch,
 }
@@ -48,6 +54,11 @@ struct Scratch {
     zeta_next: Vec<f32>,
     final_obs: Vec<f32>,
     step: VecStep,
+    /// Normalised observations / rewards handed to the policy and the rollout.
+    norm_obs: Vec<f32>,
+    norm_final_obs: Vec<f32>,
+    norm_reward: Vec<f32>,
+    norm_done: Vec<bool>,
 }
 
 impl Collector {
@@ -75,8 +86,29 @@ impl Collector {
             rngs,
             stats: EpisodeStats::default(),
             env_steps: 0,
+            normalizer: None,
             scratch: Scratch::default(),
         })
+    }
+
+    /// Switches on SB3 `VecNormalize` with discount `gamma` (fresh statistics, updated with
+    /// the current observations as SB3's reset does).
+    pub fn normalized(mut self, gamma: f64) -> Self {
+        let obs_dim = self.envs.observation_space().raw_dim();
+        let mut norm = VecNormalize::new(obs_dim, self.envs.num_envs(), gamma);
+        norm.observe_reset(self.envs.obs());
+        self.normalizer = Some(norm);
+        self
+    }
+
+    /// The normalisation state, when on (for checkpoints, reports and broadcasts).
+    pub fn normalizer(&self) -> Option<&VecNormalize> {
+        self.normalizer.as_ref()
+    }
+
+    /// Mutable normalisation state (to install statistics the learner broadcast).
+    pub fn normalizer_mut(&mut self) -> Option<&mut VecNormalize> {
+        self.normalizer.as_mut()
     }
 
     /// The rollout shape this collector fills with `n_steps` per env.
@@ -112,7 +144,7 @@ impl Collector {
         s.zeta_next.resize(n, 0.0);
 
         for t in 0..t_len {
-            let obs = self.envs.obs();
+            let obs = policy_obs(&self.normalizer, self.envs.obs(), &mut s.norm_obs);
             policy.act_step(obs, &mut s.act)?;
             for e in 0..e_len {
                 let i = rollout.index(e, t);
@@ -171,12 +203,22 @@ impl Collector {
             self.envs.step(&s.env_actions, &mut s.step)?;
             self.env_steps += e_len as u64;
             self.stats.extend(&s.step.episodes);
+            let reward = match &mut self.normalizer {
+                Some(norm) => {
+                    s.norm_reward.resize(e_len, 0.0);
+                    s.norm_done.clear();
+                    s.norm_done.extend((0..e_len).map(|e| s.step.terminated[e] || s.step.truncated[e]));
+                    norm.observe_step(self.envs.obs(), &s.step.reward, &s.norm_done, &mut s.norm_reward);
+                    &s.norm_reward
+                }
+                None => &s.step.reward,
+            };
 
             s.final_obs.clear();
             for e in 0..e_len {
                 let i = rollout.index(e, t);
                 let (term, trunc) = (s.step.terminated[e], s.step.truncated[e]);
-                rollout.reward[i] = s.step.reward[e];
+                rollout.reward[i] = reward[e];
                 rollout.terminated[i] = term;
                 rollout.truncated[i] = trunc;
                 rollout.done[i] = term || trunc;
@@ -191,7 +233,8 @@ impl Collector {
             if !s.final_obs.is_empty() {
                 // Truncated, not terminated: the episode would have gone on, so bootstrap from
                 // the value of its last observation (SB3 does the same through the reward).
-                policy.act_step(&s.final_obs, &mut s.act)?;
+                let final_obs = policy_obs(&self.normalizer, &s.final_obs, &mut s.norm_final_obs);
+                policy.act_step(final_obs, &mut s.act)?;
                 let mut j = 0;
                 for e in 0..e_len {
                     if s.step.truncated[e] {
@@ -204,7 +247,7 @@ impl Collector {
         }
 
         // Bootstrap V(s_T) for streams whose last step did not end an episode.
-        policy.act_step(self.envs.obs(), &mut s.act)?;
+        policy.act_step(policy_obs(&self.normalizer, self.envs.obs(), &mut s.norm_obs), &mut s.act)?;
         for e in 0..e_len {
             let i = rollout.index(e, t_len - 1);
             if !rollout.done[i] {
@@ -212,6 +255,18 @@ impl Collector {
             }
         }
         Ok(())
+    }
+}
+
+/// What the policy sees of raw observations: normalised into `buf` when normalising, else
+/// the raw ones.
+fn policy_obs<'a>(normalizer: &Option<VecNormalize>, raw: &'a [f32], buf: &'a mut Vec<f32>) -> &'a [f32] {
+    match normalizer {
+        Some(norm) => {
+            norm.normalize_obs(raw, buf);
+            buf
+        }
+        None => raw,
     }
 }
 
@@ -283,5 +338,35 @@ mod tests {
                 assert_eq!(all.done, done, "{env_id}");
             }
         }
+    }
+
+    /// With normalisation on, the rollout holds SB3-normalised observations and rewards, the
+    /// episode statistics raw returns, and the statistics survive a checkpoint round trip.
+    #[test]
+    fn normalised_rollouts_hold_normalised_values() {
+        let net = policy("CartPole-v1", 2);
+        let mut c = Collector::new("CartPole-v1", 4, 2, 5).unwrap().normalized(0.99);
+        let mut r = Rollout::new(c.shape(256));
+        c.collect(&net, &mut r).unwrap();
+        assert!(r.obs.iter().all(|o| o.abs() <= 10.0));
+        let dim = 4;
+        for j in 0..dim {
+            let col: Vec<f64> = r.obs.iter().skip(j).step_by(dim).map(|&o| o as f64).collect();
+            let mean = col.iter().sum::<f64>() / col.len() as f64;
+            let var = col.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / col.len() as f64;
+            assert!(mean.abs() < 0.5 && (0.3..2.0).contains(&var), "component {j}: {mean} {var}");
+        }
+        // CartPole pays 1 per step; normalised it is 1/σ_R, below 1 once returns spread.
+        assert!(r.reward.iter().all(|&x| x > 0.0) && r.reward[r.reward.len() - 1] < 1.0);
+        // A CartPole episode lasts at least 8 steps, so its raw return is at least 8.
+        assert!(c.stats().total() > 0 && c.stats().mean_return() >= 8.0, "raw returns");
+        let mut back: Collector = serde_json::from_str(&serde_json::to_string(&c).unwrap()).unwrap();
+        assert_eq!(back.normalizer(), c.normalizer());
+        let mut r2 = Rollout::new(back.shape(32));
+        let mut r1 = Rollout::new(c.shape(32));
+        c.collect(&net, &mut r1).unwrap();
+        back.collect(&net, &mut r2).unwrap();
+        assert_eq!(r1.obs, r2.obs);
+        assert_eq!(r1.reward, r2.reward);
     }
 }

@@ -2,6 +2,12 @@
 //!
 //! Corridor: the paper's settings (n_envs 1, n_steps 64, batch 256, λ = 1, no entropy bonus) and
 //! budgets 8k/40k/100k for L = 3/10/20. CartPole-v1: rl-zoo's `ppo.yml` entry.
+//!
+//! MuJoCo v5: rl-zoo's `ppo.yml` entries for the v3 envs the paper trained on (tuned values for
+//! HalfCheetah, Hopper, Walker2d, Humanoid, Reacher; `normalize: true` on SB3 defaults for Ant,
+//! plus γ = 0.9999 for Swimmer), all with `normalize = true` and the paper's 1M-step budget.
+//! rl-zoo's `policy_kwargs` (ReLU 256×256 trunks, `log_std_init = -2`, no orthogonal init) are
+//! not taken: the option policy keeps the paper implementation's backbone (DESIGN §2).
 
 /// Overrides applied on top of [`super::PpoParams::default`], as a TOML table, plus the budget.
 pub struct EnvDefaults {
@@ -33,6 +39,64 @@ pub fn env_defaults(env_id: &str) -> EnvDefaults {
             ),
             total_steps: 100_000,
         },
+        "HalfCheetah-v5" => mujoco(
+            "n_steps = 512\nbatch_size = 64\ngamma = 0.98\nlearning_rate = 2.0633e-05\n\
+             ent_coef = 0.000401762\nclip_range = 0.1\nn_epochs = 20\ngae_lambda = 0.92\n\
+             max_grad_norm = 0.8\nvf_coef = 0.58096",
+        ),
+        "Hopper-v5" => mujoco(
+            "n_steps = 512\nbatch_size = 32\ngamma = 0.999\nlearning_rate = 9.80828e-05\n\
+             ent_coef = 0.00229519\nclip_range = 0.2\nn_epochs = 5\ngae_lambda = 0.99\n\
+             max_grad_norm = 0.7\nvf_coef = 0.835671",
+        ),
+        "Walker2d-v5" => mujoco(
+            "n_steps = 512\nbatch_size = 32\ngamma = 0.99\nlearning_rate = 5.05041e-05\n\
+             ent_coef = 0.000585045\nclip_range = 0.1\nn_epochs = 20\ngae_lambda = 0.95\n\
+             max_grad_norm = 1.0\nvf_coef = 0.871923",
+        ),
+        "Humanoid-v5" => mujoco(
+            "n_steps = 512\nbatch_size = 256\ngamma = 0.95\nlearning_rate = 3.56987e-05\n\
+             ent_coef = 0.00238306\nclip_range = 0.3\nn_epochs = 5\ngae_lambda = 0.9\n\
+             max_grad_norm = 2.0\nvf_coef = 0.431892",
+        ),
+        "Reacher-v5" => mujoco(
+            "n_steps = 512\nbatch_size = 32\ngamma = 0.9\nlearning_rate = 0.000104019\n\
+             ent_coef = 7.52585e-08\nclip_range = 0.3\nn_epochs = 5\ngae_lambda = 1.0\n\
+             max_grad_norm = 0.9\nvf_coef = 0.950368",
+        ),
+        "Ant-v5" => mujoco(""),
+        "Swimmer-v5" => mujoco("gamma = 0.9999"),
         _ => EnvDefaults { ppo: toml::Table::new(), total_steps: 1_000_000 },
+    }
+}
+
+/// A MuJoCo entry: rl-zoo's `normalize: true`, one env, the given overrides, 1M steps.
+fn mujoco(overrides: &str) -> EnvDefaults {
+    let mut ppo: toml::Table = overrides.parse().expect("built-in defaults are valid TOML");
+    ppo.insert("normalize".into(), toml::Value::Boolean(true));
+    ppo.insert("n_envs".into(), toml::Value::Integer(1));
+    EnvDefaults { ppo, total_steps: 1_000_000 }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::PpoParams;
+    use crate::env::mujoco::MujocoTask;
+
+    #[test]
+    fn mujoco_envs_get_rl_zoo_settings_with_normalisation() {
+        for task in MujocoTask::ALL {
+            let d = env_defaults(task.id());
+            assert_eq!(d.total_steps, 1_000_000, "{}", task.id());
+            let ppo: PpoParams = toml::Value::Table(d.ppo).try_into().expect("valid PpoParams keys");
+            assert!(ppo.normalize && ppo.n_envs == 1, "{}", task.id());
+        }
+        let cheetah: PpoParams = toml::Value::Table(env_defaults("HalfCheetah-v5").ppo).try_into().unwrap();
+        assert_eq!((cheetah.n_steps, cheetah.batch_size, cheetah.n_epochs), (512, 64, 20));
+        assert_eq!((cheetah.gamma, cheetah.gae_lambda, cheetah.max_grad_norm), (0.98, 0.92, 0.8));
+        let swimmer: PpoParams = toml::Value::Table(env_defaults("Swimmer-v5").ppo).try_into().unwrap();
+        assert_eq!((swimmer.gamma, swimmer.n_steps), (0.9999, 2048), "SB3 defaults otherwise");
+        assert!(!env_defaults("CartPole-v1").ppo.contains_key("normalize"));
     }
 }

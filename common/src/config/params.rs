@@ -41,6 +41,9 @@ pub struct PpoParams {
     pub adam_eps: f64,
     /// Widths of each of the three tanh trunks (policy, value, transition).
     pub net_arch: Vec<usize>,
+    /// Normalise observations and rewards as SB3's `VecNormalize` (rl-zoo's `normalize: true`,
+    /// with the agent's γ for the reward's discounted return).
+    pub normalize: bool,
 }
 
 impl Default for PpoParams {
@@ -61,6 +64,7 @@ impl Default for PpoParams {
             target_kl: None,
             adam_eps: 1e-5,
             net_arch: vec![64, 64],
+            normalize: false,
         }
     }
 }
