@@ -11,7 +11,7 @@ use std::path::PathBuf;
 #[derive(Debug, Parser)]
 #[command(name = "learner", version)]
 pub struct Cli {
-    /// Environment id: corridor-l{L} (L >= 1) or CartPole-v1.
+    /// Environment id: corridor-l{L} (L >= 1), CartPole-v1 or a MuJoCo v5 id (HalfCheetah-v5, ...).
     #[arg(long)]
     pub env: Option<String>,
     /// Algorithm: soap, ppoem or ppo.

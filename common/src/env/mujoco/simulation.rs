@@ -15,7 +15,7 @@
 use std::path::PathBuf;
 use std::sync::{Arc, Once};
 
-use mujoco_rs::prelude::{log_config, set_log_config, MjData, MjModel, MjtState};
+use mujoco_rs::prelude::{set_log_handler, MjData, MjLogMessage, MjModel, MjtLogLevel, MjtState};
 
 use crate::env::environment::EnvError;
 
@@ -61,7 +61,7 @@ impl Simulation {
     /// Loads `xml_file` from the assets directory (gymnasium's `MjModel.from_xml_path`) and
     /// makes fresh data for it, in the state `mj_makeData` leaves (qpos = qpos0, qvel = 0).
     pub fn load(xml_file: &str) -> Result<Self, EnvError> {
-        keep_warnings_on_the_console();
+        route_mujoco_messages();
         let path = assets_dir()?.join(xml_file);
         let model = MjModel::from_xml(&path).map_err(|err| EnvError::InvalidParameter {
             reason: format!("cannot load MuJoCo model {}: {err:?}", path.display()),
@@ -160,13 +160,25 @@ impl Simulation {
     }
 }
 
-/// MuJoCo's default handler appends every warning (gymnasium's XMLs trigger a deprecation
-/// warning on load) to `MUJOCO_LOG.TXT` in the working directory; keep them on stderr only.
-fn keep_warnings_on_the_console() {
+/// MuJoCo's default handler prints every warning and appends it to `MUJOCO_LOG.TXT` in the
+/// working directory. Route warnings and errors to stderr instead, minus the deprecation
+/// warning gymnasium's own XMLs trigger on every load (`settotalmass`; gymnasium loads the
+/// same files and gets the same model).
+fn route_mujoco_messages() {
     static ONCE: Once = Once::new();
     ONCE.call_once(|| {
         // SAFETY: runs once, before this process's first model load; no simulation exists yet
         // (every one is made by `Simulation::load`, which waits for this `Once`).
-        unsafe { set_log_config(log_config().with_logto_file(false)) }
+        unsafe { set_log_handler(print_mujoco_message) }
     });
+}
+
+/// The handler [`route_mujoco_messages`] installs (must not panic: it runs behind FFI).
+fn print_mujoco_message(message: &MjLogMessage) {
+    let level = message.level();
+    let serious = matches!(level, MjtLogLevel::mjLOG_WARNING | MjtLogLevel::mjLOG_ERROR);
+    let subject = message.subject();
+    if serious && !subject.contains("settotalmass") {
+        eprintln!("MuJoCo {level:?}: {subject}");
+    }
 }
