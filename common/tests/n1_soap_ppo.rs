@@ -235,4 +235,12 @@ fn n1_soap_equals_ppo() {
         },
         3,
     );
+    // HalfCheetah-v5's action space (6 joints in [−1, 1]).
+    check(
+        Space::Box {
+            low: vec![-1.0; 6],
+            high: vec![1.0; 6],
+        },
+        4,
+    );
 }

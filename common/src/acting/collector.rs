@@ -5,7 +5,7 @@
 //! ζ_{t+1}(z') = Σ_z ζ_t(z) π_θ(a_t|s_t,z) Ψ_t[z,z'] / α_t, reset to 1/n after a done step.
 //! Vnext is filled as the next values arrive: 0 when terminated, V(final_obs) when truncated,
 //! V(s_{t+1}) otherwise and the bootstrap V(s_T) after the last step.
-use super::sampling::{gaussian_log_prob, mixture, sample_index};
+use super::sampling::{gaussian_log_prob, mixture, sample_index, sample_option_gaussian};
 use super::EpisodeStats;
 use crate::env::{EnvError, Space, VecEnv, VecStep};
 use crate::model::{ActOut, InferenceNet, ModelError};
@@ -14,7 +14,6 @@ use crate::option_math::zeta_step;
 use crate::trajectory::{Rollout, RolloutShape};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use rand_distr::StandardNormal;
 use serde::{Deserialize, Serialize};
 
 /// Environments, their ζ, the sampling RNGs and episode statistics: everything acting carries
@@ -172,11 +171,7 @@ impl Collector {
                     Space::Box { .. } => {
                         let means = &s.act.dist[e * n * act_dim..(e + 1) * n * act_dim];
                         let log_std = &s.act.log_std;
-                        let z = sample_index(zeta, rng.random::<f64>());
-                        for (d, a) in action.iter_mut().enumerate() {
-                            let eps: f32 = rng.sample(StandardNormal);
-                            *a = means[z * act_dim + d] + log_std[z * act_dim + d].exp() * eps;
-                        }
+                        sample_option_gaussian(zeta, means, log_std, rng, action);
                         for (zz, lp) in log_pi.iter_mut().enumerate() {
                             let r = zz * act_dim..(zz + 1) * act_dim;
                             *lp = gaussian_log_prob(action, &means[r.clone()], &log_std[r]);
@@ -368,5 +363,30 @@ mod tests {
         back.collect(&net, &mut r2).unwrap();
         assert_eq!(r1.obs, r2.obs);
         assert_eq!(r1.reward, r2.reward);
+    }
+
+    /// Continuous actions: the rollout keeps the unclipped Gaussian sample and its per-option
+    /// log-densities (the env gets the clipped action).
+    #[cfg(feature = "mujoco")]
+    #[test]
+    fn continuous_actions_are_recorded_unclipped_with_their_log_probs() {
+        let net = policy("HalfCheetah-v5", 2);
+        let mut c = Collector::new("HalfCheetah-v5", 2, 2, 3).unwrap();
+        let mut r = Rollout::new(c.shape(50));
+        c.collect(&net, &mut r).unwrap();
+        let dim = 6;
+        assert!(r.actions.iter().any(|a| a.abs() > 1.0), "σ = 1 samples leave [−1, 1]");
+        let mut out = ActOut::default();
+        for i in 0..r.shape.len() {
+            net.act_step(&r.obs[i * 17..(i + 1) * 17], &mut out).unwrap();
+            let a = &r.actions[i * dim..(i + 1) * dim];
+            for z in 0..2 {
+                let want = gaussian_log_prob(a, &out.dist[z * dim..(z + 1) * dim], &out.log_std[z * dim..(z + 1) * dim]);
+                assert!((r.log_pi[i * 2 + z] - want).abs() < 1e-4, "step {i} option {z}");
+            }
+        }
+        let mut clipped = Vec::new();
+        clip_actions(&c.envs.action_space(), &r.actions, &mut clipped);
+        assert!(clipped.iter().all(|a| a.abs() <= 1.0));
     }
 }

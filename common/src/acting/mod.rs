@@ -6,4 +6,4 @@ mod sampling;
 pub use collector::{ActingError, Collector};
 pub use episode_stats::{EpisodeStats, WINDOW};
 
-pub use sampling::{gaussian_log_prob, mixture, sample_index};
+pub use sampling::{gaussian_log_prob, mixture, sample_index, sample_option_gaussian};
