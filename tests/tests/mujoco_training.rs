@@ -1,0 +1,81 @@
+//! A short HalfCheetah-v5 SOAP run beats a random policy (issue 4).
+//!
+//! 20,480 steps (20 episodes of 1000 steps) of SOAP with four options through the learner
+//! binary, with a faster-learning setting than rl-zoo's 1M-step one (`learning_rate = 1e-3`,
+//! `n_epochs = 10`, `clip_range = 0.2`, `VecNormalize` on) so that 20k steps are enough.
+//! The baseline is measured here too: uniformly random actions in the action box, same env,
+//! same number of episodes (the last five SOAP episodes against five random ones).
+//! Per-episode SOAP returns come out of `progress.csv`: below 100 episodes SB3's windowed
+//! mean covers every episode, so `mean × episodes` is the running sum of returns.
+#![cfg(feature = "mujoco")]
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use soap_common::env::{make_env, Action, Environment, Space};
+use soap_tests::{learner, scratch_dir};
+
+const ENV: &str = "HalfCheetah-v5";
+const EPISODES: usize = 5;
+
+/// Mean undiscounted return of `episodes` episodes of uniformly random actions.
+fn random_policy_return(episodes: usize) -> f64 {
+    let mut env = make_env(ENV).expect("MuJoCo env builds (make mujoco-setup)");
+    let Space::Box { low, high } = env.action_space() else { panic!("continuous actions") };
+    let mut obs = vec![0.0f32; env.observation_space().raw_dim()];
+    let mut rng = ChaCha8Rng::seed_from_u64(1);
+    let mut action = vec![0.0f32; low.len()];
+    let mut total = 0.0;
+    for ep in 0..episodes {
+        env.reset(Some(ep as u64), &mut obs);
+        loop {
+            for (a, (lo, hi)) in action.iter_mut().zip(low.iter().zip(&high)) {
+                *a = rng.random_range(*lo..*hi);
+            }
+            let out = env.step(Action::Continuous(&action), &mut obs).expect("step");
+            total += out.reward;
+            if out.done() {
+                break;
+            }
+        }
+    }
+    total / episodes as f64
+}
+
+/// Returns of the episodes finished between consecutive progress rows, recovered from the
+/// windowed means (valid while fewer than 100 episodes have finished).
+fn episode_returns(progress: &str) -> Vec<f64> {
+    let mut returns = Vec::new();
+    let (mut prev_episodes, mut prev_sum) = (0u64, 0.0f64);
+    for line in progress.lines().skip(1) {
+        let cols: Vec<&str> = line.split(',').collect();
+        let episodes: u64 = cols[2].parse().unwrap();
+        if episodes == prev_episodes {
+            continue;
+        }
+        let sum = cols[3].parse::<f64>().unwrap() * episodes as f64;
+        let finished = episodes - prev_episodes;
+        for _ in 0..finished {
+            returns.push((sum - prev_sum) / finished as f64);
+        }
+        (prev_episodes, prev_sum) = (episodes, sum);
+    }
+    returns
+}
+
+#[test]
+fn soap_halfcheetah_beats_random_in_20k_steps() {
+    let random = random_policy_return(EPISODES);
+    let dir = scratch_dir("mujoco-halfcheetah");
+    let out = learner(&[
+        "--env", ENV, "--algo", "soap", "--total-steps", "20480", "--seed", "1",
+        "--set", "ppo.learning_rate=1e-3", "--set", "ppo.n_epochs=10", "--set", "ppo.clip_range=0.2",
+        "--run-dir", dir.to_str().unwrap(), "--quiet",
+    ]);
+    assert!(out.status.success(), "learner failed: {}", String::from_utf8_lossy(&out.stderr));
+    let progress = std::fs::read_to_string(dir.join("progress.csv")).unwrap();
+    let returns = episode_returns(&progress);
+    assert_eq!(returns.len(), 20, "20 episodes of 1000 steps");
+    let last: f64 = returns[returns.len() - EPISODES..].iter().sum::<f64>() / EPISODES as f64;
+    eprintln!("random policy {random:.1}, SOAP last {EPISODES} episodes {last:.1}, all {returns:.0?}");
+    assert!(last > random + 100.0, "SOAP {last:.1} does not beat random {random:.1} by 100");
+}
