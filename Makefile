@@ -9,7 +9,7 @@ include $(ROOT)/mk/mujoco.mk
 
 RUN_DIR ?= runs/make-run
 
-.PHONY: all setup tools build run test bench clean figures
+.PHONY: all setup tools build run test bench bench-mujoco clean figures
 
 all: build
 
@@ -37,6 +37,10 @@ test: setup build
 ## bench: criterion benchmarks of the GOA backward pass and one SOAP minibatch update.
 bench:
 	$(CARGO) bench -p soap-common $(if $(MUJOCO_CARGO_FEATURES),--features mujoco)
+
+## bench-mujoco: env steps/s of every MuJoCo env, Rust vs gymnasium's env.step loop, one run.
+bench-mujoco: setup
+	$(CARGO) bench --workspace $(MUJOCO_CARGO_FEATURES) --bench mujoco_steps
 
 clean:
 	$(CARGO) clean
