@@ -9,6 +9,7 @@
 //! - [`task`]: the per-env trait, reward components ([`RewardInfo`]), shared reward helpers.
 //! - [`mujoco_env`]: [`MujocoEnv`], the `Environment` (time limit, RNG, checkpoint serde).
 //! - [`numpy_sum`]: numpy's pairwise `np.sum`, the order gymnasium's costs are summed in.
+//! - [`locomotion`]: the planar envs' shared task, parameterised by constants.
 //! - one file per env: [`half_cheetah`], [`hopper`], [`walker2d`], [`ant`], [`humanoid`],
 //!   [`swimmer`], [`reacher`].
 use serde::{Deserialize, Serialize};
@@ -21,6 +22,8 @@ pub mod half_cheetah;
 pub mod hopper;
 #[cfg(feature = "mujoco")]
 pub mod humanoid;
+#[cfg(feature = "mujoco")]
+pub mod locomotion;
 #[cfg(feature = "mujoco")]
 pub mod mujoco_env;
 pub mod numpy_sum;
@@ -93,12 +96,12 @@ impl MujocoTask {
     #[cfg(feature = "mujoco")]
     pub fn task(self) -> &'static dyn task::Task {
         match self {
-            MujocoTask::HalfCheetah => &half_cheetah::HalfCheetah,
-            MujocoTask::Hopper => &hopper::Hopper,
-            MujocoTask::Walker2d => &walker2d::Walker2d,
+            MujocoTask::HalfCheetah => &half_cheetah::HALF_CHEETAH,
+            MujocoTask::Hopper => &hopper::HOPPER,
+            MujocoTask::Walker2d => &walker2d::WALKER2D,
             MujocoTask::Ant => &ant::Ant,
             MujocoTask::Humanoid => &humanoid::Humanoid,
-            MujocoTask::Swimmer => &swimmer::Swimmer,
+            MujocoTask::Swimmer => &swimmer::SWIMMER,
             MujocoTask::Reacher => &reacher::Reacher,
         }
     }

@@ -67,10 +67,11 @@ pub trait Task: Sync {
     /// `reset_model`'s noisy initial (qpos, qvel), drawn from `rng`.
     fn initial_state(&self, sim: &Simulation, rng: &mut ChaCha8Rng) -> (Vec<f64>, Vec<f64>);
     /// The position whose change over a step is the velocity the forward reward pays for;
-    /// read before and after `do_simulation` (y is 0 for the planar envs).
+    /// read before and after `do_simulation`. Default: the root's first two coordinates
+    /// (x and z for the planar envs, x and y for Swimmer); only ẋ enters the rewards.
     fn position(&self, sim: &Simulation) -> [f64; 2] {
         let qpos = sim.data().qpos();
-        [qpos[0], 0.0]
+        [qpos[0], qpos[1]]
     }
     /// `_get_obs`, each float64 narrowed to f32 into `obs` (obs_dim long).
     fn observe(&self, sim: &Simulation, obs: &mut [f32]);
