@@ -7,9 +7,9 @@
 //! reset   : qpos0 + U(−0.005, 0.005),  qvel = U(−0.005, 0.005)
 //! ```
 //! with frame skip 4 (dt = 0.008) and the 1000-step time limit.
-use super::locomotion::{Health, Locomotion, ResetNoise};
+use super::locomotion::{hopping, Locomotion};
 use super::simulation::Simulation;
-use super::task::{open_interval, TaskSpec};
+use super::task::open_interval;
 
 /// `healthy_state_range` (open interval) for every state entry but root x and z.
 const HEALTHY_STATE: (f64, f64) = (-100.0, 100.0);
@@ -29,19 +29,4 @@ fn is_healthy(sim: &Simulation) -> bool {
 }
 
 /// The `Hopper-v5` task.
-pub const HOPPER: Locomotion = Locomotion {
-    spec: TaskSpec {
-        xml_file: "hopper.xml",
-        frame_skip: 4,
-        max_episode_steps: 1000,
-    },
-    skipped_qpos: 1,
-    velocity_clip: Some(10.0),
-    reset_noise: ResetNoise::Uniform(5e-3),
-    forward_reward_weight: 1.0,
-    ctrl_cost_weight: 1e-3,
-    health: Some(Health {
-        reward: 1.0,
-        is_healthy,
-    }),
-};
+pub const HOPPER: Locomotion = hopping("hopper.xml", is_healthy);

@@ -93,3 +93,24 @@ impl Task for Locomotion {
         }
     }
 }
+
+/// Hopper's and Walker2d's shared constants: frame skip 4, qvel clipped to ±10 in the
+/// observation, U(±0.005) reset noise, weights 1.0 (forward), 1e−3 (ctrl), 1.0 (healthy).
+pub const fn hopping(xml_file: &'static str, is_healthy: fn(&Simulation) -> bool) -> Locomotion {
+    Locomotion {
+        spec: TaskSpec {
+            xml_file,
+            frame_skip: 4,
+            max_episode_steps: 1000,
+        },
+        skipped_qpos: 1,
+        velocity_clip: Some(10.0),
+        reset_noise: ResetNoise::Uniform(5e-3),
+        forward_reward_weight: 1.0,
+        ctrl_cost_weight: 1e-3,
+        health: Some(Health {
+            reward: 1.0,
+            is_healthy,
+        }),
+    }
+}

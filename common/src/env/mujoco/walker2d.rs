@@ -7,9 +7,9 @@
 //! reset   : qpos0 + U(−0.005, 0.005),  qvel = U(−0.005, 0.005)
 //! ```
 //! with frame skip 4 (dt = 0.008) and the 1000-step time limit.
-use super::locomotion::{Health, Locomotion, ResetNoise};
+use super::locomotion::{hopping, Locomotion};
 use super::simulation::Simulation;
-use super::task::{open_interval, TaskSpec};
+use super::task::open_interval;
 
 /// `healthy_z_range` (open interval).
 const HEALTHY_Z: (f64, f64) = (0.8, 2.0);
@@ -23,19 +23,4 @@ fn is_healthy(sim: &Simulation) -> bool {
 }
 
 /// The `Walker2d-v5` task.
-pub const WALKER2D: Locomotion = Locomotion {
-    spec: TaskSpec {
-        xml_file: "walker2d_v5.xml",
-        frame_skip: 4,
-        max_episode_steps: 1000,
-    },
-    skipped_qpos: 1,
-    velocity_clip: Some(10.0),
-    reset_noise: ResetNoise::Uniform(5e-3),
-    forward_reward_weight: 1.0,
-    ctrl_cost_weight: 1e-3,
-    health: Some(Health {
-        reward: 1.0,
-        is_healthy,
-    }),
-};
+pub const WALKER2D: Locomotion = hopping("walker2d_v5.xml", is_healthy);
