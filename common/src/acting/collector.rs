@@ -53,10 +53,10 @@ struct Scratch {
     zeta_next: Vec<f32>,
     final_obs: Vec<f32>,
     step: VecStep,
-    /// Normalised observations / rewards handed to the policy and the rollout.
+    /// Normalised observations handed to the policy and the rollout, and the done flags the
+    /// normaliser reads.
     norm_obs: Vec<f32>,
     norm_final_obs: Vec<f32>,
-    norm_reward: Vec<f32>,
     norm_done: Vec<bool>,
 }
 
@@ -198,22 +198,18 @@ impl Collector {
             self.envs.step(&s.env_actions, &mut s.step)?;
             self.env_steps += e_len as u64;
             self.stats.extend(&s.step.episodes);
-            let reward = match &mut self.normalizer {
-                Some(norm) => {
-                    s.norm_reward.resize(e_len, 0.0);
-                    s.norm_done.clear();
-                    s.norm_done.extend((0..e_len).map(|e| s.step.terminated[e] || s.step.truncated[e]));
-                    norm.observe_step(self.envs.obs(), &s.step.reward, &s.norm_done, &mut s.norm_reward);
-                    &s.norm_reward
-                }
-                None => &s.step.reward,
-            };
+            if let Some(norm) = &mut self.normalizer {
+                // The rollout gets normalised rewards; the episode statistics above are raw.
+                s.norm_done.clear();
+                s.norm_done.extend((0..e_len).map(|e| s.step.terminated[e] || s.step.truncated[e]));
+                norm.observe_step(self.envs.obs(), &mut s.step.reward, &s.norm_done);
+            }
 
             s.final_obs.clear();
             for e in 0..e_len {
                 let i = rollout.index(e, t);
                 let (term, trunc) = (s.step.terminated[e], s.step.truncated[e]);
-                rollout.reward[i] = reward[e];
+                rollout.reward[i] = s.step.reward[e];
                 rollout.terminated[i] = term;
                 rollout.truncated[i] = trunc;
                 rollout.done[i] = term || trunc;

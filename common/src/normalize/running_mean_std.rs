@@ -68,7 +68,10 @@ impl RunningMeanStd {
     /// batch or a length that is not a whole number of rows leaves the statistics unchanged.
     pub fn update(&mut self, batch: &[f64]) {
         let dim = self.dim();
-        if dim == 0 || batch.is_empty() || batch.len() % dim != 0 {
+        // `usize::is_multiple_of` needs Rust 1.87; the workspace supports 1.85.
+        #[allow(clippy::manual_is_multiple_of)]
+        let whole_rows = dim != 0 && !batch.is_empty() && batch.len() % dim == 0;
+        if !whole_rows {
             return;
         }
         let (mean, var, count) = batch_moments(dim, batch);
@@ -101,13 +104,13 @@ impl RunningMeanStd {
             *mean = new_mean;
             *var = m_2 / tot_count;
         }
-        self.count = batch_count + self.count;
+        self.count += batch_count;
     }
 }
 
 /// Mean, population variance (`np.var`, two passes) and row count of a row-major batch.
 fn batch_moments(dim: usize, batch: &[f64]) -> (Vec<f64>, Vec<f64>, f64) {
-    let rows = if dim == 0 { 0 } else { batch.len() / dim };
+    let rows = batch.len().checked_div(dim).unwrap_or(0);
     let n = rows as f64;
     let mut mean = vec![0.0; dim];
     for row in batch.chunks_exact(dim.max(1)) {

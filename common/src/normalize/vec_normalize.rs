@@ -81,17 +81,16 @@ impl VecNormalize {
     }
 
     /// SB3's `step_wait` bookkeeping for one vectorised step: `obs` (E × obs_dim) is what the
-    /// envs returned (after auto-reset), `reward` and `done` per env. Writes the normalised
-    /// rewards into `out` (E).
-    pub fn observe_step(&mut self, obs: &[f32], reward: &[f32], done: &[bool], out: &mut [f32]) {
+    /// envs returned (after auto-reset), `reward` (raw in, normalised out) and `done` per env.
+    pub fn observe_step(&mut self, obs: &[f32], reward: &mut [f32], done: &[bool]) {
         self.update_obs(obs);
-        for (ret, &r) in self.returns.iter_mut().zip(reward) {
+        for (ret, &r) in self.returns.iter_mut().zip(reward.iter()) {
             *ret = *ret * self.gamma + f64::from(r);
         }
         self.ret_rms.update(&self.returns);
         let scale = (self.ret_rms.var()[0] + EPSILON).sqrt();
-        for (o, &r) in out.iter_mut().zip(reward) {
-            *o = (f64::from(r) / scale).clamp(-CLIP_REWARD, CLIP_REWARD) as f32;
+        for r in reward.iter_mut() {
+            *r = (f64::from(*r) / scale).clamp(-CLIP_REWARD, CLIP_REWARD) as f32;
         }
         for (ret, &d) in self.returns.iter_mut().zip(done) {
             if d {
@@ -138,9 +137,9 @@ mod tests {
         ];
         let mut returns = [0.0f64; 2];
         let mut ret_rms = RunningMeanStd::new(1);
-        let mut out = [0.0f32; 2];
         for (reward, done) in steps {
-            norm.observe_step(&[0.0, 0.0], &reward, &done, &mut out);
+            let mut out = reward;
+            norm.observe_step(&[0.0, 0.0], &mut out, &done);
             for (ret, &r) in returns.iter_mut().zip(&reward) {
                 *ret = *ret * gamma + r as f64;
             }
@@ -161,12 +160,7 @@ mod tests {
     fn observations_are_centred_scaled_and_clipped() {
         let mut norm = VecNormalize::new(2, 1, 0.99);
         for k in 0..50 {
-            norm.observe_step(
-                &[k as f32, 100.0 + (k % 2) as f32],
-                &[0.0],
-                &[false],
-                &mut [0.0],
-            );
+            norm.observe_step(&[k as f32, 100.0 + (k % 2) as f32], &mut [0.0], &[false]);
         }
         let mut out = Vec::new();
         norm.normalize_obs(&[24.5, 1e6, 0.0, 100.5], &mut out);
@@ -178,20 +172,18 @@ mod tests {
     #[test]
     fn checkpoint_round_trip_continues_identically() {
         let mut a = VecNormalize::new(3, 2, 0.98);
-        let mut out = [0.0f32; 2];
         a.observe_reset(&[0.1, 0.2, 0.3, 0.4, 0.5, 0.6]);
         a.observe_step(
             &[1.0, 2.0, 3.0, 4.0, 5.0, 6.0],
-            &[0.7, -0.2],
+            &mut [0.7, -0.2],
             &[false, true],
-            &mut out,
         );
         let mut b: VecNormalize =
             serde_json::from_str(&serde_json::to_string(&a).unwrap()).unwrap();
         assert_eq!(a, b);
-        let (mut oa, mut ob) = ([0.0f32; 2], [0.0f32; 2]);
-        a.observe_step(&[0.5; 6], &[1.5, 0.25], &[false, false], &mut oa);
-        b.observe_step(&[0.5; 6], &[1.5, 0.25], &[false, false], &mut ob);
+        let (mut oa, mut ob) = ([1.5f32, 0.25], [1.5f32, 0.25]);
+        a.observe_step(&[0.5; 6], &mut oa, &[false, false]);
+        b.observe_step(&[0.5; 6], &mut ob, &[false, false]);
         assert_eq!(oa, ob);
         assert_eq!(a, b);
     }
