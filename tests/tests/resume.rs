@@ -50,3 +50,10 @@ fn resume_continues_bit_for_bit_ppo_cartpole() {
     // CartPole has linear lr/clip schedules, 8 envs and truncation: all must survive a resume.
     resume_is_bit_exact("CartPole-v1", "ppo", "4096", "2048");
 }
+
+#[cfg(feature = "mujoco")]
+#[test]
+fn resume_continues_bit_for_bit_soap_hopper() {
+    // MuJoCo state, early terminations and the VecNormalize statistics must survive a resume.
+    resume_is_bit_exact("Hopper-v5", "soap", "4096", "2048");
+}
