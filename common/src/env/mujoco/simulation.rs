@@ -64,7 +64,10 @@ impl Simulation {
         route_mujoco_messages();
         let path = assets_dir()?.join(xml_file);
         let model = MjModel::from_xml(&path).map_err(|err| EnvError::InvalidParameter {
-            reason: format!("cannot load MuJoCo model {}: {err:?}", path.display()),
+            reason: format!(
+                "cannot load MuJoCo model {} (assets dir: {ASSETS_ENV}, linked by `make mujoco-setup`): {err:?}",
+                path.display()
+            ),
         })?;
         let model = Arc::new(model);
         let data = MjData::new(model.clone());
