@@ -3,6 +3,7 @@ use anyhow::{Context, Result};
 use soap_common::candle_nn::VarMap;
 use soap_common::config::TrainConfig;
 use soap_common::env::Space;
+use soap_common::model::option_policy::LOG_STD;
 use soap_common::model::{InferenceNet, OptionPolicy, PolicySpec};
 use soap_common::optim::{Adam, AdamConfig};
 
@@ -29,6 +30,7 @@ impl Agent {
         spec.validate().context("invalid policy spec")?;
         let varmap = VarMap::new();
         let model = OptionPolicy::new(&spec, &varmap, config.seed).context("cannot build the option policy")?;
+        init_log_std(&varmap, config.ppo.log_std_init)?;
         let adam_config = AdamConfig { lr: config.ppo.learning_rate.initial(), eps: config.ppo.adam_eps, ..AdamConfig::default() };
         let adam = Adam::new(&varmap, adam_config).context("cannot build Adam")?;
         Ok(Self { spec, varmap, model, adam })
@@ -37,5 +39,37 @@ impl Agent {
     /// A plain-f32 copy of the current weights for acting.
     pub fn inference(&self) -> Result<InferenceNet> {
         InferenceNet::from_varmap(&self.spec, &self.varmap).context("cannot copy weights for acting")
+    }
+}
+
+/// Sets every entry of the Gaussian heads' `log_std` to `value` (rl-zoo's `log_std_init`); a
+/// no-op for discrete actions. A constant, so the seeded initialisation of the rest is unchanged.
+fn init_log_std(varmap: &VarMap, value: f64) -> Result<()> {
+    let vars = varmap.data().lock().map_err(|_| anyhow::anyhow!("parameter map poisoned"))?;
+    if let Some(var) = vars.get(LOG_STD) {
+        let init = (var.as_tensor().zeros_like()? + value)?;
+        var.set(&init).context("cannot set log_std_init")?;
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use soap_common::config::ConfigLayers;
+
+    #[test]
+    fn log_std_init_sets_the_gaussian_heads() {
+        let config = ConfigLayers::new()
+            .flag("env", "CartPole-v1")
+            .set("ppo.log_std_init=-2")
+            .unwrap()
+            .build()
+            .unwrap();
+        let boxed = |d: usize| Space::Box { low: vec![-1.0; d], high: vec![1.0; d] };
+        let agent = Agent::new(&config, boxed(3), boxed(2)).unwrap();
+        let log_std = agent.model.log_std().unwrap().flatten_all().unwrap().to_vec1::<f32>().unwrap();
+        assert_eq!(log_std, vec![-2.0; 4 * 2]);
+        assert_eq!(agent.inference().unwrap().spec().n_options, 4);
     }
 }

@@ -1,10 +1,11 @@
 //! A short HalfCheetah-v5 SOAP run beats a random policy (issue 4).
 //!
 //! 20,480 steps (20 episodes of 1000 steps) of SOAP with four options through the learner
-//! binary, with a faster-learning setting than rl-zoo's 1M-step one (`learning_rate = 1e-3`,
-//! `n_epochs = 10`, `clip_range = 0.2`, `VecNormalize` on) so that 20k steps are enough.
+//! binary, with the paper's rl-zoo settings for the env (`VecNormalize`, `log_std_init = -2`).
 //! The baseline is measured here too: uniformly random actions in the action box, same env,
-//! same number of episodes (the last five SOAP episodes against five random ones).
+//! same number of episodes (the last five SOAP episodes against five random ones). With
+//! `log_std_init = -2` the untrained policy already acts almost deterministically near zero,
+//! which beats random actions by itself, so the run must also beat its own first five episodes.
 //! Per-episode SOAP returns come out of `progress.csv`: below 100 episodes SB3's windowed
 //! mean covers every episode, so `mean × episodes` is the running sum of returns.
 #![cfg(feature = "mujoco")]
@@ -68,14 +69,15 @@ fn soap_halfcheetah_beats_random_in_20k_steps() {
     let dir = scratch_dir("mujoco-halfcheetah");
     let out = learner(&[
         "--env", ENV, "--algo", "soap", "--total-steps", "20480", "--seed", "1",
-        "--set", "ppo.learning_rate=1e-3", "--set", "ppo.n_epochs=10", "--set", "ppo.clip_range=0.2",
         "--run-dir", dir.to_str().unwrap(), "--quiet",
     ]);
     assert!(out.status.success(), "learner failed: {}", String::from_utf8_lossy(&out.stderr));
     let progress = std::fs::read_to_string(dir.join("progress.csv")).unwrap();
     let returns = episode_returns(&progress);
     assert_eq!(returns.len(), 20, "20 episodes of 1000 steps");
-    let last: f64 = returns[returns.len() - EPISODES..].iter().sum::<f64>() / EPISODES as f64;
-    eprintln!("random policy {random:.1}, SOAP last {EPISODES} episodes {last:.1}, all {returns:.0?}");
+    let mean = |r: &[f64]| r.iter().sum::<f64>() / r.len() as f64;
+    let (first, last) = (mean(&returns[..EPISODES]), mean(&returns[returns.len() - EPISODES..]));
+    eprintln!("random policy {random:.1}, SOAP first {first:.1} / last {last:.1}, all {returns:.0?}");
     assert!(last > random + 100.0, "SOAP {last:.1} does not beat random {random:.1} by 100");
+    assert!(last > first + 100.0, "SOAP did not learn: first episodes {first:.1}, last {last:.1}");
 }

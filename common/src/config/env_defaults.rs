@@ -6,8 +6,9 @@
 //! MuJoCo v5: rl-zoo's `ppo.yml` entries for the v3 envs the paper trained on (tuned values for
 //! HalfCheetah, Hopper, Walker2d, Humanoid, Reacher; `normalize: true` on SB3 defaults for Ant,
 //! plus γ = 0.9999 for Swimmer), all with `normalize = true` and the paper's 1M-step budget.
-//! rl-zoo's `policy_kwargs` (ReLU 256×256 trunks, `log_std_init = -2`, no orthogonal init) are
-//! not taken: the option policy keeps the paper implementation's backbone (DESIGN §2).
+//! Of rl-zoo's `policy_kwargs` (HalfCheetah, Hopper, Humanoid) only `log_std_init = -2` is
+//! taken; its ReLU 256×256 trunks without orthogonal init are not: the option policy keeps
+//! the paper implementation's backbone (DESIGN §2).
 
 /// Overrides applied on top of [`super::PpoParams::default`], as a TOML table, plus the budget.
 pub struct EnvDefaults {
@@ -42,12 +43,12 @@ pub fn env_defaults(env_id: &str) -> EnvDefaults {
         "HalfCheetah-v5" => mujoco(
             "n_steps = 512\nbatch_size = 64\ngamma = 0.98\nlearning_rate = 2.0633e-05\n\
              ent_coef = 0.000401762\nclip_range = 0.1\nn_epochs = 20\ngae_lambda = 0.92\n\
-             max_grad_norm = 0.8\nvf_coef = 0.58096",
+             max_grad_norm = 0.8\nvf_coef = 0.58096\nlog_std_init = -2.0",
         ),
         "Hopper-v5" => mujoco(
             "n_steps = 512\nbatch_size = 32\ngamma = 0.999\nlearning_rate = 9.80828e-05\n\
              ent_coef = 0.00229519\nclip_range = 0.2\nn_epochs = 5\ngae_lambda = 0.99\n\
-             max_grad_norm = 0.7\nvf_coef = 0.835671",
+             max_grad_norm = 0.7\nvf_coef = 0.835671\nlog_std_init = -2.0",
         ),
         "Walker2d-v5" => mujoco(
             "n_steps = 512\nbatch_size = 32\ngamma = 0.99\nlearning_rate = 5.05041e-05\n\
@@ -57,7 +58,7 @@ pub fn env_defaults(env_id: &str) -> EnvDefaults {
         "Humanoid-v5" => mujoco(
             "n_steps = 512\nbatch_size = 256\ngamma = 0.95\nlearning_rate = 3.56987e-05\n\
              ent_coef = 0.00238306\nclip_range = 0.3\nn_epochs = 5\ngae_lambda = 0.9\n\
-             max_grad_norm = 2.0\nvf_coef = 0.431892",
+             max_grad_norm = 2.0\nvf_coef = 0.431892\nlog_std_init = -2.0",
         ),
         "Reacher-v5" => mujoco(
             "n_steps = 512\nbatch_size = 32\ngamma = 0.9\nlearning_rate = 0.000104019\n\
@@ -95,6 +96,7 @@ mod tests {
         let cheetah: PpoParams = toml::Value::Table(env_defaults("HalfCheetah-v5").ppo).try_into().unwrap();
         assert_eq!((cheetah.n_steps, cheetah.batch_size, cheetah.n_epochs), (512, 64, 20));
         assert_eq!((cheetah.gamma, cheetah.gae_lambda, cheetah.max_grad_norm), (0.98, 0.92, 0.8));
+        assert_eq!(cheetah.log_std_init, -2.0, "rl-zoo policy_kwargs log_std_init");
         let swimmer: PpoParams = toml::Value::Table(env_defaults("Swimmer-v5").ppo).try_into().unwrap();
         assert_eq!((swimmer.gamma, swimmer.n_steps), (0.9999, 2048), "SB3 defaults otherwise");
         assert!(!env_defaults("CartPole-v1").ppo.contains_key("normalize"));

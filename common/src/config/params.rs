@@ -44,6 +44,9 @@ pub struct PpoParams {
     /// Normalise observations and rewards as SB3's `VecNormalize` (rl-zoo's `normalize: true`,
     /// with the agent's γ for the reward's discounted return).
     pub normalize: bool,
+    /// Initial value of the Gaussian heads' state-independent log σ (rl-zoo's `policy_kwargs`
+    /// `log_std_init`; SB3's default 0). Ignored for discrete actions.
+    pub log_std_init: f64,
 }
 
 impl Default for PpoParams {
@@ -65,6 +68,7 @@ impl Default for PpoParams {
             adam_eps: 1e-5,
             net_arch: vec![64, 64],
             normalize: false,
+            log_std_init: 0.0,
         }
     }
 }
@@ -160,6 +164,9 @@ impl TrainConfig {
             if !(v.is_finite() && v >= 0.0) {
                 return Err(format!("{name} must be a finite non-negative number, got {v}"));
             }
+        }
+        if !p.log_std_init.is_finite() {
+            return Err(format!("ppo.log_std_init must be finite, got {}", p.log_std_init));
         }
         if let Some(kl) = p.target_kl {
             if !(kl.is_finite() && kl > 0.0) {
