@@ -9,7 +9,7 @@ include $(ROOT)/mk/mujoco.mk
 
 RUN_DIR ?= runs/make-run
 
-.PHONY: all setup tools build run test bench bench-mujoco clean figures
+.PHONY: all setup tools build run test bench bench-mujoco clean figures figures-mujoco
 
 all: build
 
@@ -21,7 +21,7 @@ tools:
 setup: tools gym-reference $(MUJOCO_SETUP)
 
 ## build: release binaries (tests run in release too: one build of candle serves both).
-build:
+build: $(MUJOCO_BUILD_DEPS)
 	$(CARGO) build --release --workspace --bins $(MUJOCO_CARGO_FEATURES)
 
 ## run: train SOAP on corridor-l20 for the paper's 100k steps and print the final return.
@@ -35,11 +35,11 @@ test: setup build
 	$(CARGO) nextest run --release --workspace --no-fail-fast $(MUJOCO_CARGO_FEATURES)
 
 ## bench: criterion benchmarks of the GOA backward pass and one SOAP minibatch update.
-bench:
+bench: $(MUJOCO_BUILD_DEPS)
 	$(CARGO) bench -p soap-common $(if $(MUJOCO_CARGO_FEATURES),--features mujoco)
 
 ## bench-mujoco: env steps/s of every MuJoCo env, Rust vs gymnasium's env.step loop, one run.
-bench-mujoco: setup
+bench-mujoco: $(MUJOCO_BUILD_DEPS)
 	$(CARGO) bench --workspace $(MUJOCO_CARGO_FEATURES) --bench mujoco_steps
 
 clean:
@@ -59,3 +59,12 @@ figures: build
 	    --run-dir $(FIG_DIR)/corridor-l20-ppo-s$$s; done
 	@for algo in ppo soap; do $(ROOT)/target/release/learner --env CartPole-v1 --algo $$algo --seed 1 --quiet \
 	    --run-dir $(FIG_DIR)/CartPole-v1-$$algo-s1; done
+
+## figures-mujoco: HalfCheetah-v5 and Hopper-v5, SOAP and PPO, one seed, the paper's 1M steps
+## with rl-zoo settings, into runs/figures-mujoco/ (about 20 minutes on one core).
+MUJOCO_FIG_DIR ?= runs/figures-mujoco
+figures-mujoco: build
+	@mkdir -p $(MUJOCO_FIG_DIR)
+	@for env in HalfCheetah-v5 Hopper-v5; do for algo in soap ppo; do \
+	  $(ROOT)/target/release/learner --env $$env --algo $$algo --seed 1 --quiet \
+	    --run-dir $(MUJOCO_FIG_DIR)/$$env-$$algo-s1; done; done

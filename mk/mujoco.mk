@@ -27,9 +27,12 @@ export SOAP_MUJOCO_ASSETS ?= $(MUJOCO_ASSETS_LINK)
 export SOAP_MUJOCO_REFERENCE ?= $(MUJOCO_REF)
 MUJOCO_CARGO_FEATURES := --features soap-common/mujoco,soap-learner/mujoco,soap-actor/mujoco,soap-tests/mujoco
 MUJOCO_SETUP := mujoco-setup
+# What a build needs: the library to link, the assets the binaries default to.
+MUJOCO_BUILD_DEPS := mujoco-lib mujoco-gym
 else
 MUJOCO_CARGO_FEATURES :=
 MUJOCO_SETUP :=
+MUJOCO_BUILD_DEPS :=
 endif
 
 .PHONY: mujoco-setup mujoco-lib mujoco-gym mujoco-reference mujoco-clean
