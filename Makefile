@@ -5,10 +5,11 @@ CARGO ?= cargo
 export RAYON_NUM_THREADS ?= 1
 
 include $(ROOT)/mk/gym.mk
+include $(ROOT)/mk/mujoco.mk
 
 RUN_DIR ?= runs/make-run
 
-.PHONY: all setup tools build run test bench bench-cluster clean figures
+.PHONY: all setup tools build run test bench bench-cluster bench-mujoco clean figures figures-mujoco
 
 all: build
 
@@ -17,11 +18,11 @@ tools:
 	@command -v cargo-nextest >/dev/null 2>&1 || $(CARGO) install cargo-nextest --locked
 
 ## setup: everything the tests need besides cargo's own fetches.
-setup: tools gym-reference
+setup: tools gym-reference $(MUJOCO_SETUP)
 
 ## build: release binaries (tests run in release too: one build of candle serves both).
-build:
-	$(CARGO) build --release --workspace --bins
+build: $(MUJOCO_BUILD_DEPS)
+	$(CARGO) build --release --workspace --bins $(MUJOCO_CARGO_FEATURES)
 
 ## run: train SOAP on corridor-l20 for the paper's 100k steps with a learner and 2 actor processes
 ## on loopback (shared memory; one env each, so ppo.n_envs=2), and print the final return.
@@ -33,11 +34,15 @@ run: build
 
 ## test: the whole suite (unit, reference-vector, gymnasium parity, training smoke, black-box CLI).
 test: setup build
-	$(CARGO) nextest run --release --workspace --no-fail-fast
+	$(CARGO) nextest run --release --workspace --no-fail-fast $(MUJOCO_CARGO_FEATURES)
 
 ## bench: criterion benchmarks of the GOA backward pass and one SOAP minibatch update.
-bench:
-	$(CARGO) bench -p soap-common
+bench: $(MUJOCO_BUILD_DEPS)
+	$(CARGO) bench -p soap-common $(if $(MUJOCO_CARGO_FEATURES),--features mujoco)
+
+## bench-mujoco: env steps/s of every MuJoCo env, Rust vs gymnasium's env.step loop, one run.
+bench-mujoco: $(MUJOCO_BUILD_DEPS)
+	$(CARGO) bench --workspace $(MUJOCO_CARGO_FEATURES) --bench mujoco_steps
 
 ## bench-cluster: issue 3's distributed figures. (1) cluster_bench: end-to-end env steps/s of
 ## learner + N local actors (N = 1, 2, 4 x 8 envs) on corridor-l20 and CartPole-v1, sync/async,
@@ -68,3 +73,12 @@ figures: build
 	    --run-dir $(FIG_DIR)/corridor-l20-ppo-s$$s; done
 	@for algo in ppo soap; do $(ROOT)/target/release/learner --env CartPole-v1 --algo $$algo --seed 1 --quiet \
 	    --run-dir $(FIG_DIR)/CartPole-v1-$$algo-s1; done
+
+## figures-mujoco: HalfCheetah-v5 and Hopper-v5, SOAP and PPO, one seed, the paper's 1M steps
+## with rl-zoo settings, into runs/figures-mujoco/ (about 20 minutes on one core).
+MUJOCO_FIG_DIR ?= runs/figures-mujoco
+figures-mujoco: build
+	@mkdir -p $(MUJOCO_FIG_DIR)
+	@for env in HalfCheetah-v5 Hopper-v5; do for algo in soap ppo; do \
+	  $(ROOT)/target/release/learner --env $$env --algo $$algo --seed 1 --quiet \
+	    --run-dir $(MUJOCO_FIG_DIR)/$$env-$$algo-s1; done; done

@@ -16,7 +16,7 @@ pub struct Cli {
     /// `learner status --connect URL`: query a running learner.
     #[command(subcommand)]
     pub command: Option<Command>,
-    /// Environment id: corridor-l{L} (L >= 1) or CartPole-v1.
+    /// Environment id: corridor-l{L} (L >= 1), CartPole-v1 or a MuJoCo v5 id (HalfCheetah-v5, ...).
     #[arg(long)]
     pub env: Option<String>,
     /// Algorithm: soap, ppoem or ppo.

@@ -5,15 +5,15 @@
 //! ζ_{t+1}(z') = Σ_z ζ_t(z) π_θ(a_t|s_t,z) Ψ_t[z,z'] / α_t, reset to 1/n after a done step.
 //! Vnext is filled as the next values arrive: 0 when terminated, V(final_obs) when truncated,
 //! V(s_{t+1}) otherwise and the bootstrap V(s_T) after the last step.
-use super::sampling::{gaussian_log_prob, mixture, sample_index};
+use super::sampling::{gaussian_log_prob, mixture, sample_index, sample_option_gaussian};
 use super::EpisodeStats;
 use crate::env::{EnvError, EpisodeInfo, Space, VecEnv, VecStep};
 use crate::model::{ActOut, InferenceNet, ModelError};
+use crate::normalize::VecNormalize;
 use crate::option_math::zeta_step;
 use crate::trajectory::{Rollout, RolloutShape};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use rand_distr::StandardNormal;
 use serde::{Deserialize, Serialize};
 
 /// Environments, their ζ, the sampling RNGs and episode statistics: everything acting carries
@@ -39,6 +39,11 @@ pub struct Collector {
     /// what an actor reports with its chunk.
     #[serde(skip)]
     last_episodes: Vec<EpisodeInfo>,
+    /// SB3 `VecNormalize` statistics when the run normalises (rl-zoo `normalize: true`): the
+    /// policy and the rollout then see normalised observations and rewards, while the envs
+    /// and the episode statistics keep raw ones.
+    #[serde(default)]
+    normalizer: Option<VecNormalize>,
     #[serde(skip)]
     scratch: Scratch,
 }
@@ -55,6 +60,11 @@ struct Scratch {
     zeta_next: Vec<f32>,
     final_obs: Vec<f32>,
     step: VecStep,
+    /// Normalised observations handed to the policy and the rollout, and the done flags the
+    /// normaliser reads.
+    norm_obs: Vec<f32>,
+    norm_final_obs: Vec<f32>,
+    norm_done: Vec<bool>,
 }
 
 impl Collector {
@@ -84,8 +94,29 @@ impl Collector {
             env_steps: 0,
             first_env,
             last_episodes: Vec::new(),
+            normalizer: None,
             scratch: Scratch::default(),
         })
+    }
+
+    /// Switches on SB3 `VecNormalize` with discount `gamma` (fresh statistics, updated with
+    /// the current observations as SB3's reset does).
+    pub fn normalized(mut self, gamma: f64) -> Self {
+        let obs_dim = self.envs.observation_space().raw_dim();
+        let mut norm = VecNormalize::new(obs_dim, self.envs.num_envs(), gamma);
+        norm.observe_reset(self.envs.obs());
+        self.normalizer = Some(norm);
+        self
+    }
+
+    /// The normalisation state, when on (for checkpoints, reports and broadcasts).
+    pub fn normalizer(&self) -> Option<&VecNormalize> {
+        self.normalizer.as_ref()
+    }
+
+    /// Mutable normalisation state (to install statistics the learner broadcast).
+    pub fn normalizer_mut(&mut self) -> Option<&mut VecNormalize> {
+        self.normalizer.as_mut()
     }
 
     /// The rollout shape this collector fills with `n_steps` per env.
@@ -132,7 +163,7 @@ impl Collector {
         self.last_episodes.clear();
 
         for t in 0..t_len {
-            let obs = self.envs.obs();
+            let obs = policy_obs(&self.normalizer, self.envs.obs(), &mut s.norm_obs);
             policy.act_step(obs, &mut s.act)?;
             for e in 0..e_len {
                 let i = rollout.index(e, t);
@@ -160,11 +191,7 @@ impl Collector {
                     Space::Box { .. } => {
                         let means = &s.act.dist[e * n * act_dim..(e + 1) * n * act_dim];
                         let log_std = &s.act.log_std;
-                        let z = sample_index(zeta, rng.random::<f64>());
-                        for (d, a) in action.iter_mut().enumerate() {
-                            let eps: f32 = rng.sample(StandardNormal);
-                            *a = means[z * act_dim + d] + log_std[z * act_dim + d].exp() * eps;
-                        }
+                        sample_option_gaussian(zeta, means, log_std, rng, action);
                         for (zz, lp) in log_pi.iter_mut().enumerate() {
                             let r = zz * act_dim..(zz + 1) * act_dim;
                             *lp = gaussian_log_prob(action, &means[r.clone()], &log_std[r]);
@@ -193,6 +220,12 @@ impl Collector {
             self.stats.extend(&s.step.episodes);
             let first_env = self.first_env;
             self.last_episodes.extend(s.step.episodes.iter().map(|ep| EpisodeInfo { env_index: ep.env_index + first_env, ..*ep }));
+            if let Some(norm) = &mut self.normalizer {
+                // The rollout gets normalised rewards; the episode statistics above are raw.
+                s.norm_done.clear();
+                s.norm_done.extend((0..e_len).map(|e| s.step.terminated[e] || s.step.truncated[e]));
+                norm.observe_step(self.envs.obs(), &mut s.step.reward, &s.norm_done);
+            }
 
             s.final_obs.clear();
             for e in 0..e_len {
@@ -213,7 +246,8 @@ impl Collector {
             if !s.final_obs.is_empty() {
                 // Truncated, not terminated: the episode would have gone on, so bootstrap from
                 // the value of its last observation (SB3 does the same through the reward).
-                policy.act_step(&s.final_obs, &mut s.act)?;
+                let final_obs = policy_obs(&self.normalizer, &s.final_obs, &mut s.norm_final_obs);
+                policy.act_step(final_obs, &mut s.act)?;
                 let mut j = 0;
                 for e in 0..e_len {
                     if s.step.truncated[e] {
@@ -226,7 +260,7 @@ impl Collector {
         }
 
         // Bootstrap V(s_T) for streams whose last step did not end an episode.
-        policy.act_step(self.envs.obs(), &mut s.act)?;
+        policy.act_step(policy_obs(&self.normalizer, self.envs.obs(), &mut s.norm_obs), &mut s.act)?;
         for e in 0..e_len {
             let i = rollout.index(e, t_len - 1);
             if !rollout.done[i] {
@@ -234,6 +268,18 @@ impl Collector {
             }
         }
         Ok(())
+    }
+}
+
+/// What the policy sees of raw observations: normalised into `buf` when normalising, else
+/// the raw ones.
+fn policy_obs<'a>(normalizer: &Option<VecNormalize>, raw: &'a [f32], buf: &'a mut Vec<f32>) -> &'a [f32] {
+    match normalizer {
+        Some(norm) => {
+            norm.normalize_obs(raw, buf);
+            buf
+        }
+        None => raw,
     }
 }
 
@@ -305,5 +351,60 @@ mod tests {
                 assert_eq!(all.done, done, "{env_id}");
             }
         }
+    }
+
+    /// With normalisation on, the rollout holds SB3-normalised observations and rewards, the
+    /// episode statistics raw returns, and the statistics survive a checkpoint round trip.
+    #[test]
+    fn normalised_rollouts_hold_normalised_values() {
+        let net = policy("CartPole-v1", 2);
+        let mut c = Collector::new("CartPole-v1", 4, 2, 5).unwrap().normalized(0.99);
+        let mut r = Rollout::new(c.shape(256));
+        c.collect(&net, &mut r).unwrap();
+        assert!(r.obs.iter().all(|o| o.abs() <= 10.0));
+        let dim = 4;
+        for j in 0..dim {
+            let col: Vec<f64> = r.obs.iter().skip(j).step_by(dim).map(|&o| o as f64).collect();
+            let mean = col.iter().sum::<f64>() / col.len() as f64;
+            let var = col.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / col.len() as f64;
+            assert!(mean.abs() < 0.5 && (0.3..2.0).contains(&var), "component {j}: {mean} {var}");
+        }
+        // CartPole pays 1 per step; normalised it is 1/σ_R, below 1 once returns spread.
+        assert!(r.reward.iter().all(|&x| x > 0.0) && r.reward[r.reward.len() - 1] < 1.0);
+        // A CartPole episode lasts at least 8 steps, so its raw return is at least 8.
+        assert!(c.stats().total() > 0 && c.stats().mean_return() >= 8.0, "raw returns");
+        let mut back: Collector = serde_json::from_str(&serde_json::to_string(&c).unwrap()).unwrap();
+        assert_eq!(back.normalizer(), c.normalizer());
+        let mut r2 = Rollout::new(back.shape(32));
+        let mut r1 = Rollout::new(c.shape(32));
+        c.collect(&net, &mut r1).unwrap();
+        back.collect(&net, &mut r2).unwrap();
+        assert_eq!(r1.obs, r2.obs);
+        assert_eq!(r1.reward, r2.reward);
+    }
+
+    /// Continuous actions: the rollout keeps the unclipped Gaussian sample and its per-option
+    /// log-densities (the env gets the clipped action).
+    #[cfg(feature = "mujoco")]
+    #[test]
+    fn continuous_actions_are_recorded_unclipped_with_their_log_probs() {
+        let net = policy("HalfCheetah-v5", 2);
+        let mut c = Collector::new("HalfCheetah-v5", 2, 2, 3).unwrap();
+        let mut r = Rollout::new(c.shape(50));
+        c.collect(&net, &mut r).unwrap();
+        let dim = 6;
+        assert!(r.actions.iter().any(|a| a.abs() > 1.0), "σ = 1 samples leave [−1, 1]");
+        let mut out = ActOut::default();
+        for i in 0..r.shape.len() {
+            net.act_step(&r.obs[i * 17..(i + 1) * 17], &mut out).unwrap();
+            let a = &r.actions[i * dim..(i + 1) * dim];
+            for z in 0..2 {
+                let want = gaussian_log_prob(a, &out.dist[z * dim..(z + 1) * dim], &out.log_std[z * dim..(z + 1) * dim]);
+                assert!((r.log_pi[i * 2 + z] - want).abs() < 1e-4, "step {i} option {z}");
+            }
+        }
+        let mut clipped = Vec::new();
+        clip_actions(&c.envs.action_space(), &r.actions, &mut clipped);
+        assert!(clipped.iter().all(|a| a.abs() <= 1.0));
     }
 }
