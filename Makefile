@@ -6,6 +6,7 @@ export RAYON_NUM_THREADS ?= 1
 
 include $(ROOT)/mk/gym.mk
 include $(ROOT)/mk/mujoco.mk
+include $(ROOT)/mk/deploy.mk
 
 RUN_DIR ?= runs/make-run
 
