@@ -48,6 +48,16 @@ for lib in $libs; do
     mkdir -p "$fs$(dirname "$lib")"
     cp -L "$lib" "$fs$lib"
 done
+# MuJoCo builds (make mujoco-setup; ldd then lists libmujoco) also need the models: the
+# gymnasium MJCF assets go to /usr/local/share/soaprl/mujoco-assets (SOAP_MUJOCO_ASSETS).
+assets_env=
+if echo "$libs" | grep -q libmujoco; then
+    assets=${SOAP_MUJOCO_ASSETS:-$root/.build/mujoco/assets}
+    [ -d "$assets" ] || die "the binaries link libmujoco but $assets is missing (make mujoco-setup, or set SOAP_MUJOCO_ASSETS)"
+    mkdir -p "$fs/usr/local/share/soaprl/mujoco-assets"
+    cp -rL "$assets/." "$fs/usr/local/share/soaprl/mujoco-assets/"
+    assets_env=" SOAP_MUJOCO_ASSETS=/usr/local/share/soaprl/mujoco-assets"
+fi
 # Debian's loader path /lib64/ld-linux-x86-64.so.2 is a symlink into /lib/x86_64-linux-gnu;
 # the copy above made it a file, which is all the kernel and ldd-listed paths need.
 
@@ -82,18 +92,23 @@ if [ -n "$existing" ]; then
     exit 0
 fi
 
+previous=$(docker images -q "$image:$tag")
 size=$(du -h "$tarball" | cut -f1)
 id=$(docker import \
     --change "LABEL soaprl.rootfs=$digest" \
     --change "LABEL org.opencontainers.image.revision=$tag" \
     --change 'USER 10001:10001' \
     --change 'WORKDIR /var/lib/soaprl' \
-    --change 'ENV PATH=/usr/local/bin:/bin RAYON_NUM_THREADS=1' \
+    --change "ENV PATH=/usr/local/bin:/bin RAYON_NUM_THREADS=1$assets_env" \
     --change 'ENTRYPOINT ["/usr/local/bin/soaprl-entrypoint"]' \
     --change 'CMD ["learner"]' \
     --change 'EXPOSE 50051' \
     --message "soap-rl $tag: learner + actor + their ldd libraries" \
     "$tarball" "$image:$tag")
 docker tag "$id" "$image:latest"
+# The image this tag pointed to before (other binaries, same commit): removed once untagged.
+if [ -n "$previous" ] && [ -z "$(docker image inspect -f '{{join .RepoTags ","}}' "$previous" 2>/dev/null)" ]; then
+    docker rmi "$previous" >/dev/null 2>&1 || true
+fi
 echo "build-image: built $image:$tag and $image:latest (${id:7:12}, rootfs $size, sha256 ${digest:0:12})"
 for lib in $libs; do echo "  $lib"; done
