@@ -4,14 +4,17 @@
 //!
 //! The server is the learner's own: [`LearnerService`] over a [`Shared`] built as
 //! `serve::trainer` builds it, on a 2-worker tokio runtime with the same decoding limit. Only the
-//! trainer is replaced, by a task that drains the chunk queue and discards. So each trajectory
+//! trainer is replaced, by a thread that drains the chunk queue and discards. Everything runs
+//! twice: with the accepted sockets as `run_server` gets them from `TcpListenerStream` (Nagle
+//! on), and with `TCP_NODELAY` set on them; the first is ~10x slower (see the printed figures). So each trajectory
 //! figure includes everything a real chunk pays before training: client-side clone + protobuf
 //! encode, HTTP/2 over loopback, decode, token-free auth, registry lookup, full validation
 //! (shapes, finiteness, probabilities, ζ/ψ sums) and the decode into a `Rollout`.
 //! Weights latency includes the `watch` fan-out, one protobuf encode per subscriber, HTTP/2 and
 //! decode on the client; "+decode" adds the actor's safetensors → tensors step.
 //!
-//! The shared-memory counterpart is `cargo bench -p soap-common --bench shm`.
+//! A CPU breakdown per chunk (clone, protobuf encode/decode, `admit`) shows the ceiling without
+//! the network. The shared-memory counterpart is `cargo bench -p soap-common --bench shm`.
 //! Run with `cargo bench -p soap-learner --bench transport`.
 use soap_common::config::{Algo, ConfigLayers};
 use soap_common::env::{make_env, Environment};
@@ -49,7 +52,7 @@ struct Server {
 
 /// The learner's service on 127.0.0.1:0 for corridor-l20 SOAP (async registry: any env count),
 /// with a draining "trainer".
-fn start_server() -> Server {
+fn start_server(nodelay: bool) -> Server {
     let config = ConfigLayers::new()
         .flag("env", "corridor-l20")
         .flag("algo", "soap")
@@ -69,10 +72,11 @@ fn start_server() -> Server {
         chunk_steps: CHUNK_STEPS as u32,
         total_envs: 0,
         max_chunk_bytes: MAX_MSG as u64,
+        ..Default::default()
     };
     let queue = 8;
     let (chunk_tx, mut chunk_rx) = mpsc::channel::<Inbound>(queue);
-    let (weights_tx, _) = watch::channel(Arc::new(Weights { version: 0, safetensors: weights, finished: false }));
+    let (weights_tx, _) = watch::channel(Arc::new(Weights { version: 0, safetensors: weights, finished: false, ..Default::default() }));
     let shared = Arc::new(Shared {
         info,
         config: config.clone(),
@@ -100,10 +104,24 @@ fn start_server() -> Server {
     let service = LearnerServer::new(LearnerService::new(Arc::clone(&shared)))
         .max_decoding_message_size(MAX_MSG)
         .max_encoding_message_size(usize::MAX);
+    // `nodelay == false` is what `serve::trainer::run_server` does today: accepted sockets as
+    // they come (Nagle on). SOAP_BENCH_WINDOW_MIB=N tries larger HTTP/2 windows.
+    let window: Option<u32> = std::env::var("SOAP_BENCH_WINDOW_MIB").ok().and_then(|v| v.parse().ok()).map(|m: u32| m << 20);
+    let incoming = tokio_stream::StreamExt::map(tokio_stream::wrappers::TcpListenerStream::new(listener), move |s| {
+        if let Ok(s) = &s {
+            if nodelay {
+                let _ = s.set_nodelay(true);
+            }
+        }
+        s
+    });
+    println!("server: tcp_nodelay {nodelay}, HTTP/2 window {}", window.map_or("default".to_string(), |w| format!("{} MiB", w >> 20)));
     runtime.spawn(
         tonic::transport::Server::builder()
+            .initial_stream_window_size(window)
+            .initial_connection_window_size(window)
             .add_service(service)
-            .serve_with_incoming(tokio_stream::wrappers::TcpListenerStream::new(listener)),
+            .serve_with_incoming(incoming),
     );
     let drained = Arc::new(AtomicU64::new(0));
     let d = Arc::clone(&drained);
@@ -139,6 +157,7 @@ fn chunk(spec: &ChunkSpec, actor_id: u64, first_env: usize, n_envs: usize) -> Tr
         value: vec![0.1; steps * n],
         value_next: vec![0.1; steps * n],
         episodes: Vec::new(),
+        ..Default::default()
     }
 }
 
@@ -171,6 +190,7 @@ fn throughput(server: &Server, target: usize, streams: usize) {
                             env_id: "corridor-l20".into(),
                             n_envs: n_envs as u32,
                             transport: Transport::Grpc as i32,
+                            ..Default::default()
                         })
                         .await
                         .expect("register")
@@ -251,7 +271,7 @@ fn weights_latency(server: &Server, subscribers: usize, payload: usize) {
         let v = start_version + k as u64;
         published.lock().unwrap()[k] = Some(Instant::now());
         shared.version.store(v, Ordering::SeqCst);
-        shared.weights.send_replace(Arc::new(Weights { version: v, safetensors: bytes.clone(), finished: false }));
+        shared.weights.send_replace(Arc::new(Weights { version: v, safetensors: bytes.clone(), finished: false, ..Default::default() }));
         std::thread::sleep(WEIGHT_GAP);
     }
     let published = published.lock().unwrap().clone();
@@ -283,6 +303,41 @@ fn weights_latency(server: &Server, subscribers: usize, payload: usize) {
     println!("  ({delivered}/{} deliveries)", WEIGHT_ROUNDS * subscribers);
 }
 
+/// Where a chunk's time goes, one thread, no network: clone (the actor's encode from its
+/// rollout is a copy too), protobuf encode, protobuf decode, and `admit` (registry, validation,
+/// decode into a `Rollout`), in µs per chunk and MB/s.
+fn breakdown(server: &Server, target: usize) {
+    let spec = server.shared.spec.clone();
+    let n_envs = (target / chunk(&spec, 0, 0, 1).encoded_len()).max(1);
+    let (id, first_env) = server.shared.registry.lock().unwrap().register("breakdown".into(), "local".into(), Transport::Grpc, n_envs).expect("register");
+    let template = chunk(&spec, id, first_env, n_envs);
+    let bytes = template.encoded_len();
+    let reps = (256 << 20) / bytes;
+    let time = |f: &mut dyn FnMut()| {
+        let t0 = Instant::now();
+        for _ in 0..reps {
+            f();
+        }
+        t0.elapsed().as_secs_f64() / reps as f64
+    };
+    let clone = time(&mut || drop(std::hint::black_box(template.clone())));
+    let encoded = template.encode_to_vec();
+    let encode = time(&mut || drop(std::hint::black_box(template.encode_to_vec())));
+    let decode = time(&mut || drop(std::hint::black_box(TrajectoryChunk::decode(encoded.as_slice()).expect("decode"))));
+    let admit = time(&mut || {
+        let c = template.clone();
+        drop(std::hint::black_box(soap_learner::serve::admit(&server.shared, c).expect("admit")))
+    }) - clone;
+    let row = |name: &str, s: f64| format!("{name} {:>6.0} us ({:>5.0} MB/s)", s * 1e6, bytes as f64 / s / 1e6);
+    println!(
+        "cpu per chunk {bytes:>8} B, 1 thread:  {}  {}  {}  {}",
+        row("clone", clone),
+        row("encode", encode),
+        row("decode", decode),
+        row("admit(validate+to Rollout)", admit)
+    );
+}
+
 fn main() {
     // As the binaries do (DESIGN §11): candle single-threaded.
     if std::env::var_os("RAYON_NUM_THREADS").is_none() {
@@ -291,10 +346,19 @@ fn main() {
     // `cargo bench` passes --bench; nothing to parse.
     let load = std::fs::read_to_string("/proc/loadavg").unwrap_or_default();
     println!("transport bench (gRPC, loopback, learner's LearnerService; load {})", load.split_whitespace().take(3).collect::<Vec<_>>().join(" "));
-    let server = start_server();
-    for (target, streams) in [(64 << 10, 1), (64 << 10, 2), (1 << 20, 1), (1 << 20, 2)] {
-        throughput(&server, target, streams);
+    // First as the learner serves today (TcpListenerStream: Nagle on the accepted sockets), then
+    // with TCP_NODELAY on them, which is what the actor's client side already sets.
+    for nodelay in [false, true] {
+        let server = start_server(nodelay);
+        for (target, streams) in [(64 << 10, 1), (64 << 10, 2), (1 << 20, 1), (1 << 20, 2)] {
+            throughput(&server, target, streams);
+        }
+        if nodelay {
+            for target in [64 << 10, 1 << 20] {
+                breakdown(&server, target);
+            }
+        }
+        weights_latency(&server, 4, 0);
+        weights_latency(&server, 4, 1 << 20);
     }
-    weights_latency(&server, 4, 0);
-    weights_latency(&server, 4, 1 << 20);
 }
