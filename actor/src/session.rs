@@ -9,6 +9,7 @@ use soap_common::acting::Collector;
 use soap_common::config::TrainConfig;
 use soap_common::env::{make_env, Environment};
 use soap_common::model::InferenceNet;
+use soap_common::normalize::NormStats;
 use soap_common::trajectory::Rollout;
 use soap_common::transport::{ShmActor, ShmConfig};
 use soap_proto::client::{connect, Client};
@@ -116,6 +117,10 @@ fn hostname() -> String {
 fn session(rt: &Runtime, url: &str, cli: &Cli, tls_ca: Option<&[u8]>, kept: &mut Option<Kept>) -> Result<End, Failure> {
     let mut client: Client = rt.block_on(connect(url, cli.token.as_deref(), tls_ca, MAX_WEIGHTS_BYTES)).map_err(retry)?;
     let info = rt.block_on(client.get_run_info(RunInfoRequest {})).map_err(|s| classify("run info", s))?.into_inner();
+    if info.finished {
+        // The learner ended the run while we were away (or it closed our streams to finish).
+        return Ok(End::Finished);
+    }
     let env = info.env.clone().ok_or_else(|| Failure::Fatal(anyhow!("the learner sent no env spec")))?;
 
     let shm = match cli.transport {
@@ -141,7 +146,10 @@ fn session(rt: &Runtime, url: &str, cli: &Cli, tls_ca: Option<&[u8]>, kept: &mut
 
     let reuse = kept.as_ref().is_some_and(|k| k.run_id == reply.run_id && k.first_env == first_env);
     if !reuse {
-        let collector = Collector::slice(&config.env, first_env, cli.envs, spec.n_options, config.seed).map_err(|e| fatal(e.into()))?;
+        let mut collector = Collector::slice(&config.env, first_env, cli.envs, spec.n_options, config.seed).map_err(|e| fatal(e.into()))?;
+        if config.ppo.normalize {
+            collector = collector.normalized(config.ppo.gamma);
+        }
         *kept = Some(Kept { run_id: reply.run_id.clone(), first_env, collector });
     }
     let collector = &mut kept.as_mut().expect("set above").collector;
@@ -163,6 +171,8 @@ fn session(rt: &Runtime, url: &str, cli: &Cli, tls_ca: Option<&[u8]>, kept: &mut
     let mut policy: Option<(u64, InferenceNet)> = None;
     let mut last_sent: Option<u64> = None;
     let mut seq = 0u64;
+    // What the last report covered: the next report is the data seen since.
+    let mut reported: Option<NormStats> = collector.normalizer().map(|_| NormStats::new(probe.observation_space().raw_dim()));
     loop {
         // The newest weights; in sync mode, newer than the version of the last chunk sent.
         loop {
@@ -170,6 +180,14 @@ fn session(rt: &Runtime, url: &str, cli: &Cli, tls_ca: Option<&[u8]>, kept: &mut
             if let Some(w) = link.latest_weights().map_err(lost)? {
                 if w.finished {
                     return Ok(End::Finished);
+                }
+                if let Some(norm) = collector.normalizer_mut().filter(|_| !w.normalizer.is_empty()) {
+                    // The run's statistics replace ours; what we saw before is in them.
+                    let global: NormStats = serde_json::from_slice(&w.normalizer).map_err(|e| fatal(anyhow!("normaliser from the learner: {e}")))?;
+                    if reported.is_some() && Some(&global) != reported.as_ref() {
+                        global.install(norm);
+                        reported = Some(global);
+                    }
                 }
                 if policy.as_ref().is_none_or(|(v, _)| *v != w.version) {
                     let tensors = soap_proto::weights::decode(&w.safetensors).map_err(|e| fatal(e.into()))?;
@@ -196,7 +214,14 @@ fn session(rt: &Runtime, url: &str, cli: &Cli, tls_ca: Option<&[u8]>, kept: &mut
         let (version, net) = policy.as_ref().expect("ready implies weights");
         rollout.version = *version;
         collector.collect(net, &mut rollout).map_err(|e| fatal(e.into()))?;
-        let chunk = soap_proto::chunk::encode(&rollout, actor_id, seq, first_env, collector.last_episodes());
+        let mut chunk = soap_proto::chunk::encode(&rollout, actor_id, seq, first_env, collector.last_episodes());
+        if let (Some(norm), Some(before)) = (collector.normalizer(), reported.as_mut()) {
+            let now = NormStats::of(norm);
+            if let Some(report) = now.since(before) {
+                chunk.normalizer_report = serde_json::to_vec(&report).map_err(|e| fatal(e.into()))?;
+            }
+            *before = now;
+        }
         link.send(rt, chunk).map_err(|error| Failure::Retry { error, progressed: seq > 0 })?;
         beat.env_steps.store(collector.env_steps(), Ordering::SeqCst);
         last_sent = Some(*version);

@@ -9,6 +9,7 @@ use anyhow::{bail, Context, Result};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use soap_common::acting::{Collector, EpisodeStats};
+use soap_common::normalize::NormStats;
 use soap_common::candle_core::{safetensors, Device, Tensor};
 use soap_common::config::TrainConfig;
 use soap_common::optim::AdamState;
@@ -40,6 +41,10 @@ pub struct TrainState {
     /// Episode statistics reported by actors (a distributed run).
     #[serde(default)]
     pub stats: EpisodeStats,
+    /// The run's normalisation statistics merged from actor reports (a distributed run with
+    /// `ppo.normalize`; in-process runs keep them in the collector).
+    #[serde(default)]
+    pub normalizer: Option<NormStats>,
 }
 
 /// The checkpoint directory of a run.

@@ -99,6 +99,7 @@ pub fn run(config: &TrainConfig, opts: &RunOptions) -> Result<Summary> {
         collector: Some(collector.clone()),
         env_steps: collector.env_steps(),
         stats: collector.stats().clone(),
+        normalizer: None,
     };
     checkpoint::save(&opts.run_dir, &agent, &state)?;
 

@@ -30,6 +30,7 @@ pub fn encode(rollout: &Rollout, actor_id: u64, seq: u64, first_env: usize, epis
             .iter()
             .map(|e| Episode { env_index: e.env_index as u32, ret: e.ret, len: e.len })
             .collect(),
+        normalizer_report: Vec::new(),
     }
 }
 

@@ -72,3 +72,41 @@ fn corridor_l10_learned_over_each_transport() {
         assert!(ret >= 0.9, "{transport}: final_return_mean {ret} < 0.9");
     }
 }
+
+/// With `ppo.normalize` (the MuJoCo settings) the learner owns the statistics: actors report
+/// the moments of what they saw, the learner merges them and broadcasts them with the weights.
+/// The merged statistics count exactly the observations the run made (steps plus first
+/// resets) and are checkpointed. They are not bit-equal to in-process training: there one
+/// VecNormalize updates with all envs every step, here each actor normalises with the run's
+/// statistics of the last version plus its own data since, so trajectories (Hopper resets on
+/// falls) drift apart; the moments must still agree loosely.
+#[cfg(feature = "mujoco")]
+#[test]
+fn distributed_normalisation_is_merged_from_actor_reports() {
+    use serde_json::Value;
+    let bits = |v: &Value| f64::from_bits(v.as_u64().expect("f64 bit pattern"));
+    let root = scratch_dir("dist-norm");
+    let args = ["--env", "Hopper-v5", "--algo", "soap", "--seed", "4", "--total-steps", "4096", "--set", "ppo.n_envs=2", "--set", "ppo.n_steps=512"];
+    let local_dir = root.join("local");
+    local(&local_dir, &args);
+    let dist = root.join("distributed");
+    std::fs::create_dir_all(&dist).unwrap();
+    let mut with_actors = args.to_vec();
+    with_actors.extend_from_slice(&["--local-actors", "2"]);
+    let (mut l, _) = start_learner(&dist, "127.0.0.1:0", &with_actors);
+    wait_finished(&mut l, Duration::from_secs(240), &dist);
+    let state = |d: &std::path::Path| -> Value { serde_json::from_slice(&std::fs::read(d.join("checkpoint/state.json")).unwrap()).unwrap() };
+    let local_obs = state(&local_dir)["collector"]["normalizer"]["obs_rms"].clone();
+    let dist_obs = state(&dist)["normalizer"]["obs"].clone();
+    // 4096 steps + 2 first resets, on top of SB3's initial count of 1e-4.
+    assert_eq!(bits(&dist_obs["count"]), bits(&local_obs["count"]));
+    assert!((bits(&dist_obs["count"]) - 4098.0).abs() < 1e-3);
+    let (mean_l, mean_d) = (local_obs["mean"].as_array().unwrap(), dist_obs["mean"].as_array().unwrap());
+    let (var_l, var_d) = (local_obs["var"].as_array().unwrap(), dist_obs["var"].as_array().unwrap());
+    assert_eq!(mean_d.len(), 11);
+    for i in 0..11 {
+        let (ml, md, vl, vd) = (bits(&mean_l[i]), bits(&mean_d[i]), bits(&var_l[i]), bits(&var_d[i]));
+        assert!((ml - md).abs() < 0.25, "obs {i}: mean {md} vs in-process {ml}");
+        assert!(vd > 0.0 && vd.is_finite() && (vd / vl) < 10.0 && (vl / vd) < 10.0, "obs {i}: var {vd} vs in-process {vl}");
+    }
+}

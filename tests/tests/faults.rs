@@ -26,7 +26,7 @@ fn killed_actor_is_survived_and_a_restarted_one_contributes() {
     args.extend_from_slice(&["2", "--total-steps", "60000"]);
     let (mut l, url) = start_learner(&dir, "127.0.0.1:0", &args);
     let mut victim = start_actor(&url, &["--envs", "1", "--transport", "grpc", "--name", "victim"]);
-    let _survivor = start_actor(&url, &["--envs", "1", "--transport", "shm", "--name", "survivor"]);
+    let mut survivor = start_actor(&url, &["--envs", "1", "--transport", "shm", "--name", "survivor"]);
     wait_until(Duration::from_secs(60), "both actors contributing", || {
         status(&url).is_some_and(|s| actors(&s).iter().filter(|a| a["chunks"].as_u64() > Some(2)).count() == 2)
     });
@@ -39,7 +39,7 @@ fn killed_actor_is_survived_and_a_restarted_one_contributes() {
         status(&url).is_some_and(|s| s["env_steps"].as_u64().unwrap() > before + 2000)
     });
 
-    let _replacement = start_actor(&url, &["--envs", "1", "--transport", "grpc", "--name", "replacement"]);
+    let mut replacement = start_actor(&url, &["--envs", "1", "--transport", "grpc", "--name", "replacement"]);
     wait_until(Duration::from_secs(60), "the restarted actor contributing", || {
         status(&url).is_some_and(|s| {
             actors(&s).iter().any(|a| a["name"] == "replacement" && a["connected"] == true && a["chunks"].as_u64() > Some(2))
@@ -47,6 +47,9 @@ fn killed_actor_is_survived_and_a_restarted_one_contributes() {
     });
     wait_finished(&mut l, Duration::from_secs(300), &dir);
     assert!(summary(&dir)["env_steps"].as_u64().unwrap() >= 60_000);
+    // Both hear that training is over and exit cleanly.
+    assert_eq!(survivor.wait_exit(Duration::from_secs(15)), Some(0));
+    assert_eq!(replacement.wait_exit(Duration::from_secs(15)), Some(0));
 }
 
 /// `kill -9` of the learner: restarted with `--resume` on the same address it continues from

@@ -32,6 +32,7 @@ fn good_chunk(id: u64, n_steps: usize) -> TrajectoryChunk {
         value: vec![0.0; n_steps * n],
         value_next: vec![0.0; n_steps * n],
         episodes: vec![],
+        normalizer_report: vec![],
     }
 }
 

@@ -11,8 +11,11 @@
 //! # Layout
 //! - [`running_mean_std`]: [`RunningMeanStd`], SB3's running moments, with `merge`.
 //! - [`vec_normalize`]: [`VecNormalize`], the wrapper state (moments, returns, clips).
+//! - [`stats`]: [`NormStats`], the moments a distributed run reports, merges and broadcasts.
 pub mod running_mean_std;
+pub mod stats;
 pub mod vec_normalize;
 
 pub use running_mean_std::RunningMeanStd;
+pub use stats::NormStats;
 pub use vec_normalize::VecNormalize;

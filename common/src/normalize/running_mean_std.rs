@@ -88,6 +88,25 @@ impl RunningMeanStd {
     }
 
     /// SB3's `update_from_moments`, operation for operation.
+    /// The moments of the data merged in since `earlier` (the inverse of [`Self::merge`]):
+    /// what an actor reports. `None` when nothing was added or the dimensions differ.
+    pub fn since(&self, earlier: &RunningMeanStd) -> Option<RunningMeanStd> {
+        let count = self.count - earlier.count;
+        if self.dim() != earlier.dim() || count <= 0.0 {
+            return None;
+        }
+        let mut mean = Vec::with_capacity(self.dim());
+        let mut var = Vec::with_capacity(self.dim());
+        for i in 0..self.dim() {
+            let m = (self.count * self.mean[i] - earlier.count * earlier.mean[i]) / count;
+            let delta = m - earlier.mean[i];
+            let m2 = self.var[i] * self.count - earlier.var[i] * earlier.count - delta * delta * earlier.count * count / self.count;
+            mean.push(m);
+            var.push((m2 / count).max(0.0));
+        }
+        Some(Self { mean, var, count })
+    }
+
     fn update_from_moments(&mut self, batch_mean: &[f64], batch_var: &[f64], batch_count: f64) {
         let tot_count = self.count + batch_count;
         for ((mean, var), (&b_mean, &b_var)) in self

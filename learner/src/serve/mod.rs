@@ -17,6 +17,7 @@ use crate::update::UpdateStats;
 use registry::Registry;
 use soap_common::config::TrainConfig;
 use soap_common::env::EpisodeInfo;
+use soap_common::normalize::NormStats;
 use soap_common::trajectory::Rollout;
 use soap_proto::{RunInfo, TrajectoryChunk, Weights};
 use std::net::SocketAddr;
@@ -79,6 +80,8 @@ pub struct Inbound {
     pub rollout: Rollout,
     /// Episodes it finished.
     pub episodes: Vec<EpisodeInfo>,
+    /// Normalisation moments of the chunk's data (runs with `ppo.normalize`).
+    pub normalizer_report: Option<NormStats>,
 }
 
 /// The trainer's figures as `Status` shows them.
@@ -146,7 +149,8 @@ pub fn admit(shared: &Shared, chunk: TrajectoryChunk) -> Result<Inbound, Status>
     };
     actor.last_seen = std::time::Instant::now();
     let (first_env, n_envs) = (actor.first_env, actor.n_envs);
-    if let Err(msg) = validate(&chunk, &shared.spec, first_env, n_envs, current) {
+    let report = normalizer_report(&chunk, shared);
+    if let Err(msg) = validate(&chunk, &shared.spec, first_env, n_envs, current).and(report.as_ref().map(|_| ()).map_err(Clone::clone)) {
         actor.rejected += 1;
         reg.counters.rejected_chunks += 1;
         return Err(Status::invalid_argument(format!("chunk {} from actor {id}: {msg}", chunk.seq)));
@@ -161,7 +165,29 @@ pub fn admit(shared: &Shared, chunk: TrajectoryChunk) -> Result<Inbound, Status>
     let episodes = soap_proto::chunk::episodes(&chunk);
     let s = &shared.spec;
     let rollout = soap_proto::chunk::decode(chunk, s.n_options, s.obs_dim, s.act_dim);
-    Ok(Inbound { actor_id: id, first_env, rollout, episodes })
+    let normalizer_report = report.expect("checked above");
+    Ok(Inbound { actor_id: id, first_env, rollout, episodes, normalizer_report })
+}
+
+/// The chunk's normalisation report: required, well-formed and plausible when the run
+/// normalises, absent otherwise.
+fn normalizer_report(chunk: &TrajectoryChunk, shared: &Shared) -> Result<Option<NormStats>, String> {
+    match (shared.config.ppo.normalize, chunk.normalizer_report.is_empty()) {
+        (false, true) => Ok(None),
+        (false, false) => Err("a normaliser report, but this run does not normalise".to_string()),
+        (true, true) => Err("no normaliser report, but this run normalises (ppo.normalize)".to_string()),
+        (true, false) => {
+            let report: NormStats = serde_json::from_slice(&chunk.normalizer_report)
+                .map_err(|e| format!("malformed normaliser report: {e}"))?;
+            if report.obs.dim() != shared.spec.obs_dim || report.ret.dim() != 1 {
+                return Err(format!("normaliser report has obs dim {} (the env's is {})", report.obs.dim(), shared.spec.obs_dim));
+            }
+            // A chunk's steps plus its envs' first resets.
+            let max = (chunk.n_envs as usize * (shared.spec.chunk_steps + 1)) as f64;
+            report.check_report(max)?;
+            Ok(Some(report))
+        }
+    }
 }
 
 pub use trainer::serve;

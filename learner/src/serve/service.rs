@@ -54,7 +54,8 @@ fn constant_time_eq(a: &[u8], b: &[u8]) -> bool {
 impl Learner for LearnerService {
     async fn get_run_info(&self, request: Request<RunInfoRequest>) -> Result<Response<RunInfo>, Status> {
         self.authorize(&request)?;
-        Ok(Response::new(self.shared.info.clone()))
+        let finished = self.shared.finished.load(Ordering::SeqCst);
+        Ok(Response::new(RunInfo { finished, ..self.shared.info.clone() }))
     }
 
     async fn register(&self, request: Request<RegisterRequest>) -> Result<Response<RegisterReply>, Status> {

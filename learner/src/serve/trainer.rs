@@ -15,6 +15,7 @@ use crate::update::Updater;
 use anyhow::{bail, Context, Result};
 use soap_common::acting::EpisodeStats;
 use soap_common::config::TrainConfig;
+use soap_common::normalize::NormStats;
 use soap_common::env::{make_env, Environment, Space};
 use soap_common::trajectory::Rollout;
 use soap_proto::learner_server::LearnerServer;
@@ -39,6 +40,7 @@ pub fn serve(config: &TrainConfig, opts: &ServeOptions) -> Result<Summary> {
     let probe = make_env(&config.env)?;
     let mut agent = Agent::new(config, probe.observation_space(), probe.action_space())?;
     let mut updater = Updater::new(config.seed);
+    let mut normalizer: Option<NormStats> = None;
     let (mut updates, mut version, mut env_steps, mut stats, mut prior_wall) = (0u64, 0u64, 0u64, EpisodeStats::default(), 0.0);
     if opts.resume {
         let loaded = checkpoint::load(&opts.run_dir)?;
@@ -54,6 +56,10 @@ pub fn serve(config: &TrainConfig, opts: &ServeOptions) -> Result<Summary> {
             None => (env_steps, stats) = (s.env_steps, s.stats.clone()),
         }
         (updates, version, prior_wall) = (s.updates, s.version, s.wall_s);
+        normalizer = s.normalizer.or_else(|| s.collector.as_ref().and_then(|c| c.normalizer()).map(NormStats::of));
+    }
+    if config.ppo.normalize && normalizer.is_none() {
+        normalizer = Some(NormStats::new(probe.observation_space().raw_dim()));
     }
     std::fs::write(opts.run_dir.join("config.toml"), toml::to_string(config)?).context("cannot write config.toml")?;
 
@@ -86,9 +92,10 @@ pub fn serve(config: &TrainConfig, opts: &ServeOptions) -> Result<Summary> {
         chunk_steps: spec.chunk_steps as u32,
         total_envs: n_envs as u32,
         max_chunk_bytes: opts.max_chunk_bytes as u64,
+        finished: false,
     };
     let (chunk_tx, mut chunk_rx) = mpsc::channel::<Inbound>(opts.queue_chunks);
-    let first = Weights { version, safetensors: weights_bytes(&agent)?, finished: false };
+    let first = weights_message(&agent, version, &normalizer, false)?;
     let (weights_tx, _) = watch::channel(Arc::new(first));
     let shared = Arc::new(Shared {
         info,
@@ -113,6 +120,9 @@ pub fn serve(config: &TrainConfig, opts: &ServeOptions) -> Result<Summary> {
         .thread_name("learner-grpc")
         .build()
         .context("cannot start the tokio runtime")?;
+    // Shared memory first: an actor that learns the run id from GetRunInfo must find the
+    // services already there.
+    let shm = if opts.shm { Some(super::shm_bridge::start(Arc::clone(&shared))?) } else { None };
     let listener = runtime
         .block_on(tokio::net::TcpListener::bind(opts.listen))
         .with_context(|| format!("cannot listen on {}", opts.listen))?;
@@ -122,7 +132,6 @@ pub fn serve(config: &TrainConfig, opts: &ServeOptions) -> Result<Summary> {
     let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
     let server = runtime.spawn(run_server(Arc::clone(&shared), listener, opts.clone(), stop_rx));
     runtime.spawn(watch_signals(Arc::clone(&shared)));
-    let shm = if opts.shm { Some(super::shm_bridge::start(Arc::clone(&shared))?) } else { None };
     let mut children = local_actors::spawn(opts, addr, n_envs)?;
 
     let label = format!("{} {} s{} ({})", config.algo, config.env, config.seed, if opts.sync { "sync" } else { "async" });
@@ -140,6 +149,11 @@ pub fn serve(config: &TrainConfig, opts: &ServeOptions) -> Result<Summary> {
         let Ok(Some(inbound)) = handle.block_on(async { tokio::time::timeout(TICK, chunk_rx.recv()).await }) else {
             continue;
         };
+        if let (Some(global), Some(report)) = (normalizer.as_mut(), inbound.normalizer_report.as_ref()) {
+            // Every admitted chunk's data was really seen by an env, stale or not (as SB3
+            // updates its statistics on every step).
+            global.merge(report);
+        }
         let offer = if opts.sync {
             sync_batch.offer(inbound.first_env, inbound.rollout)
         } else {
@@ -165,7 +179,7 @@ pub fn serve(config: &TrainConfig, opts: &ServeOptions) -> Result<Summary> {
             updates += 1;
             version += 1;
             shared.version.store(version, Ordering::SeqCst);
-            shared.weights.send_replace(Arc::new(Weights { version, safetensors: weights_bytes(&agent)?, finished: false }));
+            shared.weights.send_replace(Arc::new(weights_message(&agent, version, &normalizer, false)?));
             let sps = progress.sps(env_steps);
             progress.record(&ProgressRow::new(env_steps, updates, &stats, sps, &update))?;
             let mut p = shared.progress.lock().expect("progress lock");
@@ -181,7 +195,7 @@ pub fn serve(config: &TrainConfig, opts: &ServeOptions) -> Result<Summary> {
             };
             drop(p);
             if opts.checkpoint_every > 0 && updates % opts.checkpoint_every == 0 {
-                let state = train_state(config, updates, version, prior_wall + started.elapsed().as_secs_f64(), &agent, &updater, env_steps, &stats);
+                let state = train_state(config, updates, version, prior_wall + started.elapsed().as_secs_f64(), &agent, &updater, env_steps, &stats, &normalizer);
                 checkpoint::save(&opts.run_dir, &agent, &state)?;
                 shared.progress.lock().expect("progress lock").checkpoints += 1;
             }
@@ -190,19 +204,20 @@ pub fn serve(config: &TrainConfig, opts: &ServeOptions) -> Result<Summary> {
             break;
         }
     }
-    // No more chunks will be taken: closing the queue releases any sender waiting on it
-    // (a gRPC handler, the shm bridge) so shutdown cannot wait on a full queue.
+    // Announce the end first, so actors hear "finished" rather than a closed stream; then
+    // close the queue, which releases any sender waiting on it (a gRPC handler, the shm
+    // bridge) so shutdown cannot wait on a full queue.
+    shared.finished.store(true, Ordering::SeqCst);
+    shared.weights.send_replace(Arc::new(weights_message(&agent, version, &normalizer, true)?));
     drop(chunk_rx);
     progress.flush()?;
     let interrupted = env_steps < stop;
     let wall_s = prior_wall + started.elapsed().as_secs_f64();
-    let state = train_state(config, updates, version, wall_s, &agent, &updater, env_steps, &stats);
+    let state = train_state(config, updates, version, wall_s, &agent, &updater, env_steps, &stats, &normalizer);
     checkpoint::save(&opts.run_dir, &agent, &state)?;
     shared.progress.lock().expect("progress lock").checkpoints += 1;
 
-    // Tell actors to exit, give them a moment to hear it, then stop serving.
-    shared.finished.store(true, Ordering::SeqCst);
-    shared.weights.send_replace(Arc::new(Weights { version, safetensors: weights_bytes(&agent)?, finished: true }));
+    // Give actors a moment to hear it, then stop serving.
     std::thread::sleep(FAREWELL);
     if let Some(c) = children.as_mut() {
         c.stop(Duration::from_secs(3));
@@ -224,7 +239,17 @@ pub fn serve(config: &TrainConfig, opts: &ServeOptions) -> Result<Summary> {
 
 /// The checkpointed state of a distributed run (its envs live in the actors).
 #[allow(clippy::too_many_arguments)]
-fn train_state(config: &TrainConfig, updates: u64, version: u64, wall_s: f64, agent: &Agent, updater: &Updater, env_steps: u64, stats: &EpisodeStats) -> TrainState {
+fn train_state(
+    config: &TrainConfig,
+    updates: u64,
+    version: u64,
+    wall_s: f64,
+    agent: &Agent,
+    updater: &Updater,
+    env_steps: u64,
+    stats: &EpisodeStats,
+    normalizer: &Option<NormStats>,
+) -> TrainState {
     TrainState {
         config: config.clone(),
         updates,
@@ -235,7 +260,17 @@ fn train_state(config: &TrainConfig, updates: u64, version: u64, wall_s: f64, ag
         collector: None,
         env_steps,
         stats: stats.clone(),
+        normalizer: normalizer.clone(),
     }
+}
+
+/// One weights version as actors receive it: parameters and the statistics to normalise with.
+fn weights_message(agent: &Agent, version: u64, normalizer: &Option<NormStats>, finished: bool) -> Result<Weights> {
+    let normalizer = match normalizer {
+        Some(n) => serde_json::to_vec(n)?,
+        None => Vec::new(),
+    };
+    Ok(Weights { version, safetensors: weights_bytes(agent)?, finished, normalizer })
 }
 
 /// The current parameters as safetensors bytes.

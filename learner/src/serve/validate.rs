@@ -131,6 +131,7 @@ mod tests {
             value: vec![0.1; steps * 2],
             value_next: vec![0.1; steps * 2],
             episodes: vec![],
+            normalizer_report: vec![],
         }
     }
 
