@@ -171,6 +171,8 @@ fn session(rt: &Runtime, url: &str, cli: &Cli, tls_ca: Option<&[u8]>, kept: &mut
     let mut policy: Option<(u64, InferenceNet)> = None;
     let mut last_sent: Option<u64> = None;
     let mut seq = 0u64;
+    let per_version = (info.total_envs as usize).div_ceil(cli.envs).max(1);
+    let mut sent_on_version = 0usize;
     // What the last report covered: the next report is the data seen since.
     let mut reported: Option<NormStats> = collector.normalizer().map(|_| NormStats::new(probe.observation_space().raw_dim()));
     loop {
@@ -204,7 +206,10 @@ fn session(rt: &Runtime, url: &str, cli: &Cli, tls_ca: Option<&[u8]>, kept: &mut
             let ready = match (&policy, last_sent) {
                 (None, _) => false,
                 (Some((v, _)), Some(sent)) if reply.sync => *v > sent,
-                _ => true,
+                // Async: at most `per_version` chunks on one version, enough for this actor
+                // alone to fill an update; beyond that they would only go stale in the queue.
+                (Some((v, _)), Some(sent)) => *v > sent || sent_on_version < per_version,
+                (Some(_), None) => true,
             };
             if ready {
                 break;
@@ -224,6 +229,7 @@ fn session(rt: &Runtime, url: &str, cli: &Cli, tls_ca: Option<&[u8]>, kept: &mut
         }
         link.send(rt, chunk).map_err(|error| Failure::Retry { error, progressed: seq > 0 })?;
         beat.env_steps.store(collector.env_steps(), Ordering::SeqCst);
+        sent_on_version = if last_sent == Some(*version) { sent_on_version + 1 } else { 1 };
         last_sent = Some(*version);
         seq += 1;
     }
