@@ -47,11 +47,11 @@ bench-mujoco: $(MUJOCO_BUILD_DEPS)
 
 ## bench-cluster: issue 3's distributed figures. (1) cluster_bench: end-to-end env steps/s of
 ## learner + N local actors (N = 1, 2, 4 x 8 envs) on corridor-l20 and CartPole-v1, sync/async,
-## shm/gRPC, against the in-process learner with the same n_envs (~10 min on 2 cores; table also in
+## shm/gRPC, against the in-process learner with the same n_envs (~9 min on 2 cores; table also in
 ## runs/bench-cluster/table.md; BENCH_STEPS sets the per-run budget). (2) the gRPC transport alone
 ## (learner/benches/transport.rs: chunk MB/s and chunks/s, weights latency to 4 subscribers) and
 ## its shm counterpart (common/benches/shm.rs). RSS over a 10-minute async run: tests/bench/rss.sh.
-BENCH_STEPS ?= 50000
+BENCH_STEPS ?= 100000
 bench-cluster: build
 	$(ROOT)/target/release/cluster_bench --steps $(BENCH_STEPS)
 	$(CARGO) bench -p soap-learner --bench transport

@@ -10,7 +10,7 @@
 //! fraction (chunks dropped for lag / chunks admitted) and the mean policy lag.
 //!
 //! ```text
-//! cargo build --release --bins && target/release/cluster_bench [--steps 50000] [--algo soap]
+//! cargo build --release --bins && target/release/cluster_bench [--steps 100000] [--algo soap]
 //!     [--envs corridor-l20,CartPole-v1] [--actors 1,2,4] [--modes sync,async]
 //!     [--transports shm,grpc] [--out runs/bench-cluster]
 //! ```
@@ -54,7 +54,7 @@ fn parse_args() -> Args {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).parent().expect("tests/ has a parent").to_path_buf();
     let list = |s: &str| s.split(',').map(str::to_string).collect::<Vec<_>>();
     let mut a = Args {
-        steps: 50_000,
+        steps: 100_000,
         algo: "soap".into(),
         envs: list("corridor-l20,CartPole-v1"),
         actors: vec![1, 2, 4],
