@@ -62,6 +62,11 @@ fn bad_chunks_are_refused_counted_and_harmless() {
         let info = client.get_run_info(RunInfoRequest {}).await.unwrap().into_inner();
         let t = info.chunk_steps as usize;
         let reg = RegisterRequest { name: "prober".into(), host: "test".into(), env_id: "corridor-l3".into(), n_envs: 1, transport: Transport::Grpc as i32 };
+        let greedy = RegisterRequest { n_envs: 5, ..reg.clone() };
+        let err = client.register(greedy).await.expect_err("more envs than the sync run has");
+        assert_eq!(err.code(), Code::ResourceExhausted, "{}", err.message());
+        let wrong_env = RegisterRequest { env_id: "CartPole-v1".into(), ..reg.clone() };
+        assert_eq!(client.register(wrong_env).await.unwrap_err().code(), Code::InvalidArgument);
         let id = client.register(reg.clone()).await.unwrap().into_inner().actor_id;
         let mut weights = client.subscribe_weights(WeightsRequest { actor_id: id }).await.unwrap().into_inner();
         let initial = weights.message().await.unwrap().expect("current weights first");

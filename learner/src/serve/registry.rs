@@ -86,11 +86,11 @@ impl Registry {
     pub fn register(&mut self, name: String, host: String, transport: Transport, n_envs: usize) -> Result<(u64, usize), RegisterError> {
         let first_env = if self.sync {
             let free = self.slots.iter().filter(|s| s.is_none()).count();
-            let start = (0..=self.slots.len().saturating_sub(n_envs))
+            let fits = n_envs <= self.slots.len();
+            (0..=self.slots.len().saturating_sub(n_envs))
+                .filter(|_| fits)
                 .find(|&s| self.slots[s..s + n_envs].iter().all(Option::is_none))
-                .filter(|_| n_envs <= self.slots.len())
-                .ok_or(RegisterError::NoSlots { wanted: n_envs, total: self.slots.len(), free })?;
-            start
+                .ok_or(RegisterError::NoSlots { wanted: n_envs, total: self.slots.len(), free })?
         } else {
             self.actors.values().map(|a| a.first_env + a.n_envs).max().unwrap_or(0)
         };
