@@ -4,6 +4,9 @@ CARGO ?= cargo
 # candle is fastest single-threaded on this class of machine (DESIGN §11).
 export RAYON_NUM_THREADS ?= 1
 
+# Plain `make` builds; the included files define targets of their own before `all`.
+.DEFAULT_GOAL := all
+
 include $(ROOT)/mk/gym.mk
 include $(ROOT)/mk/mujoco.mk
 include $(ROOT)/mk/deploy.mk
