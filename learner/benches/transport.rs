@@ -5,8 +5,9 @@
 //! The server is the learner's own: [`LearnerService`] over a [`Shared`] built as
 //! `serve::trainer` builds it, on a 2-worker tokio runtime with the same decoding limit. Only the
 //! trainer is replaced, by a thread that drains the chunk queue and discards. Everything runs
-//! twice: with the accepted sockets as `run_server` gets them from `TcpListenerStream` (Nagle
-//! on), and with `TCP_NODELAY` set on them; the first is ~10x slower (see the printed figures). So each trajectory
+//! twice: with Nagle on the accepted sockets (plain `TcpListenerStream`, as `run_server` served
+//! before aed9c82) and with `TCP_NODELAY` on them (as it serves now, `TcpIncoming::with_nodelay`);
+//! the first is ~10x slower, which is why that commit matters. So each trajectory
 //! figure includes everything a real chunk pays before training: client-side clone + protobuf
 //! encode, HTTP/2 over loopback, decode, token-free auth, registry lookup, full validation
 //! (shapes, finiteness, probabilities, ζ/ψ sums) and the decode into a `Rollout`.
@@ -104,8 +105,8 @@ fn start_server(nodelay: bool) -> Server {
     let service = LearnerServer::new(LearnerService::new(Arc::clone(&shared)))
         .max_decoding_message_size(MAX_MSG)
         .max_encoding_message_size(usize::MAX);
-    // `nodelay == false` is what `serve::trainer::run_server` does today: accepted sockets as
-    // they come (Nagle on). SOAP_BENCH_WINDOW_MIB=N tries larger HTTP/2 windows.
+    // `nodelay == false`: accepted sockets as they come (Nagle on), as `run_server` did before
+    // aed9c82; `true`: as it does now. SOAP_BENCH_WINDOW_MIB=N tries larger HTTP/2 windows.
     let window: Option<u32> = std::env::var("SOAP_BENCH_WINDOW_MIB").ok().and_then(|v| v.parse().ok()).map(|m: u32| m << 20);
     let incoming = tokio_stream::StreamExt::map(tokio_stream::wrappers::TcpListenerStream::new(listener), move |s| {
         if let Ok(s) = &s {
@@ -346,8 +347,8 @@ fn main() {
     // `cargo bench` passes --bench; nothing to parse.
     let load = std::fs::read_to_string("/proc/loadavg").unwrap_or_default();
     println!("transport bench (gRPC, loopback, learner's LearnerService; load {})", load.split_whitespace().take(3).collect::<Vec<_>>().join(" "));
-    // First as the learner serves today (TcpListenerStream: Nagle on the accepted sockets), then
-    // with TCP_NODELAY on them, which is what the actor's client side already sets.
+    // First with Nagle on the accepted sockets (the learner before aed9c82), then with
+    // TCP_NODELAY on them (the learner now; the actor's client side sets it too).
     for nodelay in [false, true] {
         let server = start_server(nodelay);
         for (target, streams) in [(64 << 10, 1), (64 << 10, 2), (1 << 20, 1), (1 << 20, 2)] {
