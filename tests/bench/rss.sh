@@ -7,7 +7,9 @@
 #
 #   tests/bench/rss.sh [DURATION_S=600] [INTERVAL_S=10] [ENV=corridor-l20] [OUT_DIR=runs/bench-rss]
 #
-# Output: OUT_DIR/rss.csv (t_s,pid,role,vmrss_kib,vmhwm_kib) and a summary table on stdout.
+# Output: OUT_DIR/rss.csv (t_s,pid,role,vmrss_kib,vmhwm_kib) and a summary table on stdout:
+# first sample (t=0, before the model exists), at 60 s (warm), last, max, VmHWM and when it was
+# last raised. Flat = last ≈ at60s and VmHWM not raised after the first minute.
 set -euo pipefail
 ROOT="$(cd "$(dirname "$0")/../.." && pwd)"
 DURATION="${1:-600}"
@@ -50,8 +52,9 @@ trap - EXIT
 
 echo "RSS over ${DURATION}s async run ($ENV_ID, 2 actors x 8 envs), sampled every ${INTERVAL}s (MiB):"
 awk -F, 'NR>1 && $4!="" {
-  k=$3"-"$2; if (!(k in first)) {first[k]=$4; n[k]=0; order[++m]=k}
-  last[k]=$4; if ($4>max[k]) max[k]=$4; if ($5>hwm[k]) hwm[k]=$5; n[k]++ }
-  END { printf "%-16s %8s %8s %8s %8s %8s %s\n","process","first","last","max","VmHWM","samples","last-first";
-        for (i=1;i<=m;i++){k=order[i]; printf "%-16s %8.1f %8.1f %8.1f %8.1f %8d %+8.1f\n",k,first[k]/1024,last[k]/1024,max[k]/1024,hwm[k]/1024,n[k],(last[k]-first[k])/1024} }' "$OUT/rss.csv"
+  k=$3"-"$2; if (!(k in first)) {first[k]=$4; order[++m]=k}
+  if ($1>=60 && !(k in warm)) warm[k]=$4
+  last[k]=$4; if ($4>max[k]) max[k]=$4; if ($5>hwm[k]) {hwm[k]=$5; hwm_t[k]=$1}; n[k]++ }
+  END { printf "%-16s %8s %8s %8s %8s %8s %10s %8s %s\n","process","first","at60s","last","max","VmHWM","VmHWM@s","samples","last-at60s";
+        for (i=1;i<=m;i++){k=order[i]; printf "%-16s %8.1f %8.1f %8.1f %8.1f %8.1f %10d %8d %+8.1f\n",k,first[k]/1024,warm[k]/1024,last[k]/1024,max[k]/1024,hwm[k]/1024,hwm_t[k],n[k],(last[k]-warm[k])/1024} }' "$OUT/rss.csv"
 [ -f "$OUT/status.json" ] && echo "final status: $(head -c 600 "$OUT/status.json")"
