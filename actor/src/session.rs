@@ -171,7 +171,8 @@ fn session(rt: &Runtime, url: &str, cli: &Cli, tls_ca: Option<&[u8]>, kept: &mut
     let mut policy: Option<(u64, InferenceNet)> = None;
     let mut last_sent: Option<u64> = None;
     let mut seq = 0u64;
-    let per_version = (info.total_envs as usize).div_ceil(cli.envs).max(1);
+    // Until the learner says otherwise: enough for this actor alone to fill an update.
+    let mut per_version = (info.total_envs as usize).div_ceil(cli.envs).max(1);
     let mut sent_on_version = 0usize;
     // What the last report covered: the next report is the data seen since.
     let mut reported: Option<NormStats> = collector.normalizer().map(|_| NormStats::new(probe.observation_space().raw_dim()));
@@ -182,6 +183,9 @@ fn session(rt: &Runtime, url: &str, cli: &Cli, tls_ca: Option<&[u8]>, kept: &mut
             if let Some(w) = link.latest_weights().map_err(lost)? {
                 if w.finished {
                     return Ok(End::Finished);
+                }
+                if w.chunk_budget > 0 {
+                    per_version = w.chunk_budget as usize;
                 }
                 if let Some(norm) = collector.normalizer_mut().filter(|_| !w.normalizer.is_empty()) {
                     // The run's statistics replace ours; what we saw before is in them.
@@ -206,8 +210,8 @@ fn session(rt: &Runtime, url: &str, cli: &Cli, tls_ca: Option<&[u8]>, kept: &mut
             let ready = match (&policy, last_sent) {
                 (None, _) => false,
                 (Some((v, _)), Some(sent)) if reply.sync => *v > sent,
-                // Async: at most `per_version` chunks on one version, enough for this actor
-                // alone to fill an update; beyond that they would only go stale in the queue.
+                // Async: at most `per_version` chunks on one version (the learner's budget: the
+                // connected actors together fill about one update); more would only go stale.
                 (Some((v, _)), Some(sent)) => *v > sent || sent_on_version < per_version,
                 (Some(_), None) => true,
             };

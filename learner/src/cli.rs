@@ -65,6 +65,10 @@ pub struct Cli {
     /// Async mode: most versions a chunk's weights may be behind the learner's.
     #[arg(long, value_name = "K", default_value_t = 4)]
     pub max_policy_lag: u64,
+    /// Async mode: each actor may send this multiple of its fair share of an update per
+    /// weights version (1 = no chunk goes stale; more lets fast actors cover for slow ones).
+    #[arg(long, value_name = "X", default_value_t = 1.0)]
+    pub budget_slack: f64,
     /// Start N actor processes on this host (shared memory unless --no-shm).
     #[arg(long, value_name = "N", default_value_t = 0)]
     pub local_actors: usize,

@@ -49,6 +49,9 @@ fn main() -> ExitCode {
     let resume = cli.resume.is_some();
     let result = match cli.listen {
         Some(listen) => {
+            if !(cli.budget_slack >= 1.0 && cli.budget_slack.is_finite()) {
+                return usage_error("--budget-slack must be a number >= 1");
+            }
             if !(cli.actor_timeout > 0.0 && cli.actor_timeout.is_finite()) {
                 return usage_error("--actor-timeout must be a positive number of seconds");
             }
@@ -58,6 +61,7 @@ fn main() -> ExitCode {
                 resume,
                 sync: !cli.async_mode,
                 max_policy_lag: cli.max_policy_lag,
+                budget_slack: cli.budget_slack,
                 local_actors: cli.local_actors,
                 actor_envs: cli.actor_envs,
                 token: cli.token.clone(),

@@ -43,6 +43,8 @@ pub struct ServeOptions {
     pub sync: bool,
     /// Async mode: drop chunks more than this many versions behind.
     pub max_policy_lag: u64,
+    /// Async mode: chunks per actor per version, as a multiple of its fair share of an update.
+    pub budget_slack: f64,
     /// Actor processes to spawn on this host (shm transport when available).
     pub local_actors: usize,
     /// Envs per local actor (default: the run's envs split evenly).

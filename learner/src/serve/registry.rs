@@ -159,6 +159,16 @@ impl Registry {
         stale.len()
     }
 
+    /// Async chunk budget per actor and version: `slack` × the chunks each must send for the
+    /// connected actors together to deliver the run's `n_envs` streams once (at least 1, so a
+    /// lone actor never starves). Slack above 1 lets fast actors cover for slow ones, at the
+    /// price of chunks that go stale.
+    pub fn chunk_budget(&self, n_envs: usize, slack: f64) -> u32 {
+        let connected: usize = self.actors.values().filter(|a| a.connected).map(|a| a.n_envs).sum();
+        let fair = n_envs.div_ceil(connected.max(1)) as f64;
+        (fair * slack).ceil().max(1.0) as u32
+    }
+
     /// Connected actors.
     pub fn connected(&self) -> usize {
         self.actors.values().filter(|a| a.connected).count()
@@ -204,6 +214,19 @@ mod tests {
         let (_, fc) = r.register("c".into(), "h".into(), Transport::Grpc, 2).unwrap();
         assert_eq!(fc, 0);
         assert!(r.register("d".into(), "h".into(), Transport::Grpc, 5).is_err());
+    }
+
+    #[test]
+    fn async_budget_covers_one_update_and_follows_the_actors() {
+        let mut r = Registry::new(16, false);
+        assert_eq!(r.chunk_budget(16, 1.0), 16, "no actor yet: any one may fill the update");
+        let (a, _) = r.register("a".into(), "h".into(), Transport::Grpc, 8).unwrap();
+        assert_eq!(r.chunk_budget(16, 1.0), 2);
+        r.register("b".into(), "h".into(), Transport::Grpc, 8).unwrap();
+        assert_eq!(r.chunk_budget(16, 1.0), 1);
+        assert_eq!(r.chunk_budget(16, 1.5), 2);
+        r.lose(a);
+        assert_eq!(r.chunk_budget(16, 1.0), 2, "the survivor covers the lost share");
     }
 
     #[test]

@@ -95,7 +95,7 @@ pub fn serve(config: &TrainConfig, opts: &ServeOptions) -> Result<Summary> {
         finished: false,
     };
     let (chunk_tx, mut chunk_rx) = mpsc::channel::<Inbound>(opts.queue_chunks);
-    let first = weights_message(&agent, version, &normalizer, false)?;
+    let first = weights_message(&agent, version, &normalizer, false, if opts.sync { 0 } else { 1 })?;
     let (weights_tx, _) = watch::channel(Arc::new(first));
     let shared = Arc::new(Shared {
         info,
@@ -143,6 +143,13 @@ pub fn serve(config: &TrainConfig, opts: &ServeOptions) -> Result<Summary> {
     let mut result = Ok(());
     while env_steps < stop && !shared.shutdown.load(Ordering::SeqCst) {
         shared.registry.lock().expect("registry lock").expire(opts.actor_timeout);
+        let chunk_budget = budget(&shared, opts.sync, opts.budget_slack);
+        if chunk_budget != shared.weights.borrow().chunk_budget && !opts.sync {
+            // Actors came or went: re-announce this version with the new budget, so the
+            // others cover a lost actor's share instead of waiting for a version that needs it.
+            let w = Weights { chunk_budget, ..Weights::clone(&shared.weights.borrow()) };
+            shared.weights.send_replace(Arc::new(w));
+        }
         if let Some(c) = children.as_mut() {
             c.reap();
         }
@@ -179,7 +186,8 @@ pub fn serve(config: &TrainConfig, opts: &ServeOptions) -> Result<Summary> {
             updates += 1;
             version += 1;
             shared.version.store(version, Ordering::SeqCst);
-            shared.weights.send_replace(Arc::new(weights_message(&agent, version, &normalizer, false)?));
+            let chunk_budget = budget(&shared, opts.sync, opts.budget_slack);
+            shared.weights.send_replace(Arc::new(weights_message(&agent, version, &normalizer, false, chunk_budget)?));
             let sps = progress.sps(env_steps);
             progress.record(&ProgressRow::new(env_steps, updates, &stats, sps, &update))?;
             let mut p = shared.progress.lock().expect("progress lock");
@@ -208,7 +216,7 @@ pub fn serve(config: &TrainConfig, opts: &ServeOptions) -> Result<Summary> {
     // close the queue, which releases any sender waiting on it (a gRPC handler, the shm
     // bridge) so shutdown cannot wait on a full queue.
     shared.finished.store(true, Ordering::SeqCst);
-    shared.weights.send_replace(Arc::new(weights_message(&agent, version, &normalizer, true)?));
+    shared.weights.send_replace(Arc::new(weights_message(&agent, version, &normalizer, true, 0)?));
     drop(chunk_rx);
     progress.flush()?;
     let interrupted = env_steps < stop;
@@ -265,12 +273,21 @@ fn train_state(
 }
 
 /// One weights version as actors receive it: parameters and the statistics to normalise with.
-fn weights_message(agent: &Agent, version: u64, normalizer: &Option<NormStats>, finished: bool) -> Result<Weights> {
+fn weights_message(agent: &Agent, version: u64, normalizer: &Option<NormStats>, finished: bool, chunk_budget: u32) -> Result<Weights> {
     let normalizer = match normalizer {
         Some(n) => serde_json::to_vec(n)?,
         None => Vec::new(),
     };
-    Ok(Weights { version, safetensors: weights_bytes(agent)?, finished, normalizer })
+    Ok(Weights { version, safetensors: weights_bytes(agent)?, finished, normalizer, chunk_budget })
+}
+
+/// The async chunk budget for the actors connected now (0 in sync mode).
+fn budget(shared: &Shared, sync: bool, slack: f64) -> u32 {
+    if sync {
+        0
+    } else {
+        shared.registry.lock().expect("registry lock").chunk_budget(shared.config.ppo.n_envs, slack)
+    }
 }
 
 /// The current parameters as safetensors bytes.
