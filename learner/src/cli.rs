@@ -106,6 +106,22 @@ pub struct Cli {
 pub enum Command {
     /// Print a running learner's Status (a table, or JSON with --json).
     Status(StatusArgs),
+    /// Play a run's checkpoint with the deterministic policy (DESIGN §3).
+    Eval(EvalArgs),
+}
+
+/// `learner eval`.
+#[derive(Debug, clap::Args)]
+pub struct EvalArgs {
+    /// The run directory whose checkpoint to evaluate.
+    #[arg(long, value_name = "DIR")]
+    pub run_dir: PathBuf,
+    /// Episodes to play.
+    #[arg(long, default_value_t = 10, value_parser = clap::value_parser!(u64).range(1..=100_000))]
+    pub episodes: u64,
+    /// Seed of the evaluation env's first reset.
+    #[arg(long, default_value_t = 1_000_003)]
+    pub seed: u64,
 }
 
 /// `learner status`.

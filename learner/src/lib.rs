@@ -10,6 +10,7 @@
 //! - [`progress`], [`summary`]: `progress.csv`, the console ETA line, `summary.json`.
 //! - [`train_local`]: the single-machine loop (acting in-process).
 pub mod agent;
+pub mod evaluate_cli;
 pub mod serve;
 pub mod status_cli;
 pub mod checkpoint;

@@ -17,8 +17,12 @@ fn main() -> ExitCode {
         std::env::set_var("RAYON_NUM_THREADS", "1");
     }
     let cli = Cli::parse();
-    if let Some(Command::Status(args)) = &cli.command {
-        return match soap_learner::status_cli::run(args) {
+    if let Some(command) = &cli.command {
+        let result = match command {
+            Command::Status(args) => soap_learner::status_cli::run(args),
+            Command::Eval(args) => soap_learner::evaluate_cli::run(args),
+        };
+        return match result {
             Ok(()) => ExitCode::SUCCESS,
             Err(e) => {
                 eprintln!("error: {e:#}");

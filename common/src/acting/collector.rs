@@ -299,7 +299,7 @@ pub enum ActingError {
 
 /// Clips continuous actions to the space bounds for the env (the policy's log-prob uses the
 /// unclipped action, as SB3 does); discrete actions pass through.
-fn clip_actions(space: &Space, actions: &[f32], out: &mut Vec<f32>) {
+pub(crate) fn clip_actions(space: &Space, actions: &[f32], out: &mut Vec<f32>) {
     out.clear();
     out.extend_from_slice(actions);
     if let Space::Box { low, high } = space {

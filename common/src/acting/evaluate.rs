@@ -1,0 +1,72 @@
+//! Deterministic evaluation (DESIGN §3): discrete actions take the argmax of the mixture
+//! Σ_z ζ(z) π(·|s, z); continuous actions take the mean action of the option argmax ζ. ζ is
+//! still tracked with the taken action, so the agent keeps its memory across the episode.
+//!
+//! Observations are normalised with the run's statistics when it has them, which stay frozen
+//! (SB3's `VecNormalize.training = False`).
+use super::collector::clip_actions;
+use super::sampling::{gaussian_log_prob, mixture};
+use super::ActingError;
+use crate::env::{EpisodeInfo, Space, VecEnv, VecStep};
+use crate::model::{ActOut, InferenceNet};
+use crate::normalize::VecNormalize;
+use crate::option_math::zeta_step;
+
+/// Plays `episodes` episodes of `env_id` (first reset with `seed`) with the deterministic
+/// policy and returns them.
+pub fn evaluate(env_id: &str, policy: &InferenceNet, normalizer: Option<&VecNormalize>, episodes: usize, seed: u64) -> Result<Vec<EpisodeInfo>, ActingError> {
+    let mut env = VecEnv::new(env_id, 1, seed)?;
+    let n = policy.spec().n_options;
+    let space = env.action_space();
+    let act_dim = space.raw_dim();
+    let mut zeta = vec![1.0 / n as f32; n];
+    let (mut out, mut step, mut obs_buf) = (ActOut::default(), VecStep::default(), Vec::new());
+    let (mut action, mut env_action, mut psi) = (vec![0.0f32; act_dim], Vec::new(), vec![0.0f32; n * n]);
+    let (mut pi_a, mut zeta_next, mut mix) = (vec![0.0f32; n], vec![0.0f32; n], Vec::new());
+    let mut finished = Vec::with_capacity(episodes);
+    while finished.len() < episodes {
+        let obs = match normalizer {
+            Some(norm) => {
+                norm.normalize_obs(env.obs(), &mut obs_buf);
+                obs_buf.as_slice()
+            }
+            None => env.obs(),
+        };
+        policy.act_step(obs, &mut out)?;
+        match &space {
+            Space::Discrete(a_len) => {
+                mix.resize(*a_len, 0.0);
+                mixture(&zeta, &out.dist[..n * a_len], &mut mix);
+                let a = argmax(&mix);
+                action[0] = a as f32;
+                for z in 0..n {
+                    pi_a[z] = out.dist[z * a_len + a].exp();
+                }
+            }
+            Space::Box { .. } => {
+                let z = argmax(&zeta);
+                action.copy_from_slice(&out.dist[z * act_dim..(z + 1) * act_dim]);
+                for (zz, p) in pi_a.iter_mut().enumerate() {
+                    let r = zz * act_dim..(zz + 1) * act_dim;
+                    *p = gaussian_log_prob(&action, &out.dist[r.clone()], &out.log_std[r]).exp();
+                }
+            }
+        }
+        policy.transition_after_act(&out, &action, &mut psi)?;
+        zeta_step(&zeta, &pi_a, &psi, &mut zeta_next);
+        zeta.copy_from_slice(&zeta_next);
+        clip_actions(&space, &action, &mut env_action);
+        env.step(&env_action, &mut step)?;
+        if step.terminated[0] || step.truncated[0] {
+            zeta.fill(1.0 / n as f32);
+        }
+        finished.extend_from_slice(&step.episodes);
+    }
+    finished.truncate(episodes);
+    Ok(finished)
+}
+
+/// Index of the largest value (the first of equals).
+fn argmax(values: &[f32]) -> usize {
+    values.iter().enumerate().fold(0, |best, (i, &v)| if v > values[best] { i } else { best })
+}
