@@ -124,9 +124,12 @@ impl Link {
     pub fn wait_weights(&mut self, rt: &Runtime, timeout: Duration) {
         match self {
             Link::Grpc { weights, .. } => {
-                let _ = rt.block_on(async { tokio::time::timeout(timeout, weights.changed()).await });
-                // `changed` marked the value seen; mark it unseen so `latest_weights` returns it.
-                weights.mark_changed();
+                let arrived = rt.block_on(async { tokio::time::timeout(timeout, weights.changed()).await });
+                if matches!(arrived, Ok(Ok(()))) {
+                    // `changed` marked the new value seen; unmark it so `latest_weights` returns
+                    // it (once: a timeout must not hand the same weights back again).
+                    weights.mark_changed();
+                }
             }
             Link::Shm { .. } => std::thread::sleep(SHM_POLL.min(timeout)),
         }
