@@ -28,13 +28,7 @@ const HEARTBEAT: Duration = Duration::from_secs(1);
 /// First and largest pause between reconnection attempts.
 const BACKOFF: (Duration, Duration) = (Duration::from_millis(100), Duration::from_secs(5));
 
-/// How a session ended.
-enum End {
-    /// The learner finished training.
-    Finished,
-}
-
-/// Why a session ended early.
+/// Why a session ended before the learner finished training (`Ok(())` means it did).
 enum Failure {
     /// Retrying cannot help (wrong token, wrong env, unusable config).
     Fatal(anyhow::Error),
@@ -81,7 +75,7 @@ pub fn run(url: &str, cli: &Cli, give_up: Duration) -> Result<()> {
     let mut last_progress = Instant::now();
     loop {
         match session(&rt, url, cli, tls_ca.as_deref(), &mut kept) {
-            Ok(End::Finished) => return Ok(()),
+            Ok(()) => return Ok(()),
             Err(Failure::Fatal(e)) => return Err(e),
             Err(Failure::Retry { error, progressed }) => {
                 if progressed {
@@ -114,12 +108,12 @@ fn hostname() -> String {
         .unwrap_or_else(|_| "unknown".to_string())
 }
 
-fn session(rt: &Runtime, url: &str, cli: &Cli, tls_ca: Option<&[u8]>, kept: &mut Option<Kept>) -> Result<End, Failure> {
+fn session(rt: &Runtime, url: &str, cli: &Cli, tls_ca: Option<&[u8]>, kept: &mut Option<Kept>) -> Result<(), Failure> {
     let mut client: Client = rt.block_on(connect(url, cli.token.as_deref(), tls_ca, MAX_WEIGHTS_BYTES)).map_err(retry)?;
     let info = rt.block_on(client.get_run_info(RunInfoRequest {})).map_err(|s| classify("run info", s))?.into_inner();
     if info.finished {
         // The learner ended the run while we were away (or it closed our streams to finish).
-        return Ok(End::Finished);
+        return Ok(());
     }
     let env = info.env.clone().ok_or_else(|| Failure::Fatal(anyhow!("the learner sent no env spec")))?;
 
@@ -182,7 +176,7 @@ fn session(rt: &Runtime, url: &str, cli: &Cli, tls_ca: Option<&[u8]>, kept: &mut
             let lost = |error: anyhow::Error| Failure::Retry { error, progressed: seq > 0 };
             if let Some(w) = link.latest_weights().map_err(lost)? {
                 if w.finished {
-                    return Ok(End::Finished);
+                    return Ok(());
                 }
                 if w.chunk_budget > 0 {
                     per_version = w.chunk_budget as usize;
@@ -202,7 +196,7 @@ fn session(rt: &Runtime, url: &str, cli: &Cli, tls_ca: Option<&[u8]>, kept: &mut
                 }
             }
             if beat.finished.load(Ordering::SeqCst) {
-                return Ok(End::Finished);
+                return Ok(());
             }
             if let Some(e) = beat.failure.lock().expect("heartbeat lock").take() {
                 return Err(lost(anyhow!(e)));

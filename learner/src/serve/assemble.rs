@@ -55,11 +55,6 @@ impl SyncBatch {
         self.version += 1;
         Some(concat(&parts))
     }
-
-    /// Envs delivered for the current version.
-    pub fn filled(&self) -> usize {
-        self.filled
-    }
 }
 
 /// Collects `n_envs` streams of any recent version.

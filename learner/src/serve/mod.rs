@@ -74,8 +74,6 @@ pub struct ServeOptions {
 /// A validated, decoded chunk on its way to the trainer.
 #[derive(Debug)]
 pub struct Inbound {
-    /// Sender.
-    pub actor_id: u64,
     /// Global index of the chunk's first env.
     pub first_env: usize,
     /// The steps.
@@ -151,12 +149,15 @@ pub fn admit(shared: &Shared, chunk: TrajectoryChunk) -> Result<Inbound, Status>
     };
     actor.last_seen = std::time::Instant::now();
     let (first_env, n_envs) = (actor.first_env, actor.n_envs);
-    let report = normalizer_report(&chunk, shared);
-    if let Err(msg) = validate(&chunk, &shared.spec, first_env, n_envs, current).and(report.as_ref().map(|_| ()).map_err(Clone::clone)) {
-        actor.rejected += 1;
-        reg.counters.rejected_chunks += 1;
-        return Err(Status::invalid_argument(format!("chunk {} from actor {id}: {msg}", chunk.seq)));
-    }
+    let checked = validate(&chunk, &shared.spec, first_env, n_envs, current).and_then(|()| normalizer_report(&chunk, shared));
+    let normalizer_report = match checked {
+        Ok(report) => report,
+        Err(msg) => {
+            actor.rejected += 1;
+            reg.counters.rejected_chunks += 1;
+            return Err(Status::invalid_argument(format!("chunk {} from actor {id}: {msg}", chunk.seq)));
+        }
+    };
     let lag = current - chunk.version;
     actor.chunks += 1;
     actor.steps += (n_envs * shared.spec.chunk_steps) as u64;
@@ -167,8 +168,7 @@ pub fn admit(shared: &Shared, chunk: TrajectoryChunk) -> Result<Inbound, Status>
     let episodes = soap_proto::chunk::episodes(&chunk);
     let s = &shared.spec;
     let rollout = soap_proto::chunk::decode(chunk, s.n_options, s.obs_dim, s.act_dim);
-    let normalizer_report = report.expect("checked above");
-    Ok(Inbound { actor_id: id, first_env, rollout, episodes, normalizer_report })
+    Ok(Inbound { first_env, rollout, episodes, normalizer_report })
 }
 
 /// The chunk's normalisation report: required, well-formed and plausible when the run

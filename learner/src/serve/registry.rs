@@ -169,11 +169,6 @@ impl Registry {
         (fair * slack).ceil().max(1.0) as u32
     }
 
-    /// Connected actors.
-    pub fn connected(&self) -> usize {
-        self.actors.values().filter(|a| a.connected).count()
-    }
-
     /// One `Status` row per actor ever registered (lost ones with `connected = false`).
     pub fn rows(&self) -> Vec<ActorRow> {
         let now = Instant::now();

@@ -40,7 +40,7 @@ pub fn validate(chunk: &TrajectoryChunk, spec: &ChunkSpec, first_env: usize, n_e
     }
     let steps = n_envs * spec.chunk_steps;
     let n = spec.n_options;
-    let fields: [(&str, usize, usize); 9] = [
+    let fields: [(&str, usize, usize); 10] = [
         ("obs", chunk.obs.len(), steps * spec.obs_dim),
         ("actions", chunk.actions.len(), steps * spec.act_dim),
         ("reward", chunk.reward.len(), steps),
@@ -50,14 +50,12 @@ pub fn validate(chunk: &TrajectoryChunk, spec: &ChunkSpec, first_env: usize, n_e
         ("log_pi", chunk.log_pi.len(), steps * n),
         ("psi", chunk.psi.len(), steps * n * n),
         ("value", chunk.value.len(), steps * n),
+        ("value_next", chunk.value_next.len(), steps * n),
     ];
     for (name, got, want) in fields {
         if got != want {
             return Err(format!("{name} has {got} values, expected {want} ({n_envs} envs × {} steps)", spec.chunk_steps));
         }
-    }
-    if chunk.value_next.len() != steps * n {
-        return Err(format!("value_next has {} values, expected {}", chunk.value_next.len(), steps * n));
     }
     for (name, values) in [
         ("obs", &chunk.obs),
