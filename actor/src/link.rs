@@ -31,10 +31,7 @@ pub enum Link {
         tasks: Vec<JoinHandle<()>>,
     },
     /// Shared memory on the learner's host.
-    Shm {
-        shm: Box<ShmActor>,
-        buf: Vec<u8>,
-    },
+    Shm { shm: Box<ShmActor>, buf: Vec<u8> },
 }
 
 impl Link {
@@ -77,12 +74,20 @@ impl Link {
             };
             fail_down.lock().expect("failure lock").get_or_insert(msg);
         });
-        Link::Grpc { chunks: chunk_tx, weights: weights_rx, failure, tasks: vec![send_task, recv_task] }
+        Link::Grpc {
+            chunks: chunk_tx,
+            weights: weights_rx,
+            failure,
+            tasks: vec![send_task, recv_task],
+        }
     }
 
     /// Uses an opened shared-memory connection.
     pub fn shm(shm: ShmActor) -> Self {
-        Link::Shm { shm: Box::new(shm), buf: Vec::new() }
+        Link::Shm {
+            shm: Box::new(shm),
+            buf: Vec::new(),
+        }
     }
 
     /// Sends one chunk (waits while the learner applies backpressure).
@@ -147,5 +152,9 @@ impl Drop for Link {
 }
 
 fn failure_message(failure: &Failure) -> String {
-    failure.lock().expect("failure lock").clone().unwrap_or_else(|| "the gRPC streams ended".to_string())
+    failure
+        .lock()
+        .expect("failure lock")
+        .clone()
+        .unwrap_or_else(|| "the gRPC streams ended".to_string())
 }

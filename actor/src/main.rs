@@ -57,6 +57,7 @@ pub enum TransportArg {
 }
 
 fn main() -> ExitCode {
+    soap_common::logging::init();
     let cli = Cli::parse();
     if cli.envs == 0 {
         eprintln!("error: --envs must be at least 1");

@@ -37,7 +37,10 @@ enum Failure {
 }
 
 fn retry(error: impl Into<anyhow::Error>) -> Failure {
-    Failure::Retry { error: error.into(), progressed: false }
+    Failure::Retry {
+        error: error.into(),
+        progressed: false,
+    }
 }
 
 /// A gRPC refusal: authentication and argument errors are final, the rest are retried.
@@ -109,42 +112,74 @@ fn hostname() -> String {
 }
 
 fn session(rt: &Runtime, url: &str, cli: &Cli, tls_ca: Option<&[u8]>, kept: &mut Option<Kept>) -> Result<(), Failure> {
-    let mut client: Client = rt.block_on(connect(url, cli.token.as_deref(), tls_ca, MAX_WEIGHTS_BYTES)).map_err(retry)?;
-    let info = rt.block_on(client.get_run_info(RunInfoRequest {})).map_err(|s| classify("run info", s))?.into_inner();
+    let mut client: Client = rt
+        .block_on(connect(url, cli.token.as_deref(), tls_ca, MAX_WEIGHTS_BYTES))
+        .map_err(retry)?;
+    let info = rt
+        .block_on(client.get_run_info(RunInfoRequest {}))
+        .map_err(|s| classify("run info", s))?
+        .into_inner();
     if info.finished {
         // The learner ended the run while we were away (or it closed our streams to finish).
         return Ok(());
     }
-    let env = info.env.clone().ok_or_else(|| Failure::Fatal(anyhow!("the learner sent no env spec")))?;
+    let env = info
+        .env
+        .clone()
+        .ok_or_else(|| Failure::Fatal(anyhow!("the learner sent no env spec")))?;
 
     let shm = match cli.transport {
         TransportArg::Grpc => None,
         _ if info.shm_prefix.is_empty() => {
             if cli.transport == TransportArg::Shm {
-                return Err(Failure::Fatal(anyhow!("--transport shm: the learner serves no shared memory (started with --no-shm)")));
+                return Err(Failure::Fatal(anyhow!(
+                    "--transport shm: the learner serves no shared memory (started with --no-shm)"
+                )));
             }
             None
         }
-        TransportArg::Shm => Some(ShmActor::open(&shm_config(&info)).map_err(|e| Failure::Fatal(anyhow!("--transport shm: {e}")))?),
+        TransportArg::Shm => {
+            Some(ShmActor::open(&shm_config(&info)).map_err(|e| Failure::Fatal(anyhow!("--transport shm: {e}")))?)
+        }
         TransportArg::Auto => ShmActor::open(&shm_config(&info)).ok(),
     };
     let transport = if shm.is_some() { Transport::Shm } else { Transport::Grpc };
-    let name = cli.name.clone().unwrap_or_else(|| format!("{}-{}", hostname(), std::process::id()));
-    let request = RegisterRequest { name, host: hostname(), env_id: env.env_id.clone(), n_envs: cli.envs as u32, transport: transport as i32 };
-    let reply = rt.block_on(client.register(request)).map_err(|s| classify("register", s))?.into_inner();
+    let name = cli
+        .name
+        .clone()
+        .unwrap_or_else(|| format!("{}-{}", hostname(), std::process::id()));
+    let request = RegisterRequest {
+        name,
+        host: hostname(),
+        env_id: env.env_id.clone(),
+        n_envs: cli.envs as u32,
+        transport: transport as i32,
+    };
+    let reply = rt
+        .block_on(client.register(request))
+        .map_err(|s| classify("register", s))?
+        .into_inner();
     let fatal = |e: anyhow::Error| Failure::Fatal(e);
-    let config: TrainConfig = serde_json::from_str(&reply.config_json).map_err(|e| fatal(anyhow!("the learner's config: {e}")))?;
+    let config: TrainConfig =
+        serde_json::from_str(&reply.config_json).map_err(|e| fatal(anyhow!("the learner's config: {e}")))?;
     let probe = make_env(&config.env).map_err(|e| fatal(e.into()))?;
     let spec = config.policy_spec(probe.observation_space(), probe.action_space());
     let first_env = reply.first_env as usize;
 
-    let reuse = kept.as_ref().is_some_and(|k| k.run_id == reply.run_id && k.first_env == first_env);
+    let reuse = kept
+        .as_ref()
+        .is_some_and(|k| k.run_id == reply.run_id && k.first_env == first_env);
     if !reuse {
-        let mut collector = Collector::slice(&config.env, first_env, cli.envs, spec.n_options, config.seed).map_err(|e| fatal(e.into()))?;
+        let mut collector = Collector::slice(&config.env, first_env, cli.envs, spec.n_options, config.seed)
+            .map_err(|e| fatal(e.into()))?;
         if config.ppo.normalize {
             collector = collector.normalized(config.ppo.gamma);
         }
-        *kept = Some(Kept { run_id: reply.run_id.clone(), first_env, collector });
+        *kept = Some(Kept {
+            run_id: reply.run_id.clone(),
+            first_env,
+            collector,
+        });
     }
     let collector = &mut kept.as_mut().expect("set above").collector;
     eprintln!(
@@ -169,11 +204,16 @@ fn session(rt: &Runtime, url: &str, cli: &Cli, tls_ca: Option<&[u8]>, kept: &mut
     let mut per_version = (info.total_envs as usize).div_ceil(cli.envs).max(1);
     let mut sent_on_version = 0usize;
     // What the last report covered: the next report is the data seen since.
-    let mut reported: Option<NormStats> = collector.normalizer().map(|_| NormStats::new(probe.observation_space().raw_dim()));
+    let mut reported: Option<NormStats> = collector
+        .normalizer()
+        .map(|_| NormStats::new(probe.observation_space().raw_dim()));
     loop {
         // The newest weights; in sync mode, newer than the version of the last chunk sent.
         loop {
-            let lost = |error: anyhow::Error| Failure::Retry { error, progressed: seq > 0 };
+            let lost = |error: anyhow::Error| Failure::Retry {
+                error,
+                progressed: seq > 0,
+            };
             if let Some(w) = link.latest_weights().map_err(lost)? {
                 if w.finished {
                     return Ok(());
@@ -183,7 +223,8 @@ fn session(rt: &Runtime, url: &str, cli: &Cli, tls_ca: Option<&[u8]>, kept: &mut
                 }
                 if let Some(norm) = collector.normalizer_mut().filter(|_| !w.normalizer.is_empty()) {
                     // The run's statistics replace ours; what we saw before is in them.
-                    let global: NormStats = serde_json::from_slice(&w.normalizer).map_err(|e| fatal(anyhow!("normaliser from the learner: {e}")))?;
+                    let global: NormStats = serde_json::from_slice(&w.normalizer)
+                        .map_err(|e| fatal(anyhow!("normaliser from the learner: {e}")))?;
                     if reported.is_some() && Some(&global) != reported.as_ref() {
                         global.install(norm);
                         reported = Some(global);
@@ -191,7 +232,8 @@ fn session(rt: &Runtime, url: &str, cli: &Cli, tls_ca: Option<&[u8]>, kept: &mut
                 }
                 if policy.as_ref().is_none_or(|(v, _)| *v != w.version) {
                     let tensors = soap_proto::weights::decode(&w.safetensors).map_err(|e| fatal(e.into()))?;
-                    let net = InferenceNet::from_tensors(&spec, &tensors).map_err(|e| fatal(anyhow!("weights do not fit the network: {e}")))?;
+                    let net = InferenceNet::from_tensors(&spec, &tensors)
+                        .map_err(|e| fatal(anyhow!("weights do not fit the network: {e}")))?;
                     policy = Some((w.version, net));
                 }
             }
@@ -225,9 +267,16 @@ fn session(rt: &Runtime, url: &str, cli: &Cli, tls_ca: Option<&[u8]>, kept: &mut
             }
             *before = now;
         }
-        link.send(rt, chunk).map_err(|error| Failure::Retry { error, progressed: seq > 0 })?;
+        link.send(rt, chunk).map_err(|error| Failure::Retry {
+            error,
+            progressed: seq > 0,
+        })?;
         beat.env_steps.store(collector.env_steps(), Ordering::SeqCst);
-        sent_on_version = if last_sent == Some(*version) { sent_on_version + 1 } else { 1 };
+        sent_on_version = if last_sent == Some(*version) {
+            sent_on_version + 1
+        } else {
+            1
+        };
         last_sent = Some(*version);
         seq += 1;
     }
@@ -251,7 +300,11 @@ impl Heartbeat {
         let task = rt.spawn(async move {
             loop {
                 tokio::time::sleep(HEARTBEAT).await;
-                let req = HeartbeatRequest { actor_id, env_steps: steps.load(Ordering::SeqCst), version: 0 };
+                let req = HeartbeatRequest {
+                    actor_id,
+                    env_steps: steps.load(Ordering::SeqCst),
+                    version: 0,
+                };
                 match client.heartbeat(req).await {
                     Ok(r) if r.get_ref().finished => {
                         f.store(true, Ordering::SeqCst);
@@ -259,13 +312,19 @@ impl Heartbeat {
                     }
                     Ok(_) => {}
                     Err(s) => {
-                        *e.lock().expect("heartbeat lock") = Some(format!("heartbeat: {} ({:?})", s.message(), s.code()));
+                        *e.lock().expect("heartbeat lock") =
+                            Some(format!("heartbeat: {} ({:?})", s.message(), s.code()));
                         return;
                     }
                 }
             }
         });
-        Self { finished, failure, env_steps, task }
+        Self {
+            finished,
+            failure,
+            env_steps,
+            task,
+        }
     }
 }
 

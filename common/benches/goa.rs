@@ -35,23 +35,18 @@ impl Stream {
     fn random(seed: u64) -> Self {
         let (n, t_len) = (N_OPTIONS, N_STEPS);
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        let log_pi: Vec<f32> = (0..t_len * n)
-            .map(|_| rng.random_range(0.05f32..1.0).ln())
-            .collect();
+        let log_pi: Vec<f32> = (0..t_len * n).map(|_| rng.random_range(0.05f32..1.0).ln()).collect();
         let mut psi = vec![0.0f32; t_len * n * n];
         for (k, row) in psi.chunks_exact_mut(n).enumerate() {
             let gate: f32 = rng.random_range(0.0..0.5);
-            row.iter_mut()
-                .for_each(|x| *x = rng.random_range(0.1f32..1.0));
+            row.iter_mut().for_each(|x| *x = rng.random_range(0.1f32..1.0));
             let total: f32 = row.iter().sum();
             row.iter_mut().for_each(|x| *x *= gate / total);
             row[k % n] += 1.0 - gate;
         }
         let reward: Vec<f32> = (0..t_len).map(|_| rng.random_range(-1.0..1.0)).collect();
         let done: Vec<bool> = (0..t_len).map(|_| rng.random_bool(0.02)).collect();
-        let value: Vec<f32> = (0..t_len * n)
-            .map(|_| rng.random_range(-1.0..1.0))
-            .collect();
+        let value: Vec<f32> = (0..t_len * n).map(|_| rng.random_range(-1.0..1.0)).collect();
         let value_next: Vec<f32> = (0..t_len * n)
             .map(|i| {
                 if i + n < t_len * n && !done[i / n] {
@@ -61,12 +56,9 @@ impl Stream {
                 }
             })
             .collect();
-        let (mut zeta, mut alpha, mut after) =
-            (vec![0.0; t_len * n], vec![0.0; t_len], vec![0.0; n]);
+        let (mut zeta, mut alpha, mut after) = (vec![0.0; t_len * n], vec![0.0; t_len], vec![0.0; n]);
         let zeta0 = [1.0 / n as f32; N_OPTIONS];
-        zeta_forward(
-            n, &zeta0, &log_pi, &psi, &done, &mut zeta, &mut alpha, &mut after,
-        );
+        zeta_forward(n, &zeta0, &log_pi, &psi, &done, &mut zeta, &mut alpha, &mut after);
         alpha_from(n, &zeta, &log_pi, &psi, &mut alpha);
         Self {
             zeta,

@@ -20,9 +20,13 @@ const DEFAULT_STEPS: usize = 20_000;
 /// Steps/s of our env over `steps` random actions.
 fn rust_rate(id: &str, steps: usize) -> f64 {
     let mut env = make_env(id).expect("MuJoCo env builds (make mujoco-setup)");
-    let Space::Box { low, high } = env.action_space() else { unreachable!("MuJoCo actions are boxes") };
+    let Space::Box { low, high } = env.action_space() else {
+        unreachable!("MuJoCo actions are boxes")
+    };
     let mut rng = ChaCha8Rng::seed_from_u64(0);
-    let actions: Vec<f32> = (0..steps * low.len()).map(|k| rng.random_range(low[k % low.len()]..high[k % low.len()])).collect();
+    let actions: Vec<f32> = (0..steps * low.len())
+        .map(|k| rng.random_range(low[k % low.len()]..high[k % low.len()]))
+        .collect();
     let mut obs = vec![0.0f32; env.observation_space().raw_dim()];
     env.reset(Some(0), &mut obs);
     let start = Instant::now();
@@ -62,7 +66,10 @@ fn gymnasium_rates(ids: &[&str], steps: usize) -> Option<Vec<f64>> {
 }
 
 fn main() {
-    let steps = std::env::var("SOAP_BENCH_STEPS").ok().and_then(|s| s.parse().ok()).unwrap_or(DEFAULT_STEPS);
+    let steps = std::env::var("SOAP_BENCH_STEPS")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(DEFAULT_STEPS);
     let ids: Vec<&str> = MujocoTask::ALL.iter().map(|t| t.id()).collect();
     let rust: Vec<f64> = ids.iter().map(|id| rust_rate(id, steps)).collect();
     let gym = gymnasium_rates(&ids, steps);

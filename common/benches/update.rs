@@ -32,9 +32,7 @@ fn minibatch(model: &OptionPolicy, rng: &mut ChaCha8Rng) -> Minibatch {
     let obs: Vec<f32> = (0..BATCH).map(|_| rng.random_range(0..5) as f32).collect();
     let obs = Tensor::from_vec(obs, (BATCH, 1), &dev).unwrap();
     let actions = Tensor::from_vec(
-        (0..BATCH)
-            .map(|_| rng.random_range(0..2u32))
-            .collect::<Vec<_>>(),
+        (0..BATCH).map(|_| rng.random_range(0..2u32)).collect::<Vec<_>>(),
         BATCH,
         &dev,
     )
@@ -48,14 +46,7 @@ fn minibatch(model: &OptionPolicy, rng: &mut ChaCha8Rng) -> Minibatch {
         row.iter_mut().for_each(|z| *z /= sum);
     }
     let zeta = Tensor::from_vec(zeta, (BATCH, n), &dev).unwrap();
-    let alpha = p_old
-        .detach()
-        .sum(2)
-        .unwrap()
-        .mul(&zeta)
-        .unwrap()
-        .sum(1)
-        .unwrap();
+    let alpha = p_old.detach().sum(2).unwrap().mul(&zeta).unwrap().sum(1).unwrap();
     let noise = |rng: &mut ChaCha8Rng| {
         (0..BATCH * n)
             .map(|_| rng.random::<f32>() * 2.0 - 1.0)
@@ -98,15 +89,7 @@ fn bench_update(c: &mut Criterion) {
         b.iter(|| black_box(soap_loss(&model, &mb, &coefs).unwrap().loss))
     });
     group.bench_function("corridor_n4_batch64_forward_backward", |b| {
-        b.iter(|| {
-            black_box(
-                soap_loss(&model, &mb, &coefs)
-                    .unwrap()
-                    .loss
-                    .backward()
-                    .unwrap(),
-            )
-        })
+        b.iter(|| black_box(soap_loss(&model, &mb, &coefs).unwrap().loss.backward().unwrap()))
     });
     group.finish();
     assert_eq!(model.dtype(), DType::F32);
@@ -126,8 +109,7 @@ fn bench_act(c: &mut Criterion) {
         b.iter(|| {
             obs = (obs + 1.0) % 5.0;
             net.act_step(black_box(&[obs]), &mut out).unwrap();
-            net.transition_after_act(&out, black_box(&[1.0]), &mut psi)
-                .unwrap();
+            net.transition_after_act(&out, black_box(&[1.0]), &mut psi).unwrap();
             black_box(psi[0])
         })
     });

@@ -9,10 +9,12 @@
 //! - [`model`]: the candle option policy (per-option heads, option values, transition model).
 //! - [`loss`]: SOAP, PPOEM and PPO minibatch losses.
 //! - [`normalize`]: SB3 `VecNormalize`-equivalent observation/reward normalisation.
+//! - [`logging`]: the binaries' `tracing` subscriber (`RUST_LOG`).
 //! - [`optim`]: Adam with a checkpointable state, gradient-norm clipping, schedules.
 pub mod acting;
 pub mod config;
 pub mod env;
+pub mod logging;
 pub mod loss;
 pub mod model;
 pub mod normalize;

@@ -61,8 +61,7 @@ fn ensure_reference(root: &Path, path: &Path) -> Result<(), String> {
         return Err(format!("no gymnasium venv at {}", python.display()));
     }
     if let Some(dir) = path.parent() {
-        std::fs::create_dir_all(dir)
-            .map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
+        std::fs::create_dir_all(dir).map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
     }
     let status = Command::new(&python)
         .arg(Path::new("tests").join("gym").join("cartpole_reference.py"))
@@ -85,12 +84,8 @@ fn load_reference() -> Reference {
             path.display()
         );
     }
-    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| {
-        panic!(
-            "cannot read {}: {e}; run `make gym-reference`",
-            path.display()
-        )
-    });
+    let text = std::fs::read_to_string(&path)
+        .unwrap_or_else(|e| panic!("cannot read {}: {e}; run `make gym-reference`", path.display()));
     serde_json::from_str(&text).unwrap_or_else(|e| {
         panic!(
             "malformed {}: {e}; regenerate with `make gym-reference`",
@@ -159,16 +154,12 @@ fn replay(ep: &Episode) -> Result<usize, String> {
         }
         let done = out.terminated || out.truncated;
         if done != (t + 1 == n) {
-            return Err(format!(
-                "step {t}: done = {done} but the reference has {n} steps"
-            ));
+            return Err(format!("step {t}: done = {done} but the reference has {n} steps"));
         }
     }
     match env.step(Action::Discrete(0), &mut obs) {
         Err(EnvError::NeedsReset) => Ok(n),
-        other => Err(format!(
-            "stepping after the end gave {other:?}, expected NeedsReset"
-        )),
+        other => Err(format!("stepping after the end gave {other:?}, expected NeedsReset")),
     }
 }
 
@@ -182,14 +173,8 @@ fn cartpole_matches_gymnasium() {
     );
     let episodes = &reference.episodes;
     // Guard against a vacuous pass: the file must exercise every way an episode ends.
-    let truncations = episodes
-        .iter()
-        .filter(|e| e.truncated.last() == Some(&true))
-        .count();
-    let terminations = episodes
-        .iter()
-        .filter(|e| e.terminated.last() == Some(&true))
-        .count();
+    let truncations = episodes.iter().filter(|e| e.truncated.last() == Some(&true)).count();
+    let terminations = episodes.iter().filter(|e| e.terminated.last() == Some(&true)).count();
     assert!(
         truncations >= 1 && terminations >= 1,
         "reference lacks truncated/terminated episodes"

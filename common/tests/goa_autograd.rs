@@ -24,9 +24,7 @@ fn v1(t: &Tensor) -> Vec<f64> {
 }
 
 fn randn(rng: &mut ChaCha8Rng, len: usize, scale: f64) -> Vec<f64> {
-    (0..len)
-        .map(|_| scale * rng.sample::<f64, _>(StandardNormal))
-        .collect()
+    (0..len).map(|_| scale * rng.sample::<f64, _>(StandardNormal)).collect()
 }
 
 /// Moves every parameter away from the near-symmetric initialisation so options differ.
@@ -36,8 +34,7 @@ fn perturb(varmap: &VarMap, rng: &mut ChaCha8Rng) {
     names.sort();
     for name in names {
         let var = &data[name];
-        let noise =
-            Tensor::from_vec(randn(rng, var.elem_count(), 0.4), var.dims(), &Device::Cpu).unwrap();
+        let noise = Tensor::from_vec(randn(rng, var.elem_count(), 0.4), var.dims(), &Device::Cpu).unwrap();
         var.set(&var.as_tensor().add(&noise).unwrap()).unwrap();
     }
 }
@@ -52,9 +49,7 @@ struct Trajectory {
 
 fn trajectory(spec: &PolicySpec, t_len: usize, rng: &mut ChaCha8Rng) -> Trajectory {
     let obs = match &spec.obs_space {
-        Space::Discrete(k) => (0..t_len)
-            .map(|_| rng.random_range(0..*k) as f32)
-            .collect::<Vec<_>>(),
+        Space::Discrete(k) => (0..t_len).map(|_| rng.random_range(0..*k) as f32).collect::<Vec<_>>(),
         Space::Box { low, .. } => (0..t_len * low.len())
             .map(|_| rng.sample::<f32, _>(StandardNormal))
             .collect(),
@@ -62,19 +57,14 @@ fn trajectory(spec: &PolicySpec, t_len: usize, rng: &mut ChaCha8Rng) -> Trajecto
     let obs = Tensor::from_vec(obs, (t_len, spec.raw_obs_dim()), &Device::Cpu).unwrap();
     let actions = match &spec.action_space {
         Space::Discrete(k) => Tensor::from_vec(
-            (0..t_len)
-                .map(|_| rng.random_range(0..*k as u32))
-                .collect::<Vec<_>>(),
+            (0..t_len).map(|_| rng.random_range(0..*k as u32)).collect::<Vec<_>>(),
             t_len,
             &Device::Cpu,
         )
         .unwrap(),
-        Space::Box { low, .. } => Tensor::from_vec(
-            randn(rng, t_len * low.len(), 0.7),
-            (t_len, low.len()),
-            &Device::Cpu,
-        )
-        .unwrap(),
+        Space::Box { low, .. } => {
+            Tensor::from_vec(randn(rng, t_len * low.len(), 0.7), (t_len, low.len()), &Device::Cpu).unwrap()
+        }
     };
     let mut done: Vec<bool> = (0..t_len).map(|_| rng.random_bool(0.15)).collect();
     done[rng.random_range(2..t_len - 2)] = true;
@@ -108,12 +98,7 @@ fn autograd_through_zeta(
         let c_t = (0..n).map(|z| adv[t * n + z] * zeta_values[z]).sum::<f64>() / alpha_value;
         surrogate = surrogate.add(&alpha_t.affine(c_t, 0.0).unwrap()).unwrap();
         // Same surrogate with ζ_t a constant: only the immediate term of the gradient.
-        let frozen_alpha = zeta
-            .detach()
-            .matmul(&p.get(t).unwrap())
-            .unwrap()
-            .sum_all()
-            .unwrap();
+        let frozen_alpha = zeta.detach().matmul(&p.get(t).unwrap()).unwrap().sum_all().unwrap();
         frozen = frozen.add(&frozen_alpha.affine(c_t, 0.0).unwrap()).unwrap();
         zetas.extend(zeta_values);
         alphas.push(alpha_value);
@@ -162,8 +147,7 @@ fn check(spec: &PolicySpec, t_len: usize, seed: u64) {
     let traj = trajectory(spec, t_len, &mut rng);
     let adv = randn(&mut rng, t_len * n, 1.0);
 
-    let (grad_autograd, grad_frozen, zeta, alpha) =
-        autograd_through_zeta(&model, &varmap, &traj, &adv);
+    let (grad_autograd, grad_frozen, zeta, alpha) = autograd_through_zeta(&model, &varmap, &traj, &adv);
 
     // The model's π and ψ as the recorded behaviour quantities of the stream.
     let feats = model.features(&traj.obs).unwrap();
@@ -172,8 +156,7 @@ fn check(spec: &PolicySpec, t_len: usize, seed: u64) {
     let psi = v1(&model.transition(&feats, &traj.actions).unwrap());
 
     // Independent check of the candle recursion against option_math's causal forward.
-    let (mut zeta_ref, mut alpha_ref, mut after) =
-        (vec![0.0; t_len * n], vec![0.0; t_len], vec![0.0; n]);
+    let (mut zeta_ref, mut alpha_ref, mut after) = (vec![0.0; t_len * n], vec![0.0; t_len], vec![0.0; n]);
     zeta_forward(
         n,
         &vec![1.0 / n as f64; n],
@@ -184,15 +167,8 @@ fn check(spec: &PolicySpec, t_len: usize, seed: u64) {
         &mut alpha_ref,
         &mut after,
     );
-    for (a, b) in zeta
-        .iter()
-        .chain(&alpha)
-        .zip(zeta_ref.iter().chain(&alpha_ref))
-    {
-        assert!(
-            (a - b).abs() < 1e-12 * (1.0 + b.abs()),
-            "ζ/α recursion: {a} vs {b}"
-        );
+    for (a, b) in zeta.iter().chain(&alpha).zip(zeta_ref.iter().chain(&alpha_ref)) {
+        assert!((a - b).abs() < 1e-12 * (1.0 + b.abs()), "ζ/α recursion: {a} vs {b}");
     }
 
     let zeros = vec![0.0; t_len * n];
@@ -231,7 +207,10 @@ fn check(spec: &PolicySpec, t_len: usize, seed: u64) {
     // The test must be able to fail: dropping the temporal propagation changes the gradient.
     let frozen_err = rel_diff(&grad_autograd, &grad_frozen);
     eprintln!("n={n} T={t_len} seed={seed}: GOA vs autograd {err:.2e}, frozen-ζ vs autograd {frozen_err:.2e}");
-    assert!(frozen_err > 1e-3, "n={n} seed={seed}: propagation through ζ is negligible ({frozen_err:e}); the check is vacuous");
+    assert!(
+        frozen_err > 1e-3,
+        "n={n} seed={seed}: propagation through ζ is negligible ({frozen_err:e}); the check is vacuous"
+    );
 }
 
 #[test]
@@ -244,10 +223,7 @@ fn goa_matches_autograd() {
     for (n, seed) in [(2usize, 1u64), (4, 2), (2, 3), (4, 4)] {
         cases.push((PolicySpec::new(n, box_space(3), Space::Discrete(3)), seed));
     }
-    cases.push((
-        PolicySpec::new(4, Space::Discrete(5), Space::Discrete(2)),
-        5,
-    ));
+    cases.push((PolicySpec::new(4, Space::Discrete(5), Space::Discrete(2)), 5));
     cases.push((PolicySpec::new(2, box_space(3), box_space(2)), 6));
     cases.push((PolicySpec::new(4, box_space(2), box_space(1)), 7));
     for (spec, seed) in cases {

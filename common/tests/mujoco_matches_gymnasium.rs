@@ -48,9 +48,7 @@ struct Episode {
 fn reference_path() -> PathBuf {
     std::env::var_os("SOAP_MUJOCO_REFERENCE")
         .map(PathBuf::from)
-        .unwrap_or_else(|| {
-            Path::new(env!("CARGO_MANIFEST_DIR")).join("../.build/testdata/mujoco_reference.json")
-        })
+        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../.build/testdata/mujoco_reference.json"))
 }
 
 fn load_reference() -> Reference {
@@ -91,19 +89,10 @@ fn mujoco_matches_gymnasium() {
             let id = &env_ref.env_id;
             env.reset_to_state(&f64s(&ep.qpos_bits), &f64s(&ep.qvel_bits), &mut obs)
                 .expect("reference state fits the model");
-            assert_eq!(
-                obs_bits(&obs),
-                ep.reset_obs_bits,
-                "{id} episode {e}: reset observation"
-            );
+            assert_eq!(obs_bits(&obs), ep.reset_obs_bits, "{id} episode {e}: reset observation");
             for t in 0..ep.action_bits.len() {
-                let action: Vec<f32> = ep.action_bits[t]
-                    .iter()
-                    .map(|&b| f32::from_bits(b))
-                    .collect();
-                let out = env
-                    .step(Action::Continuous(&action), &mut obs)
-                    .expect("step");
+                let action: Vec<f32> = ep.action_bits[t].iter().map(|&b| f32::from_bits(b)).collect();
+                let out = env.step(Action::Continuous(&action), &mut obs).expect("step");
                 let at = format!("{id} episode {e} step {t}");
                 assert_eq!(obs_bits(&obs), ep.obs_bits[t], "{at}: observation");
                 assert_eq!(
@@ -136,8 +125,7 @@ fn mujoco_checkpoint_round_trip_continues_bit_for_bit() {
                 .map(|i| (((t * 7 + i * 13) % 17) as f32 / 8.0 - 1.0) * 0.9)
                 .collect()
         };
-        let step = |env: &mut EnvKind, obs: &mut Vec<f32>, t: usize| match env
-            .step(Action::Continuous(&action(t)), obs)
+        let step = |env: &mut EnvKind, obs: &mut Vec<f32>, t: usize| match env.step(Action::Continuous(&action(t)), obs)
         {
             Ok(out) if !out.done() => Some(out),
             Ok(out) => {
@@ -154,19 +142,9 @@ fn mujoco_checkpoint_round_trip_continues_bit_for_bit() {
         b.copy_from_slice(&a);
         for t in 25..120 {
             let (x, y) = (step(&mut env, &mut a, t), step(&mut restored, &mut b, t));
-            assert_eq!(
-                obs_bits(&a),
-                obs_bits(&b),
-                "{} step {t}: observation",
-                task.id()
-            );
+            assert_eq!(obs_bits(&a), obs_bits(&b), "{} step {t}: observation", task.id());
             let (x, y) = (x.unwrap(), y.unwrap());
-            assert_eq!(
-                x.reward.to_bits(),
-                y.reward.to_bits(),
-                "{} step {t}: reward",
-                task.id()
-            );
+            assert_eq!(x.reward.to_bits(), y.reward.to_bits(), "{} step {t}: reward", task.id());
             assert_eq!((x.terminated, x.truncated), (y.terminated, y.truncated));
         }
     }

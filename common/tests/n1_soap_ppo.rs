@@ -30,33 +30,22 @@ fn v1(t: &Tensor) -> Vec<f32> {
 }
 
 fn randn(rng: &mut ChaCha8Rng, len: usize, scale: f32) -> Vec<f32> {
-    (0..len)
-        .map(|_| scale * rng.sample::<f32, _>(StandardNormal))
-        .collect()
+    (0..len).map(|_| scale * rng.sample::<f32, _>(StandardNormal)).collect()
 }
 
 /// A batch collected by `behaviour` (the one-option SOAP net at its initial parameters).
 fn batch(behaviour: &OptionPolicy, rng: &mut ChaCha8Rng) -> Minibatch {
     let spec = behaviour.spec();
     let dev = Device::Cpu;
-    let obs = Tensor::from_vec(
-        randn(rng, B * spec.raw_obs_dim(), 1.0),
-        (B, spec.raw_obs_dim()),
-        &dev,
-    )
-    .unwrap();
+    let obs = Tensor::from_vec(randn(rng, B * spec.raw_obs_dim(), 1.0), (B, spec.raw_obs_dim()), &dev).unwrap();
     let actions = match &spec.action_space {
         Space::Discrete(k) => Tensor::from_vec(
-            (0..B)
-                .map(|_| rng.random_range(0..*k as u32))
-                .collect::<Vec<_>>(),
+            (0..B).map(|_| rng.random_range(0..*k as u32)).collect::<Vec<_>>(),
             B,
             &dev,
         )
         .unwrap(),
-        Space::Box { low, .. } => {
-            Tensor::from_vec(randn(rng, B * low.len(), 1.0), (B, low.len()), &dev).unwrap()
-        }
+        Space::Box { low, .. } => Tensor::from_vec(randn(rng, B * low.len(), 1.0), (B, low.len()), &dev).unwrap(),
     };
     let feats = behaviour.features(&obs).unwrap();
     let (p_old, log_pi_old, _) = behaviour.joint(&feats, &actions).unwrap();
@@ -118,16 +107,8 @@ fn check(action_space: Space, seed: u64) {
     let ppo_named = sorted_vars(&ppo_vars).unwrap();
     let shared: Vec<&String> = ppo_named.iter().map(|(k, _)| k).collect();
     for (name, var) in &ppo_named {
-        let other = &soap_named
-            .iter()
-            .find(|(k, _)| k == name)
-            .expect("shared parameter")
-            .1;
-        assert_eq!(
-            v1(var.as_tensor()),
-            v1(other.as_tensor()),
-            "{name} differs at init"
-        );
+        let other = &soap_named.iter().find(|(k, _)| k == name).expect("shared parameter").1;
+        assert_eq!(v1(var.as_tensor()), v1(other.as_tensor()), "{name} differs at init");
     }
     assert!(soap_named.iter().any(|(k, _)| k.starts_with("transition.")));
 
@@ -154,31 +135,16 @@ fn check(action_space: Space, seed: u64) {
     let mut soap_opt = Adam::new(&soap_vars, config).unwrap();
     let mut ppo_opt = Adam::new(&ppo_vars, config).unwrap();
     soap_opt
-        .step(
-            &soap_loss(&soap_model, &mb, &coefs)
-                .unwrap()
-                .loss
-                .backward()
-                .unwrap(),
-        )
+        .step(&soap_loss(&soap_model, &mb, &coefs).unwrap().loss.backward().unwrap())
         .unwrap();
     ppo_opt
-        .step(
-            &ppo_loss(&ppo_model, &mb, &coefs)
-                .unwrap()
-                .loss
-                .backward()
-                .unwrap(),
-        )
+        .step(&ppo_loss(&ppo_model, &mb, &coefs).unwrap().loss.backward().unwrap())
         .unwrap();
     for (name, var) in &ppo_named {
         let soap_var = &soap_named.iter().find(|(k, _)| k == name).unwrap().1;
         let (a, b) = (v1(soap_var.as_tensor()), v1(var.as_tensor()));
         for (x, y) in a.iter().zip(&b) {
-            assert!(
-                (x - y).abs() < 1e-4,
-                "{name} after one step: SOAP {x} vs PPO {y}"
-            );
+            assert!((x - y).abs() < 1e-4, "{name} after one step: SOAP {x} vs PPO {y}");
         }
         // Continue from exactly the same point.
         soap_var.set(var.as_tensor()).unwrap();

@@ -53,9 +53,7 @@ fn flatten(v: &Value, out: &mut Vec<f64>) -> Result<(), String> {
 }
 
 fn field(obj: &Value, key: &str) -> Result<Vec<f64>, String> {
-    let v = obj
-        .get(key)
-        .ok_or_else(|| format!("missing field `{key}`"))?;
+    let v = obj.get(key).ok_or_else(|| format!("missing field `{key}`"))?;
     let mut out = Vec::new();
     flatten(v, &mut out).map_err(|e| format!("field `{key}`: {e}"))?;
     Ok(out)
@@ -68,15 +66,7 @@ fn scalar(obj: &Value, key: &str) -> Result<f64, String> {
 }
 
 /// Compares one field; appends a line per mismatching entry (capped) to `report`.
-fn compare(
-    report: &mut String,
-    file: &str,
-    name: &str,
-    rank: usize,
-    n: usize,
-    expected: &[f64],
-    actual: &[f64],
-) {
+fn compare(report: &mut String, file: &str, name: &str, rank: usize, n: usize, expected: &[f64], actual: &[f64]) {
     if expected.len() != actual.len() {
         let _ = writeln!(
             report,
@@ -101,10 +91,7 @@ fn compare(
             );
             shown += 1;
             if shown == 5 {
-                let _ = writeln!(
-                    report,
-                    "{file}: field `{name}`: further mismatches not shown"
-                );
+                let _ = writeln!(report, "{file}: field `{name}`: further mismatches not shown");
                 return;
             }
         }
@@ -117,9 +104,7 @@ fn check_file(path: &Path) -> Result<usize, String> {
     let file = path.display().to_string();
     let text = std::fs::read_to_string(path).map_err(|e| format!("{file}: {e}"))?;
     let json: Value = serde_json::from_str(&text).map_err(|e| format!("{file}: {e}"))?;
-    let inp = json
-        .get("inputs")
-        .ok_or_else(|| format!("{file}: missing `inputs`"))?;
+    let inp = json.get("inputs").ok_or_else(|| format!("{file}: missing `inputs`"))?;
     let exp = json
         .get("expected")
         .ok_or_else(|| format!("{file}: missing `expected`"))?;
@@ -152,9 +137,7 @@ fn check_file(path: &Path) -> Result<usize, String> {
         .map(|(&a, &b)| a != 0.0 || b != 0.0)
         .collect();
     if zeta0.len() != n || log_pi.len() != t_len * n || psi.len() != t_len * n * n {
-        return Err(e(format!(
-            "zeta0/log_pi/psi disagree with n = {n}, T = {t_len}"
-        )));
+        return Err(e(format!("zeta0/log_pi/psi disagree with n = {n}, T = {t_len}")));
     }
 
     let mut expected = Vec::with_capacity(FIELDS.len());
@@ -173,18 +156,8 @@ fn check_file(path: &Path) -> Result<usize, String> {
     }
 
     // ζ from the causal forward starting at zeta0.
-    let (mut zeta, mut alpha, mut zeta_after) =
-        (vec![0.0; t_len * n], vec![0.0; t_len], vec![0.0; n]);
-    zeta_forward(
-        n,
-        &zeta0,
-        &log_pi,
-        &psi,
-        &done,
-        &mut zeta,
-        &mut alpha,
-        &mut zeta_after,
-    );
+    let (mut zeta, mut alpha, mut zeta_after) = (vec![0.0; t_len * n], vec![0.0; t_len], vec![0.0; n]);
+    zeta_forward(n, &zeta0, &log_pi, &psi, &done, &mut zeta, &mut alpha, &mut zeta_after);
 
     // The backward passes read ζ as recorded; feeding them the reference ζ keeps a forward
     // discrepancy from being reported again in every later field.
@@ -329,10 +302,7 @@ fn option_math_perturbed_vector_is_reported() {
 #[test]
 fn option_math_missing_field_and_empty_dir_are_reported() {
     let mut json = load_reference("case_2_n2_T9.json");
-    json["expected"]
-        .as_object_mut()
-        .expect("object")
-        .remove("ppoem_cond");
+    json["expected"].as_object_mut().expect("object").remove("ppoem_cond");
     let dir = scratch_dir("missing-field");
     std::fs::write(dir.join("missing.json"), json.to_string()).expect("write vector");
     let report = check_dir(&dir).expect_err("a missing field must be reported");

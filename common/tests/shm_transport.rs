@@ -17,11 +17,7 @@ const PATIENCE: Duration = Duration::from_secs(20);
 /// A run id unique to this process and call, so parallel tests never share services.
 fn run_id(test: &str) -> String {
     static N: AtomicU32 = AtomicU32::new(0);
-    format!(
-        "t-{test}-{}-{}",
-        std::process::id(),
-        N.fetch_add(1, Ordering::Relaxed)
-    )
+    format!("t-{test}-{}-{}", std::process::id(), N.fetch_add(1, Ordering::Relaxed))
 }
 
 fn config(test: &str) -> ShmConfig {
@@ -59,11 +55,7 @@ fn recv_n(learner: &ShmLearner, n: usize) -> Vec<Vec<u8>> {
     let mut got = Vec::new();
     let mut buf = Vec::new();
     while got.len() < n {
-        assert!(
-            Instant::now() < deadline,
-            "received {} of {n} chunks",
-            got.len()
-        );
+        assert!(Instant::now() < deadline, "received {} of {n} chunks", got.len());
         if learner.recv_chunk(&mut buf).unwrap() {
             got.push(buf.clone());
         } else {
@@ -76,12 +68,7 @@ fn recv_n(learner: &ShmLearner, n: usize) -> Vec<Vec<u8>> {
 /// Re-executes this test binary running only [`child_process_role`] as `role`.
 fn spawn_child(role: &str, cfg: &ShmConfig) -> Child {
     Command::new(std::env::current_exe().unwrap())
-        .args([
-            "--exact",
-            "child_process_role",
-            "--nocapture",
-            "--test-threads=1",
-        ])
+        .args(["--exact", "child_process_role", "--nocapture", "--test-threads=1"])
         .env(CHILD_ENV, format!("{role}:{}", cfg.run_id))
         .stdout(Stdio::null())
         .spawn()
@@ -146,10 +133,7 @@ fn late_weights_subscriber_gets_current_version_and_only_the_newest() {
     }
     assert!(actor.latest_weights(&mut w).unwrap());
     assert_eq!(w, [7u8; 16]);
-    assert!(
-        !actor.latest_weights(&mut w).unwrap(),
-        "older versions were drained"
-    );
+    assert!(!actor.latest_weights(&mut w).unwrap(), "older versions were drained");
 
     let too_big = vec![0u8; cfg.max_weights_bytes + 1];
     assert!(matches!(
@@ -165,9 +149,7 @@ fn oversize_chunk_is_an_error_and_the_limit_itself_works() {
     let learner = ShmLearner::open(&cfg).unwrap();
     let actor = ShmActor::open(&cfg).unwrap();
     let err = actor.send_chunk(&vec![0u8; (1 << 20) + 1]).unwrap_err();
-    assert!(
-        matches!(err, ShmError::TooLarge { len, max, .. } if len == (1 << 20) + 1 && max == 1 << 20)
-    );
+    assert!(matches!(err, ShmError::TooLarge { len, max, .. } if len == (1 << 20) + 1 && max == 1 << 20));
     assert!(err.to_string().contains("exceeds"), "{err}");
     actor.send_chunk(&chunk(0, 0, 1 << 20)).unwrap();
     let got = recv_n(&learner, 1);
@@ -234,12 +216,7 @@ fn stalled_learner_makes_send_time_out_then_recovers() {
     let actor = ShmActor::open(&cfg).unwrap();
     let started = Instant::now();
     let (sent, err) = (0..100u32)
-        .find_map(|seq| {
-            actor
-                .send_chunk(&chunk(0, seq, 256))
-                .err()
-                .map(|e| (seq, e))
-        })
+        .find_map(|seq| actor.send_chunk(&chunk(0, seq, 256)).err().map(|e| (seq, e)))
         .expect("a learner that never reads must make sends fail");
     assert!(matches!(err, ShmError::DeliveryTimeout { .. }), "{err:?}");
     assert!(sent >= 1, "the buffer holds a few chunks first");
@@ -325,10 +302,7 @@ fn killed_learner_process_does_not_hang_the_actor_and_a_restarted_one_takes_over
         .find_map(|seq| actor.send_chunk(&chunk(0, seq, 4096)).err())
         .expect("sends to a dead learner must fail");
     assert!(
-        matches!(
-            err,
-            ShmError::DeliveryTimeout { .. } | ShmError::LearnerGone { .. }
-        ),
+        matches!(err, ShmError::DeliveryTimeout { .. } | ShmError::LearnerGone { .. }),
         "{err:?}"
     );
     assert!(

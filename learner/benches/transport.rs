@@ -17,6 +17,7 @@
 //! A CPU breakdown per chunk (clone, protobuf encode/decode, `admit`) shows the ceiling without
 //! the network. The shared-memory counterpart is `cargo bench -p soap-common --bench shm`.
 //! Run with `cargo bench -p soap-learner --bench transport`.
+use prost::Message;
 use soap_common::config::{Algo, ConfigLayers};
 use soap_common::env::{make_env, Environment};
 use soap_learner::agent::Agent;
@@ -26,7 +27,6 @@ use soap_learner::serve::validate::ChunkSpec;
 use soap_learner::serve::{Inbound, Progress, Shared};
 use soap_proto::learner_server::LearnerServer;
 use soap_proto::{EnvSpec, RegisterRequest, RunInfo, TrajectoryChunk, Transport, Weights, WeightsRequest};
-use prost::Message;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
@@ -62,12 +62,24 @@ fn start_server(nodelay: bool) -> Server {
     assert_eq!(config.algo, Algo::Soap);
     let probe = make_env(&config.env).expect("env");
     let (obs, act) = (probe.observation_space(), probe.action_space());
-    let spec = ChunkSpec { n_options: N_OPTIONS, obs_dim: obs.raw_dim(), act_dim: act.raw_dim(), n_actions: Some(2), chunk_steps: CHUNK_STEPS };
+    let spec = ChunkSpec {
+        n_options: N_OPTIONS,
+        obs_dim: obs.raw_dim(),
+        act_dim: act.raw_dim(),
+        n_actions: Some(2),
+        chunk_steps: CHUNK_STEPS,
+    };
     let agent = Agent::new(&config, obs, act).expect("agent");
     let weights = soap_learner::serve::trainer::weights_bytes(&agent).expect("weights");
     let info = RunInfo {
         run_id: "bench-transport".into(),
-        env: Some(EnvSpec { env_id: config.env.clone(), obs_dim: spec.obs_dim as u32, act_dim: spec.act_dim as u32, n_actions: 2, n_options: N_OPTIONS as u32 }),
+        env: Some(EnvSpec {
+            env_id: config.env.clone(),
+            obs_dim: spec.obs_dim as u32,
+            act_dim: spec.act_dim as u32,
+            n_actions: 2,
+            n_options: N_OPTIONS as u32,
+        }),
         shm_prefix: String::new(),
         sync: false,
         chunk_steps: CHUNK_STEPS as u32,
@@ -77,7 +89,12 @@ fn start_server(nodelay: bool) -> Server {
     };
     let queue = 8;
     let (chunk_tx, mut chunk_rx) = mpsc::channel::<Inbound>(queue);
-    let (weights_tx, _) = watch::channel(Arc::new(Weights { version: 0, safetensors: weights, finished: false, ..Default::default() }));
+    let (weights_tx, _) = watch::channel(Arc::new(Weights {
+        version: 0,
+        safetensors: weights,
+        finished: false,
+        ..Default::default()
+    }));
     let shared = Arc::new(Shared {
         info,
         config: config.clone(),
@@ -100,14 +117,19 @@ fn start_server(nodelay: bool) -> Server {
         .thread_name("learner-grpc")
         .build()
         .expect("runtime");
-    let listener = runtime.block_on(tokio::net::TcpListener::bind("127.0.0.1:0")).expect("bind");
+    let listener = runtime
+        .block_on(tokio::net::TcpListener::bind("127.0.0.1:0"))
+        .expect("bind");
     let url = format!("http://{}", listener.local_addr().expect("addr"));
     let service = LearnerServer::new(LearnerService::new(Arc::clone(&shared)))
         .max_decoding_message_size(MAX_MSG)
         .max_encoding_message_size(usize::MAX);
     // `nodelay == false`: accepted sockets as they come (Nagle on), as `run_server` did before
     // aed9c82; `true`: as it does now. SOAP_BENCH_WINDOW_MIB=N tries larger HTTP/2 windows.
-    let window: Option<u32> = std::env::var("SOAP_BENCH_WINDOW_MIB").ok().and_then(|v| v.parse().ok()).map(|m: u32| m << 20);
+    let window: Option<u32> = std::env::var("SOAP_BENCH_WINDOW_MIB")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .map(|m: u32| m << 20);
     let incoming = tokio_stream::StreamExt::map(tokio_stream::wrappers::TcpListenerStream::new(listener), move |s| {
         if let Ok(s) = &s {
             if nodelay {
@@ -116,7 +138,10 @@ fn start_server(nodelay: bool) -> Server {
         }
         s
     });
-    println!("server: tcp_nodelay {nodelay}, HTTP/2 window {}", window.map_or("default".to_string(), |w| format!("{} MiB", w >> 20)));
+    println!(
+        "server: tcp_nodelay {nodelay}, HTTP/2 window {}",
+        window.map_or("default".to_string(), |w| format!("{} MiB", w >> 20))
+    );
     runtime.spawn(
         tonic::transport::Server::builder()
             .initial_stream_window_size(window)
@@ -132,7 +157,12 @@ fn start_server(nodelay: bool) -> Server {
             d.fetch_add(inbound.rollout.shape.len() as u64, Ordering::Relaxed);
         }
     });
-    Server { shared, url, drained, _runtime: runtime }
+    Server {
+        shared,
+        url,
+        drained,
+        _runtime: runtime,
+    }
 }
 
 /// A valid chunk of `n_envs` × CHUNK_STEPS steps for an actor registered at `first_env`.
@@ -163,7 +193,10 @@ fn chunk(spec: &ChunkSpec, actor_id: u64, first_env: usize, n_envs: usize) -> Tr
 }
 
 fn client_runtime() -> tokio::runtime::Runtime {
-    tokio::runtime::Builder::new_current_thread().enable_all().build().expect("client runtime")
+    tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+        .expect("client runtime")
 }
 
 /// `streams` concurrent client streams (each its own connection and thread, as separate actor
@@ -183,7 +216,9 @@ fn throughput(server: &Server, target: usize, streams: usize) {
             std::thread::spawn(move || {
                 let rt = client_runtime();
                 rt.block_on(async move {
-                    let mut client = soap_proto::client::connect(&url, None, None, MAX_MSG).await.expect("connect");
+                    let mut client = soap_proto::client::connect(&url, None, None, MAX_MSG)
+                        .await
+                        .expect("connect");
                     let reg = client
                         .register(RegisterRequest {
                             name: "bench".into(),
@@ -191,7 +226,6 @@ fn throughput(server: &Server, target: usize, streams: usize) {
                             env_id: "corridor-l20".into(),
                             n_envs: n_envs as u32,
                             transport: Transport::Grpc as i32,
-                            ..Default::default()
                         })
                         .await
                         .expect("register")
@@ -199,7 +233,10 @@ fn throughput(server: &Server, target: usize, streams: usize) {
                     let template = chunk(&spec, reg.actor_id, reg.first_env as usize, n_envs);
                     barrier.wait();
                     let t0 = Instant::now();
-                    let outbound = tokio_stream::iter((0..n_chunks as u64).map(move |seq| TrajectoryChunk { seq, ..template.clone() }));
+                    let outbound = tokio_stream::iter((0..n_chunks as u64).map(move |seq| TrajectoryChunk {
+                        seq,
+                        ..template.clone()
+                    }));
                     let summary = client.stream_trajectories(outbound).await.expect("stream").into_inner();
                     assert_eq!(summary.accepted, n_chunks as u64, "every chunk accepted");
                     t0.elapsed()
@@ -244,8 +281,14 @@ fn weights_latency(server: &Server, subscribers: usize, payload: usize) {
             let (url, ready) = (server.url.clone(), Arc::clone(&ready));
             std::thread::spawn(move || {
                 client_runtime().block_on(async move {
-                    let mut client = soap_proto::client::connect(&url, None, None, 64 << 20).await.expect("connect");
-                    let mut stream = client.subscribe_weights(WeightsRequest { actor_id: i as u64 }).await.expect("subscribe").into_inner();
+                    let mut client = soap_proto::client::connect(&url, None, None, 64 << 20)
+                        .await
+                        .expect("connect");
+                    let mut stream = client
+                        .subscribe_weights(WeightsRequest { actor_id: i as u64 })
+                        .await
+                        .expect("subscribe")
+                        .into_inner();
                     // The current version arrives first: the stream is live.
                     let _ = stream.message().await.expect("first weights");
                     ready.wait();
@@ -272,7 +315,12 @@ fn weights_latency(server: &Server, subscribers: usize, payload: usize) {
         let v = start_version + k as u64;
         published.lock().unwrap()[k] = Some(Instant::now());
         shared.version.store(v, Ordering::SeqCst);
-        shared.weights.send_replace(Arc::new(Weights { version: v, safetensors: bytes.clone(), finished: false, ..Default::default() }));
+        shared.weights.send_replace(Arc::new(Weights {
+            version: v,
+            safetensors: bytes.clone(),
+            finished: false,
+            ..Default::default()
+        }));
         std::thread::sleep(WEIGHT_GAP);
     }
     let published = published.lock().unwrap().clone();
@@ -291,7 +339,11 @@ fn weights_latency(server: &Server, subscribers: usize, payload: usize) {
         v.sort_by(|a, b| a.partial_cmp(b).expect("finite"));
         v[((v.len() - 1) as f64 * q).round() as usize]
     };
-    let label = if payload == 0 { format!("agent weights {} B", bytes.len()) } else { format!("synthetic {} B", bytes.len()) };
+    let label = if payload == 0 {
+        format!("agent weights {} B", bytes.len())
+    } else {
+        format!("synthetic {} B", bytes.len())
+    };
     print!(
         "grpc weights  {label:<24} -> {subscribers} subscribers: received p50 {:>6.0} us  p99 {:>6.0} us  max {:>6.0} us",
         pct(&mut lat, 0.5),
@@ -299,7 +351,11 @@ fn weights_latency(server: &Server, subscribers: usize, payload: usize) {
         pct(&mut lat, 1.0)
     );
     if decode {
-        print!("  | +decode p50 {:>6.0} us  p99 {:>6.0} us", pct(&mut lat_dec, 0.5), pct(&mut lat_dec, 0.99));
+        print!(
+            "  | +decode p50 {:>6.0} us  p99 {:>6.0} us",
+            pct(&mut lat_dec, 0.5),
+            pct(&mut lat_dec, 0.99)
+        );
     }
     println!("  ({delivered}/{} deliveries)", WEIGHT_ROUNDS * subscribers);
 }
@@ -310,7 +366,13 @@ fn weights_latency(server: &Server, subscribers: usize, payload: usize) {
 fn breakdown(server: &Server, target: usize) {
     let spec = server.shared.spec.clone();
     let n_envs = (target / chunk(&spec, 0, 0, 1).encoded_len()).max(1);
-    let (id, first_env) = server.shared.registry.lock().unwrap().register("breakdown".into(), "local".into(), Transport::Grpc, n_envs).expect("register");
+    let (id, first_env) = server
+        .shared
+        .registry
+        .lock()
+        .unwrap()
+        .register("breakdown".into(), "local".into(), Transport::Grpc, n_envs)
+        .expect("register");
     let template = chunk(&spec, id, first_env, n_envs);
     let bytes = template.encoded_len();
     let reps = (256 << 20) / bytes;
@@ -324,10 +386,16 @@ fn breakdown(server: &Server, target: usize) {
     let clone = time(&mut || drop(std::hint::black_box(template.clone())));
     let encoded = template.encode_to_vec();
     let encode = time(&mut || drop(std::hint::black_box(template.encode_to_vec())));
-    let decode = time(&mut || drop(std::hint::black_box(TrajectoryChunk::decode(encoded.as_slice()).expect("decode"))));
+    let decode = time(&mut || {
+        drop(std::hint::black_box(
+            TrajectoryChunk::decode(encoded.as_slice()).expect("decode"),
+        ))
+    });
     let admit = time(&mut || {
         let c = template.clone();
-        drop(std::hint::black_box(soap_learner::serve::admit(&server.shared, c).expect("admit")))
+        drop(std::hint::black_box(
+            soap_learner::serve::admit(&server.shared, c).expect("admit"),
+        ))
     }) - clone;
     let row = |name: &str, s: f64| format!("{name} {:>6.0} us ({:>5.0} MB/s)", s * 1e6, bytes as f64 / s / 1e6);
     println!(
@@ -346,7 +414,10 @@ fn main() {
     }
     // `cargo bench` passes --bench; nothing to parse.
     let load = std::fs::read_to_string("/proc/loadavg").unwrap_or_default();
-    println!("transport bench (gRPC, loopback, learner's LearnerService; load {})", load.split_whitespace().take(3).collect::<Vec<_>>().join(" "));
+    println!(
+        "transport bench (gRPC, loopback, learner's LearnerService; load {})",
+        load.split_whitespace().take(3).collect::<Vec<_>>().join(" ")
+    );
     // First with Nagle on the accepted sockets (the learner before aed9c82), then with
     // TCP_NODELAY on them (the learner now; the actor's client side sets it too).
     for nodelay in [false, true] {

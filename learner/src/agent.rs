@@ -27,9 +27,18 @@ impl Agent {
         let varmap = VarMap::new();
         let model = OptionPolicy::new(&spec, &varmap, config.seed).context("cannot build the option policy")?;
         init_log_std(&varmap, config.ppo.log_std_init)?;
-        let adam_config = AdamConfig { lr: config.ppo.learning_rate.initial(), eps: config.ppo.adam_eps, ..AdamConfig::default() };
+        let adam_config = AdamConfig {
+            lr: config.ppo.learning_rate.initial(),
+            eps: config.ppo.adam_eps,
+            ..AdamConfig::default()
+        };
         let adam = Adam::new(&varmap, adam_config).context("cannot build Adam")?;
-        Ok(Self { spec, varmap, model, adam })
+        Ok(Self {
+            spec,
+            varmap,
+            model,
+            adam,
+        })
     }
 
     /// A plain-f32 copy of the current weights for acting.
@@ -41,7 +50,10 @@ impl Agent {
 /// Sets every entry of the Gaussian heads' `log_std` to `value` (rl-zoo's `log_std_init`); a
 /// no-op for discrete actions. A constant, so the seeded initialisation of the rest is unchanged.
 fn init_log_std(varmap: &VarMap, value: f64) -> Result<()> {
-    let vars = varmap.data().lock().map_err(|_| anyhow::anyhow!("parameter map poisoned"))?;
+    let vars = varmap
+        .data()
+        .lock()
+        .map_err(|_| anyhow::anyhow!("parameter map poisoned"))?;
     if let Some(var) = vars.get(LOG_STD) {
         let init = (var.as_tensor().zeros_like()? + value)?;
         var.set(&init).context("cannot set log_std_init")?;
@@ -62,9 +74,19 @@ mod tests {
             .unwrap()
             .build()
             .unwrap();
-        let boxed = |d: usize| Space::Box { low: vec![-1.0; d], high: vec![1.0; d] };
+        let boxed = |d: usize| Space::Box {
+            low: vec![-1.0; d],
+            high: vec![1.0; d],
+        };
         let agent = Agent::new(&config, boxed(3), boxed(2)).unwrap();
-        let log_std = agent.model.log_std().unwrap().flatten_all().unwrap().to_vec1::<f32>().unwrap();
+        let log_std = agent
+            .model
+            .log_std()
+            .unwrap()
+            .flatten_all()
+            .unwrap()
+            .to_vec1::<f32>()
+            .unwrap();
         assert_eq!(log_std, vec![-2.0; 4 * 2]);
         assert_eq!(agent.inference().unwrap().spec().n_options, 4);
     }

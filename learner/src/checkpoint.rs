@@ -9,9 +9,9 @@ use anyhow::{bail, Context, Result};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use soap_common::acting::{Collector, EpisodeStats};
-use soap_common::normalize::NormStats;
 use soap_common::candle_core::{safetensors, Device, Tensor};
 use soap_common::config::TrainConfig;
+use soap_common::normalize::NormStats;
 use soap_common::optim::AdamState;
 use std::collections::HashMap;
 use std::fs;
@@ -62,12 +62,18 @@ pub fn save(run_dir: &Path, agent: &Agent, state: &TrainState) -> Result<()> {
     }
     fs::create_dir_all(&tmp).with_context(|| format!("cannot create {}", tmp.display()))?;
 
-    agent.varmap.save(tmp.join("model.safetensors")).context("cannot write model.safetensors")?;
+    agent
+        .varmap
+        .save(tmp.join("model.safetensors"))
+        .context("cannot write model.safetensors")?;
     let adam = agent.adam.state();
     let mut moments: HashMap<String, Tensor> = HashMap::new();
     for (prefix, map) in [("m", &adam.m), ("v", &adam.v)] {
         for (name, values) in map {
-            moments.insert(format!("{prefix}.{name}"), Tensor::from_slice(values, values.len(), &Device::Cpu)?);
+            moments.insert(
+                format!("{prefix}.{name}"),
+                Tensor::from_slice(values, values.len(), &Device::Cpu)?,
+            );
         }
     }
     safetensors::save(&moments, tmp.join("optimizer.safetensors")).context("cannot write optimizer.safetensors")?;
@@ -106,16 +112,24 @@ pub fn load(run_dir: &Path) -> Result<Loaded> {
         if old.join("state.json").exists() {
             d = old;
         } else {
-            bail!("no checkpoint in {} (expected {}/state.json)", run_dir.display(), d.display());
+            bail!(
+                "no checkpoint in {} (expected {}/state.json)",
+                run_dir.display(),
+                d.display()
+            );
         }
     }
     let bytes = fs::read(d.join("state.json")).with_context(|| format!("cannot read {}/state.json", d.display()))?;
     let state: TrainState =
         serde_json::from_slice(&bytes).with_context(|| format!("malformed {}/state.json", d.display()))?;
-    let params = safetensors::load(d.join("model.safetensors"), &Device::Cpu).context("cannot read model.safetensors")?;
-    let moments =
-        safetensors::load(d.join("optimizer.safetensors"), &Device::Cpu).context("cannot read optimizer.safetensors")?;
-    let mut adam = AdamState { step: state.adam_step, ..AdamState::default() };
+    let params =
+        safetensors::load(d.join("model.safetensors"), &Device::Cpu).context("cannot read model.safetensors")?;
+    let moments = safetensors::load(d.join("optimizer.safetensors"), &Device::Cpu)
+        .context("cannot read optimizer.safetensors")?;
+    let mut adam = AdamState {
+        step: state.adam_step,
+        ..AdamState::default()
+    };
     for (key, t) in moments {
         let values: Vec<f32> = t.to_vec1()?;
         match key.split_once('.') {
@@ -129,23 +143,40 @@ pub fn load(run_dir: &Path) -> Result<Loaded> {
 
 /// Restores parameters and optimiser state into a freshly built agent of the same spec.
 pub fn restore_agent(agent: &mut Agent, loaded: &Loaded) -> Result<()> {
-    let data = agent.varmap.data().lock().map_err(|_| anyhow::anyhow!("VarMap lock poisoned"))?;
+    let data = agent
+        .varmap
+        .data()
+        .lock()
+        .map_err(|_| anyhow::anyhow!("VarMap lock poisoned"))?;
     for (name, var) in data.iter() {
-        let t = loaded.params.get(name).with_context(|| format!("checkpoint lacks parameter {name}"))?;
-        var.set(t).with_context(|| format!("parameter {name} has the wrong shape in the checkpoint"))?;
+        let t = loaded
+            .params
+            .get(name)
+            .with_context(|| format!("checkpoint lacks parameter {name}"))?;
+        var.set(t)
+            .with_context(|| format!("parameter {name} has the wrong shape in the checkpoint"))?;
     }
     if data.len() != loaded.params.len() {
-        bail!("checkpoint has {} parameters, the model {}", loaded.params.len(), data.len());
+        bail!(
+            "checkpoint has {} parameters, the model {}",
+            loaded.params.len(),
+            data.len()
+        );
     }
     drop(data);
-    agent.adam.load_state(loaded.adam.clone()).context("cannot restore Adam")?;
+    agent
+        .adam
+        .load_state(loaded.adam.clone())
+        .context("cannot restore Adam")?;
     Ok(())
 }
 
 fn write_synced(path: &Path, bytes: &[u8]) -> Result<()> {
     use std::io::Write;
     let mut f = fs::File::create(path).with_context(|| format!("cannot create {}", path.display()))?;
-    f.write_all(bytes).with_context(|| format!("cannot write {}", path.display()))?;
-    f.sync_all().with_context(|| format!("cannot sync {}", path.display()))?;
+    f.write_all(bytes)
+        .with_context(|| format!("cannot write {}", path.display()))?;
+    f.sync_all()
+        .with_context(|| format!("cannot sync {}", path.display()))?;
     Ok(())
 }

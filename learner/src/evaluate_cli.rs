@@ -15,10 +15,14 @@ pub fn run(args: &EvalArgs) -> Result<()> {
     let config = &loaded.state.config;
     let probe = make_env(&config.env)?;
     let spec = config.policy_spec(probe.observation_space(), probe.action_space());
-    let policy = InferenceNet::from_tensors(&spec, &loaded.params).context("the checkpoint does not fit its config's network")?;
+    let policy = InferenceNet::from_tensors(&spec, &loaded.params)
+        .context("the checkpoint does not fit its config's network")?;
     // The run's statistics, frozen: in-process runs keep them in the collector, distributed
     // runs in the learner's state.
-    let normalizer = match (loaded.state.collector.as_ref().and_then(|c| c.normalizer()), &loaded.state.normalizer) {
+    let normalizer = match (
+        loaded.state.collector.as_ref().and_then(|c| c.normalizer()),
+        &loaded.state.normalizer,
+    ) {
         (Some(norm), _) => Some(norm.clone()),
         (None, Some(stats)) => {
             let mut norm = VecNormalize::new(probe.observation_space().raw_dim(), 1, config.ppo.gamma);
@@ -27,7 +31,14 @@ pub fn run(args: &EvalArgs) -> Result<()> {
         }
         (None, None) => None,
     };
-    let episodes = evaluate(&config.env, &policy, normalizer.as_ref(), args.episodes as usize, args.seed).context("evaluation")?;
+    let episodes = evaluate(
+        &config.env,
+        &policy,
+        normalizer.as_ref(),
+        args.episodes as usize,
+        args.seed,
+    )
+    .context("evaluation")?;
     let n = episodes.len().max(1) as f64;
     let mean = episodes.iter().map(|e| e.ret).sum::<f64>() / n;
     let std = (episodes.iter().map(|e| (e.ret - mean).powi(2)).sum::<f64>() / n).sqrt();
@@ -37,7 +48,8 @@ pub fn run(args: &EvalArgs) -> Result<()> {
         "deterministic": true, "return_mean": mean, "return_std": std, "len_mean": mean_len,
         "returns": episodes.iter().map(|e| e.ret).collect::<Vec<_>>(),
     });
-    std::fs::write(args.run_dir.join("eval.json"), serde_json::to_string_pretty(&report)?).context("cannot write eval.json")?;
+    std::fs::write(args.run_dir.join("eval.json"), serde_json::to_string_pretty(&report)?)
+        .context("cannot write eval.json")?;
     println!(
         "{} {} deterministic: return {mean:.4} ± {std:.4} over {} episodes (length {mean_len:.1})",
         config.algo,

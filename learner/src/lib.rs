@@ -10,13 +10,13 @@
 //! - [`progress`], [`summary`]: `progress.csv`, the console ETA line, `summary.json`.
 //! - [`train_local`]: the single-machine loop (acting in-process).
 pub mod agent;
-pub mod evaluate_cli;
-pub mod serve;
-pub mod status_cli;
 pub mod checkpoint;
 pub mod cli;
+pub mod evaluate_cli;
 pub mod minibatch;
 pub mod progress;
+pub mod serve;
+pub mod status_cli;
 pub mod summary;
 pub mod targets;
 pub mod train_local;

@@ -2,9 +2,9 @@
 use clap::Parser;
 use soap_learner::cli::{Cli, Command};
 use soap_learner::serve::{self, ServeOptions};
-use std::time::Duration;
 use soap_learner::train_local::{self, RunOptions};
 use std::process::ExitCode;
+use std::time::Duration;
 
 /// candle allocates a fresh buffer for every op of every minibatch; mimalloc serves these
 /// small, short-lived allocations faster than the system allocator.
@@ -16,6 +16,7 @@ fn main() -> ExitCode {
     if std::env::var_os("RAYON_NUM_THREADS").is_none() {
         std::env::set_var("RAYON_NUM_THREADS", "1");
     }
+    soap_common::logging::init();
     let cli = Cli::parse();
     if let Some(command) = &cli.command {
         let result = match command {
@@ -47,9 +48,11 @@ fn main() -> ExitCode {
         }
         return ExitCode::SUCCESS;
     }
-    let run_dir = cli.resume.clone().or(cli.run_dir.clone()).unwrap_or_else(|| {
-        format!("runs/{}-{}-s{}", config.env, config.algo, config.seed).into()
-    });
+    let run_dir = cli
+        .resume
+        .clone()
+        .or(cli.run_dir.clone())
+        .unwrap_or_else(|| format!("runs/{}-{}-s{}", config.env, config.algo, config.seed).into());
     let resume = cli.resume.is_some();
     let result = match cli.listen {
         Some(listen) => {
@@ -84,7 +87,15 @@ fn main() -> ExitCode {
             serve::serve(&config, &opts)
         }
         None if cli.local_actors > 0 => return usage_error("--local-actors needs --listen ADDR"),
-        None => train_local::run(&config, &RunOptions { run_dir, resume, stop_at: cli.stop_at, quiet: cli.quiet }),
+        None => train_local::run(
+            &config,
+            &RunOptions {
+                run_dir,
+                resume,
+                stop_at: cli.stop_at,
+                quiet: cli.quiet,
+            },
+        ),
     };
     match result {
         Ok(summary) => {

@@ -14,7 +14,14 @@ pub struct MinibatchBuilder {
 
 impl MinibatchBuilder {
     /// The samples `idx` of `rollout`/`targets` as a [`Minibatch`] for `algo`.
-    pub fn build(&mut self, algo: Algo, action_space: &Space, rollout: &Rollout, targets: &Targets, idx: &[usize]) -> Result<Minibatch> {
+    pub fn build(
+        &mut self,
+        algo: Algo,
+        action_space: &Space,
+        rollout: &Rollout,
+        targets: &Targets,
+        idx: &[usize],
+    ) -> Result<Minibatch> {
         let s = rollout.shape;
         let (b, n) = (idx.len(), s.n_options);
         let dev = Device::Cpu;
@@ -48,6 +55,17 @@ impl MinibatchBuilder {
             Algo::Ppoem => Some(take(&targets.joint, n * n, &[b, n, n])?),
             _ => None,
         };
-        Ok(Minibatch { obs, actions, zeta, alpha, log_pi_old, psi_old, returns, values_old, adv, joint })
+        Ok(Minibatch {
+            obs,
+            actions,
+            zeta,
+            alpha,
+            log_pi_old,
+            psi_old,
+            returns,
+            values_old,
+            adv,
+            joint,
+        })
     }
 }

@@ -12,12 +12,19 @@ pub fn run(args: &StatusArgs) -> Result<()> {
     };
     let runtime = tokio::runtime::Builder::new_current_thread().enable_all().build()?;
     let reply = runtime.block_on(async {
-        let mut client = soap_proto::client::connect(&args.connect, args.token.as_deref(), tls_ca.as_deref(), 64 << 20).await?;
-        let reply = client.status(StatusRequest {}).await.map_err(|s| anyhow::anyhow!("status: {}", s.message()))?;
+        let mut client =
+            soap_proto::client::connect(&args.connect, args.token.as_deref(), tls_ca.as_deref(), 64 << 20).await?;
+        let reply = client
+            .status(StatusRequest {})
+            .await
+            .map_err(|s| anyhow::anyhow!("status: {}", s.message()))?;
         anyhow::Ok(reply.into_inner())
     })?;
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&to_json(&reply)).context("cannot format JSON")?);
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&to_json(&reply)).context("cannot format JSON")?
+        );
     } else {
         print!("{}", table(&reply));
     }
@@ -43,7 +50,7 @@ fn num(x: f64) -> Value {
 
 /// The reply with snake_case keys as in the proto.
 pub fn to_json(r: &StatusReply) -> Value {
-    let l = r.losses.clone().unwrap_or_default();
+    let l = r.losses.unwrap_or_default();
     json!({
         "run_id": r.run_id, "algo": r.algo, "env": r.env, "mode": r.mode, "finished": r.finished,
         "version": r.version, "env_steps": r.env_steps, "total_steps": r.total_steps, "updates": r.updates,
@@ -66,7 +73,7 @@ pub fn to_json(r: &StatusReply) -> Value {
 
 /// A fixed-width summary and one row per actor.
 pub fn table(r: &StatusReply) -> String {
-    let l = r.losses.clone().unwrap_or_default();
+    let l = r.losses.unwrap_or_default();
     let mut out = format!(
         "run {}  {} on {}  ({}{})\n\
          version {}  env steps {}/{}  updates {}  sps {:.0}\n\
@@ -86,7 +93,15 @@ pub fn table(r: &StatusReply) -> String {
     for a in &r.actors {
         out.push_str(&format!(
             "{:>4} {:<20} {:<16} {:<9} {:>5} {:>10} {:>8} {:>8.1}s {:>4} {:>9}\n",
-            a.id, a.name, a.host, transport_name(a.transport), a.envs, a.steps, a.chunks, a.last_seen_s, a.policy_lag,
+            a.id,
+            a.name,
+            a.host,
+            transport_name(a.transport),
+            a.envs,
+            a.steps,
+            a.chunks,
+            a.last_seen_s,
+            a.policy_lag,
             if a.connected { "connected" } else { "lost" }
         ));
     }

@@ -66,7 +66,8 @@ impl Summary {
             self.algo,
             self.env,
             self.seed,
-            self.final_return_mean.map_or("n/a (no episode finished)".to_string(), |r| format!("{r:.4}")),
+            self.final_return_mean
+                .map_or("n/a (no episode finished)".to_string(), |r| format!("{r:.4}")),
             self.env_steps,
             self.episodes,
             self.wall_s,

@@ -57,10 +57,20 @@ impl Targets {
             match algo {
                 Algo::Soap => {
                     soap_gae(&inp, &mut self.scratch_adv, &mut self.scratch_q, returns);
-                    goa(&inp, alpha, &self.scratch_adv, &mut self.adv[steps.start * n..steps.end * n]);
+                    goa(
+                        &inp,
+                        alpha,
+                        &self.scratch_adv,
+                        &mut self.adv[steps.start * n..steps.end * n],
+                    );
                 }
                 Algo::Ppo => {
-                    soap_gae(&inp, &mut self.adv[steps.start * n..steps.end * n], &mut self.scratch_q, returns);
+                    soap_gae(
+                        &inp,
+                        &mut self.adv[steps.start * n..steps.end * n],
+                        &mut self.scratch_q,
+                        returns,
+                    );
                 }
                 Algo::Ppoem => {
                     let joint = &mut self.joint[steps.start * n * n..steps.end * n * n];

@@ -55,9 +55,18 @@ pub fn run(config: &TrainConfig, opts: &RunOptions) -> Result<Summary> {
         checkpoint::restore_agent(&mut agent, &loaded)?;
         let s = loaded.state;
         let Some(collector) = s.collector else {
-            bail!("checkpoint in {} is from a distributed run: resume it with --listen", opts.run_dir.display());
+            bail!(
+                "checkpoint in {} is from a distributed run: resume it with --listen",
+                opts.run_dir.display()
+            );
         };
-        (collector, Updater::with_rng(s.updater_rng), s.updates, s.version, s.wall_s)
+        (
+            collector,
+            Updater::with_rng(s.updater_rng),
+            s.updates,
+            s.version,
+            s.wall_s,
+        )
     } else {
         let mut collector = Collector::new(&config.env, config.ppo.n_envs, config.n_options(), config.seed)?;
         if config.ppo.normalize {
@@ -65,12 +74,17 @@ pub fn run(config: &TrainConfig, opts: &RunOptions) -> Result<Summary> {
         }
         (collector, Updater::new(config.seed), 0, 0, 0.0)
     };
-    std::fs::write(opts.run_dir.join("config.toml"), toml::to_string(config)?)
-        .context("cannot write config.toml")?;
+    std::fs::write(opts.run_dir.join("config.toml"), toml::to_string(config)?).context("cannot write config.toml")?;
 
     let stop = opts.stop_at.unwrap_or(config.total_steps).min(config.total_steps);
     let label = format!("{} {} s{}", config.algo, config.env, config.seed);
-    let mut progress = ProgressLog::open(&opts.run_dir, label, config.total_steps, collector.env_steps(), opts.quiet)?;
+    let mut progress = ProgressLog::open(
+        &opts.run_dir,
+        label,
+        config.total_steps,
+        collector.env_steps(),
+        opts.quiet,
+    )?;
     let mut rollout = Rollout::new(collector.shape(config.ppo.n_steps));
     let mut policy = agent.inference()?;
 

@@ -51,13 +51,25 @@ impl Updater {
 
     /// Resumes with a saved RNG.
     pub fn with_rng(rng: ChaCha8Rng) -> Self {
-        Self { targets: Targets::default(), builder: MinibatchBuilder::default(), perm: Vec::new(), rng }
+        Self {
+            targets: Targets::default(),
+            builder: MinibatchBuilder::default(),
+            perm: Vec::new(),
+            rng,
+        }
     }
 
     /// Trains `agent` on `rollout`; `progress_remaining` (1 → 0) drives the lr/clip schedules.
-    pub fn update(&mut self, agent: &mut Agent, config: &TrainConfig, rollout: &Rollout, progress_remaining: f64) -> Result<UpdateStats> {
+    pub fn update(
+        &mut self,
+        agent: &mut Agent,
+        config: &TrainConfig,
+        rollout: &Rollout,
+        progress_remaining: f64,
+    ) -> Result<UpdateStats> {
         let p = &config.ppo;
-        self.targets.compute(config.algo, rollout, p.gamma as f32, p.gae_lambda as f32);
+        self.targets
+            .compute(config.algo, rollout, p.gamma as f32, p.gae_lambda as f32);
         let learning_rate = p.learning_rate.value(progress_remaining);
         agent.adam.set_lr(learning_rate);
         let coefs = LossCoefs {
@@ -74,7 +86,9 @@ impl Updater {
         'epochs: for _ in 0..p.n_epochs {
             shuffle(&mut self.perm, len, &mut self.rng);
             for idx in self.perm.chunks(mb_size) {
-                let mb = self.builder.build(config.algo, &action_space, rollout, &self.targets, idx)?;
+                let mb = self
+                    .builder
+                    .build(config.algo, &action_space, rollout, &self.targets, idx)?;
                 let out: LossOutput = match config.algo {
                     Algo::Soap => soap_loss(&agent.model, &mb, &coefs),
                     Algo::Ppoem => ppoem_loss(&agent.model, &mb, &coefs),

@@ -7,7 +7,13 @@ use soap_common::env::EpisodeInfo;
 use soap_common::trajectory::{Rollout, RolloutShape};
 
 /// Encodes `rollout` (envs `first_env..` of the run) with the episodes it finished.
-pub fn encode(rollout: &Rollout, actor_id: u64, seq: u64, first_env: usize, episodes: &[EpisodeInfo]) -> TrajectoryChunk {
+pub fn encode(
+    rollout: &Rollout,
+    actor_id: u64,
+    seq: u64,
+    first_env: usize,
+    episodes: &[EpisodeInfo],
+) -> TrajectoryChunk {
     let flags = |v: &[bool]| v.iter().map(|&b| b as u8).collect::<Vec<u8>>();
     TrajectoryChunk {
         actor_id,
@@ -28,7 +34,11 @@ pub fn encode(rollout: &Rollout, actor_id: u64, seq: u64, first_env: usize, epis
         value_next: rollout.value_next.clone(),
         episodes: episodes
             .iter()
-            .map(|e| Episode { env_index: e.env_index as u32, ret: e.ret, len: e.len })
+            .map(|e| Episode {
+                env_index: e.env_index as u32,
+                ret: e.ret,
+                len: e.len,
+            })
             .collect(),
         normalizer_report: Vec::new(),
     }
@@ -69,7 +79,11 @@ pub fn episodes(chunk: &TrajectoryChunk) -> Vec<EpisodeInfo> {
     chunk
         .episodes
         .iter()
-        .map(|e| EpisodeInfo { env_index: e.env_index as usize, ret: e.ret, len: e.len })
+        .map(|e| EpisodeInfo {
+            env_index: e.env_index as usize,
+            ret: e.ret,
+            len: e.len,
+        })
         .collect()
 }
 
@@ -79,7 +93,13 @@ mod tests {
 
     #[test]
     fn round_trip_keeps_every_field() {
-        let shape = RolloutShape { n_envs: 2, n_steps: 3, n_options: 2, obs_dim: 4, act_dim: 1 };
+        let shape = RolloutShape {
+            n_envs: 2,
+            n_steps: 3,
+            n_options: 2,
+            obs_dim: 4,
+            act_dim: 1,
+        };
         let mut r = Rollout::new(shape);
         for (i, x) in r.obs.iter_mut().enumerate() {
             *x = i as f32 * 0.5;
@@ -90,7 +110,11 @@ mod tests {
         r.done[4] = true;
         r.psi.iter_mut().for_each(|p| *p = 0.5);
         r.version = 7;
-        let eps = [EpisodeInfo { env_index: 5, ret: 1.5, len: 3 }];
+        let eps = [EpisodeInfo {
+            env_index: 5,
+            ret: 1.5,
+            len: 3,
+        }];
         let chunk = encode(&r, 1, 2, 4, &eps);
         assert_eq!(episodes(&chunk), eps);
         assert_eq!(decode(chunk, 2, 4, 1), r);

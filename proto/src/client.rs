@@ -51,8 +51,16 @@ pub enum ConnectError {
 
 /// Connects to `url` (`http://` or, with `tls_ca`, `https://`), with a decoding limit of
 /// `max_message_bytes` for weights.
-pub async fn connect(url: &str, token: Option<&str>, tls_ca: Option<&[u8]>, max_message_bytes: usize) -> Result<Client, ConnectError> {
-    let endpoint_err = |source| ConnectError::Endpoint { url: url.to_string(), source };
+pub async fn connect(
+    url: &str,
+    token: Option<&str>,
+    tls_ca: Option<&[u8]>,
+    max_message_bytes: usize,
+) -> Result<Client, ConnectError> {
+    let endpoint_err = |source| ConnectError::Endpoint {
+        url: url.to_string(),
+        source,
+    };
     let mut endpoint = Endpoint::from_shared(url.to_string())
         .map_err(endpoint_err)?
         .connect_timeout(std::time::Duration::from_secs(3))
@@ -61,10 +69,10 @@ pub async fn connect(url: &str, token: Option<&str>, tls_ca: Option<&[u8]>, max_
         let tls = ClientTlsConfig::new().ca_certificate(Certificate::from_pem(ca));
         endpoint = endpoint.tls_config(tls).map_err(endpoint_err)?;
     }
-    let channel = endpoint
-        .connect()
-        .await
-        .map_err(|source| ConnectError::Unreachable { url: url.to_string(), source })?;
+    let channel = endpoint.connect().await.map_err(|source| ConnectError::Unreachable {
+        url: url.to_string(),
+        source,
+    })?;
     let header = match token {
         Some(t) => Some(format!("Bearer {t}").parse().map_err(|_| ConnectError::Token)?),
         None => None,

@@ -28,7 +28,10 @@ impl Proc {
 
     /// Sends a signal by name (e.g. "TERM").
     pub fn signal(&self, name: &str) {
-        let ok = Command::new("kill").args([&format!("-{name}"), &self.pid().to_string()]).status().expect("run kill");
+        let ok = Command::new("kill")
+            .args([&format!("-{name}"), &self.pid().to_string()])
+            .status()
+            .expect("run kill");
         assert!(ok.success(), "kill -{name} failed");
     }
 
@@ -57,7 +60,13 @@ pub fn start_learner(run_dir: &Path, addr: &str, args: &[&str]) -> (Proc, String
     let _ = std::fs::remove_file(run_dir.join("listen.addr"));
     let log = std::fs::File::create(run_dir.with_extension("learner.log")).expect("learner log");
     let child = Command::new(bin("learner"))
-        .args(["--listen", addr, "--run-dir", run_dir.to_str().expect("utf-8 path"), "--quiet"])
+        .args([
+            "--listen",
+            addr,
+            "--run-dir",
+            run_dir.to_str().expect("utf-8 path"),
+            "--quiet",
+        ])
         .args(args)
         .env("RAYON_NUM_THREADS", "1")
         .stdout(Stdio::null())
@@ -74,7 +83,10 @@ pub fn start_learner(run_dir: &Path, addr: &str, args: &[&str]) -> (Proc, String
             }
         }
         if let Some(code) = proc.wait_exit(Duration::from_millis(50)) {
-            panic!("learner exited with {code} before serving; see {}", run_dir.with_extension("learner.log").display());
+            panic!(
+                "learner exited with {code} before serving; see {}",
+                run_dir.with_extension("learner.log").display()
+            );
         }
         assert!(Instant::now() < deadline, "learner did not start serving within 30 s");
     }
@@ -94,15 +106,23 @@ pub fn start_actor(url: &str, args: &[&str]) -> Proc {
 
 /// `learner status --connect URL --json`, parsed; None while the learner is unreachable.
 pub fn status(url: &str) -> Option<Value> {
-    let out = Command::new(bin("learner")).args(["status", "--connect", url, "--json"]).output().expect("run status");
-    out.status.success().then(|| serde_json::from_slice(&out.stdout).expect("status --json prints JSON"))
+    let out = Command::new(bin("learner"))
+        .args(["status", "--connect", url, "--json"])
+        .output()
+        .expect("run status");
+    out.status
+        .success()
+        .then(|| serde_json::from_slice(&out.stdout).expect("status --json prints JSON"))
 }
 
 /// Polls `cond` every 100 ms until it holds, failing the test with `what` after `timeout`.
 pub fn wait_until(timeout: Duration, what: &str, mut cond: impl FnMut() -> bool) {
     let deadline = Instant::now() + timeout;
     while !cond() {
-        assert!(Instant::now() < deadline, "timed out after {timeout:?} waiting for {what}");
+        assert!(
+            Instant::now() < deadline,
+            "timed out after {timeout:?} waiting for {what}"
+        );
         std::thread::sleep(Duration::from_millis(100));
     }
 }
@@ -111,7 +131,10 @@ pub fn wait_until(timeout: Duration, what: &str, mut cond: impl FnMut() -> bool)
 pub fn wait_finished(learner: &mut Proc, timeout: Duration, run_dir: &Path) {
     match learner.wait_exit(timeout) {
         Some(0) => {}
-        Some(code) => panic!("learner exited with {code}; see {}", run_dir.with_extension("learner.log").display()),
+        Some(code) => panic!(
+            "learner exited with {code}; see {}",
+            run_dir.with_extension("learner.log").display()
+        ),
         None => panic!("learner still running after {timeout:?}"),
     }
 }
@@ -119,7 +142,8 @@ pub fn wait_finished(learner: &mut Proc, timeout: Duration, run_dir: &Path) {
 /// The parameters of `RUN_DIR/checkpoint/model.safetensors`, flattened, by name.
 pub fn params(run_dir: &Path) -> HashMap<String, Vec<f32>> {
     use soap_common::candle_core::{safetensors, Device};
-    let tensors = safetensors::load(run_dir.join("checkpoint").join("model.safetensors"), &Device::Cpu).expect("load params");
+    let tensors =
+        safetensors::load(run_dir.join("checkpoint").join("model.safetensors"), &Device::Cpu).expect("load params");
     tensors
         .into_iter()
         .map(|(k, t)| (k, t.flatten_all().and_then(|t| t.to_vec1::<f32>()).expect("f32 params")))

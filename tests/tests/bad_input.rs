@@ -46,7 +46,12 @@ fn print_config_shows_the_paper_defaults() {
     let out = learner(&["--env", "CartPole-v1", "--algo", "ppo", "--print-config"]);
     assert!(out.status.success());
     let text = String::from_utf8_lossy(&out.stdout);
-    for line in ["n_envs = 8", "n_steps = 32", "gamma = 0.98", "learning_rate = \"lin_0.001\""] {
+    for line in [
+        "n_envs = 8",
+        "n_steps = 32",
+        "gamma = 0.98",
+        "learning_rate = \"lin_0.001\"",
+    ] {
         assert!(text.contains(line), "missing {line} in\n{text}");
     }
 }

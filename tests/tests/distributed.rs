@@ -9,7 +9,11 @@ fn local(dir: &std::path::Path, args: &[&str]) {
     let mut all = vec!["--run-dir", dir.to_str().unwrap(), "--quiet"];
     all.extend_from_slice(args);
     let out = learner(&all);
-    assert!(out.status.success(), "in-process run failed: {}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "in-process run failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
 }
 
 /// A learner in sync mode with one actor over shared memory and one over gRPC ends with the
@@ -18,8 +22,40 @@ fn local(dir: &std::path::Path, args: &[&str]) {
 #[test]
 fn sync_distributed_equals_local() {
     let cases: [(&str, &[&str], &str); 2] = [
-        ("corridor", &["--env", "corridor-l10", "--algo", "soap", "--seed", "3", "--total-steps", "6000", "--set", "ppo.n_envs=2"], "1"),
-        ("cartpole", &["--env", "CartPole-v1", "--algo", "soap", "--seed", "2", "--total-steps", "4096", "--set", "ppo.n_envs=4", "--set", "ppo.n_steps=128"], "2"),
+        (
+            "corridor",
+            &[
+                "--env",
+                "corridor-l10",
+                "--algo",
+                "soap",
+                "--seed",
+                "3",
+                "--total-steps",
+                "6000",
+                "--set",
+                "ppo.n_envs=2",
+            ],
+            "1",
+        ),
+        (
+            "cartpole",
+            &[
+                "--env",
+                "CartPole-v1",
+                "--algo",
+                "soap",
+                "--seed",
+                "2",
+                "--total-steps",
+                "4096",
+                "--set",
+                "ppo.n_envs=4",
+                "--set",
+                "ppo.n_steps=128",
+            ],
+            "2",
+        ),
     ];
     for (tag, args, per_actor) in cases {
         let root = scratch_dir(&format!("sync-eq-{tag}"));
@@ -54,7 +90,16 @@ fn sync_distributed_equals_local() {
 fn corridor_l10_learned_over_each_transport() {
     for transport in ["shm", "grpc"] {
         let dir = scratch_dir(&format!("learn-{transport}"));
-        let args = ["--env", "corridor-l10", "--algo", "soap", "--seed", "1", "--set", "ppo.n_envs=2"];
+        let args = [
+            "--env",
+            "corridor-l10",
+            "--algo",
+            "soap",
+            "--seed",
+            "1",
+            "--set",
+            "ppo.n_envs=2",
+        ];
         let (mut l, url) = start_learner(&dir, "127.0.0.1:0", &args);
         let _a = start_actor(&url, &["--envs", "1", "--transport", transport]);
         let _b = start_actor(&url, &["--envs", "1", "--transport", transport]);
@@ -62,7 +107,10 @@ fn corridor_l10_learned_over_each_transport() {
         wait_until(Duration::from_secs(60), "two actors in status", || {
             status(&url).is_some_and(|s| {
                 let rows = s["actors"].as_array().unwrap();
-                rows.len() == 2 && rows.iter().all(|a| a["connected"] == true && a["transport"] == transport)
+                rows.len() == 2
+                    && rows
+                        .iter()
+                        .all(|a| a["connected"] == true && a["transport"] == transport)
             })
         });
         wait_finished(&mut l, Duration::from_secs(300), &dir);
@@ -86,7 +134,20 @@ fn distributed_normalisation_is_merged_from_actor_reports() {
     use serde_json::Value;
     let bits = |v: &Value| f64::from_bits(v.as_u64().expect("f64 bit pattern"));
     let root = scratch_dir("dist-norm");
-    let args = ["--env", "Hopper-v5", "--algo", "soap", "--seed", "4", "--total-steps", "4096", "--set", "ppo.n_envs=2", "--set", "ppo.n_steps=512"];
+    let args = [
+        "--env",
+        "Hopper-v5",
+        "--algo",
+        "soap",
+        "--seed",
+        "4",
+        "--total-steps",
+        "4096",
+        "--set",
+        "ppo.n_envs=2",
+        "--set",
+        "ppo.n_steps=512",
+    ];
     let local_dir = root.join("local");
     local(&local_dir, &args);
     let dist = root.join("distributed");
@@ -95,18 +156,29 @@ fn distributed_normalisation_is_merged_from_actor_reports() {
     with_actors.extend_from_slice(&["--local-actors", "2"]);
     let (mut l, _) = start_learner(&dist, "127.0.0.1:0", &with_actors);
     wait_finished(&mut l, Duration::from_secs(240), &dist);
-    let state = |d: &std::path::Path| -> Value { serde_json::from_slice(&std::fs::read(d.join("checkpoint/state.json")).unwrap()).unwrap() };
+    let state = |d: &std::path::Path| -> Value {
+        serde_json::from_slice(&std::fs::read(d.join("checkpoint/state.json")).unwrap()).unwrap()
+    };
     let local_obs = state(&local_dir)["collector"]["normalizer"]["obs_rms"].clone();
     let dist_obs = state(&dist)["normalizer"]["obs"].clone();
     // 4096 steps + 2 first resets, on top of SB3's initial count of 1e-4.
     assert_eq!(bits(&dist_obs["count"]), bits(&local_obs["count"]));
     assert!((bits(&dist_obs["count"]) - 4098.0).abs() < 1e-3);
-    let (mean_l, mean_d) = (local_obs["mean"].as_array().unwrap(), dist_obs["mean"].as_array().unwrap());
-    let (var_l, var_d) = (local_obs["var"].as_array().unwrap(), dist_obs["var"].as_array().unwrap());
+    let (mean_l, mean_d) = (
+        local_obs["mean"].as_array().unwrap(),
+        dist_obs["mean"].as_array().unwrap(),
+    );
+    let (var_l, var_d) = (
+        local_obs["var"].as_array().unwrap(),
+        dist_obs["var"].as_array().unwrap(),
+    );
     assert_eq!(mean_d.len(), 11);
     for i in 0..11 {
         let (ml, md, vl, vd) = (bits(&mean_l[i]), bits(&mean_d[i]), bits(&var_l[i]), bits(&var_d[i]));
         assert!((ml - md).abs() < 0.25, "obs {i}: mean {md} vs in-process {ml}");
-        assert!(vd > 0.0 && vd.is_finite() && (vd / vl) < 10.0 && (vl / vd) < 10.0, "obs {i}: var {vd} vs in-process {vl}");
+        assert!(
+            vd > 0.0 && vd.is_finite() && (vd / vl) < 10.0 && (vl / vd) < 10.0,
+            "obs {i}: var {vd} vs in-process {vl}"
+        );
     }
 }

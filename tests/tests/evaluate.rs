@@ -7,9 +7,22 @@ use soap_tests::{bin, learner, scratch_dir};
 fn deterministic_eval_of_a_learned_corridor_agent_solves_every_episode() {
     let dir = scratch_dir("eval-corridor");
     let run = dir.to_str().unwrap();
-    let out = learner(&["--env", "corridor-l3", "--algo", "soap", "--seed", "1", "--run-dir", run, "--quiet"]);
+    let out = learner(&[
+        "--env",
+        "corridor-l3",
+        "--algo",
+        "soap",
+        "--seed",
+        "1",
+        "--run-dir",
+        run,
+        "--quiet",
+    ]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    let out = std::process::Command::new(bin("learner")).args(["eval", "--run-dir", run, "--episodes", "40"]).output().unwrap();
+    let out = std::process::Command::new(bin("learner"))
+        .args(["eval", "--run-dir", run, "--episodes", "40"])
+        .output()
+        .unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let report: serde_json::Value = serde_json::from_slice(&std::fs::read(dir.join("eval.json")).unwrap()).unwrap();
     assert_eq!(report["episodes"], 40);
@@ -22,7 +35,10 @@ fn deterministic_eval_of_a_learned_corridor_agent_solves_every_episode() {
 #[test]
 fn eval_without_a_checkpoint_names_the_problem() {
     let dir = scratch_dir("eval-missing");
-    let out = std::process::Command::new(bin("learner")).args(["eval", "--run-dir", dir.to_str().unwrap()]).output().unwrap();
+    let out = std::process::Command::new(bin("learner"))
+        .args(["eval", "--run-dir", dir.to_str().unwrap()])
+        .output()
+        .unwrap();
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("no checkpoint"), "{err}");

@@ -6,8 +6,18 @@ use soap_tests::cluster::{start_actor, start_learner, status, wait_finished, wai
 use soap_tests::{scratch_dir, summary};
 use std::time::Duration;
 
-const ASYNC_CARTPOLE: [&str; 10] =
-    ["--env", "CartPole-v1", "--algo", "ppo", "--seed", "1", "--async", "--set", "ppo.n_envs=2", "--actor-timeout"];
+const ASYNC_CARTPOLE: [&str; 10] = [
+    "--env",
+    "CartPole-v1",
+    "--algo",
+    "ppo",
+    "--seed",
+    "1",
+    "--async",
+    "--set",
+    "ppo.n_envs=2",
+    "--actor-timeout",
+];
 
 fn actors(s: &Value) -> &Vec<Value> {
     s["actors"].as_array().expect("actors array")
@@ -42,7 +52,9 @@ fn killed_actor_is_survived_and_a_restarted_one_contributes() {
     let mut replacement = start_actor(&url, &["--envs", "1", "--transport", "grpc", "--name", "replacement"]);
     wait_until(Duration::from_secs(60), "the restarted actor contributing", || {
         status(&url).is_some_and(|s| {
-            actors(&s).iter().any(|a| a["name"] == "replacement" && a["connected"] == true && a["chunks"].as_u64() > Some(2))
+            actors(&s)
+                .iter()
+                .any(|a| a["name"] == "replacement" && a["connected"] == true && a["chunks"].as_u64() > Some(2))
         })
     });
     wait_finished(&mut l, Duration::from_secs(300), &dir);
@@ -71,11 +83,20 @@ fn killed_learner_resumes_and_actors_reconnect() {
     let saved_updates = state["updates"].as_u64().unwrap();
     assert!(saved_updates >= 4);
 
-    let (mut l2, url2) = start_learner(&dir, &addr, &["--resume", dir.to_str().unwrap(), "--async", "--actor-timeout", "3"]);
+    let (mut l2, url2) = start_learner(
+        &dir,
+        &addr,
+        &["--resume", dir.to_str().unwrap(), "--async", "--actor-timeout", "3"],
+    );
     assert_eq!(url2, url);
-    wait_until(Duration::from_secs(60), "both actors back", || status(&url).is_some_and(|s| connected(&s) == 2));
+    wait_until(Duration::from_secs(60), "both actors back", || {
+        status(&url).is_some_and(|s| connected(&s) == 2)
+    });
     let s = status(&url).unwrap();
-    assert!(s["updates"].as_u64().unwrap() >= saved_updates, "resumed from the checkpoint: {s}");
+    assert!(
+        s["updates"].as_u64().unwrap() >= saved_updates,
+        "resumed from the checkpoint: {s}"
+    );
     wait_finished(&mut l2, Duration::from_secs(300), &dir);
     let done = summary(&dir);
     assert!(done["env_steps"].as_u64().unwrap() >= 40_000);
@@ -89,7 +110,20 @@ fn killed_learner_resumes_and_actors_reconnect() {
 #[test]
 fn sigterm_stops_learner_and_actors_with_a_checkpoint() {
     let dir = scratch_dir("fault-sigterm");
-    let args = ["--env", "corridor-l20", "--algo", "soap", "--seed", "1", "--total-steps", "10000000", "--set", "ppo.n_envs=2", "--local-actors", "2"];
+    let args = [
+        "--env",
+        "corridor-l20",
+        "--algo",
+        "soap",
+        "--seed",
+        "1",
+        "--total-steps",
+        "10000000",
+        "--set",
+        "ppo.n_envs=2",
+        "--local-actors",
+        "2",
+    ];
     let (mut l, url) = start_learner(&dir, "127.0.0.1:0", &args);
     wait_until(Duration::from_secs(60), "training under way", || {
         status(&url).is_some_and(|s| s["updates"].as_u64() > Some(5) && connected(&s) == 2)
@@ -104,11 +138,17 @@ fn sigterm_stops_learner_and_actors_with_a_checkpoint() {
         .collect();
     assert_eq!(pids.len(), 2, "two local actor processes");
     l.signal("TERM");
-    assert_eq!(l.wait_exit(Duration::from_secs(20)), Some(0), "learner exits cleanly on SIGTERM");
+    assert_eq!(
+        l.wait_exit(Duration::from_secs(20)),
+        Some(0),
+        "learner exits cleanly on SIGTERM"
+    );
     let state: Value = serde_json::from_slice(&std::fs::read(dir.join("checkpoint/state.json")).unwrap()).unwrap();
     assert!(state["updates"].as_u64().unwrap() > 5);
     wait_until(Duration::from_secs(10), "local actors gone", || {
-        pids.iter().all(|p| !std::path::Path::new(&format!("/proc/{p}/cmdline")).exists()
-            || std::fs::read_to_string(format!("/proc/{p}/stat")).is_ok_and(|s| s.contains(") Z ")))
+        pids.iter().all(|p| {
+            !std::path::Path::new(&format!("/proc/{p}/cmdline")).exists()
+                || std::fs::read_to_string(format!("/proc/{p}/stat")).is_ok_and(|s| s.contains(") Z "))
+        })
     });
 }

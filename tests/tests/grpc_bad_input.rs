@@ -39,7 +39,11 @@ fn good_chunk(id: u64, n_steps: usize) -> TrajectoryChunk {
 /// Sends one chunk on a fresh stream; the call's status code.
 async fn send(client: &mut Client, chunk: TrajectoryChunk) -> Result<(), (Code, String)> {
     let stream = tokio_stream_once(chunk);
-    client.stream_trajectories(stream).await.map(|_| ()).map_err(|s| (s.code(), s.message().to_string()))
+    client
+        .stream_trajectories(stream)
+        .await
+        .map(|_| ())
+        .map_err(|s| (s.code(), s.message().to_string()))
 }
 
 fn tokio_stream_once(chunk: TrajectoryChunk) -> impl tokio_stream::Stream<Item = TrajectoryChunk> {
@@ -54,30 +58,106 @@ async fn counters(client: &mut Client) -> (u64, u64, u64) {
 #[test]
 fn bad_chunks_are_refused_counted_and_harmless() {
     let dir = scratch_dir("grpc-bad-input");
-    let args = ["--env", "corridor-l3", "--algo", "soap", "--seed", "1", "--total-steps", "1000000", "--no-shm", "--token", TOKEN, "--actor-timeout", "120"];
+    let args = [
+        "--env",
+        "corridor-l3",
+        "--algo",
+        "soap",
+        "--seed",
+        "1",
+        "--total-steps",
+        "1000000",
+        "--no-shm",
+        "--token",
+        TOKEN,
+        "--actor-timeout",
+        "120",
+    ];
     let (mut learner, url) = start_learner(&dir, "127.0.0.1:0", &args);
-    let rt = tokio::runtime::Builder::new_current_thread().enable_all().build().unwrap();
+    let rt = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+        .unwrap();
     rt.block_on(async {
         let mut client = connect(&url, Some(TOKEN), None, 256 << 20).await.expect("connect");
         let info = client.get_run_info(RunInfoRequest {}).await.unwrap().into_inner();
         let t = info.chunk_steps as usize;
-        let reg = RegisterRequest { name: "prober".into(), host: "test".into(), env_id: "corridor-l3".into(), n_envs: 1, transport: Transport::Grpc as i32 };
-        let greedy = RegisterRequest { n_envs: 5, ..reg.clone() };
-        let err = client.register(greedy).await.expect_err("more envs than the sync run has");
+        let reg = RegisterRequest {
+            name: "prober".into(),
+            host: "test".into(),
+            env_id: "corridor-l3".into(),
+            n_envs: 1,
+            transport: Transport::Grpc as i32,
+        };
+        let greedy = RegisterRequest {
+            n_envs: 5,
+            ..reg.clone()
+        };
+        let err = client
+            .register(greedy)
+            .await
+            .expect_err("more envs than the sync run has");
         assert_eq!(err.code(), Code::ResourceExhausted, "{}", err.message());
-        let wrong_env = RegisterRequest { env_id: "CartPole-v1".into(), ..reg.clone() };
-        assert_eq!(client.register(wrong_env).await.unwrap_err().code(), Code::InvalidArgument);
+        let wrong_env = RegisterRequest {
+            env_id: "CartPole-v1".into(),
+            ..reg.clone()
+        };
+        assert_eq!(
+            client.register(wrong_env).await.unwrap_err().code(),
+            Code::InvalidArgument
+        );
         let id = client.register(reg.clone()).await.unwrap().into_inner().actor_id;
-        let mut weights = client.subscribe_weights(WeightsRequest { actor_id: id }).await.unwrap().into_inner();
+        let mut weights = client
+            .subscribe_weights(WeightsRequest { actor_id: id })
+            .await
+            .unwrap()
+            .into_inner();
         let initial = weights.message().await.unwrap().expect("current weights first");
         assert_eq!(initial.version, 0);
 
         let cases: Vec<(&str, TrajectoryChunk, Code)> = vec![
-            ("wrong shape", TrajectoryChunk { obs: vec![1.0; t + 3], ..good_chunk(id, t) }, Code::InvalidArgument),
-            ("NaN reward", { let mut c = good_chunk(id, t); c.reward[5] = f32::NAN; c }, Code::InvalidArgument),
-            ("zeta sum", { let mut c = good_chunk(id, t); c.zeta[0] = 0.9; c }, Code::InvalidArgument),
-            ("future version", TrajectoryChunk { version: 7, ..good_chunk(id, t) }, Code::InvalidArgument),
-            ("100 MB", TrajectoryChunk { obs: vec![0.5; 25 << 20], ..good_chunk(id, t) }, Code::ResourceExhausted),
+            (
+                "wrong shape",
+                TrajectoryChunk {
+                    obs: vec![1.0; t + 3],
+                    ..good_chunk(id, t)
+                },
+                Code::InvalidArgument,
+            ),
+            (
+                "NaN reward",
+                {
+                    let mut c = good_chunk(id, t);
+                    c.reward[5] = f32::NAN;
+                    c
+                },
+                Code::InvalidArgument,
+            ),
+            (
+                "zeta sum",
+                {
+                    let mut c = good_chunk(id, t);
+                    c.zeta[0] = 0.9;
+                    c
+                },
+                Code::InvalidArgument,
+            ),
+            (
+                "future version",
+                TrajectoryChunk {
+                    version: 7,
+                    ..good_chunk(id, t)
+                },
+                Code::InvalidArgument,
+            ),
+            (
+                "100 MB",
+                TrajectoryChunk {
+                    obs: vec![0.5; 25 << 20],
+                    ..good_chunk(id, t)
+                },
+                Code::ResourceExhausted,
+            ),
         ];
         let mut rejected = 0;
         for (what, chunk, code) in cases {
@@ -96,20 +176,49 @@ fn bad_chunks_are_refused_counted_and_harmless() {
         let err = intruder.register(reg).await.expect_err("wrong token register");
         assert_eq!(err.code(), Code::Unauthenticated);
         let mut anonymous = connect(&url, None, None, 1 << 20).await.unwrap();
-        assert_eq!(anonymous.get_run_info(RunInfoRequest {}).await.unwrap_err().code(), Code::Unauthenticated);
+        assert_eq!(
+            anonymous.get_run_info(RunInfoRequest {}).await.unwrap_err().code(),
+            Code::Unauthenticated
+        );
         let (_, unauth, _) = counters(&mut client).await;
         assert_eq!(unauth, 3);
 
         // Still serving: health, and a good chunk is accepted and trained on (corridor runs
         // one env, so one chunk is one update); only then do the weights change.
-        let channel = tonic::transport::Endpoint::from_shared(url.clone()).unwrap().connect().await.unwrap();
+        let channel = tonic::transport::Endpoint::from_shared(url.clone())
+            .unwrap()
+            .connect()
+            .await
+            .unwrap();
         let mut health = tonic_health::pb::health_client::HealthClient::new(channel);
-        let h = health.check(tonic_health::pb::HealthCheckRequest { service: String::new() }).await.unwrap().into_inner();
-        assert_eq!(h.status, tonic_health::pb::health_check_response::ServingStatus::Serving as i32);
-        let h = health.check(tonic_health::pb::HealthCheckRequest { service: "soap.v1.Learner".into() }).await.unwrap().into_inner();
-        assert_eq!(h.status, tonic_health::pb::health_check_response::ServingStatus::Serving as i32);
-        send(&mut client, good_chunk(id, t)).await.expect("a good chunk is accepted");
-        let next = tokio::time::timeout(Duration::from_secs(30), weights.message()).await.expect("new weights").unwrap().unwrap();
+        let h = health
+            .check(tonic_health::pb::HealthCheckRequest { service: String::new() })
+            .await
+            .unwrap()
+            .into_inner();
+        assert_eq!(
+            h.status,
+            tonic_health::pb::health_check_response::ServingStatus::Serving as i32
+        );
+        let h = health
+            .check(tonic_health::pb::HealthCheckRequest {
+                service: "soap.v1.Learner".into(),
+            })
+            .await
+            .unwrap()
+            .into_inner();
+        assert_eq!(
+            h.status,
+            tonic_health::pb::health_check_response::ServingStatus::Serving as i32
+        );
+        send(&mut client, good_chunk(id, t))
+            .await
+            .expect("a good chunk is accepted");
+        let next = tokio::time::timeout(Duration::from_secs(30), weights.message())
+            .await
+            .expect("new weights")
+            .unwrap()
+            .unwrap();
         assert_eq!(next.version, 1);
         assert_ne!(next.safetensors, initial.safetensors);
         let (r, _, _) = counters(&mut client).await;
@@ -126,15 +235,36 @@ fn bad_shm_chunks_are_dropped_and_counted() {
     use prost::Message;
     use soap_common::transport::{ShmActor, ShmConfig};
     let dir = scratch_dir("shm-bad-input");
-    let args = ["--env", "corridor-l3", "--algo", "soap", "--seed", "1", "--total-steps", "1000000", "--actor-timeout", "120"];
+    let args = [
+        "--env",
+        "corridor-l3",
+        "--algo",
+        "soap",
+        "--seed",
+        "1",
+        "--total-steps",
+        "1000000",
+        "--actor-timeout",
+        "120",
+    ];
     let (mut learner, url) = start_learner(&dir, "127.0.0.1:0", &args);
-    let rt = tokio::runtime::Builder::new_current_thread().enable_all().build().unwrap();
+    let rt = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+        .unwrap();
     rt.block_on(async {
         let mut client = connect(&url, None, None, 256 << 20).await.expect("connect");
         let info = client.get_run_info(RunInfoRequest {}).await.unwrap().into_inner();
         let t = info.chunk_steps as usize;
-        let shm = ShmActor::open(&ShmConfig::for_run(info.run_id.clone(), info.max_chunk_bytes as usize)).expect("shm on the learner's host");
-        let reg = RegisterRequest { name: "shm-prober".into(), host: "test".into(), env_id: "corridor-l3".into(), n_envs: 1, transport: Transport::Shm as i32 };
+        let shm = ShmActor::open(&ShmConfig::for_run(info.run_id.clone(), info.max_chunk_bytes as usize))
+            .expect("shm on the learner's host");
+        let reg = RegisterRequest {
+            name: "shm-prober".into(),
+            host: "test".into(),
+            env_id: "corridor-l3".into(),
+            n_envs: 1,
+            transport: Transport::Shm as i32,
+        };
         let id = client.register(reg).await.unwrap().into_inner().actor_id;
         shm.send_chunk(b"definitely not protobuf \xff\xff\xff").unwrap();
         let mut nan = good_chunk(id, t);
@@ -148,7 +278,10 @@ fn bad_shm_chunks_are_dropped_and_counted() {
         assert_eq!(counters(&mut client).await, (2, 0, 0), "both dropped, nothing trained");
         shm.send_chunk(&good_chunk(id, t).encode_to_vec()).unwrap();
         while counters(&mut client).await.2 < 1 {
-            assert!(std::time::Instant::now() < deadline, "the good shm chunk was not trained on");
+            assert!(
+                std::time::Instant::now() < deadline,
+                "the good shm chunk was not trained on"
+            );
             tokio::time::sleep(Duration::from_millis(50)).await;
         }
         assert_eq!(counters(&mut client).await.0, 2);

@@ -11,17 +11,41 @@ use tonic_reflection::pb::v1::ServerReflectionRequest;
 #[test]
 fn reflection_lists_the_learner_and_health_services() {
     let dir = scratch_dir("reflection");
-    let args = ["--env", "corridor-l3", "--algo", "soap", "--total-steps", "1000000", "--no-shm"];
+    let args = [
+        "--env",
+        "corridor-l3",
+        "--algo",
+        "soap",
+        "--total-steps",
+        "1000000",
+        "--no-shm",
+    ];
     let (mut learner, url) = start_learner(&dir, "127.0.0.1:0", &args);
-    let rt = tokio::runtime::Builder::new_current_thread().enable_all().build().unwrap();
+    let rt = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+        .unwrap();
     let names = rt.block_on(async {
-        let channel = tonic::transport::Endpoint::from_shared(url.clone()).unwrap().connect().await.expect("connect");
+        let channel = tonic::transport::Endpoint::from_shared(url.clone())
+            .unwrap()
+            .connect()
+            .await
+            .expect("connect");
         let mut client = ServerReflectionClient::new(channel);
-        let request = ServerReflectionRequest { host: String::new(), message_request: Some(MessageRequest::ListServices(String::new())) };
-        let mut replies = client.server_reflection_info(tokio_stream::iter(vec![request])).await.unwrap().into_inner();
+        let request = ServerReflectionRequest {
+            host: String::new(),
+            message_request: Some(MessageRequest::ListServices(String::new())),
+        };
+        let mut replies = client
+            .server_reflection_info(tokio_stream::iter(vec![request]))
+            .await
+            .unwrap()
+            .into_inner();
         let reply = replies.message().await.unwrap().expect("one reply");
         match reply.message_response {
-            Some(MessageResponse::ListServicesResponse(list)) => list.service.into_iter().map(|s| s.name).collect::<Vec<_>>(),
+            Some(MessageResponse::ListServicesResponse(list)) => {
+                list.service.into_iter().map(|s| s.name).collect::<Vec<_>>()
+            }
             other => panic!("unexpected reflection reply {other:?}"),
         }
     });
@@ -44,18 +68,44 @@ fn tls_learner_trains_with_a_verifying_actor() {
     let run = dir.join("run");
     std::fs::create_dir_all(&run).unwrap();
     let args = [
-        "--env", "corridor-l3", "--algo", "soap", "--total-steps", "4000", "--no-shm",
-        "--tls-cert", cert_pem.to_str().unwrap(), "--tls-key", key_pem.to_str().unwrap(),
+        "--env",
+        "corridor-l3",
+        "--algo",
+        "soap",
+        "--total-steps",
+        "4000",
+        "--no-shm",
+        "--tls-cert",
+        cert_pem.to_str().unwrap(),
+        "--tls-key",
+        key_pem.to_str().unwrap(),
     ];
     let (mut learner, url) = start_learner(&run, "127.0.0.1:0", &args);
     let https = url.replace("http://127.0.0.1", "https://localhost");
-    let plain = std::process::Command::new(bin("learner")).args(["status", "--connect", &url]).output().unwrap();
-    assert!(!plain.status.success(), "plaintext status against a TLS learner must fail");
-    let status = std::process::Command::new(bin("learner"))
-        .args(["status", "--connect", &https, "--json", "--tls-ca", cert_pem.to_str().unwrap()])
+    let plain = std::process::Command::new(bin("learner"))
+        .args(["status", "--connect", &url])
         .output()
         .unwrap();
-    assert!(status.status.success(), "status over TLS: {}", String::from_utf8_lossy(&status.stderr));
+    assert!(
+        !plain.status.success(),
+        "plaintext status against a TLS learner must fail"
+    );
+    let status = std::process::Command::new(bin("learner"))
+        .args([
+            "status",
+            "--connect",
+            &https,
+            "--json",
+            "--tls-ca",
+            cert_pem.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    assert!(
+        status.status.success(),
+        "status over TLS: {}",
+        String::from_utf8_lossy(&status.stderr)
+    );
     let _actor = start_actor(&https, &["--envs", "1", "--tls-ca", cert_pem.to_str().unwrap()]);
     wait_finished(&mut learner, Duration::from_secs(120), &run);
     assert!(summary(&run)["env_steps"].as_u64().unwrap() >= 4000);

@@ -21,7 +21,9 @@ const EPISODES: usize = 5;
 /// Mean undiscounted return of `episodes` episodes of uniformly random actions.
 fn random_policy_return(episodes: usize) -> f64 {
     let mut env = make_env(ENV).expect("MuJoCo env builds (make mujoco-setup)");
-    let Space::Box { low, high } = env.action_space() else { panic!("continuous actions") };
+    let Space::Box { low, high } = env.action_space() else {
+        panic!("continuous actions")
+    };
     let mut obs = vec![0.0f32; env.observation_space().raw_dim()];
     let mut rng = ChaCha8Rng::seed_from_u64(1);
     let mut action = vec![0.0f32; low.len()];
@@ -68,16 +70,35 @@ fn soap_halfcheetah_beats_random_in_20k_steps() {
     let random = random_policy_return(EPISODES);
     let dir = scratch_dir("mujoco-halfcheetah");
     let out = learner(&[
-        "--env", ENV, "--algo", "soap", "--total-steps", "20480", "--seed", "1",
-        "--run-dir", dir.to_str().unwrap(), "--quiet",
+        "--env",
+        ENV,
+        "--algo",
+        "soap",
+        "--total-steps",
+        "20480",
+        "--seed",
+        "1",
+        "--run-dir",
+        dir.to_str().unwrap(),
+        "--quiet",
     ]);
-    assert!(out.status.success(), "learner failed: {}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "learner failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let progress = std::fs::read_to_string(dir.join("progress.csv")).unwrap();
     let returns = episode_returns(&progress);
     assert_eq!(returns.len(), 20, "20 episodes of 1000 steps");
     let mean = |r: &[f64]| r.iter().sum::<f64>() / r.len() as f64;
     let (first, last) = (mean(&returns[..EPISODES]), mean(&returns[returns.len() - EPISODES..]));
     eprintln!("random policy {random:.1}, SOAP first {first:.1} / last {last:.1}, all {returns:.0?}");
-    assert!(last > random + 100.0, "SOAP {last:.1} does not beat random {random:.1} by 100");
-    assert!(last > first + 100.0, "SOAP did not learn: first episodes {first:.1}, last {last:.1}");
+    assert!(
+        last > random + 100.0,
+        "SOAP {last:.1} does not beat random {random:.1} by 100"
+    );
+    assert!(
+        last > first + 100.0,
+        "SOAP did not learn: first episodes {first:.1}, last {last:.1}"
+    );
 }

@@ -7,7 +7,11 @@ fn train(dir: &Path, extra: &[&str]) {
     let mut args = vec!["--run-dir", dir.to_str().unwrap(), "--quiet"];
     args.extend_from_slice(extra);
     let out = learner(&args);
-    assert!(out.status.success(), "learner {args:?}: {}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "learner {args:?}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
 }
 
 /// progress.csv without the wall-clock `sps` column (column 6), which legitimately differs.
@@ -15,7 +19,14 @@ fn progress_without_sps(dir: &Path) -> Vec<String> {
     std::fs::read_to_string(dir.join("progress.csv"))
         .unwrap()
         .lines()
-        .map(|l| l.split(',').enumerate().filter(|(i, _)| *i != 5).map(|(_, c)| c).collect::<Vec<_>>().join(","))
+        .map(|l| {
+            l.split(',')
+                .enumerate()
+                .filter(|(i, _)| *i != 5)
+                .map(|(_, c)| c)
+                .collect::<Vec<_>>()
+                .join(",")
+        })
         .collect()
 }
 
@@ -29,7 +40,10 @@ fn resume_is_bit_exact(env: &str, algo: &str, total: &str, half: &str) {
     first.extend_from_slice(&["--stop-at", half]);
     train(&split, &first);
     let s = soap_tests::summary(&split);
-    assert!(s["env_steps"].as_u64().unwrap() < total.parse::<u64>().unwrap(), "stopped early");
+    assert!(
+        s["env_steps"].as_u64().unwrap() < total.parse::<u64>().unwrap(),
+        "stopped early"
+    );
     train(&split, &["--resume", split.to_str().unwrap()]);
 
     for file in ["model.safetensors", "optimizer.safetensors"] {

@@ -5,10 +5,23 @@ fn soap_solves_corridor_l3(seed: u64) {
     let dir = scratch_dir(&format!("smoke-l3-s{seed}"));
     let seed_arg = seed.to_string();
     let out = learner(&[
-        "--env", "corridor-l3", "--algo", "soap", "--total-steps", "8000", "--seed", &seed_arg,
-        "--run-dir", dir.to_str().unwrap(), "--quiet",
+        "--env",
+        "corridor-l3",
+        "--algo",
+        "soap",
+        "--total-steps",
+        "8000",
+        "--seed",
+        &seed_arg,
+        "--run-dir",
+        dir.to_str().unwrap(),
+        "--quiet",
     ]);
-    assert!(out.status.success(), "learner failed: {}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "learner failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let s = summary(&dir);
     let ret = s["final_return_mean"].as_f64().expect("episodes finished");
     assert!(s["env_steps"].as_u64().unwrap() >= 8000);

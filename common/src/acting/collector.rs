@@ -219,11 +219,15 @@ impl Collector {
             self.env_steps += e_len as u64;
             self.stats.extend(&s.step.episodes);
             let first_env = self.first_env;
-            self.last_episodes.extend(s.step.episodes.iter().map(|ep| EpisodeInfo { env_index: ep.env_index + first_env, ..*ep }));
+            self.last_episodes.extend(s.step.episodes.iter().map(|ep| EpisodeInfo {
+                env_index: ep.env_index + first_env,
+                ..*ep
+            }));
             if let Some(norm) = &mut self.normalizer {
                 // The rollout gets normalised rewards; the episode statistics above are raw.
                 s.norm_done.clear();
-                s.norm_done.extend((0..e_len).map(|e| s.step.terminated[e] || s.step.truncated[e]));
+                s.norm_done
+                    .extend((0..e_len).map(|e| s.step.terminated[e] || s.step.truncated[e]));
                 norm.observe_step(self.envs.obs(), &mut s.step.reward, &s.norm_done);
             }
 
@@ -240,7 +244,8 @@ impl Collector {
                     rollout.value_next[i * n..(i + 1) * n].fill(0.0);
                 }
                 if trunc {
-                    s.final_obs.extend_from_slice(&s.step.final_obs[e * obs_dim..(e + 1) * obs_dim]);
+                    s.final_obs
+                        .extend_from_slice(&s.step.final_obs[e * obs_dim..(e + 1) * obs_dim]);
                 }
             }
             if !s.final_obs.is_empty() {
@@ -260,7 +265,10 @@ impl Collector {
         }
 
         // Bootstrap V(s_T) for streams whose last step did not end an episode.
-        policy.act_step(policy_obs(&self.normalizer, self.envs.obs(), &mut s.norm_obs), &mut s.act)?;
+        policy.act_step(
+            policy_obs(&self.normalizer, self.envs.obs(), &mut s.norm_obs),
+            &mut s.act,
+        )?;
         for e in 0..e_len {
             let i = rollout.index(e, t_len - 1);
             if !rollout.done[i] {
@@ -332,7 +340,10 @@ mod tests {
         for env_id in ["corridor-l4", "CartPole-v1"] {
             let net = policy(env_id, 3);
             let mut whole = Collector::new(env_id, 5, 3, 11).unwrap();
-            let mut parts = [Collector::slice(env_id, 0, 2, 3, 11).unwrap(), Collector::slice(env_id, 2, 3, 3, 11).unwrap()];
+            let mut parts = [
+                Collector::slice(env_id, 0, 2, 3, 11).unwrap(),
+                Collector::slice(env_id, 2, 3, 3, 11).unwrap(),
+            ];
             let t_len = 40;
             let mut all = Rollout::new(whole.shape(t_len));
             let mut pieces: Vec<Rollout> = parts.iter().map(|c| Rollout::new(c.shape(t_len))).collect();
@@ -367,7 +378,10 @@ mod tests {
             let col: Vec<f64> = r.obs.iter().skip(j).step_by(dim).map(|&o| o as f64).collect();
             let mean = col.iter().sum::<f64>() / col.len() as f64;
             let var = col.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / col.len() as f64;
-            assert!(mean.abs() < 0.5 && (0.3..2.0).contains(&var), "component {j}: {mean} {var}");
+            assert!(
+                mean.abs() < 0.5 && (0.3..2.0).contains(&var),
+                "component {j}: {mean} {var}"
+            );
         }
         // CartPole pays 1 per step; normalised it is 1/σ_R, below 1 once returns spread.
         assert!(r.reward.iter().all(|&x| x > 0.0) && r.reward[r.reward.len() - 1] < 1.0);
@@ -399,7 +413,11 @@ mod tests {
             net.act_step(&r.obs[i * 17..(i + 1) * 17], &mut out).unwrap();
             let a = &r.actions[i * dim..(i + 1) * dim];
             for z in 0..2 {
-                let want = gaussian_log_prob(a, &out.dist[z * dim..(z + 1) * dim], &out.log_std[z * dim..(z + 1) * dim]);
+                let want = gaussian_log_prob(
+                    a,
+                    &out.dist[z * dim..(z + 1) * dim],
+                    &out.log_std[z * dim..(z + 1) * dim],
+                );
                 assert!((r.log_pi[i * 2 + z] - want).abs() < 1e-4, "step {i} option {z}");
             }
         }

@@ -59,7 +59,13 @@ mod tests {
     fn keeps_the_last_hundred() {
         let mut s = EpisodeStats::default();
         assert!(s.mean_return().is_nan());
-        let eps: Vec<_> = (0..150).map(|i| EpisodeInfo { env_index: 0, ret: i as f64, len: 2 }).collect();
+        let eps: Vec<_> = (0..150)
+            .map(|i| EpisodeInfo {
+                env_index: 0,
+                ret: i as f64,
+                len: 2,
+            })
+            .collect();
         s.extend(&eps);
         assert_eq!(s.total(), 150);
         assert_eq!(s.mean_return(), (50..150).sum::<i32>() as f64 / 100.0);

@@ -14,7 +14,13 @@ use crate::option_math::zeta_step;
 
 /// Plays `episodes` episodes of `env_id` (first reset with `seed`) with the deterministic
 /// policy and returns them.
-pub fn evaluate(env_id: &str, policy: &InferenceNet, normalizer: Option<&VecNormalize>, episodes: usize, seed: u64) -> Result<Vec<EpisodeInfo>, ActingError> {
+pub fn evaluate(
+    env_id: &str,
+    policy: &InferenceNet,
+    normalizer: Option<&VecNormalize>,
+    episodes: usize,
+    seed: u64,
+) -> Result<Vec<EpisodeInfo>, ActingError> {
     let mut env = VecEnv::new(env_id, 1, seed)?;
     let n = policy.spec().n_options;
     let space = env.action_space();
@@ -39,8 +45,8 @@ pub fn evaluate(env_id: &str, policy: &InferenceNet, normalizer: Option<&VecNorm
                 mixture(&zeta, &out.dist[..n * a_len], &mut mix);
                 let a = argmax(&mix);
                 action[0] = a as f32;
-                for z in 0..n {
-                    pi_a[z] = out.dist[z * a_len + a].exp();
+                for (z, p) in pi_a.iter_mut().enumerate() {
+                    *p = out.dist[z * a_len + a].exp();
                 }
             }
             Space::Box { .. } => {
@@ -68,5 +74,8 @@ pub fn evaluate(env_id: &str, policy: &InferenceNet, normalizer: Option<&VecNorm
 
 /// Index of the largest value (the first of equals).
 fn argmax(values: &[f32]) -> usize {
-    values.iter().enumerate().fold(0, |best, (i, &v)| if v > values[best] { i } else { best })
+    values
+        .iter()
+        .enumerate()
+        .fold(0, |best, (i, &v)| if v > values[best] { i } else { best })
 }

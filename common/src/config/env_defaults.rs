@@ -67,7 +67,10 @@ pub fn env_defaults(env_id: &str) -> EnvDefaults {
         ),
         "Ant-v5" => mujoco(""),
         "Swimmer-v5" => mujoco("gamma = 0.9999"),
-        _ => EnvDefaults { ppo: toml::Table::new(), total_steps: 1_000_000 },
+        _ => EnvDefaults {
+            ppo: toml::Table::new(),
+            total_steps: 1_000_000,
+        },
     }
 }
 
@@ -76,7 +79,10 @@ fn mujoco(overrides: &str) -> EnvDefaults {
     let mut ppo: toml::Table = overrides.parse().expect("built-in defaults are valid TOML");
     ppo.insert("normalize".into(), toml::Value::Boolean(true));
     ppo.insert("n_envs".into(), toml::Value::Integer(1));
-    EnvDefaults { ppo, total_steps: 1_000_000 }
+    EnvDefaults {
+        ppo,
+        total_steps: 1_000_000,
+    }
 }
 
 #[cfg(test)]
@@ -93,12 +99,21 @@ mod tests {
             let ppo: PpoParams = toml::Value::Table(d.ppo).try_into().expect("valid PpoParams keys");
             assert!(ppo.normalize && ppo.n_envs == 1, "{}", task.id());
         }
-        let cheetah: PpoParams = toml::Value::Table(env_defaults("HalfCheetah-v5").ppo).try_into().unwrap();
+        let cheetah: PpoParams = toml::Value::Table(env_defaults("HalfCheetah-v5").ppo)
+            .try_into()
+            .unwrap();
         assert_eq!((cheetah.n_steps, cheetah.batch_size, cheetah.n_epochs), (512, 64, 20));
-        assert_eq!((cheetah.gamma, cheetah.gae_lambda, cheetah.max_grad_norm), (0.98, 0.92, 0.8));
+        assert_eq!(
+            (cheetah.gamma, cheetah.gae_lambda, cheetah.max_grad_norm),
+            (0.98, 0.92, 0.8)
+        );
         assert_eq!(cheetah.log_std_init, -2.0, "rl-zoo policy_kwargs log_std_init");
         let swimmer: PpoParams = toml::Value::Table(env_defaults("Swimmer-v5").ppo).try_into().unwrap();
-        assert_eq!((swimmer.gamma, swimmer.n_steps), (0.9999, 2048), "SB3 defaults otherwise");
+        assert_eq!(
+            (swimmer.gamma, swimmer.n_steps),
+            (0.9999, 2048),
+            "SB3 defaults otherwise"
+        );
         assert!(!env_defaults("CartPole-v1").ppo.contains_key("normalize"));
     }
 }

@@ -48,9 +48,14 @@ impl ConfigLayers {
 
     /// Adds a TOML (`.toml`) or YAML (`.yaml`/`.yml`) file.
     pub fn file(mut self, path: &Path) -> Result<Self, ConfigError> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|source| ConfigError::Read { path: path.to_path_buf(), source })?;
-        let parse_err = |msg: String| ConfigError::Parse { path: path.to_path_buf(), msg };
+        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        let parse_err = |msg: String| ConfigError::Parse {
+            path: path.to_path_buf(),
+            msg,
+        };
         let is_yaml = matches!(path.extension().and_then(|e| e.to_str()), Some("yaml" | "yml"));
         let table: Table = if is_yaml {
             serde_yaml::from_str(&text).map_err(|e| parse_err(one_line(&e.to_string())))?
@@ -131,7 +136,9 @@ fn insert_dotted(table: &mut Table, key: &str, value: Value) {
     let last = parts.pop().unwrap_or(key);
     let mut node = table;
     for part in parts {
-        let entry = node.entry(part.to_string()).or_insert_with(|| Value::Table(Table::new()));
+        let entry = node
+            .entry(part.to_string())
+            .or_insert_with(|| Value::Table(Table::new()));
         if !entry.is_table() {
             *entry = Value::Table(Table::new());
         }
@@ -211,13 +218,20 @@ mod tests {
         let bad = dir.join("bad.toml");
         std::fs::write(&bad, "seed = 1\n[ppo\nn_steps = 3\n").unwrap();
         let e = layers().file(&bad).unwrap_err().to_string();
-        assert!(e.contains("bad.toml") && e.contains("line 2") && !e.contains('\n'), "{e}");
+        assert!(
+            e.contains("bad.toml") && e.contains("line 2") && !e.contains('\n'),
+            "{e}"
+        );
 
         let e = layers().set("ppo.n_stepz=3").unwrap().build().unwrap_err().to_string();
         assert!(e.contains("n_stepz") && !e.contains('\n'), "{e}");
         let e = layers().flag("algo", "dqn").build().unwrap_err().to_string();
         assert!(e.contains("dqn"), "{e}");
-        let e = ConfigLayers::new().flag("env", "Pong-v9").build().unwrap_err().to_string();
+        let e = ConfigLayers::new()
+            .flag("env", "Pong-v9")
+            .build()
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("Pong-v9") && !e.contains('\n'), "{e}");
         let e = layers().set("ppo.gamma=1.5").unwrap().build().unwrap_err().to_string();
         assert!(e.contains("gamma"), "{e}");

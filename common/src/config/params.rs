@@ -89,7 +89,11 @@ pub struct OptionParams {
 
 impl Default for OptionParams {
     fn default() -> Self {
-        Self { n_options: 4, transition_width: 128, transition_depth: 2 }
+        Self {
+            n_options: 4,
+            transition_width: 128,
+            transition_depth: 2,
+        }
     }
 }
 

@@ -187,10 +187,8 @@ impl Environment for CartPole {
         let [x, _, theta, _] = self.state;
         // Spelled as gymnasium spells it (a NaN state would not terminate there either).
         #[allow(clippy::manual_range_contains)]
-        let terminated = x < -X_THRESHOLD
-            || x > X_THRESHOLD
-            || theta < -THETA_THRESHOLD_RADIANS
-            || theta > THETA_THRESHOLD_RADIANS;
+        let terminated =
+            x < -X_THRESHOLD || x > X_THRESHOLD || theta < -THETA_THRESHOLD_RADIANS || theta > THETA_THRESHOLD_RADIANS;
         self.elapsed_steps = self.elapsed_steps.saturating_add(1);
         let truncated = self.elapsed_steps >= CARTPOLE_MAX_EPISODE_STEPS;
         self.needs_reset = terminated || truncated;
@@ -300,10 +298,7 @@ mod tests {
         env.reset(Some(0), &mut obs);
         let before = env.state();
         for bad in [Action::Discrete(2), Action::Continuous(&[1.0])] {
-            assert!(matches!(
-                env.step(bad, &mut obs),
-                Err(EnvError::InvalidAction { .. })
-            ));
+            assert!(matches!(env.step(bad, &mut obs), Err(EnvError::InvalidAction { .. })));
         }
         assert!(matches!(
             env.step(Action::Discrete(0), &mut obs[..3]),

@@ -151,11 +151,7 @@ impl Environment for Corridor {
         match self.cell {
             CorridorCell::Row(i) if i + 1 < self.length => self.cell = CorridorCell::Row(i + 1),
             CorridorCell::Row(_) => {
-                self.cell = if go_up {
-                    CorridorCell::Up
-                } else {
-                    CorridorCell::Down
-                };
+                self.cell = if go_up { CorridorCell::Up } else { CorridorCell::Down };
             }
             end => {
                 // The agent stays on its end cell; the terminal observation is that cell's colour.
@@ -175,11 +171,7 @@ mod tests {
     use super::*;
 
     /// Plays one episode with `policy(t)` and returns (observations, outcomes).
-    fn play(
-        env: &mut Corridor,
-        seed: u64,
-        policy: impl Fn(usize) -> usize,
-    ) -> (Vec<usize>, Vec<StepOutcome>) {
+    fn play(env: &mut Corridor, seed: u64, policy: impl Fn(usize) -> usize) -> (Vec<usize>, Vec<StepOutcome>) {
         let mut obs = [0.0f32];
         env.reset(Some(seed), &mut obs);
         let mut seen = vec![obs[0] as usize];
@@ -205,9 +197,7 @@ mod tests {
                 assert_eq!(outcomes.len(), length + 1, "L={length}");
                 let last = outcomes.last().unwrap();
                 assert!(last.terminated && !last.truncated);
-                assert!(outcomes[..length]
-                    .iter()
-                    .all(|o| !o.done() && o.reward == 0.0));
+                assert!(outcomes[..length].iter().all(|o| !o.done() && o.reward == 0.0));
             }
         }
     }
@@ -239,10 +229,7 @@ mod tests {
                     let (seen, _) = play(&mut env, seed, |_| final_action);
                     let up = env.target_up();
                     assert_eq!(seen[0], if up { Corridor::BLUE } else { Corridor::RED });
-                    assert!(
-                        seen[1..length].iter().all(|&c| c == Corridor::WHITE),
-                        "{seen:?}"
-                    );
+                    assert!(seen[1..length].iter().all(|&c| c == Corridor::WHITE), "{seen:?}");
                     let end = match (final_action == Corridor::UP, up) {
                         (true, true) | (false, false) => Corridor::YELLOW,
                         _ => Corridor::GREY,
@@ -294,11 +281,7 @@ mod tests {
             env.step(Action::Discrete(0), &mut []),
             Err(EnvError::BufferLength { .. })
         ));
-        assert_eq!(
-            env.cell(),
-            CorridorCell::Row(0),
-            "errors leave the state unchanged"
-        );
+        assert_eq!(env.cell(), CorridorCell::Row(0), "errors leave the state unchanged");
         env.step(Action::Discrete(0), &mut obs).unwrap();
         assert!(env.step(Action::Discrete(0), &mut obs).unwrap().terminated);
         assert!(matches!(

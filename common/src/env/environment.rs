@@ -192,16 +192,12 @@ pub fn make_env(id: &str) -> Result<EnvKind, EnvError> {
         return make_mujoco(task);
     }
     if let Some(digits) = id.strip_prefix(CORRIDOR_PREFIX) {
-        let canonical = !digits.is_empty()
-            && digits.bytes().all(|b| b.is_ascii_digit())
-            && !digits.starts_with('0');
+        let canonical = !digits.is_empty() && digits.bytes().all(|b| b.is_ascii_digit()) && !digits.starts_with('0');
         if !canonical {
             return Err(unknown());
         }
         let length: usize = digits.parse().map_err(|_| unknown())?;
-        return Corridor::new(length)
-            .map(EnvKind::Corridor)
-            .map_err(|_| unknown());
+        return Corridor::new(length).map(EnvKind::Corridor).map_err(|_| unknown());
     }
     Err(unknown())
 }
@@ -236,14 +232,8 @@ mod tests {
             let env = make_env(id).unwrap();
             assert_eq!(env.id(), id);
         }
-        assert_eq!(
-            make_env("corridor-l7").unwrap().observation_space(),
-            Space::Discrete(5)
-        );
-        assert_eq!(
-            make_env("CartPole-v1").unwrap().action_space(),
-            Space::Discrete(2)
-        );
+        assert_eq!(make_env("corridor-l7").unwrap().observation_space(), Space::Discrete(5));
+        assert_eq!(make_env("CartPole-v1").unwrap().action_space(), Space::Discrete(2));
     }
 
     #[test]
@@ -269,10 +259,7 @@ mod tests {
             let msg = err.to_string();
             assert!(!msg.contains('\n'), "{msg}");
             assert!(msg.contains(&format!("`{id}`")), "{msg}");
-            assert!(
-                msg.contains("corridor-l{L}") && msg.contains("CartPole-v1"),
-                "{msg}"
-            );
+            assert!(msg.contains("corridor-l{L}") && msg.contains("CartPole-v1"), "{msg}");
         }
     }
 
@@ -280,10 +267,7 @@ mod tests {
     #[test]
     fn mujoco_ids_without_the_feature_name_the_setup_target() {
         let msg = make_env("HalfCheetah-v5").unwrap_err().to_string();
-        assert!(
-            msg.contains("make mujoco-setup") && !msg.contains('\n'),
-            "{msg}"
-        );
+        assert!(msg.contains("make mujoco-setup") && !msg.contains('\n'), "{msg}");
     }
 
     #[test]
@@ -303,8 +287,7 @@ mod tests {
             let mut obs = vec![0.0; env.observation_space().raw_dim()];
             env.reset(Some(11), &mut obs);
             env.step(Action::Discrete(1), &mut obs).unwrap();
-            let mut restored: EnvKind =
-                serde_json::from_str(&serde_json::to_string(&env).unwrap()).unwrap();
+            let mut restored: EnvKind = serde_json::from_str(&serde_json::to_string(&env).unwrap()).unwrap();
             let (mut a, mut b) = (obs.clone(), obs.clone());
             for _ in 0..30 {
                 let (ra, rb) = (

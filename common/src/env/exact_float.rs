@@ -13,24 +13,19 @@ pub mod f64_array {
     use serde::{Deserialize, Deserializer, Serialize, Serializer};
 
     /// Writes each value's IEEE-754 bits.
-    pub fn serialize<S: Serializer, const N: usize>(
-        values: &[f64; N],
-        serializer: S,
-    ) -> Result<S::Ok, S::Error> {
+    pub fn serialize<S: Serializer, const N: usize>(values: &[f64; N], serializer: S) -> Result<S::Ok, S::Error> {
         let bits: Vec<u64> = values.iter().map(|v| v.to_bits()).collect();
         bits.serialize(serializer)
     }
 
     /// Reads the bits back; a wrong count is a data error, not a panic.
-    pub fn deserialize<'de, D: Deserializer<'de>, const N: usize>(
-        deserializer: D,
-    ) -> Result<[f64; N], D::Error> {
+    pub fn deserialize<'de, D: Deserializer<'de>, const N: usize>(deserializer: D) -> Result<[f64; N], D::Error> {
         let bits = Vec::<u64>::deserialize(deserializer)?;
         let got = bits.len();
         let values: Vec<f64> = bits.into_iter().map(f64::from_bits).collect();
-        values.try_into().map_err(|_| {
-            serde::de::Error::invalid_length(got, &format!("{N} f64 bit patterns").as_str())
-        })
+        values
+            .try_into()
+            .map_err(|_| serde::de::Error::invalid_length(got, &format!("{N} f64 bit patterns").as_str()))
     }
 }
 
@@ -112,11 +107,7 @@ mod tests {
     #[test]
     fn awkward_values_round_trip_bit_for_bit() {
         // Subnormal, 1 ulp above 0.1, -0.0, infinities and NaN: all must keep their bits.
-        let awkward = [
-            f64::from_bits(1),
-            f64::from_bits(0.1f64.to_bits() + 1),
-            -0.0,
-        ];
+        let awkward = [f64::from_bits(1), f64::from_bits(0.1f64.to_bits() + 1), -0.0];
         let p = Probe {
             state: awkward,
             ret: f64::NEG_INFINITY,

@@ -20,8 +20,6 @@ pub mod vec_env;
 
 pub use cartpole::{CartPole, CARTPOLE_MAX_EPISODE_STEPS};
 pub use corridor::{Corridor, CorridorCell};
-pub use environment::{
-    make_env, Action, EnvError, EnvKind, Environment, StepOutcome, KNOWN_ENV_IDS,
-};
+pub use environment::{make_env, Action, EnvError, EnvKind, Environment, StepOutcome, KNOWN_ENV_IDS};
 pub use space::{discrete_index, Space};
 pub use vec_env::{EpisodeInfo, VecEnv, VecStep};

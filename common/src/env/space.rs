@@ -169,10 +169,7 @@ mod tests {
         let mut out = [9.0f32; 6];
         assert!(s.write_features(&[2.0, 0.0], &mut out));
         assert_eq!(out, [0.0, 0.0, 1.0, 1.0, 0.0, 0.0]);
-        assert!(
-            !s.write_features(&[3.0, 0.0], &mut out),
-            "index out of range"
-        );
+        assert!(!s.write_features(&[3.0, 0.0], &mut out), "index out of range");
         assert!(!s.write_features(&[0.5, 0.0], &mut out), "not an integer");
         assert!(!s.write_features(&[0.0], &mut out), "wrong length");
     }
@@ -194,10 +191,7 @@ mod tests {
             high: vec![4.8, f32::INFINITY],
         };
         let text = serde_json::to_string(&s).unwrap();
-        assert!(
-            text.contains("\"-inf\"") && text.contains("\"inf\""),
-            "{text}"
-        );
+        assert!(text.contains("\"-inf\"") && text.contains("\"inf\""), "{text}");
         let back: Space = serde_json::from_str(&text).unwrap();
         assert_eq!(back, s);
         let bad = r#"{"Box":{"low":["big"],"high":[1.0]}}"#;

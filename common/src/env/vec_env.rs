@@ -72,11 +72,7 @@ impl VecEnv {
         let raw_dim = first.observation_space().raw_dim();
         let mut envs = vec![first; num_envs];
         let mut obs = vec![0.0; num_envs * raw_dim];
-        for (i, (env, row)) in envs
-            .iter_mut()
-            .zip(obs.chunks_exact_mut(raw_dim))
-            .enumerate()
-        {
+        for (i, (env, row)) in envs.iter_mut().zip(obs.chunks_exact_mut(raw_dim)).enumerate() {
             env.reset(Some(seed.wrapping_add(i as u64)), row);
         }
         Ok(Self {
@@ -282,10 +278,7 @@ mod tests {
             assert_eq!(serde_json::to_string(&venv).unwrap(), before);
         }
         assert!(VecEnv::new("corridor-l3", 0, 1).is_err());
-        assert!(matches!(
-            VecEnv::new("nope", 2, 1),
-            Err(EnvError::UnknownId { .. })
-        ));
+        assert!(matches!(VecEnv::new("nope", 2, 1), Err(EnvError::UnknownId { .. })));
     }
 
     #[test]

@@ -123,12 +123,7 @@ pub enum LossError {
 }
 
 /// `t` checked against `dims` (a trailing 1 may be omitted) and cast to `dtype`.
-pub(crate) fn field(
-    t: &Tensor,
-    name: &'static str,
-    dims: &[usize],
-    dtype: DType,
-) -> Result<Tensor, LossError> {
+pub(crate) fn field(t: &Tensor, name: &'static str, dims: &[usize], dtype: DType) -> Result<Tensor, LossError> {
     let got = t.dims();
     let squeezed_ok = dims.last() == Some(&1) && got == &dims[..dims.len() - 1];
     if got != dims && !squeezed_ok {
@@ -157,31 +152,14 @@ pub(crate) fn scalar(t: &Tensor) -> Result<f32, LossError> {
 
 /// `(approx_kl, clipfrac)` from per-sample ratios `r` (any shape), without gradient;
 /// `log_ratio`, when known exactly (PPO), replaces `log r`.
-pub(crate) fn ratio_stats(
-    ratio: &Tensor,
-    log_ratio: Option<&Tensor>,
-    clip_coef: f64,
-) -> Result<(f32, f32), LossError> {
-    let r = ratio
-        .detach()
-        .to_dtype(DType::F64)?
-        .flatten_all()?
-        .to_vec1::<f64>()?;
+pub(crate) fn ratio_stats(ratio: &Tensor, log_ratio: Option<&Tensor>, clip_coef: f64) -> Result<(f32, f32), LossError> {
+    let r = ratio.detach().to_dtype(DType::F64)?.flatten_all()?.to_vec1::<f64>()?;
     let log_r = match log_ratio {
-        Some(l) => l
-            .detach()
-            .to_dtype(DType::F64)?
-            .flatten_all()?
-            .to_vec1::<f64>()?,
+        Some(l) => l.detach().to_dtype(DType::F64)?.flatten_all()?.to_vec1::<f64>()?,
         None => r.iter().map(|x| x.ln()).collect(),
     };
     let count = r.len().max(1) as f64;
-    let approx_kl = r
-        .iter()
-        .zip(&log_r)
-        .map(|(r, l)| (r - 1.0) - l)
-        .sum::<f64>()
-        / count;
+    let approx_kl = r.iter().zip(&log_r).map(|(r, l)| (r - 1.0) - l).sum::<f64>() / count;
     let clipfrac = r.iter().filter(|r| (*r - 1.0).abs() > clip_coef).count() as f64 / count;
     Ok((approx_kl as f32, clipfrac as f32))
 }

@@ -48,10 +48,7 @@ mod tests {
     #[test]
     fn single_entry_and_constant_inputs_stay_finite() {
         let one = Tensor::new(&[3.5f32], &Device::Cpu).unwrap();
-        assert_eq!(
-            normalize_adv(&one).unwrap().to_vec1::<f32>().unwrap(),
-            vec![3.5]
-        );
+        assert_eq!(normalize_adv(&one).unwrap().to_vec1::<f32>().unwrap(), vec![3.5]);
         let flat = Tensor::new(&[2f32, 2., 2.], &Device::Cpu).unwrap();
         assert_eq!(
             normalize_adv(&flat).unwrap().to_vec1::<f32>().unwrap(),

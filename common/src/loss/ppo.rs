@@ -5,18 +5,12 @@
 //! transition model, if present, is ignored since π_ψ ≡ 1). A is normalised over the minibatch
 //! when `norm_adv`. SOAP with n = 1 must reproduce this loss and its gradients (DESIGN §6.3).
 
-use super::batch::{
-    batch_len, field, ratio_stats, scalar, LossCoefs, LossError, LossOutput, Minibatch,
-};
+use super::batch::{batch_len, field, ratio_stats, scalar, LossCoefs, LossError, LossOutput, Minibatch};
 use super::normalize::normalize_adv;
 use crate::model::OptionPolicy;
 
 /// PPO's clipped surrogate, value loss and entropy bonus on one minibatch of a one-option model.
-pub fn ppo_loss(
-    model: &OptionPolicy,
-    mb: &Minibatch,
-    c: &LossCoefs,
-) -> Result<LossOutput, LossError> {
+pub fn ppo_loss(model: &OptionPolicy, mb: &Minibatch, c: &LossCoefs) -> Result<LossOutput, LossError> {
     let n = model.spec().n_options;
     if n != 1 {
         return Err(LossError::Options {
@@ -33,11 +27,7 @@ pub fn ppo_loss(
 
     let feats = model.features(&mb.obs)?;
     let (log_pi, entropy) = model.log_prob_entropy(&feats, &mb.actions)?;
-    let adv = if c.norm_adv {
-        normalize_adv(&adv)?
-    } else {
-        adv
-    };
+    let adv = if c.norm_adv { normalize_adv(&adv)? } else { adv };
 
     let eps = c.clip_coef;
     let log_ratio = log_pi.sub(&log_pi_old)?;

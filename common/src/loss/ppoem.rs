@@ -6,19 +6,13 @@
 //! (normalised over all (sample, z, z') entries when `norm_adv`); each option transition gets
 //! its own PPO ratio.
 
-use super::batch::{
-    batch_len, field, ratio_stats, scalar, LossCoefs, LossError, LossOutput, Minibatch,
-};
+use super::batch::{batch_len, field, ratio_stats, scalar, LossCoefs, LossError, LossOutput, Minibatch};
 use super::normalize::normalize_adv;
 use super::soap::mixture_ratio;
 use crate::model::OptionPolicy;
 
 /// PPOEM's posterior-weighted clipped surrogate, value loss and entropy bonus on one minibatch.
-pub fn ppoem_loss(
-    model: &OptionPolicy,
-    mb: &Minibatch,
-    c: &LossCoefs,
-) -> Result<LossOutput, LossError> {
+pub fn ppoem_loss(model: &OptionPolicy, mb: &Minibatch, c: &LossCoefs) -> Result<LossOutput, LossError> {
     let n = model.spec().n_options;
     let b = batch_len(mb)?;
     let dt = model.dtype();
@@ -48,12 +42,7 @@ pub fn ppoem_loss(
 
     let values = model.values(&feats)?;
     let option_weight = joint_post.sum(2)?;
-    let value_loss = returns
-        .sub(&values)?
-        .sqr()?
-        .mul(&option_weight)?
-        .sum(1)?
-        .mean_all()?;
+    let value_loss = returns.sub(&values)?.sqr()?.mul(&option_weight)?.sum(1)?.mean_all()?;
     let entropy_mean = entropy.mean_all()?;
     let loss = policy_loss
         .add(&value_loss.affine(c.vf_coef, 0.0)?)?

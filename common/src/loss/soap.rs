@@ -9,18 +9,12 @@
 
 use candle_core::Tensor;
 
-use super::batch::{
-    batch_len, field, ratio_stats, scalar, LossCoefs, LossError, LossOutput, Minibatch,
-};
+use super::batch::{batch_len, field, ratio_stats, scalar, LossCoefs, LossError, LossOutput, Minibatch};
 use super::normalize::normalize_adv;
 use crate::model::OptionPolicy;
 
 /// SOAP's clipped surrogate, option-weighted value loss and entropy bonus on one minibatch.
-pub fn soap_loss(
-    model: &OptionPolicy,
-    mb: &Minibatch,
-    c: &LossCoefs,
-) -> Result<LossOutput, LossError> {
+pub fn soap_loss(model: &OptionPolicy, mb: &Minibatch, c: &LossCoefs) -> Result<LossOutput, LossError> {
     let n = model.spec().n_options;
     let b = batch_len(mb)?;
     let dt = model.dtype();
@@ -34,11 +28,7 @@ pub fn soap_loss(
     let feats = model.features(&mb.obs)?;
     let (p_new, _log_pi, entropy) = model.joint(&feats, &mb.actions)?;
     let p_old = psi_old.broadcast_mul(&log_pi_old.exp()?.unsqueeze(2)?)?;
-    let goa = if c.norm_adv {
-        normalize_adv(&goa)?
-    } else {
-        goa
-    };
+    let goa = if c.norm_adv { normalize_adv(&goa)? } else { goa };
     let goa = goa.unsqueeze(1)?; // (B, 1, n): indexed by z'
     let weight = zeta.broadcast_div(&alpha.unsqueeze(1)?)?.unsqueeze(2)?; // (B, n, 1): ζ[z]/α
 
@@ -46,22 +36,11 @@ pub fn soap_loss(
     let clipped = p_new
         .maximum(&p_old.affine(1.0 - eps, 0.0)?)?
         .minimum(&p_old.affine(1.0 + eps, 0.0)?)?;
-    let surr = p_new
-        .broadcast_mul(&goa)?
-        .minimum(&clipped.broadcast_mul(&goa)?)?;
-    let policy_loss = surr
-        .broadcast_mul(&weight)?
-        .sum((1, 2))?
-        .mean_all()?
-        .neg()?;
+    let surr = p_new.broadcast_mul(&goa)?.minimum(&clipped.broadcast_mul(&goa)?)?;
+    let policy_loss = surr.broadcast_mul(&weight)?.sum((1, 2))?.mean_all()?.neg()?;
 
     let values = model.values(&feats)?;
-    let value_loss = returns
-        .sub(&values)?
-        .sqr()?
-        .mul(&zeta)?
-        .sum(1)?
-        .mean_all()?;
+    let value_loss = returns.sub(&values)?.sqr()?.mul(&zeta)?.sum(1)?.mean_all()?;
     let entropy_mean = entropy.mean_all()?;
     let loss = policy_loss
         .add(&value_loss.affine(c.vf_coef, 0.0)?)?
@@ -81,10 +60,6 @@ pub fn soap_loss(
 }
 
 /// `Σ_{z,z'} ζ[z]·p_new[z,z'] / α` per sample (B), detached: the diagnostics ratio of SOAP and PPOEM.
-pub(crate) fn mixture_ratio(
-    p_new: &Tensor,
-    zeta: &Tensor,
-    alpha: &Tensor,
-) -> candle_core::Result<Tensor> {
+pub(crate) fn mixture_ratio(p_new: &Tensor, zeta: &Tensor, alpha: &Tensor) -> candle_core::Result<Tensor> {
     p_new.detach().sum(2)?.mul(zeta)?.sum(1)?.div(alpha)
 }

@@ -23,9 +23,7 @@ fn v1(t: &Tensor) -> Vec<f64> {
 }
 
 fn randn(rng: &mut ChaCha8Rng, len: usize, scale: f64) -> Vec<f64> {
-    (0..len)
-        .map(|_| scale * rng.sample::<f64, _>(StandardNormal))
-        .collect()
+    (0..len).map(|_| scale * rng.sample::<f64, _>(StandardNormal)).collect()
 }
 
 /// Random rows of positive numbers summing to 1.
@@ -54,22 +52,13 @@ fn perturb(varmap: &VarMap, scale: f64, seed: u64) {
     names.sort();
     for name in names {
         let var = &data[name];
-        let noise = tensor(
-            randn(&mut rng, var.elem_count(), scale),
-            var.dims(),
-            var.dtype(),
-        );
+        let noise = tensor(randn(&mut rng, var.elem_count(), scale), var.dims(), var.dtype());
         var.set(&var.as_tensor().add(&noise).unwrap()).unwrap();
     }
 }
 
 /// A minibatch whose behaviour quantities come from the model's current parameters.
-fn behaviour_batch(
-    model: &OptionPolicy,
-    seed: u64,
-    adv_dims: &[usize],
-    with_joint: bool,
-) -> Minibatch {
+fn behaviour_batch(model: &OptionPolicy, seed: u64, adv_dims: &[usize], with_joint: bool) -> Minibatch {
     let spec = model.spec().clone();
     let n = spec.n_options;
     let dt = model.dtype();
@@ -81,18 +70,12 @@ fn behaviour_batch(
     let obs = tensor(obs, &[B, spec.raw_obs_dim()], DType::F32);
     let actions = match &spec.action_space {
         Space::Discrete(k) => Tensor::from_vec(
-            (0..B)
-                .map(|_| rng.random_range(0..*k as u32))
-                .collect::<Vec<_>>(),
+            (0..B).map(|_| rng.random_range(0..*k as u32)).collect::<Vec<_>>(),
             B,
             &Device::Cpu,
         )
         .unwrap(),
-        Space::Box { low, .. } => tensor(
-            randn(&mut rng, B * low.len(), 1.0),
-            &[B, low.len()],
-            DType::F32,
-        ),
+        Space::Box { low, .. } => tensor(randn(&mut rng, B * low.len(), 1.0), &[B, low.len()], DType::F32),
     };
     let feats = model.features(&obs).unwrap();
     let (p_old, log_pi_old, _) = model.joint(&feats, &actions).unwrap();
@@ -100,11 +83,7 @@ fn behaviour_batch(
     let zeta = simplex(&mut rng, B, n);
     let p = v1(&p_old);
     let alpha: Vec<f64> = (0..B)
-        .map(|b| {
-            (0..n * n)
-                .map(|i| zeta[b * n + i / n] * p[b * n * n + i])
-                .sum()
-        })
+        .map(|b| (0..n * n).map(|i| zeta[b * n + i / n] * p[b * n * n + i]).sum())
         .collect();
     let adv_len: usize = adv_dims.iter().product();
     Minibatch {
@@ -117,10 +96,7 @@ fn behaviour_batch(
         returns: tensor(randn(&mut rng, B * n, 1.0), &[B, n], DType::F32),
         values_old: tensor(randn(&mut rng, B * n, 1.0), &[B, n], dt),
         adv: tensor(
-            randn(&mut rng, adv_len, 2.0)
-                .iter()
-                .map(|x| x + 0.3)
-                .collect(),
+            randn(&mut rng, adv_len, 2.0).iter().map(|x| x + 0.3).collect(),
             adv_dims,
             DType::F32,
         ),
@@ -139,12 +115,7 @@ fn normalized(x: &[f64]) -> Vec<f64> {
 fn current(model: &OptionPolicy, mb: &Minibatch) -> (Vec<f64>, Vec<f64>, Vec<f64>, Vec<f64>) {
     let feats = model.features(&mb.obs).unwrap();
     let (p, lp, ent) = model.joint(&feats, &mb.actions).unwrap();
-    (
-        v1(&p),
-        v1(&lp),
-        v1(&ent),
-        v1(&model.values(&feats).unwrap()),
-    )
+    (v1(&p), v1(&lp), v1(&ent), v1(&model.values(&feats).unwrap()))
 }
 
 fn close(got: f32, want: f64, what: &str) {
@@ -213,11 +184,7 @@ fn soap_loss_matches_loop_reference() {
     close(out.entropy, h, "entropy");
     close(out.approx_kl, kl, "approx_kl");
     close(out.clipfrac, frac, "clipfrac");
-    close(
-        out.loss.to_scalar::<f32>().unwrap(),
-        pl + 0.5 * vl - 0.01 * h,
-        "loss",
-    );
+    close(out.loss.to_scalar::<f32>().unwrap(), pl + 0.5 * vl - 0.01 * h, "loss");
 }
 
 #[test]
@@ -228,12 +195,7 @@ fn ppoem_loss_matches_loop_reference() {
     perturb(&varmap, 0.4, 6);
     let out = ppoem_loss(&model, &mb, &COEFS).unwrap();
     let (p_new, _, ent, values) = current(&model, &mb);
-    let (lp_old, psi_old, zeta, alpha) = (
-        v1(&mb.log_pi_old),
-        v1(&mb.psi_old),
-        v1(&mb.zeta),
-        v1(&mb.alpha),
-    );
+    let (lp_old, psi_old, zeta, alpha) = (v1(&mb.log_pi_old), v1(&mb.psi_old), v1(&mb.zeta), v1(&mb.alpha));
     let (ret, q, j) = (
         v1(&mb.returns),
         normalized(&v1(&mb.adv)),
@@ -260,11 +222,7 @@ fn ppoem_loss_matches_loop_reference() {
     close(out.entropy, h, "entropy");
     close(out.approx_kl, kl, "approx_kl");
     close(out.clipfrac, frac, "clipfrac");
-    close(
-        out.loss.to_scalar::<f32>().unwrap(),
-        pl + 0.5 * vl - 0.01 * h,
-        "loss",
-    );
+    close(out.loss.to_scalar::<f32>().unwrap(), pl + 0.5 * vl - 0.01 * h, "loss");
     let no_joint = Minibatch { joint: None, ..mb };
     assert!(matches!(
         ppoem_loss(&model, &no_joint, &COEFS),
@@ -311,11 +269,7 @@ fn ppo_loss_matches_loop_reference() {
     close(out.entropy, h, "entropy");
     close(out.approx_kl, kl, "approx_kl");
     close(out.clipfrac, frac, "clipfrac");
-    close(
-        out.loss.to_scalar::<f32>().unwrap(),
-        pl + 0.5 * vl - 0.01 * h,
-        "loss",
-    );
+    close(out.loss.to_scalar::<f32>().unwrap(), pl + 0.5 * vl - 0.01 * h, "loss");
 }
 
 #[test]
@@ -364,11 +318,7 @@ fn soap_gradient_matches_finite_differences() {
         vf_coef: 0.5,
         norm_adv: true,
     };
-    let grads = soap_loss(&model, &mb, &coefs)
-        .unwrap()
-        .loss
-        .backward()
-        .unwrap();
+    let grads = soap_loss(&model, &mb, &coefs).unwrap().loss.backward().unwrap();
     let data = varmap.data().lock().unwrap().clone();
     let mut rng = ChaCha8Rng::seed_from_u64(15);
     for name in [
@@ -391,15 +341,10 @@ fn soap_gradient_matches_finite_differences() {
                 let mut p = base.clone();
                 p[k] += delta;
                 var.set(&tensor(p, var.dims(), DType::F64)).unwrap();
-                soap_loss(&model, &mb, &coefs)
-                    .unwrap()
-                    .loss
-                    .to_scalar::<f64>()
-                    .unwrap()
+                soap_loss(&model, &mb, &coefs).unwrap().loss.to_scalar::<f64>().unwrap()
             };
             let fd = (eval(h) - eval(-h)) / (2.0 * h);
-            var.set(&tensor(base.clone(), var.dims(), DType::F64))
-                .unwrap();
+            var.set(&tensor(base.clone(), var.dims(), DType::F64)).unwrap();
             assert!(
                 (fd - grad[k]).abs() < 1e-6 * (1.0 + fd.abs()),
                 "{name}[{k}]: fd {fd} vs autograd {}",

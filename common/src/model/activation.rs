@@ -24,30 +24,19 @@ impl CustomOp1 for FastTanh {
         "fast-tanh"
     }
 
-    fn cpu_fwd(
-        &self,
-        storage: &CpuStorage,
-        layout: &Layout,
-    ) -> candle_core::Result<(CpuStorage, Shape)> {
+    fn cpu_fwd(&self, storage: &CpuStorage, layout: &Layout) -> candle_core::Result<(CpuStorage, Shape)> {
         let Some((start, end)) = layout.contiguous_offsets() else {
             candle_core::bail!("fast-tanh needs a contiguous input");
         };
         let out = match storage {
-            CpuStorage::F32(v) => {
-                CpuStorage::F32(v[start..end].iter().map(|&x| tanh_f32(x)).collect())
-            }
+            CpuStorage::F32(v) => CpuStorage::F32(v[start..end].iter().map(|&x| tanh_f32(x)).collect()),
             CpuStorage::F64(v) => CpuStorage::F64(v[start..end].iter().map(|x| x.tanh()).collect()),
             _ => candle_core::bail!("fast-tanh supports f32 and f64 tensors only"),
         };
         Ok((out, layout.shape().clone()))
     }
 
-    fn bwd(
-        &self,
-        _arg: &Tensor,
-        res: &Tensor,
-        grad_res: &Tensor,
-    ) -> candle_core::Result<Option<Tensor>> {
+    fn bwd(&self, _arg: &Tensor, res: &Tensor, grad_res: &Tensor) -> candle_core::Result<Option<Tensor>> {
         Ok(Some(grad_res.mul(&res.sqr()?.affine(-1.0, 1.0)?)?))
     }
 }
@@ -83,11 +72,9 @@ mod tests {
     fn op_matches_candle_tanh_with_gradient() -> candle_core::Result<()> {
         for dtype in [DType::F32, DType::F64] {
             let x = Var::from_tensor(
-                &Tensor::new(&[[-3.0f64, -0.4, 0.0], [0.01, 0.7, 5.0]], &Device::Cpu)?
-                    .to_dtype(dtype)?,
+                &Tensor::new(&[[-3.0f64, -0.4, 0.0], [0.01, 0.7, 5.0]], &Device::Cpu)?.to_dtype(dtype)?,
             )?;
-            let weights = Tensor::new(&[[1.0f64, -2.0, 0.5], [3.0, 1.5, -1.0]], &Device::Cpu)?
-                .to_dtype(dtype)?;
+            let weights = Tensor::new(&[[1.0f64, -2.0, 0.5], [3.0, 1.5, -1.0]], &Device::Cpu)?.to_dtype(dtype)?;
             let ours = tanh(x.as_tensor())?;
             let reference = x.as_tensor().tanh()?;
             let g_ours = ours.mul(&weights)?.sum_all()?.backward()?;

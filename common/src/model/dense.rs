@@ -59,11 +59,7 @@ impl Dense {
                 *yo += a * p + b * q + c * r + d * s;
             }
         }
-        for (xi, row) in xs
-            .remainder()
-            .iter()
-            .zip(rows.remainder().chunks_exact(out))
-        {
+        for (xi, row) in xs.remainder().iter().zip(rows.remainder().chunks_exact(out)) {
             if *xi != 0.0 {
                 y.iter_mut().zip(row).for_each(|(yo, w)| *yo += xi * w);
             }
@@ -107,11 +103,7 @@ impl Trunk {
     }
 }
 /// A named tensor as f32, checked against the shape the spec implies.
-pub(crate) fn read(
-    get: &dyn Fn(&str) -> Option<Tensor>,
-    name: &str,
-    shape: &[usize],
-) -> Result<Vec<f32>, ModelError> {
+pub(crate) fn read(get: &dyn Fn(&str) -> Option<Tensor>, name: &str, shape: &[usize]) -> Result<Vec<f32>, ModelError> {
     let t = get(name).ok_or_else(|| ModelError::MissingParam(name.to_string()))?;
     if t.dims() != shape {
         return Err(ModelError::ParamShape {
@@ -146,8 +138,7 @@ mod tests {
             let mut y = vec![0.0; out_dim];
             layer.forward(&x, &mut y);
             for (o, yo) in y.iter().enumerate() {
-                let want: f32 =
-                    layer.bias[o] + (0..in_dim).map(|i| x[i] * wt[i * out_dim + o]).sum::<f32>();
+                let want: f32 = layer.bias[o] + (0..in_dim).map(|i| x[i] * wt[i * out_dim + o]).sum::<f32>();
                 assert!((yo - want).abs() < 1e-5, "y[{o}] = {yo}, want {want}");
             }
         }

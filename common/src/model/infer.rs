@@ -95,28 +95,17 @@ impl InferenceNet {
     }
 
     /// Copies the weights out of a name → tensor map (e.g. `candle_core::safetensors::load_buffer`).
-    pub fn from_tensors(
-        spec: &PolicySpec,
-        tensors: &HashMap<String, Tensor>,
-    ) -> Result<Self, ModelError> {
+    pub fn from_tensors(spec: &PolicySpec, tensors: &HashMap<String, Tensor>) -> Result<Self, ModelError> {
         Self::from_fn(spec, &|name| tensors.get(name).cloned())
     }
 
-    fn from_fn(
-        spec: &PolicySpec,
-        get: &dyn Fn(&str) -> Option<Tensor>,
-    ) -> Result<Self, ModelError> {
+    fn from_fn(spec: &PolicySpec, get: &dyn Fn(&str) -> Option<Tensor>) -> Result<Self, ModelError> {
         spec.validate()?;
         let n = spec.n_options;
         let feat = spec.feature_dim();
         let hid = spec.trunk_out();
         let policy = Trunk::load(get, POLICY, feat, &spec.hidden)?;
-        let action_head = Dense::load(
-            get,
-            &format!("{POLICY}.{HEAD}"),
-            hid,
-            n * spec.action_params(),
-        )?;
+        let action_head = Dense::load(get, &format!("{POLICY}.{HEAD}"), hid, n * spec.action_params())?;
         let log_std = match spec.action_kind() {
             ActionKind::Discrete(_) => Vec::new(),
             ActionKind::Continuous(dim) => read(get, LOG_STD, &[n, dim])?,
@@ -135,12 +124,7 @@ impl InferenceNet {
             Some(TransitionHead {
                 trunk: Trunk::load(get, TRANSITION, feat, &spec.hidden)?,
                 mixer,
-                logits: Dense::load(
-                    get,
-                    &format!("{TRANSITION}.{LOGITS}"),
-                    spec.mixer_out(),
-                    n * n,
-                )?,
+                logits: Dense::load(get, &format!("{TRANSITION}.{LOGITS}"), spec.mixer_out(), n * n)?,
                 gate: Dense::load(get, &format!("{TRANSITION}.{GATE}"), spec.mixer_out(), 1)?,
             })
         } else {
@@ -174,14 +158,8 @@ impl InferenceNet {
         out.dist.resize(batch * n * per, 0.0);
         out.values.resize(batch * n, 0.0);
         out.log_std.clone_from(&self.log_std);
-        out.transition_trunk.resize(
-            if self.transition.is_some() {
-                batch * hid
-            } else {
-                0
-            },
-            0.0,
-        );
+        out.transition_trunk
+            .resize(if self.transition.is_some() { batch * hid } else { 0 }, 0.0);
         let mut guard = self.scratch.lock().unwrap_or_else(|p| p.into_inner());
         let s = &mut *guard;
         for b in 0..batch {
@@ -193,8 +171,7 @@ impl InferenceNet {
                 dist.chunks_exact_mut(per).for_each(log_softmax_in_place);
             }
             self.value.forward(&s.feat, &mut s.tmp, &mut s.hidden);
-            self.value_head
-                .forward(&s.hidden, &mut out.values[b * n..(b + 1) * n]);
+            self.value_head.forward(&s.hidden, &mut out.values[b * n..(b + 1) * n]);
             if let Some(tr) = &self.transition {
                 tr.trunk.forward(&s.feat, &mut s.tmp, &mut s.hidden);
                 out.transition_trunk[b * hid..(b + 1) * hid].copy_from_slice(&s.hidden);
@@ -205,12 +182,7 @@ impl InferenceNet {
 
     /// π_ψ(z' | s, a, z) (B × n × n) for raw observations (B × raw_obs) and raw actions
     /// (B × raw_action, a discrete action as its index); the identity without a transition model.
-    pub fn transition_step(
-        &self,
-        obs: &[f32],
-        actions: &[f32],
-        out: &mut [f32],
-    ) -> Result<(), ModelError> {
+    pub fn transition_step(&self, obs: &[f32], actions: &[f32], out: &mut [f32]) -> Result<(), ModelError> {
         let raw = self.spec.raw_obs_dim();
         let batch = samples(obs.len(), raw, "observations")?;
         self.check_transition_io(batch, actions, out)?;
@@ -220,10 +192,7 @@ impl InferenceNet {
         };
         let mut guard = self.scratch.lock().unwrap_or_else(|p| p.into_inner());
         let s = &mut *guard;
-        let (ra, nn) = (
-            self.spec.raw_action_dim(),
-            self.spec.n_options * self.spec.n_options,
-        );
+        let (ra, nn) = (self.spec.raw_action_dim(), self.spec.n_options * self.spec.n_options);
         let mut trunk_out = std::mem::take(&mut s.hidden);
         for b in 0..batch {
             self.features(&obs[b * raw..(b + 1) * raw], &mut s.feat);
@@ -242,12 +211,7 @@ impl InferenceNet {
 
     /// As [`InferenceNet::transition_step`] for the observations of the last `act_step` call,
     /// reusing its transition-trunk output (the actor's usual order: act, then update ζ).
-    pub fn transition_after_act(
-        &self,
-        act: &ActOut,
-        actions: &[f32],
-        out: &mut [f32],
-    ) -> Result<(), ModelError> {
+    pub fn transition_after_act(&self, act: &ActOut, actions: &[f32], out: &mut [f32]) -> Result<(), ModelError> {
         let batch = act.batch;
         self.check_transition_io(batch, actions, out)?;
         let Some(tr) = &self.transition else {
@@ -256,10 +220,7 @@ impl InferenceNet {
         };
         let hid = self.spec.trunk_out();
         let mut guard = self.scratch.lock().unwrap_or_else(|p| p.into_inner());
-        let (ra, nn) = (
-            self.spec.raw_action_dim(),
-            self.spec.n_options * self.spec.n_options,
-        );
+        let (ra, nn) = (self.spec.raw_action_dim(), self.spec.n_options * self.spec.n_options);
         for b in 0..batch {
             let trunk_out = &act.transition_trunk[b * hid..(b + 1) * hid];
             self.transition_head(
@@ -273,12 +234,7 @@ impl InferenceNet {
         Ok(())
     }
 
-    fn check_transition_io(
-        &self,
-        batch: usize,
-        actions: &[f32],
-        out: &[f32],
-    ) -> Result<(), ModelError> {
+    fn check_transition_io(&self, batch: usize, actions: &[f32], out: &[f32]) -> Result<(), ModelError> {
         let ra = self.spec.raw_action_dim();
         let nn = self.spec.n_options * self.spec.n_options;
         if actions.len() != batch * ra {
@@ -339,15 +295,8 @@ impl InferenceNet {
         s.gate.resize(1, 0.0);
         tr.gate.forward(&s.xh, &mut s.gate);
         let gate = 1.0 / (1.0 + (-(s.gate[0] + GATE_BIAS as f32)).exp());
-        let (keep, floor) = (
-            (1.0 - PSI_SMOOTHING) as f32,
-            (PSI_SMOOTHING / n as f64) as f32,
-        );
-        for (z, (row, logit_row)) in out
-            .chunks_exact_mut(n)
-            .zip(s.logits.chunks_exact(n))
-            .enumerate()
-        {
+        let (keep, floor) = ((1.0 - PSI_SMOOTHING) as f32, (PSI_SMOOTHING / n as f64) as f32);
+        for (z, (row, logit_row)) in out.chunks_exact_mut(n).zip(s.logits.chunks_exact(n)).enumerate() {
             let max = logit_row.iter().copied().fold(f32::NEG_INFINITY, f32::max);
             let sum: f32 = logit_row.iter().map(|l| (l - max).exp()).sum();
             for (zp, (p, l)) in row.iter_mut().zip(logit_row).enumerate() {

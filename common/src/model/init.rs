@@ -45,11 +45,7 @@ pub fn orthogonal(rows: usize, cols: usize, gain: f64, rng: &mut ChaCha8Rng) -> 
     }
     // Work on the tall orientation: `tall_rows ≥ tall_cols`, columns to orthonormalise.
     let transpose = rows < cols;
-    let (tall_rows, tall_cols) = if transpose {
-        (cols, rows)
-    } else {
-        (rows, cols)
-    };
+    let (tall_rows, tall_cols) = if transpose { (cols, rows) } else { (rows, cols) };
     // Column-major storage of the tall matrix: column j is q[j*tall_rows..(j+1)*tall_rows].
     let mut q = vec![0.0f64; tall_rows * tall_cols];
     for j in 0..tall_cols {
@@ -122,16 +118,9 @@ impl ParamFactory {
     }
 
     /// Sets parameter `name` under `vb`'s prefix to `values` (row-major, `shape`) and returns it.
-    pub fn set(
-        &self,
-        vb: &VarBuilder,
-        name: &str,
-        shape: &[usize],
-        values: Vec<f64>,
-    ) -> candle_core::Result<Tensor> {
+    pub fn set(&self, vb: &VarBuilder, name: &str, shape: &[usize], values: Vec<f64>) -> candle_core::Result<Tensor> {
         let full = full_name(vb, name);
-        let value = Tensor::from_vec(values, Shape::from(shape.to_vec()), &self.device)?
-            .to_dtype(self.dtype)?;
+        let value = Tensor::from_vec(values, Shape::from(shape.to_vec()), &self.device)?.to_dtype(self.dtype)?;
         {
             let mut data = self
                 .varmap
@@ -151,13 +140,7 @@ impl ParamFactory {
 
     /// A linear layer `in_dim → out_dim` with an orthogonal weight of `gain` and a zero bias,
     /// named `{prefix}.weight` / `{prefix}.bias`.
-    pub fn linear(
-        &self,
-        vb: &VarBuilder,
-        in_dim: usize,
-        out_dim: usize,
-        gain: f64,
-    ) -> candle_core::Result<Linear> {
+    pub fn linear(&self, vb: &VarBuilder, in_dim: usize, out_dim: usize, gain: f64) -> candle_core::Result<Linear> {
         let mut rng = param_rng(self.seed, &full_name(vb, "weight"));
         let weight = self.set(
             vb,
@@ -210,10 +193,7 @@ mod tests {
             for j in 0..size {
                 let want = if i == j { gain * gain } else { 0.0 };
                 let got = g[i * size + j];
-                assert!(
-                    (got - want).abs() < 1e-10,
-                    "gram[{i},{j}] = {got}, want {want}"
-                );
+                assert!((got - want).abs() < 1e-10, "gram[{i},{j}] = {got}, want {want}");
             }
         }
     }
@@ -260,10 +240,7 @@ mod tests {
         let vb = factory.var_builder().pp("value").pp("head");
         let layer = factory.linear(&vb, 6, 3, 1.0)?;
         let names: Vec<String> = varmap.data().lock().unwrap().keys().cloned().collect();
-        assert!(
-            names.contains(&"value.head.weight".to_string()),
-            "{names:?}"
-        );
+        assert!(names.contains(&"value.head.weight".to_string()), "{names:?}");
         assert!(names.contains(&"value.head.bias".to_string()), "{names:?}");
         let bias = layer.bias().expect("bias").to_vec1::<f32>()?;
         assert_eq!(bias, vec![0.0; 3]);

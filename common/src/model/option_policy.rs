@@ -52,14 +52,8 @@ impl OptionPolicy {
     }
 
     /// As [`OptionPolicy::new`] with parameters in `dtype` (f64 for gradient-check tests).
-    pub fn new_with_dtype(
-        spec: &PolicySpec,
-        varmap: &VarMap,
-        seed: u64,
-        dtype: DType,
-    ) -> candle_core::Result<Self> {
-        spec.validate()
-            .map_err(|e| candle_core::Error::Msg(e.to_string()))?;
+    pub fn new_with_dtype(spec: &PolicySpec, varmap: &VarMap, seed: u64, dtype: DType) -> candle_core::Result<Self> {
+        spec.validate().map_err(|e| candle_core::Error::Msg(e.to_string()))?;
         let device = Device::Cpu;
         let factory = ParamFactory::new(varmap, seed, dtype, &device);
         let root = factory.var_builder();
@@ -76,9 +70,7 @@ impl OptionPolicy {
         )?;
         let log_std = match spec.action_kind() {
             ActionKind::Discrete(_) => None,
-            ActionKind::Continuous(dim) => {
-                Some(factory.set(&root, LOG_STD, &[n, dim], vec![0.0; n * dim])?)
-            }
+            ActionKind::Continuous(dim) => Some(factory.set(&root, LOG_STD, &[n, dim], vec![0.0; n * dim])?),
         };
 
         let value_vb = root.pp(VALUE);
@@ -125,10 +117,7 @@ impl OptionPolicy {
         let obs = match obs.rank() {
             1 if raw == 1 => obs.unsqueeze(1)?,
             2 if obs.dim(1)? == raw => obs.clone(),
-            _ => candle_core::bail!(
-                "observations must have shape (B, {raw}), got {:?}",
-                obs.shape()
-            ),
+            _ => candle_core::bail!("observations must have shape (B, {raw}), got {:?}", obs.shape()),
         };
         match self.spec.obs_space {
             crate::env::Space::Discrete(k) => one_hot(&discrete_indices(&obs)?, k, self.dtype),
@@ -138,11 +127,7 @@ impl OptionPolicy {
 
     /// Per-option log π_θ(a | s, z) for given actions (discrete: u32 (B); continuous: (B, dim))
     /// → (B, n), and per-option entropies H(π_θ(·|s,z)) (B, n).
-    pub fn log_prob_entropy(
-        &self,
-        feats: &Tensor,
-        actions: &Tensor,
-    ) -> candle_core::Result<(Tensor, Tensor)> {
+    pub fn log_prob_entropy(&self, feats: &Tensor, actions: &Tensor) -> candle_core::Result<(Tensor, Tensor)> {
         let dist = self.action_dist(feats)?;
         let (batch, n, _) = dist.dims3()?;
         match (self.spec.action_kind(), &self.log_std) {
@@ -157,9 +142,7 @@ impl OptionPolicy {
             }
             (ActionKind::Continuous(dim), Some(log_std)) => {
                 let a = continuous_actions(actions, dim, self.dtype)?.unsqueeze(1)?;
-                let z = a
-                    .broadcast_sub(&dist)?
-                    .broadcast_div(&log_std.exp()?.unsqueeze(0)?)?;
+                let z = a.broadcast_sub(&dist)?.broadcast_div(&log_std.exp()?.unsqueeze(0)?)?;
                 // log N(a; μ, σ) = −½z² − log σ − ½ln 2π, summed over dimensions.
                 let log_prob = z
                     .sqr()?
@@ -183,9 +166,7 @@ impl OptionPolicy {
     /// continuous → means (B, n, dim).
     pub fn action_dist(&self, feats: &Tensor) -> candle_core::Result<Tensor> {
         let batch = feats.dim(0)?;
-        let out = self
-            .action_head
-            .forward(&self.policy_trunk.forward(feats)?)?;
+        let out = self.action_head.forward(&self.policy_trunk.forward(feats)?)?;
         let out = out.reshape((batch, self.spec.n_options, self.spec.action_params()))?;
         match self.spec.action_kind() {
             ActionKind::Discrete(_) => candle_nn::ops::log_softmax(&out, D::Minus1),
@@ -221,11 +202,7 @@ impl OptionPolicy {
 
     /// The joint option policy p_Θ(a, z' | s, z) = π_θ(a|s,z)·π_ψ(z'|s,a,z) → (B, n, n), with the
     /// per-option log π_θ (B, n) and entropies (B, n) it was built from.
-    pub fn joint(
-        &self,
-        feats: &Tensor,
-        actions: &Tensor,
-    ) -> candle_core::Result<(Tensor, Tensor, Tensor)> {
+    pub fn joint(&self, feats: &Tensor, actions: &Tensor) -> candle_core::Result<(Tensor, Tensor, Tensor)> {
         let (log_prob, entropy) = self.log_prob_entropy(feats, actions)?;
         let psi = self.transition(feats, actions)?;
         let joint = psi.broadcast_mul(&log_prob.exp()?.unsqueeze(2)?)?;

@@ -101,10 +101,7 @@ impl PolicySpec {
         if self.with_transition && (self.transition_width == 0 || self.transition_depth == 0) {
             return bad("transition_width and transition_depth must be positive".into());
         }
-        for (what, space) in [
-            ("obs_space", &self.obs_space),
-            ("action_space", &self.action_space),
-        ] {
+        for (what, space) in [("obs_space", &self.obs_space), ("action_space", &self.action_space)] {
             match space {
                 Space::Discrete(0) => return bad(format!("{what} is Discrete(0)")),
                 Space::Box { low, high } if low.is_empty() || low.len() != high.len() => {

@@ -72,12 +72,9 @@ fn action_tensor(spec: &PolicySpec, actions: &[f32]) -> Tensor {
             &Device::Cpu,
         )
         .unwrap(),
-        Space::Box { low, .. } => Tensor::from_vec(
-            actions.to_vec(),
-            (actions.len() / low.len(), low.len()),
-            &Device::Cpu,
-        )
-        .unwrap(),
+        Space::Box { low, .. } => {
+            Tensor::from_vec(actions.to_vec(), (actions.len() / low.len(), low.len()), &Device::Cpu).unwrap()
+        }
     }
 }
 
@@ -93,10 +90,7 @@ fn flat(t: &Tensor) -> Vec<f32> {
 fn assert_close(got: &[f32], want: &[f32], tol: f32, what: &str) {
     assert_eq!(got.len(), want.len(), "{what}: lengths");
     for (i, (g, w)) in got.iter().zip(want).enumerate() {
-        assert!(
-            (g - w).abs() <= tol * (1.0 + w.abs()),
-            "{what}[{i}]: {g} vs {w}"
-        );
+        assert!((g - w).abs() <= tol * (1.0 + w.abs()), "{what}[{i}]: {g} vs {w}");
     }
 }
 
@@ -105,12 +99,7 @@ fn gram(m: &[Vec<f32>]) -> Vec<Vec<f64>> {
     m.iter()
         .map(|a| {
             m.iter()
-                .map(|b| {
-                    a.iter()
-                        .zip(b)
-                        .map(|(x, y)| f64::from(*x) * f64::from(*y))
-                        .sum()
-                })
+                .map(|b| a.iter().zip(b).map(|(x, y)| f64::from(*x) * f64::from(*y)).sum())
                 .collect()
         })
         .collect()
@@ -129,9 +118,7 @@ fn assert_gram_is(m: &[Vec<f32>], gain: f64, what: &str) {
 }
 
 fn transpose(m: &[Vec<f32>]) -> Vec<Vec<f32>> {
-    (0..m[0].len())
-        .map(|j| m.iter().map(|r| r[j]).collect())
-        .collect()
+    (0..m[0].len()).map(|j| m.iter().map(|r| r[j]).collect()).collect()
 }
 
 #[test]
@@ -139,13 +126,9 @@ fn init_uses_orthogonal_gains_and_zero_biases() {
     let varmap = VarMap::new();
     OptionPolicy::new(&corridor_spec(), &varmap, 0).unwrap();
     // Tall (64 × 5) first trunk layer: orthonormal columns with gain √2.
-    let w0 = param(&varmap, "policy.trunk.0.weight")
-        .to_vec2::<f32>()
-        .unwrap();
+    let w0 = param(&varmap, "policy.trunk.0.weight").to_vec2::<f32>().unwrap();
     assert_gram_is(&transpose(&w0), std::f64::consts::SQRT_2, "policy.trunk.0");
-    let w1 = param(&varmap, "value.trunk.1.weight")
-        .to_vec2::<f32>()
-        .unwrap();
+    let w1 = param(&varmap, "value.trunk.1.weight").to_vec2::<f32>().unwrap();
     assert_gram_is(&w1, std::f64::consts::SQRT_2, "value.trunk.1");
     // Wide heads: orthonormal rows with gains 0.01 (action) and 1 (value, transition).
     for (name, gain) in [("policy.head", 0.01), ("value.head", 1.0), ("transition.logits", 1.0)] {
@@ -154,15 +137,9 @@ fn init_uses_orthogonal_gains_and_zero_biases() {
     }
     let data = varmap.data().lock().unwrap();
     for (name, var) in data.iter().filter(|(k, _)| k.ends_with(".bias")) {
-        assert!(
-            flat(var.as_tensor()).iter().all(|&b| b == 0.0),
-            "{name} not zero"
-        );
+        assert!(flat(var.as_tensor()).iter().all(|&b| b == 0.0), "{name} not zero");
     }
-    assert!(
-        data.contains_key("transition.mixer.1.weight")
-            && data.contains_key("transition.gate.weight")
-    );
+    assert!(data.contains_key("transition.mixer.1.weight") && data.contains_key("transition.gate.weight"));
 }
 
 #[test]
@@ -197,11 +174,7 @@ fn psi_rows_sum_to_one_and_closed_gate_is_identity() {
         .unwrap();
         let actions = action_tensor(&spec, &random_actions(&spec, batch, &mut rng));
         let feats = model.features(&obs).unwrap();
-        let psi = model
-            .transition(&feats, &actions)
-            .unwrap()
-            .to_vec3::<f32>()
-            .unwrap();
+        let psi = model.transition(&feats, &actions).unwrap().to_vec3::<f32>().unwrap();
         let n = spec.n_options;
         let mut off_diagonal = 0.0f32;
         for block in &psi {
@@ -220,22 +193,13 @@ fn psi_rows_sum_to_one_and_closed_gate_is_identity() {
                     .sum::<f32>();
             }
         }
-        assert!(
-            off_diagonal > 0.1,
-            "an open gate must switch options sometimes"
-        );
+        assert!(off_diagonal > 0.1, "an open gate must switch options sometimes");
         // Close the gate: σ(−40 − 1) ≈ 0 gives π_ψ ≈ I.
         let gate_bias = varmap.data().lock().unwrap()["transition.gate.bias"].clone();
-        gate_bias
-            .set(&Tensor::new(&[-40f32], &Device::Cpu).unwrap())
-            .unwrap();
+        gate_bias.set(&Tensor::new(&[-40f32], &Device::Cpu).unwrap()).unwrap();
         let gate_w = varmap.data().lock().unwrap()["transition.gate.weight"].clone();
         gate_w.set(&gate_w.zeros_like().unwrap()).unwrap();
-        let psi = model
-            .transition(&feats, &actions)
-            .unwrap()
-            .to_vec3::<f32>()
-            .unwrap();
+        let psi = model.transition(&feats, &actions).unwrap().to_vec3::<f32>().unwrap();
         for block in &psi {
             for (z, row) in block.iter().enumerate() {
                 for (zp, p) in row.iter().enumerate() {
@@ -282,9 +246,7 @@ fn gaussian_log_prob_and_entropy_match_closed_form() {
     let obs = Tensor::from_vec(random_obs(&spec, 3, &mut rng), (3, 4), &Device::Cpu).unwrap();
     let actions = [0.3f32, -1.2, 0.0, 0.7, 2.0, -0.1];
     let feats = model.features(&obs).unwrap();
-    let (lp, ent) = model
-        .log_prob_entropy(&feats, &action_tensor(&spec, &actions))
-        .unwrap();
+    let (lp, ent) = model.log_prob_entropy(&feats, &action_tensor(&spec, &actions)).unwrap();
     let means = model.action_dist(&feats).unwrap().to_vec3::<f64>().unwrap();
     let log_std = model.log_std().unwrap().to_vec2::<f64>().unwrap();
     let (lp, ent) = (lp.to_vec2::<f64>().unwrap(), ent.to_vec2::<f64>().unwrap());
@@ -298,8 +260,7 @@ fn gaussian_log_prob_and_entropy_match_closed_form() {
                 let dens = (-(a - means[b][z][d]).powi(2) / (2.0 * sigma * sigma)).exp()
                     / (sigma * (2.0 * std::f64::consts::PI).sqrt());
                 want_lp += dens.ln();
-                want_ent +=
-                    0.5 * (2.0 * std::f64::consts::PI * std::f64::consts::E * sigma * sigma).ln();
+                want_ent += 0.5 * (2.0 * std::f64::consts::PI * std::f64::consts::E * sigma * sigma).ln();
             }
             assert!((lp[b][z] - want_lp).abs() < 1e-10, "log_prob[{b},{z}]");
             assert!((ent[b][z] - want_ent).abs() < 1e-10, "entropy[{b},{z}]");
@@ -322,31 +283,14 @@ fn check_inference_mirror(spec: &PolicySpec, batch: usize) {
         let actions = random_actions(spec, batch, &mut rng);
         net.act_step(&obs, &mut out).unwrap();
         net.transition_step(&obs, &actions, &mut psi).unwrap();
-        net.transition_after_act(&out, &actions, &mut psi_cached)
-            .unwrap();
+        net.transition_after_act(&out, &actions, &mut psi_cached).unwrap();
         let feats = model
-            .features(
-                &Tensor::from_vec(obs.clone(), (batch, spec.raw_obs_dim()), &Device::Cpu).unwrap(),
-            )
+            .features(&Tensor::from_vec(obs.clone(), (batch, spec.raw_obs_dim()), &Device::Cpu).unwrap())
             .unwrap();
         assert_eq!(out.batch, batch);
-        assert_close(
-            &out.dist,
-            &flat(&model.action_dist(&feats).unwrap()),
-            1e-5,
-            "dist",
-        );
-        assert_close(
-            &out.values,
-            &flat(&model.values(&feats).unwrap()),
-            1e-5,
-            "values",
-        );
-        let want_psi = flat(
-            &model
-                .transition(&feats, &action_tensor(spec, &actions))
-                .unwrap(),
-        );
+        assert_close(&out.dist, &flat(&model.action_dist(&feats).unwrap()), 1e-5, "dist");
+        assert_close(&out.values, &flat(&model.values(&feats).unwrap()), 1e-5, "values");
+        let want_psi = flat(&model.transition(&feats, &action_tensor(spec, &actions)).unwrap());
         assert_close(&psi, &want_psi, 1e-5, "psi");
         assert_close(&psi_cached, &want_psi, 1e-5, "psi after act");
         if let Some(log_std) = model.log_std() {

@@ -40,28 +40,15 @@ pub struct TransitionModel {
 
 impl TransitionModel {
     /// Builds the layers under `vb` (conventionally the `transition` prefix).
-    pub fn new(
-        spec: &PolicySpec,
-        factory: &ParamFactory,
-        vb: &VarBuilder,
-    ) -> candle_core::Result<Self> {
+    pub fn new(spec: &PolicySpec, factory: &ParamFactory, vb: &VarBuilder) -> candle_core::Result<Self> {
         let n = spec.n_options;
         let trunk = Mlp::new(factory, vb, spec.feature_dim(), &spec.hidden, TRUNK_GAIN)?;
         let x_dim = spec.trunk_out() + spec.action_embed_dim();
         let mixer_vb = vb.pp(MIXER);
         let mut mixer = Vec::with_capacity(spec.transition_depth);
         for k in 0..spec.transition_depth {
-            let in_dim = if k == 0 {
-                x_dim
-            } else {
-                x_dim + spec.transition_width
-            };
-            mixer.push(factory.linear(
-                &mixer_vb.pp(k),
-                in_dim,
-                spec.transition_width,
-                UNIT_GAIN,
-            )?);
+            let in_dim = if k == 0 { x_dim } else { x_dim + spec.transition_width };
+            mixer.push(factory.linear(&mixer_vb.pp(k), in_dim, spec.transition_width, UNIT_GAIN)?);
         }
         let logits = factory.linear(&vb.pp(LOGITS), spec.mixer_out(), n * n, UNIT_GAIN)?;
         let gate = factory.linear(&vb.pp(GATE), spec.mixer_out(), 1, UNIT_GAIN)?;
@@ -87,15 +74,11 @@ impl TransitionModel {
             h = tanh(&layer.forward(&Tensor::cat(&[&x, &h], 1)?)?)?;
         }
         let m = Tensor::cat(&[&x, &h], 1)?;
-        let switch =
-            candle_nn::ops::softmax(&self.logits.forward(&m)?.reshape((batch, n, n))?, D::Minus1)?;
-        let gate = candle_nn::ops::sigmoid(&self.gate.forward(&m)?.affine(1.0, GATE_BIAS)?)?
-            .reshape((batch, 1, 1))?;
+        let switch = candle_nn::ops::softmax(&self.logits.forward(&m)?.reshape((batch, n, n))?, D::Minus1)?;
+        let gate = candle_nn::ops::sigmoid(&self.gate.forward(&m)?.affine(1.0, GATE_BIAS)?)?.reshape((batch, 1, 1))?;
         let stay = gate.affine(-1.0, 1.0)?;
         let eye = Tensor::eye(n, feats.dtype(), feats.device())?.unsqueeze(0)?;
-        let psi = eye
-            .broadcast_mul(&stay)?
-            .add(&switch.broadcast_mul(&gate)?)?;
+        let psi = eye.broadcast_mul(&stay)?.add(&switch.broadcast_mul(&gate)?)?;
         psi.affine(1.0 - PSI_SMOOTHING, PSI_SMOOTHING / n as f64)
     }
 
@@ -126,11 +109,7 @@ pub fn one_hot(idx: &Tensor, k: usize, dtype: DType) -> candle_core::Result<Tens
 
 /// The transition model's action embedding: one-hot for discrete actions, the raw vector
 /// (B, dim) for continuous ones.
-pub fn embed_actions(
-    kind: ActionKind,
-    actions: &Tensor,
-    dtype: DType,
-) -> candle_core::Result<Tensor> {
+pub fn embed_actions(kind: ActionKind, actions: &Tensor, dtype: DType) -> candle_core::Result<Tensor> {
     match kind {
         ActionKind::Discrete(k) => one_hot(&discrete_indices(actions)?, k, dtype),
         ActionKind::Continuous(dim) => continuous_actions(actions, dim, dtype),
@@ -138,11 +117,7 @@ pub fn embed_actions(
 }
 
 /// Continuous actions as (B, dim) in `dtype`; a (B) tensor is accepted when dim = 1.
-pub fn continuous_actions(
-    actions: &Tensor,
-    dim: usize,
-    dtype: DType,
-) -> candle_core::Result<Tensor> {
+pub fn continuous_actions(actions: &Tensor, dim: usize, dtype: DType) -> candle_core::Result<Tensor> {
     let a = match (actions.rank(), dim) {
         (1, 1) => actions.unsqueeze(1)?,
         (2, _) if actions.dim(1)? == dim => actions.clone(),

@@ -100,7 +100,9 @@ impl RunningMeanStd {
         for i in 0..self.dim() {
             let m = (self.count * self.mean[i] - earlier.count * earlier.mean[i]) / count;
             let delta = m - earlier.mean[i];
-            let m2 = self.var[i] * self.count - earlier.var[i] * earlier.count - delta * delta * earlier.count * count / self.count;
+            let m2 = self.var[i] * self.count
+                - earlier.var[i] * earlier.count
+                - delta * delta * earlier.count * count / self.count;
             mean.push(m);
             var.push((m2 / count).max(0.0));
         }
@@ -156,13 +158,7 @@ mod tests {
 
     /// Direct two-pass mean and population variance of all rows at once, per component.
     fn two_pass(dim: usize, rows: &[f64]) -> (Vec<f64>, Vec<f64>) {
-        let column = |j: usize| {
-            rows.iter()
-                .skip(j)
-                .step_by(dim)
-                .copied()
-                .collect::<Vec<f64>>()
-        };
+        let column = |j: usize| rows.iter().skip(j).step_by(dim).copied().collect::<Vec<f64>>();
         (0..dim)
             .map(|j| {
                 let c = column(j);
@@ -174,9 +170,7 @@ mod tests {
     }
 
     fn close(a: &[f64], b: &[f64], tol: f64) -> bool {
-        a.iter()
-            .zip(b)
-            .all(|(x, y)| (x - y).abs() <= tol * (1.0 + y.abs()))
+        a.iter().zip(b).all(|(x, y)| (x - y).abs() <= tol * (1.0 + y.abs()))
     }
 
     fn data(seed: u64, rows: usize, dim: usize) -> Vec<f64> {
@@ -204,11 +198,7 @@ mod tests {
         }
         let (mean, var) = two_pass(dim, &all);
         // The 1e−4 prior shifts the moments by O(1e−4 / 500).
-        assert!(
-            close(rms.mean(), &mean, 1e-6),
-            "{:?} vs {mean:?}",
-            rms.mean()
-        );
+        assert!(close(rms.mean(), &mean, 1e-6), "{:?} vs {mean:?}", rms.mean());
         assert!(close(rms.var(), &var, 1e-6), "{:?} vs {var:?}", rms.var());
         assert!((rms.count() - (500.0 + INITIAL_COUNT)).abs() < 1e-9);
     }
@@ -246,8 +236,7 @@ mod tests {
     fn checkpoint_round_trip_is_bit_exact() {
         let mut rms = RunningMeanStd::new(4);
         rms.update(&data(4, 33, 4));
-        let back: RunningMeanStd =
-            serde_json::from_str(&serde_json::to_string(&rms).unwrap()).unwrap();
+        let back: RunningMeanStd = serde_json::from_str(&serde_json::to_string(&rms).unwrap()).unwrap();
         assert_eq!(back, rms);
         let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
         assert_eq!(bits(back.var()), bits(rms.var()));

@@ -20,12 +20,18 @@ pub struct NormStats {
 impl NormStats {
     /// Fresh statistics (SB3's initial count 1e-4, mean 0, var 1).
     pub fn new(obs_dim: usize) -> Self {
-        Self { obs: RunningMeanStd::new(obs_dim), ret: RunningMeanStd::new(1) }
+        Self {
+            obs: RunningMeanStd::new(obs_dim),
+            ret: RunningMeanStd::new(1),
+        }
     }
 
     /// The statistics a normaliser holds now.
     pub fn of(norm: &VecNormalize) -> Self {
-        Self { obs: norm.obs_rms().clone(), ret: norm.ret_rms().clone() }
+        Self {
+            obs: norm.obs_rms().clone(),
+            ret: norm.ret_rms().clone(),
+        }
     }
 
     /// Installs these statistics in a normaliser (its per-env returns stay).
@@ -36,7 +42,10 @@ impl NormStats {
     /// The moments of the data added since `earlier`; `None` when nothing was added or the
     /// shapes differ.
     pub fn since(&self, earlier: &NormStats) -> Option<NormStats> {
-        Some(Self { obs: self.obs.since(&earlier.obs)?, ret: self.ret.since(&earlier.ret)? })
+        Some(Self {
+            obs: self.obs.since(&earlier.obs)?,
+            ret: self.ret.since(&earlier.ret)?,
+        })
     }
 
     /// Merges a report into these statistics.
@@ -54,7 +63,9 @@ impl NormStats {
                 return Err(format!("normaliser {name} count {c} is not in (0, {max_count}]"));
             }
             if rms.mean().iter().chain(rms.var()).any(|x| !x.is_finite()) || rms.var().iter().any(|&v| v < 0.0) {
-                return Err(format!("normaliser {name} moments are not finite, non-negative variances"));
+                return Err(format!(
+                    "normaliser {name} moments are not finite, non-negative variances"
+                ));
             }
         }
         Ok(())
@@ -78,7 +89,13 @@ mod tests {
         let d = after.since(&before).unwrap();
         let direct = RunningMeanStd::from_batch(3, &batch2);
         assert!((d.obs.count() - 20.0).abs() < 1e-9);
-        for (a, b) in d.obs.mean().iter().zip(direct.mean()).chain(d.obs.var().iter().zip(direct.var())) {
+        for (a, b) in d
+            .obs
+            .mean()
+            .iter()
+            .zip(direct.mean())
+            .chain(d.obs.var().iter().zip(direct.var()))
+        {
             assert!((a - b).abs() < 1e-9, "{a} vs {b}");
         }
         let mut merged = before.clone();

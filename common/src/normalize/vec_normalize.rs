@@ -108,9 +108,7 @@ impl VecNormalize {
             row.iter()
                 .zip(self.obs_rms.mean())
                 .zip(self.obs_rms.var())
-                .map(|((&o, &m), &v)| {
-                    ((f64::from(o) - m) / (v + EPSILON).sqrt()).clamp(-CLIP_OBS, CLIP_OBS) as f32
-                })
+                .map(|((&o, &m), &v)| ((f64::from(o) - m) / (v + EPSILON).sqrt()).clamp(-CLIP_OBS, CLIP_OBS) as f32)
         }));
     }
 
@@ -145,8 +143,7 @@ mod tests {
             }
             ret_rms.update(&returns);
             for e in 0..2 {
-                let expected =
-                    (reward[e] as f64 / (ret_rms.var()[0] + 1e-8).sqrt()).clamp(-10.0, 10.0) as f32;
+                let expected = (reward[e] as f64 / (ret_rms.var()[0] + 1e-8).sqrt()).clamp(-10.0, 10.0) as f32;
                 assert_eq!(out[e], expected);
                 if done[e] {
                     returns[e] = 0.0;
@@ -173,13 +170,8 @@ mod tests {
     fn checkpoint_round_trip_continues_identically() {
         let mut a = VecNormalize::new(3, 2, 0.98);
         a.observe_reset(&[0.1, 0.2, 0.3, 0.4, 0.5, 0.6]);
-        a.observe_step(
-            &[1.0, 2.0, 3.0, 4.0, 5.0, 6.0],
-            &mut [0.7, -0.2],
-            &[false, true],
-        );
-        let mut b: VecNormalize =
-            serde_json::from_str(&serde_json::to_string(&a).unwrap()).unwrap();
+        a.observe_step(&[1.0, 2.0, 3.0, 4.0, 5.0, 6.0], &mut [0.7, -0.2], &[false, true]);
+        let mut b: VecNormalize = serde_json::from_str(&serde_json::to_string(&a).unwrap()).unwrap();
         assert_eq!(a, b);
         let (mut oa, mut ob) = ([1.5f32, 0.25], [1.5f32, 0.25]);
         a.observe_step(&[0.5; 6], &mut oa, &[false, false]);

@@ -122,9 +122,9 @@ impl Adam {
     pub fn load_state(&mut self, state: AdamState) -> Result<(), OptimError> {
         for (name, var) in self.names.iter().zip(&self.vars) {
             for (moment, map) in [("m", &state.m), ("v", &state.v)] {
-                let got = map.get(name).ok_or_else(|| {
-                    OptimError::StateMismatch(format!("no {moment} for {name:?}"))
-                })?;
+                let got = map
+                    .get(name)
+                    .ok_or_else(|| OptimError::StateMismatch(format!("no {moment} for {name:?}")))?;
                 if got.len() != var.elem_count() {
                     return Err(OptimError::StateMismatch(format!(
                         "{moment} of {name:?} has {} values, the parameter has {}",
@@ -133,9 +133,7 @@ impl Adam {
                     )));
                 }
                 if got.iter().any(|x| !x.is_finite()) {
-                    return Err(OptimError::StateMismatch(format!(
-                        "{moment} of {name:?} is not finite"
-                    )));
+                    return Err(OptimError::StateMismatch(format!("{moment} of {name:?} is not finite")));
                 }
             }
         }
@@ -153,12 +151,7 @@ impl Adam {
     pub fn step(&mut self, grads: &GradStore) -> Result<(), OptimError> {
         self.state.step += 1;
         let t = self.state.step as i32;
-        let AdamConfig {
-            lr,
-            beta1,
-            beta2,
-            eps,
-        } = self.config;
+        let AdamConfig { lr, beta1, beta2, eps } = self.config;
         let step_size = (lr / (1.0 - beta1.powi(t))) as f32;
         let bias2_sqrt = (1.0 - beta2.powi(t)).sqrt() as f32;
         // 1 − β in f64 first, as torch does with its Python-float betas.
@@ -169,11 +162,7 @@ impl Adam {
                 continue;
             };
             let g = grad.to_dtype(DType::F32)?.flatten_all()?.to_vec1::<f32>()?;
-            let mut p = var
-                .as_tensor()
-                .to_dtype(DType::F32)?
-                .flatten_all()?
-                .to_vec1::<f32>()?;
+            let mut p = var.as_tensor().to_dtype(DType::F32)?.flatten_all()?.to_vec1::<f32>()?;
             let m = self
                 .state
                 .m
@@ -185,9 +174,7 @@ impl Adam {
                 .get_mut(name)
                 .ok_or_else(|| OptimError::StateMismatch(name.clone()))?;
             if g.len() != p.len() || m.len() != p.len() || v.len() != p.len() {
-                return Err(OptimError::StateMismatch(format!(
-                    "sizes of {name:?} changed"
-                )));
+                return Err(OptimError::StateMismatch(format!("sizes of {name:?} changed")));
             }
             for (((pi, gi), mi), vi) in p.iter_mut().zip(&g).zip(m.iter_mut()).zip(v.iter_mut()) {
                 *mi = b1 * *mi + one_m_b1 * gi;
@@ -209,11 +196,7 @@ mod tests {
     fn one_param_map(value: f32) -> (VarMap, Var) {
         let varmap = VarMap::new();
         let var = Var::from_tensor(&Tensor::new(&[value], &Device::Cpu).unwrap()).unwrap();
-        varmap
-            .data()
-            .lock()
-            .unwrap()
-            .insert("w".into(), var.clone());
+        varmap.data().lock().unwrap().insert("w".into(), var.clone());
         (varmap, var)
     }
 
@@ -284,10 +267,7 @@ mod tests {
         let mut adam = Adam::new(&varmap, AdamConfig::default()).unwrap();
         let mut bad = adam.state();
         bad.m.insert("w".into(), vec![0.0, 0.0]);
-        assert!(matches!(
-            adam.load_state(bad),
-            Err(OptimError::StateMismatch(_))
-        ));
+        assert!(matches!(adam.load_state(bad), Err(OptimError::StateMismatch(_))));
         let mut extra = adam.state();
         extra.m.insert("other".into(), vec![0.0]);
         assert!(adam.load_state(extra).is_err());

@@ -16,11 +16,7 @@ pub const CLIP_EPS: f64 = 1e-6;
 /// Clips the gradients of `vars` in `grads` to a global norm of `max_norm` and returns the
 /// norm before clipping. Variables without a gradient do not count; a non-finite norm is
 /// returned as is and the gradients are left unscaled (the caller decides whether to skip).
-pub fn clip_grad_norm(
-    grads: &mut GradStore,
-    vars: &[Var],
-    max_norm: f64,
-) -> Result<f64, OptimError> {
+pub fn clip_grad_norm(grads: &mut GradStore, vars: &[Var], max_norm: f64) -> Result<f64, OptimError> {
     let mut sum_sq = 0.0f64;
     for var in vars {
         if let Some(g) = grads.get(var.as_tensor()) {
@@ -61,10 +57,8 @@ mod tests {
 
     /// Grads of Σ c·w for w = (a, b): the gradient is c.
     fn setup(c_a: &[f32], c_b: &[f32]) -> (Vec<Var>, GradStore) {
-        let a =
-            Var::from_tensor(&Tensor::zeros(c_a.len(), DType::F32, &Device::Cpu).unwrap()).unwrap();
-        let b =
-            Var::from_tensor(&Tensor::zeros(c_b.len(), DType::F32, &Device::Cpu).unwrap()).unwrap();
+        let a = Var::from_tensor(&Tensor::zeros(c_a.len(), DType::F32, &Device::Cpu).unwrap()).unwrap();
+        let b = Var::from_tensor(&Tensor::zeros(c_b.len(), DType::F32, &Device::Cpu).unwrap()).unwrap();
         let loss = a
             .as_tensor()
             .mul(&Tensor::new(c_a, &Device::Cpu).unwrap())
@@ -84,11 +78,7 @@ mod tests {
     }
 
     fn grad(grads: &GradStore, var: &Var) -> Vec<f32> {
-        grads
-            .get(var.as_tensor())
-            .unwrap()
-            .to_vec1::<f32>()
-            .unwrap()
+        grads.get(var.as_tensor()).unwrap().to_vec1::<f32>().unwrap()
     }
 
     #[test]

@@ -27,9 +27,7 @@ pub enum Schedule {
 #[derive(Debug, Error, PartialEq, Eq)]
 pub enum ScheduleError {
     /// The number part is not a number.
-    #[error(
-        "bad schedule {input:?}: expected \"<number>\", \"const_<number>\" or \"lin_<number>\""
-    )]
+    #[error("bad schedule {input:?}: expected \"<number>\", \"const_<number>\" or \"lin_<number>\"")]
     Syntax {
         /// The rejected input.
         input: String,
@@ -62,21 +60,18 @@ impl FromStr for Schedule {
 
     fn from_str(s: &str) -> Result<Self, Self::Err> {
         let trimmed = s.trim();
-        let (make, number): (fn(f64) -> Schedule, &str) =
-            if let Some(rest) = trimmed.strip_prefix("lin_") {
-                (Schedule::Linear, rest)
-            } else if let Some(rest) = trimmed.strip_prefix("const_") {
-                (Schedule::Constant, rest)
-            } else {
-                (Schedule::Constant, trimmed)
-            };
-        let value: f64 = number.parse().map_err(|_| ScheduleError::Syntax {
-            input: s.to_string(),
-        })?;
+        let (make, number): (fn(f64) -> Schedule, &str) = if let Some(rest) = trimmed.strip_prefix("lin_") {
+            (Schedule::Linear, rest)
+        } else if let Some(rest) = trimmed.strip_prefix("const_") {
+            (Schedule::Constant, rest)
+        } else {
+            (Schedule::Constant, trimmed)
+        };
+        let value: f64 = number
+            .parse()
+            .map_err(|_| ScheduleError::Syntax { input: s.to_string() })?;
         if !value.is_finite() || value < 0.0 {
-            return Err(ScheduleError::Value {
-                input: s.to_string(),
-            });
+            return Err(ScheduleError::Value { input: s.to_string() });
         }
         Ok(make(value))
     }
@@ -138,10 +133,7 @@ mod tests {
     fn parses_rl_zoo_notation() {
         assert_eq!("3e-4".parse::<Schedule>(), Ok(Schedule::Constant(3e-4)));
         assert_eq!("const_0.2".parse::<Schedule>(), Ok(Schedule::Constant(0.2)));
-        assert_eq!(
-            "lin_2.5e-4".parse::<Schedule>(),
-            Ok(Schedule::Linear(2.5e-4))
-        );
+        assert_eq!("lin_2.5e-4".parse::<Schedule>(), Ok(Schedule::Linear(2.5e-4)));
         assert_eq!(" 1 ".parse::<Schedule>(), Ok(Schedule::Constant(1.0)));
     }
 
@@ -170,10 +162,7 @@ mod tests {
             );
         }
         let msg = "lin_x".parse::<Schedule>().unwrap_err().to_string();
-        assert!(
-            msg.contains("lin_x") && msg.contains("lin_<number>"),
-            "{msg}"
-        );
+        assert!(msg.contains("lin_x") && msg.contains("lin_<number>"), "{msg}");
     }
 
     #[test]

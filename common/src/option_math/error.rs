@@ -28,12 +28,7 @@ pub enum OptionMathError {
 
 impl OptionMathError {
     /// Checks one length; the building block of every shape check in this module.
-    pub(crate) fn check(
-        field: &'static str,
-        shape: &'static str,
-        expected: usize,
-        actual: usize,
-    ) -> Result<(), Self> {
+    pub(crate) fn check(field: &'static str, shape: &'static str, expected: usize, actual: usize) -> Result<(), Self> {
         if expected == actual {
             Ok(())
         } else {
@@ -55,10 +50,7 @@ mod tests {
     fn mismatch_message_names_field_and_lengths() {
         let err = OptionMathError::check("psi", "T×n×n", 32, 31).unwrap_err();
         let msg = err.to_string();
-        assert!(
-            msg.contains("psi") && msg.contains("31") && msg.contains("32"),
-            "{msg}"
-        );
+        assert!(msg.contains("psi") && msg.contains("31") && msg.contains("32"), "{msg}");
         assert!(OptionMathError::check("psi", "T×n×n", 32, 32).is_ok());
     }
 }

@@ -112,16 +112,9 @@ mod tests {
             goa(&inp, &s.alpha, &adv, &mut g);
 
             let c: Vec<f64> = (0..t_len)
-                .map(|t| {
-                    (0..n)
-                        .map(|z| adv[t * n + z] * s.zeta[t * n + z])
-                        .sum::<f64>()
-                        / s.alpha[t]
-                })
+                .map(|t| (0..n).map(|z| adv[t * n + z] * s.zeta[t * n + z]).sum::<f64>() / s.alpha[t])
                 .collect();
-            let mut p: Vec<f64> = (0..t_len * n * n)
-                .map(|k| s.log_pi[k / n].exp() * s.psi[k])
-                .collect();
+            let mut p: Vec<f64> = (0..t_len * n * n).map(|k| s.log_pi[k / n].exp() * s.psi[k]).collect();
             let h = 1e-6;
             for t in 0..t_len {
                 for z in 0..n {
@@ -156,10 +149,7 @@ mod tests {
         let mut g = vec![0.0; t_len];
         goa(&inp, &s.alpha, &adv, &mut g);
         for t in 0..t_len {
-            assert!(
-                (g[t] - adv[t]).abs() <= 1e-12 * adv[t].abs().max(1.0),
-                "t={t}"
-            );
+            assert!((g[t] - adv[t]).abs() <= 1e-12 * adv[t].abs().max(1.0), "t={t}");
         }
     }
 }

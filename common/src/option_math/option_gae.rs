@@ -20,13 +20,7 @@ use super::stream::{assert_len, StreamInputs};
 /// # Panics
 /// If `inp` fails [`StreamInputs::validate`], or `weights`, `q` are not T×n×n or `adv`,
 /// `returns` not T×n.
-pub fn option_gae<F: Float>(
-    inp: &StreamInputs<F>,
-    weights: &[F],
-    adv: &mut [F],
-    q: &mut [F],
-    returns: &mut [F],
-) {
+pub fn option_gae<F: Float>(inp: &StreamInputs<F>, weights: &[F], adv: &mut [F], q: &mut [F], returns: &mut [F]) {
     inp.assert_valid();
     let n = inp.n;
     let t_len = inp.len();
@@ -74,14 +68,7 @@ mod tests {
     use super::*;
 
     /// Textbook GAE (CleanRL form with a per-step bootstrap value), written without options.
-    fn scalar_gae(
-        gamma: f64,
-        lam: f64,
-        r: &[f64],
-        v: &[f64],
-        v_next: &[f64],
-        done: &[bool],
-    ) -> Vec<f64> {
+    fn scalar_gae(gamma: f64, lam: f64, r: &[f64], v: &[f64], v_next: &[f64], done: &[bool]) -> Vec<f64> {
         let mut adv = vec![0.0; r.len()];
         let mut last = 0.0;
         for t in (0..r.len()).rev() {
@@ -102,22 +89,10 @@ mod tests {
         let inp = s.inputs();
         let (mut adv, mut q, mut ret) = (vec![0.0; t_len], vec![0.0; t_len], vec![0.0; t_len]);
         soap_gae(&inp, &mut adv, &mut q, &mut ret);
-        let expect = scalar_gae(
-            inp.gamma,
-            inp.gae_lambda,
-            &s.reward,
-            &s.value,
-            &s.value_next,
-            &s.done,
-        );
+        let expect = scalar_gae(inp.gamma, inp.gae_lambda, &s.reward, &s.value, &s.value_next, &s.done);
         for t in 0..t_len {
             let tol = 1e-12 * expect[t].abs().max(1.0);
-            assert!(
-                (adv[t] - expect[t]).abs() <= tol,
-                "t={t}: {} vs {}",
-                adv[t],
-                expect[t]
-            );
+            assert!((adv[t] - expect[t]).abs() <= tol, "t={t}: {} vs {}", adv[t], expect[t]);
             assert!((q[t] - expect[t]).abs() <= tol, "t={t}");
             assert!((ret[t] - (expect[t] + s.value[t])).abs() <= tol, "t={t}");
         }
@@ -136,11 +111,7 @@ mod tests {
                 eye[(t * n + z) * n + z] = 1.0;
             }
         }
-        let (mut adv, mut q, mut ret) = (
-            vec![0.0; t_len * n],
-            vec![0.0; t_len * n * n],
-            vec![0.0; t_len * n],
-        );
+        let (mut adv, mut q, mut ret) = (vec![0.0; t_len * n], vec![0.0; t_len * n * n], vec![0.0; t_len * n]);
         option_gae(&inp, &eye, &mut adv, &mut q, &mut ret);
         for z in 0..n {
             let col = |x: &[f64]| (0..t_len).map(|t| x[t * n + z]).collect::<Vec<_>>();

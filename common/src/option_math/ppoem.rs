@@ -42,9 +42,7 @@ pub fn ppoem_posterior<F: Float>(
         return;
     }
     // Invariant: entering step t, row t of `beta_next` holds β_{t+1} (β_T = 1).
-    beta_next[(t_len - 1) * n..]
-        .iter_mut()
-        .for_each(|x| *x = F::one());
+    beta_next[(t_len - 1) * n..].iter_mut().for_each(|x| *x = F::one());
     for t in (0..t_len).rev() {
         let row = t * n;
         let (before, from_t) = beta_next.split_at_mut(row);

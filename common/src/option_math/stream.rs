@@ -104,12 +104,7 @@ pub(crate) fn assert_len(field: &'static str, shape: &'static str, expected: usi
 mod tests {
     use super::*;
 
-    fn inputs<'a>(
-        n: usize,
-        zeta: &'a [f64],
-        psi: &'a [f64],
-        reward: &'a [f64],
-    ) -> StreamInputs<'a, f64> {
+    fn inputs<'a>(n: usize, zeta: &'a [f64], psi: &'a [f64], reward: &'a [f64]) -> StreamInputs<'a, f64> {
         StreamInputs {
             n,
             gamma: 0.99,

@@ -100,20 +100,8 @@ impl<F: Float> PpoemTargets<F> {
         fit(&mut self.q, t_len * n * n);
         fit(&mut self.returns, t_len * n);
         alpha_from(n, inp.zeta, inp.log_pi, inp.psi, &mut self.alpha);
-        ppoem_posterior(
-            inp,
-            &self.alpha,
-            &mut self.beta_next,
-            &mut self.joint,
-            &mut self.cond,
-        );
-        option_gae(
-            inp,
-            &self.cond,
-            &mut self.adv,
-            &mut self.q,
-            &mut self.returns,
-        );
+        ppoem_posterior(inp, &self.alpha, &mut self.beta_next, &mut self.joint, &mut self.cond);
+        option_gae(inp, &self.cond, &mut self.adv, &mut self.q, &mut self.returns);
     }
 
     /// [`PpoemTargets::compute`] after [`StreamInputs::validate`], for input that may be malformed.
@@ -138,19 +126,11 @@ mod tests {
 
     /// The full pipeline in precision F from the reference inputs (ζ from the forward).
     fn run<F: Float + Default>(case: &ReferenceCase) -> Outputs<F> {
-        let cast = |v: &[f64]| {
-            v.iter()
-                .map(|&x| F::from(x).expect("finite"))
-                .collect::<Vec<F>>()
-        };
+        let cast = |v: &[f64]| v.iter().map(|&x| F::from(x).expect("finite")).collect::<Vec<F>>();
         let (n, t_len) = (case.n, case.reward.len());
         let log_pi = cast(&case.log_pi);
         let psi = cast(&case.psi);
-        let (mut zeta, mut alpha, mut after) = (
-            vec![F::zero(); t_len * n],
-            vec![F::zero(); t_len],
-            vec![F::zero(); n],
-        );
+        let (mut zeta, mut alpha, mut after) = (vec![F::zero(); t_len * n], vec![F::zero(); t_len], vec![F::zero(); n]);
         zeta_forward(
             n,
             &cast(&case.zeta0),
@@ -161,11 +141,7 @@ mod tests {
             &mut alpha,
             &mut after,
         );
-        let (reward, value, value_next) = (
-            cast(&case.reward),
-            cast(&case.value),
-            cast(&case.value_next),
-        );
+        let (reward, value, value_next) = (cast(&case.reward), cast(&case.value), cast(&case.value_next));
         let inp = StreamInputs {
             n,
             gamma: F::from(case.gamma).expect("finite"),
@@ -189,11 +165,7 @@ mod tests {
     /// vectors in `tests/option_math.rs`) to ~1e−4, relative to max(|x|, 1).
     #[test]
     fn f32_path_agrees_with_f64() {
-        for name in [
-            "case_3_n4_T16.json",
-            "case_4_n4_T64.json",
-            "case_6_n8_T40.json",
-        ] {
+        for name in ["case_3_n4_T16.json", "case_4_n4_T64.json", "case_6_n8_T40.json"] {
             let case = ReferenceCase::load(name);
             let (a, b) = (run::<f64>(&case), run::<f32>(&case));
             let fields: [(&str, &[f64], &[f32]); 12] = [
@@ -223,10 +195,7 @@ mod tests {
             // And the f64 pipeline here is the reference pipeline: spot-check it against the file.
             let goa = case.expected("goa");
             for (i, (&x, &e)) in a.soap.goa.iter().zip(&goa).enumerate() {
-                assert!(
-                    (x - e).abs() <= 1e-9 * x.abs().max(e.abs()) + 1e-12,
-                    "{name} goa[{i}]"
-                );
+                assert!((x - e).abs() <= 1e-9 * x.abs().max(e.abs()) + 1e-12, "{name} goa[{i}]");
             }
         }
     }

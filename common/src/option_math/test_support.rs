@@ -31,27 +31,21 @@ impl RandomStream {
     /// with probability 0.08 per step, half terminated (Vnext = 0), half truncated.
     pub fn new(n: usize, t_len: usize, seed: u64) -> Self {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        let log_pi: Vec<f64> = (0..t_len * n)
-            .map(|_| rng.random_range(0.05..1.0f64).ln())
-            .collect();
+        let log_pi: Vec<f64> = (0..t_len * n).map(|_| rng.random_range(0.05..1.0f64).ln()).collect();
         let mut psi = vec![0.0; t_len * n * n];
         for row in psi.chunks_exact_mut(n) {
             let gate: f64 = rng.random();
-            row.iter_mut()
-                .for_each(|x| *x = rng.random_range(-2.0..2.0f64).exp());
+            row.iter_mut().for_each(|x| *x = rng.random_range(-2.0..2.0f64).exp());
             let total: f64 = row.iter().sum();
             row.iter_mut().for_each(|x| *x = gate * *x / total);
         }
         for (k, row) in psi.chunks_exact_mut(n).enumerate() {
             let gate: f64 = row.iter().sum();
             row[k % n] += 1.0 - gate;
-            row.iter_mut()
-                .for_each(|x| *x = (1.0 - 1e-8) * *x + 1e-8 / n as f64);
+            row.iter_mut().for_each(|x| *x = (1.0 - 1e-8) * *x + 1e-8 / n as f64);
         }
         let reward: Vec<f64> = (0..t_len).map(|_| rng.random_range(-1.0..1.0)).collect();
-        let value: Vec<f64> = (0..t_len * n)
-            .map(|_| rng.random_range(-1.0..1.0))
-            .collect();
+        let value: Vec<f64> = (0..t_len * n).map(|_| rng.random_range(-1.0..1.0)).collect();
         let mut done = vec![false; t_len];
         let mut value_next = vec![0.0; t_len * n];
         for t in 0..t_len {
@@ -70,18 +64,8 @@ impl RandomStream {
         let mut zeta0: Vec<f64> = (0..n).map(|_| rng.random_range(0.1..1.0)).collect();
         let total: f64 = zeta0.iter().sum();
         zeta0.iter_mut().for_each(|x| *x /= total);
-        let (mut zeta, mut alpha, mut zeta_after) =
-            (vec![0.0; t_len * n], vec![0.0; t_len], vec![0.0; n]);
-        zeta_forward(
-            n,
-            &zeta0,
-            &log_pi,
-            &psi,
-            &done,
-            &mut zeta,
-            &mut alpha,
-            &mut zeta_after,
-        );
+        let (mut zeta, mut alpha, mut zeta_after) = (vec![0.0; t_len * n], vec![0.0; t_len], vec![0.0; n]);
+        zeta_forward(n, &zeta0, &log_pi, &psi, &done, &mut zeta, &mut alpha, &mut zeta_after);
         Self {
             n,
             zeta,
@@ -137,20 +121,15 @@ fn flatten(v: &Value, out: &mut Vec<f64>) {
 
 fn flat(v: &Value, key: &str) -> Vec<f64> {
     let mut out = Vec::new();
-    flatten(
-        v.get(key).unwrap_or_else(|| panic!("missing field {key}")),
-        &mut out,
-    );
+    flatten(v.get(key).unwrap_or_else(|| panic!("missing field {key}")), &mut out);
     out
 }
 
 impl ReferenceCase {
     /// Loads `name` from the shared reference folder.
     pub fn load(name: &str) -> Self {
-        let dir =
-            PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../shared/testdata/option_math");
-        let text =
-            std::fs::read_to_string(dir.join(name)).unwrap_or_else(|e| panic!("{name}: {e}"));
+        let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../shared/testdata/option_math");
+        let text = std::fs::read_to_string(dir.join(name)).unwrap_or_else(|e| panic!("{name}: {e}"));
         let json: Value = serde_json::from_str(&text).expect("valid JSON");
         let inp = &json["inputs"];
         let terminated = flat(inp, "terminated");

@@ -142,23 +142,14 @@ mod tests {
     fn zeta_stays_normalised() {
         for &(n, t_len, seed) in &[(2, 300, 1u64), (4, 1000, 2), (8, 500, 3)] {
             let s = RandomStream::new(n, t_len, seed);
-            assert!(
-                s.done.iter().any(|&d| d),
-                "the stream should contain episode ends"
-            );
+            assert!(s.done.iter().any(|&d| d), "the stream should contain episode ends");
             for t in 0..t_len {
                 let row = &s.zeta[t * n..(t + 1) * n];
                 let total: f64 = row.iter().sum();
                 assert!((total - 1.0).abs() < 1e-12, "t={t}: Σζ = {total}");
-                assert!(
-                    row.iter().all(|&x| (0.0..=1.0).contains(&x)),
-                    "t={t}: {row:?}"
-                );
+                assert!(row.iter().all(|&x| (0.0..=1.0).contains(&x)), "t={t}: {row:?}");
                 if t > 0 && s.done[t - 1] {
-                    assert!(
-                        row.iter().all(|&x| x == 1.0 / n as f64),
-                        "t={t}: not reset {row:?}"
-                    );
+                    assert!(row.iter().all(|&x| x == 1.0 / n as f64), "t={t}: not reset {row:?}");
                 }
             }
             let total: f64 = s.zeta_after.iter().sum();
@@ -188,10 +179,7 @@ mod tests {
             }
             assert!((alpha[t] - direct_alpha).abs() <= 1e-14 * direct_alpha);
             assert!((s.alpha[t] - direct_alpha).abs() <= 1e-14 * direct_alpha);
-            let pi: Vec<f64> = s.log_pi[t * n..(t + 1) * n]
-                .iter()
-                .map(|l| l.exp())
-                .collect();
+            let pi: Vec<f64> = s.log_pi[t * n..(t + 1) * n].iter().map(|l| l.exp()).collect();
             let mut next = [0.0; 3];
             let a = zeta_step(
                 &s.zeta[t * n..(t + 1) * n],

@@ -187,9 +187,7 @@ impl ShmActor {
             }
             thread::sleep(RESEND_PAUSE);
         }
-        self.wake
-            .notify()
-            .map_err(ShmError::ipc("wake the learner"))?;
+        self.wake.notify().map_err(ShmError::ipc("wake the learner"))?;
         Ok(())
     }
 
@@ -197,11 +195,7 @@ impl ShmActor {
     /// contents), dropping older ones. Returns `false` without waiting when none arrived.
     pub fn latest_weights(&self, out: &mut Vec<u8>) -> Result<bool, ShmError> {
         let mut got = false;
-        while let Some(sample) = self
-            .weights_sub
-            .receive()
-            .map_err(ShmError::ipc("receive weights"))?
-        {
+        while let Some(sample) = self.weights_sub.receive().map_err(ShmError::ipc("receive weights"))? {
             out.clear();
             out.extend_from_slice(sample.payload());
             got = true;

@@ -54,7 +54,10 @@ impl ShmConfig {
     /// The config a learner and its actors both derive from the run's announcement (run id and
     /// chunk limit): iceoryx2 opens a service only with the settings it was created with.
     pub fn for_run(run_id: impl Into<String>, max_chunk_bytes: usize) -> Self {
-        Self { max_chunk_bytes, ..Self::new(run_id) }
+        Self {
+            max_chunk_bytes,
+            ..Self::new(run_id)
+        }
     }
 
     /// `soap/<run_id>`: what the learner tells actors at registration.

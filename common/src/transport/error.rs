@@ -174,9 +174,6 @@ mod tests {
     fn allocation_failure_mentions_dev_shm_size() {
         let e = ShmError::alloc("trajectory chunk")(std::io::Error::other("out of memory"));
         let msg = e.to_string();
-        assert!(
-            msg.contains("/dev/shm") && msg.contains("shm-size"),
-            "{msg}"
-        );
+        assert!(msg.contains("/dev/shm") && msg.contains("shm-size"), "{msg}");
     }
 }

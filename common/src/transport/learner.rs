@@ -101,11 +101,7 @@ impl ShmLearner {
     /// Copies the next queued chunk (from any actor) into `out`, replacing its contents.
     /// Returns `false` without waiting when none is queued.
     pub fn recv_chunk(&self, out: &mut Vec<u8>) -> Result<bool, ShmError> {
-        match self
-            .traj_sub
-            .receive()
-            .map_err(ShmError::ipc("receive a chunk"))?
-        {
+        match self.traj_sub.receive().map_err(ShmError::ipc("receive a chunk"))? {
             Some(sample) => {
                 out.clear();
                 out.extend_from_slice(sample.payload());

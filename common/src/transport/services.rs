@@ -74,10 +74,7 @@ fn quiet_logs() {
 }
 
 /// The trajectory service builder, identical for creator and opener.
-pub(crate) fn traj(
-    node: &Node<Svc>,
-    cfg: &ShmConfig,
-) -> Result<publish_subscribe::Builder<[u8], (), Svc>, ShmError> {
+pub(crate) fn traj(node: &Node<Svc>, cfg: &ShmConfig) -> Result<publish_subscribe::Builder<[u8], (), Svc>, ShmError> {
     Ok(node
         .service_builder(&Channel::Traj.service_name(cfg)?)
         .publish_subscribe::<[u8]>()

@@ -31,12 +31,20 @@ pub struct SyncBatch {
 impl SyncBatch {
     /// Waits for version `version` chunks covering `n_envs` envs.
     pub fn new(n_envs: usize, version: u64) -> Self {
-        Self { n_envs, version, parts: BTreeMap::new(), filled: 0 }
+        Self {
+            n_envs,
+            version,
+            parts: BTreeMap::new(),
+            filled: 0,
+        }
     }
 
     /// Offers the chunk of envs `first_env..` (non-overlapping ranges come from the registry).
     pub fn offer(&mut self, first_env: usize, rollout: Rollout) -> Offer {
-        let overlaps = self.parts.iter().any(|(&f, r)| first_env < f + r.shape.n_envs && f < first_env + rollout.shape.n_envs);
+        let overlaps = self
+            .parts
+            .iter()
+            .any(|(&f, r)| first_env < f + r.shape.n_envs && f < first_env + rollout.shape.n_envs);
         if rollout.version != self.version || overlaps {
             return Offer::Stale;
         }
@@ -69,7 +77,12 @@ pub struct AsyncBatch {
 impl AsyncBatch {
     /// Rollouts of `n_envs` streams; chunks more than `max_policy_lag` versions old are dropped.
     pub fn new(n_envs: usize, max_policy_lag: u64) -> Self {
-        Self { n_envs, max_policy_lag, parts: Vec::new(), filled: 0 }
+        Self {
+            n_envs,
+            max_policy_lag,
+            parts: Vec::new(),
+            filled: 0,
+        }
     }
 
     /// Offers a chunk while the learner is at version `current`.
@@ -117,7 +130,10 @@ impl AsyncBatch {
 /// Env-major rollouts of equal steps side by side: each field is the parts' fields in order.
 pub fn concat(parts: &[Rollout]) -> Rollout {
     let first = parts[0].shape;
-    let shape = RolloutShape { n_envs: parts.iter().map(|p| p.shape.n_envs).sum(), ..first };
+    let shape = RolloutShape {
+        n_envs: parts.iter().map(|p| p.shape.n_envs).sum(),
+        ..first
+    };
     let cat_f = |f: fn(&Rollout) -> &Vec<f32>| parts.iter().flat_map(|p| f(p).iter().copied()).collect::<Vec<f32>>();
     let cat_b = |f: fn(&Rollout) -> &Vec<bool>| parts.iter().flat_map(|p| f(p).iter().copied()).collect::<Vec<bool>>();
     Rollout {
@@ -144,7 +160,10 @@ pub fn split_envs(r: &Rollout, k: usize) -> (Rollout, Rollout) {
         let steps = envs.start * s.n_steps..envs.end * s.n_steps;
         let per = |w: usize| steps.start * w..steps.end * w;
         Rollout {
-            shape: RolloutShape { n_envs: envs.len(), ..s },
+            shape: RolloutShape {
+                n_envs: envs.len(),
+                ..s
+            },
             obs: r.obs[per(s.obs_dim)].to_vec(),
             actions: r.actions[per(s.act_dim)].to_vec(),
             reward: r.reward[steps.clone()].to_vec(),
@@ -167,7 +186,13 @@ mod tests {
     use super::*;
 
     fn rollout(n_envs: usize, tag: f32, version: u64) -> Rollout {
-        let shape = RolloutShape { n_envs, n_steps: 3, n_options: 2, obs_dim: 2, act_dim: 1 };
+        let shape = RolloutShape {
+            n_envs,
+            n_steps: 3,
+            n_options: 2,
+            obs_dim: 2,
+            act_dim: 1,
+        };
         let mut r = Rollout::new(shape);
         for (i, x) in r.obs.iter_mut().enumerate() {
             *x = tag + i as f32;
@@ -195,7 +220,11 @@ mod tests {
         assert_eq!(batch.offer(0, rollout(1, 0.0, 4)), Offer::Taken);
         let whole = batch.take().unwrap();
         assert_eq!(whole, concat(&[rollout(1, 0.0, 4), rollout(2, 100.0, 4)]));
-        assert_eq!(batch.offer(0, rollout(1, 0.0, 4)), Offer::Stale, "now waiting for version 5");
+        assert_eq!(
+            batch.offer(0, rollout(1, 0.0, 4)),
+            Offer::Stale,
+            "now waiting for version 5"
+        );
     }
 
     #[test]

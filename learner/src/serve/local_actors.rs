@@ -21,7 +21,7 @@ pub fn spawn(opts: &ServeOptions, addr: SocketAddr, n_envs: usize) -> Result<Opt
     }
     let envs = match opts.actor_envs {
         Some(k) => k,
-        None if opts.sync && n_envs % n != 0 => {
+        None if opts.sync && !n_envs.is_multiple_of(n) => {
             bail!("--local-actors {n} does not divide the run's {n_envs} envs: pass --actor-envs or change ppo.n_envs")
         }
         None => (n_envs / n).max(1),
@@ -32,7 +32,16 @@ pub fn spawn(opts: &ServeOptions, addr: SocketAddr, n_envs: usize) -> Result<Opt
     let mut children = Vec::with_capacity(n);
     for i in 0..n {
         let mut cmd = Command::new(&exe);
-        cmd.args(["--connect", &url, "--envs", &envs.to_string(), "--transport", transport, "--name", &format!("local-{i}")]);
+        cmd.args([
+            "--connect",
+            &url,
+            "--envs",
+            &envs.to_string(),
+            "--transport",
+            transport,
+            "--name",
+            &format!("local-{i}"),
+        ]);
         if let Some(t) = &opts.token {
             cmd.env("SOAP_TOKEN", t);
         }
@@ -75,7 +84,10 @@ fn actor_binary() -> Result<PathBuf> {
     let me = std::env::current_exe().context("cannot locate the learner executable")?;
     let exe = me.with_file_name("actor");
     if !exe.exists() {
-        bail!("--local-actors needs the actor binary next to the learner ({} is missing)", exe.display());
+        bail!(
+            "--local-actors needs the actor binary next to the learner ({} is missing)",
+            exe.display()
+        );
     }
     Ok(exe)
 }

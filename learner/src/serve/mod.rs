@@ -8,8 +8,9 @@
 pub mod assemble;
 pub mod local_actors;
 pub mod registry;
-pub mod shm_bridge;
+pub mod server;
 pub mod service;
+pub mod shm_bridge;
 pub mod trainer;
 pub mod validate;
 
@@ -145,17 +146,23 @@ pub fn admit(shared: &Shared, chunk: TrajectoryChunk) -> Result<Inbound, Status>
     let id = chunk.actor_id;
     let Some(actor) = reg.get_mut(id) else {
         reg.counters.rejected_chunks += 1;
-        return Err(Status::failed_precondition(format!("actor {id} is not registered (lost after a timeout?): register again")));
+        return Err(Status::failed_precondition(format!(
+            "actor {id} is not registered (lost after a timeout?): register again"
+        )));
     };
     actor.last_seen = std::time::Instant::now();
     let (first_env, n_envs) = (actor.first_env, actor.n_envs);
-    let checked = validate(&chunk, &shared.spec, first_env, n_envs, current).and_then(|()| normalizer_report(&chunk, shared));
+    let checked =
+        validate(&chunk, &shared.spec, first_env, n_envs, current).and_then(|()| normalizer_report(&chunk, shared));
     let normalizer_report = match checked {
         Ok(report) => report,
         Err(msg) => {
             actor.rejected += 1;
             reg.counters.rejected_chunks += 1;
-            return Err(Status::invalid_argument(format!("chunk {} from actor {id}: {msg}", chunk.seq)));
+            return Err(Status::invalid_argument(format!(
+                "chunk {} from actor {id}: {msg}",
+                chunk.seq
+            )));
         }
     };
     let lag = current - chunk.version;
@@ -168,7 +175,12 @@ pub fn admit(shared: &Shared, chunk: TrajectoryChunk) -> Result<Inbound, Status>
     let episodes = soap_proto::chunk::episodes(&chunk);
     let s = &shared.spec;
     let rollout = soap_proto::chunk::decode(chunk, s.n_options, s.obs_dim, s.act_dim);
-    Ok(Inbound { first_env, rollout, episodes, normalizer_report })
+    Ok(Inbound {
+        first_env,
+        rollout,
+        episodes,
+        normalizer_report,
+    })
 }
 
 /// The chunk's normalisation report: required, well-formed and plausible when the run
@@ -182,7 +194,11 @@ fn normalizer_report(chunk: &TrajectoryChunk, shared: &Shared) -> Result<Option<
             let report: NormStats = serde_json::from_slice(&chunk.normalizer_report)
                 .map_err(|e| format!("malformed normaliser report: {e}"))?;
             if report.obs.dim() != shared.spec.obs_dim || report.ret.dim() != 1 {
-                return Err(format!("normaliser report has obs dim {} (the env's is {})", report.obs.dim(), shared.spec.obs_dim));
+                return Err(format!(
+                    "normaliser report has obs dim {} (the env's is {})",
+                    report.obs.dim(),
+                    shared.spec.obs_dim
+                ));
             }
             // A chunk's steps plus its envs' first resets.
             let max = (chunk.n_envs as usize * (shared.spec.chunk_steps + 1)) as f64;

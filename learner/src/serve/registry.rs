@@ -78,19 +78,35 @@ pub enum RegisterError {
 impl Registry {
     /// A registry for a run of `total_envs` env slots (sync) or unbounded envs (async).
     pub fn new(total_envs: usize, sync: bool) -> Self {
-        Self { actors: BTreeMap::new(), next_id: 1, slots: vec![None; total_envs], sync, counters: Counters::default() }
+        Self {
+            actors: BTreeMap::new(),
+            next_id: 1,
+            slots: vec![None; total_envs],
+            sync,
+            counters: Counters::default(),
+        }
     }
 
     /// Adds an actor; in sync mode it takes the first free run of `n_envs` slots. In async mode
     /// envs are numbered on from the highest so far (only seeds depend on the index).
-    pub fn register(&mut self, name: String, host: String, transport: Transport, n_envs: usize) -> Result<(u64, usize), RegisterError> {
+    pub fn register(
+        &mut self,
+        name: String,
+        host: String,
+        transport: Transport,
+        n_envs: usize,
+    ) -> Result<(u64, usize), RegisterError> {
         let first_env = if self.sync {
             let free = self.slots.iter().filter(|s| s.is_none()).count();
             let fits = n_envs <= self.slots.len();
             (0..=self.slots.len().saturating_sub(n_envs))
                 .filter(|_| fits)
                 .find(|&s| self.slots[s..s + n_envs].iter().all(Option::is_none))
-                .ok_or(RegisterError::NoSlots { wanted: n_envs, total: self.slots.len(), free })?
+                .ok_or(RegisterError::NoSlots {
+                    wanted: n_envs,
+                    total: self.slots.len(),
+                    free,
+                })?
         } else {
             self.actors.values().map(|a| a.first_env + a.n_envs).max().unwrap_or(0)
         };
@@ -202,7 +218,10 @@ mod tests {
         let (a, fa) = r.register("a".into(), "h".into(), Transport::Grpc, 2).unwrap();
         let (_, fb) = r.register("b".into(), "h".into(), Transport::Shm, 2).unwrap();
         assert_eq!((fa, fb), (0, 2));
-        assert!(matches!(r.register("c".into(), "h".into(), Transport::Grpc, 1), Err(RegisterError::NoSlots { free: 0, .. })));
+        assert!(matches!(
+            r.register("c".into(), "h".into(), Transport::Grpc, 1),
+            Err(RegisterError::NoSlots { free: 0, .. })
+        ));
         r.lose(a);
         assert_eq!(r.counters.lost_actors, 1);
         assert!(r.get_mut(a).is_none());

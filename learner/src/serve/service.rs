@@ -34,13 +34,24 @@ impl LearnerService {
     /// Refuses a call without the run's token (when the run has one), counting it.
     fn authorize<T>(&self, request: &Request<T>) -> Result<(), Status> {
         let Some(token) = &self.shared.token else { return Ok(()) };
-        let given = request.metadata().get("authorization").and_then(|v| v.to_str().ok()).unwrap_or("");
+        let given = request
+            .metadata()
+            .get("authorization")
+            .and_then(|v| v.to_str().ok())
+            .unwrap_or("");
         let expected = format!("Bearer {token}");
         if constant_time_eq(given.as_bytes(), expected.as_bytes()) {
             Ok(())
         } else {
-            self.shared.registry.lock().expect("registry lock").counters.unauthenticated += 1;
-            Err(Status::unauthenticated("missing or wrong token: pass the run's --token (or SOAP_TOKEN)"))
+            self.shared
+                .registry
+                .lock()
+                .expect("registry lock")
+                .counters
+                .unauthenticated += 1;
+            Err(Status::unauthenticated(
+                "missing or wrong token: pass the run's --token (or SOAP_TOKEN)",
+            ))
         }
     }
 }
@@ -55,7 +66,10 @@ impl Learner for LearnerService {
     async fn get_run_info(&self, request: Request<RunInfoRequest>) -> Result<Response<RunInfo>, Status> {
         self.authorize(&request)?;
         let finished = self.shared.finished.load(Ordering::SeqCst);
-        Ok(Response::new(RunInfo { finished, ..self.shared.info.clone() }))
+        Ok(Response::new(RunInfo {
+            finished,
+            ..self.shared.info.clone()
+        }))
     }
 
     async fn register(&self, request: Request<RegisterRequest>) -> Result<Response<RegisterReply>, Status> {
@@ -63,18 +77,30 @@ impl Learner for LearnerService {
         let req = request.into_inner();
         let shared = &self.shared;
         if req.env_id != shared.config.env {
-            return Err(Status::invalid_argument(format!("this run trains {}, not {}", shared.config.env, req.env_id)));
+            return Err(Status::invalid_argument(format!(
+                "this run trains {}, not {}",
+                shared.config.env, req.env_id
+            )));
         }
         if req.n_envs == 0 || req.n_envs > MAX_ACTOR_ENVS {
-            return Err(Status::invalid_argument(format!("n_envs {} is not in 1..={MAX_ACTOR_ENVS}", req.n_envs)));
+            return Err(Status::invalid_argument(format!(
+                "n_envs {} is not in 1..={MAX_ACTOR_ENVS}",
+                req.n_envs
+            )));
         }
         let transport = match Transport::try_from(req.transport) {
             Ok(Transport::Grpc) => Transport::Grpc,
             Ok(Transport::Shm) if shared.info.shm_prefix.is_empty() => {
-                return Err(Status::failed_precondition("shared memory is disabled on this learner: use --transport grpc"));
+                return Err(Status::failed_precondition(
+                    "shared memory is disabled on this learner: use --transport grpc",
+                ));
             }
             Ok(Transport::Shm) => Transport::Shm,
-            _ => return Err(Status::invalid_argument("transport must be grpc or shm (an actor resolves auto itself)")),
+            _ => {
+                return Err(Status::invalid_argument(
+                    "transport must be grpc or shm (an actor resolves auto itself)",
+                ))
+            }
         };
         if shared.finished.load(Ordering::SeqCst) {
             return Err(Status::failed_precondition("training is over"));
@@ -97,7 +123,10 @@ impl Learner for LearnerService {
         }))
     }
 
-    async fn stream_trajectories(&self, request: Request<Streaming<TrajectoryChunk>>) -> Result<Response<StreamSummary>, Status> {
+    async fn stream_trajectories(
+        &self,
+        request: Request<Streaming<TrajectoryChunk>>,
+    ) -> Result<Response<StreamSummary>, Status> {
         self.authorize(&request)?;
         let mut stream = request.into_inner();
         let mut accepted = 0;
@@ -107,11 +136,19 @@ impl Learner for LearnerService {
                 Ok(None) => return Ok(Response::new(StreamSummary { accepted })),
                 Err(status) => {
                     // Undecodable or over the size limit: refused before any of it was used.
-                    self.shared.registry.lock().expect("registry lock").counters.rejected_chunks += 1;
+                    self.shared
+                        .registry
+                        .lock()
+                        .expect("registry lock")
+                        .counters
+                        .rejected_chunks += 1;
                     // tonic reports an oversized message as OutOfRange; gRPC's code for a
                     // message over the receiver's limit is RESOURCE_EXHAUSTED.
                     if status.code() == tonic::Code::OutOfRange {
-                        return Err(Status::resource_exhausted(format!("chunk refused: {}", status.message())));
+                        return Err(Status::resource_exhausted(format!(
+                            "chunk refused: {}",
+                            status.message()
+                        )));
                     }
                     return Err(status);
                 }
@@ -128,7 +165,10 @@ impl Learner for LearnerService {
 
     type SubscribeWeightsStream = ReceiverStream<Result<Weights, Status>>;
 
-    async fn subscribe_weights(&self, request: Request<WeightsRequest>) -> Result<Response<Self::SubscribeWeightsStream>, Status> {
+    async fn subscribe_weights(
+        &self,
+        request: Request<WeightsRequest>,
+    ) -> Result<Response<Self::SubscribeWeightsStream>, Status> {
         self.authorize(&request)?;
         let (tx, rx) = mpsc::channel(2);
         let mut weights = self.shared.weights.subscribe();
@@ -153,7 +193,10 @@ impl Learner for LearnerService {
         let req = request.into_inner();
         let known = self.shared.registry.lock().expect("registry lock").touch(req.actor_id);
         if !known {
-            return Err(Status::not_found(format!("actor {} is not registered (lost after a timeout?): register again", req.actor_id)));
+            return Err(Status::not_found(format!(
+                "actor {} is not registered (lost after a timeout?): register again",
+                req.actor_id
+            )));
         }
         Ok(Response::new(HeartbeatReply {
             finished: self.shared.finished.load(Ordering::SeqCst),

@@ -49,7 +49,10 @@ pub fn start(shared: Arc<Shared>) -> Result<ShmBridge> {
         .recv()
         .context("the shm thread died while starting")?
         .context("cannot open the shared-memory services (use --no-shm to serve gRPC only)")?;
-    Ok(ShmBridge { stop, thread: Some(thread) })
+    Ok(ShmBridge {
+        stop,
+        thread: Some(thread),
+    })
 }
 
 impl Drop for ShmBridge {

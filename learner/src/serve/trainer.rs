@@ -4,7 +4,6 @@
 //! env count); only where the rollout comes from differs (see [`super::assemble`]).
 use super::assemble::{AsyncBatch, Offer, SyncBatch};
 use super::registry::Registry;
-use super::service::LearnerService;
 use super::validate::ChunkSpec;
 use super::{local_actors, Inbound, Progress, ServeOptions, Shared};
 use crate::agent::Agent;
@@ -15,10 +14,9 @@ use crate::update::Updater;
 use anyhow::{bail, Context, Result};
 use soap_common::acting::EpisodeStats;
 use soap_common::config::TrainConfig;
-use soap_common::normalize::NormStats;
 use soap_common::env::{make_env, Environment, Space};
+use soap_common::normalize::NormStats;
 use soap_common::trajectory::Rollout;
-use soap_proto::learner_server::LearnerServer;
 use soap_proto::{EnvSpec, RunInfo, Weights};
 use std::collections::HashMap;
 use std::sync::atomic::Ordering;
@@ -41,7 +39,8 @@ pub fn serve(config: &TrainConfig, opts: &ServeOptions) -> Result<Summary> {
     let mut agent = Agent::new(config, probe.observation_space(), probe.action_space())?;
     let mut updater = Updater::new(config.seed);
     let mut normalizer: Option<NormStats> = None;
-    let (mut updates, mut version, mut env_steps, mut stats, mut prior_wall) = (0u64, 0u64, 0u64, EpisodeStats::default(), 0.0);
+    let (mut updates, mut version, mut env_steps, mut stats, mut prior_wall) =
+        (0u64, 0u64, 0u64, EpisodeStats::default(), 0.0);
     if opts.resume {
         let loaded = checkpoint::load(&opts.run_dir)?;
         if loaded.state.config.algo != config.algo || loaded.state.config.env != config.env {
@@ -56,7 +55,9 @@ pub fn serve(config: &TrainConfig, opts: &ServeOptions) -> Result<Summary> {
             None => (env_steps, stats) = (s.env_steps, s.stats.clone()),
         }
         (updates, version, prior_wall) = (s.updates, s.version, s.wall_s);
-        normalizer = s.normalizer.or_else(|| s.collector.as_ref().and_then(|c| c.normalizer()).map(NormStats::of));
+        normalizer = s
+            .normalizer
+            .or_else(|| s.collector.as_ref().and_then(|c| c.normalizer()).map(NormStats::of));
     }
     if config.ppo.normalize && normalizer.is_none() {
         normalizer = Some(NormStats::new(probe.observation_space().raw_dim()));
@@ -77,7 +78,11 @@ pub fn serve(config: &TrainConfig, opts: &ServeOptions) -> Result<Summary> {
         n_actions,
         chunk_steps: config.ppo.n_steps,
     };
-    let shm_prefix = if opts.shm { soap_common::transport::ShmConfig::for_run(run_id.clone(), opts.max_chunk_bytes).service_prefix() } else { String::new() };
+    let shm_prefix = if opts.shm {
+        soap_common::transport::ShmConfig::for_run(run_id.clone(), opts.max_chunk_bytes).service_prefix()
+    } else {
+        String::new()
+    };
     let info = RunInfo {
         run_id: run_id.clone(),
         env: Some(EnvSpec {
@@ -105,7 +110,11 @@ pub fn serve(config: &TrainConfig, opts: &ServeOptions) -> Result<Summary> {
         token: opts.token.clone(),
         status_needs_token: opts.status_needs_token,
         registry: Mutex::new(Registry::new(n_envs, opts.sync)),
-        progress: Mutex::new(Progress { env_steps, updates, ..Progress::default() }),
+        progress: Mutex::new(Progress {
+            env_steps,
+            updates,
+            ..Progress::default()
+        }),
         version: std::sync::atomic::AtomicU64::new(version),
         chunks: chunk_tx,
         queue_capacity: opts.queue_chunks,
@@ -122,19 +131,37 @@ pub fn serve(config: &TrainConfig, opts: &ServeOptions) -> Result<Summary> {
         .context("cannot start the tokio runtime")?;
     // Shared memory first: an actor that learns the run id from GetRunInfo must find the
     // services already there.
-    let shm = if opts.shm { Some(super::shm_bridge::start(Arc::clone(&shared))?) } else { None };
+    let shm = if opts.shm {
+        Some(super::shm_bridge::start(Arc::clone(&shared))?)
+    } else {
+        None
+    };
     let listener = runtime
         .block_on(tokio::net::TcpListener::bind(opts.listen))
         .with_context(|| format!("cannot listen on {}", opts.listen))?;
     let addr = listener.local_addr()?;
     std::fs::write(opts.run_dir.join("listen.addr"), addr.to_string()).context("cannot write listen.addr")?;
-    println!("learner: run {run_id} listening on {addr} ({} mode, {n_envs} envs)", if opts.sync { "sync" } else { "async" });
+    println!(
+        "learner: run {run_id} listening on {addr} ({} mode, {n_envs} envs)",
+        if opts.sync { "sync" } else { "async" }
+    );
     let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
-    let server = runtime.spawn(run_server(Arc::clone(&shared), listener, opts.clone(), stop_rx));
-    runtime.spawn(watch_signals(Arc::clone(&shared)));
+    let server = runtime.spawn(super::server::run_server(
+        Arc::clone(&shared),
+        listener,
+        opts.clone(),
+        stop_rx,
+    ));
+    runtime.spawn(super::server::watch_signals(Arc::clone(&shared)));
     let mut children = local_actors::spawn(opts, addr, n_envs)?;
 
-    let label = format!("{} {} s{} ({})", config.algo, config.env, config.seed, if opts.sync { "sync" } else { "async" });
+    let label = format!(
+        "{} {} s{} ({})",
+        config.algo,
+        config.env,
+        config.seed,
+        if opts.sync { "sync" } else { "async" }
+    );
     let mut progress = ProgressLog::open(&opts.run_dir, label, config.total_steps, env_steps, opts.quiet)?;
     let mut sync_batch = SyncBatch::new(n_envs, version);
     let mut async_batch = AsyncBatch::new(n_envs, opts.max_policy_lag);
@@ -142,12 +169,19 @@ pub fn serve(config: &TrainConfig, opts: &ServeOptions) -> Result<Summary> {
     let handle = runtime.handle().clone();
     let mut result = Ok(());
     while env_steps < stop && !shared.shutdown.load(Ordering::SeqCst) {
-        shared.registry.lock().expect("registry lock").expire(opts.actor_timeout);
+        shared
+            .registry
+            .lock()
+            .expect("registry lock")
+            .expire(opts.actor_timeout);
         let chunk_budget = budget(&shared, opts.sync, opts.budget_slack);
         if chunk_budget != shared.weights.borrow().chunk_budget && !opts.sync {
             // Actors came or went: re-announce this version with the new budget, so the
             // others cover a lost actor's share instead of waiting for a version that needs it.
-            let w = Weights { chunk_budget, ..Weights::clone(&shared.weights.borrow()) };
+            let w = Weights {
+                chunk_budget,
+                ..Weights::clone(&shared.weights.borrow())
+            };
             shared.weights.send_replace(Arc::new(w));
         }
         if let Some(c) = children.as_mut() {
@@ -172,7 +206,11 @@ pub fn serve(config: &TrainConfig, opts: &ServeOptions) -> Result<Summary> {
             Offer::Stale => shared.registry.lock().expect("registry lock").counters.stale_chunks += 1,
         }
         while env_steps < stop {
-            let rollout: Option<Rollout> = if opts.sync { sync_batch.take() } else { async_batch.take() };
+            let rollout: Option<Rollout> = if opts.sync {
+                sync_batch.take()
+            } else {
+                async_batch.take()
+            };
             let Some(rollout) = rollout else { break };
             env_steps += rollout.shape.len() as u64;
             let progress_remaining = 1.0 - env_steps as f64 / config.total_steps as f64;
@@ -187,7 +225,13 @@ pub fn serve(config: &TrainConfig, opts: &ServeOptions) -> Result<Summary> {
             version += 1;
             shared.version.store(version, Ordering::SeqCst);
             let chunk_budget = budget(&shared, opts.sync, opts.budget_slack);
-            shared.weights.send_replace(Arc::new(weights_message(&agent, version, &normalizer, false, chunk_budget)?));
+            shared.weights.send_replace(Arc::new(weights_message(
+                &agent,
+                version,
+                &normalizer,
+                false,
+                chunk_budget,
+            )?));
             let sps = progress.sps(env_steps);
             progress.record(&ProgressRow::new(env_steps, updates, &stats, sps, &update))?;
             let mut p = shared.progress.lock().expect("progress lock");
@@ -203,7 +247,17 @@ pub fn serve(config: &TrainConfig, opts: &ServeOptions) -> Result<Summary> {
             };
             drop(p);
             if opts.checkpoint_every > 0 && updates % opts.checkpoint_every == 0 {
-                let state = train_state(config, updates, version, prior_wall + started.elapsed().as_secs_f64(), &agent, &updater, env_steps, &stats, &normalizer);
+                let state = train_state(
+                    config,
+                    updates,
+                    version,
+                    prior_wall + started.elapsed().as_secs_f64(),
+                    &agent,
+                    &updater,
+                    env_steps,
+                    &stats,
+                    &normalizer,
+                );
                 checkpoint::save(&opts.run_dir, &agent, &state)?;
                 shared.progress.lock().expect("progress lock").checkpoints += 1;
             }
@@ -216,12 +270,24 @@ pub fn serve(config: &TrainConfig, opts: &ServeOptions) -> Result<Summary> {
     // close the queue, which releases any sender waiting on it (a gRPC handler, the shm
     // bridge) so shutdown cannot wait on a full queue.
     shared.finished.store(true, Ordering::SeqCst);
-    shared.weights.send_replace(Arc::new(weights_message(&agent, version, &normalizer, true, 0)?));
+    shared
+        .weights
+        .send_replace(Arc::new(weights_message(&agent, version, &normalizer, true, 0)?));
     drop(chunk_rx);
     progress.flush()?;
     let interrupted = env_steps < stop;
     let wall_s = prior_wall + started.elapsed().as_secs_f64();
-    let state = train_state(config, updates, version, wall_s, &agent, &updater, env_steps, &stats, &normalizer);
+    let state = train_state(
+        config,
+        updates,
+        version,
+        wall_s,
+        &agent,
+        &updater,
+        env_steps,
+        &stats,
+        &normalizer,
+    );
     checkpoint::save(&opts.run_dir, &agent, &state)?;
     shared.progress.lock().expect("progress lock").checkpoints += 1;
 
@@ -238,7 +304,10 @@ pub fn serve(config: &TrainConfig, opts: &ServeOptions) -> Result<Summary> {
     runtime.shutdown_timeout(Duration::from_secs(1));
     result?;
     if interrupted && !opts.quiet {
-        println!("learner: stopped at {env_steps} env steps; checkpoint in {} (continue with --resume)", opts.run_dir.display());
+        println!(
+            "learner: stopped at {env_steps} env steps; checkpoint in {} (continue with --resume)",
+            opts.run_dir.display()
+        );
     }
     let summary = Summary::new(config, env_steps, updates, &stats, wall_s);
     summary.write(&opts.run_dir)?;
@@ -273,12 +342,24 @@ fn train_state(
 }
 
 /// One weights version as actors receive it: parameters and the statistics to normalise with.
-fn weights_message(agent: &Agent, version: u64, normalizer: &Option<NormStats>, finished: bool, chunk_budget: u32) -> Result<Weights> {
+fn weights_message(
+    agent: &Agent,
+    version: u64,
+    normalizer: &Option<NormStats>,
+    finished: bool,
+    chunk_budget: u32,
+) -> Result<Weights> {
     let normalizer = match normalizer {
         Some(n) => serde_json::to_vec(n)?,
         None => Vec::new(),
     };
-    Ok(Weights { version, safetensors: weights_bytes(agent)?, finished, normalizer, chunk_budget })
+    Ok(Weights {
+        version,
+        safetensors: weights_bytes(agent)?,
+        finished,
+        normalizer,
+        chunk_budget,
+    })
 }
 
 /// The async chunk budget for the actors connected now (0 in sync mode).
@@ -286,59 +367,21 @@ fn budget(shared: &Shared, sync: bool, slack: f64) -> u32 {
     if sync {
         0
     } else {
-        shared.registry.lock().expect("registry lock").chunk_budget(shared.config.ppo.n_envs, slack)
+        shared
+            .registry
+            .lock()
+            .expect("registry lock")
+            .chunk_budget(shared.config.ppo.n_envs, slack)
     }
 }
 
 /// The current parameters as safetensors bytes.
 pub fn weights_bytes(agent: &Agent) -> Result<Vec<u8>> {
-    let data = agent.varmap.data().lock().map_err(|_| anyhow::anyhow!("VarMap lock poisoned"))?;
+    let data = agent
+        .varmap
+        .data()
+        .lock()
+        .map_err(|_| anyhow::anyhow!("VarMap lock poisoned"))?;
     let tensors: HashMap<String, _> = data.iter().map(|(k, v)| (k.clone(), v.as_tensor().clone())).collect();
     Ok(soap_proto::weights::encode(&tensors)?)
-}
-
-/// gRPC: the learner service, health (SERVING while training) and reflection.
-async fn run_server(shared: Arc<Shared>, listener: tokio::net::TcpListener, opts: ServeOptions, stop: tokio::sync::oneshot::Receiver<()>) -> Result<()> {
-    let (health, health_service) = tonic_health::server::health_reporter();
-    health.set_serving::<LearnerServer<LearnerService>>().await;
-    let reflection = tonic_reflection::server::Builder::configure()
-        .register_encoded_file_descriptor_set(soap_proto::FILE_DESCRIPTOR_SET)
-        .register_encoded_file_descriptor_set(tonic_health::pb::FILE_DESCRIPTOR_SET)
-        .build_v1()
-        .context("cannot build gRPC reflection")?;
-    let service = LearnerServer::new(LearnerService::new(shared))
-        .max_decoding_message_size(opts.max_chunk_bytes)
-        .max_encoding_message_size(usize::MAX);
-    let mut builder = tonic::transport::Server::builder();
-    if let Some((cert, key)) = &opts.tls {
-        let cert = std::fs::read(cert).with_context(|| format!("cannot read {}", cert.display()))?;
-        let key = std::fs::read(key).with_context(|| format!("cannot read {}", key.display()))?;
-        let tls = tonic::transport::ServerTlsConfig::new().identity(tonic::transport::Identity::from_pem(cert, key));
-        builder = builder.tls_config(tls).context("invalid TLS configuration")?;
-    }
-    builder
-        .add_service(health_service)
-        .add_service(reflection)
-        .add_service(service)
-        // Small messages (weights of a small net, heartbeats) must not wait for Nagle's algorithm:
-        // a sync run does one weights round trip per update.
-        .serve_with_incoming_shutdown(tonic::transport::server::TcpIncoming::from(listener).with_nodelay(Some(true)), async {
-            let _ = stop.await;
-        })
-        .await
-        .context("gRPC server failed")
-}
-
-/// SIGINT/SIGTERM: stop training, checkpoint, let actors go (DESIGN §9).
-async fn watch_signals(shared: Arc<Shared>) {
-    use tokio::signal::unix::{signal, SignalKind};
-    let (Ok(mut term), Ok(mut int)) = (signal(SignalKind::terminate()), signal(SignalKind::interrupt())) else {
-        return;
-    };
-    tokio::select! {
-        _ = term.recv() => {}
-        _ = int.recv() => {}
-    }
-    eprintln!("learner: signal received, writing a final checkpoint");
-    shared.shutdown.store(true, Ordering::SeqCst);
 }

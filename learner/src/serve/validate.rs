@@ -23,9 +23,18 @@ const SUM_TOL: f32 = 1e-3;
 
 /// Checks `chunk` from an actor holding envs `first_env..first_env + n_envs`, with the
 /// learner at weights version `current`.
-pub fn validate(chunk: &TrajectoryChunk, spec: &ChunkSpec, first_env: usize, n_envs: usize, current: u64) -> Result<(), String> {
+pub fn validate(
+    chunk: &TrajectoryChunk,
+    spec: &ChunkSpec,
+    first_env: usize,
+    n_envs: usize,
+    current: u64,
+) -> Result<(), String> {
     if chunk.version > current {
-        return Err(format!("version {} is from the future (the learner is at {current})", chunk.version));
+        return Err(format!(
+            "version {} is from the future (the learner is at {current})",
+            chunk.version
+        ));
     }
     if chunk.first_env as usize != first_env || chunk.n_envs as usize != n_envs {
         return Err(format!(
@@ -36,7 +45,10 @@ pub fn validate(chunk: &TrajectoryChunk, spec: &ChunkSpec, first_env: usize, n_e
         ));
     }
     if chunk.n_steps as usize != spec.chunk_steps {
-        return Err(format!("n_steps {} (the run's chunks have {})", chunk.n_steps, spec.chunk_steps));
+        return Err(format!(
+            "n_steps {} (the run's chunks have {})",
+            chunk.n_steps, spec.chunk_steps
+        ));
     }
     let steps = n_envs * spec.chunk_steps;
     let n = spec.n_options;
@@ -54,7 +66,10 @@ pub fn validate(chunk: &TrajectoryChunk, spec: &ChunkSpec, first_env: usize, n_e
     ];
     for (name, got, want) in fields {
         if got != want {
-            return Err(format!("{name} has {got} values, expected {want} ({n_envs} envs × {} steps)", spec.chunk_steps));
+            return Err(format!(
+                "{name} has {got} values, expected {want} ({n_envs} envs × {} steps)",
+                spec.chunk_steps
+            ));
         }
     }
     for (name, values) in [
@@ -75,11 +90,21 @@ pub fn validate(chunk: &TrajectoryChunk, spec: &ChunkSpec, first_env: usize, n_e
         }
     }
     if let Some(a_len) = spec.n_actions {
-        if let Some(i) = chunk.actions.iter().position(|&a| a < 0.0 || a.fract() != 0.0 || a as usize >= a_len) {
-            return Err(format!("actions[{i}] = {} is not a discrete action below {a_len}", chunk.actions[i]));
+        if let Some(i) = chunk
+            .actions
+            .iter()
+            .position(|&a| a < 0.0 || a.fract() != 0.0 || a as usize >= a_len)
+        {
+            return Err(format!(
+                "actions[{i}] = {} is not a discrete action below {a_len}",
+                chunk.actions[i]
+            ));
         }
         if let Some(i) = chunk.log_pi.iter().position(|&l| l > 1e-4) {
-            return Err(format!("log_pi[{i}] = {} is the log of a probability above 1", chunk.log_pi[i]));
+            return Err(format!(
+                "log_pi[{i}] = {} is the log of a probability above 1",
+                chunk.log_pi[i]
+            ));
         }
     }
     probabilities("zeta", &chunk.zeta, n)?;
@@ -106,7 +131,13 @@ mod tests {
     use super::*;
 
     fn spec() -> ChunkSpec {
-        ChunkSpec { n_options: 2, obs_dim: 3, act_dim: 1, n_actions: Some(2), chunk_steps: 4 }
+        ChunkSpec {
+            n_options: 2,
+            obs_dim: 3,
+            act_dim: 1,
+            n_actions: Some(2),
+            chunk_steps: 4,
+        }
     }
 
     fn good() -> TrajectoryChunk {
@@ -140,7 +171,8 @@ mod tests {
 
     #[test]
     fn names_each_problem() {
-        let cases: Vec<(&str, Box<dyn Fn(&mut TrajectoryChunk)>)> = vec![
+        type Corrupt = Box<dyn Fn(&mut TrajectoryChunk)>;
+        let cases: Vec<(&str, Corrupt)> = vec![
             ("future", Box::new(|c| c.version = 4)),
             ("do not match", Box::new(|c| c.first_env = 0)),
             ("n_steps", Box::new(|c| c.n_steps = 5)),

@@ -51,7 +51,10 @@ struct Row {
 }
 
 fn parse_args() -> Args {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).parent().expect("tests/ has a parent").to_path_buf();
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .expect("tests/ has a parent")
+        .to_path_buf();
     let list = |s: &str| s.split(',').map(str::to_string).collect::<Vec<_>>();
     let mut a = Args {
         steps: 100_000,
@@ -61,7 +64,9 @@ fn parse_args() -> Args {
         modes: list("sync,async"),
         transports: list("shm,grpc"),
         out: root.join("runs/bench-cluster"),
-        bin_dir: std::env::var_os("SOAP_BIN_DIR").map(PathBuf::from).unwrap_or_else(|| root.join("target/release")),
+        bin_dir: std::env::var_os("SOAP_BIN_DIR")
+            .map(PathBuf::from)
+            .unwrap_or_else(|| root.join("target/release")),
     };
     let mut it = std::env::args().skip(1);
     while let Some(flag) = it.next() {
@@ -85,7 +90,10 @@ fn parse_args() -> Args {
 }
 
 fn loadavg() -> f64 {
-    std::fs::read_to_string("/proc/loadavg").ok().and_then(|s| s.split_whitespace().next()?.parse().ok()).unwrap_or(f64::NAN)
+    std::fs::read_to_string("/proc/loadavg")
+        .ok()
+        .and_then(|s| s.split_whitespace().next()?.parse().ok())
+        .unwrap_or(f64::NAN)
 }
 
 fn read_json(path: &Path) -> Option<Value> {
@@ -97,19 +105,34 @@ fn last_progress(run_dir: &Path) -> Option<(u64, f64)> {
     let text = std::fs::read_to_string(run_dir.join("progress.csv")).ok()?;
     let mut lines = text.lines();
     let header: Vec<&str> = lines.next()?.split(',').collect();
-    let last: Vec<&str> = lines.filter(|l| !l.is_empty()).last()?.split(',').collect();
-    let col = |name: &str| header.iter().position(|h| *h == name).and_then(|i| last.get(i).copied());
+    let last: Vec<&str> = lines.rfind(|l| !l.is_empty())?.split(',').collect();
+    let col = |name: &str| {
+        header
+            .iter()
+            .position(|h| *h == name)
+            .and_then(|i| last.get(i).copied())
+    };
     Some((col("env_steps")?.parse().ok()?, col("sps")?.parse().ok()?))
 }
 
 fn learner_cmd(a: &Args, env: &str, n_envs: usize, run_dir: &Path) -> Command {
     let mut cmd = Command::new(a.bin_dir.join("learner"));
-    cmd.args(["--env", env, "--algo", &a.algo, "--seed", "1", "--quiet", "--total-steps", &a.steps.to_string()])
-        .args(["--set", &format!("ppo.n_envs={n_envs}"), "--checkpoint-every", "0"])
-        .arg("--run-dir")
-        .arg(run_dir)
-        .env("RAYON_NUM_THREADS", "1")
-        .stdin(Stdio::null());
+    cmd.args([
+        "--env",
+        env,
+        "--algo",
+        &a.algo,
+        "--seed",
+        "1",
+        "--quiet",
+        "--total-steps",
+        &a.steps.to_string(),
+    ])
+    .args(["--set", &format!("ppo.n_envs={n_envs}"), "--checkpoint-every", "0"])
+    .arg("--run-dir")
+    .arg(run_dir)
+    .env("RAYON_NUM_THREADS", "1")
+    .stdin(Stdio::null());
     cmd
 }
 
@@ -127,7 +150,9 @@ fn supervise(a: &Args, mut child: Child, run_dir: &Path, poll_status: bool) -> (
         if done_at.is_none() && last_progress(run_dir).is_some_and(|(s, _)| s >= a.steps) {
             done_at = Some(Instant::now());
         }
-        if done_at.is_some_and(|t| t.elapsed() > Duration::from_secs(12)) || started.elapsed() > Duration::from_secs(600) {
+        if done_at.is_some_and(|t| t.elapsed() > Duration::from_secs(12))
+            || started.elapsed() > Duration::from_secs(600)
+        {
             let _ = child.kill();
             let _ = child.wait();
             break false;
@@ -139,7 +164,11 @@ fn supervise(a: &Args, mut child: Child, run_dir: &Path, poll_status: bool) -> (
                     .args(["status", "--connect", &format!("http://{}", addr.trim()), "--json"])
                     .stderr(Stdio::null())
                     .output();
-                if let Some(v) = out.ok().filter(|o| o.status.success()).and_then(|o| serde_json::from_slice::<Value>(&o.stdout).ok()) {
+                if let Some(v) = out
+                    .ok()
+                    .filter(|o| o.status.success())
+                    .and_then(|o| serde_json::from_slice::<Value>(&o.stdout).ok())
+                {
                     last_status = Some(v);
                 }
             }
@@ -168,29 +197,60 @@ fn run_one(a: &Args, env: &str, n: usize, mode: &str, transport: &str) -> Row {
     let log = std::fs::File::create(a.out.join(format!("{tag}.log"))).expect("log file");
     let mut cmd = learner_cmd(a, env, 8 * n, &run_dir);
     if mode != "local" {
-        cmd.args(["--listen", "127.0.0.1:0", "--local-actors", &n.to_string(), "--actor-envs", "8", &format!("--{mode}")]);
+        cmd.args([
+            "--listen",
+            "127.0.0.1:0",
+            "--local-actors",
+            &n.to_string(),
+            "--actor-envs",
+            "8",
+            &format!("--{mode}"),
+        ]);
         if transport == "grpc" {
             cmd.arg("--no-shm");
         }
     }
-    let child = cmd.stdout(log.try_clone().expect("log")).stderr(log).spawn().expect("spawn learner");
+    let child = cmd
+        .stdout(log.try_clone().expect("log"))
+        .stderr(log)
+        .spawn()
+        .expect("spawn learner");
     let (env_steps, wall_s, sps, hung, status) = supervise(a, child, &run_dir, mode == "async");
     let (stale_frac, mean_lag) = match &status {
         Some(s) => {
             let stale = s["stale_chunks"].as_f64().unwrap_or(0.0);
-            let admitted: f64 = s["actors"].as_array().map(|v| v.iter().filter_map(|r| r["chunks"].as_f64()).sum()).unwrap_or(0.0);
+            let admitted: f64 = s["actors"]
+                .as_array()
+                .map(|v| v.iter().filter_map(|r| r["chunks"].as_f64()).sum())
+                .unwrap_or(0.0);
             (Some(stale / admitted.max(1.0)), s["mean_policy_lag"].as_f64())
         }
         None => (None, None),
     };
-    Row { env: env.into(), actors: n, mode: mode.into(), transport: transport.into(), env_steps, wall_s, sps, hung, stale_frac, mean_lag, load }
+    Row {
+        env: env.into(),
+        actors: n,
+        mode: mode.into(),
+        transport: transport.into(),
+        env_steps,
+        wall_s,
+        sps,
+        hung,
+        stale_frac,
+        mean_lag,
+        load,
+    }
 }
 
 fn main() {
     let a = parse_args();
     std::fs::create_dir_all(&a.out).expect("create output dir");
     for b in ["learner", "actor"] {
-        assert!(a.bin_dir.join(b).exists(), "{} missing: cargo build --release --bins", a.bin_dir.join(b).display());
+        assert!(
+            a.bin_dir.join(b).exists(),
+            "{} missing: cargo build --release --bins",
+            a.bin_dir.join(b).display()
+        );
     }
     let t0 = Instant::now();
     println!(
@@ -208,7 +268,11 @@ fn main() {
             for mode in &a.modes {
                 for transport in &a.transports {
                     let r = run_one(&a, env, n, mode, transport);
-                    eprintln!("  {env} {n}x8 {mode} {transport}: {:.0} steps/s{}", r.sps, if r.hung { " (hung at exit)" } else { "" });
+                    eprintln!(
+                        "  {env} {n}x8 {mode} {transport}: {:.0} steps/s{}",
+                        r.sps,
+                        if r.hung { " (hung at exit)" } else { "" }
+                    );
                     rows.push((r, base.sps));
                 }
             }
@@ -217,7 +281,11 @@ fn main() {
     }
     let table = render(&rows);
     println!("{table}");
-    println!("total {:.0} s; load {:.2} at end. * = learner did not exit by itself (killed; sps from progress.csv).", t0.elapsed().as_secs_f64(), loadavg());
+    println!(
+        "total {:.0} s; load {:.2} at end. * = learner did not exit by itself (killed; sps from progress.csv).",
+        t0.elapsed().as_secs_f64(),
+        loadavg()
+    );
     let _ = std::fs::write(a.out.join("table.md"), &table);
 }
 
@@ -228,7 +296,11 @@ fn render(rows: &[(Row, f64)]) -> String {
     );
     let opt = |v: Option<f64>, p: usize| v.map_or("-".to_string(), |x| format!("{x:.p$}"));
     for (r, base) in rows {
-        let (mode, transport) = if r.mode == "local" { ("in-process", "-") } else { (r.mode.as_str(), r.transport.as_str()) };
+        let (mode, transport) = if r.mode == "local" {
+            ("in-process", "-")
+        } else {
+            (r.mode.as_str(), r.transport.as_str())
+        };
         s += &format!(
             "| {} | {}×8 | {} | {} | {} | {:.1} | {:.0}{} | {} | {} | {} | {:.2} |\n",
             r.env,
@@ -239,7 +311,11 @@ fn render(rows: &[(Row, f64)]) -> String {
             r.wall_s,
             r.sps,
             if r.hung { "*" } else { "" },
-            if base.is_nan() { "1.00".into() } else { format!("{:.2}", r.sps / base) },
+            if base.is_nan() {
+                "1.00".into()
+            } else {
+                format!("{:.2}", r.sps / base)
+            },
             opt(r.stale_frac, 3),
             opt(r.mean_lag, 2),
             r.load

@@ -36,11 +36,7 @@ pub struct Ant;
 /// `np.clip(cfrc_ext, −1, 1)`, flattened body by body.
 fn contact_forces(sim: &Simulation) -> impl Iterator<Item = f64> + '_ {
     let (lo, hi) = CONTACT_FORCE_RANGE;
-    sim.data()
-        .cfrc_ext()
-        .iter()
-        .flatten()
-        .map(move |&f| f.clamp(lo, hi))
+    sim.data().cfrc_ext().iter().flatten().map(move |&f| f.clamp(lo, hi))
 }
 
 impl Task for Ant {

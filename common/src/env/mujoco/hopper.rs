@@ -21,10 +21,7 @@ const HEALTHY_ANGLE: (f64, f64) = (-0.2, 0.2);
 /// gymnasium's `is_healthy`.
 fn is_healthy(sim: &Simulation) -> bool {
     let (qpos, qvel) = (sim.data().qpos(), sim.data().qvel());
-    let state_ok = qpos[2..]
-        .iter()
-        .chain(qvel)
-        .all(|&s| open_interval(HEALTHY_STATE, s));
+    let state_ok = qpos[2..].iter().chain(qvel).all(|&s| open_interval(HEALTHY_STATE, s));
     state_ok && open_interval(HEALTHY_Z, qpos[1]) && open_interval(HEALTHY_ANGLE, qpos[2])
 }
 

@@ -10,9 +10,7 @@
 use rand_chacha::ChaCha8Rng;
 
 use super::simulation::Simulation;
-use super::task::{
-    action_cost, forward_minus_ctrl, normal_velocity_reset, put_qpos_qvel, uniform_reset,
-};
+use super::task::{action_cost, forward_minus_ctrl, normal_velocity_reset, put_qpos_qvel, uniform_reset};
 use super::task::{Evaluation, Task, TaskSpec};
 
 /// gymnasium's reset noise for these envs.
@@ -76,16 +74,8 @@ impl Task for Locomotion {
     fn evaluate(&self, sim: &Simulation, action: &[f32], velocity: [f64; 2]) -> Evaluation {
         let ctrl_cost = action_cost(self.ctrl_cost_weight, action);
         let healthy = self.health.map(|h| (h.is_healthy)(sim));
-        let healthy_reward = self
-            .health
-            .zip(healthy)
-            .map(|(h, ok)| if ok { h.reward } else { 0.0 });
-        let (reward, info) = forward_minus_ctrl(
-            self.forward_reward_weight,
-            velocity[0],
-            ctrl_cost,
-            healthy_reward,
-        );
+        let healthy_reward = self.health.zip(healthy).map(|(h, ok)| if ok { h.reward } else { 0.0 });
+        let (reward, info) = forward_minus_ctrl(self.forward_reward_weight, velocity[0], ctrl_cost, healthy_reward);
         Evaluation {
             reward,
             terminated: healthy == Some(false),

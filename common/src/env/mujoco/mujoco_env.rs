@@ -88,23 +88,14 @@ impl MujocoEnv {
 
     /// Starts an episode from a given post-reset state (gymnasium's `reset` with its noise
     /// replaced by `qpos`, `qvel`) and writes the first observation.
-    pub fn reset_to_state(
-        &mut self,
-        qpos: &[f64],
-        qvel: &[f64],
-        obs: &mut [f32],
-    ) -> Result<(), EnvError> {
+    pub fn reset_to_state(&mut self, qpos: &[f64], qvel: &[f64], obs: &mut [f32]) -> Result<(), EnvError> {
         for (what, got, expected) in [
             ("qpos", qpos.len(), self.sim.nq()),
             ("qvel", qvel.len(), self.sim.nv()),
             ("observation", obs.len(), self.obs_dim),
         ] {
             if got != expected {
-                return Err(EnvError::BufferLength {
-                    what,
-                    expected,
-                    got,
-                });
+                return Err(EnvError::BufferLength { what, expected, got });
             }
         }
         self.sim.reset_to(qpos, qvel);
@@ -135,11 +126,7 @@ impl Environment for MujocoEnv {
             self.rng = ChaCha8Rng::seed_from_u64(seed);
         }
         let (qpos, qvel) = self.task().initial_state(&self.sim, &mut self.rng);
-        assert_eq!(
-            obs.len(),
-            self.obs_dim,
-            "observation buffer sized from the space"
-        );
+        assert_eq!(obs.len(), self.obs_dim, "observation buffer sized from the space");
         // Lengths come from the model itself, so this cannot fail.
         let _ = self.reset_to_state(&qpos, &qvel, obs);
     }
@@ -156,11 +143,7 @@ impl Environment for MujocoEnv {
             });
         }
         let a = match action {
-            Action::Continuous(a)
-                if a.len() == self.sim.nu() && a.iter().all(|v| v.is_finite()) =>
-            {
-                a
-            }
+            Action::Continuous(a) if a.len() == self.sim.nu() && a.iter().all(|v| v.is_finite()) => a,
             other => {
                 return Err(EnvError::InvalidAction {
                     action: format!("{other:?}"),

@@ -94,13 +94,10 @@ mod tests {
     fn long_sums_split_at_a_multiple_of_eight() {
         let v: Vec<f64> = (0..300).map(|i| (i as f64 * 0.11).cos()).collect();
         // 300 → 144 + 156; 144 → 72 + 72; 156 → 72 + 84.
-        let expected = (numpy_sum(&v[..72]) + numpy_sum(&v[72..144]))
-            + (numpy_sum(&v[144..216]) + numpy_sum(&v[216..]));
+        let expected =
+            (numpy_sum(&v[..72]) + numpy_sum(&v[72..144])) + (numpy_sum(&v[144..216]) + numpy_sum(&v[216..]));
         assert_eq!(numpy_sum(&v).to_bits(), expected.to_bits());
         let squares: Vec<f64> = v.iter().map(|x| x * x).collect();
-        assert_eq!(
-            numpy_sum_of_squares(&v).to_bits(),
-            numpy_sum(&squares).to_bits()
-        );
+        assert_eq!(numpy_sum_of_squares(&v).to_bits(), numpy_sum(&squares).to_bits());
     }
 }

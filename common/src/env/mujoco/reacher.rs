@@ -35,9 +35,7 @@ fn fingertip_to_target(sim: &Simulation) -> [f64; 3] {
 
 /// Id of a body the task reads; `check` has verified the names exist.
 fn body(sim: &Simulation, name: &str) -> usize {
-    sim.model()
-        .name_to_id(MjtObjBase::mjOBJ_BODY, name)
-        .unwrap_or(0)
+    sim.model().name_to_id(MjtObjBase::mjOBJ_BODY, name).unwrap_or(0)
 }
 
 impl Task for Reacher {
@@ -51,11 +49,7 @@ impl Task for Reacher {
 
     fn check(&self, sim: &Simulation) -> Result<(), String> {
         for name in ["fingertip", "target"] {
-            if sim
-                .model()
-                .name_to_id(MjtObjBase::mjOBJ_BODY, name)
-                .is_none()
-            {
+            if sim.model().name_to_id(MjtObjBase::mjOBJ_BODY, name).is_none() {
                 return Err(format!("Reacher model has no body named `{name}`"));
             }
         }

@@ -87,11 +87,7 @@ pub fn uniform_reset(sim: &Simulation, scale: f64, rng: &mut ChaCha8Rng) -> (Vec
 }
 
 /// HalfCheetah's and Ant's `reset_model`: `qpos0 + U(−s, s)` and `qvel = s · N(0, 1)`.
-pub fn normal_velocity_reset(
-    sim: &Simulation,
-    scale: f64,
-    rng: &mut ChaCha8Rng,
-) -> (Vec<f64>, Vec<f64>) {
+pub fn normal_velocity_reset(sim: &Simulation, scale: f64, rng: &mut ChaCha8Rng) -> (Vec<f64>, Vec<f64>) {
     let qpos = uniform_noise(&sim.init_qpos(), scale, rng);
     let qvel = normal_noise(&vec![0.0; sim.nv()], scale, rng);
     (qpos, qvel)
@@ -104,9 +100,7 @@ pub fn open_interval((lo, hi): (f64, f64), x: f64) -> bool {
 
 /// `init + U(−scale, scale)` per component (`np_random.uniform(-s, s, size)`).
 pub fn uniform_noise(init: &[f64], scale: f64, rng: &mut ChaCha8Rng) -> Vec<f64> {
-    init.iter()
-        .map(|&x| x + rng.random_range(-scale..scale))
-        .collect()
+    init.iter().map(|&x| x + rng.random_range(-scale..scale)).collect()
 }
 
 /// `init + scale · N(0, 1)` per component (`scale * np_random.standard_normal(size)`).
@@ -134,12 +128,7 @@ pub fn put(obs: &mut [f32], at: usize, values: impl IntoIterator<Item = f64>) ->
 /// `concatenate(qpos[skip:], clip(qvel, -c, c))` (no clip when `vel_clip` is None) at the start
 /// of `obs`, the layout of every locomotion env with
 /// `exclude_current_positions_from_observation`; returns the end.
-pub fn put_qpos_qvel(
-    sim: &Simulation,
-    skip: usize,
-    vel_clip: Option<f64>,
-    obs: &mut [f32],
-) -> usize {
+pub fn put_qpos_qvel(sim: &Simulation, skip: usize, vel_clip: Option<f64>, obs: &mut [f32]) -> usize {
     let data = sim.data();
     let end = put(obs, 0, data.qpos()[skip..].iter().copied());
     let clip = |v: f64| match vel_clip {
