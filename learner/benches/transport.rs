@@ -70,7 +70,7 @@ fn start_server(nodelay: bool) -> Server {
         chunk_steps: CHUNK_STEPS,
     };
     let agent = Agent::new(&config, obs, act).expect("agent");
-    let weights = soap_learner::serve::trainer::weights_bytes(&agent).expect("weights");
+    let weights = agent.weights_bytes().expect("weights");
     let info = RunInfo {
         run_id: "bench-transport".into(),
         env: Some(EnvSpec {
@@ -109,7 +109,7 @@ fn start_server(nodelay: bool) -> Server {
         queue_capacity: queue,
         weights: weights_tx,
         finished: AtomicBool::new(false),
-        shutdown: AtomicBool::new(false),
+        shutdown: tokio_util::sync::CancellationToken::new(),
     });
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(2)

@@ -41,6 +41,19 @@ impl Agent {
         })
     }
 
+    /// The current parameters as safetensors bytes (sorted by name: equal weights, equal bytes),
+    /// the form weights travel in to actors.
+    pub fn weights_bytes(&self) -> Result<Vec<u8>> {
+        let data = self
+            .varmap
+            .data()
+            .lock()
+            .map_err(|_| anyhow::anyhow!("VarMap lock poisoned"))?;
+        let tensors: std::collections::HashMap<String, _> =
+            data.iter().map(|(k, v)| (k.clone(), v.as_tensor().clone())).collect();
+        Ok(soap_proto::weights::encode(&tensors)?)
+    }
+
     /// A plain-f32 copy of the current weights for acting.
     pub fn inference(&self) -> Result<InferenceNet> {
         InferenceNet::from_varmap(&self.spec, &self.varmap).context("cannot copy weights for acting")

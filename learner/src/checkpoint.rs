@@ -3,7 +3,8 @@
 //!
 //! Layout of `RUN_DIR/checkpoint/`: `model.safetensors` (parameters by name),
 //! `optimizer.safetensors` (Adam moments `m.NAME`, `v.NAME`), `state.json` ([`TrainState`]).
-//! A new checkpoint is written to `checkpoint.tmp`, then swapped in by renames.
+//! A new checkpoint is written to `checkpoint.tmp`, then swapped in by renames; the previous one
+//! stays as `checkpoint.old`, the fallback [`load`] uses when the current one cannot be read.
 use crate::agent::Agent;
 use anyhow::{bail, Context, Result};
 use rand_chacha::ChaCha8Rng;
@@ -32,19 +33,40 @@ pub struct TrainState {
     pub adam_step: u64,
     /// Minibatch shuffling RNG.
     pub updater_rng: ChaCha8Rng,
-    /// Environments, ζ, sampling RNGs, episode statistics of an in-process run; `None` when
-    /// the envs live in actor processes (a distributed run).
-    pub collector: Option<Collector>,
-    /// Environment steps trained on (a distributed run; in-process runs count in `collector`).
-    #[serde(default)]
+    /// Environment steps trained on.
     pub env_steps: u64,
-    /// Episode statistics reported by actors (a distributed run).
-    #[serde(default)]
+    /// The episodes whose steps were trained on (the window of the last 100 and the count).
     pub stats: EpisodeStats,
-    /// The run's normalisation statistics merged from actor reports (a distributed run with
-    /// `ppo.normalize`; in-process runs keep them in the collector).
-    #[serde(default)]
-    pub normalizer: Option<NormStats>,
+    /// Where the rollouts came from, and what of it a resume needs.
+    #[serde(flatten)]
+    pub source: SourceState,
+}
+
+/// The part of a checkpoint that depends on where acting happens.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum SourceState {
+    /// In-process acting: the environments, their ζ, the sampling RNGs and the normaliser.
+    InProcess {
+        /// The collector as it stood after the last update.
+        collector: Box<Collector>,
+    },
+    /// Actor processes: their envs live with them; the learner owns the merged normalisation
+    /// statistics (runs with `ppo.normalize`).
+    Actors {
+        /// Merged VecNormalize statistics, broadcast with every weights version.
+        normalizer: Option<NormStats>,
+    },
+}
+
+impl TrainState {
+    /// The run's normalisation statistics, wherever they are kept.
+    pub fn normalizer(&self) -> Option<NormStats> {
+        match &self.source {
+            SourceState::InProcess { collector } => collector.normalizer().map(NormStats::of),
+            SourceState::Actors { normalizer } => normalizer.clone(),
+        }
+    }
 }
 
 /// The checkpoint directory of a run.
@@ -52,11 +74,25 @@ pub fn dir(run_dir: &Path) -> PathBuf {
     run_dir.join("checkpoint")
 }
 
-/// Writes a checkpoint of `agent` and `state` into `run_dir/checkpoint`, atomically.
+/// The previous checkpoint, kept as the fallback when the current one cannot be read.
+fn old_dir(run_dir: &Path) -> PathBuf {
+    run_dir.join("checkpoint.old")
+}
+
+/// Whether `run_dir` holds a checkpoint (current or previous) that a fresh start would destroy.
+pub fn exists(run_dir: &Path) -> bool {
+    dir(run_dir).exists() || old_dir(run_dir).exists()
+}
+
+/// Writes a checkpoint of `agent` and `state` into `run_dir/checkpoint`, atomically: the files
+/// are written and fsynced in `checkpoint.tmp`, the current checkpoint becomes
+/// `checkpoint.old` (kept until the next save, so a later read error has a fallback), the new
+/// one is renamed in, and the run directory is fsynced so the renames survive a power loss.
+/// A crash at any point leaves a readable checkpoint or `checkpoint.old`.
 pub fn save(run_dir: &Path, agent: &Agent, state: &TrainState) -> Result<()> {
     let final_dir = dir(run_dir);
     let tmp = run_dir.join("checkpoint.tmp");
-    let old = run_dir.join("checkpoint.old");
+    let old = old_dir(run_dir);
     if tmp.exists() {
         fs::remove_dir_all(&tmp).with_context(|| format!("cannot clear {}", tmp.display()))?;
     }
@@ -78,19 +114,23 @@ pub fn save(run_dir: &Path, agent: &Agent, state: &TrainState) -> Result<()> {
     }
     safetensors::save(&moments, tmp.join("optimizer.safetensors")).context("cannot write optimizer.safetensors")?;
     let json = serde_json::to_vec(state).context("cannot serialise the train state")?;
-    write_synced(&tmp.join("state.json"), &json)?;
-
-    if old.exists() {
-        fs::remove_dir_all(&old)?;
+    fs::write(tmp.join("state.json"), json).context("cannot write state.json")?;
+    for file in ["model.safetensors", "optimizer.safetensors", "state.json"] {
+        sync_file(&tmp.join(file))?;
     }
-    if final_dir.exists() {
+    sync_file(&tmp)?;
+
+    if final_dir.join("state.json").exists() {
+        if old.exists() {
+            fs::remove_dir_all(&old).with_context(|| format!("cannot remove {}", old.display()))?;
+        }
         fs::rename(&final_dir, &old).context("cannot move the previous checkpoint aside")?;
+    } else if final_dir.exists() {
+        // A half-written directory from an older layout: nothing in it is worth keeping.
+        fs::remove_dir_all(&final_dir).with_context(|| format!("cannot remove {}", final_dir.display()))?;
     }
     fs::rename(&tmp, &final_dir).context("cannot move the new checkpoint in place")?;
-    if old.exists() {
-        fs::remove_dir_all(&old)?;
-    }
-    Ok(())
+    sync_file(run_dir)
 }
 
 /// A loaded checkpoint.
@@ -101,31 +141,47 @@ pub struct Loaded {
     pub params: HashMap<String, Tensor>,
     /// Adam step and moments.
     pub adam: AdamState,
+    /// The directory it was read from (`checkpoint` or the fallback `checkpoint.old`).
+    pub from: PathBuf,
 }
 
-/// Reads the checkpoint of `run_dir` (falling back to `checkpoint.old` when a crash happened
-/// between the two renames of [`save`]).
+/// Reads the checkpoint of `run_dir`; when the current one is missing or unreadable (a crash
+/// between [`save`]'s renames, a truncated file, a config that no longer validates) it falls
+/// back to `checkpoint.old`, and fails naming both problems when neither can be read.
 pub fn load(run_dir: &Path) -> Result<Loaded> {
-    let mut d = dir(run_dir);
-    if !d.join("state.json").exists() {
-        let old = run_dir.join("checkpoint.old");
-        if old.join("state.json").exists() {
-            d = old;
-        } else {
-            bail!(
-                "no checkpoint in {} (expected {}/state.json)",
-                run_dir.display(),
-                d.display()
-            );
-        }
+    let current = load_dir(&dir(run_dir));
+    let err = match current {
+        Ok(l) => return Ok(l),
+        Err(e) => e,
+    };
+    let old = old_dir(run_dir);
+    if !old.exists() {
+        return Err(err.context(format!("no usable checkpoint in {}", run_dir.display())));
     }
+    match load_dir(&old) {
+        Ok(l) => {
+            tracing::warn!("{:#}; resuming from the previous checkpoint {}", err, old.display());
+            Ok(l)
+        }
+        Err(e_old) => bail!("no usable checkpoint in {}: {err:#}; and {e_old:#}", run_dir.display()),
+    }
+}
+
+fn load_dir(d: &Path) -> Result<Loaded> {
     let bytes = fs::read(d.join("state.json")).with_context(|| format!("cannot read {}/state.json", d.display()))?;
     let state: TrainState =
         serde_json::from_slice(&bytes).with_context(|| format!("malformed {}/state.json", d.display()))?;
-    let params =
-        safetensors::load(d.join("model.safetensors"), &Device::Cpu).context("cannot read model.safetensors")?;
+    state
+        .config
+        .validate()
+        .map_err(|e| anyhow::anyhow!("{}/state.json: invalid config: {e}", d.display()))?;
+    let params = safetensors::load(d.join("model.safetensors"), &Device::Cpu)
+        .with_context(|| format!("cannot read {}/model.safetensors", d.display()))?;
+    if let Some((name, _)) = params.iter().find(|(_, t)| !all_finite(t)) {
+        bail!("{}/model.safetensors: parameter {name} is not finite", d.display());
+    }
     let moments = safetensors::load(d.join("optimizer.safetensors"), &Device::Cpu)
-        .context("cannot read optimizer.safetensors")?;
+        .with_context(|| format!("cannot read {}/optimizer.safetensors", d.display()))?;
     let mut adam = AdamState {
         step: state.adam_step,
         ..AdamState::default()
@@ -135,10 +191,21 @@ pub fn load(run_dir: &Path) -> Result<Loaded> {
         match key.split_once('.') {
             Some(("m", name)) => adam.m.insert(name.to_string(), values),
             Some(("v", name)) => adam.v.insert(name.to_string(), values),
-            _ => bail!("unexpected tensor {key} in optimizer.safetensors"),
+            _ => bail!("unexpected tensor {key} in {}/optimizer.safetensors", d.display()),
         };
     }
-    Ok(Loaded { state, params, adam })
+    Ok(Loaded {
+        state,
+        params,
+        adam,
+        from: d.to_path_buf(),
+    })
+}
+
+fn all_finite(t: &Tensor) -> bool {
+    t.flatten_all()
+        .and_then(|t| t.to_vec1::<f32>())
+        .is_ok_and(|v| v.iter().all(|x| x.is_finite()))
 }
 
 /// Restores parameters and optimiser state into a freshly built agent of the same spec.
@@ -171,12 +238,9 @@ pub fn restore_agent(agent: &mut Agent, loaded: &Loaded) -> Result<()> {
     Ok(())
 }
 
-fn write_synced(path: &Path, bytes: &[u8]) -> Result<()> {
-    use std::io::Write;
-    let mut f = fs::File::create(path).with_context(|| format!("cannot create {}", path.display()))?;
-    f.write_all(bytes)
-        .with_context(|| format!("cannot write {}", path.display()))?;
-    f.sync_all()
-        .with_context(|| format!("cannot sync {}", path.display()))?;
-    Ok(())
+/// fsync of a file or directory (a directory's entry list, so renames in it are durable).
+fn sync_file(path: &Path) -> Result<()> {
+    fs::File::open(path)
+        .and_then(|f| f.sync_all())
+        .with_context(|| format!("cannot sync {}", path.display()))
 }

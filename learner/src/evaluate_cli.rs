@@ -7,7 +7,7 @@ use serde_json::json;
 use soap_common::acting::evaluate;
 use soap_common::env::{make_env, Environment};
 use soap_common::model::InferenceNet;
-use soap_common::normalize::{NormStats, VecNormalize};
+use soap_common::normalize::VecNormalize;
 
 /// Evaluates the checkpoint in `args.run_dir`.
 pub fn run(args: &EvalArgs) -> Result<()> {
@@ -17,20 +17,13 @@ pub fn run(args: &EvalArgs) -> Result<()> {
     let spec = config.policy_spec(probe.observation_space(), probe.action_space());
     let policy = InferenceNet::from_tensors(&spec, &loaded.params)
         .context("the checkpoint does not fit its config's network")?;
-    // The run's statistics, frozen: in-process runs keep them in the collector, distributed
-    // runs in the learner's state.
-    let normalizer = match (
-        loaded.state.collector.as_ref().and_then(|c| c.normalizer()),
-        &loaded.state.normalizer,
-    ) {
-        (Some(norm), _) => Some(norm.clone()),
-        (None, Some(stats)) => {
-            let mut norm = VecNormalize::new(probe.observation_space().raw_dim(), 1, config.ppo.gamma);
-            NormStats::install(stats, &mut norm);
-            Some(norm)
-        }
-        (None, None) => None,
-    };
+    // The run's statistics, frozen (from the collector of an in-process run or the learner's
+    // merged statistics of a distributed one).
+    let normalizer = loaded.state.normalizer().map(|stats| {
+        let mut norm = VecNormalize::new(probe.observation_space().raw_dim(), 1, config.ppo.gamma);
+        stats.install(&mut norm);
+        norm
+    });
     let episodes = evaluate(
         &config.env,
         &policy,

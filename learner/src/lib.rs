@@ -8,16 +8,21 @@
 //! - [`update`]: epochs × minibatches of the algorithm's loss.
 //! - [`checkpoint`]: atomic save/restore of everything a bit-exact resume needs.
 //! - [`progress`], [`summary`]: `progress.csv`, the console ETA line, `summary.json`.
-//! - [`train_local`]: the single-machine loop (acting in-process).
+//! - [`run`]: the training loop, the same for every run; [`source`]: where its rollouts come
+//!   from (in-process acting or actor processes); [`shutdown`]: signals → cancellation.
+//! - [`serve`]: the distributed side: gRPC service and server, shm bridge, registry, batches.
+//! - [`status_cli`], [`evaluate_cli`]: the `learner status` and `learner eval` subcommands.
 pub mod agent;
 pub mod checkpoint;
 pub mod cli;
 pub mod evaluate_cli;
 pub mod minibatch;
 pub mod progress;
+pub mod run;
 pub mod serve;
+pub mod shutdown;
+pub mod source;
 pub mod status_cli;
 pub mod summary;
 pub mod targets;
-pub mod train_local;
 pub mod update;

@@ -1,8 +1,9 @@
-//! `learner`: parse flags, set up the thread pool, train, print the result.
+//! `learner`: parse flags, set up logging and the thread pool, train, print the result.
 use clap::Parser;
+use soap_common::config::TrainConfig;
 use soap_learner::cli::{Cli, Command};
-use soap_learner::serve::{self, ServeOptions};
-use soap_learner::train_local::{self, RunOptions};
+use soap_learner::run::{self, Acting, RunOptions};
+use soap_learner::serve::ServeOptions;
 use std::process::ExitCode;
 use std::time::Duration;
 
@@ -11,8 +12,12 @@ use std::time::Duration;
 #[global_allocator]
 static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
+/// A problem with what the user asked for: one line, exit code 2 (the convention clap uses).
+struct Usage(String);
+
 fn main() -> ExitCode {
-    // candle is fastest here single-threaded (DESIGN §11); must happen before its pool starts.
+    // candle is fastest single-threaded at these network sizes; this must happen before its
+    // thread pool starts.
     if std::env::var_os("RAYON_NUM_THREADS").is_none() {
         std::env::set_var("RAYON_NUM_THREADS", "1");
     }
@@ -23,93 +28,99 @@ fn main() -> ExitCode {
             Command::Status(args) => soap_learner::status_cli::run(args),
             Command::Eval(args) => soap_learner::evaluate_cli::run(args),
         };
-        return match result {
-            Ok(()) => ExitCode::SUCCESS,
-            Err(e) => {
-                eprintln!("error: {e:#}");
-                ExitCode::FAILURE
-            }
-        };
+        return finish(result.map(|()| None));
     }
-    let config = match &cli.resume {
-        Some(dir) => match train_local::resume_config(dir, cli.total_steps) {
-            Ok(c) => c,
-            Err(e) => return usage_error(&format!("{e:#}")),
-        },
-        None => match cli.train_config() {
-            Ok(c) => c,
-            Err(e) => return usage_error(&e.to_string()),
-        },
+    let (config, opts, acting) = match plan(&cli) {
+        Ok(p) => p,
+        Err(Usage(msg)) => return usage_error(&msg),
     };
     if cli.print_config {
-        match toml::to_string(&config) {
-            Ok(s) => print!("{s}"),
-            Err(e) => return usage_error(&e.to_string()),
-        }
-        return ExitCode::SUCCESS;
+        return match toml::to_string(&config) {
+            Ok(s) => {
+                print!("{s}");
+                ExitCode::SUCCESS
+            }
+            Err(e) => usage_error(&e.to_string()),
+        };
     }
+    finish(run::run(&config, &opts, &acting).map(|summary| Some(summary.line())))
+}
+
+/// What the flags ask for: the config, how to run it and where acting happens.
+fn plan(cli: &Cli) -> Result<(TrainConfig, RunOptions, Acting), Usage> {
+    let config = match &cli.resume {
+        Some(dir) => run::resume_config(dir, cli.total_steps).map_err(|e| Usage(format!("{e:#}")))?,
+        None => cli.train_config().map_err(|e| Usage(e.to_string()))?,
+    };
     let run_dir = cli
         .resume
         .clone()
         .or(cli.run_dir.clone())
         .unwrap_or_else(|| format!("runs/{}-{}-s{}", config.env, config.algo, config.seed).into());
-    let resume = cli.resume.is_some();
-    let result = match cli.listen {
-        Some(listen) => {
-            if !(cli.budget_slack >= 1.0 && cli.budget_slack.is_finite()) {
-                return usage_error("--budget-slack must be a number >= 1");
-            }
-            if !(cli.actor_timeout > 0.0 && cli.actor_timeout.is_finite()) {
-                return usage_error("--actor-timeout must be a positive number of seconds");
-            }
-            let opts = ServeOptions {
-                listen,
-                run_dir,
-                resume,
-                sync: !cli.async_mode,
-                max_policy_lag: cli.max_policy_lag,
-                budget_slack: cli.budget_slack,
-                local_actors: cli.local_actors,
-                actor_envs: cli.actor_envs,
-                token: cli.token.clone(),
-                status_needs_token: cli.protect_status,
-                shm: !cli.no_shm,
-                actor_timeout: Duration::from_secs_f64(cli.actor_timeout),
-                checkpoint_every: cli.checkpoint_every,
-                max_chunk_bytes: cli.max_chunk_mib << 20,
-                // Async: a short queue keeps chunks fresh (every queued chunk ages while it
-                // waits); sync: room for one version's chunks from many actors.
-                queue_chunks: if cli.async_mode { 4 } else { 64 },
-                tls: cli.tls_cert.clone().zip(cli.tls_key.clone()),
-                stop_at: cli.stop_at,
-                quiet: cli.quiet,
-            };
-            serve::serve(&config, &opts)
-        }
-        None if cli.local_actors > 0 => return usage_error("--local-actors needs --listen ADDR"),
-        None => train_local::run(
-            &config,
-            &RunOptions {
-                run_dir,
-                resume,
-                stop_at: cli.stop_at,
-                quiet: cli.quiet,
-            },
-        ),
+    let opts = RunOptions {
+        run_dir,
+        resume: cli.resume.is_some(),
+        stop_at: cli.stop_at,
+        checkpoint_every: cli.checkpoint_every,
+        quiet: cli.quiet,
     };
+    if !cli.print_config {
+        run::check_run_dir(&opts).map_err(|e| Usage(format!("{e:#}")))?;
+    }
+    let acting = match cli.listen {
+        Some(_) => Acting::Actors(serve_options(cli)?),
+        None if cli.local_actors > 0 => return Err(Usage("--local-actors needs --listen ADDR".into())),
+        None => Acting::InProcess,
+    };
+    Ok((config, opts, acting))
+}
+
+/// The serving flags of a `--listen` run, checked.
+fn serve_options(cli: &Cli) -> Result<ServeOptions, Usage> {
+    let listen = cli.listen.expect("called with --listen");
+    if !(cli.budget_slack >= 1.0 && cli.budget_slack.is_finite()) {
+        return Err(Usage("--budget-slack must be a number >= 1".into()));
+    }
+    if !(cli.actor_timeout > 0.0 && cli.actor_timeout.is_finite()) {
+        return Err(Usage("--actor-timeout must be a positive number of seconds".into()));
+    }
+    Ok(ServeOptions {
+        listen,
+        sync: !cli.async_mode,
+        max_policy_lag: cli.max_policy_lag,
+        budget_slack: cli.budget_slack,
+        local_actors: cli.local_actors,
+        actor_envs: cli.actor_envs,
+        token: cli.token.clone(),
+        status_needs_token: cli.protect_status,
+        shm: !cli.no_shm,
+        actor_timeout: Duration::from_secs_f64(cli.actor_timeout),
+        max_chunk_bytes: cli.max_chunk_mib << 20,
+        // Async: a short queue keeps chunks fresh (every queued chunk ages while it waits);
+        // sync: room for one version's chunks from many actors.
+        queue_chunks: if cli.async_mode { 4 } else { 64 },
+        tls: cli.tls_cert.clone().zip(cli.tls_key.clone()),
+    })
+}
+
+/// Prints the result line (if any) or the error, and picks the exit code.
+fn finish(result: anyhow::Result<Option<String>>) -> ExitCode {
     match result {
-        Ok(summary) => {
-            println!("{}", summary.line());
+        Ok(line) => {
+            if let Some(line) = line {
+                println!("{line}");
+            }
             ExitCode::SUCCESS
         }
         Err(e) => {
+            // The command's answer, not a log line: plain, on stderr, like clap's own errors.
             eprintln!("error: {e:#}");
             ExitCode::FAILURE
         }
     }
 }
 
-/// Bad input: one line naming the problem, exit code 2 (the convention clap also uses).
+/// Bad input: one line naming the problem, exit code 2.
 fn usage_error(msg: &str) -> ExitCode {
     eprintln!("error: {}", msg.replace('\n', " "));
     ExitCode::from(2)

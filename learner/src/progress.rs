@@ -4,18 +4,14 @@
 //! (`losses/approx_kl`, `losses/clipfrac`, `losses/explained_variance`, `charts/SPS`).
 use crate::update::UpdateStats;
 use anyhow::{Context, Result};
+use serde::{Deserialize, Serialize};
 use soap_common::acting::EpisodeStats;
 use std::fs::{File, OpenOptions};
-use std::io::{BufWriter, Write};
 use std::path::Path;
 use std::time::{Duration, Instant};
 
-/// The CSV header, in column order.
-pub const HEADER: &str = "env_steps,updates,episodes,ep_return_mean,ep_len_mean,sps,policy_loss,\
-value_loss,entropy,approx_kl,clipfrac,explained_variance";
-
 /// One update's figures.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct ProgressRow {
     /// Environment steps so far (all envs).
     pub env_steps: u64,
@@ -63,29 +59,34 @@ impl ProgressRow {
     }
 }
 
-impl ProgressRow {
-    fn csv(&self) -> String {
-        format!(
-            "{},{},{},{},{},{:.1},{},{},{},{},{},{}",
-            self.env_steps,
-            self.updates,
-            self.episodes,
-            self.ep_return_mean,
-            self.ep_len_mean,
-            self.sps,
-            self.policy_loss,
-            self.value_loss,
-            self.entropy,
-            self.approx_kl,
-            self.clipfrac,
-            self.explained_variance
-        )
-    }
+/// The column names, in order (the field names of [`ProgressRow`]).
+pub const HEADER: [&str; 12] = [
+    "env_steps",
+    "updates",
+    "episodes",
+    "ep_return_mean",
+    "ep_len_mean",
+    "sps",
+    "policy_loss",
+    "value_loss",
+    "entropy",
+    "approx_kl",
+    "clipfrac",
+    "explained_variance",
+];
+
+/// Reads every row of a `progress.csv`.
+pub fn read(path: &Path) -> Result<Vec<ProgressRow>> {
+    let mut reader = csv::Reader::from_path(path).with_context(|| format!("cannot read {}", path.display()))?;
+    reader
+        .deserialize()
+        .collect::<Result<Vec<ProgressRow>, _>>()
+        .with_context(|| format!("malformed {}", path.display()))
 }
 
 /// Writes progress rows and prints a console line at most every `interval`.
 pub struct ProgressLog {
-    csv: BufWriter<File>,
+    csv: csv::Writer<File>,
     label: String,
     total_steps: u64,
     started: Instant,
@@ -96,19 +97,37 @@ pub struct ProgressLog {
 }
 
 impl ProgressLog {
-    /// Opens `dir/progress.csv`, appending when it exists (a resumed run continues its file).
-    pub fn open(dir: &Path, label: String, total_steps: u64, start_steps: u64, quiet: bool) -> Result<Self> {
+    /// Opens `dir/progress.csv`. A fresh run (`updates == 0`) starts a new file; a resumed run
+    /// continues its file from the checkpoint: rows past `updates` (written after the last
+    /// checkpoint by a run that then crashed) are dropped, so the file has each update once.
+    pub fn open(
+        dir: &Path,
+        label: String,
+        total_steps: u64,
+        start_steps: u64,
+        updates: u64,
+        quiet: bool,
+    ) -> Result<Self> {
         let path = dir.join("progress.csv");
-        let fresh = !path.exists();
+        let kept: Vec<ProgressRow> = if updates > 0 && path.exists() {
+            read(&path)?.into_iter().filter(|r| r.updates <= updates).collect()
+        } else {
+            Vec::new()
+        };
         let file = OpenOptions::new()
             .create(true)
-            .append(true)
+            .write(true)
+            .truncate(true)
             .open(&path)
             .with_context(|| format!("cannot open {}", path.display()))?;
-        let mut csv = BufWriter::new(file);
-        if fresh {
-            writeln!(csv, "{HEADER}")?;
+        // The header is written here, not by the first row, so a run that ends before its
+        // first update still has one.
+        let mut csv = csv::WriterBuilder::new().has_headers(false).from_writer(file);
+        csv.write_record(HEADER).context("cannot write progress.csv")?;
+        for row in &kept {
+            csv.serialize(row).context("cannot write progress.csv")?;
         }
+        csv.flush().context("cannot write progress.csv")?;
         Ok(Self {
             csv,
             label,
@@ -129,14 +148,18 @@ impl ProgressLog {
 
     /// Appends a row; prints a console line when the interval has passed or training is done.
     pub fn record(&mut self, row: &ProgressRow) -> Result<()> {
-        writeln!(self.csv, "{}", row.csv()).context("cannot write progress.csv")?;
+        // Flushed per row: a crash loses nothing that was trained, and `tail -f` works.
+        self.csv
+            .serialize(row)
+            .and_then(|()| Ok(self.csv.flush()?))
+            .context("cannot write progress.csv")?;
         let done = row.env_steps >= self.total_steps;
         let due = self.last_print.is_none_or(|t| t.elapsed() >= self.interval);
         if !self.quiet && (due || done) {
             self.last_print = Some(Instant::now());
             let left = self.total_steps.saturating_sub(row.env_steps) as f64;
             let eta = if row.sps > 0.0 { left / row.sps } else { f64::NAN };
-            eprintln!(
+            tracing::info!(
                 "[{}] {}/{} steps ({:.0}%) | updates {} | episodes {} | return {:.3} | {:.0} sps | eta {}",
                 self.label,
                 row.env_steps,
@@ -175,9 +198,37 @@ mod tests {
     use super::*;
 
     #[test]
-    fn row_has_every_header_column() {
-        let cols = ProgressRow::default().csv().split(',').count();
-        assert_eq!(cols, HEADER.split(',').count());
+    fn rows_round_trip_and_a_resume_drops_rows_past_the_checkpoint() {
+        let dir = std::env::temp_dir().join(format!("soap-progress-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let row = |u: u64| ProgressRow {
+            env_steps: 64 * u,
+            updates: u,
+            ep_return_mean: f64::NAN,
+            ..Default::default()
+        };
+        let mut log = ProgressLog::open(&dir, "t".into(), 1000, 0, 0, true).unwrap();
+        for u in 1..=5 {
+            log.record(&row(u)).unwrap();
+        }
+        drop(log);
+        let text = std::fs::read_to_string(dir.join("progress.csv")).unwrap();
+        assert_eq!(text.lines().next().unwrap(), HEADER.join(","));
+        let rows = read(&dir.join("progress.csv")).unwrap();
+        assert_eq!(rows.len(), 5);
+        assert_eq!(rows[4].env_steps, 320);
+        assert!(rows[0].ep_return_mean.is_nan(), "NaN before the first episode survives");
+        // Resumed from a checkpoint at update 3: rows 4 and 5 were written after it.
+        let mut log = ProgressLog::open(&dir, "t".into(), 1000, 192, 3, true).unwrap();
+        log.record(&row(4)).unwrap();
+        let rows = read(&dir.join("progress.csv")).unwrap();
+        assert_eq!(rows.iter().map(|r| r.updates).collect::<Vec<_>>(), vec![1, 2, 3, 4]);
         assert_eq!(format_secs(75.0), "1m15s");
+        // HEADER is the struct's field order (what serde would write as the header).
+        let mut w = csv::Writer::from_writer(Vec::new());
+        w.serialize(row(1)).unwrap();
+        let text = String::from_utf8(w.into_inner().unwrap()).unwrap();
+        assert_eq!(text.lines().next().unwrap(), HEADER.join(","));
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 }

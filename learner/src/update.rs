@@ -3,7 +3,7 @@
 use crate::agent::Agent;
 use crate::minibatch::MinibatchBuilder;
 use crate::targets::Targets;
-use anyhow::{Context, Result};
+use anyhow::{bail, Context, Result};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use soap_common::config::{Algo, TrainConfig};
@@ -30,7 +30,13 @@ pub struct UpdateStats {
     pub learning_rate: f64,
     /// Gradient steps taken (fewer than epochs × minibatches when target_kl stopped early).
     pub grad_steps: u64,
+    /// Minibatches whose loss or gradient norm was not finite: their step was not applied.
+    pub skipped: u64,
 }
+
+/// Consecutive minibatches with a non-finite loss or gradient after which the run stops: by
+/// then the parameters are not recovering, and further steps would only be skipped too.
+pub const MAX_NON_FINITE: u64 = 32;
 
 /// The update's reusable buffers and its shuffling RNG (checkpointed for bit-exact resume).
 pub struct Updater {
@@ -39,6 +45,8 @@ pub struct Updater {
     perm: Vec<usize>,
     /// Minibatch shuffling RNG.
     pub rng: ChaCha8Rng,
+    /// Non-finite minibatches in a row, across updates.
+    non_finite_run: u64,
 }
 
 impl Updater {
@@ -56,6 +64,7 @@ impl Updater {
             builder: MinibatchBuilder::default(),
             perm: Vec::new(),
             rng,
+            non_finite_run: 0,
         }
     }
 
@@ -95,6 +104,14 @@ impl Updater {
                     Algo::Ppo => ppo_loss(&agent.model, &mb, &coefs),
                 }
                 .context("loss")?;
+                // A non-finite loss or gradient would turn every parameter into NaN through
+                // Adam's moments: such a minibatch is not stepped on nor logged, only counted,
+                // and the run stops if it persists.
+                let loss_finite = out.loss.to_scalar::<f32>().is_ok_and(f32::is_finite);
+                if !loss_finite {
+                    skip(&mut self.non_finite_run, &mut sums, f64::NAN)?;
+                    continue;
+                }
                 minibatches += 1;
                 sums.policy_loss += out.policy_loss as f64;
                 sums.value_loss += out.value_loss as f64;
@@ -106,7 +123,12 @@ impl Updater {
                     break 'epochs;
                 }
                 let mut grads = out.loss.backward().context("backward")?;
-                clip_grad_norm(&mut grads, agent.adam.vars(), p.max_grad_norm).context("grad clip")?;
+                let norm = clip_grad_norm(&mut grads, agent.adam.vars(), p.max_grad_norm).context("grad clip")?;
+                if !norm.is_finite() {
+                    skip(&mut self.non_finite_run, &mut sums, norm)?;
+                    continue;
+                }
+                self.non_finite_run = 0;
                 agent.adam.step(&grads).context("adam step")?;
                 sums.grad_steps += 1;
             }
@@ -121,8 +143,22 @@ impl Updater {
             explained_variance: self.targets.explained_variance(rollout),
             learning_rate,
             grad_steps: sums.grad_steps,
+            skipped: sums.skipped,
         })
     }
+}
+
+/// Counts a minibatch that was not stepped on; an error once [`MAX_NON_FINITE`] come in a row.
+fn skip(run: &mut u64, sums: &mut UpdateStats, norm: f64) -> Result<()> {
+    sums.skipped += 1;
+    *run += 1;
+    if *run >= MAX_NON_FINITE {
+        bail!(
+            "training diverged: {run} minibatches in a row had a non-finite loss or gradient (last gradient norm \
+             {norm}); the parameters are those from before them"
+        );
+    }
+    Ok(())
 }
 
 /// A uniformly random permutation of 0..len (Fisher-Yates), reusing `perm`.
@@ -132,5 +168,65 @@ fn shuffle(perm: &mut Vec<usize>, len: usize, rng: &mut ChaCha8Rng) {
     for i in (1..len).rev() {
         let j = rng.random_range(0..=i);
         perm.swap(i, j);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use soap_common::acting::Collector;
+    use soap_common::config::ConfigLayers;
+    use soap_common::env::{make_env, Environment};
+
+    fn params(agent: &Agent) -> Vec<Vec<f32>> {
+        let data = agent.varmap.data().lock().unwrap();
+        let mut names: Vec<&String> = data.keys().collect();
+        names.sort();
+        names
+            .iter()
+            .map(|n| data[*n].as_tensor().flatten_all().unwrap().to_vec1().unwrap())
+            .collect()
+    }
+
+    /// A rollout whose rewards overflow the value loss to infinity is never stepped on: the
+    /// parameters stay bit for bit, the minibatches are counted, and if it goes on the update
+    /// fails with a clear error instead of broadcasting NaN weights.
+    #[test]
+    fn non_finite_minibatches_are_skipped_and_persistent_ones_stop_the_run() {
+        let config = ConfigLayers::new().flag("env", "corridor-l3").build().unwrap();
+        let env = make_env(&config.env).unwrap();
+        let mut agent = Agent::new(&config, env.observation_space(), env.action_space()).unwrap();
+        let mut collector = Collector::new(&config.env, 1, config.n_options(), 1).unwrap();
+        let mut rollout = Rollout::new(collector.shape(config.ppo.n_steps));
+        collector.collect(&agent.inference().unwrap(), &mut rollout).unwrap();
+        let mut updater = Updater::new(1);
+        let good = updater.update(&mut agent, &config, &rollout, 1.0).unwrap();
+        assert_eq!(good.skipped, 0);
+        assert!(good.grad_steps > 0);
+
+        let mut poisoned = rollout.clone();
+        poisoned.reward.iter_mut().for_each(|r| *r = f32::MAX);
+        let before = params(&agent);
+        let per_update = (config.ppo.n_epochs * rollout.shape.len().div_ceil(config.minibatch_size())) as u64;
+        let mut skipped = 0;
+        let err = loop {
+            match updater.update(&mut agent, &config, &poisoned, 1.0) {
+                Ok(s) => {
+                    assert_eq!((s.skipped, s.grad_steps), (per_update, 0));
+                    assert!(
+                        s.policy_loss.is_finite() && s.value_loss.is_finite(),
+                        "skipped minibatches are not logged"
+                    );
+                    skipped += s.skipped;
+                }
+                Err(e) => break e,
+            }
+        };
+        assert_eq!(params(&agent), before, "no non-finite step was applied");
+        assert!(skipped < MAX_NON_FINITE && skipped + per_update >= MAX_NON_FINITE);
+        assert!(format!("{err:#}").contains("diverged"), "{err:#}");
+        // A good rollout resets the count.
+        let mut fresh = Updater::new(2);
+        assert_eq!(fresh.update(&mut agent, &config, &rollout, 1.0).unwrap().skipped, 0);
     }
 }

@@ -11,7 +11,6 @@ pub mod registry;
 pub mod server;
 pub mod service;
 pub mod shm_bridge;
-pub mod trainer;
 pub mod validate;
 
 use crate::update::UpdateStats;
@@ -36,10 +35,6 @@ pub struct ServeOptions {
     /// Address to listen on (port 0 picks a free one; the bound address goes to
     /// `RUN_DIR/listen.addr` and stdout).
     pub listen: SocketAddr,
-    /// Output directory.
-    pub run_dir: PathBuf,
-    /// Continue from `run_dir/checkpoint`.
-    pub resume: bool,
     /// Synchronous (reproducible) or asynchronous (throughput) mode.
     pub sync: bool,
     /// Async mode: drop chunks more than this many versions behind.
@@ -58,18 +53,12 @@ pub struct ServeOptions {
     pub shm: bool,
     /// An actor silent this long is lost.
     pub actor_timeout: Duration,
-    /// Checkpoint every this many updates (and at the end).
-    pub checkpoint_every: u64,
     /// Inbound chunk size limit (gRPC decoding and shm payloads).
     pub max_chunk_bytes: usize,
     /// Bounded queue of validated chunks waiting for the trainer.
     pub queue_chunks: usize,
     /// TLS certificate and key (PEM) for the gRPC server.
     pub tls: Option<(PathBuf, PathBuf)>,
-    /// Stop early at this many env steps (with a checkpoint), as in-process `--stop-at`.
-    pub stop_at: Option<u64>,
-    /// No console progress.
-    pub quiet: bool,
 }
 
 /// A validated, decoded chunk on its way to the trainer.
@@ -104,6 +93,8 @@ pub struct Progress {
     pub losses: UpdateStats,
     /// Checkpoints written.
     pub checkpoints: u64,
+    /// Minibatches not stepped on because their loss or gradient was not finite.
+    pub skipped_minibatches: u64,
 }
 
 /// State shared by the service, the shm bridge and the trainer.
@@ -135,7 +126,7 @@ pub struct Shared {
     /// Training is over (actors exit).
     pub finished: AtomicBool,
     /// SIGINT/SIGTERM or an internal error: stop and checkpoint.
-    pub shutdown: AtomicBool,
+    pub shutdown: tokio_util::sync::CancellationToken,
 }
 
 /// Validates `chunk` against its sender's registration and the run spec and decodes it; every
@@ -207,5 +198,3 @@ fn normalizer_report(chunk: &TrajectoryChunk, shared: &Shared) -> Result<Option<
         }
     }
 }
-
-pub use trainer::serve;

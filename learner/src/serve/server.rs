@@ -1,10 +1,9 @@
 //! The gRPC server: the `soap.v1.Learner` service with health (SERVING while training) and
-//! reflection on one port, and the signal watcher that turns SIGINT/SIGTERM into a shutdown.
+//! reflection on one port, until the run stops it.
 use super::service::LearnerService;
 use super::{ServeOptions, Shared};
 use anyhow::{Context, Result};
 use soap_proto::learner_server::LearnerServer;
-use std::sync::atomic::Ordering;
 use std::sync::Arc;
 
 /// gRPC: the learner service, health (SERVING while training) and reflection.
@@ -12,7 +11,7 @@ pub async fn run_server(
     shared: Arc<Shared>,
     listener: tokio::net::TcpListener,
     opts: ServeOptions,
-    stop: tokio::sync::oneshot::Receiver<()>,
+    stop: tokio_util::sync::CancellationToken,
 ) -> Result<()> {
     let (health, health_service) = tonic_health::server::health_reporter();
     health.set_serving::<LearnerServer<LearnerService>>().await;
@@ -40,23 +39,9 @@ pub async fn run_server(
         .serve_with_incoming_shutdown(
             tonic::transport::server::TcpIncoming::from(listener).with_nodelay(Some(true)),
             async {
-                let _ = stop.await;
+                stop.cancelled().await;
             },
         )
         .await
         .context("gRPC server failed")
-}
-
-/// SIGINT/SIGTERM: stop training, checkpoint, let actors go (DESIGN §9).
-pub async fn watch_signals(shared: Arc<Shared>) {
-    use tokio::signal::unix::{signal, SignalKind};
-    let (Ok(mut term), Ok(mut int)) = (signal(SignalKind::terminate()), signal(SignalKind::interrupt())) else {
-        return;
-    };
-    tokio::select! {
-        _ = term.recv() => {}
-        _ = int.recv() => {}
-    }
-    eprintln!("learner: signal received, writing a final checkpoint");
-    shared.shutdown.store(true, Ordering::SeqCst);
 }

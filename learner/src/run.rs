@@ -1,0 +1,328 @@
+//! The training loop, once for every kind of run: rollouts come from a [`RolloutSource`]
+//! (in-process acting, or actor processes), everything else happens here.
+//!
+//! ```text
+//! start or resume → loop { next rollout → backward pass + PPO epochs → weights v+1 →
+//!                          progress row → checkpoint every K updates }
+//!                 → (always, error or not) close the source → final checkpoint → summary
+//! ```
+//! SIGINT/SIGTERM cancel the run's token: the loop stops at the next rollout boundary and takes
+//! the same exit path as a finished run.
+use crate::agent::Agent;
+use crate::checkpoint::{self, SourceState, TrainState};
+use crate::progress::{ProgressLog, ProgressRow};
+use crate::serve::{Progress, ServeOptions};
+use crate::shutdown;
+use crate::source::local::InProcess;
+use crate::source::remote::Actors;
+use crate::source::RolloutSource;
+use crate::summary::Summary;
+use crate::update::Updater;
+use anyhow::{bail, Context, Result};
+use soap_common::acting::EpisodeStats;
+use soap_common::config::TrainConfig;
+use soap_common::env::{make_env, Environment};
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+use tokio_util::sync::CancellationToken;
+
+/// How to run, besides the config.
+#[derive(Clone, Debug)]
+pub struct RunOptions {
+    /// Output directory.
+    pub run_dir: PathBuf,
+    /// Continue from `run_dir/checkpoint`.
+    pub resume: bool,
+    /// Stop early at this many env steps (with a checkpoint), schedules still over total_steps.
+    pub stop_at: Option<u64>,
+    /// Checkpoint every this many updates (and always at the end); 0 = only at the end.
+    pub checkpoint_every: u64,
+    /// No console progress.
+    pub quiet: bool,
+}
+
+/// Where acting happens.
+#[derive(Clone, Debug)]
+pub enum Acting {
+    /// The learner steps the envs itself.
+    InProcess,
+    /// Actor processes connect to the learner and step them.
+    Actors(ServeOptions),
+}
+
+/// The config saved in a run's checkpoint, with `total_steps` optionally raised.
+pub fn resume_config(run_dir: &Path, total_steps: Option<u64>) -> Result<TrainConfig> {
+    let loaded = checkpoint::load(run_dir)?;
+    let mut config = loaded.state.config;
+    if let Some(n) = total_steps {
+        config.total_steps = n;
+    }
+    config
+        .validate()
+        .map_err(|e| anyhow::anyhow!("{}: {e}", run_dir.display()))?;
+    Ok(config)
+}
+
+/// Refuses a fresh start in a run directory that holds a checkpoint: the new run's first
+/// checkpoint would replace it, and its progress.csv would be overwritten.
+pub fn check_run_dir(opts: &RunOptions) -> Result<()> {
+    if !opts.resume && checkpoint::exists(&opts.run_dir) {
+        bail!(
+            "{} already holds a checkpoint: continue it with --resume {0}, or pick another --run-dir",
+            opts.run_dir.display()
+        );
+    }
+    Ok(())
+}
+
+/// The loop's counters, restored from a checkpoint on resume.
+struct Counters {
+    updates: u64,
+    version: u64,
+    env_steps: u64,
+    stats: EpisodeStats,
+    checkpoints: u64,
+    skipped_minibatches: u64,
+    prior_wall: f64,
+}
+
+/// Trains `config` to `total_steps` (or `opts.stop_at`) acting as `acting` says; returns the
+/// summary it also writes.
+pub fn run(config: &TrainConfig, opts: &RunOptions, acting: &Acting) -> Result<Summary> {
+    let started = Instant::now();
+    let run_dir = &opts.run_dir;
+    check_run_dir(opts)?;
+    std::fs::create_dir_all(run_dir).with_context(|| format!("cannot create {}", run_dir.display()))?;
+    let probe = make_env(&config.env)?;
+    let mut agent = Agent::new(config, probe.observation_space(), probe.action_space())?;
+    let (mut counters, mut updater, resumed_source) = if opts.resume {
+        let loaded = checkpoint::load(run_dir)?;
+        if loaded.state.config.algo != config.algo || loaded.state.config.env != config.env {
+            bail!("checkpoint in {} is for a different env/algo", run_dir.display());
+        }
+        checkpoint::restore_agent(&mut agent, &loaded)?;
+        let s = loaded.state;
+        let counters = Counters {
+            updates: s.updates,
+            version: s.version,
+            env_steps: s.env_steps,
+            stats: s.stats,
+            checkpoints: 0,
+            skipped_minibatches: 0,
+            prior_wall: s.wall_s,
+        };
+        (counters, Updater::with_rng(s.updater_rng), Some(s.source))
+    } else {
+        let counters = Counters {
+            updates: 0,
+            version: 0,
+            env_steps: 0,
+            stats: EpisodeStats::default(),
+            checkpoints: 0,
+            skipped_minibatches: 0,
+            prior_wall: 0.0,
+        };
+        (counters, Updater::new(config.seed), None)
+    };
+    std::fs::write(run_dir.join("config.toml"), toml::to_string(config)?).context("cannot write config.toml")?;
+
+    let shutdown = CancellationToken::new();
+    let signals = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(1)
+        .enable_all()
+        .thread_name("learner-signals")
+        .build()
+        .context("cannot start the signal watcher")?;
+    signals.spawn(shutdown::watch_signals(shutdown.clone()));
+    let mut source = open_source(
+        config,
+        opts,
+        acting,
+        &agent,
+        counters.version,
+        resumed_source,
+        &shutdown,
+    )?;
+
+    let label = match acting {
+        Acting::InProcess => format!("{} {} s{}", config.algo, config.env, config.seed),
+        Acting::Actors(s) => {
+            format!(
+                "{} {} s{} ({})",
+                config.algo,
+                config.env,
+                config.seed,
+                if s.sync { "sync" } else { "async" }
+            )
+        }
+    };
+    let stop = opts.stop_at.unwrap_or(config.total_steps).min(config.total_steps);
+    let trained = ProgressLog::open(
+        run_dir,
+        label,
+        config.total_steps,
+        counters.env_steps,
+        counters.updates,
+        opts.quiet,
+    )
+    .and_then(|mut progress| {
+        let r = train(
+            config,
+            opts,
+            stop,
+            &mut agent,
+            &mut updater,
+            source.as_mut(),
+            &mut progress,
+            &mut counters,
+            &shutdown,
+            started,
+        );
+        r.and(progress.flush())
+    });
+    // Every path ends here: actors are told, threads stop, and the state reached is saved.
+    source.close(&agent, counters.version);
+    shutdown.cancel();
+    let wall_s = counters.prior_wall + started.elapsed().as_secs_f64();
+    let saved = checkpoint::save(
+        run_dir,
+        &agent,
+        &train_state(config, &counters, wall_s, &agent, &updater, source.as_ref()),
+    );
+    match (trained, saved) {
+        (Err(e), Ok(())) => {
+            return Err(e.context(format!("training stopped; checkpoint saved in {}", run_dir.display())))
+        }
+        (Err(e), Err(ce)) => {
+            return Err(e.context(format!("training stopped and the final checkpoint failed too: {ce:#}")))
+        }
+        (Ok(()), Err(ce)) => return Err(ce.context("cannot write the final checkpoint")),
+        (Ok(()), Ok(())) => {}
+    }
+    if counters.env_steps < stop && !opts.quiet {
+        println!(
+            "learner: stopped at {} env steps; checkpoint in {} (continue with --resume)",
+            counters.env_steps,
+            run_dir.display()
+        );
+    }
+    let summary = Summary::new(config, counters.env_steps, counters.updates, &counters.stats, wall_s);
+    summary.write(run_dir)?;
+    Ok(summary)
+}
+
+/// Builds the source of `acting`, from the resumed state when there is one.
+fn open_source(
+    config: &TrainConfig,
+    opts: &RunOptions,
+    acting: &Acting,
+    agent: &Agent,
+    version: u64,
+    resumed: Option<SourceState>,
+    shutdown: &CancellationToken,
+) -> Result<Box<dyn RolloutSource>> {
+    Ok(match acting {
+        Acting::InProcess => {
+            let collector = match resumed {
+                None => None,
+                Some(SourceState::InProcess { collector }) => Some(*collector),
+                Some(SourceState::Actors { .. }) => bail!(
+                    "checkpoint in {} is from a distributed run: resume it with --listen",
+                    opts.run_dir.display()
+                ),
+            };
+            Box::new(InProcess::new(config, collector, agent, version)?)
+        }
+        Acting::Actors(serve) => {
+            // An in-process checkpoint may continue with actors: its statistics carry over.
+            let normalizer = match resumed {
+                None => None,
+                Some(SourceState::Actors { normalizer }) => normalizer,
+                Some(SourceState::InProcess { collector }) => {
+                    collector.normalizer().map(soap_common::normalize::NormStats::of)
+                }
+            };
+            Box::new(Actors::start(
+                config,
+                serve,
+                &opts.run_dir,
+                agent,
+                version,
+                normalizer,
+                shutdown.clone(),
+            )?)
+        }
+    })
+}
+
+/// The loop proper: until `stop` env steps or a cancel.
+#[allow(clippy::too_many_arguments)]
+fn train(
+    config: &TrainConfig,
+    opts: &RunOptions,
+    stop: u64,
+    agent: &mut Agent,
+    updater: &mut Updater,
+    source: &mut dyn RolloutSource,
+    progress: &mut ProgressLog,
+    c: &mut Counters,
+    shutdown: &CancellationToken,
+    started: Instant,
+) -> Result<()> {
+    while c.env_steps < stop && !shutdown.is_cancelled() {
+        let Some(collected) = source.next()? else { break };
+        c.env_steps += collected.rollout.shape.len() as u64;
+        c.stats.extend(collected.episodes);
+        let progress_remaining = 1.0 - c.env_steps as f64 / config.total_steps as f64;
+        let update = updater.update(agent, config, collected.rollout, progress_remaining)?;
+        c.skipped_minibatches += update.skipped;
+        c.updates += 1;
+        c.version += 1;
+        source.publish(agent, c.version)?;
+        let sps = progress.sps(c.env_steps);
+        progress.record(&ProgressRow::new(c.env_steps, c.updates, &c.stats, sps, &update))?;
+        if opts.checkpoint_every > 0 && c.updates % opts.checkpoint_every == 0 {
+            let wall_s = c.prior_wall + started.elapsed().as_secs_f64();
+            checkpoint::save(
+                &opts.run_dir,
+                agent,
+                &train_state(config, c, wall_s, agent, updater, source),
+            )?;
+            c.checkpoints += 1;
+        }
+        source.report(&Progress {
+            env_steps: c.env_steps,
+            updates: c.updates,
+            sps,
+            ep_return_mean: c.stats.mean_return(),
+            ep_len_mean: c.stats.mean_len(),
+            episodes: c.stats.total(),
+            losses: update,
+            checkpoints: c.checkpoints,
+            skipped_minibatches: c.skipped_minibatches,
+        });
+    }
+    Ok(())
+}
+
+/// What a checkpoint saves of the loop and its source.
+fn train_state(
+    config: &TrainConfig,
+    c: &Counters,
+    wall_s: f64,
+    agent: &Agent,
+    updater: &Updater,
+    source: &dyn RolloutSource,
+) -> TrainState {
+    TrainState {
+        config: config.clone(),
+        updates: c.updates,
+        version: c.version,
+        wall_s,
+        adam_step: agent.adam.state().step,
+        updater_rng: updater.rng.clone(),
+        env_steps: c.env_steps,
+        stats: c.stats.clone(),
+        source: source.state(),
+    }
+}

@@ -1,0 +1,73 @@
+//! In-process acting: the learner steps `n_envs` environments itself between updates.
+//!
+//! Per iteration: collect `n_steps × n_envs` steps with the current weights, then the loop
+//! updates. The collector (envs, ζ, sampling RNGs, VecNormalize) is checkpointed whole, so a
+//! resumed run continues bit for bit.
+use super::{Collected, RolloutSource};
+use crate::agent::Agent;
+use crate::checkpoint::SourceState;
+use anyhow::{Context, Result};
+use soap_common::acting::Collector;
+use soap_common::config::TrainConfig;
+use soap_common::model::InferenceNet;
+use soap_common::trajectory::Rollout;
+
+/// The learner's own collector and the policy it acts with.
+pub struct InProcess {
+    collector: Collector,
+    rollout: Rollout,
+    policy: InferenceNet,
+    version: u64,
+}
+
+impl InProcess {
+    /// A fresh collector for `config`, or the one a checkpoint kept; acting starts with the
+    /// weights of `agent` at `version`.
+    pub fn new(config: &TrainConfig, resumed: Option<Collector>, agent: &Agent, version: u64) -> Result<Self> {
+        let collector = match resumed {
+            Some(c) => c,
+            None => {
+                let c = Collector::new(&config.env, config.ppo.n_envs, config.n_options(), config.seed)?;
+                if config.ppo.normalize {
+                    c.normalized(config.ppo.gamma)
+                } else {
+                    c
+                }
+            }
+        };
+        let rollout = Rollout::new(collector.shape(config.ppo.n_steps));
+        Ok(Self {
+            collector,
+            rollout,
+            policy: agent.inference()?,
+            version,
+        })
+    }
+}
+
+impl RolloutSource for InProcess {
+    fn next(&mut self) -> Result<Option<Collected<'_>>> {
+        self.rollout.version = self.version;
+        self.collector
+            .collect(&self.policy, &mut self.rollout)
+            .context("acting")?;
+        Ok(Some(Collected {
+            rollout: &self.rollout,
+            episodes: self.collector.last_episodes(),
+        }))
+    }
+
+    fn publish(&mut self, agent: &Agent, version: u64) -> Result<()> {
+        self.policy = agent.inference()?;
+        self.version = version;
+        Ok(())
+    }
+
+    fn state(&self) -> SourceState {
+        SourceState::InProcess {
+            collector: Box::new(self.collector.clone()),
+        }
+    }
+
+    fn close(&mut self, _agent: &Agent, _version: u64) {}
+}

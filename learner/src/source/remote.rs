@@ -1,0 +1,346 @@
+//! Acting in actor processes (`learner --listen ADDR`): the source serves gRPC (and iceoryx2
+//! shared memory on this host), turns the chunks actors deliver into rollouts of the run's
+//! env count, and broadcasts each new weights version.
+//!
+//! Threads: a tokio runtime serves gRPC (handlers decode, validate and queue chunks); the shm
+//! bridge thread does the same for shared memory; the training thread calls [`Actors::next`],
+//! which waits on the queue, so candle never runs on a tokio worker. Synchronous runs take
+//! exactly one chunk per env slot and version ([`SyncBatch`]); asynchronous runs take recent
+//! chunks of any version ([`AsyncBatch`]).
+use super::{Collected, RolloutSource};
+use crate::agent::Agent;
+use crate::checkpoint::SourceState;
+use crate::serve::assemble::{AsyncBatch, Offer, SyncBatch};
+use crate::serve::local_actors::{self, LocalActors};
+use crate::serve::registry::Registry;
+use crate::serve::shm_bridge::{self, ShmBridge};
+use crate::serve::validate::ChunkSpec;
+use crate::serve::{server, Inbound, Progress, ServeOptions, Shared};
+use anyhow::{Context, Result};
+use soap_common::config::TrainConfig;
+use soap_common::env::{make_env, Environment, EpisodeInfo, Space};
+use soap_common::normalize::NormStats;
+use soap_common::trajectory::Rollout;
+use soap_proto::{EnvSpec, RunInfo, Weights};
+use std::path::Path;
+use std::sync::atomic::Ordering;
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
+use tokio::runtime::Runtime;
+use tokio::sync::{mpsc, watch};
+use tokio::task::JoinHandle;
+use tokio_util::sync::CancellationToken;
+
+/// How often the wait for chunks wakes to expire silent actors and re-announce the budget.
+const TICK: Duration = Duration::from_millis(100);
+/// How long actors get to see the final "finished" weights before the server stops.
+const FAREWELL: Duration = Duration::from_millis(1500);
+/// Longest wait for open gRPC streams to close at shutdown.
+const SERVER_DRAIN: Duration = Duration::from_secs(3);
+
+/// The serving side of a distributed run.
+pub struct Actors {
+    shared: Arc<Shared>,
+    opts: ServeOptions,
+    runtime: Runtime,
+    chunks: Option<mpsc::Receiver<Inbound>>,
+    server: Option<JoinHandle<Result<()>>>,
+    stop_server: CancellationToken,
+    shm: Option<ShmBridge>,
+    children: Option<LocalActors>,
+    sync_batch: SyncBatch,
+    async_batch: AsyncBatch,
+    /// The run's VecNormalize statistics, merged from actor reports (`ppo.normalize` runs).
+    normalizer: Option<NormStats>,
+    version: u64,
+    /// Episodes of the chunks taken since the last rollout was handed out.
+    pending: Vec<EpisodeInfo>,
+    ready: Option<(Rollout, Vec<EpisodeInfo>)>,
+    shutdown: CancellationToken,
+}
+
+impl Actors {
+    /// Binds `opts.listen`, opens the shm services, starts `--local-actors` and begins serving
+    /// weights `version` of `agent`. `normalizer` is the resumed run's statistics, if any.
+    pub fn start(
+        config: &TrainConfig,
+        opts: &ServeOptions,
+        run_dir: &Path,
+        agent: &Agent,
+        version: u64,
+        normalizer: Option<NormStats>,
+        shutdown: CancellationToken,
+    ) -> Result<Self> {
+        let probe = make_env(&config.env)?;
+        let (obs_space, action_space) = (probe.observation_space(), probe.action_space());
+        let normalizer = match normalizer {
+            None if config.ppo.normalize => Some(NormStats::new(obs_space.raw_dim())),
+            n => n,
+        };
+        let n_envs = config.ppo.n_envs;
+        let run_id = format!("{}-{}-s{}-{}", config.env, config.algo, config.seed, std::process::id());
+        let n_actions = match action_space {
+            Space::Discrete(n) => Some(n),
+            Space::Box { .. } => None,
+        };
+        let spec = ChunkSpec {
+            n_options: config.n_options(),
+            obs_dim: obs_space.raw_dim(),
+            act_dim: action_space.raw_dim(),
+            n_actions,
+            chunk_steps: config.ppo.n_steps,
+        };
+        let shm_prefix = if opts.shm {
+            soap_common::transport::ShmConfig::for_run(run_id.clone(), opts.max_chunk_bytes).service_prefix()
+        } else {
+            String::new()
+        };
+        let info = RunInfo {
+            run_id: run_id.clone(),
+            env: Some(EnvSpec {
+                env_id: config.env.clone(),
+                obs_dim: spec.obs_dim as u32,
+                act_dim: spec.act_dim as u32,
+                n_actions: n_actions.unwrap_or(0) as u32,
+                n_options: spec.n_options as u32,
+            }),
+            shm_prefix,
+            sync: opts.sync,
+            chunk_steps: spec.chunk_steps as u32,
+            total_envs: n_envs as u32,
+            max_chunk_bytes: opts.max_chunk_bytes as u64,
+            finished: false,
+        };
+        let (chunk_tx, chunk_rx) = mpsc::channel::<Inbound>(opts.queue_chunks);
+        let first = weights_message(agent, version, &normalizer, false, if opts.sync { 0 } else { 1 })?;
+        let (weights_tx, _) = watch::channel(Arc::new(first));
+        let shared = Arc::new(Shared {
+            info,
+            config: config.clone(),
+            config_json: serde_json::to_string(config)?,
+            spec,
+            token: opts.token.clone(),
+            status_needs_token: opts.status_needs_token,
+            registry: Mutex::new(Registry::new(n_envs, opts.sync)),
+            progress: Mutex::new(Progress::default()),
+            version: std::sync::atomic::AtomicU64::new(version),
+            chunks: chunk_tx,
+            queue_capacity: opts.queue_chunks,
+            weights: weights_tx,
+            finished: std::sync::atomic::AtomicBool::new(false),
+            shutdown: shutdown.clone(),
+        });
+
+        let runtime = tokio::runtime::Builder::new_multi_thread()
+            .worker_threads(2)
+            .enable_all()
+            .thread_name("learner-grpc")
+            .build()
+            .context("cannot start the tokio runtime")?;
+        // Shared memory first: an actor that learns the run id from GetRunInfo must find the
+        // services already there.
+        let shm = if opts.shm {
+            Some(shm_bridge::start(Arc::clone(&shared))?)
+        } else {
+            None
+        };
+        let listener = runtime
+            .block_on(tokio::net::TcpListener::bind(opts.listen))
+            .with_context(|| format!("cannot listen on {}", opts.listen))?;
+        let addr = listener.local_addr()?;
+        std::fs::write(run_dir.join("listen.addr"), addr.to_string()).context("cannot write listen.addr")?;
+        tracing::info!(
+            "run {run_id} listening on {addr} ({} mode, {n_envs} envs)",
+            if opts.sync { "sync" } else { "async" }
+        );
+        let stop_server = CancellationToken::new();
+        let server = runtime.spawn(server::run_server(
+            Arc::clone(&shared),
+            listener,
+            opts.clone(),
+            stop_server.clone(),
+        ));
+        let children = local_actors::spawn(opts, addr, n_envs)?;
+        Ok(Self {
+            sync_batch: SyncBatch::new(n_envs, version),
+            async_batch: AsyncBatch::new(n_envs, opts.max_policy_lag),
+            shared,
+            opts: opts.clone(),
+            runtime,
+            chunks: Some(chunk_rx),
+            server: Some(server),
+            stop_server,
+            shm,
+            children,
+            normalizer,
+            version,
+            pending: Vec::new(),
+            ready: None,
+            shutdown,
+        })
+    }
+
+    /// Expires silent actors, re-announces a changed async budget, notes exited local actors.
+    fn housekeeping(&mut self) {
+        self.shared
+            .registry
+            .lock()
+            .expect("registry lock")
+            .expire(self.opts.actor_timeout);
+        let chunk_budget = self.budget();
+        if !self.opts.sync && chunk_budget != self.shared.weights.borrow().chunk_budget {
+            // Actors came or went: re-announce this version with the new budget, so the
+            // others cover a lost actor's share instead of waiting for a version that needs it.
+            let w = Weights {
+                chunk_budget,
+                ..Weights::clone(&self.shared.weights.borrow())
+            };
+            self.shared.weights.send_replace(Arc::new(w));
+        }
+        if let Some(c) = self.children.as_mut() {
+            c.reap();
+        }
+    }
+
+    /// Offers one admitted chunk to the batch of this mode.
+    fn offer(&mut self, inbound: Inbound) {
+        if let (Some(global), Some(report)) = (self.normalizer.as_mut(), inbound.normalizer_report.as_ref()) {
+            // Every admitted chunk's data was really seen by an env, stale or not (as SB3
+            // updates its statistics on every step).
+            global.merge(report);
+        }
+        let offer = if self.opts.sync {
+            self.sync_batch.offer(inbound.first_env, inbound.rollout)
+        } else {
+            self.async_batch.offer(inbound.rollout, self.version)
+        };
+        // Episodes count when their steps are trained on, so returns describe the data used.
+        match offer {
+            Offer::Taken => self.pending.extend(inbound.episodes),
+            Offer::Stale => {
+                self.shared
+                    .registry
+                    .lock()
+                    .expect("registry lock")
+                    .counters
+                    .stale_chunks += 1
+            }
+        }
+    }
+
+    /// The async chunk budget for the actors connected now (0 in sync mode).
+    fn budget(&self) -> u32 {
+        if self.opts.sync {
+            0
+        } else {
+            let reg = self.shared.registry.lock().expect("registry lock");
+            reg.chunk_budget(self.shared.config.ppo.n_envs, self.opts.budget_slack)
+        }
+    }
+}
+
+impl RolloutSource for Actors {
+    fn next(&mut self) -> Result<Option<Collected<'_>>> {
+        loop {
+            let taken = if self.opts.sync {
+                self.sync_batch.take()
+            } else {
+                self.async_batch.take()
+            };
+            if let Some(rollout) = taken {
+                self.ready = Some((rollout, std::mem::take(&mut self.pending)));
+                let (rollout, episodes) = self.ready.as_ref().expect("just set");
+                return Ok(Some(Collected { rollout, episodes }));
+            }
+            if self.shutdown.is_cancelled() {
+                return Ok(None);
+            }
+            self.housekeeping();
+            let Some(rx) = self.chunks.as_mut() else {
+                return Ok(None);
+            };
+            let shutdown = self.shutdown.clone();
+            let inbound = self.runtime.block_on(async {
+                tokio::select! {
+                    _ = shutdown.cancelled() => None,
+                    r = tokio::time::timeout(TICK, rx.recv()) => r.ok().flatten(),
+                }
+            });
+            if let Some(inbound) = inbound {
+                self.offer(inbound);
+            }
+        }
+    }
+
+    fn publish(&mut self, agent: &Agent, version: u64) -> Result<()> {
+        self.version = version;
+        self.shared.version.store(version, Ordering::SeqCst);
+        let w = weights_message(agent, version, &self.normalizer, false, self.budget())?;
+        self.shared.weights.send_replace(Arc::new(w));
+        Ok(())
+    }
+
+    fn report(&mut self, progress: &Progress) {
+        *self.shared.progress.lock().expect("progress lock") = progress.clone();
+    }
+
+    fn state(&self) -> SourceState {
+        SourceState::Actors {
+            normalizer: self.normalizer.clone(),
+        }
+    }
+
+    fn close(&mut self, agent: &Agent, version: u64) {
+        // Announce the end first, so actors hear "finished" rather than a closed stream; then
+        // close the queue, which releases any sender waiting on it (a gRPC handler, the shm
+        // bridge) so shutdown cannot wait on a full queue.
+        self.shared.finished.store(true, Ordering::SeqCst);
+        match weights_message(agent, version, &self.normalizer, true, 0) {
+            Ok(w) => {
+                self.shared.weights.send_replace(Arc::new(w));
+            }
+            Err(e) => tracing::error!("cannot encode the final weights: {e:#}"),
+        }
+        self.chunks = None;
+        // Local actors exit once they hear it; others get the same grace before the server stops.
+        match self.children.as_mut() {
+            Some(c) => c.stop(FAREWELL * 2),
+            None => std::thread::sleep(FAREWELL),
+        }
+        self.shm = None;
+        self.stop_server.cancel();
+        if let Some(server) = self.server.take() {
+            // Graceful shutdown waits for open streams; an actor that never hangs up must not
+            // hold the learner, so the wait is bounded.
+            match self
+                .runtime
+                .block_on(async { tokio::time::timeout(SERVER_DRAIN, server).await })
+            {
+                Ok(Ok(Err(e))) => tracing::error!("{e:#}"),
+                Ok(Err(e)) => tracing::error!("gRPC server task failed: {e}"),
+                _ => {}
+            }
+        }
+    }
+}
+
+/// One weights version as actors receive it: parameters and the statistics to normalise with.
+fn weights_message(
+    agent: &Agent,
+    version: u64,
+    normalizer: &Option<NormStats>,
+    finished: bool,
+    chunk_budget: u32,
+) -> Result<Weights> {
+    let normalizer = match normalizer {
+        Some(n) => serde_json::to_vec(n)?,
+        None => Vec::new(),
+    };
+    Ok(Weights {
+        version,
+        safetensors: agent.weights_bytes()?,
+        finished,
+        normalizer,
+        chunk_budget,
+    })
+}
