@@ -7,7 +7,8 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use serde_json::Value;
-use soap_common::option_math::{alpha_from, zeta_forward, PpoemTargets, SoapTargets, StreamInputs};
+use soap_common::config::Algo;
+use soap_common::option_math::{alpha_from, zeta_forward, StreamInputs, Targets};
 
 /// Relative tolerance of DESIGN §4.
 const REL_TOL: f64 = 1e-9;
@@ -182,10 +183,11 @@ fn check_file(path: &Path) -> Result<usize, String> {
     inputs.validate().map_err(|err| e(err.to_string()))?;
     let mut alpha_recomputed = vec![0.0; t_len];
     alpha_from(n, stream_zeta, &log_pi, &psi, &mut alpha_recomputed);
-    let mut soap = SoapTargets::default();
-    soap.compute(&inputs);
-    let mut ppoem = PpoemTargets::default();
-    ppoem.compute(&inputs);
+    // The learner's own backward pass, over a rollout of this one stream.
+    let mut soap = Targets::default();
+    soap.compute(Algo::Soap, &[inputs]);
+    let mut ppoem = Targets::default();
+    ppoem.compute(Algo::Ppoem, &[inputs]);
 
     // (expected field, what computed it, rank of the nested list, our values)
     let computed: [(&str, &str, usize, &[f64]); 14] = [
@@ -193,14 +195,14 @@ fn check_file(path: &Path) -> Result<usize, String> {
         ("zeta_after", "zeta_after", 1, &zeta_after),
         ("alpha", "alpha (zeta_forward)", 1, &alpha),
         ("alpha", "alpha (alpha_from)", 1, &alpha_recomputed),
-        ("soap_gae", "soap_gae", 2, &soap.adv),
+        ("soap_gae", "soap_gae", 2, &soap.gae),
         ("soap_q", "soap_q", 3, &soap.q),
         ("soap_returns", "soap_returns", 2, &soap.returns),
         ("goa", "goa", 2, &soap.goa),
         ("ppoem_beta_next", "ppoem_beta_next", 2, &ppoem.beta_next),
         ("ppoem_joint", "ppoem_joint", 3, &ppoem.joint),
         ("ppoem_cond", "ppoem_cond", 3, &ppoem.cond),
-        ("ppoem_gae", "ppoem_gae", 2, &ppoem.adv),
+        ("ppoem_gae", "ppoem_gae", 2, &ppoem.gae),
         ("ppoem_q", "ppoem_q", 3, &ppoem.q),
         ("ppoem_returns", "ppoem_returns", 2, &ppoem.returns),
     ];

@@ -38,13 +38,15 @@ pub struct TrainState {
     /// The episodes whose steps were trained on (the window of the last 100 and the count).
     pub stats: EpisodeStats,
     /// Where the rollouts came from, and what of it a resume needs.
-    #[serde(flatten)]
     pub source: SourceState,
 }
 
 /// The part of a checkpoint that depends on where acting happens.
+///
+/// Externally tagged (`{"in_process": {...}}`): serde's internally tagged and flattened forms
+/// buffer values and cannot carry the RNGs' u128 counters.
 #[derive(Clone, Debug, Serialize, Deserialize)]
-#[serde(tag = "kind", rename_all = "snake_case")]
+#[serde(rename_all = "snake_case")]
 pub enum SourceState {
     /// In-process acting: the environments, their ζ, the sampling RNGs and the normaliser.
     InProcess {
@@ -149,6 +151,13 @@ pub struct Loaded {
 /// between [`save`]'s renames, a truncated file, a config that no longer validates) it falls
 /// back to `checkpoint.old`, and fails naming both problems when neither can be read.
 pub fn load(run_dir: &Path) -> Result<Loaded> {
+    if !exists(run_dir) {
+        bail!(
+            "no checkpoint in {} (expected {}/state.json)",
+            run_dir.display(),
+            dir(run_dir).display()
+        );
+    }
     let current = load_dir(&dir(run_dir));
     let err = match current {
         Ok(l) => return Ok(l),

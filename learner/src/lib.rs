@@ -3,7 +3,6 @@
 //! # Layout
 //! - [`cli`]: the `learner` command line → a validated config.
 //! - [`agent`]: parameters, model and optimiser.
-//! - [`targets`]: the backward pass over a rollout (GAE per option, GOA, PPOEM posterior).
 //! - [`minibatch`]: gathering samples into candle tensors.
 //! - [`update`]: epochs × minibatches of the algorithm's loss.
 //! - [`checkpoint`]: atomic save/restore of everything a bit-exact resume needs.
@@ -24,5 +23,4 @@ pub mod shutdown;
 pub mod source;
 pub mod status_cli;
 pub mod summary;
-pub mod targets;
 pub mod update;

@@ -1,9 +1,9 @@
 //! Gathers one minibatch of samples out of a rollout and its targets into candle tensors.
-use crate::targets::Targets;
 use soap_common::candle_core::{Device, Result, Tensor};
 use soap_common::config::Algo;
 use soap_common::env::Space;
 use soap_common::loss::Minibatch;
+use soap_common::option_math::Targets;
 use soap_common::trajectory::Rollout;
 
 /// Reused gather buffers (one per field) so building a minibatch allocates only the tensors.
@@ -19,7 +19,7 @@ impl MinibatchBuilder {
         algo: Algo,
         action_space: &Space,
         rollout: &Rollout,
-        targets: &Targets,
+        targets: &Targets<f32>,
         idx: &[usize],
     ) -> Result<Minibatch> {
         let s = rollout.shape;
@@ -47,9 +47,9 @@ impl MinibatchBuilder {
         let returns = take(&targets.returns, n, &[b, n])?;
         let values_old = take(&rollout.value, n, &[b, n])?;
         let adv = match algo {
-            Algo::Soap => take(&targets.adv, n, &[b, n])?,
-            Algo::Ppo => take(&targets.adv, 1, &[b, 1])?,
-            Algo::Ppoem => take(&targets.adv, n * n, &[b, n, n])?,
+            Algo::Soap => take(targets.adv(), n, &[b, n])?,
+            Algo::Ppo => take(targets.adv(), 1, &[b, 1])?,
+            Algo::Ppoem => take(targets.adv(), n * n, &[b, n, n])?,
         };
         let joint = match algo {
             Algo::Ppoem => Some(take(&targets.joint, n * n, &[b, n, n])?),

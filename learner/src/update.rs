@@ -2,13 +2,13 @@
 //! epochs × shuffled minibatches → loss → backward → clip → Adam → log.
 use crate::agent::Agent;
 use crate::minibatch::MinibatchBuilder;
-use crate::targets::Targets;
 use anyhow::{bail, Context, Result};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use soap_common::config::{Algo, TrainConfig};
 use soap_common::loss::{ppo_loss, ppoem_loss, soap_loss, LossCoefs, LossOutput};
 use soap_common::optim::clip_grad_norm;
+use soap_common::option_math::Targets;
 use soap_common::trajectory::Rollout;
 
 /// Means over the minibatches of one update (what SB3/CleanRL log per update).
@@ -40,7 +40,7 @@ pub const MAX_NON_FINITE: u64 = 32;
 
 /// The update's reusable buffers and its shuffling RNG (checkpointed for bit-exact resume).
 pub struct Updater {
-    targets: Targets,
+    targets: Targets<f32>,
     builder: MinibatchBuilder,
     perm: Vec<usize>,
     /// Minibatch shuffling RNG.
@@ -77,8 +77,11 @@ impl Updater {
         progress_remaining: f64,
     ) -> Result<UpdateStats> {
         let p = &config.ppo;
-        self.targets
-            .compute(config.algo, rollout, p.gamma as f32, p.gae_lambda as f32);
+        let (gamma, gae_lambda) = (p.gamma as f32, p.gae_lambda as f32);
+        let streams: Vec<_> = (0..rollout.shape.n_envs)
+            .map(|e| rollout.stream(e, gamma, gae_lambda))
+            .collect();
+        self.targets.compute(config.algo, &streams);
         let learning_rate = p.learning_rate.value(progress_remaining);
         agent.adam.set_lr(learning_rate);
         let coefs = LossCoefs {
@@ -140,7 +143,7 @@ impl Updater {
             entropy: sums.entropy / m,
             approx_kl: sums.approx_kl / m,
             clipfrac: sums.clipfrac / m,
-            explained_variance: self.targets.explained_variance(rollout),
+            explained_variance: self.targets.explained_variance(&rollout.zeta, &rollout.value),
             learning_rate,
             grad_steps: sums.grad_steps,
             skipped: sums.skipped,

@@ -159,8 +159,8 @@ fn distributed_normalisation_is_merged_from_actor_reports() {
     let state = |d: &std::path::Path| -> Value {
         serde_json::from_slice(&std::fs::read(d.join("checkpoint/state.json")).unwrap()).unwrap()
     };
-    let local_obs = state(&local_dir)["collector"]["normalizer"]["obs_rms"].clone();
-    let dist_obs = state(&dist)["normalizer"]["obs"].clone();
+    let local_obs = state(&local_dir)["source"]["in_process"]["collector"]["normalizer"]["obs_rms"].clone();
+    let dist_obs = state(&dist)["source"]["actors"]["normalizer"]["obs"].clone();
     // 4096 steps + 2 first resets, on top of SB3's initial count of 1e-4.
     assert_eq!(bits(&dist_obs["count"]), bits(&local_obs["count"]));
     assert!((bits(&dist_obs["count"]) - 4098.0).abs() < 1e-3);

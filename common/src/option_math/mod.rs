@@ -16,7 +16,7 @@
 //!   (weights C): [`option_gae()`], [`soap_gae`].
 //! - [`goa`](mod@goa): the GOA backward pass of SOAP ([`goa()`]).
 //! - [`ppoem`]: the PPOEM posterior (B, J, C).
-//! - [`targets`]: [`SoapTargets`] and [`PpoemTargets`], owned reusable output buffers.
+//! - [`targets`]: [`Targets`], the backward pass of SOAP, PPOEM or PPO over a whole rollout.
 pub mod error;
 pub mod goa;
 pub mod option_gae;
@@ -33,5 +33,5 @@ pub use goa::goa;
 pub use option_gae::{option_gae, soap_gae};
 pub use ppoem::ppoem_posterior;
 pub use stream::StreamInputs;
-pub use targets::{PpoemTargets, SoapTargets};
+pub use targets::Targets;
 pub use zeta::{alpha_from, zeta_forward, zeta_step};

@@ -1,114 +1,166 @@
-//! Owned, reusable output buffers for the two backward passes of one stream:
+//! The learner's backward pass over a whole rollout: for every env stream, the algorithm's
+//! advantages and value targets, written into flat per-sample arrays the minibatches gather
+//! from. The one implementation both training and the reference-vector tests run.
 //!
 //! ```text
-//! SOAP:  α (from the recorded ζ) → per-option GAE with Ψ (A, Q, R) → GOA G
-//! PPOEM: α → posterior (B, J, C) → per-option GAE with C (A, Q, R)
+//! SOAP:  α (from the recorded ζ) → per-option GAE with Ψ (A, Q, R)      → GOA G   advantage G
+//! PPOEM: α → posterior (B, J, C) → per-option GAE with C (A, Q, R)                advantage Q
+//! PPO:   n = 1, where the option GAE is exactly SB3's GAE                          advantage A
 //! ```
 //!
-//! The trainer keeps one of these per stream and calls `compute` every update: buffers are
-//! resized on demand, so a steady chunk size allocates nothing after the first update.
+//! Every output covers all streams, stream-major in the rollout's sample order (`[e*T + t]`
+//! times the per-sample width), so the intermediates of each equation stay inspectable.
+//! Buffers are resized on demand: a steady rollout size allocates nothing after the first call.
 use num_traits::Float;
 
-use super::error::OptionMathError;
 use super::goa::goa;
 use super::option_gae::{option_gae, soap_gae};
 use super::ppoem::ppoem_posterior;
 use super::stream::StreamInputs;
 use super::zeta::alpha_from;
+use crate::config::Algo;
 
-/// Sets `len` without reallocating when it is unchanged; contents are overwritten by the passes.
+/// Per-sample training targets of one rollout, and the intermediates that produced them.
+#[derive(Clone, Debug)]
+pub struct Targets<F> {
+    /// L: α_t under the behaviour policy, recomputed from the recorded ζ, log π and Ψ.
+    pub alpha: Vec<F>,
+    /// L×n: per-option GAE `A_t[z]` (weights Ψ for SOAP/PPO, C for PPOEM).
+    pub gae: Vec<F>,
+    /// L×n×n: `Q_t[z,z']`.
+    pub q: Vec<F>,
+    /// L×n: value targets `R_t[z] = A_t[z] + V_t[z]`.
+    pub returns: Vec<F>,
+    /// L×n: SOAP's generalised option advantage G_t[z']; empty for the other algorithms.
+    pub goa: Vec<F>,
+    /// L×n: PPOEM's B_t[z']; empty otherwise.
+    pub beta_next: Vec<F>,
+    /// L×n×n: PPOEM's posterior J_t[z,z'] = p(z_t, z_t+1 | τ), the loss weights; empty otherwise.
+    pub joint: Vec<F>,
+    /// L×n×n: PPOEM's C_t[z,z'] = p(z_t+1 | z_t, τ), the GAE weights; empty otherwise.
+    pub cond: Vec<F>,
+    algo: Option<Algo>,
+}
+
+impl<F> Default for Targets<F> {
+    fn default() -> Self {
+        Self {
+            alpha: Vec::new(),
+            gae: Vec::new(),
+            q: Vec::new(),
+            returns: Vec::new(),
+            goa: Vec::new(),
+            beta_next: Vec::new(),
+            joint: Vec::new(),
+            cond: Vec::new(),
+            algo: None,
+        }
+    }
+}
+
 fn fit<F: Float>(buf: &mut Vec<F>, len: usize) {
     buf.resize(len, F::zero());
 }
 
-/// Owned outputs, reusable across calls (resize on demand, no allocation when the size is
-/// unchanged): the SOAP policy target G and value target R for one stream.
-#[derive(Default, Clone, Debug)]
-pub struct SoapTargets<F> {
-    /// T: α_t recomputed from the recorded ζ, the behaviour probability of the taken action.
-    pub alpha: Vec<F>,
-    /// T×n: per-option GAE `A_t[z]` with Ψ weights.
-    pub adv: Vec<F>,
-    /// T×n×n: Q_t[z,z'].
-    pub q: Vec<F>,
-    /// T×n: value targets `R_t[z] = A_t[z] + V_t[z]`.
-    pub returns: Vec<F>,
-    /// T×n: GOA G_t[z'], the advantage of the SOAP policy loss.
-    pub goa: Vec<F>,
-}
-
-impl<F: Float> SoapTargets<F> {
-    /// Runs α, SOAP GAE and GOA for one stream into the owned buffers.
+impl<F: Float> Targets<F> {
+    /// Runs the backward pass of `algo` over `streams` (all of the same length T).
     ///
     /// # Panics
-    /// If `inp` fails [`StreamInputs::validate`]; use [`SoapTargets::try_compute`] on untrusted
-    /// input.
-    pub fn compute(&mut self, inp: &StreamInputs<F>) {
-        inp.assert_valid();
-        let (t_len, n) = (inp.len(), inp.n);
-        fit(&mut self.alpha, t_len);
-        fit(&mut self.adv, t_len * n);
-        fit(&mut self.q, t_len * n * n);
-        fit(&mut self.returns, t_len * n);
-        fit(&mut self.goa, t_len * n);
-        alpha_from(n, inp.zeta, inp.log_pi, inp.psi, &mut self.alpha);
-        soap_gae(inp, &mut self.adv, &mut self.q, &mut self.returns);
-        goa(inp, &self.alpha, &self.adv, &mut self.goa);
+    /// If a stream fails [`StreamInputs::validate`] or the streams differ in length or n: the
+    /// learner only builds streams from rollouts whose shapes the chunk decoder checked.
+    pub fn compute(&mut self, algo: Algo, streams: &[StreamInputs<'_, F>]) {
+        let Some(first) = streams.first() else {
+            return;
+        };
+        let (n, t_len) = (first.n, first.len());
+        let len = t_len * streams.len();
+        let ppoem = algo == Algo::Ppoem;
+        fit(&mut self.alpha, len);
+        fit(&mut self.gae, len * n);
+        fit(&mut self.q, len * n * n);
+        fit(&mut self.returns, len * n);
+        fit(&mut self.goa, if algo == Algo::Soap { len * n } else { 0 });
+        fit(&mut self.beta_next, if ppoem { len * n } else { 0 });
+        fit(&mut self.joint, if ppoem { len * n * n } else { 0 });
+        fit(&mut self.cond, if ppoem { len * n * n } else { 0 });
+        self.algo = Some(algo);
+
+        for (e, inp) in streams.iter().enumerate() {
+            inp.assert_valid();
+            assert!(
+                inp.n == n && inp.len() == t_len,
+                "stream {e} differs in shape from stream 0"
+            );
+            let steps = e * t_len..(e + 1) * t_len;
+            let per = |w: usize| steps.start * w..steps.end * w;
+            let alpha = &mut self.alpha[steps.clone()];
+            alpha_from(n, inp.zeta, inp.log_pi, inp.psi, alpha);
+            let (gae, q, returns) = (
+                &mut self.gae[per(n)],
+                &mut self.q[per(n * n)],
+                &mut self.returns[per(n)],
+            );
+            match algo {
+                Algo::Soap => {
+                    soap_gae(inp, gae, q, returns);
+                    goa(inp, alpha, gae, &mut self.goa[per(n)]);
+                }
+                Algo::Ppo => soap_gae(inp, gae, q, returns),
+                Algo::Ppoem => {
+                    let cond = &mut self.cond[per(n * n)];
+                    ppoem_posterior(
+                        inp,
+                        alpha,
+                        &mut self.beta_next[per(n)],
+                        &mut self.joint[per(n * n)],
+                        cond,
+                    );
+                    option_gae(inp, cond, gae, q, returns);
+                }
+            }
+        }
     }
 
-    /// [`SoapTargets::compute`] after [`StreamInputs::validate`], for input that may be malformed.
-    pub fn try_compute(&mut self, inp: &StreamInputs<F>) -> Result<(), OptionMathError> {
-        inp.validate()?;
-        self.compute(inp);
-        Ok(())
-    }
-}
-
-/// Owned outputs, reusable across calls: the PPOEM posterior and its advantages for one stream.
-#[derive(Default, Clone, Debug)]
-pub struct PpoemTargets<F> {
-    /// T: α_t recomputed from the recorded ζ.
-    pub alpha: Vec<F>,
-    /// T×n: B_t[z'] (ppoem_beta_next).
-    pub beta_next: Vec<F>,
-    /// T×n×n: J_t[z,z'] = p(z_t, z_t+1 | τ), the loss weights.
-    pub joint: Vec<F>,
-    /// T×n×n: C_t[z,z'] = p(z_t+1 | z_t, τ), the GAE weights.
-    pub cond: Vec<F>,
-    /// T×n: per-option GAE `A_t[z]` with C weights.
-    pub adv: Vec<F>,
-    /// T×n×n: Q_t[z,z'], the PPOEM policy advantage.
-    pub q: Vec<F>,
-    /// T×n: value targets `R_t[z]`.
-    pub returns: Vec<F>,
-}
-
-impl<F: Float> PpoemTargets<F> {
-    /// Runs α, the posterior and the C-weighted GAE for one stream into the owned buffers.
+    /// The advantage the algorithm's loss uses, per sample: SOAP G (n), PPOEM Q (n×n), PPO A (1).
     ///
     /// # Panics
-    /// If `inp` fails [`StreamInputs::validate`]; use [`PpoemTargets::try_compute`] on untrusted
-    /// input.
-    pub fn compute(&mut self, inp: &StreamInputs<F>) {
-        inp.assert_valid();
-        let (t_len, n) = (inp.len(), inp.n);
-        fit(&mut self.alpha, t_len);
-        fit(&mut self.beta_next, t_len * n);
-        fit(&mut self.joint, t_len * n * n);
-        fit(&mut self.cond, t_len * n * n);
-        fit(&mut self.adv, t_len * n);
-        fit(&mut self.q, t_len * n * n);
-        fit(&mut self.returns, t_len * n);
-        alpha_from(n, inp.zeta, inp.log_pi, inp.psi, &mut self.alpha);
-        ppoem_posterior(inp, &self.alpha, &mut self.beta_next, &mut self.joint, &mut self.cond);
-        option_gae(inp, &self.cond, &mut self.adv, &mut self.q, &mut self.returns);
+    /// Before the first [`Targets::compute`].
+    pub fn adv(&self) -> &[F] {
+        match self.algo.expect("Targets::adv before compute") {
+            Algo::Soap => &self.goa,
+            Algo::Ppoem => &self.q,
+            Algo::Ppo => &self.gae,
+        }
     }
 
-    /// [`PpoemTargets::compute`] after [`StreamInputs::validate`], for input that may be malformed.
-    pub fn try_compute(&mut self, inp: &StreamInputs<F>) -> Result<(), OptionMathError> {
-        inp.validate()?;
-        self.compute(inp);
-        Ok(())
+    /// Explained variance 1 − Var(R − V)/Var(R) of the ζ-weighted option values (CleanRL's
+    /// `losses/explained_variance`; with n = 1 exactly the usual one), given the rollout's
+    /// recorded ζ and V (L×n each). NaN when Var(R) = 0.
+    pub fn explained_variance(&self, zeta: &[F], value: &[F]) -> f64 {
+        let n = self.returns.len() / self.alpha.len().max(1);
+        let weighted = |x: &[F]| -> Vec<f64> {
+            x.chunks(n.max(1))
+                .zip(zeta.chunks(n.max(1)))
+                .map(|(v, z)| {
+                    v.iter()
+                        .zip(z)
+                        .map(|(&v, &z)| (v * z).to_f64().unwrap_or(f64::NAN))
+                        .sum()
+                })
+                .collect()
+        };
+        let (y, v) = (weighted(&self.returns), weighted(value));
+        let var = |x: &[f64]| {
+            let m = x.iter().sum::<f64>() / x.len() as f64;
+            x.iter().map(|a| (a - m).powi(2)).sum::<f64>() / x.len() as f64
+        };
+        let resid: Vec<f64> = y.iter().zip(&v).map(|(a, b)| a - b).collect();
+        let var_y = var(&y);
+        if var_y == 0.0 {
+            f64::NAN
+        } else {
+            1.0 - var(&resid) / var_y
+        }
     }
 }
 
@@ -118,113 +170,136 @@ mod tests {
     use super::super::zeta::zeta_forward;
     use super::*;
 
-    struct Outputs<F> {
+    /// A reference case's stream in precision F, with ζ from the causal forward.
+    struct Case<F> {
+        n: usize,
+        gamma: F,
+        gae_lambda: F,
         zeta: Vec<F>,
-        soap: SoapTargets<F>,
-        ppoem: PpoemTargets<F>,
+        log_pi: Vec<F>,
+        psi: Vec<F>,
+        reward: Vec<F>,
+        done: Vec<bool>,
+        value: Vec<F>,
+        value_next: Vec<F>,
     }
 
-    /// The full pipeline in precision F from the reference inputs (ζ from the forward).
-    fn run<F: Float + Default>(case: &ReferenceCase) -> Outputs<F> {
-        let cast = |v: &[f64]| v.iter().map(|&x| F::from(x).expect("finite")).collect::<Vec<F>>();
-        let (n, t_len) = (case.n, case.reward.len());
-        let log_pi = cast(&case.log_pi);
-        let psi = cast(&case.psi);
-        let (mut zeta, mut alpha, mut after) = (vec![F::zero(); t_len * n], vec![F::zero(); t_len], vec![F::zero(); n]);
-        zeta_forward(
-            n,
-            &cast(&case.zeta0),
-            &log_pi,
-            &psi,
-            &case.done,
-            &mut zeta,
-            &mut alpha,
-            &mut after,
-        );
-        let (reward, value, value_next) = (cast(&case.reward), cast(&case.value), cast(&case.value_next));
-        let inp = StreamInputs {
-            n,
-            gamma: F::from(case.gamma).expect("finite"),
-            gae_lambda: F::from(case.gae_lambda).expect("finite"),
-            zeta: &zeta,
-            log_pi: &log_pi,
-            psi: &psi,
-            reward: &reward,
-            done: &case.done,
-            value: &value,
-            value_next: &value_next,
-        };
-        let mut soap = SoapTargets::default();
-        soap.compute(&inp);
-        let mut ppoem = PpoemTargets::default();
-        ppoem.compute(&inp);
-        Outputs { zeta, soap, ppoem }
+    impl<F: Float> Case<F> {
+        fn new(case: &ReferenceCase) -> Self {
+            let cast = |v: &[f64]| v.iter().map(|&x| F::from(x).expect("finite")).collect::<Vec<F>>();
+            let (n, t_len) = (case.n, case.reward.len());
+            let (log_pi, psi) = (cast(&case.log_pi), cast(&case.psi));
+            let (mut zeta, mut alpha, mut after) =
+                (vec![F::zero(); t_len * n], vec![F::zero(); t_len], vec![F::zero(); n]);
+            zeta_forward(
+                n,
+                &cast(&case.zeta0),
+                &log_pi,
+                &psi,
+                &case.done,
+                &mut zeta,
+                &mut alpha,
+                &mut after,
+            );
+            Self {
+                n,
+                gamma: F::from(case.gamma).expect("finite"),
+                gae_lambda: F::from(case.gae_lambda).expect("finite"),
+                zeta,
+                log_pi,
+                psi,
+                reward: cast(&case.reward),
+                done: case.done.clone(),
+                value: cast(&case.value),
+                value_next: cast(&case.value_next),
+            }
+        }
+
+        fn stream(&self) -> StreamInputs<'_, F> {
+            StreamInputs {
+                n: self.n,
+                gamma: self.gamma,
+                gae_lambda: self.gae_lambda,
+                zeta: &self.zeta,
+                log_pi: &self.log_pi,
+                psi: &self.psi,
+                reward: &self.reward,
+                done: &self.done,
+                value: &self.value,
+                value_next: &self.value_next,
+            }
+        }
     }
 
-    /// Training runs in f32: it must agree with the f64 path (itself pinned to the reference
-    /// vectors in `tests/option_math.rs`) to ~1e−4, relative to max(|x|, 1).
+    /// The SOAP and PPOEM passes of one case: (soap, ppoem).
+    fn run<F: Float>(case: &Case<F>, streams: usize) -> (Targets<F>, Targets<F>) {
+        let inputs = vec![case.stream(); streams];
+        let (mut soap, mut ppoem) = (Targets::default(), Targets::default());
+        soap.compute(Algo::Soap, &inputs);
+        ppoem.compute(Algo::Ppoem, &inputs);
+        (soap, ppoem)
+    }
+
+    /// Training runs in f32: it must agree with the f64 path to ~1e−4 relative to max(|x|, 1),
+    /// and the f64 path is the reference one (every field against the file to 1e−9).
     #[test]
-    fn f32_path_agrees_with_f64() {
+    fn f32_path_agrees_with_f64_and_f64_with_the_vectors() {
         for name in ["case_3_n4_T16.json", "case_4_n4_T64.json", "case_6_n8_T40.json"] {
             let case = ReferenceCase::load(name);
-            let (a, b) = (run::<f64>(&case), run::<f32>(&case));
-            let fields: [(&str, &[f64], &[f32]); 12] = [
-                ("zeta", &a.zeta, &b.zeta),
-                ("alpha", &a.soap.alpha, &b.soap.alpha),
-                ("soap_gae", &a.soap.adv, &b.soap.adv),
-                ("soap_q", &a.soap.q, &b.soap.q),
-                ("soap_returns", &a.soap.returns, &b.soap.returns),
-                ("goa", &a.soap.goa, &b.soap.goa),
-                ("ppoem_beta_next", &a.ppoem.beta_next, &b.ppoem.beta_next),
-                ("ppoem_joint", &a.ppoem.joint, &b.ppoem.joint),
-                ("ppoem_cond", &a.ppoem.cond, &b.ppoem.cond),
-                ("ppoem_gae", &a.ppoem.adv, &b.ppoem.adv),
-                ("ppoem_q", &a.ppoem.q, &b.ppoem.q),
-                ("ppoem_returns", &a.ppoem.returns, &b.ppoem.returns),
+            let ((s64, p64), (s32, p32)) = (run(&Case::<f64>::new(&case), 1), run(&Case::<f32>::new(&case), 1));
+            let fields: [(&str, &[f64], &[f32]); 11] = [
+                ("alpha", &s64.alpha, &s32.alpha),
+                ("soap_gae", &s64.gae, &s32.gae),
+                ("soap_q", &s64.q, &s32.q),
+                ("soap_returns", &s64.returns, &s32.returns),
+                ("goa", &s64.goa, &s32.goa),
+                ("ppoem_beta_next", &p64.beta_next, &p32.beta_next),
+                ("ppoem_joint", &p64.joint, &p32.joint),
+                ("ppoem_cond", &p64.cond, &p32.cond),
+                ("ppoem_gae", &p64.gae, &p32.gae),
+                ("ppoem_q", &p64.q, &p32.q),
+                ("ppoem_returns", &p64.returns, &p32.returns),
             ];
             for (field, x64, x32) in fields {
-                assert_eq!(x64.len(), x32.len());
-                for (i, (&x, &y)) in x64.iter().zip(x32).enumerate() {
+                let expected = case.expected(field);
+                assert_eq!(
+                    (x64.len(), x32.len()),
+                    (expected.len(), expected.len()),
+                    "{name} {field}"
+                );
+                for (i, ((&x, &y), &e)) in x64.iter().zip(x32).zip(&expected).enumerate() {
                     let y = f64::from(y);
                     assert!(
                         (x - y).abs() <= 1e-4 * x.abs().max(1.0),
                         "{name} {field}[{i}]: f64 {x} f32 {y}"
                     );
+                    assert!(
+                        (x - e).abs() <= 1e-9 * x.abs().max(e.abs()) + 1e-12,
+                        "{name} {field}[{i}]: {x} vs {e}"
+                    );
                 }
             }
-            // And the f64 pipeline here is the reference pipeline: spot-check it against the file.
-            let goa = case.expected("goa");
-            for (i, (&x, &e)) in a.soap.goa.iter().zip(&goa).enumerate() {
-                assert!((x - e).abs() <= 1e-9 * x.abs().max(e.abs()) + 1e-12, "{name} goa[{i}]");
-            }
+            assert_eq!(s64.adv(), &s64.goa[..]);
+            assert_eq!(p64.adv(), &p64.q[..]);
         }
     }
 
-    /// Reusing a target struct for a shorter then longer stream gives the fresh-struct answer,
-    /// and recomputing at an unchanged size does not reallocate.
+    /// Streams are independent: k copies of a stream give k copies of its targets, side by side;
+    /// a shorter-then-longer reuse gives the fresh answer, and an unchanged size does not
+    /// reallocate.
     #[test]
-    fn buffers_are_resized_and_reused() {
-        let long = ReferenceCase::load("case_3_n4_T16.json");
-        let fresh = run::<f64>(&long);
-        let mut reused = run::<f64>(&ReferenceCase::load("case_2_n2_T9.json")).soap;
-        let inp = StreamInputs {
-            n: long.n,
-            gamma: long.gamma,
-            gae_lambda: long.gae_lambda,
-            zeta: &fresh.zeta,
-            log_pi: &long.log_pi,
-            psi: &long.psi,
-            reward: &long.reward,
-            done: &long.done,
-            value: &long.value,
-            value_next: &long.value_next,
-        };
-        reused.compute(&inp);
-        assert_eq!(reused.goa, fresh.soap.goa);
-        assert_eq!(reused.returns, fresh.soap.returns);
+    fn streams_are_laid_out_side_by_side_and_buffers_are_reused() {
+        let case = Case::<f64>::new(&ReferenceCase::load("case_3_n4_T16.json"));
+        let (one, _) = run(&case, 1);
+        let (three, three_ppoem) = run(&case, 3);
+        assert_eq!(three.goa, [one.goa.clone(), one.goa.clone(), one.goa.clone()].concat());
+        assert_eq!(three.returns.len(), 3 * one.returns.len());
+        let mut reused = three_ppoem;
+        reused.compute(Algo::Soap, &[case.stream()]);
+        assert_eq!(reused.goa, one.goa);
+        assert!(reused.joint.is_empty(), "PPOEM outputs cleared for SOAP");
         let ptr = reused.q.as_ptr();
-        reused.compute(&inp);
+        reused.compute(Algo::Soap, &[case.stream()]);
         assert_eq!(ptr, reused.q.as_ptr(), "same size must not reallocate");
-        assert!(reused.try_compute(&StreamInputs { n: 3, ..inp }).is_err());
     }
 }

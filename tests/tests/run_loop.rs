@@ -1,0 +1,200 @@
+//! The one training loop's exits, through the real binary: every way out (finished, signal,
+//! I/O error) closes acting, writes a checkpoint and ends the process; a checkpoint is never
+//! lost to a fresh start, a crash mid-save or a bad state file.
+use serde_json::Value;
+use soap_tests::cluster::{start_learner, wait_until, Proc};
+use soap_tests::{bin, learner, scratch_dir, summary};
+use std::path::Path;
+use std::process::{Command, Stdio};
+use std::time::Duration;
+
+const CORRIDOR: [&str; 6] = ["--env", "corridor-l3", "--algo", "soap", "--seed", "1"];
+
+fn args<'a>(dir: &'a Path, extra: &[&'a str]) -> Vec<&'a str> {
+    let mut all = vec!["--run-dir", dir.to_str().unwrap(), "--quiet"];
+    all.extend_from_slice(extra);
+    all
+}
+
+fn state(dir: &Path, which: &str) -> Value {
+    serde_json::from_slice(&std::fs::read(dir.join(which).join("state.json")).unwrap()).unwrap()
+}
+
+fn one_line_error(out: &std::process::Output, code: i32, needle: &str) {
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(code), "stderr: {stderr}");
+    assert_eq!(stderr.trim_end().lines().count(), 1, "one line expected: {stderr}");
+    assert!(stderr.contains(needle), "stderr should name {needle:?}: {stderr}");
+}
+
+/// A fresh start must not overwrite another run's checkpoint (its first save would replace it).
+#[test]
+fn fresh_start_over_a_checkpoint_is_refused() {
+    let dir = scratch_dir("loop-refuse");
+    let mut first = CORRIDOR.to_vec();
+    first.extend_from_slice(&["--total-steps", "256"]);
+    assert!(learner(&args(&dir, &first)).status.success());
+    let before = std::fs::read(dir.join("checkpoint/model.safetensors")).unwrap();
+    let again = learner(&args(&dir, &first));
+    one_line_error(&again, 2, "--resume");
+    let listen = [&first[..], &["--listen", "127.0.0.1:0"]].concat();
+    one_line_error(&learner(&args(&dir, &listen)), 2, "--resume");
+    assert_eq!(
+        std::fs::read(dir.join("checkpoint/model.safetensors")).unwrap(),
+        before,
+        "untouched"
+    );
+}
+
+/// SIGINT stops an in-process run at a rollout boundary with a checkpoint (before the one loop
+/// only distributed runs did), and the run resumes from it to the end.
+#[test]
+fn in_process_sigint_checkpoints_and_the_run_resumes() {
+    let dir = scratch_dir("loop-sigint");
+    let mut a = CORRIDOR.to_vec();
+    a.extend_from_slice(&["--total-steps", "10000000", "--checkpoint-every", "0"]);
+    let child = Command::new(bin("learner"))
+        .args(args(&dir, &a))
+        .env("RAYON_NUM_THREADS", "1")
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let mut proc = Proc { child };
+    wait_until(Duration::from_secs(60), "a few updates", || {
+        std::fs::read_to_string(dir.join("progress.csv")).is_ok_and(|t| t.lines().count() > 5)
+    });
+    proc.signal("INT");
+    assert_eq!(
+        proc.wait_exit(Duration::from_secs(20)),
+        Some(0),
+        "exits cleanly on SIGINT"
+    );
+    let saved = state(&dir, "checkpoint")["updates"].as_u64().unwrap();
+    assert!(saved >= 5, "checkpoint at update {saved}");
+    let total = ((saved + 3) * 64).to_string();
+    let out = learner(&args(
+        &dir,
+        &["--resume", dir.to_str().unwrap(), "--total-steps", &total],
+    ));
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert_eq!(summary(&dir)["updates"].as_u64().unwrap(), saved + 3);
+}
+
+/// A full disk mid-run (progress.csv on /dev/full) is an error like any other: acting is closed
+/// (local actors exit), a checkpoint is written and the learner exits non-zero instead of
+/// hanging on its shm bridge.
+#[test]
+fn disk_full_ends_the_run_cleanly() {
+    for distributed in [false, true] {
+        let dir = scratch_dir(&format!("loop-full-{distributed}"));
+        std::os::unix::fs::symlink("/dev/full", dir.join("progress.csv")).unwrap();
+        let mut a = CORRIDOR.to_vec();
+        a.extend_from_slice(&["--total-steps", "100000", "--set", "ppo.n_envs=2"]);
+        let mut proc = if distributed {
+            a.extend_from_slice(&["--local-actors", "2"]);
+            start_learner(&dir, "127.0.0.1:0", &a).0
+        } else {
+            let child = Command::new(bin("learner"))
+                .args(args(&dir, &a))
+                .stdout(Stdio::null())
+                .stderr(std::fs::File::create(dir.with_extension("learner.log")).unwrap())
+                .spawn()
+                .unwrap();
+            Proc { child }
+        };
+        let code = proc.wait_exit(Duration::from_secs(60));
+        let log = std::fs::read_to_string(dir.with_extension("learner.log")).unwrap();
+        assert_eq!(
+            code,
+            Some(1),
+            "distributed {distributed}: exits with an error, not a hang: {log}"
+        );
+        assert!(log.contains("No space left on device"), "names the cause: {log}");
+        assert!(
+            dir.join("checkpoint/state.json").exists(),
+            "a checkpoint was still written"
+        );
+        if distributed {
+            let url = std::fs::read_to_string(dir.join("listen.addr")).unwrap();
+            let actors = std::fs::read_dir("/proc")
+                .unwrap()
+                .filter_map(|e| e.ok())
+                .filter(|e| {
+                    std::fs::read_to_string(e.path().join("cmdline"))
+                        .is_ok_and(|c| c.starts_with(bin("actor").to_str().unwrap()) && c.contains(url.as_str()))
+                })
+                .filter(|e| std::fs::read_to_string(e.path().join("stat")).is_ok_and(|s| !s.contains(") Z ")))
+                .count();
+            assert_eq!(actors, 0, "the local actors were stopped");
+        }
+    }
+}
+
+/// The same mid-run: progress.csv is a pipe whose reader goes away after two rows, so the third
+/// row's write fails (EPIPE) while actors are streaming and the shm bridge is busy. The run
+/// must still close acting, checkpoint the updates it did and exit.
+#[test]
+fn io_error_mid_run_ends_a_distributed_run_cleanly() {
+    use std::io::Read;
+    let dir = scratch_dir("loop-epipe");
+    let fifo = dir.join("progress.csv");
+    assert!(Command::new("mkfifo").arg(&fifo).status().unwrap().success());
+    let reader = std::thread::spawn(move || {
+        let mut f = std::fs::File::open(&fifo).unwrap();
+        let (mut seen, mut byte) = (0, [0u8; 1]);
+        while seen < 3 && f.read(&mut byte).unwrap() == 1 {
+            seen += usize::from(byte[0] == b'\n');
+        }
+    });
+    let mut a = CORRIDOR.to_vec();
+    a.extend_from_slice(&[
+        "--total-steps",
+        "100000",
+        "--set",
+        "ppo.n_envs=2",
+        "--local-actors",
+        "2",
+    ]);
+    let (mut proc, _) = start_learner(&dir, "127.0.0.1:0", &a);
+    reader.join().unwrap();
+    let code = proc.wait_exit(Duration::from_secs(60));
+    let log = std::fs::read_to_string(dir.with_extension("learner.log")).unwrap();
+    assert_eq!(code, Some(1), "exits with an error, not a hang: {log}");
+    assert!(log.contains("progress.csv"), "names what failed: {log}");
+    let updates = state(&dir, "checkpoint")["updates"].as_u64().unwrap();
+    assert!(updates >= 2, "the trained updates were checkpointed: {updates}");
+}
+
+/// A crash that left the current checkpoint unreadable (here: a truncated state.json) falls
+/// back to `checkpoint.old`, and the run resumes from it.
+#[test]
+fn unreadable_checkpoint_falls_back_to_the_previous_one() {
+    let dir = scratch_dir("loop-fallback");
+    let mut a = CORRIDOR.to_vec();
+    a.extend_from_slice(&["--total-steps", "1024", "--stop-at", "512", "--checkpoint-every", "2"]);
+    assert!(learner(&args(&dir, &a)).status.success());
+    let old_updates = state(&dir, "checkpoint.old")["updates"].as_u64().unwrap();
+    std::fs::write(dir.join("checkpoint/state.json"), b"{\"config\": {").unwrap();
+    let out = learner(&args(&dir, &["--resume", dir.to_str().unwrap()]));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    assert!(stderr.contains("previous checkpoint"), "says it fell back: {stderr}");
+    assert!(old_updates >= 2);
+    assert_eq!(summary(&dir)["env_steps"].as_u64().unwrap(), 1024);
+}
+
+/// A state.json whose config no longer validates (batch_size 0 used to panic under a lock) is
+/// refused with one line when there is nothing to fall back to.
+#[test]
+fn resume_with_an_invalid_config_is_refused() {
+    let dir = scratch_dir("loop-badconfig");
+    let mut a = CORRIDOR.to_vec();
+    a.extend_from_slice(&["--total-steps", "1024", "--stop-at", "256", "--checkpoint-every", "0"]);
+    assert!(learner(&args(&dir, &a)).status.success());
+    assert!(!dir.join("checkpoint.old").exists(), "one checkpoint only");
+    let mut s = state(&dir, "checkpoint");
+    s["config"]["ppo"]["batch_size"] = 0.into();
+    std::fs::write(dir.join("checkpoint/state.json"), serde_json::to_vec(&s).unwrap()).unwrap();
+    one_line_error(&learner(&["--resume", dir.to_str().unwrap()]), 2, "batch_size");
+}
