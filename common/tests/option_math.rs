@@ -1,15 +1,19 @@
-//! Option math against the independent reference vectors (DESIGN §4, property 6.1).
+//! Option math against the independent reference vectors (docs/ARCHITECTURE.md §6): the ζ
+//! forward and α (paper eqs. 18-19), SOAP's per-option GAE and value targets (eqs. 37-39), GOA
+//! (eq. 43) and PPOEM's backward feedback, posterior and GAE (eqs. 20, 26, 28-31).
 //!
-//! Every `*.json` in `<workspace root>/../shared/testdata/option_math` (workspace root =
-//! `CARGO_MANIFEST_DIR/..`) and, when `SOAP_OPTION_MATH_VECTORS` is set, every `*.json` in that
-//! directory, is run through the f64 path and compared field by field at 1e−9 relative.
+//! Every `*.json` in `common/tests/data/option_math` (committed with the crate, found through
+//! `CARGO_MANIFEST_DIR`, so a clone of this repository alone has them) and, when
+//! `SOAP_OPTION_MATH_VECTORS` is set, every `*.json` in that directory too (same format), is run
+//! through the f64 path and compared field by field at 1e−9 relative. A missing or empty
+//! directory, a missing committed case or a missing field fails the test; nothing is skipped.
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use serde_json::Value;
 use soap_common::option_math::{alpha_from, zeta_forward, PpoemTargets, SoapTargets, StreamInputs};
 
-/// Relative tolerance of DESIGN §4.
+/// Relative tolerance the reference vectors are specified to, in f64.
 const REL_TOL: f64 = 1e-9;
 /// Absolute floor: a quantity that is mathematically 0 (e.g. a Q whose terms cancel) comes out
 /// as ±1e−17-ish rounding noise from both implementations, and a pure relative test would then
@@ -34,11 +38,20 @@ const FIELDS: [&str; 13] = [
     "ppoem_returns",
 ];
 
-fn shared_dir() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("..")
-        .join("../shared/testdata/option_math")
+/// The committed reference vectors, produced by an independent implementation.
+fn vectors_dir() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/option_math")
 }
+
+/// The cases committed in [`vectors_dir`]: losing one must fail, not shrink the check.
+const COMMITTED: [&str; 6] = [
+    "case_1_n1_T5.json",
+    "case_2_n2_T9.json",
+    "case_3_n4_T16.json",
+    "case_4_n4_T64.json",
+    "case_5_n3_T33.json",
+    "case_6_n8_T40.json",
+];
 
 /// A nested JSON list flattened row-major, with the shape it had.
 fn flatten(v: &Value, out: &mut Vec<f64>) -> Result<(), String> {
@@ -244,8 +257,15 @@ fn check_dir(dir: &Path) -> Result<usize, String> {
 
 #[test]
 fn option_math_reference_vectors() {
-    match check_dir(&shared_dir()) {
-        Ok(count) => assert!(count > 0, "no reference vectors read"),
+    let dir = vectors_dir();
+    let missing: Vec<&str> = COMMITTED.iter().copied().filter(|f| !dir.join(f).is_file()).collect();
+    assert!(
+        missing.is_empty(),
+        "{}: committed reference vectors missing: {missing:?}",
+        dir.display()
+    );
+    match check_dir(&dir) {
+        Ok(count) => assert!(count >= COMMITTED.len(), "only {count} reference vectors read"),
         Err(report) => panic!("option math mismatches:\n{report}"),
     }
 }
@@ -271,7 +291,7 @@ fn scratch_dir(tag: &str) -> PathBuf {
 }
 
 fn load_reference(name: &str) -> Value {
-    let text = std::fs::read_to_string(shared_dir().join(name)).expect("reference vector");
+    let text = std::fs::read_to_string(vectors_dir().join(name)).expect("reference vector");
     serde_json::from_str(&text).expect("valid JSON")
 }
 

@@ -1,8 +1,9 @@
 //! Test-only inputs for the unit tests beside the math: random streams that satisfy the
-//! trajectory invariants, and the shared reference vectors of DESIGN §4.
+//! trajectory invariants, and the independent reference vectors committed with this crate.
 //!
-//! Reference folder: `<workspace root>/../shared/testdata/option_math`, workspace root being
-//! `CARGO_MANIFEST_DIR/..`.
+//! Reference folder: `common/tests/data/option_math` (`CARGO_MANIFEST_DIR/tests/data/option_math`),
+//! the same files `tests/option_math.rs` checks field by field; the format is described in
+//! `docs/ARCHITECTURE.md` §6.
 use std::path::PathBuf;
 
 use rand::{Rng, SeedableRng};
@@ -97,6 +98,11 @@ impl RandomStream {
     }
 }
 
+/// The committed reference vectors, inside this crate so a clone of the repository alone has them.
+pub(crate) fn reference_dir() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/data/option_math")
+}
+
 /// One reference vector file, inputs flattened row-major; expected fields looked up by name.
 pub(crate) struct ReferenceCase {
     pub n: usize,
@@ -126,10 +132,10 @@ fn flat(v: &Value, key: &str) -> Vec<f64> {
 }
 
 impl ReferenceCase {
-    /// Loads `name` from the shared reference folder.
+    /// Loads `name` from the crate's reference folder; a missing file is a test failure.
     pub fn load(name: &str) -> Self {
-        let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../shared/testdata/option_math");
-        let text = std::fs::read_to_string(dir.join(name)).unwrap_or_else(|e| panic!("{name}: {e}"));
+        let path = reference_dir().join(name);
+        let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
         let json: Value = serde_json::from_str(&text).expect("valid JSON");
         let inp = &json["inputs"];
         let terminated = flat(inp, "terminated");
