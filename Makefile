@@ -1,7 +1,7 @@
 # soap-rl: setup, build, run, test, bench. Every target installs what it needs on a fresh machine.
 ROOT := $(abspath $(dir $(lastword $(MAKEFILE_LIST))))
 CARGO ?= cargo
-# candle is fastest single-threaded on this class of machine (DESIGN §11).
+# candle is fastest single-threaded on this class of machine (2 cores, small networks).
 export RAYON_NUM_THREADS ?= 1
 
 # Plain `make` builds; the included files define targets of their own before `all`.
@@ -9,20 +9,24 @@ export RAYON_NUM_THREADS ?= 1
 
 include $(ROOT)/mk/gym.mk
 include $(ROOT)/mk/mujoco.mk
+include $(ROOT)/mk/pytools.mk
 include $(ROOT)/mk/deploy.mk
 
 RUN_DIR ?= runs/make-run
 
-.PHONY: all setup tools build run test bench bench-cluster bench-mujoco clean figures figures-mujoco
+.PHONY: all setup tools build run test test-run lint fmt-check clippy bench bench-cluster bench-mujoco clean \
+  figures figures-mujoco
 
 all: build
 
-## tools: cargo-nextest (the test runner), installed from crates.io when missing.
+## tools: cargo-nextest (a faster test runner with per-test timeouts), built from crates.io when
+## missing. Optional: `make test` uses it when it is installed and `cargo test` otherwise, so a
+## fresh machine does not spend minutes compiling it before the first test.
 tools:
 	@command -v cargo-nextest >/dev/null 2>&1 || $(CARGO) install cargo-nextest --locked
 
 ## setup: everything the tests need besides cargo's own fetches.
-setup: tools gym-reference $(MUJOCO_SETUP)
+setup: gym-reference py-tools $(MUJOCO_SETUP)
 
 ## build: release binaries (tests run in release too: one build of candle serves both).
 build: $(MUJOCO_BUILD_DEPS)
@@ -36,9 +40,34 @@ run: build
 	  --set ppo.n_envs=2 --listen 127.0.0.1:0 --local-actors 2 --run-dir $(RUN_DIR)
 	@cat $(RUN_DIR)/summary.json; echo
 
-## test: the whole suite (unit, reference-vector, gymnasium parity, training smoke, black-box CLI).
-test: setup build
-	$(CARGO) nextest run --release --workspace --no-fail-fast $(MUJOCO_CARGO_FEATURES)
+## test: lint, the Kubernetes manifests, then the whole suite (unit, reference-vector, gymnasium
+## parity, training smoke, black-box CLI, hostile probe).
+test: setup build lint k8s-validate
+	$(MAKE) --no-print-directory test-run
+
+## test-run: the suite alone. With cargo-nextest (`make tools`): one process per test and the
+## timeouts of .config/nextest.toml. Without it: `cargo test` on the same test binaries (same
+## profile and features: nothing extra to compile), every binary run (--no-fail-fast); stable
+## cargo test has no per-test timeout, so the whole run is bounded by TEST_TIMEOUT seconds.
+TEST_TIMEOUT ?= 3600
+test-run:
+	@if $(CARGO) nextest --version >/dev/null 2>&1; then \
+	  echo "$(CARGO) nextest run --release --workspace --no-fail-fast $(MUJOCO_CARGO_FEATURES)"; \
+	  $(CARGO) nextest run --release --workspace --no-fail-fast $(MUJOCO_CARGO_FEATURES); \
+	else \
+	  echo "cargo-nextest not installed (make tools): running the suite with cargo test"; \
+	  timeout $(TEST_TIMEOUT) $(CARGO) test --release --workspace --no-fail-fast $(MUJOCO_CARGO_FEATURES); \
+	fi
+
+## lint: rustfmt and clippy (warnings are errors), as `make test` runs them. Release, with the
+## features of the build, so clippy reuses the build's build-script outputs and proc macros.
+lint: fmt-check clippy
+
+fmt-check:
+	$(CARGO) fmt --all --check
+
+clippy: $(MUJOCO_BUILD_DEPS)
+	$(CARGO) clippy --release --workspace --all-targets $(MUJOCO_CARGO_FEATURES) -- -D warnings
 
 ## bench: criterion benchmarks of the GOA backward pass and one SOAP minibatch update.
 bench: $(MUJOCO_BUILD_DEPS)

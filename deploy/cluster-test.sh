@@ -12,7 +12,7 @@
 #
 #   CLUSTER_STEPS (500000)  env steps of the run (CartPole-v1, ppo, async, 2 actors x 1 env)
 #   CLUSTER_PROJECT (soaprl-ctest)  compose project name; SOAPRL_KEEP=1 keeps the cluster up
-#   SOAPRL_GRPC_PYTHON (python3)  a python with grpcio-reflection + grpcio-health-checking
+#   SOAPRL_GRPC_PYTHON (.build/venv/bin/python, else python3)  a python with grpcio-reflection + grpcio-health-checking
 #                        runs deploy/grpc-probe.py against the learner (else that step is skipped)
 set -uo pipefail
 
@@ -97,7 +97,9 @@ pass "image soaprl:latest built (docker import, no registry)"
 "${dc[@]}" down -v --remove-orphans -t 2 >/dev/null 2>&1   # a leftover from an aborted run
 begin "cluster up: learner + 2 actors, CartPole-v1 ppo async, $total steps"
 export SOAP_ENV=CartPole-v1 SOAP_ALGO=ppo SOAP_SEED=1 SOAP_MODE=async SOAP_N_ENVS=2 SOAP_ACTOR_ENVS=1
-export SOAP_TOTAL_STEPS=$total SOAP_TOKEN="soaprl-ctest-$RANDOM$RANDOM" SOAP_TRANSPORT=auto
+# A fresh random token per run (compose refuses to start without one).
+SOAP_TOKEN=$(od -An -tx1 -N16 /dev/urandom | tr -d ' \n')
+export SOAP_TOTAL_STEPS=$total SOAP_TOKEN SOAP_TRANSPORT=auto
 export SOAP_LEARNER_ARGS="--actor-timeout 3 --checkpoint-every 50"
 "${dc[@]}" up -d 2>&1 | sed 's/^/    /' || die "docker compose up"
 until_true 90 's["env_steps"] > 0 and grpc_connected() == 2 and all(r["chunks"] > 2 for r in a if r["connected"])' \
@@ -107,7 +109,9 @@ mapfile -t actors < <(cid actor)
 pass "training: 2 connected grpc actors, env_steps $(q 's["env_steps"]'), health $(docker inspect -f '{{.State.Health.Status}}' "$(learner_id)")"
 
 # --- 1b. reflection + health from outside the containers, as grpcurl would (optional) -------
-py=${SOAPRL_GRPC_PYTHON:-python3}
+venv_py=$root/.build/venv/bin/python   # make py-tools installs the gRPC libraries there
+[ -x "$venv_py" ] || venv_py=python3
+py=${SOAPRL_GRPC_PYTHON:-$venv_py}
 if "$py" -c 'import grpc_reflection, grpc_health' 2>/dev/null; then
     begin "reflection + health probe (deploy/grpc-probe.py) from the host"
     ip=$(docker inspect -f '{{range .NetworkSettings.Networks}}{{.IPAddress}}{{end}}' "$(learner_id)")

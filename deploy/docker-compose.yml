@@ -12,8 +12,13 @@
 #   SOAP_ENV (corridor-l20), SOAP_ALGO (soap), SOAP_SEED (1), SOAP_MODE (async|sync, default async:
 #   a lost actor does not stall training), SOAP_N_ENVS (learner envs = actors x SOAP_ACTOR_ENVS,
 #   default 2), SOAP_ACTOR_ENVS (1), SOAP_TOTAL_STEPS (empty: the env's paper budget),
-#   SOAP_TOKEN (shared actor token), SOAP_LEARNER_ARGS (more learner flags, e.g. --actor-timeout 3),
-#   SOAPRL_TAG (image tag, default latest).
+#   SOAP_LEARNER_ARGS (more learner flags, e.g. --actor-timeout 3), SOAPRL_TAG (image tag, latest).
+#   SOAP_TOKEN (required, no default: the shared actor token, e.g. `openssl rand -hex 16`; compose
+#   stops with a message when it is unset, rather than fall back to a token anyone can read here).
+#
+# Hardening: read-only root filesystem (the binaries write only to the run volume, the /tmp
+# tmpfs (iceoryx2's /tmp/iceoryx2) and /dev/shm), every capability dropped, no-new-privileges;
+# the image's user is the non-root soaprl (10001).
 # Compose file format 2.4: shm_size, healthcheck conditions and init work with docker-compose
 # 1.29 (Debian's) and with the `docker compose` plugin alike.
 version: "2.4"
@@ -30,13 +35,17 @@ services:
       SOAP_MODE: ${SOAP_MODE:-async}
       SOAP_N_ENVS: ${SOAP_N_ENVS:-2}
       SOAP_TOTAL_STEPS: ${SOAP_TOTAL_STEPS:-}
-      SOAP_TOKEN: ${SOAP_TOKEN:-soaprl-change-me}
+      SOAP_TOKEN: ${SOAP_TOKEN:?set SOAP_TOKEN to a random secret, e.g. export SOAP_TOKEN=`openssl rand -hex 16`, or put it in deploy/.env}
       SOAP_LEARNER_ARGS: ${SOAP_LEARNER_ARGS:-}
       SOAP_LISTEN: 0.0.0.0:50051
       SOAP_RUN_DIR: /var/lib/soaprl/run
     # iceoryx2 keeps its segments in /dev/shm (64 MB by default in a container); the learner
     # serves shared memory to actors in its own IPC namespace (--local-actors).
     shm_size: 256m
+    read_only: true
+    tmpfs: [/tmp]
+    cap_drop: [ALL]
+    security_opt: ["no-new-privileges:true"]
     volumes:
       # A restarted learner finds its checkpoint here and resumes (the entrypoint adds --resume).
       - runs:/var/lib/soaprl
@@ -59,9 +68,13 @@ services:
       SOAP_LEARNER: learner:50051
       SOAP_ACTOR_ENVS: ${SOAP_ACTOR_ENVS:-1}
       SOAP_TRANSPORT: ${SOAP_TRANSPORT:-auto}
-      SOAP_TOKEN: ${SOAP_TOKEN:-soaprl-change-me}
+      SOAP_TOKEN: ${SOAP_TOKEN:?set SOAP_TOKEN (see the learner service)}
       SOAP_ACTOR_ARGS: ${SOAP_ACTOR_ARGS:-}
     shm_size: 64m
+    read_only: true
+    tmpfs: [/tmp]
+    cap_drop: [ALL]
+    security_opt: ["no-new-privileges:true"]
     networks: [soaprl]
     depends_on:
       learner:

@@ -3,9 +3,12 @@
 reflection, calls the standard health check, and calls Status by its reflected descriptor (no
 .proto file). Needs `pip install grpcio grpcio-reflection grpcio-health-checking`.
 
-    python3 deploy/grpc-probe.py HOST:PORT
+    SOAP_TOKEN=... python3 deploy/grpc-probe.py HOST:PORT
+
+Status is called with the token of $SOAP_TOKEN when it is set (a learner with a token protects it).
 """
 import json
+import os
 import sys
 
 import grpc
@@ -47,7 +50,9 @@ def main(target: str) -> int:
         call = channel.unary_unary(
             f"/{name}/Status", request_serializer=lambda m: m.SerializeToString(), response_deserializer=reply_cls.FromString
         )
-        reply = call(request_cls(), timeout=5)
+        token = os.environ.get("SOAP_TOKEN")
+        metadata = [("authorization", f"Bearer {token}")] if token else None
+        reply = call(request_cls(), timeout=5, metadata=metadata)
         s = json_format.MessageToDict(reply)
         brief = {k: s.get(k) for k in ("runId", "algo", "env", "version", "envSteps", "updates", "finished")}
         print(f"{name}/Status:", json.dumps(brief))

@@ -1,4 +1,4 @@
-# gymnasium reference data for the environment parity tests (DESIGN §7).
+# gymnasium reference data for the environment parity tests.
 #
 # Works both included from the top Makefile (`include mk/gym.mk`) and alone
 # (`make -f mk/gym.mk gym-reference`): every path is relative to GYM_ROOT, the

@@ -1,4 +1,4 @@
-# MuJoCo for the mujoco-rs environments (DESIGN §7, §11).
+# MuJoCo for the mujoco-rs environments.
 #
 # `make mujoco-setup` fetches the `mujoco` wheel from PyPI with pip, extracts its
 # libmujoco.so into .build/mujoco/lib (plus the libmujoco.so symlink mujoco-rs links

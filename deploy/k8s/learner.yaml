@@ -3,6 +3,11 @@
 # The image is soaprl:<git sha> from deploy/build-image.sh; load it into the cluster's nodes
 # (e.g. `docker save soaprl:TAG | ctr -n k8s.io images import -`, `kind load docker-image`)
 # or push it to your registry and change `image:`.
+#
+# The token comes from the Secret soap-token that you create (see kustomization.yaml), mounted
+# as a file and read with --token-file: it is never in the repository, the pod spec or argv.
+# The root filesystem is read-only; the learner writes only to its run dir (the volume),
+# /tmp (iceoryx2's /tmp/iceoryx2) and /dev/shm (iceoryx2 segments), all mounted below.
 apiVersion: v1
 kind: Service
 metadata:
@@ -29,13 +34,23 @@ spec:
     spec:
       # Exit 0 means the run is finished; a StatefulSet restarts it anyway, and the entrypoint
       # then resumes the finished run, which exits at once. Use a Job for one-shot runs.
-      securityContext: {runAsUser: 10001, runAsGroup: 10001, fsGroup: 10001, runAsNonRoot: true}
+      automountServiceAccountToken: false   # the learner never talks to the API server
+      securityContext:
+        runAsNonRoot: true
+        runAsUser: 10001                    # the image's user soaprl
+        runAsGroup: 10001
+        fsGroup: 10001                      # the volume and the token file readable by it
+        seccompProfile: {type: RuntimeDefault}
       terminationGracePeriodSeconds: 30   # SIGTERM: the learner writes a final checkpoint
       containers:
         - name: learner
           image: soaprl:latest
           imagePullPolicy: IfNotPresent
-          args: ["learner"]
+          args: ["learner", "--token-file", "/etc/soaprl/token/token"]
+          securityContext:
+            allowPrivilegeEscalation: false
+            readOnlyRootFilesystem: true
+            capabilities: {drop: [ALL]}
           ports:
             - {name: grpc, containerPort: 50051}
           env:
@@ -47,14 +62,12 @@ spec:
             - {name: SOAP_TOTAL_STEPS, value: ""}    # empty: the env's paper budget
             - {name: SOAP_RUN_DIR, value: /var/lib/soaprl/run}
             - {name: SOAP_LEARNER_ARGS, value: "--actor-timeout 10"}
-            - name: SOAP_TOKEN
-              valueFrom: {secretKeyRef: {name: soaprl-token, key: token}}
-          # The standard gRPC health service is served on the same port.
+          # The standard gRPC health service, on the same port and without the token.
           readinessProbe:
             grpc: {port: 50051}
             periodSeconds: 5
           livenessProbe:
-            exec: {command: ["/usr/local/bin/learner", "status", "--connect", "http://127.0.0.1:50051"]}
+            grpc: {port: 50051}
             initialDelaySeconds: 15
             periodSeconds: 10
             failureThreshold: 6
@@ -63,10 +76,16 @@ spec:
             limits: {memory: 2Gi}
           volumeMounts:
             - {name: runs, mountPath: /var/lib/soaprl}
+            - {name: tmp, mountPath: /tmp}
             - {name: dshm, mountPath: /dev/shm}     # iceoryx2, for actors in the same pod
+            - {name: token, mountPath: /etc/soaprl/token, readOnly: true}
       volumes:
+        - name: tmp
+          emptyDir: {sizeLimit: 64Mi}
         - name: dshm
           emptyDir: {medium: Memory, sizeLimit: 256Mi}
+        - name: token
+          secret: {secretName: soap-token, defaultMode: 0440}
   volumeClaimTemplates:
     - metadata: {name: runs}
       spec:
