@@ -15,21 +15,57 @@
 //!     [--transports shm,grpc] [--out runs/bench-cluster]
 //! ```
 //!
+//! `--help` lists the flags (clap).
+//!
 //! A learner that has not exited 12 s after its last update is killed and its figure taken from
 //! the last `progress.csv` row instead (marked `*`).
+use anyhow::{ensure, Context, Result};
+use clap::Parser;
+use serde::Deserialize;
 use serde_json::Value;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-/// What to run.
+/// What to run: every env × actors × mode × transport, plus the in-process baseline per
+/// (env, actors).
+#[derive(Debug, Parser)]
+#[command(
+    name = "cluster_bench",
+    about = "End-to-end env steps/s of learner + local actors vs in-process"
+)]
 struct Args {
+    /// Env steps per run.
+    #[arg(long, default_value_t = 100_000)]
+    steps: u64,
+    /// Algorithm of every run.
+    #[arg(long, default_value = "soap")]
+    algo: String,
+    /// Envs, comma-separated.
+    #[arg(long, value_delimiter = ',', default_value = "corridor-l20,CartPole-v1")]
+    envs: Vec<String>,
+    /// Actor counts (8 envs each), comma-separated.
+    #[arg(long, value_delimiter = ',', default_value = "1,2,4",
+          value_parser = clap::value_parser!(u16).range(1..=64))]
+    actors: Vec<u16>,
+    /// Modes, comma-separated.
+    #[arg(long, value_delimiter = ',', default_value = "sync,async", value_parser = ["sync", "async"])]
+    modes: Vec<String>,
+    /// Transports, comma-separated.
+    #[arg(long, value_delimiter = ',', default_value = "shm,grpc", value_parser = ["shm", "grpc"])]
+    transports: Vec<String>,
+    /// Output directory (run dirs, logs, table.md); default `<workspace>/runs/bench-cluster`.
+    #[arg(long, value_name = "DIR")]
+    out: Option<PathBuf>,
+    /// Where the learner and actor binaries are; default `<workspace>/target/release`.
+    #[arg(long, value_name = "DIR", env = "SOAP_BIN_DIR")]
+    bin_dir: Option<PathBuf>,
+}
+
+/// The settings with the workspace defaults filled in.
+struct Bench {
     steps: u64,
     algo: String,
-    envs: Vec<String>,
-    actors: Vec<usize>,
-    modes: Vec<String>,
-    transports: Vec<String>,
     out: PathBuf,
     bin_dir: PathBuf,
 }
@@ -50,45 +86,6 @@ struct Row {
     load: f64,
 }
 
-fn parse_args() -> Args {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .parent()
-        .expect("tests/ has a parent")
-        .to_path_buf();
-    let list = |s: &str| s.split(',').map(str::to_string).collect::<Vec<_>>();
-    let mut a = Args {
-        steps: 100_000,
-        algo: "soap".into(),
-        envs: list("corridor-l20,CartPole-v1"),
-        actors: vec![1, 2, 4],
-        modes: list("sync,async"),
-        transports: list("shm,grpc"),
-        out: root.join("runs/bench-cluster"),
-        bin_dir: std::env::var_os("SOAP_BIN_DIR")
-            .map(PathBuf::from)
-            .unwrap_or_else(|| root.join("target/release")),
-    };
-    let mut it = std::env::args().skip(1);
-    while let Some(flag) = it.next() {
-        let mut val = || it.next().unwrap_or_else(|| panic!("{flag} needs a value"));
-        match flag.as_str() {
-            "--steps" => a.steps = val().parse().expect("--steps N"),
-            "--algo" => a.algo = val(),
-            "--envs" => a.envs = list(&val()),
-            "--actors" => a.actors = val().split(',').map(|s| s.parse().expect("--actors 1,2,4")).collect(),
-            "--modes" => a.modes = list(&val()),
-            "--transports" => a.transports = list(&val()),
-            "--out" => a.out = PathBuf::from(val()),
-            "-h" | "--help" => {
-                println!("cluster_bench [--steps N] [--algo A] [--envs E,..] [--actors 1,2,4] [--modes sync,async] [--transports shm,grpc] [--out DIR]");
-                std::process::exit(0);
-            }
-            other => panic!("unknown argument {other} (see --help)"),
-        }
-    }
-    a
-}
-
 fn loadavg() -> f64 {
     std::fs::read_to_string("/proc/loadavg")
         .ok()
@@ -100,22 +97,22 @@ fn read_json(path: &Path) -> Option<Value> {
     serde_json::from_str(&std::fs::read_to_string(path).ok()?).ok()
 }
 
-/// Last row of progress.csv: (env_steps, sps).
-fn last_progress(run_dir: &Path) -> Option<(u64, f64)> {
-    let text = std::fs::read_to_string(run_dir.join("progress.csv")).ok()?;
-    let mut lines = text.lines();
-    let header: Vec<&str> = lines.next()?.split(',').collect();
-    let last: Vec<&str> = lines.rfind(|l| !l.is_empty())?.split(',').collect();
-    let col = |name: &str| {
-        header
-            .iter()
-            .position(|h| *h == name)
-            .and_then(|i| last.get(i).copied())
-    };
-    Some((col("env_steps")?.parse().ok()?, col("sps")?.parse().ok()?))
+/// The progress.csv columns the bench reads (the file has more; serde skips them).
+#[derive(Debug, Deserialize)]
+struct ProgressRow {
+    env_steps: u64,
+    sps: f64,
 }
 
-fn learner_cmd(a: &Args, env: &str, n_envs: usize, run_dir: &Path) -> Command {
+/// Last row of progress.csv: (env_steps, sps); None before the first row (or while the learner
+/// is half-way through writing it).
+fn last_progress(run_dir: &Path) -> Option<(u64, f64)> {
+    let mut reader = csv::Reader::from_path(run_dir.join("progress.csv")).ok()?;
+    let last = reader.deserialize::<ProgressRow>().map_while(Result::ok).last()?;
+    Some((last.env_steps, last.sps))
+}
+
+fn learner_cmd(a: &Bench, env: &str, n_envs: usize, run_dir: &Path) -> Command {
     let mut cmd = Command::new(a.bin_dir.join("learner"));
     cmd.args([
         "--env",
@@ -138,7 +135,7 @@ fn learner_cmd(a: &Args, env: &str, n_envs: usize, run_dir: &Path) -> Command {
 
 /// Waits for `child`, polling status (async runs) and killing it if it hangs after its last
 /// update; returns (summary or progress figures, hung, last status).
-fn supervise(a: &Args, mut child: Child, run_dir: &Path, poll_status: bool) -> (u64, f64, f64, bool, Option<Value>) {
+fn supervise(a: &Bench, mut child: Child, run_dir: &Path, poll_status: bool) -> (u64, f64, f64, bool, Option<Value>) {
     let started = Instant::now();
     let mut last_status: Option<Value> = None;
     let mut done_at: Option<Instant> = None;
@@ -188,13 +185,14 @@ fn supervise(a: &Args, mut child: Child, run_dir: &Path, poll_status: bool) -> (
     }
 }
 
-fn run_one(a: &Args, env: &str, n: usize, mode: &str, transport: &str) -> Row {
+fn run_one(a: &Bench, env: &str, n: usize, mode: &str, transport: &str) -> Result<Row> {
     let tag = format!("{env}-{mode}-{transport}-a{n}");
     let run_dir = a.out.join(&tag);
     let _ = std::fs::remove_dir_all(&run_dir);
-    std::fs::create_dir_all(&run_dir).expect("create run dir");
+    std::fs::create_dir_all(&run_dir).with_context(|| format!("cannot create {}", run_dir.display()))?;
     let load = loadavg();
-    let log = std::fs::File::create(a.out.join(format!("{tag}.log"))).expect("log file");
+    let log_path = a.out.join(format!("{tag}.log"));
+    let log = std::fs::File::create(&log_path).with_context(|| format!("cannot create {}", log_path.display()))?;
     let mut cmd = learner_cmd(a, env, 8 * n, &run_dir);
     if mode != "local" {
         cmd.args([
@@ -211,10 +209,10 @@ fn run_one(a: &Args, env: &str, n: usize, mode: &str, transport: &str) -> Row {
         }
     }
     let child = cmd
-        .stdout(log.try_clone().expect("log"))
+        .stdout(log.try_clone().context("cannot share the log file")?)
         .stderr(log)
         .spawn()
-        .expect("spawn learner");
+        .with_context(|| format!("cannot start {}", a.bin_dir.join("learner").display()))?;
     let (env_steps, wall_s, sps, hung, status) = supervise(a, child, &run_dir, mode == "async");
     let (stale_frac, mean_lag) = match &status {
         Some(s) => {
@@ -227,7 +225,7 @@ fn run_one(a: &Args, env: &str, n: usize, mode: &str, transport: &str) -> Row {
         }
         None => (None, None),
     };
-    Row {
+    Ok(Row {
         env: env.into(),
         actors: n,
         mode: mode.into(),
@@ -239,17 +237,26 @@ fn run_one(a: &Args, env: &str, n: usize, mode: &str, transport: &str) -> Row {
         stale_frac,
         mean_lag,
         load,
-    }
+    })
 }
 
-fn main() {
-    let a = parse_args();
-    std::fs::create_dir_all(&a.out).expect("create output dir");
+fn main() -> Result<()> {
+    soap_common::logging::init();
+    let args = Args::parse();
+    let root = soap_tests::workspace_root();
+    let a = Bench {
+        steps: args.steps,
+        algo: args.algo.clone(),
+        out: args.out.clone().unwrap_or_else(|| root.join("runs/bench-cluster")),
+        bin_dir: args.bin_dir.clone().unwrap_or_else(|| root.join("target/release")),
+    };
+    std::fs::create_dir_all(&a.out).with_context(|| format!("cannot create {}", a.out.display()))?;
     for b in ["learner", "actor"] {
-        assert!(
-            a.bin_dir.join(b).exists(),
+        let path = a.bin_dir.join(b);
+        ensure!(
+            path.exists(),
             "{} missing: cargo build --release --bins",
-            a.bin_dir.join(b).display()
+            path.display()
         );
     }
     let t0 = Instant::now();
@@ -261,15 +268,16 @@ fn main() {
         loadavg()
     );
     let mut rows = Vec::new();
-    for env in &a.envs {
-        for &n in &a.actors {
-            let base = run_one(&a, env, n, "local", "-");
-            eprintln!("  {env} n_envs={} in-process: {:.0} steps/s", 8 * n, base.sps);
-            for mode in &a.modes {
-                for transport in &a.transports {
-                    let r = run_one(&a, env, n, mode, transport);
-                    eprintln!(
-                        "  {env} {n}x8 {mode} {transport}: {:.0} steps/s{}",
+    for env in &args.envs {
+        for &n in &args.actors {
+            let n = usize::from(n);
+            let base = run_one(&a, env, n, "local", "-")?;
+            tracing::info!("{env} n_envs={} in-process: {:.0} steps/s", 8 * n, base.sps);
+            for mode in &args.modes {
+                for transport in &args.transports {
+                    let r = run_one(&a, env, n, mode, transport)?;
+                    tracing::info!(
+                        "{env} {n}x8 {mode} {transport}: {:.0} steps/s{}",
                         r.sps,
                         if r.hung { " (hung at exit)" } else { "" }
                     );
@@ -286,7 +294,48 @@ fn main() {
         t0.elapsed().as_secs_f64(),
         loadavg()
     );
-    let _ = std::fs::write(a.out.join("table.md"), &table);
+    let table_path = a.out.join("table.md");
+    std::fs::write(&table_path, &table).with_context(|| format!("cannot write {}", table_path.display()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn args_parse_lists_and_refuse_unknown_values() {
+        let a = Args::try_parse_from([
+            "cluster_bench",
+            "--steps",
+            "5000",
+            "--actors",
+            "1,4",
+            "--modes",
+            "async",
+        ])
+        .unwrap();
+        assert_eq!(
+            (a.steps, a.actors, a.modes),
+            (5000, vec![1, 4], vec!["async".to_string()])
+        );
+        assert_eq!(a.transports, ["shm", "grpc"]);
+        assert!(Args::try_parse_from(["cluster_bench", "--modes", "sometimes"]).is_err());
+        assert!(Args::try_parse_from(["cluster_bench", "--actors", "0"]).is_err());
+        assert!(Args::try_parse_from(["cluster_bench", "--stepz", "1"]).is_err());
+    }
+
+    #[test]
+    fn last_progress_reads_the_last_complete_row_by_column_name() {
+        let dir = soap_tests::scratch_dir("bench-progress");
+        assert_eq!(last_progress(&dir), None, "no file yet");
+        std::fs::write(
+            dir.join("progress.csv"),
+            "updates,env_steps,ep_return_mean,sps\n1,512,,900.5\n2,1024,-3.5,950.25\n3,15",
+        )
+        .unwrap();
+        // The half-written last line (a learner mid-write) is not a row.
+        assert_eq!(last_progress(&dir), Some((1024, 950.25)));
+    }
 }
 
 fn render(rows: &[(Row, f64)]) -> String {
