@@ -298,6 +298,41 @@ fn main() -> Result<()> {
     std::fs::write(&table_path, &table).with_context(|| format!("cannot write {}", table_path.display()))
 }
 
+fn render(rows: &[(Row, f64)]) -> String {
+    let mut s = String::from(
+        "| env | actors×envs | mode | transport | env steps | wall s | steps/s | vs in-process | stale frac | mean lag | load1 |\n\
+         |---|---|---|---|---:|---:|---:|---:|---:|---:|---:|\n",
+    );
+    let opt = |v: Option<f64>, p: usize| v.map_or("-".to_string(), |x| format!("{x:.p$}"));
+    for (r, base) in rows {
+        let (mode, transport) = if r.mode == "local" {
+            ("in-process", "-")
+        } else {
+            (r.mode.as_str(), r.transport.as_str())
+        };
+        s += &format!(
+            "| {} | {}×8 | {} | {} | {} | {:.1} | {:.0}{} | {} | {} | {} | {:.2} |\n",
+            r.env,
+            r.actors,
+            mode,
+            transport,
+            r.env_steps,
+            r.wall_s,
+            r.sps,
+            if r.hung { "*" } else { "" },
+            if base.is_nan() {
+                "1.00".into()
+            } else {
+                format!("{:.2}", r.sps / base)
+            },
+            opt(r.stale_frac, 3),
+            opt(r.mean_lag, 2),
+            r.load
+        );
+    }
+    s
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -336,39 +371,4 @@ mod tests {
         // The half-written last line (a learner mid-write) is not a row.
         assert_eq!(last_progress(&dir), Some((1024, 950.25)));
     }
-}
-
-fn render(rows: &[(Row, f64)]) -> String {
-    let mut s = String::from(
-        "| env | actors×envs | mode | transport | env steps | wall s | steps/s | vs in-process | stale frac | mean lag | load1 |\n\
-         |---|---|---|---|---:|---:|---:|---:|---:|---:|---:|\n",
-    );
-    let opt = |v: Option<f64>, p: usize| v.map_or("-".to_string(), |x| format!("{x:.p$}"));
-    for (r, base) in rows {
-        let (mode, transport) = if r.mode == "local" {
-            ("in-process", "-")
-        } else {
-            (r.mode.as_str(), r.transport.as_str())
-        };
-        s += &format!(
-            "| {} | {}×8 | {} | {} | {} | {:.1} | {:.0}{} | {} | {} | {} | {:.2} |\n",
-            r.env,
-            r.actors,
-            mode,
-            transport,
-            r.env_steps,
-            r.wall_s,
-            r.sps,
-            if r.hung { "*" } else { "" },
-            if base.is_nan() {
-                "1.00".into()
-            } else {
-                format!("{:.2}", r.sps / base)
-            },
-            opt(r.stale_frac, 3),
-            opt(r.mean_lag, 2),
-            r.load
-        );
-    }
-    s
 }
