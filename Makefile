@@ -46,8 +46,9 @@ test: setup build lint k8s-validate
 	$(MAKE) --no-print-directory test-run
 
 ## test-run: the suite alone. With cargo-nextest (`make tools`): one process per test and the
-## timeouts of .config/nextest.toml. Without it: `cargo test` on the same test binaries (same
-## profile and features: nothing extra to compile), every binary run (--no-fail-fast); stable
+## timeouts of .config/nextest.toml. Without it: `cargo test` on the same targets nextest runs
+## (--lib --bins --tests: no doctests; same profile and features, so nothing extra to compile),
+## every binary run (--no-fail-fast), tests of one binary in threads of one process; stable
 ## cargo test has no per-test timeout, so the whole run is bounded by TEST_TIMEOUT seconds.
 TEST_TIMEOUT ?= 3600
 test-run:
@@ -56,7 +57,7 @@ test-run:
 	  $(CARGO) nextest run --release --workspace --no-fail-fast $(MUJOCO_CARGO_FEATURES); \
 	else \
 	  echo "cargo-nextest not installed (make tools): running the suite with cargo test"; \
-	  timeout $(TEST_TIMEOUT) $(CARGO) test --release --workspace --no-fail-fast $(MUJOCO_CARGO_FEATURES); \
+	  timeout $(TEST_TIMEOUT) $(CARGO) test --release --workspace --lib --bins --tests --no-fail-fast $(MUJOCO_CARGO_FEATURES); \
 	fi
 
 ## lint: rustfmt and clippy (warnings are errors), as `make test` runs them. Release, with the

@@ -140,7 +140,9 @@ class Probe:
     def __init__(self, api, token):
         self.api, self.token = api, token
         self.passed, self.failed, self.notes = 0, 0, []
-        self.seq = 0
+        # Next sequence number per actor ("per actor, from 0"): bad chunks carry the right one,
+        # so each is refused for its own flaw, not for a gap.
+        self.next_seq = {}
 
     def check(self, name, expected, got, detail=""):
         expected = expected if isinstance(expected, (list, tuple)) else [expected]
@@ -227,8 +229,7 @@ class Probe:
         cls = self.api.msg("StreamTrajectories")
         c = cls()
         fields = self.fields(cls)
-        self.seq += 1
-        meta = {"actor_id": actor.actor_id, "seq": self.seq, "version": self.version0,
+        meta = {"actor_id": actor.actor_id, "seq": self.next_seq.get(actor.actor_id, 0), "version": self.version0,
                 "first_env": first_env, "n_envs": 1, "n_steps": t}
         for k, v in meta.items():
             if k in fields:
@@ -326,9 +327,11 @@ class Probe:
         fe = a.first_env
         code, detail = self.send(self.chunk(a, fe))
         self.check("control: a well-formed chunk is accepted", C.OK, code, detail)
+        self.next_seq[a.actor_id] = 1
         replayed = self.chunk(a, fe)
         code, detail = self.send(replayed)
         self.check("control: a second well-formed chunk is accepted", C.OK, code, detail)
+        self.next_seq[a.actor_id] = 2
 
         def bump(field, i, value):
             def f(c):
@@ -355,7 +358,9 @@ class Probe:
             ("chunk replayed seq", replayed, [C.INVALID_ARGUMENT, C.FAILED_PRECONDITION, C.ALREADY_EXISTS]),
         ]
         episode_fields = self.fields(self.api.msg("StreamTrajectories")).get("episodes")
-        if episode_fields is not None:
+        if episode_fields is None:
+            print("note: TrajectoryChunk has no episodes field: the episode probes do not apply")
+        else:
             ep_cls = message_factory.GetMessageClass(episode_fields.message_type)
             ep_fields = self.fields(ep_cls)
 
