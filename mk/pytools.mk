@@ -30,8 +30,9 @@ $(PYTOOLS_STAMP): $(GYM_STAMP)
 	touch $@
 
 ## k8s-validate: every deploy/k8s manifest against the Kubernetes $(K8S_SCHEMA_VERSION) schemas
-## (strict: unknown fields are errors), then deploy/k8s-policy-check.py: the security context of
-## every pod, a NetworkPolicy for each, no committed Secret, kustomization.yaml complete.
+## (strict: unknown fields are errors), then deploy/policy-check.py: the security context of
+## every pod, a NetworkPolicy for each, no committed Secret, kustomization.yaml complete, and
+## the compose file's required SOAP_TOKEN and read-only, capability-free services.
 k8s-validate: $(PYTOOLS_STAMP)
 	$(GYM_PY) -m kubernetes_validate --strict --quiet -k $(K8S_SCHEMA_VERSION) $(K8S_MANIFESTS)
-	$(GYM_PY) $(GYM_ROOT)/deploy/k8s-policy-check.py $(GYM_ROOT)/deploy/k8s
+	$(GYM_PY) $(GYM_ROOT)/deploy/policy-check.py $(GYM_ROOT)/deploy

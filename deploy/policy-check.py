@@ -1,13 +1,18 @@
 #!/usr/bin/env python3
-"""The rules the deploy/k8s manifests must keep beyond schema validity (make k8s-validate runs
-this after kubernetes-validate): every pod runs as a numeric non-root user with the runtime's
-seccomp profile, every container without privilege escalation, capabilities or a writable root
-filesystem, every pod is selected by a NetworkPolicy, no Secret is committed (the token is
-created by the user), and kustomization.yaml lists exactly the other manifests.
+"""The rules the deployment files must keep beyond schema validity (make k8s-validate runs this
+after kubernetes-validate).
 
-    python3 deploy/k8s-policy-check.py deploy/k8s
+deploy/k8s: every pod runs as a numeric non-root user with the runtime's seccomp profile, every
+container without privilege escalation, capabilities or a writable root filesystem (and with
+volumes at /tmp and /dev/shm), every pod is selected by a NetworkPolicy, no Secret is committed
+(the token is created by the user), and kustomization.yaml lists exactly the other manifests.
+deploy/docker-compose.yml: SOAP_TOKEN has no fallback value (`${SOAP_TOKEN:?message}`), and
+every service runs read-only with all capabilities dropped and no-new-privileges.
+
+    python3 deploy/policy-check.py deploy
 """
 import os
+import re
 import sys
 
 import yaml
@@ -44,7 +49,30 @@ def pod_problems(where, pod):
     return problems
 
 
-def main(directory):
+def compose_problems(path):
+    with open(path) as fh:
+        compose = yaml.safe_load(fh)
+    problems = []
+    for name, svc in compose.get("services", {}).items():
+        where = f"{os.path.basename(path)} service {name}"
+        token = (svc.get("environment") or {}).get("SOAP_TOKEN")
+        if token is None or not re.fullmatch(r"\$\{SOAP_TOKEN:\?[^}]+\}", str(token)):
+            problems.append(f"{where}: SOAP_TOKEN is {token!r}, not required from the user (${{SOAP_TOKEN:?...}})")
+        if svc.get("read_only") is not True:
+            problems.append(f"{where}: read_only is not true")
+        if svc.get("cap_drop") != ["ALL"] or svc.get("cap_add"):
+            problems.append(f"{where}: cap_drop is not [ALL] (or cap_add is set)")
+        if "no-new-privileges:true" not in (svc.get("security_opt") or []):
+            problems.append(f"{where}: no no-new-privileges:true in security_opt")
+        if "/tmp" not in (svc.get("tmpfs") or []):
+            problems.append(f"{where}: no tmpfs at /tmp (the root filesystem is read-only)")
+        if svc.get("privileged"):
+            problems.append(f"{where}: privileged")
+    return problems
+
+
+def main(deploy_dir):
+    directory = os.path.join(deploy_dir, "k8s")
     files = sorted(f for f in os.listdir(directory) if f.endswith(".yaml"))
     docs, problems = [], []
     for f in files:
@@ -66,11 +94,13 @@ def main(directory):
             others = set(files) - {f}
             if listed != others:
                 problems.append(f"{where}: resources {sorted(listed)} are not the manifests {sorted(others)}")
+    problems += compose_problems(os.path.join(deploy_dir, "docker-compose.yml"))
     for p in problems:
-        print("k8s policy:", p, file=sys.stderr)
-    print(f"k8s policy: {len(docs)} objects in {len(files)} files, {len(problems)} problems")
+        print("deploy policy:", p, file=sys.stderr)
+    print(f"deploy policy: {len(docs)} Kubernetes objects in {len(files)} files and the compose file, "
+          f"{len(problems)} problems")
     return 1 if problems else 0
 
 
 if __name__ == "__main__":
-    sys.exit(main(sys.argv[1] if len(sys.argv) > 1 else "deploy/k8s"))
+    sys.exit(main(sys.argv[1] if len(sys.argv) > 1 else "deploy"))
