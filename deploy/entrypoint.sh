@@ -28,7 +28,9 @@ learner)
     if [ -n "${SOAP_TOTAL_STEPS:-}" ]; then
         set -- --total-steps "$SOAP_TOTAL_STEPS" "$@"
     fi
-    if [ -f "$dir/checkpoint/state.json" ]; then
+    # checkpoint.old alone means a crash between the checkpoint's renames: the learner falls
+    # back to it, so it counts as a checkpoint too.
+    if [ -f "$dir/checkpoint/state.json" ] || [ -f "$dir/checkpoint.old/state.json" ]; then
         echo "soaprl-entrypoint: checkpoint found in $dir: resuming" >&2
         exec /usr/local/bin/learner --resume "$dir" "$@"
     fi
