@@ -14,7 +14,7 @@ const N_OPTIONS: usize = 4;
 const N_ENVS: usize = 8;
 const N_STEPS: usize = 2048;
 
-/// One environment stream with the recorded fields of DESIGN §3 and preallocated outputs.
+/// One environment stream with the recorded fields of ARCHITECTURE.md §3.3 and preallocated outputs.
 struct Stream {
     zeta: Vec<f32>,
     alpha: Vec<f32>,

@@ -3,7 +3,7 @@
 //! step of the f32 inference mirror (act_step + transition_after_act).
 //!
 //! Throughput is one element per update / per actor step, so criterion reports updates/s and
-//! steps/s directly. Run single-threaded, as DESIGN §11 advises:
+//! steps/s directly. Run single-threaded, as ARCHITECTURE.md §11 explains:
 //! `RAYON_NUM_THREADS=1 cargo bench -p soap-common --bench update`.
 use std::hint::black_box;
 

@@ -1,4 +1,4 @@
-//! DESIGN §6.2: the GOA is the autograd gradient of the SOAP surrogate through the ζ recursion.
+//! ARCHITECTURE.md §6 (eqs. 41-44): the GOA is the autograd gradient of the SOAP surrogate through the ζ recursion.
 //!
 //! On random short trajectories of a (perturbed, f64) option policy, with random advantages A
 //! held constant, candle autograd differentiates

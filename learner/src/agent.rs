@@ -20,7 +20,7 @@ pub struct Agent {
 }
 
 impl Agent {
-    /// Fresh parameters initialised from `config.seed` (orthogonal, DESIGN §2).
+    /// Fresh parameters initialised from `config.seed` (orthogonal, ARCHITECTURE.md §2).
     pub fn new(config: &TrainConfig, obs_space: Space, action_space: Space) -> Result<Self> {
         let spec = config.policy_spec(obs_space, action_space);
         spec.validate().context("invalid policy spec")?;

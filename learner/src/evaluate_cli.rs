@@ -1,4 +1,4 @@
-//! `learner eval --run-dir DIR`: the deterministic policy of a run's checkpoint (DESIGN §3)
+//! `learner eval --run-dir DIR`: the deterministic policy of a run's checkpoint (ARCHITECTURE.md §3.4)
 //! played for a number of episodes; prints the mean return and writes `DIR/eval.json`.
 use crate::checkpoint;
 use crate::cli::EvalArgs;

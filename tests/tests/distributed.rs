@@ -1,4 +1,4 @@
-//! Distributed training through real processes on 127.0.0.1 (DESIGN §6 property 4, §8):
+//! Distributed training through real processes on 127.0.0.1 (ARCHITECTURE.md §6, §8.1):
 //! synchronous runs equal in-process training, and corridor-l10 is learned over each transport.
 use soap_tests::cluster::{max_param_diff, params, start_actor, start_learner, status, wait_finished, wait_until};
 use soap_tests::{learner, scratch_dir, summary};

@@ -1,4 +1,4 @@
-//! The acting loop (DESIGN §3): step K environments with batched inference, track the causal
+//! The acting loop (ARCHITECTURE.md §3): step K environments with batched inference, track the causal
 //! option distribution ζ per environment, and record one [`Rollout`].
 //!
 //! Per step and env: sample a_t, record log π_θ(a_t|s_t,z) and Ψ_t, then
@@ -21,7 +21,7 @@ use serde::{Deserialize, Serialize};
 ///
 /// A collector may hold a slice `first_env..first_env + n_envs` of a run's environments. Each
 /// env has its own seed and sampling RNG keyed by its global index, so K actors holding slices
-/// of E envs act exactly as one collector of all E (DESIGN §6 property 4).
+/// of E envs act exactly as one collector of all E (ARCHITECTURE.md §6, §8.1).
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Collector {
     envs: VecEnv,

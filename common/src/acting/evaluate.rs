@@ -1,4 +1,4 @@
-//! Deterministic evaluation (DESIGN §3): discrete actions take the argmax of the mixture
+//! Deterministic evaluation (ARCHITECTURE.md §3.4): discrete actions take the argmax of the mixture
 //! Σ_z ζ(z) π(·|s, z); continuous actions take the mean action of the option argmax ζ. ζ is
 //! still tracked with the taken action, so the agent keeps its memory across the episode.
 //!

@@ -4,7 +4,7 @@ use std::fmt;
 use std::str::FromStr;
 
 /// Which objective the learner optimises. All three share the PPO machinery; they differ in the
-/// advantage they feed it (DESIGN §5).
+/// advantage they feed it (ARCHITECTURE.md §4.5, §5).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Algo {

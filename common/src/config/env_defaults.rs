@@ -8,7 +8,7 @@
 //! plus γ = 0.9999 for Swimmer), all with `normalize = true` and the paper's 1M-step budget.
 //! Of rl-zoo's `policy_kwargs` (HalfCheetah, Hopper, Humanoid) only `log_std_init = -2` is
 //! taken; its ReLU 256×256 trunks without orthogonal init are not: the option policy keeps
-//! the paper implementation's backbone (DESIGN §2).
+//! the paper implementation's backbone (ARCHITECTURE.md §2).
 
 /// Overrides applied on top of [`super::PpoParams::default`], as a TOML table, plus the budget.
 pub struct EnvDefaults {

@@ -38,7 +38,7 @@ impl Space {
     }
 
     /// Width of the network's input features: Discrete(k) -> k (one-hot), Box -> low.len().
-    /// Sizes the first layer of every trunk (DESIGN §2 "flatten, one-hot for discrete").
+    /// Sizes the first layer of every trunk (ARCHITECTURE.md §2: flattened, one-hot for discrete).
     pub fn feature_dim(&self) -> usize {
         match self {
             Space::Discrete(n) => *n,
@@ -47,7 +47,7 @@ impl Space {
     }
 
     /// Whether this is a `Discrete` space; the actor picks mixture sampling or option sampling
-    /// (DESIGN §3) from it.
+    /// (ARCHITECTURE.md §3.2) from it.
     pub fn is_discrete(&self) -> bool {
         matches!(self, Space::Discrete(_))
     }

@@ -7,7 +7,7 @@
 //! ret_i += r, len_i += 1; on term ∨ trunc report (i, ret_i, len_i) and zero them
 //! ```
 //! So the observation returned for a done env is the first observation of its next episode
-//! and the learner bootstraps a truncated step from `V(final_obs_i)` (DESIGN §4). The first
+//! and the learner bootstraps a truncated step from `V(final_obs_i)` (ARCHITECTURE.md §3.3, §4.1). The first
 //! reset seeds env i with `seed + i` (SB3's `VecEnv.seed`); every later reset continues that
 //! env's own RNG, so a run is a pure function of `(id, num_envs, seed, actions)`.
 use serde::{Deserialize, Serialize};

@@ -3,7 +3,7 @@
 //!
 //! The single-option case of the option policy: n = 1, no transition model needed (a one-option
 //! transition model, if present, is ignored since π_ψ ≡ 1). A is normalised over the minibatch
-//! when `norm_adv`. SOAP with n = 1 must reproduce this loss and its gradients (DESIGN §6.3).
+//! when `norm_adv`. SOAP with n = 1 must reproduce this loss and its gradients (ARCHITECTURE.md §5.3, §6).
 
 use super::batch::{batch_len, field, ratio_stats, scalar, LossCoefs, LossError, LossOutput, Minibatch};
 use super::normalize::normalize_adv;

@@ -1,4 +1,4 @@
-//! The option policy (DESIGN §2): `p_Θ(a, z' | s, z) = π_θ(a | s, z) · π_ψ(z' | s, a, z)` and
+//! The option policy (ARCHITECTURE.md §2; paper eq. 17): `p_Θ(a, z' | s, z) = π_θ(a | s, z) · π_ψ(z' | s, a, z)` and
 //! the option values `V_φ(s, z)`, in candle for training and as a plain-f32 mirror for acting.
 //!
 //! # Layout

@@ -1,4 +1,4 @@
-//! The option policy in candle (DESIGN §2): the joint option policy
+//! The option policy in candle (ARCHITECTURE.md §2; paper eq. 17): the joint option policy
 //! `p_Θ(a, z' | s, z) = π_θ(a | s, z) · π_ψ(z' | s, a, z)` and the option values `V_φ(s, z)`.
 //!
 //! Three separate tanh trunks on the features (policy, value, transition). The action head is

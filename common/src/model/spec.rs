@@ -1,4 +1,4 @@
-//! The option-policy specification (DESIGN §2): n options, the spaces, and the layer sizes of
+//! The option-policy specification (ARCHITECTURE.md §2): n options, the spaces, and the layer sizes of
 //! `p_Θ(a, z' | s, z) = π_θ(a | s, z) · π_ψ(z' | s, a, z)` and `V_φ(s, z)`.
 //!
 //! Derived sizes (feature width, action-head width, action-embedding width) are computed here

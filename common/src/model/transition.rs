@@ -1,4 +1,4 @@
-//! The option transition model (DESIGN §2):
+//! The option transition model (ARCHITECTURE.md §2):
 //! `π_ψ(·|s,a,z) = (1−1e−8)·[(1−g)·I + g·softmax_{z'}(Linear(m))] + 1e−8/n`,
 //! with the switch gate `g = σ(Linear(m → 1) − 1)` and the feature-mixer output
 //! `m = [x, h_L]`, `x = [trunk(s), embed(a)]`, `h_1 = tanh(W_1·x)`, `h_k = tanh(W_k·[x, h_{k−1}])`.

@@ -1,4 +1,4 @@
-//! The generalised option advantage, GOA (DESIGN §4), backward over a chunk with Un_T = 0:
+//! The generalised option advantage, GOA (paper eq. 43, ARCHITECTURE.md §4.4), backward over a chunk with Un_T = 0:
 //!
 //! ```text
 //! G_t[z']  = Σ_z A_t[z] ζ_t[z]  +  (1−done_t) · Un_{t+1}[z']
@@ -15,7 +15,7 @@ use num_traits::Float;
 
 use super::stream::{assert_len, StreamInputs};
 
-/// GOA backward (DESIGN §4): writes G (T×n, indexed by z'), given α (T) and the SOAP
+/// GOA backward (paper eq. 43): writes G (T×n, indexed by z'), given α (T) and the SOAP
 /// advantages A (T×n).
 ///
 /// Allocation-free: Un_{t+1} is parked in row t of `g` until G_t overwrites it in place.
@@ -98,7 +98,7 @@ mod tests {
         total
     }
 
-    /// DESIGN §4's claim, checked by central finite differences: ∂/∂P_t[z,z'] of the surrogate
+    /// The paper's claim (eqs. 41-44), checked by central finite differences: ∂/∂P_t[z,z'] of the surrogate
     /// equals W_t[z,z'] = G_t[z'] ζ_t[z] / α_t.
     #[test]
     fn goa_is_the_gradient_of_the_surrogate() {

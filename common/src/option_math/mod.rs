@@ -1,4 +1,4 @@
-//! Option math of SOAP and PPOEM (DESIGN §3-4): plain, allocation-free loops over slices.
+//! Option math of SOAP and PPOEM (ARCHITECTURE.md §4; paper eqs. 18-43): plain, allocation-free loops over slices.
 //!
 //! `P_t[z,z'] = π_θ(a_t|s_t,z)·π_ψ(z'|s_t,a_t,z)`, `α_t = Σ_{z,z'} ζ_t(z)·P_t[z,z']`,
 //! `ζ_{t+1}(z') = Σ_z ζ_t(z)·P_t[z,z'] / α_t`; then backwards over a chunk: per-option GAE,

@@ -1,4 +1,4 @@
-//! The causal option forward (DESIGN §3), run online by the actor and replayed by the learner:
+//! The causal option forward (eqs. 18-19, ARCHITECTURE.md §4.2), run online by the actor and replayed by the learner:
 //!
 //! ```text
 //! P_t[z,z']    = π_θ(a_t|s_t,z) · Ψ_t[z,z']
@@ -41,7 +41,7 @@ pub(crate) fn uniform<F: Float>(n: usize) -> F {
     F::from(n).map_or_else(F::zero, |nf| F::one() / nf)
 }
 
-/// One online step of the causal forward (DESIGN §3): given ζ_t (n), π_θ(a_t|s_t,z) (n,
+/// One online step of the causal forward (paper eqs. 18-19): given ζ_t (n), π_θ(a_t|s_t,z) (n,
 /// probabilities, not logs) and Ψ_t (n×n), writes ζ_{t+1} (un-reset) into `zeta_next` and
 /// returns α_t.
 ///
