@@ -4,13 +4,15 @@
 //! - [`config`]: hyperparameters (SB3 names, the paper's defaults) and layered loading.
 //! - [`trajectory`]: the rollout format actors record (ARCHITECTURE.md §3.3).
 //! - [`acting`]: the acting loop: batched inference, ζ tracking, rollout collection.
-//! - [`option_math`]: the causal option forward (ζ, α), SOAP GAE per option, GOA, PPOEM posterior.
+//! - [`option_math`]: the causal option forward (ζ, α), SOAP GAE per option, GOA, PPOEM posterior,
+//!   and [`option_math::Targets`], the learner's backward pass over a rollout.
 //! - [`env`]: environments by id (`corridor-l{L}`, `CartPole-v1`, MuJoCo v5) and vectorised stepping.
 //! - [`model`]: the candle option policy (per-option heads, option values, transition model).
 //! - [`loss`]: SOAP, PPOEM and PPO minibatch losses.
 //! - [`normalize`]: SB3 `VecNormalize`-equivalent observation/reward normalisation.
 //! - [`logging`]: the binaries' `tracing` subscriber (`RUST_LOG`).
 //! - [`optim`]: Adam with a checkpointable state, gradient-norm clipping, schedules.
+//! - [`transport`]: the iceoryx2 shared-memory data plane, both ends (learner and actor).
 pub mod acting;
 pub mod config;
 pub mod env;

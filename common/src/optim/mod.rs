@@ -4,6 +4,7 @@
 //! # Layout
 //! - [`adam`]: [`Adam`], [`AdamConfig`], [`AdamState`], [`sorted_vars`].
 //! - [`clip`]: global gradient-norm clipping, [`clip_grad_norm`].
+//! - [`error`]: [`OptimError`], what the optimiser and the clipping can fail with.
 //! - [`schedule`]: [`Schedule`] (`"3e-4"`, `"lin_3e-4"`), [`ScheduleError`].
 pub mod adam;
 pub mod clip;
