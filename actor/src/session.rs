@@ -160,8 +160,11 @@ fn session(rt: &Runtime, url: &str, cli: &Cli, tls_ca: Option<&[u8]>, kept: &mut
         .map_err(|s| classify("register", s))?
         .into_inner();
     let fatal = |e: anyhow::Error| Failure::Fatal(e);
-    let config: TrainConfig =
-        serde_json::from_str(&reply.config_json).map_err(|e| fatal(anyhow!("the learner's config: {e}")))?;
+    let wire_config = reply
+        .config
+        .clone()
+        .ok_or_else(|| fatal(anyhow!("the learner sent no config")))?;
+    let config = TrainConfig::try_from(wire_config).map_err(|e| fatal(anyhow!("the learner's config: {e}")))?;
     let probe = make_env(&config.env).map_err(|e| fatal(e.into()))?;
     let spec = config.policy_spec(probe.observation_space(), probe.action_space());
     let first_env = reply.first_env as usize;
@@ -221,9 +224,9 @@ fn session(rt: &Runtime, url: &str, cli: &Cli, tls_ca: Option<&[u8]>, kept: &mut
                 if w.chunk_budget > 0 {
                     per_version = w.chunk_budget as usize;
                 }
-                if let Some(norm) = collector.normalizer_mut().filter(|_| !w.normalizer.is_empty()) {
+                if let (Some(norm), Some(msg)) = (collector.normalizer_mut(), &w.normalizer) {
                     // The run's statistics replace ours; what we saw before is in them.
-                    let global: NormStats = serde_json::from_slice(&w.normalizer)
+                    let global = soap_proto::norm::from_wire(msg.clone())
                         .map_err(|e| fatal(anyhow!("normaliser from the learner: {e}")))?;
                     if reported.is_some() && Some(&global) != reported.as_ref() {
                         global.install(norm);
@@ -259,14 +262,18 @@ fn session(rt: &Runtime, url: &str, cli: &Cli, tls_ca: Option<&[u8]>, kept: &mut
         let (version, net) = policy.as_ref().expect("ready implies weights");
         rollout.version = *version;
         collector.collect(net, &mut rollout).map_err(|e| fatal(e.into()))?;
-        let mut chunk = soap_proto::chunk::encode(&rollout, actor_id, seq, first_env, collector.last_episodes());
+        let mut report = None;
         if let (Some(norm), Some(before)) = (collector.normalizer(), reported.as_mut()) {
             let now = NormStats::of(norm);
-            if let Some(report) = now.since(before) {
-                chunk.normalizer_report = serde_json::to_vec(&report).map_err(|e| fatal(e.into()))?;
-            }
+            report = now.since(before);
             *before = now;
         }
+        let header = soap_proto::chunk::Header {
+            actor_id,
+            seq,
+            first_env,
+        };
+        let chunk = soap_proto::chunk::encode(&rollout, header, collector.last_raw_reward(), report.as_ref());
         link.send(rt, chunk).map_err(|error| Failure::Retry {
             error,
             progressed: seq > 0,

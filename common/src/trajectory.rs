@@ -1,8 +1,10 @@
-//! The trajectory format: what an actor records per step (DESIGN §3) for one rollout.
+//! The trajectory format: what an actor records per step for one rollout.
 //!
 //! Env-major layout (`[e][t][..]`) so every environment stream is one contiguous slice per field,
 //! which is what the backward pass ([`crate::option_math`]) walks. Actions are f32 (a discrete
-//! action is its index) so discrete and continuous envs share one format.
+//! action is its index) so discrete and continuous envs share one format. The per-step fields
+//! are listed once ([`F32_FIELDS`], [`FLAG_FIELDS`]) with their widths; everything that walks
+//! every field (allocation, [`Rollout::concat`], [`Rollout::split_envs`], the wire codec) uses them.
 use crate::option_math::StreamInputs;
 use serde::{Deserialize, Serialize};
 
@@ -58,32 +60,174 @@ pub struct Rollout {
     pub psi: Vec<f32>,
     /// V(s_t, z), E×T×n.
     pub value: Vec<f32>,
-    /// Vnext_t[z'] as DESIGN §4: 0 if terminated, V(final_obs) if truncated, V_{t+1} inside,
+    /// Vnext_t[z']: 0 if terminated, V(final_obs) if truncated, V_{t+1} inside,
     /// the bootstrap V(s_T) at the end. E×T×n.
     pub value_next: Vec<f32>,
     /// Weights version that produced this rollout.
     pub version: u64,
 }
 
+/// How many values a field holds per step, in terms of the rollout's sizes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Width {
+    /// One value per step (reward, flags).
+    One,
+    /// `obs_dim` values per step.
+    Obs,
+    /// `act_dim` values per step.
+    Act,
+    /// n values per step (one per option).
+    Options,
+    /// n × n values per step (option transitions).
+    OptionPairs,
+}
+
+impl Width {
+    /// Values per step for `shape`.
+    pub fn of(self, shape: &RolloutShape) -> usize {
+        match self {
+            Width::One => 1,
+            Width::Obs => shape.obs_dim,
+            Width::Act => shape.act_dim,
+            Width::Options => shape.n_options,
+            Width::OptionPairs => shape.n_options * shape.n_options,
+        }
+    }
+}
+
+/// One per-step field of a [`Rollout`]: its name (as on the wire), width and accessors. The
+/// rollout's field list is written once, in [`F32_FIELDS`] and [`FLAG_FIELDS`]; allocation,
+/// concatenation, splitting and the wire codec's shape checks all walk these tables.
+#[derive(Clone, Copy)]
+pub struct Field<T: 'static> {
+    /// The field's name (the `TrajectoryChunk` field of the same name).
+    pub name: &'static str,
+    /// Values per step.
+    pub width: Width,
+    /// Borrows the field.
+    pub get: fn(&Rollout) -> &Vec<T>,
+    /// Borrows the field mutably.
+    pub get_mut: fn(&mut Rollout) -> &mut Vec<T>,
+}
+
+impl<T> Field<T> {
+    /// Values this field holds in a rollout of `shape`.
+    pub fn len(&self, shape: &RolloutShape) -> usize {
+        shape.len() * self.width.of(shape)
+    }
+}
+
+macro_rules! fields {
+    ($t:ty: $($name:ident => $width:ident),* $(,)?) => {
+        [$(Field::<$t> {
+            name: stringify!($name),
+            width: Width::$width,
+            get: |r| &r.$name,
+            get_mut: |r| &mut r.$name,
+        }),*]
+    };
+}
+
+/// The f32 fields of a rollout, in wire order.
+pub const F32_FIELDS: [Field<f32>; 8] = fields!(f32:
+    obs => Obs,
+    actions => Act,
+    reward => One,
+    zeta => Options,
+    log_pi => Options,
+    psi => OptionPairs,
+    value => Options,
+    value_next => Options,
+);
+
+/// The per-step flags of a rollout (`done` is derived from the other two).
+pub const FLAG_FIELDS: [Field<bool>; 3] = fields!(bool:
+    terminated => One,
+    truncated => One,
+    done => One,
+);
+
 impl Rollout {
-    /// A zeroed rollout of the given shape.
-    pub fn new(shape: RolloutShape) -> Self {
-        let (l, n) = (shape.len(), shape.n_options);
+    /// A rollout of `shape` whose fields are all empty (to be filled field by field).
+    fn empty(shape: RolloutShape, version: u64) -> Self {
         Self {
             shape,
-            obs: vec![0.0; l * shape.obs_dim],
-            actions: vec![0.0; l * shape.act_dim],
-            reward: vec![0.0; l],
-            terminated: vec![false; l],
-            truncated: vec![false; l],
-            done: vec![false; l],
-            zeta: vec![0.0; l * n],
-            log_pi: vec![0.0; l * n],
-            psi: vec![0.0; l * n * n],
-            value: vec![0.0; l * n],
-            value_next: vec![0.0; l * n],
-            version: 0,
+            obs: Vec::new(),
+            actions: Vec::new(),
+            reward: Vec::new(),
+            terminated: Vec::new(),
+            truncated: Vec::new(),
+            done: Vec::new(),
+            zeta: Vec::new(),
+            log_pi: Vec::new(),
+            psi: Vec::new(),
+            value: Vec::new(),
+            value_next: Vec::new(),
+            version,
         }
+    }
+
+    /// A zeroed rollout of the given shape.
+    pub fn new(shape: RolloutShape) -> Self {
+        let mut r = Self::empty(shape, 0);
+        for f in F32_FIELDS {
+            *(f.get_mut)(&mut r) = vec![0.0; f.len(&shape)];
+        }
+        for f in FLAG_FIELDS {
+            *(f.get_mut)(&mut r) = vec![false; f.len(&shape)];
+        }
+        r
+    }
+
+    /// Env-major rollouts of equal step counts side by side: each field is the parts' fields
+    /// in order, the version the oldest part's (its behaviour probabilities are the oldest).
+    ///
+    /// # Panics
+    /// When `parts` is empty.
+    pub fn concat(parts: &[Rollout]) -> Rollout {
+        let shape = RolloutShape {
+            n_envs: parts.iter().map(|p| p.shape.n_envs).sum(),
+            ..parts[0].shape
+        };
+        let version = parts.iter().map(|p| p.version).min().unwrap_or(0);
+        let mut out = Self::empty(shape, version);
+        fn cat<T: Copy>(out: &mut Rollout, parts: &[Rollout], f: &Field<T>) {
+            let len = f.len(&out.shape);
+            let dst = (f.get_mut)(out);
+            dst.reserve_exact(len);
+            for p in parts {
+                dst.extend_from_slice((f.get)(p));
+            }
+        }
+        F32_FIELDS.iter().for_each(|f| cat(&mut out, parts, f));
+        FLAG_FIELDS.iter().for_each(|f| cat(&mut out, parts, f));
+        out
+    }
+
+    /// The first `k` env streams and the rest.
+    ///
+    /// # Panics
+    /// When `k > n_envs`.
+    pub fn split_envs(&self, k: usize) -> (Rollout, Rollout) {
+        let part = |envs: std::ops::Range<usize>| {
+            let s = self.shape;
+            let mut out = Self::empty(
+                RolloutShape {
+                    n_envs: envs.len(),
+                    ..s
+                },
+                self.version,
+            );
+            let steps = envs.start * s.n_steps..envs.end * s.n_steps;
+            fn cut<T: Copy>(out: &mut Rollout, src: &Rollout, steps: &std::ops::Range<usize>, f: &Field<T>) {
+                let w = f.width.of(&src.shape);
+                *(f.get_mut)(out) = (f.get)(src)[steps.start * w..steps.end * w].to_vec();
+            }
+            F32_FIELDS.iter().for_each(|f| cut(&mut out, self, &steps, f));
+            FLAG_FIELDS.iter().for_each(|f| cut(&mut out, self, &steps, f));
+            out
+        };
+        (part(0..k), part(k..self.shape.n_envs))
     }
 
     /// Flat step index of (env, t).
@@ -108,5 +252,58 @@ impl Rollout {
             value: &self.value[per(n)],
             value_next: &self.value_next[per(n)],
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn rollout(n_envs: usize) -> Rollout {
+        let shape = RolloutShape {
+            n_envs,
+            n_steps: 3,
+            n_options: 2,
+            obs_dim: 2,
+            act_dim: 1,
+        };
+        let mut r = Rollout::new(shape);
+        for f in F32_FIELDS {
+            for (i, x) in (f.get_mut)(&mut r).iter_mut().enumerate() {
+                *x = i as f32 + f.name.len() as f32 * 0.5;
+            }
+        }
+        r.terminated[4] = true;
+        r.done[4] = true;
+        r.truncated[7] = true;
+        r.done[7] = true;
+        r.version = 3;
+        r
+    }
+
+    #[test]
+    fn new_sizes_every_field_by_its_width() {
+        let r = rollout(2);
+        assert_eq!(r.psi.len(), 2 * 3 * 4);
+        assert_eq!(r.obs.len(), 2 * 3 * 2);
+        assert_eq!(r.done.len(), 6);
+    }
+
+    #[test]
+    fn split_then_concat_is_identity() {
+        let r = rollout(5);
+        let (a, b) = r.split_envs(2);
+        assert_eq!((a.shape.n_envs, b.shape.n_envs), (2, 3));
+        assert_eq!(a.obs[..], r.obs[..2 * 3 * 2]);
+        assert_eq!(b.psi[..], r.psi[2 * 3 * 4..]);
+        assert_eq!(Rollout::concat(&[a, b]), r);
+    }
+
+    #[test]
+    fn concat_takes_the_oldest_version() {
+        let mut a = rollout(1);
+        a.version = 9;
+        let c = Rollout::concat(&[a, rollout(2)]);
+        assert_eq!((c.version, c.shape.n_envs), (3, 3));
     }
 }

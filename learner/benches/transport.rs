@@ -23,8 +23,8 @@ use soap_common::env::{make_env, Environment};
 use soap_learner::agent::Agent;
 use soap_learner::serve::registry::Registry;
 use soap_learner::serve::service::LearnerService;
-use soap_learner::serve::validate::ChunkSpec;
 use soap_learner::serve::{Inbound, Progress, Shared};
+use soap_proto::chunk::ChunkSpec;
 use soap_proto::learner_server::LearnerServer;
 use soap_proto::{EnvSpec, RegisterRequest, RunInfo, TrajectoryChunk, Transport, Weights, WeightsRequest};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
@@ -68,6 +68,7 @@ fn start_server(nodelay: bool) -> Server {
         act_dim: act.raw_dim(),
         n_actions: Some(2),
         chunk_steps: CHUNK_STEPS,
+        normalize: false,
     };
     let agent = Agent::new(&config, obs, act).expect("agent");
     let weights = soap_learner::serve::trainer::weights_bytes(&agent).expect("weights");
@@ -98,7 +99,7 @@ fn start_server(nodelay: bool) -> Server {
     let shared = Arc::new(Shared {
         info,
         config: config.clone(),
-        config_json: serde_json::to_string(&config).expect("json"),
+        config_wire: soap_proto::TrainConfig::from(&config),
         spec,
         token: None,
         status_needs_token: false,
@@ -181,13 +182,12 @@ fn chunk(spec: &ChunkSpec, actor_id: u64, first_env: usize, n_envs: usize) -> Tr
         actions: (0..steps * spec.act_dim).map(|i| (i % 2) as f32).collect(),
         reward: (0..steps).map(|i| if i % 21 == 20 { 1.0 } else { 0.0 }).collect(),
         terminated: (0..steps).map(|i| (i % 21 == 20) as u8).collect(),
-        truncated: vec![0; steps],
+        truncated: std::iter::repeat_n(0, steps).collect(),
         zeta: vec![uniform; steps * n],
         log_pi: vec![-0.693; steps * n],
         psi: vec![uniform; steps * n * n],
         value: vec![0.1; steps * n],
         value_next: vec![0.1; steps * n],
-        episodes: Vec::new(),
         ..Default::default()
     }
 }

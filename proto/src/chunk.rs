@@ -1,63 +1,125 @@
-//! [`TrajectoryChunk`] ↔ [`Rollout`]: an actor's rollout of its env slice on the wire.
+//! The chunk codec: [`Rollout`] ↔ [`TrajectoryChunk`], an actor's rollout of its env slice on
+//! the wire, in both transports.
 //!
-//! The layouts are the same (env-major, DESIGN §3), so each field is one copy. Flags travel as
-//! one byte per step. Decoding assumes a chunk that passed the learner's validation.
-use crate::{Episode, TrajectoryChunk};
-use soap_common::env::EpisodeInfo;
-use soap_common::trajectory::{Rollout, RolloutShape};
+//! [`encode`] takes everything a chunk carries (the rollout, its header, the raw rewards and
+//! the normaliser report), so nothing patches the message afterwards. [`decode`] is the only
+//! way back and validates while it decodes: shapes (from the field table of
+//! [`soap_common::trajectory`]), finiteness, magnitude bounds ([`bounds`]), probabilities and
+//! ζ/Ψ sums, flags, actions, the sender's env range and version, and the normaliser report. A
+//! chunk that fails is refused whole with a [`ChunkError`] naming the first problem. The layouts
+//! are the same on both sides (env-major), so each field is one move.
+pub mod bounds;
+mod error;
+mod spec;
 
-/// Encodes `rollout` (envs `first_env..` of the run) with the episodes it finished.
+pub use error::{ChunkError, NormReportError};
+pub use spec::{ChunkSpec, Expect};
+
+use crate::norm;
+use crate::TrajectoryChunk;
+use bounds::*;
+use soap_common::normalize::{NormStats, RunningMeanStd};
+use soap_common::trajectory::{Rollout, F32_FIELDS};
+
+/// Who sent a chunk and where it sits in the sender's stream.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Header {
+    /// The sender's registered id.
+    pub actor_id: u64,
+    /// Per actor session, from 0.
+    pub seq: u64,
+    /// Global index of the rollout's first env.
+    pub first_env: usize,
+}
+
+/// A chunk that passed every check, as the learner uses it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct DecodedChunk {
+    /// Sender and position.
+    pub header: Header,
+    /// The steps (rewards normalised when the run normalises).
+    pub rollout: Rollout,
+    /// Raw rewards, E×T, when the run normalises; `None` when `rollout.reward` is raw.
+    pub raw_reward: Option<Vec<f32>>,
+    /// Normalisation moments of the chunk's data (runs with `ppo.normalize`).
+    pub normalizer_report: Option<NormStats>,
+}
+
+impl DecodedChunk {
+    /// The rewards the envs gave, E×T: what episode returns are summed from.
+    pub fn raw_reward(&self) -> &[f32] {
+        self.raw_reward.as_deref().unwrap_or(&self.rollout.reward)
+    }
+}
+
+/// Encodes `rollout` (envs `header.first_env..` of the run). `raw_reward` is given when the
+/// rollout's rewards are normalised, with the normaliser's report of the data seen since the
+/// last one.
 pub fn encode(
     rollout: &Rollout,
-    actor_id: u64,
-    seq: u64,
-    first_env: usize,
-    episodes: &[EpisodeInfo],
+    header: Header,
+    raw_reward: Option<&[f32]>,
+    normalizer_report: Option<&NormStats>,
 ) -> TrajectoryChunk {
     let flags = |v: &[bool]| v.iter().map(|&b| b as u8).collect::<Vec<u8>>();
     TrajectoryChunk {
-        actor_id,
-        seq,
+        actor_id: header.actor_id,
+        seq: header.seq,
         version: rollout.version,
-        first_env: first_env as u32,
+        first_env: header.first_env as u32,
         n_envs: rollout.shape.n_envs as u32,
         n_steps: rollout.shape.n_steps as u32,
         obs: rollout.obs.clone(),
         actions: rollout.actions.clone(),
         reward: rollout.reward.clone(),
-        terminated: flags(&rollout.terminated),
-        truncated: flags(&rollout.truncated),
+        terminated: flags(&rollout.terminated).into(),
+        truncated: flags(&rollout.truncated).into(),
         zeta: rollout.zeta.clone(),
         log_pi: rollout.log_pi.clone(),
         psi: rollout.psi.clone(),
         value: rollout.value.clone(),
         value_next: rollout.value_next.clone(),
-        episodes: episodes
-            .iter()
-            .map(|e| Episode {
-                env_index: e.env_index as u32,
-                ret: e.ret,
-                len: e.len,
-            })
-            .collect(),
-        normalizer_report: Vec::new(),
+        normalizer_report: normalizer_report.map(norm::to_wire),
+        raw_reward: raw_reward.map(<[f32]>::to_vec).unwrap_or_default(),
+        ..Default::default()
     }
 }
 
-/// The rollout a validated chunk carries (shape from the run's spec and the chunk's sizes).
-pub fn decode(chunk: TrajectoryChunk, n_options: usize, obs_dim: usize, act_dim: usize) -> Rollout {
-    let shape = RolloutShape {
-        n_envs: chunk.n_envs as usize,
-        n_steps: chunk.n_steps as usize,
-        n_options,
-        obs_dim,
-        act_dim,
+/// Validates and decodes a chunk from a sender expected to hold `expect.envs`, while the
+/// learner is at `expect.version`.
+pub fn decode(chunk: TrajectoryChunk, spec: &ChunkSpec, expect: &Expect) -> Result<DecodedChunk, ChunkError> {
+    if chunk.version > expect.version {
+        return Err(ChunkError::FutureVersion {
+            version: chunk.version,
+            current: expect.version,
+        });
+    }
+    if chunk.first_env as usize != expect.envs.start || chunk.n_envs as usize != expect.envs.len() {
+        return Err(ChunkError::EnvRange {
+            first_env: chunk.first_env as u64,
+            n_envs: chunk.n_envs,
+            want: expect.envs.clone(),
+        });
+    }
+    sized("n_steps", chunk.n_steps as usize, spec.chunk_steps)?;
+    let shape = spec.shape(expect.envs.len());
+    let header = Header {
+        actor_id: chunk.actor_id,
+        seq: chunk.seq,
+        first_env: expect.envs.start,
     };
-    let flags = |v: &[u8]| v.iter().map(|&b| b != 0).collect::<Vec<bool>>();
-    let terminated = flags(&chunk.terminated);
-    let truncated = flags(&chunk.truncated);
+    let terminated = flags("terminated", &chunk.terminated, shape.len())?;
+    let truncated = flags("truncated", &chunk.truncated, shape.len())?;
     let done = terminated.iter().zip(&truncated).map(|(&a, &b)| a || b).collect();
-    Rollout {
+    let raw_reward = match spec.normalize {
+        true => Some(chunk.raw_reward),
+        false => {
+            sized("raw_reward", chunk.raw_reward.len(), 0)?;
+            None
+        }
+    };
+    let report = chunk.normalizer_report;
+    let rollout = Rollout {
         shape,
         obs: chunk.obs,
         actions: chunk.actions,
@@ -71,52 +133,172 @@ pub fn decode(chunk: TrajectoryChunk, n_options: usize, obs_dim: usize, act_dim:
         value: chunk.value,
         value_next: chunk.value_next,
         version: chunk.version,
+    };
+    for f in F32_FIELDS {
+        sized(f.name, (f.get)(&rollout).len(), f.len(&rollout.shape))?;
+    }
+    check_values(&rollout, spec)?;
+    if let Some(raw) = &raw_reward {
+        sized("raw_reward", raw.len(), rollout.shape.len())?;
+        bounded("raw_reward", raw, -MAX_ABS_REWARD, MAX_ABS_REWARD)?;
+    }
+    let normalizer_report = match (spec.normalize, report) {
+        (false, None) => None,
+        (false, Some(_)) => return Err(NormReportError::Unexpected.into()),
+        (true, None) => return Err(NormReportError::Missing.into()),
+        (true, Some(r)) => Some(check_report(r, spec, &rollout)?),
+    };
+    Ok(DecodedChunk {
+        header,
+        rollout,
+        raw_reward,
+        normalizer_report,
+    })
+}
+
+fn sized(field: &'static str, got: usize, want: usize) -> Result<(), ChunkError> {
+    match got == want {
+        true => Ok(()),
+        false => Err(ChunkError::Shape { field, got, want }),
     }
 }
 
-/// The chunk's finished episodes.
-pub fn episodes(chunk: &TrajectoryChunk) -> Vec<EpisodeInfo> {
-    chunk
-        .episodes
-        .iter()
-        .map(|e| EpisodeInfo {
-            env_index: e.env_index as usize,
-            ret: e.ret,
-            len: e.len,
-        })
-        .collect()
+/// One byte per step, each 0 or 1.
+fn flags(field: &'static str, bytes: &[u8], steps: usize) -> Result<Vec<bool>, ChunkError> {
+    sized(field, bytes.len(), steps)?;
+    match bytes.iter().position(|&b| b > 1) {
+        Some(index) => Err(ChunkError::Flags {
+            field,
+            index,
+            value: bytes[index],
+        }),
+        None => Ok(bytes.iter().map(|&b| b == 1).collect()),
+    }
+}
+
+/// Every value finite and within its field's bound; discrete actions are indices; ζ and Ψ
+/// rows are distributions.
+fn check_values(r: &Rollout, spec: &ChunkSpec) -> Result<(), ChunkError> {
+    bounded("obs", &r.obs, -MAX_ABS_OBS, MAX_ABS_OBS)?;
+    bounded("reward", &r.reward, -MAX_ABS_REWARD, MAX_ABS_REWARD)?;
+    bounded("value", &r.value, -MAX_ABS_VALUE, MAX_ABS_VALUE)?;
+    bounded("value_next", &r.value_next, -MAX_ABS_VALUE, MAX_ABS_VALUE)?;
+    match spec.n_actions {
+        Some(n_actions) => {
+            if let Some(index) = r
+                .actions
+                .iter()
+                .position(|&a| !(a >= 0.0 && a.fract() == 0.0 && (a as usize) < n_actions))
+            {
+                let value = r.actions[index];
+                return Err(ChunkError::Action {
+                    index,
+                    value,
+                    n_actions,
+                });
+            }
+            bounded("log_pi", &r.log_pi, MIN_LOG_PI, MAX_LOG_PI_DISCRETE)?;
+        }
+        None => {
+            bounded("actions", &r.actions, -MAX_ABS_ACTION, MAX_ABS_ACTION)?;
+            bounded("log_pi", &r.log_pi, MIN_LOG_PI, MAX_LOG_PI_BOX)?;
+        }
+    }
+    probabilities("zeta", &r.zeta, spec.n_options)?;
+    probabilities("psi", &r.psi, spec.n_options)
+}
+
+/// Finite and within [min, max].
+fn bounded(field: &'static str, values: &[f32], min: f32, max: f32) -> Result<(), ChunkError> {
+    let Some(index) = values.iter().position(|x| !(min..=max).contains(x)) else {
+        return Ok(());
+    };
+    let value = values[index];
+    Err(match value.is_finite() {
+        false => ChunkError::NotFinite { field, index },
+        true => ChunkError::OutOfRange {
+            field,
+            index,
+            value,
+            min,
+            max,
+        },
+    })
+}
+
+/// Each consecutive `width` values are a distribution: within [0, 1] and summing to 1.
+fn probabilities(field: &'static str, values: &[f32], width: usize) -> Result<(), ChunkError> {
+    for (row, p) in values.chunks_exact(width).enumerate() {
+        if let Some(k) = p.iter().position(|x| !(0.0..=1.0).contains(x)) {
+            return Err(ChunkError::NotAProbability {
+                field,
+                index: row * width + k,
+                value: p[k],
+            });
+        }
+        let sum: f32 = p.iter().sum();
+        if (sum - 1.0).abs() > SUM_TOL {
+            return Err(ChunkError::RowSum { field, row, sum });
+        }
+    }
+    Ok(())
+}
+
+/// A report of the moments of this chunk's data: the env's dimensions, finite, bounded, and
+/// no more samples than the chunk's steps plus its envs' first resets.
+fn check_report(msg: crate::NormStats, spec: &ChunkSpec, r: &Rollout) -> Result<NormStats, NormReportError> {
+    let report = norm::from_wire(msg)?;
+    let max_count = (r.shape.n_envs * (spec.chunk_steps + 1)) as f64;
+    let parts: [(&str, &RunningMeanStd, usize, f64, f64); 2] = [
+        (
+            "obs",
+            &report.obs,
+            spec.obs_dim,
+            MAX_REPORT_OBS_MEAN,
+            MAX_REPORT_OBS_VAR,
+        ),
+        ("ret", &report.ret, 1, MAX_REPORT_RET_MEAN, MAX_REPORT_RET_VAR),
+    ];
+    for (part, rms, want, mean_bound, var_bound) in parts {
+        if rms.dim() != want {
+            return Err(NormReportError::Dim {
+                part,
+                got: rms.dim(),
+                want,
+            });
+        }
+        let count = rms.count();
+        if !(count > 0.0 && count <= max_count) {
+            return Err(NormReportError::Count {
+                part,
+                count,
+                max: max_count,
+            });
+        }
+        for (index, (&mean, &var)) in rms.mean().iter().zip(rms.var()).enumerate() {
+            if !(mean.is_finite() && var.is_finite()) {
+                return Err(NormReportError::NotFinite { part, index });
+            }
+            if mean.abs() > mean_bound {
+                return Err(NormReportError::Mean {
+                    part,
+                    index,
+                    value: mean,
+                    bound: mean_bound,
+                });
+            }
+            if !(0.0..=var_bound).contains(&var) {
+                return Err(NormReportError::Var {
+                    part,
+                    index,
+                    value: var,
+                    bound: var_bound,
+                });
+            }
+        }
+    }
+    Ok(report)
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn round_trip_keeps_every_field() {
-        let shape = RolloutShape {
-            n_envs: 2,
-            n_steps: 3,
-            n_options: 2,
-            obs_dim: 4,
-            act_dim: 1,
-        };
-        let mut r = Rollout::new(shape);
-        for (i, x) in r.obs.iter_mut().enumerate() {
-            *x = i as f32 * 0.5;
-        }
-        r.terminated[2] = true;
-        r.truncated[4] = true;
-        r.done[2] = true;
-        r.done[4] = true;
-        r.psi.iter_mut().for_each(|p| *p = 0.5);
-        r.version = 7;
-        let eps = [EpisodeInfo {
-            env_index: 5,
-            ret: 1.5,
-            len: 3,
-        }];
-        let chunk = encode(&r, 1, 2, 4, &eps);
-        assert_eq!(episodes(&chunk), eps);
-        assert_eq!(decode(chunk, 2, 4, 1), r);
-    }
-}
+mod tests;

@@ -1,5 +1,6 @@
 //! The `soap.v1` wire contract (`proto/soap.proto`): generated types and stubs, plus the
-//! conversions both ends share, so a chunk means the same on either side of either transport.
+//! conversions both ends share, so a chunk, a config or a set of normalisation moments means
+//! the same on either side of either transport.
 #![allow(clippy::all)]
 
 mod generated {
@@ -8,6 +9,8 @@ mod generated {
 }
 pub mod chunk;
 pub mod client;
+pub mod config;
+pub mod norm;
 pub mod weights;
 
 pub use generated::*;

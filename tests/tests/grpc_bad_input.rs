@@ -24,15 +24,14 @@ fn good_chunk(id: u64, n_steps: usize) -> TrajectoryChunk {
         obs: vec![1.0; n_steps],
         actions: vec![0.0; n_steps],
         reward: vec![0.0; n_steps],
-        terminated: vec![0; n_steps],
-        truncated: vec![0; n_steps],
+        terminated: std::iter::repeat_n(0, n_steps).collect(),
+        truncated: std::iter::repeat_n(0, n_steps).collect(),
         zeta: vec![0.25; n_steps * n],
         log_pi: vec![-0.69; n_steps * n],
         psi: vec![0.25; n_steps * n * n],
         value: vec![0.0; n_steps * n],
         value_next: vec![0.0; n_steps * n],
-        episodes: vec![],
-        normalizer_report: vec![],
+        ..Default::default()
     }
 }
 

@@ -39,6 +39,10 @@ pub struct Collector {
     /// what an actor reports with its chunk.
     #[serde(skip)]
     last_episodes: Vec<EpisodeInfo>,
+    /// Raw rewards of the last [`Collector::collect`] (E×T, env-major) when normalising, where
+    /// the rollout holds normalised ones: what an actor sends so the learner can sum returns.
+    #[serde(skip)]
+    last_raw_reward: Vec<f32>,
     /// SB3 `VecNormalize` statistics when the run normalises (rl-zoo `normalize: true`): the
     /// policy and the rollout then see normalised observations and rewards, while the envs
     /// and the episode statistics keep raw ones.
@@ -94,6 +98,7 @@ impl Collector {
             env_steps: 0,
             first_env,
             last_episodes: Vec::new(),
+            last_raw_reward: Vec::new(),
             normalizer: None,
             scratch: Scratch::default(),
         })
@@ -145,6 +150,12 @@ impl Collector {
         &self.last_episodes
     }
 
+    /// Raw rewards of the last rollout (env-major, as [`Rollout::reward`]) when normalising;
+    /// `None` when the rollout's rewards are the raw ones.
+    pub fn last_raw_reward(&self) -> Option<&[f32]> {
+        self.normalizer.as_ref().map(|_| &self.last_raw_reward[..])
+    }
+
     /// Environment steps taken so far (all envs).
     pub fn env_steps(&self) -> u64 {
         self.env_steps
@@ -161,6 +172,10 @@ impl Collector {
         s.pi_a.resize(n, 0.0);
         s.zeta_next.resize(n, 0.0);
         self.last_episodes.clear();
+        self.last_raw_reward.clear();
+        if self.normalizer.is_some() {
+            self.last_raw_reward.resize(shape.len(), 0.0);
+        }
 
         for t in 0..t_len {
             let obs = policy_obs(&self.normalizer, self.envs.obs(), &mut s.norm_obs);
@@ -225,6 +240,9 @@ impl Collector {
             }));
             if let Some(norm) = &mut self.normalizer {
                 // The rollout gets normalised rewards; the episode statistics above are raw.
+                for e in 0..e_len {
+                    self.last_raw_reward[rollout.index(e, t)] = s.step.reward[e];
+                }
                 s.norm_done.clear();
                 s.norm_done
                     .extend((0..e_len).map(|e| s.step.terminated[e] || s.step.truncated[e]));

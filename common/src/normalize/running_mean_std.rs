@@ -44,6 +44,13 @@ impl RunningMeanStd {
         Self { mean, var, count }
     }
 
+    /// Statistics as another process holds them (a report or broadcast off the wire); `None`
+    /// when `mean` and `var` differ in length. The values are taken as they are: a receiver
+    /// bounds them before merging.
+    pub fn from_parts(mean: Vec<f64>, var: Vec<f64>, count: f64) -> Option<Self> {
+        (mean.len() == var.len()).then_some(Self { mean, var, count })
+    }
+
     /// Components.
     pub fn dim(&self) -> usize {
         self.mean.len()

@@ -1,10 +1,12 @@
-//! Normalisation statistics as a distributed run exchanges them (DESIGN §7): each actor
+//! Normalisation statistics as a distributed run exchanges them: each actor
 //! reports the moments of the data it saw since its last report, the learner merges the
 //! reports into the run's statistics and broadcasts them with the weights.
 //!
 //! A report is recovered from the actor's own running statistics by inverting the
 //! parallel-moments merge: if `after = merge(before, d)` then `d = after.since(before)`. So the
-//! actor steps with SB3's `VecNormalize` unchanged and only the bookkeeping is added.
+//! actor steps with SB3's `VecNormalize` unchanged and only the bookkeeping is added. Reports
+//! travel as the `NormStats` message; the learner's chunk codec (`soap_proto::chunk`) checks
+//! their dimensions and bounds before any is merged.
 use super::{RunningMeanStd, VecNormalize};
 use serde::{Deserialize, Serialize};
 
@@ -53,23 +55,6 @@ impl NormStats {
         self.obs.merge(&report.obs);
         self.ret.merge(&report.ret);
     }
-
-    /// Checks a report from the network: dimensions, finite moments, non-negative variance, a
-    /// positive count of at most `max_count` samples.
-    pub fn check_report(&self, max_count: f64) -> Result<(), String> {
-        for (name, rms) in [("obs", &self.obs), ("ret", &self.ret)] {
-            let c = rms.count();
-            if !(c > 0.0 && c <= max_count) {
-                return Err(format!("normaliser {name} count {c} is not in (0, {max_count}]"));
-            }
-            if rms.mean().iter().chain(rms.var()).any(|x| !x.is_finite()) || rms.var().iter().any(|&v| v < 0.0) {
-                return Err(format!(
-                    "normaliser {name} moments are not finite, non-negative variances"
-                ));
-            }
-        }
-        Ok(())
-    }
 }
 
 #[cfg(test)]
@@ -104,15 +89,5 @@ mod tests {
             assert!((a - b).abs() < 1e-9);
         }
         assert!(after.since(&after).is_none(), "nothing added");
-    }
-
-    #[test]
-    fn reports_are_checked() {
-        let mut r = NormStats::new(2);
-        r.obs.update(&[1.0, 2.0, 3.0, 4.0]);
-        r.ret.update(&[1.0]);
-        let d = r.since(&NormStats::new(2)).unwrap();
-        d.check_report(10.0).unwrap();
-        assert!(d.check_report(1.0).unwrap_err().contains("count"));
     }
 }

@@ -1,4 +1,4 @@
-//! Turning arriving chunks into the rollouts the update consumes (DESIGN §8).
+//! Turning arriving chunks into the rollouts the update consumes.
 //!
 //! - Synchronous: one rollout per weights version, made of exactly one chunk per env slot of
 //!   that version, ordered by env index: the rollout a single process with all envs would have
@@ -7,7 +7,7 @@
 //!   rollout has the run's env count of streams; a chunk that overshoots is split by env and its
 //!   rest starts the next rollout. The behaviour probabilities recorded with each chunk are the
 //!   ratio's denominator, so stale data is corrected as PPO corrects its own epochs.
-use soap_common::trajectory::{Rollout, RolloutShape};
+use soap_common::trajectory::Rollout;
 use std::collections::BTreeMap;
 
 /// What happened to a chunk offered to a batch.
@@ -61,7 +61,7 @@ impl SyncBatch {
         let parts: Vec<Rollout> = std::mem::take(&mut self.parts).into_values().collect();
         self.filled = 0;
         self.version += 1;
-        Some(concat(&parts))
+        Some(Rollout::concat(&parts))
     }
 }
 
@@ -110,7 +110,7 @@ impl AsyncBatch {
                 need -= part.shape.n_envs;
                 used.push(part);
             } else {
-                let (head, tail) = split_envs(&part, need);
+                let (head, tail) = part.split_envs(need);
                 used.push(head);
                 parts.insert(0, tail);
                 need = 0;
@@ -118,7 +118,7 @@ impl AsyncBatch {
         }
         self.filled = parts.iter().map(|p| p.shape.n_envs).sum();
         self.parts = parts;
-        Some(concat(&used))
+        Some(Rollout::concat(&used))
     }
 
     /// Streams waiting.
@@ -127,63 +127,10 @@ impl AsyncBatch {
     }
 }
 
-/// Env-major rollouts of equal steps side by side: each field is the parts' fields in order.
-pub fn concat(parts: &[Rollout]) -> Rollout {
-    let first = parts[0].shape;
-    let shape = RolloutShape {
-        n_envs: parts.iter().map(|p| p.shape.n_envs).sum(),
-        ..first
-    };
-    let cat_f = |f: fn(&Rollout) -> &Vec<f32>| parts.iter().flat_map(|p| f(p).iter().copied()).collect::<Vec<f32>>();
-    let cat_b = |f: fn(&Rollout) -> &Vec<bool>| parts.iter().flat_map(|p| f(p).iter().copied()).collect::<Vec<bool>>();
-    Rollout {
-        shape,
-        obs: cat_f(|r| &r.obs),
-        actions: cat_f(|r| &r.actions),
-        reward: cat_f(|r| &r.reward),
-        terminated: cat_b(|r| &r.terminated),
-        truncated: cat_b(|r| &r.truncated),
-        done: cat_b(|r| &r.done),
-        zeta: cat_f(|r| &r.zeta),
-        log_pi: cat_f(|r| &r.log_pi),
-        psi: cat_f(|r| &r.psi),
-        value: cat_f(|r| &r.value),
-        value_next: cat_f(|r| &r.value_next),
-        version: parts.iter().map(|p| p.version).min().unwrap_or(0),
-    }
-}
-
-/// The first `k` env streams of `r` and the rest.
-pub fn split_envs(r: &Rollout, k: usize) -> (Rollout, Rollout) {
-    let s = r.shape;
-    let part = |envs: std::ops::Range<usize>| {
-        let steps = envs.start * s.n_steps..envs.end * s.n_steps;
-        let per = |w: usize| steps.start * w..steps.end * w;
-        Rollout {
-            shape: RolloutShape {
-                n_envs: envs.len(),
-                ..s
-            },
-            obs: r.obs[per(s.obs_dim)].to_vec(),
-            actions: r.actions[per(s.act_dim)].to_vec(),
-            reward: r.reward[steps.clone()].to_vec(),
-            terminated: r.terminated[steps.clone()].to_vec(),
-            truncated: r.truncated[steps.clone()].to_vec(),
-            done: r.done[steps.clone()].to_vec(),
-            zeta: r.zeta[per(s.n_options)].to_vec(),
-            log_pi: r.log_pi[per(s.n_options)].to_vec(),
-            psi: r.psi[per(s.n_options * s.n_options)].to_vec(),
-            value: r.value[per(s.n_options)].to_vec(),
-            value_next: r.value_next[per(s.n_options)].to_vec(),
-            version: r.version,
-        }
-    };
-    (part(0..k), part(k..s.n_envs))
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+    use soap_common::trajectory::RolloutShape;
 
     fn rollout(n_envs: usize, tag: f32, version: u64) -> Rollout {
         let shape = RolloutShape {
@@ -203,14 +150,6 @@ mod tests {
     }
 
     #[test]
-    fn split_then_concat_is_identity() {
-        let r = rollout(5, 0.0, 1);
-        let (a, b) = split_envs(&r, 2);
-        assert_eq!((a.shape.n_envs, b.shape.n_envs), (2, 3));
-        assert_eq!(concat(&[a, b]), r);
-    }
-
-    #[test]
     fn sync_orders_by_env_and_refuses_stale_or_overlap() {
         let mut batch = SyncBatch::new(3, 4);
         assert_eq!(batch.offer(1, rollout(2, 100.0, 4)), Offer::Taken);
@@ -219,7 +158,7 @@ mod tests {
         assert!(batch.take().is_none());
         assert_eq!(batch.offer(0, rollout(1, 0.0, 4)), Offer::Taken);
         let whole = batch.take().unwrap();
-        assert_eq!(whole, concat(&[rollout(1, 0.0, 4), rollout(2, 100.0, 4)]));
+        assert_eq!(whole, Rollout::concat(&[rollout(1, 0.0, 4), rollout(2, 100.0, 4)]));
         assert_eq!(
             batch.offer(0, rollout(1, 0.0, 4)),
             Offer::Stale,

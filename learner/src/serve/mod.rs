@@ -6,29 +6,27 @@
 //! calling thread trains (candle blocks, so it stays off the runtime) and publishes each new
 //! weights version to a `watch` channel that every subscriber reads.
 pub mod assemble;
+pub mod episodes;
 pub mod local_actors;
 pub mod registry;
 pub mod server;
 pub mod service;
 pub mod shm_bridge;
 pub mod trainer;
-pub mod validate;
 
 use crate::update::UpdateStats;
 use registry::Registry;
 use soap_common::config::TrainConfig;
-use soap_common::env::EpisodeInfo;
-use soap_common::normalize::NormStats;
-use soap_common::trajectory::Rollout;
+use soap_proto::chunk::{self, ChunkError, ChunkSpec, DecodedChunk, Expect};
 use soap_proto::{RunInfo, TrajectoryChunk, Weights};
 use std::net::SocketAddr;
+use std::ops::Range;
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 use tokio::sync::{mpsc, watch};
 use tonic::Status;
-use validate::{validate, ChunkSpec};
 
 /// How to serve, besides the config.
 #[derive(Clone, Debug)]
@@ -72,18 +70,9 @@ pub struct ServeOptions {
     pub quiet: bool,
 }
 
-/// A validated, decoded chunk on its way to the trainer.
-#[derive(Debug)]
-pub struct Inbound {
-    /// Global index of the chunk's first env.
-    pub first_env: usize,
-    /// The steps.
-    pub rollout: Rollout,
-    /// Episodes it finished.
-    pub episodes: Vec<EpisodeInfo>,
-    /// Normalisation moments of the chunk's data (runs with `ppo.normalize`).
-    pub normalizer_report: Option<NormStats>,
-}
+/// A validated, decoded chunk on its way to the trainer (its episodes are computed there, by
+/// an [`episodes::EpisodeTracker`]).
+pub type Inbound = DecodedChunk;
 
 /// The trainer's figures as `Status` shows them.
 #[derive(Clone, Debug, Default)]
@@ -113,7 +102,7 @@ pub struct Shared {
     /// The run's config.
     pub config: TrainConfig,
     /// The config as actors receive it.
-    pub config_json: String,
+    pub config_wire: soap_proto::TrainConfig,
     /// Shape checks for chunks.
     pub spec: ChunkSpec,
     /// Shared token, if any.
@@ -138,72 +127,54 @@ pub struct Shared {
     pub shutdown: AtomicBool,
 }
 
-/// Validates `chunk` against its sender's registration and the run spec and decodes it; every
-/// refusal is counted and named (DESIGN §9).
+/// Admits `chunk` from a registered actor: decoded and validated by the codec against the
+/// sender's envs and the run's spec, then counted. Every refusal is counted and named.
 pub fn admit(shared: &Shared, chunk: TrajectoryChunk) -> Result<Inbound, Status> {
+    let (id, seq) = (chunk.actor_id, chunk.seq);
     let current = shared.version.load(Ordering::SeqCst);
-    let mut reg = shared.registry.lock().expect("registry lock");
-    let id = chunk.actor_id;
-    let Some(actor) = reg.get_mut(id) else {
-        reg.counters.rejected_chunks += 1;
-        return Err(Status::failed_precondition(format!(
-            "actor {id} is not registered (lost after a timeout?): register again"
-        )));
-    };
-    actor.last_seen = std::time::Instant::now();
-    let (first_env, n_envs) = (actor.first_env, actor.n_envs);
-    let checked =
-        validate(&chunk, &shared.spec, first_env, n_envs, current).and_then(|()| normalizer_report(&chunk, shared));
-    let normalizer_report = match checked {
-        Ok(report) => report,
-        Err(msg) => {
-            actor.rejected += 1;
-            reg.counters.rejected_chunks += 1;
-            return Err(Status::invalid_argument(format!(
-                "chunk {} from actor {id}: {msg}",
-                chunk.seq
-            )));
-        }
-    };
-    let lag = current - chunk.version;
-    actor.chunks += 1;
-    actor.steps += (n_envs * shared.spec.chunk_steps) as u64;
-    actor.policy_lag = lag;
-    reg.counters.accepted_chunks += 1;
-    reg.counters.lag_sum += lag;
-    drop(reg);
-    let episodes = soap_proto::chunk::episodes(&chunk);
-    let s = &shared.spec;
-    let rollout = soap_proto::chunk::decode(chunk, s.n_options, s.obs_dim, s.act_dim);
-    Ok(Inbound {
-        first_env,
-        rollout,
-        episodes,
-        normalizer_report,
-    })
+    let envs = sender_envs(shared, id)?;
+    // Every value is checked here, outside the registry lock that every call takes.
+    let decoded = chunk::decode(chunk, &shared.spec, &Expect { envs, version: current });
+    count(
+        &mut shared.registry.lock().expect("registry lock"),
+        id,
+        current,
+        &decoded,
+    );
+    decoded.map_err(|e| Status::invalid_argument(format!("chunk {seq} from actor {id}: {e}")))
 }
 
-/// The chunk's normalisation report: required, well-formed and plausible when the run
-/// normalises, absent otherwise.
-fn normalizer_report(chunk: &TrajectoryChunk, shared: &Shared) -> Result<Option<NormStats>, String> {
-    match (shared.config.ppo.normalize, chunk.normalizer_report.is_empty()) {
-        (false, true) => Ok(None),
-        (false, false) => Err("a normaliser report, but this run does not normalise".to_string()),
-        (true, true) => Err("no normaliser report, but this run normalises (ppo.normalize)".to_string()),
-        (true, false) => {
-            let report: NormStats = serde_json::from_slice(&chunk.normalizer_report)
-                .map_err(|e| format!("malformed normaliser report: {e}"))?;
-            if report.obs.dim() != shared.spec.obs_dim || report.ret.dim() != 1 {
-                return Err(format!(
-                    "normaliser report has obs dim {} (the env's is {})",
-                    report.obs.dim(),
-                    shared.spec.obs_dim
-                ));
+/// The envs actor `id` holds (and it is alive: it just sent something).
+fn sender_envs(shared: &Shared, id: u64) -> Result<Range<usize>, Status> {
+    let mut reg = shared.registry.lock().expect("registry lock");
+    if let Some(actor) = reg.get_mut(id) {
+        actor.last_seen = std::time::Instant::now();
+        return Ok(actor.first_env..actor.first_env + actor.n_envs);
+    }
+    reg.counters.rejected_chunks += 1;
+    Err(Status::failed_precondition(format!(
+        "actor {id} is not registered (lost after a timeout?): register again"
+    )))
+}
+
+/// Counts an admitted or refused chunk of actor `id` (which may have been lost meanwhile).
+fn count(reg: &mut Registry, id: u64, current: u64, decoded: &Result<DecodedChunk, ChunkError>) {
+    match decoded {
+        Ok(d) => {
+            let lag = current - d.rollout.version;
+            reg.counters.accepted_chunks += 1;
+            reg.counters.lag_sum += lag;
+            if let Some(actor) = reg.get_mut(id) {
+                actor.chunks += 1;
+                actor.steps += d.rollout.shape.len() as u64;
+                actor.policy_lag = lag;
             }
-            // A chunk's steps plus its envs' first resets.
-            let max = (chunk.n_envs as usize * (shared.spec.chunk_steps + 1)) as f64;
-            report.check_report(max)?;
-            Ok(Some(report))
+        }
+        Err(_) => {
+            reg.counters.rejected_chunks += 1;
+            if let Some(actor) = reg.get_mut(id) {
+                actor.rejected += 1;
+            }
         }
     }
 }

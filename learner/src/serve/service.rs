@@ -117,7 +117,7 @@ impl Learner for LearnerService {
             seed: shared.config.seed,
             chunk_steps: shared.info.chunk_steps,
             sync: shared.info.sync,
-            config_json: shared.config_json.clone(),
+            config: Some(shared.config_wire.clone()),
             version: shared.version.load(Ordering::SeqCst),
             run_id: shared.info.run_id.clone(),
         }))

@@ -3,8 +3,8 @@
 //! The update itself is the in-process one ([`Updater::update`] on a [`Rollout`] of the run's
 //! env count); only where the rollout comes from differs (see [`super::assemble`]).
 use super::assemble::{AsyncBatch, Offer, SyncBatch};
+use super::episodes::EpisodeTracker;
 use super::registry::Registry;
-use super::validate::ChunkSpec;
 use super::{local_actors, Inbound, Progress, ServeOptions, Shared};
 use crate::agent::Agent;
 use crate::checkpoint::{self, TrainState};
@@ -17,6 +17,7 @@ use soap_common::config::TrainConfig;
 use soap_common::env::{make_env, Environment, Space};
 use soap_common::normalize::NormStats;
 use soap_common::trajectory::Rollout;
+use soap_proto::chunk::ChunkSpec;
 use soap_proto::{EnvSpec, RunInfo, Weights};
 use std::collections::HashMap;
 use std::sync::atomic::Ordering;
@@ -77,6 +78,7 @@ pub fn serve(config: &TrainConfig, opts: &ServeOptions) -> Result<Summary> {
         act_dim: action_space.raw_dim(),
         n_actions,
         chunk_steps: config.ppo.n_steps,
+        normalize: config.ppo.normalize,
     };
     let shm_prefix = if opts.shm {
         soap_common::transport::ShmConfig::for_run(run_id.clone(), opts.max_chunk_bytes).service_prefix()
@@ -105,7 +107,7 @@ pub fn serve(config: &TrainConfig, opts: &ServeOptions) -> Result<Summary> {
     let shared = Arc::new(Shared {
         info,
         config: config.clone(),
-        config_json: serde_json::to_string(config)?,
+        config_wire: soap_proto::TrainConfig::from(config),
         spec,
         token: opts.token.clone(),
         status_needs_token: opts.status_needs_token,
@@ -165,6 +167,12 @@ pub fn serve(config: &TrainConfig, opts: &ServeOptions) -> Result<Summary> {
     let mut progress = ProgressLog::open(&opts.run_dir, label, config.total_steps, env_steps, opts.quiet)?;
     let mut sync_batch = SyncBatch::new(n_envs, version);
     let mut async_batch = AsyncBatch::new(n_envs, opts.max_policy_lag);
+    // A resumed run joins every env mid-episode: its first partial episodes are not counted.
+    let mut tracker = if opts.resume {
+        EpisodeTracker::resumed()
+    } else {
+        EpisodeTracker::new()
+    };
     let stop = opts.stop_at.unwrap_or(config.total_steps).min(config.total_steps);
     let handle = runtime.handle().clone();
     let mut result = Ok(());
@@ -195,14 +203,16 @@ pub fn serve(config: &TrainConfig, opts: &ServeOptions) -> Result<Summary> {
             // updates its statistics on every step).
             global.merge(report);
         }
+        // Every admitted chunk's steps were taken by an env, stale or not: the tracker sees all.
+        let episodes = tracker.observe(&inbound);
         let offer = if opts.sync {
-            sync_batch.offer(inbound.first_env, inbound.rollout)
+            sync_batch.offer(inbound.header.first_env, inbound.rollout)
         } else {
             async_batch.offer(inbound.rollout, version)
         };
         // Episodes count when their steps are trained on, so returns describe the data used.
         match offer {
-            Offer::Taken => stats.extend(&inbound.episodes),
+            Offer::Taken => stats.extend(&episodes),
             Offer::Stale => shared.registry.lock().expect("registry lock").counters.stale_chunks += 1,
         }
         while env_steps < stop {
@@ -349,15 +359,11 @@ fn weights_message(
     finished: bool,
     chunk_budget: u32,
 ) -> Result<Weights> {
-    let normalizer = match normalizer {
-        Some(n) => serde_json::to_vec(n)?,
-        None => Vec::new(),
-    };
     Ok(Weights {
         version,
         safetensors: weights_bytes(agent)?,
         finished,
-        normalizer,
+        normalizer: normalizer.as_ref().map(soap_proto::norm::to_wire),
         chunk_budget,
     })
 }

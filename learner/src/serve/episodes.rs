@@ -1,0 +1,263 @@
+//! Finished episodes, computed by the learner from the rewards and done flags it received, so
+//! an actor cannot report a made-up score: returns are sums of bounded, validated rewards.
+//!
+//! One accumulator (running return and length) per global env. An episode counts only if the
+//! learner saw every one of its steps: an env whose stream the learner joins mid-episode (after
+//! a restart, or when its slot changes hands) is skipped up to its next done flag.
+use soap_common::env::EpisodeInfo;
+use soap_proto::chunk::DecodedChunk;
+use std::collections::HashMap;
+use std::ops::Range;
+
+/// Where one env's current episode stands.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Episode {
+    /// Every step since the episode began was seen: its return and length so far.
+    Seen { ret: f64, len: u64 },
+    /// Its start was not seen; counting begins after its end.
+    Joined,
+}
+
+/// One env's accumulator and the actor whose chunks fed it.
+#[derive(Clone, Copy, Debug)]
+struct EnvEpisode {
+    episode: Episode,
+    owner: u64,
+}
+
+/// Per-env running returns and lengths of the episodes in progress.
+#[derive(Clone, Debug)]
+pub struct EpisodeTracker {
+    envs: HashMap<usize, EnvEpisode>,
+    /// What an env seen for the first time is: at its first reset (a fresh run, whose envs
+    /// start with the actors that take them) or mid-episode (a resumed run).
+    first: Episode,
+}
+
+impl EpisodeTracker {
+    /// A fresh run: every env's first chunk starts at its first reset.
+    pub fn new() -> Self {
+        Self {
+            envs: HashMap::new(),
+            first: Episode::Seen { ret: 0.0, len: 0 },
+        }
+    }
+
+    /// A resumed run: every env is mid-episode until its next done flag.
+    pub fn resumed() -> Self {
+        Self {
+            envs: HashMap::new(),
+            first: Episode::Joined,
+        }
+    }
+
+    /// Forgets the episodes in progress of `envs` (their slots changed hands): their next
+    /// steps continue an episode whose start this learner did not see.
+    pub fn reset(&mut self, envs: Range<usize>) {
+        for e in envs {
+            if let Some(env) = self.envs.get_mut(&e) {
+                env.episode = Episode::Joined;
+            }
+        }
+    }
+
+    /// Feeds one validated chunk; the episodes that finished in it, in step order (as a
+    /// collector of the same envs reports them). A chunk from another actor than the env's
+    /// last one resets the env first.
+    pub fn observe(&mut self, chunk: &DecodedChunk) -> Vec<EpisodeInfo> {
+        let r = &chunk.rollout;
+        let (n_envs, n_steps) = (r.shape.n_envs, r.shape.n_steps);
+        let reward = chunk.raw_reward();
+        let (owner, first_env) = (chunk.header.actor_id, chunk.header.first_env);
+        let mut streams: Vec<EnvEpisode> = (0..n_envs)
+            .map(|e| {
+                let fresh = EnvEpisode {
+                    episode: self.first,
+                    owner,
+                };
+                match self.envs.get(&(first_env + e)) {
+                    Some(env) if env.owner == owner => *env,
+                    Some(_) => EnvEpisode {
+                        episode: Episode::Joined,
+                        owner,
+                    },
+                    None => fresh,
+                }
+            })
+            .collect();
+        let mut finished = Vec::new();
+        for t in 0..n_steps {
+            for (e, env) in streams.iter_mut().enumerate() {
+                let i = r.index(e, t);
+                if let Episode::Seen { ret, len } = &mut env.episode {
+                    *ret += reward[i] as f64;
+                    *len += 1;
+                }
+                if r.done[i] {
+                    if let Episode::Seen { ret, len } = env.episode {
+                        finished.push(EpisodeInfo {
+                            env_index: first_env + e,
+                            ret,
+                            len,
+                        });
+                    }
+                    env.episode = Episode::Seen { ret: 0.0, len: 0 };
+                }
+            }
+        }
+        for (e, env) in streams.into_iter().enumerate() {
+            self.envs.insert(first_env + e, env);
+        }
+        finished
+    }
+}
+
+impl Default for EpisodeTracker {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use prost::Message;
+    use soap_common::acting::Collector;
+    use soap_common::candle_nn::VarMap;
+    use soap_common::env::{make_env, Environment};
+    use soap_common::model::{InferenceNet, OptionPolicy, PolicySpec};
+    use soap_common::trajectory::Rollout;
+    use soap_proto::chunk::{self, ChunkSpec, Expect, Header};
+
+    const N: usize = 2;
+
+    fn policy(env_id: &str) -> (InferenceNet, ChunkSpec) {
+        let env = make_env(env_id).unwrap();
+        let spec = PolicySpec::new(N, env.observation_space(), env.action_space());
+        let varmap = VarMap::new();
+        OptionPolicy::new(&spec, &varmap, 5).unwrap();
+        let chunk_spec = ChunkSpec {
+            n_options: N,
+            obs_dim: env.observation_space().raw_dim(),
+            act_dim: env.action_space().raw_dim(),
+            n_actions: Some(2),
+            chunk_steps: 16,
+            normalize: false,
+        };
+        (InferenceNet::from_varmap(&spec, &varmap).unwrap(), chunk_spec)
+    }
+
+    /// Chunks of envs 3..6 of a CartPole run, through the wire and back, with what the
+    /// collector itself reported for the same steps.
+    fn chunks(normalize: bool, rounds: usize) -> (Vec<DecodedChunk>, Vec<EpisodeInfo>) {
+        let (net, mut spec) = policy("CartPole-v1");
+        spec.normalize = normalize;
+        let mut collector = Collector::slice("CartPole-v1", 3, 3, N, 9).unwrap();
+        if normalize {
+            collector = collector.normalized(0.99);
+        }
+        let mut rollout = Rollout::new(collector.shape(spec.chunk_steps));
+        let mut before = collector.normalizer().map(soap_common::normalize::NormStats::of);
+        let (mut decoded, mut reported) = (Vec::new(), Vec::new());
+        for seq in 0..rounds {
+            collector.collect(&net, &mut rollout).unwrap();
+            reported.extend_from_slice(collector.last_episodes());
+            let now = collector.normalizer().map(soap_common::normalize::NormStats::of);
+            let report = match (&now, &before) {
+                (Some(n), Some(b)) => n.since(b),
+                _ => None,
+            };
+            before = now;
+            let header = Header {
+                actor_id: 7,
+                seq: seq as u64,
+                first_env: 3,
+            };
+            let wire = chunk::encode(&rollout, header, collector.last_raw_reward(), report.as_ref());
+            let expect = Expect { envs: 3..6, version: 0 };
+            decoded.push(chunk::decode(wire, &spec, &expect).unwrap());
+        }
+        (decoded, reported)
+    }
+
+    #[test]
+    fn episodes_across_chunk_boundaries_are_the_collectors() {
+        for normalize in [false, true] {
+            let (decoded, reported) = chunks(normalize, 12);
+            assert!(reported.len() >= 6, "enough episodes to test: {}", reported.len());
+            assert!(reported.iter().any(|e| e.len > 16), "some episode spans chunks");
+            let mut tracker = EpisodeTracker::new();
+            let seen: Vec<EpisodeInfo> = decoded.iter().flat_map(|c| tracker.observe(c)).collect();
+            assert_eq!(seen, reported, "normalize {normalize}");
+        }
+    }
+
+    #[test]
+    fn joined_episodes_are_not_counted() {
+        let (decoded, reported) = chunks(false, 12);
+        // A resumed learner that sees the stream from chunk 4 on counts only episodes that
+        // start after it joined.
+        let mut tracker = EpisodeTracker::resumed();
+        let seen: Vec<EpisodeInfo> = decoded[4..].iter().flat_map(|c| tracker.observe(c)).collect();
+        let steps_before = 4 * 16;
+        let ended_at = |e: &EpisodeInfo| {
+            // The reported episodes of one env end in order; find its end step by replay.
+            let mut t = 0u64;
+            for r in reported.iter().filter(|r| r.env_index == e.env_index) {
+                t += r.len;
+                if r == e {
+                    break;
+                }
+            }
+            t
+        };
+        let complete: Vec<EpisodeInfo> = reported
+            .iter()
+            .filter(|e| ended_at(e) - e.len >= steps_before)
+            .copied()
+            .collect();
+        assert!(!complete.is_empty() && complete.len() < reported.len());
+        assert_eq!(seen, complete);
+
+        // A new owner of the same envs: the episodes in progress are skipped.
+        let mut tracker = EpisodeTracker::new();
+        let first: Vec<EpisodeInfo> = decoded[..4].iter().flat_map(|c| tracker.observe(c)).collect();
+        let mut rest = decoded[4..].to_vec();
+        rest.iter_mut().for_each(|c| c.header.actor_id = 8);
+        let later: Vec<EpisodeInfo> = rest.iter().flat_map(|c| tracker.observe(c)).collect();
+        assert_eq!(later, complete);
+        assert_eq!(first.len() + later.len() + 3, reported.len(), "one cut episode per env");
+
+        // reset() does the same for the same owner.
+        let mut tracker = EpisodeTracker::new();
+        decoded[..4].iter().for_each(|c| drop(tracker.observe(c)));
+        tracker.reset(0..100);
+        let later: Vec<EpisodeInfo> = decoded[4..].iter().flat_map(|c| tracker.observe(c)).collect();
+        assert_eq!(later, complete);
+    }
+
+    #[test]
+    fn a_made_up_return_cannot_be_injected() {
+        let (decoded, reported) = chunks(false, 4);
+        assert!(!reported.is_empty());
+        let (_, spec) = policy("CartPole-v1");
+        let mut tracker = EpisodeTracker::new();
+        let mut seen = Vec::new();
+        for d in &decoded {
+            let mut wire = chunk::encode(&d.rollout, d.header, None, None).encode_to_vec();
+            // What an old actor sent as field 17 (Episode { env_index: 3, ret: 1e9, len: 1 }):
+            // now a reserved field, which the learner never reads.
+            let episode: Vec<u8> = [0x08, 3, 0x11]
+                .into_iter()
+                .chain(1e9f64.to_le_bytes())
+                .chain([0x18, 1])
+                .collect();
+            wire.extend([0x8a, 0x01, episode.len() as u8]);
+            wire.extend(episode);
+            let parsed = soap_proto::TrajectoryChunk::decode(&wire[..]).unwrap();
+            let d = chunk::decode(parsed, &spec, &Expect { envs: 3..6, version: 0 }).unwrap();
+            seen.extend(tracker.observe(&d));
+        }
+        assert_eq!(seen, reported, "only the returns the rewards add up to");
+    }
+}

@@ -1,0 +1,43 @@
+//! What a chunk of a run must look like, and what the learner expects of one sender.
+use soap_common::trajectory::RolloutShape;
+use std::ops::Range;
+
+/// The run-wide shape of every chunk: both ends derive it from the run's env and config.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct ChunkSpec {
+    /// Options n.
+    pub n_options: usize,
+    /// f32s per observation.
+    pub obs_dim: usize,
+    /// f32s per action.
+    pub act_dim: usize,
+    /// Discrete actions, or `None` for a Box action space.
+    pub n_actions: Option<usize>,
+    /// Steps per env per chunk (`ppo.n_steps`).
+    pub chunk_steps: usize,
+    /// The run normalises (`ppo.normalize`): chunks then carry raw rewards and a normaliser
+    /// report, and must not otherwise.
+    pub normalize: bool,
+}
+
+impl ChunkSpec {
+    /// The rollout shape of a chunk of `n_envs` env streams.
+    pub fn shape(&self, n_envs: usize) -> RolloutShape {
+        RolloutShape {
+            n_envs,
+            n_steps: self.chunk_steps,
+            n_options: self.n_options,
+            obs_dim: self.obs_dim,
+            act_dim: self.act_dim,
+        }
+    }
+}
+
+/// What the learner knows about one chunk's sender when it arrives.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Expect {
+    /// The global envs the sender holds.
+    pub envs: Range<usize>,
+    /// The learner's current weights version (no chunk can be newer).
+    pub version: u64,
+}

@@ -1,0 +1,443 @@
+use super::*;
+use soap_common::trajectory::RolloutShape;
+
+fn spec(normalize: bool, n_actions: Option<usize>) -> ChunkSpec {
+    ChunkSpec {
+        n_options: 2,
+        obs_dim: 3,
+        act_dim: 1,
+        n_actions,
+        chunk_steps: 4,
+        normalize,
+    }
+}
+
+fn expect() -> Expect {
+    Expect { envs: 2..4, version: 3 }
+}
+
+fn rollout() -> Rollout {
+    let mut r = Rollout::new(RolloutShape {
+        n_envs: 2,
+        n_steps: 4,
+        n_options: 2,
+        obs_dim: 3,
+        act_dim: 1,
+    });
+    for (i, x) in r.obs.iter_mut().enumerate() {
+        *x = i as f32 * 0.5 - 3.0;
+    }
+    r.actions.iter_mut().enumerate().for_each(|(i, a)| *a = (i % 2) as f32);
+    r.reward.iter_mut().enumerate().for_each(|(i, x)| *x = i as f32 * 0.25);
+    r.zeta.fill(0.5);
+    r.psi.fill(0.5);
+    r.log_pi.fill(-0.7);
+    r.value.fill(0.1);
+    r.value_next.fill(0.2);
+    r.terminated[2] = true;
+    r.done[2] = true;
+    r.truncated[5] = true;
+    r.done[5] = true;
+    r.version = 3;
+    r
+}
+
+const HEADER: Header = Header {
+    actor_id: 1,
+    seq: 2,
+    first_env: 2,
+};
+
+/// A report of plausible moments of one chunk's data.
+fn report() -> NormStats {
+    let mut before = NormStats::new(3);
+    before.obs.update(&[0.0; 3]);
+    let mut after = before.clone();
+    after.obs.update(&[1.0, 2.0, 3.0, 4.0, 5.0, 6.0]);
+    after.ret.update(&[0.5, -0.5]);
+    after.since(&before).unwrap()
+}
+
+fn good() -> TrajectoryChunk {
+    encode(&rollout(), HEADER, None, None)
+}
+
+fn good_normalized() -> TrajectoryChunk {
+    let raw: Vec<f32> = (0..8).map(|i| i as f32 * 10.0).collect();
+    encode(&rollout(), HEADER, Some(&raw), Some(&report()))
+}
+
+fn err(chunk: TrajectoryChunk, spec: &ChunkSpec) -> ChunkError {
+    decode(chunk, spec, &expect()).unwrap_err()
+}
+
+#[test]
+fn round_trip_keeps_every_field() {
+    let d = decode(good(), &spec(false, Some(2)), &expect()).unwrap();
+    assert_eq!(d.rollout, rollout());
+    assert_eq!(d.header, HEADER);
+    assert_eq!((d.raw_reward.as_deref(), d.normalizer_report.as_ref()), (None, None));
+    assert_eq!(d.raw_reward(), &rollout().reward[..]);
+
+    let d = decode(good_normalized(), &spec(true, Some(2)), &expect()).unwrap();
+    assert_eq!(d.rollout, rollout());
+    assert_eq!(d.raw_reward()[3], 30.0);
+    assert_eq!(d.normalizer_report, Some(report()));
+}
+
+#[test]
+fn header_and_shape_errors_name_the_field() {
+    let s = spec(false, Some(2));
+    let future = TrajectoryChunk { version: 4, ..good() };
+    assert!(matches!(
+        err(future, &s),
+        ChunkError::FutureVersion { version: 4, current: 3 }
+    ));
+    let elsewhere = TrajectoryChunk { first_env: 0, ..good() };
+    assert!(matches!(err(elsewhere, &s), ChunkError::EnvRange { first_env: 0, .. }));
+    let more = TrajectoryChunk { n_envs: 3, ..good() };
+    assert!(matches!(err(more, &s), ChunkError::EnvRange { n_envs: 3, .. }));
+    let steps = TrajectoryChunk { n_steps: 5, ..good() };
+    assert!(matches!(
+        err(steps, &s),
+        ChunkError::Shape {
+            field: "n_steps",
+            got: 5,
+            want: 4
+        }
+    ));
+    for field in [
+        "obs",
+        "actions",
+        "reward",
+        "zeta",
+        "log_pi",
+        "psi",
+        "value",
+        "value_next",
+    ] {
+        let mut c = good();
+        let v = match field {
+            "obs" => &mut c.obs,
+            "actions" => &mut c.actions,
+            "reward" => &mut c.reward,
+            "zeta" => &mut c.zeta,
+            "log_pi" => &mut c.log_pi,
+            "psi" => &mut c.psi,
+            "value" => &mut c.value,
+            _ => &mut c.value_next,
+        };
+        let want = v.len();
+        v.pop();
+        let e = err(c, &s);
+        assert_eq!(
+            e,
+            ChunkError::Shape {
+                field,
+                got: want - 1,
+                want
+            },
+            "{field}"
+        );
+    }
+    let mut c = good();
+    c.terminated = vec![0u8; 7].into();
+    assert!(matches!(
+        err(c, &s),
+        ChunkError::Shape {
+            field: "terminated",
+            got: 7,
+            want: 8
+        }
+    ));
+}
+
+#[test]
+fn value_errors_name_the_first_offender() {
+    let s = spec(false, Some(2));
+    type Corrupt = fn(&mut TrajectoryChunk);
+    let cases: [(Corrupt, fn(&ChunkError) -> bool); 9] = [
+        (
+            |c| c.reward[3] = f32::NAN,
+            |e| {
+                matches!(
+                    e,
+                    ChunkError::NotFinite {
+                        field: "reward",
+                        index: 3
+                    }
+                )
+            },
+        ),
+        (
+            |c| c.value[1] = f32::INFINITY,
+            |e| {
+                matches!(
+                    e,
+                    ChunkError::NotFinite {
+                        field: "value",
+                        index: 1
+                    }
+                )
+            },
+        ),
+        (
+            |c| c.zeta[2] = 0.2,
+            |e| {
+                matches!(
+                    e,
+                    ChunkError::RowSum {
+                        field: "zeta",
+                        row: 1,
+                        ..
+                    }
+                )
+            },
+        ),
+        (
+            |c| c.psi[5] = 1.5,
+            |e| {
+                matches!(
+                    e,
+                    ChunkError::NotAProbability {
+                        field: "psi",
+                        index: 5,
+                        ..
+                    }
+                )
+            },
+        ),
+        (
+            |c| c.zeta[0] = -0.5,
+            |e| {
+                matches!(
+                    e,
+                    ChunkError::NotAProbability {
+                        field: "zeta",
+                        index: 0,
+                        ..
+                    }
+                )
+            },
+        ),
+        (
+            |c| c.actions[0] = 2.0,
+            |e| {
+                matches!(
+                    e,
+                    ChunkError::Action {
+                        index: 0,
+                        n_actions: 2,
+                        ..
+                    }
+                )
+            },
+        ),
+        (
+            |c| c.actions[1] = 0.5,
+            |e| matches!(e, ChunkError::Action { index: 1, .. }),
+        ),
+        (
+            |c| c.log_pi[0] = 0.5,
+            |e| {
+                matches!(
+                    e,
+                    ChunkError::OutOfRange {
+                        field: "log_pi",
+                        index: 0,
+                        ..
+                    }
+                )
+            },
+        ),
+        (
+            |c| {
+                let mut t = c.terminated.to_vec();
+                t[1] = 7;
+                c.terminated = t.into();
+            },
+            |e| {
+                matches!(
+                    e,
+                    ChunkError::Flags {
+                        field: "terminated",
+                        index: 1,
+                        value: 7
+                    }
+                )
+            },
+        ),
+    ];
+    for (i, (corrupt, expected)) in cases.into_iter().enumerate() {
+        let mut c = good();
+        corrupt(&mut c);
+        let e = err(c, &s);
+        assert!(expected(&e), "case {i}: {e}");
+    }
+}
+
+#[test]
+fn finite_but_huge_values_are_refused() {
+    let discrete = spec(false, Some(2));
+    let boxed = spec(false, None);
+    type Corrupt = fn(&mut TrajectoryChunk);
+    let cases: [(Corrupt, &ChunkSpec, &str); 9] = [
+        (|c| c.log_pi[3] = -1e30, &discrete, "log_pi"),
+        (|c| c.log_pi[3] = -1e30, &boxed, "log_pi"),
+        (|c| c.log_pi[3] = 2e4, &boxed, "log_pi"),
+        (|c| c.reward[0] = 3e38, &discrete, "reward"),
+        (|c| c.reward[0] = -2e6, &discrete, "reward"),
+        (|c| c.obs[7] = 1e7, &discrete, "obs"),
+        (|c| c.value[2] = -1e9, &discrete, "value"),
+        (|c| c.value_next[2] = 1e9, &discrete, "value_next"),
+        (|c| c.actions[0] = 1e7, &boxed, "actions"),
+    ];
+    for (corrupt, s, field) in cases {
+        let mut c = good();
+        corrupt(&mut c);
+        let e = err(c, s);
+        assert!(
+            matches!(e, ChunkError::OutOfRange { field: f, .. } if f == field),
+            "{field}: {e}"
+        );
+    }
+    // Honest extremes pass: a Gaussian log-density above 1 for Box actions, big raw obs.
+    let mut c = good();
+    c.log_pi[0] = 50.0;
+    c.actions[0] = -3.5;
+    c.obs[0] = 9e5;
+    decode(c, &boxed, &expect()).unwrap();
+}
+
+#[test]
+fn raw_rewards_come_iff_the_run_normalises() {
+    let e = err(good_normalized(), &spec(false, Some(2)));
+    assert!(
+        matches!(
+            e,
+            ChunkError::Shape {
+                field: "raw_reward",
+                got: 8,
+                want: 0
+            }
+        ),
+        "{e}"
+    );
+    let mut c = good_normalized();
+    c.raw_reward.pop();
+    let e = err(c, &spec(true, Some(2)));
+    assert!(
+        matches!(
+            e,
+            ChunkError::Shape {
+                field: "raw_reward",
+                got: 7,
+                want: 8
+            }
+        ),
+        "{e}"
+    );
+    let mut c = good_normalized();
+    c.raw_reward[2] = 1e20;
+    let e = err(c, &spec(true, Some(2)));
+    assert!(
+        matches!(
+            e,
+            ChunkError::OutOfRange {
+                field: "raw_reward",
+                index: 2,
+                ..
+            }
+        ),
+        "{e}"
+    );
+}
+
+#[test]
+fn normaliser_reports_are_bounded_and_checked() {
+    let norm = spec(true, Some(2));
+    let with = |f: fn(&mut crate::NormStats)| {
+        let mut c = good_normalized();
+        f(c.normalizer_report.as_mut().unwrap());
+        err(c, &norm)
+    };
+    assert!(matches!(
+        with(|m| m.obs.as_mut().unwrap().mean[1] = 1e300),
+        ChunkError::NormReport(NormReportError::Mean {
+            part: "obs",
+            index: 1,
+            ..
+        })
+    ));
+    assert!(matches!(
+        with(|m| m.ret.as_mut().unwrap().mean[0] = -1e300),
+        ChunkError::NormReport(NormReportError::Mean {
+            part: "ret",
+            index: 0,
+            ..
+        })
+    ));
+    assert!(matches!(
+        with(|m| m.obs.as_mut().unwrap().var[0] = 1e300),
+        ChunkError::NormReport(NormReportError::Var {
+            part: "obs",
+            index: 0,
+            ..
+        })
+    ));
+    assert!(matches!(
+        with(|m| m.obs.as_mut().unwrap().var[2] = -1.0),
+        ChunkError::NormReport(NormReportError::Var {
+            part: "obs",
+            index: 2,
+            ..
+        })
+    ));
+    assert!(matches!(
+        with(|m| m.obs.as_mut().unwrap().mean[0] = f64::NAN),
+        ChunkError::NormReport(NormReportError::NotFinite { part: "obs", index: 0 })
+    ));
+    assert!(matches!(
+        with(|m| m.obs.as_mut().unwrap().var.push(1.0)),
+        ChunkError::NormReport(NormReportError::Structure(crate::norm::NormError::Lengths {
+            part: "obs",
+            ..
+        }))
+    ));
+    assert!(matches!(
+        with(|m| {
+            let o = m.obs.as_mut().unwrap();
+            o.mean.push(0.0);
+            o.var.push(1.0);
+        }),
+        ChunkError::NormReport(NormReportError::Dim {
+            part: "obs",
+            got: 4,
+            want: 3
+        })
+    ));
+    assert!(matches!(
+        with(|m| m.ret.as_mut().unwrap().count = 1e9),
+        ChunkError::NormReport(NormReportError::Count { part: "ret", .. })
+    ));
+    assert!(matches!(
+        with(|m| m.obs.as_mut().unwrap().count = 0.0),
+        ChunkError::NormReport(NormReportError::Count { part: "obs", .. })
+    ));
+    assert!(matches!(
+        with(|m| m.ret = None),
+        ChunkError::NormReport(NormReportError::Structure(_))
+    ));
+    let mut c = good_normalized();
+    c.normalizer_report = None;
+    assert!(matches!(
+        err(c, &norm),
+        ChunkError::NormReport(NormReportError::Missing)
+    ));
+    let mut c = good();
+    c.normalizer_report = Some(norm::to_wire(&report()));
+    assert!(matches!(
+        err(c, &spec(false, Some(2))),
+        ChunkError::NormReport(NormReportError::Unexpected)
+    ));
+}

@@ -1,0 +1,273 @@
+//! [`soap_common::config::TrainConfig`] ↔ the `TrainConfig` message the learner sends every
+//! actor at registration, so both build the same network and envs. The conversion is lossless
+//! (integers are u64 on the wire, floats f64) and the way back refuses what the learner would
+//! refuse: an unknown algorithm, a missing part, a size that does not fit, or a config that
+//! fails [`TrainConfig::validate`].
+use crate::{
+    schedule, Algo as WireAlgo, OptionParams as WireOptions, PpoParams as WirePpo, Schedule as WireSchedule,
+    TrainConfig as WireConfig,
+};
+use soap_common::config::{Algo, OptionParams, PpoParams, TrainConfig};
+use soap_common::optim::Schedule;
+
+/// Why a `TrainConfig` message is not a usable config.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ConfigWireError {
+    /// A required sub-message is absent.
+    #[error("config: {0} is missing")]
+    Missing(&'static str),
+    /// The algorithm is unspecified or not one this build knows.
+    #[error("config: unknown algo {0} (known: soap, ppoem, ppo)")]
+    UnknownAlgo(i32),
+    /// A size does not fit this machine's `usize`.
+    #[error("config: {field} = {value} is too large")]
+    TooLarge {
+        /// The field.
+        field: &'static str,
+        /// The value sent.
+        value: u64,
+    },
+    /// A schedule value is negative, infinite or NaN.
+    #[error("config: {field} = {value} must be finite and non-negative")]
+    Schedule {
+        /// The field.
+        field: &'static str,
+        /// The value sent.
+        value: f64,
+    },
+    /// The values fail the config's own checks.
+    #[error("config: {0}")]
+    Invalid(String),
+}
+
+fn algo_to_wire(a: Algo) -> WireAlgo {
+    match a {
+        Algo::Soap => WireAlgo::Soap,
+        Algo::Ppoem => WireAlgo::Ppoem,
+        Algo::Ppo => WireAlgo::Ppo,
+    }
+}
+
+fn schedule_to_wire(s: &Schedule) -> WireSchedule {
+    WireSchedule {
+        kind: Some(match *s {
+            Schedule::Constant(v) => schedule::Kind::Constant(v),
+            Schedule::Linear(v) => schedule::Kind::Linear(v),
+        }),
+    }
+}
+
+impl From<&TrainConfig> for WireConfig {
+    fn from(c: &TrainConfig) -> Self {
+        let p = &c.ppo;
+        WireConfig {
+            env: c.env.clone(),
+            algo: algo_to_wire(c.algo) as i32,
+            total_steps: c.total_steps,
+            seed: c.seed,
+            ppo: Some(WirePpo {
+                learning_rate: Some(schedule_to_wire(&p.learning_rate)),
+                n_envs: p.n_envs as u64,
+                n_steps: p.n_steps as u64,
+                batch_size: p.batch_size as u64,
+                n_epochs: p.n_epochs as u64,
+                gamma: p.gamma,
+                gae_lambda: p.gae_lambda,
+                clip_range: Some(schedule_to_wire(&p.clip_range)),
+                norm_adv: p.norm_adv,
+                ent_coef: p.ent_coef,
+                vf_coef: p.vf_coef,
+                max_grad_norm: p.max_grad_norm,
+                target_kl: p.target_kl,
+                adam_eps: p.adam_eps,
+                net_arch: p.net_arch.iter().map(|&w| w as u64).collect(),
+                normalize: p.normalize,
+                log_std_init: p.log_std_init,
+            }),
+            options: Some(WireOptions {
+                n_options: c.options.n_options as u64,
+                transition_width: c.options.transition_width as u64,
+                transition_depth: c.options.transition_depth as u64,
+            }),
+        }
+    }
+}
+
+fn size(field: &'static str, value: u64) -> Result<usize, ConfigWireError> {
+    usize::try_from(value).map_err(|_| ConfigWireError::TooLarge { field, value })
+}
+
+fn schedule_from_wire(field: &'static str, s: Option<WireSchedule>) -> Result<Schedule, ConfigWireError> {
+    let kind = s.and_then(|s| s.kind).ok_or(ConfigWireError::Missing(field))?;
+    let (value, schedule) = match kind {
+        schedule::Kind::Constant(v) => (v, Schedule::Constant(v)),
+        schedule::Kind::Linear(v) => (v, Schedule::Linear(v)),
+    };
+    if !(value.is_finite() && value >= 0.0) {
+        return Err(ConfigWireError::Schedule { field, value });
+    }
+    Ok(schedule)
+}
+
+impl TryFrom<WireConfig> for TrainConfig {
+    type Error = ConfigWireError;
+
+    fn try_from(c: WireConfig) -> Result<Self, Self::Error> {
+        let algo = match WireAlgo::try_from(c.algo) {
+            Ok(WireAlgo::Soap) => Algo::Soap,
+            Ok(WireAlgo::Ppoem) => Algo::Ppoem,
+            Ok(WireAlgo::Ppo) => Algo::Ppo,
+            Ok(WireAlgo::Unspecified) | Err(_) => return Err(ConfigWireError::UnknownAlgo(c.algo)),
+        };
+        let p = c.ppo.ok_or(ConfigWireError::Missing("ppo"))?;
+        let o = c.options.ok_or(ConfigWireError::Missing("options"))?;
+        let config = TrainConfig {
+            env: c.env,
+            algo,
+            total_steps: c.total_steps,
+            seed: c.seed,
+            ppo: PpoParams {
+                learning_rate: schedule_from_wire("ppo.learning_rate", p.learning_rate)?,
+                n_envs: size("ppo.n_envs", p.n_envs)?,
+                n_steps: size("ppo.n_steps", p.n_steps)?,
+                batch_size: size("ppo.batch_size", p.batch_size)?,
+                n_epochs: size("ppo.n_epochs", p.n_epochs)?,
+                gamma: p.gamma,
+                gae_lambda: p.gae_lambda,
+                clip_range: schedule_from_wire("ppo.clip_range", p.clip_range)?,
+                norm_adv: p.norm_adv,
+                ent_coef: p.ent_coef,
+                vf_coef: p.vf_coef,
+                max_grad_norm: p.max_grad_norm,
+                target_kl: p.target_kl,
+                adam_eps: p.adam_eps,
+                net_arch: p
+                    .net_arch
+                    .into_iter()
+                    .map(|w| size("ppo.net_arch", w))
+                    .collect::<Result<_, _>>()?,
+                normalize: p.normalize,
+                log_std_init: p.log_std_init,
+            },
+            options: OptionParams {
+                n_options: size("options.n_options", o.n_options)?,
+                transition_width: size("options.transition_width", o.transition_width)?,
+                transition_depth: size("options.transition_depth", o.transition_depth)?,
+            },
+        };
+        config.validate().map_err(ConfigWireError::Invalid)?;
+        Ok(config)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use soap_common::config::ConfigLayers;
+
+    fn defaults(env: &str, algo: &str) -> Option<TrainConfig> {
+        ConfigLayers::new().flag("env", env).flag("algo", algo).build().ok()
+    }
+
+    #[test]
+    fn round_trip_is_lossless_for_the_real_defaults() {
+        let mut seen = 0;
+        // HalfCheetah-v5 only builds with the mujoco feature; the others always do.
+        for (env, algo) in [
+            ("corridor-l20", "soap"),
+            ("CartPole-v1", "ppoem"),
+            ("CartPole-v1", "ppo"),
+            ("HalfCheetah-v5", "soap"),
+        ] {
+            let Some(mut config) = defaults(env, algo) else {
+                assert_eq!(env, "HalfCheetah-v5", "{env} must build");
+                continue;
+            };
+            config.seed = u64::MAX - 3;
+            config.ppo.target_kl = Some(0.015);
+            let wire = WireConfig::from(&config);
+            assert_eq!(TrainConfig::try_from(wire).unwrap(), config, "{env}");
+            seen += 1;
+        }
+        assert!(seen >= 3);
+        let cartpole = defaults("CartPole-v1", "soap").unwrap();
+        assert!(
+            matches!(cartpole.ppo.learning_rate, Schedule::Linear(_)),
+            "a linear schedule was tested"
+        );
+    }
+
+    #[test]
+    fn refuses_invalid_values() {
+        let good = WireConfig::from(&defaults("corridor-l20", "soap").unwrap());
+        let cases: Vec<(WireConfig, fn(&ConfigWireError) -> bool)> = vec![
+            (
+                WireConfig {
+                    algo: 9,
+                    ..good.clone()
+                },
+                |e| matches!(e, ConfigWireError::UnknownAlgo(9)),
+            ),
+            (
+                WireConfig {
+                    algo: 0,
+                    ..good.clone()
+                },
+                |e| matches!(e, ConfigWireError::UnknownAlgo(0)),
+            ),
+            (
+                WireConfig {
+                    ppo: None,
+                    ..good.clone()
+                },
+                |e| matches!(e, ConfigWireError::Missing("ppo")),
+            ),
+            (
+                {
+                    let mut c = good.clone();
+                    c.ppo.as_mut().unwrap().learning_rate = None;
+                    c
+                },
+                |e| matches!(e, ConfigWireError::Missing("ppo.learning_rate")),
+            ),
+            (
+                {
+                    let mut c = good.clone();
+                    c.ppo.as_mut().unwrap().clip_range = Some(WireSchedule {
+                        kind: Some(schedule::Kind::Linear(f64::NAN)),
+                    });
+                    c
+                },
+                |e| {
+                    matches!(
+                        e,
+                        ConfigWireError::Schedule {
+                            field: "ppo.clip_range",
+                            ..
+                        }
+                    )
+                },
+            ),
+            (
+                {
+                    let mut c = good.clone();
+                    c.ppo.as_mut().unwrap().batch_size = 0;
+                    c
+                },
+                |e| matches!(e, ConfigWireError::Invalid(m) if m.contains("batch_size")),
+            ),
+            (
+                {
+                    let mut c = good.clone();
+                    c.ppo.as_mut().unwrap().gamma = 1.5;
+                    c
+                },
+                |e| matches!(e, ConfigWireError::Invalid(_)),
+            ),
+        ];
+        for (i, (wire, expected)) in cases.into_iter().enumerate() {
+            let err = TrainConfig::try_from(wire).unwrap_err();
+            assert!(expected(&err), "case {i}: {err:?}");
+        }
+    }
+}
