@@ -273,10 +273,11 @@ mod tests {
                 *x = i as f32 + f.name.len() as f32 * 0.5;
             }
         }
-        r.terminated[4] = true;
-        r.done[4] = true;
-        r.truncated[7] = true;
-        r.done[7] = true;
+        let last = r.shape.len() - 1;
+        r.terminated[1] = true;
+        r.done[1] = true;
+        r.truncated[last] = true;
+        r.done[last] = true;
         r.version = 3;
         r
     }

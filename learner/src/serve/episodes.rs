@@ -199,21 +199,16 @@ mod tests {
         // start after it joined.
         let mut tracker = EpisodeTracker::resumed();
         let seen: Vec<EpisodeInfo> = decoded[4..].iter().flat_map(|c| tracker.observe(c)).collect();
-        let steps_before = 4 * 16;
-        let ended_at = |e: &EpisodeInfo| {
-            // The reported episodes of one env end in order; find its end step by replay.
-            let mut t = 0u64;
-            for r in reported.iter().filter(|r| r.env_index == e.env_index) {
-                t += r.len;
-                if r == e {
-                    break;
-                }
-            }
-            t
-        };
+        // The collector reports in step order: an env's episodes follow each other.
+        let mut env_steps: HashMap<usize, u64> = HashMap::new();
         let complete: Vec<EpisodeInfo> = reported
             .iter()
-            .filter(|e| ended_at(e) - e.len >= steps_before)
+            .filter(|e| {
+                let start = env_steps.entry(e.env_index).or_default();
+                let begun_after_join = *start >= 4 * 16;
+                *start += e.len;
+                begun_after_join
+            })
             .copied()
             .collect();
         assert!(!complete.is_empty() && complete.len() < reported.len());
