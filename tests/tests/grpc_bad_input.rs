@@ -1,5 +1,5 @@
-//! Bad input over gRPC (DESIGN §9): wrong shapes, NaN rewards, ζ not summing to 1, a future
-//! version, a 100 MB chunk and a wrong token are each refused with the right status code and
+//! Bad input over gRPC: wrong shapes, NaN rewards, ζ not summing to 1, finite but huge
+//! values, an unexpected normaliser report, a future version, a 100 MB chunk and a wrong token are each refused with the right status code and
 //! counted in `Status`; the weights stay unchanged and the learner keeps serving (health
 //! SERVING, a good chunk still accepted).
 use soap_proto::client::{connect, Client};
@@ -142,6 +142,32 @@ fn bad_chunks_are_refused_counted_and_harmless() {
                 Code::InvalidArgument,
             ),
             (
+                "finite but huge log_pi",
+                {
+                    let mut c = good_chunk(id, t);
+                    c.log_pi[2] = -1e30;
+                    c
+                },
+                Code::InvalidArgument,
+            ),
+            (
+                "huge reward",
+                {
+                    let mut c = good_chunk(id, t);
+                    c.reward[0] = 3e38;
+                    c
+                },
+                Code::InvalidArgument,
+            ),
+            (
+                "normaliser report in a run that does not normalise",
+                TrajectoryChunk {
+                    normalizer_report: Some(soap_proto::NormStats::default()),
+                    ..good_chunk(id, t)
+                },
+                Code::InvalidArgument,
+            ),
+            (
                 "future version",
                 TrajectoryChunk {
                     version: 7,
@@ -162,6 +188,13 @@ fn bad_chunks_are_refused_counted_and_harmless() {
         for (what, chunk, code) in cases {
             let err = send(&mut client, chunk).await.expect_err(what);
             assert_eq!(err.0, code, "{what}: {}", err.1);
+            if code == Code::InvalidArgument {
+                assert!(
+                    err.1.starts_with(&format!("chunk 0 from actor {id}: ")),
+                    "{what}: {}",
+                    err.1
+                );
+            }
             rejected += 1;
             let (r, _, version) = counters(&mut client).await;
             assert_eq!(r, rejected, "{what} counted");
