@@ -3,7 +3,8 @@
 //!
 //! One accumulator (running return and length) per global env. An episode counts only if the
 //! learner saw every one of its steps: an env whose stream the learner joins mid-episode (after
-//! a restart, or when its slot changes hands) is skipped up to its next done flag.
+//! a restart, when its slot changes hands, or after a gap in the sender's `seq`, i.e. a chunk
+//! that was refused or lost) is skipped up to its next done flag.
 use soap_common::env::EpisodeInfo;
 use soap_proto::chunk::DecodedChunk;
 use std::collections::HashMap;
@@ -18,11 +19,12 @@ enum Episode {
     Joined,
 }
 
-/// One env's accumulator and the actor whose chunks fed it.
+/// One env's accumulator, the actor whose chunks fed it and the `seq` that continues it.
 #[derive(Clone, Copy, Debug)]
 struct EnvEpisode {
     episode: Episode,
     owner: u64,
+    next_seq: u64,
 }
 
 /// Per-env running returns and lengths of the episodes in progress.
@@ -62,26 +64,24 @@ impl EpisodeTracker {
     }
 
     /// Feeds one validated chunk; the episodes that finished in it, in step order (as a
-    /// collector of the same envs reports them). A chunk from another actor than the env's
-    /// last one resets the env first.
+    /// collector of the same envs reports them). A chunk that does not continue the env's
+    /// last one (another actor, or not the next `seq`) resets the env first.
     pub fn observe(&mut self, chunk: &DecodedChunk) -> Vec<EpisodeInfo> {
         let r = &chunk.rollout;
         let (n_envs, n_steps) = (r.shape.n_envs, r.shape.n_steps);
         let reward = chunk.raw_reward();
-        let (owner, first_env) = (chunk.header.actor_id, chunk.header.first_env);
+        let (owner, seq, first_env) = (chunk.header.actor_id, chunk.header.seq, chunk.header.first_env);
         let mut streams: Vec<EnvEpisode> = (0..n_envs)
             .map(|e| {
-                let fresh = EnvEpisode {
-                    episode: self.first,
-                    owner,
+                let episode = match self.envs.get(&(first_env + e)) {
+                    Some(env) if env.owner == owner && env.next_seq == seq => env.episode,
+                    Some(_) => Episode::Joined,
+                    None => self.first,
                 };
-                match self.envs.get(&(first_env + e)) {
-                    Some(env) if env.owner == owner => *env,
-                    Some(_) => EnvEpisode {
-                        episode: Episode::Joined,
-                        owner,
-                    },
-                    None => fresh,
+                EnvEpisode {
+                    episode,
+                    owner,
+                    next_seq: seq + 1,
                 }
             })
             .collect();
@@ -222,6 +222,12 @@ mod tests {
         let later: Vec<EpisodeInfo> = rest.iter().flat_map(|c| tracker.observe(c)).collect();
         assert_eq!(later, complete);
         assert_eq!(first.len() + later.len() + 3, reported.len(), "one cut episode per env");
+
+        // A gap in the sender's seq (a refused or lost chunk) does the same.
+        let mut tracker = EpisodeTracker::new();
+        decoded[..3].iter().for_each(|c| drop(tracker.observe(c)));
+        let later: Vec<EpisodeInfo> = decoded[4..].iter().flat_map(|c| tracker.observe(c)).collect();
+        assert_eq!(later, complete, "chunk 3 never arrived");
 
         // reset() does the same for the same owner.
         let mut tracker = EpisodeTracker::new();
