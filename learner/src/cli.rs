@@ -106,7 +106,7 @@ pub struct Cli {
 pub enum Command {
     /// Print a running learner's Status (a table, or JSON with --json).
     Status(StatusArgs),
-    /// Play a run's checkpoint with the deterministic policy (DESIGN §3).
+    /// Play a run's checkpoint with the deterministic policy (ARCHITECTURE.md §3.4).
     Eval(EvalArgs),
 }
 

@@ -249,6 +249,7 @@ fn open_source(
                 agent,
                 version,
                 normalizer,
+                opts.resume,
                 shutdown.clone(),
             )?)
         }

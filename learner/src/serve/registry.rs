@@ -1,5 +1,5 @@
 //! Who is in the run: registered actors, the env slots they hold, and the counters `Status`
-//! reports (DESIGN §8). One mutex guards it; every critical section is a few field updates.
+//! reports (ARCHITECTURE.md §8.2). One mutex guards it; every critical section is a few field updates.
 use soap_proto::{ActorRow, Transport};
 use std::collections::BTreeMap;
 use std::time::{Duration, Instant};

@@ -1,5 +1,5 @@
 //! The `soap.v1.Learner` gRPC service: the control plane for every actor and the data plane
-//! for actors that are not on the learner's host (DESIGN §1, §8, §9).
+//! for actors that are not on the learner's host (ARCHITECTURE.md §1, §8, §9).
 //!
 //! Handlers only validate and hand over: a chunk is checked and decoded here, then queued for
 //! the training thread (bounded, so a fast actor is slowed by backpressure, not buffered
@@ -117,7 +117,7 @@ impl Learner for LearnerService {
             seed: shared.config.seed,
             chunk_steps: shared.info.chunk_steps,
             sync: shared.info.sync,
-            config_json: shared.config_json.clone(),
+            config: Some(shared.config_wire.clone()),
             version: shared.version.load(Ordering::SeqCst),
             run_id: shared.info.run_id.clone(),
         }))

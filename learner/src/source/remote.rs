@@ -11,16 +11,17 @@ use super::{Collected, RolloutSource};
 use crate::agent::Agent;
 use crate::checkpoint::SourceState;
 use crate::serve::assemble::{AsyncBatch, Offer, SyncBatch};
+use crate::serve::episodes::EpisodeTracker;
 use crate::serve::local_actors::{self, LocalActors};
 use crate::serve::registry::Registry;
 use crate::serve::shm_bridge::{self, ShmBridge};
-use crate::serve::validate::ChunkSpec;
 use crate::serve::{server, Inbound, Progress, ServeOptions, Shared};
 use anyhow::{Context, Result};
 use soap_common::config::TrainConfig;
 use soap_common::env::{make_env, Environment, EpisodeInfo, Space};
 use soap_common::normalize::NormStats;
 use soap_common::trajectory::Rollout;
+use soap_proto::chunk::ChunkSpec;
 use soap_proto::{EnvSpec, RunInfo, Weights};
 use std::path::Path;
 use std::sync::atomic::Ordering;
@@ -53,6 +54,8 @@ pub struct Actors {
     /// The run's VecNormalize statistics, merged from actor reports (`ppo.normalize` runs).
     normalizer: Option<NormStats>,
     version: u64,
+    /// Episode returns and lengths computed from the chunks' own rewards and done flags.
+    tracker: EpisodeTracker,
     /// Episodes of the chunks taken since the last rollout was handed out.
     pending: Vec<EpisodeInfo>,
     ready: Option<(Rollout, Vec<EpisodeInfo>)>,
@@ -62,6 +65,7 @@ pub struct Actors {
 impl Actors {
     /// Binds `opts.listen`, opens the shm services, starts `--local-actors` and begins serving
     /// weights `version` of `agent`. `normalizer` is the resumed run's statistics, if any.
+    #[allow(clippy::too_many_arguments)]
     pub fn start(
         config: &TrainConfig,
         opts: &ServeOptions,
@@ -69,6 +73,7 @@ impl Actors {
         agent: &Agent,
         version: u64,
         normalizer: Option<NormStats>,
+        resumed: bool,
         shutdown: CancellationToken,
     ) -> Result<Self> {
         let probe = make_env(&config.env)?;
@@ -89,6 +94,7 @@ impl Actors {
             act_dim: action_space.raw_dim(),
             n_actions,
             chunk_steps: config.ppo.n_steps,
+            normalize: config.ppo.normalize,
         };
         let shm_prefix = if opts.shm {
             soap_common::transport::ShmConfig::for_run(run_id.clone(), opts.max_chunk_bytes).service_prefix()
@@ -117,7 +123,7 @@ impl Actors {
         let shared = Arc::new(Shared {
             info,
             config: config.clone(),
-            config_json: serde_json::to_string(config)?,
+            config_wire: soap_proto::TrainConfig::from(config),
             spec,
             token: opts.token.clone(),
             status_needs_token: opts.status_needs_token,
@@ -174,6 +180,12 @@ impl Actors {
             children,
             normalizer,
             version,
+            // A resumed run joins every env mid-episode: its first partial episodes do not count.
+            tracker: if resumed {
+                EpisodeTracker::resumed()
+            } else {
+                EpisodeTracker::new()
+            },
             pending: Vec::new(),
             ready: None,
             shutdown,
@@ -209,14 +221,16 @@ impl Actors {
             // updates its statistics on every step).
             global.merge(report);
         }
+        // Every admitted chunk's steps were taken by an env, stale or not: the tracker sees all.
+        let episodes = self.tracker.observe(&inbound);
         let offer = if self.opts.sync {
-            self.sync_batch.offer(inbound.first_env, inbound.rollout)
+            self.sync_batch.offer(inbound.header.first_env, inbound.rollout)
         } else {
             self.async_batch.offer(inbound.rollout, self.version)
         };
         // Episodes count when their steps are trained on, so returns describe the data used.
         match offer {
-            Offer::Taken => self.pending.extend(inbound.episodes),
+            Offer::Taken => self.pending.extend(episodes),
             Offer::Stale => {
                 self.shared
                     .registry
@@ -332,15 +346,11 @@ fn weights_message(
     finished: bool,
     chunk_budget: u32,
 ) -> Result<Weights> {
-    let normalizer = match normalizer {
-        Some(n) => serde_json::to_vec(n)?,
-        None => Vec::new(),
-    };
     Ok(Weights {
         version,
         safetensors: agent.weights_bytes()?,
         finished,
-        normalizer,
+        normalizer: normalizer.as_ref().map(soap_proto::norm::to_wire),
         chunk_budget,
     })
 }
