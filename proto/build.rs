@@ -1,8 +1,13 @@
 //! Compiles `soap.proto` with a vendored protoc, so a fresh machine needs no system protobuf,
-//! and keeps the descriptor set for gRPC server reflection.
+//! and keeps the descriptor set for gRPC server reflection. With the `mujoco` feature its tests
+//! link libmujoco (through soap-common's envs), so they get the same rpath as the other crates.
 use std::path::PathBuf;
 
+#[path = "../common/build.rs"]
+mod mujoco_rpath;
+
 fn main() -> Result<(), Box<dyn std::error::Error>> {
+    mujoco_rpath::main();
     let protoc = protoc_bin_vendored::protoc_bin_path()?;
     std::env::set_var("PROTOC", protoc);
     let out = PathBuf::from(std::env::var("OUT_DIR")?);
