@@ -7,6 +7,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     std::env::set_var("PROTOC", protoc);
     let out = PathBuf::from(std::env::var("OUT_DIR")?);
     tonic_prost_build::configure()
+        // `bytes` fields as `Bytes`: a weights message fanned out to every subscriber shares
+        // its safetensors buffer instead of copying it per subscriber.
+        .bytes(".")
         .file_descriptor_set_path(out.join("soap_descriptor.bin"))
         .compile_protos(&["soap.proto"], &["."])?;
     println!("cargo:rerun-if-changed=soap.proto");

@@ -21,16 +21,22 @@ pub struct Cli {
     /// The learner, e.g. http://HOST:50051 (https:// with --tls-ca).
     #[arg(long, value_name = "URL")]
     pub connect: Option<String>,
-    /// Environments stepped together (batched inference).
-    #[arg(long, default_value_t = 8)]
-    pub envs: usize,
+    /// Environments stepped together (batched inference). Default with --connect: what the
+    /// run offers (a synchronous run's free slots, an asynchronous run's env count); without
+    /// it, 8.
+    #[arg(long)]
+    pub envs: Option<usize>,
     /// Data plane: shm (same host, iceoryx2), grpc, or auto (shm when the learner's services
     /// are visible from here, else grpc).
     #[arg(long, value_enum, default_value_t = TransportArg::Auto)]
     pub transport: TransportArg,
-    /// Shared token of the run.
+    /// Shared token of the run (prefer SOAP_TOKEN or --token-file: argv is visible to every
+    /// local user).
     #[arg(long, env = "SOAP_TOKEN", hide_env_values = true)]
     pub token: Option<String>,
+    /// Read the shared token from this file (its first line).
+    #[arg(long, value_name = "PATH")]
+    pub token_file: Option<PathBuf>,
     /// Name shown in the learner's status (default hostname-pid).
     #[arg(long)]
     pub name: Option<String>,
@@ -56,31 +62,43 @@ pub enum TransportArg {
     Grpc,
 }
 
+/// Envs of the standalone benchmark without --envs.
+const BENCH_ENVS: usize = 8;
+
 fn main() -> ExitCode {
     soap_common::logging::init();
     let cli = Cli::parse();
-    if cli.envs == 0 {
-        eprintln!("error: --envs must be at least 1");
-        return ExitCode::from(2);
+    if cli.envs == Some(0) {
+        return usage_error("--envs must be at least 1");
     }
     let Some(url) = cli.connect.clone() else {
-        return match standalone::run(&cli.bench, cli.envs) {
+        return match standalone::run(&cli.bench, cli.envs.unwrap_or(BENCH_ENVS)) {
             Ok(()) => ExitCode::SUCCESS,
             Err(e) => {
-                eprintln!("error: {e:#}");
+                tracing::error!("{e:#}");
                 ExitCode::FAILURE
             }
         };
     };
     if !(cli.give_up_after > 0.0 && cli.give_up_after.is_finite()) {
-        eprintln!("error: --give-up-after must be a positive number of seconds");
-        return ExitCode::from(2);
+        return usage_error("--give-up-after must be a positive number of seconds");
     }
-    match session::run(&url, &cli, Duration::from_secs_f64(cli.give_up_after)) {
+    let token = match soap_proto::client::read_token(cli.token.as_deref(), cli.token_file.as_deref()) {
+        Ok(t) => t,
+        Err(e) => return usage_error(&e.to_string()),
+    };
+    match session::run(&url, &cli, token.as_deref(), Duration::from_secs_f64(cli.give_up_after)) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("error: {e:#}");
+            // One line: the cause chain joined, so a supervisor's log shows why at a glance.
+            tracing::error!("{}", format!("{e:#}").replace('\n', " "));
             ExitCode::FAILURE
         }
     }
+}
+
+/// Bad flags: one line, exit code 2 (as clap's own usage errors).
+fn usage_error(msg: &str) -> ExitCode {
+    tracing::error!("{msg}");
+    ExitCode::from(2)
 }

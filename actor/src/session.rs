@@ -1,23 +1,31 @@
 //! A connected actor's life: find the run, choose the transport, register, then act in a loop
-//! of (newest weights → collect one chunk → send), until the learner says training is over.
-//! When the learner goes away the session ends with a retryable error and [`run`] reconnects
-//! with backoff, keeping the environments (and their ζ) when it gets the same env slice back.
+//! of (newest weights → collect one chunk per env slice → send), until the learner says
+//! training is over. When the learner goes away the session ends with a retryable error and
+//! [`run`] reconnects with backoff, keeping the environments (and their ζ) of every slice it
+//! gets back.
+//!
+//! In a synchronous run the learner may hand this actor the slices of a lost actor (and take
+//! them back for a newcomer); the heartbeat reply lists the slices held now, and the actor
+//! steps one [`Collector`] per slice, fresh ones seeded from the run seed and the global env
+//! index, so no env slot of the run waits for a replacement that nobody starts.
 use crate::link::Link;
 use crate::{Cli, TransportArg};
 use anyhow::{anyhow, Context, Result};
 use soap_common::acting::Collector;
 use soap_common::config::TrainConfig;
 use soap_common::env::{make_env, Environment};
-use soap_common::model::InferenceNet;
+use soap_common::model::{InferenceNet, PolicySpec};
 use soap_common::normalize::NormStats;
 use soap_common::trajectory::Rollout;
 use soap_common::transport::{ShmActor, ShmConfig};
-use soap_proto::client::{connect, Client};
-use soap_proto::{HeartbeatRequest, RegisterRequest, RunInfo, RunInfoRequest, Transport};
-use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use soap_proto::client::{connect, unary, Client};
+use soap_proto::{
+    HeartbeatRequest, RegisterReply, RegisterRequest, RunInfo, RunInfoRequest, TrajectoryChunk, Transport, Weights,
+};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 use tokio::runtime::Runtime;
+use tokio_util::sync::CancellationToken;
 
 /// Largest weights message accepted (a Humanoid network is a few MB).
 const MAX_WEIGHTS_BYTES: usize = 256 << 20;
@@ -30,7 +38,7 @@ const BACKOFF: (Duration, Duration) = (Duration::from_millis(100), Duration::fro
 
 /// Why a session ended before the learner finished training (`Ok(())` means it did).
 enum Failure {
-    /// Retrying cannot help (wrong token, wrong env, unusable config).
+    /// Retrying cannot help (wrong token, wrong env, more envs than the run has).
     Fatal(anyhow::Error),
     /// The learner went away or refused for now; `progressed` if chunks were accepted.
     Retry { error: anyhow::Error, progressed: bool },
@@ -43,26 +51,26 @@ fn retry(error: impl Into<anyhow::Error>) -> Failure {
     }
 }
 
-/// A gRPC refusal: authentication and argument errors are final, the rest are retried.
+fn fatal(error: impl Into<anyhow::Error>) -> Failure {
+    Failure::Fatal(error.into())
+}
+
+/// A gRPC refusal: authentication, argument and range errors are final (the learner said
+/// retrying the same request cannot succeed), the rest are retried.
 fn classify(context: &str, s: tonic::Status) -> Failure {
     use tonic::Code;
     let error = anyhow!("{context}: {} ({:?})", s.message(), s.code());
     match s.code() {
-        Code::Unauthenticated | Code::InvalidArgument | Code::PermissionDenied => Failure::Fatal(error),
+        Code::Unauthenticated | Code::InvalidArgument | Code::PermissionDenied | Code::OutOfRange => {
+            Failure::Fatal(error)
+        }
         _ => retry(error),
     }
 }
 
-/// Environments an actor keeps across reconnections to the same run and slice.
-struct Kept {
-    run_id: String,
-    first_env: usize,
-    collector: Collector,
-}
-
 /// Acts for the learner at `url` until training is over; reconnects with backoff and gives up
 /// after `give_up` without progress.
-pub fn run(url: &str, cli: &Cli, give_up: Duration) -> Result<()> {
+pub fn run(url: &str, cli: &Cli, token: Option<&str>, give_up: Duration) -> Result<()> {
     let rt = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(1)
         .enable_all()
@@ -73,11 +81,16 @@ pub fn run(url: &str, cli: &Cli, give_up: Duration) -> Result<()> {
         Some(p) => Some(std::fs::read(p).with_context(|| format!("cannot read {}", p.display()))?),
         None => None,
     };
-    let mut kept = None;
+    let target = Target {
+        url,
+        token,
+        tls_ca: tls_ca.as_deref(),
+    };
+    let mut kept = Kept::default();
     let mut backoff = BACKOFF.0;
     let mut last_progress = Instant::now();
     loop {
-        match session(&rt, url, cli, tls_ca.as_deref(), &mut kept) {
+        match session(&rt, &target, cli, &mut kept) {
             Ok(()) => return Ok(()),
             Err(Failure::Fatal(e)) => return Err(e),
             Err(Failure::Retry { error, progressed }) => {
@@ -88,12 +101,19 @@ pub fn run(url: &str, cli: &Cli, give_up: Duration) -> Result<()> {
                 if last_progress.elapsed() > give_up {
                     return Err(error.context(format!("no progress for {give_up:?}, giving up")));
                 }
-                eprintln!("actor: {error:#}; reconnecting in {backoff:?}");
+                tracing::warn!("{error:#}; reconnecting in {backoff:?}");
                 std::thread::sleep(backoff);
                 backoff = (backoff * 2).min(BACKOFF.1);
             }
         }
     }
+}
+
+/// Where the learner is and how to talk to it.
+struct Target<'a> {
+    url: &'a str,
+    token: Option<&'a str>,
+    tls_ca: Option<&'a [u8]>,
 }
 
 /// The shm config the learner derived from the same run info.
@@ -111,39 +131,85 @@ fn hostname() -> String {
         .unwrap_or_else(|_| "unknown".to_string())
 }
 
-fn session(rt: &Runtime, url: &str, cli: &Cli, tls_ca: Option<&[u8]>, kept: &mut Option<Kept>) -> Result<(), Failure> {
+/// One connection to the learner, from run info to "training is over" or a failure.
+fn session(rt: &Runtime, target: &Target, cli: &Cli, kept: &mut Kept) -> Result<(), Failure> {
     let mut client: Client = rt
-        .block_on(connect(url, cli.token.as_deref(), tls_ca, MAX_WEIGHTS_BYTES))
+        .block_on(connect(target.url, target.token, target.tls_ca, MAX_WEIGHTS_BYTES))
         .map_err(retry)?;
     let info = rt
-        .block_on(client.get_run_info(RunInfoRequest {}))
+        .block_on(client.get_run_info(unary(RunInfoRequest {})))
         .map_err(|s| classify("run info", s))?
         .into_inner();
     if info.finished {
         // The learner ended the run while we were away (or it closed our streams to finish).
         return Ok(());
     }
-    let env = info
-        .env
-        .clone()
-        .ok_or_else(|| Failure::Fatal(anyhow!("the learner sent no env spec")))?;
+    let shm = open_shm(cli, &info)?;
+    let transport = if shm.is_some() { Transport::Shm } else { Transport::Grpc };
+    let reply = register(rt, &mut client, cli, &info, transport)?;
+    let run = RunSetup::new(&reply)?;
+    kept.join(&reply.run_id);
+    tracing::info!(
+        "registered as {} for envs {}..{} of {} over {}",
+        reply.actor_id,
+        reply.first_env,
+        reply.first_env + reply.n_envs,
+        reply.run_id,
+        if transport == Transport::Shm { "shm" } else { "grpc" }
+    );
+    let own = vec![(reply.first_env as usize, reply.n_envs as usize)];
+    let mut envs = kept.reconcile(&own, &run).map_err(fatal)?;
+    let mut link = match shm {
+        Some(s) => Link::shm(s),
+        None => Link::grpc(rt, &client, reply.actor_id),
+    };
+    let beat = Heartbeat::start(rt, client.clone(), reply.actor_id, reply.secret.to_vec());
+    let mut acting = Acting {
+        actor_id: reply.actor_id,
+        secret: reply.secret.clone(),
+        sync: reply.sync,
+        // Until the learner says otherwise: enough for this actor alone to fill an update.
+        per_version: (info.total_envs as usize).div_ceil(reply.n_envs.max(1) as usize).max(1),
+        policy: None,
+        seq: 0,
+    };
+    let outcome = acting.act(rt, &run, &mut link, &beat, kept, &mut envs);
+    kept.park(envs);
+    outcome
+}
 
-    let shm = match cli.transport {
-        TransportArg::Grpc => None,
+/// The transport the flags and the learner allow: shared memory when asked for (or, with
+/// `auto`, when the learner's services are visible from here), else gRPC.
+fn open_shm(cli: &Cli, info: &RunInfo) -> Result<Option<ShmActor>, Failure> {
+    match cli.transport {
+        TransportArg::Grpc => Ok(None),
         _ if info.shm_prefix.is_empty() => {
             if cli.transport == TransportArg::Shm {
-                return Err(Failure::Fatal(anyhow!(
+                return Err(fatal(anyhow!(
                     "--transport shm: the learner serves no shared memory (started with --no-shm)"
                 )));
             }
-            None
+            Ok(None)
         }
-        TransportArg::Shm => {
-            Some(ShmActor::open(&shm_config(&info)).map_err(|e| Failure::Fatal(anyhow!("--transport shm: {e}")))?)
-        }
-        TransportArg::Auto => ShmActor::open(&shm_config(&info)).ok(),
-    };
-    let transport = if shm.is_some() { Transport::Shm } else { Transport::Grpc };
+        TransportArg::Shm => Ok(Some(
+            ShmActor::open(&shm_config(info)).map_err(|e| fatal(anyhow!("--transport shm: {e}")))?,
+        )),
+        TransportArg::Auto => Ok(ShmActor::open(&shm_config(info)).ok()),
+    }
+}
+
+/// Joins the run; without `--envs` it asks for what the run offers (0).
+fn register(
+    rt: &Runtime,
+    client: &mut Client,
+    cli: &Cli,
+    info: &RunInfo,
+    transport: Transport,
+) -> Result<RegisterReply, Failure> {
+    let env = info
+        .env
+        .as_ref()
+        .ok_or_else(|| fatal(anyhow!("the learner sent no env spec")))?;
     let name = cli
         .name
         .clone()
@@ -152,184 +218,342 @@ fn session(rt: &Runtime, url: &str, cli: &Cli, tls_ca: Option<&[u8]>, kept: &mut
         name,
         host: hostname(),
         env_id: env.env_id.clone(),
-        n_envs: cli.envs as u32,
+        n_envs: cli.envs.unwrap_or(0) as u32,
         transport: transport as i32,
     };
     let reply = rt
-        .block_on(client.register(request))
+        .block_on(client.register(unary(request)))
         .map_err(|s| classify("register", s))?
         .into_inner();
-    let fatal = |e: anyhow::Error| Failure::Fatal(e);
-    let config: TrainConfig =
-        serde_json::from_str(&reply.config_json).map_err(|e| fatal(anyhow!("the learner's config: {e}")))?;
-    let probe = make_env(&config.env).map_err(|e| fatal(e.into()))?;
-    let spec = config.policy_spec(probe.observation_space(), probe.action_space());
-    let first_env = reply.first_env as usize;
+    if reply.n_envs == 0 {
+        return Err(fatal(anyhow!("the learner granted no envs")));
+    }
+    Ok(reply)
+}
 
-    let reuse = kept
-        .as_ref()
-        .is_some_and(|k| k.run_id == reply.run_id && k.first_env == first_env);
-    if !reuse {
-        let mut collector = Collector::slice(&config.env, first_env, cli.envs, spec.n_options, config.seed)
-            .map_err(|e| fatal(e.into()))?;
+/// What the run's config fixes for every slice: env, network shape, normalisation.
+struct RunSetup {
+    config: TrainConfig,
+    spec: PolicySpec,
+    obs_dim: usize,
+    chunk_steps: usize,
+}
+
+impl RunSetup {
+    fn new(reply: &RegisterReply) -> Result<Self, Failure> {
+        let config: TrainConfig =
+            serde_json::from_str(&reply.config_json).map_err(|e| fatal(anyhow!("the learner's config: {e}")))?;
+        let probe = make_env(&config.env).map_err(fatal)?;
+        let spec = config.policy_spec(probe.observation_space(), probe.action_space());
+        Ok(Self {
+            obs_dim: probe.observation_space().raw_dim(),
+            spec,
+            config,
+            chunk_steps: reply.chunk_steps as usize,
+        })
+    }
+}
+
+/// The envs of one slice of the run and what this actor sent for them.
+struct SliceEnvs {
+    first_env: usize,
+    n_envs: usize,
+    collector: Collector,
+    rollout: Rollout,
+    /// What the last normaliser report covered: the next report is the data seen since.
+    reported: Option<NormStats>,
+    /// Version of the last chunk sent for this slice.
+    last_sent: Option<u64>,
+    /// Chunks sent on `last_sent` (async budget).
+    sent_on_version: usize,
+}
+
+impl SliceEnvs {
+    /// Fresh envs `first_env..first_env + n_envs`, seeded from the run seed and their global
+    /// indices (as an in-process run seeds them).
+    fn new(first_env: usize, n_envs: usize, run: &RunSetup) -> Result<Self> {
+        let config = &run.config;
+        let mut collector = Collector::slice(&config.env, first_env, n_envs, run.spec.n_options, config.seed)?;
         if config.ppo.normalize {
             collector = collector.normalized(config.ppo.gamma);
         }
-        *kept = Some(Kept {
-            run_id: reply.run_id.clone(),
+        let reported = collector.normalizer().map(|_| NormStats::new(run.obs_dim));
+        Ok(Self {
             first_env,
+            n_envs,
+            rollout: Rollout::new(collector.shape(run.chunk_steps)),
             collector,
-        });
+            reported,
+            last_sent: None,
+            sent_on_version: 0,
+        })
     }
-    let collector = &mut kept.as_mut().expect("set above").collector;
-    eprintln!(
-        "actor: registered as {} for envs {first_env}..{} of {} over {}",
-        reply.actor_id,
-        first_env + cli.envs,
-        reply.run_id,
-        if transport == Transport::Shm { "shm" } else { "grpc" }
-    );
 
-    let actor_id = reply.actor_id;
-    let mut link = match shm {
-        Some(s) => Link::shm(s),
-        None => Link::grpc(rt, &client, actor_id),
-    };
-    let beat = Heartbeat::start(rt, client.clone(), actor_id);
-    let mut rollout = Rollout::new(collector.shape(reply.chunk_steps as usize));
-    let mut policy: Option<(u64, InferenceNet)> = None;
-    let mut last_sent: Option<u64> = None;
-    let mut seq = 0u64;
-    // Until the learner says otherwise: enough for this actor alone to fill an update.
-    let mut per_version = (info.total_envs as usize).div_ceil(cli.envs).max(1);
-    let mut sent_on_version = 0usize;
-    // What the last report covered: the next report is the data seen since.
-    let mut reported: Option<NormStats> = collector
-        .normalizer()
-        .map(|_| NormStats::new(probe.observation_space().raw_dim()));
-    loop {
-        // The newest weights; in sync mode, newer than the version of the last chunk sent.
-        loop {
-            let lost = |error: anyhow::Error| Failure::Retry {
-                error,
-                progressed: seq > 0,
-            };
-            if let Some(w) = link.latest_weights().map_err(lost)? {
-                if w.finished {
-                    return Ok(());
-                }
-                if w.chunk_budget > 0 {
-                    per_version = w.chunk_budget as usize;
-                }
-                if let Some(norm) = collector.normalizer_mut().filter(|_| !w.normalizer.is_empty()) {
-                    // The run's statistics replace ours; what we saw before is in them.
-                    let global: NormStats = serde_json::from_slice(&w.normalizer)
-                        .map_err(|e| fatal(anyhow!("normaliser from the learner: {e}")))?;
-                    if reported.is_some() && Some(&global) != reported.as_ref() {
-                        global.install(norm);
-                        reported = Some(global);
-                    }
-                }
-                if policy.as_ref().is_none_or(|(v, _)| *v != w.version) {
-                    let tensors = soap_proto::weights::decode(&w.safetensors).map_err(|e| fatal(e.into()))?;
-                    let net = InferenceNet::from_tensors(&spec, &tensors)
-                        .map_err(|e| fatal(anyhow!("weights do not fit the network: {e}")))?;
-                    policy = Some((w.version, net));
-                }
-            }
-            if beat.finished.load(Ordering::SeqCst) {
-                return Ok(());
-            }
-            if let Some(e) = beat.failure.lock().expect("heartbeat lock").take() {
-                return Err(lost(anyhow!(e)));
-            }
-            let ready = match (&policy, last_sent) {
-                (None, _) => false,
-                (Some((v, _)), Some(sent)) if reply.sync => *v > sent,
-                // Async: at most `per_version` chunks on one version (the learner's budget: the
-                // connected actors together fill about one update); more would only go stale.
-                (Some((v, _)), Some(sent)) => *v > sent || sent_on_version < per_version,
-                (Some(_), None) => true,
-            };
-            if ready {
-                break;
-            }
-            link.wait_weights(rt, Duration::from_millis(20));
+    /// Whether to collect a chunk for this slice with weights `version` now. Sync: one chunk
+    /// per slice per version. Async: at most `per_version` chunks on one version (the
+    /// learner's budget: the connected actors together fill about one update); more would
+    /// only go stale.
+    fn ready(&self, version: u64, sync: bool, per_version: usize) -> bool {
+        match self.last_sent {
+            None => true,
+            Some(sent) if sync => version > sent,
+            Some(sent) => version > sent || self.sent_on_version < per_version,
         }
-        let (version, net) = policy.as_ref().expect("ready implies weights");
-        rollout.version = *version;
-        collector.collect(net, &mut rollout).map_err(|e| fatal(e.into()))?;
-        let mut chunk = soap_proto::chunk::encode(&rollout, actor_id, seq, first_env, collector.last_episodes());
-        if let (Some(norm), Some(before)) = (collector.normalizer(), reported.as_mut()) {
-            let now = NormStats::of(norm);
-            if let Some(report) = now.since(before) {
-                chunk.normalizer_report = serde_json::to_vec(&report).map_err(|e| fatal(e.into()))?;
-            }
-            *before = now;
-        }
-        link.send(rt, chunk).map_err(|error| Failure::Retry {
-            error,
-            progressed: seq > 0,
-        })?;
-        beat.env_steps.store(collector.env_steps(), Ordering::SeqCst);
-        sent_on_version = if last_sent == Some(*version) {
-            sent_on_version + 1
+    }
+
+    /// Notes a chunk sent on `version`.
+    fn sent(&mut self, version: u64) {
+        self.sent_on_version = if self.last_sent == Some(version) {
+            self.sent_on_version + 1
         } else {
             1
         };
-        last_sent = Some(*version);
-        seq += 1;
+        self.last_sent = Some(version);
+    }
+
+    /// The run's normalisation statistics replace ours; what we saw before is in them.
+    fn install_normalizer(&mut self, global: &NormStats) {
+        if let Some(norm) = self.collector.normalizer_mut() {
+            if self.reported.is_some() && Some(global) != self.reported.as_ref() {
+                global.install(norm);
+                self.reported = Some(global.clone());
+            }
+        }
+    }
+
+    /// The chunk of the rollout just collected, with the normaliser report of its data.
+    fn encode(&mut self, actor_id: u64, seq: u64) -> Result<TrajectoryChunk> {
+        let mut chunk = soap_proto::chunk::encode(
+            &self.rollout,
+            actor_id,
+            seq,
+            self.first_env,
+            self.collector.last_episodes(),
+        );
+        if let (Some(norm), Some(before)) = (self.collector.normalizer(), self.reported.as_mut()) {
+            let now = NormStats::of(norm);
+            if let Some(report) = now.since(before) {
+                chunk.normalizer_report = serde_json::to_vec(&report)?.into();
+            }
+            *before = now;
+        }
+        Ok(chunk)
     }
 }
 
-/// The control-plane heartbeat of one session, in a task: reports progress and learns that
-/// training is over or that the learner lost this actor.
+/// Environments an actor keeps across reconnections to the same run, by slice.
+#[derive(Default)]
+struct Kept {
+    run_id: String,
+    slices: Vec<SliceEnvs>,
+}
+
+impl Kept {
+    /// Forgets envs of another run.
+    fn join(&mut self, run_id: &str) {
+        if self.run_id != run_id {
+            self.run_id = run_id.to_string();
+            self.slices.clear();
+        }
+    }
+
+    /// The envs for exactly `wanted` (first_env, n_envs) slices: kept ones where they match,
+    /// fresh ones otherwise; `current` (the slices held so far) goes back to the pool.
+    fn reconcile_from(
+        &mut self,
+        current: Vec<SliceEnvs>,
+        wanted: &[(usize, usize)],
+        run: &RunSetup,
+    ) -> Result<Vec<SliceEnvs>> {
+        self.slices.extend(current);
+        let mut out = Vec::with_capacity(wanted.len());
+        for &(first, n) in wanted {
+            match self.slices.iter().position(|s| s.first_env == first && s.n_envs == n) {
+                Some(i) => out.push(self.slices.swap_remove(i)),
+                None => out.push(SliceEnvs::new(first, n, run)?),
+            }
+        }
+        // Envs of slices handed back are not stepped any more: a later adoption starts afresh.
+        self.slices.clear();
+        Ok(out)
+    }
+
+    /// [`reconcile_from`](Self::reconcile_from) with nothing held yet.
+    fn reconcile(&mut self, wanted: &[(usize, usize)], run: &RunSetup) -> Result<Vec<SliceEnvs>> {
+        self.reconcile_from(Vec::new(), wanted, run)
+    }
+
+    /// Keeps a finished session's envs for the next one.
+    fn park(&mut self, envs: Vec<SliceEnvs>) {
+        self.slices = envs;
+    }
+}
+
+/// The acting loop's state within one session.
+struct Acting {
+    actor_id: u64,
+    secret: prost::bytes::Bytes,
+    sync: bool,
+    per_version: usize,
+    policy: Option<(u64, InferenceNet)>,
+    seq: u64,
+}
+
+impl Acting {
+    /// Collects and sends chunks until training is over or the link or heartbeat fails.
+    fn act(
+        &mut self,
+        rt: &Runtime,
+        run: &RunSetup,
+        link: &mut Link,
+        beat: &Heartbeat,
+        kept: &mut Kept,
+        envs: &mut Vec<SliceEnvs>,
+    ) -> Result<(), Failure> {
+        loop {
+            if let Some(w) = link.latest_weights().map_err(|e| self.lost(e))? {
+                if w.finished {
+                    return Ok(());
+                }
+                self.apply_weights(&w, run, envs)?;
+            }
+            if beat.is_finished() {
+                return Ok(());
+            }
+            if let Some(e) = beat.failure() {
+                return Err(self.lost(anyhow!(e)));
+            }
+            if let Some(slices) = beat.take_slices().filter(|_| self.sync) {
+                let current = std::mem::take(envs);
+                *envs = kept.reconcile_from(current, &slices, run).map_err(fatal)?;
+            }
+            let Some((version, net)) = self.policy.as_ref() else {
+                link.wait_weights(rt, Duration::from_millis(20));
+                continue;
+            };
+            let version = *version;
+            let Some(slice) = envs.iter_mut().find(|s| s.ready(version, self.sync, self.per_version)) else {
+                link.wait_weights(rt, Duration::from_millis(20));
+                continue;
+            };
+            slice.rollout.version = version;
+            slice.collector.collect(net, &mut slice.rollout).map_err(fatal)?;
+            let mut chunk = slice.encode(self.actor_id, self.seq).map_err(fatal)?;
+            chunk.secret = self.secret.clone();
+            let progressed = self.seq > 0;
+            link.send(rt, chunk)
+                .map_err(|error| Failure::Retry { error, progressed })?;
+            slice.sent(version);
+            self.seq += 1;
+        }
+    }
+
+    /// A lost link is retried; `progressed` if this session got chunks through.
+    fn lost(&self, error: anyhow::Error) -> Failure {
+        Failure::Retry {
+            error,
+            progressed: self.seq > 0,
+        }
+    }
+
+    /// New weights: the async budget, the run's normalisation statistics, the network.
+    fn apply_weights(&mut self, w: &Weights, run: &RunSetup, envs: &mut [SliceEnvs]) -> Result<(), Failure> {
+        if w.chunk_budget > 0 {
+            self.per_version = w.chunk_budget as usize;
+        }
+        if !w.normalizer.is_empty() && run.config.ppo.normalize {
+            let global: NormStats = serde_json::from_slice(&w.normalizer)
+                .map_err(|e| fatal(anyhow!("normaliser from the learner: {e}")))?;
+            for s in envs.iter_mut() {
+                s.install_normalizer(&global);
+            }
+        }
+        if self.policy.as_ref().is_none_or(|(v, _)| *v != w.version) {
+            let tensors = soap_proto::weights::decode(&w.safetensors).map_err(fatal)?;
+            let net = InferenceNet::from_tensors(&run.spec, &tensors)
+                .map_err(|e| fatal(anyhow!("weights do not fit the network: {e}")))?;
+            self.policy = Some((w.version, net));
+        }
+        Ok(())
+    }
+}
+
+/// What the heartbeat task learned, for the acting loop.
+#[derive(Default)]
+struct BeatState {
+    finished: bool,
+    failure: Option<String>,
+    /// Slices held now, when they changed since the acting loop last looked.
+    slices: Option<Vec<(usize, usize)>>,
+    last: Vec<(usize, usize)>,
+}
+
+/// The control-plane heartbeat of one session, in a task: keeps the actor registered, learns
+/// that training is over, that the learner lost this actor, or (sync) which slices it holds.
 struct Heartbeat {
-    finished: Arc<AtomicBool>,
-    failure: Arc<Mutex<Option<String>>>,
-    env_steps: Arc<AtomicU64>,
-    task: tokio::task::JoinHandle<()>,
+    state: Arc<Mutex<BeatState>>,
+    stop: CancellationToken,
 }
 
 impl Heartbeat {
-    fn start(rt: &Runtime, mut client: Client, actor_id: u64) -> Self {
-        let finished = Arc::new(AtomicBool::new(false));
-        let failure = Arc::new(Mutex::new(None));
-        let env_steps = Arc::new(AtomicU64::new(0));
-        let (f, e, steps) = (Arc::clone(&finished), Arc::clone(&failure), Arc::clone(&env_steps));
-        let task = rt.spawn(async move {
+    fn start(rt: &Runtime, mut client: Client, actor_id: u64, secret: Vec<u8>) -> Self {
+        let state = Arc::new(Mutex::new(BeatState::default()));
+        let stop = CancellationToken::new();
+        let (shared, token) = (Arc::clone(&state), stop.clone());
+        rt.spawn(async move {
             loop {
-                tokio::time::sleep(HEARTBEAT).await;
+                tokio::select! {
+                    _ = token.cancelled() => return,
+                    _ = tokio::time::sleep(HEARTBEAT) => {}
+                }
                 let req = HeartbeatRequest {
                     actor_id,
-                    env_steps: steps.load(Ordering::SeqCst),
-                    version: 0,
+                    secret: secret.clone().into(),
                 };
-                match client.heartbeat(req).await {
-                    Ok(r) if r.get_ref().finished => {
-                        f.store(true, Ordering::SeqCst);
-                        return;
+                let reply = client.heartbeat(unary(req)).await;
+                let mut s = shared.lock().expect("heartbeat lock");
+                match reply {
+                    Ok(r) => {
+                        let r = r.into_inner();
+                        if r.finished {
+                            s.finished = true;
+                            return;
+                        }
+                        let slices: Vec<(usize, usize)> = r
+                            .slices
+                            .iter()
+                            .map(|x| (x.first_env as usize, x.n_envs as usize))
+                            .collect();
+                        if !slices.is_empty() && slices != s.last {
+                            s.last = slices.clone();
+                            s.slices = Some(slices);
+                        }
                     }
-                    Ok(_) => {}
-                    Err(s) => {
-                        *e.lock().expect("heartbeat lock") =
-                            Some(format!("heartbeat: {} ({:?})", s.message(), s.code()));
+                    Err(e) => {
+                        s.failure = Some(format!("heartbeat: {} ({:?})", e.message(), e.code()));
                         return;
                     }
                 }
             }
         });
-        Self {
-            finished,
-            failure,
-            env_steps,
-            task,
-        }
+        Self { state, stop }
+    }
+
+    fn is_finished(&self) -> bool {
+        self.state.lock().expect("heartbeat lock").finished
+    }
+
+    fn failure(&self) -> Option<String> {
+        self.state.lock().expect("heartbeat lock").failure.take()
+    }
+
+    fn take_slices(&self) -> Option<Vec<(usize, usize)>> {
+        self.state.lock().expect("heartbeat lock").slices.take()
     }
 }
 
 impl Drop for Heartbeat {
     fn drop(&mut self) {
-        self.task.abort();
+        self.stop.cancel();
     }
 }

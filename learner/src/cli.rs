@@ -75,12 +75,20 @@ pub struct Cli {
     /// Envs per local actor (default: ppo.n_envs / N).
     #[arg(long, value_name = "K")]
     pub actor_envs: Option<usize>,
-    /// Shared token every actor call must carry (`authorization: Bearer TOKEN`).
+    /// Shared token every actor call must carry (`authorization: Bearer TOKEN`); at least 16
+    /// characters. Prefer SOAP_TOKEN or --token-file: argv is visible to every local user.
     #[arg(long, env = "SOAP_TOKEN", hide_env_values = true)]
     pub token: Option<String>,
-    /// Status also requires the token (by default anyone who can reach the port may read it).
+    /// Read the shared token from this file (its first line).
+    #[arg(long, value_name = "PATH")]
+    pub token_file: Option<PathBuf>,
+    /// Serve a non-loopback --listen address without a token (anyone who reaches the port
+    /// can join the run and read its status).
     #[arg(long)]
-    pub protect_status: bool,
+    pub insecure: bool,
+    /// Answer Status without the token (by default a learner with a token protects it).
+    #[arg(long)]
+    pub public_status: bool,
     /// Serve gRPC only (no iceoryx2 shared memory).
     #[arg(long)]
     pub no_shm: bool,
@@ -133,15 +141,49 @@ pub struct StatusArgs {
     /// Print JSON instead of a table.
     #[arg(long)]
     pub json: bool,
-    /// Token, when the learner protects its status.
+    /// Token, when the learner protects its status (prefer SOAP_TOKEN or --token-file).
     #[arg(long, env = "SOAP_TOKEN", hide_env_values = true)]
     pub token: Option<String>,
+    /// Read the token from this file (its first line).
+    #[arg(long, value_name = "PATH")]
+    pub token_file: Option<PathBuf>,
     /// CA certificate (PEM) to verify a TLS learner (https:// URL).
     #[arg(long, value_name = "FILE")]
     pub tls_ca: Option<PathBuf>,
 }
 
+/// What a serving learner's security flags come to.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct ServeSecurity {
+    /// The token every actor call must carry.
+    pub token: Option<String>,
+    /// Status needs the token too.
+    pub status_needs_token: bool,
+}
+
 impl Cli {
+    /// The token (`--token-file`, `SOAP_TOKEN` or `--token`) and the Status protection of a
+    /// learner serving on `listen`. Refuses, with a one-line reason: a non-loopback address
+    /// without a token unless `--insecure`, a token shorter than 16 characters and the
+    /// docs' example tokens.
+    pub fn serve_security(&self, listen: SocketAddr) -> Result<ServeSecurity, String> {
+        let token = soap_proto::client::read_token(self.token.as_deref(), self.token_file.as_deref())
+            .map_err(|e| e.to_string())?;
+        match &token {
+            Some(t) => soap_proto::client::check_token_strength(t).map_err(|e| e.to_string())?,
+            None if !listen.ip().is_loopback() && !self.insecure => {
+                return Err(format!(
+                    "--listen {listen} is reachable from other hosts: set a token (SOAP_TOKEN or --token-file) or pass --insecure"
+                ))
+            }
+            None => {}
+        }
+        Ok(ServeSecurity {
+            status_needs_token: token.is_some() && !self.public_status,
+            token,
+        })
+    }
+
     /// Builds the config from the layers the user gave (not used with --resume).
     pub fn train_config(&self) -> Result<TrainConfig, ConfigError> {
         let mut layers = ConfigLayers::new();

@@ -62,6 +62,10 @@ fn main() -> ExitCode {
             if !(cli.actor_timeout > 0.0 && cli.actor_timeout.is_finite()) {
                 return usage_error("--actor-timeout must be a positive number of seconds");
             }
+            let security = match cli.serve_security(listen) {
+                Ok(s) => s,
+                Err(e) => return usage_error(&e),
+            };
             let opts = ServeOptions {
                 listen,
                 run_dir,
@@ -71,8 +75,8 @@ fn main() -> ExitCode {
                 budget_slack: cli.budget_slack,
                 local_actors: cli.local_actors,
                 actor_envs: cli.actor_envs,
-                token: cli.token.clone(),
-                status_needs_token: cli.protect_status,
+                token: security.token,
+                status_needs_token: security.status_needs_token,
                 shm: !cli.no_shm,
                 actor_timeout: Duration::from_secs_f64(cli.actor_timeout),
                 checkpoint_every: cli.checkpoint_every,

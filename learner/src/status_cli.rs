@@ -10,12 +10,13 @@ pub fn run(args: &StatusArgs) -> Result<()> {
         Some(p) => Some(std::fs::read(p).with_context(|| format!("cannot read {}", p.display()))?),
         None => None,
     };
+    let token = soap_proto::client::read_token(args.token.as_deref(), args.token_file.as_deref())?;
     let runtime = tokio::runtime::Builder::new_current_thread().enable_all().build()?;
     let reply = runtime.block_on(async {
         let mut client =
-            soap_proto::client::connect(&args.connect, args.token.as_deref(), tls_ca.as_deref(), 64 << 20).await?;
+            soap_proto::client::connect(&args.connect, token.as_deref(), tls_ca.as_deref(), 64 << 20).await?;
         let reply = client
-            .status(StatusRequest {})
+            .status(soap_proto::client::unary(StatusRequest {}))
             .await
             .map_err(|s| anyhow::anyhow!("status: {}", s.message()))?;
         anyhow::Ok(reply.into_inner())
@@ -67,8 +68,27 @@ pub fn to_json(r: &StatusReply) -> Value {
             "id": a.id, "name": a.name, "host": a.host, "transport": transport_name(a.transport),
             "envs": a.envs, "first_env": a.first_env, "steps": a.steps, "last_seen_s": num(a.last_seen_s),
             "policy_lag": a.policy_lag, "connected": a.connected, "chunks": a.chunks, "rejected": a.rejected,
+            "slices": a.slices.iter().map(|s| json!({"first_env": s.first_env, "n_envs": s.n_envs})).collect::<Vec<_>>(),
         })).collect::<Vec<_>>(),
     })
+}
+
+/// `s` without control characters (a learner strips them too; this guards the terminal against
+/// an old or hostile one), cut to `width` characters.
+fn printable(s: &str, width: usize) -> String {
+    s.chars().filter(|c| !c.is_control()).take(width).collect()
+}
+
+/// The env slices an actor steps, e.g. `0-1,4`.
+fn slices(a: &soap_proto::ActorRow) -> String {
+    a.slices
+        .iter()
+        .map(|s| match s.n_envs {
+            1 => s.first_env.to_string(),
+            n => format!("{}-{}", s.first_env, s.first_env + n - 1),
+        })
+        .collect::<Vec<_>>()
+        .join(",")
 }
 
 /// A fixed-width summary and one row per actor.
@@ -87,22 +107,23 @@ pub fn table(r: &StatusReply) -> String {
         r.queue_depth, r.rejected_chunks, r.stale_chunks, r.lost_actors, r.unauthenticated_calls, r.checkpoints, r.mean_policy_lag,
     );
     out.push_str(&format!(
-        "{:>4} {:<20} {:<16} {:<9} {:>5} {:>10} {:>8} {:>9} {:>4} {:>9}\n",
-        "id", "name", "host", "transport", "envs", "steps", "chunks", "last_seen", "lag", "state"
+        "{:>4} {:<20} {:<16} {:<9} {:>5} {:>10} {:>8} {:>9} {:>4} {:>9} {}\n",
+        "id", "name", "host", "transport", "envs", "steps", "chunks", "last_seen", "lag", "state", "slices"
     ));
     for a in &r.actors {
         out.push_str(&format!(
-            "{:>4} {:<20} {:<16} {:<9} {:>5} {:>10} {:>8} {:>8.1}s {:>4} {:>9}\n",
+            "{:>4} {:<20} {:<16} {:<9} {:>5} {:>10} {:>8} {:>8.1}s {:>4} {:>9} {}\n",
             a.id,
-            a.name,
-            a.host,
+            printable(&a.name, 64),
+            printable(&a.host, 64),
             transport_name(a.transport),
             a.envs,
             a.steps,
             a.chunks,
             a.last_seen_s,
             a.policy_lag,
-            if a.connected { "connected" } else { "lost" }
+            if a.connected { "connected" } else { "lost" },
+            slices(a)
         ));
     }
     out

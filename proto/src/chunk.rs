@@ -6,7 +6,8 @@ use crate::{Episode, TrajectoryChunk};
 use soap_common::env::EpisodeInfo;
 use soap_common::trajectory::{Rollout, RolloutShape};
 
-/// Encodes `rollout` (envs `first_env..` of the run) with the episodes it finished.
+/// Encodes `rollout` (envs `first_env..` of the run) with the episodes it finished; the
+/// sender sets `secret`.
 pub fn encode(
     rollout: &Rollout,
     actor_id: u64,
@@ -14,7 +15,7 @@ pub fn encode(
     first_env: usize,
     episodes: &[EpisodeInfo],
 ) -> TrajectoryChunk {
-    let flags = |v: &[bool]| v.iter().map(|&b| b as u8).collect::<Vec<u8>>();
+    let flags = |v: &[bool]| v.iter().map(|&b| b as u8).collect::<Vec<u8>>().into();
     TrajectoryChunk {
         actor_id,
         seq,
@@ -40,7 +41,8 @@ pub fn encode(
                 len: e.len,
             })
             .collect(),
-        normalizer_report: Vec::new(),
+        normalizer_report: Default::default(),
+        secret: Default::default(),
     }
 }
 

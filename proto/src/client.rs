@@ -1,6 +1,10 @@
-//! Connecting to a learner: one channel, the shared token on every call, optional TLS. Used by
-//! the actor and by `learner status`.
+//! Connecting to a learner: one channel, the shared token on every call, optional TLS, and
+//! keepalives so a half-open connection (a learner that vanished or stopped answering) ends the
+//! calls on it instead of hanging them. Used by the actor and by `learner status`, which also
+//! read the token here (from a file or `SOAP_TOKEN`, so it never shows in `ps`).
 use crate::learner_client::LearnerClient;
+use std::path::{Path, PathBuf};
+use std::time::Duration;
 use tonic::metadata::MetadataValue;
 use tonic::service::interceptor::InterceptedService;
 use tonic::service::Interceptor;
@@ -49,8 +53,90 @@ pub enum ConnectError {
     },
 }
 
+/// How long a TCP connect (and the TLS handshake) may take.
+pub const CONNECT_TIMEOUT: Duration = Duration::from_secs(3);
+/// HTTP/2 ping interval, also while no call is open.
+pub const KEEPALIVE_INTERVAL: Duration = Duration::from_secs(5);
+/// How long a ping may go unanswered before the connection (and every call on it) fails.
+pub const KEEPALIVE_TIMEOUT: Duration = Duration::from_secs(5);
+/// Deadline a client puts on each unary call (`grpc-timeout`).
+pub const UNARY_TIMEOUT: Duration = Duration::from_secs(10);
+
+/// Example tokens that appear in the repository's docs and deploy files: a learner refuses
+/// them, since anyone who read the docs knows them.
+pub const EXAMPLE_TOKENS: &[&str] = &["soaprl-change-me", "change-me", "changeme", "s3cret-token"];
+/// Shortest token a learner accepts.
+pub const MIN_TOKEN_CHARS: usize = 16;
+
+/// Why no usable token could be had.
+#[derive(Debug, thiserror::Error)]
+pub enum TokenError {
+    /// The token file could not be read.
+    #[error("cannot read the token file {path}: {source}")]
+    Read {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        source: std::io::Error,
+    },
+    /// The token file holds nothing.
+    #[error("the token file {0} is empty")]
+    Empty(PathBuf),
+    /// Both a token file and a token (`--token` or `SOAP_TOKEN`) were given.
+    #[error("give the token once: --token-file or SOAP_TOKEN (or --token), not both")]
+    Twice,
+    /// Shorter than [`MIN_TOKEN_CHARS`].
+    #[error("the token has {0} characters; use at least {MIN_TOKEN_CHARS} (e.g. `openssl rand -hex 16`)")]
+    TooShort(usize),
+    /// One of [`EXAMPLE_TOKENS`].
+    #[error("the token is an example from the docs; generate one (e.g. `openssl rand -hex 16`)")]
+    Example,
+}
+
+/// The token from `--token-file PATH` (first line, surrounding whitespace removed) or from
+/// `--token`/`SOAP_TOKEN` (`given`); `None` when neither is set.
+pub fn read_token(given: Option<&str>, file: Option<&Path>) -> Result<Option<String>, TokenError> {
+    match (given, file) {
+        (Some(_), Some(_)) => Err(TokenError::Twice),
+        (Some(t), None) => Ok(Some(t.to_string())),
+        (None, None) => Ok(None),
+        (None, Some(path)) => {
+            let text = std::fs::read_to_string(path).map_err(|source| TokenError::Read {
+                path: path.to_path_buf(),
+                source,
+            })?;
+            let token = text.lines().next().unwrap_or("").trim();
+            if token.is_empty() {
+                return Err(TokenError::Empty(path.to_path_buf()));
+            }
+            Ok(Some(token.to_string()))
+        }
+    }
+}
+
+/// Refuses tokens a learner must not serve with: short ones and the docs' examples.
+pub fn check_token_strength(token: &str) -> Result<(), TokenError> {
+    if EXAMPLE_TOKENS.contains(&token) {
+        return Err(TokenError::Example);
+    }
+    let n = token.chars().count();
+    if n < MIN_TOKEN_CHARS {
+        return Err(TokenError::TooShort(n));
+    }
+    Ok(())
+}
+
+/// `message` as a request with the client's unary deadline.
+pub fn unary<T>(message: T) -> Request<T> {
+    let mut r = Request::new(message);
+    r.set_timeout(UNARY_TIMEOUT);
+    r
+}
+
 /// Connects to `url` (`http://` or, with `tls_ca`, `https://`), with a decoding limit of
-/// `max_message_bytes` for weights.
+/// `max_message_bytes` for weights. The channel pings the learner every
+/// [`KEEPALIVE_INTERVAL`], so calls on a dead or frozen connection fail after at most
+/// [`KEEPALIVE_INTERVAL`] + [`KEEPALIVE_TIMEOUT`].
 pub async fn connect(
     url: &str,
     token: Option<&str>,
@@ -63,7 +149,11 @@ pub async fn connect(
     };
     let mut endpoint = Endpoint::from_shared(url.to_string())
         .map_err(endpoint_err)?
-        .connect_timeout(std::time::Duration::from_secs(3))
+        .connect_timeout(CONNECT_TIMEOUT)
+        .http2_keep_alive_interval(KEEPALIVE_INTERVAL)
+        .keep_alive_timeout(KEEPALIVE_TIMEOUT)
+        .keep_alive_while_idle(true)
+        .tcp_keepalive(Some(Duration::from_secs(30)))
         .tcp_nodelay(true);
     if let Some(ca) = tls_ca {
         let tls = ClientTlsConfig::new().ca_certificate(Certificate::from_pem(ca));
@@ -80,4 +170,34 @@ pub async fn connect(
     Ok(LearnerClient::with_interceptor(channel, TokenInterceptor { header })
         .max_decoding_message_size(max_message_bytes)
         .max_encoding_message_size(max_message_bytes))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn weak_and_example_tokens_are_refused() {
+        assert!(matches!(check_token_strength("short"), Err(TokenError::TooShort(5))));
+        assert!(matches!(
+            check_token_strength("soaprl-change-me"),
+            Err(TokenError::Example)
+        ));
+        assert!(check_token_strength("0123456789abcdef").is_ok());
+    }
+
+    #[test]
+    fn the_token_file_wins_only_alone() {
+        let path = std::env::temp_dir().join(format!("soap-token-test-{}", std::process::id()));
+        std::fs::write(&path, "  0123456789abcdef\n").unwrap();
+        assert_eq!(
+            read_token(None, Some(&path)).unwrap().as_deref(),
+            Some("0123456789abcdef")
+        );
+        assert!(matches!(read_token(Some("x"), Some(&path)), Err(TokenError::Twice)));
+        std::fs::write(&path, "\n").unwrap();
+        assert!(matches!(read_token(None, Some(&path)), Err(TokenError::Empty(_))));
+        std::fs::remove_file(&path).unwrap();
+        assert_eq!(read_token(Some("t"), None).unwrap().as_deref(), Some("t"));
+    }
 }

@@ -163,3 +163,31 @@ impl ShmLearner {
         let _ = self.traj_sub.update_connections();
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Another process of the same user must not be able to publish weights (forged weights or
+    /// `finished`) or read every actor's chunks while the learner runs.
+    #[test]
+    fn a_second_weights_publisher_or_chunk_reader_is_refused() {
+        let cfg = ShmConfig::new(format!("second-opener-{}", std::process::id()));
+        let learner = ShmLearner::open(&cfg).expect("learner");
+        let node = services::node(&cfg).unwrap();
+        let weights = services::weights(&node, &cfg).unwrap().open().expect("open weights");
+        assert!(
+            weights.publisher_builder().create().is_err(),
+            "a second weights publisher was admitted"
+        );
+        let traj = services::traj(&node, &cfg).unwrap().open().expect("open traj");
+        assert!(
+            traj.subscriber_builder().create().is_err(),
+            "a second chunk subscriber was admitted"
+        );
+        let wake = services::wake(&node, &cfg).unwrap().open().expect("open wake");
+        assert!(wake.listener_builder().create().is_err(), "a second listener");
+        assert!(matches!(ShmLearner::open(&cfg), Err(ShmError::RunInUse { .. })));
+        drop(learner);
+    }
+}

@@ -1,9 +1,11 @@
 //! The three iceoryx2 services of a run and the one place their settings are defined.
 //!
-//! - `soap/<run>/traj`: `[u8]` chunks, one publisher per actor, one learner subscriber.
+//! - `soap/<run>/traj`: `[u8]` chunks, one publisher per actor, one learner subscriber (and
+//!   no other: iceoryx2 refuses a second one).
 //!   Publishers retry while the learner's buffer is full (no silent loss), bounded by
 //!   [`ShmConfig::send_timeout`](super::ShmConfig::send_timeout).
-//! - `soap/<run>/weights`: `[u8]` weights, one learner publisher, one subscriber per actor,
+//! - `soap/<run>/weights`: `[u8]` weights, one learner publisher (the only one iceoryx2
+//!   admits, so no other process can forge weights), one subscriber per actor,
 //!   history 1 so a late joiner gets the current version, safe overflow so a dead actor's full
 //!   buffer never blocks the learner (latest wins).
 //! - `soap/<run>/wake`: an event an actor notifies after each chunk, so the learner sleeps in
@@ -83,7 +85,8 @@ pub(crate) fn traj(node: &Node<Svc>, cfg: &ShmConfig) -> Result<publish_subscrib
         .subscriber_max_buffer_size(CHUNKS_IN_FLIGHT_PER_ACTOR)
         .subscriber_max_borrowed_samples(1)
         .max_publishers(cfg.port_limit())
-        .max_subscribers(2)
+        // The learner alone reads chunks: another reader would see every actor's data.
+        .max_subscribers(1)
         .max_nodes(cfg.port_limit() + 1))
 }
 
@@ -99,7 +102,8 @@ pub(crate) fn weights(
         .history_size(1)
         .subscriber_max_buffer_size(WEIGHTS_BUFFER)
         .subscriber_max_borrowed_samples(1)
-        .max_publishers(2)
+        // The learner alone publishes: a second publisher could forge weights or `finished`.
+        .max_publishers(1)
         .max_subscribers(cfg.port_limit())
         .max_nodes(cfg.port_limit() + 1))
 }
@@ -110,7 +114,7 @@ pub(crate) fn wake(node: &Node<Svc>, cfg: &ShmConfig) -> Result<event::Builder<S
         .service_builder(&Channel::Wake.service_name(cfg)?)
         .event()
         .max_notifiers(cfg.port_limit())
-        .max_listeners(2)
+        .max_listeners(1)
         .max_nodes(cfg.port_limit() + 1))
 }
 

@@ -57,7 +57,7 @@ impl LocalActors {
         for c in &mut self.children {
             if let Ok(Some(status)) = c.try_wait() {
                 if !status.success() {
-                    eprintln!("learner: local actor {} exited with {status}", c.id());
+                    tracing::warn!("local actor {} exited with {status}", c.id());
                 }
             }
         }

@@ -15,18 +15,20 @@ pub mod trainer;
 pub mod validate;
 
 use crate::update::UpdateStats;
+use registry::IdentityError;
 use registry::Registry;
 use soap_common::config::TrainConfig;
 use soap_common::env::EpisodeInfo;
 use soap_common::normalize::NormStats;
 use soap_common::trajectory::Rollout;
-use soap_proto::{RunInfo, TrajectoryChunk, Weights};
+use soap_proto::{RunInfo, TrajectoryChunk, Transport, Weights};
 use std::net::SocketAddr;
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 use tokio::sync::{mpsc, watch};
+use tokio_util::sync::CancellationToken;
 use tonic::Status;
 use validate::{validate, ChunkSpec};
 
@@ -52,7 +54,7 @@ pub struct ServeOptions {
     pub actor_envs: Option<usize>,
     /// Shared token every actor call must carry.
     pub token: Option<String>,
-    /// Status also needs the token.
+    /// Status also needs the token (a token is set and `--public-status` is not).
     pub status_needs_token: bool,
     /// Serve iceoryx2 shared memory for actors on this host.
     pub shm: bool,
@@ -134,13 +136,39 @@ pub struct Shared {
     pub weights: watch::Sender<Arc<Weights>>,
     /// Training is over (actors exit).
     pub finished: AtomicBool,
-    /// SIGINT/SIGTERM or an internal error: stop and checkpoint.
-    pub shutdown: AtomicBool,
+    /// Cancelled on SIGINT/SIGTERM or an internal error: stop and checkpoint.
+    pub shutdown: CancellationToken,
+}
+
+/// Checks that `chunk` comes from the actor it names (its secret, over the transport it
+/// registered, with a fresh `seq`) and returns the env slice it covers; `Ok(None)` for a chunk
+/// of a slice its sender has just handed back (dropped and counted as stale, not an error).
+pub fn identify(shared: &Shared, chunk: &TrajectoryChunk, via: Transport) -> Result<Option<(usize, usize)>, Status> {
+    let mut reg = shared.registry.lock().expect("registry lock");
+    let checked = reg.check_chunk(
+        chunk.actor_id,
+        &chunk.secret,
+        chunk.seq,
+        via,
+        chunk.first_env as usize,
+        chunk.n_envs as usize,
+    );
+    match checked {
+        Ok(slice) => Ok(Some((slice.first, slice.n))),
+        Err(IdentityError::StaleSlice(..)) => Ok(None),
+        Err(e @ IdentityError::Unknown(_)) => Err(Status::failed_precondition(e.to_string())),
+        Err(e @ IdentityError::Forged(_)) => Err(Status::unauthenticated(e.to_string())),
+        Err(e @ IdentityError::WrongTransport(..)) => Err(Status::permission_denied(e.to_string())),
+        Err(e @ IdentityError::Replayed { .. }) => Err(Status::invalid_argument(e.to_string())),
+    }
 }
 
 /// Validates `chunk` against its sender's registration and the run spec and decodes it; every
-/// refusal is counted and named (DESIGN §9).
-pub fn admit(shared: &Shared, chunk: TrajectoryChunk) -> Result<Inbound, Status> {
+/// refusal is counted and named. `Ok(None)`: dropped as stale (see [`identify`]).
+pub fn admit(shared: &Shared, chunk: TrajectoryChunk, via: Transport) -> Result<Option<Inbound>, Status> {
+    let Some((first_env, n_envs)) = identify(shared, &chunk, via)? else {
+        return Ok(None);
+    };
     let current = shared.version.load(Ordering::SeqCst);
     let mut reg = shared.registry.lock().expect("registry lock");
     let id = chunk.actor_id;
@@ -150,8 +178,6 @@ pub fn admit(shared: &Shared, chunk: TrajectoryChunk) -> Result<Inbound, Status>
             "actor {id} is not registered (lost after a timeout?): register again"
         )));
     };
-    actor.last_seen = std::time::Instant::now();
-    let (first_env, n_envs) = (actor.first_env, actor.n_envs);
     let checked =
         validate(&chunk, &shared.spec, first_env, n_envs, current).and_then(|()| normalizer_report(&chunk, shared));
     let normalizer_report = match checked {
@@ -175,12 +201,12 @@ pub fn admit(shared: &Shared, chunk: TrajectoryChunk) -> Result<Inbound, Status>
     let episodes = soap_proto::chunk::episodes(&chunk);
     let s = &shared.spec;
     let rollout = soap_proto::chunk::decode(chunk, s.n_options, s.obs_dim, s.act_dim);
-    Ok(Inbound {
+    Ok(Some(Inbound {
         first_env,
         rollout,
         episodes,
         normalizer_report,
-    })
+    }))
 }
 
 /// The chunk's normalisation report: required, well-formed and plausible when the run

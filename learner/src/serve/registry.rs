@@ -1,22 +1,79 @@
-//! Who is in the run: registered actors, the env slots they hold, and the counters `Status`
-//! reports (DESIGN §8). One mutex guards it; every critical section is a few field updates.
-use soap_proto::{ActorRow, Transport};
+//! Who is in the run: registered actors, their secrets, the env slices they step, and the
+//! counters `Status` reports. One mutex guards it; every critical section is a few field updates.
+//!
+//! Bounded by construction, so hostile or buggy clients cannot grow it: at most
+//! [`MAX_CONNECTED`] connected actors and [`KEEP_LOST`] lost ones, names and hosts of at most
+//! [`MAX_LABEL_CHARS`] printable characters, registrations rate-limited by a token bucket, and
+//! async env indices reused once their actor is gone (so `first_env` never exceeds the envs of
+//! the connected actors).
+//!
+//! Sync mode keeps every env slot of the run stepped by someone: a lost actor's slices are
+//! adopted by the connected actor with the fewest envs (it steps fresh envs for them, seeded
+//! from the run seed and the global env index), and a newcomer takes adopted slots back.
+use soap_proto::{ActorRow, EnvSlice, Transport};
 use std::collections::BTreeMap;
 use std::time::{Duration, Instant};
+
+/// Most actors connected at once; more registrations are refused (RESOURCE_EXHAUSTED).
+pub const MAX_CONNECTED: usize = 1024;
+/// Lost actors kept for `Status` (the most recently lost); older ones are forgotten.
+pub const KEEP_LOST: usize = 64;
+/// Longest actor name or host, in characters.
+pub const MAX_LABEL_CHARS: usize = 64;
+/// Registrations per second a learner accepts in the long run.
+pub const REGISTER_RATE: f64 = 50.0;
+/// Registrations accepted in a burst (a fleet starting at once).
+pub const REGISTER_BURST: f64 = 200.0;
+/// Taken-back slices remembered per actor, to tell its late chunks from bad ones.
+const KEEP_RELEASED: usize = 8;
+/// Bytes of an actor's secret (128 bits).
+pub const SECRET_BYTES: usize = 16;
+
+/// A contiguous range of the run's envs, `first..first + n`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
+pub struct Slice {
+    /// Global index of its first env.
+    pub first: usize,
+    /// Envs in it.
+    pub n: usize,
+}
+
+impl Slice {
+    fn end(self) -> usize {
+        self.first + self.n
+    }
+}
+
+impl From<Slice> for EnvSlice {
+    fn from(s: Slice) -> Self {
+        EnvSlice {
+            first_env: s.first as u32,
+            n_envs: s.n as u32,
+        }
+    }
+}
 
 /// One registered actor.
 #[derive(Clone, Debug)]
 pub struct ActorEntry {
-    /// Human-readable name (hostname-pid).
+    /// Human-readable name (hostname-pid), printable and bounded.
     pub name: String,
-    /// Host it reported.
+    /// Host it reported, printable and bounded.
     pub host: String,
-    /// Data plane it uses.
+    /// Data plane it registered; chunks over the other one are refused.
     pub transport: Transport,
-    /// Global index of its first env.
+    /// Global index of its own first env.
     pub first_env: usize,
-    /// Envs it steps.
+    /// Envs of its own slice.
     pub n_envs: usize,
+    /// Sync mode: slices of lost actors it steps besides its own.
+    pub adopted: Vec<Slice>,
+    /// Sync mode: adopted slices taken back lately (chunks for them are stale, not bad).
+    released: Vec<Slice>,
+    /// What its chunks and heartbeats must carry.
+    secret: [u8; SECRET_BYTES],
+    /// Smallest `seq` its next chunk may have (replays and reordering are refused).
+    next_seq: u64,
     /// Env steps it has delivered.
     pub steps: u64,
     /// Chunks accepted from it.
@@ -29,6 +86,23 @@ pub struct ActorEntry {
     pub policy_lag: u64,
     /// False once it timed out or its stream failed; its env slots are free again.
     pub connected: bool,
+    /// When it was lost (for pruning the oldest lost rows).
+    lost_at: Option<Instant>,
+}
+
+impl ActorEntry {
+    /// Its own slice, then the adopted ones.
+    pub fn slices(&self) -> Vec<Slice> {
+        let own = Slice {
+            first: self.first_env,
+            n: self.n_envs,
+        };
+        std::iter::once(own).chain(self.adopted.iter().copied()).collect()
+    }
+
+    fn held_envs(&self) -> usize {
+        self.n_envs + self.adopted.iter().map(|s| s.n).sum::<usize>()
+    }
 }
 
 /// Run-wide counters besides the actors.
@@ -36,9 +110,10 @@ pub struct ActorEntry {
 pub struct Counters {
     /// Chunks rejected by validation or decoding (both transports).
     pub rejected_chunks: u64,
-    /// Chunks dropped for policy lag or as duplicates of a filled sync slot.
+    /// Chunks dropped for policy lag, as duplicates of a filled sync slot, or for a slice
+    /// their sender no longer holds.
     pub stale_chunks: u64,
-    /// Calls refused for a missing or wrong token.
+    /// Calls refused for a missing or wrong token or actor secret.
     pub unauthenticated: u64,
     /// Actors lost (timeout or broken stream).
     pub lost_actors: u64,
@@ -53,9 +128,11 @@ pub struct Counters {
 pub struct Registry {
     actors: BTreeMap<u64, ActorEntry>,
     next_id: u64,
-    /// Sync mode: which actor holds each of the run's envs.
+    /// Sync mode: which actor steps each of the run's envs now.
     slots: Vec<Option<u64>>,
+    total_envs: usize,
     sync: bool,
+    bucket: TokenBucket,
     /// Counters for `Status`.
     pub counters: Counters,
 }
@@ -63,8 +140,9 @@ pub struct Registry {
 /// Why an actor could not join.
 #[derive(Debug, thiserror::Error)]
 pub enum RegisterError {
-    /// No contiguous free range of env slots of the requested size (sync mode).
-    #[error("no {wanted} free env slots: this synchronous run has {total} envs and {free} are free")]
+    /// No contiguous free range of env slots of the requested size now (sync mode); one may
+    /// free up, so the actor retries.
+    #[error("no {wanted} free env slots now: this synchronous run has {total} envs and {free} are free")]
     NoSlots {
         /// Envs requested.
         wanted: usize,
@@ -73,63 +151,279 @@ pub enum RegisterError {
         /// Free slots now.
         free: usize,
     },
+    /// More envs than the synchronous run has at all: retrying cannot help.
+    #[error("{wanted} envs asked for, but this synchronous run has only {total}: pass --envs {total} or fewer (or omit --envs)")]
+    TooMany {
+        /// Envs requested.
+        wanted: usize,
+        /// The run's envs.
+        total: usize,
+    },
+    /// [`MAX_CONNECTED`] actors are connected.
+    #[error("{MAX_CONNECTED} actors are connected already")]
+    Full,
+    /// Registrations come faster than [`REGISTER_RATE`] per second.
+    #[error("too many registrations, retry in a moment")]
+    RateLimited,
+}
+
+/// Why a chunk or heartbeat is not accepted as coming from the actor it names.
+#[derive(Debug, thiserror::Error, PartialEq, Eq)]
+pub enum IdentityError {
+    /// No connected actor has this id.
+    #[error("actor {0} is not registered (lost after a timeout?): register again")]
+    Unknown(u64),
+    /// The secret does not match the actor's.
+    #[error("wrong secret for actor {0}")]
+    Forged(u64),
+    /// The actor registered the other transport.
+    #[error("actor {0} registered {1}, this came over {2}")]
+    WrongTransport(u64, &'static str, &'static str),
+    /// `seq` is not above the last one accepted.
+    #[error("chunk seq {seq} of actor {id} replayed or out of order (next is at least {next})")]
+    Replayed {
+        /// The actor.
+        id: u64,
+        /// What the chunk said.
+        seq: u64,
+        /// The least acceptable.
+        next: u64,
+    },
+    /// The chunk is for a slice the actor no longer steps (adopted slots taken back).
+    #[error("actor {0} no longer holds envs {1}..{2}")]
+    StaleSlice(u64, usize, usize),
+}
+
+fn transport_name(t: Transport) -> &'static str {
+    match t {
+        Transport::Shm => "shm",
+        Transport::Grpc => "grpc",
+        Transport::Unspecified => "unspecified",
+    }
+}
+
+/// A name or host as the registry keeps it: control characters (terminal escapes, newlines)
+/// removed. `None` when longer than [`MAX_LABEL_CHARS`].
+pub fn clean_label(s: &str) -> Option<String> {
+    (s.chars().count() <= MAX_LABEL_CHARS).then(|| s.chars().filter(|c| !c.is_control()).collect())
+}
+
+/// Compares without an early exit, so response time does not reveal a matching prefix.
+pub fn constant_time_eq(a: &[u8], b: &[u8]) -> bool {
+    a.len() == b.len() && a.iter().zip(b).fold(0u8, |acc, (x, y)| acc | (x ^ y)) == 0
+}
+
+/// A fresh secret from the operating system's RNG.
+fn new_secret() -> [u8; SECRET_BYTES] {
+    use rand::TryRngCore;
+    let mut s = [0u8; SECRET_BYTES];
+    rand::rngs::OsRng
+        .try_fill_bytes(&mut s)
+        .expect("the operating system's random number generator failed");
+    s
+}
+
+/// Classic token bucket: `rate` tokens a second up to `burst`.
+#[derive(Debug)]
+struct TokenBucket {
+    tokens: f64,
+    last: Instant,
+}
+
+impl TokenBucket {
+    fn new() -> Self {
+        Self {
+            tokens: REGISTER_BURST,
+            last: Instant::now(),
+        }
+    }
+
+    fn take(&mut self) -> bool {
+        let now = Instant::now();
+        let refill = now.duration_since(self.last).as_secs_f64() * REGISTER_RATE;
+        self.tokens = (self.tokens + refill).min(REGISTER_BURST);
+        self.last = now;
+        if self.tokens >= 1.0 {
+            self.tokens -= 1.0;
+            true
+        } else {
+            false
+        }
+    }
+}
+
+/// What a successful registration hands the actor.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Registered {
+    /// Its id.
+    pub id: u64,
+    /// Its own slice's first env.
+    pub first_env: usize,
+    /// Envs granted.
+    pub n_envs: usize,
+    /// What its chunks and heartbeats must carry.
+    pub secret: [u8; SECRET_BYTES],
 }
 
 impl Registry {
-    /// A registry for a run of `total_envs` env slots (sync) or unbounded envs (async).
+    /// A registry for a run of `total_envs` env slots (sync) or of `total_envs` envs per update
+    /// (async).
     pub fn new(total_envs: usize, sync: bool) -> Self {
         Self {
             actors: BTreeMap::new(),
             next_id: 1,
-            slots: vec![None; total_envs],
+            slots: vec![None; if sync { total_envs } else { 0 }],
+            total_envs,
             sync,
+            bucket: TokenBucket::new(),
             counters: Counters::default(),
         }
     }
 
-    /// Adds an actor; in sync mode it takes the first free run of `n_envs` slots. In async mode
-    /// envs are numbered on from the highest so far (only seeds depend on the index).
+    /// Adds an actor asking for `n_envs` envs (0: what the run offers: in sync mode every slot
+    /// of the first free range, in async mode the run's env count). Sync mode takes free slots
+    /// or slots another actor only adopted; async mode takes the lowest free env indices.
+    /// `name` and `host` must have passed [`clean_label`].
     pub fn register(
         &mut self,
         name: String,
         host: String,
         transport: Transport,
         n_envs: usize,
-    ) -> Result<(u64, usize), RegisterError> {
-        let first_env = if self.sync {
-            let free = self.slots.iter().filter(|s| s.is_none()).count();
-            let fits = n_envs <= self.slots.len();
-            (0..=self.slots.len().saturating_sub(n_envs))
-                .filter(|_| fits)
-                .find(|&s| self.slots[s..s + n_envs].iter().all(Option::is_none))
-                .ok_or(RegisterError::NoSlots {
-                    wanted: n_envs,
-                    total: self.slots.len(),
-                    free,
-                })?
+    ) -> Result<Registered, RegisterError> {
+        if self.sync && n_envs > self.total_envs {
+            return Err(RegisterError::TooMany {
+                wanted: n_envs,
+                total: self.total_envs,
+            });
+        }
+        if self.actors.values().filter(|a| a.connected).count() >= MAX_CONNECTED {
+            return Err(RegisterError::Full);
+        }
+        if !self.bucket.take() {
+            return Err(RegisterError::RateLimited);
+        }
+        let slice = if self.sync {
+            self.free_sync_range(n_envs)?
         } else {
-            self.actors.values().map(|a| a.first_env + a.n_envs).max().unwrap_or(0)
+            let n = if n_envs == 0 { self.total_envs.max(1) } else { n_envs };
+            Slice {
+                first: self.free_async_start(n),
+                n,
+            }
         };
         let id = self.next_id;
         self.next_id += 1;
         if self.sync {
-            self.slots[first_env..first_env + n_envs].fill(Some(id));
+            self.take_back(slice);
+            self.slots[slice.first..slice.end()].fill(Some(id));
         }
+        let secret = new_secret();
         let entry = ActorEntry {
             name,
             host,
             transport,
-            first_env,
-            n_envs,
+            first_env: slice.first,
+            n_envs: slice.n,
+            adopted: Vec::new(),
+            released: Vec::new(),
+            secret,
+            next_seq: 0,
             steps: 0,
             chunks: 0,
             rejected: 0,
             last_seen: Instant::now(),
             policy_lag: 0,
             connected: true,
+            lost_at: None,
         };
         self.actors.insert(id, entry);
-        Ok((id, first_env))
+        Ok(Registered {
+            id,
+            first_env: slice.first,
+            n_envs: slice.n,
+            secret,
+        })
+    }
+
+    /// Sync: a slot is available when nobody steps it or its stepper only adopted it.
+    fn available(&self, i: usize) -> bool {
+        match self.slots[i] {
+            None => true,
+            Some(holder) => self
+                .actors
+                .get(&holder)
+                .is_none_or(|a| !(a.first_env..a.first_env + a.n_envs).contains(&i)),
+        }
+    }
+
+    /// Sync: the first available range of `n` slots (0: the whole first maximal range).
+    fn free_sync_range(&self, n: usize) -> Result<Slice, RegisterError> {
+        let total = self.slots.len();
+        let free = (0..total).filter(|&i| self.available(i)).count();
+        let no_slots = RegisterError::NoSlots {
+            wanted: n.max(1),
+            total,
+            free,
+        };
+        if n == 0 {
+            let first = (0..total).find(|&i| self.available(i)).ok_or(no_slots)?;
+            let len = (first..total).take_while(|&i| self.available(i)).count();
+            return Ok(Slice { first, n: len });
+        }
+        (0..=total - n)
+            .find(|&s| (s..s + n).all(|i| self.available(i)))
+            .map(|first| Slice { first, n })
+            .ok_or(no_slots)
+    }
+
+    /// Sync: removes `range` from the adopted slices of whoever steps it now.
+    fn take_back(&mut self, range: Slice) {
+        for a in self.actors.values_mut() {
+            let mut kept = Vec::new();
+            for s in std::mem::take(&mut a.adopted) {
+                if s.end() <= range.first || range.end() <= s.first {
+                    kept.push(s);
+                    continue;
+                }
+                if a.released.len() >= KEEP_RELEASED {
+                    a.released.remove(0);
+                }
+                a.released.push(s);
+                if s.first < range.first {
+                    kept.push(Slice {
+                        first: s.first,
+                        n: range.first - s.first,
+                    });
+                }
+                if range.end() < s.end() {
+                    kept.push(Slice {
+                        first: range.end(),
+                        n: s.end() - range.end(),
+                    });
+                }
+            }
+            a.adopted = kept;
+        }
+    }
+
+    /// Async: the lowest index where `n` envs fit between the connected actors' ranges.
+    fn free_async_start(&self, n: usize) -> usize {
+        let mut taken: Vec<(usize, usize)> = self
+            .actors
+            .values()
+            .filter(|a| a.connected)
+            .map(|a| (a.first_env, a.first_env + a.n_envs))
+            .collect();
+        taken.sort_unstable();
+        let mut start = 0;
+        for (first, end) in taken {
+            if first >= start + n {
+                break;
+            }
+            start = start.max(end);
+        }
+        start
     }
 
     /// A connected actor by id.
@@ -137,26 +431,127 @@ impl Registry {
         self.actors.get_mut(&id).filter(|a| a.connected)
     }
 
-    /// Marks an actor alive now.
-    pub fn touch(&mut self, id: u64) -> bool {
-        match self.get_mut(id) {
-            Some(a) => {
-                a.last_seen = Instant::now();
-                true
-            }
-            None => false,
+    /// The connected actor `id` if `secret` is its own and `via` the transport it registered
+    /// (`None`: any, for control-plane calls); marks it alive.
+    pub fn authenticate(
+        &mut self,
+        id: u64,
+        secret: &[u8],
+        via: Option<Transport>,
+    ) -> Result<&mut ActorEntry, IdentityError> {
+        let Some(a) = self.actors.get_mut(&id).filter(|a| a.connected) else {
+            return Err(IdentityError::Unknown(id));
+        };
+        if !constant_time_eq(secret, &a.secret) {
+            return Err(IdentityError::Forged(id));
         }
+        if let Some(via) = via.filter(|&t| t != a.transport) {
+            return Err(IdentityError::WrongTransport(
+                id,
+                transport_name(a.transport),
+                transport_name(via),
+            ));
+        }
+        a.last_seen = Instant::now();
+        Ok(a)
     }
 
-    /// Marks `id` lost and frees its slots (its unfinished chunk never arrived, so nothing of it
-    /// is half-used).
-    pub fn lose(&mut self, id: u64) {
-        if let Some(a) = self.actors.get_mut(&id).filter(|a| a.connected) {
-            a.connected = false;
-            self.counters.lost_actors += 1;
-            for slot in self.slots.iter_mut().filter(|s| **s == Some(id)) {
-                *slot = None;
+    /// Identity, transport, sequence and slice checks of a chunk from actor `id`; the slice it
+    /// covers. Counts every refusal. A stale slice is not the sender's fault (its slices
+    /// changed while the chunk was under way): the caller drops it without ending the stream.
+    pub fn check_chunk(
+        &mut self,
+        id: u64,
+        secret: &[u8],
+        seq: u64,
+        via: Transport,
+        first_env: usize,
+        n_envs: usize,
+    ) -> Result<Slice, IdentityError> {
+        let checked = self.authenticate(id, secret, Some(via)).and_then(|a| {
+            if seq < a.next_seq {
+                a.rejected += 1;
+                return Err(IdentityError::Replayed {
+                    id,
+                    seq,
+                    next: a.next_seq,
+                });
             }
+            a.next_seq = seq + 1;
+            let wanted = Slice {
+                first: first_env,
+                n: n_envs,
+            };
+            let slices = a.slices();
+            if slices.contains(&wanted) {
+                return Ok(wanted);
+            }
+            if a.released.contains(&wanted) {
+                return Err(IdentityError::StaleSlice(id, first_env, first_env + n_envs));
+            }
+            // Never its slice: validation against its own names the mismatch precisely.
+            Ok(slices[0])
+        });
+        match &checked {
+            Err(IdentityError::Forged(_)) => self.counters.unauthenticated += 1,
+            Err(IdentityError::StaleSlice(..)) => self.counters.stale_chunks += 1,
+            Err(_) => self.counters.rejected_chunks += 1,
+            Ok(_) => {}
+        }
+        checked
+    }
+
+    /// A heartbeat from `id`: its current slices (sync) if the secret is right.
+    pub fn heartbeat(&mut self, id: u64, secret: &[u8]) -> Result<Vec<Slice>, IdentityError> {
+        let result = self.authenticate(id, secret, None).map(|a| a.slices());
+        if matches!(result, Err(IdentityError::Forged(_))) {
+            self.counters.unauthenticated += 1;
+        }
+        result
+    }
+
+    /// Marks `id` lost. Sync mode hands its slices to the connected actor stepping the fewest
+    /// envs (freed if nobody is left); its unfinished chunk never arrived, so nothing of it is
+    /// half-used.
+    pub fn lose(&mut self, id: u64) {
+        let Some(a) = self.actors.get_mut(&id).filter(|a| a.connected) else {
+            return;
+        };
+        a.connected = false;
+        a.lost_at = Some(Instant::now());
+        let orphans = a.slices();
+        a.adopted.clear();
+        self.counters.lost_actors += 1;
+        if self.sync {
+            for s in orphans {
+                let adopter = self
+                    .actors
+                    .iter()
+                    .filter(|(_, a)| a.connected)
+                    .min_by_key(|(&aid, a)| (a.held_envs(), aid))
+                    .map(|(&aid, _)| aid);
+                self.slots[s.first..s.end()].fill(adopter);
+                if let Some(a) = adopter.and_then(|aid| self.actors.get_mut(&aid)) {
+                    a.adopted.push(s);
+                }
+            }
+        }
+        self.prune();
+    }
+
+    /// Forgets the oldest lost actors beyond [`KEEP_LOST`].
+    fn prune(&mut self) {
+        let mut lost: Vec<(Instant, u64)> = self
+            .actors
+            .iter()
+            .filter_map(|(&id, a)| a.lost_at.map(|t| (t, id)))
+            .collect();
+        if lost.len() <= KEEP_LOST {
+            return;
+        }
+        lost.sort_unstable();
+        for (_, id) in &lost[..lost.len() - KEEP_LOST] {
+            self.actors.remove(id);
         }
     }
 
@@ -185,7 +580,7 @@ impl Registry {
         (fair * slack).ceil().max(1.0) as u32
     }
 
-    /// One `Status` row per actor ever registered (lost ones with `connected = false`).
+    /// One `Status` row per connected actor and per recently lost one (`connected = false`).
     pub fn rows(&self) -> Vec<ActorRow> {
         let now = Instant::now();
         self.actors
@@ -203,6 +598,11 @@ impl Registry {
                 connected: a.connected,
                 chunks: a.chunks,
                 rejected: a.rejected,
+                slices: if a.connected {
+                    a.slices().into_iter().map(EnvSlice::from).collect()
+                } else {
+                    Vec::new()
+                },
             })
             .collect()
     }
@@ -212,42 +612,136 @@ impl Registry {
 mod tests {
     use super::*;
 
+    fn reg(r: &mut Registry, n: usize) -> Result<Registered, RegisterError> {
+        r.register("a".into(), "h".into(), Transport::Grpc, n)
+    }
+
     #[test]
-    fn sync_slots_are_exclusive_and_freed_on_loss() {
+    fn sync_slots_are_exclusive_and_a_lost_actors_slice_is_adopted_then_taken_back() {
         let mut r = Registry::new(4, true);
-        let (a, fa) = r.register("a".into(), "h".into(), Transport::Grpc, 2).unwrap();
-        let (_, fb) = r.register("b".into(), "h".into(), Transport::Shm, 2).unwrap();
-        assert_eq!((fa, fb), (0, 2));
-        assert!(matches!(
-            r.register("c".into(), "h".into(), Transport::Grpc, 1),
-            Err(RegisterError::NoSlots { free: 0, .. })
-        ));
-        r.lose(a);
+        let a = reg(&mut r, 2).unwrap();
+        let b = reg(&mut r, 2).unwrap();
+        assert_eq!((a.first_env, b.first_env), (0, 2));
+        assert!(matches!(reg(&mut r, 1), Err(RegisterError::NoSlots { free: 0, .. })));
+        assert!(matches!(reg(&mut r, 5), Err(RegisterError::TooMany { total: 4, .. })));
+        r.lose(a.id);
         assert_eq!(r.counters.lost_actors, 1);
-        assert!(r.get_mut(a).is_none());
-        let (_, fc) = r.register("c".into(), "h".into(), Transport::Grpc, 2).unwrap();
-        assert_eq!(fc, 0);
-        assert!(r.register("d".into(), "h".into(), Transport::Grpc, 5).is_err());
+        assert!(r.get_mut(a.id).is_none());
+        let held = r.heartbeat(b.id, &b.secret).unwrap();
+        assert_eq!(
+            held,
+            vec![Slice { first: 2, n: 2 }, Slice { first: 0, n: 2 }],
+            "b adopts a's envs"
+        );
+        let c = reg(&mut r, 0).unwrap();
+        assert_eq!(
+            (c.first_env, c.n_envs),
+            (0, 2),
+            "a newcomer takes the adopted envs back"
+        );
+        assert_eq!(r.heartbeat(b.id, &b.secret).unwrap(), vec![Slice { first: 2, n: 2 }]);
+    }
+
+    #[test]
+    fn a_partial_take_back_splits_the_adopted_slice() {
+        let mut r = Registry::new(4, true);
+        let a = reg(&mut r, 3).unwrap();
+        let b = reg(&mut r, 1).unwrap();
+        r.lose(a.id);
+        let c = reg(&mut r, 1).unwrap();
+        assert_eq!(c.first_env, 0);
+        assert_eq!(
+            r.heartbeat(b.id, &b.secret).unwrap(),
+            vec![Slice { first: 3, n: 1 }, Slice { first: 1, n: 2 }]
+        );
+    }
+
+    #[test]
+    fn chunks_need_the_secret_the_transport_and_a_fresh_seq() {
+        let mut r = Registry::new(2, false);
+        let a = reg(&mut r, 2).unwrap();
+        let b = reg(&mut r, 2).unwrap();
+        assert_ne!(a.secret, b.secret);
+        assert_eq!(
+            r.check_chunk(a.id, &b.secret, 0, Transport::Grpc, 0, 2),
+            Err(IdentityError::Forged(a.id))
+        );
+        assert_eq!(r.counters.unauthenticated, 1);
+        assert!(matches!(
+            r.check_chunk(a.id, &a.secret, 0, Transport::Shm, 0, 2),
+            Err(IdentityError::WrongTransport(..))
+        ));
+        assert!(r.check_chunk(a.id, &a.secret, 0, Transport::Grpc, 0, 2).is_ok());
+        assert!(r.check_chunk(a.id, &a.secret, 3, Transport::Grpc, 0, 2).is_ok());
+        assert!(matches!(
+            r.check_chunk(a.id, &a.secret, 3, Transport::Grpc, 0, 2),
+            Err(IdentityError::Replayed { next: 4, .. })
+        ));
+        assert!(matches!(
+            r.check_chunk(a.id, &a.secret, 1, Transport::Grpc, 0, 2),
+            Err(IdentityError::Replayed { .. })
+        ));
+        assert_eq!(r.heartbeat(b.id, &a.secret), Err(IdentityError::Forged(b.id)));
+    }
+
+    #[test]
+    fn async_envs_reuse_freed_ranges() {
+        let mut r = Registry::new(2, false);
+        let a = reg(&mut r, 3).unwrap();
+        let b = reg(&mut r, 3).unwrap();
+        assert_eq!((a.first_env, b.first_env), (0, 3));
+        assert_eq!(reg(&mut r, 0).unwrap().n_envs, 2, "0 asks for the run's env count");
+        for _ in 0..100 {
+            r.lose(a.id);
+            let again = reg(&mut r, 3).unwrap();
+            assert_eq!(again.first_env, 0, "the freed range is reused");
+            r.lose(again.id);
+            r.bucket.tokens = REGISTER_BURST;
+        }
+    }
+
+    #[test]
+    fn lost_rows_are_pruned_connected_actors_capped_and_registration_rate_limited() {
+        let mut r = Registry::new(1, false);
+        for _ in 0..(KEEP_LOST + 10) {
+            let a = reg(&mut r, 1).unwrap();
+            r.lose(a.id);
+        }
+        assert_eq!(r.rows().len(), KEEP_LOST);
+        let mut refused = 0;
+        for _ in 0..REGISTER_BURST as usize {
+            refused += reg(&mut r, 1).is_err() as usize;
+        }
+        assert!(
+            matches!(reg(&mut r, 1), Err(RegisterError::RateLimited)),
+            "the burst is spent"
+        );
+        assert!(refused > 0, "the burst minus the {} lost ones ran out", KEEP_LOST + 10);
+        r.bucket.tokens = REGISTER_BURST;
+        while r.actors.values().filter(|a| a.connected).count() < MAX_CONNECTED {
+            r.bucket.tokens = REGISTER_BURST;
+            reg(&mut r, 1).unwrap();
+        }
+        assert!(matches!(reg(&mut r, 1), Err(RegisterError::Full)));
+    }
+
+    #[test]
+    fn labels_are_bounded_and_stripped_of_control_characters() {
+        assert_eq!(clean_label("ok\x1b[2Jname\n").as_deref(), Some("ok[2Jname"));
+        assert!(clean_label(&"x".repeat(MAX_LABEL_CHARS + 1)).is_none());
+        assert!(clean_label(&"é".repeat(MAX_LABEL_CHARS)).is_some());
     }
 
     #[test]
     fn async_budget_covers_one_update_and_follows_the_actors() {
         let mut r = Registry::new(16, false);
         assert_eq!(r.chunk_budget(16, 1.0), 16, "no actor yet: any one may fill the update");
-        let (a, _) = r.register("a".into(), "h".into(), Transport::Grpc, 8).unwrap();
+        let a = reg(&mut r, 8).unwrap();
         assert_eq!(r.chunk_budget(16, 1.0), 2);
-        r.register("b".into(), "h".into(), Transport::Grpc, 8).unwrap();
+        reg(&mut r, 8).unwrap();
         assert_eq!(r.chunk_budget(16, 1.0), 1);
         assert_eq!(r.chunk_budget(16, 1.5), 2);
-        r.lose(a);
+        r.lose(a.id);
         assert_eq!(r.chunk_budget(16, 1.0), 2, "the survivor covers the lost share");
-    }
-
-    #[test]
-    fn async_envs_number_on() {
-        let mut r = Registry::new(2, false);
-        let (_, f1) = r.register("a".into(), "h".into(), Transport::Grpc, 3).unwrap();
-        let (_, f2) = r.register("b".into(), "h".into(), Transport::Grpc, 3).unwrap();
-        assert_eq!((f1, f2), (0, 3));
     }
 }

@@ -4,11 +4,12 @@
 //! Handlers only validate and hand over: a chunk is checked and decoded here, then queued for
 //! the training thread (bounded, so a fast actor is slowed by backpressure, not buffered
 //! without limit). Candle never runs on these tokio workers.
+use super::registry::{clean_label, IdentityError, RegisterError, MAX_LABEL_CHARS};
 use super::{admit, Shared};
 use soap_proto::learner_server::Learner;
 use soap_proto::{
-    HeartbeatReply, HeartbeatRequest, Losses, RegisterReply, RegisterRequest, RunInfo, RunInfoRequest, StatusReply,
-    StatusRequest, StreamSummary, TrajectoryChunk, Transport, Weights, WeightsRequest,
+    EnvSlice, HeartbeatReply, HeartbeatRequest, Losses, RegisterReply, RegisterRequest, RunInfo, RunInfoRequest,
+    StatusReply, StatusRequest, StreamSummary, TrajectoryChunk, Transport, Weights, WeightsRequest,
 };
 use std::sync::atomic::Ordering;
 use std::sync::Arc;
@@ -19,7 +20,8 @@ use tonic::{Request, Response, Status, Streaming};
 /// Most envs one actor may ask for (a typo guard; sync runs are bounded by their slots anyway).
 const MAX_ACTOR_ENVS: u32 = 4096;
 
-/// The service over the run's shared state.
+/// The service over the run's shared state. The token is checked in front of it
+/// ([`super::server`]), before a request body is read.
 #[derive(Clone)]
 pub struct LearnerService {
     shared: Arc<Shared>,
@@ -30,41 +32,22 @@ impl LearnerService {
     pub fn new(shared: Arc<Shared>) -> Self {
         Self { shared }
     }
+}
 
-    /// Refuses a call without the run's token (when the run has one), counting it.
-    fn authorize<T>(&self, request: &Request<T>) -> Result<(), Status> {
-        let Some(token) = &self.shared.token else { return Ok(()) };
-        let given = request
-            .metadata()
-            .get("authorization")
-            .and_then(|v| v.to_str().ok())
-            .unwrap_or("");
-        let expected = format!("Bearer {token}");
-        if constant_time_eq(given.as_bytes(), expected.as_bytes()) {
-            Ok(())
-        } else {
-            self.shared
-                .registry
-                .lock()
-                .expect("registry lock")
-                .counters
-                .unauthenticated += 1;
-            Err(Status::unauthenticated(
-                "missing or wrong token: pass the run's --token (or SOAP_TOKEN)",
-            ))
+/// A registration refusal as a gRPC status the actor can act on: RESOURCE_EXHAUSTED is worth
+/// retrying (slots may free up, the rate limit refills), OUT_OF_RANGE is not.
+fn register_status(e: RegisterError) -> Status {
+    match e {
+        RegisterError::TooMany { .. } => Status::out_of_range(e.to_string()),
+        RegisterError::NoSlots { .. } | RegisterError::Full | RegisterError::RateLimited => {
+            Status::resource_exhausted(e.to_string())
         }
     }
 }
 
-/// Compares without an early exit, so response time does not reveal a matching prefix.
-fn constant_time_eq(a: &[u8], b: &[u8]) -> bool {
-    a.len() == b.len() && a.iter().zip(b).fold(0u8, |acc, (x, y)| acc | (x ^ y)) == 0
-}
-
 #[tonic::async_trait]
 impl Learner for LearnerService {
-    async fn get_run_info(&self, request: Request<RunInfoRequest>) -> Result<Response<RunInfo>, Status> {
-        self.authorize(&request)?;
+    async fn get_run_info(&self, _request: Request<RunInfoRequest>) -> Result<Response<RunInfo>, Status> {
         let finished = self.shared.finished.load(Ordering::SeqCst);
         Ok(Response::new(RunInfo {
             finished,
@@ -73,18 +56,22 @@ impl Learner for LearnerService {
     }
 
     async fn register(&self, request: Request<RegisterRequest>) -> Result<Response<RegisterReply>, Status> {
-        self.authorize(&request)?;
         let req = request.into_inner();
         let shared = &self.shared;
+        let (Some(name), Some(host)) = (clean_label(&req.name), clean_label(&req.host)) else {
+            return Err(Status::invalid_argument(format!(
+                "name and host must have at most {MAX_LABEL_CHARS} characters"
+            )));
+        };
         if req.env_id != shared.config.env {
             return Err(Status::invalid_argument(format!(
                 "this run trains {}, not {}",
                 shared.config.env, req.env_id
             )));
         }
-        if req.n_envs == 0 || req.n_envs > MAX_ACTOR_ENVS {
+        if req.n_envs > MAX_ACTOR_ENVS {
             return Err(Status::invalid_argument(format!(
-                "n_envs {} is not in 1..={MAX_ACTOR_ENVS}",
+                "n_envs {} is not in 0..={MAX_ACTOR_ENVS} (0: what the run offers)",
                 req.n_envs
             )));
         }
@@ -105,21 +92,21 @@ impl Learner for LearnerService {
         if shared.finished.load(Ordering::SeqCst) {
             return Err(Status::failed_precondition("training is over"));
         }
-        let (actor_id, first_env) = shared
+        let granted = shared
             .registry
             .lock()
             .expect("registry lock")
-            .register(req.name, req.host, transport, req.n_envs as usize)
-            .map_err(|e| Status::resource_exhausted(e.to_string()))?;
+            .register(name, host, transport, req.n_envs as usize)
+            .map_err(register_status)?;
         Ok(Response::new(RegisterReply {
-            actor_id,
-            first_env: first_env as u32,
-            seed: shared.config.seed,
+            actor_id: granted.id,
+            first_env: granted.first_env as u32,
+            n_envs: granted.n_envs as u32,
             chunk_steps: shared.info.chunk_steps,
             sync: shared.info.sync,
             config_json: shared.config_json.clone(),
-            version: shared.version.load(Ordering::SeqCst),
             run_id: shared.info.run_id.clone(),
+            secret: granted.secret.to_vec().into(),
         }))
     }
 
@@ -127,7 +114,6 @@ impl Learner for LearnerService {
         &self,
         request: Request<Streaming<TrajectoryChunk>>,
     ) -> Result<Response<StreamSummary>, Status> {
-        self.authorize(&request)?;
         let mut stream = request.into_inner();
         let mut accepted = 0;
         loop {
@@ -153,7 +139,10 @@ impl Learner for LearnerService {
                     return Err(status);
                 }
             };
-            let inbound = admit(&self.shared, chunk)?;
+            // None: a chunk of a slice its sender just handed back, dropped and counted.
+            let Some(inbound) = admit(&self.shared, chunk, Transport::Grpc)? else {
+                continue;
+            };
             self.shared
                 .chunks
                 .send(inbound)
@@ -167,14 +156,14 @@ impl Learner for LearnerService {
 
     async fn subscribe_weights(
         &self,
-        request: Request<WeightsRequest>,
+        _request: Request<WeightsRequest>,
     ) -> Result<Response<Self::SubscribeWeightsStream>, Status> {
-        self.authorize(&request)?;
         let (tx, rx) = mpsc::channel(2);
         let mut weights = self.shared.weights.subscribe();
         tokio::spawn(async move {
             loop {
-                // Latest wins: a slow subscriber skips versions rather than queueing them.
+                // Latest wins: a slow subscriber skips versions rather than queueing them. The
+                // clone shares the version's safetensors bytes (`Bytes`), it does not copy them.
                 let current = weights.borrow_and_update().clone();
                 let finished = current.finished;
                 if tx.send(Ok(Weights::clone(&current))).await.is_err() || finished {
@@ -189,25 +178,30 @@ impl Learner for LearnerService {
     }
 
     async fn heartbeat(&self, request: Request<HeartbeatRequest>) -> Result<Response<HeartbeatReply>, Status> {
-        self.authorize(&request)?;
         let req = request.into_inner();
-        let known = self.shared.registry.lock().expect("registry lock").touch(req.actor_id);
-        if !known {
-            return Err(Status::not_found(format!(
-                "actor {} is not registered (lost after a timeout?): register again",
-                req.actor_id
-            )));
-        }
+        let held = self
+            .shared
+            .registry
+            .lock()
+            .expect("registry lock")
+            .heartbeat(req.actor_id, &req.secret);
+        let slices = match held {
+            Ok(slices) => slices,
+            Err(e @ IdentityError::Forged(_)) => return Err(Status::unauthenticated(e.to_string())),
+            Err(e) => return Err(Status::not_found(e.to_string())),
+        };
         Ok(Response::new(HeartbeatReply {
             finished: self.shared.finished.load(Ordering::SeqCst),
             version: self.shared.version.load(Ordering::SeqCst),
+            slices: if self.shared.info.sync {
+                slices.into_iter().map(EnvSlice::from).collect()
+            } else {
+                Vec::new()
+            },
         }))
     }
 
-    async fn status(&self, request: Request<StatusRequest>) -> Result<Response<StatusReply>, Status> {
-        if self.shared.status_needs_token {
-            self.authorize(&request)?;
-        }
+    async fn status(&self, _request: Request<StatusRequest>) -> Result<Response<StatusReply>, Status> {
         let shared = &self.shared;
         let p = shared.progress.lock().expect("progress lock").clone();
         let reg = shared.registry.lock().expect("registry lock");

@@ -9,11 +9,11 @@ use super::{admit, Shared};
 use anyhow::{Context, Result};
 use prost::Message;
 use soap_common::transport::{ShmConfig, ShmLearner};
-use soap_proto::TrajectoryChunk;
-use std::sync::atomic::{AtomicBool, Ordering};
+use soap_proto::{TrajectoryChunk, Transport};
 use std::sync::Arc;
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
+use tokio_util::sync::CancellationToken;
 
 /// How long the thread sleeps waiting for a chunk's wake-up event before it checks for new
 /// weights: in sync mode every update waits for this hand-off, so it is short.
@@ -23,16 +23,16 @@ const CLEANUP_EVERY: Duration = Duration::from_secs(1);
 
 /// The running bridge; dropping it stops the thread.
 pub struct ShmBridge {
-    stop: Arc<AtomicBool>,
+    stop: CancellationToken,
     thread: Option<JoinHandle<()>>,
 }
 
 /// Creates the run's services (before any actor can register) and starts the thread.
 pub fn start(shared: Arc<Shared>) -> Result<ShmBridge> {
     let cfg = ShmConfig::for_run(shared.info.run_id.clone(), shared.info.max_chunk_bytes as usize);
-    let stop = Arc::new(AtomicBool::new(false));
+    let stop = CancellationToken::new();
     let (ready_tx, ready_rx) = std::sync::mpsc::channel();
-    let thread_stop = Arc::clone(&stop);
+    let thread_stop = stop.clone();
     let thread = std::thread::Builder::new()
         .name("learner-shm".into())
         .spawn(move || match ShmLearner::open(&cfg) {
@@ -57,21 +57,22 @@ pub fn start(shared: Arc<Shared>) -> Result<ShmBridge> {
 
 impl Drop for ShmBridge {
     fn drop(&mut self) {
-        self.stop.store(true, Ordering::SeqCst);
+        self.stop.cancel();
         if let Some(t) = self.thread.take() {
             let _ = t.join();
         }
     }
 }
 
-fn bridge(learner: &ShmLearner, shared: &Shared, stop: &AtomicBool) {
+/// The thread's loop until `stop` is cancelled (it polls: iceoryx2 waits are not async).
+fn bridge(learner: &ShmLearner, shared: &Shared, stop: &CancellationToken) {
     let mut weights = shared.weights.subscribe();
     let mut buf = Vec::new();
     let mut last_cleanup = Instant::now();
     publish(learner, &weights.borrow_and_update());
-    while !stop.load(Ordering::SeqCst) {
+    while !stop.is_cancelled() {
         if let Err(e) = learner.wait(POLL) {
-            eprintln!("learner: shm wait failed: {e}");
+            tracing::warn!("shm wait failed: {e}");
             std::thread::sleep(POLL);
         }
         loop {
@@ -79,7 +80,7 @@ fn bridge(learner: &ShmLearner, shared: &Shared, stop: &AtomicBool) {
                 Ok(true) => deliver(shared, &buf),
                 Ok(false) => break,
                 Err(e) => {
-                    eprintln!("learner: shm receive failed: {e}");
+                    tracing::warn!("shm receive failed: {e}");
                     break;
                 }
             }
@@ -95,8 +96,13 @@ fn bridge(learner: &ShmLearner, shared: &Shared, stop: &AtomicBool) {
     }
 }
 
-/// Decodes, validates and queues one chunk; refusals are counted by [`admit`].
+/// Decodes, validates and queues one chunk; refusals are counted by [`admit`]. The size limit
+/// is enforced here too: the actor's own check is on the actor's side of the trust boundary.
 fn deliver(shared: &Shared, bytes: &[u8]) {
+    if bytes.len() as u64 > shared.info.max_chunk_bytes {
+        shared.registry.lock().expect("registry lock").counters.rejected_chunks += 1;
+        return;
+    }
     let chunk = match TrajectoryChunk::decode(bytes) {
         Ok(c) => c,
         Err(_) => {
@@ -104,7 +110,7 @@ fn deliver(shared: &Shared, bytes: &[u8]) {
             return;
         }
     };
-    if let Ok(inbound) = admit(shared, chunk) {
+    if let Ok(Some(inbound)) = admit(shared, chunk, Transport::Shm) {
         // Blocks while the trainer's queue is full: backpressure reaches the actors' sends.
         let _ = shared.chunks.blocking_send(inbound);
     }
@@ -112,6 +118,6 @@ fn deliver(shared: &Shared, bytes: &[u8]) {
 
 fn publish(learner: &ShmLearner, weights: &soap_proto::Weights) {
     if let Err(e) = learner.publish_weights(&weights.encode_to_vec()) {
-        eprintln!("learner: cannot publish weights over shm: {e}");
+        tracing::warn!("cannot publish weights over shm: {e}");
     }
 }

@@ -120,7 +120,7 @@ pub fn serve(config: &TrainConfig, opts: &ServeOptions) -> Result<Summary> {
         queue_capacity: opts.queue_chunks,
         weights: weights_tx,
         finished: std::sync::atomic::AtomicBool::new(false),
-        shutdown: std::sync::atomic::AtomicBool::new(false),
+        shutdown: tokio_util::sync::CancellationToken::new(),
     });
 
     let runtime = tokio::runtime::Builder::new_multi_thread()
@@ -145,14 +145,14 @@ pub fn serve(config: &TrainConfig, opts: &ServeOptions) -> Result<Summary> {
         "learner: run {run_id} listening on {addr} ({} mode, {n_envs} envs)",
         if opts.sync { "sync" } else { "async" }
     );
-    let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
+    let server_stop = tokio_util::sync::CancellationToken::new();
     let server = runtime.spawn(super::server::run_server(
         Arc::clone(&shared),
         listener,
         opts.clone(),
-        stop_rx,
+        server_stop.clone(),
     ));
-    runtime.spawn(super::server::watch_signals(Arc::clone(&shared)));
+    runtime.spawn(super::server::watch_signals(shared.shutdown.clone()));
     let mut children = local_actors::spawn(opts, addr, n_envs)?;
 
     let label = format!(
@@ -168,7 +168,7 @@ pub fn serve(config: &TrainConfig, opts: &ServeOptions) -> Result<Summary> {
     let stop = opts.stop_at.unwrap_or(config.total_steps).min(config.total_steps);
     let handle = runtime.handle().clone();
     let mut result = Ok(());
-    while env_steps < stop && !shared.shutdown.load(Ordering::SeqCst) {
+    while env_steps < stop && !shared.shutdown.is_cancelled() {
         shared
             .registry
             .lock()
@@ -297,7 +297,7 @@ pub fn serve(config: &TrainConfig, opts: &ServeOptions) -> Result<Summary> {
         c.stop(Duration::from_secs(3));
     }
     drop(shm);
-    let _ = stop_tx.send(());
+    server_stop.cancel();
     // Graceful shutdown waits for open streams; an actor that never hangs up must not hold
     // the learner, so the wait is bounded.
     let _ = runtime.block_on(async { tokio::time::timeout(SERVER_DRAIN, server).await });
@@ -350,12 +350,12 @@ fn weights_message(
     chunk_budget: u32,
 ) -> Result<Weights> {
     let normalizer = match normalizer {
-        Some(n) => serde_json::to_vec(n)?,
-        None => Vec::new(),
+        Some(n) => serde_json::to_vec(n)?.into(),
+        None => Default::default(),
     };
     Ok(Weights {
         version,
-        safetensors: weights_bytes(agent)?,
+        safetensors: weights_bytes(agent)?.into(),
         finished,
         normalizer,
         chunk_budget,
