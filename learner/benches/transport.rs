@@ -91,7 +91,7 @@ fn start_server(nodelay: bool) -> Server {
     let (chunk_tx, mut chunk_rx) = mpsc::channel::<Inbound>(queue);
     let (weights_tx, _) = watch::channel(Arc::new(Weights {
         version: 0,
-        safetensors: weights,
+        safetensors: weights.into(),
         finished: false,
         ..Default::default()
     }));
@@ -109,7 +109,7 @@ fn start_server(nodelay: bool) -> Server {
         queue_capacity: queue,
         weights: weights_tx,
         finished: AtomicBool::new(false),
-        shutdown: AtomicBool::new(false),
+        shutdown: tokio_util::sync::CancellationToken::new(),
     });
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(2)
@@ -180,8 +180,8 @@ fn chunk(spec: &ChunkSpec, actor_id: u64, first_env: usize, n_envs: usize) -> Tr
         obs: (0..steps * spec.obs_dim).map(|i| (i % 7) as f32 * 0.25).collect(),
         actions: (0..steps * spec.act_dim).map(|i| (i % 2) as f32).collect(),
         reward: (0..steps).map(|i| if i % 21 == 20 { 1.0 } else { 0.0 }).collect(),
-        terminated: (0..steps).map(|i| (i % 21 == 20) as u8).collect(),
-        truncated: vec![0; steps],
+        terminated: (0..steps).map(|i| (i % 21 == 20) as u8).collect::<Vec<u8>>().into(),
+        truncated: vec![0; steps].into(),
         zeta: vec![uniform; steps * n],
         log_pi: vec![-0.693; steps * n],
         psi: vec![uniform; steps * n * n],
@@ -230,7 +230,10 @@ fn throughput(server: &Server, target: usize, streams: usize) {
                         .await
                         .expect("register")
                         .into_inner();
-                    let template = chunk(&spec, reg.actor_id, reg.first_env as usize, n_envs);
+                    let template = TrajectoryChunk {
+                        secret: reg.secret.clone(),
+                        ..chunk(&spec, reg.actor_id, reg.first_env as usize, n_envs)
+                    };
                     barrier.wait();
                     let t0 = Instant::now();
                     let outbound = tokio_stream::iter((0..n_chunks as u64).map(move |seq| TrajectoryChunk {
@@ -271,7 +274,11 @@ fn throughput(server: &Server, target: usize, streams: usize) {
 fn weights_latency(server: &Server, subscribers: usize, payload: usize) {
     let shared = &server.shared;
     let base = shared.weights.borrow().safetensors.clone();
-    let bytes = if payload == 0 { base.clone() } else { vec![7u8; payload] };
+    let bytes = if payload == 0 {
+        base.clone()
+    } else {
+        vec![7u8; payload].into()
+    };
     let decode = payload == 0;
     let start_version = shared.version.load(Ordering::SeqCst);
     let published: Arc<Mutex<Vec<Option<Instant>>>> = Arc::new(Mutex::new(vec![None; WEIGHT_ROUNDS + 1]));
@@ -366,14 +373,18 @@ fn weights_latency(server: &Server, subscribers: usize, payload: usize) {
 fn breakdown(server: &Server, target: usize) {
     let spec = server.shared.spec.clone();
     let n_envs = (target / chunk(&spec, 0, 0, 1).encoded_len()).max(1);
-    let (id, first_env) = server
+    let granted = server
         .shared
         .registry
         .lock()
         .unwrap()
         .register("breakdown".into(), "local".into(), Transport::Grpc, n_envs)
         .expect("register");
-    let template = chunk(&spec, id, first_env, n_envs);
+    let template = TrajectoryChunk {
+        secret: granted.secret.to_vec().into(),
+        ..chunk(&spec, granted.id, granted.first_env, n_envs)
+    };
+    let mut seq = 0;
     let bytes = template.encoded_len();
     let reps = (256 << 20) / bytes;
     let time = |f: &mut dyn FnMut()| {
@@ -392,9 +403,12 @@ fn breakdown(server: &Server, target: usize) {
         ))
     });
     let admit = time(&mut || {
-        let c = template.clone();
+        let mut c = template.clone();
+        // Each seq once: a replay is refused.
+        seq += 1;
+        c.seq = seq;
         drop(std::hint::black_box(
-            soap_learner::serve::admit(&server.shared, c).expect("admit"),
+            soap_learner::serve::admit(&server.shared, c, Transport::Grpc).expect("admit"),
         ))
     }) - clone;
     let row = |name: &str, s: f64| format!("{name} {:>6.0} us ({:>5.0} MB/s)", s * 1e6, bytes as f64 / s / 1e6);

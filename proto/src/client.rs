@@ -64,7 +64,7 @@ pub const UNARY_TIMEOUT: Duration = Duration::from_secs(10);
 
 /// Example tokens that appear in the repository's docs and deploy files: a learner refuses
 /// them, since anyone who read the docs knows them.
-pub const EXAMPLE_TOKENS: &[&str] = &["soaprl-change-me", "change-me", "changeme", "s3cret-token"];
+pub const EXAMPLE_TOKENS: &[&str] = &["soaprl-change-me", "change-me", "changeme"];
 /// Shortest token a learner accepts.
 pub const MIN_TOKEN_CHARS: usize = 16;
 

@@ -152,3 +152,60 @@ fn sigterm_stops_learner_and_actors_with_a_checkpoint() {
         })
     });
 }
+
+/// Sync mode, `kill -9` of the gRPC actor: the shm survivor adopts the lost env slot (fresh
+/// envs for it) within --actor-timeout, Status shows it holding both, the run goes on; an actor
+/// that registers later without --envs takes the slot back, and the run completes.
+#[test]
+fn killed_actor_in_a_sync_run_is_covered_by_the_survivor() {
+    let dir = scratch_dir("fault-sync-actor");
+    let args = [
+        "--env",
+        "CartPole-v1",
+        "--algo",
+        "ppo",
+        "--seed",
+        "1",
+        "--set",
+        "ppo.n_envs=2",
+        "--set",
+        "ppo.n_steps=128",
+        "--total-steps",
+        "40000",
+        "--actor-timeout",
+        "2",
+    ];
+    let (mut l, url) = start_learner(&dir, "127.0.0.1:0", &args);
+    let mut victim = start_actor(&url, &["--envs", "1", "--transport", "grpc", "--name", "victim"]);
+    let mut survivor = start_actor(&url, &["--envs", "1", "--transport", "shm", "--name", "survivor"]);
+    wait_until(Duration::from_secs(60), "both actors contributing", || {
+        status(&url).is_some_and(|s| actors(&s).iter().filter(|a| a["chunks"].as_u64() > Some(2)).count() == 2)
+    });
+    victim.kill();
+    let held = |s: &Value, name: &str| {
+        actors(s)
+            .iter()
+            .find(|a| a["name"] == name && a["connected"] == true)
+            .map_or(0, |a| a["slices"].as_array().map_or(0, |v| v.len()))
+    };
+    wait_until(Duration::from_secs(20), "the survivor holding both slots", || {
+        status(&url).is_some_and(|s| s["lost_actors"] == 1 && held(&s, "survivor") == 2)
+    });
+    let before = status(&url).unwrap()["env_steps"].as_u64().unwrap();
+    wait_until(Duration::from_secs(60), "sync training to go on with one actor", || {
+        status(&url).is_some_and(|s| s["env_steps"].as_u64().unwrap() > before + 2000)
+    });
+    let mut newcomer = start_actor(&url, &["--transport", "grpc", "--name", "newcomer"]);
+    wait_until(Duration::from_secs(60), "the newcomer taking its slot back", || {
+        status(&url).is_some_and(|s| {
+            held(&s, "survivor") == 1
+                && actors(&s)
+                    .iter()
+                    .any(|a| a["name"] == "newcomer" && a["connected"] == true && a["chunks"].as_u64() > Some(2))
+        })
+    });
+    wait_finished(&mut l, Duration::from_secs(300), &dir);
+    assert!(summary(&dir)["env_steps"].as_u64().unwrap() >= 40_000);
+    assert_eq!(survivor.wait_exit(Duration::from_secs(15)), Some(0));
+    assert_eq!(newcomer.wait_exit(Duration::from_secs(15)), Some(0));
+}

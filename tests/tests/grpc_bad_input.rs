@@ -9,10 +9,10 @@ use soap_tests::scratch_dir;
 use std::time::Duration;
 use tonic::Code;
 
-const TOKEN: &str = "s3cret-token";
+const TOKEN: &str = "s3cret-token-for-tests";
 
 /// A well-formed corridor chunk (Discrete(5) one-hot obs, n = 4 options) for actor `id`.
-fn good_chunk(id: u64, n_steps: usize) -> TrajectoryChunk {
+fn good_chunk(id: u64, secret: &prost::bytes::Bytes, n_steps: usize) -> TrajectoryChunk {
     let n = 4;
     TrajectoryChunk {
         actor_id: id,
@@ -24,15 +24,16 @@ fn good_chunk(id: u64, n_steps: usize) -> TrajectoryChunk {
         obs: vec![1.0; n_steps],
         actions: vec![0.0; n_steps],
         reward: vec![0.0; n_steps],
-        terminated: vec![0; n_steps],
-        truncated: vec![0; n_steps],
+        terminated: vec![0; n_steps].into(),
+        truncated: vec![0; n_steps].into(),
         zeta: vec![0.25; n_steps * n],
         log_pi: vec![-0.69; n_steps * n],
         psi: vec![0.25; n_steps * n * n],
         value: vec![0.0; n_steps * n],
         value_next: vec![0.0; n_steps * n],
         episodes: vec![],
-        normalizer_report: vec![],
+        normalizer_report: Default::default(),
+        secret: secret.clone(),
     }
 }
 
@@ -97,7 +98,7 @@ fn bad_chunks_are_refused_counted_and_harmless() {
             .register(greedy)
             .await
             .expect_err("more envs than the sync run has");
-        assert_eq!(err.code(), Code::ResourceExhausted, "{}", err.message());
+        assert_eq!(err.code(), Code::OutOfRange, "{}", err.message());
         let wrong_env = RegisterRequest {
             env_id: "CartPole-v1".into(),
             ..reg.clone()
@@ -106,7 +107,8 @@ fn bad_chunks_are_refused_counted_and_harmless() {
             client.register(wrong_env).await.unwrap_err().code(),
             Code::InvalidArgument
         );
-        let id = client.register(reg.clone()).await.unwrap().into_inner().actor_id;
+        let granted = client.register(reg.clone()).await.unwrap().into_inner();
+        let (id, secret) = (granted.actor_id, granted.secret);
         let mut weights = client
             .subscribe_weights(WeightsRequest { actor_id: id })
             .await
@@ -120,14 +122,14 @@ fn bad_chunks_are_refused_counted_and_harmless() {
                 "wrong shape",
                 TrajectoryChunk {
                     obs: vec![1.0; t + 3],
-                    ..good_chunk(id, t)
+                    ..good_chunk(id, &secret, t)
                 },
                 Code::InvalidArgument,
             ),
             (
                 "NaN reward",
                 {
-                    let mut c = good_chunk(id, t);
+                    let mut c = good_chunk(id, &secret, t);
                     c.reward[5] = f32::NAN;
                     c
                 },
@@ -136,7 +138,7 @@ fn bad_chunks_are_refused_counted_and_harmless() {
             (
                 "zeta sum",
                 {
-                    let mut c = good_chunk(id, t);
+                    let mut c = good_chunk(id, &secret, t);
                     c.zeta[0] = 0.9;
                     c
                 },
@@ -146,7 +148,7 @@ fn bad_chunks_are_refused_counted_and_harmless() {
                 "future version",
                 TrajectoryChunk {
                     version: 7,
-                    ..good_chunk(id, t)
+                    ..good_chunk(id, &secret, t)
                 },
                 Code::InvalidArgument,
             ),
@@ -154,13 +156,15 @@ fn bad_chunks_are_refused_counted_and_harmless() {
                 "100 MB",
                 TrajectoryChunk {
                     obs: vec![0.5; 25 << 20],
-                    ..good_chunk(id, t)
+                    ..good_chunk(id, &secret, t)
                 },
                 Code::ResourceExhausted,
             ),
         ];
         let mut rejected = 0;
-        for (what, chunk, code) in cases {
+        for (seq, (what, mut chunk, code)) in cases.into_iter().enumerate() {
+            // Fresh sequence numbers, so each is refused for its own fault, not as a replay.
+            chunk.seq = seq as u64;
             let err = send(&mut client, chunk).await.expect_err(what);
             assert_eq!(err.0, code, "{what}: {}", err.1);
             rejected += 1;
@@ -171,7 +175,9 @@ fn bad_chunks_are_refused_counted_and_harmless() {
 
         // A wrong token, on a data call and on a control call.
         let mut intruder = connect(&url, Some("wrong"), None, 1 << 20).await.unwrap();
-        let err = send(&mut intruder, good_chunk(id, t)).await.expect_err("wrong token");
+        let err = send(&mut intruder, good_chunk(id, &secret, t))
+            .await
+            .expect_err("wrong token");
         assert_eq!(err.0, Code::Unauthenticated);
         let err = intruder.register(reg).await.expect_err("wrong token register");
         assert_eq!(err.code(), Code::Unauthenticated);
@@ -211,9 +217,11 @@ fn bad_chunks_are_refused_counted_and_harmless() {
             h.status,
             tonic_health::pb::health_check_response::ServingStatus::Serving as i32
         );
-        send(&mut client, good_chunk(id, t))
-            .await
-            .expect("a good chunk is accepted");
+        let good = TrajectoryChunk {
+            seq: 100,
+            ..good_chunk(id, &secret, t)
+        };
+        send(&mut client, good).await.expect("a good chunk is accepted");
         let next = tokio::time::timeout(Duration::from_secs(30), weights.message())
             .await
             .expect("new weights")
@@ -265,9 +273,10 @@ fn bad_shm_chunks_are_dropped_and_counted() {
             n_envs: 1,
             transport: Transport::Shm as i32,
         };
-        let id = client.register(reg).await.unwrap().into_inner().actor_id;
+        let granted = client.register(reg).await.unwrap().into_inner();
+        let (id, secret) = (granted.actor_id, granted.secret);
         shm.send_chunk(b"definitely not protobuf \xff\xff\xff").unwrap();
-        let mut nan = good_chunk(id, t);
+        let mut nan = good_chunk(id, &secret, t);
         nan.reward[1] = f32::NAN;
         shm.send_chunk(&nan.encode_to_vec()).unwrap();
         let deadline = std::time::Instant::now() + Duration::from_secs(20);
@@ -276,7 +285,11 @@ fn bad_shm_chunks_are_dropped_and_counted() {
             tokio::time::sleep(Duration::from_millis(50)).await;
         }
         assert_eq!(counters(&mut client).await, (2, 0, 0), "both dropped, nothing trained");
-        shm.send_chunk(&good_chunk(id, t).encode_to_vec()).unwrap();
+        let good = TrajectoryChunk {
+            seq: 1,
+            ..good_chunk(id, &secret, t)
+        };
+        shm.send_chunk(&good.encode_to_vec()).unwrap();
         while counters(&mut client).await.2 < 1 {
             assert!(
                 std::time::Instant::now() < deadline,

@@ -1,0 +1,437 @@
+//! A learner that hostile or broken clients cannot break, seen from outside: forged, replayed
+//! and misrouted chunks, insecure start-up flags, a flood of registrations and idle streams,
+//! a learner that never answers, and actors whose requests cannot be met.
+use soap_proto::client::{connect, Client};
+use soap_proto::{
+    HeartbeatRequest, RegisterRequest, RunInfoRequest, StatusRequest, TrajectoryChunk, Transport, WeightsRequest,
+};
+use soap_tests::cluster::{start_learner, wait_finished};
+use soap_tests::{bin, scratch_dir};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+use tonic::Code;
+
+const TOKEN: &str = "hardening-test-token-0123";
+
+fn token_file(dir: &std::path::Path) -> String {
+    let path = dir.join("token");
+    std::fs::write(&path, format!("{TOKEN}\n")).unwrap();
+    path.to_str().unwrap().to_string()
+}
+
+/// A well-formed corridor chunk (n = 4 options) for actor `id`.
+fn chunk(id: u64, secret: &prost::bytes::Bytes, seq: u64, n_steps: usize) -> TrajectoryChunk {
+    let n = 4;
+    TrajectoryChunk {
+        actor_id: id,
+        seq,
+        version: 0,
+        first_env: 0,
+        n_envs: 1,
+        n_steps: n_steps as u32,
+        obs: vec![1.0; n_steps],
+        actions: vec![0.0; n_steps],
+        reward: vec![0.0; n_steps],
+        terminated: vec![0; n_steps].into(),
+        truncated: vec![0; n_steps].into(),
+        zeta: vec![0.25; n_steps * n],
+        log_pi: vec![-0.69; n_steps * n],
+        psi: vec![0.25; n_steps * n * n],
+        value: vec![0.0; n_steps * n],
+        value_next: vec![0.0; n_steps * n],
+        episodes: vec![],
+        normalizer_report: Default::default(),
+        secret: secret.clone(),
+    }
+}
+
+async fn send(client: &mut Client, c: TrajectoryChunk) -> Result<(), Code> {
+    client
+        .stream_trajectories(tokio_stream::iter(vec![c]))
+        .await
+        .map(|_| ())
+        .map_err(|s| s.code())
+}
+
+fn registration(name: &str, transport: Transport) -> RegisterRequest {
+    RegisterRequest {
+        name: name.into(),
+        host: "test".into(),
+        env_id: "corridor-l3".into(),
+        n_envs: 1,
+        transport: transport as i32,
+    }
+}
+
+fn rt() -> tokio::runtime::Runtime {
+    tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .unwrap()
+}
+
+/// Another token holder cannot speak for an actor: chunks and heartbeats need the actor's own
+/// secret, chunks must come over the transport it registered, and a seq is used once.
+#[test]
+fn forged_misrouted_and_replayed_chunks_are_refused() {
+    let dir = scratch_dir("identity");
+    let tf = token_file(&dir);
+    let args = [
+        "--env",
+        "corridor-l3",
+        "--algo",
+        "soap",
+        "--total-steps",
+        "1000000",
+        "--async",
+        "--token-file",
+        &tf,
+        "--actor-timeout",
+        "120",
+    ];
+    let (mut l, url) = start_learner(&dir, "127.0.0.1:0", &args);
+    rt().block_on(async {
+        let mut client = connect(&url, Some(TOKEN), None, 256 << 20).await.unwrap();
+        let t = client
+            .get_run_info(RunInfoRequest {})
+            .await
+            .unwrap()
+            .into_inner()
+            .chunk_steps as usize;
+        let a = client
+            .register(registration("a", Transport::Grpc))
+            .await
+            .unwrap()
+            .into_inner();
+        let b = client
+            .register(registration("b", Transport::Grpc))
+            .await
+            .unwrap()
+            .into_inner();
+        let c = client
+            .register(registration("c", Transport::Shm))
+            .await
+            .unwrap()
+            .into_inner();
+        assert!(a.secret.len() >= 16, "a 128-bit secret");
+        assert_ne!(a.secret, b.secret);
+
+        let forged = send(&mut client, chunk(a.actor_id, &b.secret, 0, t)).await;
+        assert_eq!(
+            forged,
+            Err(Code::Unauthenticated),
+            "a chunk with another actor's secret"
+        );
+        let bare = send(&mut client, chunk(a.actor_id, &Default::default(), 1, t)).await;
+        assert_eq!(bare, Err(Code::Unauthenticated), "a chunk without a secret");
+        let misrouted = send(&mut client, chunk(c.actor_id, &c.secret, 0, t)).await;
+        assert_eq!(misrouted, Err(Code::PermissionDenied), "a shm actor's chunk over gRPC");
+
+        send(&mut client, chunk(a.actor_id, &a.secret, 5, t))
+            .await
+            .expect("a's own chunk");
+        let replay = send(&mut client, chunk(a.actor_id, &a.secret, 5, t)).await;
+        assert_eq!(replay, Err(Code::InvalidArgument), "replayed seq");
+        let older = send(&mut client, chunk(a.actor_id, &a.secret, 3, t)).await;
+        assert_eq!(older, Err(Code::InvalidArgument), "out-of-order seq");
+
+        let beat = |id, secret: &prost::bytes::Bytes| HeartbeatRequest {
+            actor_id: id,
+            secret: secret.clone(),
+        };
+        let err = client.heartbeat(beat(b.actor_id, &a.secret)).await.unwrap_err();
+        assert_eq!(err.code(), Code::Unauthenticated, "a heartbeat with another's secret");
+        client
+            .heartbeat(beat(b.actor_id, &b.secret))
+            .await
+            .expect("b's own heartbeat");
+
+        let s = client.status(StatusRequest {}).await.unwrap().into_inner();
+        assert_eq!(
+            s.unauthenticated_calls, 3,
+            "two forged chunks and a forged heartbeat counted"
+        );
+        assert!(
+            s.rejected_chunks >= 3,
+            "misrouted and replayed chunks counted: {}",
+            s.rejected_chunks
+        );
+        let a_row = s.actors.iter().find(|r| r.id == a.actor_id).unwrap();
+        assert_eq!(a_row.chunks, 1, "only a's own chunk was accepted");
+    });
+    l.signal("TERM");
+    assert_eq!(l.wait_exit(Duration::from_secs(20)), Some(0));
+}
+
+/// Start-up refusals: one line on stderr and exit code 2.
+#[test]
+fn insecure_listen_and_weak_tokens_are_refused() {
+    let dir = scratch_dir("insecure");
+    let run = dir.join("run");
+    let short = dir.join("short");
+    std::fs::write(&short, "tooshort\n").unwrap();
+    let base = [
+        "--env",
+        "corridor-l3",
+        "--algo",
+        "soap",
+        "--run-dir",
+        run.to_str().unwrap(),
+    ];
+    let refused = |extra: &[&str], env_token: Option<&str>, why: &str| {
+        let mut cmd = Command::new(bin("learner"));
+        cmd.args(base).args(extra).env_remove("SOAP_TOKEN");
+        if let Some(t) = env_token {
+            cmd.env("SOAP_TOKEN", t);
+        }
+        let out = cmd.output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{why}: {err}");
+        assert_eq!(err.trim().lines().count(), 1, "{why}: one line: {err}");
+        err.to_string()
+    };
+    let err = refused(&["--listen", "0.0.0.0:0"], None, "wildcard without a token");
+    assert!(err.contains("--insecure"), "{err}");
+    refused(
+        &["--listen", "0.0.0.0:0", "--token-file", short.to_str().unwrap()],
+        None,
+        "short token",
+    );
+    refused(
+        &["--listen", "127.0.0.1:0"],
+        Some("soaprl-change-me"),
+        "the compose example token",
+    );
+    refused(
+        &[
+            "--listen",
+            "127.0.0.1:0",
+            "--token",
+            "0123456789abcdef",
+            "--token-file",
+            short.to_str().unwrap(),
+        ],
+        None,
+        "two tokens",
+    );
+    // --insecure is an explicit choice; a loopback address needs no token.
+    let (mut open, _) = start_learner(
+        &run,
+        "0.0.0.0:0",
+        &["--env", "corridor-l3", "--algo", "soap", "--insecure"],
+    );
+    open.signal("TERM");
+    assert_eq!(open.wait_exit(Duration::from_secs(20)), Some(0));
+}
+
+fn status_cli(url: &str, extra: &[&str]) -> bool {
+    Command::new(bin("learner"))
+        .args(["status", "--connect", url, "--json"])
+        .args(extra)
+        .env_remove("SOAP_TOKEN")
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .status()
+        .unwrap()
+        .success()
+}
+
+/// With a token, Status needs it too unless `--public-status`; the CLI reads it from a file.
+#[test]
+fn status_is_protected_when_a_token_is_set() {
+    let dir = scratch_dir("status-token");
+    let tf = token_file(&dir);
+    let (run, run2) = (dir.join("run"), dir.join("run2"));
+    std::fs::create_dir_all(&run).unwrap();
+    std::fs::create_dir_all(&run2).unwrap();
+    let args = ["--env", "corridor-l3", "--algo", "soap", "--token-file", tf.as_str()];
+    let (mut l, url) = start_learner(&run, "127.0.0.1:0", &args);
+    assert!(!status_cli(&url, &[]), "status without the token");
+    assert!(status_cli(&url, &["--token-file", &tf]), "status with the token file");
+    l.signal("TERM");
+    assert_eq!(l.wait_exit(Duration::from_secs(20)), Some(0));
+    let mut public = args.to_vec();
+    public.push("--public-status");
+    let (mut l, url) = start_learner(&run2, "127.0.0.1:0", &public);
+    assert!(status_cli(&url, &[]), "--public-status answers without the token");
+    l.signal("TERM");
+    assert_eq!(l.wait_exit(Duration::from_secs(20)), Some(0));
+}
+
+/// 300 idle weight streams and 3,000 registrations: registration is rate-limited, the actor
+/// table stays bounded, names cannot carry terminal escapes, and Status answers in a second.
+#[test]
+fn status_answers_under_idle_streams_and_a_registration_flood() {
+    let dir = scratch_dir("flood");
+    let args = [
+        "--env",
+        "corridor-l3",
+        "--algo",
+        "soap",
+        "--async",
+        "--total-steps",
+        "1000000",
+        "--actor-timeout",
+        "120",
+    ];
+    let (mut l, url) = start_learner(&dir, "127.0.0.1:0", &args);
+    rt().block_on(async {
+        let mut client = connect(&url, None, None, 64 << 20).await.unwrap();
+        let too_long = RegisterRequest {
+            name: "x".repeat(65),
+            ..registration("", Transport::Grpc)
+        };
+        assert_eq!(
+            client.register(too_long).await.unwrap_err().code(),
+            Code::InvalidArgument
+        );
+        let escape = registration("evil\x1b[2J\x07name\n", Transport::Grpc);
+        let evil = client.register(escape).await.unwrap().into_inner().actor_id;
+
+        let mut idle = Vec::new();
+        for _ in 0..3 {
+            let mut c = connect(&url, None, None, 64 << 20).await.unwrap();
+            for _ in 0..100 {
+                idle.push(
+                    c.subscribe_weights(WeightsRequest { actor_id: 0 })
+                        .await
+                        .unwrap()
+                        .into_inner(),
+                );
+            }
+        }
+        let mut tasks = Vec::new();
+        for i in 0..30 {
+            let mut c = connect(&url, None, None, 64 << 20).await.unwrap();
+            tasks.push(tokio::spawn(async move {
+                let mut codes = Vec::new();
+                for j in 0..100 {
+                    let r = c
+                        .register(registration(&format!("flood-{i}-{j}"), Transport::Grpc))
+                        .await;
+                    codes.push(r.map(|_| ()).map_err(|s| s.code()));
+                }
+                codes
+            }));
+        }
+        let mut accepted = 0;
+        for t in tasks {
+            for r in t.await.unwrap() {
+                match r {
+                    Ok(()) => accepted += 1,
+                    Err(code) => assert_eq!(code, Code::ResourceExhausted),
+                }
+            }
+        }
+        assert!(
+            accepted < 1500,
+            "registrations are rate-limited: {accepted} of 3000 accepted"
+        );
+
+        let mut fresh = connect(&url, None, None, 64 << 20).await.unwrap();
+        let started = Instant::now();
+        let s = fresh.status(StatusRequest {}).await.expect("status").into_inner();
+        assert!(
+            started.elapsed() < Duration::from_secs(1),
+            "status took {:?}",
+            started.elapsed()
+        );
+        assert!(s.actors.len() <= 1024 + 64, "{} rows", s.actors.len());
+        let connected: u32 = s.actors.iter().filter(|a| a.connected).map(|a| a.envs).sum();
+        let highest = s
+            .actors
+            .iter()
+            .filter(|a| a.connected)
+            .map(|a| a.first_env + a.envs)
+            .max()
+            .unwrap();
+        assert!(
+            highest <= connected,
+            "env indices stay within the connected actors' envs"
+        );
+        let row = s.actors.iter().find(|a| a.id == evil).unwrap();
+        assert_eq!(row.name, "evil[2Jname", "control characters stripped");
+        drop(idle);
+    });
+    l.signal("TERM");
+    assert_eq!(l.wait_exit(Duration::from_secs(20)), Some(0));
+}
+
+/// A "learner" that accepts connections and never answers (a half-open peer): the actor gives
+/// up after --give-up-after instead of hanging in its first call.
+#[test]
+fn actor_gives_up_on_a_learner_that_never_answers() {
+    let listener = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let addr = listener.local_addr().unwrap();
+    std::thread::spawn(move || {
+        let mut held = Vec::new();
+        for conn in listener.incoming().flatten() {
+            held.push(conn);
+        }
+    });
+    let mut actor = soap_tests::cluster::start_actor(
+        &format!("http://{addr}"),
+        &["--transport", "grpc", "--give-up-after", "1"],
+    );
+    let code = actor.wait_exit(Duration::from_secs(40));
+    assert!(
+        matches!(code, Some(c) if c != 0),
+        "the actor hung or succeeded: {code:?}"
+    );
+}
+
+fn actor_output(url: &str, args: &[&str], env_token: Option<&str>) -> (Option<i32>, String) {
+    let mut cmd = Command::new(bin("actor"));
+    cmd.args(["--connect", url]).args(args).env_remove("SOAP_TOKEN");
+    if let Some(t) = env_token {
+        cmd.env("SOAP_TOKEN", t);
+    }
+    let mut child = cmd.stdout(Stdio::null()).stderr(Stdio::piped()).spawn().unwrap();
+    let deadline = Instant::now() + Duration::from_secs(90);
+    while Instant::now() < deadline {
+        if let Some(status) = child.try_wait().unwrap() {
+            let mut err = String::new();
+            std::io::Read::read_to_string(child.stderr.as_mut().unwrap(), &mut err).unwrap();
+            return (status.code(), err);
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let _ = child.kill();
+    let _ = child.wait();
+    (None, String::new())
+}
+
+/// `actor --connect URL` with no flags trains a 1-env sync run; asking for more envs than the
+/// run has, or the wrong token, ends the actor at once with one line and a non-zero exit.
+#[test]
+fn default_envs_fit_the_run_and_unfixable_errors_end_the_actor() {
+    let dir = scratch_dir("default-envs");
+    let tf = token_file(&dir);
+    let run = dir.join("run");
+    std::fs::create_dir_all(&run).unwrap();
+    let args = [
+        "--env",
+        "corridor-l3",
+        "--algo",
+        "soap",
+        "--total-steps",
+        "3000",
+        "--no-shm",
+        "--token-file",
+        tf.as_str(),
+    ];
+    let (mut l, url) = start_learner(&run, "127.0.0.1:0", &args);
+    let (code, err) = actor_output(&url, &["--envs", "5"], Some(TOKEN));
+    assert_eq!(code, Some(1), "more envs than the run has is fatal: {err}");
+    assert!(err.contains("only 1") && err.trim().lines().count() == 1, "{err}");
+    let (code, err) = actor_output(&url, &[], Some("wrong-token-wrong-token"));
+    assert_eq!(code, Some(1), "a wrong token is fatal: {err}");
+    let (code, err) = actor_output(&url, &[], Some(TOKEN));
+    assert_eq!(
+        code,
+        Some(0),
+        "no flags: the actor takes the run's one env and trains: {err}"
+    );
+    wait_finished(&mut l, Duration::from_secs(60), &run);
+}
