@@ -152,15 +152,16 @@ mod tests {
             obs: vec![0.5; steps * 3],
             actions: vec![1.0; steps],
             reward: vec![0.0; steps],
-            terminated: vec![0; steps],
-            truncated: vec![0; steps],
+            terminated: vec![0; steps].into(),
+            truncated: vec![0; steps].into(),
             zeta: vec![0.5; steps * 2],
             log_pi: vec![-0.7; steps * 2],
             psi: vec![0.5; steps * 4],
             value: vec![0.1; steps * 2],
             value_next: vec![0.1; steps * 2],
             episodes: vec![],
-            normalizer_report: vec![],
+            normalizer_report: Default::default(),
+            secret: Default::default(),
         }
     }
 
@@ -181,7 +182,14 @@ mod tests {
             ("zeta row 1 sums", Box::new(|c| c.zeta[2] = 0.2)),
             ("psi[5]", Box::new(|c| c.psi[5] = 1.5)),
             ("actions[0]", Box::new(|c| c.actions[0] = 2.0)),
-            ("terminated[1]", Box::new(|c| c.terminated[1] = 7)),
+            (
+                "terminated[1]",
+                Box::new(|c| {
+                    let mut t = c.terminated.to_vec();
+                    t[1] = 7;
+                    c.terminated = t.into();
+                }),
+            ),
             ("log_pi[0]", Box::new(|c| c.log_pi[0] = 0.5)),
         ];
         for (want, corrupt) in cases {
