@@ -84,6 +84,7 @@ fn serve_options(cli: &Cli) -> Result<ServeOptions, Usage> {
     if !(cli.actor_timeout > 0.0 && cli.actor_timeout.is_finite()) {
         return Err(Usage("--actor-timeout must be a positive number of seconds".into()));
     }
+    let security = cli.serve_security(listen).map_err(Usage)?;
     Ok(ServeOptions {
         listen,
         sync: !cli.async_mode,
@@ -91,8 +92,8 @@ fn serve_options(cli: &Cli) -> Result<ServeOptions, Usage> {
         budget_slack: cli.budget_slack,
         local_actors: cli.local_actors,
         actor_envs: cli.actor_envs,
-        token: cli.token.clone(),
-        status_needs_token: cli.protect_status,
+        token: security.token,
+        status_needs_token: security.status_needs_token,
         shm: !cli.no_shm,
         actor_timeout: Duration::from_secs_f64(cli.actor_timeout),
         max_chunk_bytes: cli.max_chunk_mib << 20,

@@ -14,17 +14,18 @@ pub mod service;
 pub mod shm_bridge;
 
 use crate::update::UpdateStats;
+use registry::IdentityError;
 use registry::Registry;
 use soap_common::config::TrainConfig;
 use soap_proto::chunk::{self, ChunkError, ChunkSpec, DecodedChunk, Expect};
-use soap_proto::{RunInfo, TrajectoryChunk, Weights};
+use soap_proto::{RunInfo, TrajectoryChunk, Transport, Weights};
 use std::net::SocketAddr;
-use std::ops::Range;
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 use tokio::sync::{mpsc, watch};
+use tokio_util::sync::CancellationToken;
 use tonic::Status;
 
 /// How to serve, besides the config.
@@ -45,7 +46,7 @@ pub struct ServeOptions {
     pub actor_envs: Option<usize>,
     /// Shared token every actor call must carry.
     pub token: Option<String>,
-    /// Status also needs the token.
+    /// Status also needs the token (a token is set and `--public-status` is not).
     pub status_needs_token: bool,
     /// Serve iceoryx2 shared memory for actors on this host.
     pub shm: bool,
@@ -114,17 +115,44 @@ pub struct Shared {
     pub weights: watch::Sender<Arc<Weights>>,
     /// Training is over (actors exit).
     pub finished: AtomicBool,
-    /// SIGINT/SIGTERM or an internal error: stop and checkpoint.
-    pub shutdown: tokio_util::sync::CancellationToken,
+    /// Cancelled on SIGINT/SIGTERM or an internal error: stop and checkpoint.
+    pub shutdown: CancellationToken,
 }
 
-/// Admits `chunk` from a registered actor: decoded and validated by the codec against the
-/// sender's envs and the run's spec, then counted. Every refusal is counted and named.
-pub fn admit(shared: &Shared, chunk: TrajectoryChunk) -> Result<Inbound, Status> {
+/// Checks that `chunk` comes from the actor it names (its secret, over the transport it
+/// registered, with a fresh `seq`) and returns the env slice it covers; `Ok(None)` for a chunk
+/// of a slice its sender has just handed back (dropped and counted as stale, not an error).
+pub fn identify(shared: &Shared, chunk: &TrajectoryChunk, via: Transport) -> Result<Option<(usize, usize)>, Status> {
+    let mut reg = shared.registry.lock().expect("registry lock");
+    let checked = reg.check_chunk(
+        chunk.actor_id,
+        &chunk.secret,
+        chunk.seq,
+        via,
+        chunk.first_env as usize,
+        chunk.n_envs as usize,
+    );
+    match checked {
+        Ok(slice) => Ok(Some((slice.first, slice.n))),
+        Err(IdentityError::StaleSlice(..)) => Ok(None),
+        Err(e @ IdentityError::Unknown(_)) => Err(Status::failed_precondition(e.to_string())),
+        Err(e @ IdentityError::Forged(_)) => Err(Status::unauthenticated(e.to_string())),
+        Err(e @ IdentityError::WrongTransport(..)) => Err(Status::permission_denied(e.to_string())),
+        Err(e @ IdentityError::Replayed { .. }) => Err(Status::invalid_argument(e.to_string())),
+    }
+}
+
+/// Admits `chunk`: its sender is identified (secret, transport, fresh `seq`), then the codec
+/// decodes and validates it against the slice it covers and the run's spec, outside the
+/// registry lock; every outcome is counted and every refusal named. `Ok(None)`: a chunk of a
+/// slice its sender just handed back, dropped as stale (see [`identify`]).
+pub fn admit(shared: &Shared, chunk: TrajectoryChunk, via: Transport) -> Result<Option<Inbound>, Status> {
+    let Some((first_env, n_envs)) = identify(shared, &chunk, via)? else {
+        return Ok(None);
+    };
     let (id, seq) = (chunk.actor_id, chunk.seq);
     let current = shared.version.load(Ordering::SeqCst);
-    let envs = sender_envs(shared, id)?;
-    // Every value is checked here, outside the registry lock that every call takes.
+    let envs = first_env..first_env + n_envs;
     let decoded = chunk::decode(chunk, &shared.spec, &Expect { envs, version: current });
     count(
         &mut shared.registry.lock().expect("registry lock"),
@@ -132,20 +160,9 @@ pub fn admit(shared: &Shared, chunk: TrajectoryChunk) -> Result<Inbound, Status>
         current,
         &decoded,
     );
-    decoded.map_err(|e| Status::invalid_argument(format!("chunk {seq} from actor {id}: {e}")))
-}
-
-/// The envs actor `id` holds (and it is alive: it just sent something).
-fn sender_envs(shared: &Shared, id: u64) -> Result<Range<usize>, Status> {
-    let mut reg = shared.registry.lock().expect("registry lock");
-    if let Some(actor) = reg.get_mut(id) {
-        actor.last_seen = std::time::Instant::now();
-        return Ok(actor.first_env..actor.first_env + actor.n_envs);
-    }
-    reg.counters.rejected_chunks += 1;
-    Err(Status::failed_precondition(format!(
-        "actor {id} is not registered (lost after a timeout?): register again"
-    )))
+    decoded
+        .map(Some)
+        .map_err(|e| Status::invalid_argument(format!("chunk {seq} from actor {id}: {e}")))
 }
 
 /// Counts an admitted or refused chunk of actor `id` (which may have been lost meanwhile).

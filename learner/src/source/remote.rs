@@ -348,7 +348,7 @@ fn weights_message(
 ) -> Result<Weights> {
     Ok(Weights {
         version,
-        safetensors: agent.weights_bytes()?,
+        safetensors: agent.weights_bytes()?.into(),
         finished,
         normalizer: normalizer.as_ref().map(soap_proto::norm::to_wire),
         chunk_budget,
