@@ -194,7 +194,7 @@ fn bad_chunks_are_refused_counted_and_harmless() {
             assert_eq!(err.0, code, "{what}: {}", err.1);
             if code == Code::InvalidArgument {
                 assert!(
-                    err.1.starts_with(&format!("chunk 0 from actor {id}: ")),
+                    err.1.starts_with(&format!("chunk {seq} from actor {id}: ")),
                     "{what}: {}",
                     err.1
                 );
