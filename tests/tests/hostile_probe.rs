@@ -84,4 +84,34 @@ fn hostile_probe_is_refused_precisely_and_leaves_the_learner_healthy() {
         "hostile probe reported mismatches (exit {:?}); lines marked MISMATCH above",
         out.status.code()
     );
+    // After all of it the run still checkpoints and resumes: SIGTERM, then continue two
+    // updates further with a local actor.
+    learner.signal("TERM");
+    assert_eq!(
+        learner.wait_exit(Duration::from_secs(20)),
+        Some(0),
+        "SIGTERM after the probe"
+    );
+    let state: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.join("checkpoint/state.json")).expect("a checkpoint")).unwrap();
+    let (steps, updates) = (state["env_steps"].as_u64().unwrap(), state["updates"].as_u64().unwrap());
+    let total = (steps + 2 * 4 * 64).to_string();
+    let resume = [
+        "--resume",
+        dir.to_str().unwrap(),
+        "--async",
+        "--local-actors",
+        "1",
+        "--token",
+        &token,
+        "--total-steps",
+        &total,
+    ];
+    let (mut resumed, _) = start_learner(&dir, "127.0.0.1:0", &resume);
+    soap_tests::cluster::wait_finished(&mut resumed, Duration::from_secs(120), &dir);
+    let summary = soap_tests::summary(&dir);
+    assert!(
+        summary["updates"].as_u64().unwrap() >= updates + 2,
+        "resumed and trained: {summary}"
+    );
 }

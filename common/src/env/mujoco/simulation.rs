@@ -182,6 +182,6 @@ fn print_mujoco_message(message: &MjLogMessage) {
     let serious = matches!(level, MjtLogLevel::mjLOG_WARNING | MjtLogLevel::mjLOG_ERROR);
     let subject = message.subject();
     if serious && !subject.contains("settotalmass") {
-        eprintln!("MuJoCo {level:?}: {subject}");
+        tracing::warn!("MuJoCo {level:?}: {subject}");
     }
 }
