@@ -76,6 +76,7 @@ pub fn check_run_dir(opts: &RunOptions) -> Result<()> {
 }
 
 /// The loop's counters, restored from a checkpoint on resume.
+#[derive(Default)]
 struct Counters {
     updates: u64,
     version: u64,
@@ -95,35 +96,7 @@ pub fn run(config: &TrainConfig, opts: &RunOptions, acting: &Acting) -> Result<S
     std::fs::create_dir_all(run_dir).with_context(|| format!("cannot create {}", run_dir.display()))?;
     let probe = make_env(&config.env)?;
     let mut agent = Agent::new(config, probe.observation_space(), probe.action_space())?;
-    let (mut counters, mut updater, resumed_source) = if opts.resume {
-        let loaded = checkpoint::load(run_dir)?;
-        if loaded.state.config.algo != config.algo || loaded.state.config.env != config.env {
-            bail!("checkpoint in {} is for a different env/algo", run_dir.display());
-        }
-        checkpoint::restore_agent(&mut agent, &loaded)?;
-        let s = loaded.state;
-        let counters = Counters {
-            updates: s.updates,
-            version: s.version,
-            env_steps: s.env_steps,
-            stats: s.stats,
-            checkpoints: 0,
-            skipped_minibatches: 0,
-            prior_wall: s.wall_s,
-        };
-        (counters, Updater::with_rng(s.updater_rng), Some(s.source))
-    } else {
-        let counters = Counters {
-            updates: 0,
-            version: 0,
-            env_steps: 0,
-            stats: EpisodeStats::default(),
-            checkpoints: 0,
-            skipped_minibatches: 0,
-            prior_wall: 0.0,
-        };
-        (counters, Updater::new(config.seed), None)
-    };
+    let (mut counters, mut updater, resumed_source) = start_or_resume(config, opts, &mut agent)?;
     std::fs::write(run_dir.join("config.toml"), toml::to_string(config)?).context("cannot write config.toml")?;
 
     let shutdown = CancellationToken::new();
@@ -144,52 +117,27 @@ pub fn run(config: &TrainConfig, opts: &RunOptions, acting: &Acting) -> Result<S
         &shutdown,
     )?;
 
-    let label = match acting {
-        Acting::InProcess => format!("{} {} s{}", config.algo, config.env, config.seed),
-        Acting::Actors(s) => {
-            format!(
-                "{} {} s{} ({})",
-                config.algo,
-                config.env,
-                config.seed,
-                if s.sync { "sync" } else { "async" }
-            )
-        }
-    };
     let stop = opts.stop_at.unwrap_or(config.total_steps).min(config.total_steps);
-    let trained = ProgressLog::open(
-        run_dir,
-        label,
-        config.total_steps,
-        counters.env_steps,
-        counters.updates,
-        opts.quiet,
-    )
-    .and_then(|mut progress| {
-        let r = train(
-            config,
-            opts,
-            stop,
-            &mut agent,
-            &mut updater,
-            source.as_mut(),
-            &mut progress,
-            &mut counters,
-            &shutdown,
-            started,
-        );
-        r.and(progress.flush())
-    });
+    let label = label(config, acting);
+    let (env_steps, updates) = (counters.env_steps, counters.updates);
+    let trained = ProgressLog::open(run_dir, label, config.total_steps, env_steps, updates, opts.quiet).and_then(
+        |mut progress| {
+            let mut parts = Loop {
+                agent: &mut agent,
+                updater: &mut updater,
+                source: source.as_mut(),
+                progress: &mut progress,
+            };
+            let r = parts.train(config, opts, stop, &mut counters, &shutdown, started);
+            r.and(progress.flush())
+        },
+    );
     // Every path ends here: actors are told, threads stop, and the state reached is saved.
     source.close(&agent, counters.version);
     shutdown.cancel();
     let wall_s = counters.prior_wall + started.elapsed().as_secs_f64();
-    let saved = checkpoint::save(
-        run_dir,
-        &agent,
-        &train_state(config, &counters, wall_s, &agent, &updater, source.as_ref()),
-    );
-    match (trained, saved) {
+    let state = train_state(config, &counters, wall_s, &agent, &updater, source.as_ref());
+    match (trained, checkpoint::save(run_dir, &agent, &state)) {
         (Err(e), Ok(())) => {
             return Err(e.context(format!("training stopped; checkpoint saved in {}", run_dir.display())))
         }
@@ -209,6 +157,42 @@ pub fn run(config: &TrainConfig, opts: &RunOptions, acting: &Acting) -> Result<S
     let summary = Summary::new(config, counters.env_steps, counters.updates, &counters.stats, wall_s);
     summary.write(run_dir)?;
     Ok(summary)
+}
+
+/// The counters and shuffling RNG to start from, and the source's saved state on a resume
+/// (whose parameters and Adam moments go into `agent`).
+fn start_or_resume(
+    config: &TrainConfig,
+    opts: &RunOptions,
+    agent: &mut Agent,
+) -> Result<(Counters, Updater, Option<SourceState>)> {
+    if !opts.resume {
+        return Ok((Counters::default(), Updater::new(config.seed), None));
+    }
+    let loaded = checkpoint::load(&opts.run_dir)?;
+    if loaded.state.config.algo != config.algo || loaded.state.config.env != config.env {
+        bail!("checkpoint in {} is for a different env/algo", opts.run_dir.display());
+    }
+    checkpoint::restore_agent(agent, &loaded)?;
+    let s = loaded.state;
+    let counters = Counters {
+        updates: s.updates,
+        version: s.version,
+        env_steps: s.env_steps,
+        stats: s.stats,
+        prior_wall: s.wall_s,
+        ..Counters::default()
+    };
+    Ok((counters, Updater::with_rng(s.updater_rng), Some(s.source)))
+}
+
+/// The run's name on progress lines.
+fn label(config: &TrainConfig, acting: &Acting) -> String {
+    let base = format!("{} {} s{}", config.algo, config.env, config.seed);
+    match acting {
+        Acting::InProcess => base,
+        Acting::Actors(s) => format!("{base} ({})", if s.sync { "sync" } else { "async" }),
+    }
 }
 
 /// Builds the source of `acting`, from the resumed state when there is one.
@@ -256,54 +240,66 @@ fn open_source(
     })
 }
 
-/// The loop proper: until `stop` env steps or a cancel.
-#[allow(clippy::too_many_arguments)]
-fn train(
-    config: &TrainConfig,
-    opts: &RunOptions,
-    stop: u64,
-    agent: &mut Agent,
-    updater: &mut Updater,
-    source: &mut dyn RolloutSource,
-    progress: &mut ProgressLog,
-    c: &mut Counters,
-    shutdown: &CancellationToken,
-    started: Instant,
-) -> Result<()> {
-    while c.env_steps < stop && !shutdown.is_cancelled() {
-        let Some(collected) = source.next()? else { break };
-        c.env_steps += collected.rollout.shape.len() as u64;
-        c.stats.extend(collected.episodes);
-        let progress_remaining = 1.0 - c.env_steps as f64 / config.total_steps as f64;
-        let update = updater.update(agent, config, collected.rollout, progress_remaining)?;
-        c.skipped_minibatches += update.skipped;
-        c.updates += 1;
-        c.version += 1;
-        source.publish(agent, c.version)?;
-        let sps = progress.sps(c.env_steps);
-        progress.record(&ProgressRow::new(c.env_steps, c.updates, &c.stats, sps, &update))?;
-        if opts.checkpoint_every > 0 && c.updates.is_multiple_of(opts.checkpoint_every) {
-            let wall_s = c.prior_wall + started.elapsed().as_secs_f64();
-            checkpoint::save(
-                &opts.run_dir,
-                agent,
-                &train_state(config, c, wall_s, agent, updater, source),
-            )?;
-            c.checkpoints += 1;
+/// What the loop works on, borrowed for its duration.
+struct Loop<'a> {
+    agent: &'a mut Agent,
+    updater: &'a mut Updater,
+    source: &'a mut dyn RolloutSource,
+    progress: &'a mut ProgressLog,
+}
+
+impl Loop<'_> {
+    /// The loop proper: until `stop` env steps or a cancel.
+    fn train(
+        &mut self,
+        config: &TrainConfig,
+        opts: &RunOptions,
+        stop: u64,
+        c: &mut Counters,
+        shutdown: &CancellationToken,
+        started: Instant,
+    ) -> Result<()> {
+        let Loop {
+            agent,
+            updater,
+            source,
+            progress,
+        } = self;
+        while c.env_steps < stop && !shutdown.is_cancelled() {
+            let Some(collected) = source.next()? else { break };
+            c.env_steps += collected.rollout.shape.len() as u64;
+            c.stats.extend(collected.episodes);
+            let progress_remaining = 1.0 - c.env_steps as f64 / config.total_steps as f64;
+            let update = updater.update(agent, config, collected.rollout, progress_remaining)?;
+            c.skipped_minibatches += update.skipped;
+            c.updates += 1;
+            c.version += 1;
+            source.publish(agent, c.version)?;
+            let sps = progress.sps(c.env_steps);
+            progress.record(&ProgressRow::new(c.env_steps, c.updates, &c.stats, sps, &update))?;
+            if opts.checkpoint_every > 0 && c.updates.is_multiple_of(opts.checkpoint_every) {
+                let wall_s = c.prior_wall + started.elapsed().as_secs_f64();
+                checkpoint::save(
+                    &opts.run_dir,
+                    agent,
+                    &train_state(config, c, wall_s, agent, updater, &**source),
+                )?;
+                c.checkpoints += 1;
+            }
+            source.report(&Progress {
+                env_steps: c.env_steps,
+                updates: c.updates,
+                sps,
+                ep_return_mean: c.stats.mean_return(),
+                ep_len_mean: c.stats.mean_len(),
+                episodes: c.stats.total(),
+                losses: update,
+                checkpoints: c.checkpoints,
+                skipped_minibatches: c.skipped_minibatches,
+            });
         }
-        source.report(&Progress {
-            env_steps: c.env_steps,
-            updates: c.updates,
-            sps,
-            ep_return_mean: c.stats.mean_return(),
-            ep_len_mean: c.stats.mean_len(),
-            episodes: c.stats.total(),
-            losses: update,
-            checkpoints: c.checkpoints,
-            skipped_minibatches: c.skipped_minibatches,
-        });
+        Ok(())
     }
-    Ok(())
 }
 
 /// What a checkpoint saves of the loop and its source.

@@ -191,28 +191,16 @@ impl Collector {
                 let zeta = &self.zeta[e * n..(e + 1) * n];
                 let action = &mut s.actions[e * act_dim..(e + 1) * act_dim];
                 let log_pi = &mut rollout.log_pi[i * n..(i + 1) * n];
-                let rng = &mut self.rngs[e];
-                match &action_space {
-                    Space::Discrete(a_len) => {
-                        let dist = &s.act.dist[e * n * a_len..(e + 1) * n * a_len];
-                        s.mix.resize(*a_len, 0.0);
-                        mixture(zeta, dist, &mut s.mix);
-                        let a = sample_index(&s.mix, rng.random::<f64>());
-                        action[0] = a as f32;
-                        for z in 0..n {
-                            log_pi[z] = dist[z * a_len + a];
-                        }
-                    }
-                    Space::Box { .. } => {
-                        let means = &s.act.dist[e * n * act_dim..(e + 1) * n * act_dim];
-                        let log_std = &s.act.log_std;
-                        sample_option_gaussian(zeta, means, log_std, rng, action);
-                        for (zz, lp) in log_pi.iter_mut().enumerate() {
-                            let r = zz * act_dim..(zz + 1) * act_dim;
-                            *lp = gaussian_log_prob(action, &means[r.clone()], &log_std[r]);
-                        }
-                    }
-                }
+                sample_action(
+                    &action_space,
+                    e,
+                    &s.act,
+                    zeta,
+                    &mut self.rngs[e],
+                    &mut s.mix,
+                    action,
+                    log_pi,
+                );
                 rollout.actions[i * act_dim..(i + 1) * act_dim].copy_from_slice(action);
             }
 
@@ -249,23 +237,7 @@ impl Collector {
                 norm.observe_step(self.envs.obs(), &mut s.step.reward, &s.norm_done);
             }
 
-            s.final_obs.clear();
-            for e in 0..e_len {
-                let i = rollout.index(e, t);
-                let (term, trunc) = (s.step.terminated[e], s.step.truncated[e]);
-                rollout.reward[i] = s.step.reward[e];
-                rollout.terminated[i] = term;
-                rollout.truncated[i] = trunc;
-                rollout.done[i] = term || trunc;
-                if term || trunc {
-                    self.zeta[e * n..(e + 1) * n].fill(1.0 / n as f32);
-                    rollout.value_next[i * n..(i + 1) * n].fill(0.0);
-                }
-                if trunc {
-                    s.final_obs
-                        .extend_from_slice(&s.step.final_obs[e * obs_dim..(e + 1) * obs_dim]);
-                }
-            }
+            record_outcome(rollout, t, &s.step, &mut self.zeta, &mut s.final_obs);
             if !s.final_obs.is_empty() {
                 // Truncated, not terminated: the episode would have gone on, so bootstrap from
                 // the value of its last observation (SB3 does the same through the reward).
@@ -294,6 +266,67 @@ impl Collector {
             }
         }
         Ok(())
+    }
+}
+
+/// Samples env `e`'s action (ARCHITECTURE.md §3.2: the mixture Σ_z ζ(z) π_θ(·|s,z) for
+/// discrete actions; z ~ ζ then that option's Gaussian for Box actions) into `action`, and
+/// records log π_θ(a|s,z) for every option into `log_pi`.
+#[allow(clippy::too_many_arguments)]
+fn sample_action(
+    space: &Space,
+    e: usize,
+    act: &ActOut,
+    zeta: &[f32],
+    rng: &mut ChaCha8Rng,
+    mix: &mut Vec<f32>,
+    action: &mut [f32],
+    log_pi: &mut [f32],
+) {
+    let n = zeta.len();
+    match space {
+        Space::Discrete(a_len) => {
+            let dist = &act.dist[e * n * a_len..(e + 1) * n * a_len];
+            mix.resize(*a_len, 0.0);
+            mixture(zeta, dist, mix);
+            let a = sample_index(mix, rng.random::<f64>());
+            action[0] = a as f32;
+            for (z, lp) in log_pi.iter_mut().enumerate() {
+                *lp = dist[z * a_len + a];
+            }
+        }
+        Space::Box { .. } => {
+            let act_dim = action.len();
+            let means = &act.dist[e * n * act_dim..(e + 1) * n * act_dim];
+            sample_option_gaussian(zeta, means, &act.log_std, rng, action);
+            for (z, lp) in log_pi.iter_mut().enumerate() {
+                let r = z * act_dim..(z + 1) * act_dim;
+                *lp = gaussian_log_prob(action, &means[r.clone()], &act.log_std[r]);
+            }
+        }
+    }
+}
+
+/// Writes step `t`'s rewards and flags into `rollout`; an ended episode resets its ζ to 1/n and
+/// gets Vnext = 0 (terminated; a truncated one is overwritten with V(final_obs) by the caller,
+/// whose final observations are gathered into `final_obs`).
+fn record_outcome(rollout: &mut Rollout, t: usize, step: &VecStep, zeta: &mut [f32], final_obs: &mut Vec<f32>) {
+    let (n, obs_dim) = (rollout.shape.n_options, rollout.shape.obs_dim);
+    final_obs.clear();
+    for e in 0..rollout.shape.n_envs {
+        let i = rollout.index(e, t);
+        let (term, trunc) = (step.terminated[e], step.truncated[e]);
+        rollout.reward[i] = step.reward[e];
+        rollout.terminated[i] = term;
+        rollout.truncated[i] = trunc;
+        rollout.done[i] = term || trunc;
+        if term || trunc {
+            zeta[e * n..(e + 1) * n].fill(1.0 / n as f32);
+            rollout.value_next[i * n..(i + 1) * n].fill(0.0);
+        }
+        if trunc {
+            final_obs.extend_from_slice(&step.final_obs[e * obs_dim..(e + 1) * obs_dim]);
+        }
     }
 }
 

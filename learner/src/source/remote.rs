@@ -77,46 +77,14 @@ impl Actors {
         shutdown: CancellationToken,
     ) -> Result<Self> {
         let probe = make_env(&config.env)?;
-        let (obs_space, action_space) = (probe.observation_space(), probe.action_space());
         let normalizer = match normalizer {
-            None if config.ppo.normalize => Some(NormStats::new(obs_space.raw_dim())),
+            None if config.ppo.normalize => Some(NormStats::new(probe.observation_space().raw_dim())),
             n => n,
         };
         let n_envs = config.ppo.n_envs;
         let run_id = format!("{}-{}-s{}-{}", config.env, config.algo, config.seed, std::process::id());
-        let n_actions = match action_space {
-            Space::Discrete(n) => Some(n),
-            Space::Box { .. } => None,
-        };
-        let spec = ChunkSpec {
-            n_options: config.n_options(),
-            obs_dim: obs_space.raw_dim(),
-            act_dim: action_space.raw_dim(),
-            n_actions,
-            chunk_steps: config.ppo.n_steps,
-            normalize: config.ppo.normalize,
-        };
-        let shm_prefix = if opts.shm {
-            soap_common::transport::ShmConfig::for_run(run_id.clone(), opts.max_chunk_bytes).service_prefix()
-        } else {
-            String::new()
-        };
-        let info = RunInfo {
-            run_id: run_id.clone(),
-            env: Some(EnvSpec {
-                env_id: config.env.clone(),
-                obs_dim: spec.obs_dim as u32,
-                act_dim: spec.act_dim as u32,
-                n_actions: n_actions.unwrap_or(0) as u32,
-                n_options: spec.n_options as u32,
-            }),
-            shm_prefix,
-            sync: opts.sync,
-            chunk_steps: spec.chunk_steps as u32,
-            total_envs: n_envs as u32,
-            max_chunk_bytes: opts.max_chunk_bytes as u64,
-            finished: false,
-        };
+        let spec = chunk_spec(config, probe.observation_space(), probe.action_space());
+        let info = run_info(config, opts, &spec, run_id.clone());
         let (chunk_tx, chunk_rx) = mpsc::channel::<Inbound>(opts.queue_chunks);
         let first = weights_message(agent, version, &normalizer, false, if opts.sync { 0 } else { 1 })?;
         let (weights_tx, _) = watch::channel(Arc::new(first));
@@ -335,6 +303,46 @@ impl RolloutSource for Actors {
                 _ => {}
             }
         }
+    }
+}
+
+/// What every chunk of this run must look like.
+fn chunk_spec(config: &TrainConfig, obs_space: Space, action_space: Space) -> ChunkSpec {
+    ChunkSpec {
+        n_options: config.n_options(),
+        obs_dim: obs_space.raw_dim(),
+        act_dim: action_space.raw_dim(),
+        n_actions: match action_space {
+            Space::Discrete(n) => Some(n),
+            Space::Box { .. } => None,
+        },
+        chunk_steps: config.ppo.n_steps,
+        normalize: config.ppo.normalize,
+    }
+}
+
+/// What `GetRunInfo` tells an actor before it registers.
+fn run_info(config: &TrainConfig, opts: &ServeOptions, spec: &ChunkSpec, run_id: String) -> RunInfo {
+    let shm_prefix = if opts.shm {
+        soap_common::transport::ShmConfig::for_run(run_id.clone(), opts.max_chunk_bytes).service_prefix()
+    } else {
+        String::new()
+    };
+    RunInfo {
+        run_id,
+        env: Some(EnvSpec {
+            env_id: config.env.clone(),
+            obs_dim: spec.obs_dim as u32,
+            act_dim: spec.act_dim as u32,
+            n_actions: spec.n_actions.unwrap_or(0) as u32,
+            n_options: spec.n_options as u32,
+        }),
+        shm_prefix,
+        sync: opts.sync,
+        chunk_steps: spec.chunk_steps as u32,
+        total_envs: config.ppo.n_envs as u32,
+        max_chunk_bytes: opts.max_chunk_bytes as u64,
+        finished: false,
     }
 }
 
