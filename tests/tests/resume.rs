@@ -14,18 +14,24 @@ fn train(dir: &Path, extra: &[&str]) {
     );
 }
 
-/// progress.csv without the wall-clock `sps` column (column 6), which legitimately differs.
-fn progress_without_sps(dir: &Path) -> Vec<String> {
-    std::fs::read_to_string(dir.join("progress.csv"))
+/// progress.csv's rows without the wall-clock `sps` column, which legitimately differs.
+fn progress_without_sps(dir: &Path) -> Vec<Vec<String>> {
+    let mut reader = csv::Reader::from_path(dir.join("progress.csv")).expect("progress.csv");
+    let sps = reader
+        .headers()
         .unwrap()
-        .lines()
-        .map(|l| {
-            l.split(',')
+        .iter()
+        .position(|h| h == "sps")
+        .expect("an sps column");
+    reader
+        .records()
+        .map(|r| {
+            r.unwrap()
+                .iter()
                 .enumerate()
-                .filter(|(i, _)| *i != 5)
-                .map(|(_, c)| c)
-                .collect::<Vec<_>>()
-                .join(",")
+                .filter(|(i, _)| *i != sps)
+                .map(|(_, c)| c.to_string())
+                .collect()
         })
         .collect()
 }
