@@ -3,6 +3,7 @@
 //! The binaries are built by `make test` (`cargo build --release --bins`) before the suite runs;
 //! `SOAP_BIN_DIR` points elsewhere when they live in another target dir.
 pub mod cluster;
+pub mod wire;
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
@@ -44,6 +45,29 @@ pub fn learner(args: &[&str]) -> Output {
         .env("RAYON_NUM_THREADS", "1")
         .output()
         .expect("spawn learner")
+}
+
+/// `--env corridor-l3 --algo soap` followed by `extra`: the small memory task most black-box
+/// tests run, so each test spells out only the flags it is about.
+pub fn corridor_l3_soap<'a>(extra: &[&'a str]) -> Vec<&'a str> {
+    let mut args = vec!["--env", "corridor-l3", "--algo", "soap"];
+    args.extend_from_slice(extra);
+    args
+}
+
+/// Trains to the end with `learner ARGS --run-dir DIR --quiet`, failing the test with the
+/// learner's stderr when it does not exit 0.
+pub fn train(dir: &Path, args: &[&str]) -> Output {
+    let run_dir = dir.to_str().expect("UTF-8 run dir");
+    let mut all = args.to_vec();
+    all.extend_from_slice(&["--run-dir", run_dir, "--quiet"]);
+    let out = learner(&all);
+    assert!(
+        out.status.success(),
+        "learner failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out
 }
 
 /// Reads and parses `dir/summary.json`.

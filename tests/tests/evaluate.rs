@@ -1,24 +1,13 @@
 //! `learner eval`: the deterministic policy of a checkpoint (ARCHITECTURE.md §3.4). A SOAP agent that
 //! learned corridor-l3 solves every episode when it acts greedily on the mixture while still
 //! tracking ζ, i.e. it remembers the colour it saw at the start.
-use soap_tests::{bin, learner, scratch_dir};
+use soap_tests::{bin, corridor_l3_soap, scratch_dir, train};
 
 #[test]
 fn deterministic_eval_of_a_learned_corridor_agent_solves_every_episode() {
     let dir = scratch_dir("eval-corridor");
     let run = dir.to_str().unwrap();
-    let out = learner(&[
-        "--env",
-        "corridor-l3",
-        "--algo",
-        "soap",
-        "--seed",
-        "1",
-        "--run-dir",
-        run,
-        "--quiet",
-    ]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    train(&dir, &corridor_l3_soap(&["--seed", "1"]));
     let out = std::process::Command::new(bin("learner"))
         .args(["eval", "--run-dir", run, "--episodes", "40"])
         .output()

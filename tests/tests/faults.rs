@@ -2,21 +2,21 @@
 //! killed mid-run and restarted, the learner killed and restarted with `--resume`, and
 //! SIGTERM shutting everything down with a final checkpoint.
 use serde_json::Value;
-use soap_tests::cluster::{start_actor, start_learner, status, wait_finished, wait_until};
+use soap_tests::cluster::{start_actor, start_learner, status, wait_finished, wait_until, Proc};
 use soap_tests::{scratch_dir, summary};
+use std::path::Path;
 use std::time::Duration;
 
-const ASYNC_CARTPOLE: [&str; 10] = [
+/// PPO on CartPole with two envs, one per actor in these runs.
+const CARTPOLE_2_ENVS: [&str; 8] = [
     "--env",
     "CartPole-v1",
     "--algo",
     "ppo",
     "--seed",
     "1",
-    "--async",
     "--set",
     "ppo.n_envs=2",
-    "--actor-timeout",
 ];
 
 fn actors(s: &Value) -> &Vec<Value> {
@@ -27,41 +27,61 @@ fn connected(s: &Value) -> usize {
     actors(s).iter().filter(|a| a["connected"] == true).count()
 }
 
+/// Whether the connected actor `name` has sent more than two chunks.
+fn contributing(s: &Value, name: &str) -> bool {
+    actors(s)
+        .iter()
+        .any(|a| a["name"] == name && a["connected"] == true && a["chunks"].as_u64() > Some(2))
+}
+
+/// Waits until two actors have each sent more than two chunks.
+fn wait_both_contributing(url: &str) {
+    wait_until(Duration::from_secs(60), "both actors contributing", || {
+        status(url).is_some_and(|s| actors(&s).iter().filter(|a| a["chunks"].as_u64() > Some(2)).count() == 2)
+    });
+}
+
+/// Waits until the run has taken 2,000 more env steps than now; `what` names it on timeout.
+fn wait_training_goes_on(url: &str, what: &str) {
+    let before = status(url).unwrap()["env_steps"].as_u64().unwrap();
+    wait_until(Duration::from_secs(60), what, || {
+        status(url).is_some_and(|s| s["env_steps"].as_u64().unwrap() > before + 2000)
+    });
+}
+
+/// Waits for the learner to finish at least `steps` env steps, then for each remaining actor
+/// to hear that training is over and exit cleanly.
+fn wait_run_completes(learner: &mut Proc, dir: &Path, steps: u64, remaining: [&mut Proc; 2]) {
+    wait_finished(learner, Duration::from_secs(300), dir);
+    assert!(summary(dir)["env_steps"].as_u64().unwrap() >= steps);
+    for actor in remaining {
+        assert_eq!(actor.wait_exit(Duration::from_secs(15)), Some(0));
+    }
+}
+
 /// `kill -9` of one actor: the learner marks it lost and trains on with the other; a new
 /// actor registers and contributes; the run completes.
 #[test]
 fn killed_actor_is_survived_and_a_restarted_one_contributes() {
     let dir = scratch_dir("fault-actor");
-    let mut args = ASYNC_CARTPOLE.to_vec();
-    args.extend_from_slice(&["2", "--total-steps", "60000"]);
+    let mut args = CARTPOLE_2_ENVS.to_vec();
+    args.extend_from_slice(&["--async", "--actor-timeout", "2", "--total-steps", "60000"]);
     let (mut l, url) = start_learner(&dir, "127.0.0.1:0", &args);
     let mut victim = start_actor(&url, &["--envs", "1", "--transport", "grpc", "--name", "victim"]);
     let mut survivor = start_actor(&url, &["--envs", "1", "--transport", "shm", "--name", "survivor"]);
-    wait_until(Duration::from_secs(60), "both actors contributing", || {
-        status(&url).is_some_and(|s| actors(&s).iter().filter(|a| a["chunks"].as_u64() > Some(2)).count() == 2)
-    });
+    wait_both_contributing(&url);
     victim.kill();
     wait_until(Duration::from_secs(30), "the lost actor in status", || {
         status(&url).is_some_and(|s| s["lost_actors"] == 1 && connected(&s) == 1)
     });
-    let before = status(&url).unwrap()["env_steps"].as_u64().unwrap();
-    wait_until(Duration::from_secs(60), "training to go on with one actor", || {
-        status(&url).is_some_and(|s| s["env_steps"].as_u64().unwrap() > before + 2000)
-    });
+    wait_training_goes_on(&url, "training to go on with one actor");
 
     let mut replacement = start_actor(&url, &["--envs", "1", "--transport", "grpc", "--name", "replacement"]);
     wait_until(Duration::from_secs(60), "the restarted actor contributing", || {
-        status(&url).is_some_and(|s| {
-            actors(&s)
-                .iter()
-                .any(|a| a["name"] == "replacement" && a["connected"] == true && a["chunks"].as_u64() > Some(2))
-        })
+        status(&url).is_some_and(|s| contributing(&s, "replacement"))
     });
-    wait_finished(&mut l, Duration::from_secs(300), &dir);
-    assert!(summary(&dir)["env_steps"].as_u64().unwrap() >= 60_000);
     // Both hear that training is over and exit cleanly.
-    assert_eq!(survivor.wait_exit(Duration::from_secs(15)), Some(0));
-    assert_eq!(replacement.wait_exit(Duration::from_secs(15)), Some(0));
+    wait_run_completes(&mut l, &dir, 60_000, [&mut survivor, &mut replacement]);
 }
 
 /// `kill -9` of the learner: restarted with `--resume` on the same address it continues from
@@ -69,8 +89,16 @@ fn killed_actor_is_survived_and_a_restarted_one_contributes() {
 #[test]
 fn killed_learner_resumes_and_actors_reconnect() {
     let dir = scratch_dir("fault-learner");
-    let mut args = ASYNC_CARTPOLE.to_vec();
-    args.extend_from_slice(&["3", "--total-steps", "40000", "--checkpoint-every", "2"]);
+    let mut args = CARTPOLE_2_ENVS.to_vec();
+    args.extend_from_slice(&[
+        "--async",
+        "--actor-timeout",
+        "3",
+        "--total-steps",
+        "40000",
+        "--checkpoint-every",
+        "2",
+    ]);
     let (mut l, url) = start_learner(&dir, "127.0.0.1:0", &args);
     let addr = url.trim_start_matches("http://").to_string();
     let mut a = start_actor(&url, &["--envs", "1", "--transport", "shm"]);
@@ -159,28 +187,19 @@ fn sigterm_stops_learner_and_actors_with_a_checkpoint() {
 #[test]
 fn killed_actor_in_a_sync_run_is_covered_by_the_survivor() {
     let dir = scratch_dir("fault-sync-actor");
-    let args = [
-        "--env",
-        "CartPole-v1",
-        "--algo",
-        "ppo",
-        "--seed",
-        "1",
-        "--set",
-        "ppo.n_envs=2",
+    let mut args = CARTPOLE_2_ENVS.to_vec();
+    args.extend_from_slice(&[
         "--set",
         "ppo.n_steps=128",
         "--total-steps",
         "40000",
         "--actor-timeout",
         "2",
-    ];
+    ]);
     let (mut l, url) = start_learner(&dir, "127.0.0.1:0", &args);
     let mut victim = start_actor(&url, &["--envs", "1", "--transport", "grpc", "--name", "victim"]);
     let mut survivor = start_actor(&url, &["--envs", "1", "--transport", "shm", "--name", "survivor"]);
-    wait_until(Duration::from_secs(60), "both actors contributing", || {
-        status(&url).is_some_and(|s| actors(&s).iter().filter(|a| a["chunks"].as_u64() > Some(2)).count() == 2)
-    });
+    wait_both_contributing(&url);
     victim.kill();
     let held = |s: &Value, name: &str| {
         actors(s)
@@ -191,21 +210,10 @@ fn killed_actor_in_a_sync_run_is_covered_by_the_survivor() {
     wait_until(Duration::from_secs(20), "the survivor holding both slots", || {
         status(&url).is_some_and(|s| s["lost_actors"] == 1 && held(&s, "survivor") == 2)
     });
-    let before = status(&url).unwrap()["env_steps"].as_u64().unwrap();
-    wait_until(Duration::from_secs(60), "sync training to go on with one actor", || {
-        status(&url).is_some_and(|s| s["env_steps"].as_u64().unwrap() > before + 2000)
-    });
+    wait_training_goes_on(&url, "sync training to go on with one actor");
     let mut newcomer = start_actor(&url, &["--transport", "grpc", "--name", "newcomer"]);
     wait_until(Duration::from_secs(60), "the newcomer taking its slot back", || {
-        status(&url).is_some_and(|s| {
-            held(&s, "survivor") == 1
-                && actors(&s)
-                    .iter()
-                    .any(|a| a["name"] == "newcomer" && a["connected"] == true && a["chunks"].as_u64() > Some(2))
-        })
+        status(&url).is_some_and(|s| held(&s, "survivor") == 1 && contributing(&s, "newcomer"))
     });
-    wait_finished(&mut l, Duration::from_secs(300), &dir);
-    assert!(summary(&dir)["env_steps"].as_u64().unwrap() >= 40_000);
-    assert_eq!(survivor.wait_exit(Duration::from_secs(15)), Some(0));
-    assert_eq!(newcomer.wait_exit(Duration::from_secs(15)), Some(0));
+    wait_run_completes(&mut l, &dir, 40_000, [&mut survivor, &mut newcomer]);
 }

@@ -3,66 +3,44 @@
 //! counted in `Status`; the weights stay unchanged and the learner keeps serving (health
 //! SERVING, a good chunk still accepted).
 use soap_proto::client::{connect, Client};
-use soap_proto::{RegisterRequest, RunInfoRequest, StatusRequest, TrajectoryChunk, Transport, WeightsRequest};
+use soap_proto::{RegisterRequest, RunInfoRequest, TrajectoryChunk, Transport, WeightsRequest};
 use soap_tests::cluster::start_learner;
-use soap_tests::scratch_dir;
+use soap_tests::wire::{corridor_chunk, counters, current_thread_rt, registration, send_chunk};
+use soap_tests::{corridor_l3_soap, scratch_dir};
 use std::time::Duration;
 use tonic::Code;
 
 const TOKEN: &str = "s3cret-token-for-tests";
 
-/// A well-formed corridor chunk (Discrete(5) one-hot obs, n = 4 options) for actor `id`.
-fn good_chunk(id: u64, secret: &prost::bytes::Bytes, n_steps: usize) -> TrajectoryChunk {
-    let n = 4;
-    TrajectoryChunk {
-        actor_id: id,
-        seq: 0,
-        version: 0,
-        first_env: 0,
-        n_envs: 1,
-        n_steps: n_steps as u32,
-        obs: vec![1.0; n_steps],
-        actions: vec![0.0; n_steps],
-        reward: vec![0.0; n_steps],
-        terminated: std::iter::repeat_n(0, n_steps).collect(),
-        truncated: std::iter::repeat_n(0, n_steps).collect(),
-        zeta: vec![0.25; n_steps * n],
-        log_pi: vec![-0.69; n_steps * n],
-        psi: vec![0.25; n_steps * n * n],
-        value: vec![0.0; n_steps * n],
-        value_next: vec![0.0; n_steps * n],
-        secret: secret.clone(),
-        ..Default::default()
-    }
-}
-
-/// Sends one chunk on a fresh stream; the call's status code.
+/// Sends one chunk on a fresh stream; the call's status code and message.
 async fn send(client: &mut Client, chunk: TrajectoryChunk) -> Result<(), (Code, String)> {
-    let stream = tokio_stream_once(chunk);
-    client
-        .stream_trajectories(stream)
+    send_chunk(client, chunk)
         .await
-        .map(|_| ())
         .map_err(|s| (s.code(), s.message().to_string()))
 }
 
-fn tokio_stream_once(chunk: TrajectoryChunk) -> impl tokio_stream::Stream<Item = TrajectoryChunk> {
-    tokio_stream::iter(vec![chunk])
-}
-
-async fn counters(client: &mut Client) -> (u64, u64, u64) {
-    let s = client.status(StatusRequest {}).await.expect("status").into_inner();
-    (s.rejected_chunks, s.unauthenticated_calls, s.version)
+/// The health service's answer for `service` ("" for the server as a whole).
+async fn health_status(url: &str, service: &str) -> i32 {
+    let channel = tonic::transport::Endpoint::from_shared(url.to_string())
+        .unwrap()
+        .connect()
+        .await
+        .unwrap();
+    let mut health = tonic_health::pb::health_client::HealthClient::new(channel);
+    health
+        .check(tonic_health::pb::HealthCheckRequest {
+            service: service.into(),
+        })
+        .await
+        .unwrap()
+        .into_inner()
+        .status
 }
 
 #[test]
 fn bad_chunks_are_refused_counted_and_harmless() {
     let dir = scratch_dir("grpc-bad-input");
-    let args = [
-        "--env",
-        "corridor-l3",
-        "--algo",
-        "soap",
+    let args = corridor_l3_soap(&[
         "--seed",
         "1",
         "--total-steps",
@@ -72,23 +50,13 @@ fn bad_chunks_are_refused_counted_and_harmless() {
         TOKEN,
         "--actor-timeout",
         "120",
-    ];
+    ]);
     let (mut learner, url) = start_learner(&dir, "127.0.0.1:0", &args);
-    let rt = tokio::runtime::Builder::new_current_thread()
-        .enable_all()
-        .build()
-        .unwrap();
-    rt.block_on(async {
+    current_thread_rt().block_on(async {
         let mut client = connect(&url, Some(TOKEN), None, 256 << 20).await.expect("connect");
         let info = client.get_run_info(RunInfoRequest {}).await.unwrap().into_inner();
         let t = info.chunk_steps as usize;
-        let reg = RegisterRequest {
-            name: "prober".into(),
-            host: "test".into(),
-            env_id: "corridor-l3".into(),
-            n_envs: 1,
-            transport: Transport::Grpc as i32,
-        };
+        let reg = registration("prober", Transport::Grpc);
         let greedy = RegisterRequest {
             n_envs: 5,
             ..reg.clone()
@@ -116,56 +84,34 @@ fn bad_chunks_are_refused_counted_and_harmless() {
         let initial = weights.message().await.unwrap().expect("current weights first");
         assert_eq!(initial.version, 0);
 
+        // The good chunk with one field spoiled; its seq is set per case below.
+        let with = |spoil: fn(&mut TrajectoryChunk)| {
+            let mut c = corridor_chunk(id, &secret, 0, t);
+            spoil(&mut c);
+            c
+        };
         let cases: Vec<(&str, TrajectoryChunk, Code)> = vec![
             (
                 "wrong shape",
                 TrajectoryChunk {
                     obs: vec![1.0; t + 3],
-                    ..good_chunk(id, &secret, t)
+                    ..corridor_chunk(id, &secret, 0, t)
                 },
                 Code::InvalidArgument,
             ),
-            (
-                "NaN reward",
-                {
-                    let mut c = good_chunk(id, &secret, t);
-                    c.reward[5] = f32::NAN;
-                    c
-                },
-                Code::InvalidArgument,
-            ),
-            (
-                "zeta sum",
-                {
-                    let mut c = good_chunk(id, &secret, t);
-                    c.zeta[0] = 0.9;
-                    c
-                },
-                Code::InvalidArgument,
-            ),
+            ("NaN reward", with(|c| c.reward[5] = f32::NAN), Code::InvalidArgument),
+            ("zeta sum", with(|c| c.zeta[0] = 0.9), Code::InvalidArgument),
             (
                 "finite but huge log_pi",
-                {
-                    let mut c = good_chunk(id, &secret, t);
-                    c.log_pi[2] = -1e30;
-                    c
-                },
+                with(|c| c.log_pi[2] = -1e30),
                 Code::InvalidArgument,
             ),
-            (
-                "huge reward",
-                {
-                    let mut c = good_chunk(id, &secret, t);
-                    c.reward[0] = 3e38;
-                    c
-                },
-                Code::InvalidArgument,
-            ),
+            ("huge reward", with(|c| c.reward[0] = 3e38), Code::InvalidArgument),
             (
                 "normaliser report in a run that does not normalise",
                 TrajectoryChunk {
                     normalizer_report: Some(soap_proto::NormStats::default()),
-                    ..good_chunk(id, &secret, t)
+                    ..corridor_chunk(id, &secret, 0, t)
                 },
                 Code::InvalidArgument,
             ),
@@ -173,7 +119,7 @@ fn bad_chunks_are_refused_counted_and_harmless() {
                 "future version",
                 TrajectoryChunk {
                     version: 7,
-                    ..good_chunk(id, &secret, t)
+                    ..corridor_chunk(id, &secret, 0, t)
                 },
                 Code::InvalidArgument,
             ),
@@ -181,7 +127,7 @@ fn bad_chunks_are_refused_counted_and_harmless() {
                 "100 MB",
                 TrajectoryChunk {
                     obs: vec![0.5; 25 << 20],
-                    ..good_chunk(id, &secret, t)
+                    ..corridor_chunk(id, &secret, 0, t)
                 },
                 Code::ResourceExhausted,
             ),
@@ -207,7 +153,7 @@ fn bad_chunks_are_refused_counted_and_harmless() {
 
         // A wrong token, on a data call and on a control call.
         let mut intruder = connect(&url, Some("wrong"), None, 1 << 20).await.unwrap();
-        let err = send(&mut intruder, good_chunk(id, &secret, t))
+        let err = send(&mut intruder, corridor_chunk(id, &secret, 0, t))
             .await
             .expect_err("wrong token");
         assert_eq!(err.0, Code::Unauthenticated);
@@ -223,36 +169,10 @@ fn bad_chunks_are_refused_counted_and_harmless() {
 
         // Still serving: health, and a good chunk is accepted and trained on (corridor runs
         // one env, so one chunk is one update); only then do the weights change.
-        let channel = tonic::transport::Endpoint::from_shared(url.clone())
-            .unwrap()
-            .connect()
-            .await
-            .unwrap();
-        let mut health = tonic_health::pb::health_client::HealthClient::new(channel);
-        let h = health
-            .check(tonic_health::pb::HealthCheckRequest { service: String::new() })
-            .await
-            .unwrap()
-            .into_inner();
-        assert_eq!(
-            h.status,
-            tonic_health::pb::health_check_response::ServingStatus::Serving as i32
-        );
-        let h = health
-            .check(tonic_health::pb::HealthCheckRequest {
-                service: "soap.v1.Learner".into(),
-            })
-            .await
-            .unwrap()
-            .into_inner();
-        assert_eq!(
-            h.status,
-            tonic_health::pb::health_check_response::ServingStatus::Serving as i32
-        );
-        let good = TrajectoryChunk {
-            seq: 100,
-            ..good_chunk(id, &secret, t)
-        };
+        let serving = tonic_health::pb::health_check_response::ServingStatus::Serving as i32;
+        assert_eq!(health_status(&url, "").await, serving);
+        assert_eq!(health_status(&url, "soap.v1.Learner").await, serving);
+        let good = corridor_chunk(id, &secret, 100, t);
         send(&mut client, good).await.expect("a good chunk is accepted");
         let next = tokio::time::timeout(Duration::from_secs(30), weights.message())
             .await
@@ -275,40 +195,22 @@ fn bad_shm_chunks_are_dropped_and_counted() {
     use prost::Message;
     use soap_common::transport::{ShmActor, ShmConfig};
     let dir = scratch_dir("shm-bad-input");
-    let args = [
-        "--env",
-        "corridor-l3",
-        "--algo",
-        "soap",
-        "--seed",
-        "1",
-        "--total-steps",
-        "1000000",
-        "--actor-timeout",
-        "120",
-    ];
+    let args = corridor_l3_soap(&["--seed", "1", "--total-steps", "1000000", "--actor-timeout", "120"]);
     let (mut learner, url) = start_learner(&dir, "127.0.0.1:0", &args);
-    let rt = tokio::runtime::Builder::new_current_thread()
-        .enable_all()
-        .build()
-        .unwrap();
-    rt.block_on(async {
+    current_thread_rt().block_on(async {
         let mut client = connect(&url, None, None, 256 << 20).await.expect("connect");
         let info = client.get_run_info(RunInfoRequest {}).await.unwrap().into_inner();
         let t = info.chunk_steps as usize;
         let shm = ShmActor::open(&ShmConfig::for_run(info.run_id.clone(), info.max_chunk_bytes as usize))
             .expect("shm on the learner's host");
-        let reg = RegisterRequest {
-            name: "shm-prober".into(),
-            host: "test".into(),
-            env_id: "corridor-l3".into(),
-            n_envs: 1,
-            transport: Transport::Shm as i32,
-        };
-        let granted = client.register(reg).await.unwrap().into_inner();
+        let granted = client
+            .register(registration("shm-prober", Transport::Shm))
+            .await
+            .unwrap()
+            .into_inner();
         let (id, secret) = (granted.actor_id, granted.secret);
         shm.send_chunk(b"definitely not protobuf \xff\xff\xff").unwrap();
-        let mut nan = good_chunk(id, &secret, t);
+        let mut nan = corridor_chunk(id, &secret, 0, t);
         nan.reward[1] = f32::NAN;
         shm.send_chunk(&nan.encode_to_vec()).unwrap();
         let deadline = std::time::Instant::now() + Duration::from_secs(20);
@@ -317,10 +219,7 @@ fn bad_shm_chunks_are_dropped_and_counted() {
             tokio::time::sleep(Duration::from_millis(50)).await;
         }
         assert_eq!(counters(&mut client).await, (2, 0, 0), "both dropped, nothing trained");
-        let good = TrajectoryChunk {
-            seq: 1,
-            ..good_chunk(id, &secret, t)
-        };
+        let good = corridor_chunk(id, &secret, 1, t);
         shm.send_chunk(&good.encode_to_vec()).unwrap();
         while counters(&mut client).await.2 < 1 {
             assert!(

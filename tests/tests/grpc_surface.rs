@@ -1,7 +1,8 @@
 //! What a learner exposes besides the actor protocol: gRPC reflection (so `grpcurl` works
 //! without the proto file) and TLS for the whole service.
 use soap_tests::cluster::{start_actor, start_learner, wait_finished};
-use soap_tests::{bin, scratch_dir, summary};
+use soap_tests::wire::current_thread_rt;
+use soap_tests::{bin, corridor_l3_soap, scratch_dir, summary};
 use std::time::Duration;
 use tonic_reflection::pb::v1::server_reflection_client::ServerReflectionClient;
 use tonic_reflection::pb::v1::server_reflection_request::MessageRequest;
@@ -11,21 +12,9 @@ use tonic_reflection::pb::v1::ServerReflectionRequest;
 #[test]
 fn reflection_lists_the_learner_and_health_services() {
     let dir = scratch_dir("reflection");
-    let args = [
-        "--env",
-        "corridor-l3",
-        "--algo",
-        "soap",
-        "--total-steps",
-        "1000000",
-        "--no-shm",
-    ];
+    let args = corridor_l3_soap(&["--total-steps", "1000000", "--no-shm"]);
     let (mut learner, url) = start_learner(&dir, "127.0.0.1:0", &args);
-    let rt = tokio::runtime::Builder::new_current_thread()
-        .enable_all()
-        .build()
-        .unwrap();
-    let names = rt.block_on(async {
+    let names = current_thread_rt().block_on(async {
         let channel = tonic::transport::Endpoint::from_shared(url.clone())
             .unwrap()
             .connect()
@@ -67,11 +56,7 @@ fn tls_learner_trains_with_a_verifying_actor() {
     std::fs::write(&key_pem, cert.key_pair.serialize_pem()).unwrap();
     let run = dir.join("run");
     std::fs::create_dir_all(&run).unwrap();
-    let args = [
-        "--env",
-        "corridor-l3",
-        "--algo",
-        "soap",
+    let args = corridor_l3_soap(&[
         "--total-steps",
         "4000",
         "--no-shm",
@@ -79,7 +64,7 @@ fn tls_learner_trains_with_a_verifying_actor() {
         cert_pem.to_str().unwrap(),
         "--tls-key",
         key_pem.to_str().unwrap(),
-    ];
+    ]);
     let (mut learner, url) = start_learner(&run, "127.0.0.1:0", &args);
     let https = url.replace("http://127.0.0.1", "https://localhost");
     let plain = std::process::Command::new(bin("learner"))

@@ -6,7 +6,8 @@ use soap_proto::{
     HeartbeatRequest, RegisterRequest, RunInfoRequest, StatusRequest, TrajectoryChunk, Transport, WeightsRequest,
 };
 use soap_tests::cluster::{start_learner, wait_finished};
-use soap_tests::{bin, scratch_dir};
+use soap_tests::wire::{corridor_chunk as chunk, registration, send_chunk};
+use soap_tests::{bin, corridor_l3_soap, scratch_dir};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 use tonic::Code;
@@ -19,47 +20,8 @@ fn token_file(dir: &std::path::Path) -> String {
     path.to_str().unwrap().to_string()
 }
 
-/// A well-formed corridor chunk (n = 4 options) for actor `id`.
-fn chunk(id: u64, secret: &prost::bytes::Bytes, seq: u64, n_steps: usize) -> TrajectoryChunk {
-    let n = 4;
-    TrajectoryChunk {
-        actor_id: id,
-        seq,
-        version: 0,
-        first_env: 0,
-        n_envs: 1,
-        n_steps: n_steps as u32,
-        obs: vec![1.0; n_steps],
-        actions: vec![0.0; n_steps],
-        reward: vec![0.0; n_steps],
-        terminated: vec![0; n_steps].into(),
-        truncated: vec![0; n_steps].into(),
-        zeta: vec![0.25; n_steps * n],
-        log_pi: vec![-0.69; n_steps * n],
-        psi: vec![0.25; n_steps * n * n],
-        value: vec![0.0; n_steps * n],
-        value_next: vec![0.0; n_steps * n],
-        secret: secret.clone(),
-        ..Default::default()
-    }
-}
-
 async fn send(client: &mut Client, c: TrajectoryChunk) -> Result<(), Code> {
-    client
-        .stream_trajectories(tokio_stream::iter(vec![c]))
-        .await
-        .map(|_| ())
-        .map_err(|s| s.code())
-}
-
-fn registration(name: &str, transport: Transport) -> RegisterRequest {
-    RegisterRequest {
-        name: name.into(),
-        host: "test".into(),
-        env_id: "corridor-l3".into(),
-        n_envs: 1,
-        transport: transport as i32,
-    }
+    send_chunk(client, c).await.map_err(|s| s.code())
 }
 
 fn rt() -> tokio::runtime::Runtime {
@@ -76,11 +38,7 @@ fn rt() -> tokio::runtime::Runtime {
 fn forged_misrouted_and_replayed_chunks_are_refused() {
     let dir = scratch_dir("identity");
     let tf = token_file(&dir);
-    let args = [
-        "--env",
-        "corridor-l3",
-        "--algo",
-        "soap",
+    let args = corridor_l3_soap(&[
         "--total-steps",
         "1000000",
         "--async",
@@ -88,7 +46,7 @@ fn forged_misrouted_and_replayed_chunks_are_refused() {
         &tf,
         "--actor-timeout",
         "120",
-    ];
+    ]);
     let (mut l, url) = start_learner(&dir, "127.0.0.1:0", &args);
     rt().block_on(async {
         let mut client = connect(&url, Some(TOKEN), None, 256 << 20).await.unwrap();
@@ -170,17 +128,10 @@ fn insecure_listen_and_weak_tokens_are_refused() {
     let run = dir.join("run");
     let short = dir.join("short");
     std::fs::write(&short, "tooshort\n").unwrap();
-    let base = [
-        "--env",
-        "corridor-l3",
-        "--algo",
-        "soap",
-        "--run-dir",
-        run.to_str().unwrap(),
-    ];
+    let base = corridor_l3_soap(&["--run-dir", run.to_str().unwrap()]);
     let refused = |extra: &[&str], env_token: Option<&str>, why: &str| {
         let mut cmd = Command::new(bin("learner"));
-        cmd.args(base).args(extra).env_remove("SOAP_TOKEN");
+        cmd.args(&base).args(extra).env_remove("SOAP_TOKEN");
         if let Some(t) = env_token {
             cmd.env("SOAP_TOKEN", t);
         }
@@ -215,11 +166,7 @@ fn insecure_listen_and_weak_tokens_are_refused() {
         "two tokens",
     );
     // --insecure is an explicit choice; a loopback address needs no token.
-    let (mut open, _) = start_learner(
-        &run,
-        "0.0.0.0:0",
-        &["--env", "corridor-l3", "--algo", "soap", "--insecure"],
-    );
+    let (mut open, _) = start_learner(&run, "0.0.0.0:0", &corridor_l3_soap(&["--insecure"]));
     open.signal("TERM");
     assert_eq!(open.wait_exit(Duration::from_secs(20)), Some(0));
 }
@@ -244,13 +191,13 @@ fn status_is_protected_when_a_token_is_set() {
     let (run, run2) = (dir.join("run"), dir.join("run2"));
     std::fs::create_dir_all(&run).unwrap();
     std::fs::create_dir_all(&run2).unwrap();
-    let args = ["--env", "corridor-l3", "--algo", "soap", "--token-file", tf.as_str()];
+    let args = corridor_l3_soap(&["--token-file", tf.as_str()]);
     let (mut l, url) = start_learner(&run, "127.0.0.1:0", &args);
     assert!(!status_cli(&url, &[]), "status without the token");
     assert!(status_cli(&url, &["--token-file", &tf]), "status with the token file");
     l.signal("TERM");
     assert_eq!(l.wait_exit(Duration::from_secs(20)), Some(0));
-    let mut public = args.to_vec();
+    let mut public = args.clone();
     public.push("--public-status");
     let (mut l, url) = start_learner(&run2, "127.0.0.1:0", &public);
     assert!(status_cli(&url, &[]), "--public-status answers without the token");
@@ -263,17 +210,7 @@ fn status_is_protected_when_a_token_is_set() {
 #[test]
 fn status_answers_under_idle_streams_and_a_registration_flood() {
     let dir = scratch_dir("flood");
-    let args = [
-        "--env",
-        "corridor-l3",
-        "--algo",
-        "soap",
-        "--async",
-        "--total-steps",
-        "1000000",
-        "--actor-timeout",
-        "120",
-    ];
+    let args = corridor_l3_soap(&["--async", "--total-steps", "1000000", "--actor-timeout", "120"]);
     let (mut l, url) = start_learner(&dir, "127.0.0.1:0", &args);
     rt().block_on(async {
         let mut client = connect(&url, None, None, 64 << 20).await.unwrap();
@@ -409,17 +346,7 @@ fn default_envs_fit_the_run_and_unfixable_errors_end_the_actor() {
     let tf = token_file(&dir);
     let run = dir.join("run");
     std::fs::create_dir_all(&run).unwrap();
-    let args = [
-        "--env",
-        "corridor-l3",
-        "--algo",
-        "soap",
-        "--total-steps",
-        "3000",
-        "--no-shm",
-        "--token-file",
-        tf.as_str(),
-    ];
+    let args = corridor_l3_soap(&["--total-steps", "3000", "--no-shm", "--token-file", tf.as_str()]);
     let (mut l, url) = start_learner(&run, "127.0.0.1:0", &args);
     let (code, err) = actor_output(&url, &["--envs", "5"], Some(TOKEN));
     assert_eq!(code, Some(1), "more envs than the run has is fatal: {err}");

@@ -6,17 +6,10 @@
 //! The Python is the venv's (`.build/venv`, with grpcio from `make py-tools`, which `make test`
 //! runs). Without the venv the test says so and skips; with it, the probe must pass.
 use soap_tests::cluster::start_learner;
-use soap_tests::{scratch_dir, workspace_root};
+use soap_tests::wire::random_token;
+use soap_tests::{corridor_l3_soap, scratch_dir, workspace_root};
 use std::process::Command;
 use std::time::{Duration, Instant};
-
-/// The probe's token: random per run, so nothing in the repository could match it.
-fn token() -> String {
-    let nanos = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map_or(0, |d| d.as_nanos());
-    format!("probe-{:x}-{:x}", std::process::id(), nanos)
-}
 
 #[test]
 fn hostile_probe_is_refused_precisely_and_leaves_the_learner_healthy() {
@@ -30,14 +23,11 @@ fn hostile_probe_is_refused_precisely_and_leaves_the_learner_healthy() {
         return;
     }
     let dir = scratch_dir("hostile-probe");
-    let token = token();
+    // Random per run, so nothing in the repository could match it.
+    let token = random_token("probe");
     // Async with 4 envs: one actor's chunk is a quarter of an update, so the probe's few
     // well-formed chunks cannot move the weights version; only accepted bad input could.
-    let args = [
-        "--env",
-        "corridor-l3",
-        "--algo",
-        "soap",
+    let args = corridor_l3_soap(&[
         "--seed",
         "1",
         "--total-steps",
@@ -50,7 +40,7 @@ fn hostile_probe_is_refused_precisely_and_leaves_the_learner_healthy() {
         "120",
         "--token",
         &token,
-    ];
+    ]);
     let (mut learner, url) = start_learner(&dir, "127.0.0.1:0", &args);
     let started = Instant::now();
     let out = Command::new(&python)

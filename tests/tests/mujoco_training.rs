@@ -13,7 +13,7 @@
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use soap_common::env::{make_env, Action, Environment, Space};
-use soap_tests::{learner, scratch_dir};
+use soap_tests::{scratch_dir, train};
 
 const ENV: &str = "HalfCheetah-v5";
 const EPISODES: usize = 5;
@@ -69,23 +69,9 @@ fn episode_returns(progress: &str) -> Vec<f64> {
 fn soap_halfcheetah_beats_random_in_20k_steps() {
     let random = random_policy_return(EPISODES);
     let dir = scratch_dir("mujoco-halfcheetah");
-    let out = learner(&[
-        "--env",
-        ENV,
-        "--algo",
-        "soap",
-        "--total-steps",
-        "20480",
-        "--seed",
-        "1",
-        "--run-dir",
-        dir.to_str().unwrap(),
-        "--quiet",
-    ]);
-    assert!(
-        out.status.success(),
-        "learner failed: {}",
-        String::from_utf8_lossy(&out.stderr)
+    train(
+        &dir,
+        &["--env", ENV, "--algo", "soap", "--total-steps", "20480", "--seed", "1"],
     );
     let progress = std::fs::read_to_string(dir.join("progress.csv")).unwrap();
     let returns = episode_returns(&progress);

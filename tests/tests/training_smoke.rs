@@ -1,27 +1,10 @@
 //! Training smoke tests at the paper's smallest budget: SOAP must solve corridor-l3 in 8k steps.
-use soap_tests::{learner, scratch_dir, summary};
+use soap_tests::{corridor_l3_soap, scratch_dir, summary, train};
 
 fn soap_solves_corridor_l3(seed: u64) {
     let dir = scratch_dir(&format!("smoke-l3-s{seed}"));
     let seed_arg = seed.to_string();
-    let out = learner(&[
-        "--env",
-        "corridor-l3",
-        "--algo",
-        "soap",
-        "--total-steps",
-        "8000",
-        "--seed",
-        &seed_arg,
-        "--run-dir",
-        dir.to_str().unwrap(),
-        "--quiet",
-    ]);
-    assert!(
-        out.status.success(),
-        "learner failed: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    train(&dir, &corridor_l3_soap(&["--total-steps", "8000", "--seed", &seed_arg]));
     let s = summary(&dir);
     let ret = s["final_return_mean"].as_f64().expect("episodes finished");
     assert!(s["env_steps"].as_u64().unwrap() >= 8000);
