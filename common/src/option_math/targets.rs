@@ -166,74 +166,43 @@ impl<F: Float> Targets<F> {
 
 #[cfg(test)]
 mod tests {
-    use super::super::test_support::ReferenceCase;
+    use super::super::test_support::{OwnedStream, ReferenceCase};
     use super::super::zeta::zeta_forward;
     use super::*;
 
     /// A reference case's stream in precision F, with ζ from the causal forward.
-    struct Case<F> {
-        n: usize,
-        gamma: F,
-        gae_lambda: F,
-        zeta: Vec<F>,
-        log_pi: Vec<F>,
-        psi: Vec<F>,
-        reward: Vec<F>,
-        done: Vec<bool>,
-        value: Vec<F>,
-        value_next: Vec<F>,
-    }
-
-    impl<F: Float> Case<F> {
-        fn new(case: &ReferenceCase) -> Self {
-            let cast = |v: &[f64]| v.iter().map(|&x| F::from(x).expect("finite")).collect::<Vec<F>>();
-            let (n, t_len) = (case.n, case.reward.len());
-            let (log_pi, psi) = (cast(&case.log_pi), cast(&case.psi));
-            let (mut zeta, mut alpha, mut after) =
-                (vec![F::zero(); t_len * n], vec![F::zero(); t_len], vec![F::zero(); n]);
-            zeta_forward(
-                n,
-                &cast(&case.zeta0),
-                &log_pi,
-                &psi,
-                &case.done,
-                &mut zeta,
-                &mut alpha,
-                &mut after,
-            );
-            Self {
-                n,
-                gamma: F::from(case.gamma).expect("finite"),
-                gae_lambda: F::from(case.gae_lambda).expect("finite"),
-                zeta,
-                log_pi,
-                psi,
-                reward: cast(&case.reward),
-                done: case.done.clone(),
-                value: cast(&case.value),
-                value_next: cast(&case.value_next),
-            }
-        }
-
-        fn stream(&self) -> StreamInputs<'_, F> {
-            StreamInputs {
-                n: self.n,
-                gamma: self.gamma,
-                gae_lambda: self.gae_lambda,
-                zeta: &self.zeta,
-                log_pi: &self.log_pi,
-                psi: &self.psi,
-                reward: &self.reward,
-                done: &self.done,
-                value: &self.value,
-                value_next: &self.value_next,
-            }
+    fn stream_of<F: Float>(case: &ReferenceCase) -> OwnedStream<F> {
+        let cast = |v: &[f64]| v.iter().map(|&x| F::from(x).expect("finite")).collect::<Vec<F>>();
+        let (n, t_len) = (case.n, case.reward.len());
+        let (log_pi, psi) = (cast(&case.log_pi), cast(&case.psi));
+        let (mut zeta, mut alpha, mut after) = (vec![F::zero(); t_len * n], vec![F::zero(); t_len], vec![F::zero(); n]);
+        zeta_forward(
+            n,
+            &cast(&case.zeta0),
+            &log_pi,
+            &psi,
+            &case.done,
+            &mut zeta,
+            &mut alpha,
+            &mut after,
+        );
+        OwnedStream {
+            n,
+            gamma: F::from(case.gamma).expect("finite"),
+            gae_lambda: F::from(case.gae_lambda).expect("finite"),
+            zeta,
+            log_pi,
+            psi,
+            reward: cast(&case.reward),
+            done: case.done.clone(),
+            value: cast(&case.value),
+            value_next: cast(&case.value_next),
         }
     }
 
     /// The SOAP and PPOEM passes of one case: (soap, ppoem).
-    fn run<F: Float>(case: &Case<F>, streams: usize) -> (Targets<F>, Targets<F>) {
-        let inputs = vec![case.stream(); streams];
+    fn run<F: Float>(case: &OwnedStream<F>, streams: usize) -> (Targets<F>, Targets<F>) {
+        let inputs = vec![case.inputs(); streams];
         let (mut soap, mut ppoem) = (Targets::default(), Targets::default());
         soap.compute(Algo::Soap, &inputs);
         ppoem.compute(Algo::Ppoem, &inputs);
@@ -246,7 +215,7 @@ mod tests {
     fn f32_path_agrees_with_f64_and_f64_with_the_vectors() {
         for name in ["case_3_n4_T16.json", "case_4_n4_T64.json", "case_6_n8_T40.json"] {
             let case = ReferenceCase::load(name);
-            let ((s64, p64), (s32, p32)) = (run(&Case::<f64>::new(&case), 1), run(&Case::<f32>::new(&case), 1));
+            let ((s64, p64), (s32, p32)) = (run(&stream_of::<f64>(&case), 1), run(&stream_of::<f32>(&case), 1));
             let fields: [(&str, &[f64], &[f32]); 11] = [
                 ("alpha", &s64.alpha, &s32.alpha),
                 ("soap_gae", &s64.gae, &s32.gae),
@@ -289,17 +258,17 @@ mod tests {
     /// reallocate.
     #[test]
     fn streams_are_laid_out_side_by_side_and_buffers_are_reused() {
-        let case = Case::<f64>::new(&ReferenceCase::load("case_3_n4_T16.json"));
+        let case = stream_of::<f64>(&ReferenceCase::load("case_3_n4_T16.json"));
         let (one, _) = run(&case, 1);
         let (three, three_ppoem) = run(&case, 3);
         assert_eq!(three.goa, [one.goa.clone(), one.goa.clone(), one.goa.clone()].concat());
         assert_eq!(three.returns.len(), 3 * one.returns.len());
         let mut reused = three_ppoem;
-        reused.compute(Algo::Soap, &[case.stream()]);
+        reused.compute(Algo::Soap, &[case.inputs()]);
         assert_eq!(reused.goa, one.goa);
         assert!(reused.joint.is_empty(), "PPOEM outputs cleared for SOAP");
         let ptr = reused.q.as_ptr();
-        reused.compute(Algo::Soap, &[case.stream()]);
+        reused.compute(Algo::Soap, &[case.inputs()]);
         assert_eq!(ptr, reused.q.as_ptr(), "same size must not reallocate");
     }
 }

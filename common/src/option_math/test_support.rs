@@ -4,6 +4,7 @@
 //! Reference folder: `common/tests/data/option_math` (`CARGO_MANIFEST_DIR/tests/data/option_math`),
 //! the same files `tests/option_math.rs` checks field by field; the format is described in
 //! `docs/ARCHITECTURE.md` §6.
+use std::ops::Deref;
 use std::path::PathBuf;
 
 use rand::{Rng, SeedableRng};
@@ -13,18 +14,53 @@ use serde_json::Value;
 use super::stream::StreamInputs;
 use super::zeta::zeta_forward;
 
-/// A random stream in f64 with ζ and α produced by the forward from a random ζ_0.
-pub(crate) struct RandomStream {
+/// One stream's arrays in precision F with its γ and λ, owned by a test so that it can hand the
+/// backward passes a [`StreamInputs`] view as often as it likes.
+pub(crate) struct OwnedStream<F> {
     pub n: usize,
-    pub zeta: Vec<f64>,
+    pub gamma: F,
+    pub gae_lambda: F,
+    pub zeta: Vec<F>,
+    pub log_pi: Vec<F>,
+    pub psi: Vec<F>,
+    pub reward: Vec<F>,
+    pub done: Vec<bool>,
+    pub value: Vec<F>,
+    pub value_next: Vec<F>,
+}
+
+impl<F: Copy> OwnedStream<F> {
+    /// The stream as the backward passes see it.
+    pub fn inputs(&self) -> StreamInputs<'_, F> {
+        StreamInputs {
+            n: self.n,
+            gamma: self.gamma,
+            gae_lambda: self.gae_lambda,
+            zeta: &self.zeta,
+            log_pi: &self.log_pi,
+            psi: &self.psi,
+            reward: &self.reward,
+            done: &self.done,
+            value: &self.value,
+            value_next: &self.value_next,
+        }
+    }
+}
+
+/// A random stream in f64 (γ = 0.99, λ = 0.95) with ζ and α produced by the forward from a
+/// random ζ_0; its arrays and [`OwnedStream::inputs`] are reached through `Deref`.
+pub(crate) struct RandomStream {
+    pub stream: OwnedStream<f64>,
     pub zeta_after: Vec<f64>,
     pub alpha: Vec<f64>,
-    pub log_pi: Vec<f64>,
-    pub psi: Vec<f64>,
-    pub reward: Vec<f64>,
-    pub done: Vec<bool>,
-    pub value: Vec<f64>,
-    pub value_next: Vec<f64>,
+}
+
+impl Deref for RandomStream {
+    type Target = OwnedStream<f64>;
+
+    fn deref(&self) -> &OwnedStream<f64> {
+        &self.stream
+    }
 }
 
 impl RandomStream {
@@ -68,32 +104,20 @@ impl RandomStream {
         let (mut zeta, mut alpha, mut zeta_after) = (vec![0.0; t_len * n], vec![0.0; t_len], vec![0.0; n]);
         zeta_forward(n, &zeta0, &log_pi, &psi, &done, &mut zeta, &mut alpha, &mut zeta_after);
         Self {
-            n,
-            zeta,
+            stream: OwnedStream {
+                n,
+                gamma: 0.99,
+                gae_lambda: 0.95,
+                zeta,
+                log_pi,
+                psi,
+                reward,
+                done,
+                value,
+                value_next,
+            },
             zeta_after,
             alpha,
-            log_pi,
-            psi,
-            reward,
-            done,
-            value,
-            value_next,
-        }
-    }
-
-    /// The stream as the backward passes see it (γ = 0.99, λ = 0.95).
-    pub fn inputs(&self) -> StreamInputs<'_, f64> {
-        StreamInputs {
-            n: self.n,
-            gamma: 0.99,
-            gae_lambda: 0.95,
-            zeta: &self.zeta,
-            log_pi: &self.log_pi,
-            psi: &self.psi,
-            reward: &self.reward,
-            done: &self.done,
-            value: &self.value,
-            value_next: &self.value_next,
         }
     }
 }
