@@ -6,7 +6,7 @@ use prost::bytes::Bytes;
 use soap_proto::client::Client;
 use soap_proto::{RegisterRequest, StatusRequest, TrajectoryChunk, Transport};
 
-/// Options in a corridor run (the learner's default n for corridor-l3).
+/// Options n in these runs: the default `options.n_options`, which no wire test overrides.
 const CORRIDOR_OPTIONS: usize = 4;
 
 /// A well-formed corridor chunk (Discrete(5) one-hot obs, n = 4 options, uniform ζ and Ψ) from
