@@ -326,7 +326,7 @@ impl SliceEnvs {
 
     /// The chunk of the rollout just collected, with the normaliser report of its data.
     /// (Episodes are not reported: the learner sums them from the chunk's raw rewards.)
-    fn encode(&mut self, actor_id: u64, seq: u64) -> TrajectoryChunk {
+    fn encode(&mut self, actor_id: u64, seq: u64, secret: prost::bytes::Bytes) -> TrajectoryChunk {
         let mut report = None;
         if let (Some(norm), Some(before)) = (self.collector.normalizer(), self.reported.as_mut()) {
             let now = NormStats::of(norm);
@@ -338,7 +338,13 @@ impl SliceEnvs {
             seq,
             first_env: self.first_env,
         };
-        soap_proto::chunk::encode(&self.rollout, header, self.collector.last_raw_reward(), report.as_ref())
+        soap_proto::chunk::encode(
+            &self.rollout,
+            header,
+            secret,
+            self.collector.last_raw_reward(),
+            report.as_ref(),
+        )
     }
 }
 
@@ -439,8 +445,7 @@ impl Acting {
             };
             slice.rollout.version = version;
             slice.collector.collect(net, &mut slice.rollout).map_err(fatal)?;
-            let mut chunk = slice.encode(self.actor_id, self.seq);
-            chunk.secret = self.secret.clone();
+            let chunk = slice.encode(self.actor_id, self.seq, self.secret.clone());
             let progressed = self.seq > 0;
             link.send(rt, chunk)
                 .map_err(|error| Failure::Retry { error, progressed })?;

@@ -58,6 +58,7 @@ impl DecodedChunk {
 pub fn encode(
     rollout: &Rollout,
     header: Header,
+    secret: prost::bytes::Bytes,
     raw_reward: Option<&[f32]>,
     normalizer_report: Option<&NormStats>,
 ) -> TrajectoryChunk {
@@ -81,6 +82,7 @@ pub fn encode(
         value_next: rollout.value_next.clone(),
         normalizer_report: normalizer_report.map(norm::to_wire),
         raw_reward: raw_reward.map(<[f32]>::to_vec).unwrap_or_default(),
+        secret,
         ..Default::default()
     }
 }

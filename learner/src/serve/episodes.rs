@@ -173,7 +173,13 @@ mod tests {
                 seq: seq as u64,
                 first_env: 3,
             };
-            let wire = chunk::encode(&rollout, header, collector.last_raw_reward(), report.as_ref());
+            let wire = chunk::encode(
+                &rollout,
+                header,
+                Default::default(),
+                collector.last_raw_reward(),
+                report.as_ref(),
+            );
             let expect = Expect { envs: 3..6, version: 0 };
             decoded.push(chunk::decode(wire, &spec, &expect).unwrap());
         }
@@ -245,7 +251,7 @@ mod tests {
         let mut tracker = EpisodeTracker::new();
         let mut seen = Vec::new();
         for d in &decoded {
-            let mut wire = chunk::encode(&d.rollout, d.header, None, None).encode_to_vec();
+            let mut wire = chunk::encode(&d.rollout, d.header, Default::default(), None, None).encode_to_vec();
             // What an old actor sent as field 17 (Episode { env_index: 3, ret: 1e9, len: 1 }):
             // now a reserved field, which the learner never reads.
             let episode: Vec<u8> = [0x08, 3, 0x11]

@@ -59,12 +59,12 @@ fn report() -> NormStats {
 }
 
 fn good() -> TrajectoryChunk {
-    encode(&rollout(), HEADER, None, None)
+    encode(&rollout(), HEADER, Default::default(), None, None)
 }
 
 fn good_normalized() -> TrajectoryChunk {
     let raw: Vec<f32> = (0..8).map(|i| i as f32 * 10.0).collect();
-    encode(&rollout(), HEADER, Some(&raw), Some(&report()))
+    encode(&rollout(), HEADER, Default::default(), Some(&raw), Some(&report()))
 }
 
 fn err(chunk: TrajectoryChunk, spec: &ChunkSpec) -> ChunkError {
