@@ -388,7 +388,14 @@ class Probe:
         over = self.chunk(a, fe, obs=[0.0] * (limit // 4 + (1 << 18)))
         cases.append(("chunk over the size limit", over, [C.RESOURCE_EXHAUSTED]))
         for name, c, expected in cases:
+            if name != "chunk replayed seq" and c.actor_id == a.actor_id:
+                # A fresh seq for every bad chunk (a refused chunk still uses up its seq), so
+                # each is refused for its own flaw and not as a replay.
+                c.seq = self.next_seq[a.actor_id]
+                self.next_seq[a.actor_id] += 1
             code, detail = self.send(c)
+            if name != "chunk replayed seq" and "replayed" in detail:
+                code = "refused as a replay, not for its own flaw"
             self.check(name, expected, code, detail)
 
     def probe_heartbeats(self, a, b):
