@@ -94,6 +94,11 @@ clean:
 	$(CARGO) clean
 	rm -rf .build runs
 
+# One figure run into DIR: resumed when DIR holds a checkpoint (a finished run resumes to its end
+# at once, an interrupted one continues), else started; so a second `make figures` continues.
+FIG_RUN = fig() { d=$$1; shift; if [ -d $$d/checkpoint ] || [ -d $$d/checkpoint.old ]; then \
+  $(ROOT)/target/release/learner --quiet --resume $$d; else $(ROOT)/target/release/learner --quiet --run-dir $$d "$$@"; fi; }; fig
+
 ## figures: the issue's learning figures (corridor L=3/10/20 × 5 seeds for SOAP and PPOEM at the
 ## paper budgets, PPO on corridor-l20 and CartPole, SOAP on CartPole); one summary line per run.
 FIG_DIR ?= runs/figures
@@ -101,12 +106,9 @@ SEEDS ?= 1 2 3 4 5
 figures: build
 	@mkdir -p $(FIG_DIR)
 	@for algo in soap ppoem; do for L in 3 10 20; do for s in $(SEEDS); do \
-	  $(ROOT)/target/release/learner --env corridor-l$$L --algo $$algo --seed $$s --quiet \
-	    --run-dir $(FIG_DIR)/corridor-l$$L-$$algo-s$$s; done; done; done
-	@for s in $(SEEDS); do $(ROOT)/target/release/learner --env corridor-l20 --algo ppo --seed $$s --quiet \
-	    --run-dir $(FIG_DIR)/corridor-l20-ppo-s$$s; done
-	@for algo in ppo soap; do $(ROOT)/target/release/learner --env CartPole-v1 --algo $$algo --seed 1 --quiet \
-	    --run-dir $(FIG_DIR)/CartPole-v1-$$algo-s1; done
+	  $(FIG_RUN) $(FIG_DIR)/corridor-l$$L-$$algo-s$$s --env corridor-l$$L --algo $$algo --seed $$s; done; done; done
+	@for s in $(SEEDS); do $(FIG_RUN) $(FIG_DIR)/corridor-l20-ppo-s$$s --env corridor-l20 --algo ppo --seed $$s; done
+	@for algo in ppo soap; do $(FIG_RUN) $(FIG_DIR)/CartPole-v1-$$algo-s1 --env CartPole-v1 --algo $$algo --seed 1; done
 
 ## figures-mujoco: HalfCheetah-v5 and Hopper-v5, SOAP and PPO, one seed, the paper's 1M steps
 ## with rl-zoo settings, into runs/figures-mujoco/ (about 20 minutes on one core).
@@ -114,5 +116,4 @@ MUJOCO_FIG_DIR ?= runs/figures-mujoco
 figures-mujoco: build
 	@mkdir -p $(MUJOCO_FIG_DIR)
 	@for env in HalfCheetah-v5 Hopper-v5; do for algo in soap ppo; do \
-	  $(ROOT)/target/release/learner --env $$env --algo $$algo --seed 1 --quiet \
-	    --run-dir $(MUJOCO_FIG_DIR)/$$env-$$algo-s1; done; done
+	  $(FIG_RUN) $(MUJOCO_FIG_DIR)/$$env-$$algo-s1 --env $$env --algo $$algo --seed 1; done; done
