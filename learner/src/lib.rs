@@ -23,4 +23,5 @@ pub mod shutdown;
 pub mod source;
 pub mod status_cli;
 pub mod summary;
+pub mod tensorboard;
 pub mod update;

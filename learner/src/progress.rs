@@ -1,12 +1,17 @@
-//! Training progress: one CSV row per update (`DIR/progress.csv`) and a console line with an ETA.
+//! Training progress: one CSV row per update (`DIR/progress.csv`), the same figures as
+//! TensorBoard scalars under SB3's tag names (`DIR/events.out.tfevents.*`), and on the console a
+//! progress bar when stderr is a terminal, else a periodic line with an ETA.
 //!
 //! Column names follow the issue contract; the metrics themselves are CleanRL's
 //! (`losses/approx_kl`, `losses/clipfrac`, `losses/explained_variance`, `charts/SPS`).
+use crate::tensorboard::EventWriter;
 use crate::update::UpdateStats;
 use anyhow::{Context, Result};
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use serde::{Deserialize, Serialize};
 use soap_common::acting::EpisodeStats;
 use std::fs::{File, OpenOptions};
+use std::io::IsTerminal;
 use std::path::Path;
 use std::time::{Duration, Instant};
 
@@ -84,9 +89,37 @@ pub fn read(path: &Path) -> Result<Vec<ProgressRow>> {
         .with_context(|| format!("malformed {}", path.display()))
 }
 
-/// Writes progress rows and prints a console line at most every `interval`.
+impl ProgressRow {
+    /// The row as SB3 logs it: its tag names, `train/entropy_loss` as minus the entropy (SB3's
+    /// entropy *loss*), and no episode figures before the first episode ends.
+    pub fn tensorboard_scalars(&self, learning_rate: f64) -> Vec<(&'static str, f32)> {
+        let mut out = Vec::with_capacity(10);
+        if !self.ep_return_mean.is_nan() {
+            out.push(("rollout/ep_rew_mean", self.ep_return_mean as f32));
+        }
+        if !self.ep_len_mean.is_nan() {
+            out.push(("rollout/ep_len_mean", self.ep_len_mean as f32));
+        }
+        out.extend([
+            ("train/policy_gradient_loss", self.policy_loss as f32),
+            ("train/value_loss", self.value_loss as f32),
+            ("train/entropy_loss", -self.entropy as f32),
+            ("train/approx_kl", self.approx_kl as f32),
+            ("train/clip_fraction", self.clipfrac as f32),
+            ("train/explained_variance", self.explained_variance as f32),
+            ("train/learning_rate", learning_rate as f32),
+            ("time/fps", self.sps as f32),
+        ]);
+        out
+    }
+}
+
+/// Writes progress rows and TensorBoard events, and shows progress on the console: a bar on a
+/// terminal, else a line at most every `interval`.
 pub struct ProgressLog {
     csv: csv::Writer<File>,
+    events: EventWriter,
+    bar: Option<ProgressBar>,
     label: String,
     total_steps: u64,
     started: Instant,
@@ -128,8 +161,13 @@ impl ProgressLog {
             csv.serialize(row).context("cannot write progress.csv")?;
         }
         csv.flush().context("cannot write progress.csv")?;
+        let events = EventWriter::create(dir).with_context(|| format!("cannot write events in {}", dir.display()))?;
+        // A bar only where someone watches: redrawn lines would litter a CI log or a container's.
+        let bar = (!quiet && std::io::stderr().is_terminal()).then(|| new_bar(&label, total_steps, start_steps));
         Ok(Self {
             csv,
+            events,
+            bar,
             label,
             total_steps,
             started: Instant::now(),
@@ -146,19 +184,34 @@ impl ProgressLog {
         (env_steps.saturating_sub(self.started_steps)) as f64 / secs
     }
 
-    /// Appends a row; prints a console line when the interval has passed or training is done.
-    pub fn record(&mut self, row: &ProgressRow) -> Result<()> {
+    /// Appends a row (and its TensorBoard events at step = env steps, with the update's
+    /// learning rate); moves the bar, or prints a console line when the interval has passed or
+    /// training is done.
+    pub fn record(&mut self, row: &ProgressRow, learning_rate: f64) -> Result<()> {
         // Flushed per row: a crash loses nothing that was trained, and `tail -f` works.
         self.csv
             .serialize(row)
             .and_then(|()| Ok(self.csv.flush()?))
             .context("cannot write progress.csv")?;
+        self.events
+            .scalars(row.env_steps, &row.tensorboard_scalars(learning_rate))
+            .with_context(|| format!("cannot write {}", self.events.path().display()))?;
         let done = row.env_steps >= self.total_steps;
+        let left = self.total_steps.saturating_sub(row.env_steps) as f64;
+        let eta = if row.sps > 0.0 { left / row.sps } else { f64::NAN };
+        if let Some(bar) = &self.bar {
+            bar.set_position(row.env_steps.min(self.total_steps));
+            bar.set_message(format!(
+                "{:.0} sps | return {:.3} | eta {}",
+                row.sps,
+                row.ep_return_mean,
+                format_secs(eta)
+            ));
+            return Ok(());
+        }
         let due = self.last_print.is_none_or(|t| t.elapsed() >= self.interval);
         if !self.quiet && (due || done) {
             self.last_print = Some(Instant::now());
-            let left = self.total_steps.saturating_sub(row.env_steps) as f64;
-            let eta = if row.sps > 0.0 { left / row.sps } else { f64::NAN };
             tracing::info!(
                 "[{}] {}/{} steps ({:.0}%) | updates {} | episodes {} | return {:.3} | {:.0} sps | eta {}",
                 self.label,
@@ -179,6 +232,28 @@ impl ProgressLog {
     pub fn flush(&mut self) -> Result<()> {
         self.csv.flush().context("cannot flush progress.csv")
     }
+}
+
+impl Drop for ProgressLog {
+    /// Leaves the bar's last state on screen, so log lines after training start below it.
+    fn drop(&mut self) {
+        if let Some(bar) = self.bar.take() {
+            bar.abandon();
+        }
+    }
+}
+
+/// The terminal bar: env steps of the total, steps/s, mean return and ETA (in the message).
+fn new_bar(label: &str, total_steps: u64, start_steps: u64) -> ProgressBar {
+    let bar = ProgressBar::with_draw_target(Some(total_steps), ProgressDrawTarget::stderr_with_hz(4));
+    let style = ProgressStyle::with_template("{prefix} [{elapsed_precise}] {wide_bar} {pos}/{len} steps | {msg}")
+        .unwrap_or_else(|_| ProgressStyle::default_bar())
+        .progress_chars("=> ");
+    bar.set_style(style);
+    bar.set_prefix(format!("[{label}]"));
+    bar.set_position(start_steps.min(total_steps));
+    bar.set_message("waiting for the first update");
+    bar
 }
 
 fn format_secs(s: f64) -> String {
@@ -209,7 +284,7 @@ mod tests {
         };
         let mut log = ProgressLog::open(&dir, "t".into(), 1000, 0, 0, true).unwrap();
         for u in 1..=5 {
-            log.record(&row(u)).unwrap();
+            log.record(&row(u), 3e-4).unwrap();
         }
         drop(log);
         let text = std::fs::read_to_string(dir.join("progress.csv")).unwrap();
@@ -220,7 +295,7 @@ mod tests {
         assert!(rows[0].ep_return_mean.is_nan(), "NaN before the first episode survives");
         // Resumed from a checkpoint at update 3: rows 4 and 5 were written after it.
         let mut log = ProgressLog::open(&dir, "t".into(), 1000, 192, 3, true).unwrap();
-        log.record(&row(4)).unwrap();
+        log.record(&row(4), 3e-4).unwrap();
         let rows = read(&dir.join("progress.csv")).unwrap();
         assert_eq!(rows.iter().map(|r| r.updates).collect::<Vec<_>>(), vec![1, 2, 3, 4]);
         assert_eq!(format_secs(75.0), "1m15s");

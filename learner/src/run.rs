@@ -276,7 +276,10 @@ impl Loop<'_> {
             c.version += 1;
             source.publish(agent, c.version)?;
             let sps = progress.sps(c.env_steps);
-            progress.record(&ProgressRow::new(c.env_steps, c.updates, &c.stats, sps, &update))?;
+            progress.record(
+                &ProgressRow::new(c.env_steps, c.updates, &c.stats, sps, &update),
+                update.learning_rate,
+            )?;
             if opts.checkpoint_every > 0 && c.updates.is_multiple_of(opts.checkpoint_every) {
                 let wall_s = c.prior_wall + started.elapsed().as_secs_f64();
                 checkpoint::save(

@@ -1,0 +1,171 @@
+//! The learner's TensorBoard event files, read back by TensorBoard's own Python reader
+//! (`EventAccumulator`, PyPI `tensorboard` from `make py-tools`): SB3's tag names, one scalar per
+//! update at step = env steps, and the values of progress.csv, for in-process and distributed
+//! runs. Without the venv the test says so and skips.
+use soap_tests::cluster::{start_learner, wait_finished};
+use soap_tests::{scratch_dir, train, workspace_root};
+use std::collections::HashMap;
+use std::path::Path;
+use std::process::Command;
+use std::time::Duration;
+
+type Scalars = HashMap<String, Vec<(i64, f64)>>;
+
+const TRAIN_TAGS: [&str; 8] = [
+    "train/policy_gradient_loss",
+    "train/value_loss",
+    "train/entropy_loss",
+    "train/approx_kl",
+    "train/clip_fraction",
+    "train/explained_variance",
+    "train/learning_rate",
+    "time/fps",
+];
+
+/// TensorBoard's view of `dir`, or None when the venv is missing.
+fn read_events(dir: &Path) -> Option<Scalars> {
+    let root = workspace_root();
+    let python = root.join(".build").join("venv").join("bin").join("python");
+    if !python.exists() {
+        eprintln!(
+            "SKIP: {} missing: run `make setup` (or `make py-tools`) for TensorBoard's reader",
+            python.display()
+        );
+        return None;
+    }
+    let out = Command::new(&python)
+        .arg(root.join("tests").join("gym").join("read_tfevents.py"))
+        .arg(dir)
+        .output()
+        .expect("run the venv's python");
+    assert!(
+        out.status.success(),
+        "read_tfevents.py failed (is tensorboard installed? `make py-tools`): {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    Some(serde_json::from_slice(&out.stdout).expect("JSON of scalars"))
+}
+
+/// Rows of progress.csv as column → values (floats; env_steps too).
+fn csv_columns(dir: &Path) -> HashMap<String, Vec<f64>> {
+    let mut reader = csv::Reader::from_path(dir.join("progress.csv")).expect("progress.csv");
+    let header: Vec<String> = reader.headers().unwrap().iter().map(String::from).collect();
+    let mut cols: HashMap<String, Vec<f64>> = header.iter().map(|h| (h.clone(), Vec::new())).collect();
+    for rec in reader.records() {
+        let rec = rec.unwrap();
+        for (h, v) in header.iter().zip(rec.iter()) {
+            cols.get_mut(h).unwrap().push(v.parse::<f64>().unwrap());
+        }
+    }
+    cols
+}
+
+fn assert_matches_csv(dir: &Path, what: &str) {
+    let Some(scalars) = read_events(dir) else { return };
+    let cols = csv_columns(dir);
+    let steps: Vec<i64> = cols["env_steps"].iter().map(|&s| s as i64).collect();
+    assert!(steps.len() >= 2, "{what}: a few updates: {steps:?}");
+    for tag in TRAIN_TAGS.iter().chain(&["rollout/ep_rew_mean", "rollout/ep_len_mean"]) {
+        assert!(
+            scalars.contains_key(*tag),
+            "{what}: tag {tag} missing: {:?}",
+            scalars.keys()
+        );
+    }
+    // TensorBoard keeps f32 scalars: the csv's f64, rounded to f32, exactly.
+    let close = |a: f64, b: f64| a == b;
+    let expect = |tag: &str, values: Vec<f64>| {
+        let got = &scalars[tag];
+        assert_eq!(
+            got.iter().map(|p| p.0).collect::<Vec<_>>(),
+            steps,
+            "{what}: {tag}: one scalar per update at step = env_steps"
+        );
+        for ((step, v), want) in got.iter().zip(values) {
+            let want32 = want as f32 as f64;
+            assert!(close(*v, want32), "{what}: {tag} at {step}: {v} vs csv {want}");
+        }
+    };
+    expect("train/policy_gradient_loss", cols["policy_loss"].clone());
+    expect("train/value_loss", cols["value_loss"].clone());
+    expect("train/entropy_loss", cols["entropy"].iter().map(|e| -e).collect());
+    expect("train/approx_kl", cols["approx_kl"].clone());
+    expect("train/clip_fraction", cols["clipfrac"].clone());
+    expect("train/explained_variance", cols["explained_variance"].clone());
+    expect("time/fps", cols["sps"].clone());
+    let lr = &scalars["train/learning_rate"];
+    assert_eq!(lr.len(), steps.len(), "{what}: one learning rate per update");
+    assert!(
+        lr.iter().all(|p| p.1 > 0.0 && p.1 < 1.0),
+        "{what}: learning rates {lr:?}"
+    );
+    // The episode figures start with the first finished episode, as SB3's do.
+    for (tag, col) in [
+        ("rollout/ep_rew_mean", "ep_return_mean"),
+        ("rollout/ep_len_mean", "ep_len_mean"),
+    ] {
+        let logged: Vec<(i64, f64)> = steps
+            .iter()
+            .zip(&cols[col])
+            .filter(|(_, v)| !v.is_nan())
+            .map(|(&s, &v)| (s, v as f32 as f64))
+            .collect();
+        let got = &scalars[tag];
+        assert_eq!(
+            got.len(),
+            logged.len(),
+            "{what}: {tag}: one per update after the first episode"
+        );
+        for (g, w) in got.iter().zip(&logged) {
+            assert!(g.0 == w.0 && close(g.1, w.1), "{what}: {tag}: {g:?} vs csv {w:?}");
+        }
+    }
+}
+
+#[test]
+fn in_process_run_writes_sb3_scalars_tensorboard_reads() {
+    let dir = scratch_dir("tb-inproc");
+    train(
+        &dir,
+        &[
+            "--env",
+            "CartPole-v1",
+            "--algo",
+            "ppo",
+            "--total-steps",
+            "2048",
+            "--seed",
+            "1",
+        ],
+    );
+    let files: Vec<_> = std::fs::read_dir(&dir)
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .filter(|e| e.file_name().to_string_lossy().starts_with("events.out.tfevents."))
+        .collect();
+    assert_eq!(files.len(), 1, "one events file per run");
+    assert_matches_csv(&dir, "in-process");
+}
+
+#[test]
+fn distributed_run_writes_sb3_scalars_tensorboard_reads() {
+    let dir = scratch_dir("tb-dist");
+    let (mut proc, _) = start_learner(
+        &dir,
+        "127.0.0.1:0",
+        &[
+            "--env",
+            "CartPole-v1",
+            "--algo",
+            "ppo",
+            "--total-steps",
+            "2048",
+            "--seed",
+            "1",
+            "--local-actors",
+            "1",
+        ],
+    );
+    wait_finished(&mut proc, Duration::from_secs(120), &dir);
+    assert_matches_csv(&dir, "distributed");
+}
