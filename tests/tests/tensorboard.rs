@@ -95,10 +95,19 @@ fn assert_matches_csv(dir: &Path, what: &str) {
     expect("time/fps", cols["sps"].clone());
     let lr = &scalars["train/learning_rate"];
     assert_eq!(lr.len(), steps.len(), "{what}: one learning rate per update");
-    assert!(
-        lr.iter().all(|p| p.1 > 0.0 && p.1 < 1.0),
-        "{what}: learning rates {lr:?}"
+    // CartPole's rl-zoo schedule `lin_1e-3`, at the progress remaining after the update's rollout.
+    assert_eq!(
+        lr.iter().map(|p| p.0).collect::<Vec<_>>(),
+        steps,
+        "{what}: learning rate steps"
     );
+    for &(step, v) in lr {
+        let want = 1e-3 * (1.0 - step as f64 / 2048.0);
+        assert!(
+            (v - want).abs() <= 1e-9,
+            "{what}: learning rate at {step}: {v} vs {want}"
+        );
+    }
     // The episode figures start with the first finished episode, as SB3's do.
     for (tag, col) in [
         ("rollout/ep_rew_mean", "ep_return_mean"),
