@@ -52,7 +52,7 @@ pub struct Value {
 /// computed over data that itself holds CRCs does not degenerate.
 pub fn masked_crc32c(bytes: &[u8]) -> u32 {
     let crc = crc32c::crc32c(bytes);
-    ((crc >> 15) | (crc << 17)).wrapping_add(0xa282_ead8)
+    crc.rotate_right(15).wrapping_add(0xa282_ead8)
 }
 
 /// One framed record around `data`.
@@ -168,8 +168,10 @@ mod tests {
         !crc
     }
 
+    /// The mask as the format's specification spells it.
+    #[allow(clippy::manual_rotate)]
     fn reference_mask(crc: u32) -> u32 {
-        crc.rotate_right(15).wrapping_add(0xa282_ead8)
+        ((crc >> 15) | (crc << 17)).wrapping_add(0xa282_ead8)
     }
 
     #[test]
