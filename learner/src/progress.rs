@@ -119,7 +119,11 @@ impl ProgressRow {
 pub struct ProgressLog {
     csv: csv::Writer<File>,
     events: EventWriter,
+    /// Shown from the first row on (log lines before training, e.g. actors registering, come
+    /// first), when stderr is a terminal.
     bar: Option<ProgressBar>,
+    /// A bar only where someone watches: redrawn lines would litter a CI log or a container's.
+    use_bar: bool,
     label: String,
     total_steps: u64,
     started: Instant,
@@ -162,12 +166,11 @@ impl ProgressLog {
         }
         csv.flush().context("cannot write progress.csv")?;
         let events = EventWriter::create(dir).with_context(|| format!("cannot write events in {}", dir.display()))?;
-        // A bar only where someone watches: redrawn lines would litter a CI log or a container's.
-        let bar = (!quiet && std::io::stderr().is_terminal()).then(|| new_bar(&label, total_steps, start_steps));
         Ok(Self {
             csv,
             events,
-            bar,
+            bar: None,
+            use_bar: !quiet && std::io::stderr().is_terminal(),
             label,
             total_steps,
             started: Instant::now(),
@@ -199,6 +202,9 @@ impl ProgressLog {
         let done = row.env_steps >= self.total_steps;
         let left = self.total_steps.saturating_sub(row.env_steps) as f64;
         let eta = if row.sps > 0.0 { left / row.sps } else { f64::NAN };
+        if self.use_bar && self.bar.is_none() {
+            self.bar = Some(new_bar(&self.label, self.total_steps));
+        }
         if let Some(bar) = &self.bar {
             bar.set_position(row.env_steps.min(self.total_steps));
             bar.set_message(format!(
@@ -238,21 +244,23 @@ impl Drop for ProgressLog {
     /// Leaves the bar's last state on screen, so log lines after training start below it.
     fn drop(&mut self) {
         if let Some(bar) = self.bar.take() {
+            soap_common::logging::set_stderr_guard(None);
             bar.abandon();
         }
     }
 }
 
-/// The terminal bar: env steps of the total, steps/s, mean return and ETA (in the message).
-fn new_bar(label: &str, total_steps: u64, start_steps: u64) -> ProgressBar {
+/// The terminal bar: env steps of the total, steps/s, mean return and ETA (in the message). Log
+/// lines are written through it ([`ProgressBar::suspend`]) while it is shown.
+fn new_bar(label: &str, total_steps: u64) -> ProgressBar {
     let bar = ProgressBar::with_draw_target(Some(total_steps), ProgressDrawTarget::stderr_with_hz(4));
     let style = ProgressStyle::with_template("{prefix} [{elapsed_precise}] {wide_bar} {pos}/{len} steps | {msg}")
         .unwrap_or_else(|_| ProgressStyle::default_bar())
         .progress_chars("=> ");
     bar.set_style(style);
     bar.set_prefix(format!("[{label}]"));
-    bar.set_position(start_steps.min(total_steps));
-    bar.set_message("waiting for the first update");
+    let shown = bar.clone();
+    soap_common::logging::set_stderr_guard(Some(Box::new(move |write| shown.suspend(write))));
     bar
 }
 
