@@ -178,3 +178,30 @@ fn distributed_run_writes_sb3_scalars_tensorboard_reads() {
     wait_finished(&mut proc, Duration::from_secs(120), &dir);
     assert_matches_csv(&dir, "distributed");
 }
+
+/// A resumed run adds its own events file beside the first (they are named by the second they
+/// were opened in), and TensorBoard reads the two as one run with each update once.
+#[test]
+fn resumed_run_adds_an_events_file_and_reads_as_one_run() {
+    let dir = scratch_dir("tb-resume");
+    let cartpole = [
+        "--env",
+        "CartPole-v1",
+        "--algo",
+        "ppo",
+        "--total-steps",
+        "2048",
+        "--seed",
+        "1",
+    ];
+    train(&dir, &[&cartpole[..], &["--stop-at", "1024"]].concat());
+    std::thread::sleep(Duration::from_millis(1100));
+    train(&dir, &["--resume", dir.to_str().unwrap()]);
+    let files = std::fs::read_dir(&dir)
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .filter(|e| e.file_name().to_string_lossy().starts_with("events.out.tfevents."))
+        .count();
+    assert_eq!(files, 2, "one events file per start");
+    assert_matches_csv(&dir, "resumed");
+}
