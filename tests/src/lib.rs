@@ -75,3 +75,18 @@ pub fn summary(dir: &Path) -> serde_json::Value {
     let text = std::fs::read_to_string(dir.join("summary.json")).expect("summary.json written");
     serde_json::from_str(&text).expect("summary.json is JSON")
 }
+
+/// The project venv's python (`make setup` creates it), or None with a SKIP line naming what is
+/// missing: the tests that need a Python reference or client say so instead of passing silently.
+pub fn venv_python(what: &str) -> Option<PathBuf> {
+    let python = workspace_root().join(".build").join("venv").join("bin").join("python");
+    if python.exists() {
+        Some(python)
+    } else {
+        eprintln!(
+            "SKIP {what}: {} is missing (run `make setup`, which `make test` does)",
+            python.display()
+        );
+        None
+    }
+}

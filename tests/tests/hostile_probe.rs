@@ -7,21 +7,16 @@
 //! runs). Without the venv the test says so and skips; with it, the probe must pass.
 use soap_tests::cluster::start_learner;
 use soap_tests::wire::random_token;
-use soap_tests::{corridor_l3_soap, scratch_dir, workspace_root};
+use soap_tests::{corridor_l3_soap, scratch_dir, venv_python, workspace_root};
 use std::process::Command;
 use std::time::{Duration, Instant};
 
 #[test]
 fn hostile_probe_is_refused_precisely_and_leaves_the_learner_healthy() {
     let root = workspace_root();
-    let python = root.join(".build").join("venv").join("bin").join("python");
-    if !python.exists() {
-        eprintln!(
-            "SKIPPED hostile_probe: {} does not exist (run `make py-tools`, which `make test` does)",
-            python.display()
-        );
+    let Some(python) = venv_python("hostile_probe") else {
         return;
-    }
+    };
     let dir = scratch_dir("hostile-probe");
     // Random per run, so nothing in the repository could match it.
     let token = random_token("probe");

@@ -3,13 +3,25 @@
 //! update at step = env steps, and the values of progress.csv, for in-process and distributed
 //! runs. Without the venv the test says so and skips.
 use soap_tests::cluster::{start_learner, wait_finished};
-use soap_tests::{scratch_dir, train, workspace_root};
+use soap_tests::{scratch_dir, train, venv_python, workspace_root};
 use std::collections::HashMap;
 use std::path::Path;
 use std::process::Command;
 use std::time::Duration;
 
 type Scalars = HashMap<String, Vec<(i64, f64)>>;
+
+/// A short CartPole PPO run (rl-zoo settings: 8 envs, a linear learning-rate schedule).
+const CARTPOLE_PPO: [&str; 8] = [
+    "--env",
+    "CartPole-v1",
+    "--algo",
+    "ppo",
+    "--total-steps",
+    "2048",
+    "--seed",
+    "1",
+];
 
 const TRAIN_TAGS: [&str; 8] = [
     "train/policy_gradient_loss",
@@ -22,17 +34,19 @@ const TRAIN_TAGS: [&str; 8] = [
     "time/fps",
 ];
 
+/// How many `events.out.tfevents.*` files `dir` holds.
+fn events_files(dir: &Path) -> usize {
+    std::fs::read_dir(dir)
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .filter(|e| e.file_name().to_string_lossy().starts_with("events.out.tfevents."))
+        .count()
+}
+
 /// TensorBoard's view of `dir`, or None when the venv is missing.
 fn read_events(dir: &Path) -> Option<Scalars> {
     let root = workspace_root();
-    let python = root.join(".build").join("venv").join("bin").join("python");
-    if !python.exists() {
-        eprintln!(
-            "SKIP: {} missing: run `make setup` (or `make py-tools`) for TensorBoard's reader",
-            python.display()
-        );
-        return None;
-    }
+    let python = venv_python("TensorBoard's reader")?;
     let out = Command::new(&python)
         .arg(root.join("tests").join("gym").join("read_tfevents.py"))
         .arg(dir)
@@ -134,25 +148,8 @@ fn assert_matches_csv(dir: &Path, what: &str) {
 #[test]
 fn in_process_run_writes_sb3_scalars_tensorboard_reads() {
     let dir = scratch_dir("tb-inproc");
-    train(
-        &dir,
-        &[
-            "--env",
-            "CartPole-v1",
-            "--algo",
-            "ppo",
-            "--total-steps",
-            "2048",
-            "--seed",
-            "1",
-        ],
-    );
-    let files: Vec<_> = std::fs::read_dir(&dir)
-        .unwrap()
-        .filter_map(|e| e.ok())
-        .filter(|e| e.file_name().to_string_lossy().starts_with("events.out.tfevents."))
-        .collect();
-    assert_eq!(files.len(), 1, "one events file per run");
+    train(&dir, &CARTPOLE_PPO);
+    assert_eq!(events_files(&dir), 1, "one events file per run");
     assert_matches_csv(&dir, "in-process");
 }
 
@@ -162,18 +159,7 @@ fn distributed_run_writes_sb3_scalars_tensorboard_reads() {
     let (mut proc, _) = start_learner(
         &dir,
         "127.0.0.1:0",
-        &[
-            "--env",
-            "CartPole-v1",
-            "--algo",
-            "ppo",
-            "--total-steps",
-            "2048",
-            "--seed",
-            "1",
-            "--local-actors",
-            "1",
-        ],
+        &[&CARTPOLE_PPO[..], &["--local-actors", "1"]].concat(),
     );
     wait_finished(&mut proc, Duration::from_secs(120), &dir);
     assert_matches_csv(&dir, "distributed");
@@ -184,24 +170,9 @@ fn distributed_run_writes_sb3_scalars_tensorboard_reads() {
 #[test]
 fn resumed_run_adds_an_events_file_and_reads_as_one_run() {
     let dir = scratch_dir("tb-resume");
-    let cartpole = [
-        "--env",
-        "CartPole-v1",
-        "--algo",
-        "ppo",
-        "--total-steps",
-        "2048",
-        "--seed",
-        "1",
-    ];
-    train(&dir, &[&cartpole[..], &["--stop-at", "1024"]].concat());
+    train(&dir, &[&CARTPOLE_PPO[..], &["--stop-at", "1024"]].concat());
     std::thread::sleep(Duration::from_millis(1100));
     train(&dir, &["--resume", dir.to_str().unwrap()]);
-    let files = std::fs::read_dir(&dir)
-        .unwrap()
-        .filter_map(|e| e.ok())
-        .filter(|e| e.file_name().to_string_lossy().starts_with("events.out.tfevents."))
-        .count();
-    assert_eq!(files, 2, "one events file per start");
+    assert_eq!(events_files(&dir), 2, "one events file per start");
     assert_matches_csv(&dir, "resumed");
 }
