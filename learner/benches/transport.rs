@@ -102,7 +102,6 @@ fn start_server(nodelay: bool) -> Server {
         config_wire: soap_proto::TrainConfig::from(&config),
         spec,
         token: None,
-        status_needs_token: false,
         registry: Mutex::new(Registry::new(0, false)),
         progress: Mutex::new(Progress::default()),
         version: AtomicU64::new(0),
@@ -110,7 +109,6 @@ fn start_server(nodelay: bool) -> Server {
         queue_capacity: queue,
         weights: weights_tx,
         finished: AtomicBool::new(false),
-        shutdown: tokio_util::sync::CancellationToken::new(),
     });
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(2)

@@ -140,11 +140,6 @@ impl Collector {
         &self.stats
     }
 
-    /// Global index of the first env and the number of envs held.
-    pub fn env_range(&self) -> std::ops::Range<usize> {
-        self.first_env..self.first_env + self.envs.num_envs()
-    }
-
     /// Episodes finished during the last rollout, env indices global.
     pub fn last_episodes(&self) -> &[EpisodeInfo] {
         &self.last_episodes

@@ -25,7 +25,6 @@ use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 use tokio::sync::{mpsc, watch};
-use tokio_util::sync::CancellationToken;
 use tonic::Status;
 
 /// How to serve, besides the config.
@@ -99,8 +98,6 @@ pub struct Shared {
     pub spec: ChunkSpec,
     /// Shared token, if any.
     pub token: Option<String>,
-    /// Whether `Status` needs the token too.
-    pub status_needs_token: bool,
     /// Actors and counters.
     pub registry: Mutex<Registry>,
     /// Trainer figures.
@@ -115,8 +112,6 @@ pub struct Shared {
     pub weights: watch::Sender<Arc<Weights>>,
     /// Training is over (actors exit).
     pub finished: AtomicBool,
-    /// Cancelled on SIGINT/SIGTERM or an internal error: stop and checkpoint.
-    pub shutdown: CancellationToken,
 }
 
 /// Checks that `chunk` comes from the actor it names (its secret, over the transport it

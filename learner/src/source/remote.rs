@@ -94,7 +94,6 @@ impl Actors {
             config_wire: soap_proto::TrainConfig::from(config),
             spec,
             token: opts.token.clone(),
-            status_needs_token: opts.status_needs_token,
             registry: Mutex::new(Registry::new(n_envs, opts.sync)),
             progress: Mutex::new(Progress::default()),
             version: std::sync::atomic::AtomicU64::new(version),
@@ -102,7 +101,6 @@ impl Actors {
             queue_capacity: opts.queue_chunks,
             weights: weights_tx,
             finished: std::sync::atomic::AtomicBool::new(false),
-            shutdown: shutdown.clone(),
         });
 
         let runtime = tokio::runtime::Builder::new_multi_thread()
