@@ -203,7 +203,7 @@ fn losses_and_gradients_equal_the_candle_path() {
 }
 
 /// Other shapes: one wide policy layer with narrower value and transition trunks and a
-/// three-layer mixer (tanh); deep ReLU trunks of unequal depths with PyTorch's default init
+/// three-layer mixer (tanh) with a non-default switch bias; deep ReLU trunks of unequal depths with PyTorch's default init
 /// (rl-zoo's MuJoCo form, `model.activation = relu`, `ortho_init = false`); uneven slices
 /// over three threads.
 #[test]
@@ -214,6 +214,7 @@ fn other_network_shapes_and_thread_counts_agree() {
         s.transition_hidden = vec![24];
         s.transition_depth = 3;
         s.transition_width = 40;
+        s.switch_bias = -3.0;
     }
     fn deep(s: &mut PolicySpec) {
         s.pi_hidden = vec![32, 48, 16];

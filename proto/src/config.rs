@@ -134,6 +134,7 @@ impl From<&TrainConfig> for WireConfig {
                 n_options: c.options.n_options as u64,
                 transition_width: c.options.transition_width as u64,
                 transition_depth: c.options.transition_depth as u64,
+                switch_bias: Some(c.options.switch_bias),
             }),
             model: Some(model_to_wire(&c.model)),
             gym: (!c.gym.is_empty()).then(|| WireGym {
@@ -201,6 +202,7 @@ impl TryFrom<WireConfig> for TrainConfig {
                 n_options: size("options.n_options", o.n_options)?,
                 transition_width: size("options.transition_width", o.transition_width)?,
                 transition_depth: size("options.transition_depth", o.transition_depth)?,
+                switch_bias: o.switch_bias.unwrap_or(OptionParams::default().switch_bias),
             },
             model,
             gym: match c.gym {
@@ -260,6 +262,7 @@ mod tests {
                 Activation::Relu => Activation::Tanh,
             };
             config.model.ortho_init = !config.model.ortho_init;
+            config.options.switch_bias = -3.5;
             let wire = WireConfig::from(&config);
             assert_eq!(
                 TrainConfig::try_from(wire).unwrap(),
@@ -291,6 +294,10 @@ mod tests {
                 (&[256, 256][..], false)
             );
         }
+        // A config from before the switch bias was on the wire reads the paper's −1.
+        let mut old = WireConfig::from(&defaults("corridor-l20", "soap").unwrap());
+        old.options.as_mut().unwrap().switch_bias = None;
+        assert_eq!(TrainConfig::try_from(old).unwrap().options.switch_bias, -1.0);
         let cartpole = defaults("CartPole-v1", "soap").unwrap();
         assert!(
             matches!(cartpole.ppo.learning_rate, Schedule::Linear(_)),

@@ -88,6 +88,11 @@ pub struct OptionParams {
     pub transition_width: usize,
     /// Depth L of the transition model's feature mixer.
     pub transition_depth: usize,
+    /// Offset b_g added to the switch gate's logit, `g = σ(Linear(m) + b_g)` (ARCHITECTURE.md §2).
+    /// The paper's code uses −1 (the gate starts near 0.27); a more negative offset makes options
+    /// stickier at initialisation, so a cue latched at the start of a long corridor survives more
+    /// steps before the transition has learnt to hold it.
+    pub switch_bias: f64,
 }
 
 impl Default for OptionParams {
@@ -96,6 +101,7 @@ impl Default for OptionParams {
             n_options: 4,
             transition_width: 128,
             transition_depth: 2,
+            switch_bias: crate::model::transition::DEFAULT_SWITCH_BIAS,
         }
     }
 }
@@ -188,6 +194,7 @@ impl TrainConfig {
         spec.transition_width = self.options.transition_width;
         spec.transition_depth = self.options.transition_depth;
         spec.with_transition = self.algo.uses_options();
+        spec.switch_bias = self.options.switch_bias;
         spec
     }
 
@@ -236,6 +243,12 @@ impl TrainConfig {
             if !(v.is_finite() && v >= 0.0) {
                 return Err(format!("{name} must be a finite non-negative number, got {v}"));
             }
+        }
+        let bias = self.options.switch_bias;
+        if !(bias.is_finite() && bias.abs() <= 20.0) {
+            return Err(format!(
+                "options.switch_bias must be a finite number in [-20, 20], got {bias}"
+            ));
         }
         if !p.log_std_init.is_finite() {
             return Err(format!("ppo.log_std_init must be finite, got {}", p.log_std_init));

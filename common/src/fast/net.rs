@@ -11,7 +11,7 @@ use super::FastError;
 use crate::env::Space;
 use crate::model::mlp::trunk_param_names;
 use crate::model::option_policy::{HEAD, LOG_STD, POLICY, TRANSITION, VALUE};
-use crate::model::transition::{GATE, GATE_BIAS, LOGITS, MIXER, PSI_SMOOTHING};
+use crate::model::transition::{GATE, LOGITS, MIXER, PSI_SMOOTHING};
 use crate::model::{ActionKind, ModelError, PolicySpec};
 use crate::optim::FlatParams;
 
@@ -130,6 +130,8 @@ struct TransitionPlan {
     x_dim: usize,
     /// Width of each mixer layer.
     width: usize,
+    /// The gate's logit offset b_g (`options.switch_bias`).
+    switch_bias: f32,
 }
 
 /// Where each layer of a [`PolicySpec`]'s network lies in a [`FlatParams`] buffer.
@@ -233,6 +235,7 @@ impl NetPlan {
                 gate: linear(params, &format!("{TRANSITION}.{GATE}"), x_dim + width, 1)?,
                 x_dim,
                 width,
+                switch_bias: spec.switch_bias as f32,
             })
         } else {
             None
@@ -426,7 +429,7 @@ impl NetPlan {
             .forward(params, m, xw, &mut ws.gate, 1, rows, Activation::Identity);
         let (keep, floor) = ((1.0 - PSI_SMOOTHING) as f32, (PSI_SMOOTHING / n as f64) as f32);
         for b in 0..rows {
-            let g = 1.0 / ((-(ws.gate[b] + GATE_BIAS as f32)).exp() + 1.0);
+            let g = 1.0 / ((-(ws.gate[b] + tr.switch_bias)).exp() + 1.0);
             ws.gate[b] = g;
             for z in 0..n {
                 let i = (b * n + z) * n;

@@ -15,7 +15,7 @@ use candle_nn::VarMap;
 use super::dense::{read, Dense, Trunk};
 use super::option_policy::{HEAD, LOG_STD, POLICY, TRANSITION, VALUE};
 use super::spec::{ActionKind, ModelError, PolicySpec};
-use super::transition::{GATE, GATE_BIAS, LOGITS, MIXER, PSI_SMOOTHING};
+use super::transition::{GATE, LOGITS, MIXER, PSI_SMOOTHING};
 use crate::env::Space;
 
 /// The transition model's layers after its trunk.
@@ -298,7 +298,7 @@ impl InferenceNet {
         tr.logits.forward(&s.xh, &mut s.logits);
         s.gate.resize(1, 0.0);
         tr.gate.forward(&s.xh, &mut s.gate);
-        let gate = 1.0 / (1.0 + (-(s.gate[0] + GATE_BIAS as f32)).exp());
+        let gate = 1.0 / (1.0 + (-(s.gate[0] + self.spec.switch_bias as f32)).exp());
         let (keep, floor) = ((1.0 - PSI_SMOOTHING) as f32, (PSI_SMOOTHING / n as f64) as f32);
         for (z, (row, logit_row)) in out.chunks_exact_mut(n).zip(s.logits.chunks_exact(n)).enumerate() {
             let max = logit_row.iter().copied().fold(f32::NEG_INFINITY, f32::max);

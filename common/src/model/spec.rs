@@ -12,6 +12,7 @@ use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
 use super::activation::Activation;
+use super::transition::DEFAULT_SWITCH_BIAS;
 use crate::env::Space;
 
 /// Everything that fixes the shape of an option policy; a restored learner or a fresh actor
@@ -41,6 +42,13 @@ pub struct PolicySpec {
     pub transition_depth: usize,
     /// Whether the transition model π_ψ exists (false for plain PPO: π_ψ is then the identity).
     pub with_transition: bool,
+    /// Offset b_g of the switch gate's logit, `g = σ(Linear(m) + b_g)` (`options.switch_bias`).
+    #[serde(default = "default_switch_bias")]
+    pub switch_bias: f64,
+}
+
+fn default_switch_bias() -> f64 {
+    DEFAULT_SWITCH_BIAS
 }
 
 /// How actions are represented, derived from [`PolicySpec::action_space`].
@@ -102,6 +110,7 @@ impl PolicySpec {
             transition_width: 128,
             transition_depth: 2,
             with_transition: true,
+            switch_bias: DEFAULT_SWITCH_BIAS,
         }
     }
 
@@ -122,6 +131,9 @@ impl PolicySpec {
         }
         if self.with_transition && (self.transition_width == 0 || self.transition_depth == 0) {
             return bad("transition_width and transition_depth must be positive".into());
+        }
+        if !self.switch_bias.is_finite() {
+            return bad(format!("switch_bias must be finite, got {}", self.switch_bias));
         }
         for (what, space) in [("obs_space", &self.obs_space), ("action_space", &self.action_space)] {
             match space {

@@ -454,3 +454,48 @@ fn inference_net_rejects_bad_inputs() {
     assert!(InferenceNet::from_varmap(&wrong, &varmap).is_err());
     assert!(InferenceNet::from_varmap(&spec, &VarMap::new()).is_err());
 }
+
+/// `options.switch_bias` b_g is the gate's logit offset in both forwards: with the gate and
+/// logit layers zeroed, g = σ(b_g) and the softmax is uniform, so π_ψ[z,z] equals
+/// (1 − 1e−8)·[(1 − σ(b_g)) + σ(b_g)/n] + 1e−8/n in candle and in the mirror; with random weights
+/// the mirror still matches candle.
+#[test]
+fn switch_bias_is_the_gate_offset_in_candle_and_the_mirror() {
+    let mut spec = corridor_spec();
+    spec.switch_bias = -4.0;
+    check_inference_mirror(&spec, 5);
+    let varmap = VarMap::new();
+    let model = OptionPolicy::new(&spec, &varmap, 1).unwrap();
+    for name in [
+        "transition.gate.weight",
+        "transition.gate.bias",
+        "transition.logits.weight",
+        "transition.logits.bias",
+    ] {
+        let var = varmap.data().lock().unwrap()[name].clone();
+        var.set(&var.zeros_like().unwrap()).unwrap();
+    }
+    let n = spec.n_options;
+    let g = 1.0 / (1.0 + 4f64.exp());
+    let want_diag = (1.0 - 1e-8) * ((1.0 - g) + g / n as f64) + 1e-8 / n as f64;
+    let mut rng = ChaCha8Rng::seed_from_u64(4);
+    let (obs, actions) = (random_obs(&spec, 3, &mut rng), random_actions(&spec, 3, &mut rng));
+    let feats = model
+        .features(&Tensor::from_vec(obs.clone(), (3, spec.raw_obs_dim()), &Device::Cpu).unwrap())
+        .unwrap();
+    let candle_psi = flat(&model.transition(&feats, &action_tensor(&spec, &actions)).unwrap());
+    let net = InferenceNet::from_varmap(&spec, &varmap).unwrap();
+    let mut mirror_psi = vec![0.0f32; 3 * n * n];
+    net.transition_step(&obs, &actions, &mut mirror_psi).unwrap();
+    for psi in [&candle_psi, &mirror_psi] {
+        for (i, p) in psi.iter().enumerate() {
+            let (z, zp) = ((i / n) % n, i % n);
+            let want = if z == zp {
+                want_diag
+            } else {
+                (1.0 - want_diag) / (n - 1) as f64
+            };
+            assert!((*p as f64 - want).abs() < 1e-6, "psi[{z},{zp}] = {p}, want {want}");
+        }
+    }
+}

@@ -1,6 +1,6 @@
 //! The option transition model (ARCHITECTURE.md §2):
 //! `π_ψ(·|s,a,z) = (1−1e−8)·[(1−g)·I + g·softmax_{z'}(Linear(m))] + 1e−8/n`,
-//! with the switch gate `g = σ(Linear(m → 1) − 1)` and the feature-mixer output
+//! with the switch gate `g = σ(Linear(m → 1) + b_g)` (b_g = `options.switch_bias`, −1 by default) and the feature-mixer output
 //! `m = [x, h_L]`, `x = [trunk(s), embed(a)]`, `h_1 = act(W_1·x)`, `h_k = act(W_k·[x, h_{k−1}])`.
 //!
 //! `act` is the spec's activation, as in the trunks: the paper's code passes its one
@@ -17,8 +17,9 @@ use super::init::{ParamFactory, TRUNK_GAIN, UNIT_GAIN};
 use super::mlp::Mlp;
 use super::spec::{ActionKind, PolicySpec};
 
-/// Offset subtracted from the gate logit so that switching starts unlikely (σ(−1) ≈ 0.27).
-pub const GATE_BIAS: f64 = -1.0;
+/// Default offset added to the gate logit so that switching starts unlikely (σ(−1) ≈ 0.27), as in
+/// the paper's code; `options.switch_bias` overrides it (ARCHITECTURE.md §2).
+pub const DEFAULT_SWITCH_BIAS: f64 = -1.0;
 /// Weight of the uniform smoothing that keeps every π_ψ entry strictly positive.
 pub const PSI_SMOOTHING: f64 = 1e-8;
 
@@ -35,6 +36,7 @@ pub struct TransitionModel {
     n: usize,
     kind: ActionKind,
     activation: Activation,
+    switch_bias: f64,
     trunk: Mlp,
     mixer: Vec<Linear>,
     logits: Linear,
@@ -66,6 +68,7 @@ impl TransitionModel {
             n,
             kind: spec.action_kind(),
             activation: spec.activation,
+            switch_bias: spec.switch_bias,
             trunk,
             mixer,
             logits,
@@ -86,7 +89,8 @@ impl TransitionModel {
         }
         let m = Tensor::cat(&[&x, &h], 1)?;
         let switch = candle_nn::ops::softmax(&self.logits.forward(&m)?.reshape((batch, n, n))?, D::Minus1)?;
-        let gate = candle_nn::ops::sigmoid(&self.gate.forward(&m)?.affine(1.0, GATE_BIAS)?)?.reshape((batch, 1, 1))?;
+        let gate =
+            candle_nn::ops::sigmoid(&self.gate.forward(&m)?.affine(1.0, self.switch_bias)?)?.reshape((batch, 1, 1))?;
         let stay = gate.affine(-1.0, 1.0)?;
         let eye = Tensor::eye(n, feats.dtype(), feats.device())?.unsqueeze(0)?;
         let psi = eye.broadcast_mul(&stay)?.add(&switch.broadcast_mul(&gate)?)?;
