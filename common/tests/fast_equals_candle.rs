@@ -62,6 +62,7 @@ fn candle_loss(algo: Algo, model: &OptionPolicy, mb: &Minibatch) -> LossOutput {
         Algo::Soap => soap_loss(model, mb, &COEFS),
         Algo::Ppoem => ppoem_loss(model, mb, &COEFS),
         Algo::Ppo => ppo_loss(model, mb, &COEFS),
+        Algo::Ppoc | Algo::Dac => unreachable!("the fast path does not cover {algo}"),
     }
     .unwrap()
 }

@@ -65,6 +65,7 @@ fn batch(behaviour: &OptionPolicy, rng: &mut ChaCha8Rng) -> Minibatch {
         values_old: behaviour.values(&feats).unwrap().detach(),
         adv: Tensor::from_vec(adv, (B, 1), &dev).unwrap(),
         joint: None,
+        prev_option: None,
     }
 }
 

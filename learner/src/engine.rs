@@ -9,7 +9,7 @@ use anyhow::{Context, Result};
 use soap_common::candle_core::backprop::GradStore;
 use soap_common::config::Algo;
 use soap_common::fast::{FastLoss, FastTrainer, FlatBatch};
-use soap_common::loss::{ppo_loss, ppoem_loss, soap_loss, LossCoefs, LossOutput};
+use soap_common::loss::{dac_loss, ppo_loss, ppoc_loss, ppoem_loss, soap_loss, LossCoefs, LossOutput};
 use soap_common::optim::clip_grad_norm;
 
 use crate::agent::Agent;
@@ -106,6 +106,8 @@ impl Engine {
                     Algo::Soap => soap_loss(&agent.model, &batch, coefs),
                     Algo::Ppoem => ppoem_loss(&agent.model, &batch, coefs),
                     Algo::Ppo => ppo_loss(&agent.model, &batch, coefs),
+                    Algo::Ppoc => ppoc_loss(&agent.model, &batch, coefs),
+                    Algo::Dac => dac_loss(&agent.model, &batch, coefs),
                 }
                 .context("loss")?;
                 let scalars = FastLoss {

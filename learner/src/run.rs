@@ -173,7 +173,7 @@ fn start_or_resume(
     agent: &mut Agent,
 ) -> Result<(Counters, Updater, Option<SourceState>)> {
     if !opts.resume {
-        let updater = Updater::new(config.seed).with_engine(opts.backend, opts.threads);
+        let updater = Updater::new(config.seed).with_engine_for(config.algo, opts.backend, opts.threads);
         return Ok((Counters::default(), updater, None));
     }
     let loaded = checkpoint::load(&opts.run_dir)?;
@@ -190,7 +190,7 @@ fn start_or_resume(
         prior_wall: s.wall_s,
         ..Counters::default()
     };
-    let updater = Updater::with_rng(s.updater_rng).with_engine(opts.backend, opts.threads);
+    let updater = Updater::with_rng(s.updater_rng).with_engine_for(config.algo, opts.backend, opts.threads);
     Ok((counters, updater, Some(s.source)))
 }
 

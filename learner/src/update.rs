@@ -6,7 +6,7 @@ use crate::engine::{default_threads, Backend, Engine};
 use anyhow::{bail, Result};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use soap_common::config::TrainConfig;
+use soap_common::config::{Algo, TrainConfig};
 use soap_common::fast::FlatBatch;
 use soap_common::loss::LossCoefs;
 use soap_common::option_math::Targets;
@@ -85,6 +85,17 @@ impl Updater {
         self
     }
 
+    /// As [`Updater::with_engine`] for `algo`: the fast path covers SOAP, PPOEM and PPO only, so
+    /// PPOC and DAC run on candle whatever `backend` says (and summary.json records "candle").
+    pub fn with_engine_for(self, algo: Algo, backend: Backend, threads: usize) -> Self {
+        let backend = if algo.samples_options() {
+            Backend::Candle
+        } else {
+            backend
+        };
+        self.with_engine(backend, threads)
+    }
+
     /// The backend and thread count in use (recorded in summary.json).
     pub fn engine(&self) -> (Backend, usize) {
         (self.backend, self.threads)
@@ -100,10 +111,15 @@ impl Updater {
     ) -> Result<UpdateStats> {
         let p = &config.ppo;
         let (gamma, gae_lambda) = (p.gamma as f32, p.gae_lambda as f32);
+        if config.algo.samples_options() && self.backend != Backend::Candle {
+            // An updater built without the algo (tests, benches): PPOC/DAC are candle only.
+            self.backend = Backend::Candle;
+            self.engine = Engine::new(Backend::Candle, self.threads);
+        }
         let streams: Vec<_> = (0..rollout.shape.n_envs)
             .map(|e| rollout.stream(e, gamma, gae_lambda))
             .collect();
-        self.targets.compute(config.algo, &streams);
+        self.targets.compute_with_state0(config.algo, &streams, &rollout.state0);
         let learning_rate = p.learning_rate.value(progress_remaining);
         agent.adam.set_lr(learning_rate);
         let coefs = LossCoefs {

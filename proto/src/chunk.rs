@@ -83,6 +83,7 @@ pub fn encode(
         normalizer_report: normalizer_report.map(norm::to_wire),
         raw_reward: raw_reward.map(<[f32]>::to_vec).unwrap_or_default(),
         secret,
+        state0: rollout.state0.clone(),
         ..Default::default()
     }
 }
@@ -135,7 +136,9 @@ pub fn decode(chunk: TrajectoryChunk, spec: &ChunkSpec, expect: &Expect) -> Resu
         value: chunk.value,
         value_next: chunk.value_next,
         version: chunk.version,
+        state0: chunk.state0,
     };
+    check_state0(&rollout, spec)?;
     for f in F32_FIELDS {
         sized(f.name, (f.get)(&rollout).len(), f.len(&rollout.shape))?;
     }
@@ -208,6 +211,26 @@ fn check_values(r: &Rollout, spec: &ChunkSpec) -> Result<(), ChunkError> {
     }
     probabilities("zeta", &r.zeta, spec.n_options)?;
     probabilities("psi", &r.psi, spec.n_options)
+}
+
+/// `state0` has E×state_dim finite, bounded values; for DAC each env's is a one-hot option or
+/// all zeros (an episode start).
+fn check_state0(r: &Rollout, spec: &ChunkSpec) -> Result<(), ChunkError> {
+    let d = spec.state_dim;
+    sized("state0", r.state0.len(), r.shape.n_envs * d)?;
+    bounded("state0", &r.state0, -MAX_ABS_OBS, MAX_ABS_OBS)?;
+    if spec.state_one_hot && d > 0 {
+        for (env, row) in r.state0.chunks_exact(d).enumerate() {
+            let ones = row.iter().filter(|&&x| x == 1.0).count();
+            if ones > 1 || row.iter().any(|&x| x != 0.0 && x != 1.0) {
+                return Err(ChunkError::StateOption {
+                    env,
+                    values: row.to_vec(),
+                });
+            }
+        }
+    }
+    Ok(())
 }
 
 /// Finite and within [min, max].

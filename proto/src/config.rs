@@ -20,7 +20,7 @@ pub enum ConfigWireError {
     #[error("config: {0} is missing")]
     Missing(&'static str),
     /// The algorithm is unspecified or not one this build knows.
-    #[error("config: unknown algo {0} (known: soap, ppoem, ppo)")]
+    #[error("config: unknown algo {0} (known: soap, ppoem, ppo, ppoc, dac)")]
     UnknownAlgo(i32),
     /// The activation is unspecified or not one this build knows.
     #[error("config: unknown model.activation {0} (known: tanh, relu)")]
@@ -51,6 +51,8 @@ fn algo_to_wire(a: Algo) -> WireAlgo {
         Algo::Soap => WireAlgo::Soap,
         Algo::Ppoem => WireAlgo::Ppoem,
         Algo::Ppo => WireAlgo::Ppo,
+        Algo::Ppoc => WireAlgo::Ppoc,
+        Algo::Dac => WireAlgo::Dac,
     }
 }
 
@@ -169,6 +171,8 @@ impl TryFrom<WireConfig> for TrainConfig {
             Ok(WireAlgo::Soap) => Algo::Soap,
             Ok(WireAlgo::Ppoem) => Algo::Ppoem,
             Ok(WireAlgo::Ppo) => Algo::Ppo,
+            Ok(WireAlgo::Ppoc) => Algo::Ppoc,
+            Ok(WireAlgo::Dac) => Algo::Dac,
             Ok(WireAlgo::Unspecified) | Err(_) => return Err(ConfigWireError::UnknownAlgo(c.algo)),
         };
         let p = c.ppo.ok_or(ConfigWireError::Missing("ppo"))?;

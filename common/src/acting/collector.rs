@@ -5,10 +5,11 @@
 //! ζ_{t+1}(z') = Σ_z ζ_t(z) π_θ(a_t|s_t,z) Ψ_t[z,z'] / α_t, reset to 1/n after a done step.
 //! Vnext is filled as the next values arrive: 0 when terminated, V(final_obs) when truncated,
 //! V(s_{t+1}) otherwise and the bootstrap V(s_T) after the last step.
+use super::sampled_option::{advance_option, bootstrap, choose_option, committed, sampler};
 use super::sampling::{gaussian_log_prob, mixture, sample_index, sample_option_gaussian};
 use super::EpisodeStats;
 use crate::env::{EnvError, EpisodeInfo, Space, VecEnv, VecStep};
-use crate::model::{ActOut, InferenceNet, ModelError};
+use crate::model::{ActOut, InferenceNet, ModelError, Termination};
 use crate::normalize::VecNormalize;
 use crate::option_math::zeta_step;
 use crate::trajectory::{Rollout, RolloutShape};
@@ -69,6 +70,9 @@ struct Scratch {
     norm_obs: Vec<f32>,
     norm_final_obs: Vec<f32>,
     norm_done: Vec<bool>,
+    /// Sampled-option mode (PPOC/DAC): the option transitions H_t (E×n×n) and scratch.
+    option_h: Vec<f32>,
+    bootstrap_h: Vec<f32>,
 }
 
 impl Collector {
@@ -132,6 +136,8 @@ impl Collector {
             n_options: self.n_options,
             obs_dim: self.envs.observation_space().raw_dim(),
             act_dim: self.envs.action_space().raw_dim(),
+            // `collect` sets the state width of the policy's algorithm (DAC: n).
+            state_dim: 0,
         }
     }
 
@@ -176,17 +182,44 @@ impl Collector {
         if self.normalizer.is_some() {
             self.last_raw_reward.resize(shape.len(), 0.0);
         }
+        // PPOC/DAC act with a sampled option (ARCHITECTURE.md §12.2); DAC ships z_{−1} per env.
+        let sampled = policy.spec().option_critic;
+        let state_dim = if sampled == Some(Termination::PerOption) { n } else { 0 };
+        rollout.shape.state_dim = state_dim;
+        rollout.state0.clear();
+        if state_dim > 0 {
+            for e in 0..e_len {
+                let prev = committed(&self.zeta[e * n..(e + 1) * n]);
+                rollout
+                    .state0
+                    .extend((0..n).map(|z| if prev == Some(z) { 1.0 } else { 0.0 }));
+            }
+        }
 
         for t in 0..t_len {
             let obs = policy_obs(&self.normalizer, self.envs.obs(), &mut s.norm_obs);
             policy.act_step(obs, &mut s.act)?;
+            if let Some(kind) = sampled {
+                s.option_h.resize(e_len * n * n, 0.0);
+                for e in 0..e_len {
+                    choose_option(
+                        kind,
+                        &s.act,
+                        e,
+                        &mut self.zeta[e * n..(e + 1) * n],
+                        &mut sampler(&mut self.rngs[e]),
+                        &mut s.option_h[e * n * n..(e + 1) * n * n],
+                    );
+                }
+            }
             for e in 0..e_len {
                 let i = rollout.index(e, t);
                 rollout.obs[i * obs_dim..(i + 1) * obs_dim].copy_from_slice(&obs[e * obs_dim..(e + 1) * obs_dim]);
                 rollout.zeta[i * n..(i + 1) * n].copy_from_slice(&self.zeta[e * n..(e + 1) * n]);
                 rollout.value[i * n..(i + 1) * n].copy_from_slice(&s.act.values[e * n..(e + 1) * n]);
                 if t > 0 && !rollout.done[i - 1] {
-                    rollout.value_next[(i - 1) * n..i * n].copy_from_slice(&s.act.values[e * n..(e + 1) * n]);
+                    let dst = &mut rollout.value_next[(i - 1) * n..i * n];
+                    bootstrap(sampled, &s.act, e, false, &mut s.bootstrap_h, dst);
                 }
                 let zeta = &self.zeta[e * n..(e + 1) * n];
                 let action = &mut s.actions[e * act_dim..(e + 1) * act_dim];
@@ -204,17 +237,31 @@ impl Collector {
                 rollout.actions[i * act_dim..(i + 1) * act_dim].copy_from_slice(action);
             }
 
-            s.psi.resize(e_len * n * n, 0.0);
-            policy.transition_after_act(&s.act, &s.actions, &mut s.psi)?;
-            for e in 0..e_len {
-                let i = rollout.index(e, t);
-                let psi = &s.psi[e * n * n..(e + 1) * n * n];
-                rollout.psi[i * n * n..(i + 1) * n * n].copy_from_slice(psi);
-                for (p, &lp) in s.pi_a.iter_mut().zip(&rollout.log_pi[i * n..(i + 1) * n]) {
-                    *p = lp.exp();
+            if let Some(kind) = sampled {
+                for e in 0..e_len {
+                    let i = rollout.index(e, t);
+                    let h = &s.option_h[e * n * n..(e + 1) * n * n];
+                    rollout.psi[i * n * n..(i + 1) * n * n].copy_from_slice(h);
+                    advance_option(
+                        kind,
+                        &mut self.zeta[e * n..(e + 1) * n],
+                        h,
+                        &mut sampler(&mut self.rngs[e]),
+                    );
                 }
-                zeta_step(&self.zeta[e * n..(e + 1) * n], &s.pi_a, psi, &mut s.zeta_next);
-                self.zeta[e * n..(e + 1) * n].copy_from_slice(&s.zeta_next);
+            } else {
+                s.psi.resize(e_len * n * n, 0.0);
+                policy.transition_after_act(&s.act, &s.actions, &mut s.psi)?;
+                for e in 0..e_len {
+                    let i = rollout.index(e, t);
+                    let psi = &s.psi[e * n * n..(e + 1) * n * n];
+                    rollout.psi[i * n * n..(i + 1) * n * n].copy_from_slice(psi);
+                    for (p, &lp) in s.pi_a.iter_mut().zip(&rollout.log_pi[i * n..(i + 1) * n]) {
+                        *p = lp.exp();
+                    }
+                    zeta_step(&self.zeta[e * n..(e + 1) * n], &s.pi_a, psi, &mut s.zeta_next);
+                    self.zeta[e * n..(e + 1) * n].copy_from_slice(&s.zeta_next);
+                }
             }
 
             clip_actions(&action_space, &s.actions, &mut s.env_actions);
@@ -249,7 +296,8 @@ impl Collector {
                 for e in 0..e_len {
                     if s.step.truncated[e] {
                         let i = rollout.index(e, t);
-                        rollout.value_next[i * n..(i + 1) * n].copy_from_slice(&s.act.values[j * n..(j + 1) * n]);
+                        let dst = &mut rollout.value_next[i * n..(i + 1) * n];
+                        bootstrap(sampled, &s.act, j, true, &mut s.bootstrap_h, dst);
                         j += 1;
                     }
                 }
@@ -264,7 +312,8 @@ impl Collector {
         for e in 0..e_len {
             let i = rollout.index(e, t_len - 1);
             if !rollout.done[i] {
-                rollout.value_next[i * n..(i + 1) * n].copy_from_slice(&s.act.values[e * n..(e + 1) * n]);
+                let dst = &mut rollout.value_next[i * n..(i + 1) * n];
+                bootstrap(sampled, &s.act, e, false, &mut s.bootstrap_h, dst);
             }
         }
         Ok(())

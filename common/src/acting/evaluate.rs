@@ -1,10 +1,13 @@
 //! Deterministic evaluation (ARCHITECTURE.md §3.4): discrete actions take the argmax of the mixture
 //! Σ_z ζ(z) π(·|s, z); continuous actions take the mean action of the option argmax ζ. ζ is
 //! still tracked with the taken action, so the agent keeps its memory across the episode.
+//! PPOC/DAC carry a committed option instead, chosen and switched by the mode of its
+//! distribution (the argmax of π_Ω at a start, of the option-transition row otherwise).
 //!
 //! Observations are normalised with the run's statistics when it has them, which stay frozen
 //! (SB3's `VecNormalize.training = False`).
 use super::collector::clip_actions;
+use super::sampled_option::{advance_option, choose_option};
 use super::sampling::{gaussian_log_prob, mixture};
 use super::ActingError;
 use crate::env::{EpisodeInfo, Space, VecEnv, VecStep};
@@ -39,6 +42,11 @@ pub fn evaluate(
             None => env.obs(),
         };
         policy.act_step(obs, &mut out)?;
+        // PPOC/DAC (ARCHITECTURE.md §12.2): the carried option, chosen and switched by the mode.
+        let sampled = policy.spec().option_critic;
+        if let Some(kind) = sampled {
+            choose_option(kind, &out, 0, &mut zeta, &mut |w| argmax(w), &mut psi);
+        }
         match &space {
             Space::Discrete(a_len) => {
                 mix.resize(*a_len, 0.0);
@@ -58,9 +66,13 @@ pub fn evaluate(
                 }
             }
         }
-        policy.transition_after_act(&out, &action, &mut psi)?;
-        zeta_step(&zeta, &pi_a, &psi, &mut zeta_next);
-        zeta.copy_from_slice(&zeta_next);
+        if let Some(kind) = sampled {
+            advance_option(kind, &mut zeta, &psi, &mut |w| argmax(w));
+        } else {
+            policy.transition_after_act(&out, &action, &mut psi)?;
+            zeta_step(&zeta, &pi_a, &psi, &mut zeta_next);
+            zeta.copy_from_slice(&zeta_next);
+        }
         clip_actions(&space, &action, &mut env_action);
         env.step(&env_action, &mut step)?;
         if step.terminated[0] || step.truncated[0] {

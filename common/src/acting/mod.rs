@@ -2,6 +2,7 @@
 mod collector;
 mod episode_stats;
 mod evaluate;
+mod sampled_option;
 mod sampling;
 
 pub use collector::{ActingError, Collector};

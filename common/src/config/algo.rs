@@ -14,11 +14,17 @@ pub enum Algo {
     Ppoem,
     /// Plain PPO without options (n = 1, no transition model).
     Ppo,
+    /// PPO option-critic (the paper's PPOC baseline): a sampled option, a termination β(s) and
+    /// an option policy π_Ω(z|s) (ARCHITECTURE.md §12).
+    Ppoc,
+    /// Double Actor-Critic (Zhang & Whiteson 2019): the high MDP over options and the low MDP
+    /// over actions, each trained with PPO on the same samples (ARCHITECTURE.md §12).
+    Dac,
 }
 
 impl Algo {
     /// Every algorithm id, for error messages and `--help`.
-    pub const ALL: [Algo; 3] = [Algo::Soap, Algo::Ppoem, Algo::Ppo];
+    pub const ALL: [Algo; 5] = [Algo::Soap, Algo::Ppoem, Algo::Ppo, Algo::Ppoc, Algo::Dac];
 
     /// The id as written on the command line and in config files.
     pub fn as_str(self) -> &'static str {
@@ -26,12 +32,25 @@ impl Algo {
             Algo::Soap => "soap",
             Algo::Ppoem => "ppoem",
             Algo::Ppo => "ppo",
+            Algo::Ppoc => "ppoc",
+            Algo::Dac => "dac",
         }
     }
 
     /// Whether this algorithm uses options (a transition model and n > 1 heads).
     pub fn uses_options(self) -> bool {
         !matches!(self, Algo::Ppo)
+    }
+
+    /// Whether the actor samples and commits to one option (PPOC, DAC: ζ is then the one-hot
+    /// of that option) instead of tracking a belief ζ through a transition model π_ψ.
+    pub fn samples_options(self) -> bool {
+        matches!(self, Algo::Ppoc | Algo::Dac)
+    }
+
+    /// Whether the model has SOAP's transition model π_ψ(z'|s,a,z) (SOAP and PPOEM).
+    pub fn uses_transition(self) -> bool {
+        matches!(self, Algo::Soap | Algo::Ppoem)
     }
 }
 
@@ -43,7 +62,7 @@ impl fmt::Display for Algo {
 
 /// An algorithm id that is not one of [`Algo::ALL`].
 #[derive(Debug, thiserror::Error)]
-#[error("unknown algo '{0}' (known: soap, ppoem, ppo)")]
+#[error("unknown algo '{0}' (known: soap, ppoem, ppo, ppoc, dac)")]
 pub struct UnknownAlgo(pub String);
 
 impl FromStr for Algo {
@@ -64,7 +83,12 @@ mod tests {
     fn parses_known_and_rejects_unknown() {
         assert_eq!("SOAP".parse::<Algo>().unwrap(), Algo::Soap);
         assert_eq!("ppoem".parse::<Algo>().unwrap(), Algo::Ppoem);
+        assert_eq!("PPOC".parse::<Algo>().unwrap(), Algo::Ppoc);
+        assert_eq!("dac".parse::<Algo>().unwrap(), Algo::Dac);
         let err = "ppo2".parse::<Algo>().unwrap_err().to_string();
+        for a in Algo::ALL {
+            assert!(err.contains(a.as_str()), "{err} names {a}");
+        }
         assert!(err.contains("ppo2") && err.contains("soap"), "{err}");
     }
 }

@@ -11,7 +11,7 @@
 use super::{Algo, ModelParams};
 use crate::env::gym::GymParams;
 use crate::env::Space;
-use crate::model::PolicySpec;
+use crate::model::{PolicySpec, Termination};
 use crate::optim::Schedule;
 use serde::{Deserialize, Deserializer, Serialize, Serializer};
 
@@ -187,7 +187,12 @@ impl TrainConfig {
         spec.ortho_init = self.model.ortho_init;
         spec.transition_width = self.options.transition_width;
         spec.transition_depth = self.options.transition_depth;
-        spec.with_transition = self.algo.uses_options();
+        spec.with_transition = self.algo.uses_transition();
+        spec.option_critic = match self.algo {
+            Algo::Ppoc => Some(Termination::Shared),
+            Algo::Dac => Some(Termination::PerOption),
+            Algo::Soap | Algo::Ppoem | Algo::Ppo => None,
+        };
         spec
     }
 

@@ -37,6 +37,8 @@ pub struct FlatBatch {
     pub adv: Vec<f32>,
     /// PPOEM J (B × n × n); empty otherwise.
     pub joint: Vec<f32>,
+    /// DAC z_{t−1} one-hot, zeros at an episode start (B × n); empty otherwise.
+    pub prev_option: Vec<f32>,
 }
 
 impl FlatBatch {
@@ -60,14 +62,27 @@ impl FlatBatch {
         take(&mut self.returns, &targets.returns, n);
         take(&mut self.values_old, &rollout.value, n);
         let adv_width = match algo {
-            Algo::Soap => n,
+            Algo::Soap | Algo::Ppoc => n,
             Algo::Ppo => 1,
             Algo::Ppoem => n * n,
+            Algo::Dac => 2,
         };
         take(&mut self.adv, targets.adv(), adv_width);
         match algo {
             Algo::Ppoem => take(&mut self.joint, &targets.joint, n * n),
             _ => self.joint.clear(),
+        }
+        self.prev_option.clear();
+        if algo == Algo::Dac {
+            // DAC (ARCHITECTURE.md §12.5): adv = [A_low, A_high], returns = [R_low, R_high].
+            take(&mut self.prev_option, &targets.prev_option, n);
+            self.adv.clear();
+            self.returns.clear();
+            for &i in idx {
+                let (low, high) = (&targets.dac_low[2 * i..2 * i + 2], &targets.dac_high[2 * i..2 * i + 2]);
+                self.adv.extend_from_slice(&[low[0], high[0]]);
+                self.returns.extend_from_slice(&[low[1], high[1]]);
+            }
         }
     }
 
@@ -86,15 +101,23 @@ impl FlatBatch {
             alpha: t(&self.alpha, &[b])?,
             log_pi_old: t(&self.log_pi_old, &[b, n])?,
             psi_old: t(&self.psi_old, &[b, n, n])?,
-            returns: t(&self.returns, &[b, n])?,
+            returns: match algo {
+                Algo::Dac => t(&self.returns, &[b, 2])?,
+                _ => t(&self.returns, &[b, n])?,
+            },
             values_old: t(&self.values_old, &[b, n])?,
             adv: match algo {
-                Algo::Soap => t(&self.adv, &[b, n])?,
+                Algo::Soap | Algo::Ppoc => t(&self.adv, &[b, n])?,
                 Algo::Ppo => t(&self.adv, &[b, 1])?,
                 Algo::Ppoem => t(&self.adv, &[b, n, n])?,
+                Algo::Dac => t(&self.adv, &[b, 2])?,
             },
             joint: match algo {
                 Algo::Ppoem => Some(t(&self.joint, &[b, n, n])?),
+                _ => None,
+            },
+            prev_option: match algo {
+                Algo::Dac => Some(t(&self.prev_option, &[b, n])?),
                 _ => None,
             },
         })
@@ -117,6 +140,7 @@ impl FlatBatch {
             values_old: v(&mb.values_old)?,
             adv: v(&mb.adv)?,
             joint: mb.joint.as_ref().map(v).transpose()?.unwrap_or_default(),
+            prev_option: mb.prev_option.as_ref().map(v).transpose()?.unwrap_or_default(),
         })
     }
 }

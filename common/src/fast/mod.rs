@@ -61,6 +61,9 @@ pub enum FastError {
     /// The minibatch is empty.
     #[error("empty minibatch")]
     Empty,
+    /// An algorithm the fast path does not implement (PPOC, DAC: candle only).
+    #[error("the fast path covers soap, ppoem and ppo, not {0} (it trains on the candle path)")]
+    Algo(crate::config::Algo),
     /// The worker threads could not be started.
     #[error("cannot start {threads} learner threads: {reason}")]
     Threads {

@@ -61,6 +61,7 @@ pub fn behaviour_minibatch(model: &OptionPolicy, algo: Algo, b: usize, seed: u64
         Algo::Soap => t(randn(&mut rng, b * n, 2.0), &[b, n])?,
         Algo::Ppoem => t(randn(&mut rng, b * n * n, 2.0), &[b, n, n])?,
         Algo::Ppo => t(randn(&mut rng, b, 2.0), &[b, 1])?,
+        Algo::Ppoc | Algo::Dac => candle_core::bail!("synthetic minibatches cover soap, ppoem and ppo, not {algo}"),
     };
     let joint = match algo {
         Algo::Ppoem => Some(t(simplex(&mut rng, b, n * n), &[b, n, n])?),
@@ -77,5 +78,6 @@ pub fn behaviour_minibatch(model: &OptionPolicy, algo: Algo, b: usize, seed: u64
         values_old: t(randn(&mut rng, b * n, 1.0), &[b, n])?,
         adv,
         joint,
+        prev_option: None,
     })
 }

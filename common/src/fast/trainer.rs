@@ -154,6 +154,9 @@ impl FastTrainer {
     /// [`FastTrainer::step`]).
     pub fn loss_and_grad(&mut self, algo: Algo, mb: &FlatBatch, c: &LossCoefs) -> Result<FastLoss, FastError> {
         let n = self.plan.n_options();
+        if algo.samples_options() {
+            return Err(FastError::Algo(algo));
+        }
         if algo == Algo::Ppo && n != 1 {
             return Err(FastError::Options(n));
         }
@@ -174,6 +177,7 @@ impl FastTrainer {
                     Algo::Soap => soap(ws, mb, adv, rows, n, c),
                     Algo::Ppoem => ppoem(ws, mb, adv, rows, n, c),
                     Algo::Ppo => ppo(ws, mb, adv, rows, c),
+                    Algo::Ppoc | Algo::Dac => return Err(FastError::Algo(algo)),
                 };
                 plan.backward(params, &mut slot.grads, ws, with_transition);
                 Ok(())
@@ -243,6 +247,7 @@ impl FastTrainer {
             Algo::Soap => n,
             Algo::Ppo => 1,
             Algo::Ppoem => n * n,
+            Algo::Ppoc | Algo::Dac => return Err(FastError::Algo(algo)),
         };
         let joint = if algo == Algo::Ppoem { n * n } else { 0 };
         let act = match self.spec.action_kind() {

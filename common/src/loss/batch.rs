@@ -32,6 +32,9 @@ pub struct Minibatch {
     pub adv: Tensor,
     /// PPOEM posterior J_t[z,z'] (B × n × n); `None` for SOAP and PPO.
     pub joint: Option<Tensor>,
+    /// DAC: the one-hot of z_{t−1}, all zeros where step t starts an episode (B × n); `None`
+    /// for the other algorithms. (DAC's `adv` and `returns` are B × 2: low MDP, high MDP.)
+    pub prev_option: Option<Tensor>,
 }
 
 impl Minibatch {
@@ -104,6 +107,9 @@ pub enum LossError {
     /// PPOEM needs the posterior `joint`.
     #[error("PPOEM minibatch without the posterior J (joint)")]
     MissingJoint,
+    /// DAC needs the previous options `prev_option`.
+    #[error("DAC minibatch without the previous options z_{{t-1}} (prev_option)")]
+    MissingPrevOption,
     /// The algorithm cannot run with this number of options (PPO needs n = 1).
     #[error("{algo} needs {needed}, the model has n_options = {n}")]
     Options {

@@ -7,9 +7,13 @@
 //! - [`soap`]: the SOAP loss, [`soap_loss`].
 //! - [`ppoem`]: the PPOEM loss, [`ppoem_loss`].
 //! - [`ppo`]: the PPO loss, [`ppo_loss`].
+//! - [`ppoc`]: the PPOC loss, [`ppoc_loss`] (sub-policy PPO, termination and option policy).
+//! - [`dac`]: the DAC loss, [`dac_loss`] (PPO in the low and in the high MDP).
 pub mod batch;
+pub mod dac;
 pub mod normalize;
 pub mod ppo;
+pub mod ppoc;
 pub mod ppoem;
 pub mod soap;
 
@@ -17,7 +21,9 @@ pub mod soap;
 mod tests;
 
 pub use batch::{LossCoefs, LossError, LossOutput, Minibatch};
+pub use dac::dac_loss;
 pub use normalize::normalize_adv;
 pub use ppo::ppo_loss;
+pub use ppoc::ppoc_loss;
 pub use ppoem::ppoem_loss;
 pub use soap::soap_loss;

@@ -101,6 +101,7 @@ fn behaviour_batch(model: &OptionPolicy, seed: u64, adv_dims: &[usize], with_joi
             DType::F32,
         ),
         joint: with_joint.then(|| tensor(simplex(&mut rng, B, n * n), &[B, n, n], DType::F32)),
+        prev_option: None,
     }
 }
 

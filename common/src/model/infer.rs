@@ -13,6 +13,7 @@ use candle_core::Tensor;
 use candle_nn::VarMap;
 
 use super::dense::{read, Dense, Trunk};
+use super::option_critic_infer::OptionCriticMirror;
 use super::option_policy::{HEAD, LOG_STD, POLICY, TRANSITION, VALUE};
 use super::spec::{ActionKind, ModelError, PolicySpec};
 use super::transition::{GATE, GATE_BIAS, LOGITS, MIXER, PSI_SMOOTHING};
@@ -51,6 +52,10 @@ pub struct ActOut {
     pub log_std: Vec<f32>,
     /// Option values V(s, z) (B × n).
     pub values: Vec<f32>,
+    /// PPOC/DAC: the option policy π_Ω(z|s) as probabilities (B × n); empty otherwise.
+    pub omega: Vec<f32>,
+    /// PPOC: β(s) (B × 1); DAC: β(s, z) (B × n); empty otherwise.
+    pub beta: Vec<f32>,
     /// Transition-trunk output of the last call (B × transition_out), for [`InferenceNet::transition_after_act`].
     transition_trunk: Vec<f32>,
 }
@@ -66,6 +71,7 @@ pub struct InferenceNet {
     value_head: Dense,
     transition: Option<TransitionHead>,
     scratch: Mutex<Scratch>,
+    option_critic: Option<OptionCriticMirror>,
 }
 
 impl Clone for InferenceNet {
@@ -79,6 +85,7 @@ impl Clone for InferenceNet {
             value_head: self.value_head.clone(),
             transition: self.transition.clone(),
             scratch: Mutex::new(Scratch::default()),
+            option_critic: self.option_critic.clone(),
         }
     }
 }
@@ -143,6 +150,10 @@ impl InferenceNet {
             value_head,
             transition,
             scratch: Mutex::new(Scratch::default()),
+            option_critic: match spec.option_critic {
+                Some(termination) => Some(OptionCriticMirror::load(get, spec, termination)?),
+                None => None,
+            },
         })
     }
 
@@ -164,6 +175,10 @@ impl InferenceNet {
         out.log_std.clone_from(&self.log_std);
         out.transition_trunk
             .resize(if self.transition.is_some() { batch * hid } else { 0 }, 0.0);
+        let beta_width = self.spec.option_critic.map_or(0, |t| t.width(n));
+        out.omega
+            .resize(if self.option_critic.is_some() { batch * n } else { 0 }, 0.0);
+        out.beta.resize(batch * beta_width, 0.0);
         let mut guard = self.scratch.lock().unwrap_or_else(|p| p.into_inner());
         let s = &mut *guard;
         for b in 0..batch {
@@ -179,6 +194,15 @@ impl InferenceNet {
             if let Some(tr) = &self.transition {
                 tr.trunk.forward(&s.feat, &mut s.tmp, &mut s.hidden);
                 out.transition_trunk[b * hid..(b + 1) * hid].copy_from_slice(&s.hidden);
+            }
+            if let Some(oc) = &self.option_critic {
+                oc.forward(
+                    &s.feat,
+                    &mut s.tmp,
+                    &mut s.hidden,
+                    &mut out.omega[b * n..(b + 1) * n],
+                    &mut out.beta[b * beta_width..(b + 1) * beta_width],
+                );
             }
         }
         Ok(())

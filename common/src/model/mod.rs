@@ -8,6 +8,7 @@
 //! - [`mlp`]: the MLP trunk.
 //! - [`dense`]: plain-f32 linear layers and trunks of the inference mirror.
 //! - [`transition`]: π_ψ with its feature mixer and switch gate; action embeddings.
+//! - [`option_critic`]: π_Ω(z|s) and the termination β of PPOC and DAC ([`OptionCriticHeads`]).
 //! - [`option_policy`]: [`OptionPolicy`], the candle model.
 //! - [`infer`]: [`InferenceNet`] / [`ActOut`], the allocation-free f32 forward for actors.
 pub mod activation;
@@ -15,6 +16,8 @@ pub mod dense;
 pub mod infer;
 pub mod init;
 pub mod mlp;
+pub mod option_critic;
+mod option_critic_infer;
 pub mod option_policy;
 pub mod spec;
 pub mod transition;
@@ -24,6 +27,7 @@ mod tests;
 
 pub use activation::Activation;
 pub use infer::{ActOut, InferenceNet};
+pub use option_critic::{OptionCriticHeads, Termination};
 pub use option_policy::OptionPolicy;
 pub use spec::{ActionKind, ModelError, PolicySpec};
 pub use transition::TransitionModel;

@@ -13,6 +13,7 @@ use candle_nn::{Linear, VarMap};
 
 use super::init::{ParamFactory, ACTION_HEAD_GAIN, TRUNK_GAIN, UNIT_GAIN};
 use super::mlp::Mlp;
+use super::option_critic::{OptionCriticHeads, OPTION};
 use super::spec::{ActionKind, PolicySpec};
 use super::transition::{continuous_actions, discrete_indices, one_hot, TransitionModel};
 
@@ -43,6 +44,7 @@ pub struct OptionPolicy {
     value_trunk: Mlp,
     value_head: Linear,
     transition: Option<TransitionModel>,
+    option_critic: Option<OptionCriticHeads>,
 }
 
 impl OptionPolicy {
@@ -84,6 +86,10 @@ impl OptionPolicy {
         } else {
             None
         };
+        let option_critic = match spec.option_critic {
+            Some(termination) => Some(OptionCriticHeads::new(spec, termination, &factory, &root.pp(OPTION))?),
+            None => None,
+        };
         Ok(Self {
             spec: spec.clone(),
             dtype,
@@ -94,6 +100,7 @@ impl OptionPolicy {
             value_trunk,
             value_head,
             transition,
+            option_critic,
         })
     }
 
@@ -199,6 +206,15 @@ impl OptionPolicy {
                     .broadcast_as((batch, n, n))?
                     .contiguous()
             }
+        }
+    }
+
+    /// PPOC/DAC: `(log π_Ω(·|s)` (B, n), `β` (B, 1) or (B, n)) from the option-critic heads
+    /// (ARCHITECTURE.md §12.1); an error for a spec without them.
+    pub fn option_critic(&self, feats: &Tensor) -> candle_core::Result<(Tensor, Tensor)> {
+        match &self.option_critic {
+            Some(heads) => heads.forward(feats),
+            None => candle_core::bail!("this model has no option-critic heads (spec.option_critic is None)"),
         }
     }
 

@@ -12,6 +12,7 @@ use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
 use super::activation::Activation;
+use super::option_critic::Termination;
 use crate::env::Space;
 
 /// Everything that fixes the shape of an option policy; a restored learner or a fresh actor
@@ -41,6 +42,10 @@ pub struct PolicySpec {
     pub transition_depth: usize,
     /// Whether the transition model π_ψ exists (false for plain PPO: π_ψ is then the identity).
     pub with_transition: bool,
+    /// The option-critic heads π_Ω(z|s) and β of PPOC (shared β(s)) or DAC (β(s, z)), on a trunk
+    /// of the `transition_hidden` widths (ARCHITECTURE.md §12.1); `None` for the other algorithms.
+    #[serde(default)]
+    pub option_critic: Option<Termination>,
 }
 
 /// How actions are represented, derived from [`PolicySpec::action_space`].
@@ -102,6 +107,7 @@ impl PolicySpec {
             transition_width: 128,
             transition_depth: 2,
             with_transition: true,
+            option_critic: None,
         }
     }
 

@@ -16,7 +16,9 @@
 //!   (weights C): [`option_gae()`], [`soap_gae`].
 //! - [`goa`](mod@goa): the GOA backward pass of SOAP ([`goa()`]).
 //! - [`ppoem`]: the PPOEM posterior (B, J, C).
+//! - [`dac`](mod@dac): DAC's low- and high-MDP GAE ([`dac_gae`]) and z_{t−1} ([`previous_options`]).
 //! - [`targets`]: [`Targets`], the backward pass of SOAP, PPOEM or PPO over a whole rollout.
+pub mod dac;
 pub mod error;
 pub mod goa;
 pub mod option_gae;
@@ -28,6 +30,7 @@ pub mod zeta;
 #[cfg(test)]
 mod test_support;
 
+pub use dac::{dac_gae, previous_options};
 pub use error::OptionMathError;
 pub use goa::goa;
 pub use option_gae::{option_gae, soap_gae};

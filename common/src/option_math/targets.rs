@@ -6,6 +6,8 @@
 //! SOAP:  α (from the recorded ζ) → per-option GAE with Ψ (A, Q, R)      → GOA G   advantage G
 //! PPOEM: α → posterior (B, J, C) → per-option GAE with C (A, Q, R)                advantage Q
 //! PPO:   n = 1, where the option GAE is exactly SB3's GAE                          advantage A
+//! PPOC:  per-option GAE with Ψ = the option transition H (the authors' ppoc buffer) advantage A
+//! DAC:   low- and high-MDP GAE (option_math::dac) from z_{t−1} and H              advantages A_L, A_H
 //! ```
 //!
 //! Every output covers all streams, stream-major in the rollout's sample order (`[e*T + t]`
@@ -13,6 +15,7 @@
 //! Buffers are resized on demand: a steady rollout size allocates nothing after the first call.
 use num_traits::Float;
 
+use super::dac::{dac_gae, option_of, previous_options};
 use super::goa::goa;
 use super::option_gae::{option_gae, soap_gae};
 use super::ppoem::ppoem_posterior;
@@ -39,6 +42,12 @@ pub struct Targets<F> {
     pub joint: Vec<F>,
     /// L×n×n: PPOEM's C_t[z,z'] = p(z_t+1 | z_t, τ), the GAE weights; empty otherwise.
     pub cond: Vec<F>,
+    /// L×n: DAC's z_{t−1} one-hot (zeros at an episode start); empty otherwise.
+    pub prev_option: Vec<F>,
+    /// L×2: DAC's low-MDP `[A_t, R_t]`; empty otherwise.
+    pub dac_low: Vec<F>,
+    /// L×2: DAC's high-MDP `[A_t, R_t]`; empty otherwise.
+    pub dac_high: Vec<F>,
     algo: Option<Algo>,
 }
 
@@ -53,6 +62,9 @@ impl<F> Default for Targets<F> {
             beta_next: Vec::new(),
             joint: Vec::new(),
             cond: Vec::new(),
+            prev_option: Vec::new(),
+            dac_low: Vec::new(),
+            dac_high: Vec::new(),
             algo: None,
         }
     }
@@ -69,6 +81,15 @@ impl<F: Float> Targets<F> {
     /// If a stream fails [`StreamInputs::validate`] or the streams differ in length or n: the
     /// learner only builds streams from rollouts whose shapes the chunk decoder checked.
     pub fn compute(&mut self, algo: Algo, streams: &[StreamInputs<'_, F>]) {
+        self.compute_with_state0(algo, streams, &[]);
+    }
+
+    /// As [`Targets::compute`], with the rollout's per-env acting state (`Rollout::state0`,
+    /// E×state_dim): DAC reads each stream's z_{−1} from it (E×n); the others ignore it.
+    ///
+    /// # Panics
+    /// As [`Targets::compute`], and for DAC when `state0` is not E×n.
+    pub fn compute_with_state0(&mut self, algo: Algo, streams: &[StreamInputs<'_, F>], state0: &[F]) {
         let Some(first) = streams.first() else {
             return;
         };
@@ -83,6 +104,13 @@ impl<F: Float> Targets<F> {
         fit(&mut self.beta_next, if ppoem { len * n } else { 0 });
         fit(&mut self.joint, if ppoem { len * n * n } else { 0 });
         fit(&mut self.cond, if ppoem { len * n * n } else { 0 });
+        let dac = algo == Algo::Dac;
+        fit(&mut self.prev_option, if dac { len * n } else { 0 });
+        fit(&mut self.dac_low, if dac { len * 2 } else { 0 });
+        fit(&mut self.dac_high, if dac { len * 2 } else { 0 });
+        if dac {
+            assert_eq!(state0.len(), streams.len() * n, "DAC needs state0 of E×n");
+        }
         self.algo = Some(algo);
 
         for (e, inp) in streams.iter().enumerate() {
@@ -105,7 +133,30 @@ impl<F: Float> Targets<F> {
                     soap_gae(inp, gae, q, returns);
                     goa(inp, alpha, gae, &mut self.goa[per(n)]);
                 }
-                Algo::Ppo => soap_gae(inp, gae, q, returns),
+                // PPOC's Ψ is the option transition H_t; its per-option GAE is the authors'
+                // mixing of the per-option targets by (1 − β)·1[z' = z] + β·π_Ω(z'|s).
+                Algo::Ppo | Algo::Ppoc => soap_gae(inp, gae, q, returns),
+                Algo::Dac => {
+                    let prev = &mut self.prev_option[per(n)];
+                    previous_options(inp, &state0[e * n..(e + 1) * n], prev);
+                    let (low, high) = (&mut self.dac_low[per(2)], &mut self.dac_high[per(2)]);
+                    dac_gae(inp, prev, low, high);
+                    // The per-option views hold the low MDP at the taken option (explained
+                    // variance; untaken options keep their own value as target).
+                    for t in 0..t_len {
+                        let z = option_of(&inp.zeta[t * n..(t + 1) * n]);
+                        for k in 0..n {
+                            let v = inp.value[t * n + k];
+                            let (a, r) = if k == z {
+                                (low[2 * t], low[2 * t + 1])
+                            } else {
+                                (F::zero(), v)
+                            };
+                            gae[t * n + k] = a;
+                            returns[t * n + k] = r;
+                        }
+                    }
+                }
                 Algo::Ppoem => {
                     let cond = &mut self.cond[per(n * n)];
                     ppoem_posterior(
@@ -121,7 +172,8 @@ impl<F: Float> Targets<F> {
         }
     }
 
-    /// The advantage the algorithm's loss uses, per sample: SOAP G (n), PPOEM Q (n×n), PPO A (1).
+    /// The advantage the algorithm's loss uses, per sample: SOAP G (n), PPOEM Q (n×n), PPO A (1),
+    /// PPOC A (n), DAC the low MDP's `[A, R]` (2; the high MDP's is [`Targets::dac_high`]).
     ///
     /// # Panics
     /// Before the first [`Targets::compute`].
@@ -129,7 +181,8 @@ impl<F: Float> Targets<F> {
         match self.algo.expect("Targets::adv before compute") {
             Algo::Soap => &self.goa,
             Algo::Ppoem => &self.q,
-            Algo::Ppo => &self.gae,
+            Algo::Ppo | Algo::Ppoc => &self.gae,
+            Algo::Dac => &self.dac_low,
         }
     }
 

@@ -17,7 +17,7 @@ use crate::serve::registry::Registry;
 use crate::serve::shm_bridge::{self, ShmBridge};
 use crate::serve::{server, Inbound, Progress, ServeOptions, Shared};
 use anyhow::{Context, Result};
-use soap_common::config::TrainConfig;
+use soap_common::config::{Algo, TrainConfig};
 use soap_common::env::{make_env, Environment, EpisodeInfo, Space};
 use soap_common::normalize::NormStats;
 use soap_common::trajectory::Rollout;
@@ -318,6 +318,12 @@ fn chunk_spec(config: &TrainConfig, obs_space: Space, action_space: Space) -> Ch
         },
         chunk_steps: config.ppo.n_steps,
         normalize: config.ppo.normalize,
+        state_dim: if config.algo == Algo::Dac {
+            config.n_options()
+        } else {
+            0
+        },
+        state_one_hot: config.algo == Algo::Dac,
     }
 }
 

@@ -97,6 +97,14 @@ pub enum ChunkError {
         /// Actions of the space.
         n_actions: usize,
     },
+    /// DAC's `state0` of an env is neither the one-hot of an option nor all zeros.
+    #[error("state0 of env {env} is not a one-hot option or all zeros: {values:?}")]
+    StateOption {
+        /// Env index within the chunk.
+        env: usize,
+        /// Its state0 values.
+        values: Vec<f32>,
+    },
     /// The normaliser report is missing, unexpected or implausible.
     #[error("normaliser report: {0}")]
     NormReport(#[from] NormReportError),

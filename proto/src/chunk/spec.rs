@@ -18,6 +18,10 @@ pub struct ChunkSpec {
     /// The run normalises (`ppo.normalize`): chunks then carry raw rewards and a normaliser
     /// report, and must not otherwise.
     pub normalize: bool,
+    /// f32s of per-env acting state each chunk carries in `state0` (0: none; DAC: n).
+    pub state_dim: usize,
+    /// `state0` holds a one-hot option per env, or zeros at an episode start (DAC's z_{−1}).
+    pub state_one_hot: bool,
 }
 
 impl ChunkSpec {
@@ -29,6 +33,7 @@ impl ChunkSpec {
             n_options: self.n_options,
             obs_dim: self.obs_dim,
             act_dim: self.act_dim,
+            state_dim: self.state_dim,
         }
     }
 }

@@ -9,6 +9,8 @@ fn spec(normalize: bool, n_actions: Option<usize>) -> ChunkSpec {
         n_actions,
         chunk_steps: 4,
         normalize,
+        state_dim: 0,
+        state_one_hot: false,
     }
 }
 
@@ -23,6 +25,7 @@ fn rollout() -> Rollout {
         n_options: 2,
         obs_dim: 3,
         act_dim: 1,
+        state_dim: 0,
     });
     for (i, x) in r.obs.iter_mut().enumerate() {
         *x = i as f32 * 0.5 - 3.0;

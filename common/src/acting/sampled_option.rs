@@ -1,0 +1,122 @@
+//! Acting with a sampled, committed option (PPOC and DAC; ARCHITECTURE.md §12.2), next to the
+//! belief mode of SOAP/PPOEM: the collector's ζ of an env holds the one-hot of its option, or
+//! the uniform 1/n it is reset to after a done step, which marks an episode start (with n = 1
+//! the two coincide and nothing depends on the difference).
+//!
+//! Per step t of an env, with `H_t` the option transition of [`option_transition`] at s_t:
+//! - PPOC (the authors' `ppoc/`): at an episode start z_t ~ π_Ω(·|s_t); act with z_t; record
+//!   Ψ_t = H_t (with b = 1 at a start), then z_{t+1} ~ H_t[z_t, ·], which is the authors'
+//!   "switch with probability β(s_t), then z ~ π_Ω(·|s_t)" in one draw.
+//! - DAC (the authors' `dac/`): z_t ~ H_t[z_{t−1}, ·] = π_H(·|s_t, z_{t−1}) (every row is π_Ω
+//!   at a start); act with z_t; record Ψ_t = H_t. The bootstrap values are the arrival values
+//!   U(s', z) = Σ_z' H'[z, z']·V(s', z') (see [`bootstrap`]).
+//!
+//! Every draw uses the env's own sampling RNG, so slices of a run's envs act as the whole.
+use rand::Rng;
+use rand_chacha::ChaCha8Rng;
+
+use super::sampling::sample_index;
+use crate::model::option_critic::option_transition;
+use crate::model::{ActOut, Termination};
+
+/// The option a ζ commits to: `Some(z)` for a one-hot ζ, `None` for an episode start.
+pub fn committed(zeta: &[f32]) -> Option<usize> {
+    let z = zeta.iter().position(|&p| p == 1.0)?;
+    zeta.iter().enumerate().all(|(k, &p)| k == z || p == 0.0).then_some(z)
+}
+
+/// Writes the one-hot of `z` into `zeta`.
+pub fn set_one_hot(zeta: &mut [f32], z: usize) {
+    zeta.fill(0.0);
+    zeta[z] = 1.0;
+}
+
+/// Env `j`'s option transition H (n × n) from the outputs of the last `act_step`.
+pub fn transition_of(act: &ActOut, n: usize, j: usize, start: bool, out: &mut [f32]) {
+    let w = act.beta.len() / act.batch.max(1);
+    option_transition(
+        &act.omega[j * n..(j + 1) * n],
+        &act.beta[j * w..(j + 1) * w],
+        start,
+        out,
+    );
+}
+
+/// Before env `j` acts at step t: the option it acts with, written into `zeta` as a one-hot,
+/// and H_t into `psi`; `pick` draws an index from a distribution (a sample while training, the
+/// mode in deterministic evaluation). Returns whether step t starts an episode.
+pub fn choose_option(
+    kind: Termination,
+    act: &ActOut,
+    j: usize,
+    zeta: &mut [f32],
+    pick: &mut impl FnMut(&[f32]) -> usize,
+    psi: &mut [f32],
+) -> bool {
+    let n = zeta.len();
+    let prev = committed(zeta);
+    let start = prev.is_none();
+    transition_of(act, n, j, start, psi);
+    match kind {
+        // PPOC decided z_t at the previous step; only an episode start draws from π_Ω here.
+        Termination::Shared => {
+            if start {
+                let z = pick(&act.omega[j * n..(j + 1) * n]);
+                set_one_hot(zeta, z);
+            }
+        }
+        Termination::PerOption => {
+            let row = prev.unwrap_or(0);
+            let z = pick(&psi[row * n..(row + 1) * n]);
+            set_one_hot(zeta, z);
+        }
+    }
+    start
+}
+
+/// After acting with the option in `zeta`: PPOC draws z_{t+1} from H_t[z_t, ·] (`psi` is H_t);
+/// DAC keeps z_t, which is the next step's z_{t−1}.
+pub fn advance_option(kind: Termination, zeta: &mut [f32], psi: &[f32], pick: &mut impl FnMut(&[f32]) -> usize) {
+    if kind == Termination::Shared {
+        let n = zeta.len();
+        let z = committed(zeta).unwrap_or(0);
+        let next = pick(&psi[z * n..(z + 1) * n]);
+        set_one_hot(zeta, next);
+    }
+}
+
+/// `pick` for training: an index drawn with the env's sampling RNG.
+pub fn sampler(rng: &mut ChaCha8Rng) -> impl FnMut(&[f32]) -> usize + '_ {
+    move |w| sample_index(w, rng.random::<f64>())
+}
+
+/// The bootstrap values Vnext[z] of env `j` from the last `act_step` (at s_{t+1}, the final
+/// observation of a truncated episode, or s_T): V(s', z) except for DAC, whose learner reads
+/// the arrival value `U(s', z) = Σ_z' H'[z, z']·V(s', z')` with H' at s' (every row π_Ω(·|s')
+/// when `start`, i.e. after a done step, as the authors' forced switch does). `h` is scratch.
+pub fn bootstrap(kind: Option<Termination>, act: &ActOut, j: usize, start: bool, h: &mut Vec<f32>, out: &mut [f32]) {
+    let n = out.len();
+    let values = &act.values[j * n..(j + 1) * n];
+    if kind != Some(Termination::PerOption) {
+        out.copy_from_slice(values);
+        return;
+    }
+    h.resize(n * n, 0.0);
+    transition_of(act, n, j, start, h);
+    for (u, row) in out.iter_mut().zip(h.chunks_exact(n)) {
+        *u = row.iter().zip(values).map(|(p, v)| p * v).sum();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn committed_reads_one_hots_only() {
+        assert_eq!(committed(&[0.0, 1.0, 0.0]), Some(1));
+        assert_eq!(committed(&[1.0 / 3.0; 3]), None);
+        assert_eq!(committed(&[1.0]), Some(0));
+        assert_eq!(committed(&[1.0, 1.0]), None);
+    }
+}

@@ -1,0 +1,145 @@
+//! The option-critic heads of PPOC and DAC (ARCHITECTURE.md §12.1): an option policy
+//! `π_Ω(z|s) = softmax(Linear(h))` and a termination `β = σ(Linear(h))` on their own trunk
+//! `h = trunk(s)` (the `transition` widths, as the authors build theirs from `net_arch.pi`).
+//!
+//! PPOC's termination is one probability per state, β(s), shared by every option (the authors'
+//! `switch_prob` is `Linear(h → 1)`); DAC's is per option, β(s, z) (`Linear(h → n)`). Together
+//! they give the option-transition matrix both algorithms act with and the learner re-evaluates:
+//!
+//! ```text
+//! H[z, z'] = (1 − b_z)·1[z' = z] + b_z·π_Ω(z'|s),  b_z = 1 at an episode start, else β(s[, z])
+//! ```
+//!
+//! PPOC: row z_t of H (at s_t) is p(z_{t+1} | s_t, z_t), the next option decided after acting.
+//! DAC: row z_{t−1} of H (at s_t) is the high policy π_H(z_t | s_t, z_{t−1}) (Zhang & Whiteson
+//! 2019, eq. of the high MDP). Init: trunk gain √2, both heads gain 1.0 (the authors' gains).
+//! Parameters: `option.trunk.{k}.*`, `option.policy.*`, `option.beta.*`.
+
+use candle_core::{Module, Tensor, D};
+use candle_nn::{Linear, VarBuilder};
+use serde::{Deserialize, Serialize};
+
+use super::init::{ParamFactory, TRUNK_GAIN, UNIT_GAIN};
+use super::mlp::Mlp;
+use super::spec::PolicySpec;
+
+/// Prefix of the option-critic heads.
+pub const OPTION: &str = "option";
+/// Sub-prefix of the option-policy layer π_Ω.
+pub const OPTION_POLICY: &str = "policy";
+/// Sub-prefix of the termination layer β.
+pub const BETA: &str = "beta";
+
+/// Which termination the heads carry, i.e. which algorithm they serve.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Termination {
+    /// PPOC: one β(s) for every option.
+    Shared,
+    /// DAC: β(s, z) per option.
+    PerOption,
+}
+
+impl Termination {
+    /// Outputs of the β layer for n options.
+    pub fn width(self, n: usize) -> usize {
+        match self {
+            Termination::Shared => 1,
+            Termination::PerOption => n,
+        }
+    }
+}
+
+/// π_Ω and β in candle.
+#[derive(Clone, Debug)]
+pub struct OptionCriticHeads {
+    termination: Termination,
+    trunk: Mlp,
+    policy: Linear,
+    beta: Linear,
+}
+
+impl OptionCriticHeads {
+    /// Builds the layers under `vb` (conventionally the [`OPTION`] prefix).
+    pub fn new(
+        spec: &PolicySpec,
+        termination: Termination,
+        factory: &ParamFactory,
+        vb: &VarBuilder,
+    ) -> candle_core::Result<Self> {
+        let n = spec.n_options;
+        let trunk = Mlp::new(
+            factory,
+            vb,
+            spec.feature_dim(),
+            &spec.transition_hidden,
+            TRUNK_GAIN,
+            spec.activation,
+        )?;
+        let out = spec.transition_out();
+        let policy = factory.linear(&vb.pp(OPTION_POLICY), out, n, UNIT_GAIN)?;
+        let beta = factory.linear(&vb.pp(BETA), out, termination.width(n), UNIT_GAIN)?;
+        Ok(Self {
+            termination,
+            trunk,
+            policy,
+            beta,
+        })
+    }
+
+    /// The termination kind.
+    pub fn termination(&self) -> Termination {
+        self.termination
+    }
+
+    /// `(log π_Ω(·|s)` (B, n), `β(s[, ·])` (B, 1) or (B, n)) for features (B × feature_dim).
+    pub fn forward(&self, feats: &Tensor) -> candle_core::Result<(Tensor, Tensor)> {
+        let h = self.trunk.forward(feats)?;
+        let log_omega = candle_nn::ops::log_softmax(&self.policy.forward(&h)?, D::Minus1)?;
+        let beta = candle_nn::ops::sigmoid(&self.beta.forward(&h)?)?;
+        Ok((log_omega, beta))
+    }
+}
+
+/// Fills `out` (n × n) with `H[z, z'] = (1 − b_z)·1[z' = z] + b_z·ω(z')` where `b_z = 1` when
+/// `start`, else `beta[z]` (PerOption, `beta.len() == n`) or `beta[0]` (Shared). `omega` is
+/// π_Ω(·|s) as probabilities. Rows sum to 1 whenever ω does.
+pub fn option_transition(omega: &[f32], beta: &[f32], start: bool, out: &mut [f32]) {
+    let n = omega.len();
+    for (z, row) in out.chunks_exact_mut(n).enumerate() {
+        let b = if start {
+            1.0
+        } else if beta.len() == 1 {
+            beta[0]
+        } else {
+            beta[z]
+        };
+        for (zp, (h, &w)) in row.iter_mut().zip(omega).enumerate() {
+            let stay = if zp == z { 1.0 - b } else { 0.0 };
+            *h = stay + b * w;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Rows are distributions; an episode start makes every row π_Ω; β = 0 is the identity.
+    #[test]
+    fn transition_rows() {
+        let omega = [0.2f32, 0.3, 0.5];
+        let mut h = [0.0f32; 9];
+        option_transition(&omega, &[0.25, 0.0, 1.0], false, &mut h);
+        assert!((h[0] - (0.75 + 0.25 * 0.2)).abs() < 1e-7 && (h[1] - 0.25 * 0.3).abs() < 1e-7);
+        assert_eq!(&h[3..6], &[0.0, 1.0, 0.0]);
+        assert_eq!(&h[6..9], &omega);
+        for row in h.chunks(3) {
+            assert!((row.iter().sum::<f32>() - 1.0).abs() < 1e-6);
+        }
+        option_transition(&omega, &[0.1], true, &mut h);
+        assert!(h.chunks(3).all(|row| row == omega));
+        option_transition(&omega, &[0.0], false, &mut h);
+        assert_eq!(h, [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]);
+    }
+}
