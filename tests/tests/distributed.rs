@@ -18,10 +18,11 @@ fn local(dir: &std::path::Path, args: &[&str]) {
 
 /// A learner in sync mode with one actor over shared memory and one over gRPC ends with the
 /// parameters of in-process training with the same seed and env count, and so does
-/// `--local-actors`. Corridor (SOAP, 2 envs) and CartPole (SOAP, 4 envs, 2 per actor).
+/// `--local-actors`. Corridor (SOAP, 2 envs), CartPole (SOAP, 4 envs, 2 per actor), and
+/// corridor with PPOC and with DAC (2 envs).
 #[test]
 fn sync_distributed_equals_local() {
-    let cases: [(&str, &[&str], &str); 2] = [
+    let cases: [(&str, &[&str], &str); 4] = [
         (
             "corridor",
             &[
@@ -55,6 +56,40 @@ fn sync_distributed_equals_local() {
                 "ppo.n_steps=128",
             ],
             "2",
+        ),
+        // PPOC and DAC (ARCHITECTURE.md §12): the sampled option is acting state the actors
+        // carry across chunks; DAC also ships it in state0. Episodes of 11 steps straddle chunks.
+        (
+            "corridor-ppoc",
+            &[
+                "--env",
+                "corridor-l10",
+                "--algo",
+                "ppoc",
+                "--seed",
+                "4",
+                "--total-steps",
+                "3072",
+                "--set",
+                "ppo.n_envs=2",
+            ],
+            "1",
+        ),
+        (
+            "corridor-dac",
+            &[
+                "--env",
+                "corridor-l10",
+                "--algo",
+                "dac",
+                "--seed",
+                "5",
+                "--total-steps",
+                "3072",
+                "--set",
+                "ppo.n_envs=2",
+            ],
+            "1",
         ),
     ];
     for (tag, args, per_actor) in cases {

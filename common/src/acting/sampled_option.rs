@@ -56,7 +56,9 @@ pub fn choose_option(
     let n = zeta.len();
     let prev = committed(zeta);
     let start = prev.is_none();
-    transition_of(act, n, j, start, psi);
+    // DAC's high policy switches for sure at a start (every row π_Ω); PPOC has just drawn z_t
+    // from π_Ω there and lets it persist into t+1 unless β(s_t) terminates it.
+    transition_of(act, n, j, start && kind == Termination::PerOption, psi);
     match kind {
         // PPOC decided z_t at the previous step; only an episode start draws from π_Ω here.
         Termination::Shared => {

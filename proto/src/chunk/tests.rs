@@ -444,3 +444,65 @@ fn normaliser_reports_are_bounded_and_checked() {
         ChunkError::NormReport(NormReportError::Unexpected)
     ));
 }
+
+/// DAC's `state0` (ARCHITECTURE.md §12.3): n floats per env, each env's the one-hot of its
+/// previous option or all zeros at an episode start; anything else is refused with the field
+/// named, and it round-trips with the rest of the rollout.
+#[test]
+fn dac_state0_is_a_one_hot_option_per_env() {
+    let dac = ChunkSpec {
+        state_dim: 2,
+        state_one_hot: true,
+        ..spec(false, Some(2))
+    };
+    let mut r = rollout();
+    r.shape.state_dim = 2;
+    r.state0 = vec![0.0, 1.0, 0.0, 0.0];
+    let chunk = encode(&r, HEADER, Default::default(), None, None);
+    assert_eq!(decode(chunk.clone(), &dac, &expect()).unwrap().rollout, r);
+
+    let short = TrajectoryChunk {
+        state0: vec![1.0, 0.0],
+        ..chunk.clone()
+    };
+    assert!(matches!(
+        err(short, &dac),
+        ChunkError::Shape {
+            field: "state0",
+            got: 2,
+            want: 4
+        }
+    ));
+    let nan = TrajectoryChunk {
+        state0: vec![0.0, f32::NAN, 0.0, 0.0],
+        ..chunk.clone()
+    };
+    assert!(matches!(
+        err(nan, &dac),
+        ChunkError::NotFinite {
+            field: "state0",
+            index: 1
+        }
+    ));
+    for bad in [
+        vec![1.0, 1.0, 0.0, 0.0],
+        vec![0.0, 0.0, 0.5, 0.5],
+        vec![0.0, 0.0, 2.0, 0.0],
+    ] {
+        let chunk = TrajectoryChunk {
+            state0: bad.clone(),
+            ..chunk.clone()
+        };
+        let e = err(chunk, &dac);
+        assert!(matches!(e, ChunkError::StateOption { .. }), "{bad:?}: {e}");
+    }
+    // A run without state refuses any.
+    let extra = TrajectoryChunk {
+        state0: vec![0.0; 4],
+        ..good()
+    };
+    assert!(matches!(
+        err(extra, &spec(false, Some(2))),
+        ChunkError::Shape { field: "state0", .. }
+    ));
+}
