@@ -88,6 +88,7 @@ fn ppoc_termination_gradient_matches_closed_form() {
 /// chunk end, with δ^H_t = r_t + γ·U(s_{t+1}, z_t) − U(s_t, z_{t−1}) and U built here from the
 /// given β and π_Ω (U(s, none) = Σ π_Ω·V at a start).
 #[test]
+#[allow(clippy::needless_range_loop)] // t indexes several parallel per-step arrays
 fn dac_high_advantage_matches_lambda_return_sum() {
     let (n, t_len) = (2usize, 6usize);
     let (gamma, lam) = (0.9f64, 0.8f64);

@@ -6,7 +6,7 @@ use soap_common::config::{ConfigError, ConfigLayers, TrainConfig};
 use std::net::SocketAddr;
 use std::path::PathBuf;
 
-/// Train option-based memory agents (SOAP, PPOEM) or PPO.
+/// Train option-based memory agents (SOAP, PPOEM, PPOC, DAC) or PPO.
 ///
 /// Without --listen, acting runs in-process. With --listen, actors (`actor --connect URL`, or
 /// --local-actors N started by the learner) step the environments and stream trajectories. Hyperparameters default to the paper's
@@ -29,7 +29,7 @@ pub struct Cli {
     /// else the venv `make` builds); local actors inherit it.
     #[arg(long, value_name = "DIR", env = "SOAP_PYTHON_VENV")]
     pub python_venv: Option<PathBuf>,
-    /// Algorithm: soap, ppoem or ppo.
+    /// Algorithm: soap, ppoem, ppo, ppoc or dac.
     #[arg(long)]
     pub algo: Option<String>,
     /// Environment steps to train for (default: the paper's budget for the env).

@@ -5,8 +5,10 @@
 //!
 //! Per step t of an env, with `H_t` the option transition of [`option_transition`] at s_t:
 //! - PPOC (the authors' `ppoc/`): at an episode start z_t ~ π_Ω(·|s_t); act with z_t; record
-//!   Ψ_t = H_t (with b = 1 at a start), then z_{t+1} ~ H_t[z_t, ·], which is the authors'
-//!   "switch with probability β(s_t), then z ~ π_Ω(·|s_t)" in one draw.
+//!   Ψ_t = H_t, then z_{t+1} ~ H_t[z_t, ·], which is the authors' "switch with probability
+//!   β(s_t), then z ~ π_Ω(·|s_t)" in one draw. Unlike their code, the start step does not force
+//!   a second switch (which would make z_1 an independent re-draw from π_Ω(·|s_0) and the first
+//!   choice worthless); ARCHITECTURE.md §12.2 has the measurement.
 //! - DAC (the authors' `dac/`): z_t ~ H_t[z_{t−1}, ·] = π_H(·|s_t, z_{t−1}) (every row is π_Ω
 //!   at a start); act with z_t; record Ψ_t = H_t. The bootstrap values are the arrival values
 //!   U(s', z) = Σ_z' H'[z, z']·V(s', z') (see [`bootstrap`]).

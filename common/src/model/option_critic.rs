@@ -7,7 +7,7 @@
 //! they give the option-transition matrix both algorithms act with and the learner re-evaluates:
 //!
 //! ```text
-//! H[z, z'] = (1 − b_z)·1[z' = z] + b_z·π_Ω(z'|s),  b_z = 1 at an episode start, else β(s[, z])
+//! H[z, z'] = (1 − b_z)·1[z' = z] + b_z·π_Ω(z'|s),  b_z = β(s[, z]), or 1 where DAC starts an episode
 //! ```
 //!
 //! PPOC: row z_t of H (at s_t) is p(z_{t+1} | s_t, z_t), the next option decided after acting.

@@ -6,7 +6,8 @@
 //! (discrete) or Linear(pi_out → n·dim) means with a state-independent `log_std` (n, dim)
 //! (continuous); the value head is Linear(vf_out → n). Checkpoint keys:
 //! `policy.trunk.{k}.*`, `policy.head.*`, `log_std`, `value.trunk.{k}.*`, `value.head.*`,
-//! `transition.*` (see [`super::transition`]).
+//! `transition.*` (see [`super::transition`]), and for PPOC/DAC `option.*` (see
+//! [`super::option_critic`]).
 
 use candle_core::{DType, Device, Module, Tensor, D};
 use candle_nn::{Linear, VarMap};

@@ -37,6 +37,8 @@ fn colour(label: &str, index: usize) -> RGBColor {
         "soap" => PALETTE[0],
         "ppoem" => PALETTE[1],
         "ppo" => PALETTE[2],
+        "ppoc" => PALETTE[3],
+        "dac" => PALETTE[4],
         _ => PALETTE[(index + 3) % PALETTE.len()],
     }
 }
