@@ -20,6 +20,8 @@ pub fn paper_result(env: &str, algo: &str) -> Option<PaperResult> {
         "soap" => "SOAP",
         "ppoem" => "PPOEM",
         "ppo" => "PPO",
+        "ppoc" => "PPOC",
+        "dac" => "DAC",
         _ => return None,
     };
     let mut reader = csv::ReaderBuilder::new()
@@ -97,6 +99,8 @@ mod tests {
         );
         assert_eq!(paper_result("corridor-l10", "ppoem").unwrap().mean_return, 0.66);
         assert_eq!(paper_result("CartPole-v1", "ppo").unwrap().mean_return, 499.65);
+        assert_eq!(paper_result("corridor-l3", "ppoc").unwrap().mean_return, 0.76);
+        assert_eq!(paper_result("corridor-l20", "dac").unwrap().mean_return, 0.34);
         assert_eq!(paper_result("HalfCheetah-v5", "soap").unwrap().mean_return, 4962.48);
         assert_eq!(paper_result("Walker2d-v5", "ppo").unwrap().mean_return, 2960.18);
         assert_eq!(paper_result("Hopper-v5", "soap"), None, "the paper has no Hopper row");
