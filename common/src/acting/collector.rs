@@ -466,6 +466,48 @@ mod tests {
         }
     }
 
+    /// PPOC and DAC (ARCHITECTURE.md §12.2): the sampled options follow the per-env RNGs, so
+    /// slices act as the whole too, ζ is always a one-hot of the acted option, and DAC's state0
+    /// (the option before each rollout, zeros at an episode start) is the whole's split by env.
+    #[test]
+    fn sampled_options_act_like_the_whole() {
+        use crate::model::Termination;
+        for kind in [Termination::Shared, Termination::PerOption] {
+            let env = make_env("corridor-l4").unwrap();
+            let mut spec = PolicySpec::new(3, env.observation_space(), env.action_space());
+            spec.with_transition = false;
+            spec.option_critic = Some(kind);
+            let varmap = VarMap::new();
+            OptionPolicy::new(&spec, &varmap, 7).unwrap();
+            let net = InferenceNet::from_varmap(&spec, &varmap).unwrap();
+            let mut whole = Collector::new("corridor-l4", 5, 3, 11).unwrap();
+            let mut parts = [
+                Collector::slice("corridor-l4", 0, 2, 3, 11).unwrap(),
+                Collector::slice("corridor-l4", 2, 3, 3, 11).unwrap(),
+            ];
+            let mut all = Rollout::new(whole.shape(7));
+            let mut pieces: Vec<Rollout> = parts.iter().map(|c| Rollout::new(c.shape(7))).collect();
+            for _ in 0..4 {
+                whole.collect(&net, &mut all).unwrap();
+                for (c, r) in parts.iter_mut().zip(&mut pieces) {
+                    c.collect(&net, r).unwrap();
+                }
+                assert_eq!(all, Rollout::concat(&pieces), "{kind:?}");
+                assert!(
+                    all.zeta.chunks(3).all(|z| committed(z).is_some()),
+                    "{kind:?}: one-hot ζ"
+                );
+                let dac = kind == Termination::PerOption;
+                assert_eq!(all.shape.state_dim, if dac { 3 } else { 0 });
+                assert_eq!(all.state0.len(), all.shape.n_envs * all.shape.state_dim);
+            }
+            if kind == Termination::PerOption {
+                // Episodes of 5 steps in chunks of 7: some chunk starts mid-episode.
+                assert!(all.state0.iter().any(|&x| x == 1.0));
+            }
+        }
+    }
+
     /// With normalisation on, the rollout holds SB3-normalised observations and rewards, the
     /// episode statistics raw returns, and the statistics survive a checkpoint round trip.
     #[test]
