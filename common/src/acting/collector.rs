@@ -503,7 +503,7 @@ mod tests {
             }
             if kind == Termination::PerOption {
                 // Episodes of 5 steps in chunks of 7: some chunk starts mid-episode.
-                assert!(all.state0.iter().any(|&x| x == 1.0));
+                assert!(all.state0.contains(&1.0));
             }
         }
     }

@@ -46,7 +46,7 @@ pub fn transition_of(act: &ActOut, n: usize, j: usize, start: bool, out: &mut [f
 
 /// Before env `j` acts at step t: the option it acts with, written into `zeta` as a one-hot,
 /// and H_t into `psi`; `pick` draws an index from a distribution (a sample while training, the
-/// mode in deterministic evaluation). Returns whether step t starts an episode.
+/// mode in deterministic evaluation).
 pub fn choose_option(
     kind: Termination,
     act: &ActOut,
@@ -54,7 +54,7 @@ pub fn choose_option(
     zeta: &mut [f32],
     pick: &mut impl FnMut(&[f32]) -> usize,
     psi: &mut [f32],
-) -> bool {
+) {
     let n = zeta.len();
     let prev = committed(zeta);
     let start = prev.is_none();
@@ -75,7 +75,6 @@ pub fn choose_option(
             set_one_hot(zeta, z);
         }
     }
-    start
 }
 
 /// After acting with the option in `zeta`: PPOC draws z_{t+1} from H_t[z_t, ·] (`psi` is H_t);
