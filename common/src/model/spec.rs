@@ -12,6 +12,7 @@ use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
 use super::activation::Activation;
+use super::option_critic::Termination;
 use super::transition::DEFAULT_SWITCH_BIAS;
 use crate::env::Space;
 
@@ -45,6 +46,10 @@ pub struct PolicySpec {
     /// Offset b_g of the switch gate's logit, `g = σ(Linear(m) + b_g)` (`options.switch_bias`).
     #[serde(default = "default_switch_bias")]
     pub switch_bias: f64,
+    /// The option-critic heads π_Ω(z|s) and β of PPOC (shared β(s)) or DAC (β(s, z)), on a trunk
+    /// of the `transition_hidden` widths (ARCHITECTURE.md §12.1); `None` for the other algorithms.
+    #[serde(default)]
+    pub option_critic: Option<Termination>,
 }
 
 fn default_switch_bias() -> f64 {
@@ -111,6 +116,7 @@ impl PolicySpec {
             transition_depth: 2,
             with_transition: true,
             switch_bias: DEFAULT_SWITCH_BIAS,
+            option_critic: None,
         }
     }
 
