@@ -21,6 +21,11 @@ pub struct RolloutShape {
     pub obs_dim: usize,
     /// f32s per action (1 for discrete).
     pub act_dim: usize,
+    /// f32s of recurrent state per env carried at the stream start ([`Rollout::state0`]):
+    /// 4H for `ppo-lstm` (h and c of the actor and critic LSTMs), 0 for every algorithm
+    /// without a recurrent state.
+    #[serde(default)]
+    pub state_dim: usize,
 }
 
 impl RolloutShape {
@@ -65,6 +70,11 @@ pub struct Rollout {
     pub value_next: Vec<f32>,
     /// Weights version that produced this rollout.
     pub version: u64,
+    /// The recurrent state each env stream starts from, E×state_dim (env-major): the state the
+    /// policy fed into step 0, already reset if an episode starts there (ARCHITECTURE.md §12.2).
+    /// Empty when `state_dim` is 0.
+    #[serde(default)]
+    pub state0: Vec<f32>,
 }
 
 /// How many values a field holds per step, in terms of the rollout's sizes.
@@ -164,6 +174,7 @@ impl Rollout {
             value: Vec::new(),
             value_next: Vec::new(),
             version,
+            state0: Vec::new(),
         }
     }
 
@@ -176,6 +187,7 @@ impl Rollout {
         for f in FLAG_FIELDS {
             *(f.get_mut)(&mut r) = vec![false; f.len(&shape)];
         }
+        r.state0 = vec![0.0; shape.n_envs * shape.state_dim];
         r
     }
 
@@ -201,6 +213,7 @@ impl Rollout {
         }
         F32_FIELDS.iter().for_each(|f| cat(&mut out, parts, f));
         FLAG_FIELDS.iter().for_each(|f| cat(&mut out, parts, f));
+        out.state0 = parts.iter().flat_map(|p| p.state0.iter().copied()).collect();
         out
     }
 
@@ -225,6 +238,8 @@ impl Rollout {
             }
             F32_FIELDS.iter().for_each(|f| cut(&mut out, self, &steps, f));
             FLAG_FIELDS.iter().for_each(|f| cut(&mut out, self, &steps, f));
+            let d = s.state_dim;
+            out.state0 = self.state0[envs.start * d..envs.end * d].to_vec();
             out
         };
         (part(0..k), part(k..self.shape.n_envs))
@@ -266,8 +281,12 @@ mod tests {
             n_options: 2,
             obs_dim: 2,
             act_dim: 1,
+            state_dim: 2,
         };
         let mut r = Rollout::new(shape);
+        for (i, x) in r.state0.iter_mut().enumerate() {
+            *x = -(i as f32);
+        }
         for f in F32_FIELDS {
             for (i, x) in (f.get_mut)(&mut r).iter_mut().enumerate() {
                 *x = i as f32 + f.name.len() as f32 * 0.5;
@@ -297,6 +316,7 @@ mod tests {
         assert_eq!((a.shape.n_envs, b.shape.n_envs), (2, 3));
         assert_eq!(a.obs[..], r.obs[..2 * 3 * 2]);
         assert_eq!(b.psi[..], r.psi[2 * 3 * 4..]);
+        assert_eq!(b.state0[..], r.state0[2 * 2..], "state0 is split with its envs");
         assert_eq!(Rollout::concat(&[a, b]), r);
     }
 

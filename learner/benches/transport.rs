@@ -69,6 +69,7 @@ fn start_server(nodelay: bool) -> Server {
         n_actions: Some(2),
         chunk_steps: CHUNK_STEPS,
         normalize: false,
+        state_dim: 0,
     };
     let agent = Agent::new(&config, obs, act).expect("agent");
     let weights = agent.weights_bytes().expect("weights");

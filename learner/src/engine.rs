@@ -9,7 +9,7 @@ use anyhow::{Context, Result};
 use soap_common::candle_core::backprop::GradStore;
 use soap_common::config::Algo;
 use soap_common::fast::{FastLoss, FastTrainer, FlatBatch};
-use soap_common::loss::{ppo_loss, ppoem_loss, soap_loss, LossCoefs, LossOutput};
+use soap_common::loss::{ppo_loss, ppoem_loss, recurrent_ppo_loss, soap_loss, LossCoefs, LossOutput, SequenceBatch};
 use soap_common::optim::clip_grad_norm;
 
 use crate::agent::Agent;
@@ -106,24 +106,29 @@ impl Engine {
                     Algo::Soap => soap_loss(&agent.model, &batch, coefs),
                     Algo::Ppoem => ppoem_loss(&agent.model, &batch, coefs),
                     Algo::Ppo => ppo_loss(&agent.model, &batch, coefs),
+                    Algo::PpoLstm => anyhow::bail!("ppo-lstm minibatches are sequences (evaluate_sequences)"),
                 }
                 .context("loss")?;
-                let scalars = FastLoss {
-                    loss: out.loss.to_scalar::<f32>().unwrap_or(f32::NAN),
-                    policy_loss: out.policy_loss,
-                    value_loss: out.value_loss,
-                    entropy: out.entropy,
-                    approx_kl: out.approx_kl,
-                    clipfrac: out.clipfrac,
-                };
-                *pending = Some(out);
-                Ok(scalars)
+                Ok(keep_pending(pending, out))
             }
             Self::Fast { trainer, .. } => trainer
                 .as_mut()
                 .context("fast learner used before begin()")?
                 .loss_and_grad(algo, mb, coefs)
                 .context("loss"),
+        }
+    }
+
+    /// `ppo-lstm`'s loss on the sequences of one minibatch (ARCHITECTURE.md §12.3): always
+    /// candle autograd, which back-propagates through the LSTMs.
+    pub fn evaluate_sequences(&mut self, agent: &Agent, batch: &SequenceBatch, coefs: &LossCoefs) -> Result<FastLoss> {
+        match self {
+            Self::Candle { pending, grads } => {
+                *grads = None;
+                let out = recurrent_ppo_loss(&agent.model, batch, coefs).context("loss")?;
+                Ok(keep_pending(pending, out))
+            }
+            Self::Fast { .. } => anyhow::bail!("the fast backend has no LSTM; ppo-lstm trains on candle"),
         }
     }
 
@@ -154,4 +159,18 @@ impl Engine {
             }
         }
     }
+}
+
+/// Keeps `out` for the backward pass and returns its logged scalars.
+fn keep_pending(pending: &mut Option<LossOutput>, out: LossOutput) -> FastLoss {
+    let scalars = FastLoss {
+        loss: out.loss.to_scalar::<f32>().unwrap_or(f32::NAN),
+        policy_loss: out.policy_loss,
+        value_loss: out.value_loss,
+        entropy: out.entropy,
+        approx_kl: out.approx_kl,
+        clipfrac: out.clipfrac,
+    };
+    *pending = Some(out);
+    scalars
 }

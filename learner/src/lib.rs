@@ -4,7 +4,8 @@
 //! - [`cli`]: the `learner` command line → a validated config.
 //! - [`agent`]: parameters, model and optimiser.
 //! - [`engine`]: the minibatch step, candle autograd or the fast path (`--backend`, `--threads`).
-//! - [`update`]: epochs × minibatches of the algorithm's loss.
+//! - [`update`]: epochs × minibatches of the algorithm's loss; [`recurrent`]: `ppo-lstm`'s
+//!   sequence minibatches.
 //! - [`checkpoint`]: atomic save/restore of everything a bit-exact resume needs.
 //! - [`progress`], [`summary`]: `progress.csv`, the console ETA line, `summary.json`.
 //! - [`run`]: the training loop, the same for every run; [`source`]: where its rollouts come
@@ -19,6 +20,7 @@ pub mod engine;
 pub mod evaluate_cli;
 pub mod plot;
 pub mod progress;
+pub mod recurrent;
 pub mod run;
 pub mod serve;
 pub mod shutdown;

@@ -173,7 +173,9 @@ fn start_or_resume(
     agent: &mut Agent,
 ) -> Result<(Counters, Updater, Option<SourceState>)> {
     if !opts.resume {
-        let updater = Updater::new(config.seed).with_engine(opts.backend, opts.threads);
+        let updater = Updater::new(config.seed)
+            .with_engine(opts.backend, opts.threads)
+            .for_algo(config.algo);
         return Ok((Counters::default(), updater, None));
     }
     let loaded = checkpoint::load(&opts.run_dir)?;
@@ -190,7 +192,9 @@ fn start_or_resume(
         prior_wall: s.wall_s,
         ..Counters::default()
     };
-    let updater = Updater::with_rng(s.updater_rng).with_engine(opts.backend, opts.threads);
+    let updater = Updater::with_rng(s.updater_rng)
+        .with_engine(opts.backend, opts.threads)
+        .for_algo(config.algo);
     Ok((counters, updater, Some(s.source)))
 }
 

@@ -3,10 +3,11 @@
 //! itself is the [`Engine`]'s (candle autograd or the fast path, ARCHITECTURE.md §11.2).
 use crate::agent::Agent;
 use crate::engine::{default_threads, Backend, Engine};
-use anyhow::{bail, Result};
+use crate::recurrent::{rotate, Sequences};
+use anyhow::{bail, Context, Result};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use soap_common::config::TrainConfig;
+use soap_common::config::{Algo, TrainConfig};
 use soap_common::fast::FlatBatch;
 use soap_common::loss::LossCoefs;
 use soap_common::option_math::Targets;
@@ -52,6 +53,8 @@ pub struct Updater {
     pub rng: ChaCha8Rng,
     /// Non-finite minibatches in a row, across updates.
     non_finite_run: u64,
+    /// `ppo-lstm`'s replayed LSTM states and sequence batches (ARCHITECTURE.md §12.3).
+    sequences: Sequences,
 }
 
 impl Updater {
@@ -74,6 +77,7 @@ impl Updater {
             perm: Vec::new(),
             rng,
             non_finite_run: 0,
+            sequences: Sequences::default(),
         }
     }
 
@@ -83,6 +87,18 @@ impl Updater {
         self.backend = backend;
         self.engine = Engine::new(backend, self.threads);
         self
+    }
+
+    /// The engine `algo` trains on: the fast backend has no LSTM, so `ppo-lstm` runs on candle
+    /// whatever `--backend` asked for (and summary.json records "candle").
+    pub fn for_algo(self, algo: Algo) -> Self {
+        match algo.is_recurrent() && self.backend != Backend::Candle {
+            true => {
+                let threads = self.threads;
+                self.with_engine(Backend::Candle, threads)
+            }
+            false => self,
+        }
     }
 
     /// The backend and thread count in use (recorded in summary.json).
@@ -116,12 +132,33 @@ impl Updater {
         let mb_size = config.minibatch_size();
         let mut sums = UpdateStats::default();
         let mut minibatches = 0u64;
+        let recurrent = config.algo.is_recurrent();
+        if recurrent {
+            if self.backend != Backend::Candle {
+                self.backend = Backend::Candle;
+                self.engine = Engine::new(Backend::Candle, self.threads);
+            }
+            self.sequences.prepare(agent, rollout)?;
+        }
         self.engine.begin(agent)?;
         'epochs: for _ in 0..p.n_epochs {
-            shuffle(&mut self.perm, len, &mut self.rng);
+            match recurrent {
+                true => rotate(&mut self.perm, len, &mut self.rng),
+                false => shuffle(&mut self.perm, len, &mut self.rng),
+            }
             for idx in self.perm.chunks(mb_size) {
                 self.batch.gather(config.algo, rollout, &self.targets, idx);
-                let out = self.engine.evaluate(agent, config.algo, &self.batch, &coefs)?;
+                let out = match recurrent {
+                    true => {
+                        let steps = self
+                            .batch
+                            .to_minibatch(config.algo, &agent.spec.action_space, 1)
+                            .context("minibatch")?;
+                        let seqs = self.sequences.batch(rollout, idx, steps)?;
+                        self.engine.evaluate_sequences(agent, &seqs, &coefs)?
+                    }
+                    false => self.engine.evaluate(agent, config.algo, &self.batch, &coefs)?,
+                };
                 // A non-finite loss or gradient would turn every parameter into NaN through
                 // Adam's moments: such a minibatch is not stepped on nor logged, only counted,
                 // and the run stops if it persists.

@@ -82,6 +82,7 @@ pub fn encode(
         value_next: rollout.value_next.clone(),
         normalizer_report: normalizer_report.map(norm::to_wire),
         raw_reward: raw_reward.map(<[f32]>::to_vec).unwrap_or_default(),
+        state0: rollout.state0.clone(),
         secret,
         ..Default::default()
     }
@@ -135,9 +136,17 @@ pub fn decode(chunk: TrajectoryChunk, spec: &ChunkSpec, expect: &Expect) -> Resu
         value: chunk.value,
         value_next: chunk.value_next,
         version: chunk.version,
+        state0: chunk.state0,
     };
     for f in F32_FIELDS {
         sized(f.name, (f.get)(&rollout).len(), f.len(&rollout.shape))?;
+    }
+    if rollout.state0.len() != shape.n_envs * shape.state_dim {
+        return Err(ChunkError::State0 {
+            got: rollout.state0.len(),
+            n_envs: shape.n_envs,
+            state_dim: shape.state_dim,
+        });
     }
     check_values(&rollout, spec)?;
     if let Some(raw) = &raw_reward {
@@ -185,6 +194,7 @@ fn check_values(r: &Rollout, spec: &ChunkSpec) -> Result<(), ChunkError> {
     bounded("reward", &r.reward, -MAX_ABS_REWARD, MAX_ABS_REWARD)?;
     bounded("value", &r.value, -MAX_ABS_VALUE, MAX_ABS_VALUE)?;
     bounded("value_next", &r.value_next, -MAX_ABS_VALUE, MAX_ABS_VALUE)?;
+    bounded("state0", &r.state0, -MAX_ABS_STATE, MAX_ABS_STATE)?;
     match spec.n_actions {
         Some(n_actions) => {
             if let Some(index) = r

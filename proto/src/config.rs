@@ -20,7 +20,7 @@ pub enum ConfigWireError {
     #[error("config: {0} is missing")]
     Missing(&'static str),
     /// The algorithm is unspecified or not one this build knows.
-    #[error("config: unknown algo {0} (known: soap, ppoem, ppo)")]
+    #[error("config: unknown algo {0} (known: soap, ppoem, ppo, ppo-lstm)")]
     UnknownAlgo(i32),
     /// The activation is unspecified or not one this build knows.
     #[error("config: unknown model.activation {0} (known: tanh, relu)")]
@@ -51,6 +51,7 @@ fn algo_to_wire(a: Algo) -> WireAlgo {
         Algo::Soap => WireAlgo::Soap,
         Algo::Ppoem => WireAlgo::Ppoem,
         Algo::Ppo => WireAlgo::Ppo,
+        Algo::PpoLstm => WireAlgo::PpoLstm,
     }
 }
 
@@ -74,6 +75,7 @@ fn model_to_wire(m: &ModelParams) -> WireModel {
             Activation::Relu => WireActivation::Relu,
         } as i32,
         ortho_init: m.ortho_init,
+        lstm_hidden_size: m.lstm_hidden_size as u64,
     }
 }
 
@@ -92,6 +94,7 @@ fn model_from_wire(m: WireModel) -> Result<ModelParams, ConfigWireError> {
         },
         activation,
         ortho_init: m.ortho_init,
+        lstm_hidden_size: size("model.lstm_hidden_size", m.lstm_hidden_size)?,
     })
 }
 
@@ -169,6 +172,7 @@ impl TryFrom<WireConfig> for TrainConfig {
             Ok(WireAlgo::Soap) => Algo::Soap,
             Ok(WireAlgo::Ppoem) => Algo::Ppoem,
             Ok(WireAlgo::Ppo) => Algo::Ppo,
+            Ok(WireAlgo::PpoLstm) => Algo::PpoLstm,
             Ok(WireAlgo::Unspecified) | Err(_) => return Err(ConfigWireError::UnknownAlgo(c.algo)),
         };
         let p = c.ppo.ok_or(ConfigWireError::Missing("ppo"))?;

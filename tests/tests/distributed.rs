@@ -18,10 +18,12 @@ fn local(dir: &std::path::Path, args: &[&str]) {
 
 /// A learner in sync mode with one actor over shared memory and one over gRPC ends with the
 /// parameters of in-process training with the same seed and env count, and so does
-/// `--local-actors`. Corridor (SOAP, 2 envs) and CartPole (SOAP, 4 envs, 2 per actor).
+/// `--local-actors`. Corridor (SOAP, 2 envs), CartPole (SOAP, 4 envs, 2 per actor) and
+/// corridor with PPO-LSTM (2 envs: each actor carries its env's LSTM state and ships it as
+/// `state0`, ARCHITECTURE.md §12.2).
 #[test]
 fn sync_distributed_equals_local() {
-    let cases: [(&str, &[&str], &str); 2] = [
+    let cases: [(&str, &[&str], &str); 3] = [
         (
             "corridor",
             &[
@@ -55,6 +57,22 @@ fn sync_distributed_equals_local() {
                 "ppo.n_steps=128",
             ],
             "2",
+        ),
+        (
+            "corridor-lstm",
+            &[
+                "--env",
+                "corridor-l10",
+                "--algo",
+                "ppo-lstm",
+                "--seed",
+                "3",
+                "--total-steps",
+                "2048",
+                "--set",
+                "ppo.n_envs=2",
+            ],
+            "1",
         ),
     ];
     for (tag, args, per_actor) in cases {

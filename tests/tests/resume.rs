@@ -77,3 +77,10 @@ fn resume_continues_bit_for_bit_soap_hopper() {
     // MuJoCo state, early terminations and the VecNormalize statistics must survive a resume.
     resume_is_bit_exact("Hopper-v5", "soap", "4096", "2048");
 }
+
+#[test]
+fn resume_continues_bit_for_bit_ppo_lstm_cartpole() {
+    // Episodes run across chunk and checkpoint boundaries, so each env's LSTM state (and the
+    // normaliser of rl-zoo's ppo_lstm entry) must survive a resume (ARCHITECTURE.md §12.2).
+    resume_is_bit_exact("CartPole-v1", "ppo-lstm", "4096", "2048");
+}

@@ -50,6 +50,11 @@ pub struct Collector {
     normalizer: Option<VecNormalize>,
     #[serde(skip)]
     scratch: Scratch,
+    /// `ppo-lstm`: each env's LSTM state `[h_pi, c_pi, h_vf, c_vf]` (E × state_dim), the state
+    /// the next step feeds in (zeroed after a done step; ARCHITECTURE.md §12.2). Empty for
+    /// feed-forward policies.
+    #[serde(default)]
+    lstm_state: Vec<f32>,
 }
 
 /// Per-step buffers, reused so a step allocates nothing after warm-up.
@@ -69,6 +74,9 @@ struct Scratch {
     norm_obs: Vec<f32>,
     norm_final_obs: Vec<f32>,
     norm_done: Vec<bool>,
+    /// LSTM states of the truncated envs, and their final-observation values (recurrent).
+    final_state: Vec<f32>,
+    final_values: Vec<f32>,
 }
 
 impl Collector {
@@ -101,6 +109,7 @@ impl Collector {
             last_raw_reward: Vec::new(),
             normalizer: None,
             scratch: Scratch::default(),
+            lstm_state: Vec::new(),
         })
     }
 
@@ -132,6 +141,7 @@ impl Collector {
             n_options: self.n_options,
             obs_dim: self.envs.observation_space().raw_dim(),
             act_dim: self.envs.action_space().raw_dim(),
+            state_dim: self.lstm_state.len() / self.envs.num_envs().max(1),
         }
     }
 
@@ -156,8 +166,25 @@ impl Collector {
         self.env_steps
     }
 
+    /// The LSTM state each env will feed into its next step (E × state_dim; empty before a
+    /// recurrent policy first acted).
+    pub fn lstm_state(&self) -> &[f32] {
+        &self.lstm_state
+    }
+
     /// Fills `rollout` (whose shape must come from [`Collector::shape`]) with one rollout.
+    ///
+    /// A recurrent policy ([`InferenceNet::is_recurrent`]) carries each env's LSTM state
+    /// across steps and rollouts; the rollout then records the state its streams start from
+    /// (`state0`, setting `shape.state_dim`), so the learner can replay the sequences.
     pub fn collect(&mut self, policy: &InferenceNet, rollout: &mut Rollout) -> Result<(), ActingError> {
+        let recurrent = policy.is_recurrent();
+        let state_dim = if recurrent { policy.spec().state_dim() } else { 0 };
+        if self.lstm_state.len() != rollout.shape.n_envs * state_dim {
+            // First recurrent rollout: every env starts an episode with the zero state.
+            self.lstm_state = vec![0.0; rollout.shape.n_envs * state_dim];
+        }
+        rollout.shape.state_dim = state_dim;
         let shape = rollout.shape;
         let (n, e_len, t_len) = (self.n_options, shape.n_envs, shape.n_steps);
         let (obs_dim, act_dim) = (shape.obs_dim, shape.act_dim);
@@ -172,14 +199,20 @@ impl Collector {
         let first_env = self.first_env;
         for e in self.envs.restart_restored().map_err(|err| err.at_env(first_env))? {
             self.zeta[e * n..(e + 1) * n].fill(1.0 / n as f32);
+            self.lstm_state[e * state_dim..(e + 1) * state_dim].fill(0.0);
         }
+        rollout.state0.clone_from(&self.lstm_state);
         if self.normalizer.is_some() {
             self.last_raw_reward.resize(shape.len(), 0.0);
         }
 
         for t in 0..t_len {
             let obs = policy_obs(&self.normalizer, self.envs.obs(), &mut s.norm_obs);
-            policy.act_step(obs, &mut s.act)?;
+            if recurrent {
+                policy.act_recurrent(obs, &mut self.lstm_state, &mut s.act)?;
+            } else {
+                policy.act_step(obs, &mut s.act)?;
+            }
             for e in 0..e_len {
                 let i = rollout.index(e, t);
                 rollout.obs[i * obs_dim..(i + 1) * obs_dim].copy_from_slice(&obs[e * obs_dim..(e + 1) * obs_dim]);
@@ -244,7 +277,20 @@ impl Collector {
                 // Truncated, not terminated: the episode would have gone on, so bootstrap from
                 // the value of its last observation (SB3 does the same through the reward).
                 let final_obs = policy_obs(&self.normalizer, &s.final_obs, &mut s.norm_final_obs);
-                policy.act_step(final_obs, &mut s.act)?;
+                if recurrent {
+                    // The critic LSTM state that saw this episode's steps, not yet reset
+                    // (sb3-contrib bootstraps a timeout from the current LSTM states).
+                    s.final_state.clear();
+                    for e in (0..e_len).filter(|&e| s.step.truncated[e]) {
+                        s.final_state
+                            .extend_from_slice(&self.lstm_state[e * state_dim..(e + 1) * state_dim]);
+                    }
+                    s.final_values.resize(s.final_state.len() / state_dim, 0.0);
+                    policy.values_recurrent(final_obs, &s.final_state, &mut s.final_values)?;
+                    s.act.values.clone_from(&s.final_values);
+                } else {
+                    policy.act_step(final_obs, &mut s.act)?;
+                }
                 let mut j = 0;
                 for e in 0..e_len {
                     if s.step.truncated[e] {
@@ -254,13 +300,21 @@ impl Collector {
                     }
                 }
             }
+            // A new episode starts from the zero LSTM state (sb3-contrib multiplies the state
+            // by 1 − episode_start before the step).
+            for e in (0..e_len).filter(|&e| rollout.done[rollout.index(e, t)]) {
+                self.lstm_state[e * state_dim..(e + 1) * state_dim].fill(0.0);
+            }
         }
 
         // Bootstrap V(s_T) for streams whose last step did not end an episode.
-        policy.act_step(
-            policy_obs(&self.normalizer, self.envs.obs(), &mut s.norm_obs),
-            &mut s.act,
-        )?;
+        let obs = policy_obs(&self.normalizer, self.envs.obs(), &mut s.norm_obs);
+        if recurrent {
+            s.act.values.resize(e_len, 0.0);
+            policy.values_recurrent(obs, &self.lstm_state, &mut s.act.values)?;
+        } else {
+            policy.act_step(obs, &mut s.act)?;
+        }
         for e in 0..e_len {
             let i = rollout.index(e, t_len - 1);
             if !rollout.done[i] {

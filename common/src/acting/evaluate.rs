@@ -2,6 +2,9 @@
 //! Σ_z ζ(z) π(·|s, z); continuous actions take the mean action of the option argmax ζ. ζ is
 //! still tracked with the taken action, so the agent keeps its memory across the episode.
 //!
+//! A recurrent (`ppo-lstm`) policy carries its LSTM state through the episode and starts the
+//! next one from zero (ARCHITECTURE.md §12.2); with one option its "mixture" is its policy.
+//!
 //! Observations are normalised with the run's statistics when it has them, which stay frozen
 //! (SB3's `VecNormalize.training = False`).
 use super::collector::clip_actions;
@@ -30,6 +33,7 @@ pub fn evaluate(
     let (mut action, mut env_action, mut psi) = (vec![0.0f32; act_dim], Vec::new(), vec![0.0f32; n * n]);
     let (mut pi_a, mut zeta_next, mut mix) = (vec![0.0f32; n], vec![0.0f32; n], Vec::new());
     let mut finished = Vec::with_capacity(episodes);
+    let mut lstm_state = vec![0.0f32; policy.spec().state_dim()];
     while finished.len() < episodes {
         let obs = match normalizer {
             Some(norm) => {
@@ -38,7 +42,11 @@ pub fn evaluate(
             }
             None => env.obs(),
         };
-        policy.act_step(obs, &mut out)?;
+        if policy.is_recurrent() {
+            policy.act_recurrent(obs, &mut lstm_state, &mut out)?;
+        } else {
+            policy.act_step(obs, &mut out)?;
+        }
         match &space {
             Space::Discrete(a_len) => {
                 mix.resize(*a_len, 0.0);
@@ -65,6 +73,7 @@ pub fn evaluate(
         env.step(&env_action, &mut step)?;
         if step.terminated[0] || step.truncated[0] {
             zeta.fill(1.0 / n as f32);
+            lstm_state.fill(0.0);
         }
         finished.extend_from_slice(&step.episodes);
     }

@@ -14,11 +14,15 @@ pub enum Algo {
     Ppoem,
     /// Plain PPO without options (n = 1, no transition model).
     Ppo,
+    /// PPO with an LSTM after the features for the actor and another for the critic, trained on
+    /// whole sequences with BPTT (sb3-contrib's RecurrentPPO; ARCHITECTURE.md §12).
+    #[serde(rename = "ppo-lstm")]
+    PpoLstm,
 }
 
 impl Algo {
     /// Every algorithm id, for error messages and `--help`.
-    pub const ALL: [Algo; 3] = [Algo::Soap, Algo::Ppoem, Algo::Ppo];
+    pub const ALL: [Algo; 4] = [Algo::Soap, Algo::Ppoem, Algo::Ppo, Algo::PpoLstm];
 
     /// The id as written on the command line and in config files.
     pub fn as_str(self) -> &'static str {
@@ -26,12 +30,19 @@ impl Algo {
             Algo::Soap => "soap",
             Algo::Ppoem => "ppoem",
             Algo::Ppo => "ppo",
+            Algo::PpoLstm => "ppo-lstm",
         }
     }
 
     /// Whether this algorithm uses options (a transition model and n > 1 heads).
     pub fn uses_options(self) -> bool {
-        !matches!(self, Algo::Ppo)
+        !matches!(self, Algo::Ppo | Algo::PpoLstm)
+    }
+
+    /// Whether this algorithm carries a recurrent state between steps (the LSTM's h and c),
+    /// which chunks ship as `state0` and the learner trains through by BPTT.
+    pub fn is_recurrent(self) -> bool {
+        matches!(self, Algo::PpoLstm)
     }
 }
 
@@ -43,7 +54,7 @@ impl fmt::Display for Algo {
 
 /// An algorithm id that is not one of [`Algo::ALL`].
 #[derive(Debug, thiserror::Error)]
-#[error("unknown algo '{0}' (known: soap, ppoem, ppo)")]
+#[error("unknown algo '{0}' (known: soap, ppoem, ppo, ppo-lstm)")]
 pub struct UnknownAlgo(pub String);
 
 impl FromStr for Algo {
@@ -64,6 +75,8 @@ mod tests {
     fn parses_known_and_rejects_unknown() {
         assert_eq!("SOAP".parse::<Algo>().unwrap(), Algo::Soap);
         assert_eq!("ppoem".parse::<Algo>().unwrap(), Algo::Ppoem);
+        assert_eq!("ppo-lstm".parse::<Algo>().unwrap(), Algo::PpoLstm);
+        assert_eq!(serde_json::to_string(&Algo::PpoLstm).unwrap(), "\"ppo-lstm\"");
         let err = "ppo2".parse::<Algo>().unwrap_err().to_string();
         assert!(err.contains("ppo2") && err.contains("soap"), "{err}");
     }

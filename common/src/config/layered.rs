@@ -118,7 +118,10 @@ impl ConfigLayers {
             None => Algo::Soap,
         };
 
-        let defaults = env_defaults(&env);
+        let defaults = match algo {
+            Algo::PpoLstm => super::ppo_lstm_env_defaults(&env),
+            _ => env_defaults(&env),
+        };
         let mut table = Table::new();
         table.insert("algo".into(), Value::String(algo.as_str().into()));
         table.insert("total_steps".into(), Value::Integer(defaults.total_steps as i64));

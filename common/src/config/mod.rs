@@ -5,11 +5,13 @@
 mod algo;
 mod env_defaults;
 mod layered;
+mod lstm_defaults;
 mod model;
 mod params;
 
 pub use algo::Algo;
 pub use env_defaults::{env_defaults, EnvDefaults};
 pub use layered::{ConfigError, ConfigLayers};
+pub use lstm_defaults::ppo_lstm_env_defaults;
 pub use model::{ModelParams, NetArch};
 pub use params::{OptionParams, PpoParams, TrainConfig, LEGACY_NET_ARCH};

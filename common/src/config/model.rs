@@ -20,6 +20,10 @@ pub struct ModelParams {
     pub activation: Activation,
     /// SB3's orthogonal init with gains (true) or PyTorch's default `nn.Linear` init (false).
     pub ortho_init: bool,
+    /// Hidden size of the actor and critic LSTMs of `ppo-lstm` (sb3-contrib's
+    /// `lstm_hidden_size`, default 256; the paper's corridor and CartPole settings use 64).
+    /// Ignored by the other algorithms.
+    pub lstm_hidden_size: usize,
 }
 
 impl Default for ModelParams {
@@ -29,9 +33,13 @@ impl Default for ModelParams {
             net_arch: NetArch::shared(vec![64, 64]),
             activation: Activation::Tanh,
             ortho_init: true,
+            lstm_hidden_size: DEFAULT_LSTM_HIDDEN,
         }
     }
 }
+
+/// sb3-contrib's `RecurrentActorCriticPolicy` default `lstm_hidden_size`.
+pub const DEFAULT_LSTM_HIDDEN: usize = 256;
 
 /// Hidden-layer widths of each trunk; always written out as the table form.
 #[derive(Clone, Debug, PartialEq, Eq, Serialize)]

@@ -188,6 +188,9 @@ impl TrainConfig {
         spec.transition_width = self.options.transition_width;
         spec.transition_depth = self.options.transition_depth;
         spec.with_transition = self.algo.uses_options();
+        if self.algo.is_recurrent() {
+            spec.lstm_hidden_size = self.model.lstm_hidden_size;
+        }
         spec
     }
 
@@ -244,6 +247,9 @@ impl TrainConfig {
             if !(kl.is_finite() && kl > 0.0) {
                 return Err(format!("ppo.target_kl must be positive, got {kl}"));
             }
+        }
+        if self.algo.is_recurrent() && self.model.lstm_hidden_size == 0 {
+            return Err("model.lstm_hidden_size must be at least 1 for ppo-lstm".into());
         }
         if self.total_steps == 0 {
             return Err("total_steps must be at least 1".into());

@@ -61,7 +61,7 @@ impl FlatBatch {
         take(&mut self.values_old, &rollout.value, n);
         let adv_width = match algo {
             Algo::Soap => n,
-            Algo::Ppo => 1,
+            Algo::Ppo | Algo::PpoLstm => 1,
             Algo::Ppoem => n * n,
         };
         take(&mut self.adv, targets.adv(), adv_width);
@@ -90,7 +90,7 @@ impl FlatBatch {
             values_old: t(&self.values_old, &[b, n])?,
             adv: match algo {
                 Algo::Soap => t(&self.adv, &[b, n])?,
-                Algo::Ppo => t(&self.adv, &[b, 1])?,
+                Algo::Ppo | Algo::PpoLstm => t(&self.adv, &[b, 1])?,
                 Algo::Ppoem => t(&self.adv, &[b, n, n])?,
             },
             joint: match algo {

@@ -61,6 +61,9 @@ pub enum FastError {
     /// The minibatch is empty.
     #[error("empty minibatch")]
     Empty,
+    /// The fast path has no LSTM: `ppo-lstm` trains on the candle path (ARCHITECTURE.md §12.3).
+    #[error("the fast backend does not implement ppo-lstm's LSTM (it trains on candle)")]
+    Recurrent,
     /// The worker threads could not be started.
     #[error("cannot start {threads} learner threads: {reason}")]
     Threads {

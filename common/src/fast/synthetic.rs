@@ -60,7 +60,7 @@ pub fn behaviour_minibatch(model: &OptionPolicy, algo: Algo, b: usize, seed: u64
     let adv = match algo {
         Algo::Soap => t(randn(&mut rng, b * n, 2.0), &[b, n])?,
         Algo::Ppoem => t(randn(&mut rng, b * n * n, 2.0), &[b, n, n])?,
-        Algo::Ppo => t(randn(&mut rng, b, 2.0), &[b, 1])?,
+        Algo::Ppo | Algo::PpoLstm => t(randn(&mut rng, b, 2.0), &[b, 1])?,
     };
     let joint = match algo {
         Algo::Ppoem => Some(t(simplex(&mut rng, b, n * n), &[b, n, n])?),

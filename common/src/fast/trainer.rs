@@ -154,6 +154,9 @@ impl FastTrainer {
     /// [`FastTrainer::step`]).
     pub fn loss_and_grad(&mut self, algo: Algo, mb: &FlatBatch, c: &LossCoefs) -> Result<FastLoss, FastError> {
         let n = self.plan.n_options();
+        if algo.is_recurrent() {
+            return Err(FastError::Recurrent);
+        }
         if algo == Algo::Ppo && n != 1 {
             return Err(FastError::Options(n));
         }
@@ -173,7 +176,7 @@ impl FastTrainer {
                 slot.sums = match algo {
                     Algo::Soap => soap(ws, mb, adv, rows, n, c),
                     Algo::Ppoem => ppoem(ws, mb, adv, rows, n, c),
-                    Algo::Ppo => ppo(ws, mb, adv, rows, c),
+                    Algo::Ppo | Algo::PpoLstm => ppo(ws, mb, adv, rows, c),
                 };
                 plan.backward(params, &mut slot.grads, ws, with_transition);
                 Ok(())
@@ -241,7 +244,7 @@ impl FastTrainer {
         let n = self.spec.n_options;
         let adv = match algo {
             Algo::Soap => n,
-            Algo::Ppo => 1,
+            Algo::Ppo | Algo::PpoLstm => 1,
             Algo::Ppoem => n * n,
         };
         let joint = if algo == Algo::Ppoem { n * n } else { 0 };

@@ -7,10 +7,12 @@
 //! - [`soap`]: the SOAP loss, [`soap_loss`].
 //! - [`ppoem`]: the PPOEM loss, [`ppoem_loss`].
 //! - [`ppo`]: the PPO loss, [`ppo_loss`].
+//! - [`recurrent_ppo`]: `ppo-lstm`'s loss on padded sequences, [`recurrent_ppo_loss`].
 pub mod batch;
 pub mod normalize;
 pub mod ppo;
 pub mod ppoem;
+pub mod recurrent_ppo;
 pub mod soap;
 
 #[cfg(test)]
@@ -18,6 +20,7 @@ mod tests;
 
 pub use batch::{LossCoefs, LossError, LossOutput, Minibatch};
 pub use normalize::normalize_adv;
-pub use ppo::ppo_loss;
+pub use ppo::{ppo_loss, ppo_loss_on};
+pub use recurrent_ppo::{recurrent_ppo_loss, SequenceBatch};
 pub use ppoem::ppoem_loss;
 pub use soap::soap_loss;

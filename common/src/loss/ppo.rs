@@ -8,9 +8,24 @@
 use super::batch::{batch_len, field, ratio_stats, scalar, LossCoefs, LossError, LossOutput, Minibatch};
 use super::normalize::normalize_adv;
 use crate::model::OptionPolicy;
+use candle_core::Tensor;
 
 /// PPO's clipped surrogate, value loss and entropy bonus on one minibatch of a one-option model.
 pub fn ppo_loss(model: &OptionPolicy, mb: &Minibatch, c: &LossCoefs) -> Result<LossOutput, LossError> {
+    let feats = model.features(&mb.obs)?;
+    ppo_loss_on(model, &feats, &feats, mb, c)
+}
+
+/// [`ppo_loss`] with the policy and value trunks fed `pi_in` and `vf_in` (B rows each) instead
+/// of the observations' features: `ppo-lstm` passes its actor and critic LSTM outputs here
+/// (ARCHITECTURE.md §12.3). `mb.obs` only gives the sample count.
+pub fn ppo_loss_on(
+    model: &OptionPolicy,
+    pi_in: &Tensor,
+    vf_in: &Tensor,
+    mb: &Minibatch,
+    c: &LossCoefs,
+) -> Result<LossOutput, LossError> {
     let n = model.spec().n_options;
     if n != 1 {
         return Err(LossError::Options {
@@ -25,8 +40,7 @@ pub fn ppo_loss(model: &OptionPolicy, mb: &Minibatch, c: &LossCoefs) -> Result<L
     let returns = field(&mb.returns, "returns", &[b, 1], dt)?;
     let adv = field(&mb.adv, "adv (PPO A)", &[b, 1], dt)?;
 
-    let feats = model.features(&mb.obs)?;
-    let (log_pi, entropy) = model.log_prob_entropy(&feats, &mb.actions)?;
+    let (log_pi, entropy) = model.log_prob_entropy(pi_in, &mb.actions)?;
     let adv = if c.norm_adv { normalize_adv(&adv)? } else { adv };
 
     let eps = c.clip_coef;
@@ -37,7 +51,7 @@ pub fn ppo_loss(model: &OptionPolicy, mb: &Minibatch, c: &LossCoefs) -> Result<L
         .minimum(&adv.mul(&ratio.clamp(1.0 - eps, 1.0 + eps)?)?)?;
     let policy_loss = surr.mean_all()?.neg()?;
 
-    let values = model.values(&feats)?;
+    let values = model.values(vf_in)?;
     let value_loss = returns.sub(&values)?.sqr()?.mean_all()?;
     let entropy_mean = entropy.mean_all()?;
     let loss = policy_loss

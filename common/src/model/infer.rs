@@ -13,6 +13,7 @@ use candle_core::Tensor;
 use candle_nn::VarMap;
 
 use super::dense::{read, Dense, Trunk};
+use super::lstm_infer::LstmPairF32;
 use super::option_policy::{HEAD, LOG_STD, POLICY, TRANSITION, VALUE};
 use super::spec::{ActionKind, ModelError, PolicySpec};
 use super::transition::{GATE, GATE_BIAS, LOGITS, MIXER, PSI_SMOOTHING};
@@ -38,6 +39,9 @@ struct Scratch {
     xh: Vec<f32>,
     logits: Vec<f32>,
     gate: Vec<f32>,
+    /// LSTM gate pre-activations and a state copy (recurrent nets).
+    gates: Vec<f32>,
+    state: Vec<f32>,
 }
 
 /// Outputs of [`InferenceNet::act_step`], reused between calls.
@@ -66,6 +70,8 @@ pub struct InferenceNet {
     value_head: Dense,
     transition: Option<TransitionHead>,
     scratch: Mutex<Scratch>,
+    /// `ppo-lstm`'s actor and critic LSTMs in front of the trunks (ARCHITECTURE.md §12).
+    lstm: Option<LstmPairF32>,
 }
 
 impl Clone for InferenceNet {
@@ -79,6 +85,7 @@ impl Clone for InferenceNet {
             value_head: self.value_head.clone(),
             transition: self.transition.clone(),
             scratch: Mutex::new(Scratch::default()),
+            lstm: self.lstm.clone(),
         }
     }
 }
@@ -103,7 +110,9 @@ impl InferenceNet {
         let n = spec.n_options;
         let feat = spec.feature_dim();
         let act = spec.activation;
-        let policy = Trunk::load(get, POLICY, feat, &spec.pi_hidden, act)?;
+        // A recurrent net's trunks read the LSTM outputs instead of the features.
+        let trunk_in = spec.trunk_input_dim();
+        let policy = Trunk::load(get, POLICY, trunk_in, &spec.pi_hidden, act)?;
         let action_head = Dense::load(
             get,
             &format!("{POLICY}.{HEAD}"),
@@ -114,7 +123,7 @@ impl InferenceNet {
             ActionKind::Discrete(_) => Vec::new(),
             ActionKind::Continuous(dim) => read(get, LOG_STD, &[n, dim])?,
         };
-        let value = Trunk::load(get, VALUE, feat, &spec.vf_hidden, act)?;
+        let value = Trunk::load(get, VALUE, trunk_in, &spec.vf_hidden, act)?;
         let value_head = Dense::load(get, &format!("{VALUE}.{HEAD}"), spec.vf_out(), n)?;
         let transition = if spec.with_transition {
             let x_dim = spec.transition_out() + spec.action_embed_dim();
@@ -143,6 +152,10 @@ impl InferenceNet {
             value_head,
             transition,
             scratch: Mutex::new(Scratch::default()),
+            lstm: match spec.lstm_hidden_size {
+                0 => None,
+                hidden => Some(LstmPairF32::load(get, feat, hidden)?),
+            },
         })
     }
 
@@ -151,8 +164,94 @@ impl InferenceNet {
         &self.spec
     }
 
+    /// Whether the net carries a recurrent state (`ppo-lstm`): act with
+    /// [`InferenceNet::act_recurrent`] then, not [`InferenceNet::act_step`].
+    pub fn is_recurrent(&self) -> bool {
+        self.lstm.is_some()
+    }
+
+    /// `ppo-lstm` acting (ARCHITECTURE.md §12.2): for each of the B observations, advances that
+    /// env's state (`state[b·4H..(b+1)·4H]`, `[h_pi, c_pi, h_vf, c_vf]`) through the actor and
+    /// critic LSTMs, then fills `out` as [`InferenceNet::act_step`] does (one option) from the
+    /// LSTM outputs. Resetting a state at an episode start is the caller's.
+    pub fn act_recurrent(&self, obs: &[f32], state: &mut [f32], out: &mut ActOut) -> Result<(), ModelError> {
+        let (lstm, batch) = self.recurrent_io(obs, state.len())?;
+        let (per, d) = (self.spec.action_params(), self.spec.state_dim());
+        out.batch = batch;
+        out.dist.resize(batch * per, 0.0);
+        out.values.resize(batch, 0.0);
+        out.log_std.clone_from(&self.log_std);
+        out.transition_trunk.clear();
+        let raw = self.spec.raw_obs_dim();
+        let mut guard = self.scratch.lock().unwrap_or_else(|p| p.into_inner());
+        let s = &mut *guard;
+        for b in 0..batch {
+            self.features(&obs[b * raw..(b + 1) * raw], &mut s.feat);
+            let st = &mut state[b * d..(b + 1) * d];
+            lstm.step_actor(&s.feat, st, &mut s.gates);
+            self.policy.forward(&st[..d / 4], &mut s.tmp, &mut s.hidden);
+            let dist = &mut out.dist[b * per..(b + 1) * per];
+            self.action_head.forward(&s.hidden, dist);
+            if let ActionKind::Discrete(_) = self.spec.action_kind() {
+                log_softmax_in_place(dist);
+            }
+            lstm.step_critic(&s.feat, st, &mut s.gates);
+            self.value.forward(&st[d / 2..3 * d / 4], &mut s.tmp, &mut s.hidden);
+            self.value_head.forward(&s.hidden, &mut out.values[b..b + 1]);
+        }
+        Ok(())
+    }
+
+    /// V of each observation through the critic LSTM stepped from a copy of its env's state,
+    /// which stays as it is: the bootstrap value of a final or a next observation (sb3-contrib
+    /// `predict_values` with the current LSTM states).
+    pub fn values_recurrent(&self, obs: &[f32], state: &[f32], values: &mut [f32]) -> Result<(), ModelError> {
+        let (lstm, batch) = self.recurrent_io(obs, state.len())?;
+        if values.len() != batch {
+            return Err(ModelError::InputLen {
+                what: "values (one per observation)",
+                got: values.len(),
+                per_sample: 1,
+            });
+        }
+        let (raw, d) = (self.spec.raw_obs_dim(), self.spec.state_dim());
+        let mut guard = self.scratch.lock().unwrap_or_else(|p| p.into_inner());
+        let s = &mut *guard;
+        for b in 0..batch {
+            self.features(&obs[b * raw..(b + 1) * raw], &mut s.feat);
+            s.state.clear();
+            s.state.extend_from_slice(&state[b * d..(b + 1) * d]);
+            lstm.step_critic(&s.feat, &mut s.state, &mut s.gates);
+            self.value.forward(&s.state[d / 2..3 * d / 4], &mut s.tmp, &mut s.hidden);
+            self.value_head.forward(&s.hidden, &mut values[b..b + 1]);
+        }
+        Ok(())
+    }
+
+    /// The LSTMs and the batch size, after checking the observation and state lengths.
+    fn recurrent_io(&self, obs: &[f32], state_len: usize) -> Result<(&LstmPairF32, usize), ModelError> {
+        let lstm = self
+            .lstm
+            .as_ref()
+            .ok_or_else(|| ModelError::InvalidSpec("not a recurrent net (no LSTM)".into()))?;
+        let batch = samples(obs.len(), self.spec.raw_obs_dim(), "observations")?;
+        if state_len != batch * self.spec.state_dim() {
+            return Err(ModelError::InputLen {
+                what: "recurrent state (one per observation)",
+                got: state_len,
+                per_sample: self.spec.state_dim(),
+            });
+        }
+        Ok((lstm, batch))
+    }
+
     /// Per-option action distributions and option values for raw observations (B × raw_dim).
     pub fn act_step(&self, obs: &[f32], out: &mut ActOut) -> Result<(), ModelError> {
+        if self.lstm.is_some() {
+            return Err(ModelError::InvalidSpec(
+                "a recurrent net acts with act_recurrent (it needs the LSTM state)".into(),
+            ));
+        }
         let raw = self.spec.raw_obs_dim();
         let batch = samples(obs.len(), raw, "observations")?;
         let n = self.spec.n_options;

@@ -10,10 +10,15 @@
 //! - [`transition`]: π_ψ with its feature mixer and switch gate; action embeddings.
 //! - [`option_policy`]: [`OptionPolicy`], the candle model.
 //! - [`infer`]: [`InferenceNet`] / [`ActOut`], the allocation-free f32 forward for actors.
+//! - [`lstm_cell`], [`lstm_policy`]: `ppo-lstm`'s torch-compatible LSTM and the actor/critic
+//!   LSTM pair in candle; [`lstm_infer`]: their f32 mirror (ARCHITECTURE.md §12).
 pub mod activation;
 pub mod dense;
 pub mod infer;
 pub mod init;
+pub mod lstm_cell;
+pub mod lstm_infer;
+pub mod lstm_policy;
 pub mod mlp;
 pub mod option_policy;
 pub mod spec;

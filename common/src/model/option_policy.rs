@@ -12,6 +12,7 @@ use candle_core::{DType, Device, Module, Tensor, D};
 use candle_nn::{Linear, VarMap};
 
 use super::init::{ParamFactory, ACTION_HEAD_GAIN, TRUNK_GAIN, UNIT_GAIN};
+use super::lstm_policy::RecurrentLstms;
 use super::mlp::Mlp;
 use super::spec::{ActionKind, PolicySpec};
 use super::transition::{continuous_actions, discrete_indices, one_hot, TransitionModel};
@@ -43,6 +44,8 @@ pub struct OptionPolicy {
     value_trunk: Mlp,
     value_head: Linear,
     transition: Option<TransitionModel>,
+    /// The actor and critic LSTMs in front of the trunks (`ppo-lstm`, ARCHITECTURE.md §12.1).
+    lstm: Option<RecurrentLstms>,
 }
 
 impl OptionPolicy {
@@ -63,7 +66,9 @@ impl OptionPolicy {
         let feat = spec.feature_dim();
 
         let policy_vb = root.pp(POLICY);
-        let policy_trunk = Mlp::new(&factory, &policy_vb, feat, &spec.pi_hidden, TRUNK_GAIN, spec.activation)?;
+        // A recurrent net's trunks read the LSTM outputs instead of the features.
+        let trunk_in = spec.trunk_input_dim();
+        let policy_trunk = Mlp::new(&factory, &policy_vb, trunk_in, &spec.pi_hidden, TRUNK_GAIN, spec.activation)?;
         let action_head = factory.linear(
             &policy_vb.pp(HEAD),
             spec.pi_out(),
@@ -76,13 +81,17 @@ impl OptionPolicy {
         };
 
         let value_vb = root.pp(VALUE);
-        let value_trunk = Mlp::new(&factory, &value_vb, feat, &spec.vf_hidden, TRUNK_GAIN, spec.activation)?;
+        let value_trunk = Mlp::new(&factory, &value_vb, trunk_in, &spec.vf_hidden, TRUNK_GAIN, spec.activation)?;
         let value_head = factory.linear(&value_vb.pp(HEAD), spec.vf_out(), n, UNIT_GAIN)?;
 
         let transition = if spec.with_transition {
             Some(TransitionModel::new(spec, &factory, &root.pp(TRANSITION))?)
         } else {
             None
+        };
+        let lstm = match spec.lstm_hidden_size {
+            0 => None,
+            hidden => Some(RecurrentLstms::new(&factory, &root, seed, feat, hidden)?),
         };
         Ok(Self {
             spec: spec.clone(),
@@ -94,7 +103,14 @@ impl OptionPolicy {
             value_trunk,
             value_head,
             transition,
+            lstm,
         })
+    }
+
+    /// The actor and critic LSTMs of a recurrent net; `None` for the feed-forward ones. Their
+    /// outputs are what [`OptionPolicy::action_dist`] and [`OptionPolicy::values`] then read.
+    pub fn lstm(&self) -> Option<&RecurrentLstms> {
+        self.lstm.as_ref()
     }
 
     /// The spec the layers were built from.

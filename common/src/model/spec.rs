@@ -41,6 +41,10 @@ pub struct PolicySpec {
     pub transition_depth: usize,
     /// Whether the transition model π_ψ exists (false for plain PPO: π_ψ is then the identity).
     pub with_transition: bool,
+    /// Hidden size H of the actor and critic LSTMs between the features and the trunks
+    /// (`ppo-lstm`, ARCHITECTURE.md §12); 0 for the feed-forward networks.
+    #[serde(default)]
+    pub lstm_hidden_size: usize,
 }
 
 /// How actions are represented, derived from [`PolicySpec::action_space`].
@@ -102,6 +106,7 @@ impl PolicySpec {
             transition_width: 128,
             transition_depth: 2,
             with_transition: true,
+            lstm_hidden_size: 0,
         }
     }
 
@@ -120,6 +125,9 @@ impl PolicySpec {
                 return bad(format!("{what} widths must be non-empty and positive, got {widths:?}"));
             }
         }
+        if self.lstm_hidden_size > 0 && (self.n_options != 1 || self.with_transition) {
+            return bad("a recurrent (LSTM) policy has one option and no transition model".into());
+        }
         if self.with_transition && (self.transition_width == 0 || self.transition_depth == 0) {
             return bad("transition_width and transition_depth must be positive".into());
         }
@@ -137,6 +145,22 @@ impl PolicySpec {
             }
         }
         Ok(())
+    }
+
+    /// Width of the policy and value trunks' input: the LSTM output H when the network is
+    /// recurrent (SB3's `mlp_extractor` over `lstm_output_dim`), the features otherwise.
+    pub fn trunk_input_dim(&self) -> usize {
+        if self.lstm_hidden_size > 0 {
+            self.lstm_hidden_size
+        } else {
+            self.feature_dim()
+        }
+    }
+
+    /// f32s of recurrent state per env: h and c of the actor and the critic LSTM (4H), 0 for a
+    /// feed-forward network.
+    pub fn state_dim(&self) -> usize {
+        4 * self.lstm_hidden_size
     }
 
     /// Width of the network input (one-hot width for discrete observations).

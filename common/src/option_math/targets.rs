@@ -105,7 +105,7 @@ impl<F: Float> Targets<F> {
                     soap_gae(inp, gae, q, returns);
                     goa(inp, alpha, gae, &mut self.goa[per(n)]);
                 }
-                Algo::Ppo => soap_gae(inp, gae, q, returns),
+                Algo::Ppo | Algo::PpoLstm => soap_gae(inp, gae, q, returns),
                 Algo::Ppoem => {
                     let cond = &mut self.cond[per(n * n)];
                     ppoem_posterior(
@@ -129,7 +129,7 @@ impl<F: Float> Targets<F> {
         match self.algo.expect("Targets::adv before compute") {
             Algo::Soap => &self.goa,
             Algo::Ppoem => &self.q,
-            Algo::Ppo => &self.gae,
+            Algo::Ppo | Algo::PpoLstm => &self.gae,
         }
     }
 

@@ -139,6 +139,7 @@ mod tests {
             n_options: 2,
             obs_dim: 2,
             act_dim: 1,
+            state_dim: 0,
         };
         let mut r = Rollout::new(shape);
         for (i, x) in r.obs.iter_mut().enumerate() {

@@ -143,6 +143,7 @@ mod tests {
             n_actions: Some(2),
             chunk_steps: 16,
             normalize: false,
+            state_dim: 0,
         };
         (InferenceNet::from_varmap(&spec, &varmap).unwrap(), chunk_spec)
     }

@@ -308,6 +308,7 @@ impl RolloutSource for Actors {
 
 /// What every chunk of this run must look like.
 fn chunk_spec(config: &TrainConfig, obs_space: Space, action_space: Space) -> ChunkSpec {
+    let state_dim = config.policy_spec(obs_space.clone(), action_space.clone()).state_dim();
     ChunkSpec {
         n_options: config.n_options(),
         obs_dim: obs_space.raw_dim(),
@@ -318,6 +319,7 @@ fn chunk_spec(config: &TrainConfig, obs_space: Space, action_space: Space) -> Ch
         },
         chunk_steps: config.ppo.n_steps,
         normalize: config.ppo.normalize,
+        state_dim,
     }
 }
 

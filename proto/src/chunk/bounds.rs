@@ -19,6 +19,10 @@ pub const MAX_ABS_REWARD: f32 = 1e6;
 /// the supported envs stay below ~1e4 (HalfCheetah with γ = 0.98 is ~1e3).
 pub const MAX_ABS_VALUE: f32 = 1e6;
 
+/// |recurrent state| (`state0`, ppo-lstm's LSTM h and c): h = o·tanh(c) lies in (−1, 1), and
+/// |c_t| ≤ |c_{t−1}| + 1 (c_t = f·c_{t−1} + i·g with f, i ∈ (0, 1), |g| < 1) grows by less
+/// than 1 per step since the last reset, so an honest actor stays below the episode length.
+pub const MAX_ABS_STATE: f32 = 1e6;
 /// |action| for a Box space, before the env's clipping: a Gaussian sample around the policy
 /// mean, whose honest values are within a few σ of [−1, 1].
 pub const MAX_ABS_ACTION: f32 = 1e6;

@@ -35,6 +35,17 @@ pub enum ChunkError {
         /// The length the run's spec implies.
         want: usize,
     },
+    /// A recurrent state at the stream start (`state0`) of the wrong length: the run's
+    /// algorithm carries `state_dim` floats per env (0 for feed-forward ones).
+    #[error("state0 has {got} values, expected {n_envs} envs × {state_dim} (the run's recurrent state per env)")]
+    State0 {
+        /// Its length.
+        got: usize,
+        /// The chunk's envs.
+        n_envs: usize,
+        /// Floats of state per env.
+        state_dim: usize,
+    },
     /// NaN or ±∞.
     #[error("{field}[{index}] is not finite")]
     NotFinite {

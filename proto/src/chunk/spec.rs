@@ -18,6 +18,8 @@ pub struct ChunkSpec {
     /// The run normalises (`ppo.normalize`): chunks then carry raw rewards and a normaliser
     /// report, and must not otherwise.
     pub normalize: bool,
+    /// f32s of recurrent state per env in `state0` (4H for `ppo-lstm`, 0 otherwise).
+    pub state_dim: usize,
 }
 
 impl ChunkSpec {
@@ -29,6 +31,7 @@ impl ChunkSpec {
             n_options: self.n_options,
             obs_dim: self.obs_dim,
             act_dim: self.act_dim,
+            state_dim: self.state_dim,
         }
     }
 }

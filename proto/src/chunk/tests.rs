@@ -9,6 +9,7 @@ fn spec(normalize: bool, n_actions: Option<usize>) -> ChunkSpec {
         n_actions,
         chunk_steps: 4,
         normalize,
+        state_dim: 0,
     }
 }
 
@@ -23,6 +24,7 @@ fn rollout() -> Rollout {
         n_options: 2,
         obs_dim: 3,
         act_dim: 1,
+        state_dim: 0,
     });
     for (i, x) in r.obs.iter_mut().enumerate() {
         *x = i as f32 * 0.5 - 3.0;
@@ -440,4 +442,60 @@ fn normaliser_reports_are_bounded_and_checked() {
         err(c, &spec(false, Some(2))),
         ChunkError::NormReport(NormReportError::Unexpected)
     ));
+}
+
+/// `ppo-lstm` chunks carry the recurrent state each env stream starts from (`state0`, envs ×
+/// state_dim): it round-trips, and a wrong length, a NaN or a finite but huge value is refused;
+/// a feed-forward run refuses any state0.
+#[test]
+fn state0_is_checked_for_length_finiteness_and_bounds() {
+    const STATE_DIM: usize = 3;
+    let recurrent = ChunkSpec {
+        state_dim: STATE_DIM,
+        ..spec(false, Some(2))
+    };
+    let with_state = || {
+        let mut r = rollout();
+        r.shape.state_dim = STATE_DIM;
+        r.state0 = (0..2 * STATE_DIM).map(|i| i as f32 * 0.25 - 0.5).collect();
+        r
+    };
+    let chunk = |r: &Rollout| encode(r, HEADER, Default::default(), None, None);
+    let d = decode(chunk(&with_state()), &recurrent, &expect()).unwrap();
+    assert_eq!(d.rollout, with_state());
+
+    let mut short = chunk(&with_state());
+    short.state0.pop();
+    let e = err(short, &recurrent);
+    assert_eq!(
+        e,
+        ChunkError::State0 {
+            got: 5,
+            n_envs: 2,
+            state_dim: STATE_DIM
+        }
+    );
+    assert!(e.to_string().contains("state0 has 5 values, expected 2 envs × 3"), "{e}");
+
+    let mut nan = chunk(&with_state());
+    nan.state0[4] = f32::NAN;
+    assert_eq!(
+        err(nan, &recurrent),
+        ChunkError::NotFinite {
+            field: "state0",
+            index: 4
+        }
+    );
+    let mut huge = chunk(&with_state());
+    huge.state0[1] = 1e9;
+    assert!(matches!(
+        err(huge, &recurrent),
+        ChunkError::OutOfRange { field: "state0", index: 1, .. }
+    ));
+
+    // A feed-forward run's chunks have no state; one that sends some is refused.
+    let e = err(chunk(&with_state()), &spec(false, Some(2)));
+    assert!(matches!(e, ChunkError::State0 { got: 6, state_dim: 0, .. }), "{e:?}");
+    // And a recurrent run refuses a chunk without its state.
+    assert!(matches!(err(good(), &recurrent), ChunkError::State0 { got: 0, .. }));
 }

@@ -1,0 +1,78 @@
+//! The recurrent part of `ppo-lstm` in candle (ARCHITECTURE.md §12.1): sb3-contrib's
+//! `RecurrentActorCriticPolicy` with `enable_critic_lstm=True`, one LSTM for the actor and a
+//! separate one for the critic, both on the same features. Their outputs replace the features
+//! as the input of the policy and value trunks of [`super::OptionPolicy`] (one option, no
+//! transition model): `features → lstm_actor → pi trunk → action head` and
+//! `features → lstm_critic → vf trunk → value head`.
+//!
+//! Training unrolls both LSTMs over padded sequences (S sequences × L steps, sequence-major),
+//! each from its stored state, with the state multiplied by `1 − episode_start` before every
+//! step as sb3-contrib's `_process_sequence` does, so gradients flow back through time inside
+//! a sequence but never across an episode start.
+//!
+//! Recurrent state layout per env (`state_dim = 4H` floats): `[h_pi, c_pi, h_vf, c_vf]`.
+
+use candle_core::{Tensor, D};
+use candle_nn::VarBuilder;
+
+use super::init::ParamFactory;
+use super::lstm_cell::{LstmCell, LSTM_ACTOR, LSTM_CRITIC};
+
+/// The actor and critic LSTMs.
+#[derive(Clone, Debug)]
+pub struct RecurrentLstms {
+    /// `lstm_actor`.
+    pub actor: LstmCell,
+    /// `lstm_critic`.
+    pub critic: LstmCell,
+}
+
+impl RecurrentLstms {
+    /// Both LSTMs `feature_dim → hidden` under `root` (`lstm_actor.*`, `lstm_critic.*`).
+    pub fn new(
+        factory: &ParamFactory,
+        root: &VarBuilder,
+        seed: u64,
+        feature_dim: usize,
+        hidden: usize,
+    ) -> candle_core::Result<Self> {
+        Ok(Self {
+            actor: LstmCell::new(factory, &root.pp(LSTM_ACTOR), seed, feature_dim, hidden)?,
+            critic: LstmCell::new(factory, &root.pp(LSTM_CRITIC), seed, feature_dim, hidden)?,
+        })
+    }
+
+    /// Hidden size H.
+    pub fn hidden(&self) -> usize {
+        self.actor.hidden()
+    }
+
+    /// The actor and critic LSTM outputs (each `S·L × H`, sequence-major like `feats`) for
+    /// features `feats` (`S·L × F`), reset flags `episode_start` (`S × L`, 1 where the state is
+    /// zeroed before that step) and start states `state0` (`S × 4H`, the layout above).
+    pub fn latents(&self, feats: &Tensor, episode_start: &Tensor, state0: &Tensor) -> candle_core::Result<(Tensor, Tensor)> {
+        let (n_seq, max_len) = episode_start.dims2()?;
+        let hid = self.hidden();
+        let part = |k: usize| state0.narrow(D::Minus1, k * hid, hid);
+        let feats = feats.reshape((n_seq, max_len, feats.dim(D::Minus1)?))?;
+        // keep_t = 1 − episode_start_t, as a column to scale each sequence's state.
+        let keep = episode_start.affine(-1.0, 1.0)?;
+        let pi = unroll(&self.actor, &feats, &keep, part(0)?, part(1)?)?;
+        let vf = unroll(&self.critic, &feats, &keep, part(2)?, part(3)?)?;
+        Ok((pi, vf))
+    }
+}
+
+/// Runs `cell` over `feats` (S × L × F) from `(h, c)`, zeroing the state where `keep` (S × L)
+/// is 0; returns the outputs h_t as `S·L × H`.
+fn unroll(cell: &LstmCell, feats: &Tensor, keep: &Tensor, mut h: Tensor, mut c: Tensor) -> candle_core::Result<Tensor> {
+    let (n_seq, max_len, _) = feats.dims3()?;
+    let mut outs = Vec::with_capacity(max_len);
+    for t in 0..max_len {
+        let k = keep.narrow(1, t, 1)?;
+        let x = feats.narrow(1, t, 1)?.squeeze(1)?;
+        (h, c) = cell.step(&x, &h.broadcast_mul(&k)?, &c.broadcast_mul(&k)?)?;
+        outs.push(h.unsqueeze(1)?);
+    }
+    Tensor::cat(&outs, 1)?.reshape((n_seq * max_len, cell.hidden()))
+}
