@@ -62,6 +62,7 @@ fn candle_loss(algo: Algo, model: &OptionPolicy, mb: &Minibatch) -> LossOutput {
         Algo::Soap => soap_loss(model, mb, &COEFS),
         Algo::Ppoem => ppoem_loss(model, mb, &COEFS),
         Algo::Ppo => ppo_loss(model, mb, &COEFS),
+        Algo::PpoLstm => unreachable!("the fast path has no LSTM; ppo-lstm is not compared"),
     }
     .unwrap()
 }
