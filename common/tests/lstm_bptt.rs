@@ -84,10 +84,10 @@ fn layout(c: &Case, seqs: &[(usize, usize, Vec<f64>, Vec<f64>)]) -> SequenceBatc
     let (mut state0, mut valid) = (Vec::new(), Vec::new());
     for (q, (first, len, s0, flags)) in seqs.iter().enumerate() {
         state0.extend_from_slice(s0);
-        for j in 0..*len {
+        for (j, &flag) in flags.iter().enumerate().take(*len) {
             let row = q * l + j;
             obs[row * OBS..(row + 1) * OBS].copy_from_slice(&c.obs[first + j]);
-            starts[row] = flags[j];
+            starts[row] = flag;
             valid.push(row as u32);
         }
     }
@@ -132,7 +132,11 @@ const COEFS: LossCoefs = LossCoefs {
 };
 
 fn loss(model: &OptionPolicy, b: &SequenceBatch) -> f64 {
-    recurrent_ppo_loss(model, b, &COEFS).unwrap().loss.to_scalar::<f64>().unwrap()
+    recurrent_ppo_loss(model, b, &COEFS)
+        .unwrap()
+        .loss
+        .to_scalar::<f64>()
+        .unwrap()
 }
 
 fn vars(varmap: &VarMap) -> Vec<(String, Var)> {
@@ -155,12 +159,24 @@ fn lstm_bptt_matches_finite_differences() {
     let l_split = loss(&model, &reference);
     assert!((l_joined - l_split).abs() < 1e-12, "{l_joined} vs {l_split}");
 
-    let grads = recurrent_ppo_loss(&model, &with_reset, &COEFS).unwrap().loss.backward().unwrap();
-    let grads_no_reset = recurrent_ppo_loss(&model, &without_reset, &COEFS).unwrap().loss.backward().unwrap();
+    let grads = recurrent_ppo_loss(&model, &with_reset, &COEFS)
+        .unwrap()
+        .loss
+        .backward()
+        .unwrap();
+    let grads_no_reset = recurrent_ppo_loss(&model, &without_reset, &COEFS)
+        .unwrap()
+        .loss
+        .backward()
+        .unwrap();
     let h = 1e-6;
     let (mut checked, mut worst_no_reset) = (0usize, 0f64);
     for (name, var) in vars(&varmap) {
-        let g = flat(grads.get(var.as_tensor()).unwrap_or_else(|| panic!("no gradient for {name}")));
+        let g = flat(
+            grads
+                .get(var.as_tensor())
+                .unwrap_or_else(|| panic!("no gradient for {name}")),
+        );
         let g_no = grads_no_reset.get(var.as_tensor()).map(flat);
         let base = flat(var.as_tensor());
         let shape = var.as_tensor().dims().to_vec();

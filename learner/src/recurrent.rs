@@ -60,7 +60,8 @@ impl Sequences {
                     st.fill(0.0);
                 }
                 self.states[i * d..(i + 1) * d].copy_from_slice(st);
-                obs[e * s.obs_dim..(e + 1) * s.obs_dim].copy_from_slice(&rollout.obs[i * s.obs_dim..(i + 1) * s.obs_dim]);
+                obs[e * s.obs_dim..(e + 1) * s.obs_dim]
+                    .copy_from_slice(&rollout.obs[i * s.obs_dim..(i + 1) * s.obs_dim]);
             }
             net.act_recurrent(&obs, &mut state, &mut self.act)
                 .context("replaying the LSTM states")?;
@@ -75,7 +76,7 @@ impl Sequences {
         let (t_len, d, raw) = (s.n_steps, self.state_dim, s.obs_dim);
         // A sequence starts at the minibatch's first step, at an env's first step and after a done.
         let starts: Vec<usize> = (0..idx.len())
-            .filter(|&k| k == 0 || idx[k] % t_len == 0 || rollout.done[idx[k] - 1])
+            .filter(|&k| k == 0 || idx[k].is_multiple_of(t_len) || rollout.done[idx[k] - 1])
             .collect();
         let ends: Vec<usize> = starts[1..].iter().copied().chain([idx.len()]).collect();
         let n_seq = starts.len();

@@ -237,6 +237,7 @@ mod tests {
             ("corridor-l20", "soap"),
             ("CartPole-v1", "ppoem"),
             ("CartPole-v1", "ppo"),
+            ("corridor-l3", "ppo-lstm"),
             ("HalfCheetah-v5", "soap"),
         ] {
             let Some(mut config) = defaults(env, algo) else {
@@ -264,6 +265,7 @@ mod tests {
                 Activation::Relu => Activation::Tanh,
             };
             config.model.ortho_init = !config.model.ortho_init;
+            config.model.lstm_hidden_size += 5;
             let wire = WireConfig::from(&config);
             assert_eq!(
                 TrainConfig::try_from(wire).unwrap(),

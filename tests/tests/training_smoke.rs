@@ -41,7 +41,16 @@ fn ppo_lstm_corridor_l3_three_seeds() {
         let seed_arg = seed.to_string();
         train(
             &dir,
-            &["--env", "corridor-l3", "--algo", "ppo-lstm", "--total-steps", "8000", "--seed", &seed_arg],
+            &[
+                "--env",
+                "corridor-l3",
+                "--algo",
+                "ppo-lstm",
+                "--total-steps",
+                "8000",
+                "--seed",
+                &seed_arg,
+            ],
         );
         let s = summary(&dir);
         assert_eq!(s["learner_backend"], "candle", "the LSTM trains on candle");
@@ -49,5 +58,8 @@ fn ppo_lstm_corridor_l3_three_seeds() {
         returns.push(s["final_return_mean"].as_f64().expect("episodes finished"));
     }
     let mean = returns.iter().sum::<f64>() / returns.len() as f64;
-    assert!(mean >= 0.9, "PPO-LSTM corridor-l3 final returns {returns:?}, mean {mean} < 0.9");
+    assert!(
+        mean >= 0.9,
+        "PPO-LSTM corridor-l3 final returns {returns:?}, mean {mean} < 0.9"
+    );
 }

@@ -59,14 +59,23 @@ mod tests {
     #[test]
     fn paper_settings_for_corridor_cartpole_and_mujoco() {
         let (ppo, model, steps) = parse("corridor-l20");
-        assert_eq!((ppo.n_envs, ppo.n_steps, ppo.batch_size, ppo.gae_lambda), (1, 64, 256, 1.0));
+        assert_eq!(
+            (ppo.n_envs, ppo.n_steps, ppo.batch_size, ppo.gae_lambda),
+            (1, 64, 256, 1.0)
+        );
         assert_eq!(steps, 100_000);
         assert_eq!(model.net_arch.pi, vec![64]);
         assert_eq!(model.net_arch.vf, vec![64]);
-        assert_eq!((model.activation, model.ortho_init, model.lstm_hidden_size), (Activation::Relu, false, 64));
+        assert_eq!(
+            (model.activation, model.ortho_init, model.lstm_hidden_size),
+            (Activation::Relu, false, 64)
+        );
         let (cart, cart_model, _) = parse("CartPole-v1");
         assert!(cart.normalize);
-        assert_eq!((cart.n_envs, cart.n_steps, cart.n_epochs, cart.gamma), (8, 32, 20, 0.98));
+        assert_eq!(
+            (cart.n_envs, cart.n_steps, cart.n_epochs, cart.gamma),
+            (8, 32, 20, 0.98)
+        );
         assert_eq!(cart_model.lstm_hidden_size, 64);
         let (cheetah, cheetah_model, _) = parse("HalfCheetah-v5");
         assert_eq!(cheetah.log_std_init, -2.0);

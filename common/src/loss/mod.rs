@@ -21,6 +21,6 @@ mod tests;
 pub use batch::{LossCoefs, LossError, LossOutput, Minibatch};
 pub use normalize::normalize_adv;
 pub use ppo::{ppo_loss, ppo_loss_on};
-pub use recurrent_ppo::{recurrent_ppo_loss, SequenceBatch};
 pub use ppoem::ppoem_loss;
+pub use recurrent_ppo::{recurrent_ppo_loss, SequenceBatch};
 pub use soap::soap_loss;

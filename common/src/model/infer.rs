@@ -222,7 +222,8 @@ impl InferenceNet {
             s.state.clear();
             s.state.extend_from_slice(&state[b * d..(b + 1) * d]);
             lstm.step_critic(&s.feat, &mut s.state, &mut s.gates);
-            self.value.forward(&s.state[d / 2..3 * d / 4], &mut s.tmp, &mut s.hidden);
+            self.value
+                .forward(&s.state[d / 2..3 * d / 4], &mut s.tmp, &mut s.hidden);
             self.value_head.forward(&s.hidden, &mut values[b..b + 1]);
         }
         Ok(())

@@ -41,8 +41,19 @@ pub struct LstmCell {
 
 impl LstmCell {
     /// Creates the four parameters under `vb` (e.g. `lstm_actor`), torch's default init.
-    pub fn new(factory: &ParamFactory, vb: &VarBuilder, seed: u64, in_dim: usize, hidden: usize) -> candle_core::Result<Self> {
-        let shapes: [Vec<usize>; 4] = [vec![4 * hidden, in_dim], vec![4 * hidden, hidden], vec![4 * hidden], vec![4 * hidden]];
+    pub fn new(
+        factory: &ParamFactory,
+        vb: &VarBuilder,
+        seed: u64,
+        in_dim: usize,
+        hidden: usize,
+    ) -> candle_core::Result<Self> {
+        let shapes: [Vec<usize>; 4] = [
+            vec![4 * hidden, in_dim],
+            vec![4 * hidden, hidden],
+            vec![4 * hidden],
+            vec![4 * hidden],
+        ];
         let mut params = Vec::with_capacity(4);
         for (name, shape) in LSTM_PARAMS.iter().zip(shapes) {
             let full = format!("{}.{name}", vb.prefix());
@@ -75,7 +86,12 @@ impl LstmCell {
             .broadcast_add(&self.b_ih)?
             .add(&h.matmul(&self.w_hh.t()?)?.broadcast_add(&self.b_hh)?)?;
         let gate = |k: usize| gates.narrow(D::Minus1, k * hid, hid);
-        let (i, f, g, o) = (sigmoid(&gate(0)?)?, sigmoid(&gate(1)?)?, gate(2)?.tanh()?, sigmoid(&gate(3)?)?);
+        let (i, f, g, o) = (
+            sigmoid(&gate(0)?)?,
+            sigmoid(&gate(1)?)?,
+            gate(2)?.tanh()?,
+            sigmoid(&gate(3)?)?,
+        );
         let c_next = f.mul(c)?.add(&i.mul(&g)?)?;
         let h_next = o.mul(&c_next.tanh()?)?;
         Ok((h_next, c_next))
@@ -103,11 +119,26 @@ mod tests {
         let cell = LstmCell::new(&factory, &factory.var_builder().pp(LSTM_ACTOR), 7, in_dim, hid)?;
         let get = |n: &str| -> Vec<f64> {
             let data = varmap.data().lock().unwrap();
-            data[&format!("{LSTM_ACTOR}.{n}")].as_tensor().flatten_all().unwrap().to_vec1().unwrap()
+            data[&format!("{LSTM_ACTOR}.{n}")]
+                .as_tensor()
+                .flatten_all()
+                .unwrap()
+                .to_vec1()
+                .unwrap()
         };
-        let (w_ih, w_hh, b_ih, b_hh) = (get(LSTM_PARAMS[0]), get(LSTM_PARAMS[1]), get(LSTM_PARAMS[2]), get(LSTM_PARAMS[3]));
+        let (w_ih, w_hh, b_ih, b_hh) = (
+            get(LSTM_PARAMS[0]),
+            get(LSTM_PARAMS[1]),
+            get(LSTM_PARAMS[2]),
+            get(LSTM_PARAMS[3]),
+        );
         let bound = 1.0 / (hid as f64).sqrt();
-        assert!(w_ih.iter().chain(&w_hh).chain(&b_ih).chain(&b_hh).all(|v| v.abs() < bound));
+        assert!(w_ih
+            .iter()
+            .chain(&w_hh)
+            .chain(&b_ih)
+            .chain(&b_hh)
+            .all(|v| v.abs() < bound));
         let (x, h, c) = ([0.3, -1.2, 0.7], [0.1, -0.4], [0.5, -0.2]);
         let t = |v: &[f64]| Tensor::from_slice(v, (1, v.len()), &Device::Cpu);
         let (h1, c1) = cell.step(&t(&x)?, &t(&h)?, &t(&c)?)?;

@@ -24,7 +24,12 @@ pub(crate) struct LstmF32 {
 }
 
 impl LstmF32 {
-    fn load(get: &dyn Fn(&str) -> Option<Tensor>, prefix: &str, in_dim: usize, hidden: usize) -> Result<Self, ModelError> {
+    fn load(
+        get: &dyn Fn(&str) -> Option<Tensor>,
+        prefix: &str,
+        in_dim: usize,
+        hidden: usize,
+    ) -> Result<Self, ModelError> {
         let name = |k: usize| format!("{prefix}.{}", LSTM_PARAMS[k]);
         let gates = 4 * hidden;
         let w_ih = read(get, &name(0), &[gates, in_dim])?;
@@ -82,7 +87,11 @@ pub(crate) struct LstmPairF32 {
 
 impl LstmPairF32 {
     /// Reads both LSTMs (`feature_dim → hidden`) by checkpoint key.
-    pub(crate) fn load(get: &dyn Fn(&str) -> Option<Tensor>, feature_dim: usize, hidden: usize) -> Result<Self, ModelError> {
+    pub(crate) fn load(
+        get: &dyn Fn(&str) -> Option<Tensor>,
+        feature_dim: usize,
+        hidden: usize,
+    ) -> Result<Self, ModelError> {
         Ok(Self {
             actor: LstmF32::load(get, LSTM_ACTOR, feature_dim, hidden)?,
             critic: LstmF32::load(get, LSTM_CRITIC, feature_dim, hidden)?,

@@ -50,7 +50,12 @@ impl RecurrentLstms {
     /// The actor and critic LSTM outputs (each `S·L × H`, sequence-major like `feats`) for
     /// features `feats` (`S·L × F`), reset flags `episode_start` (`S × L`, 1 where the state is
     /// zeroed before that step) and start states `state0` (`S × 4H`, the layout above).
-    pub fn latents(&self, feats: &Tensor, episode_start: &Tensor, state0: &Tensor) -> candle_core::Result<(Tensor, Tensor)> {
+    pub fn latents(
+        &self,
+        feats: &Tensor,
+        episode_start: &Tensor,
+        state0: &Tensor,
+    ) -> candle_core::Result<(Tensor, Tensor)> {
         let (n_seq, max_len) = episode_start.dims2()?;
         let hid = self.hidden();
         let part = |k: usize| state0.narrow(D::Minus1, k * hid, hid);

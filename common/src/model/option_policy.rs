@@ -68,7 +68,14 @@ impl OptionPolicy {
         let policy_vb = root.pp(POLICY);
         // A recurrent net's trunks read the LSTM outputs instead of the features.
         let trunk_in = spec.trunk_input_dim();
-        let policy_trunk = Mlp::new(&factory, &policy_vb, trunk_in, &spec.pi_hidden, TRUNK_GAIN, spec.activation)?;
+        let policy_trunk = Mlp::new(
+            &factory,
+            &policy_vb,
+            trunk_in,
+            &spec.pi_hidden,
+            TRUNK_GAIN,
+            spec.activation,
+        )?;
         let action_head = factory.linear(
             &policy_vb.pp(HEAD),
             spec.pi_out(),
@@ -81,7 +88,14 @@ impl OptionPolicy {
         };
 
         let value_vb = root.pp(VALUE);
-        let value_trunk = Mlp::new(&factory, &value_vb, trunk_in, &spec.vf_hidden, TRUNK_GAIN, spec.activation)?;
+        let value_trunk = Mlp::new(
+            &factory,
+            &value_vb,
+            trunk_in,
+            &spec.vf_hidden,
+            TRUNK_GAIN,
+            spec.activation,
+        )?;
         let value_head = factory.linear(&value_vb.pp(HEAD), spec.vf_out(), n, UNIT_GAIN)?;
 
         let transition = if spec.with_transition {

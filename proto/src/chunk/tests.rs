@@ -475,7 +475,10 @@ fn state0_is_checked_for_length_finiteness_and_bounds() {
             state_dim: STATE_DIM
         }
     );
-    assert!(e.to_string().contains("state0 has 5 values, expected 2 envs × 3"), "{e}");
+    assert!(
+        e.to_string().contains("state0 has 5 values, expected 2 envs × 3"),
+        "{e}"
+    );
 
     let mut nan = chunk(&with_state());
     nan.state0[4] = f32::NAN;
@@ -490,12 +493,26 @@ fn state0_is_checked_for_length_finiteness_and_bounds() {
     huge.state0[1] = 1e9;
     assert!(matches!(
         err(huge, &recurrent),
-        ChunkError::OutOfRange { field: "state0", index: 1, .. }
+        ChunkError::OutOfRange {
+            field: "state0",
+            index: 1,
+            ..
+        }
     ));
 
     // A feed-forward run's chunks have no state; one that sends some is refused.
     let e = err(chunk(&with_state()), &spec(false, Some(2)));
-    assert!(matches!(e, ChunkError::State0 { got: 6, state_dim: 0, .. }), "{e:?}");
+    assert!(
+        matches!(
+            e,
+            ChunkError::State0 {
+                got: 6,
+                state_dim: 0,
+                ..
+            }
+        ),
+        "{e:?}"
+    );
     // And a recurrent run refuses a chunk without its state.
     assert!(matches!(err(good(), &recurrent), ChunkError::State0 { got: 0, .. }));
 }
