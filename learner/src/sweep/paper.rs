@@ -13,13 +13,14 @@ pub struct PaperResult {
     pub steps: u64,
 }
 
-/// The paper's result for `env` (our id) and `algo` (soap, ppoem, ppo), if it reports one.
+/// The paper's result for `env` (our id) and `algo` (soap, ppoem, ppo, ppo-lstm), if it reports one.
 pub fn paper_result(env: &str, algo: &str) -> Option<PaperResult> {
     let name = paper_env_name(env)?;
     let column = match algo {
         "soap" => "SOAP",
         "ppoem" => "PPOEM",
         "ppo" => "PPO",
+        "ppo-lstm" => "PPO-LSTM",
         _ => return None,
     };
     let mut reader = csv::ReaderBuilder::new()
@@ -97,6 +98,7 @@ mod tests {
         );
         assert_eq!(paper_result("corridor-l10", "ppoem").unwrap().mean_return, 0.66);
         assert_eq!(paper_result("CartPole-v1", "ppo").unwrap().mean_return, 499.65);
+        assert_eq!(paper_result("corridor-l10", "ppo-lstm").unwrap().mean_return, 0.37);
         assert_eq!(paper_result("HalfCheetah-v5", "soap").unwrap().mean_return, 4962.48);
         assert_eq!(paper_result("Walker2d-v5", "ppo").unwrap().mean_return, 2960.18);
         assert_eq!(paper_result("Hopper-v5", "soap"), None, "the paper has no Hopper row");
