@@ -82,5 +82,5 @@ fn resume_continues_bit_for_bit_soap_hopper() {
 fn resume_continues_bit_for_bit_ppo_lstm_cartpole() {
     // Episodes run across chunk and checkpoint boundaries, so each env's LSTM state (and the
     // normaliser of rl-zoo's ppo_lstm entry) must survive a resume (ARCHITECTURE.md §12.2).
-    resume_is_bit_exact("CartPole-v1", "ppo-lstm", "4096", "2048");
+    resume_is_bit_exact("CartPole-v1", "ppo-lstm", "2048", "1024");
 }

@@ -471,6 +471,57 @@ mod tests {
         }
     }
 
+    /// A recurrent (ppo-lstm) policy: slices act like the whole, `state0` included, and
+    /// replaying each stream from its `state0` (zeroing the state after each done, as the
+    /// learner does) reproduces the recorded log-probabilities and values bit for bit, so
+    /// `state0` is all the learner needs of the actor's LSTM states.
+    #[test]
+    fn recurrent_state0_reproduces_the_acting_states() {
+        let env_id = "corridor-l4";
+        let env = make_env(env_id).unwrap();
+        let mut spec = PolicySpec::new(1, env.observation_space(), env.action_space());
+        spec.with_transition = false;
+        spec.lstm_hidden_size = 8;
+        let varmap = VarMap::new();
+        OptionPolicy::new(&spec, &varmap, 7).unwrap();
+        let net = InferenceNet::from_varmap(&spec, &varmap).unwrap();
+        let mut whole = Collector::new(env_id, 3, 1, 11).unwrap();
+        let mut parts = [
+            Collector::slice(env_id, 0, 1, 1, 11).unwrap(),
+            Collector::slice(env_id, 1, 2, 1, 11).unwrap(),
+        ];
+        let t_len = 7; // not a multiple of the episode length: episodes cross chunk ends
+        let mut all = Rollout::new(whole.shape(t_len));
+        let mut pieces: Vec<Rollout> = parts.iter().map(|c| Rollout::new(c.shape(t_len))).collect();
+        let d = spec.state_dim();
+        for round in 0..3 {
+            let carried = whole.lstm_state().to_vec();
+            whole.collect(&net, &mut all).unwrap();
+            assert_eq!(all.shape.state_dim, d);
+            if round > 0 {
+                assert_eq!(all.state0, carried, "state0 is the state carried from the last chunk");
+                assert!(all.state0.iter().any(|&x| x != 0.0), "mid-episode states are carried");
+            }
+            for (c, r) in parts.iter_mut().zip(&mut pieces) {
+                c.collect(&net, r).unwrap();
+            }
+            assert_eq!(Rollout::concat(&pieces), Rollout { version: all.version, ..all.clone() });
+            let mut out = ActOut::default();
+            for e in 0..3 {
+                let mut state = all.state0[e * d..(e + 1) * d].to_vec();
+                for t in 0..t_len {
+                    let i = all.index(e, t);
+                    if t > 0 && all.done[i - 1] {
+                        state.fill(0.0);
+                    }
+                    net.act_recurrent(&all.obs[i..i + 1], &mut state, &mut out).unwrap();
+                    assert_eq!(out.values[0], all.value[i], "env {e} step {t}");
+                    assert_eq!(out.dist[all.actions[i] as usize], all.log_pi[i], "env {e} step {t}");
+                }
+            }
+        }
+    }
+
     /// With normalisation on, the rollout holds SB3-normalised observations and rewards, the
     /// episode statistics raw returns, and the statistics survive a checkpoint round trip.
     #[test]
