@@ -505,7 +505,7 @@ mod tests {
             for (c, r) in parts.iter_mut().zip(&mut pieces) {
                 c.collect(&net, r).unwrap();
             }
-            assert_eq!(Rollout::concat(&pieces), Rollout { version: all.version, ..all.clone() });
+            assert_eq!(Rollout::concat(&pieces), all);
             let mut out = ActOut::default();
             for e in 0..3 {
                 let mut state = all.state0[e * d..(e + 1) * d].to_vec();
