@@ -22,7 +22,8 @@ pub struct RolloutShape {
     /// f32s per action (1 for discrete).
     pub act_dim: usize,
     /// f32s of per-env acting state at the rollout's first step ([`Rollout::state0`]); 0 for
-    /// algorithms without such state (SOAP, PPOEM, PPO, PPOC). DAC: n, the previous option.
+    /// algorithms without such state (SOAP, PPOEM, PPO, PPOC). DAC: n, the previous option;
+    /// `ppo-lstm`: 4H, h and c of the actor and critic LSTMs.
     #[serde(default)]
     pub state_dim: usize,
 }
@@ -71,7 +72,8 @@ pub struct Rollout {
     pub version: u64,
     /// Per-env acting state before the first step, E×state_dim (empty when `state_dim` is 0).
     /// DAC: the one-hot of the option z_{−1} each env acted with just before the rollout, or
-    /// all zeros when its first step starts an episode (ARCHITECTURE.md §12.3).
+    /// all zeros when its first step starts an episode (ARCHITECTURE.md §12.3). `ppo-lstm`: the
+    /// LSTM states the policy fed into step 0, already reset if an episode starts there.
     #[serde(default)]
     pub state0: Vec<f32>,
 }

@@ -63,6 +63,7 @@ fn candle_loss(algo: Algo, model: &OptionPolicy, mb: &Minibatch) -> LossOutput {
         Algo::Ppoem => ppoem_loss(model, mb, &COEFS),
         Algo::Ppo => ppo_loss(model, mb, &COEFS),
         Algo::Ppoc | Algo::Dac => unreachable!("the fast path does not cover {algo}"),
+        Algo::PpoLstm => unreachable!("the fast path has no LSTM; ppo-lstm is not compared"),
     }
     .unwrap()
 }

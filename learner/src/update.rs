@@ -3,7 +3,8 @@
 //! itself is the [`Engine`]'s (candle autograd or the fast path, ARCHITECTURE.md §11.2).
 use crate::agent::Agent;
 use crate::engine::{default_threads, Backend, Engine};
-use anyhow::{bail, Result};
+use crate::recurrent::{rotate, Sequences};
+use anyhow::{bail, Context, Result};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use soap_common::config::{Algo, TrainConfig};
@@ -52,6 +53,8 @@ pub struct Updater {
     pub rng: ChaCha8Rng,
     /// Non-finite minibatches in a row, across updates.
     non_finite_run: u64,
+    /// `ppo-lstm`'s replayed LSTM states and sequence batches (ARCHITECTURE.md §13.3).
+    sequences: Sequences,
 }
 
 impl Updater {
@@ -74,6 +77,7 @@ impl Updater {
             perm: Vec::new(),
             rng,
             non_finite_run: 0,
+            sequences: Sequences::default(),
         }
     }
 
@@ -86,9 +90,10 @@ impl Updater {
     }
 
     /// As [`Updater::with_engine`] for `algo`: the fast path covers SOAP, PPOEM and PPO only, so
-    /// PPOC and DAC run on candle whatever `backend` says (and summary.json records "candle").
+    /// PPOC, DAC and `ppo-lstm` (no LSTM in the fast path) run on candle whatever `backend`
+    /// says (and summary.json records "candle").
     pub fn with_engine_for(self, algo: Algo, backend: Backend, threads: usize) -> Self {
-        let backend = if algo.samples_options() {
+        let backend = if algo.samples_options() || algo.is_recurrent() {
             Backend::Candle
         } else {
             backend
@@ -132,12 +137,33 @@ impl Updater {
         let mb_size = config.minibatch_size();
         let mut sums = UpdateStats::default();
         let mut minibatches = 0u64;
+        let recurrent = config.algo.is_recurrent();
+        if recurrent {
+            if self.backend != Backend::Candle {
+                self.backend = Backend::Candle;
+                self.engine = Engine::new(Backend::Candle, self.threads);
+            }
+            self.sequences.prepare(agent, rollout)?;
+        }
         self.engine.begin(agent)?;
         'epochs: for _ in 0..p.n_epochs {
-            shuffle(&mut self.perm, len, &mut self.rng);
+            match recurrent {
+                true => rotate(&mut self.perm, len, &mut self.rng),
+                false => shuffle(&mut self.perm, len, &mut self.rng),
+            }
             for idx in self.perm.chunks(mb_size) {
                 self.batch.gather(config.algo, rollout, &self.targets, idx);
-                let out = self.engine.evaluate(agent, config.algo, &self.batch, &coefs)?;
+                let out = match recurrent {
+                    true => {
+                        let steps = self
+                            .batch
+                            .to_minibatch(config.algo, &agent.spec.action_space, 1)
+                            .context("minibatch")?;
+                        let seqs = self.sequences.batch(rollout, idx, steps)?;
+                        self.engine.evaluate_sequences(agent, &seqs, &coefs)?
+                    }
+                    false => self.engine.evaluate(agent, config.algo, &self.batch, &coefs)?,
+                };
                 // A non-finite loss or gradient would turn every parameter into NaN through
                 // Adam's moments: such a minibatch is not stepped on nor logged, only counted,
                 // and the run stops if it persists.

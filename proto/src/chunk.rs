@@ -82,8 +82,8 @@ pub fn encode(
         value_next: rollout.value_next.clone(),
         normalizer_report: normalizer_report.map(norm::to_wire),
         raw_reward: raw_reward.map(<[f32]>::to_vec).unwrap_or_default(),
-        secret,
         state0: rollout.state0.clone(),
+        secret,
         ..Default::default()
     }
 }
@@ -138,10 +138,10 @@ pub fn decode(chunk: TrajectoryChunk, spec: &ChunkSpec, expect: &Expect) -> Resu
         version: chunk.version,
         state0: chunk.state0,
     };
-    check_state0(&rollout, spec)?;
     for f in F32_FIELDS {
         sized(f.name, (f.get)(&rollout).len(), f.len(&rollout.shape))?;
     }
+    check_state0(&rollout, spec)?;
     check_values(&rollout, spec)?;
     if let Some(raw) = &raw_reward {
         sized("raw_reward", raw.len(), rollout.shape.len())?;
@@ -213,12 +213,18 @@ fn check_values(r: &Rollout, spec: &ChunkSpec) -> Result<(), ChunkError> {
     probabilities("psi", &r.psi, spec.n_options)
 }
 
-/// `state0` has E×state_dim finite, bounded values; for DAC each env's is a one-hot option or
-/// all zeros (an episode start).
+/// `state0` has E×state_dim finite, bounded values (state_dim is the run's: 0 for algorithms
+/// without acting state); for DAC each env's is a one-hot option or all zeros (an episode start).
 fn check_state0(r: &Rollout, spec: &ChunkSpec) -> Result<(), ChunkError> {
-    let d = spec.state_dim;
-    sized("state0", r.state0.len(), r.shape.n_envs * d)?;
-    bounded("state0", &r.state0, -MAX_ABS_OBS, MAX_ABS_OBS)?;
+    let d = r.shape.state_dim;
+    if r.state0.len() != r.shape.n_envs * d {
+        return Err(ChunkError::State0 {
+            got: r.state0.len(),
+            n_envs: r.shape.n_envs,
+            state_dim: d,
+        });
+    }
+    bounded("state0", &r.state0, -MAX_ABS_STATE, MAX_ABS_STATE)?;
     if spec.state_one_hot && d > 0 {
         for (env, row) in r.state0.chunks_exact(d).enumerate() {
             let ones = row.iter().filter(|&&x| x == 1.0).count();

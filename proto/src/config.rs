@@ -20,7 +20,7 @@ pub enum ConfigWireError {
     #[error("config: {0} is missing")]
     Missing(&'static str),
     /// The algorithm is unspecified or not one this build knows.
-    #[error("config: unknown algo {0} (known: soap, ppoem, ppo, ppoc, dac)")]
+    #[error("config: unknown algo {0} (known: soap, ppoem, ppo, ppoc, dac, ppo-lstm)")]
     UnknownAlgo(i32),
     /// The activation is unspecified or not one this build knows.
     #[error("config: unknown model.activation {0} (known: tanh, relu)")]
@@ -53,6 +53,7 @@ fn algo_to_wire(a: Algo) -> WireAlgo {
         Algo::Ppo => WireAlgo::Ppo,
         Algo::Ppoc => WireAlgo::Ppoc,
         Algo::Dac => WireAlgo::Dac,
+        Algo::PpoLstm => WireAlgo::PpoLstm,
     }
 }
 
@@ -76,6 +77,7 @@ fn model_to_wire(m: &ModelParams) -> WireModel {
             Activation::Relu => WireActivation::Relu,
         } as i32,
         ortho_init: m.ortho_init,
+        lstm_hidden_size: m.lstm_hidden_size as u64,
     }
 }
 
@@ -94,6 +96,7 @@ fn model_from_wire(m: WireModel) -> Result<ModelParams, ConfigWireError> {
         },
         activation,
         ortho_init: m.ortho_init,
+        lstm_hidden_size: size("model.lstm_hidden_size", m.lstm_hidden_size)?,
     })
 }
 
@@ -174,6 +177,7 @@ impl TryFrom<WireConfig> for TrainConfig {
             Ok(WireAlgo::Ppo) => Algo::Ppo,
             Ok(WireAlgo::Ppoc) => Algo::Ppoc,
             Ok(WireAlgo::Dac) => Algo::Dac,
+            Ok(WireAlgo::PpoLstm) => Algo::PpoLstm,
             Ok(WireAlgo::Unspecified) | Err(_) => return Err(ConfigWireError::UnknownAlgo(c.algo)),
         };
         let p = c.ppo.ok_or(ConfigWireError::Missing("ppo"))?;
@@ -239,6 +243,7 @@ mod tests {
             ("corridor-l20", "soap"),
             ("CartPole-v1", "ppoem"),
             ("CartPole-v1", "ppo"),
+            ("corridor-l3", "ppo-lstm"),
             ("HalfCheetah-v5", "soap"),
         ] {
             let Some(mut config) = defaults(env, algo) else {
@@ -267,6 +272,7 @@ mod tests {
             };
             config.model.ortho_init = !config.model.ortho_init;
             config.options.switch_bias = -3.5;
+            config.model.lstm_hidden_size += 5;
             let wire = WireConfig::from(&config);
             assert_eq!(
                 TrainConfig::try_from(wire).unwrap(),

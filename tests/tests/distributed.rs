@@ -18,11 +18,12 @@ fn local(dir: &std::path::Path, args: &[&str]) {
 
 /// A learner in sync mode with one actor over shared memory and one over gRPC ends with the
 /// parameters of in-process training with the same seed and env count, and so does
-/// `--local-actors`. Corridor (SOAP, 2 envs), CartPole (SOAP, 4 envs, 2 per actor), and
-/// corridor with PPOC and with DAC (2 envs).
+/// `--local-actors`. Corridor (SOAP, 2 envs), CartPole (SOAP, 4 envs, 2 per actor), corridor
+/// with PPOC and with DAC, and with PPO-LSTM (2 envs: each actor carries its env's sampled option
+/// or LSTM state and ships what the learner needs as `state0`, ARCHITECTURE.md §12).
 #[test]
 fn sync_distributed_equals_local() {
-    let cases: [(&str, &[&str], &str); 4] = [
+    let cases: [(&str, &[&str], &str); 5] = [
         (
             "corridor",
             &[
@@ -86,6 +87,22 @@ fn sync_distributed_equals_local() {
                 "5",
                 "--total-steps",
                 "3072",
+                "--set",
+                "ppo.n_envs=2",
+            ],
+            "1",
+        ),
+        (
+            "corridor-lstm",
+            &[
+                "--env",
+                "corridor-l10",
+                "--algo",
+                "ppo-lstm",
+                "--seed",
+                "3",
+                "--total-steps",
+                "2048",
                 "--set",
                 "ppo.n_envs=2",
             ],

@@ -1,5 +1,5 @@
-//! Training smoke tests at the paper's smallest budget: SOAP must solve corridor-l3 in 8k steps,
-//! DAC (and PPOC) reach the paper's level there.
+//! Training smoke tests at the paper's smallest budget: SOAP and PPO-LSTM must solve corridor-l3
+//! in 8k steps, DAC (and PPOC) reach the paper's level there.
 use soap_tests::{corridor_l3_soap, scratch_dir, summary, train};
 
 fn soap_solves_corridor_l3(seed: u64) {
@@ -76,5 +76,15 @@ fn ppoc_corridor_l3_three_seeds() {
     assert!(
         mean >= 0.6,
         "PPOC corridor-l3 mean {mean} < 0.6 (per seed {per_seed:?})"
+
     );
+}
+
+/// PPO-LSTM (sb3-contrib RecurrentPPO with the paper's corridor settings, ARCHITECTURE.md §13)
+/// on corridor-l3 in the paper's 8k steps, seeds 1–3: the mean of the final returns must reach
+/// 0.9 (the paper reports 0.99).
+#[test]
+fn ppo_lstm_corridor_l3_three_seeds() {
+    let (mean, per_seed) = corridor_l3_mean("ppo-lstm");
+    assert!(mean >= 0.9, "PPO-LSTM corridor-l3 mean {mean} < 0.9 (per seed {per_seed:?})");
 }

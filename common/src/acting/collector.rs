@@ -51,6 +51,11 @@ pub struct Collector {
     normalizer: Option<VecNormalize>,
     #[serde(skip)]
     scratch: Scratch,
+    /// `ppo-lstm`: each env's LSTM state `[h_pi, c_pi, h_vf, c_vf]` (E × state_dim), the state
+    /// the next step feeds in (zeroed after a done step; ARCHITECTURE.md §13.2). Empty for
+    /// feed-forward policies.
+    #[serde(default)]
+    lstm_state: Vec<f32>,
 }
 
 /// Per-step buffers, reused so a step allocates nothing after warm-up.
@@ -73,6 +78,9 @@ struct Scratch {
     /// Sampled-option mode (PPOC/DAC): the option transitions H_t (E×n×n) and scratch.
     option_h: Vec<f32>,
     bootstrap_h: Vec<f32>,
+    /// LSTM states of the truncated envs, and their final-observation values (recurrent).
+    final_state: Vec<f32>,
+    final_values: Vec<f32>,
 }
 
 impl Collector {
@@ -105,6 +113,7 @@ impl Collector {
             last_raw_reward: Vec::new(),
             normalizer: None,
             scratch: Scratch::default(),
+            lstm_state: Vec::new(),
         })
     }
 
@@ -136,8 +145,9 @@ impl Collector {
             n_options: self.n_options,
             obs_dim: self.envs.observation_space().raw_dim(),
             act_dim: self.envs.action_space().raw_dim(),
-            // `collect` sets the state width of the policy's algorithm (DAC: n).
-            state_dim: 0,
+            // The LSTM states' width once a recurrent policy acted; `collect` sets the width of
+            // the policy's algorithm (DAC: n).
+            state_dim: self.lstm_state.len() / self.envs.num_envs().max(1),
         }
     }
 
@@ -162,8 +172,24 @@ impl Collector {
         self.env_steps
     }
 
+    /// The LSTM state each env will feed into its next step (E × state_dim; empty before a
+    /// recurrent policy first acted).
+    pub fn lstm_state(&self) -> &[f32] {
+        &self.lstm_state
+    }
+
     /// Fills `rollout` (whose shape must come from [`Collector::shape`]) with one rollout.
+    ///
+    /// A recurrent policy ([`InferenceNet::is_recurrent`]) carries each env's LSTM state
+    /// across steps and rollouts; the rollout then records the state its streams start from
+    /// (`state0`, setting `shape.state_dim`), so the learner can replay the sequences.
     pub fn collect(&mut self, policy: &InferenceNet, rollout: &mut Rollout) -> Result<(), ActingError> {
+        let recurrent = policy.is_recurrent();
+        let lstm_dim = if recurrent { policy.spec().state_dim() } else { 0 };
+        if self.lstm_state.len() != rollout.shape.n_envs * lstm_dim {
+            // First recurrent rollout: every env starts an episode with the zero state.
+            self.lstm_state = vec![0.0; rollout.shape.n_envs * lstm_dim];
+        }
         let shape = rollout.shape;
         let (n, e_len, t_len) = (self.n_options, shape.n_envs, shape.n_steps);
         let (obs_dim, act_dim) = (shape.obs_dim, shape.act_dim);
@@ -178,16 +204,19 @@ impl Collector {
         let first_env = self.first_env;
         for e in self.envs.restart_restored().map_err(|err| err.at_env(first_env))? {
             self.zeta[e * n..(e + 1) * n].fill(1.0 / n as f32);
+            self.lstm_state[e * lstm_dim..(e + 1) * lstm_dim].fill(0.0);
         }
         if self.normalizer.is_some() {
             self.last_raw_reward.resize(shape.len(), 0.0);
         }
-        // PPOC/DAC act with a sampled option (ARCHITECTURE.md §12.2); DAC ships z_{−1} per env.
+        // PPOC/DAC act with a sampled option (ARCHITECTURE.md §12.2); DAC ships z_{−1} per env,
+        // ppo-lstm the LSTM states its streams start from.
         let sampled = policy.spec().option_critic;
-        let state_dim = if sampled == Some(Termination::PerOption) { n } else { 0 };
-        rollout.shape.state_dim = state_dim;
+        rollout.shape.state_dim = policy.spec().chunk_state_dim();
         rollout.state0.clear();
-        if state_dim > 0 {
+        if recurrent {
+            rollout.state0.extend_from_slice(&self.lstm_state);
+        } else if sampled == Some(Termination::PerOption) {
             for e in 0..e_len {
                 let prev = committed(&self.zeta[e * n..(e + 1) * n]);
                 rollout
@@ -198,7 +227,11 @@ impl Collector {
 
         for t in 0..t_len {
             let obs = policy_obs(&self.normalizer, self.envs.obs(), &mut s.norm_obs);
-            policy.act_step(obs, &mut s.act)?;
+            if recurrent {
+                policy.act_recurrent(obs, &mut self.lstm_state, &mut s.act)?;
+            } else {
+                policy.act_step(obs, &mut s.act)?;
+            }
             if let Some(kind) = sampled {
                 s.option_h.resize(e_len * n * n, 0.0);
                 for e in 0..e_len {
@@ -291,7 +324,20 @@ impl Collector {
                 // Truncated, not terminated: the episode would have gone on, so bootstrap from
                 // the value of its last observation (SB3 does the same through the reward).
                 let final_obs = policy_obs(&self.normalizer, &s.final_obs, &mut s.norm_final_obs);
-                policy.act_step(final_obs, &mut s.act)?;
+                if recurrent {
+                    // The critic LSTM state that saw this episode's steps, not yet reset
+                    // (sb3-contrib bootstraps a timeout from the current LSTM states).
+                    s.final_state.clear();
+                    for e in (0..e_len).filter(|&e| s.step.truncated[e]) {
+                        s.final_state
+                            .extend_from_slice(&self.lstm_state[e * lstm_dim..(e + 1) * lstm_dim]);
+                    }
+                    s.final_values.resize(s.final_state.len() / lstm_dim, 0.0);
+                    policy.values_recurrent(final_obs, &s.final_state, &mut s.final_values)?;
+                    s.act.values.clone_from(&s.final_values);
+                } else {
+                    policy.act_step(final_obs, &mut s.act)?;
+                }
                 let mut j = 0;
                 for e in 0..e_len {
                     if s.step.truncated[e] {
@@ -302,13 +348,21 @@ impl Collector {
                     }
                 }
             }
+            // A new episode starts from the zero LSTM state (sb3-contrib multiplies the state
+            // by 1 − episode_start before the step).
+            for e in (0..e_len).filter(|&e| rollout.done[rollout.index(e, t)]) {
+                self.lstm_state[e * lstm_dim..(e + 1) * lstm_dim].fill(0.0);
+            }
         }
 
         // Bootstrap V(s_T) for streams whose last step did not end an episode.
-        policy.act_step(
-            policy_obs(&self.normalizer, self.envs.obs(), &mut s.norm_obs),
-            &mut s.act,
-        )?;
+        let obs = policy_obs(&self.normalizer, self.envs.obs(), &mut s.norm_obs);
+        if recurrent {
+            s.act.values.resize(e_len, 0.0);
+            policy.values_recurrent(obs, &self.lstm_state, &mut s.act.values)?;
+        } else {
+            policy.act_step(obs, &mut s.act)?;
+        }
         for e in 0..e_len {
             let i = rollout.index(e, t_len - 1);
             if !rollout.done[i] {
@@ -504,6 +558,57 @@ mod tests {
             if kind == Termination::PerOption {
                 // Episodes of 5 steps in chunks of 7: some chunk starts mid-episode.
                 assert!(all.state0.contains(&1.0));
+            }
+        }
+    }
+
+    /// A recurrent (ppo-lstm) policy: slices act like the whole, `state0` included, and
+    /// replaying each stream from its `state0` (zeroing the state after each done, as the
+    /// learner does) reproduces the recorded log-probabilities and values bit for bit, so
+    /// `state0` is all the learner needs of the actor's LSTM states.
+    #[test]
+    fn recurrent_state0_reproduces_the_acting_states() {
+        let env_id = "corridor-l4";
+        let env = make_env(env_id).unwrap();
+        let mut spec = PolicySpec::new(1, env.observation_space(), env.action_space());
+        spec.with_transition = false;
+        spec.lstm_hidden_size = 8;
+        let varmap = VarMap::new();
+        OptionPolicy::new(&spec, &varmap, 7).unwrap();
+        let net = InferenceNet::from_varmap(&spec, &varmap).unwrap();
+        let mut whole = Collector::new(env_id, 3, 1, 11).unwrap();
+        let mut parts = [
+            Collector::slice(env_id, 0, 1, 1, 11).unwrap(),
+            Collector::slice(env_id, 1, 2, 1, 11).unwrap(),
+        ];
+        let t_len = 7; // not a multiple of the episode length: episodes cross chunk ends
+        let mut all = Rollout::new(whole.shape(t_len));
+        let mut pieces: Vec<Rollout> = parts.iter().map(|c| Rollout::new(c.shape(t_len))).collect();
+        let d = spec.state_dim();
+        for round in 0..3 {
+            let carried = whole.lstm_state().to_vec();
+            whole.collect(&net, &mut all).unwrap();
+            assert_eq!(all.shape.state_dim, d);
+            if round > 0 {
+                assert_eq!(all.state0, carried, "state0 is the state carried from the last chunk");
+                assert!(all.state0.iter().any(|&x| x != 0.0), "mid-episode states are carried");
+            }
+            for (c, r) in parts.iter_mut().zip(&mut pieces) {
+                c.collect(&net, r).unwrap();
+            }
+            assert_eq!(Rollout::concat(&pieces), all);
+            let mut out = ActOut::default();
+            for e in 0..3 {
+                let mut state = all.state0[e * d..(e + 1) * d].to_vec();
+                for t in 0..t_len {
+                    let i = all.index(e, t);
+                    if t > 0 && all.done[i - 1] {
+                        state.fill(0.0);
+                    }
+                    net.act_recurrent(&all.obs[i..i + 1], &mut state, &mut out).unwrap();
+                    assert_eq!(out.values[0], all.value[i], "env {e} step {t}");
+                    assert_eq!(out.dist[all.actions[i] as usize], all.log_pi[i], "env {e} step {t}");
+                }
             }
         }
     }

@@ -20,11 +20,15 @@ pub enum Algo {
     /// Double Actor-Critic (Zhang & Whiteson 2019): the high MDP over options and the low MDP
     /// over actions, each trained with PPO on the same samples (ARCHITECTURE.md §12).
     Dac,
+    /// PPO with an LSTM after the features for the actor and another for the critic, trained on
+    /// whole sequences with BPTT (sb3-contrib's RecurrentPPO; ARCHITECTURE.md §13).
+    #[serde(rename = "ppo-lstm")]
+    PpoLstm,
 }
 
 impl Algo {
     /// Every algorithm id, for error messages and `--help`.
-    pub const ALL: [Algo; 5] = [Algo::Soap, Algo::Ppoem, Algo::Ppo, Algo::Ppoc, Algo::Dac];
+    pub const ALL: [Algo; 6] = [Algo::Soap, Algo::Ppoem, Algo::Ppo, Algo::Ppoc, Algo::Dac, Algo::PpoLstm];
 
     /// The id as written on the command line and in config files.
     pub fn as_str(self) -> &'static str {
@@ -34,12 +38,19 @@ impl Algo {
             Algo::Ppo => "ppo",
             Algo::Ppoc => "ppoc",
             Algo::Dac => "dac",
+            Algo::PpoLstm => "ppo-lstm",
         }
     }
 
     /// Whether this algorithm uses options (a transition model and n > 1 heads).
     pub fn uses_options(self) -> bool {
-        !matches!(self, Algo::Ppo)
+        !matches!(self, Algo::Ppo | Algo::PpoLstm)
+    }
+
+    /// Whether this algorithm carries a recurrent state between steps (the LSTM's h and c),
+    /// which chunks ship as `state0` and the learner trains through by BPTT.
+    pub fn is_recurrent(self) -> bool {
+        matches!(self, Algo::PpoLstm)
     }
 
     /// Whether the actor samples and commits to one option (PPOC, DAC: ζ is then the one-hot
@@ -62,7 +73,7 @@ impl fmt::Display for Algo {
 
 /// An algorithm id that is not one of [`Algo::ALL`].
 #[derive(Debug, thiserror::Error)]
-#[error("unknown algo '{0}' (known: soap, ppoem, ppo, ppoc, dac)")]
+#[error("unknown algo '{0}' (known: soap, ppoem, ppo, ppoc, dac, ppo-lstm)")]
 pub struct UnknownAlgo(pub String);
 
 impl FromStr for Algo {
@@ -85,6 +96,8 @@ mod tests {
         assert_eq!("ppoem".parse::<Algo>().unwrap(), Algo::Ppoem);
         assert_eq!("PPOC".parse::<Algo>().unwrap(), Algo::Ppoc);
         assert_eq!("dac".parse::<Algo>().unwrap(), Algo::Dac);
+        assert_eq!("ppo-lstm".parse::<Algo>().unwrap(), Algo::PpoLstm);
+        assert_eq!(serde_json::to_string(&Algo::PpoLstm).unwrap(), "\"ppo-lstm\"");
         let err = "ppo2".parse::<Algo>().unwrap_err().to_string();
         for a in Algo::ALL {
             assert!(err.contains(a.as_str()), "{err} names {a}");

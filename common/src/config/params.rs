@@ -197,9 +197,12 @@ impl TrainConfig {
         spec.option_critic = match self.algo {
             Algo::Ppoc => Some(Termination::Shared),
             Algo::Dac => Some(Termination::PerOption),
-            Algo::Soap | Algo::Ppoem | Algo::Ppo => None,
+            Algo::Soap | Algo::Ppoem | Algo::Ppo | Algo::PpoLstm => None,
         };
         spec.switch_bias = self.options.switch_bias;
+        if self.algo.is_recurrent() {
+            spec.lstm_hidden_size = self.model.lstm_hidden_size;
+        }
         spec
     }
 
@@ -262,6 +265,9 @@ impl TrainConfig {
             if !(kl.is_finite() && kl > 0.0) {
                 return Err(format!("ppo.target_kl must be positive, got {kl}"));
             }
+        }
+        if self.algo.is_recurrent() && self.model.lstm_hidden_size == 0 {
+            return Err("model.lstm_hidden_size must be at least 1 for ppo-lstm".into());
         }
         if self.total_steps == 0 {
             return Err("total_steps must be at least 1".into());

@@ -63,7 +63,7 @@ impl FlatBatch {
         take(&mut self.values_old, &rollout.value, n);
         let adv_width = match algo {
             Algo::Soap | Algo::Ppoc => n,
-            Algo::Ppo => 1,
+            Algo::Ppo | Algo::PpoLstm => 1,
             Algo::Ppoem => n * n,
             Algo::Dac => 2,
         };
@@ -108,7 +108,7 @@ impl FlatBatch {
             values_old: t(&self.values_old, &[b, n])?,
             adv: match algo {
                 Algo::Soap | Algo::Ppoc => t(&self.adv, &[b, n])?,
-                Algo::Ppo => t(&self.adv, &[b, 1])?,
+                Algo::Ppo | Algo::PpoLstm => t(&self.adv, &[b, 1])?,
                 Algo::Ppoem => t(&self.adv, &[b, n, n])?,
                 Algo::Dac => t(&self.adv, &[b, 2])?,
             },

@@ -157,6 +157,9 @@ impl FastTrainer {
         if algo.samples_options() {
             return Err(FastError::Algo(algo));
         }
+        if algo.is_recurrent() {
+            return Err(FastError::Recurrent);
+        }
         if algo == Algo::Ppo && n != 1 {
             return Err(FastError::Options(n));
         }
@@ -176,7 +179,7 @@ impl FastTrainer {
                 slot.sums = match algo {
                     Algo::Soap => soap(ws, mb, adv, rows, n, c),
                     Algo::Ppoem => ppoem(ws, mb, adv, rows, n, c),
-                    Algo::Ppo => ppo(ws, mb, adv, rows, c),
+                    Algo::Ppo | Algo::PpoLstm => ppo(ws, mb, adv, rows, c),
                     Algo::Ppoc | Algo::Dac => return Err(FastError::Algo(algo)),
                 };
                 plan.backward(params, &mut slot.grads, ws, with_transition);
@@ -245,7 +248,7 @@ impl FastTrainer {
         let n = self.spec.n_options;
         let adv = match algo {
             Algo::Soap => n,
-            Algo::Ppo => 1,
+            Algo::Ppo | Algo::PpoLstm => 1,
             Algo::Ppoem => n * n,
             Algo::Ppoc | Algo::Dac => return Err(FastError::Algo(algo)),
         };

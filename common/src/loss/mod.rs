@@ -9,12 +9,14 @@
 //! - [`ppo`]: the PPO loss, [`ppo_loss`].
 //! - [`ppoc`]: the PPOC loss, [`ppoc_loss`] (sub-policy PPO, termination and option policy).
 //! - [`dac`]: the DAC loss, [`dac_loss`] (PPO in the low and in the high MDP).
+//! - [`recurrent_ppo`]: `ppo-lstm`'s loss on padded sequences, [`recurrent_ppo_loss`].
 pub mod batch;
 pub mod dac;
 pub mod normalize;
 pub mod ppo;
 pub mod ppoc;
 pub mod ppoem;
+pub mod recurrent_ppo;
 pub mod soap;
 
 #[cfg(test)]
@@ -23,7 +25,8 @@ mod tests;
 pub use batch::{LossCoefs, LossError, LossOutput, Minibatch};
 pub use dac::dac_loss;
 pub use normalize::normalize_adv;
-pub use ppo::ppo_loss;
+pub use ppo::{ppo_loss, ppo_loss_on};
 pub use ppoc::ppoc_loss;
 pub use ppoem::ppoem_loss;
+pub use recurrent_ppo::{recurrent_ppo_loss, SequenceBatch};
 pub use soap::soap_loss;

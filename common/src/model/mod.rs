@@ -11,10 +11,15 @@
 //! - [`option_critic`]: π_Ω(z|s) and the termination β of PPOC and DAC ([`OptionCriticHeads`]).
 //! - [`option_policy`]: [`OptionPolicy`], the candle model.
 //! - [`infer`]: [`InferenceNet`] / [`ActOut`], the allocation-free f32 forward for actors.
+//! - [`lstm_cell`], [`lstm_policy`]: `ppo-lstm`'s torch-compatible LSTM and the actor/critic
+//!   LSTM pair in candle; [`lstm_infer`]: their f32 mirror (ARCHITECTURE.md §13).
 pub mod activation;
 pub mod dense;
 pub mod infer;
 pub mod init;
+pub mod lstm_cell;
+pub mod lstm_infer;
+pub mod lstm_policy;
 pub mod mlp;
 pub mod option_critic;
 mod option_critic_infer;

@@ -13,6 +13,7 @@ use candle_core::{DType, Device, Module, Tensor, D};
 use candle_nn::{Linear, VarMap};
 
 use super::init::{ParamFactory, ACTION_HEAD_GAIN, TRUNK_GAIN, UNIT_GAIN};
+use super::lstm_policy::RecurrentLstms;
 use super::mlp::Mlp;
 use super::option_critic::{OptionCriticHeads, OPTION};
 use super::spec::{ActionKind, PolicySpec};
@@ -46,6 +47,8 @@ pub struct OptionPolicy {
     value_head: Linear,
     transition: Option<TransitionModel>,
     option_critic: Option<OptionCriticHeads>,
+    /// The actor and critic LSTMs in front of the trunks (`ppo-lstm`, ARCHITECTURE.md §13.1).
+    lstm: Option<RecurrentLstms>,
 }
 
 impl OptionPolicy {
@@ -66,7 +69,16 @@ impl OptionPolicy {
         let feat = spec.feature_dim();
 
         let policy_vb = root.pp(POLICY);
-        let policy_trunk = Mlp::new(&factory, &policy_vb, feat, &spec.pi_hidden, TRUNK_GAIN, spec.activation)?;
+        // A recurrent net's trunks read the LSTM outputs instead of the features.
+        let trunk_in = spec.trunk_input_dim();
+        let policy_trunk = Mlp::new(
+            &factory,
+            &policy_vb,
+            trunk_in,
+            &spec.pi_hidden,
+            TRUNK_GAIN,
+            spec.activation,
+        )?;
         let action_head = factory.linear(
             &policy_vb.pp(HEAD),
             spec.pi_out(),
@@ -79,7 +91,14 @@ impl OptionPolicy {
         };
 
         let value_vb = root.pp(VALUE);
-        let value_trunk = Mlp::new(&factory, &value_vb, feat, &spec.vf_hidden, TRUNK_GAIN, spec.activation)?;
+        let value_trunk = Mlp::new(
+            &factory,
+            &value_vb,
+            trunk_in,
+            &spec.vf_hidden,
+            TRUNK_GAIN,
+            spec.activation,
+        )?;
         let value_head = factory.linear(&value_vb.pp(HEAD), spec.vf_out(), n, UNIT_GAIN)?;
 
         let transition = if spec.with_transition {
@@ -90,6 +109,9 @@ impl OptionPolicy {
         let option_critic = match spec.option_critic {
             Some(termination) => Some(OptionCriticHeads::new(spec, termination, &factory, &root.pp(OPTION))?),
             None => None,
+        let lstm = match spec.lstm_hidden_size {
+            0 => None,
+            hidden => Some(RecurrentLstms::new(&factory, &root, seed, feat, hidden)?),
         };
         Ok(Self {
             spec: spec.clone(),
@@ -102,7 +124,14 @@ impl OptionPolicy {
             value_head,
             transition,
             option_critic,
+            lstm,
         })
+    }
+
+    /// The actor and critic LSTMs of a recurrent net; `None` for the feed-forward ones. Their
+    /// outputs are what [`OptionPolicy::action_dist`] and [`OptionPolicy::values`] then read.
+    pub fn lstm(&self) -> Option<&RecurrentLstms> {
+        self.lstm.as_ref()
     }
 
     /// The spec the layers were built from.

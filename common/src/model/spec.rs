@@ -50,6 +50,10 @@ pub struct PolicySpec {
     /// of the `transition_hidden` widths (ARCHITECTURE.md §12.1); `None` for the other algorithms.
     #[serde(default)]
     pub option_critic: Option<Termination>,
+    /// Hidden size H of the actor and critic LSTMs between the features and the trunks
+    /// (`ppo-lstm`, ARCHITECTURE.md §13); 0 for the feed-forward networks.
+    #[serde(default)]
+    pub lstm_hidden_size: usize,
 }
 
 fn default_switch_bias() -> f64 {
@@ -117,6 +121,7 @@ impl PolicySpec {
             with_transition: true,
             switch_bias: DEFAULT_SWITCH_BIAS,
             option_critic: None,
+            lstm_hidden_size: 0,
         }
     }
 
@@ -134,6 +139,9 @@ impl PolicySpec {
             if widths.is_empty() || widths.contains(&0) {
                 return bad(format!("{what} widths must be non-empty and positive, got {widths:?}"));
             }
+        }
+        if self.lstm_hidden_size > 0 && (self.n_options != 1 || self.with_transition) {
+            return bad("a recurrent (LSTM) policy has one option and no transition model".into());
         }
         if self.with_transition && (self.transition_width == 0 || self.transition_depth == 0) {
             return bad("transition_width and transition_depth must be positive".into());
@@ -155,6 +163,31 @@ impl PolicySpec {
             }
         }
         Ok(())
+    }
+
+    /// Width of the policy and value trunks' input: the LSTM output H when the network is
+    /// recurrent (SB3's `mlp_extractor` over `lstm_output_dim`), the features otherwise.
+    pub fn trunk_input_dim(&self) -> usize {
+        if self.lstm_hidden_size > 0 {
+            self.lstm_hidden_size
+        } else {
+            self.feature_dim()
+        }
+    }
+
+    /// f32s of recurrent state per env: h and c of the actor and the critic LSTM (4H), 0 for a
+    /// feed-forward network.
+    pub fn state_dim(&self) -> usize {
+        4 * self.lstm_hidden_size
+    }
+
+    /// f32s of per-env acting state a chunk carries in `state0`: the LSTM states for
+    /// `ppo-lstm` ([`PolicySpec::state_dim`]), DAC's one-hot previous option (n), else 0.
+    pub fn chunk_state_dim(&self) -> usize {
+        match (self.lstm_hidden_size, self.option_critic) {
+            (0, Some(Termination::PerOption)) => self.n_options,
+            _ => self.state_dim(),
+        }
     }
 
     /// Width of the network input (one-hot width for discrete observations).

@@ -135,7 +135,7 @@ impl<F: Float> Targets<F> {
                 }
                 // PPOC's Ψ is the option transition H_t; its per-option GAE is the authors'
                 // mixing of the per-option targets by (1 − β)·1[z' = z] + β·π_Ω(z'|s).
-                Algo::Ppo | Algo::Ppoc => soap_gae(inp, gae, q, returns),
+                Algo::Ppo | Algo::Ppoc | Algo::PpoLstm => soap_gae(inp, gae, q, returns),
                 Algo::Dac => {
                     let prev = &mut self.prev_option[per(n)];
                     previous_options(inp, &state0[e * n..(e + 1) * n], prev);
@@ -181,7 +181,7 @@ impl<F: Float> Targets<F> {
         match self.algo.expect("Targets::adv before compute") {
             Algo::Soap => &self.goa,
             Algo::Ppoem => &self.q,
-            Algo::Ppo | Algo::Ppoc => &self.gae,
+            Algo::Ppo | Algo::Ppoc | Algo::PpoLstm => &self.gae,
             Algo::Dac => &self.dac_low,
         }
     }

@@ -18,7 +18,8 @@ pub struct ChunkSpec {
     /// The run normalises (`ppo.normalize`): chunks then carry raw rewards and a normaliser
     /// report, and must not otherwise.
     pub normalize: bool,
-    /// f32s of per-env acting state each chunk carries in `state0` (0: none; DAC: n).
+    /// f32s of per-env acting state each chunk carries in `state0` (0: none; DAC: n; `ppo-lstm`:
+    /// 4H, the LSTM states).
     pub state_dim: usize,
     /// `state0` holds a one-hot option per env, or zeros at an episode start (DAC's z_{−1}).
     pub state_one_hot: bool,
