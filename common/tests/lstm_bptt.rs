@@ -72,6 +72,7 @@ fn case() -> Case {
         values_old: t(vec![0.0; N], &[N, 1]),
         adv: t(randn(N, 1.5).into_iter().map(|a| a + 0.3).collect(), &[N, 1]),
         joint: None,
+        prev_option: None,
     };
     Case { obs, state0, steps }
 }

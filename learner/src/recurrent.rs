@@ -155,6 +155,7 @@ mod tests {
             values_old: z(&[6, 1]),
             adv: z(&[6, 1]),
             joint: None,
+            prev_option: None,
         };
         let b = seq.batch(&r, &idx, steps).unwrap();
         // Sequences: [3] (env 0's tail), [4, 5, 6, 7] (env 1), [0] (env 0's head): L = 4.

@@ -20,7 +20,7 @@ fn local(dir: &std::path::Path, args: &[&str]) {
 /// parameters of in-process training with the same seed and env count, and so does
 /// `--local-actors`. Corridor (SOAP, 2 envs), CartPole (SOAP, 4 envs, 2 per actor), corridor
 /// with PPOC and with DAC, and with PPO-LSTM (2 envs: each actor carries its env's sampled option
-/// or LSTM state and ships what the learner needs as `state0`, ARCHITECTURE.md §12).
+/// or LSTM state and ships what the learner needs as `state0`, ARCHITECTURE.md §12, §13).
 #[test]
 fn sync_distributed_equals_local() {
     let cases: [(&str, &[&str], &str); 5] = [

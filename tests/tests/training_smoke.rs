@@ -76,7 +76,6 @@ fn ppoc_corridor_l3_three_seeds() {
     assert!(
         mean >= 0.6,
         "PPOC corridor-l3 mean {mean} < 0.6 (per seed {per_seed:?})"
-
     );
 }
 
@@ -86,5 +85,8 @@ fn ppoc_corridor_l3_three_seeds() {
 #[test]
 fn ppo_lstm_corridor_l3_three_seeds() {
     let (mean, per_seed) = corridor_l3_mean("ppo-lstm");
-    assert!(mean >= 0.9, "PPO-LSTM corridor-l3 mean {mean} < 0.9 (per seed {per_seed:?})");
+    assert!(
+        mean >= 0.9,
+        "PPO-LSTM corridor-l3 mean {mean} < 0.9 (per seed {per_seed:?})"
+    );
 }

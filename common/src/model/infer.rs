@@ -13,8 +13,8 @@ use candle_core::Tensor;
 use candle_nn::VarMap;
 
 use super::dense::{read, Dense, Trunk};
-use super::option_critic_infer::OptionCriticMirror;
 use super::lstm_infer::LstmPairF32;
+use super::option_critic_infer::OptionCriticMirror;
 use super::option_policy::{HEAD, LOG_STD, POLICY, TRANSITION, VALUE};
 use super::spec::{ActionKind, ModelError, PolicySpec};
 use super::transition::{GATE, LOGITS, MIXER, PSI_SMOOTHING};

@@ -109,6 +109,7 @@ impl OptionPolicy {
         let option_critic = match spec.option_critic {
             Some(termination) => Some(OptionCriticHeads::new(spec, termination, &factory, &root.pp(OPTION))?),
             None => None,
+        };
         let lstm = match spec.lstm_hidden_size {
             0 => None,
             hidden => Some(RecurrentLstms::new(&factory, &root, seed, feat, hidden)?),

@@ -308,7 +308,9 @@ impl RolloutSource for Actors {
 
 /// What every chunk of this run must look like.
 fn chunk_spec(config: &TrainConfig, obs_space: Space, action_space: Space) -> ChunkSpec {
-    let state_dim = config.policy_spec(obs_space.clone(), action_space.clone()).chunk_state_dim();
+    let state_dim = config
+        .policy_spec(obs_space.clone(), action_space.clone())
+        .chunk_state_dim();
     ChunkSpec {
         n_options: config.n_options(),
         obs_dim: obs_space.raw_dim(),

@@ -505,6 +505,8 @@ fn dac_state0_is_a_one_hot_option_per_env() {
         err(extra, &spec(false, Some(2))),
         ChunkError::State0 { state_dim: 0, .. }
     ));
+}
+
 /// `ppo-lstm` chunks carry the recurrent state each env stream starts from (`state0`, envs ×
 /// state_dim): it round-trips, and a wrong length, a NaN or a finite but huge value is refused;
 /// a feed-forward run refuses any state0.
