@@ -269,3 +269,25 @@ impl Cli {
         layers.build()
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The shipped SOAP preset (experiments/presets/soap-robust.toml, ARCHITECTURE.md §14) loads
+    /// through `--config` and changes exactly the three keys it documents; everything else stays
+    /// at the paper's corridor settings.
+    #[test]
+    fn soap_robust_preset_changes_only_its_three_keys() {
+        let preset = concat!(env!("CARGO_MANIFEST_DIR"), "/../experiments/presets/soap-robust.toml");
+        let base = ["learner", "--env", "corridor-l20", "--algo", "soap"];
+        let with = Cli::try_parse_from(base.iter().copied().chain(["--config", preset])).unwrap();
+        let got = with.train_config().unwrap();
+        let mut want = Cli::try_parse_from(base).unwrap().train_config().unwrap();
+        assert_eq!((want.ppo.n_envs, want.ppo.batch_size, want.ppo.n_epochs), (1, 256, 10));
+        want.ppo.n_envs = 2;
+        want.ppo.batch_size = 64;
+        want.ppo.n_epochs = 20;
+        assert_eq!(got, want);
+    }
+}

@@ -30,8 +30,8 @@ const PALETTE: [RGBColor; 10] = [
     RGBColor(23, 190, 207),
 ];
 
-/// The colour of the `index`-th series labelled `label`: fixed for the three algorithms, so
-/// every figure shows SOAP in blue, PPOEM in orange and PPO in green.
+/// The colour of the `index`-th series labelled `label`: fixed for the six algorithms, so every
+/// figure shows SOAP in blue, PPOEM orange, PPO green, PPOC red, DAC purple and PPO-LSTM brown.
 fn colour(label: &str, index: usize) -> RGBColor {
     match label {
         "soap" => PALETTE[0],
@@ -39,7 +39,8 @@ fn colour(label: &str, index: usize) -> RGBColor {
         "ppo" => PALETTE[2],
         "ppoc" => PALETTE[3],
         "dac" => PALETTE[4],
-        _ => PALETTE[(index + 3) % PALETTE.len()],
+        "ppo-lstm" => PALETTE[5],
+        _ => PALETTE[(index + 6) % PALETTE.len()],
     }
 }
 
