@@ -156,6 +156,33 @@ pub(crate) fn scalar(t: &Tensor) -> Result<f32, LossError> {
     Ok(t.to_dtype(DType::F64)?.to_scalar::<f64>()? as f32)
 }
 
+impl LossOutput {
+    /// `L = L_pi + vf_coef·L_v − ent_coef·H` (ARCHITECTURE.md §5) with its logged scalars; the
+    /// per-sample `ratio` (and the exact `log_ratio` when known, PPO) give approx_kl and clipfrac
+    /// at the clip range `c.clip_coef` (§5.4). Shared by every loss of the PPO family.
+    pub(crate) fn combine(
+        policy_loss: &Tensor,
+        value_loss: &Tensor,
+        entropy_mean: &Tensor,
+        c: &LossCoefs,
+        ratio: &Tensor,
+        log_ratio: Option<&Tensor>,
+    ) -> Result<Self, LossError> {
+        let loss = policy_loss
+            .add(&value_loss.affine(c.vf_coef, 0.0)?)?
+            .sub(&entropy_mean.affine(c.ent_coef, 0.0)?)?;
+        let (approx_kl, clipfrac) = ratio_stats(ratio, log_ratio, c.clip_coef)?;
+        Ok(Self {
+            loss,
+            policy_loss: scalar(policy_loss)?,
+            value_loss: scalar(value_loss)?,
+            entropy: scalar(entropy_mean)?,
+            approx_kl,
+            clipfrac,
+        })
+    }
+}
+
 /// `(approx_kl, clipfrac)` from per-sample ratios `r` (any shape), without gradient;
 /// `log_ratio`, when known exactly (PPO), replaces `log r`.
 pub(crate) fn ratio_stats(ratio: &Tensor, log_ratio: Option<&Tensor>, clip_coef: f64) -> Result<(f32, f32), LossError> {

@@ -18,7 +18,7 @@
 
 use candle_core::{Tensor, D};
 
-use super::batch::{batch_len, field, ratio_stats, scalar, LossCoefs, LossError, LossOutput, Minibatch};
+use super::batch::{batch_len, field, LossCoefs, LossError, LossOutput, Minibatch};
 use super::normalize::normalize_adv;
 use crate::model::OptionPolicy;
 
@@ -74,9 +74,6 @@ pub fn dac_terms(model: &OptionPolicy, mb: &Minibatch, c: &LossCoefs) -> Result<
     let values = model.values(&feats)?;
     let value_loss = ret_low.sub(&taken(&values)?)?.sqr()?.mean_all()?;
     let entropy_mean = taken(&entropy)?.mean_all()?;
-    let loss = policy_loss
-        .add(&value_loss.affine(c.vf_coef, 0.0)?)?
-        .sub(&entropy_mean.affine(c.ent_coef, 0.0)?)?;
 
     // π_H: the new one from β and π_Ω, the behaviour one as row p of Ψ_old (row 0 at a start,
     // where every row is π_Ω).
@@ -103,16 +100,8 @@ pub fn dac_terms(model: &OptionPolicy, mb: &Minibatch, c: &LossCoefs) -> Result<
         .add(&high_value_loss.affine(c.vf_coef, 0.0)?)?
         .sub(&high_entropy.affine(OPTION_ENT_COEF, 0.0)?)?;
 
-    let (approx_kl, clipfrac) = ratio_stats(&ratio, Some(&log_ratio), eps)?;
     Ok(DacTerms {
-        low: LossOutput {
-            loss,
-            policy_loss: scalar(&policy_loss)?,
-            value_loss: scalar(&value_loss)?,
-            entropy: scalar(&entropy_mean)?,
-            approx_kl,
-            clipfrac,
-        },
+        low: LossOutput::combine(&policy_loss, &value_loss, &entropy_mean, c, &ratio, Some(&log_ratio))?,
         high,
         high_policy,
     })

@@ -5,7 +5,7 @@
 //! transition model, if present, is ignored since π_ψ ≡ 1). A is normalised over the minibatch
 //! when `norm_adv`. SOAP with n = 1 must reproduce this loss and its gradients (ARCHITECTURE.md §5.3, §6).
 
-use super::batch::{batch_len, field, ratio_stats, scalar, LossCoefs, LossError, LossOutput, Minibatch};
+use super::batch::{batch_len, field, LossCoefs, LossError, LossOutput, Minibatch};
 use super::normalize::normalize_adv;
 use crate::model::OptionPolicy;
 use candle_core::Tensor;
@@ -54,17 +54,6 @@ pub fn ppo_loss_on(
     let values = model.values(vf_in)?;
     let value_loss = returns.sub(&values)?.sqr()?.mean_all()?;
     let entropy_mean = entropy.mean_all()?;
-    let loss = policy_loss
-        .add(&value_loss.affine(c.vf_coef, 0.0)?)?
-        .sub(&entropy_mean.affine(c.ent_coef, 0.0)?)?;
 
-    let (approx_kl, clipfrac) = ratio_stats(&ratio, Some(&log_ratio), eps)?;
-    Ok(LossOutput {
-        loss,
-        policy_loss: scalar(&policy_loss)?,
-        value_loss: scalar(&value_loss)?,
-        entropy: scalar(&entropy_mean)?,
-        approx_kl,
-        clipfrac,
-    })
+    LossOutput::combine(&policy_loss, &value_loss, &entropy_mean, c, &ratio, Some(&log_ratio))
 }

@@ -19,7 +19,7 @@
 
 use candle_core::Tensor;
 
-use super::batch::{batch_len, field, ratio_stats, scalar, LossCoefs, LossError, LossOutput, Minibatch};
+use super::batch::{batch_len, field, LossCoefs, LossError, LossOutput, Minibatch};
 use super::normalize::normalize_adv;
 use crate::model::OptionPolicy;
 
@@ -60,24 +60,13 @@ pub fn ppoc_terms(model: &OptionPolicy, mb: &Minibatch, c: &LossCoefs) -> Result
     let values = model.values(&feats)?;
     let value_loss = taken(&returns.sub(&values)?.sqr()?)?.mean_all()?;
     let entropy_mean = taken(&entropy)?.mean_all()?;
-    let loss = policy_loss
-        .add(&value_loss.affine(c.vf_coef, 0.0)?)?
-        .sub(&entropy_mean.affine(c.ent_coef, 0.0)?)?;
 
     let (log_omega, beta) = model.option_critic(&feats)?;
     let termination = beta.mul(&adv)?.mean_all()?;
     let option_policy = taken(&log_omega)?.mul(&adv)?.mean_all()?.neg()?;
 
-    let (approx_kl, clipfrac) = ratio_stats(&ratio, Some(&log_ratio), eps)?;
     Ok(PpocTerms {
-        ppo: LossOutput {
-            loss,
-            policy_loss: scalar(&policy_loss)?,
-            value_loss: scalar(&value_loss)?,
-            entropy: scalar(&entropy_mean)?,
-            approx_kl,
-            clipfrac,
-        },
+        ppo: LossOutput::combine(&policy_loss, &value_loss, &entropy_mean, c, &ratio, Some(&log_ratio))?,
         termination,
         option_policy,
     })

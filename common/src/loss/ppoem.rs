@@ -6,7 +6,7 @@
 //! (normalised over all (sample, z, z') entries when `norm_adv`); each option transition gets
 //! its own PPO ratio.
 
-use super::batch::{batch_len, field, ratio_stats, scalar, LossCoefs, LossError, LossOutput, Minibatch};
+use super::batch::{batch_len, field, LossCoefs, LossError, LossOutput, Minibatch};
 use super::normalize::normalize_adv;
 use super::soap::mixture_ratio;
 use crate::model::OptionPolicy;
@@ -44,17 +44,7 @@ pub fn ppoem_loss(model: &OptionPolicy, mb: &Minibatch, c: &LossCoefs) -> Result
     let option_weight = joint_post.sum(2)?;
     let value_loss = returns.sub(&values)?.sqr()?.mul(&option_weight)?.sum(1)?.mean_all()?;
     let entropy_mean = entropy.mean_all()?;
-    let loss = policy_loss
-        .add(&value_loss.affine(c.vf_coef, 0.0)?)?
-        .sub(&entropy_mean.affine(c.ent_coef, 0.0)?)?;
 
-    let (approx_kl, clipfrac) = ratio_stats(&mixture_ratio(&p_new, &zeta, &alpha)?, None, eps)?;
-    Ok(LossOutput {
-        loss,
-        policy_loss: scalar(&policy_loss)?,
-        value_loss: scalar(&value_loss)?,
-        entropy: scalar(&entropy_mean)?,
-        approx_kl,
-        clipfrac,
-    })
+    let ratio = mixture_ratio(&p_new, &zeta, &alpha)?;
+    LossOutput::combine(&policy_loss, &value_loss, &entropy_mean, c, &ratio, None)
 }

@@ -9,7 +9,7 @@
 
 use candle_core::Tensor;
 
-use super::batch::{batch_len, field, ratio_stats, scalar, LossCoefs, LossError, LossOutput, Minibatch};
+use super::batch::{batch_len, field, LossCoefs, LossError, LossOutput, Minibatch};
 use super::normalize::normalize_adv;
 use crate::model::OptionPolicy;
 
@@ -42,21 +42,10 @@ pub fn soap_loss(model: &OptionPolicy, mb: &Minibatch, c: &LossCoefs) -> Result<
     let values = model.values(&feats)?;
     let value_loss = returns.sub(&values)?.sqr()?.mul(&zeta)?.sum(1)?.mean_all()?;
     let entropy_mean = entropy.mean_all()?;
-    let loss = policy_loss
-        .add(&value_loss.affine(c.vf_coef, 0.0)?)?
-        .sub(&entropy_mean.affine(c.ent_coef, 0.0)?)?;
 
     // Mixture ratio per sample: Σ_z ζ[z] Σ_z' p_new[z,z'] / α = π_new(a|history) / π_old(a|history).
     let ratio = mixture_ratio(&p_new, &zeta, &alpha)?;
-    let (approx_kl, clipfrac) = ratio_stats(&ratio, None, eps)?;
-    Ok(LossOutput {
-        loss,
-        policy_loss: scalar(&policy_loss)?,
-        value_loss: scalar(&value_loss)?,
-        entropy: scalar(&entropy_mean)?,
-        approx_kl,
-        clipfrac,
-    })
+    LossOutput::combine(&policy_loss, &value_loss, &entropy_mean, c, &ratio, None)
 }
 
 /// `Σ_{z,z'} ζ[z]·p_new[z,z'] / α` per sample (B), detached: the diagnostics ratio of SOAP and PPOEM.
