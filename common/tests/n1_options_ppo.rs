@@ -9,6 +9,8 @@
 //! identically 1, so its surrogate has no gradient at all and the full DAC loss has PPO's
 //! gradient on every `policy.*` parameter.
 
+mod support;
+
 use soap_common::candle_core::{DType, Device, Tensor};
 use soap_common::candle_nn::VarMap;
 use soap_common::env::Space;
@@ -20,7 +22,7 @@ use soap_common::optim::sorted_vars;
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use rand_distr::StandardNormal;
+use support::{randn, v1};
 
 const B: usize = 64;
 
@@ -30,19 +32,6 @@ const COEFS: LossCoefs = LossCoefs {
     vf_coef: 0.5,
     norm_adv: true,
 };
-
-fn v1(t: &Tensor) -> Vec<f32> {
-    t.to_dtype(DType::F32)
-        .unwrap()
-        .flatten_all()
-        .unwrap()
-        .to_vec1::<f32>()
-        .unwrap()
-}
-
-fn randn(rng: &mut ChaCha8Rng, len: usize, scale: f32) -> Vec<f32> {
-    (0..len).map(|_| scale * rng.sample::<f32, _>(StandardNormal)).collect()
-}
 
 fn t(v: Vec<f32>, shape: &[usize]) -> Tensor {
     Tensor::from_vec(v, shape.to_vec(), &Device::Cpu).unwrap()

@@ -7,6 +7,8 @@
 //! policy (so that clipping is active on part of the batch), both losses, every logged
 //! statistic and every shared gradient must agree, and the transition model must get no gradient.
 
+mod support;
+
 use soap_common::candle_core::{DType, Device, Tensor};
 use soap_common::candle_nn::VarMap;
 use soap_common::env::Space;
@@ -16,22 +18,9 @@ use soap_common::optim::{sorted_vars, Adam, AdamConfig};
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use rand_distr::StandardNormal;
+use support::{randn, v1};
 
 const B: usize = 64;
-
-fn v1(t: &Tensor) -> Vec<f32> {
-    t.to_dtype(DType::F32)
-        .unwrap()
-        .flatten_all()
-        .unwrap()
-        .to_vec1::<f32>()
-        .unwrap()
-}
-
-fn randn(rng: &mut ChaCha8Rng, len: usize, scale: f32) -> Vec<f32> {
-    (0..len).map(|_| scale * rng.sample::<f32, _>(StandardNormal)).collect()
-}
 
 /// A batch collected by `behaviour` (the one-option SOAP net at its initial parameters).
 fn batch(behaviour: &OptionPolicy, rng: &mut ChaCha8Rng) -> Minibatch {

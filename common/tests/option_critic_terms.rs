@@ -2,6 +2,8 @@
 //! computation: PPOC's termination gradient against its closed form, DAC's high-MDP advantage
 //! against the λ-return sum written out over a small hand-made stream.
 
+mod support;
+
 use soap_common::candle_core::{DType, Device, Tensor};
 use soap_common::candle_nn::VarMap;
 use soap_common::config::Algo;
@@ -15,15 +17,7 @@ use soap_common::option_math::{StreamInputs, Targets};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;
-
-fn v64(t: &Tensor) -> Vec<f64> {
-    t.to_dtype(DType::F64)
-        .unwrap()
-        .flatten_all()
-        .unwrap()
-        .to_vec1::<f64>()
-        .unwrap()
-}
+use support::v64;
 
 /// d L_PPOC / d b_β for the termination bias b_β: only `L_beta = mean(β(s)·Â)` depends on it
 /// (the option policy and the sub-policies do not read β), so the gradient is

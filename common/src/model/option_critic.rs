@@ -19,9 +19,10 @@ use candle_core::{Module, Tensor, D};
 use candle_nn::{Linear, VarBuilder};
 use serde::{Deserialize, Serialize};
 
-use super::init::{ParamFactory, TRUNK_GAIN, UNIT_GAIN};
+use super::init::{ParamFactory, UNIT_GAIN};
 use super::mlp::Mlp;
 use super::spec::PolicySpec;
+use super::transition::transition_trunk;
 
 /// Prefix of the option-critic heads.
 pub const OPTION: &str = "option";
@@ -68,14 +69,7 @@ impl OptionCriticHeads {
         vb: &VarBuilder,
     ) -> candle_core::Result<Self> {
         let n = spec.n_options;
-        let trunk = Mlp::new(
-            factory,
-            vb,
-            spec.feature_dim(),
-            &spec.transition_hidden,
-            TRUNK_GAIN,
-            spec.activation,
-        )?;
+        let trunk = transition_trunk(spec, factory, vb)?;
         let out = spec.transition_out();
         let policy = factory.linear(&vb.pp(OPTION_POLICY), out, n, UNIT_GAIN)?;
         let beta = factory.linear(&vb.pp(BETA), out, termination.width(n), UNIT_GAIN)?;

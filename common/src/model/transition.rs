@@ -43,18 +43,24 @@ pub struct TransitionModel {
     gate: Linear,
 }
 
+/// The trunk over the features that π_ψ (and PPOC/DAC's option heads, §12.1) read: widths
+/// `transition_hidden`, the spec's activation, SB3's trunk gain.
+pub(crate) fn transition_trunk(spec: &PolicySpec, factory: &ParamFactory, vb: &VarBuilder) -> candle_core::Result<Mlp> {
+    Mlp::new(
+        factory,
+        vb,
+        spec.feature_dim(),
+        &spec.transition_hidden,
+        TRUNK_GAIN,
+        spec.activation,
+    )
+}
+
 impl TransitionModel {
     /// Builds the layers under `vb` (conventionally the `transition` prefix).
     pub fn new(spec: &PolicySpec, factory: &ParamFactory, vb: &VarBuilder) -> candle_core::Result<Self> {
         let n = spec.n_options;
-        let trunk = Mlp::new(
-            factory,
-            vb,
-            spec.feature_dim(),
-            &spec.transition_hidden,
-            TRUNK_GAIN,
-            spec.activation,
-        )?;
+        let trunk = transition_trunk(spec, factory, vb)?;
         let x_dim = spec.transition_out() + spec.action_embed_dim();
         let mixer_vb = vb.pp(MIXER);
         let mut mixer = Vec::with_capacity(spec.transition_depth);
