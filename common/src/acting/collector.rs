@@ -5,7 +5,7 @@
 //! ζ_{t+1}(z') = Σ_z ζ_t(z) π_θ(a_t|s_t,z) Ψ_t[z,z'] / α_t, reset to 1/n after a done step.
 //! Vnext is filled as the next values arrive: 0 when terminated, V(final_obs) when truncated,
 //! V(s_{t+1}) otherwise and the bootstrap V(s_T) after the last step.
-use super::sampled_option::{advance_option, bootstrap, choose_option, committed, sampler};
+use super::sampled_option::{advance_option, bootstrap, bootstrap_with, choose_option, committed, sampler};
 use super::sampling::{gaussian_log_prob, mixture, sample_index, sample_option_gaussian};
 use super::EpisodeStats;
 use crate::env::{EnvError, EpisodeInfo, Space, VecEnv, VecStep};
@@ -251,8 +251,10 @@ impl Collector {
                 rollout.zeta[i * n..(i + 1) * n].copy_from_slice(&self.zeta[e * n..(e + 1) * n]);
                 rollout.value[i * n..(i + 1) * n].copy_from_slice(&s.act.values[e * n..(e + 1) * n]);
                 if t > 0 && !rollout.done[i - 1] {
+                    // Env e goes on, so the H_t just chosen with is the arrival transition at s_t.
                     let dst = &mut rollout.value_next[(i - 1) * n..i * n];
-                    bootstrap(sampled, &s.act, e, false, &mut s.bootstrap_h, dst);
+                    let h = s.option_h.get(e * n * n..(e + 1) * n * n).unwrap_or_default();
+                    bootstrap_with(sampled, &s.act.values[e * n..(e + 1) * n], h, dst);
                 }
                 let zeta = &self.zeta[e * n..(e + 1) * n];
                 let action = &mut s.actions[e * act_dim..(e + 1) * act_dim];

@@ -99,13 +99,22 @@ pub fn sampler(rng: &mut ChaCha8Rng) -> impl FnMut(&[f32]) -> usize + '_ {
 /// when `start`, i.e. after a done step, as the authors' forced switch does). `h` is scratch.
 pub fn bootstrap(kind: Option<Termination>, act: &ActOut, j: usize, start: bool, h: &mut Vec<f32>, out: &mut [f32]) {
     let n = out.len();
-    let values = &act.values[j * n..(j + 1) * n];
+    if kind == Some(Termination::PerOption) {
+        h.resize(n * n, 0.0);
+        transition_of(act, n, j, start, h);
+    }
+    bootstrap_with(kind, &act.values[j * n..(j + 1) * n], h, out);
+}
+
+/// [`bootstrap`] from the values V(s', ·) and, for DAC, an H' at s' already computed (inside a
+/// rollout that is the H_{t+1} [`choose_option`] wrote for the next step, so the actor does not
+/// evaluate it twice); `h` is not read for the other algorithms.
+pub fn bootstrap_with(kind: Option<Termination>, values: &[f32], h: &[f32], out: &mut [f32]) {
     if kind != Some(Termination::PerOption) {
         out.copy_from_slice(values);
         return;
     }
-    h.resize(n * n, 0.0);
-    transition_of(act, n, j, start, h);
+    let n = out.len();
     for (u, row) in out.iter_mut().zip(h.chunks_exact(n)) {
         *u = row.iter().zip(values).map(|(p, v)| p * v).sum();
     }

@@ -183,6 +183,16 @@ impl LossOutput {
     }
 }
 
+/// PPO's clipped surrogate (eq. 2) `−mean min(A·r, A·clip(r, 1−ε, 1+ε))` with `r = exp(log_ratio)`,
+/// and r (for the logged approx_kl and clipfrac); shared by PPO, PPOC and DAC's two MDPs.
+pub(crate) fn clipped_surrogate(adv: &Tensor, log_ratio: &Tensor, eps: f64) -> candle_core::Result<(Tensor, Tensor)> {
+    let ratio = log_ratio.exp()?;
+    let surr = adv
+        .mul(&ratio)?
+        .minimum(&adv.mul(&ratio.clamp(1.0 - eps, 1.0 + eps)?)?)?;
+    Ok((surr.mean_all()?.neg()?, ratio))
+}
+
 /// `(approx_kl, clipfrac)` from per-sample ratios `r` (any shape), without gradient;
 /// `log_ratio`, when known exactly (PPO), replaces `log r`.
 pub(crate) fn ratio_stats(ratio: &Tensor, log_ratio: Option<&Tensor>, clip_coef: f64) -> Result<(f32, f32), LossError> {

@@ -18,7 +18,7 @@
 
 use candle_core::{Tensor, D};
 
-use super::batch::{batch_len, field, LossCoefs, LossError, LossOutput, Minibatch};
+use super::batch::{batch_len, clipped_surrogate, field, LossCoefs, LossError, LossOutput, Minibatch};
 use super::normalize::normalize_adv;
 use crate::model::OptionPolicy;
 
@@ -35,14 +35,6 @@ pub struct DacTerms {
     pub high: Tensor,
     /// L_H alone (its clipped surrogate).
     pub high_policy: Tensor,
-}
-
-fn clipped_surrogate(adv: &Tensor, log_ratio: &Tensor, eps: f64) -> candle_core::Result<(Tensor, Tensor)> {
-    let ratio = log_ratio.exp()?;
-    let surr = adv
-        .mul(&ratio)?
-        .minimum(&adv.mul(&ratio.clamp(1.0 - eps, 1.0 + eps)?)?)?;
-    Ok((surr.mean_all()?.neg()?, ratio))
 }
 
 /// Both MDPs' terms (see the module docs).

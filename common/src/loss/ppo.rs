@@ -5,7 +5,7 @@
 //! transition model, if present, is ignored since π_ψ ≡ 1). A is normalised over the minibatch
 //! when `norm_adv`. SOAP with n = 1 must reproduce this loss and its gradients (ARCHITECTURE.md §5.3, §6).
 
-use super::batch::{batch_len, field, LossCoefs, LossError, LossOutput, Minibatch};
+use super::batch::{batch_len, clipped_surrogate, field, LossCoefs, LossError, LossOutput, Minibatch};
 use super::normalize::normalize_adv;
 use crate::model::OptionPolicy;
 use candle_core::Tensor;
@@ -45,11 +45,7 @@ pub fn ppo_loss_on(
 
     let eps = c.clip_coef;
     let log_ratio = log_pi.sub(&log_pi_old)?;
-    let ratio = log_ratio.exp()?;
-    let surr = adv
-        .mul(&ratio)?
-        .minimum(&adv.mul(&ratio.clamp(1.0 - eps, 1.0 + eps)?)?)?;
-    let policy_loss = surr.mean_all()?.neg()?;
+    let (policy_loss, ratio) = clipped_surrogate(&adv, &log_ratio, eps)?;
 
     let values = model.values(vf_in)?;
     let value_loss = returns.sub(&values)?.sqr()?.mean_all()?;

@@ -19,7 +19,7 @@
 
 use candle_core::Tensor;
 
-use super::batch::{batch_len, field, LossCoefs, LossError, LossOutput, Minibatch};
+use super::batch::{batch_len, clipped_surrogate, field, LossCoefs, LossError, LossOutput, Minibatch};
 use super::normalize::normalize_adv;
 use crate::model::OptionPolicy;
 
@@ -52,11 +52,7 @@ pub fn ppoc_terms(model: &OptionPolicy, mb: &Minibatch, c: &LossCoefs) -> Result
 
     let eps = c.clip_coef;
     let log_ratio = taken(&log_pi)?.sub(&taken(&log_pi_old)?)?;
-    let ratio = log_ratio.exp()?;
-    let surr = adv
-        .mul(&ratio)?
-        .minimum(&adv.mul(&ratio.clamp(1.0 - eps, 1.0 + eps)?)?)?;
-    let policy_loss = surr.mean_all()?.neg()?;
+    let (policy_loss, ratio) = clipped_surrogate(&adv, &log_ratio, eps)?;
     let values = model.values(&feats)?;
     let value_loss = taken(&returns.sub(&values)?.sqr()?)?.mean_all()?;
     let entropy_mean = taken(&entropy)?.mean_all()?;
