@@ -93,12 +93,19 @@ impl Updater {
     /// PPOC, DAC and `ppo-lstm` (no LSTM in the fast path) run on candle whatever `backend`
     /// says (and summary.json records "candle").
     pub fn with_engine_for(self, algo: Algo, backend: Backend, threads: usize) -> Self {
-        let backend = if algo.samples_options() || algo.is_recurrent() {
-            Backend::Candle
-        } else {
-            backend
-        };
-        self.with_engine(backend, threads)
+        let mut updater = self.with_engine(backend, threads);
+        updater.candle_unless_fast(algo);
+        updater
+    }
+
+    /// Falls back to the candle engine when the fast path does not implement `algo` (PPOC, DAC,
+    /// `ppo-lstm`); also guards updaters built without the algo (tests, benches).
+    fn candle_unless_fast(&mut self, algo: Algo) {
+        let fast_covers = !(algo.samples_options() || algo.is_recurrent());
+        if !fast_covers && self.backend != Backend::Candle {
+            self.backend = Backend::Candle;
+            self.engine = Engine::new(Backend::Candle, self.threads);
+        }
     }
 
     /// The backend and thread count in use (recorded in summary.json).
@@ -116,11 +123,7 @@ impl Updater {
     ) -> Result<UpdateStats> {
         let p = &config.ppo;
         let (gamma, gae_lambda) = (p.gamma as f32, p.gae_lambda as f32);
-        if config.algo.samples_options() && self.backend != Backend::Candle {
-            // An updater built without the algo (tests, benches): PPOC/DAC are candle only.
-            self.backend = Backend::Candle;
-            self.engine = Engine::new(Backend::Candle, self.threads);
-        }
+        self.candle_unless_fast(config.algo);
         let streams: Vec<_> = (0..rollout.shape.n_envs)
             .map(|e| rollout.stream(e, gamma, gae_lambda))
             .collect();
@@ -139,10 +142,6 @@ impl Updater {
         let mut minibatches = 0u64;
         let recurrent = config.algo.is_recurrent();
         if recurrent {
-            if self.backend != Backend::Candle {
-                self.backend = Backend::Candle;
-                self.engine = Engine::new(Backend::Candle, self.threads);
-            }
             self.sequences.prepare(agent, rollout)?;
         }
         self.engine.begin(agent)?;
