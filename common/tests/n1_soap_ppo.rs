@@ -109,6 +109,7 @@ fn check(action_space: Space, seed: u64) {
         ent_coef: 0.01,
         vf_coef: 0.5,
         norm_adv: true,
+        ppoc_baseline: soap_common::loss::PpocBaseline::State,
     };
 
     // Before any update the ratios are 1: the two losses must already agree.

@@ -1,5 +1,5 @@
 //! The terms PPOC and DAC add to PPO (ARCHITECTURE.md §12.6), each against an independent
-//! computation: PPOC's termination gradient against its closed form, DAC's high-MDP advantage
+//! computation: PPOC's termination and option-policy gradients against their closed forms, DAC's high-MDP advantage
 //! against the λ-return sum written out over a small hand-made stream.
 
 mod support;
@@ -8,7 +8,7 @@ use soap_common::candle_core::{DType, Device, Tensor};
 use soap_common::candle_nn::VarMap;
 use soap_common::config::Algo;
 use soap_common::env::Space;
-use soap_common::loss::{ppoc_loss, LossCoefs, Minibatch};
+use soap_common::loss::{ppoc_loss, LossCoefs, Minibatch, PpocBaseline};
 use soap_common::model::option_critic::option_transition;
 use soap_common::model::{OptionPolicy, PolicySpec, Termination};
 use soap_common::optim::sorted_vars;
@@ -19,11 +19,20 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;
 use support::v64;
 
-/// d L_PPOC / d b_β for the termination bias b_β: only `L_beta = mean(β(s)·Â)` depends on it
-/// (the option policy and the sub-policies do not read β), so the gradient is
-/// `mean_b σ'(·)·Â_b = mean_b β_b(1 − β_b)·Â_b`, with Â the normalised advantage of z_t.
-#[test]
-fn ppoc_termination_gradient_matches_closed_form() {
+/// A PPOC net (3 options, f64) and a 40-sample minibatch with random advantages, returns and
+/// old values, z_t = (7i + 1) mod 3.
+struct PpocCase {
+    model: OptionPolicy,
+    varmap: VarMap,
+    mb: Minibatch,
+    n: usize,
+    zs: Vec<usize>,
+    adv: Vec<f64>,
+    returns: Vec<f64>,
+    values_old: Vec<f64>,
+}
+
+fn ppoc_case() -> PpocCase {
     let (n, b) = (3usize, 40usize);
     let obs_space = Space::Box {
         low: vec![-1.0; 4],
@@ -38,43 +47,162 @@ fn ppoc_termination_gradient_matches_closed_form() {
     let mut randn = |len: usize| -> Vec<f64> { (0..len).map(|_| rng.sample::<f64, _>(StandardNormal)).collect() };
     let dev = Device::Cpu;
     let obs = Tensor::from_vec(randn(b * 4), (b, 4), &dev).unwrap();
-    let adv_all = randn(b * n);
+    let (adv, returns, values_old) = (randn(b * n), randn(b * n), randn(b * n));
     let zs: Vec<usize> = (0..b).map(|i| (i * 7 + 1) % n).collect();
     let zeta: Vec<f64> = (0..b * n).map(|k| if zs[k / n] == k % n { 1.0 } else { 0.0 }).collect();
     let feats = model.features(&obs).unwrap();
     let actions = Tensor::from_vec((0..b).map(|i| (i % 2) as u32).collect::<Vec<_>>(), b, &dev).unwrap();
     let (log_pi_old, _) = model.log_prob_entropy(&feats, &actions).unwrap();
+    let t = |v: &[f64]| Tensor::from_vec(v.to_vec(), (b, n), &dev).unwrap();
     let mb = Minibatch {
         obs,
         actions,
-        zeta: Tensor::from_vec(zeta, (b, n), &dev).unwrap(),
+        zeta: t(&zeta),
         alpha: Tensor::ones(b, DType::F64, &dev).unwrap(),
         log_pi_old: log_pi_old.detach(),
         psi_old: Tensor::ones((b, n, n), DType::F64, &dev).unwrap(),
-        returns: Tensor::from_vec(randn(b * n), (b, n), &dev).unwrap(),
-        values_old: Tensor::zeros((b, n), DType::F64, &dev).unwrap(),
-        adv: Tensor::from_vec(adv_all.clone(), (b, n), &dev).unwrap(),
+        returns: t(&returns),
+        values_old: t(&values_old),
+        adv: t(&adv),
         joint: None,
         prev_option: None,
     };
-    let coefs = LossCoefs::default();
-    let grads = ppoc_loss(&model, &mb, &coefs).unwrap().loss.backward().unwrap();
-    let named = sorted_vars(&varmap).unwrap();
-    let bias = &named.iter().find(|(k, _)| k == "option.beta.bias").expect("β bias").1;
-    let got = v64(grads.get(bias.as_tensor()).expect("β gets a gradient"))[0];
+    PpocCase {
+        model,
+        varmap,
+        mb,
+        n,
+        zs,
+        adv,
+        returns,
+        values_old,
+    }
+}
 
+impl PpocCase {
+    /// dL/dp of the parameter named `name` under `coefs`.
+    fn grad(&self, name: &str, coefs: &LossCoefs) -> Vec<f64> {
+        let grads = ppoc_loss(&self.model, &self.mb, coefs)
+            .unwrap()
+            .loss
+            .backward()
+            .unwrap();
+        let named = sorted_vars(&self.varmap).unwrap();
+        let var = &named.iter().find(|(k, _)| k == name).expect(name).1;
+        v64(grads.get(var.as_tensor()).expect("the parameter gets a gradient"))
+    }
+
+    /// x / (unbiased std(x) + 1e−8), re-centred first when `centre`.
+    fn scaled(x: &[f64], centre: bool) -> Vec<f64> {
+        let m = x.iter().sum::<f64>() / x.len() as f64;
+        let sd = (x.iter().map(|a| (a - m).powi(2)).sum::<f64>() / (x.len() - 1) as f64).sqrt();
+        x.iter()
+            .map(|a| (a - if centre { m } else { 0.0 }) / (sd + 1e-8))
+            .collect()
+    }
+
+    /// Â: the taken option's advantage, normalised over the minibatch.
+    fn adv_hat(&self) -> Vec<f64> {
+        let taken: Vec<f64> = self
+            .zs
+            .iter()
+            .enumerate()
+            .map(|(i, &z)| self.adv[i * self.n + z])
+            .collect();
+        Self::scaled(&taken, true)
+    }
+}
+
+/// d L_PPOC / d b_β for the termination bias b_β: only `L_beta = mean(β(s)·Â)` depends on it
+/// (the option policy and the sub-policies do not read β), so the gradient is
+/// `mean_b σ'(·)·Â_b = mean_b β_b(1 − β_b)·Â_b`, with Â the normalised advantage of z_t.
+#[test]
+fn ppoc_termination_gradient_matches_closed_form() {
+    let case = ppoc_case();
+    let got = case.grad("option.beta.bias", &LossCoefs::default())[0];
     // Independently: β from the heads, Â by hand (mean, unbiased std + 1e−8).
-    let (_, beta) = model.option_critic(&feats).unwrap();
+    let (_, beta) = case
+        .model
+        .option_critic(&case.model.features(&case.mb.obs).unwrap())
+        .unwrap();
     let beta = v64(&beta);
-    let taken: Vec<f64> = (0..b).map(|i| adv_all[i * n + zs[i]]).collect();
-    let mean = taken.iter().sum::<f64>() / b as f64;
-    let sd = (taken.iter().map(|a| (a - mean).powi(2)).sum::<f64>() / (b - 1) as f64).sqrt();
-    let want = (0..b)
-        .map(|i| beta[i] * (1.0 - beta[i]) * (taken[i] - mean) / (sd + 1e-8))
-        .sum::<f64>()
-        / b as f64;
+    let adv = case.adv_hat();
+    let want = (0..beta.len()).map(|i| beta[i] * (1.0 - beta[i]) * adv[i]).sum::<f64>() / beta.len() as f64;
     assert!(want.abs() > 1e-4, "vacuous: {want}");
     assert!((got - want).abs() < 1e-10, "dL/db_β {got} vs closed form {want}");
+}
+
+/// d L_PPOC / d b_Ω for the option policy's bias: only `L_omega = −mean(log π_Ω(z_t|s)·Â_Ω)`
+/// reads it, and d log π_Ω(z|s)/d b_k = 1[k = z] − π_Ω(k|s), so the gradient is
+/// `−mean_b (1[k = z_b] − π_b(k))·Â_Ω,b`. With the default `state` baseline
+/// Â_Ω = (Q[z_t] − Σ_k π_Ω(k|s)·V_old(s, k)) / std (not re-centred, and the baseline carries no
+/// gradient); with `option` it is the normalised Â of the other terms. And the reason for the
+/// default: where the critic is exact for the taken option (Q[z_t] = V_old(s, z_t)), the
+/// `option` baseline gives π_Ω no gradient, the `state` one still moves it toward the option
+/// worth more than V_Ω.
+#[test]
+fn ppoc_option_policy_gradient_matches_closed_form() {
+    let mut case = ppoc_case();
+    let (n, b) = (case.n, case.zs.len());
+    let (log_omega, _) = case
+        .model
+        .option_critic(&case.model.features(&case.mb.obs).unwrap())
+        .unwrap();
+    let omega: Vec<f64> = v64(&log_omega).iter().map(|l| l.exp()).collect();
+    let closed_form = |adv_omega: &[f64]| -> Vec<f64> {
+        (0..n)
+            .map(|k| {
+                -(0..b)
+                    .map(|i| ((k == case.zs[i]) as u8 as f64 - omega[i * n + k]) * adv_omega[i])
+                    .sum::<f64>()
+                    / b as f64
+            })
+            .collect()
+    };
+    let state_adv = |returns: &[f64], values: &[f64]| -> Vec<f64> {
+        let raw: Vec<f64> = (0..b)
+            .map(|i| returns[i * n + case.zs[i]] - (0..n).map(|k| omega[i * n + k] * values[i * n + k]).sum::<f64>())
+            .collect();
+        PpocCase::scaled(&raw, false)
+    };
+    let coefs = |ppoc_baseline| LossCoefs {
+        ppoc_baseline,
+        ..LossCoefs::default()
+    };
+    let close = |got: &[f64], want: &[f64], what: &str| {
+        assert!(want.iter().any(|w| w.abs() > 1e-4), "vacuous {what}: {want:?}");
+        for (g, w) in got.iter().zip(want) {
+            assert!((g - w).abs() < 1e-10, "{what}: dL/db_Ω {got:?} vs closed form {want:?}");
+        }
+    };
+    let name = "option.policy.bias";
+    let want = closed_form(&state_adv(&case.returns, &case.values_old));
+    close(&case.grad(name, &coefs(PpocBaseline::State)), &want, "state");
+    close(
+        &case.grad(name, &coefs(PpocBaseline::Option)),
+        &closed_form(&case.adv_hat()),
+        "option",
+    );
+
+    // An exact critic for the taken option: Q[z_t] = V_old(s, z_t), so A[z_t] = 0.
+    for (i, &z) in case.zs.iter().enumerate() {
+        case.returns[i * n + z] = case.values_old[i * n + z];
+        case.adv[i * n + z] = 0.0;
+    }
+    let dev = Device::Cpu;
+    case.mb.returns = Tensor::from_vec(case.returns.clone(), (b, n), &dev).unwrap();
+    case.mb.adv = Tensor::from_vec(case.adv.clone(), (b, n), &dev).unwrap();
+    let none = case.grad(name, &coefs(PpocBaseline::Option));
+    assert!(
+        none.iter().all(|g| g.abs() < 1e-12),
+        "option baseline, exact critic: {none:?}"
+    );
+    let want = closed_form(&state_adv(&case.returns, &case.values_old));
+    close(
+        &case.grad(name, &coefs(PpocBaseline::State)),
+        &want,
+        "state, exact critic",
+    );
 }
 
 /// DAC's high-MDP advantage on a 6-step, 2-option stream with an episode end at t = 2 and a

@@ -135,6 +135,7 @@ impl Updater {
             ent_coef: p.ent_coef,
             vf_coef: p.vf_coef,
             norm_adv: p.norm_adv,
+            ppoc_baseline: config.options.ppoc_baseline,
         };
         let len = rollout.shape.len();
         let mb_size = config.minibatch_size();

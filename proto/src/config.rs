@@ -5,11 +5,12 @@
 //! fails [`TrainConfig::validate`].
 use crate::{
     schedule, Activation as WireActivation, Algo as WireAlgo, GymParams as WireGym, ModelParams as WireModel,
-    NetArch as WireNetArch, OptionParams as WireOptions, PpoParams as WirePpo, Schedule as WireSchedule,
-    TrainConfig as WireConfig,
+    NetArch as WireNetArch, OptionParams as WireOptions, PpoParams as WirePpo, PpocBaseline as WireBaseline,
+    Schedule as WireSchedule, TrainConfig as WireConfig,
 };
 use soap_common::config::{Algo, ModelParams, NetArch, OptionParams, PpoParams, TrainConfig};
 use soap_common::env::gym::GymParams;
+use soap_common::loss::PpocBaseline;
 use soap_common::model::activation::Activation;
 use soap_common::optim::Schedule;
 
@@ -25,6 +26,9 @@ pub enum ConfigWireError {
     /// The activation is unspecified or not one this build knows.
     #[error("config: unknown model.activation {0} (known: tanh, relu)")]
     UnknownActivation(i32),
+    /// PPOC's option-policy baseline is not one this build knows.
+    #[error("config: unknown options.ppoc_baseline {0} (known: state, option)")]
+    UnknownPpocBaseline(i32),
     /// A size does not fit this machine's `usize`.
     #[error("config: {field} = {value} is too large")]
     TooLarge {
@@ -140,6 +144,10 @@ impl From<&TrainConfig> for WireConfig {
                 transition_width: c.options.transition_width as u64,
                 transition_depth: c.options.transition_depth as u64,
                 switch_bias: Some(c.options.switch_bias),
+                ppoc_baseline: match c.options.ppoc_baseline {
+                    PpocBaseline::State => WireBaseline::State,
+                    PpocBaseline::Option => WireBaseline::Option,
+                } as i32,
             }),
             model: Some(model_to_wire(&c.model)),
             gym: (!c.gym.is_empty()).then(|| WireGym {
@@ -211,6 +219,11 @@ impl TryFrom<WireConfig> for TrainConfig {
                 transition_width: size("options.transition_width", o.transition_width)?,
                 transition_depth: size("options.transition_depth", o.transition_depth)?,
                 switch_bias: o.switch_bias.unwrap_or(OptionParams::default().switch_bias),
+                ppoc_baseline: match WireBaseline::try_from(o.ppoc_baseline) {
+                    Ok(WireBaseline::Option) => PpocBaseline::Option,
+                    Ok(WireBaseline::State | WireBaseline::Unspecified) => PpocBaseline::State,
+                    Err(_) => return Err(ConfigWireError::UnknownPpocBaseline(o.ppoc_baseline)),
+                },
             },
             model,
             gym: match c.gym {
@@ -272,6 +285,7 @@ mod tests {
             };
             config.model.ortho_init = !config.model.ortho_init;
             config.options.switch_bias = -3.5;
+            config.options.ppoc_baseline = PpocBaseline::Option;
             config.model.lstm_hidden_size += 5;
             let wire = WireConfig::from(&config);
             assert_eq!(
@@ -308,6 +322,12 @@ mod tests {
         let mut old = WireConfig::from(&defaults("corridor-l20", "soap").unwrap());
         old.options.as_mut().unwrap().switch_bias = None;
         assert_eq!(TrainConfig::try_from(old).unwrap().options.switch_bias, -1.0);
+        let mut unknown = WireConfig::from(&defaults("corridor-l3", "ppoc").unwrap());
+        unknown.options.as_mut().unwrap().ppoc_baseline = 9;
+        assert_eq!(
+            TrainConfig::try_from(unknown),
+            Err(ConfigWireError::UnknownPpocBaseline(9))
+        );
         let cartpole = defaults("CartPole-v1", "soap").unwrap();
         assert!(
             matches!(cartpole.ppo.learning_rate, Schedule::Linear(_)),

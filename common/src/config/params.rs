@@ -11,6 +11,7 @@
 use super::{Algo, ModelParams};
 use crate::env::gym::GymParams;
 use crate::env::Space;
+use crate::loss::PpocBaseline;
 use crate::model::{PolicySpec, Termination};
 use crate::optim::Schedule;
 use serde::{Deserialize, Deserializer, Serialize, Serializer};
@@ -93,6 +94,9 @@ pub struct OptionParams {
     /// stickier at initialisation, so a cue latched at the start of a long corridor survives more
     /// steps before the transition has learnt to hold it.
     pub switch_bias: f64,
+    /// PPOC's option-policy baseline: `state` (V_Ω(s), the option-critic's; default) or `option`
+    /// (V(s, z_t), the authors' code). ARCHITECTURE.md §12.5.
+    pub ppoc_baseline: PpocBaseline,
 }
 
 impl Default for OptionParams {
@@ -102,6 +106,7 @@ impl Default for OptionParams {
             transition_width: 128,
             transition_depth: 2,
             switch_bias: crate::model::transition::DEFAULT_SWITCH_BIAS,
+            ppoc_baseline: PpocBaseline::State,
         }
     }
 }

@@ -5,6 +5,7 @@
 //! policy (ζ, α, log π_old, ψ_old, V_old) or from the backward pass (returns, advantages), so it
 //! is constant during the epochs; the loss re-evaluates only the current parameters.
 
+use super::ppoc::PpocBaseline;
 use candle_core::{DType, Tensor};
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
@@ -60,6 +61,8 @@ pub struct LossCoefs {
     pub vf_coef: f64,
     /// Normalise the advantages over the minibatch (SB3 `normalize_advantage`, true).
     pub norm_adv: bool,
+    /// PPOC's option-policy baseline (`options.ppoc_baseline`); read by no other loss.
+    pub ppoc_baseline: PpocBaseline,
 }
 
 impl Default for LossCoefs {
@@ -69,6 +72,7 @@ impl Default for LossCoefs {
             ent_coef: 0.0,
             vf_coef: 0.5,
             norm_adv: true,
+            ppoc_baseline: PpocBaseline::State,
         }
     }
 }

@@ -26,7 +26,7 @@ pub use batch::{LossCoefs, LossError, LossOutput, Minibatch};
 pub use dac::dac_loss;
 pub use normalize::normalize_adv;
 pub use ppo::{ppo_loss, ppo_loss_on};
-pub use ppoc::ppoc_loss;
+pub use ppoc::{ppoc_loss, PpocBaseline};
 pub use ppoem::ppoem_loss;
 pub use recurrent_ppo::{recurrent_ppo_loss, SequenceBatch};
 pub use soap::soap_loss;

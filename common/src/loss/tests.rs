@@ -148,6 +148,7 @@ const COEFS: LossCoefs = LossCoefs {
     ent_coef: 0.01,
     vf_coef: 0.5,
     norm_adv: true,
+    ppoc_baseline: crate::loss::PpocBaseline::State,
 };
 
 #[test]
@@ -251,6 +252,7 @@ fn ppo_loss_matches_loop_reference() {
     perturb(&varmap, 0.3, 9);
     let coefs = LossCoefs {
         norm_adv: false,
+        ppoc_baseline: crate::loss::PpocBaseline::State,
         ..COEFS
     };
     let out = ppo_loss(&model, &mb, &coefs).unwrap();
@@ -318,6 +320,7 @@ fn soap_gradient_matches_finite_differences() {
         ent_coef: 0.05,
         vf_coef: 0.5,
         norm_adv: true,
+        ppoc_baseline: crate::loss::PpocBaseline::State,
     };
     let grads = soap_loss(&model, &mb, &coefs).unwrap().loss.backward().unwrap();
     let data = varmap.data().lock().unwrap().clone();
