@@ -118,6 +118,7 @@ paper-cartpole: build
 	$(SWEEP) $(ROOT)/experiments/cartpole.toml --out runs/paper-cartpole
 paper-mujoco: build
 	$(SWEEP) $(ROOT)/experiments/mujoco.toml --out runs/paper-mujoco
+	$(SWEEP) $(ROOT)/experiments/mujoco-ant-v4obs.toml --out runs/paper-mujoco-ant-v4obs
 ## paper-popgym / paper-minigrid: memory tasks the paper did not run, through the gym bridge.
 paper-popgym: build
 	$(SWEEP) $(ROOT)/experiments/popgym.toml --out runs/paper-popgym

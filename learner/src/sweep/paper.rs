@@ -43,8 +43,10 @@ pub fn paper_result(env: &str, algo: &str) -> Option<PaperResult> {
 }
 
 /// Our env id → the paper's row name: corridor-l20 → CorridorL20, CartPole-v1 → CartPole,
-/// HalfCheetah-v5 → HalfCheetah (the paper trained the v3 MuJoCo tasks), Walker2d → Walker.
+/// HalfCheetah-v5 → HalfCheetah (the paper's configs name the v3 MuJoCo tasks), Walker2d →
+/// Walker; a bridged `gym:ID` reads the row of ID.
 fn paper_env_name(env: &str) -> Option<String> {
+    let env = env.strip_prefix("gym:").unwrap_or(env);
     if let Some(len) = env.strip_prefix("corridor-l") {
         return Some(format!("CorridorL{len}"));
     }
@@ -69,6 +71,7 @@ pub struct Threshold {
 /// return of 0.8 (the paper's count), CartPole-v1 at gymnasium's `reward_threshold` of 475.
 /// MuJoCo tasks have none here (their returns are compared with the paper's instead).
 pub fn threshold(env: &str) -> Option<Threshold> {
+    let env = env.strip_prefix("gym:").unwrap_or(env);
     if env.starts_with("corridor-l") {
         return Some(Threshold {
             min_return: 0.8,
@@ -110,5 +113,7 @@ mod tests {
         assert_eq!(threshold("corridor-l3").unwrap().min_return, 0.8);
         assert_eq!(threshold("CartPole-v1").unwrap().min_return, 475.0);
         assert_eq!(threshold("Ant-v5"), None);
+        assert_eq!(paper_result("gym:Ant-v5", "ppo").unwrap().mean_return, 2258.28);
+        assert_eq!(threshold("gym:CartPole-v1").unwrap().min_return, 475.0);
     }
 }
