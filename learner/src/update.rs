@@ -57,6 +57,11 @@ pub struct Updater {
     sequences: Sequences,
 }
 
+/// Whether the fast path implements `algo`: not PPOC, DAC (sampled options) or `ppo-lstm`.
+fn fast_covers(algo: Algo) -> bool {
+    !(algo.samples_options() || algo.is_recurrent())
+}
+
 impl Updater {
     /// Shuffling seeded from the run seed, on its own stream.
     pub fn new(seed: u64) -> Self {
@@ -93,16 +98,14 @@ impl Updater {
     /// PPOC, DAC and `ppo-lstm` (no LSTM in the fast path) run on candle whatever `backend`
     /// says (and summary.json records "candle").
     pub fn with_engine_for(self, algo: Algo, backend: Backend, threads: usize) -> Self {
-        let mut updater = self.with_engine(backend, threads);
-        updater.candle_unless_fast(algo);
-        updater
+        let backend = if fast_covers(algo) { backend } else { Backend::Candle };
+        self.with_engine(backend, threads)
     }
 
-    /// Falls back to the candle engine when the fast path does not implement `algo` (PPOC, DAC,
-    /// `ppo-lstm`); also guards updaters built without the algo (tests, benches).
+    /// Falls back to the candle engine when the fast path does not implement `algo`; guards
+    /// updaters built without the algo (tests, benches).
     fn candle_unless_fast(&mut self, algo: Algo) {
-        let fast_covers = !(algo.samples_options() || algo.is_recurrent());
-        if !fast_covers && self.backend != Backend::Candle {
+        if !fast_covers(algo) && self.backend != Backend::Candle {
             self.backend = Backend::Candle;
             self.engine = Engine::new(Backend::Candle, self.threads);
         }

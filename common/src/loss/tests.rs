@@ -252,7 +252,6 @@ fn ppo_loss_matches_loop_reference() {
     perturb(&varmap, 0.3, 9);
     let coefs = LossCoefs {
         norm_adv: false,
-        ppoc_baseline: crate::loss::PpocBaseline::State,
         ..COEFS
     };
     let out = ppo_loss(&model, &mb, &coefs).unwrap();

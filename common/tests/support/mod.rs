@@ -5,26 +5,26 @@
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;
-use soap_common::candle_core::{DType, Tensor};
+use soap_common::candle_core::{Tensor, WithDType};
 
-/// Every element of `t` as f32, flattened.
-pub fn v1(t: &Tensor) -> Vec<f32> {
-    t.to_dtype(DType::F32)
+/// Every element of `t` as `T`, flattened.
+pub fn flat<T: WithDType>(t: &Tensor) -> Vec<T> {
+    t.to_dtype(T::DTYPE)
         .unwrap()
         .flatten_all()
         .unwrap()
-        .to_vec1::<f32>()
+        .to_vec1::<T>()
         .unwrap()
+}
+
+/// Every element of `t` as f32, flattened.
+pub fn v1(t: &Tensor) -> Vec<f32> {
+    flat(t)
 }
 
 /// Every element of `t` as f64, flattened.
 pub fn v64(t: &Tensor) -> Vec<f64> {
-    t.to_dtype(DType::F64)
-        .unwrap()
-        .flatten_all()
-        .unwrap()
-        .to_vec1::<f64>()
-        .unwrap()
+    flat(t)
 }
 
 /// `len` draws of N(0, scale²).

@@ -1,6 +1,8 @@
 //! The paper's published results (experiments/paper_results.csv, compiled in) and each task's
 //! success threshold: what a sweep table prints beside our numbers.
 
+use soap_common::env::gym::gym_id;
+
 /// The paper's appendix results table, transcribed (see the file's header).
 const PAPER_RESULTS: &str = include_str!("../../../experiments/paper_results.csv");
 
@@ -46,7 +48,7 @@ pub fn paper_result(env: &str, algo: &str) -> Option<PaperResult> {
 /// HalfCheetah-v5 → HalfCheetah (the paper's configs name the v3 MuJoCo tasks), Walker2d →
 /// Walker; a bridged `gym:ID` reads the row of ID.
 fn paper_env_name(env: &str) -> Option<String> {
-    let env = env.strip_prefix("gym:").unwrap_or(env);
+    let env = gym_id(env).unwrap_or(env);
     if let Some(len) = env.strip_prefix("corridor-l") {
         return Some(format!("CorridorL{len}"));
     }
@@ -71,7 +73,7 @@ pub struct Threshold {
 /// return of 0.8 (the paper's count), CartPole-v1 at gymnasium's `reward_threshold` of 475.
 /// MuJoCo tasks have none here (their returns are compared with the paper's instead).
 pub fn threshold(env: &str) -> Option<Threshold> {
-    let env = env.strip_prefix("gym:").unwrap_or(env);
+    let env = gym_id(env).unwrap_or(env);
     if env.starts_with("corridor-l") {
         return Some(Threshold {
             min_return: 0.8,
