@@ -264,7 +264,7 @@ impl RunSetup {
         // The run's `gym:` imports and kwargs, for every env this actor builds.
         soap_common::env::gym::configure(&config.gym);
         let probe = make_env(&config.env).map_err(fatal)?;
-        let spec = config.policy_spec(probe.observation_space(), probe.action_space());
+        let spec = config.policy_spec(probe.observation_space(), probe.action_space(), probe.image_shape());
         Ok(Self {
             obs_dim: probe.observation_space().raw_dim(),
             spec,

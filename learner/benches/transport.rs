@@ -72,7 +72,7 @@ fn start_server(nodelay: bool) -> Server {
         state_dim: 0,
         state_one_hot: false,
     };
-    let agent = Agent::new(&config, obs, act).expect("agent");
+    let agent = Agent::new(&config, obs, act, None).expect("agent");
     let weights = agent.weights_bytes().expect("weights");
     let info = RunInfo {
         run_id: "bench-transport".into(),

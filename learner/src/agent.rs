@@ -20,9 +20,10 @@ pub struct Agent {
 }
 
 impl Agent {
-    /// Fresh parameters initialised from `config.seed` (orthogonal, ARCHITECTURE.md §2).
-    pub fn new(config: &TrainConfig, obs_space: Space, action_space: Space) -> Result<Self> {
-        let spec = config.policy_spec(obs_space, action_space);
+    /// Fresh parameters initialised from `config.seed` (orthogonal, ARCHITECTURE.md §2), for
+    /// an env with these spaces (`image`: its [`soap_common::env::Environment::image_shape`]).
+    pub fn new(config: &TrainConfig, obs_space: Space, action_space: Space, image: Option<[usize; 3]>) -> Result<Self> {
+        let spec = config.policy_spec(obs_space, action_space, image);
         spec.validate().context("invalid policy spec")?;
         let varmap = VarMap::new();
         let model = OptionPolicy::new(&spec, &varmap, config.seed).context("cannot build the option policy")?;
@@ -91,7 +92,7 @@ mod tests {
             low: vec![-1.0; d],
             high: vec![1.0; d],
         };
-        let agent = Agent::new(&config, boxed(3), boxed(2)).unwrap();
+        let agent = Agent::new(&config, boxed(3), boxed(2), None).unwrap();
         let log_std = agent
             .model
             .log_std()

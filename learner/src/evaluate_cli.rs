@@ -16,7 +16,7 @@ pub fn run(args: &EvalArgs) -> Result<()> {
     // A `gym:` run's envs need its imports and kwargs.
     soap_common::env::gym::configure(&config.gym);
     let probe = make_env(&config.env)?;
-    let spec = config.policy_spec(probe.observation_space(), probe.action_space());
+    let spec = config.policy_spec(probe.observation_space(), probe.action_space(), probe.image_shape());
     let policy = InferenceNet::from_tensors(&spec, &loaded.params)
         .context("the checkpoint does not fit its config's network")?;
     // The run's statistics, frozen (from the collector of an in-process run or the learner's

@@ -10,6 +10,7 @@ use rand_chacha::ChaCha8Rng;
 use soap_common::config::{Algo, TrainConfig};
 use soap_common::fast::FlatBatch;
 use soap_common::loss::LossCoefs;
+use soap_common::model::{Features, PolicySpec};
 use soap_common::option_math::Targets;
 use soap_common::trajectory::Rollout;
 
@@ -57,9 +58,15 @@ pub struct Updater {
     sequences: Sequences,
 }
 
-/// Whether the fast path implements `algo`: not PPOC, DAC (sampled options) or `ppo-lstm`.
-fn fast_covers(algo: Algo) -> bool {
-    !(algo.samples_options() || algo.is_recurrent())
+/// Whether the fast path implements `algo` on `spec`'s network: not PPOC, DAC (sampled
+/// options) or `ppo-lstm`, and only MLP trunks on flattened observations (no NatureCNN, no
+/// empty trunk).
+fn fast_covers(algo: Algo, spec: &PolicySpec) -> bool {
+    let mlp = spec.features == Features::Flatten
+        && [&spec.pi_hidden, &spec.vf_hidden, &spec.transition_hidden]
+            .iter()
+            .all(|w| !w.is_empty());
+    mlp && !(algo.samples_options() || algo.is_recurrent())
 }
 
 impl Updater {
@@ -94,18 +101,19 @@ impl Updater {
         self
     }
 
-    /// As [`Updater::with_engine`] for `algo`: the fast path covers SOAP, PPOEM and PPO only, so
-    /// PPOC, DAC and `ppo-lstm` (no LSTM in the fast path) run on candle whatever `backend`
-    /// says (and summary.json records "candle").
-    pub fn with_engine_for(self, algo: Algo, backend: Backend, threads: usize) -> Self {
-        let backend = if fast_covers(algo) { backend } else { Backend::Candle };
+    /// As [`Updater::with_engine`] for `algo` on `spec`'s network: the fast path covers SOAP,
+    /// PPOEM and PPO on MLPs only, so PPOC, DAC, `ppo-lstm` (no LSTM in the fast path) and
+    /// NatureCNN policies run on candle whatever `backend` says (and summary.json records
+    /// "candle").
+    pub fn with_engine_for(self, algo: Algo, spec: &PolicySpec, backend: Backend, threads: usize) -> Self {
+        let backend = if fast_covers(algo, spec) { backend } else { Backend::Candle };
         self.with_engine(backend, threads)
     }
 
     /// Falls back to the candle engine when the fast path does not implement `algo`; guards
     /// updaters built without the algo (tests, benches).
-    fn candle_unless_fast(&mut self, algo: Algo) {
-        if !fast_covers(algo) && self.backend != Backend::Candle {
+    fn candle_unless_fast(&mut self, algo: Algo, spec: &PolicySpec) {
+        if !fast_covers(algo, spec) && self.backend != Backend::Candle {
             self.backend = Backend::Candle;
             self.engine = Engine::new(Backend::Candle, self.threads);
         }
@@ -126,7 +134,7 @@ impl Updater {
     ) -> Result<UpdateStats> {
         let p = &config.ppo;
         let (gamma, gae_lambda) = (p.gamma as f32, p.gae_lambda as f32);
-        self.candle_unless_fast(config.algo);
+        self.candle_unless_fast(config.algo, &agent.spec);
         let streams: Vec<_> = (0..rollout.shape.n_envs)
             .map(|e| rollout.stream(e, gamma, gae_lambda))
             .collect();
@@ -259,7 +267,7 @@ mod tests {
     fn non_finite_minibatches_are_skipped_and_persistent_ones_stop_the_run() {
         let config = ConfigLayers::new().flag("env", "corridor-l3").build().unwrap();
         let env = make_env(&config.env).unwrap();
-        let mut agent = Agent::new(&config, env.observation_space(), env.action_space()).unwrap();
+        let mut agent = Agent::new(&config, env.observation_space(), env.action_space(), None).unwrap();
         let mut collector = Collector::new(&config.env, 1, config.n_options(), 1).unwrap();
         let mut rollout = Rollout::new(collector.shape(config.ppo.n_steps));
         collector.collect(&agent.inference().unwrap(), &mut rollout).unwrap();

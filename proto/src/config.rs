@@ -307,10 +307,10 @@ mod tests {
             let (obs, act) = soap_common::env::make_env("HalfCheetah-v5")
                 .map(|e| (e.observation_space(), e.action_space()))
                 .unwrap();
-            let actor_spec = back.policy_spec(obs.clone(), act.clone());
+            let actor_spec = back.policy_spec(obs.clone(), act.clone(), None);
             assert_eq!(
                 actor_spec,
-                cheetah.policy_spec(obs, act),
+                cheetah.policy_spec(obs, act, None),
                 "the actor builds the learner's net"
             );
             assert_eq!(

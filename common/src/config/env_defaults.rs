@@ -13,6 +13,11 @@
 //! γ = 0.9999, 4 envs × 1024 steps, batch 256, lr 6e-4, λ = 0.98), all with `normalize = true`
 //! and the paper's 1M-step budget (its Humanoid entry says 1e7; the paper reports 1M).
 //!
+//! Atari (`gym:ALE/…` and `gym:…NoFrameskip-v4` ids): the paper's `atari` entry, rl-zoo's
+//! (8 envs, n_steps 128, batch 256, 4 epochs, lr lin_2.5e-4, clip lin_0.1, vf 0.5, ent 0.01,
+//! 10M steps), with CnnPolicy's default `net_arch = []`: the heads read the NatureCNN's 512
+//! features directly.
+//!
 //! HalfCheetah, Hopper and Humanoid also take those entries' `policy_kwargs`: `log_std_init = -2`
 //! (`[ppo]`) and `[model]` 256×256 ReLU trunks for `pi` and `vf` without orthogonal init; the
 //! transition trunk follows `pi` as in the paper's code, and the ReLU also applies to the
@@ -28,6 +33,11 @@ pub struct EnvDefaults {
     pub model: toml::Table,
     /// Default `total_steps` (the paper's training budget for this environment).
     pub total_steps: u64,
+}
+
+/// Whether a gymnasium id names an Atari game of ale-py (`ALE/Pong-v5`, `PongNoFrameskip-v4`).
+pub fn is_atari_id(gym_id: &str) -> bool {
+    gym_id.starts_with("ALE/") || gym_id.contains("NoFrameskip-v")
 }
 
 /// Defaults for an env id; ids without tuned settings get SB3's defaults and 1M steps.
@@ -47,6 +57,16 @@ pub fn env_defaults(env_id: &str) -> EnvDefaults {
             ppo: table("n_envs = 1\nn_steps = 64\nbatch_size = 256\ngae_lambda = 1.0\nent_coef = 0.0"),
             model: toml::Table::new(),
             total_steps,
+        };
+    }
+    if is_atari_id(env_id) {
+        return EnvDefaults {
+            ppo: table(
+                "n_envs = 8\nn_steps = 128\nbatch_size = 256\nn_epochs = 4\nlearning_rate = \"lin_2.5e-4\"\n\
+                 clip_range = \"lin_0.1\"\nvf_coef = 0.5\nent_coef = 0.01",
+            ),
+            model: table("net_arch = []"),
+            total_steps: 10_000_000,
         };
     }
     match env_id {
@@ -195,5 +215,20 @@ mod tests {
         assert_eq!((lunar.gamma, lunar.gae_lambda, lunar.ent_coef), (0.999, 0.98, 0.01));
         assert_eq!(env_defaults("gym:LunarLander-v3").total_steps, 1_000_000);
         assert_eq!(ppo("gym:popgym-RepeatPreviousEasy-v0"), PpoParams::default());
+    }
+
+    #[test]
+    fn atari_ids_get_the_papers_atari_entry() {
+        for id in ["gym:BreakoutNoFrameskip-v4", "gym:ALE/Pong-v5"] {
+            let defaults = env_defaults(id);
+            let ppo: PpoParams = toml::Value::Table(defaults.ppo).try_into().unwrap();
+            assert_eq!((ppo.n_envs, ppo.n_steps, ppo.batch_size, ppo.n_epochs), (8, 128, 256, 4), "{id}");
+            assert_eq!((ppo.vf_coef, ppo.ent_coef), (0.5, 0.01));
+            assert_eq!(ppo.learning_rate.initial(), 2.5e-4);
+            assert_eq!(defaults.total_steps, 10_000_000);
+            let model: crate::config::ModelParams = toml::Value::Table(defaults.model).try_into().unwrap();
+            assert!(model.net_arch.pi.is_empty() && model.net_arch.vf.is_empty(), "CnnPolicy's net_arch = []");
+        }
+        assert!(!is_atari_id("CartPole-v1") && !is_atari_id("MiniGrid-MemoryS7-v0"));
     }
 }

@@ -325,7 +325,7 @@ mod tests {
             .build()
             .unwrap();
         assert_eq!(c.model.net_arch, crate::config::NetArch::shared(vec![32, 32]));
-        let spec = c.policy_spec(crate::env::Space::Discrete(5), crate::env::Space::Discrete(2));
+        let spec = c.policy_spec(crate::env::Space::Discrete(5), crate::env::Space::Discrete(2), None);
         assert_eq!((spec.activation.as_str(), spec.ortho_init), ("relu", false));
         assert_eq!(spec.transition_hidden, vec![32, 32]);
         let c = layers()
@@ -333,7 +333,7 @@ mod tests {
             .unwrap()
             .build()
             .unwrap();
-        let spec = c.policy_spec(crate::env::Space::Discrete(5), crate::env::Space::Discrete(2));
+        let spec = c.policy_spec(crate::env::Space::Discrete(5), crate::env::Space::Discrete(2), None);
         assert_eq!(
             (spec.pi_hidden, spec.vf_hidden, spec.transition_hidden),
             (vec![8], vec![16], vec![8])

@@ -62,7 +62,9 @@ impl NetArch {
         }
     }
 
-    /// The first trunk with an empty or zero width, as `(key, widths)`.
+    /// The first trunk with a zero width, as `(key, widths)`. An empty list is allowed: that
+    /// trunk is the identity (SB3's `net_arch=[]`, CnnPolicy's default, the heads then read the
+    /// features directly).
     pub fn invalid(&self) -> Option<(&'static str, &[usize])> {
         [
             ("model.net_arch.pi", &self.pi),
@@ -70,7 +72,7 @@ impl NetArch {
             ("model.net_arch.transition", &self.transition),
         ]
         .into_iter()
-        .find(|(_, w)| w.is_empty() || w.contains(&0))
+        .find(|(_, w)| w.contains(&0))
         .map(|(k, w)| (k, w.as_slice()))
     }
 }
@@ -166,7 +168,9 @@ mod tests {
             assert!(err.contains(needle), "{input}: {err}");
         }
         let m = parse("net_arch = { pi = [4], vf = [] }").unwrap();
-        assert_eq!(m.net_arch.invalid(), Some(("model.net_arch.vf", &[][..])));
+        assert_eq!(m.net_arch.invalid(), None, "an empty trunk is the identity");
+        let m = parse("net_arch = { pi = [4], vf = [8, 0] }").unwrap();
+        assert_eq!(m.net_arch.invalid(), Some(("model.net_arch.vf", &[8, 0][..])));
         assert_eq!(ModelParams::default().net_arch.invalid(), None);
     }
 }

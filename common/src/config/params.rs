@@ -12,7 +12,7 @@ use super::{Algo, ModelParams};
 use crate::env::gym::GymParams;
 use crate::env::Space;
 use crate::loss::PpocBaseline;
-use crate::model::{PolicySpec, Termination};
+use crate::model::{Features, PolicySpec, Termination};
 use crate::optim::Schedule;
 use serde::{Deserialize, Deserializer, Serialize, Serializer};
 
@@ -187,9 +187,14 @@ impl TrainConfig {
     }
 
     /// The network this config trains for the given spaces; the learner and every actor build
-    /// it from the same config, so their weights line up by name and shape.
-    pub fn policy_spec(&self, obs_space: Space, action_space: Space) -> PolicySpec {
+    /// it from the same config, so their weights line up by name and shape. Image
+    /// observations (`image` = `[C, H, W]`, [`crate::env::Environment::image_shape`]) get a
+    /// NatureCNN in front of the trunks, as SB3's CnnPolicy (the paper's Atari policy).
+    pub fn policy_spec(&self, obs_space: Space, action_space: Space, image: Option<[usize; 3]>) -> PolicySpec {
         let mut spec = PolicySpec::new(self.n_options(), obs_space, action_space);
+        if let Some(shape) = image {
+            spec.features = Features::NatureCnn { shape };
+        }
         let arch = &self.model.net_arch;
         spec.pi_hidden = arch.pi.clone();
         spec.vf_hidden = arch.vf.clone();
@@ -239,7 +244,7 @@ impl TrainConfig {
         }
         if let Some((key, widths)) = self.model.net_arch.invalid() {
             return Err(format!(
-                "{key} must be a non-empty list of positive widths, got {widths:?}"
+                "{key} must be a list of positive widths (empty: no hidden layer), got {widths:?}"
             ));
         }
         for (name, v) in [("ppo.gamma", p.gamma), ("ppo.gae_lambda", p.gae_lambda)] {

@@ -140,6 +140,11 @@ pub trait Environment {
     /// ([`EnvError::NeedsReset`]); so are invalid actions and a wrongly sized `obs`; on error
     /// the env state is unchanged.
     fn step(&mut self, action: Action<'_>, obs: &mut [f32]) -> Result<StepOutcome, EnvError>;
+    /// `[C, H, W]` when observations are images (stacked frames, channel-first, values
+    /// 0..=255): the policy then reads them through a NatureCNN (SB3's CnnPolicy).
+    fn image_shape(&self) -> Option<[usize; 3]> {
+        None
+    }
     /// An error the last `reset` hit (`reset` itself cannot fail for native envs; a bridged
     /// env's Python exception is kept here for the vector env to report).
     fn take_error(&mut self) -> Option<EnvError> {
@@ -224,6 +229,14 @@ impl Environment for EnvKind {
             EnvKind::Mujoco(env) => env.action_space(),
             #[cfg(feature = "gym")]
             EnvKind::Gym(env) => env.action_space(),
+        }
+    }
+
+    fn image_shape(&self) -> Option<[usize; 3]> {
+        match self {
+            #[cfg(feature = "gym")]
+            EnvKind::Gym(env) => env.image_shape(),
+            _ => None,
         }
     }
 

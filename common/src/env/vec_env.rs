@@ -107,6 +107,11 @@ impl VecEnv {
         self.envs[0].action_space()
     }
 
+    /// `[C, H, W]` of image observations, shared by every member ([`Environment::image_shape`]).
+    pub fn image_shape(&self) -> Option<[usize; 3]> {
+        self.envs[0].image_shape()
+    }
+
     /// Current observations, E × raw_dim, row-major.
     pub fn obs(&self) -> &[f32] {
         &self.obs

@@ -94,6 +94,12 @@ impl Trunk {
 
     /// Writes act(…act(W_0·x)…) into `out` (length = last width), using `tmp` as scratch.
     pub(crate) fn forward(&self, x: &[f32], tmp: &mut Vec<f32>, out: &mut Vec<f32>) {
+        if self.layers.is_empty() {
+            // An empty trunk is the identity (SB3's `net_arch=[]`).
+            out.clear();
+            out.extend_from_slice(x);
+            return;
+        }
         for (k, layer) in self.layers.iter().enumerate() {
             out.resize(layer.out_dim, 0.0);
             layer.forward(if k == 0 { x } else { tmp.as_slice() }, out);

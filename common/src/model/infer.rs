@@ -14,9 +14,10 @@ use candle_nn::VarMap;
 
 use super::dense::{read, Dense, Trunk};
 use super::lstm_infer::LstmPairF32;
+use super::nature_cnn::NatureCnn;
 use super::option_critic_infer::OptionCriticMirror;
 use super::option_policy::{HEAD, LOG_STD, POLICY, TRANSITION, VALUE};
-use super::spec::{ActionKind, ModelError, PolicySpec};
+use super::spec::{ActionKind, Features, ModelError, PolicySpec};
 use super::transition::{GATE, LOGITS, MIXER, PSI_SMOOTHING};
 use crate::env::Space;
 
@@ -43,6 +44,8 @@ struct Scratch {
     /// LSTM gate pre-activations and a state copy (recurrent nets).
     gates: Vec<f32>,
     state: Vec<f32>,
+    /// The NatureCNN's features of the whole batch (B × 512), computed once per call.
+    batch_feat: Vec<f32>,
 }
 
 /// Outputs of [`InferenceNet::act_step`], reused between calls.
@@ -78,6 +81,9 @@ pub struct InferenceNet {
     option_critic: Option<OptionCriticMirror>,
     /// `ppo-lstm`'s actor and critic LSTMs in front of the trunks (ARCHITECTURE.md §13).
     lstm: Option<LstmPairF32>,
+    /// The image features extractor, in candle: a batch of convolutions is GEMM-bound, so
+    /// candle's per-call overhead does not matter there, unlike for the small dense layers.
+    cnn: Option<NatureCnn>,
 }
 
 impl Clone for InferenceNet {
@@ -93,6 +99,7 @@ impl Clone for InferenceNet {
             scratch: Mutex::new(Scratch::default()),
             option_critic: self.option_critic.clone(),
             lstm: self.lstm.clone(),
+            cnn: self.cnn.clone(),
         }
     }
 }
@@ -167,6 +174,10 @@ impl InferenceNet {
                 0 => None,
                 hidden => Some(LstmPairF32::load(get, feat, hidden)?),
             },
+            cnn: match spec.features {
+                Features::Flatten => None,
+                Features::NatureCnn { shape } => Some(NatureCnn::from_tensors(get, shape, candle_core::DType::F32)?),
+            },
         })
     }
 
@@ -196,8 +207,9 @@ impl InferenceNet {
         let raw = self.spec.raw_obs_dim();
         let mut guard = self.scratch.lock().unwrap_or_else(|p| p.into_inner());
         let s = &mut *guard;
+        self.batch_features(obs, batch, s)?;
         for b in 0..batch {
-            self.features(&obs[b * raw..(b + 1) * raw], &mut s.feat);
+            self.features(b, &obs[b * raw..(b + 1) * raw], &s.batch_feat, &mut s.feat);
             let st = &mut state[b * d..(b + 1) * d];
             lstm.step_actor(&s.feat, st, &mut s.gates);
             self.policy.forward(&st[..d / 4], &mut s.tmp, &mut s.hidden);
@@ -228,8 +240,9 @@ impl InferenceNet {
         let (raw, d) = (self.spec.raw_obs_dim(), self.spec.state_dim());
         let mut guard = self.scratch.lock().unwrap_or_else(|p| p.into_inner());
         let s = &mut *guard;
+        self.batch_features(obs, batch, s)?;
         for b in 0..batch {
-            self.features(&obs[b * raw..(b + 1) * raw], &mut s.feat);
+            self.features(b, &obs[b * raw..(b + 1) * raw], &s.batch_feat, &mut s.feat);
             s.state.clear();
             s.state.extend_from_slice(&state[b * d..(b + 1) * d]);
             lstm.step_critic(&s.feat, &mut s.state, &mut s.gates);
@@ -281,8 +294,9 @@ impl InferenceNet {
         out.beta.resize(batch * beta_width, 0.0);
         let mut guard = self.scratch.lock().unwrap_or_else(|p| p.into_inner());
         let s = &mut *guard;
+        self.batch_features(obs, batch, s)?;
         for b in 0..batch {
-            self.features(&obs[b * raw..(b + 1) * raw], &mut s.feat);
+            self.features(b, &obs[b * raw..(b + 1) * raw], &s.batch_feat, &mut s.feat);
             self.policy.forward(&s.feat, &mut s.tmp, &mut s.hidden);
             let dist = &mut out.dist[b * n * per..(b + 1) * n * per];
             self.action_head.forward(&s.hidden, dist);
@@ -321,9 +335,10 @@ impl InferenceNet {
         let mut guard = self.scratch.lock().unwrap_or_else(|p| p.into_inner());
         let s = &mut *guard;
         let (ra, nn) = (self.spec.raw_action_dim(), self.spec.n_options * self.spec.n_options);
+        self.batch_features(obs, batch, s)?;
         let mut trunk_out = std::mem::take(&mut s.hidden);
         for b in 0..batch {
-            self.features(&obs[b * raw..(b + 1) * raw], &mut s.feat);
+            self.features(b, &obs[b * raw..(b + 1) * raw], &s.batch_feat, &mut s.feat);
             tr.trunk.forward(&s.feat, &mut s.tmp, &mut trunk_out);
             self.transition_head(
                 tr,
@@ -434,8 +449,25 @@ impl InferenceNet {
         }
     }
 
-    /// Features of one raw observation: one-hot for discrete (zero row if out of range).
-    fn features(&self, raw: &[f32], feat: &mut Vec<f32>) {
+    /// Runs the NatureCNN over the whole batch into `s.batch_feat` (nothing for flattened
+    /// observations).
+    fn batch_features(&self, obs: &[f32], batch: usize, s: &mut Scratch) -> Result<(), ModelError> {
+        if let Some(cnn) = &self.cnn {
+            let input = Tensor::from_slice(obs, (batch, self.spec.raw_obs_dim()), cnn.device())?;
+            s.batch_feat = candle_nn::Module::forward(cnn, &input)?.flatten_all()?.to_vec1::<f32>()?;
+        }
+        Ok(())
+    }
+
+    /// Features of sample `b`, whose raw observation is `raw`: its row of `batch_feat` after a
+    /// NatureCNN, else one-hot for discrete (zero row if out of range) or the raw values.
+    fn features(&self, b: usize, raw: &[f32], batch_feat: &[f32], feat: &mut Vec<f32>) {
+        if self.cnn.is_some() {
+            let width = self.spec.feature_dim();
+            feat.clear();
+            feat.extend_from_slice(&batch_feat[b * width..(b + 1) * width]);
+            return;
+        }
         match &self.spec.obs_space {
             Space::Discrete(k) => {
                 feat.clear();

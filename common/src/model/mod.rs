@@ -6,6 +6,7 @@
 //! - [`init`]: seeded orthogonal or PyTorch-default initialisation and the named-parameter factory.
 //! - [`activation`]: [`Activation`] (tanh through one `exp`, or ReLU), shared by the candle model and the mirror.
 //! - [`mlp`]: the MLP trunk.
+//! - [`nature_cnn`]: [`nature_cnn::NatureCnn`], the image features extractor of CnnPolicy.
 //! - [`dense`]: plain-f32 linear layers and trunks of the inference mirror.
 //! - [`transition`]: π_ψ with its feature mixer and switch gate; action embeddings.
 //! - [`option_critic`]: π_Ω(z|s) and the termination β of PPOC and DAC ([`OptionCriticHeads`]).
@@ -21,6 +22,7 @@ pub mod lstm_cell;
 pub mod lstm_infer;
 pub mod lstm_policy;
 pub mod mlp;
+pub mod nature_cnn;
 pub mod option_critic;
 mod option_critic_infer;
 pub mod option_policy;
@@ -34,5 +36,5 @@ pub use activation::Activation;
 pub use infer::{ActOut, InferenceNet};
 pub use option_critic::{OptionCriticHeads, Termination};
 pub use option_policy::OptionPolicy;
-pub use spec::{ActionKind, ModelError, PolicySpec};
+pub use spec::{ActionKind, Features, ModelError, PolicySpec};
 pub use transition::TransitionModel;

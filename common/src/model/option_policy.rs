@@ -15,8 +15,9 @@ use candle_nn::{Linear, VarMap};
 use super::init::{ParamFactory, ACTION_HEAD_GAIN, TRUNK_GAIN, UNIT_GAIN};
 use super::lstm_policy::RecurrentLstms;
 use super::mlp::Mlp;
+use super::nature_cnn::NatureCnn;
 use super::option_critic::{OptionCriticHeads, OPTION};
-use super::spec::{ActionKind, PolicySpec};
+use super::spec::{ActionKind, Features, PolicySpec};
 use super::transition::{continuous_actions, discrete_indices, one_hot, TransitionModel};
 
 /// Prefix of the sub-policy network π_θ.
@@ -49,6 +50,8 @@ pub struct OptionPolicy {
     option_critic: Option<OptionCriticHeads>,
     /// The actor and critic LSTMs in front of the trunks (`ppo-lstm`, ARCHITECTURE.md §13.1).
     lstm: Option<RecurrentLstms>,
+    /// The shared image features extractor (CnnPolicy); `None` for flattened observations.
+    cnn: Option<NatureCnn>,
 }
 
 impl OptionPolicy {
@@ -114,6 +117,10 @@ impl OptionPolicy {
             0 => None,
             hidden => Some(RecurrentLstms::new(&factory, &root, seed, feat, hidden)?),
         };
+        let cnn = match spec.features {
+            Features::Flatten => None,
+            Features::NatureCnn { shape } => Some(NatureCnn::new(&factory, &root, shape)?),
+        };
         Ok(Self {
             spec: spec.clone(),
             dtype,
@@ -126,6 +133,7 @@ impl OptionPolicy {
             transition,
             option_critic,
             lstm,
+            cnn,
         })
     }
 
@@ -151,7 +159,8 @@ impl OptionPolicy {
     }
 
     /// Raw observations (B × raw_dim, any float dtype; discrete obs as index) → features
-    /// (B × feature_dim) in the model dtype, one-hot where discrete (out-of-range → zero row).
+    /// (B × feature_dim) in the model dtype, one-hot where discrete (out-of-range → zero row),
+    /// the NatureCNN's 512 outputs for image observations.
     pub fn features(&self, obs: &Tensor) -> candle_core::Result<Tensor> {
         let raw = self.spec.raw_obs_dim();
         let obs = match obs.rank() {
@@ -159,6 +168,9 @@ impl OptionPolicy {
             2 if obs.dim(1)? == raw => obs.clone(),
             _ => candle_core::bail!("observations must have shape (B, {raw}), got {:?}", obs.shape()),
         };
+        if let Some(cnn) = &self.cnn {
+            return cnn.forward(&obs);
+        }
         match self.spec.obs_space {
             crate::env::Space::Discrete(k) => one_hot(&discrete_indices(&obs)?, k, self.dtype),
             crate::env::Space::Box { .. } => obs.to_dtype(self.dtype),

@@ -54,6 +54,25 @@ pub struct PolicySpec {
     /// (`ppo-lstm`, ARCHITECTURE.md §13); 0 for the feed-forward networks.
     #[serde(default)]
     pub lstm_hidden_size: usize,
+    /// How observations become the trunks' input: flattened (MlpPolicy) or a NatureCNN shared
+    /// by every head (CnnPolicy, image observations).
+    #[serde(default)]
+    pub features: Features,
+}
+
+/// The features extractor in front of the trunks (SB3's `features_extractor_class`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Features {
+    /// The raw observation, discrete ones one-hot (SB3's `FlattenExtractor`, MlpPolicy).
+    #[default]
+    Flatten,
+    /// [`NatureCnn`](super::nature_cnn::NatureCnn) over `[C, H, W]` frames with values 0..=255
+    /// (SB3's `NatureCNN`, CnnPolicy), 512 features.
+    NatureCnn {
+        /// Channels (stacked frames), height, width of one observation.
+        shape: [usize; 3],
+    },
 }
 
 fn default_switch_bias() -> f64 {
@@ -122,6 +141,7 @@ impl PolicySpec {
             switch_bias: DEFAULT_SWITCH_BIAS,
             option_critic: None,
             lstm_hidden_size: 0,
+            features: Features::Flatten,
         }
     }
 
@@ -136,8 +156,9 @@ impl PolicySpec {
             ("vf_hidden", &self.vf_hidden),
             ("transition_hidden", &self.transition_hidden),
         ] {
-            if widths.is_empty() || widths.contains(&0) {
-                return bad(format!("{what} widths must be non-empty and positive, got {widths:?}"));
+            // An empty trunk is the identity (SB3's `net_arch=[]`, CnnPolicy's default).
+            if widths.contains(&0) {
+                return bad(format!("{what} widths must be positive, got {widths:?}"));
             }
         }
         if self.lstm_hidden_size > 0 && (self.n_options != 1 || self.with_transition) {
@@ -161,6 +182,18 @@ impl PolicySpec {
                 }
                 _ => {}
             }
+        }
+        if let Features::NatureCnn { shape } = self.features {
+            let pixels = shape.iter().product::<usize>();
+            match &self.obs_space {
+                Space::Box { low, .. } if low.len() == pixels => {}
+                other => {
+                    return bad(format!(
+                        "NatureCNN features need a Box observation of {shape:?} = {pixels} values, got {other:?}"
+                    ))
+                }
+            }
+            super::nature_cnn::geometry(shape).map_err(ModelError::InvalidSpec)?;
         }
         Ok(())
     }
@@ -190,9 +223,13 @@ impl PolicySpec {
         }
     }
 
-    /// Width of the network input (one-hot width for discrete observations).
+    /// Width of the features extractor's output, the trunks' input: the one-hot width for
+    /// discrete observations, the raw width for boxes, 512 after a NatureCNN.
     pub fn feature_dim(&self) -> usize {
-        self.obs_space.feature_dim()
+        match self.features {
+            Features::Flatten => self.obs_space.feature_dim(),
+            Features::NatureCnn { .. } => super::nature_cnn::NATURE_CNN_DIM,
+        }
     }
 
     /// f32s per raw observation (1 for a discrete index).
@@ -225,19 +262,21 @@ impl PolicySpec {
         self.action_params()
     }
 
-    /// Width of the policy trunk's last layer, the input of the action head.
+    /// Width of the policy trunk's last layer, the input of the action head (the trunk's input
+    /// when the trunk is empty).
     pub fn pi_out(&self) -> usize {
-        self.pi_hidden.last().copied().unwrap_or(0)
+        self.pi_hidden.last().copied().unwrap_or(self.trunk_input_dim())
     }
 
     /// Width of the value trunk's last layer, the input of the value head.
     pub fn vf_out(&self) -> usize {
-        self.vf_hidden.last().copied().unwrap_or(0)
+        self.vf_hidden.last().copied().unwrap_or(self.trunk_input_dim())
     }
 
-    /// Width of the transition trunk's last layer, the state part of the mixer input.
+    /// Width of the transition trunk's last layer, the state part of the mixer input (the
+    /// features when the trunk is empty).
     pub fn transition_out(&self) -> usize {
-        self.transition_hidden.last().copied().unwrap_or(0)
+        self.transition_hidden.last().copied().unwrap_or(self.feature_dim())
     }
 
     /// Width of the mixer output `m = [x, h_L]` with `x = [transition_out, a_embed]`.
@@ -268,9 +307,12 @@ mod tests {
         spec.vf_hidden = vec![64, 0];
         assert!(spec.validate().is_err());
         spec.vf_hidden = vec![64];
-        spec.transition_hidden = vec![];
+        spec.transition_hidden = vec![0];
         let err = spec.validate().unwrap_err().to_string();
         assert!(err.contains("transition_hidden"), "{err}");
+        spec.transition_hidden = vec![];
+        spec.validate().unwrap();
+        assert_eq!(spec.transition_out(), spec.feature_dim(), "an empty trunk is the identity");
         spec.transition_hidden = vec![8];
         spec.validate().unwrap();
         spec.action_space = Space::Box {

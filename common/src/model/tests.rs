@@ -49,6 +49,10 @@ fn perturb(varmap: &VarMap, scale: f64, seed: u64) {
 fn random_obs(spec: &PolicySpec, batch: usize, rng: &mut ChaCha8Rng) -> Vec<f32> {
     match &spec.obs_space {
         Space::Discrete(k) => (0..batch).map(|_| rng.random_range(0..*k) as f32).collect(),
+        // Pixel values for an image policy.
+        Space::Box { low, .. } if spec.features != super::Features::Flatten => {
+            (0..batch * low.len()).map(|_| rng.random_range(0..=255u8) as f32).collect()
+        }
         Space::Box { low, .. } => (0..batch * low.len())
             .map(|_| rng.sample::<f32, _>(StandardNormal))
             .collect(),
@@ -289,11 +293,15 @@ fn check_inference_mirror(spec: &PolicySpec, batch: usize) {
             .features(&Tensor::from_vec(obs.clone(), (batch, spec.raw_obs_dim()), &Device::Cpu).unwrap())
             .unwrap();
         assert_eq!(out.batch, batch);
-        assert_close(&out.dist, &flat(&model.action_dist(&feats).unwrap()), 1e-5, "dist");
-        assert_close(&out.values, &flat(&model.values(&feats).unwrap()), 1e-5, "values");
+        // Behind a NatureCNN the heads read 512 features of magnitude ~10 (perturbed weights):
+        // the mirror sums those 512-term f32 dot products in order, candle's GEMM in blocks, so
+        // the two agree to 1e-4 relative there (1e-5 on the small MLP inputs).
+        let tol = if spec.features == super::Features::Flatten { 1e-5 } else { 1e-4 };
+        assert_close(&out.dist, &flat(&model.action_dist(&feats).unwrap()), tol, "dist");
+        assert_close(&out.values, &flat(&model.values(&feats).unwrap()), tol, "values");
         let want_psi = flat(&model.transition(&feats, &action_tensor(spec, &actions)).unwrap());
-        assert_close(&psi, &want_psi, 1e-5, "psi");
-        assert_close(&psi_cached, &want_psi, 1e-5, "psi after act");
+        assert_close(&psi, &want_psi, tol, "psi");
+        assert_close(&psi_cached, &want_psi, tol, "psi after act");
         if let Some(log_std) = model.log_std() {
             assert_close(&out.log_std, &flat(&log_std), 1e-6, "log_std");
         }
@@ -326,6 +334,43 @@ fn rl_zoo_like(mut spec: PolicySpec) -> PolicySpec {
     spec.activation = Activation::Relu;
     spec.ortho_init = false;
     spec
+}
+
+/// SB3's CnnPolicy on a small image stack: a NatureCNN shared by every head, `net_arch = []`
+/// (the heads read the 512 features), 6 discrete actions.
+fn cnn_spec() -> PolicySpec {
+    let shape = [2, 40, 36];
+    let pixels = shape.iter().product::<usize>();
+    let mut spec = PolicySpec::new(
+        3,
+        Space::Box {
+            low: vec![0.0; pixels],
+            high: vec![255.0; pixels],
+        },
+        Space::Discrete(6),
+    );
+    spec.features = super::Features::NatureCnn { shape };
+    spec.pi_hidden = vec![];
+    spec.vf_hidden = vec![];
+    spec.transition_hidden = vec![];
+    spec
+}
+
+#[test]
+fn inference_net_matches_candle_nature_cnn() {
+    let spec = cnn_spec();
+    assert_eq!(spec.feature_dim(), 512);
+    assert_eq!((spec.pi_out(), spec.transition_out()), (512, 512), "empty trunks pass the features on");
+    check_inference_mirror(&spec, 3);
+    check_inference_mirror(&spec, 1);
+    let mut with_trunks = spec.clone();
+    with_trunks.pi_hidden = vec![16];
+    with_trunks.vf_hidden = vec![8, 8];
+    check_inference_mirror(&with_trunks, 2);
+    // The image must be the observation: a spec whose shape does not cover it is refused.
+    let mut wrong = spec.clone();
+    wrong.features = super::Features::NatureCnn { shape: [1, 40, 36] };
+    assert!(wrong.validate().unwrap_err().to_string().contains("NatureCNN"));
 }
 
 #[test]

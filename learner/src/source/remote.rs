@@ -85,7 +85,7 @@ impl Actors {
         // Shared-memory service names allow letters, digits, `-`, `_`, `.`: `gym:ID` loses its colon.
         let env = config.env.replace(':', "_");
         let run_id = format!("{}-{}-s{}-{}", env, config.algo, config.seed, std::process::id());
-        let spec = chunk_spec(config, probe.observation_space(), probe.action_space());
+        let spec = chunk_spec(config, probe.observation_space(), probe.action_space(), probe.image_shape());
         let info = run_info(config, opts, &spec, run_id.clone());
         let (chunk_tx, chunk_rx) = mpsc::channel::<Inbound>(opts.queue_chunks);
         let first = weights_message(agent, version, &normalizer, false, if opts.sync { 0 } else { 1 })?;
@@ -307,9 +307,9 @@ impl RolloutSource for Actors {
 }
 
 /// What every chunk of this run must look like.
-fn chunk_spec(config: &TrainConfig, obs_space: Space, action_space: Space) -> ChunkSpec {
+fn chunk_spec(config: &TrainConfig, obs_space: Space, action_space: Space, image: Option<[usize; 3]>) -> ChunkSpec {
     let state_dim = config
-        .policy_spec(obs_space.clone(), action_space.clone())
+        .policy_spec(obs_space.clone(), action_space.clone(), image)
         .chunk_state_dim();
     ChunkSpec {
         n_options: config.n_options(),

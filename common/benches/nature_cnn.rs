@@ -1,0 +1,100 @@
+//! NatureCNN forward + backward on one Atari minibatch (256 × 4×84×84, the paper's batch size):
+//! ours (`soap_common::model::nature_cnn`, gather + GEMM, ARCHITECTURE.md §15) against the same
+//! network built from candle's own `conv2d`, whose backward also runs `conv_transpose2d` for the
+//! input gradient. Both are measured in the same run; the ratio is what to read (samples/s on
+//! one machine say little about another).
+//!
+//! `RAYON_NUM_THREADS` sets candle's GEMM threads (the Makefile exports 1); run e.g.
+//! `RAYON_NUM_THREADS=2 cargo bench -p soap-common --bench nature_cnn`.
+use std::hint::black_box;
+
+use candle_core::{DType, Device, Module, Tensor, Var};
+use candle_nn::VarMap;
+use criterion::{criterion_group, criterion_main, Criterion, Throughput};
+use soap_common::model::init::ParamFactory;
+use soap_common::model::nature_cnn::{conv_names, geometry, NatureCnn, CONV_LAYERS, FEATURES};
+
+const BATCH: usize = 256;
+const SHAPE: [usize; 3] = [4, 84, 84];
+
+/// Random frames, values 0..=255 as f32.
+fn frames() -> Tensor {
+    let per: usize = SHAPE.iter().product();
+    let data: Vec<f32> = (0..BATCH * per).map(|i| ((i * 2_654_435_761) >> 13 & 255) as f32).collect();
+    Tensor::from_vec(data, (BATCH, per), &Device::Cpu).unwrap()
+}
+
+/// The same weights as candle `conv2d` kernels (out, in, k, k) and the linear layer.
+struct CandleConvNet {
+    kernels: Vec<(Var, Var, usize)>,
+    linear: (Var, Var),
+}
+
+impl CandleConvNet {
+    fn from(varmap: &VarMap) -> Self {
+        let data = varmap.data().lock().unwrap();
+        let geometry = geometry(SHAPE).unwrap();
+        let kernels = geometry
+            .iter()
+            .enumerate()
+            .map(|(k, g)| {
+                let (w, b) = conv_names(k);
+                let (out, kernel, stride) = CONV_LAYERS[k];
+                let w = data[&w].as_tensor().reshape((out, g.input[0], kernel, kernel)).unwrap();
+                (Var::from_tensor(&w).unwrap(), Var::from_tensor(data[&b].as_tensor()).unwrap(), stride)
+            })
+            .collect();
+        let linear = (
+            Var::from_tensor(data[&format!("{FEATURES}.linear.weight")].as_tensor()).unwrap(),
+            Var::from_tensor(data[&format!("{FEATURES}.linear.bias")].as_tensor()).unwrap(),
+        );
+        Self { kernels, linear }
+    }
+
+    fn forward(&self, obs: &Tensor) -> candle_core::Result<Tensor> {
+        let [c, h, w] = SHAPE;
+        let mut x = obs.affine(1.0 / 255.0, 0.0)?.reshape((BATCH, c, h, w))?;
+        for (kernel, bias, stride) in &self.kernels {
+            x = x
+                .conv2d(kernel.as_tensor(), 0, *stride, 1, 1)?
+                .broadcast_add(&bias.as_tensor().reshape((1, (), 1, 1))?)?
+                .relu()?;
+        }
+        let x = x.flatten_from(1)?;
+        candle_nn::Linear::new(self.linear.0.as_tensor().clone(), Some(self.linear.1.as_tensor().clone()))
+            .forward(&x)?
+            .relu()
+    }
+}
+
+fn bench(c: &mut Criterion) {
+    let varmap = VarMap::new();
+    let factory = ParamFactory::new(&varmap, 1, DType::F32, &Device::Cpu);
+    let ours = NatureCnn::new(&factory, &factory.var_builder(), SHAPE).unwrap();
+    let theirs = CandleConvNet::from(&varmap);
+    let obs = frames();
+    // Both nets compute the same features (up to summation order).
+    let (a, b) = (ours.forward(&obs).unwrap(), theirs.forward(&obs).unwrap());
+    let diff = (a - b).unwrap().abs().unwrap().max_all().unwrap().to_scalar::<f32>().unwrap();
+    assert!(diff < 1e-3, "the two nets disagree by {diff}");
+
+    let mut group = c.benchmark_group("nature_cnn_fwd_bwd_256");
+    group.sample_size(10);
+    group.throughput(Throughput::Elements(BATCH as u64));
+    group.bench_function("gather_gemm", |bch| {
+        bch.iter(|| black_box(ours.forward(&obs).unwrap().sum_all().unwrap().backward().unwrap()))
+    });
+    group.bench_function("candle_conv2d", |bch| {
+        bch.iter(|| black_box(theirs.forward(&obs).unwrap().sum_all().unwrap().backward().unwrap()))
+    });
+    group.finish();
+
+    let mut group = c.benchmark_group("nature_cnn_forward_8");
+    group.throughput(Throughput::Elements(8));
+    let obs8 = obs.narrow(0, 0, 8).unwrap();
+    group.bench_function("gather_gemm", |bch| bch.iter(|| black_box(ours.forward(&obs8).unwrap())));
+    group.finish();
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);
