@@ -41,6 +41,13 @@ pub struct VecStep {
     pub final_obs: Vec<f32>,
     /// Episodes finished in this step, in env order.
     pub episodes: Vec<EpisodeInfo>,
+    /// The game score each env's step earned: what episode returns are summed from. An Atari
+    /// env trains on clipped rewards while its score stays raw (SB3's `Monitor` sits below
+    /// `AtariWrapper`); for every other env it is the reward.
+    pub score: Vec<f32>,
+    /// Whether env i's game ended with this step: a `done` that is also the end of a game. An
+    /// Atari env's `done` marks a lost life; for every other env it is `terminated ∨ truncated`.
+    pub game_over: Vec<bool>,
 }
 
 /// E environments of one id stepped in lockstep; serialises whole (env states, RNGs,
@@ -107,6 +114,19 @@ impl VecEnv {
         self.envs[0].action_space()
     }
 
+    /// Frames per observation when observations are frame stacks (see
+    /// [`crate::trajectory::RolloutShape::frame_stack`]); 1 for the current envs, none of
+    /// which stacks frames.
+    pub fn frame_stack(&self) -> usize {
+        1
+    }
+
+    /// Whether [`VecStep::game_over`] and [`VecStep::score`] say more than the done flags and
+    /// rewards (games of several lives, clipped rewards); false for the current envs.
+    pub fn reports_games(&self) -> bool {
+        false
+    }
+
     /// Current observations, E × raw_dim, row-major.
     pub fn obs(&self) -> &[f32] {
         &self.obs
@@ -162,6 +182,8 @@ impl VecEnv {
         out.truncated.resize(num_envs, false);
         out.final_obs.resize(num_envs * obs_dim, 0.0);
         out.episodes.clear();
+        out.score.resize(num_envs, 0.0);
+        out.game_over.resize(num_envs, false);
 
         for i in 0..num_envs {
             let row = &actions[i * act_dim..(i + 1) * act_dim];
@@ -176,6 +198,8 @@ impl VecEnv {
             out.reward[i] = outcome.reward as f32;
             out.terminated[i] = outcome.terminated;
             out.truncated[i] = outcome.truncated;
+            out.score[i] = outcome.reward as f32;
+            out.game_over[i] = outcome.done();
             self.episode_return[i] += outcome.reward;
             self.episode_len[i] += 1;
             if outcome.done() {
