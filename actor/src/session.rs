@@ -286,6 +286,8 @@ struct SliceEnvs {
     last_sent: Option<u64>,
     /// Chunks sent on `last_sent` (async budget).
     sent_on_version: usize,
+    /// Whether a chunk of frame stacks went as f32s (said once: it is 4k times bigger).
+    warned_unframed: bool,
 }
 
 impl SliceEnvs {
@@ -306,6 +308,7 @@ impl SliceEnvs {
             reported,
             last_sent: None,
             sent_on_version: 0,
+            warned_unframed: false,
         })
     }
 
@@ -342,7 +345,8 @@ impl SliceEnvs {
     }
 
     /// The chunk of the rollout just collected, with the normaliser report of its data.
-    /// (Episodes are not reported: the learner sums them from the chunk's raw rewards.)
+    /// (Episodes are not reported: the learner sums them from the chunk's raw rewards or game
+    /// scores, ending them at its done flags or game ends.)
     fn encode(&mut self, actor_id: u64, seq: u64, secret: prost::bytes::Bytes) -> TrajectoryChunk {
         let mut report = None;
         if let (Some(norm), Some(before)) = (self.collector.normalizer(), self.reported.as_mut()) {
@@ -355,13 +359,24 @@ impl SliceEnvs {
             seq,
             first_env: self.first_env,
         };
-        soap_proto::chunk::encode(
+        let chunk = soap_proto::chunk::encode(
             &self.rollout,
             header,
             secret,
             self.collector.last_raw_reward(),
+            self.collector.last_game_over(),
             report.as_ref(),
-        )
+        );
+        if self.rollout.shape.frame_len().is_some() && chunk.frames.is_empty() && !self.warned_unframed {
+            self.warned_unframed = true;
+            tracing::warn!(
+                "envs {}..: observations are not stacks of byte frames (normalised?), so chunks carry \
+                 f32 stacks ({} bytes; the learner refuses chunks above --max-chunk-mib)",
+                self.first_env,
+                prost::Message::encoded_len(&chunk)
+            );
+        }
+        chunk
     }
 }
 

@@ -26,6 +26,11 @@ pub struct RolloutShape {
     /// `ppo-lstm`: 4H, h and c of the actor and critic LSTMs.
     #[serde(default)]
     pub state_dim: usize,
+    /// Frames k per observation when observations are frame stacks (Atari: 4 frames of 84×84,
+    /// `obs_dim` = k · frame length, oldest frame first); 0 or 1 when they are not. Only the
+    /// wire codec reads it, to send each frame once instead of k times.
+    #[serde(default)]
+    pub frame_stack: usize,
 }
 
 impl RolloutShape {
@@ -37,6 +42,13 @@ impl RolloutShape {
     /// True when the rollout holds no steps.
     pub fn is_empty(&self) -> bool {
         self.len() == 0
+    }
+
+    /// Values per frame when observations are stacks of `frame_stack` > 1 whole, non-empty
+    /// frames; `None` otherwise (including an `obs_dim` that k does not divide).
+    pub fn frame_len(&self) -> Option<usize> {
+        let k = self.frame_stack;
+        (k > 1 && self.obs_dim > 0 && self.obs_dim.is_multiple_of(k)).then(|| self.obs_dim / k)
     }
 }
 
@@ -283,6 +295,8 @@ mod tests {
             obs_dim: 2,
             act_dim: 1,
             state_dim: 2,
+            // Carried through splits and concatenations like every other size.
+            frame_stack: 2,
         };
         let mut r = Rollout::new(shape);
         for (i, x) in r.state0.iter_mut().enumerate() {
@@ -318,6 +332,7 @@ mod tests {
         assert_eq!(a.obs[..], r.obs[..2 * 3 * 2]);
         assert_eq!(b.psi[..], r.psi[2 * 3 * 4..]);
         assert_eq!((a.state0.len(), &b.state0[..]), (2 * 2, &r.state0[2 * 2..]));
+        assert_eq!((a.shape.frame_stack, b.shape.frame_len()), (2, Some(1)));
         assert_eq!(Rollout::concat(&[a, b]), r);
     }
 

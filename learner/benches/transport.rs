@@ -71,6 +71,8 @@ fn start_server(nodelay: bool) -> Server {
         normalize: false,
         state_dim: 0,
         state_one_hot: false,
+        frame_stack: 0,
+        games: false,
     };
     let agent = Agent::new(&config, obs, act).expect("agent");
     let weights = agent.weights_bytes().expect("weights");

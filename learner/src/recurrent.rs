@@ -132,6 +132,7 @@ mod tests {
             obs_dim: 1,
             act_dim: 1,
             state_dim: 2,
+            frame_stack: 0,
         };
         let mut r = Rollout::new(shape);
         r.obs.iter_mut().enumerate().for_each(|(i, o)| *o = i as f32);

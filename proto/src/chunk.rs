@@ -7,9 +7,11 @@
 //! [`soap_common::trajectory`]), finiteness, magnitude bounds ([`bounds`]), probabilities and
 //! ζ/Ψ sums, flags, actions, the sender's env range and version, and the normaliser report. A
 //! chunk that fails is refused whole with a [`ChunkError`] naming the first problem. The layouts
-//! are the same on both sides (env-major), so each field is one move.
+//! are the same on both sides (env-major), so each field is one move, except frame-stacked
+//! observations, which travel each frame once as bytes ([`frames`]).
 pub mod bounds;
 mod error;
+pub mod frames;
 mod spec;
 
 pub use error::{ChunkError, NormReportError};
@@ -39,8 +41,13 @@ pub struct DecodedChunk {
     pub header: Header,
     /// The steps (rewards normalised when the run normalises).
     pub rollout: Rollout,
-    /// Raw rewards, E×T, when the run normalises; `None` when `rollout.reward` is raw.
+    /// What episode returns are summed from, E×T, when `rollout.reward` is not it: the game
+    /// scores when the run's env reports games, else the raw rewards when the run normalises;
+    /// `None` when `rollout.reward` is raw.
     pub raw_reward: Option<Vec<f32>>,
+    /// Where games ended, E×T, when the run's env reports games (each also a done); `None`
+    /// when every done ends an episode.
+    pub game_over: Option<Vec<bool>>,
     /// Normalisation moments of the chunk's data (runs with `ppo.normalize`).
     pub normalizer_report: Option<NormStats>,
 }
@@ -50,19 +57,30 @@ impl DecodedChunk {
     pub fn raw_reward(&self) -> &[f32] {
         self.raw_reward.as_deref().unwrap_or(&self.rollout.reward)
     }
+
+    /// Where episodes end, E×T: at game over when the env reports games (an Atari episode is
+    /// a whole game, not one life), else at every done.
+    pub fn episode_ends(&self) -> &[bool] {
+        self.game_over.as_deref().unwrap_or(&self.rollout.done)
+    }
 }
 
 /// Encodes `rollout` (envs `header.first_env..` of the run). `raw_reward` is given when the
-/// rollout's rewards are normalised, with the normaliser's report of the data seen since the
-/// last one.
+/// rollout's rewards are not what returns are summed from (game scores, or raw rewards when
+/// they are normalised, with the normaliser's report of the data seen since the last one);
+/// `game_over` when the env reports games. Frame-stacked observations go as bytes, each frame
+/// once, when they are stacks of bytes that follow the stacking relation ([`frames::pack`]),
+/// else as f32s.
 pub fn encode(
     rollout: &Rollout,
     header: Header,
     secret: prost::bytes::Bytes,
     raw_reward: Option<&[f32]>,
+    game_over: Option<&[bool]>,
     normalizer_report: Option<&NormStats>,
 ) -> TrajectoryChunk {
     let flags = |v: &[bool]| v.iter().map(|&b| b as u8).collect::<Vec<u8>>();
+    let frames = frames::pack(rollout);
     TrajectoryChunk {
         actor_id: header.actor_id,
         seq: header.seq,
@@ -70,7 +88,12 @@ pub fn encode(
         first_env: header.first_env as u32,
         n_envs: rollout.shape.n_envs as u32,
         n_steps: rollout.shape.n_steps as u32,
-        obs: rollout.obs.clone(),
+        obs: match frames {
+            Some(_) => Vec::new(),
+            None => rollout.obs.clone(),
+        },
+        frames: frames.unwrap_or_default().into(),
+        game_over: game_over.map(flags).unwrap_or_default().into(),
         actions: rollout.actions.clone(),
         reward: rollout.reward.clone(),
         terminated: flags(&rollout.terminated).into(),
@@ -113,8 +136,26 @@ pub fn decode(chunk: TrajectoryChunk, spec: &ChunkSpec, expect: &Expect) -> Resu
     };
     let terminated = flags("terminated", &chunk.terminated, shape.len())?;
     let truncated = flags("truncated", &chunk.truncated, shape.len())?;
-    let done = terminated.iter().zip(&truncated).map(|(&a, &b)| a || b).collect();
-    let raw_reward = match spec.normalize {
+    let done: Vec<bool> = terminated.iter().zip(&truncated).map(|(&a, &b)| a || b).collect();
+    let obs = match (chunk.frames.is_empty(), chunk.obs.is_empty()) {
+        // f32s, checked with the other f32 fields.
+        (true, _) => chunk.obs,
+        (false, true) => frames::unpack(&chunk.frames, &done, &shape)?,
+        (false, false) => {
+            return Err(ChunkError::ObsTwice {
+                obs: chunk.obs.len(),
+                frames: chunk.frames.len(),
+            })
+        }
+    };
+    let game_over = match spec.games {
+        true => Some(game_over(&chunk.game_over, &done)?),
+        false => {
+            sized("game_over", chunk.game_over.len(), 0)?;
+            None
+        }
+    };
+    let raw_reward = match spec.normalize || spec.games {
         true => Some(chunk.raw_reward),
         false => {
             sized("raw_reward", chunk.raw_reward.len(), 0)?;
@@ -124,7 +165,7 @@ pub fn decode(chunk: TrajectoryChunk, spec: &ChunkSpec, expect: &Expect) -> Resu
     let report = chunk.normalizer_report;
     let rollout = Rollout {
         shape,
-        obs: chunk.obs,
+        obs,
         actions: chunk.actions,
         reward: chunk.reward,
         terminated,
@@ -157,6 +198,7 @@ pub fn decode(chunk: TrajectoryChunk, spec: &ChunkSpec, expect: &Expect) -> Resu
         header,
         rollout,
         raw_reward,
+        game_over,
         normalizer_report,
     })
 }
@@ -178,6 +220,15 @@ fn flags(field: &'static str, bytes: &[u8], steps: usize) -> Result<Vec<bool>, C
             value: bytes[index],
         }),
         None => Ok(bytes.iter().map(|&b| b == 1).collect()),
+    }
+}
+
+/// One 0/1 byte per step, and a game ends only where an episode (a life) does.
+fn game_over(bytes: &[u8], done: &[bool]) -> Result<Vec<bool>, ChunkError> {
+    let game_over = flags("game_over", bytes, done.len())?;
+    match game_over.iter().zip(done).position(|(&g, &d)| g && !d) {
+        Some(index) => Err(ChunkError::GameOverWithoutDone { index }),
+        None => Ok(game_over),
     }
 }
 

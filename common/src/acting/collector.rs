@@ -40,10 +40,16 @@ pub struct Collector {
     /// what an actor reports with its chunk.
     #[serde(skip)]
     last_episodes: Vec<EpisodeInfo>,
-    /// Raw rewards of the last [`Collector::collect`] (E×T, env-major) when normalising, where
-    /// the rollout holds normalised ones: what an actor sends so the learner can sum returns.
+    /// What episode returns are summed from, for the last [`Collector::collect`] (E×T,
+    /// env-major), when the rollout's rewards are not it: the raw rewards when normalising,
+    /// the game scores when the envs report games (whose training rewards may be clipped).
+    /// What an actor sends so the learner can sum returns.
     #[serde(skip)]
     last_raw_reward: Vec<f32>,
+    /// Game ends of the last [`Collector::collect`] (E×T) when the envs report games: where
+    /// the learner ends an episode instead of at every (lost-life) done.
+    #[serde(skip)]
+    last_game_over: Vec<bool>,
     /// SB3 `VecNormalize` statistics when the run normalises (rl-zoo `normalize: true`): the
     /// policy and the rollout then see normalised observations and rewards, while the envs
     /// and the episode statistics keep raw ones.
@@ -111,6 +117,7 @@ impl Collector {
             first_env,
             last_episodes: Vec::new(),
             last_raw_reward: Vec::new(),
+            last_game_over: Vec::new(),
             normalizer: None,
             scratch: Scratch::default(),
             lstm_state: Vec::new(),
@@ -148,6 +155,7 @@ impl Collector {
             // The LSTM states' width once a recurrent policy acted; `collect` sets the width of
             // the policy's algorithm (DAC: n).
             state_dim: self.lstm_state.len() / self.envs.num_envs().max(1),
+            frame_stack: self.envs.frame_stack(),
         }
     }
 
@@ -161,10 +169,17 @@ impl Collector {
         &self.last_episodes
     }
 
-    /// Raw rewards of the last rollout (env-major, as [`Rollout::reward`]) when normalising;
-    /// `None` when the rollout's rewards are the raw ones.
+    /// What the last rollout's episode returns are summed from (env-major, as
+    /// [`Rollout::reward`]): the game scores when the envs report games, else the raw rewards
+    /// when normalising; `None` when the rollout's rewards are that already.
     pub fn last_raw_reward(&self) -> Option<&[f32]> {
-        self.normalizer.as_ref().map(|_| &self.last_raw_reward[..])
+        (self.normalizer.is_some() || self.envs.reports_games()).then_some(&self.last_raw_reward[..])
+    }
+
+    /// Where the last rollout's games ended (env-major, as [`Rollout::done`]) when the envs
+    /// report games; `None` when every done ends an episode.
+    pub fn last_game_over(&self) -> Option<&[bool]> {
+        self.envs.reports_games().then_some(&self.last_game_over[..])
     }
 
     /// Environment steps taken so far (all envs).
@@ -200,14 +215,19 @@ impl Collector {
         s.zeta_next.resize(n, 0.0);
         self.last_episodes.clear();
         self.last_raw_reward.clear();
+        self.last_game_over.clear();
         // Bridged envs restored from a checkpoint start new episodes, so with a fresh ζ.
         let first_env = self.first_env;
         for e in self.envs.restart_restored().map_err(|err| err.at_env(first_env))? {
             self.zeta[e * n..(e + 1) * n].fill(1.0 / n as f32);
             self.lstm_state[e * lstm_dim..(e + 1) * lstm_dim].fill(0.0);
         }
-        if self.normalizer.is_some() {
+        let games = self.envs.reports_games();
+        if self.normalizer.is_some() || games {
             self.last_raw_reward.resize(shape.len(), 0.0);
+        }
+        if games {
+            self.last_game_over.resize(shape.len(), false);
         }
         // PPOC/DAC act with a sampled option (ARCHITECTURE.md §12.2); DAC ships z_{−1} per env,
         // ppo-lstm the LSTM states its streams start from.
@@ -310,10 +330,19 @@ impl Collector {
                 env_index: ep.env_index + first_env,
                 ..*ep
             }));
+            if games {
+                for e in 0..e_len {
+                    let i = rollout.index(e, t);
+                    self.last_raw_reward[i] = s.step.score[e];
+                    self.last_game_over[i] = s.step.game_over[e];
+                }
+            }
             if let Some(norm) = &mut self.normalizer {
                 // The rollout gets normalised rewards; the episode statistics above are raw.
-                for e in 0..e_len {
-                    self.last_raw_reward[rollout.index(e, t)] = s.step.reward[e];
+                if !games {
+                    for e in 0..e_len {
+                        self.last_raw_reward[rollout.index(e, t)] = s.step.reward[e];
+                    }
                 }
                 s.norm_done.clear();
                 s.norm_done

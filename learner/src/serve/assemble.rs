@@ -140,6 +140,7 @@ mod tests {
             obs_dim: 2,
             act_dim: 1,
             state_dim: 0,
+            frame_stack: 0,
         };
         let mut r = Rollout::new(shape);
         for (i, x) in r.obs.iter_mut().enumerate() {

@@ -1,10 +1,13 @@
 //! Finished episodes, computed by the learner from the rewards and done flags it received, so
 //! an actor cannot report a made-up score: returns are sums of bounded, validated rewards.
+//! When the env reports games (Atari: `done` marks a lost life, rewards are clipped), an
+//! episode is a whole game: it ends at the chunk's `game_over` flags and sums the raw game
+//! scores, as SB3's `Monitor` below `AtariWrapper` reports it.
 //!
 //! One accumulator (running return and length) per global env. An episode counts only if the
 //! learner saw every one of its steps: an env whose stream the learner joins mid-episode (after
 //! a restart, when its slot changes hands, or after a gap in the sender's `seq`, i.e. a chunk
-//! that was refused or lost) is skipped up to its next done flag.
+//! that was refused or lost) is skipped up to its next episode end.
 use soap_common::env::EpisodeInfo;
 use soap_proto::chunk::DecodedChunk;
 use std::collections::HashMap;
@@ -45,7 +48,7 @@ impl EpisodeTracker {
         }
     }
 
-    /// A resumed run: every env is mid-episode until its next done flag.
+    /// A resumed run: every env is mid-episode until its next episode end.
     pub fn resumed() -> Self {
         Self {
             envs: HashMap::new(),
@@ -70,6 +73,7 @@ impl EpisodeTracker {
         let r = &chunk.rollout;
         let (n_envs, n_steps) = (r.shape.n_envs, r.shape.n_steps);
         let reward = chunk.raw_reward();
+        let ends = chunk.episode_ends();
         let (owner, seq, first_env) = (chunk.header.actor_id, chunk.header.seq, chunk.header.first_env);
         let mut streams: Vec<EnvEpisode> = (0..n_envs)
             .map(|e| {
@@ -93,7 +97,7 @@ impl EpisodeTracker {
                     *ret += reward[i] as f64;
                     *len += 1;
                 }
-                if r.done[i] {
+                if ends[i] {
                     if let Episode::Seen { ret, len } = env.episode {
                         finished.push(EpisodeInfo {
                             env_index: first_env + e,
@@ -145,6 +149,8 @@ mod tests {
             normalize: false,
             state_dim: 0,
             state_one_hot: false,
+            frame_stack: 0,
+            games: false,
         };
         (InferenceNet::from_varmap(&spec, &varmap).unwrap(), chunk_spec)
     }
@@ -180,6 +186,7 @@ mod tests {
                 header,
                 Default::default(),
                 collector.last_raw_reward(),
+                collector.last_game_over(),
                 report.as_ref(),
             );
             let expect = Expect { envs: 3..6, version: 0 };
@@ -245,6 +252,93 @@ mod tests {
         assert_eq!(later, complete);
     }
 
+    /// Chunks of 4 steps of 2 envs of a game env (Atari-like): training rewards are the
+    /// clipped scores and `done` marks every lost life; `game_over` the lives that end a game.
+    /// Env 0 loses lives at steps 1 and 4, the second ending its first game (a chunk's first
+    /// step), and ends its second game at step 9; env 1 loses lives at 2 and 6 and ends its
+    /// game at 11, the last step.
+    fn game_chunks(games: bool) -> (Vec<DecodedChunk>, [Vec<f32>; 2]) {
+        const T: usize = 4;
+        let lives: [&[usize]; 2] = [&[1, 4, 9], &[2, 6, 11]];
+        let game_ends: [&[usize]; 2] = [&[4, 9], &[11]];
+        let scores: [Vec<f32>; 2] = [0, 1].map(|e| (0..3 * T).map(|t| ((t * 7 + e * 3) % 5) as f32 * 10.0).collect());
+        let spec = ChunkSpec {
+            n_options: N,
+            obs_dim: 1,
+            act_dim: 1,
+            n_actions: Some(2),
+            chunk_steps: T,
+            normalize: false,
+            state_dim: 0,
+            state_one_hot: false,
+            frame_stack: 0,
+            games,
+        };
+        let decoded = (0..3)
+            .map(|c| {
+                let mut r = Rollout::new(spec.shape(2));
+                r.zeta.fill(0.5);
+                r.psi.fill(0.5);
+                r.log_pi.fill(-0.7);
+                let (mut score, mut game_over) = (vec![0.0; 2 * T], vec![false; 2 * T]);
+                for e in 0..2 {
+                    for t in 0..T {
+                        let (i, s) = (r.index(e, t), c * T + t);
+                        score[i] = scores[e][s];
+                        r.reward[i] = score[i].signum();
+                        r.terminated[i] = lives[e].contains(&s);
+                        r.done[i] = r.terminated[i];
+                        game_over[i] = game_ends[e].contains(&s);
+                    }
+                }
+                let header = Header {
+                    actor_id: 7,
+                    seq: c as u64,
+                    first_env: 0,
+                };
+                let (score, game_over) = match games {
+                    true => (Some(&score[..]), Some(&game_over[..])),
+                    false => (None, None),
+                };
+                let wire = chunk::encode(&r, header, Default::default(), score, game_over, None);
+                chunk::decode(wire, &spec, &Expect { envs: 0..2, version: 0 }).unwrap()
+            })
+            .collect();
+        (decoded, scores)
+    }
+
+    #[test]
+    fn games_end_at_game_over_with_their_summed_scores() {
+        let (decoded, scores) = game_chunks(true);
+        let mut tracker = EpisodeTracker::new();
+        let seen: Vec<EpisodeInfo> = decoded.iter().flat_map(|c| tracker.observe(c)).collect();
+        let game = |env_index: usize, steps: std::ops::Range<usize>| EpisodeInfo {
+            env_index,
+            ret: scores[env_index][steps.clone()].iter().map(|&x| x as f64).sum(),
+            len: steps.len() as u64,
+        };
+        // In step order: env 0's first game at step 4, its second at 9, env 1's at 11.
+        assert_eq!(seen, vec![game(0, 0..5), game(0, 5..10), game(1, 0..12)]);
+        assert!(
+            seen.iter().all(|e| e.ret > e.len as f64),
+            "raw scores, not clipped rewards"
+        );
+
+        // Without games every lost life is an episode of clipped rewards.
+        let (decoded, _) = game_chunks(false);
+        let mut tracker = EpisodeTracker::new();
+        let lives: Vec<EpisodeInfo> = decoded.iter().flat_map(|c| tracker.observe(c)).collect();
+        assert_eq!(lives.len(), 6);
+        assert!(lives.iter().all(|e| e.ret <= e.len as f64));
+
+        // A learner that joins at chunk 1 skips env 0's game in progress up to its game over
+        // (step 4), not its next lost life, and env 1's up to step 11.
+        let (decoded, _) = game_chunks(true);
+        let mut tracker = EpisodeTracker::resumed();
+        let seen: Vec<EpisodeInfo> = decoded[1..].iter().flat_map(|c| tracker.observe(c)).collect();
+        assert_eq!(seen, vec![game(0, 5..10)]);
+    }
+
     #[test]
     fn a_made_up_return_cannot_be_injected() {
         let (decoded, reported) = chunks(false, 4);
@@ -253,7 +347,7 @@ mod tests {
         let mut tracker = EpisodeTracker::new();
         let mut seen = Vec::new();
         for d in &decoded {
-            let mut wire = chunk::encode(&d.rollout, d.header, Default::default(), None, None).encode_to_vec();
+            let mut wire = chunk::encode(&d.rollout, d.header, Default::default(), None, None, None).encode_to_vec();
             // What an old actor sent as field 17 (Episode { env_index: 3, ret: 1e9, len: 1 }):
             // now a reserved field, which the learner never reads.
             let episode: Vec<u8> = [0x08, 3, 0x11]

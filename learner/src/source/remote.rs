@@ -18,7 +18,7 @@ use crate::serve::shm_bridge::{self, ShmBridge};
 use crate::serve::{server, Inbound, Progress, ServeOptions, Shared};
 use anyhow::{Context, Result};
 use soap_common::config::{Algo, TrainConfig};
-use soap_common::env::{make_env, Environment, EpisodeInfo, Space};
+use soap_common::env::{EpisodeInfo, Space, VecEnv};
 use soap_common::normalize::NormStats;
 use soap_common::trajectory::Rollout;
 use soap_proto::chunk::ChunkSpec;
@@ -76,7 +76,8 @@ impl Actors {
         resumed: bool,
         shutdown: CancellationToken,
     ) -> Result<Self> {
-        let probe = make_env(&config.env)?;
+        // A vector of one env: what the run's envs say about frame stacks and games.
+        let probe = VecEnv::new(&config.env, 1, config.seed)?;
         let normalizer = match normalizer {
             None if config.ppo.normalize => Some(NormStats::new(probe.observation_space().raw_dim())),
             n => n,
@@ -85,7 +86,7 @@ impl Actors {
         // Shared-memory service names allow letters, digits, `-`, `_`, `.`: `gym:ID` loses its colon.
         let env = config.env.replace(':', "_");
         let run_id = format!("{}-{}-s{}-{}", env, config.algo, config.seed, std::process::id());
-        let spec = chunk_spec(config, probe.observation_space(), probe.action_space());
+        let spec = chunk_spec(config, &probe);
         let info = run_info(config, opts, &spec, run_id.clone());
         let (chunk_tx, chunk_rx) = mpsc::channel::<Inbound>(opts.queue_chunks);
         let first = weights_message(agent, version, &normalizer, false, if opts.sync { 0 } else { 1 })?;
@@ -306,8 +307,9 @@ impl RolloutSource for Actors {
     }
 }
 
-/// What every chunk of this run must look like.
-fn chunk_spec(config: &TrainConfig, obs_space: Space, action_space: Space) -> ChunkSpec {
+/// What every chunk of this run must look like, given one of its envs.
+fn chunk_spec(config: &TrainConfig, probe: &VecEnv) -> ChunkSpec {
+    let (obs_space, action_space) = (probe.observation_space(), probe.action_space());
     let state_dim = config
         .policy_spec(obs_space.clone(), action_space.clone())
         .chunk_state_dim();
@@ -323,6 +325,8 @@ fn chunk_spec(config: &TrainConfig, obs_space: Space, action_space: Space) -> Ch
         normalize: config.ppo.normalize,
         state_dim,
         state_one_hot: config.algo == Algo::Dac,
+        frame_stack: probe.frame_stack(),
+        games: probe.reports_games(),
     }
 }
 

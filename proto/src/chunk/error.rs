@@ -91,12 +91,26 @@ pub enum ChunkError {
     /// A done flag that is neither 0 nor 1.
     #[error("{field}[{index}] is {value} (flags are 0 or 1)")]
     Flags {
-        /// `terminated` or `truncated`.
+        /// `terminated`, `truncated` or `game_over`.
         field: &'static str,
         /// Step index.
         index: usize,
         /// The byte.
         value: u8,
+    },
+    /// A game that ended on a step that is not done (neither terminated nor truncated).
+    #[error("game_over[{index}] is set but the step is not done")]
+    GameOverWithoutDone {
+        /// Step index.
+        index: usize,
+    },
+    /// Observations sent both as f32s (`obs`) and as frames (`frames`): one encoding only.
+    #[error("observations sent twice: {obs} obs values and {frames} frames bytes (one of them must be empty)")]
+    ObsTwice {
+        /// Values in `obs`.
+        obs: usize,
+        /// Bytes in `frames`.
+        frames: usize,
     },
     /// Not an action of the run's discrete space.
     #[error("actions[{index}] = {value} is not a discrete action below {n_actions}")]

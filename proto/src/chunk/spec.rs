@@ -23,6 +23,13 @@ pub struct ChunkSpec {
     pub state_dim: usize,
     /// `state0` holds a one-hot option per env, or zeros at an episode start (DAC's z_{−1}).
     pub state_one_hot: bool,
+    /// Frames per observation when the run's observations are frame stacks (Atari: 4), 0 or
+    /// 1 otherwise: chunks may then carry each frame once as bytes (`frames`) instead of the
+    /// f32 stacks, and must not otherwise.
+    pub frame_stack: usize,
+    /// The run's env reports games ([`soap_common::env::VecEnv::reports_games`]): chunks then
+    /// carry the game scores (`raw_reward`) and game ends (`game_over`), and must not otherwise.
+    pub games: bool,
 }
 
 impl ChunkSpec {
@@ -35,6 +42,7 @@ impl ChunkSpec {
             obs_dim: self.obs_dim,
             act_dim: self.act_dim,
             state_dim: self.state_dim,
+            frame_stack: self.frame_stack,
         }
     }
 }

@@ -11,6 +11,8 @@ fn spec(normalize: bool, n_actions: Option<usize>) -> ChunkSpec {
         normalize,
         state_dim: 0,
         state_one_hot: false,
+        frame_stack: 0,
+        games: false,
     }
 }
 
@@ -26,6 +28,7 @@ fn rollout() -> Rollout {
         obs_dim: 3,
         act_dim: 1,
         state_dim: 0,
+        frame_stack: 0,
     });
     for (i, x) in r.obs.iter_mut().enumerate() {
         *x = i as f32 * 0.5 - 3.0;
@@ -62,12 +65,19 @@ fn report() -> NormStats {
 }
 
 fn good() -> TrajectoryChunk {
-    encode(&rollout(), HEADER, Default::default(), None, None)
+    encode(&rollout(), HEADER, Default::default(), None, None, None)
 }
 
 fn good_normalized() -> TrajectoryChunk {
     let raw: Vec<f32> = (0..8).map(|i| i as f32 * 10.0).collect();
-    encode(&rollout(), HEADER, Default::default(), Some(&raw), Some(&report()))
+    encode(
+        &rollout(),
+        HEADER,
+        Default::default(),
+        Some(&raw),
+        None,
+        Some(&report()),
+    )
 }
 
 fn err(chunk: TrajectoryChunk, spec: &ChunkSpec) -> ChunkError {
@@ -458,7 +468,7 @@ fn dac_state0_is_a_one_hot_option_per_env() {
     let mut r = rollout();
     r.shape.state_dim = 2;
     r.state0 = vec![0.0, 1.0, 0.0, 0.0];
-    let chunk = encode(&r, HEADER, Default::default(), None, None);
+    let chunk = encode(&r, HEADER, Default::default(), None, None, None);
     assert_eq!(decode(chunk.clone(), &dac, &expect()).unwrap().rollout, r);
 
     let short = TrajectoryChunk {
@@ -523,7 +533,7 @@ fn state0_is_checked_for_length_finiteness_and_bounds() {
         r.state0 = (0..2 * STATE_DIM).map(|i| i as f32 * 0.25 - 0.5).collect();
         r
     };
-    let chunk = |r: &Rollout| encode(r, HEADER, Default::default(), None, None);
+    let chunk = |r: &Rollout| encode(r, HEADER, Default::default(), None, None, None);
     let d = decode(chunk(&with_state()), &recurrent, &expect()).unwrap();
     assert_eq!(d.rollout, with_state());
 
@@ -578,4 +588,133 @@ fn state0_is_checked_for_length_finiteness_and_bounds() {
     );
     // And a recurrent run refuses a chunk without its state.
     assert!(matches!(err(good(), &recurrent), ChunkError::State0 { got: 0, .. }));
+}
+
+/// A run whose env reports games (Atari): chunks carry the game scores in `raw_reward` and a
+/// `game_over` byte per step; `episode_ends` is game over, not every (lost-life) done.
+fn games_chunk() -> (TrajectoryChunk, Vec<f32>, Vec<bool>) {
+    let scores: Vec<f32> = (0..8).map(|i| i as f32 * 100.0).collect();
+    // Steps 2 and 5 are done (see `rollout`): the life lost at 2 ends no game, 5 ends one.
+    let game_over: Vec<bool> = (0..8).map(|i| i == 5).collect();
+    let chunk = encode(
+        &rollout(),
+        HEADER,
+        Default::default(),
+        Some(&scores),
+        Some(&game_over),
+        None,
+    );
+    (chunk, scores, game_over)
+}
+
+fn games_spec() -> ChunkSpec {
+    ChunkSpec {
+        games: true,
+        ..spec(false, Some(2))
+    }
+}
+
+#[test]
+fn game_scores_and_ends_round_trip() {
+    let (chunk, scores, game_over) = games_chunk();
+    let d = decode(chunk, &games_spec(), &expect()).unwrap();
+    assert_eq!(d.rollout, rollout());
+    assert_eq!(d.raw_reward(), &scores[..]);
+    assert_eq!(d.game_over.as_deref(), Some(&game_over[..]));
+    assert_eq!(d.episode_ends(), &game_over[..]);
+    // Without games, episodes end at every done.
+    let d = decode(good(), &spec(false, Some(2)), &expect()).unwrap();
+    assert_eq!((d.game_over.as_deref(), d.episode_ends()), (None, &rollout().done[..]));
+    // Normalised and games: the scores are still what returns are summed from.
+    let both = ChunkSpec {
+        normalize: true,
+        ..games_spec()
+    };
+    let (_, scores, game_over) = games_chunk();
+    let c = encode(
+        &rollout(),
+        HEADER,
+        Default::default(),
+        Some(&scores),
+        Some(&game_over),
+        Some(&report()),
+    );
+    assert_eq!(decode(c, &both, &expect()).unwrap().raw_reward(), &scores[..]);
+}
+
+#[test]
+fn game_flags_are_checked() {
+    let games = games_spec();
+    let with = |f: fn(&mut TrajectoryChunk)| {
+        let (mut c, ..) = games_chunk();
+        f(&mut c);
+        c
+    };
+    // A chunk in which no game ends is fine.
+    let none = decode(with(|c| c.game_over = vec![0u8; 8].into()), &games, &expect()).unwrap();
+    assert_eq!(none.episode_ends(), &[false; 8]);
+    // Game over on a step that is not done (step 3 is not).
+    let e = err(
+        with(|c| {
+            let mut g = c.game_over.to_vec();
+            g[3] = 1;
+            c.game_over = g.into();
+        }),
+        &games,
+    );
+    assert_eq!(e, ChunkError::GameOverWithoutDone { index: 3 });
+    let e = err(
+        with(|c| {
+            let mut g = c.game_over.to_vec();
+            g[2] = 2;
+            c.game_over = g.into();
+        }),
+        &games,
+    );
+    assert_eq!(
+        e,
+        ChunkError::Flags {
+            field: "game_over",
+            index: 2,
+            value: 2
+        }
+    );
+    let e = err(with(|c| c.game_over = c.game_over.slice(..7)), &games);
+    assert_eq!(
+        e,
+        ChunkError::Shape {
+            field: "game_over",
+            got: 7,
+            want: 8
+        }
+    );
+    // Missing where the run reports games; present where it does not.
+    let e = err(with(|c| c.game_over = Default::default()), &games);
+    assert_eq!(
+        e,
+        ChunkError::Shape {
+            field: "game_over",
+            got: 0,
+            want: 8
+        }
+    );
+    let e = err(with(|c| c.raw_reward.clear()), &games);
+    assert_eq!(
+        e,
+        ChunkError::Shape {
+            field: "raw_reward",
+            got: 0,
+            want: 8
+        }
+    );
+    let (c, ..) = games_chunk();
+    let e = err(c, &spec(false, Some(2)));
+    assert_eq!(
+        e,
+        ChunkError::Shape {
+            field: "game_over",
+            got: 8,
+            want: 0
+        }
+    );
 }
