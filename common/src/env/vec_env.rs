@@ -198,11 +198,15 @@ impl VecEnv {
             out.reward[i] = outcome.reward as f32;
             out.terminated[i] = outcome.terminated;
             out.truncated[i] = outcome.truncated;
-            out.score[i] = outcome.reward as f32;
-            out.game_over[i] = outcome.done();
-            self.episode_return[i] += outcome.reward;
+            // Placeholder until envs report games: the score is the reward, every done ends one.
+            let (score, game_over) = (outcome.reward, outcome.done());
+            out.score[i] = score as f32;
+            out.game_over[i] = game_over;
+            // Monitor's episodes are games: scores summed up to the game's end (SB3 puts
+            // `Monitor` below `AtariWrapper`), so in-process returns are the game scores too.
+            self.episode_return[i] += score;
             self.episode_len[i] += 1;
-            if outcome.done() {
+            if game_over {
                 out.episodes.push(EpisodeInfo {
                     env_index: i,
                     ret: self.episode_return[i],
@@ -210,6 +214,8 @@ impl VecEnv {
                 });
                 self.episode_return[i] = 0.0;
                 self.episode_len[i] = 0;
+            }
+            if outcome.done() {
                 self.envs[i].reset(None, obs_row);
                 if let Some(e) = self.envs[i].take_error() {
                     return Err(e.at_env(i));
