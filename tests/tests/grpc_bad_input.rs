@@ -116,6 +116,25 @@ fn bad_chunks_are_refused_counted_and_harmless() {
                 Code::InvalidArgument,
             ),
             (
+                "frames in a run without frame stacks",
+                TrajectoryChunk {
+                    obs: Vec::new(),
+                    frames: vec![1u8; t * 5].into(),
+                    ..corridor_chunk(id, &secret, 0, t)
+                },
+                Code::InvalidArgument,
+            ),
+            (
+                "frames and obs both",
+                with(|c| c.frames = vec![1u8; 5].into()),
+                Code::InvalidArgument,
+            ),
+            (
+                "game_over in a run whose env reports no games",
+                with(|c| c.game_over = c.terminated.clone()),
+                Code::InvalidArgument,
+            ),
+            (
                 "future version",
                 TrajectoryChunk {
                     version: 7,
