@@ -20,7 +20,7 @@ BUILD_DEPS := $(MUJOCO_BUILD_DEPS) $(GYM_BUILD_DEPS)
 RUN_DIR ?= runs/make-run
 
 .PHONY: all setup tools build run test test-run lint fmt-check clippy bench bench-cluster bench-mujoco bench-gym clean \
-  figures figures-mujoco paper-corridor paper-cartpole paper-mujoco paper-popgym paper-minigrid
+  figures figures-mujoco paper-corridor paper-cartpole paper-mujoco paper-popgym paper-minigrid paper-atari
 
 all: build
 
@@ -124,6 +124,9 @@ paper-popgym: build
 	$(SWEEP) $(ROOT)/experiments/popgym.toml --out runs/paper-popgym
 paper-minigrid: build
 	$(SWEEP) $(ROOT)/experiments/minigrid.toml --out runs/paper-minigrid
+## paper-atari: SOAP vs PPO on Breakout and Pong at 1M steps (experiments/atari.toml).
+paper-atari: build
+	$(SWEEP) $(ROOT)/experiments/atari.toml --out runs/paper-atari
 
 ## figures / figures-mujoco: the learning figures, now the sweeps above (tables and PNGs).
 figures: paper-corridor paper-cartpole

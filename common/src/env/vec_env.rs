@@ -41,6 +41,13 @@ pub struct VecStep {
     pub final_obs: Vec<f32>,
     /// Episodes finished in this step, in env order.
     pub episodes: Vec<EpisodeInfo>,
+    /// The game score each env's step earned: what episode returns are summed from. An Atari
+    /// env trains on clipped rewards while its score stays raw (SB3's `Monitor` sits below
+    /// `AtariWrapper`); for every other env it is the reward.
+    pub score: Vec<f32>,
+    /// Whether env i's game ended with this step: a `done` that is also the end of a game. An
+    /// Atari env's `done` marks a lost life; for every other env it is `terminated ∨ truncated`.
+    pub game_over: Vec<bool>,
 }
 
 /// E environments of one id stepped in lockstep; serialises whole (env states, RNGs,
@@ -112,6 +119,19 @@ impl VecEnv {
         self.envs[0].image_shape()
     }
 
+    /// Frames per observation when observations are frame stacks (see
+    /// [`crate::trajectory::RolloutShape::frame_stack`]); 1 for the current envs, none of
+    /// which stacks frames.
+    pub fn frame_stack(&self) -> usize {
+        1
+    }
+
+    /// Whether [`VecStep::game_over`] and [`VecStep::score`] say more than the done flags and
+    /// rewards (games of several lives, clipped rewards); false for the current envs.
+    pub fn reports_games(&self) -> bool {
+        false
+    }
+
     /// Current observations, E × raw_dim, row-major.
     pub fn obs(&self) -> &[f32] {
         &self.obs
@@ -167,6 +187,8 @@ impl VecEnv {
         out.truncated.resize(num_envs, false);
         out.final_obs.resize(num_envs * obs_dim, 0.0);
         out.episodes.clear();
+        out.score.resize(num_envs, 0.0);
+        out.game_over.resize(num_envs, false);
 
         for i in 0..num_envs {
             let row = &actions[i * act_dim..(i + 1) * act_dim];
@@ -181,9 +203,15 @@ impl VecEnv {
             out.reward[i] = outcome.reward as f32;
             out.terminated[i] = outcome.terminated;
             out.truncated[i] = outcome.truncated;
-            self.episode_return[i] += outcome.reward;
+            // Placeholder until envs report games: the score is the reward, every done ends one.
+            let (score, game_over) = (outcome.reward, outcome.done());
+            out.score[i] = score as f32;
+            out.game_over[i] = game_over;
+            // Monitor's episodes are games: scores summed up to the game's end (SB3 puts
+            // `Monitor` below `AtariWrapper`), so in-process returns are the game scores too.
+            self.episode_return[i] += score;
             self.episode_len[i] += 1;
-            if outcome.done() {
+            if game_over {
                 out.episodes.push(EpisodeInfo {
                     env_index: i,
                     ret: self.episode_return[i],
@@ -191,6 +219,8 @@ impl VecEnv {
                 });
                 self.episode_return[i] = 0.0;
                 self.episode_len[i] = 0;
+            }
+            if outcome.done() {
                 self.envs[i].reset(None, obs_row);
                 if let Some(e) = self.envs[i].take_error() {
                     return Err(e.at_env(i));

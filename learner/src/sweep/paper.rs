@@ -46,9 +46,14 @@ pub fn paper_result(env: &str, algo: &str) -> Option<PaperResult> {
 
 /// Our env id → the paper's row name: corridor-l20 → CorridorL20, CartPole-v1 → CartPole,
 /// HalfCheetah-v5 → HalfCheetah (the paper's configs name the v3 MuJoCo tasks), Walker2d →
-/// Walker; a bridged `gym:ID` reads the row of ID.
+/// Walker; a bridged `gym:ID` reads the row of ID; an Atari id names its game
+/// (`BreakoutNoFrameskip-v4`, `ALE/Breakout-v5` → Breakout).
 fn paper_env_name(env: &str) -> Option<String> {
     let env = gym_id(env).unwrap_or(env);
+    let env = env.strip_prefix("ALE/").unwrap_or(env);
+    if let Some((game, _)) = env.split_once("NoFrameskip-v") {
+        return Some(game.into());
+    }
     if let Some(len) = env.strip_prefix("corridor-l") {
         return Some(format!("CorridorL{len}"));
     }
@@ -92,6 +97,15 @@ pub fn threshold(env: &str) -> Option<Threshold> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn atari_ids_read_their_games_row() {
+        for id in ["gym:BreakoutNoFrameskip-v4", "gym:ALE/Breakout-v5"] {
+            let r = paper_result(id, "soap").unwrap();
+            assert_eq!((r.mean_return, r.steps), (345.68, 10_000_000), "{id}");
+        }
+        assert_eq!(paper_result("gym:PongNoFrameskip-v4", "ppo").unwrap().mean_return, 20.74);
+    }
 
     #[test]
     fn the_paper_table_is_read_for_our_env_ids() {
