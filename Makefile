@@ -8,6 +8,7 @@ export RAYON_NUM_THREADS ?= 1
 .DEFAULT_GOAL := all
 
 include $(ROOT)/mk/gym.mk
+include $(ROOT)/mk/atari.mk
 include $(ROOT)/mk/mujoco.mk
 include $(ROOT)/mk/pytools.mk
 include $(ROOT)/mk/deploy.mk

@@ -33,7 +33,8 @@ ifeq ($(GYM),1)
 export PYO3_PYTHON := $(abspath $(GYM_PY))
 export SOAP_GYM_VENV := $(abspath $(GYM_VENV))
 GYM_CARGO_FEATURES := --features soap-common/gym,soap-proto/gym,soap-learner/gym,soap-actor/gym,soap-tests/gym
-GYM_SETUP := gym-envs
+# Atari (mk/atari.mk): ale-py and OpenCV for the bridge, the SB3 reference for its test.
+GYM_SETUP := gym-envs atari-reference
 GYM_BUILD_DEPS := $(GYM_STAMP)
 else
 GYM_CARGO_FEATURES :=
