@@ -154,6 +154,8 @@ impl From<&TrainConfig> for WireConfig {
                 imports: c.gym.imports.clone(),
                 kwargs_json: c.gym.kwargs_json(),
                 wrappers: c.gym.wrappers.clone(),
+                atari: c.gym.atari,
+                frame_stack: c.gym.frame_stack.map(|k| k as u64),
             }),
         }
     }
@@ -227,9 +229,11 @@ impl TryFrom<WireConfig> for TrainConfig {
             },
             model,
             gym: match c.gym {
-                Some(g) => {
-                    GymParams::from_json(g.imports, &g.kwargs_json, g.wrappers).map_err(ConfigWireError::Invalid)?
-                }
+                Some(g) => GymParams {
+                    atari: g.atari,
+                    frame_stack: g.frame_stack.map(|k| size("gym.frame_stack", k)).transpose()?,
+                    ..GymParams::from_json(g.imports, &g.kwargs_json, g.wrappers).map_err(ConfigWireError::Invalid)?
+                },
                 None => GymParams::default(),
             },
         };
@@ -267,7 +271,7 @@ mod tests {
             config.ppo.target_kl = Some(0.015);
             if env == "CartPole-v1" && algo == "ppo" {
                 config.gym = toml::from_str(
-                    "imports = [\"minigrid\"]\nwrappers = [\"minigrid.wrappers.ImgObsWrapper\"]\n[kwargs]\nsize = 11\n",
+                    "imports = [\"minigrid\"]\nwrappers = [\"minigrid.wrappers.ImgObsWrapper\"]\natari = false\nframe_stack = 2\n[kwargs]\nsize = 11\n",
                 )
                 .unwrap();
             }

@@ -277,6 +277,6 @@ impl TrainConfig {
         if self.total_steps == 0 {
             return Err("total_steps must be at least 1".into());
         }
-        Ok(())
+        self.gym.validate()
     }
 }

@@ -197,6 +197,7 @@ impl Environment for CartPole {
             reward: 1.0,
             terminated,
             truncated,
+            game: None,
         })
     }
 }
@@ -254,7 +255,8 @@ mod tests {
             StepOutcome {
                 reward: 1.0,
                 terminated: false,
-                truncated: false
+                truncated: false,
+                game: None,
             }
         );
     }

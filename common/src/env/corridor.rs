@@ -147,6 +147,7 @@ impl Environment for Corridor {
             reward: 0.0,
             terminated: false,
             truncated: false,
+            game: None,
         };
         match self.cell {
             CorridorCell::Row(i) if i + 1 < self.length => self.cell = CorridorCell::Row(i + 1),

@@ -38,6 +38,20 @@ pub struct StepOutcome {
     pub terminated: bool,
     /// A time limit ended the episode: bootstrap from the final observation's value.
     pub truncated: bool,
+    /// The game beneath the training episode, for envs whose reported episode differs from
+    /// the one the agent trains on (Atari: a lost life ends the training episode, the game
+    /// goes on; SB3's Monitor, placed below its Atari wrappers, reports whole games with raw
+    /// scores). None for every other env: the reported episode is the training episode.
+    pub game: Option<GameStep>,
+}
+
+/// What one agent step did to the game under the training episode (see [`StepOutcome::game`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct GameStep {
+    /// The raw (unclipped) game reward of this step: what an episode's reported score sums.
+    pub score: f64,
+    /// The game itself ended (game over or the emulator's own time limit), not just a life.
+    pub over: bool,
 }
 
 impl StepOutcome {
@@ -149,6 +163,20 @@ pub trait Environment {
     /// seed to reset it with before its next step.
     fn take_restart_seed(&mut self) -> Option<u64> {
         None
+    }
+    /// `[C, H, W]` of the observation when it is a channel-first image stack (an Atari env's
+    /// `[4, 84, 84]`, raw 0..255 values), for a convolutional encoder; None for flat vectors.
+    fn image_shape(&self) -> Option<[usize; 3]> {
+        None
+    }
+    /// How many consecutive frames one observation stacks (oldest first); 1 when unstacked.
+    fn frame_stack(&self) -> usize {
+        1
+    }
+    /// Whether steps carry [`StepOutcome::game`], i.e. the reported episodes are games rather
+    /// than training episodes. Fixed for the env's lifetime.
+    fn reports_games(&self) -> bool {
+        false
     }
 }
 
@@ -263,6 +291,30 @@ impl Environment for EnvKind {
             return env.take_restart_seed();
         }
         None
+    }
+
+    fn image_shape(&self) -> Option<[usize; 3]> {
+        #[cfg(feature = "gym")]
+        if let EnvKind::Gym(env) = self {
+            return env.image_shape();
+        }
+        None
+    }
+
+    fn frame_stack(&self) -> usize {
+        #[cfg(feature = "gym")]
+        if let EnvKind::Gym(env) = self {
+            return env.frame_stack();
+        }
+        1
+    }
+
+    fn reports_games(&self) -> bool {
+        #[cfg(feature = "gym")]
+        if let EnvKind::Gym(env) = self {
+            return env.reports_games();
+        }
+        false
     }
 }
 

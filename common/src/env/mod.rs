@@ -9,6 +9,7 @@
 //! - [`cartpole`]: `CartPole-v1`, bit-exact with gymnasium 1.x.
 //! - [`mujoco`]: the gymnasium v5 MuJoCo envs (`HalfCheetah-v5`, ...; cargo feature `mujoco`).
 //! - [`gym`]: `gym:ID`, any gymnasium env through an embedded CPython (cargo feature `gym`).
+//! - [`frame_stack`]: `FrameStack`, the last k frames as one observation (SB3 `VecFrameStack`).
 //! - [`vec_env`]: `VecEnv`, auto-reset, final observations, episode statistics.
 //! - [`numpy_random`]: numpy's `PCG64(SeedSequence(seed))`, the RNG of gymnasium's resets.
 //! - [`exact_float`]: bit-exact serde for float state in checkpoints.
@@ -16,6 +17,7 @@ pub mod cartpole;
 pub mod corridor;
 pub mod environment;
 pub mod exact_float;
+pub mod frame_stack;
 pub mod gym;
 pub mod mujoco;
 pub mod numpy_random;
@@ -24,6 +26,7 @@ pub mod vec_env;
 
 pub use cartpole::{CartPole, CARTPOLE_MAX_EPISODE_STEPS};
 pub use corridor::{Corridor, CorridorCell};
-pub use environment::{make_env, Action, EnvError, EnvKind, Environment, StepOutcome, KNOWN_ENV_IDS};
+pub use environment::{make_env, Action, EnvError, EnvKind, Environment, GameStep, StepOutcome, KNOWN_ENV_IDS};
+pub use frame_stack::FrameStack;
 pub use space::{discrete_index, Space};
 pub use vec_env::{EpisodeInfo, VecEnv, VecStep};

@@ -6,13 +6,18 @@
 //! obs_i       = env_i.reset(None) if term ∨ trunc else o'
 //! ret_i += r, len_i += 1; on term ∨ trunc report (i, ret_i, len_i) and zero them
 //! ```
+//! For an env that reports the game beneath its training episodes ([`StepOutcome::game`]:
+//! Atari, where a lost life ends the training episode), `r` and `term ∨ trunc` in the episode
+//! accounting are the raw game score and the game's end instead, as SB3's Monitor (placed
+//! below its Atari wrappers) reports them: the episodes reported are whole games with their
+//! raw scores, while `reward`/`terminated` stay the training signal (clipped, per life).
 //! So the observation returned for a done env is the first observation of its next episode
 //! and the learner bootstraps a truncated step from `V(final_obs_i)` (ARCHITECTURE.md §3.3, §4.1). The first
 //! reset seeds env i with `seed + i` (SB3's `VecEnv.seed`); every later reset continues that
 //! env's own RNG, so a run is a pure function of `(id, num_envs, seed, actions)`.
 use serde::{Deserialize, Serialize};
 
-use super::environment::{make_env, Action, EnvError, EnvKind, Environment};
+use super::environment::{make_env, Action, EnvError, EnvKind, Environment, StepOutcome};
 use super::exact_float;
 use super::space::{discrete_index, Space};
 
@@ -21,9 +26,12 @@ use super::space::{discrete_index, Space};
 pub struct EpisodeInfo {
     /// Which env of the vector finished.
     pub env_index: usize,
-    /// Undiscounted episodic return Σ r_t (CleanRL's `charts/episodic_return`).
+    /// Undiscounted episodic return Σ r_t (CleanRL's `charts/episodic_return`); for an env
+    /// that reports games, the game's raw score.
     pub ret: f64,
-    /// Episode length in steps (`charts/episodic_length`).
+    /// Episode length in agent steps (`charts/episodic_length`); for an env that reports
+    /// games, the agent steps of the whole game (SB3's Monitor counts the game's emulator
+    /// frames instead, about 4 per agent step).
     pub len: u64,
 }
 
@@ -36,6 +44,12 @@ pub struct VecStep {
     pub terminated: Vec<bool>,
     /// Whether env i hit its time limit (bootstrap from `final_obs`).
     pub truncated: Vec<bool>,
+    /// The raw game reward of env i this step (unclipped); `reward` for an env that does not
+    /// report games.
+    pub score: Vec<f32>,
+    /// Whether env i's game ended this step (a reported episode); `terminated ∨ truncated`
+    /// for an env that does not report games.
+    pub game_over: Vec<bool>,
     /// E × raw_dim: the observation each step produced before any auto-reset. Meaningful only
     /// where done (it equals the current observation elsewhere).
     pub final_obs: Vec<f32>,
@@ -117,6 +131,24 @@ impl VecEnv {
         &self.envs
     }
 
+    /// Whether the reported episodes are games beneath the training episodes (an Atari env):
+    /// `score`/`game_over` then differ from `reward`/`terminated ∨ truncated`. From the first
+    /// member, which every member shares with its id and settings.
+    pub fn reports_games(&self) -> bool {
+        self.envs[0].reports_games()
+    }
+
+    /// `[C, H, W]` of one observation when it is a channel-first image stack (Atari's
+    /// `[4, 84, 84]` of raw 0..255 values); None for flat vectors.
+    pub fn image_shape(&self) -> Option<[usize; 3]> {
+        self.envs[0].image_shape()
+    }
+
+    /// Frames per observation (oldest first); 1 when observations are not stacked.
+    pub fn frame_stack(&self) -> usize {
+        self.envs[0].frame_stack()
+    }
+
     /// Resets the members a checkpoint restored without their state (bridged envs, whose
     /// Python state cannot be saved) with their restart seeds, and returns their indices: their
     /// interrupted episodes are dropped and new ones start (ARCHITECTURE.md §7.1, §8.2).
@@ -160,6 +192,8 @@ impl VecEnv {
         out.reward.resize(num_envs, 0.0);
         out.terminated.resize(num_envs, false);
         out.truncated.resize(num_envs, false);
+        out.score.resize(num_envs, 0.0);
+        out.game_over.resize(num_envs, false);
         out.final_obs.resize(num_envs * obs_dim, 0.0);
         out.episodes.clear();
 
@@ -176,9 +210,12 @@ impl VecEnv {
             out.reward[i] = outcome.reward as f32;
             out.terminated[i] = outcome.terminated;
             out.truncated[i] = outcome.truncated;
-            self.episode_return[i] += outcome.reward;
+            let (score, game_over) = game_of(&outcome);
+            out.score[i] = score as f32;
+            out.game_over[i] = game_over;
+            self.episode_return[i] += score;
             self.episode_len[i] += 1;
-            if outcome.done() {
+            if game_over {
                 out.episodes.push(EpisodeInfo {
                     env_index: i,
                     ret: self.episode_return[i],
@@ -186,6 +223,8 @@ impl VecEnv {
                 });
                 self.episode_return[i] = 0.0;
                 self.episode_len[i] = 0;
+            }
+            if outcome.done() {
                 self.envs[i].reset(None, obs_row);
                 if let Some(e) = self.envs[i].take_error() {
                     return Err(e.at_env(i));
@@ -195,6 +234,15 @@ impl VecEnv {
             }
         }
         Ok(())
+    }
+}
+
+/// The step's contribution to the reported episode: the raw game score and the game's end
+/// for an env that reports games, else the reward and the episode's end.
+fn game_of(outcome: &StepOutcome) -> (f64, bool) {
+    match outcome.game {
+        Some(game) => (game.score, game.over),
+        None => (outcome.reward, outcome.done()),
     }
 }
 
@@ -243,6 +291,9 @@ mod tests {
             let done = (t + 1) % 3 == 0;
             assert_eq!(out.terminated, vec![done; 2]);
             assert_eq!(out.truncated, vec![false; 2]);
+            // No game beneath the episode: the reported one is the training one.
+            assert!(!venv.reports_games() && venv.image_shape().is_none() && venv.frame_stack() == 1);
+            assert_eq!((&out.score, &out.game_over), (&out.reward, &out.terminated));
             if done {
                 for i in 0..2 {
                     let end = out.final_obs[i] as usize;

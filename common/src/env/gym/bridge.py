@@ -13,6 +13,12 @@ Rust side into what the env expects:
   `np.clip(action, low, high)` as SB3 clips before `env.step`.
 
 Anything else raises `Unsupported` with one line naming the space.
+
+ALE games (any id whose env is ale_py's `AtariEnv`) get SB3's Atari preprocessing instead
+(`soap_gym_atari.AtariGame`, atari.py) unless the config turns it off: the observation is one
+84 x 84 grayscale frame as raw 0..255 float32 values (the CNN divides by 255; the Rust side
+stacks the frames), and `step` also returns the raw game score and whether the game ended.
+An ALE id that is not registered yet registers itself by importing ale_py.
 """
 
 import importlib
@@ -21,6 +27,8 @@ import json
 import gymnasium
 import numpy as np
 from gymnasium import spaces
+
+import soap_gym_atari
 
 OBSERVATION_KINDS = "Box, Discrete, MultiBinary, MultiDiscrete, Dict, Tuple"
 ACTION_KINDS = "Discrete, Box"
@@ -54,15 +62,42 @@ def divisors(space, what):
     raise Unsupported(f"{what} space {space} is not supported (supported: {OBSERVATION_KINDS})")
 
 
+def register_ale_if_needed(env_id):
+    """Registers ale_py's ids when `env_id` is unknown and ale_py is installed, so an ALE game
+    needs no `--gym-import`. Anything else is left to gymnasium.make's own error."""
+    if env_id in gymnasium.registry:
+        return
+    try:
+        import ale_py
+    except ImportError:
+        return
+    gymnasium.register_envs(ale_py)
+
+
 class Bridge:
     """One gymnasium env behind the flat-float32 contract of the Rust `Environment` trait."""
 
-    def __init__(self, env_id, kwargs_json, wrappers):
+    def __init__(self, env_id, kwargs_json, wrappers, atari=None):
         kwargs = json.loads(kwargs_json)
+        register_ale_if_needed(env_id)
         self.env = gymnasium.make(env_id, **kwargs)
         for path in wrappers:
             module, _, name = path.rpartition(".")
             self.env = getattr(importlib.import_module(module), name)(self.env)
+        ale = soap_gym_atari.is_ale(self.env)
+        if atari and not ale:
+            raise soap_gym_atari.NotAtari(f"`{env_id}` is not an ALE game (its env is not ale_py's AtariEnv)")
+        # None: the game's own choice (preprocess every ALE game); False: the raw screens.
+        self.game = soap_gym_atari.AtariGame(self.env) if ale and atari is not False else None
+        # (channels, height, width) of one observation when it is one preprocessed frame.
+        self.frame_shape = None
+        if self.game is not None:
+            size = soap_gym_atari.SIZE
+            self.frame_shape = (1, size, size)
+            self.scale, self.plain_box = None, False
+            self.obs_low, self.obs_high = [0.0] * (size * size), [255.0] * (size * size)
+            self.discrete, self.start, self.n = True, 0, int(self.env.action_space.n)
+            return
         obs_space = self.env.observation_space
         div = np.concatenate(divisors(obs_space, "observation"))
         self.obs_space = obs_space
@@ -100,6 +135,8 @@ class Bridge:
         return out.tobytes()
 
     def reset(self, seed):
+        if self.game is not None:
+            return np.asarray(self.game.reset(seed), np.float32).tobytes()
         obs, _info = self.env.reset(seed=seed)
         return self.flat(obs)
 
@@ -111,6 +148,9 @@ class Bridge:
         return np.clip(a, self.act_low, self.act_high)
 
     def step(self, value):
+        if self.game is not None:
+            frame, reward, terminated, truncated, score, over = self.game.step(value)
+            return np.asarray(frame, np.float32).tobytes(), reward, bool(terminated), bool(truncated), score, over
         action = self.start + value if self.discrete else self.action(value)
         obs, reward, terminated, truncated, _info = self.env.step(action)
         return self.flat(obs), float(reward), bool(terminated), bool(truncated)

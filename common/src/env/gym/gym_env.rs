@@ -10,9 +10,15 @@
 //! vector env's [`Environment::take_restart_seed`] makes it fresh with `gymnasium.make` and
 //! resets it with [`restart_seed`]`(first_seed, resets)`; the episode that was running is
 //! dropped.
+//!
+//! An ALE game (ale_py's `AtariEnv`) gets SB3's Atari preprocessing in Python (`atari.py`):
+//! each step hands back one 84 x 84 frame plus the raw game score and whether the game ended
+//! ([`StepOutcome::game`]); the frames are stacked here ([`FrameStack`], 4 by default) into the
+//! channel-first `[4, 84, 84]` observation SB3's `VecFrameStack` + `VecTransposeImage` give.
 use super::python::{bridge_class, one_line};
 use super::settings::params;
-use crate::env::environment::{Action, EnvError, Environment, StepOutcome};
+use crate::env::environment::{Action, EnvError, Environment, GameStep, StepOutcome};
+use crate::env::frame_stack::FrameStack;
 use crate::env::space::Space;
 use pyo3::intern;
 use pyo3::prelude::*;
@@ -38,6 +44,13 @@ pub struct GymEnv {
     failure: Option<String>,
     /// Set on a restored env until the vector env restarts it.
     restart: Option<u64>,
+    /// The last frames when observations are stacked (`frame_stack` > 1); the bridge's
+    /// observation is then one frame of it.
+    stack: Option<FrameStack>,
+    /// `[C, H, W]` of one bridged frame when it is a preprocessed Atari screen.
+    frame_shape: Option<[usize; 3]>,
+    /// Steps carry the game beneath the training episode (an Atari game).
+    reports_games: bool,
 }
 
 /// The seed a restored env restarts with: distinct from every first-reset seed of the run
@@ -58,8 +71,14 @@ impl GymEnv {
         let settings = params();
         Python::attach(|py| {
             let class = bridge_class(py, &settings.imports).map_err(fail)?;
+            settings.validate().map_err(fail)?;
             let bridge = class
-                .call1((gym_id, settings.kwargs_json(), settings.wrappers.clone()))
+                .call1((
+                    gym_id,
+                    settings.kwargs_json(),
+                    settings.wrappers.clone(),
+                    settings.atari,
+                ))
                 .map_err(|e| fail(one_line(py, &e)))?;
             let bounds = |low: &str, high: &str| -> PyResult<Space> {
                 Ok(Space::Box {
@@ -77,7 +96,16 @@ impl GymEnv {
                 };
                 Ok((obs, act))
             };
-            let (observation_space, action_space) = read().map_err(|e| fail(one_line(py, &e)))?;
+            let (frame_space, action_space) = read().map_err(|e| fail(one_line(py, &e)))?;
+            let frame_shape: Option<[usize; 3]> = bridge
+                .getattr("frame_shape")
+                .and_then(|v| v.extract())
+                .map_err(|e| fail(one_line(py, &e)))?;
+            let atari = frame_shape.is_some();
+            let depth = settings
+                .frame_stack
+                .unwrap_or(if atari { ATARI_FRAME_STACK } else { 1 });
+            let (observation_space, stack) = stacked(frame_space, depth).map_err(|e| fail(e.to_string()))?;
             Ok(Self {
                 id: id.to_owned(),
                 bridge: Some(bridge.unbind()),
@@ -88,6 +116,9 @@ impl GymEnv {
                 needs_reset: true,
                 failure: None,
                 restart: None,
+                stack,
+                frame_shape,
+                reports_games: atari,
             })
         })
     }
@@ -113,6 +144,31 @@ impl GymEnv {
             message,
         }
     }
+}
+
+/// Frames per observation of an Atari game unless the config says otherwise (SB3, rl-zoo).
+pub const ATARI_FRAME_STACK: usize = 4;
+
+/// The observation space of `depth` stacked frames of `frame` (its bounds repeated, oldest
+/// frame first) and the stack itself; no stack for depth 1.
+fn stacked(frame: Space, depth: usize) -> Result<(Space, Option<FrameStack>), EnvError> {
+    if depth == 1 {
+        return Ok((frame, None));
+    }
+    let Space::Box { low, high } = frame else {
+        return Err(EnvError::InvalidParameter {
+            reason: "frame stacking needs a Box observation".to_owned(),
+        });
+    };
+    let stack = FrameStack::new(depth, low.len())?;
+    let repeat = |v: Vec<f32>| v.iter().copied().cycle().take(v.len() * depth).collect::<Vec<_>>();
+    Ok((
+        Space::Box {
+            low: repeat(low),
+            high: repeat(high),
+        },
+        Some(stack),
+    ))
 }
 
 /// Copies the bridge's float32 bytes into `obs`, or says why they do not fit.
@@ -142,6 +198,9 @@ impl Clone for GymEnv {
             needs_reset: self.needs_reset,
             failure: self.failure.clone(),
             restart: self.restart,
+            stack: self.stack.clone(),
+            frame_shape: self.frame_shape,
+            reports_games: self.reports_games,
         }
     }
 }
@@ -167,7 +226,14 @@ impl Environment for GymEnv {
                 .call_method1(intern!(py, "reset"), (seed,))
                 .map_err(|e| one_line(py, &e))?;
             let bytes = out.cast::<PyBytes>().map_err(|e| e.to_string())?;
-            copy_obs(bytes.as_bytes(), obs)
+            match self.stack.as_mut() {
+                Some(stack) => {
+                    copy_obs(bytes.as_bytes(), stack.restart())?;
+                    obs.copy_from_slice(stack.as_slice());
+                    Ok(())
+                }
+                None => copy_obs(bytes.as_bytes(), obs),
+            }
         });
         match result {
             Ok(()) => {
@@ -218,13 +284,33 @@ impl Environment for GymEnv {
                 }
             }
             .map_err(|e| one_line(py, &e))?;
-            let (bytes, reward, terminated, truncated): (Bound<'_, PyBytes>, f64, bool, bool) =
-                out.extract().map_err(|e| one_line(py, &e))?;
-            copy_obs(bytes.as_bytes(), obs)?;
+            let (bytes, reward, terminated, truncated, game) = if self.reports_games {
+                let (bytes, reward, terminated, truncated, score, over): (
+                    Bound<'_, PyBytes>,
+                    f64,
+                    bool,
+                    bool,
+                    f64,
+                    bool,
+                ) = out.extract().map_err(|e| one_line(py, &e))?;
+                (bytes, reward, terminated, truncated, Some(GameStep { score, over }))
+            } else {
+                let (bytes, reward, terminated, truncated): (Bound<'_, PyBytes>, f64, bool, bool) =
+                    out.extract().map_err(|e| one_line(py, &e))?;
+                (bytes, reward, terminated, truncated, None)
+            };
+            match self.stack.as_mut() {
+                Some(stack) => {
+                    copy_obs(bytes.as_bytes(), stack.shift())?;
+                    obs.copy_from_slice(stack.as_slice());
+                }
+                None => copy_obs(bytes.as_bytes(), obs)?,
+            }
             Ok(StepOutcome {
                 reward,
                 terminated,
                 truncated,
+                game,
             })
         });
         match result {
@@ -242,6 +328,19 @@ impl Environment for GymEnv {
     fn take_error(&mut self) -> Option<EnvError> {
         let message = self.failure.take()?;
         Some(self.failed("reset", message))
+    }
+
+    fn image_shape(&self) -> Option<[usize; 3]> {
+        let [c, h, w] = self.frame_shape?;
+        Some([c * self.frame_stack(), h, w])
+    }
+
+    fn frame_stack(&self) -> usize {
+        self.stack.as_ref().map_or(1, FrameStack::depth)
+    }
+
+    fn reports_games(&self) -> bool {
+        self.reports_games
     }
 
     fn take_restart_seed(&mut self) -> Option<u64> {
@@ -263,6 +362,13 @@ struct GymEnvState {
     action_space: Space,
     first_seed: Option<u64>,
     resets: u64,
+    /// Absent in checkpoints written before frame stacking (no stack).
+    #[serde(default)]
+    stack: Option<FrameStack>,
+    #[serde(default)]
+    frame_shape: Option<[usize; 3]>,
+    #[serde(default)]
+    reports_games: bool,
 }
 
 impl Serialize for GymEnv {
@@ -273,6 +379,9 @@ impl Serialize for GymEnv {
             action_space: self.action_space.clone(),
             first_seed: self.first_seed,
             resets: self.resets,
+            stack: self.stack.clone(),
+            frame_shape: self.frame_shape,
+            reports_games: self.reports_games,
         }
         .serialize(serializer)
     }
@@ -291,6 +400,9 @@ impl<'de> Deserialize<'de> for GymEnv {
             needs_reset: true,
             failure: None,
             restart: Some(restart_seed(state.first_seed.unwrap_or(0), state.resets)),
+            stack: state.stack,
+            frame_shape: state.frame_shape,
+            reports_games: state.reports_games,
         })
     }
 }

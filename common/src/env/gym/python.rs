@@ -12,6 +12,8 @@ use std::ffi::CString;
 
 /// The bridge's source, compiled into the binary so no Python file has to be found at run time.
 const BRIDGE_SOURCE: &str = include_str!("bridge.py");
+/// The Atari preprocessing the bridge imports (`soap_gym_atari`), compiled in the same way.
+const ATARI_SOURCE: &str = include_str!("atari.py");
 
 /// The `Bridge` class, loaded once per process (or why it could not be). A `PyOnceLock`: a
 /// thread waiting for another's first load detaches from the interpreter, so they cannot
@@ -90,6 +92,12 @@ fn load(py: Python<'_>) -> Result<Py<PyAny>, LoadError> {
             .map_or("no venv".to_owned(), |d| format!("venv {}", d.display())),
         message: one_line(py, &e),
     };
+    // Loaded first and registered under its module name, so bridge.py's `import` finds it.
+    let atari_code = CString::new(ATARI_SOURCE).expect("atari.py has no NUL byte");
+    let atari = PyModule::from_code(py, &atari_code, c"soap_gym_atari.py", c"soap_gym_atari").map_err(module_error)?;
+    sys.getattr("modules")
+        .and_then(|modules| modules.set_item("soap_gym_atari", atari))
+        .map_err(module_error)?;
     let code = CString::new(BRIDGE_SOURCE).expect("bridge.py has no NUL byte");
     let module = PyModule::from_code(py, &code, c"soap_gym_bridge.py", c"soap_gym_bridge").map_err(module_error)?;
     Ok(module.getattr("Bridge").map_err(module_error)?.unbind())

@@ -22,12 +22,23 @@ pub struct GymParams {
     /// Wrapper classes applied after `make`, innermost first, by dotted path
     /// (`minigrid.wrappers.ImgObsWrapper` drops MiniGrid's text mission).
     pub wrappers: Vec<String>,
+    /// SB3's Atari preprocessing (`AtariWrapper` defaults: no-op reset, max-and-skip 4,
+    /// episodic life, fire reset, 84 x 84 grayscale, clipped rewards). None: on for every ALE
+    /// game (ale_py's `AtariEnv`), off otherwise; `true` on a non-ALE env is an error.
+    pub atari: Option<bool>,
+    /// Frames per observation (SB3 `VecFrameStack`, oldest first). None: 4 for a preprocessed
+    /// Atari game, 1 (no stacking) otherwise. Must be at least 1.
+    pub frame_stack: Option<usize>,
 }
 
 impl GymParams {
     /// No imports and no kwargs: the section is left out of written configs.
     pub fn is_empty(&self) -> bool {
-        self.imports.is_empty() && self.kwargs.is_empty() && self.wrappers.is_empty()
+        self.imports.is_empty()
+            && self.kwargs.is_empty()
+            && self.wrappers.is_empty()
+            && self.atari.is_none()
+            && self.frame_stack.is_none()
     }
 
     /// The kwargs as a JSON object, how they cross into Python (`json.loads`) and the wire.
@@ -35,7 +46,16 @@ impl GymParams {
         serde_json::to_string(&self.kwargs).unwrap_or_else(|_| "{}".to_owned())
     }
 
-    /// The params from their wire form (the kwargs as [`GymParams::kwargs_json`] wrote them).
+    /// Checks what the types do not: a frame stack of at least one frame.
+    pub fn validate(&self) -> Result<(), String> {
+        match self.frame_stack {
+            Some(0) => Err("gym.frame_stack must be at least 1 (1: no stacking)".to_owned()),
+            _ => Ok(()),
+        }
+    }
+
+    /// The params from their wire form (the kwargs as [`GymParams::kwargs_json`] wrote them);
+    /// `atari` and `frame_stack` are set by the caller afterwards.
     pub fn from_json(imports: Vec<String>, kwargs_json: &str, wrappers: Vec<String>) -> Result<Self, String> {
         let kwargs = if kwargs_json.is_empty() {
             toml::Table::new()
@@ -46,6 +66,7 @@ impl GymParams {
             imports,
             kwargs,
             wrappers,
+            ..Self::default()
         })
     }
 }
@@ -97,5 +118,10 @@ mod tests {
         let back = GymParams::from_json(params.imports.clone(), &params.kwargs_json(), vec![]).unwrap();
         assert_eq!(back, params);
         assert!(GymParams::from_json(vec![], "[1]", vec![]).is_err());
+        let atari: GymParams = toml::from_str("atari = false\nframe_stack = 2\n").unwrap();
+        assert_eq!((atari.atari, atari.frame_stack), (Some(false), Some(2)));
+        assert!(!atari.is_empty() && atari.validate().is_ok());
+        let zero: GymParams = toml::from_str("frame_stack = 0").unwrap();
+        assert!(zero.validate().unwrap_err().contains("frame_stack"));
     }
 }

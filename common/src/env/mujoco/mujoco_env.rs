@@ -168,6 +168,7 @@ impl Environment for MujocoEnv {
             reward: evaluation.reward,
             terminated: evaluation.terminated,
             truncated,
+            game: None,
         })
     }
 }
