@@ -88,9 +88,11 @@ bench-mujoco: $(BUILD_DEPS)
 	$(CARGO) bench --workspace $(CARGO_FEATURES) --bench mujoco_steps
 
 ## bench-gym: env steps/s of gym:CartPole-v1 through the bridge vs a plain Python loop over the
-## same gymnasium env vs the native CartPole-v1, one run (SOAP_BENCH_STEPS sets the steps).
+## same gymnasium env vs the native CartPole-v1, one run (SOAP_BENCH_STEPS sets the steps); then
+## agent steps/s of gym:BreakoutNoFrameskip-v4 (SB3 Atari preprocessing, 4 stacked frames).
 bench-gym: $(BUILD_DEPS)
 	$(CARGO) bench --workspace $(CARGO_FEATURES) --bench gym_steps
+	$(CARGO) bench --workspace $(CARGO_FEATURES) --bench atari_steps
 
 ## bench-cluster: issue 3's distributed figures. (1) cluster_bench: end-to-end env steps/s of
 ## learner + N local actors (N = 1, 2, 4 x 8 envs) on corridor-l20 and CartPole-v1, sync/async,
