@@ -27,7 +27,8 @@ pub struct GymParams {
     /// game (ale_py's `AtariEnv`), off otherwise; `true` on a non-ALE env is an error.
     pub atari: Option<bool>,
     /// Frames per observation (SB3 `VecFrameStack`, oldest first). None: 4 for a preprocessed
-    /// Atari game, 1 (no stacking) otherwise. Must be at least 1.
+    /// Atari game, 1 (no stacking) otherwise. Must be at least 1. On a non-Atari env the
+    /// flattened observations are concatenated (SB3's stacking only for 1-d observations).
     pub frame_stack: Option<usize>,
 }
 
