@@ -38,6 +38,20 @@ pub struct StepOutcome {
     pub terminated: bool,
     /// A time limit ended the episode: bootstrap from the final observation's value.
     pub truncated: bool,
+    /// The game beneath the training episode, for envs whose reported episode differs from
+    /// the one the agent trains on (Atari: a lost life ends the training episode, the game
+    /// goes on; SB3's Monitor, placed below its Atari wrappers, reports whole games with raw
+    /// scores). None for every other env: the reported episode is the training episode.
+    pub game: Option<GameStep>,
+}
+
+/// What one agent step did to the game under the training episode (see [`StepOutcome::game`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct GameStep {
+    /// The raw (unclipped) game reward of this step: what an episode's reported score sums.
+    pub score: f64,
+    /// The game itself ended (game over or the emulator's own time limit), not just a life.
+    pub over: bool,
 }
 
 impl StepOutcome {
@@ -140,11 +154,6 @@ pub trait Environment {
     /// ([`EnvError::NeedsReset`]); so are invalid actions and a wrongly sized `obs`; on error
     /// the env state is unchanged.
     fn step(&mut self, action: Action<'_>, obs: &mut [f32]) -> Result<StepOutcome, EnvError>;
-    /// `[C, H, W]` when observations are images (stacked frames, channel-first, values
-    /// 0..=255): the policy then reads them through a NatureCNN (SB3's CnnPolicy).
-    fn image_shape(&self) -> Option<[usize; 3]> {
-        None
-    }
     /// An error the last `reset` hit (`reset` itself cannot fail for native envs; a bridged
     /// env's Python exception is kept here for the vector env to report).
     fn take_error(&mut self) -> Option<EnvError> {
@@ -154,6 +163,21 @@ pub trait Environment {
     /// seed to reset it with before its next step.
     fn take_restart_seed(&mut self) -> Option<u64> {
         None
+    }
+    /// `[C, H, W]` of the observation when it is a channel-first image stack (an Atari env's
+    /// `[4, 84, 84]`, raw 0..255 values): the policy then reads it through a NatureCNN (SB3's
+    /// CnnPolicy); None for flat vectors.
+    fn image_shape(&self) -> Option<[usize; 3]> {
+        None
+    }
+    /// How many consecutive frames one observation stacks (oldest first); 1 when unstacked.
+    fn frame_stack(&self) -> usize {
+        1
+    }
+    /// Whether steps carry [`StepOutcome::game`], i.e. the reported episodes are games rather
+    /// than training episodes. Fixed for the env's lifetime.
+    fn reports_games(&self) -> bool {
+        false
     }
 }
 
@@ -232,14 +256,6 @@ impl Environment for EnvKind {
         }
     }
 
-    fn image_shape(&self) -> Option<[usize; 3]> {
-        match self {
-            #[cfg(feature = "gym")]
-            EnvKind::Gym(env) => env.image_shape(),
-            _ => None,
-        }
-    }
-
     fn reset(&mut self, seed: Option<u64>, obs: &mut [f32]) {
         match self {
             EnvKind::Corridor(env) => env.reset(seed, obs),
@@ -276,6 +292,30 @@ impl Environment for EnvKind {
             return env.take_restart_seed();
         }
         None
+    }
+
+    fn image_shape(&self) -> Option<[usize; 3]> {
+        #[cfg(feature = "gym")]
+        if let EnvKind::Gym(env) = self {
+            return env.image_shape();
+        }
+        None
+    }
+
+    fn frame_stack(&self) -> usize {
+        #[cfg(feature = "gym")]
+        if let EnvKind::Gym(env) = self {
+            return env.frame_stack();
+        }
+        1
+    }
+
+    fn reports_games(&self) -> bool {
+        #[cfg(feature = "gym")]
+        if let EnvKind::Gym(env) = self {
+            return env.reports_games();
+        }
+        false
     }
 }
 
