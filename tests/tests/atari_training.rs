@@ -1,0 +1,123 @@
+//! Atari end to end (issue 13): the NatureCNN option policy acting on real Breakout frames, its
+//! rollouts through the frame-deduplicating chunk codec, and a short SOAP run over an actor
+//! process whose checkpoint `learner eval` plays.
+#![cfg(feature = "gym")]
+
+use soap_common::acting::Collector;
+use soap_common::candle_nn::VarMap;
+use soap_common::config::ConfigLayers;
+use soap_common::env::VecEnv;
+use soap_common::model::{Features, InferenceNet, OptionPolicy};
+use soap_common::trajectory::Rollout;
+use soap_proto::chunk::{self, ChunkSpec, Expect, Header};
+use soap_tests::{bin, scratch_dir, summary, train};
+
+const BREAKOUT: &str = "gym:BreakoutNoFrameskip-v4";
+
+/// Chunks of a Breakout actor (2 envs × 16 steps, a CNN SOAP policy) rebuild on the learner's
+/// side to exactly the stacks the actor saw, across chunk boundaries and the episode (life) and
+/// game ends inside them, while carrying each frame once.
+#[test]
+fn breakout_chunks_rebuild_the_actors_stacks_from_single_frames() {
+    let config = ConfigLayers::new().flag("env", BREAKOUT).build().unwrap();
+    soap_common::env::gym::configure(&config.gym);
+    let probe = VecEnv::new(BREAKOUT, 1, 0).unwrap();
+    assert_eq!(probe.image_shape(), Some([4, 84, 84]));
+    let spec = config.policy_spec(probe.observation_space(), probe.action_space(), probe.image_shape());
+    assert_eq!(spec.features, Features::NatureCnn { shape: [4, 84, 84] });
+    let varmap = VarMap::new();
+    OptionPolicy::new(&spec, &varmap, 3).unwrap();
+    let net = InferenceNet::from_varmap(&spec, &varmap).unwrap();
+
+    let (n_envs, steps) = (2, 16);
+    let chunk_spec = ChunkSpec {
+        n_options: spec.n_options,
+        obs_dim: 4 * 84 * 84,
+        act_dim: 1,
+        n_actions: Some(4),
+        chunk_steps: steps,
+        normalize: false,
+        state_dim: 0,
+        state_one_hot: false,
+        frame_stack: 4,
+        games: true,
+    };
+    let mut collector = Collector::slice(BREAKOUT, 0, n_envs, spec.n_options, 7).unwrap();
+    let mut rollout = Rollout::new(collector.shape(steps));
+    assert_eq!(rollout.shape.frame_stack, 4);
+    let (mut dones, mut games, mut wire_bytes, mut f32_bytes) = (0, 0, 0usize, 0usize);
+    for seq in 0..40u64 {
+        collector.collect(&net, &mut rollout).unwrap();
+        let wire = chunk::encode(
+            &rollout,
+            Header {
+                actor_id: 1,
+                seq,
+                first_env: 0,
+            },
+            Default::default(),
+            collector.last_raw_reward(),
+            collector.last_game_over(),
+            None,
+        );
+        assert!(wire.obs.is_empty(), "chunk {seq}: the stacks went as frames");
+        wire_bytes += prost::Message::encoded_len(&wire);
+        f32_bytes += 4 * rollout.obs.len();
+        let decoded = chunk::decode(wire, &chunk_spec, &Expect { envs: 0..n_envs, version: 0 }).unwrap();
+        assert!(decoded.rollout.obs == rollout.obs, "chunk {seq}: rebuilt stacks differ");
+        dones += rollout.done.iter().filter(|&&d| d).count();
+        games += decoded.game_over.as_ref().unwrap().iter().filter(|&&g| g).count();
+    }
+    let per_step = wire_bytes as f64 / (40 * n_envs * steps) as f64;
+    eprintln!(
+        "Breakout chunks: {per_step:.0} bytes per env step on the wire, {:.0} as f32 stacks ({:.1}x); {dones} lives lost, {games} games over",
+        f32_bytes as f64 / (40 * n_envs * steps) as f64,
+        f32_bytes as f64 / wire_bytes as f64
+    );
+    assert!(dones > games && games >= 1, "lives and games ended inside the chunks: {dones} dones, {games} games");
+    assert!(per_step < 9_000.0, "about one 7 KB frame per step, got {per_step}");
+}
+
+/// SOAP with the paper's CnnPolicy on Breakout for 1024 steps, acting in one actor process over
+/// loopback, then `learner eval` plays the checkpoint for a whole game.
+#[test]
+fn breakout_soap_trains_over_an_actor_process_and_eval_plays_the_checkpoint() {
+    let dir = scratch_dir("atari-smoke");
+    let args = [
+        "--env",
+        BREAKOUT,
+        "--algo",
+        "soap",
+        "--seed",
+        "1",
+        "--total-steps",
+        "1024",
+        "--set",
+        "ppo.n_envs=2",
+        "--listen",
+        "127.0.0.1:0",
+        "--local-actors",
+        "1",
+    ];
+    train(&dir, &args);
+    let s = summary(&dir);
+    assert_eq!(s["env_steps"], 1024, "{s}");
+    assert_eq!(s["updates"], 4, "2 envs x 128 steps per update: {s}");
+    assert_eq!(s["learner_backend"], "candle", "the CNN trains on candle: {s}");
+    let episodes = s["episodes"].as_u64().unwrap();
+    assert!(episodes >= 1, "Breakout games of five lives end within 512 steps: {s}");
+    let ret = s["final_return_mean"].as_f64().unwrap();
+    assert!(ret.is_finite() && ret >= 0.0, "returns are raw game scores: {s}");
+
+    let out = std::process::Command::new(bin("learner"))
+        .args(["eval", "--run-dir", dir.to_str().unwrap(), "--episodes", "1"])
+        .env("RAYON_NUM_THREADS", "1")
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let report: serde_json::Value = serde_json::from_slice(&std::fs::read(dir.join("eval.json")).unwrap()).unwrap();
+    assert_eq!(report["episodes"], 1, "{report}");
+    let (ret, len) = (report["return_mean"].as_f64().unwrap(), report["len_mean"].as_f64().unwrap());
+    assert!(ret >= 0.0 && ret.fract() == 0.0, "a whole game's raw score: {report}");
+    assert!(len >= 5.0, "a game spans five lives: {report}");
+}
