@@ -6,14 +6,14 @@ use anyhow::{Context, Result};
 use soap_common::acting::Collector;
 use soap_common::candle_nn::VarMap;
 use soap_common::env::{make_env, Environment};
-use soap_common::model::{InferenceNet, OptionPolicy, PolicySpec};
+use soap_common::model::{Features, InferenceNet, OptionPolicy, PolicySpec};
 use soap_common::trajectory::Rollout;
 use std::time::Instant;
 
 /// What to measure.
 #[derive(Debug, clap::Args)]
 pub struct BenchArgs {
-    /// Environment id: corridor-l{L} or CartPole-v1.
+    /// Environment id (any the learner takes: corridor-l{L}, CartPole-v1, gym:ID, ...).
     #[arg(long, default_value = "corridor-l20")]
     pub env: String,
     /// Options n of the policy (1 = no transition model, as PPO).
@@ -35,6 +35,13 @@ pub fn run(args: &BenchArgs, n_envs: usize) -> Result<()> {
     let probe = make_env(&args.env)?;
     let mut spec = PolicySpec::new(args.options.max(1), probe.observation_space(), probe.action_space());
     spec.with_transition = args.options > 1;
+    // Image observations act through CnnPolicy's network, as in a run: NatureCNN, no trunk.
+    if let Some(shape) = probe.image_shape() {
+        spec.features = Features::NatureCnn { shape };
+        spec.pi_hidden.clear();
+        spec.vf_hidden.clear();
+        spec.transition_hidden.clear();
+    }
     let varmap = VarMap::new();
     OptionPolicy::new(&spec, &varmap, args.seed).context("cannot build the policy")?;
     let policy = InferenceNet::from_varmap(&spec, &varmap)?;

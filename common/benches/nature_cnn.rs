@@ -20,7 +20,9 @@ const SHAPE: [usize; 3] = [4, 84, 84];
 /// Random frames, values 0..=255 as f32.
 fn frames() -> Tensor {
     let per: usize = SHAPE.iter().product();
-    let data: Vec<f32> = (0..BATCH * per).map(|i| ((i * 2_654_435_761) >> 13 & 255) as f32).collect();
+    let data: Vec<f32> = (0..BATCH * per)
+        .map(|i| ((i * 2_654_435_761) >> 13 & 255) as f32)
+        .collect();
     Tensor::from_vec(data, (BATCH, per), &Device::Cpu).unwrap()
 }
 
@@ -41,7 +43,11 @@ impl CandleConvNet {
                 let (w, b) = conv_names(k);
                 let (out, kernel, stride) = CONV_LAYERS[k];
                 let w = data[&w].as_tensor().reshape((out, g.input[0], kernel, kernel)).unwrap();
-                (Var::from_tensor(&w).unwrap(), Var::from_tensor(data[&b].as_tensor()).unwrap(), stride)
+                (
+                    Var::from_tensor(&w).unwrap(),
+                    Var::from_tensor(data[&b].as_tensor()).unwrap(),
+                    stride,
+                )
             })
             .collect();
         let linear = (
@@ -61,9 +67,12 @@ impl CandleConvNet {
                 .relu()?;
         }
         let x = x.flatten_from(1)?;
-        candle_nn::Linear::new(self.linear.0.as_tensor().clone(), Some(self.linear.1.as_tensor().clone()))
-            .forward(&x)?
-            .relu()
+        candle_nn::Linear::new(
+            self.linear.0.as_tensor().clone(),
+            Some(self.linear.1.as_tensor().clone()),
+        )
+        .forward(&x)?
+        .relu()
     }
 }
 
@@ -75,7 +84,14 @@ fn bench(c: &mut Criterion) {
     let obs = frames();
     // Both nets compute the same features (up to summation order).
     let (a, b) = (ours.forward(&obs).unwrap(), theirs.forward(&obs).unwrap());
-    let diff = (a - b).unwrap().abs().unwrap().max_all().unwrap().to_scalar::<f32>().unwrap();
+    let diff = (a - b)
+        .unwrap()
+        .abs()
+        .unwrap()
+        .max_all()
+        .unwrap()
+        .to_scalar::<f32>()
+        .unwrap();
     assert!(diff < 1e-3, "the two nets disagree by {diff}");
 
     let mut group = c.benchmark_group("nature_cnn_fwd_bwd_256");
@@ -92,7 +108,9 @@ fn bench(c: &mut Criterion) {
     let mut group = c.benchmark_group("nature_cnn_forward_8");
     group.throughput(Throughput::Elements(8));
     let obs8 = obs.narrow(0, 0, 8).unwrap();
-    group.bench_function("gather_gemm", |bch| bch.iter(|| black_box(ours.forward(&obs8).unwrap())));
+    group.bench_function("gather_gemm", |bch| {
+        bch.iter(|| black_box(ours.forward(&obs8).unwrap()))
+    });
     group.finish();
 }
 

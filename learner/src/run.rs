@@ -100,7 +100,12 @@ pub fn run(config: &TrainConfig, opts: &RunOptions, acting: &Acting) -> Result<S
     check_run_dir(opts)?;
     std::fs::create_dir_all(run_dir).with_context(|| format!("cannot create {}", run_dir.display()))?;
     let probe = make_env(&config.env)?;
-    let mut agent = Agent::new(config, probe.observation_space(), probe.action_space(), probe.image_shape())?;
+    let mut agent = Agent::new(
+        config,
+        probe.observation_space(),
+        probe.action_space(),
+        probe.image_shape(),
+    )?;
     let (mut counters, mut updater, resumed_source) = start_or_resume(config, opts, &mut agent)?;
     std::fs::write(run_dir.join("config.toml"), toml::to_string(config)?).context("cannot write config.toml")?;
 
@@ -190,7 +195,8 @@ fn start_or_resume(
         prior_wall: s.wall_s,
         ..Counters::default()
     };
-    let updater = Updater::with_rng(s.updater_rng).with_engine_for(config.algo, &agent.spec, opts.backend, opts.threads);
+    let updater =
+        Updater::with_rng(s.updater_rng).with_engine_for(config.algo, &agent.spec, opts.backend, opts.threads);
     Ok((counters, updater, Some(s.source)))
 }
 

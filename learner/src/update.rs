@@ -106,7 +106,11 @@ impl Updater {
     /// NatureCNN policies run on candle whatever `backend` says (and summary.json records
     /// "candle").
     pub fn with_engine_for(self, algo: Algo, spec: &PolicySpec, backend: Backend, threads: usize) -> Self {
-        let backend = if fast_covers(algo, spec) { backend } else { Backend::Candle };
+        let backend = if fast_covers(algo, spec) {
+            backend
+        } else {
+            Backend::Candle
+        };
         self.with_engine(backend, threads)
     }
 

@@ -63,7 +63,15 @@ fn breakout_chunks_rebuild_the_actors_stacks_from_single_frames() {
         assert!(wire.obs.is_empty(), "chunk {seq}: the stacks went as frames");
         wire_bytes += prost::Message::encoded_len(&wire);
         f32_bytes += 4 * rollout.obs.len();
-        let decoded = chunk::decode(wire, &chunk_spec, &Expect { envs: 0..n_envs, version: 0 }).unwrap();
+        let decoded = chunk::decode(
+            wire,
+            &chunk_spec,
+            &Expect {
+                envs: 0..n_envs,
+                version: 0,
+            },
+        )
+        .unwrap();
         assert!(decoded.rollout.obs == rollout.obs, "chunk {seq}: rebuilt stacks differ");
         dones += rollout.done.iter().filter(|&&d| d).count();
         games += decoded.game_over.as_ref().unwrap().iter().filter(|&&g| g).count();
@@ -74,7 +82,10 @@ fn breakout_chunks_rebuild_the_actors_stacks_from_single_frames() {
         f32_bytes as f64 / (40 * n_envs * steps) as f64,
         f32_bytes as f64 / wire_bytes as f64
     );
-    assert!(dones > games && games >= 1, "lives and games ended inside the chunks: {dones} dones, {games} games");
+    assert!(
+        dones > games && games >= 1,
+        "lives and games ended inside the chunks: {dones} dones, {games} games"
+    );
     assert!(per_step < 9_000.0, "about one 7 KB frame per step, got {per_step}");
 }
 
@@ -117,7 +128,10 @@ fn breakout_soap_trains_over_an_actor_process_and_eval_plays_the_checkpoint() {
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let report: serde_json::Value = serde_json::from_slice(&std::fs::read(dir.join("eval.json")).unwrap()).unwrap();
     assert_eq!(report["episodes"], 1, "{report}");
-    let (ret, len) = (report["return_mean"].as_f64().unwrap(), report["len_mean"].as_f64().unwrap());
+    let (ret, len) = (
+        report["return_mean"].as_f64().unwrap(),
+        report["len_mean"].as_f64().unwrap(),
+    );
     assert!(ret >= 0.0 && ret.fract() == 0.0, "a whole game's raw score: {report}");
     assert!(len >= 5.0, "a game spans five lives: {report}");
 }

@@ -222,12 +222,19 @@ mod tests {
         for id in ["gym:BreakoutNoFrameskip-v4", "gym:ALE/Pong-v5"] {
             let defaults = env_defaults(id);
             let ppo: PpoParams = toml::Value::Table(defaults.ppo).try_into().unwrap();
-            assert_eq!((ppo.n_envs, ppo.n_steps, ppo.batch_size, ppo.n_epochs), (8, 128, 256, 4), "{id}");
+            assert_eq!(
+                (ppo.n_envs, ppo.n_steps, ppo.batch_size, ppo.n_epochs),
+                (8, 128, 256, 4),
+                "{id}"
+            );
             assert_eq!((ppo.vf_coef, ppo.ent_coef), (0.5, 0.01));
             assert_eq!(ppo.learning_rate.initial(), 2.5e-4);
             assert_eq!(defaults.total_steps, 10_000_000);
             let model: crate::config::ModelParams = toml::Value::Table(defaults.model).try_into().unwrap();
-            assert!(model.net_arch.pi.is_empty() && model.net_arch.vf.is_empty(), "CnnPolicy's net_arch = []");
+            assert!(
+                model.net_arch.pi.is_empty() && model.net_arch.vf.is_empty(),
+                "CnnPolicy's net_arch = []"
+            );
         }
         assert!(!is_atari_id("CartPole-v1") && !is_atari_id("MiniGrid-MemoryS7-v0"));
     }

@@ -454,7 +454,9 @@ impl InferenceNet {
     fn batch_features(&self, obs: &[f32], batch: usize, s: &mut Scratch) -> Result<(), ModelError> {
         if let Some(cnn) = &self.cnn {
             let input = Tensor::from_slice(obs, (batch, self.spec.raw_obs_dim()), cnn.device())?;
-            s.batch_feat = candle_nn::Module::forward(cnn, &input)?.flatten_all()?.to_vec1::<f32>()?;
+            s.batch_feat = candle_nn::Module::forward(cnn, &input)?
+                .flatten_all()?
+                .to_vec1::<f32>()?;
         }
         Ok(())
     }

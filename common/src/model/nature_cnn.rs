@@ -344,15 +344,21 @@ mod tests {
         let per = shape.iter().product::<usize>();
         let obs: Vec<f64> = (0..2 * per).map(|i| ((i * 7919 + 13) % 256) as f64).collect();
         let obs = Tensor::from_vec(obs, (2, per), &Device::Cpu)?;
-        let weights: Vec<f64> = (0..NATURE_CNN_DIM).map(|o| ((o * 37 % 17) as f64 - 8.0) / 8.0).collect();
+        let weights: Vec<f64> = (0..NATURE_CNN_DIM)
+            .map(|o| ((o * 37 % 17) as f64 - 8.0) / 8.0)
+            .collect();
         let weights = Tensor::from_vec(weights, (1, NATURE_CNN_DIM), &Device::Cpu)?;
-        let loss = |cnn: &NatureCnn| -> candle_core::Result<Tensor> {
-            cnn.forward(&obs)?.broadcast_mul(&weights)?.sum_all()
-        };
+        let loss =
+            |cnn: &NatureCnn| -> candle_core::Result<Tensor> { cnn.forward(&obs)?.broadcast_mul(&weights)?.sum_all() };
         let grads = loss(&cnn)?.backward()?;
         let data = varmap.data().lock().unwrap();
         let mut checked = 0;
-        for name in ["features.conv.0.weight", "features.conv.1.weight", "features.conv.2.bias", "features.linear.weight"] {
+        for name in [
+            "features.conv.0.weight",
+            "features.conv.1.weight",
+            "features.conv.2.bias",
+            "features.linear.weight",
+        ] {
             let var = &data[name];
             let grad = grads.get(var.as_tensor()).expect("every layer gets a gradient");
             let grad = grad.flatten_all()?.to_vec1::<f64>()?;
@@ -368,7 +374,11 @@ mod tests {
                 let numeric = (at(eps)? - at(-eps)?) / (2.0 * eps);
                 var.set(&Tensor::from_vec(base.clone(), var.as_tensor().shape(), &Device::Cpu)?)?;
                 let scale = numeric.abs().max(grad[i].abs()).max(1e-3);
-                assert!((numeric - grad[i]).abs() / scale < 1e-5, "{name}[{i}]: backprop {} vs numeric {numeric}", grad[i]);
+                assert!(
+                    (numeric - grad[i]).abs() / scale < 1e-5,
+                    "{name}[{i}]: backprop {} vs numeric {numeric}",
+                    grad[i]
+                );
                 checked += 1;
             }
         }

@@ -312,7 +312,11 @@ mod tests {
         assert!(err.contains("transition_hidden"), "{err}");
         spec.transition_hidden = vec![];
         spec.validate().unwrap();
-        assert_eq!(spec.transition_out(), spec.feature_dim(), "an empty trunk is the identity");
+        assert_eq!(
+            spec.transition_out(),
+            spec.feature_dim(),
+            "an empty trunk is the identity"
+        );
         spec.transition_hidden = vec![8];
         spec.validate().unwrap();
         spec.action_space = Space::Box {

@@ -50,9 +50,9 @@ fn random_obs(spec: &PolicySpec, batch: usize, rng: &mut ChaCha8Rng) -> Vec<f32>
     match &spec.obs_space {
         Space::Discrete(k) => (0..batch).map(|_| rng.random_range(0..*k) as f32).collect(),
         // Pixel values for an image policy.
-        Space::Box { low, .. } if spec.features != super::Features::Flatten => {
-            (0..batch * low.len()).map(|_| rng.random_range(0..=255u8) as f32).collect()
-        }
+        Space::Box { low, .. } if spec.features != super::Features::Flatten => (0..batch * low.len())
+            .map(|_| rng.random_range(0..=255u8) as f32)
+            .collect(),
         Space::Box { low, .. } => (0..batch * low.len())
             .map(|_| rng.sample::<f32, _>(StandardNormal))
             .collect(),
@@ -296,7 +296,11 @@ fn check_inference_mirror(spec: &PolicySpec, batch: usize) {
         // Behind a NatureCNN the heads read 512 features of magnitude ~10 (perturbed weights):
         // the mirror sums those 512-term f32 dot products in order, candle's GEMM in blocks, so
         // the two agree to 1e-4 relative there (1e-5 on the small MLP inputs).
-        let tol = if spec.features == super::Features::Flatten { 1e-5 } else { 1e-4 };
+        let tol = if spec.features == super::Features::Flatten {
+            1e-5
+        } else {
+            1e-4
+        };
         assert_close(&out.dist, &flat(&model.action_dist(&feats).unwrap()), tol, "dist");
         assert_close(&out.values, &flat(&model.values(&feats).unwrap()), tol, "values");
         let want_psi = flat(&model.transition(&feats, &action_tensor(spec, &actions)).unwrap());
@@ -360,7 +364,11 @@ fn cnn_spec() -> PolicySpec {
 fn inference_net_matches_candle_nature_cnn() {
     let spec = cnn_spec();
     assert_eq!(spec.feature_dim(), 512);
-    assert_eq!((spec.pi_out(), spec.transition_out()), (512, 512), "empty trunks pass the features on");
+    assert_eq!(
+        (spec.pi_out(), spec.transition_out()),
+        (512, 512),
+        "empty trunks pass the features on"
+    );
     check_inference_mirror(&spec, 3);
     check_inference_mirror(&spec, 1);
     let mut with_trunks = spec.clone();

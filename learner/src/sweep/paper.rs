@@ -104,7 +104,10 @@ mod tests {
             let r = paper_result(id, "soap").unwrap();
             assert_eq!((r.mean_return, r.steps), (345.68, 10_000_000), "{id}");
         }
-        assert_eq!(paper_result("gym:PongNoFrameskip-v4", "ppo").unwrap().mean_return, 20.74);
+        assert_eq!(
+            paper_result("gym:PongNoFrameskip-v4", "ppo").unwrap().mean_return,
+            20.74
+        );
     }
 
     #[test]
