@@ -110,8 +110,8 @@ impl Trunk {
         std::mem::swap(tmp, out);
     }
 }
-/// A named tensor as f32, checked against the shape the spec implies.
-pub(crate) fn read(get: &dyn Fn(&str) -> Option<Tensor>, name: &str, shape: &[usize]) -> Result<Vec<f32>, ModelError> {
+/// A named tensor, checked against the shape the spec implies.
+pub(crate) fn fetch(get: &dyn Fn(&str) -> Option<Tensor>, name: &str, shape: &[usize]) -> Result<Tensor, ModelError> {
     let t = get(name).ok_or_else(|| ModelError::MissingParam(name.to_string()))?;
     if t.dims() != shape {
         return Err(ModelError::ParamShape {
@@ -120,7 +120,12 @@ pub(crate) fn read(get: &dyn Fn(&str) -> Option<Tensor>, name: &str, shape: &[us
             got: t.dims().to_vec(),
         });
     }
-    Ok(t.to_dtype(DType::F32)?.flatten_all()?.to_vec1::<f32>()?)
+    Ok(t)
+}
+
+/// A named tensor as f32 values, checked against the shape the spec implies.
+pub(crate) fn read(get: &dyn Fn(&str) -> Option<Tensor>, name: &str, shape: &[usize]) -> Result<Vec<f32>, ModelError> {
+    Ok(fetch(get, name, shape)?.to_dtype(DType::F32)?.flatten_all()?.to_vec1::<f32>()?)
 }
 
 #[cfg(test)]

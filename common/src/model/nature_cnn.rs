@@ -185,15 +185,7 @@ impl NatureCnn {
         use super::ModelError;
         let geometry = geometry(shape).map_err(ModelError::InvalidSpec)?;
         let fetch = |name: &str, dims: &[usize]| -> Result<Tensor, ModelError> {
-            let t = get(name).ok_or_else(|| ModelError::MissingParam(name.to_string()))?;
-            if t.dims() != dims {
-                return Err(ModelError::ParamShape {
-                    name: name.to_string(),
-                    expected: dims.to_vec(),
-                    got: t.dims().to_vec(),
-                });
-            }
-            Ok(t.to_dtype(dtype)?)
+            Ok(super::dense::fetch(get, name, dims)?.to_dtype(dtype)?)
         };
         let mut convs = Vec::with_capacity(3);
         for (k, g) in geometry.iter().enumerate() {
