@@ -408,7 +408,8 @@ mod tests {
             (
                 {
                     let mut c = good.clone();
-                    c.model.as_mut().unwrap().net_arch.as_mut().unwrap().vf.clear();
+                    // A zero width (an empty list is CnnPolicy's `net_arch = []`, allowed).
+                    c.model.as_mut().unwrap().net_arch.as_mut().unwrap().vf = vec![64, 0];
                     c
                 },
                 |e| matches!(e, ConfigWireError::Invalid(m) if m.contains("model.net_arch.vf")),

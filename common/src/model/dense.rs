@@ -125,7 +125,10 @@ pub(crate) fn fetch(get: &dyn Fn(&str) -> Option<Tensor>, name: &str, shape: &[u
 
 /// A named tensor as f32 values, checked against the shape the spec implies.
 pub(crate) fn read(get: &dyn Fn(&str) -> Option<Tensor>, name: &str, shape: &[usize]) -> Result<Vec<f32>, ModelError> {
-    Ok(fetch(get, name, shape)?.to_dtype(DType::F32)?.flatten_all()?.to_vec1::<f32>()?)
+    Ok(fetch(get, name, shape)?
+        .to_dtype(DType::F32)?
+        .flatten_all()?
+        .to_vec1::<f32>()?)
 }
 
 #[cfg(test)]
