@@ -330,20 +330,20 @@ impl Collector {
                 env_index: ep.env_index + first_env,
                 ..*ep
             }));
+            // The step's score is the raw reward for an env without games, so one copy serves
+            // both the normalised runs and the game-reporting envs.
+            if !self.last_raw_reward.is_empty() {
+                for e in 0..e_len {
+                    self.last_raw_reward[rollout.index(e, t)] = s.step.score[e];
+                }
+            }
             if games {
                 for e in 0..e_len {
-                    let i = rollout.index(e, t);
-                    self.last_raw_reward[i] = s.step.score[e];
-                    self.last_game_over[i] = s.step.game_over[e];
+                    self.last_game_over[rollout.index(e, t)] = s.step.game_over[e];
                 }
             }
             if let Some(norm) = &mut self.normalizer {
                 // The rollout gets normalised rewards; the episode statistics above are raw.
-                if !games {
-                    for e in 0..e_len {
-                        self.last_raw_reward[rollout.index(e, t)] = s.step.reward[e];
-                    }
-                }
                 s.norm_done.clear();
                 s.norm_done
                     .extend((0..e_len).map(|e| s.step.terminated[e] || s.step.truncated[e]));
