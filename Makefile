@@ -13,6 +13,7 @@ include $(ROOT)/mk/mujoco.mk
 include $(ROOT)/mk/pytools.mk
 include $(ROOT)/mk/deploy.mk
 include $(ROOT)/mk/fonts.mk
+include $(ROOT)/mk/cuda.mk
 
 # Cargo features and build prerequisites of the optional native parts (MuJoCo, the gymnasium bridge).
 CARGO_FEATURES := $(MUJOCO_CARGO_FEATURES) $(GYM_CARGO_FEATURES)

@@ -35,6 +35,7 @@ fn main() -> anyhow::Result<()> {
                 quiet: true,
                 backend,
                 threads,
+                device: Default::default(),
             };
             let started = Instant::now();
             let summary = run(&config, &opts, &Acting::InProcess)?;

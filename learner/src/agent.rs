@@ -1,5 +1,6 @@
 //! The trainable state of the learner: parameters (candle VarMap), the model over them, Adam.
 use anyhow::{Context, Result};
+use soap_common::candle_core::{DType, Device};
 use soap_common::candle_nn::VarMap;
 use soap_common::config::TrainConfig;
 use soap_common::env::Space;
@@ -23,10 +24,23 @@ impl Agent {
     /// Fresh parameters initialised from `config.seed` (orthogonal, ARCHITECTURE.md §2), for
     /// an env with these spaces (`image`: its [`soap_common::env::Environment::image_shape`]).
     pub fn new(config: &TrainConfig, obs_space: Space, action_space: Space, image: Option<[usize; 3]>) -> Result<Self> {
+        Self::new_on(config, obs_space, action_space, image, &Device::Cpu)
+    }
+
+    /// As [`Agent::new`] with the parameters on `device` (ARCHITECTURE.md §15, CUDA); the same seed
+    /// gives the same initial parameters on every device.
+    pub fn new_on(
+        config: &TrainConfig,
+        obs_space: Space,
+        action_space: Space,
+        image: Option<[usize; 3]>,
+        device: &Device,
+    ) -> Result<Self> {
         let spec = config.policy_spec(obs_space, action_space, image);
         spec.validate().context("invalid policy spec")?;
         let varmap = VarMap::new();
-        let model = OptionPolicy::new(&spec, &varmap, config.seed).context("cannot build the option policy")?;
+        let model = OptionPolicy::new_on(&spec, &varmap, config.seed, DType::F32, device)
+            .context("cannot build the option policy")?;
         init_log_std(&varmap, config.ppo.log_std_init)?;
         let adam_config = AdamConfig {
             lr: config.ppo.learning_rate.initial(),

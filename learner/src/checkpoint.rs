@@ -229,7 +229,8 @@ pub fn restore_agent(agent: &mut Agent, loaded: &Loaded) -> Result<()> {
             .params
             .get(name)
             .with_context(|| format!("checkpoint lacks parameter {name}"))?;
-        var.set(t)
+        // Checkpoints load onto the host; the model may live on a GPU.
+        var.set(&t.to_device(var.device())?)
             .with_context(|| format!("parameter {name} has the wrong shape in the checkpoint"))?;
     }
     if data.len() != loaded.params.len() {

@@ -3,6 +3,7 @@
 use crate::engine::Backend;
 use clap::{Parser, Subcommand};
 use soap_common::config::{ConfigError, ConfigLayers, TrainConfig};
+use soap_common::model::DeviceChoice;
 use std::net::SocketAddr;
 use std::path::PathBuf;
 
@@ -62,6 +63,10 @@ pub struct Cli {
     /// Minibatch-step implementation: fast (hand-written, threaded) or candle (autograd, the reference).
     #[arg(long, value_enum, default_value_t = Backend::Fast)]
     pub backend: Backend,
+    /// Device of the learner's candle model: cpu, or cuda / cuda:N in a build with
+    /// `--features cuda` (the model then trains on candle; actors act on the CPU).
+    #[arg(long, value_name = "DEVICE", default_value = "cpu")]
+    pub device: DeviceChoice,
     /// Print the effective config as TOML and exit.
     #[arg(long)]
     pub print_config: bool,

@@ -102,7 +102,12 @@ impl Engine {
             Self::Candle { pending, grads } => {
                 *grads = None;
                 let batch = mb
-                    .to_minibatch(algo, &agent.spec.action_space, agent.spec.n_options)
+                    .to_minibatch(
+                        algo,
+                        &agent.spec.action_space,
+                        agent.spec.n_options,
+                        agent.model.device(),
+                    )
                     .context("minibatch")?;
                 let out = match algo {
                     Algo::Soap => soap_loss(&agent.model, &batch, coefs),

@@ -77,9 +77,12 @@ fn plan(cli: &Cli) -> Result<(TrainConfig, RunOptions, Acting), Usage> {
         quiet: cli.quiet,
         backend: cli.backend,
         threads: cli.threads.map_or_else(default_threads, usize::from),
+        device: cli.device,
     };
     if !cli.print_config {
         run::check_run_dir(&opts).map_err(|e| Usage(format!("{e:#}")))?;
+        // A GPU that is not there (or a build without CUDA) is refused before the run starts.
+        opts.device.open().map_err(|e| Usage(e.to_string()))?;
     }
     let acting = match cli.listen {
         Some(_) => Acting::Actors(serve_options(cli)?),

@@ -18,7 +18,7 @@
 use anyhow::{Context, Result};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
-use soap_common::candle_core::{Device, Tensor};
+use soap_common::candle_core::Tensor;
 use soap_common::loss::{Minibatch, SequenceBatch};
 use soap_common::model::ActOut;
 use soap_common::trajectory::Rollout;
@@ -96,7 +96,8 @@ impl Sequences {
                 valid.push(row as u32);
             }
         }
-        let dev = &Device::Cpu;
+        // The per-step tensors are already on the model's device.
+        let dev = &steps.obs.device().clone();
         Ok(SequenceBatch {
             obs: Tensor::from_vec(obs, (n_seq * max_len, raw), dev)?,
             episode_start: Tensor::from_vec(episode_start, (n_seq, max_len), dev)?,

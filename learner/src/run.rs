@@ -23,6 +23,7 @@ use anyhow::{bail, Context, Result};
 use soap_common::acting::EpisodeStats;
 use soap_common::config::TrainConfig;
 use soap_common::env::{make_env, Environment};
+use soap_common::model::DeviceChoice;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 use tokio_util::sync::CancellationToken;
@@ -44,6 +45,9 @@ pub struct RunOptions {
     pub backend: Backend,
     /// Threads of the fast backend's minibatch steps (≥ 1).
     pub threads: usize,
+    /// Where the candle model lives (ARCHITECTURE.md §15, CUDA); off the CPU, the minibatch steps
+    /// run on candle whatever `backend` says.
+    pub device: DeviceChoice,
 }
 
 /// Where acting happens.
@@ -99,12 +103,14 @@ pub fn run(config: &TrainConfig, opts: &RunOptions, acting: &Acting) -> Result<S
     let run_dir = &opts.run_dir;
     check_run_dir(opts)?;
     std::fs::create_dir_all(run_dir).with_context(|| format!("cannot create {}", run_dir.display()))?;
+    let device = opts.device.open()?;
     let probe = make_env(&config.env)?;
-    let mut agent = Agent::new(
+    let mut agent = Agent::new_on(
         config,
         probe.observation_space(),
         probe.action_space(),
         probe.image_shape(),
+        &device,
     )?;
     let (mut counters, mut updater, resumed_source) = start_or_resume(config, opts, &mut agent)?;
     std::fs::write(run_dir.join("config.toml"), toml::to_string(config)?).context("cannot write config.toml")?;
@@ -166,6 +172,7 @@ pub fn run(config: &TrainConfig, opts: &RunOptions, acting: &Acting) -> Result<S
     }
     let mut summary = Summary::new(config, counters.env_steps, counters.updates, &counters.stats, wall_s);
     (summary.learner_backend, summary.learner_threads) = (updater.engine().0.to_string(), updater.engine().1);
+    summary.learner_device = opts.device.to_string();
     summary.write(run_dir)?;
     Ok(summary)
 }
@@ -178,7 +185,7 @@ fn start_or_resume(
     agent: &mut Agent,
 ) -> Result<(Counters, Updater, Option<SourceState>)> {
     if !opts.resume {
-        let updater = Updater::new(config.seed).with_engine_for(config.algo, &agent.spec, opts.backend, opts.threads);
+        let updater = Updater::new(config.seed).with_engine_for(config.algo, &agent.spec, backend(opts), opts.threads);
         return Ok((Counters::default(), updater, None));
     }
     let loaded = checkpoint::load(&opts.run_dir)?;
@@ -196,8 +203,17 @@ fn start_or_resume(
         ..Counters::default()
     };
     let updater =
-        Updater::with_rng(s.updater_rng).with_engine_for(config.algo, &agent.spec, opts.backend, opts.threads);
+        Updater::with_rng(s.updater_rng).with_engine_for(config.algo, &agent.spec, backend(opts), opts.threads);
     Ok((counters, updater, Some(s.source)))
+}
+
+/// The minibatch engine asked for: the fast backend is CPU code, so a model on a GPU trains
+/// on candle.
+fn backend(opts: &RunOptions) -> Backend {
+    match opts.device.is_cpu() {
+        true => opts.backend,
+        false => Backend::Candle,
+    }
 }
 
 /// The run's name on progress lines.

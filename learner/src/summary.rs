@@ -37,6 +37,9 @@ pub struct Summary {
     /// Threads of the learner's minibatch steps.
     #[serde(default)]
     pub learner_threads: usize,
+    /// Device of the learner's candle model (`cpu`, `cuda:N`).
+    #[serde(default)]
+    pub learner_device: String,
 }
 
 impl Summary {
@@ -58,6 +61,7 @@ impl Summary {
             sps: env_steps as f64 / wall_s.max(1e-9),
             learner_backend: String::new(),
             learner_threads: 0,
+            learner_device: String::new(),
         }
     }
 

@@ -172,7 +172,7 @@ impl Updater {
                     true => {
                         let steps = self
                             .batch
-                            .to_minibatch(config.algo, &agent.spec.action_space, 1)
+                            .to_minibatch(config.algo, &agent.spec.action_space, 1, agent.model.device())
                             .context("minibatch")?;
                         let seqs = self.sequences.batch(rollout, idx, steps)?;
                         self.engine.evaluate_sequences(agent, &seqs, &coefs)?

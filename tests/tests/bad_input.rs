@@ -46,6 +46,24 @@ fn malformed_config_file() {
     assert!(!dir.join("summary.json").exists());
 }
 
+/// `--device cuda` in a build without candle's CUDA backend (the suite's build) names the
+/// rebuild; an unknown device is refused by the parser with the accepted names.
+#[test]
+fn device_without_cuda_or_unknown() {
+    let dir = scratch_dir("bad-device");
+    let run_dir = dir.join("run");
+    let run = run_dir.to_str().unwrap();
+    assert_usage_error(
+        &["--env", "corridor-l3", "--device", "cuda", "--run-dir", run],
+        "--features cuda",
+    );
+    assert!(!run_dir.join("summary.json").exists());
+    let out = learner(&["--env", "corridor-l3", "--device", "tpu", "--run-dir", run]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains("expected cpu, cuda or cuda:N"), "{stderr}");
+}
+
 #[test]
 fn print_config_shows_the_paper_defaults() {
     let out = learner(&["--env", "CartPole-v1", "--algo", "ppo", "--print-config"]);

@@ -86,9 +86,16 @@ impl FlatBatch {
         }
     }
 
-    /// The same samples as candle tensors (actions as u32 indices when `action_space` is discrete).
-    pub fn to_minibatch(&self, algo: Algo, action_space: &Space, n: usize) -> candle_core::Result<Minibatch> {
-        let (b, dev) = (self.len, &Device::Cpu);
+    /// The same samples as candle tensors on `dev`, the model's device (actions as u32 indices
+    /// when `action_space` is discrete).
+    pub fn to_minibatch(
+        &self,
+        algo: Algo,
+        action_space: &Space,
+        n: usize,
+        dev: &Device,
+    ) -> candle_core::Result<Minibatch> {
+        let b = self.len;
         let t = |v: &[f32], shape: &[usize]| Tensor::from_slice(v, shape, dev);
         let actions = match action_space {
             Space::Discrete(_) => Tensor::from_vec(self.actions.iter().map(|&a| a as u32).collect::<Vec<_>>(), b, dev)?,

@@ -6,6 +6,7 @@
 //! - [`init`]: seeded orthogonal or PyTorch-default initialisation and the named-parameter factory.
 //! - [`activation`]: [`Activation`] (tanh through one `exp`, or ReLU), shared by the candle model and the mirror.
 //! - [`mlp`]: the MLP trunk.
+//! - [`device`]: [`DeviceChoice`], the CPU or a CUDA GPU for the learner's candle model.
 //! - [`nature_cnn`]: [`nature_cnn::NatureCnn`], the image features extractor of CnnPolicy.
 //! - [`dense`]: plain-f32 linear layers and trunks of the inference mirror.
 //! - [`transition`]: π_ψ with its feature mixer and switch gate; action embeddings.
@@ -16,6 +17,7 @@
 //!   LSTM pair in candle; [`lstm_infer`]: their f32 mirror (ARCHITECTURE.md §13).
 pub mod activation;
 pub mod dense;
+pub mod device;
 pub mod infer;
 pub mod init;
 pub mod lstm_cell;
@@ -33,6 +35,7 @@ pub mod transition;
 mod tests;
 
 pub use activation::Activation;
+pub use device::{DeviceChoice, DeviceError};
 pub use infer::{ActOut, InferenceNet};
 pub use option_critic::{OptionCriticHeads, Termination};
 pub use option_policy::OptionPolicy;

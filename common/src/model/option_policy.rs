@@ -64,8 +64,21 @@ impl OptionPolicy {
 
     /// As [`OptionPolicy::new`] with parameters in `dtype` (f64 for gradient-check tests).
     pub fn new_with_dtype(spec: &PolicySpec, varmap: &VarMap, seed: u64, dtype: DType) -> candle_core::Result<Self> {
+        Self::new_on(spec, varmap, seed, dtype, &Device::Cpu)
+    }
+
+    /// As [`OptionPolicy::new_with_dtype`] with the parameters on `device` (a CUDA GPU for
+    /// `learner --device cuda`). The initial values are drawn on the host from `seed` and then
+    /// copied, so a seed gives the same initial parameters on every device.
+    pub fn new_on(
+        spec: &PolicySpec,
+        varmap: &VarMap,
+        seed: u64,
+        dtype: DType,
+        device: &Device,
+    ) -> candle_core::Result<Self> {
         spec.validate().map_err(|e| candle_core::Error::Msg(e.to_string()))?;
-        let device = Device::Cpu;
+        let device = device.clone();
         let factory = ParamFactory::new(varmap, seed, dtype, &device).with_ortho_init(spec.ortho_init);
         let root = factory.var_builder();
         let n = spec.n_options;
