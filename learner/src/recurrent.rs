@@ -119,7 +119,7 @@ pub fn rotate(perm: &mut Vec<usize>, len: usize, rng: &mut ChaCha8Rng) {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use soap_common::candle_core::DType;
+    use soap_common::candle_core::{DType, Device};
     use soap_common::trajectory::RolloutShape;
 
     /// Sequences split at the minibatch start, env boundaries and episode starts; padding rows
