@@ -135,3 +135,58 @@ fn breakout_soap_trains_over_an_actor_process_and_eval_plays_the_checkpoint() {
     assert!(ret >= 0.0 && ret.fract() == 0.0, "a whole game's raw score: {report}");
     assert!(len >= 5.0, "a game spans five lives: {report}");
 }
+
+/// The baselines and PPOEM take the same CnnPolicy as SOAP (one NatureCNN under every head,
+/// `net_arch = []`): each trains two updates on Breakout in-process, on candle, with finite
+/// losses, and the first update (at the full learning rate; the linear schedule reaches 0 at the
+/// last one, as SB3's does) moves the policy (approx_kl > 0).
+#[test]
+fn every_algorithm_trains_on_breakout_with_the_nature_cnn() {
+    for algo in ["ppo", "ppoem", "ppoc", "dac", "ppo-lstm"] {
+        let dir = scratch_dir(&format!("atari-{algo}"));
+        let args = [
+            "--env",
+            BREAKOUT,
+            "--algo",
+            algo,
+            "--seed",
+            "3",
+            "--total-steps",
+            "256",
+            "--set",
+            "ppo.n_envs=2",
+            "--set",
+            "ppo.n_steps=64",
+            "--set",
+            "ppo.batch_size=64",
+            "--set",
+            "ppo.n_epochs=2",
+        ];
+        train(&dir, &args);
+        let s = summary(&dir);
+        assert_eq!(
+            (s["env_steps"].as_u64(), s["updates"].as_u64()),
+            (Some(256), Some(2)),
+            "{algo}: {s}"
+        );
+        assert_eq!(s["learner_backend"], "candle", "{algo}: {s}");
+        let progress = std::fs::read_to_string(dir.join("progress.csv")).unwrap();
+        let mut reader = csv::Reader::from_reader(progress.as_bytes());
+        let header = reader.headers().unwrap().clone();
+        let rows: Vec<csv::StringRecord> = reader.records().map(Result::unwrap).collect();
+        assert_eq!(rows.len(), 2, "{algo}: {progress}");
+        let value = |row: &csv::StringRecord, name: &str| -> f64 {
+            let i = header.iter().position(|h| h == name).unwrap();
+            row[i].parse().unwrap()
+        };
+        for row in &rows {
+            for name in ["policy_loss", "value_loss", "entropy", "approx_kl"] {
+                assert!(value(row, name).is_finite(), "{algo}: {name} in {progress}");
+            }
+        }
+        assert!(
+            value(&rows[0], "approx_kl") > 0.0,
+            "{algo}: the policy did not move: {progress}"
+        );
+    }
+}
