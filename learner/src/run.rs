@@ -46,7 +46,7 @@ pub struct RunOptions {
     /// Threads of the fast backend's minibatch steps (≥ 1).
     pub threads: usize,
     /// Where the candle model lives (ARCHITECTURE.md §15, CUDA); off the CPU, the minibatch steps
-    /// run on candle whatever `backend` says.
+    /// run on candle whatever `backend` says (`update::fast_covers`).
     pub device: DeviceChoice,
 }
 
@@ -185,7 +185,7 @@ fn start_or_resume(
     agent: &mut Agent,
 ) -> Result<(Counters, Updater, Option<SourceState>)> {
     if !opts.resume {
-        let updater = Updater::new(config.seed).with_engine_for(config.algo, &agent.spec, backend(opts), opts.threads);
+        let updater = Updater::new(config.seed).with_engine_for(config.algo, agent, opts.backend, opts.threads);
         return Ok((Counters::default(), updater, None));
     }
     let loaded = checkpoint::load(&opts.run_dir)?;
@@ -202,18 +202,8 @@ fn start_or_resume(
         prior_wall: s.wall_s,
         ..Counters::default()
     };
-    let updater =
-        Updater::with_rng(s.updater_rng).with_engine_for(config.algo, &agent.spec, backend(opts), opts.threads);
+    let updater = Updater::with_rng(s.updater_rng).with_engine_for(config.algo, agent, opts.backend, opts.threads);
     Ok((counters, updater, Some(s.source)))
-}
-
-/// The minibatch engine asked for: the fast backend is CPU code, so a model on a GPU trains
-/// on candle.
-fn backend(opts: &RunOptions) -> Backend {
-    match opts.device.is_cpu() {
-        true => opts.backend,
-        false => Backend::Candle,
-    }
 }
 
 /// The run's name on progress lines.

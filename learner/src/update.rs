@@ -10,7 +10,7 @@ use rand_chacha::ChaCha8Rng;
 use soap_common::config::{Algo, TrainConfig};
 use soap_common::fast::FlatBatch;
 use soap_common::loss::LossCoefs;
-use soap_common::model::{Features, PolicySpec};
+use soap_common::model::Features;
 use soap_common::option_math::Targets;
 use soap_common::trajectory::Rollout;
 
@@ -58,11 +58,13 @@ pub struct Updater {
     sequences: Sequences,
 }
 
-/// Whether the fast path implements `algo` on `spec`'s network: not PPOC, DAC (sampled
-/// options) or `ppo-lstm`, and only MLP trunks on flattened observations (no NatureCNN, no
-/// empty trunk).
-fn fast_covers(algo: Algo, spec: &PolicySpec) -> bool {
-    let mlp = spec.features == Features::Flatten
+/// Whether the fast path implements `algo` on `agent`'s network: not PPOC, DAC (sampled
+/// options) or `ppo-lstm`, only MLP trunks on flattened observations (no NatureCNN, no empty
+/// trunk), and only a model on the CPU (the fast path is CPU code; ARCHITECTURE.md §15, CUDA).
+fn fast_covers(algo: Algo, agent: &Agent) -> bool {
+    let spec = &agent.spec;
+    let mlp = agent.model.device().is_cpu()
+        && spec.features == Features::Flatten
         && [&spec.pi_hidden, &spec.vf_hidden, &spec.transition_hidden]
             .iter()
             .all(|w| !w.is_empty());
@@ -105,8 +107,8 @@ impl Updater {
     /// PPOEM and PPO on MLPs only, so PPOC, DAC, `ppo-lstm` (no LSTM in the fast path) and
     /// NatureCNN policies run on candle whatever `backend` says (and summary.json records
     /// "candle").
-    pub fn with_engine_for(self, algo: Algo, spec: &PolicySpec, backend: Backend, threads: usize) -> Self {
-        let backend = if fast_covers(algo, spec) {
+    pub fn with_engine_for(self, algo: Algo, agent: &Agent, backend: Backend, threads: usize) -> Self {
+        let backend = if fast_covers(algo, agent) {
             backend
         } else {
             Backend::Candle
@@ -116,8 +118,8 @@ impl Updater {
 
     /// Falls back to the candle engine when the fast path does not implement `algo`; guards
     /// updaters built without the algo (tests, benches).
-    fn candle_unless_fast(&mut self, algo: Algo, spec: &PolicySpec) {
-        if !fast_covers(algo, spec) && self.backend != Backend::Candle {
+    fn candle_unless_fast(&mut self, algo: Algo, agent: &Agent) {
+        if !fast_covers(algo, agent) && self.backend != Backend::Candle {
             self.backend = Backend::Candle;
             self.engine = Engine::new(Backend::Candle, self.threads);
         }
@@ -138,7 +140,7 @@ impl Updater {
     ) -> Result<UpdateStats> {
         let p = &config.ppo;
         let (gamma, gae_lambda) = (p.gamma as f32, p.gae_lambda as f32);
-        self.candle_unless_fast(config.algo, &agent.spec);
+        self.candle_unless_fast(config.algo, agent);
         let streams: Vec<_> = (0..rollout.shape.n_envs)
             .map(|e| rollout.stream(e, gamma, gae_lambda))
             .collect();
