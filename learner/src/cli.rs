@@ -279,18 +279,43 @@ impl Cli {
 mod tests {
     use super::*;
 
+    /// `learner --env ENV --algo soap --config experiments/presets/FILE`, and the same without it.
+    fn with_and_without_preset(file: &str) -> (TrainConfig, TrainConfig) {
+        let preset = format!("{}/../experiments/presets/{file}", env!("CARGO_MANIFEST_DIR"));
+        let base = ["learner", "--env", "corridor-l20", "--algo", "soap"];
+        let with = Cli::try_parse_from(base.iter().copied().chain(["--config", &preset])).unwrap();
+        let without = Cli::try_parse_from(base).unwrap().train_config().unwrap();
+        assert_eq!(
+            (
+                without.ppo.n_envs,
+                without.ppo.n_steps,
+                without.ppo.batch_size,
+                without.ppo.n_epochs
+            ),
+            (1, 64, 256, 10),
+            "the paper's corridor settings"
+        );
+        (with.train_config().unwrap(), without)
+    }
+
     /// The shipped SOAP preset (experiments/presets/soap-robust.toml, ARCHITECTURE.md §14) loads
     /// through `--config` and changes exactly the three keys it documents; everything else stays
     /// at the paper's corridor settings.
     #[test]
     fn soap_robust_preset_changes_only_its_three_keys() {
-        let preset = concat!(env!("CARGO_MANIFEST_DIR"), "/../experiments/presets/soap-robust.toml");
-        let base = ["learner", "--env", "corridor-l20", "--algo", "soap"];
-        let with = Cli::try_parse_from(base.iter().copied().chain(["--config", preset])).unwrap();
-        let got = with.train_config().unwrap();
-        let mut want = Cli::try_parse_from(base).unwrap().train_config().unwrap();
-        assert_eq!((want.ppo.n_envs, want.ppo.batch_size, want.ppo.n_epochs), (1, 256, 10));
+        let (got, mut want) = with_and_without_preset("soap-robust.toml");
         want.ppo.n_envs = 2;
+        want.ppo.batch_size = 64;
+        want.ppo.n_epochs = 20;
+        assert_eq!(got, want);
+    }
+
+    /// The long-corridor preset is the same three keys plus 256-step rollouts.
+    #[test]
+    fn soap_robust_long_preset_adds_only_longer_rollouts() {
+        let (got, mut want) = with_and_without_preset("soap-robust-long.toml");
+        want.ppo.n_envs = 2;
+        want.ppo.n_steps = 256;
         want.ppo.batch_size = 64;
         want.ppo.n_epochs = 20;
         assert_eq!(got, want);
