@@ -6,6 +6,7 @@ pub mod cluster;
 pub mod sweep;
 pub mod wire;
 
+use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
@@ -75,6 +76,21 @@ pub fn train(dir: &Path, args: &[&str]) -> Output {
 pub fn summary(dir: &Path) -> serde_json::Value {
     let text = std::fs::read_to_string(dir.join("summary.json")).expect("summary.json written");
     serde_json::from_str(&text).expect("summary.json is JSON")
+}
+
+/// `dir/progress.csv` as column → values, one per update (every column is numeric; NaN before
+/// the first episode).
+pub fn progress_columns(dir: &Path) -> HashMap<String, Vec<f64>> {
+    let mut reader = csv::Reader::from_path(dir.join("progress.csv")).expect("progress.csv");
+    let header: Vec<String> = reader.headers().unwrap().iter().map(String::from).collect();
+    let mut cols: HashMap<String, Vec<f64>> = header.iter().map(|h| (h.clone(), Vec::new())).collect();
+    for rec in reader.records() {
+        let rec = rec.unwrap();
+        for (h, v) in header.iter().zip(rec.iter()) {
+            cols.get_mut(h).unwrap().push(v.parse::<f64>().unwrap());
+        }
+    }
+    cols
 }
 
 /// The project venv's python (`make setup` creates it), or None with a SKIP line naming what is

@@ -10,7 +10,7 @@ use soap_common::env::VecEnv;
 use soap_common::model::{Features, InferenceNet, OptionPolicy};
 use soap_common::trajectory::Rollout;
 use soap_proto::chunk::{self, ChunkSpec, Expect, Header};
-use soap_tests::{bin, scratch_dir, summary, train};
+use soap_tests::{bin, progress_columns, scratch_dir, summary, train};
 
 const BREAKOUT: &str = "gym:BreakoutNoFrameskip-v4";
 
@@ -170,23 +170,17 @@ fn every_algorithm_trains_on_breakout_with_the_nature_cnn() {
             "{algo}: {s}"
         );
         assert_eq!(s["learner_backend"], "candle", "{algo}: {s}");
-        let progress = std::fs::read_to_string(dir.join("progress.csv")).unwrap();
-        let mut reader = csv::Reader::from_reader(progress.as_bytes());
-        let header = reader.headers().unwrap().clone();
-        let rows: Vec<csv::StringRecord> = reader.records().map(Result::unwrap).collect();
-        assert_eq!(rows.len(), 2, "{algo}: {progress}");
-        let value = |row: &csv::StringRecord, name: &str| -> f64 {
-            let i = header.iter().position(|h| h == name).unwrap();
-            row[i].parse().unwrap()
-        };
-        for row in &rows {
-            for name in ["policy_loss", "value_loss", "entropy", "approx_kl"] {
-                assert!(value(row, name).is_finite(), "{algo}: {name} in {progress}");
-            }
+        let progress = progress_columns(&dir);
+        assert_eq!(progress["updates"].len(), 2, "{algo}: {progress:?}");
+        for name in ["policy_loss", "value_loss", "entropy", "approx_kl"] {
+            assert!(
+                progress[name].iter().all(|v| v.is_finite()),
+                "{algo}: {name} in {progress:?}"
+            );
         }
         assert!(
-            value(&rows[0], "approx_kl") > 0.0,
-            "{algo}: the policy did not move: {progress}"
+            progress["approx_kl"][0] > 0.0,
+            "{algo}: the policy did not move: {progress:?}"
         );
     }
 }

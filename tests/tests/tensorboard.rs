@@ -3,7 +3,7 @@
 //! update at step = env steps, and the values of progress.csv, for in-process and distributed
 //! runs. Without the venv the test says so and skips.
 use soap_tests::cluster::{start_learner, wait_finished};
-use soap_tests::{scratch_dir, train, venv_python, workspace_root};
+use soap_tests::{progress_columns, scratch_dir, train, venv_python, workspace_root};
 use std::collections::HashMap;
 use std::path::Path;
 use std::process::Command;
@@ -60,23 +60,9 @@ fn read_events(dir: &Path) -> Option<Scalars> {
     Some(serde_json::from_slice(&out.stdout).expect("JSON of scalars"))
 }
 
-/// Rows of progress.csv as column → values (floats; env_steps too).
-fn csv_columns(dir: &Path) -> HashMap<String, Vec<f64>> {
-    let mut reader = csv::Reader::from_path(dir.join("progress.csv")).expect("progress.csv");
-    let header: Vec<String> = reader.headers().unwrap().iter().map(String::from).collect();
-    let mut cols: HashMap<String, Vec<f64>> = header.iter().map(|h| (h.clone(), Vec::new())).collect();
-    for rec in reader.records() {
-        let rec = rec.unwrap();
-        for (h, v) in header.iter().zip(rec.iter()) {
-            cols.get_mut(h).unwrap().push(v.parse::<f64>().unwrap());
-        }
-    }
-    cols
-}
-
 fn assert_matches_csv(dir: &Path, what: &str) {
     let Some(scalars) = read_events(dir) else { return };
-    let cols = csv_columns(dir);
+    let cols = progress_columns(dir);
     let steps: Vec<i64> = cols["env_steps"].iter().map(|&s| s as i64).collect();
     assert!(steps.len() >= 2, "{what}: a few updates: {steps:?}");
     for tag in TRAIN_TAGS.iter().chain(&["rollout/ep_rew_mean", "rollout/ep_len_mean"]) {
