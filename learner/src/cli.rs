@@ -298,26 +298,33 @@ mod tests {
         (with.train_config().unwrap(), without)
     }
 
-    /// The shipped SOAP preset (experiments/presets/soap-robust.toml, ARCHITECTURE.md §14) loads
-    /// through `--config` and changes exactly the three keys it documents; everything else stays
-    /// at the paper's corridor settings.
-    #[test]
-    fn soap_robust_preset_changes_only_its_three_keys() {
-        let (got, mut want) = with_and_without_preset("soap-robust.toml");
+    /// The data keys both presets set on top of the paper's corridor settings: 2 envs,
+    /// minibatches of 64, 20 epochs.
+    fn more_data_and_passes(want: &mut TrainConfig) {
         want.ppo.n_envs = 2;
         want.ppo.batch_size = 64;
         want.ppo.n_epochs = 20;
+    }
+
+    /// The shipped SOAP preset (experiments/presets/soap-robust.toml, ARCHITECTURE.md §14) loads
+    /// through `--config` and changes exactly the four keys it documents: the data keys and a
+    /// learning rate decaying linearly from the paper's 3e-4; everything else stays at the
+    /// paper's corridor settings.
+    #[test]
+    fn soap_robust_preset_changes_only_its_four_keys() {
+        let (got, mut want) = with_and_without_preset("soap-robust.toml");
+        more_data_and_passes(&mut want);
+        want.ppo.learning_rate = soap_common::optim::Schedule::Linear(3e-4);
         assert_eq!(got, want);
     }
 
-    /// The long-corridor preset is the same three keys plus 256-step rollouts.
+    /// The long-corridor preset is the same data keys plus 256-step rollouts, and keeps the
+    /// paper's constant learning rate (the decay cost seeds that find the memory late).
     #[test]
     fn soap_robust_long_preset_adds_only_longer_rollouts() {
         let (got, mut want) = with_and_without_preset("soap-robust-long.toml");
-        want.ppo.n_envs = 2;
+        more_data_and_passes(&mut want);
         want.ppo.n_steps = 256;
-        want.ppo.batch_size = 64;
-        want.ppo.n_epochs = 20;
         assert_eq!(got, want);
     }
 }
