@@ -298,32 +298,30 @@ mod tests {
         (with.train_config().unwrap(), without)
     }
 
-    /// The data keys both presets set on top of the paper's corridor settings: 2 envs,
-    /// minibatches of 64, 20 epochs.
-    fn more_data_and_passes(want: &mut TrainConfig) {
+    /// The four keys soap-robust.toml sets on top of the paper's corridor settings: 2 envs,
+    /// minibatches of 64, 20 epochs and a learning rate decaying linearly from the paper's 3e-4.
+    fn soap_robust_keys(want: &mut TrainConfig) {
         want.ppo.n_envs = 2;
         want.ppo.batch_size = 64;
         want.ppo.n_epochs = 20;
+        want.ppo.learning_rate = soap_common::optim::Schedule::Linear(3e-4);
     }
 
     /// The shipped SOAP preset (experiments/presets/soap-robust.toml, ARCHITECTURE.md §14) loads
-    /// through `--config` and changes exactly the four keys it documents: the data keys and a
-    /// learning rate decaying linearly from the paper's 3e-4; everything else stays at the
-    /// paper's corridor settings.
+    /// through `--config` and changes exactly the four keys it documents; everything else stays
+    /// at the paper's corridor settings.
     #[test]
     fn soap_robust_preset_changes_only_its_four_keys() {
         let (got, mut want) = with_and_without_preset("soap-robust.toml");
-        more_data_and_passes(&mut want);
-        want.ppo.learning_rate = soap_common::optim::Schedule::Linear(3e-4);
+        soap_robust_keys(&mut want);
         assert_eq!(got, want);
     }
 
-    /// The long-corridor preset is the same data keys plus 256-step rollouts, and keeps the
-    /// paper's constant learning rate (the decay cost seeds that find the memory late).
+    /// The long-corridor preset is the same four keys plus 256-step rollouts.
     #[test]
     fn soap_robust_long_preset_adds_only_longer_rollouts() {
         let (got, mut want) = with_and_without_preset("soap-robust-long.toml");
-        more_data_and_passes(&mut want);
+        soap_robust_keys(&mut want);
         want.ppo.n_steps = 256;
         assert_eq!(got, want);
     }
