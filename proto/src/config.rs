@@ -82,6 +82,7 @@ fn model_to_wire(m: &ModelParams) -> WireModel {
         } as i32,
         ortho_init: m.ortho_init,
         lstm_hidden_size: m.lstm_hidden_size as u64,
+        action_head_gain: Some(m.action_head_gain),
     }
 }
 
@@ -100,6 +101,7 @@ fn model_from_wire(m: WireModel) -> Result<ModelParams, ConfigWireError> {
         },
         activation,
         ortho_init: m.ortho_init,
+        action_head_gain: m.action_head_gain.unwrap_or(ModelParams::default().action_head_gain),
         lstm_hidden_size: size("model.lstm_hidden_size", m.lstm_hidden_size)?,
     })
 }
@@ -144,6 +146,7 @@ impl From<&TrainConfig> for WireConfig {
                 transition_width: c.options.transition_width as u64,
                 transition_depth: c.options.transition_depth as u64,
                 switch_bias: Some(c.options.switch_bias),
+                zeta_entropy_coef: c.options.zeta_entropy_coef,
                 ppoc_baseline: match c.options.ppoc_baseline {
                     PpocBaseline::State => WireBaseline::State,
                     PpocBaseline::Option => WireBaseline::Option,
@@ -221,6 +224,7 @@ impl TryFrom<WireConfig> for TrainConfig {
                 transition_width: size("options.transition_width", o.transition_width)?,
                 transition_depth: size("options.transition_depth", o.transition_depth)?,
                 switch_bias: o.switch_bias.unwrap_or(OptionParams::default().switch_bias),
+                zeta_entropy_coef: o.zeta_entropy_coef,
                 ppoc_baseline: match WireBaseline::try_from(o.ppoc_baseline) {
                     Ok(WireBaseline::Option) => PpocBaseline::Option,
                     Ok(WireBaseline::State | WireBaseline::Unspecified) => PpocBaseline::State,
@@ -288,8 +292,12 @@ mod tests {
                 Activation::Relu => Activation::Tanh,
             };
             config.model.ortho_init = !config.model.ortho_init;
+            config.model.action_head_gain = 0.7;
             config.options.switch_bias = -3.5;
             config.options.ppoc_baseline = PpocBaseline::Option;
+            if matches!(algo, "soap" | "ppoem") {
+                config.options.zeta_entropy_coef = 0.05;
+            }
             config.model.lstm_hidden_size += 5;
             let wire = WireConfig::from(&config);
             assert_eq!(

@@ -20,6 +20,11 @@ pub struct ModelParams {
     pub activation: Activation,
     /// SB3's orthogonal init with gains (true) or PyTorch's default `nn.Linear` init (false).
     pub ortho_init: bool,
+    /// Orthogonal gain of the action head (SB3's `action_net` gain, 0.01, with `ortho_init`).
+    /// 0.01 starts every option's sub-policy near uniform and the same as the others; a larger
+    /// gain starts the options acting differently (ARCHITECTURE.md §14.2). Unused without
+    /// `ortho_init` (PyTorch's default init then applies to the head too).
+    pub action_head_gain: f64,
     /// Hidden size of the actor and critic LSTMs of `ppo-lstm` (sb3-contrib's
     /// `lstm_hidden_size`, default 256; the paper's corridor and CartPole settings use 64).
     /// Ignored by the other algorithms.
@@ -33,6 +38,7 @@ impl Default for ModelParams {
             net_arch: NetArch::shared(vec![64, 64]),
             activation: Activation::Tanh,
             ortho_init: true,
+            action_head_gain: crate::model::init::ACTION_HEAD_GAIN,
             lstm_hidden_size: DEFAULT_LSTM_HIDDEN,
         }
     }

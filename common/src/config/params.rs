@@ -94,6 +94,11 @@ pub struct OptionParams {
     /// stickier at initialisation, so a cue latched at the start of a long corridor survives more
     /// steps before the transition has learnt to hold it.
     pub switch_bias: f64,
+    /// Coefficient c_ζ ≥ 0 of the option-belief sharpening `c_ζ · mean_t H(ζ_{t+1})` added to
+    /// SOAP's and PPOEM's loss (`common/src/loss/zeta_entropy.rs`, ARCHITECTURE.md §14.2); 0, the
+    /// paper's loss, by default. Not part of the paper: a search toggle for seeds whose options
+    /// never come to carry the cue.
+    pub zeta_entropy_coef: f64,
     /// PPOC's option-policy baseline: `state` (V_Ω(s), the option-critic's; default) or `option`
     /// (V(s, z_t), the authors' code). ARCHITECTURE.md §12.5.
     pub ppoc_baseline: PpocBaseline,
@@ -106,6 +111,7 @@ impl Default for OptionParams {
             transition_width: 128,
             transition_depth: 2,
             switch_bias: crate::model::transition::DEFAULT_SWITCH_BIAS,
+            zeta_entropy_coef: 0.0,
             ppoc_baseline: PpocBaseline::State,
         }
     }
@@ -201,6 +207,7 @@ impl TrainConfig {
         spec.transition_hidden = arch.transition.clone();
         spec.activation = self.model.activation;
         spec.ortho_init = self.model.ortho_init;
+        spec.action_head_gain = self.model.action_head_gain;
         spec.transition_width = self.options.transition_width;
         spec.transition_depth = self.options.transition_depth;
         spec.with_transition = self.algo.uses_transition();
@@ -266,6 +273,20 @@ impl TrainConfig {
         if !(bias.is_finite() && bias.abs() <= 20.0) {
             return Err(format!(
                 "options.switch_bias must be a finite number in [-20, 20], got {bias}"
+            ));
+        }
+        let gain = self.model.action_head_gain;
+        if !(gain.is_finite() && gain > 0.0 && gain <= 100.0) {
+            return Err(format!("model.action_head_gain must be in (0, 100], got {gain}"));
+        }
+        let c_zeta = self.options.zeta_entropy_coef;
+        if !c_zeta.is_finite() {
+            return Err(format!("options.zeta_entropy_coef must be finite, got {c_zeta}"));
+        }
+        if c_zeta != 0.0 && !matches!(self.algo, Algo::Soap | Algo::Ppoem) {
+            return Err(format!(
+                "options.zeta_entropy_coef is a term of the soap and ppoem losses; {} has no option belief ζ to sharpen",
+                self.algo
             ));
         }
         if !p.log_std_init.is_finite() {

@@ -27,6 +27,8 @@ pub struct LossSums {
     pub kl: f64,
     /// Samples with `|r − 1| > ε`.
     pub clipped: f64,
+    /// Σ of H(ζ_{t+1}) over samples when `zeta_entropy_coef` > 0 (0 otherwise).
+    pub zeta_entropy: f64,
 }
 
 impl LossSums {
@@ -37,6 +39,7 @@ impl LossSums {
         self.entropy += o.entropy;
         self.kl += o.kl;
         self.clipped += o.clipped;
+        self.zeta_entropy += o.zeta_entropy;
     }
 }
 
@@ -111,6 +114,7 @@ fn prepare(ws: &mut Workspace, mb: &FlatBatch, rows: usize, n: usize, c: &LossCo
 
 /// SOAP (eqs. 45–46): `adv` is the normalised GOA G (B × n).
 pub fn soap(ws: &mut Workspace, mb: &FlatBatch, adv: &[f32], rows: Range<usize>, n: usize, c: &LossCoefs) -> LossSums {
+    let span = rows.clone();
     let (k, eps, (lo_f, hi_f)) = prepare(ws, mb, rows.len(), n, c);
     let mut sums = LossSums::default();
     for (r, b) in rows.enumerate() {
@@ -139,11 +143,13 @@ pub fn soap(ws: &mut Workspace, mb: &FlatBatch, adv: &[f32], rows: Range<usize>,
         }
         ratio_stats(&mut sums, ratio / f64::from(alpha), None, eps);
     }
+    sums.zeta_entropy = zeta_entropy(ws, mb, span, n, c);
     sums
 }
 
 /// PPOEM (ARCHITECTURE.md §5.2): `adv` is the normalised Q (B × n × n), `mb.joint` the posterior J.
 pub fn ppoem(ws: &mut Workspace, mb: &FlatBatch, adv: &[f32], rows: Range<usize>, n: usize, c: &LossCoefs) -> LossSums {
+    let span = rows.clone();
     let (k, eps, (lo, hi)) = prepare(ws, mb, rows.len(), n, c);
     let mut sums = LossSums::default();
     for (r, b) in rows.enumerate() {
@@ -172,7 +178,38 @@ pub fn ppoem(ws: &mut Workspace, mb: &FlatBatch, adv: &[f32], rows: Range<usize>
         }
         ratio_stats(&mut sums, mixture / f64::from(mb.alpha[b]), None, eps);
     }
+    sums.zeta_entropy = zeta_entropy(ws, mb, span, n, c);
     sums
+}
+
+/// The option-belief sharpening `c_ζ·mean H(ζ_{t+1})` of [`crate::loss::zeta_entropy`] (off at
+/// c_ζ = 0): adds its gradient to `ws.dp`. With `q[z'] = Σ_z ζ[z]·p[z,z']`, `S = Σ q` and
+/// `ζ' = q/S`, `∂H/∂q[z'] = −(ln ζ'[z'] + H)/S` and `∂q[z']/∂p[z,z'] = ζ[z]`. Returns Σ H(ζ_{t+1}) over the rows.
+fn zeta_entropy(ws: &mut Workspace, mb: &FlatBatch, rows: Range<usize>, n: usize, c: &LossCoefs) -> f64 {
+    if c.zeta_entropy_coef == 0.0 {
+        return 0.0;
+    }
+    let mut sum = 0.0f64;
+    let scale = c.zeta_entropy_coef as f32 / mb.len as f32;
+    ws.zeta_next.resize(n, 0.0);
+    for (r, b) in rows.enumerate() {
+        let zeta = &mb.zeta[b * n..(b + 1) * n];
+        let p = &ws.p[r * n * n..(r + 1) * n * n];
+        for (zp, q) in ws.zeta_next.iter_mut().enumerate() {
+            *q = zeta.iter().enumerate().map(|(z, w)| w * p[z * n + zp]).sum();
+        }
+        let total: f32 = ws.zeta_next.iter().sum();
+        ws.zeta_next.iter_mut().for_each(|q| *q = (*q / total).ln());
+        let h: f32 = -ws.zeta_next.iter().map(|l| l.exp() * l).sum::<f32>();
+        sum += f64::from(h);
+        let dp = &mut ws.dp[r * n * n..(r + 1) * n * n];
+        for (z, w) in zeta.iter().enumerate() {
+            for (zp, log_next) in ws.zeta_next.iter().enumerate() {
+                dp[z * n + zp] -= scale * w * (log_next + h) / total;
+            }
+        }
+    }
+    sum
 }
 
 /// PPO (eq. 2) on a one-option model: `adv` is the normalised A (B).

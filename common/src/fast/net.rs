@@ -190,6 +190,8 @@ pub struct Workspace {
     pub(crate) dentropy: Vec<f32>,
     /// dL/dV (rows × n).
     pub(crate) dvalues: Vec<f32>,
+    /// One sample's next belief ζ_{t+1} (n), for the optional sharpening term.
+    pub(crate) zeta_next: Vec<f32>,
     d1: Vec<f32>,
     d2: Vec<f32>,
     dx: Vec<f32>,

@@ -63,6 +63,8 @@ pub struct LossCoefs {
     pub norm_adv: bool,
     /// PPOC's option-policy baseline (`options.ppoc_baseline`); read by no other loss.
     pub ppoc_baseline: PpocBaseline,
+    /// `options.zeta_entropy_coef` c_ζ: SOAP and PPOEM add `c_ζ·mean H(ζ_{t+1})` (0, off).
+    pub zeta_entropy_coef: f64,
 }
 
 impl Default for LossCoefs {
@@ -73,6 +75,7 @@ impl Default for LossCoefs {
             vf_coef: 0.5,
             norm_adv: true,
             ppoc_baseline: PpocBaseline::State,
+            zeta_entropy_coef: 0.0,
         }
     }
 }

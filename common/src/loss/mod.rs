@@ -10,6 +10,7 @@
 //! - [`ppoc`]: the PPOC loss, [`ppoc_loss`] (sub-policy PPO, termination and option policy).
 //! - [`dac`]: the DAC loss, [`dac_loss`] (PPO in the low and in the high MDP).
 //! - [`recurrent_ppo`]: `ppo-lstm`'s loss on padded sequences, [`recurrent_ppo_loss`].
+//! - [`zeta_entropy`]: the optional option-belief sharpening `c_ζ·H(ζ_{t+1})` of SOAP and PPOEM.
 pub mod batch;
 pub mod dac;
 pub mod normalize;
@@ -18,6 +19,7 @@ pub mod ppoc;
 pub mod ppoem;
 pub mod recurrent_ppo;
 pub mod soap;
+pub mod zeta_entropy;
 
 #[cfg(test)]
 mod tests;

@@ -149,6 +149,7 @@ const COEFS: LossCoefs = LossCoefs {
     vf_coef: 0.5,
     norm_adv: true,
     ppoc_baseline: crate::loss::PpocBaseline::State,
+    zeta_entropy_coef: 0.0,
 };
 
 #[test]
@@ -320,6 +321,8 @@ fn soap_gradient_matches_finite_differences() {
         vf_coef: 0.5,
         norm_adv: true,
         ppoc_baseline: crate::loss::PpocBaseline::State,
+        // The optional belief sharpening is on, so its gradient is checked here too.
+        zeta_entropy_coef: 0.3,
     };
     let grads = soap_loss(&model, &mb, &coefs).unwrap().loss.backward().unwrap();
     let data = varmap.data().lock().unwrap().clone();
@@ -354,5 +357,57 @@ fn soap_gradient_matches_finite_differences() {
                 grad[k]
             );
         }
+    }
+}
+
+/// `options.zeta_entropy_coef` adds exactly `c_ζ · mean_b H(ζ_{t+1})` to the SOAP and PPOEM
+/// losses, with ζ_{t+1} taken by the actor's own causal step (`zeta_step`, eqs. 18–19) from the
+/// recorded ζ_t and the current π_θ(a|s,·) and π_ψ.
+#[test]
+fn zeta_entropy_term_is_the_entropy_of_the_causal_step() {
+    let (varmap, model) = option_model(21);
+    let n = 3;
+    let soap_mb = behaviour_batch(&model, 22, &[B, n], false);
+    let ppoem_mb = behaviour_batch(&model, 23, &[B, n, n], true);
+    perturb(&varmap, 0.4, 24);
+    let on = LossCoefs {
+        zeta_entropy_coef: 0.25,
+        ..COEFS
+    };
+    type LossFn = fn(&OptionPolicy, &Minibatch, &LossCoefs) -> Result<super::LossOutput, LossError>;
+    for (name, loss, mb) in [
+        ("soap", soap_loss as LossFn, &soap_mb),
+        ("ppoem", ppoem_loss as LossFn, &ppoem_mb),
+    ] {
+        let feats = model.features(&mb.obs).unwrap();
+        let (_, log_pi, _) = model.joint(&feats, &mb.actions).unwrap();
+        let (pi_a, psi, zeta) = (
+            v1(&log_pi).iter().map(|l| l.exp()).collect::<Vec<_>>(),
+            v1(&model.transition(&feats, &mb.actions).unwrap()),
+            v1(&mb.zeta),
+        );
+        let mut entropies = Vec::with_capacity(B);
+        for b in 0..B {
+            let mut next = vec![0.0f64; n];
+            crate::option_math::zeta_step(
+                &zeta[b * n..(b + 1) * n],
+                &pi_a[b * n..(b + 1) * n],
+                &psi[b * n * n..(b + 1) * n * n],
+                &mut next,
+            );
+            entropies.push(-next.iter().map(|q| q * q.ln()).sum::<f64>());
+        }
+        let spread =
+            entropies.iter().cloned().fold(f64::MIN, f64::max) - entropies.iter().cloned().fold(f64::MAX, f64::min);
+        assert!(spread > 1e-3, "{name}: the beliefs should differ between samples");
+        let h = entropies.iter().sum::<f64>() / B as f64;
+        assert!(h > 0.0 && h < (n as f64).ln(), "{name}: H {h}");
+        let off = loss(&model, mb, &COEFS).unwrap();
+        let with = loss(&model, mb, &on).unwrap();
+        let (off, with) = (
+            off.loss.to_scalar::<f32>().unwrap(),
+            with.loss.to_scalar::<f32>().unwrap(),
+        );
+        close(with - off, 0.25 * h, name);
     }
 }

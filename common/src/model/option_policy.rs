@@ -12,7 +12,7 @@
 use candle_core::{DType, Device, Module, Tensor, D};
 use candle_nn::{Linear, VarMap};
 
-use super::init::{ParamFactory, ACTION_HEAD_GAIN, TRUNK_GAIN, UNIT_GAIN};
+use super::init::{ParamFactory, TRUNK_GAIN, UNIT_GAIN};
 use super::lstm_policy::RecurrentLstms;
 use super::mlp::Mlp;
 use super::nature_cnn::NatureCnn;
@@ -99,7 +99,7 @@ impl OptionPolicy {
             &policy_vb.pp(HEAD),
             spec.pi_out(),
             n * spec.action_params(),
-            ACTION_HEAD_GAIN,
+            spec.action_head_gain,
         )?;
         let log_std = match spec.action_kind() {
             ActionKind::Discrete(_) => None,

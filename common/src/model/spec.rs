@@ -12,6 +12,7 @@ use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
 use super::activation::Activation;
+use super::init::ACTION_HEAD_GAIN;
 use super::option_critic::Termination;
 use super::transition::DEFAULT_SWITCH_BIAS;
 use crate::env::Space;
@@ -37,6 +38,9 @@ pub struct PolicySpec {
     pub activation: Activation,
     /// Orthogonal init with SB3's gains (true) or PyTorch's default `nn.Linear` init (false).
     pub ortho_init: bool,
+    /// Orthogonal gain of the action head (`model.action_head_gain`, SB3's 0.01).
+    #[serde(default = "default_action_head_gain")]
+    pub action_head_gain: f64,
     /// Width of each feature-mixer layer of the transition model (128).
     pub transition_width: usize,
     /// Number of feature-mixer layers `L` of the transition model (2).
@@ -77,6 +81,10 @@ pub enum Features {
 
 fn default_switch_bias() -> f64 {
     DEFAULT_SWITCH_BIAS
+}
+
+fn default_action_head_gain() -> f64 {
+    ACTION_HEAD_GAIN
 }
 
 /// How actions are represented, derived from [`PolicySpec::action_space`].
@@ -135,6 +143,7 @@ impl PolicySpec {
             transition_hidden: vec![64, 64],
             activation: Activation::Tanh,
             ortho_init: true,
+            action_head_gain: ACTION_HEAD_GAIN,
             transition_width: 128,
             transition_depth: 2,
             with_transition: true,
@@ -169,6 +178,12 @@ impl PolicySpec {
         }
         if !self.switch_bias.is_finite() {
             return bad(format!("switch_bias must be finite, got {}", self.switch_bias));
+        }
+        if !(self.action_head_gain.is_finite() && self.action_head_gain > 0.0) {
+            return bad(format!(
+                "action_head_gain must be positive, got {}",
+                self.action_head_gain
+            ));
         }
         for (what, space) in [("obs_space", &self.obs_space), ("action_space", &self.action_space)] {
             match space {

@@ -147,6 +147,29 @@ fn init_uses_orthogonal_gains_and_zero_biases() {
     assert!(data.contains_key("transition.mixer.1.weight") && data.contains_key("transition.gate.weight"));
 }
 
+/// `model.action_head_gain` is the action head's orthogonal gain (rows of norm `gain`), for a
+/// config too: `TrainConfig::policy_spec` carries it, and the other layers keep SB3's gains.
+#[test]
+fn action_head_gain_sets_only_the_action_head() {
+    let config = crate::config::ConfigLayers::new()
+        .flag("env", "corridor-l20")
+        .flag("algo", "soap")
+        .set("model.action_head_gain=0.5")
+        .unwrap()
+        .build()
+        .unwrap();
+    let spec = config.policy_spec(Space::Discrete(5), Space::Discrete(2), None);
+    let varmap = VarMap::new();
+    OptionPolicy::new(&spec, &varmap, 0).unwrap();
+    for (name, gain) in [("policy.head", 0.5), ("value.head", 1.0), ("transition.logits", 1.0)] {
+        let w = param(&varmap, &format!("{name}.weight")).to_vec2::<f32>().unwrap();
+        assert_gram_is(&w, gain, name);
+    }
+    let mut bad = spec.clone();
+    bad.action_head_gain = 0.0;
+    assert!(OptionPolicy::new(&bad, &VarMap::new(), 0).is_err());
+}
+
 #[test]
 fn features_one_hot_discrete_observations() {
     let varmap = VarMap::new();
