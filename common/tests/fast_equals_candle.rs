@@ -57,6 +57,7 @@ const COEFS: LossCoefs = LossCoefs {
     norm_adv: true,
     ppoc_baseline: soap_common::loss::PpocBaseline::State,
     zeta_entropy_coef: 0.0,
+    option_mi_coef: 0.0,
 };
 
 fn candle_loss(algo: Algo, model: &OptionPolicy, mb: &Minibatch, coefs: &LossCoefs) -> LossOutput {
@@ -221,10 +222,42 @@ fn zeta_entropy_term_equals_the_candle_path() {
         ..COEFS
     };
     let mut seed = 300;
+    check_extra_terms(
+        &coefs,
+        &mut seed,
+        &[(Space::Discrete(5), Space::Discrete(2)), (boxed(3), boxed(2))],
+    );
+}
+
+/// The optional option-information bonus `c_I·I_ζ(a; z | s)` (`options.option_mi_coef`,
+/// discrete actions only), alone and beside the belief term: the fast path's gradient through
+/// every action probability agrees with candle's autograd.
+#[test]
+fn option_information_term_equals_the_candle_path() {
+    let mut seed = 500;
+    let spaces = [(Space::Discrete(5), Space::Discrete(2)), (boxed(4), Space::Discrete(3))];
+    for coefs in [
+        LossCoefs {
+            option_mi_coef: 0.3,
+            ..COEFS
+        },
+        LossCoefs {
+            option_mi_coef: 0.1,
+            zeta_entropy_coef: -0.05,
+            ent_coef: 0.0,
+            ..COEFS
+        },
+    ] {
+        check_extra_terms(&coefs, &mut seed, &spaces);
+    }
+}
+
+/// [`check_case_with`] for SOAP and PPOEM over `spaces`, one and two threads.
+fn check_extra_terms(coefs: &LossCoefs, seed: &mut u64, spaces: &[(Space, Space)]) {
     for algo in [Algo::Soap, Algo::Ppoem] {
-        for (obs, act) in [(Space::Discrete(5), Space::Discrete(2)), (boxed(3), boxed(2))] {
+        for (obs, act) in spaces {
             for threads in [1, 2] {
-                seed += 10;
+                *seed += 10;
                 let case = Case {
                     algo,
                     obs: obs.clone(),
@@ -232,7 +265,7 @@ fn zeta_entropy_term_equals_the_candle_path() {
                     threads,
                     spec_edit: same,
                 };
-                check_case_with(&case, seed, &coefs);
+                check_case_with(&case, *seed, coefs);
             }
         }
     }

@@ -132,6 +132,7 @@ const COEFS: LossCoefs = LossCoefs {
     norm_adv: true,
     ppoc_baseline: soap_common::loss::PpocBaseline::State,
     zeta_entropy_coef: 0.0,
+    option_mi_coef: 0.0,
 };
 
 fn loss(model: &OptionPolicy, b: &SequenceBatch) -> f64 {

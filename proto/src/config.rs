@@ -147,6 +147,7 @@ impl From<&TrainConfig> for WireConfig {
                 transition_depth: c.options.transition_depth as u64,
                 switch_bias: Some(c.options.switch_bias),
                 zeta_entropy_coef: c.options.zeta_entropy_coef,
+                option_mi_coef: c.options.option_mi_coef,
                 ppoc_baseline: match c.options.ppoc_baseline {
                     PpocBaseline::State => WireBaseline::State,
                     PpocBaseline::Option => WireBaseline::Option,
@@ -225,6 +226,7 @@ impl TryFrom<WireConfig> for TrainConfig {
                 transition_depth: size("options.transition_depth", o.transition_depth)?,
                 switch_bias: o.switch_bias.unwrap_or(OptionParams::default().switch_bias),
                 zeta_entropy_coef: o.zeta_entropy_coef,
+                option_mi_coef: o.option_mi_coef,
                 ppoc_baseline: match WireBaseline::try_from(o.ppoc_baseline) {
                     Ok(WireBaseline::Option) => PpocBaseline::Option,
                     Ok(WireBaseline::State | WireBaseline::Unspecified) => PpocBaseline::State,
@@ -297,6 +299,7 @@ mod tests {
             config.options.ppoc_baseline = PpocBaseline::Option;
             if matches!(algo, "soap" | "ppoem") {
                 config.options.zeta_entropy_coef = 0.05;
+                config.options.option_mi_coef = 0.02;
             }
             config.model.lstm_hidden_size += 5;
             let wire = WireConfig::from(&config);

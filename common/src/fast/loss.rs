@@ -29,6 +29,8 @@ pub struct LossSums {
     pub clipped: f64,
     /// Σ of H(ζ_{t+1}) over samples when `zeta_entropy_coef` > 0 (0 otherwise).
     pub zeta_entropy: f64,
+    /// Σ of I_ζ(a; z | s) over samples when `option_mi_coef` > 0 (0 otherwise).
+    pub option_information: f64,
 }
 
 impl LossSums {
@@ -40,6 +42,7 @@ impl LossSums {
         self.kl += o.kl;
         self.clipped += o.clipped;
         self.zeta_entropy += o.zeta_entropy;
+        self.option_information += o.option_information;
     }
 }
 
@@ -105,6 +108,7 @@ impl Scale {
 /// `(1 − ε, 1 + ε)` in f32.
 fn prepare(ws: &mut Workspace, mb: &FlatBatch, rows: usize, n: usize, c: &LossCoefs) -> (Scale, f64, (f32, f32)) {
     ws.dp.resize(rows * n * n, 0.0);
+    ws.dpi.clear();
     for buf in [&mut ws.dlog_pi, &mut ws.dentropy, &mut ws.dvalues] {
         buf.resize(rows * n, 0.0);
     }
@@ -143,7 +147,8 @@ pub fn soap(ws: &mut Workspace, mb: &FlatBatch, adv: &[f32], rows: Range<usize>,
         }
         ratio_stats(&mut sums, ratio / f64::from(alpha), None, eps);
     }
-    sums.zeta_entropy = zeta_entropy(ws, mb, span, n, c);
+    sums.zeta_entropy = zeta_entropy(ws, mb, span.clone(), n, c);
+    sums.option_information = option_information(ws, mb, span, n, c);
     sums
 }
 
@@ -178,8 +183,47 @@ pub fn ppoem(ws: &mut Workspace, mb: &FlatBatch, adv: &[f32], rows: Range<usize>
         }
         ratio_stats(&mut sums, mixture / f64::from(mb.alpha[b]), None, eps);
     }
-    sums.zeta_entropy = zeta_entropy(ws, mb, span, n, c);
+    sums.zeta_entropy = zeta_entropy(ws, mb, span.clone(), n, c);
+    sums.option_information = option_information(ws, mb, span, n, c);
     sums
+}
+
+/// The option-information bonus `−c_I·mean I_ζ(a; z | s)` of [`crate::loss::option_mi`] (off at
+/// c_I = 0; discrete actions, `ws.head` holding log π_θ(·|s,z)). With `m = Σ_z ζ[z]·π_z`,
+/// `I = H(m) − Σ_z ζ[z]·H(π_z)`: `∂I/∂π_z[a] = −ζ[z]·(ln m[a] + 1)` through H(m), written to
+/// `ws.dpi` (the constant 1 drops out under the softmax), and `∂I/∂H(π_z) = −ζ[z]`, added to
+/// `ws.dentropy`. Returns Σ I over the rows.
+fn option_information(ws: &mut Workspace, mb: &FlatBatch, rows: Range<usize>, n: usize, c: &LossCoefs) -> f64 {
+    if c.option_mi_coef == 0.0 || rows.is_empty() {
+        return 0.0;
+    }
+    let k = ws.head.len() / (rows.len() * n);
+    let scale = c.option_mi_coef as f32 / mb.len as f32;
+    ws.dpi.resize(rows.len() * n * k, 0.0);
+    ws.mixture.resize(k, 0.0);
+    let mut sum = 0.0f64;
+    for (r, b) in rows.enumerate() {
+        let zeta = &mb.zeta[b * n..(b + 1) * n];
+        let log_pi = &ws.head[r * n * k..(r + 1) * n * k];
+        for (a, m) in ws.mixture.iter_mut().enumerate() {
+            *m = zeta.iter().enumerate().map(|(z, w)| w * log_pi[z * k + a].exp()).sum();
+        }
+        let mixture_entropy: f32 = -ws
+            .mixture
+            .iter()
+            .map(|m| m * m.max(f32::MIN_POSITIVE).ln())
+            .sum::<f32>();
+        let mut info = mixture_entropy;
+        for (z, w) in zeta.iter().enumerate() {
+            info -= w * ws.entropy[r * n + z];
+            ws.dentropy[r * n + z] += scale * w;
+            for (a, m) in ws.mixture.iter().enumerate() {
+                ws.dpi[(r * n + z) * k + a] = scale * w * m.max(f32::MIN_POSITIVE).ln();
+            }
+        }
+        sum += f64::from(info);
+    }
+    sum
 }
 
 /// The option-belief sharpening `c_ζ·mean H(ζ_{t+1})` of [`crate::loss::zeta_entropy`] (off at

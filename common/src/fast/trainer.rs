@@ -164,6 +164,11 @@ impl FastTrainer {
             return Err(FastError::Options(n));
         }
         self.check(algo, mb)?;
+        if c.option_mi_coef != 0.0 && !matches!(self.spec.action_kind(), ActionKind::Discrete(_)) {
+            return Err(FastError::Unsupported(
+                "options.option_mi_coef needs discrete actions (a Gaussian mixture has no closed-form entropy)",
+            ));
+        }
         let with_transition = algo != Algo::Ppo;
         normalize_into(&mb.adv, c.norm_adv, &mut self.adv);
         let b = mb.len;
@@ -220,7 +225,8 @@ impl FastTrainer {
         let entropy = sums.entropy / (bf * n as f64);
         Ok(FastLoss {
             loss: (policy_loss + c.vf_coef * value_loss - c.ent_coef * entropy
-                + c.zeta_entropy_coef * sums.zeta_entropy / bf) as f32,
+                + c.zeta_entropy_coef * sums.zeta_entropy / bf
+                - c.option_mi_coef * sums.option_information / bf) as f32,
             policy_loss: policy_loss as f32,
             value_loss: value_loss as f32,
             entropy: entropy as f32,

@@ -8,6 +8,7 @@
 
 use super::batch::{batch_len, field, LossCoefs, LossError, LossOutput, Minibatch};
 use super::normalize::normalize_adv;
+use super::option_mi::with_option_information;
 use super::soap::mixture_ratio;
 use super::zeta_entropy::with_zeta_entropy;
 use crate::model::OptionPolicy;
@@ -48,5 +49,6 @@ pub fn ppoem_loss(model: &OptionPolicy, mb: &Minibatch, c: &LossCoefs) -> Result
 
     let ratio = mixture_ratio(&p_new, &zeta, &alpha)?;
     let out = LossOutput::combine(&policy_loss, &value_loss, &entropy_mean, c, &ratio, None)?;
-    with_zeta_entropy(out, &p_new, &zeta, c)
+    let out = with_zeta_entropy(out, &p_new, &zeta, c)?;
+    with_option_information(out, model, &feats, &zeta, c)
 }

@@ -150,6 +150,7 @@ const COEFS: LossCoefs = LossCoefs {
     norm_adv: true,
     ppoc_baseline: crate::loss::PpocBaseline::State,
     zeta_entropy_coef: 0.0,
+    option_mi_coef: 0.0,
 };
 
 #[test]
@@ -321,8 +322,9 @@ fn soap_gradient_matches_finite_differences() {
         vf_coef: 0.5,
         norm_adv: true,
         ppoc_baseline: crate::loss::PpocBaseline::State,
-        // The optional belief sharpening is on, so its gradient is checked here too.
+        // The optional belief and option-information terms are on: their gradients are checked too.
         zeta_entropy_coef: 0.3,
+        option_mi_coef: 0.2,
     };
     let grads = soap_loss(&model, &mb, &coefs).unwrap().loss.backward().unwrap();
     let data = varmap.data().lock().unwrap().clone();
@@ -410,4 +412,61 @@ fn zeta_entropy_term_is_the_entropy_of_the_causal_step() {
         );
         close(with - off, 0.25 * h, name);
     }
+}
+
+/// `options.option_mi_coef` subtracts exactly `c_I · mean_b I_ζ(a; z | s_b)`, with
+/// `I_ζ = H(Σ_z ζ[z]·π_z) − Σ_z ζ[z]·H(π_z)` evaluated here by a loop over the current action
+/// probabilities; it is 0 for a one-hot belief, and a continuous model is refused.
+#[test]
+fn option_information_term_is_the_zeta_weighted_divergence_of_the_sub_policies() {
+    let (varmap, model) = option_model(31);
+    let n = 3;
+    let mut mb = behaviour_batch(&model, 32, &[B, n], false);
+    perturb(&varmap, 0.8, 33);
+    let on = LossCoefs {
+        option_mi_coef: 0.4,
+        ..COEFS
+    };
+    let feats = model.features(&mb.obs).unwrap();
+    let probs = v1(&model.action_dist(&feats).unwrap().exp().unwrap());
+    let k = probs.len() / (B * n);
+    let info = |zeta: &[f64]| {
+        let mut total = 0.0;
+        for b in 0..B {
+            let pi = |z: usize, a: usize| probs[(b * n + z) * k + a];
+            let w = &zeta[b * n..(b + 1) * n];
+            let mix: Vec<f64> = (0..k).map(|a| (0..n).map(|z| w[z] * pi(z, a)).sum()).collect();
+            let h_mix = -mix.iter().map(|m| m * m.ln()).sum::<f64>();
+            let h_opt: f64 = (0..n)
+                .map(|z| -w[z] * (0..k).map(|a| pi(z, a) * pi(z, a).ln()).sum::<f64>())
+                .sum();
+            total += h_mix - h_opt;
+        }
+        total / B as f64
+    };
+    let i_ref = info(&v1(&mb.zeta));
+    assert!(i_ref > 1e-3, "the perturbed sub-policies should differ, I = {i_ref}");
+    let diff = |mb: &Minibatch| {
+        let off = soap_loss(&model, mb, &COEFS).unwrap().loss.to_scalar::<f32>().unwrap();
+        let with = soap_loss(&model, mb, &on).unwrap().loss.to_scalar::<f32>().unwrap();
+        with - off
+    };
+    close(diff(&mb), -0.4 * i_ref, "soap, mixed beliefs");
+    let one_hot: Vec<f64> = (0..B * n).map(|i| f64::from(u8::from(i % n == (i / n) % n))).collect();
+    mb.zeta = tensor(one_hot.clone(), &[B, n], DType::F32);
+    assert_eq!(info(&one_hot), 0.0);
+    close(diff(&mb), 0.0, "soap, one-hot beliefs");
+
+    let cont = PolicySpec::new(
+        2,
+        Space::Discrete(5),
+        Space::Box {
+            low: vec![-1.0; 2],
+            high: vec![1.0; 2],
+        },
+    );
+    let varmap = VarMap::new();
+    let model = OptionPolicy::new(&cont, &varmap, 34).unwrap();
+    let mb = behaviour_batch(&model, 35, &[B, 2], false);
+    assert!(matches!(soap_loss(&model, &mb, &on), Err(LossError::Unsupported(_))));
 }
