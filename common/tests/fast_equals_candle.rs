@@ -56,15 +56,13 @@ const COEFS: LossCoefs = LossCoefs {
     vf_coef: 0.5,
     norm_adv: true,
     ppoc_baseline: soap_common::loss::PpocBaseline::State,
-    zeta_entropy_coef: 0.0,
-    option_mi_coef: 0.0,
 };
 
-fn candle_loss(algo: Algo, model: &OptionPolicy, mb: &Minibatch, coefs: &LossCoefs) -> LossOutput {
+fn candle_loss(algo: Algo, model: &OptionPolicy, mb: &Minibatch) -> LossOutput {
     match algo {
-        Algo::Soap => soap_loss(model, mb, coefs),
-        Algo::Ppoem => ppoem_loss(model, mb, coefs),
-        Algo::Ppo => ppo_loss(model, mb, coefs),
+        Algo::Soap => soap_loss(model, mb, &COEFS),
+        Algo::Ppoem => ppoem_loss(model, mb, &COEFS),
+        Algo::Ppo => ppo_loss(model, mb, &COEFS),
         Algo::Ppoc | Algo::Dac => unreachable!("the fast path does not cover {algo}"),
         Algo::PpoLstm => unreachable!("the fast path has no LSTM; ppo-lstm is not compared"),
     }
@@ -106,11 +104,6 @@ fn spec_of(case: &Case) -> PolicySpec {
 
 /// Loss, scalars and every gradient of one case, fast vs candle.
 fn check_case(case: &Case, seed: u64) {
-    check_case_with(case, seed, &COEFS);
-}
-
-/// [`check_case`] with other loss coefficients.
-fn check_case_with(case: &Case, seed: u64, coefs: &LossCoefs) {
     let spec = spec_of(case);
     let varmap = VarMap::new();
     let model = OptionPolicy::new(&spec, &varmap, seed).unwrap();
@@ -120,11 +113,11 @@ fn check_case_with(case: &Case, seed: u64, coefs: &LossCoefs) {
     // ratio moves more than SOAP's option mixture for the same noise).
     perturb(&varmap, if case.algo == Algo::Ppo { 0.07 } else { 0.3 }, seed + 3);
 
-    let out = candle_loss(case.algo, &model, &mb, coefs);
+    let out = candle_loss(case.algo, &model, &mb);
     let grads = out.loss.backward().unwrap();
     let mut fast = FastTrainer::new(&spec, &varmap, case.threads).unwrap();
     let got = fast
-        .loss_and_grad(case.algo, &FlatBatch::from_minibatch(&mb).unwrap(), coefs)
+        .loss_and_grad(case.algo, &FlatBatch::from_minibatch(&mb).unwrap(), &COEFS)
         .unwrap();
     let label = format!("{:?} {:?}/{:?} threads {}", case.algo, case.obs, case.act, case.threads);
     close(
@@ -207,65 +200,6 @@ fn losses_and_gradients_equal_the_candle_path() {
                     },
                     seed,
                 );
-            }
-        }
-    }
-}
-
-/// The optional option-belief sharpening `c_ζ·H(ζ_{t+1})` (`options.zeta_entropy_coef`): the
-/// fast path's hand-derived gradient through the joint p agrees with candle's autograd, for
-/// SOAP and PPOEM, discrete and continuous, over one and two threads.
-#[test]
-fn zeta_entropy_term_equals_the_candle_path() {
-    let coefs = LossCoefs {
-        zeta_entropy_coef: 0.2,
-        ..COEFS
-    };
-    let mut seed = 300;
-    check_extra_terms(
-        &coefs,
-        &mut seed,
-        &[(Space::Discrete(5), Space::Discrete(2)), (boxed(3), boxed(2))],
-    );
-}
-
-/// The optional option-information bonus `c_I·I_ζ(a; z | s)` (`options.option_mi_coef`,
-/// discrete actions only), alone and beside the belief term: the fast path's gradient through
-/// every action probability agrees with candle's autograd.
-#[test]
-fn option_information_term_equals_the_candle_path() {
-    let mut seed = 500;
-    let spaces = [(Space::Discrete(5), Space::Discrete(2)), (boxed(4), Space::Discrete(3))];
-    for coefs in [
-        LossCoefs {
-            option_mi_coef: 0.3,
-            ..COEFS
-        },
-        LossCoefs {
-            option_mi_coef: 0.1,
-            zeta_entropy_coef: -0.05,
-            ent_coef: 0.0,
-            ..COEFS
-        },
-    ] {
-        check_extra_terms(&coefs, &mut seed, &spaces);
-    }
-}
-
-/// [`check_case_with`] for SOAP and PPOEM over `spaces`, one and two threads.
-fn check_extra_terms(coefs: &LossCoefs, seed: &mut u64, spaces: &[(Space, Space)]) {
-    for algo in [Algo::Soap, Algo::Ppoem] {
-        for (obs, act) in spaces {
-            for threads in [1, 2] {
-                *seed += 10;
-                let case = Case {
-                    algo,
-                    obs: obs.clone(),
-                    act: act.clone(),
-                    threads,
-                    spec_edit: same,
-                };
-                check_case_with(&case, *seed, coefs);
             }
         }
     }

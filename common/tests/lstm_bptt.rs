@@ -131,8 +131,6 @@ const COEFS: LossCoefs = LossCoefs {
     vf_coef: 0.5,
     norm_adv: true,
     ppoc_baseline: soap_common::loss::PpocBaseline::State,
-    zeta_entropy_coef: 0.0,
-    option_mi_coef: 0.0,
 };
 
 fn loss(model: &OptionPolicy, b: &SequenceBatch) -> f64 {

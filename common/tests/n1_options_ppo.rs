@@ -32,8 +32,6 @@ const COEFS: LossCoefs = LossCoefs {
     vf_coef: 0.5,
     norm_adv: true,
     ppoc_baseline: soap_common::loss::PpocBaseline::State,
-    zeta_entropy_coef: 0.0,
-    option_mi_coef: 0.0,
 };
 
 fn t(v: Vec<f32>, shape: &[usize]) -> Tensor {

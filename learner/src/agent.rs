@@ -5,7 +5,7 @@ use soap_common::candle_nn::VarMap;
 use soap_common::config::TrainConfig;
 use soap_common::env::Space;
 use soap_common::model::option_policy::LOG_STD;
-use soap_common::model::{ActionKind, InferenceNet, OptionPolicy, PolicySpec};
+use soap_common::model::{InferenceNet, OptionPolicy, PolicySpec};
 use soap_common::optim::{Adam, AdamConfig};
 
 /// Parameters Θ = {θ, ψ} and φ, the model that reads them, and their optimiser.
@@ -38,13 +38,6 @@ impl Agent {
     ) -> Result<Self> {
         let spec = config.policy_spec(obs_space, action_space, image);
         spec.validate().context("invalid policy spec")?;
-        if config.options.option_mi_coef > 0.0 && !matches!(spec.action_kind(), ActionKind::Discrete(_)) {
-            anyhow::bail!(
-                "options.option_mi_coef needs a discrete action space ({} has {:?}): the entropy of a Gaussian mixture has no closed form",
-                config.env,
-                spec.action_space
-            );
-        }
         let varmap = VarMap::new();
         let model = OptionPolicy::new_on(&spec, &varmap, config.seed, DType::F32, device)
             .context("cannot build the option policy")?;

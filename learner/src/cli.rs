@@ -298,26 +298,28 @@ mod tests {
         (with.train_config().unwrap(), without)
     }
 
-    /// The four keys soap-robust.toml sets on top of the paper's corridor settings: 2 envs,
-    /// minibatches of 64, 20 epochs and a learning rate decaying linearly from the paper's 3e-4.
+    /// The five keys soap-robust.toml sets on top of the paper's corridor settings: 2 envs,
+    /// minibatches of 64, 20 epochs, a learning rate decaying linearly from the paper's 3e-4 and
+    /// an entropy bonus of 0.003.
     fn soap_robust_keys(want: &mut TrainConfig) {
         want.ppo.n_envs = 2;
         want.ppo.batch_size = 64;
         want.ppo.n_epochs = 20;
         want.ppo.learning_rate = soap_common::optim::Schedule::Linear(3e-4);
+        want.ppo.ent_coef = 0.003;
     }
 
     /// The shipped SOAP preset (experiments/presets/soap-robust.toml, ARCHITECTURE.md §14) loads
-    /// through `--config` and changes exactly the four keys it documents; everything else stays
-    /// at the paper's corridor settings.
+    /// through `--config` and changes exactly the five keys it documents; everything else stays
+    /// at the paper's corridor settings (the new option toggles of §14.2 stay off).
     #[test]
-    fn soap_robust_preset_changes_only_its_four_keys() {
+    fn soap_robust_preset_changes_only_its_five_keys() {
         let (got, mut want) = with_and_without_preset("soap-robust.toml");
         soap_robust_keys(&mut want);
         assert_eq!(got, want);
     }
 
-    /// The long-corridor preset is the same four keys plus 256-step rollouts.
+    /// The long-corridor preset is the same five keys plus 256-step rollouts.
     #[test]
     fn soap_robust_long_preset_adds_only_longer_rollouts() {
         let (got, mut want) = with_and_without_preset("soap-robust-long.toml");

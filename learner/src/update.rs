@@ -153,8 +153,6 @@ impl Updater {
             vf_coef: p.vf_coef,
             norm_adv: p.norm_adv,
             ppoc_baseline: config.options.ppoc_baseline,
-            zeta_entropy_coef: config.options.zeta_entropy_coef,
-            option_mi_coef: config.options.option_mi_coef,
         };
         let len = rollout.shape.len();
         let mb_size = config.minibatch_size();

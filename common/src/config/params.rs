@@ -94,15 +94,6 @@ pub struct OptionParams {
     /// stickier at initialisation, so a cue latched at the start of a long corridor survives more
     /// steps before the transition has learnt to hold it.
     pub switch_bias: f64,
-    /// Coefficient c_ζ of the term `c_ζ · mean_t H(ζ_{t+1})` added to SOAP's and PPOEM's loss
-    /// (`common/src/loss/zeta_entropy.rs`, ARCHITECTURE.md §14.2): positive sharpens the option
-    /// belief, negative spreads it; 0, the paper's loss, by default. Not part of the paper: a
-    /// search toggle for seeds whose options never come to carry the cue (it did not help).
-    pub zeta_entropy_coef: f64,
-    /// Coefficient c_I ≥ 0 of the option-information bonus `c_I · mean_t I_ζ(a; z | s_t)`
-    /// subtracted from SOAP's and PPOEM's loss (`common/src/loss/option_mi.rs`, ARCHITECTURE.md
-    /// §14.3); 0, the paper's loss, by default. Discrete actions only.
-    pub option_mi_coef: f64,
     /// PPOC's option-policy baseline: `state` (V_Ω(s), the option-critic's; default) or `option`
     /// (V(s, z_t), the authors' code). ARCHITECTURE.md §12.5.
     pub ppoc_baseline: PpocBaseline,
@@ -115,8 +106,6 @@ impl Default for OptionParams {
             transition_width: 128,
             transition_depth: 2,
             switch_bias: crate::model::transition::DEFAULT_SWITCH_BIAS,
-            zeta_entropy_coef: 0.0,
-            option_mi_coef: 0.0,
             ppoc_baseline: PpocBaseline::State,
         }
     }
@@ -283,28 +272,6 @@ impl TrainConfig {
         let gain = self.model.action_head_gain;
         if !(gain.is_finite() && gain > 0.0 && gain <= 100.0) {
             return Err(format!("model.action_head_gain must be in (0, 100], got {gain}"));
-        }
-        let c_zeta = self.options.zeta_entropy_coef;
-        if !c_zeta.is_finite() {
-            return Err(format!("options.zeta_entropy_coef must be finite, got {c_zeta}"));
-        }
-        if c_zeta != 0.0 && !matches!(self.algo, Algo::Soap | Algo::Ppoem) {
-            return Err(format!(
-                "options.zeta_entropy_coef is a term of the soap and ppoem losses; {} has no option belief ζ to sharpen",
-                self.algo
-            ));
-        }
-        let c_info = self.options.option_mi_coef;
-        if !(c_info.is_finite() && c_info >= 0.0) {
-            return Err(format!(
-                "options.option_mi_coef must be a finite non-negative number, got {c_info}"
-            ));
-        }
-        if c_info > 0.0 && !matches!(self.algo, Algo::Soap | Algo::Ppoem) {
-            return Err(format!(
-                "options.option_mi_coef is a term of the soap and ppoem losses; {} has no option belief ζ",
-                self.algo
-            ));
         }
         if !p.log_std_init.is_finite() {
             return Err(format!("ppo.log_std_init must be finite, got {}", p.log_std_init));

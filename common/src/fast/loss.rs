@@ -27,10 +27,6 @@ pub struct LossSums {
     pub kl: f64,
     /// Samples with `|r − 1| > ε`.
     pub clipped: f64,
-    /// Σ of H(ζ_{t+1}) over samples when `zeta_entropy_coef` > 0 (0 otherwise).
-    pub zeta_entropy: f64,
-    /// Σ of I_ζ(a; z | s) over samples when `option_mi_coef` > 0 (0 otherwise).
-    pub option_information: f64,
 }
 
 impl LossSums {
@@ -41,8 +37,6 @@ impl LossSums {
         self.entropy += o.entropy;
         self.kl += o.kl;
         self.clipped += o.clipped;
-        self.zeta_entropy += o.zeta_entropy;
-        self.option_information += o.option_information;
     }
 }
 
@@ -108,7 +102,6 @@ impl Scale {
 /// `(1 − ε, 1 + ε)` in f32.
 fn prepare(ws: &mut Workspace, mb: &FlatBatch, rows: usize, n: usize, c: &LossCoefs) -> (Scale, f64, (f32, f32)) {
     ws.dp.resize(rows * n * n, 0.0);
-    ws.dpi.clear();
     for buf in [&mut ws.dlog_pi, &mut ws.dentropy, &mut ws.dvalues] {
         buf.resize(rows * n, 0.0);
     }
@@ -118,7 +111,6 @@ fn prepare(ws: &mut Workspace, mb: &FlatBatch, rows: usize, n: usize, c: &LossCo
 
 /// SOAP (eqs. 45–46): `adv` is the normalised GOA G (B × n).
 pub fn soap(ws: &mut Workspace, mb: &FlatBatch, adv: &[f32], rows: Range<usize>, n: usize, c: &LossCoefs) -> LossSums {
-    let span = rows.clone();
     let (k, eps, (lo_f, hi_f)) = prepare(ws, mb, rows.len(), n, c);
     let mut sums = LossSums::default();
     for (r, b) in rows.enumerate() {
@@ -147,14 +139,11 @@ pub fn soap(ws: &mut Workspace, mb: &FlatBatch, adv: &[f32], rows: Range<usize>,
         }
         ratio_stats(&mut sums, ratio / f64::from(alpha), None, eps);
     }
-    sums.zeta_entropy = zeta_entropy(ws, mb, span.clone(), n, c);
-    sums.option_information = option_information(ws, mb, span, n, c);
     sums
 }
 
 /// PPOEM (ARCHITECTURE.md §5.2): `adv` is the normalised Q (B × n × n), `mb.joint` the posterior J.
 pub fn ppoem(ws: &mut Workspace, mb: &FlatBatch, adv: &[f32], rows: Range<usize>, n: usize, c: &LossCoefs) -> LossSums {
-    let span = rows.clone();
     let (k, eps, (lo, hi)) = prepare(ws, mb, rows.len(), n, c);
     let mut sums = LossSums::default();
     for (r, b) in rows.enumerate() {
@@ -183,77 +172,7 @@ pub fn ppoem(ws: &mut Workspace, mb: &FlatBatch, adv: &[f32], rows: Range<usize>
         }
         ratio_stats(&mut sums, mixture / f64::from(mb.alpha[b]), None, eps);
     }
-    sums.zeta_entropy = zeta_entropy(ws, mb, span.clone(), n, c);
-    sums.option_information = option_information(ws, mb, span, n, c);
     sums
-}
-
-/// The option-information bonus `−c_I·mean I_ζ(a; z | s)` of [`crate::loss::option_mi`] (off at
-/// c_I = 0; discrete actions, `ws.head` holding log π_θ(·|s,z)). With `m = Σ_z ζ[z]·π_z`,
-/// `I = H(m) − Σ_z ζ[z]·H(π_z)`: `∂I/∂π_z[a] = −ζ[z]·(ln m[a] + 1)` through H(m), written to
-/// `ws.dpi` (the constant 1 drops out under the softmax), and `∂I/∂H(π_z) = −ζ[z]`, added to
-/// `ws.dentropy`. Returns Σ I over the rows.
-fn option_information(ws: &mut Workspace, mb: &FlatBatch, rows: Range<usize>, n: usize, c: &LossCoefs) -> f64 {
-    if c.option_mi_coef == 0.0 || rows.is_empty() {
-        return 0.0;
-    }
-    let k = ws.head.len() / (rows.len() * n);
-    let scale = c.option_mi_coef as f32 / mb.len as f32;
-    ws.dpi.resize(rows.len() * n * k, 0.0);
-    ws.mixture.resize(k, 0.0);
-    let mut sum = 0.0f64;
-    for (r, b) in rows.enumerate() {
-        let zeta = &mb.zeta[b * n..(b + 1) * n];
-        let log_pi = &ws.head[r * n * k..(r + 1) * n * k];
-        for (a, m) in ws.mixture.iter_mut().enumerate() {
-            *m = zeta.iter().enumerate().map(|(z, w)| w * log_pi[z * k + a].exp()).sum();
-        }
-        let mixture_entropy: f32 = -ws
-            .mixture
-            .iter()
-            .map(|m| m * m.max(f32::MIN_POSITIVE).ln())
-            .sum::<f32>();
-        let mut info = mixture_entropy;
-        for (z, w) in zeta.iter().enumerate() {
-            info -= w * ws.entropy[r * n + z];
-            ws.dentropy[r * n + z] += scale * w;
-            for (a, m) in ws.mixture.iter().enumerate() {
-                ws.dpi[(r * n + z) * k + a] = scale * w * m.max(f32::MIN_POSITIVE).ln();
-            }
-        }
-        sum += f64::from(info);
-    }
-    sum
-}
-
-/// The option-belief sharpening `c_ζ·mean H(ζ_{t+1})` of [`crate::loss::zeta_entropy`] (off at
-/// c_ζ = 0): adds its gradient to `ws.dp`. With `q[z'] = Σ_z ζ[z]·p[z,z']`, `S = Σ q` and
-/// `ζ' = q/S`, `∂H/∂q[z'] = −(ln ζ'[z'] + H)/S` and `∂q[z']/∂p[z,z'] = ζ[z]`. Returns Σ H(ζ_{t+1}) over the rows.
-fn zeta_entropy(ws: &mut Workspace, mb: &FlatBatch, rows: Range<usize>, n: usize, c: &LossCoefs) -> f64 {
-    if c.zeta_entropy_coef == 0.0 {
-        return 0.0;
-    }
-    let mut sum = 0.0f64;
-    let scale = c.zeta_entropy_coef as f32 / mb.len as f32;
-    ws.zeta_next.resize(n, 0.0);
-    for (r, b) in rows.enumerate() {
-        let zeta = &mb.zeta[b * n..(b + 1) * n];
-        let p = &ws.p[r * n * n..(r + 1) * n * n];
-        for (zp, q) in ws.zeta_next.iter_mut().enumerate() {
-            *q = zeta.iter().enumerate().map(|(z, w)| w * p[z * n + zp]).sum();
-        }
-        let total: f32 = ws.zeta_next.iter().sum();
-        ws.zeta_next.iter_mut().for_each(|q| *q = (*q / total).ln());
-        let h: f32 = -ws.zeta_next.iter().map(|l| l.exp() * l).sum::<f32>();
-        sum += f64::from(h);
-        let dp = &mut ws.dp[r * n * n..(r + 1) * n * n];
-        for (z, w) in zeta.iter().enumerate() {
-            for (zp, log_next) in ws.zeta_next.iter().enumerate() {
-                dp[z * n + zp] -= scale * w * (log_next + h) / total;
-            }
-        }
-    }
-    sum
 }
 
 /// PPO (eq. 2) on a one-option model: `adv` is the normalised A (B).

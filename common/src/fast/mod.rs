@@ -64,9 +64,6 @@ pub enum FastError {
     /// An algorithm the fast path does not implement (PPOC, DAC: candle only).
     #[error("the fast path covers soap, ppoem and ppo, not {0} (it trains on the candle path)")]
     Algo(crate::config::Algo),
-    /// A loss term this model cannot use.
-    #[error("{0}")]
-    Unsupported(&'static str),
     /// The fast path has no LSTM: `ppo-lstm` trains on the candle path (ARCHITECTURE.md §13.3).
     #[error("the fast backend does not implement ppo-lstm's LSTM (it trains on candle)")]
     Recurrent,

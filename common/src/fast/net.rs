@@ -159,7 +159,7 @@ pub struct Workspace {
     vf_h: Vec<Vec<f32>>,
     tr_h: Vec<Vec<f32>>,
     /// Discrete: log-softmax per option (rows × n × |A|); continuous: means (rows × n × dim).
-    pub(crate) head: Vec<f32>,
+    head: Vec<f32>,
     /// Discrete: the action indices (rows).
     action_idx: Vec<usize>,
     /// Continuous: `(a − μ)/σ` (rows × n × dim).
@@ -190,13 +190,6 @@ pub struct Workspace {
     pub(crate) dentropy: Vec<f32>,
     /// dL/dV (rows × n).
     pub(crate) dvalues: Vec<f32>,
-    /// One sample's next belief ζ_{t+1} (n), for the optional sharpening term.
-    pub(crate) zeta_next: Vec<f32>,
-    /// One sample's action mixture Σ_z ζ[z]·π_θ(·|s,z) (|A|), for the optional information bonus.
-    pub(crate) mixture: Vec<f32>,
-    /// dL/dπ_θ(a'|s,z) for every action a' (rows × n × |A|, discrete), from a loss term on the
-    /// whole action distribution; empty when no such term is on.
-    pub(crate) dpi: Vec<f32>,
     d1: Vec<f32>,
     d2: Vec<f32>,
     dx: Vec<f32>,
@@ -483,24 +476,15 @@ impl NetPlan {
         let (rows, n) = (ws.rows, self.n);
         match self.kind {
             ActionKind::Discrete(k) => {
-                // d log π_a/dx_j = δ_ja − π_j;  dH/dx_j = −π_j (log π_j + H);
-                // with dL/dπ (`dpi`): dx_j += π_j (dπ_j − Σ_i π_i dπ_i).
-                let with_dpi = !ws.dpi.is_empty();
+                // d log π_a/dx_j = δ_ja − π_j;  dH/dx_j = −π_j (log π_j + H).
                 for b_z in 0..rows * n {
                     let row = &mut ws.head[b_z * k..(b_z + 1) * k];
                     let (dlp, dh, h) = (ws.dlog_pi[b_z], ws.dentropy[b_z], ws.entropy[b_z]);
                     let taken = ws.action_idx[b_z / n];
-                    let dpi = if with_dpi {
-                        &ws.dpi[b_z * k..(b_z + 1) * k]
-                    } else {
-                        &[][..]
-                    };
-                    let dot: f32 = dpi.iter().zip(row.iter()).map(|(d, l)| d * l.exp()).sum();
                     for (j, l) in row.iter_mut().enumerate() {
                         let pi = l.exp();
                         let hit = if j == taken { 1.0 } else { 0.0 };
-                        let through_pi = dpi.get(j).map_or(0.0, |d| pi * (d - dot));
-                        *l = dlp * (hit - pi) - dh * pi * (*l + h) + through_pi;
+                        *l = dlp * (hit - pi) - dh * pi * (*l + h);
                     }
                 }
             }

@@ -22,7 +22,7 @@ use crate::optim::{clip_grad_norm_flat, Adam, FlatAdam, FlatParams};
 /// A minibatch's loss and the scalars logged per update (the fast path's [`crate::loss::LossOutput`]).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct FastLoss {
-    /// `L_pi + vf_coef·L_v − ent_coef·H` (`+ c_ζ·H(ζ_{t+1})` when that term is on).
+    /// `L_pi + vf_coef·L_v − ent_coef·H`.
     pub loss: f32,
     /// `L_pi`.
     pub policy_loss: f32,
@@ -164,11 +164,6 @@ impl FastTrainer {
             return Err(FastError::Options(n));
         }
         self.check(algo, mb)?;
-        if c.option_mi_coef != 0.0 && !matches!(self.spec.action_kind(), ActionKind::Discrete(_)) {
-            return Err(FastError::Unsupported(
-                "options.option_mi_coef needs discrete actions (a Gaussian mixture has no closed-form entropy)",
-            ));
-        }
         let with_transition = algo != Algo::Ppo;
         normalize_into(&mb.adv, c.norm_adv, &mut self.adv);
         let b = mb.len;
@@ -224,9 +219,7 @@ impl FastTrainer {
         let value_loss = sums.value / bf;
         let entropy = sums.entropy / (bf * n as f64);
         Ok(FastLoss {
-            loss: (policy_loss + c.vf_coef * value_loss - c.ent_coef * entropy
-                + c.zeta_entropy_coef * sums.zeta_entropy / bf
-                - c.option_mi_coef * sums.option_information / bf) as f32,
+            loss: (policy_loss + c.vf_coef * value_loss - c.ent_coef * entropy) as f32,
             policy_loss: policy_loss as f32,
             value_loss: value_loss as f32,
             entropy: entropy as f32,

@@ -63,10 +63,6 @@ pub struct LossCoefs {
     pub norm_adv: bool,
     /// PPOC's option-policy baseline (`options.ppoc_baseline`); read by no other loss.
     pub ppoc_baseline: PpocBaseline,
-    /// `options.zeta_entropy_coef` c_ζ: SOAP and PPOEM add `c_ζ·mean H(ζ_{t+1})` (0, off).
-    pub zeta_entropy_coef: f64,
-    /// `options.option_mi_coef` c_I: SOAP and PPOEM subtract `c_I·mean I_ζ(a; z | s)` (0, off).
-    pub option_mi_coef: f64,
 }
 
 impl Default for LossCoefs {
@@ -77,8 +73,6 @@ impl Default for LossCoefs {
             vf_coef: 0.5,
             norm_adv: true,
             ppoc_baseline: PpocBaseline::State,
-            zeta_entropy_coef: 0.0,
-            option_mi_coef: 0.0,
         }
     }
 }
@@ -130,9 +124,6 @@ pub enum LossError {
         /// The model's number of options.
         n: usize,
     },
-    /// A loss term cannot be used with this model.
-    #[error("{0}")]
-    Unsupported(&'static str),
     /// The minibatch is empty.
     #[error("empty minibatch")]
     Empty,

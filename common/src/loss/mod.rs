@@ -10,18 +10,14 @@
 //! - [`ppoc`]: the PPOC loss, [`ppoc_loss`] (sub-policy PPO, termination and option policy).
 //! - [`dac`]: the DAC loss, [`dac_loss`] (PPO in the low and in the high MDP).
 //! - [`recurrent_ppo`]: `ppo-lstm`'s loss on padded sequences, [`recurrent_ppo_loss`].
-//! - [`option_mi`]: the optional option-information bonus `c_I·I_ζ(a; z | s)` of SOAP and PPOEM.
-//! - [`zeta_entropy`]: the optional option-belief sharpening `c_ζ·H(ζ_{t+1})` of SOAP and PPOEM.
 pub mod batch;
 pub mod dac;
 pub mod normalize;
-pub mod option_mi;
 pub mod ppo;
 pub mod ppoc;
 pub mod ppoem;
 pub mod recurrent_ppo;
 pub mod soap;
-pub mod zeta_entropy;
 
 #[cfg(test)]
 mod tests;

@@ -8,9 +8,7 @@
 
 use super::batch::{batch_len, field, LossCoefs, LossError, LossOutput, Minibatch};
 use super::normalize::normalize_adv;
-use super::option_mi::with_option_information;
 use super::soap::mixture_ratio;
-use super::zeta_entropy::with_zeta_entropy;
 use crate::model::OptionPolicy;
 
 /// PPOEM's posterior-weighted clipped surrogate, value loss and entropy bonus on one minibatch.
@@ -48,7 +46,5 @@ pub fn ppoem_loss(model: &OptionPolicy, mb: &Minibatch, c: &LossCoefs) -> Result
     let entropy_mean = entropy.mean_all()?;
 
     let ratio = mixture_ratio(&p_new, &zeta, &alpha)?;
-    let out = LossOutput::combine(&policy_loss, &value_loss, &entropy_mean, c, &ratio, None)?;
-    let out = with_zeta_entropy(out, &p_new, &zeta, c)?;
-    with_option_information(out, model, &feats, &zeta, c)
+    LossOutput::combine(&policy_loss, &value_loss, &entropy_mean, c, &ratio, None)
 }

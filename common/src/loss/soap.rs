@@ -11,8 +11,6 @@ use candle_core::Tensor;
 
 use super::batch::{batch_len, field, LossCoefs, LossError, LossOutput, Minibatch};
 use super::normalize::normalize_adv;
-use super::option_mi::with_option_information;
-use super::zeta_entropy::with_zeta_entropy;
 use crate::model::OptionPolicy;
 
 /// SOAP's clipped surrogate, option-weighted value loss and entropy bonus on one minibatch.
@@ -47,9 +45,7 @@ pub fn soap_loss(model: &OptionPolicy, mb: &Minibatch, c: &LossCoefs) -> Result<
 
     // Mixture ratio per sample: Σ_z ζ[z] Σ_z' p_new[z,z'] / α = π_new(a|history) / π_old(a|history).
     let ratio = mixture_ratio(&p_new, &zeta, &alpha)?;
-    let out = LossOutput::combine(&policy_loss, &value_loss, &entropy_mean, c, &ratio, None)?;
-    let out = with_zeta_entropy(out, &p_new, &zeta, c)?;
-    with_option_information(out, model, &feats, &zeta, c)
+    LossOutput::combine(&policy_loss, &value_loss, &entropy_mean, c, &ratio, None)
 }
 
 /// `Σ_{z,z'} ζ[z]·p_new[z,z'] / α` per sample (B), detached: the diagnostics ratio of SOAP and PPOEM.

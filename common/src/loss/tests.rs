@@ -149,8 +149,6 @@ const COEFS: LossCoefs = LossCoefs {
     vf_coef: 0.5,
     norm_adv: true,
     ppoc_baseline: crate::loss::PpocBaseline::State,
-    zeta_entropy_coef: 0.0,
-    option_mi_coef: 0.0,
 };
 
 #[test]
@@ -322,9 +320,6 @@ fn soap_gradient_matches_finite_differences() {
         vf_coef: 0.5,
         norm_adv: true,
         ppoc_baseline: crate::loss::PpocBaseline::State,
-        // The optional belief and option-information terms are on: their gradients are checked too.
-        zeta_entropy_coef: 0.3,
-        option_mi_coef: 0.2,
     };
     let grads = soap_loss(&model, &mb, &coefs).unwrap().loss.backward().unwrap();
     let data = varmap.data().lock().unwrap().clone();
@@ -360,113 +355,4 @@ fn soap_gradient_matches_finite_differences() {
             );
         }
     }
-}
-
-/// `options.zeta_entropy_coef` adds exactly `c_ζ · mean_b H(ζ_{t+1})` to the SOAP and PPOEM
-/// losses, with ζ_{t+1} taken by the actor's own causal step (`zeta_step`, eqs. 18–19) from the
-/// recorded ζ_t and the current π_θ(a|s,·) and π_ψ.
-#[test]
-fn zeta_entropy_term_is_the_entropy_of_the_causal_step() {
-    let (varmap, model) = option_model(21);
-    let n = 3;
-    let soap_mb = behaviour_batch(&model, 22, &[B, n], false);
-    let ppoem_mb = behaviour_batch(&model, 23, &[B, n, n], true);
-    perturb(&varmap, 0.4, 24);
-    let on = LossCoefs {
-        zeta_entropy_coef: 0.25,
-        ..COEFS
-    };
-    type LossFn = fn(&OptionPolicy, &Minibatch, &LossCoefs) -> Result<super::LossOutput, LossError>;
-    for (name, loss, mb) in [
-        ("soap", soap_loss as LossFn, &soap_mb),
-        ("ppoem", ppoem_loss as LossFn, &ppoem_mb),
-    ] {
-        let feats = model.features(&mb.obs).unwrap();
-        let (_, log_pi, _) = model.joint(&feats, &mb.actions).unwrap();
-        let (pi_a, psi, zeta) = (
-            v1(&log_pi).iter().map(|l| l.exp()).collect::<Vec<_>>(),
-            v1(&model.transition(&feats, &mb.actions).unwrap()),
-            v1(&mb.zeta),
-        );
-        let mut entropies = Vec::with_capacity(B);
-        for b in 0..B {
-            let mut next = vec![0.0f64; n];
-            crate::option_math::zeta_step(
-                &zeta[b * n..(b + 1) * n],
-                &pi_a[b * n..(b + 1) * n],
-                &psi[b * n * n..(b + 1) * n * n],
-                &mut next,
-            );
-            entropies.push(-next.iter().map(|q| q * q.ln()).sum::<f64>());
-        }
-        let spread =
-            entropies.iter().cloned().fold(f64::MIN, f64::max) - entropies.iter().cloned().fold(f64::MAX, f64::min);
-        assert!(spread > 1e-3, "{name}: the beliefs should differ between samples");
-        let h = entropies.iter().sum::<f64>() / B as f64;
-        assert!(h > 0.0 && h < (n as f64).ln(), "{name}: H {h}");
-        let off = loss(&model, mb, &COEFS).unwrap();
-        let with = loss(&model, mb, &on).unwrap();
-        let (off, with) = (
-            off.loss.to_scalar::<f32>().unwrap(),
-            with.loss.to_scalar::<f32>().unwrap(),
-        );
-        close(with - off, 0.25 * h, name);
-    }
-}
-
-/// `options.option_mi_coef` subtracts exactly `c_I · mean_b I_ζ(a; z | s_b)`, with
-/// `I_ζ = H(Σ_z ζ[z]·π_z) − Σ_z ζ[z]·H(π_z)` evaluated here by a loop over the current action
-/// probabilities; it is 0 for a one-hot belief, and a continuous model is refused.
-#[test]
-fn option_information_term_is_the_zeta_weighted_divergence_of_the_sub_policies() {
-    let (varmap, model) = option_model(31);
-    let n = 3;
-    let mut mb = behaviour_batch(&model, 32, &[B, n], false);
-    perturb(&varmap, 0.8, 33);
-    let on = LossCoefs {
-        option_mi_coef: 0.4,
-        ..COEFS
-    };
-    let feats = model.features(&mb.obs).unwrap();
-    let probs = v1(&model.action_dist(&feats).unwrap().exp().unwrap());
-    let k = probs.len() / (B * n);
-    let info = |zeta: &[f64]| {
-        let mut total = 0.0;
-        for b in 0..B {
-            let pi = |z: usize, a: usize| probs[(b * n + z) * k + a];
-            let w = &zeta[b * n..(b + 1) * n];
-            let mix: Vec<f64> = (0..k).map(|a| (0..n).map(|z| w[z] * pi(z, a)).sum()).collect();
-            let h_mix = -mix.iter().map(|m| m * m.ln()).sum::<f64>();
-            let h_opt: f64 = (0..n)
-                .map(|z| -w[z] * (0..k).map(|a| pi(z, a) * pi(z, a).ln()).sum::<f64>())
-                .sum();
-            total += h_mix - h_opt;
-        }
-        total / B as f64
-    };
-    let i_ref = info(&v1(&mb.zeta));
-    assert!(i_ref > 1e-3, "the perturbed sub-policies should differ, I = {i_ref}");
-    let diff = |mb: &Minibatch| {
-        let off = soap_loss(&model, mb, &COEFS).unwrap().loss.to_scalar::<f32>().unwrap();
-        let with = soap_loss(&model, mb, &on).unwrap().loss.to_scalar::<f32>().unwrap();
-        with - off
-    };
-    close(diff(&mb), -0.4 * i_ref, "soap, mixed beliefs");
-    let one_hot: Vec<f64> = (0..B * n).map(|i| f64::from(u8::from(i % n == (i / n) % n))).collect();
-    mb.zeta = tensor(one_hot.clone(), &[B, n], DType::F32);
-    assert_eq!(info(&one_hot), 0.0);
-    close(diff(&mb), 0.0, "soap, one-hot beliefs");
-
-    let cont = PolicySpec::new(
-        2,
-        Space::Discrete(5),
-        Space::Box {
-            low: vec![-1.0; 2],
-            high: vec![1.0; 2],
-        },
-    );
-    let varmap = VarMap::new();
-    let model = OptionPolicy::new(&cont, &varmap, 34).unwrap();
-    let mb = behaviour_batch(&model, 35, &[B, 2], false);
-    assert!(matches!(soap_loss(&model, &mb, &on), Err(LossError::Unsupported(_))));
 }
