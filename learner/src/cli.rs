@@ -311,7 +311,7 @@ mod tests {
 
     /// The shipped SOAP preset (experiments/presets/soap-robust.toml, ARCHITECTURE.md §14) loads
     /// through `--config` and changes exactly the five keys it documents; everything else stays
-    /// at the paper's corridor settings (the new option toggles of §14.2 stay off).
+    /// at the paper's corridor settings (`model.action_head_gain` among them, SB3's 0.01).
     #[test]
     fn soap_robust_preset_changes_only_its_five_keys() {
         let (got, mut want) = with_and_without_preset("soap-robust.toml");
