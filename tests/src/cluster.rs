@@ -116,14 +116,20 @@ pub fn status(url: &str) -> Option<Value> {
 }
 
 /// Polls `cond` every 100 ms until it holds, failing the test with `what` after `timeout`.
-pub fn wait_until(timeout: Duration, what: &str, mut cond: impl FnMut() -> bool) {
+pub fn wait_until(timeout: Duration, what: &str, cond: impl FnMut() -> bool) {
+    poll_until(timeout, Duration::from_millis(100), what, cond);
+}
+
+/// Polls `cond` every `period` until it holds, failing the test with `what` after `timeout`.
+/// For states that last only a fraction of a second on a fast machine.
+pub fn poll_until(timeout: Duration, period: Duration, what: &str, mut cond: impl FnMut() -> bool) {
     let deadline = Instant::now() + timeout;
     while !cond() {
         assert!(
             Instant::now() < deadline,
             "timed out after {timeout:?} waiting for {what}"
         );
-        std::thread::sleep(Duration::from_millis(100));
+        std::thread::sleep(period);
     }
 }
 

@@ -3,7 +3,7 @@
 //! runs that had finished; its table's cells are what the runs' summaries say (recomputed here);
 //! figures are valid PNGs of the requested size with the algorithms' colours; bad specs exit 2
 //! with one line.
-use soap_tests::cluster::wait_until;
+use soap_tests::cluster::poll_until;
 use soap_tests::sweep::{csv_rows, read_png, start_sweep, sweep};
 use soap_tests::{corridor_l3_soap, learner, scratch_dir, summary, train};
 use std::path::{Path, PathBuf};
@@ -51,6 +51,16 @@ fn finished(dir: &Path) -> bool {
         .is_some_and(|s| s["env_steps"].as_u64() >= Some(STEPS))
 }
 
+/// A run's progress so far: its progress.csv rows and the env steps of the last one.
+fn progress_steps(dir: &Path) -> Option<(usize, u64)> {
+    let text = std::fs::read_to_string(dir.join("progress.csv")).ok()?;
+    // Only complete lines: the learner may be writing the last one.
+    let complete = &text[..text.rfind('\n')?];
+    let rows: Vec<&str> = complete.lines().skip(1).filter(|l| !l.is_empty()).collect();
+    let steps = rows.last()?.split(',').next()?.parse().ok()?;
+    Some((rows.len(), steps))
+}
+
 /// What a re-run must leave untouched in a finished run: bytes and modification times.
 fn snapshot(dir: &Path) -> Vec<(Vec<u8>, SystemTime)> {
     ["summary.json", "progress.csv", "learner.log", "checkpoint/state.json"]
@@ -71,15 +81,21 @@ fn a_sweep_stopped_midway_continues_without_redoing_finished_runs_and_tables_its
     let spec = spec(&dir);
     let out = dir.join("out");
 
-    // Stop the sweep by SIGTERM once two runs have finished and another is training.
+    // Stop the sweep by SIGTERM once two runs have finished and another is training with at
+    // least half its budget left, so that the signal lands before that run ends even where a
+    // run takes half a second (polled every 20 ms: the window lasts several polls there).
     let mut first = start_sweep(&spec, &out, &["--jobs", "2"]);
-    let training = |d: &PathBuf| {
-        !finished(d) && std::fs::read_to_string(d.join("progress.csv")).is_ok_and(|t| t.lines().count() > 2)
-    };
-    wait_until(Duration::from_secs(60), "two finished runs and one training", || {
-        let runs = all_runs(&out);
-        runs.iter().filter(|d| finished(d)).count() >= 2 && runs.iter().any(training)
-    });
+    let training =
+        |d: &PathBuf| !finished(d) && progress_steps(d).is_some_and(|(rows, steps)| rows >= 2 && steps <= STEPS / 2);
+    poll_until(
+        Duration::from_secs(60),
+        Duration::from_millis(20),
+        "two finished runs and one in its first half",
+        || {
+            let runs = all_runs(&out);
+            runs.iter().filter(|d| finished(d)).count() >= 2 && runs.iter().any(training)
+        },
+    );
     first.signal("TERM");
     let code = first.wait_exit(Duration::from_secs(60));
     let done_before: Vec<PathBuf> = all_runs(&out).into_iter().filter(|d| finished(d)).collect();
