@@ -138,6 +138,8 @@ pub enum Command {
     Status(StatusArgs),
     /// Play a run's checkpoint with the deterministic policy (ARCHITECTURE.md §3.4).
     Eval(EvalArgs),
+    /// Tabulate what each option of a run's checkpoint does at each observation (ARCHITECTURE.md §14.2).
+    Inspect(InspectArgs),
     /// Run a grid of training runs from a spec file, then write its table and figures.
     Sweep(SweepArgs),
     /// Draw the learning curves of run directories into a PNG.
@@ -327,4 +329,24 @@ mod tests {
         want.ppo.n_steps = 256;
         assert_eq!(got, want);
     }
+}
+
+/// `learner inspect`.
+#[derive(Debug, clap::Args)]
+pub struct InspectArgs {
+    /// The run directory whose checkpoint to inspect (SOAP, PPOEM or PPO over discrete actions).
+    #[arg(long, value_name = "DIR")]
+    pub run_dir: PathBuf,
+    /// Episodes to play.
+    #[arg(long, default_value_t = 400, value_parser = clap::value_parser!(u64).range(1..=100_000))]
+    pub episodes: u64,
+    /// Seed of the env's first reset and of the action sampling.
+    #[arg(long, default_value_t = 1_000_003)]
+    pub seed: u64,
+    /// Take the mixture's argmax as `learner eval` does, instead of sampling as in training.
+    #[arg(long)]
+    pub deterministic: bool,
+    /// Observations to print, most visited first (all of them go to inspect.json).
+    #[arg(long, default_value_t = 8)]
+    pub top: usize,
 }

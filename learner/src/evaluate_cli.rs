@@ -5,14 +5,24 @@ use crate::cli::EvalArgs;
 use anyhow::{Context, Result};
 use serde_json::json;
 use soap_common::acting::evaluate;
+use soap_common::config::TrainConfig;
 use soap_common::env::{make_env, Environment};
 use soap_common::model::InferenceNet;
 use soap_common::normalize::VecNormalize;
+use std::path::Path;
 
-/// Evaluates the checkpoint in `args.run_dir`.
-pub fn run(args: &EvalArgs) -> Result<()> {
-    let loaded = checkpoint::load(&args.run_dir)?;
-    let config = &loaded.state.config;
+/// A run's checkpoint as a playable policy: its config, the network and its frozen
+/// observation statistics.
+pub(crate) struct Checkpointed {
+    pub config: TrainConfig,
+    pub policy: InferenceNet,
+    pub normalizer: Option<VecNormalize>,
+}
+
+/// Loads the checkpoint in `run_dir` as a policy to play.
+pub(crate) fn load_policy(run_dir: &Path) -> Result<Checkpointed> {
+    let loaded = checkpoint::load(run_dir)?;
+    let config = loaded.state.config.clone();
     // A `gym:` run's envs need its imports and kwargs.
     soap_common::env::gym::configure(&config.gym);
     let probe = make_env(&config.env)?;
@@ -26,6 +36,20 @@ pub fn run(args: &EvalArgs) -> Result<()> {
         stats.install(&mut norm);
         norm
     });
+    Ok(Checkpointed {
+        config,
+        policy,
+        normalizer,
+    })
+}
+
+/// Evaluates the checkpoint in `args.run_dir`.
+pub fn run(args: &EvalArgs) -> Result<()> {
+    let Checkpointed {
+        config,
+        policy,
+        normalizer,
+    } = load_policy(&args.run_dir)?;
     let episodes = evaluate(
         &config.env,
         &policy,

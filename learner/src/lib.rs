@@ -18,6 +18,7 @@ pub mod checkpoint;
 pub mod cli;
 pub mod engine;
 pub mod evaluate_cli;
+pub mod inspect_cli;
 pub mod plot;
 pub mod progress;
 pub mod recurrent;

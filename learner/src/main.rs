@@ -32,6 +32,7 @@ fn main() -> ExitCode {
         let result = match command {
             Command::Status(args) => soap_learner::status_cli::run(args),
             Command::Eval(args) => soap_learner::evaluate_cli::run(args),
+            Command::Inspect(args) => soap_learner::inspect_cli::run(args),
             Command::Sweep(args) => return sweep(args),
             Command::Plot(args) => match soap_learner::plot::run(args) {
                 Err(soap_learner::plot::PlotError::Input(msg)) => return usage_error(&msg),

@@ -490,6 +490,9 @@ pub enum ActingError {
     /// The policy's forward pass rejected its input (a spec/env mismatch).
     #[error(transparent)]
     Model(#[from] ModelError),
+    /// The policy is not of a kind the caller can play (say, an option table of an LSTM).
+    #[error("{0}")]
+    Unsupported(String),
 }
 
 /// Clips continuous actions to the space bounds for the env (the policy's log-prob uses the

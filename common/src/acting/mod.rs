@@ -2,11 +2,13 @@
 mod collector;
 mod episode_stats;
 mod evaluate;
+mod option_table;
 mod sampled_option;
 mod sampling;
 
 pub use collector::{ActingError, Collector};
 pub use episode_stats::{EpisodeStats, WINDOW};
 pub use evaluate::evaluate;
+pub use option_table::{option_table, ObservationRow, OptionTable, ZetaGroup, MAX_OBSERVATIONS};
 
 pub use sampling::{gaussian_log_prob, mixture, sample_index, sample_option_gaussian};
