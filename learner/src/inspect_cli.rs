@@ -49,6 +49,10 @@ pub fn run(args: &InspectArgs) -> Result<()> {
     Ok(())
 }
 
+/// First observations whose ζ split is printed per observation (all are in inspect.json): a
+/// memory task has a few cues, an env with random starts many.
+const GROUPS_SHOWN: usize = 8;
+
 /// The text report of the `top` most visited observations.
 pub fn render(table: &OptionTable, top: usize) -> String {
     let (n, a_len) = (table.n_options, table.n_actions);
@@ -85,7 +89,7 @@ pub fn render(table: &OptionTable, top: usize) -> String {
         }
         if row.zeta_by_first.len() > 1 {
             let _ = writeln!(s, "  ζ on arrival by the episode's first observation:");
-            for g in row.zeta_by_first.iter().take(top) {
+            for g in row.zeta_by_first.iter().take(GROUPS_SHOWN) {
                 let zeta: String = g.zeta.iter().map(|p| format!(" {p:.3}")).collect();
                 let _ = writeln!(s, "    first obs #{} ({} visits):{zeta}", g.first, g.visits);
             }
