@@ -2,15 +2,16 @@
 //! is tabulated per colour; the visit counts are what an episode of L + 1 steps implies, the
 //! return is (yellow − grey) / episodes, every distribution sums to 1, and the memory is visible
 //! as the two cues reaching the white cells with beliefs that answer differently.
+use soap_common::env::corridor::Corridor;
 use soap_tests::{corridor_l3_soap, learner, scratch_dir, train};
 
-/// The corridor's colour codes (common/src/env/corridor.rs).
-const WHITE: f64 = 0.0;
-const BLUE: f64 = 1.0;
-const RED: f64 = 2.0;
-const YELLOW: f64 = 3.0;
-const GREY: f64 = 4.0;
-const UP: usize = 0;
+/// The corridor's colour codes as the observation carries them.
+const WHITE: f64 = Corridor::WHITE as f64;
+const BLUE: f64 = Corridor::BLUE as f64;
+const RED: f64 = Corridor::RED as f64;
+const YELLOW: f64 = Corridor::YELLOW as f64;
+const GREY: f64 = Corridor::GREY as f64;
+const UP: usize = Corridor::UP;
 
 fn close(x: f64, y: f64) -> bool {
     (x - y).abs() < 1e-4
