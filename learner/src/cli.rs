@@ -308,7 +308,7 @@ mod tests {
         want.ppo.batch_size = 64;
         want.ppo.n_epochs = 20;
         want.ppo.learning_rate = soap_common::optim::Schedule::Linear(3e-4);
-        want.ppo.ent_coef = soap_common::optim::Schedule::Constant(0.003);
+        want.ppo.ent_coef = 0.003;
     }
 
     /// The shipped SOAP preset (experiments/presets/soap-robust.toml, ARCHITECTURE.md §14) loads

@@ -149,7 +149,7 @@ impl Updater {
         agent.adam.set_lr(learning_rate);
         let coefs = LossCoefs {
             clip_coef: p.clip_range.value(progress_remaining),
-            ent_coef: p.ent_coef.value(progress_remaining),
+            ent_coef: p.ent_coef,
             vf_coef: p.vf_coef,
             norm_adv: p.norm_adv,
             ppoc_baseline: config.options.ppoc_baseline,

@@ -133,8 +133,7 @@ impl From<&TrainConfig> for WireConfig {
                 gae_lambda: p.gae_lambda,
                 clip_range: Some(schedule_to_wire(&p.clip_range)),
                 norm_adv: p.norm_adv,
-                ent_coef: p.ent_coef.initial(),
-                ent_coef_schedule: Some(schedule_to_wire(&p.ent_coef)),
+                ent_coef: p.ent_coef,
                 vf_coef: p.vf_coef,
                 max_grad_norm: p.max_grad_norm,
                 target_kl: p.target_kl,
@@ -211,10 +210,7 @@ impl TryFrom<WireConfig> for TrainConfig {
                 gae_lambda: p.gae_lambda,
                 clip_range: schedule_from_wire("ppo.clip_range", p.clip_range)?,
                 norm_adv: p.norm_adv,
-                ent_coef: match p.ent_coef_schedule {
-                    Some(s) => schedule_from_wire("ppo.ent_coef", Some(s))?,
-                    None => Schedule::Constant(p.ent_coef),
-                },
+                ent_coef: p.ent_coef,
                 vf_coef: p.vf_coef,
                 max_grad_norm: p.max_grad_norm,
                 target_kl: p.target_kl,
@@ -298,7 +294,6 @@ mod tests {
             config.options.switch_bias = -3.5;
             config.options.ppoc_baseline = PpocBaseline::Option;
             config.model.lstm_hidden_size += 5;
-            config.ppo.ent_coef = Schedule::Linear(0.006);
             let wire = WireConfig::from(&config);
             assert_eq!(
                 TrainConfig::try_from(wire).unwrap(),
@@ -334,14 +329,6 @@ mod tests {
         let mut old = WireConfig::from(&defaults("corridor-l20", "soap").unwrap());
         old.options.as_mut().unwrap().switch_bias = None;
         assert_eq!(TrainConfig::try_from(old).unwrap().options.switch_bias, -1.0);
-        // One from before ent_coef was a schedule reads its number as a constant.
-        let mut old = WireConfig::from(&defaults("CartPole-v1", "ppo").unwrap());
-        let ppo = old.ppo.as_mut().unwrap();
-        (ppo.ent_coef, ppo.ent_coef_schedule) = (0.02, None);
-        assert_eq!(
-            TrainConfig::try_from(old).unwrap().ppo.ent_coef,
-            Schedule::Constant(0.02)
-        );
         let mut unknown = WireConfig::from(&defaults("corridor-l3", "ppoc").unwrap());
         unknown.options.as_mut().unwrap().ppoc_baseline = 9;
         assert_eq!(

@@ -212,10 +212,7 @@ mod tests {
             (lunar.n_envs, lunar.n_steps, lunar.batch_size, lunar.n_epochs),
             (16, 1024, 64, 4)
         );
-        assert_eq!(
-            (lunar.gamma, lunar.gae_lambda, lunar.ent_coef.initial()),
-            (0.999, 0.98, 0.01)
-        );
+        assert_eq!((lunar.gamma, lunar.gae_lambda, lunar.ent_coef), (0.999, 0.98, 0.01));
         assert_eq!(env_defaults("gym:LunarLander-v3").total_steps, 1_000_000);
         assert_eq!(ppo("gym:popgym-RepeatPreviousEasy-v0"), PpoParams::default());
     }
@@ -230,7 +227,7 @@ mod tests {
                 (8, 128, 256, 4),
                 "{id}"
             );
-            assert_eq!((ppo.vf_coef, ppo.ent_coef.initial()), (0.5, 0.01));
+            assert_eq!((ppo.vf_coef, ppo.ent_coef), (0.5, 0.01));
             assert_eq!(ppo.learning_rate.initial(), 2.5e-4);
             assert_eq!(defaults.total_steps, 10_000_000);
             let model: crate::config::ModelParams = toml::Value::Table(defaults.model).try_into().unwrap();

@@ -229,10 +229,7 @@ mod tests {
     fn corridor_gets_the_paper_settings() {
         let c = layers().build().unwrap();
         assert_eq!((c.ppo.n_envs, c.ppo.n_steps, c.ppo.batch_size), (1, 64, 256));
-        assert_eq!(
-            (c.ppo.gae_lambda, c.ppo.ent_coef.initial(), c.total_steps),
-            (1.0, 0.0, 100_000)
-        );
+        assert_eq!((c.ppo.gae_lambda, c.ppo.ent_coef, c.total_steps), (1.0, 0.0, 100_000));
         assert_eq!(c.ppo.n_epochs, 10, "SB3 default kept");
         assert_eq!(c.minibatch_size(), 64);
         assert_eq!(c.n_options(), 4);
@@ -251,19 +248,11 @@ mod tests {
             .unwrap()
             .set("ppo.learning_rate=lin_1e-3")
             .unwrap()
-            .set("ppo.ent_coef=lin_0.006")
-            .unwrap()
             .flag("seed", 7)
             .build()
             .unwrap();
         assert_eq!((c.ppo.n_steps, c.ppo.n_epochs, c.seed), (32, 2, 7));
         assert_eq!(c.ppo.learning_rate, crate::optim::Schedule::Linear(1e-3));
-        assert_eq!(c.ppo.ent_coef, crate::optim::Schedule::Linear(0.006));
-        let negative = layers().set("ppo.ent_coef=-0.01").unwrap().build();
-        assert!(
-            negative.is_err_and(|e| e.to_string().contains("non-negative")),
-            "a negative bonus is refused"
-        );
         let yaml = dir.join("c.yaml");
         std::fs::write(&yaml, "algo: ppo\nppo:\n  n_steps: 16\n").unwrap();
         let c = layers().file(&yaml).unwrap().build().unwrap();

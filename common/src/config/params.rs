@@ -38,10 +38,8 @@ pub struct PpoParams {
     pub clip_range: Schedule,
     /// Normalise advantages per minibatch (SB3 `normalize_advantage`).
     pub norm_adv: bool,
-    /// Entropy bonus coefficient: a constant (SB3) or, in rl-zoo's notation as for the learning
-    /// rate, a linear decay to 0 ("lin_0.006"), which keeps the sub-policies' answers apart early
-    /// and lets them sharpen late (ARCHITECTURE.md §14.4).
-    pub ent_coef: Schedule,
+    /// Entropy bonus coefficient.
+    pub ent_coef: f64,
     /// Value loss coefficient.
     pub vf_coef: f64,
     /// Global gradient-norm clip.
@@ -70,7 +68,7 @@ impl Default for PpoParams {
             gae_lambda: 0.95,
             clip_range: Schedule::Constant(0.2),
             norm_adv: true,
-            ent_coef: Schedule::Constant(0.0),
+            ent_coef: 0.0,
             vf_coef: 0.5,
             max_grad_norm: 0.5,
             target_kl: None,
@@ -256,7 +254,7 @@ impl TrainConfig {
             }
         }
         for (name, v) in [
-            ("ppo.ent_coef", p.ent_coef.initial()),
+            ("ppo.ent_coef", p.ent_coef),
             ("ppo.vf_coef", p.vf_coef),
             ("ppo.max_grad_norm", p.max_grad_norm),
             ("ppo.adam_eps", p.adam_eps),
