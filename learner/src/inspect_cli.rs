@@ -4,7 +4,7 @@
 //! and by the episode's first observation, the cue of a memory task) and the option transition
 //! Ψ the taken actions produced; writes the whole table to `DIR/inspect.json`.
 use crate::cli::InspectArgs;
-use crate::evaluate_cli::{load_policy, Checkpointed};
+use crate::played::{load_policy, Checkpointed};
 use anyhow::{Context, Result};
 use serde_json::json;
 use soap_common::acting::{option_table, OptionTable};

@@ -19,6 +19,7 @@ pub mod cli;
 pub mod engine;
 pub mod evaluate_cli;
 pub mod inspect_cli;
+pub mod played;
 pub mod plot;
 pub mod progress;
 pub mod recurrent;

@@ -93,6 +93,16 @@ pub fn progress_columns(dir: &Path) -> HashMap<String, Vec<f64>> {
     cols
 }
 
+/// The complete rows of `dir/progress.csv`, each read by column name into `T` (the columns `T`
+/// names; serde skips the rest). A last line the learner is still writing does not parse and is
+/// not a row; no file reads as no rows.
+pub fn progress_rows<T: serde::de::DeserializeOwned>(dir: &Path) -> Vec<T> {
+    let Ok(mut reader) = csv::Reader::from_path(dir.join("progress.csv")) else {
+        return Vec::new();
+    };
+    reader.deserialize::<T>().map_while(Result::ok).collect()
+}
+
 /// The project venv's python (`make setup` creates it), or None with a SKIP line naming what is
 /// missing: the tests that need a Python reference or client say so instead of passing silently.
 pub fn venv_python(what: &str) -> Option<PathBuf> {

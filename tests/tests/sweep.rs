@@ -5,7 +5,7 @@
 //! with one line.
 use soap_tests::cluster::poll_until;
 use soap_tests::sweep::{csv_rows, read_png, start_sweep, sweep};
-use soap_tests::{corridor_l3_soap, learner, scratch_dir, summary, train};
+use soap_tests::{corridor_l3_soap, learner, progress_rows, scratch_dir, summary, train};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, SystemTime};
 
@@ -51,14 +51,16 @@ fn finished(dir: &Path) -> bool {
         .is_some_and(|s| s["env_steps"].as_u64() >= Some(STEPS))
 }
 
-/// A run's progress so far: its progress.csv rows and the env steps of the last one.
+/// The one progress.csv column the stop condition reads.
+#[derive(serde::Deserialize)]
+struct Steps {
+    env_steps: u64,
+}
+
+/// A run's progress so far: its complete progress.csv rows and the env steps of the last one.
 fn progress_steps(dir: &Path) -> Option<(usize, u64)> {
-    let text = std::fs::read_to_string(dir.join("progress.csv")).ok()?;
-    // Only complete lines: the learner may be writing the last one.
-    let complete = &text[..text.rfind('\n')?];
-    let rows: Vec<&str> = complete.lines().skip(1).filter(|l| !l.is_empty()).collect();
-    let steps = rows.last()?.split(',').next()?.parse().ok()?;
-    Some((rows.len(), steps))
+    let rows = progress_rows::<Steps>(dir);
+    Some((rows.len(), rows.last()?.env_steps))
 }
 
 /// What a re-run must leave untouched in a finished run: bytes and modification times.

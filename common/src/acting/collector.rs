@@ -246,7 +246,7 @@ impl Collector {
         }
 
         for t in 0..t_len {
-            let obs = policy_obs(&self.normalizer, self.envs.obs(), &mut s.norm_obs);
+            let obs = policy_obs(self.normalizer.as_ref(), self.envs.obs(), &mut s.norm_obs);
             if recurrent {
                 policy.act_recurrent(obs, &mut self.lstm_state, &mut s.act)?;
             } else {
@@ -354,7 +354,7 @@ impl Collector {
             if !s.final_obs.is_empty() {
                 // Truncated, not terminated: the episode would have gone on, so bootstrap from
                 // the value of its last observation (SB3 does the same through the reward).
-                let final_obs = policy_obs(&self.normalizer, &s.final_obs, &mut s.norm_final_obs);
+                let final_obs = policy_obs(self.normalizer.as_ref(), &s.final_obs, &mut s.norm_final_obs);
                 if recurrent {
                     // The critic LSTM state that saw this episode's steps, not yet reset
                     // (sb3-contrib bootstraps a timeout from the current LSTM states).
@@ -387,7 +387,7 @@ impl Collector {
         }
 
         // Bootstrap V(s_T) for streams whose last step did not end an episode.
-        let obs = policy_obs(&self.normalizer, self.envs.obs(), &mut s.norm_obs);
+        let obs = policy_obs(self.normalizer.as_ref(), self.envs.obs(), &mut s.norm_obs);
         if recurrent {
             s.act.values.resize(e_len, 0.0);
             policy.values_recurrent(obs, &self.lstm_state, &mut s.act.values)?;
@@ -468,7 +468,7 @@ fn record_outcome(rollout: &mut Rollout, t: usize, step: &VecStep, zeta: &mut [f
 
 /// What the policy sees of raw observations: normalised into `buf` when normalising, else
 /// the raw ones.
-fn policy_obs<'a>(normalizer: &Option<VecNormalize>, raw: &'a [f32], buf: &'a mut Vec<f32>) -> &'a [f32] {
+pub(super) fn policy_obs<'a>(normalizer: Option<&VecNormalize>, raw: &'a [f32], buf: &'a mut Vec<f32>) -> &'a [f32] {
     match normalizer {
         Some(norm) => {
             norm.normalize_obs(raw, buf);

@@ -9,9 +9,9 @@
 //!
 //! Observations are normalised with the run's statistics when it has them, which stay frozen
 //! (SB3's `VecNormalize.training = False`).
-use super::collector::clip_actions;
+use super::collector::{clip_actions, policy_obs};
 use super::sampled_option::{advance_option, choose_option};
-use super::sampling::{gaussian_log_prob, mixture};
+use super::sampling::{argmax, gaussian_log_prob, mixture};
 use super::ActingError;
 use crate::env::{EpisodeInfo, Space, VecEnv, VecStep};
 use crate::model::{ActOut, InferenceNet};
@@ -38,13 +38,7 @@ pub fn evaluate(
     let mut finished = Vec::with_capacity(episodes);
     let mut lstm_state = vec![0.0f32; policy.spec().state_dim()];
     while finished.len() < episodes {
-        let obs = match normalizer {
-            Some(norm) => {
-                norm.normalize_obs(env.obs(), &mut obs_buf);
-                obs_buf.as_slice()
-            }
-            None => env.obs(),
-        };
+        let obs = policy_obs(normalizer, env.obs(), &mut obs_buf);
         if policy.is_recurrent() {
             policy.act_recurrent(obs, &mut lstm_state, &mut out)?;
         } else {
@@ -91,12 +85,4 @@ pub fn evaluate(
     }
     finished.truncate(episodes);
     Ok(finished)
-}
-
-/// Index of the largest value (the first of equals).
-fn argmax(values: &[f32]) -> usize {
-    values
-        .iter()
-        .enumerate()
-        .fold(0, |best, (i, &v)| if v > values[best] { i } else { best })
 }

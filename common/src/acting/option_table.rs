@@ -17,7 +17,8 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 
-use super::sampling::{mixture, sample_index};
+use super::collector::policy_obs;
+use super::sampling::{argmax, mixture, sample_index};
 use super::ActingError;
 use crate::env::{EpisodeInfo, Space, VecEnv, VecStep};
 use crate::model::{ActOut, InferenceNet};
@@ -125,16 +126,11 @@ pub fn option_table(
     let (mut out, mut step, mut obs_buf) = (ActOut::default(), VecStep::default(), Vec::new());
     let (mut zeta, mut zeta_next) = (vec![1.0 / n as f32; n], vec![0.0f32; n]);
     let (mut pi_a, mut psi, mut mix) = (vec![0.0f32; n], vec![0.0f32; n * n], vec![0.0f32; a_len]);
-    let mut first: Option<usize> = None;
+    // The tabulated row of the episode's first observation (None if it was not tabulated).
+    let (mut at_start, mut first) = (true, None);
     while table.episodes.len() < episodes {
         let raw = env.obs().to_vec();
-        let obs = match normalizer {
-            Some(norm) => {
-                norm.normalize_obs(&raw, &mut obs_buf);
-                obs_buf.as_slice()
-            }
-            None => raw.as_slice(),
-        };
+        let obs = policy_obs(normalizer, &raw, &mut obs_buf);
         policy.act_step(obs, &mut out)?;
         mixture(&zeta, &out.dist[..n * a_len], &mut mix);
         let a = if deterministic {
@@ -167,9 +163,11 @@ pub fn option_table(
             }
             None => None,
         };
-        let first_row = *first.get_or_insert(row.unwrap_or(usize::MAX));
+        if at_start {
+            (at_start, first) = (false, row);
+        }
         match row {
-            Some(i) => table.rows[i].record(&zeta, &psi, first_row),
+            Some(i) => table.rows[i].record(&zeta, &psi, first),
             None => table.untabulated_visits += 1,
         }
 
@@ -178,7 +176,7 @@ pub fn option_table(
         env.step(&action, &mut step)?;
         if step.terminated[0] || step.truncated[0] {
             zeta.fill(1.0 / n as f32);
-            first = None;
+            at_start = true;
         }
         table.episodes.extend_from_slice(&step.episodes);
     }
@@ -191,13 +189,13 @@ pub fn option_table(
 
 impl ObservationRow {
     /// Adds one visit (sums now, means in [`ObservationRow::finish`]).
-    fn record(&mut self, zeta: &[f32], psi: &[f32], first: usize) {
+    fn record(&mut self, zeta: &[f32], psi: &[f32], first: Option<usize>) {
         self.visits += 1;
         add(&mut self.zeta, zeta);
         add(&mut self.psi, psi);
-        if first == usize::MAX {
+        let Some(first) = first else {
             return; // the episode began at an untabulated observation
-        }
+        };
         let g = *self.first_index.entry(first).or_insert_with(|| {
             self.zeta_by_first.push(ZetaGroup {
                 first,
@@ -224,12 +222,4 @@ impl ObservationRow {
 
 fn add(sum: &mut [f64], x: &[f32]) {
     sum.iter_mut().zip(x).for_each(|(s, &x)| *s += f64::from(x));
-}
-
-/// Index of the largest value (the first of equals), as `learner eval` picks.
-fn argmax(values: &[f32]) -> usize {
-    values
-        .iter()
-        .enumerate()
-        .fold(0, |best, (i, &v)| if v > values[best] { i } else { best })
 }

@@ -72,6 +72,14 @@ pub fn sample_option_gaussian<R: Rng>(
     z
 }
 
+/// Index of the largest value (the first of equals): the deterministic pick of `learner eval`.
+pub(crate) fn argmax(values: &[f32]) -> usize {
+    values
+        .iter()
+        .enumerate()
+        .fold(0, |best, (i, &v)| if v > values[best] { i } else { best })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

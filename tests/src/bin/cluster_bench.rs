@@ -107,8 +107,7 @@ struct ProgressRow {
 /// Last row of progress.csv: (env_steps, sps); None before the first row (or while the learner
 /// is half-way through writing it).
 fn last_progress(run_dir: &Path) -> Option<(u64, f64)> {
-    let mut reader = csv::Reader::from_path(run_dir.join("progress.csv")).ok()?;
-    let last = reader.deserialize::<ProgressRow>().map_while(Result::ok).last()?;
+    let last = soap_tests::progress_rows::<ProgressRow>(run_dir).pop()?;
     Some((last.env_steps, last.sps))
 }
 

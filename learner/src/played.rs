@@ -1,0 +1,45 @@
+//! A run's checkpoint as a policy to play, for the commands that play one (`learner eval`,
+//! `learner inspect`): the saved config, the network built from it, and the frozen observation
+//! statistics of a normalised run.
+use crate::checkpoint;
+use anyhow::{Context, Result};
+use soap_common::config::TrainConfig;
+use soap_common::env::{make_env, Environment};
+use soap_common::model::InferenceNet;
+use soap_common::normalize::VecNormalize;
+use std::path::Path;
+
+/// A run's checkpoint as a playable policy: its config, the network and its frozen
+/// observation statistics.
+pub struct Checkpointed {
+    /// The run's config, as saved with the checkpoint.
+    pub config: TrainConfig,
+    /// The network in plain f32, as actors run it.
+    pub policy: InferenceNet,
+    /// The run's observation statistics, frozen (SB3's `VecNormalize.training = False`).
+    pub normalizer: Option<VecNormalize>,
+}
+
+/// Loads the checkpoint in `run_dir` as a policy to play.
+pub fn load_policy(run_dir: &Path) -> Result<Checkpointed> {
+    let loaded = checkpoint::load(run_dir)?;
+    let config = loaded.state.config.clone();
+    // A `gym:` run's envs need its imports and kwargs.
+    soap_common::env::gym::configure(&config.gym);
+    let probe = make_env(&config.env)?;
+    let spec = config.policy_spec(probe.observation_space(), probe.action_space(), probe.image_shape());
+    let policy = InferenceNet::from_tensors(&spec, &loaded.params)
+        .context("the checkpoint does not fit its config's network")?;
+    // The run's statistics, frozen (from the collector of an in-process run or the learner's
+    // merged statistics of a distributed one).
+    let normalizer = loaded.state.normalizer().map(|stats| {
+        let mut norm = VecNormalize::new(probe.observation_space().raw_dim(), 1, config.ppo.gamma);
+        stats.install(&mut norm);
+        norm
+    });
+    Ok(Checkpointed {
+        config,
+        policy,
+        normalizer,
+    })
+}
