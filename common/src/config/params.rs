@@ -94,6 +94,11 @@ pub struct OptionParams {
     /// stickier at initialisation, so a cue latched at the start of a long corridor survives more
     /// steps before the transition has learnt to hold it.
     pub switch_bias: f64,
+    /// Entropy bonus on π_ψ's switch targets `softmax_{z'}(Linear(m))` (ARCHITECTURE.md §14.4):
+    /// `− switch_ent_coef·mean_{s,z} H` in SOAP's and PPOEM's loss. 0 (the default, the paper's
+    /// loss) turns it off. It keeps where an option switches to spread, against the corridor's
+    /// funnel (every option's gate opening into one option), and leaves the gate itself free.
+    pub switch_ent_coef: f64,
     /// PPOC's option-policy baseline: `state` (V_Ω(s), the option-critic's; default) or `option`
     /// (V(s, z_t), the authors' code). ARCHITECTURE.md §12.5.
     pub ppoc_baseline: PpocBaseline,
@@ -106,6 +111,7 @@ impl Default for OptionParams {
             transition_width: 128,
             transition_depth: 2,
             switch_bias: crate::model::transition::DEFAULT_SWITCH_BIAS,
+            switch_ent_coef: 0.0,
             ppoc_baseline: PpocBaseline::State,
         }
     }
@@ -258,10 +264,17 @@ impl TrainConfig {
             ("ppo.vf_coef", p.vf_coef),
             ("ppo.max_grad_norm", p.max_grad_norm),
             ("ppo.adam_eps", p.adam_eps),
+            ("options.switch_ent_coef", self.options.switch_ent_coef),
         ] {
             if !(v.is_finite() && v >= 0.0) {
                 return Err(format!("{name} must be a finite non-negative number, got {v}"));
             }
+        }
+        if self.options.switch_ent_coef > 0.0 && !self.algo.uses_transition() {
+            return Err(format!(
+                "options.switch_ent_coef is read by soap and ppoem only (their options switch through π_ψ); {} has no switch targets",
+                self.algo
+            ));
         }
         let bias = self.options.switch_bias;
         if !(bias.is_finite() && bias.abs() <= 20.0) {
