@@ -319,16 +319,23 @@ mod tests {
             assert_eq!(c.options.switch_ent_coef, 0.01, "{algo}");
         }
         assert_eq!(layers().build().unwrap().options.switch_ent_coef, 0.0, "off by default");
-        let e = layers()
-            .set("options.switch_ent_coef=-0.1")
-            .unwrap()
-            .build()
-            .unwrap_err()
-            .to_string();
-        assert!(
-            e.contains("options.switch_ent_coef") && e.contains("non-negative"),
-            "{e}"
+        let sharpening = layers().set("options.switch_ent_coef=-0.1").unwrap().build().unwrap();
+        assert_eq!(
+            sharpening.options.switch_ent_coef, -0.1,
+            "a negative coefficient sharpens"
         );
+        for bad in ["1.5", "-2", "1e300"] {
+            let e = layers()
+                .set(&format!("options.switch_ent_coef={bad}"))
+                .unwrap()
+                .build()
+                .unwrap_err()
+                .to_string();
+            assert!(
+                e.contains("options.switch_ent_coef") && e.contains("[-1, 1]"),
+                "{bad}: {e}"
+            );
+        }
         for algo in ["ppo", "ppoc", "dac", "ppo-lstm"] {
             let e = layers()
                 .flag("algo", algo)

@@ -95,9 +95,10 @@ pub struct OptionParams {
     /// steps before the transition has learnt to hold it.
     pub switch_bias: f64,
     /// Entropy bonus on π_ψ's switch targets `softmax_{z'}(Linear(m))` (ARCHITECTURE.md §14.4):
-    /// `− switch_ent_coef·mean_{s,z} H` in SOAP's and PPOEM's loss. 0 (the default, the paper's
-    /// loss) turns it off. It keeps where an option switches to spread, against the corridor's
-    /// funnel (every option's gate opening into one option), and leaves the gate itself free.
+    /// `− switch_ent_coef·mean_{s,z} H` in SOAP's and PPOEM's loss, in [−1, 1]. 0 (the default,
+    /// the paper's loss) turns it off. Positive keeps where an option switches to spread (against
+    /// the corridor's funnel, every gate opening into one option); negative makes the targets
+    /// decisive (so a cue routes ζ sharply). The gate itself is left free either way.
     pub switch_ent_coef: f64,
     /// PPOC's option-policy baseline: `state` (V_Ω(s), the option-critic's; default) or `option`
     /// (V(s, z_t), the authors' code). ARCHITECTURE.md §12.5.
@@ -264,13 +265,18 @@ impl TrainConfig {
             ("ppo.vf_coef", p.vf_coef),
             ("ppo.max_grad_norm", p.max_grad_norm),
             ("ppo.adam_eps", p.adam_eps),
-            ("options.switch_ent_coef", self.options.switch_ent_coef),
         ] {
             if !(v.is_finite() && v >= 0.0) {
                 return Err(format!("{name} must be a finite non-negative number, got {v}"));
             }
         }
-        if self.options.switch_ent_coef > 0.0 && !self.algo.uses_transition() {
+        let switch_ent = self.options.switch_ent_coef;
+        if !(switch_ent.is_finite() && switch_ent.abs() <= 1.0) {
+            return Err(format!(
+                "options.switch_ent_coef must be a finite number in [-1, 1], got {switch_ent}"
+            ));
+        }
+        if switch_ent != 0.0 && !self.algo.uses_transition() {
             return Err(format!(
                 "options.switch_ent_coef is read by soap and ppoem only (their options switch through π_ψ); {} has no switch targets",
                 self.algo
