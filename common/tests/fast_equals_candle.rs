@@ -53,24 +53,16 @@ fn behaviour_batch(model: &OptionPolicy, algo: Algo, seed: u64) -> Minibatch {
 const COEFS: LossCoefs = LossCoefs {
     clip_coef: 0.2,
     ent_coef: 0.01,
-    switch_ent_coef: 0.0,
     vf_coef: 0.5,
     norm_adv: true,
     ppoc_baseline: soap_common::loss::PpocBaseline::State,
 };
 
-/// SOAP's and PPOEM's loss with the switch-target entropy bonus (ARCHITECTURE.md §14.4), large
-/// enough that it is a sizeable part of the transition logits' gradient.
-const SWITCH_BONUS: LossCoefs = LossCoefs {
-    switch_ent_coef: 0.5,
-    ..COEFS
-};
-
-fn candle_loss(algo: Algo, model: &OptionPolicy, mb: &Minibatch, coefs: &LossCoefs) -> LossOutput {
+fn candle_loss(algo: Algo, model: &OptionPolicy, mb: &Minibatch) -> LossOutput {
     match algo {
-        Algo::Soap => soap_loss(model, mb, coefs),
-        Algo::Ppoem => ppoem_loss(model, mb, coefs),
-        Algo::Ppo => ppo_loss(model, mb, coefs),
+        Algo::Soap => soap_loss(model, mb, &COEFS),
+        Algo::Ppoem => ppoem_loss(model, mb, &COEFS),
+        Algo::Ppo => ppo_loss(model, mb, &COEFS),
         Algo::Ppoc | Algo::Dac => unreachable!("the fast path does not cover {algo}"),
         Algo::PpoLstm => unreachable!("the fast path has no LSTM; ppo-lstm is not compared"),
     }
@@ -110,13 +102,8 @@ fn spec_of(case: &Case) -> PolicySpec {
     spec
 }
 
-/// Loss, scalars and every gradient of one case, fast vs candle, with the default coefficients.
+/// Loss, scalars and every gradient of one case, fast vs candle.
 fn check_case(case: &Case, seed: u64) {
-    check_case_with(case, seed, &COEFS);
-}
-
-/// Loss, scalars and every gradient of one case under `coefs`, fast vs candle.
-fn check_case_with(case: &Case, seed: u64, coefs: &LossCoefs) {
     let spec = spec_of(case);
     let varmap = VarMap::new();
     let model = OptionPolicy::new(&spec, &varmap, seed).unwrap();
@@ -126,11 +113,11 @@ fn check_case_with(case: &Case, seed: u64, coefs: &LossCoefs) {
     // ratio moves more than SOAP's option mixture for the same noise).
     perturb(&varmap, if case.algo == Algo::Ppo { 0.07 } else { 0.3 }, seed + 3);
 
-    let out = candle_loss(case.algo, &model, &mb, coefs);
+    let out = candle_loss(case.algo, &model, &mb);
     let grads = out.loss.backward().unwrap();
     let mut fast = FastTrainer::new(&spec, &varmap, case.threads).unwrap();
     let got = fast
-        .loss_and_grad(case.algo, &FlatBatch::from_minibatch(&mb).unwrap(), coefs)
+        .loss_and_grad(case.algo, &FlatBatch::from_minibatch(&mb).unwrap(), &COEFS)
         .unwrap();
     let label = format!("{:?} {:?}/{:?} threads {}", case.algo, case.obs, case.act, case.threads);
     close(
@@ -214,36 +201,6 @@ fn losses_and_gradients_equal_the_candle_path() {
                     seed,
                 );
             }
-        }
-    }
-}
-
-/// The switch-target entropy bonus: the hand-written gradient through the switch softmax agrees
-/// with candle's autograd for SOAP and PPOEM, discrete and continuous, and the bonus is not
-/// vacuous (it moves the loss by about c·mean H, with H between 0 and ln n).
-#[test]
-fn the_switch_entropy_bonus_equals_the_candle_path() {
-    let mut seed = 500;
-    for algo in [Algo::Soap, Algo::Ppoem] {
-        for (obs, act) in [(Space::Discrete(5), Space::Discrete(2)), (boxed(3), boxed(2))] {
-            seed += 10;
-            let case = Case {
-                algo,
-                obs,
-                act,
-                threads: 2,
-                spec_edit: same,
-            };
-            check_case_with(&case, seed, &SWITCH_BONUS);
-            let spec = spec_of(&case);
-            let model = OptionPolicy::new(&spec, &VarMap::new(), seed).unwrap();
-            let mb = behaviour_batch(&model, algo, seed + 2);
-            let loss = |c: &LossCoefs| f64::from(candle_loss(algo, &model, &mb, c).loss.to_scalar::<f32>().unwrap());
-            let drop = (loss(&COEFS) - loss(&SWITCH_BONUS)) / SWITCH_BONUS.switch_ent_coef;
-            assert!(
-                drop > 0.1 && drop <= (4.0f64).ln() + 1e-6,
-                "{algo}: the bonus moved the loss by {drop}·c, outside (0.1, ln 4]"
-            );
         }
     }
 }

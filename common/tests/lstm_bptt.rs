@@ -128,7 +128,6 @@ fn split(c: &Case) -> SequenceBatch {
 const COEFS: LossCoefs = LossCoefs {
     clip_coef: 1e3,
     ent_coef: 0.01,
-    switch_ent_coef: 0.0,
     vf_coef: 0.5,
     norm_adv: true,
     ppoc_baseline: soap_common::loss::PpocBaseline::State,

@@ -107,7 +107,6 @@ fn check(action_space: Space, seed: u64) {
     let coefs = LossCoefs {
         clip_coef: 0.2,
         ent_coef: 0.01,
-        switch_ent_coef: 0.0,
         vf_coef: 0.5,
         norm_adv: true,
         ppoc_baseline: soap_common::loss::PpocBaseline::State,

@@ -150,7 +150,6 @@ impl Updater {
         let coefs = LossCoefs {
             clip_coef: p.clip_range.value(progress_remaining),
             ent_coef: p.ent_coef,
-            switch_ent_coef: config.options.switch_ent_coef,
             vf_coef: p.vf_coef,
             norm_adv: p.norm_adv,
             ppoc_baseline: config.options.ppoc_baseline,

@@ -146,7 +146,6 @@ impl From<&TrainConfig> for WireConfig {
                 transition_width: c.options.transition_width as u64,
                 transition_depth: c.options.transition_depth as u64,
                 switch_bias: Some(c.options.switch_bias),
-                switch_ent_coef: c.options.switch_ent_coef,
                 ppoc_baseline: match c.options.ppoc_baseline {
                     PpocBaseline::State => WireBaseline::State,
                     PpocBaseline::Option => WireBaseline::Option,
@@ -224,7 +223,6 @@ impl TryFrom<WireConfig> for TrainConfig {
                 transition_width: size("options.transition_width", o.transition_width)?,
                 transition_depth: size("options.transition_depth", o.transition_depth)?,
                 switch_bias: o.switch_bias.unwrap_or(OptionParams::default().switch_bias),
-                switch_ent_coef: o.switch_ent_coef,
                 ppoc_baseline: match WireBaseline::try_from(o.ppoc_baseline) {
                     Ok(WireBaseline::Option) => PpocBaseline::Option,
                     Ok(WireBaseline::State | WireBaseline::Unspecified) => PpocBaseline::State,
@@ -294,9 +292,6 @@ mod tests {
             config.model.ortho_init = !config.model.ortho_init;
             config.model.action_head_gain = 0.7;
             config.options.switch_bias = -3.5;
-            if config.algo.uses_transition() {
-                config.options.switch_ent_coef = 0.02;
-            }
             config.options.ppoc_baseline = PpocBaseline::Option;
             config.model.lstm_hidden_size += 5;
             let wire = WireConfig::from(&config);

@@ -308,47 +308,6 @@ mod tests {
     }
 
     #[test]
-    fn the_switch_entropy_bonus_is_for_the_algorithms_that_switch_through_psi() {
-        for algo in ["soap", "ppoem"] {
-            let c = layers()
-                .flag("algo", algo)
-                .set("options.switch_ent_coef=0.01")
-                .unwrap()
-                .build()
-                .unwrap();
-            assert_eq!(c.options.switch_ent_coef, 0.01, "{algo}");
-        }
-        assert_eq!(layers().build().unwrap().options.switch_ent_coef, 0.0, "off by default");
-        let sharpening = layers().set("options.switch_ent_coef=-0.1").unwrap().build().unwrap();
-        assert_eq!(
-            sharpening.options.switch_ent_coef, -0.1,
-            "a negative coefficient sharpens"
-        );
-        for bad in ["1.5", "-2", "1e300"] {
-            let e = layers()
-                .set(&format!("options.switch_ent_coef={bad}"))
-                .unwrap()
-                .build()
-                .unwrap_err()
-                .to_string();
-            assert!(
-                e.contains("options.switch_ent_coef") && e.contains("[-1, 1]"),
-                "{bad}: {e}"
-            );
-        }
-        for algo in ["ppo", "ppoc", "dac", "ppo-lstm"] {
-            let e = layers()
-                .flag("algo", algo)
-                .set("options.switch_ent_coef=0.01")
-                .unwrap()
-                .build()
-                .unwrap_err()
-                .to_string();
-            assert!(e.contains("soap and ppoem only") && e.contains(algo), "{algo}: {e}");
-        }
-    }
-
-    #[test]
     fn model_section_layers_like_ppo() {
         let c = layers().build().unwrap();
         assert_eq!(

@@ -94,12 +94,6 @@ pub struct OptionParams {
     /// stickier at initialisation, so a cue latched at the start of a long corridor survives more
     /// steps before the transition has learnt to hold it.
     pub switch_bias: f64,
-    /// Entropy bonus on π_ψ's switch targets `softmax_{z'}(Linear(m))` (ARCHITECTURE.md §14.4):
-    /// `− switch_ent_coef·mean_{s,z} H` in SOAP's and PPOEM's loss, in [−1, 1]. 0 (the default,
-    /// the paper's loss) turns it off. Positive keeps where an option switches to spread (against
-    /// the corridor's funnel, every gate opening into one option); negative makes the targets
-    /// decisive (so a cue routes ζ sharply). The gate itself is left free either way.
-    pub switch_ent_coef: f64,
     /// PPOC's option-policy baseline: `state` (V_Ω(s), the option-critic's; default) or `option`
     /// (V(s, z_t), the authors' code). ARCHITECTURE.md §12.5.
     pub ppoc_baseline: PpocBaseline,
@@ -112,7 +106,6 @@ impl Default for OptionParams {
             transition_width: 128,
             transition_depth: 2,
             switch_bias: crate::model::transition::DEFAULT_SWITCH_BIAS,
-            switch_ent_coef: 0.0,
             ppoc_baseline: PpocBaseline::State,
         }
     }
@@ -269,18 +262,6 @@ impl TrainConfig {
             if !(v.is_finite() && v >= 0.0) {
                 return Err(format!("{name} must be a finite non-negative number, got {v}"));
             }
-        }
-        let switch_ent = self.options.switch_ent_coef;
-        if !(switch_ent.is_finite() && switch_ent.abs() <= 1.0) {
-            return Err(format!(
-                "options.switch_ent_coef must be a finite number in [-1, 1], got {switch_ent}"
-            ));
-        }
-        if switch_ent != 0.0 && !self.algo.uses_transition() {
-            return Err(format!(
-                "options.switch_ent_coef is read by soap and ppoem only (their options switch through π_ψ); {} has no switch targets",
-                self.algo
-            ));
         }
         let bias = self.options.switch_bias;
         if !(bias.is_finite() && bias.abs() <= 20.0) {

@@ -23,8 +23,6 @@ pub struct LossSums {
     pub value: f64,
     /// Σ of the per-sample, per-option entropies.
     pub entropy: f64,
-    /// Σ of the per-sample, per-option entropies of the switch targets (SOAP and PPOEM).
-    pub switch_entropy: f64,
     /// Σ of `(r − 1) − log r` over samples.
     pub kl: f64,
     /// Samples with `|r − 1| > ε`.
@@ -37,7 +35,6 @@ impl LossSums {
         self.surrogate += o.surrogate;
         self.value += o.value;
         self.entropy += o.entropy;
-        self.switch_entropy += o.switch_entropy;
         self.kl += o.kl;
         self.clipped += o.clipped;
     }
@@ -108,7 +105,6 @@ fn prepare(ws: &mut Workspace, mb: &FlatBatch, rows: usize, n: usize, c: &LossCo
     for buf in [&mut ws.dlog_pi, &mut ws.dentropy, &mut ws.dvalues] {
         buf.resize(rows * n, 0.0);
     }
-    ws.dswitch_entropy = -(c.switch_ent_coef as f32) * (1.0 / (mb.len * n) as f32);
     let eps = c.clip_coef;
     (Scale::new(mb, n, c), eps, ((1.0 - eps) as f32, (1.0 + eps) as f32))
 }
@@ -138,7 +134,6 @@ pub fn soap(ws: &mut Workspace, mb: &FlatBatch, adv: &[f32], rows: Range<usize>,
             sums.value += f64::from(zeta * err * err);
             ws.dvalues[rz] = k.vf * k.inv_b * zeta * -2.0 * err;
             sums.entropy += f64::from(ws.entropy[rz]);
-            sums.switch_entropy += f64::from(ws.switch_entropy[rz]);
             ws.dentropy[rz] = k.dent;
             ws.dlog_pi[rz] = 0.0;
         }
@@ -172,7 +167,6 @@ pub fn ppoem(ws: &mut Workspace, mb: &FlatBatch, adv: &[f32], rows: Range<usize>
             sums.value += f64::from(err * err * option_weight);
             ws.dvalues[rz] = k.vf * k.inv_b * option_weight * -2.0 * err;
             sums.entropy += f64::from(ws.entropy[rz]);
-            sums.switch_entropy += f64::from(ws.switch_entropy[rz]);
             ws.dentropy[rz] = k.dent;
             ws.dlog_pi[rz] = 0.0;
         }

@@ -172,11 +172,6 @@ pub struct Workspace {
     switch: Vec<f32>,
     /// Switch gate g (rows).
     gate: Vec<f32>,
-    /// H(softmax_{z'} of the transition logits) per source option (rows × n); zero without a
-    /// transition model. The value of `options.switch_ent_coef`'s bonus (§14.4).
-    pub(crate) switch_entropy: Vec<f32>,
-    /// dL/dH of each `switch_entropy` entry, one scale for the minibatch, set by the loss.
-    pub(crate) dswitch_entropy: f32,
     /// π_ψ (rows × n × n).
     pub(crate) psi: Vec<f32>,
     /// Joint p = π_θ(a|s,z)·π_ψ(z'|s,a,z) (rows × n × n).
@@ -373,8 +368,6 @@ impl NetPlan {
         );
         ws.psi.resize(rows * n * n, 0.0);
         ws.p.resize(rows * n * n, 0.0);
-        ws.switch_entropy.clear();
-        ws.switch_entropy.resize(rows * n, 0.0);
         match (&self.transition, with_transition) {
             (Some(tr), true) => self.transition_forward(tr, params, ws, actions)?,
             (None, true) => ws.psi.iter_mut().enumerate().for_each(|(i, v)| {
@@ -441,7 +434,6 @@ impl NetPlan {
             for z in 0..n {
                 let i = (b * n + z) * n;
                 softmax(&mut ws.switch[i..i + n]);
-                ws.switch_entropy[b * n + z] = -ws.switch[i..i + n].iter().map(|&s| s * ln0(s)).sum::<f32>();
                 for zp in 0..n {
                     let eye = if z == zp { 1.0 } else { 0.0 };
                     ws.psi[i + zp] = (eye * (1.0 - g) + ws.switch[i + zp] * g) * keep + floor;
@@ -520,25 +512,22 @@ impl NetPlan {
         let (x_dim, width) = (tr.x_dim, tr.width);
         let xw = x_dim + width;
         let keep = (1.0 - PSI_SMOOTHING) as f32;
-        // ψ = keep·((1 − g)·I + g·S) + floor: dS = keep·g·dψ, dg = keep·Σ dψ·(S − I), and the
-        // switch-entropy bonus adds dL/dH·dH/dS with dH/dS_j = −(ln S_j + 1); then the softmax
-        // and the sigmoid. `switch` becomes dL/dlogits, `gate` dL/d(gate logit).
-        let dh = ws.dswitch_entropy;
+        // ψ = keep·((1 − g)·I + g·S) + floor: dS = keep·g·dψ, dg = keep·Σ dψ·(S − I); then the
+        // softmax and the sigmoid. `switch` becomes dL/dlogits, `gate` dL/d(gate logit).
         for b in 0..rows {
             let g = ws.gate[b];
             let mut dg = 0.0f32;
             for z in 0..n {
                 let i = (b * n + z) * n;
                 let (dpsi, s) = (&ws.dp[i..i + n], &mut ws.switch[i..i + n]);
-                let ds = |zp: usize, s: f32| keep * g * dpsi[zp] - dh * (ln0(s) + 1.0);
                 let mut dot = 0.0f32;
                 for zp in 0..n {
                     let eye = if z == zp { 1.0 } else { 0.0 };
                     dg += keep * dpsi[zp] * (s[zp] - eye);
-                    dot += s[zp] * ds(zp, s[zp]);
+                    dot += s[zp] * (keep * g * dpsi[zp]);
                 }
                 for zp in 0..n {
-                    s[zp] *= ds(zp, s[zp]) - dot;
+                    s[zp] *= keep * g * dpsi[zp] - dot;
                 }
             }
             ws.gate[b] = dg * g * (1.0 - g);
@@ -663,16 +652,6 @@ fn log_softmax(x: &mut [f32]) {
 }
 
 /// `x ← softmax(x)` (candle's: `exp(x − max) / Σ exp(x − max)`).
-/// `ln x`, with 0 for x = 0 so that `x·ln0(x)` is the entropy's 0·ln 0 = 0 where a softmax underflows.
-#[inline]
-fn ln0(x: f32) -> f32 {
-    if x > 0.0 {
-        x.ln()
-    } else {
-        0.0
-    }
-}
-
 fn softmax(x: &mut [f32]) {
     let max = x.iter().copied().fold(f32::NEG_INFINITY, f32::max);
     x.iter_mut().for_each(|v| *v = (*v - max).exp());

@@ -22,7 +22,7 @@ use crate::optim::{clip_grad_norm_flat, Adam, FlatAdam, FlatParams};
 /// A minibatch's loss and the scalars logged per update (the fast path's [`crate::loss::LossOutput`]).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct FastLoss {
-    /// `L_pi + vf_coef·L_v − ent_coef·H − switch_ent_coef·H_switch`.
+    /// `L_pi + vf_coef·L_v − ent_coef·H`.
     pub loss: f32,
     /// `L_pi`.
     pub policy_loss: f32,
@@ -218,10 +218,8 @@ impl FastTrainer {
         let policy_loss = -sums.surrogate / bf;
         let value_loss = sums.value / bf;
         let entropy = sums.entropy / (bf * n as f64);
-        let switch_entropy = sums.switch_entropy / (bf * n as f64);
-        let bonus = c.ent_coef * entropy + c.switch_ent_coef * switch_entropy;
         Ok(FastLoss {
-            loss: (policy_loss + c.vf_coef * value_loss - bonus) as f32,
+            loss: (policy_loss + c.vf_coef * value_loss - c.ent_coef * entropy) as f32,
             policy_loss: policy_loss as f32,
             value_loss: value_loss as f32,
             entropy: entropy as f32,

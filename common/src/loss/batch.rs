@@ -6,7 +6,6 @@
 //! is constant during the epochs; the loss re-evaluates only the current parameters.
 
 use super::ppoc::PpocBaseline;
-use crate::model::OptionPolicy;
 use candle_core::{DType, Tensor};
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
@@ -58,9 +57,6 @@ pub struct LossCoefs {
     pub clip_coef: f64,
     /// Entropy bonus coefficient (0.0, SB3 default).
     pub ent_coef: f64,
-    /// Entropy bonus on π_ψ's switch targets `softmax_{z'}(Linear(m))` (`options.switch_ent_coef`,
-    /// 0.0: off, the paper's loss); read by SOAP and PPOEM, whose options switch through π_ψ (§14.4).
-    pub switch_ent_coef: f64,
     /// Value-loss coefficient (0.5).
     pub vf_coef: f64,
     /// Normalise the advantages over the minibatch (SB3 `normalize_advantage`, true).
@@ -74,7 +70,6 @@ impl Default for LossCoefs {
         Self {
             clip_coef: 0.2,
             ent_coef: 0.0,
-            switch_ent_coef: 0.0,
             vf_coef: 0.5,
             norm_adv: true,
             ppoc_baseline: PpocBaseline::State,
@@ -189,23 +184,6 @@ impl LossOutput {
             approx_kl,
             clipfrac,
         })
-    }
-
-    /// Subtracts `switch_ent_coef · mean_{s,z} H(softmax_{z'}(Linear(m)))`, the entropy of π_ψ's
-    /// switch targets (§14.4), from the loss of SOAP or PPOEM. At 0 (the paper's loss) nothing
-    /// is added and no extra transition pass is run.
-    pub(crate) fn with_switch_entropy(
-        mut self,
-        model: &OptionPolicy,
-        feats: &Tensor,
-        actions: &Tensor,
-        c: &LossCoefs,
-    ) -> Result<Self, LossError> {
-        if c.switch_ent_coef != 0.0 {
-            let h = model.switch_entropy(feats, actions)?.mean_all()?;
-            self.loss = self.loss.sub(&h.affine(c.switch_ent_coef, 0.0)?)?;
-        }
-        Ok(self)
     }
 }
 

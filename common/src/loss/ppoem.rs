@@ -46,10 +46,5 @@ pub fn ppoem_loss(model: &OptionPolicy, mb: &Minibatch, c: &LossCoefs) -> Result
     let entropy_mean = entropy.mean_all()?;
 
     let ratio = mixture_ratio(&p_new, &zeta, &alpha)?;
-    LossOutput::combine(&policy_loss, &value_loss, &entropy_mean, c, &ratio, None)?.with_switch_entropy(
-        model,
-        &feats,
-        &mb.actions,
-        c,
-    )
+    LossOutput::combine(&policy_loss, &value_loss, &entropy_mean, c, &ratio, None)
 }

@@ -1,7 +1,6 @@
 //! The SOAP loss (paper eqs. 45-46, ARCHITECTURE.md §5.1), mean over samples:
 //! `L_pi = − Σ_{z,z'} ζ[z]/α · min(G[z']·p_new[z,z'], G[z']·clip(p_new, (1−ε)p_old, (1+ε)p_old))`,
-//! `L_v = Σ_z ζ[z]·(R[z] − V_new[z])²`, `L = L_pi + vf_coef·L_v − ent_coef·mean_z H(π_θ(·|s,z))`,
-//! and `− switch_ent_coef·mean_z H(π_ψ's switch targets)` when `options.switch_ent_coef` is set (§14.4).
+//! `L_v = Σ_z ζ[z]·(R[z] − V_new[z])²`, `L = L_pi + vf_coef·L_v − ent_coef·mean_z H(π_θ(·|s,z))`.
 //!
 //! `p = π_θ(a|s,z)·π_ψ(z'|s,a,z)` is the joint option policy; G is the GOA (normalised over all
 //! (sample, z') entries when `norm_adv`). Clipping p_new in a band around p_old is PPO's ratio
@@ -46,12 +45,7 @@ pub fn soap_loss(model: &OptionPolicy, mb: &Minibatch, c: &LossCoefs) -> Result<
 
     // Mixture ratio per sample: Σ_z ζ[z] Σ_z' p_new[z,z'] / α = π_new(a|history) / π_old(a|history).
     let ratio = mixture_ratio(&p_new, &zeta, &alpha)?;
-    LossOutput::combine(&policy_loss, &value_loss, &entropy_mean, c, &ratio, None)?.with_switch_entropy(
-        model,
-        &feats,
-        &mb.actions,
-        c,
-    )
+    LossOutput::combine(&policy_loss, &value_loss, &entropy_mean, c, &ratio, None)
 }
 
 /// `Σ_{z,z'} ζ[z]·p_new[z,z'] / α` per sample (B), detached: the diagnostics ratio of SOAP and PPOEM.

@@ -146,7 +146,6 @@ fn option_model(seed: u64) -> (VarMap, OptionPolicy) {
 const COEFS: LossCoefs = LossCoefs {
     clip_coef: 0.2,
     ent_coef: 0.01,
-    switch_ent_coef: 0.0,
     vf_coef: 0.5,
     norm_adv: true,
     ppoc_baseline: crate::loss::PpocBaseline::State,
@@ -301,61 +300,6 @@ fn bad_minibatches_are_errors_not_panics() {
     assert!(soap_loss(&model, &wrong_zeta, &COEFS).is_err());
 }
 
-/// The switch-target entropy bonus (§14.4) against its closed form: with the transition logits
-/// layer's weights zeroed, every sample switches to `softmax(bias_z)`, so SOAP's and PPOEM's loss
-/// move by exactly `−c·mean_z H(softmax(bias_z))` when the bonus is on.
-#[test]
-fn switch_entropy_bonus_matches_its_closed_form() {
-    let (varmap, model) = option_model(21);
-    let n = 3;
-    let data = varmap.data().lock().unwrap().clone();
-    let weight = &data["transition.logits.weight"];
-    weight.set(&weight.zeros_like().unwrap()).unwrap();
-    let bias: Vec<f64> = (0..n * n)
-        .map(|i| 0.9 * (i % 4) as f64 - 1.5 * (i / 5) as f64)
-        .collect();
-    let b = &data["transition.logits.bias"];
-    b.set(&tensor(bias.clone(), b.dims(), b.dtype())).unwrap();
-    let want = bias
-        .chunks(n)
-        .map(|row| {
-            let total: f64 = row.iter().map(|x| x.exp()).sum();
-            -row.iter().map(|x| x.exp() / total).map(|s| s * s.ln()).sum::<f64>()
-        })
-        .sum::<f64>()
-        / n as f64;
-    assert!(
-        want > 0.1 && want < (n as f64).ln() - 0.1,
-        "a non-trivial target entropy: {want}"
-    );
-    let bonus = LossCoefs {
-        switch_ent_coef: 0.2,
-        ..COEFS
-    };
-    let soap_mb = behaviour_batch(&model, 22, &[B, n], false);
-    let ppoem_mb = behaviour_batch(&model, 23, &[B, n, n], true);
-    let loss = |out: Result<super::LossOutput, LossError>| f64::from(out.unwrap().loss.to_scalar::<f32>().unwrap());
-    for (what, off, on) in [
-        (
-            "soap",
-            loss(soap_loss(&model, &soap_mb, &COEFS)),
-            loss(soap_loss(&model, &soap_mb, &bonus)),
-        ),
-        (
-            "ppoem",
-            loss(ppoem_loss(&model, &ppoem_mb, &COEFS)),
-            loss(ppoem_loss(&model, &ppoem_mb, &bonus)),
-        ),
-    ] {
-        let moved = off - on;
-        assert!(
-            (moved - 0.2 * want).abs() < 2e-6,
-            "{what}: the bonus moved the loss by {moved}, the closed form says {}",
-            0.2 * want
-        );
-    }
-}
-
 #[test]
 fn soap_gradient_matches_finite_differences() {
     let spec = PolicySpec::new(
@@ -373,8 +317,6 @@ fn soap_gradient_matches_finite_differences() {
     let coefs = LossCoefs {
         clip_coef: 0.2,
         ent_coef: 0.05,
-        // The switch-target bonus (§14.4) too, so its autograd path is checked against differences.
-        switch_ent_coef: 0.05,
         vf_coef: 0.5,
         norm_adv: true,
         ppoc_baseline: crate::loss::PpocBaseline::State,

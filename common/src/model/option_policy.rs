@@ -265,15 +265,6 @@ impl OptionPolicy {
         }
     }
 
-    /// The entropy of π_ψ's switch targets per source option → (B, n)
-    /// ([`TransitionModel::switch_entropy`]); zeros when the spec has no transition model.
-    pub fn switch_entropy(&self, feats: &Tensor, actions: &Tensor) -> candle_core::Result<Tensor> {
-        match &self.transition {
-            Some(model) => model.switch_entropy(feats, actions),
-            None => Tensor::zeros((feats.dim(0)?, self.spec.n_options), self.dtype, &self.device),
-        }
-    }
-
     /// PPOC/DAC: `(log π_Ω(·|s)` (B, n), `β` (B, 1) or (B, n)) from the option-critic heads
     /// (ARCHITECTURE.md §12.1); an error for a spec without them.
     pub fn option_critic(&self, feats: &Tensor) -> candle_core::Result<(Tensor, Tensor)> {

@@ -82,8 +82,10 @@ impl TransitionModel {
         })
     }
 
-    /// The feature-mixer output `m = [x, h_L]` (B × mixer_out) that both heads read.
-    fn mixed(&self, feats: &Tensor, actions: &Tensor) -> candle_core::Result<Tensor> {
+    /// π_ψ(z' | s, a, z) for features (B × feature_dim) and actions → (B, n, n), rows over z'.
+    pub fn forward(&self, feats: &Tensor, actions: &Tensor) -> candle_core::Result<Tensor> {
+        let batch = feats.dim(0)?;
+        let n = self.n;
         let trunk_out = self.trunk.forward(feats)?;
         let a_embed = embed_actions(self.kind, actions, feats.dtype())?;
         let x = Tensor::cat(&[&trunk_out, &a_embed], 1)?;
@@ -91,33 +93,14 @@ impl TransitionModel {
         for layer in &self.mixer[1..] {
             h = self.activation.apply(&layer.forward(&Tensor::cat(&[&x, &h], 1)?)?)?;
         }
-        Tensor::cat(&[&x, &h], 1)
-    }
-
-    /// The switch-target logits `Linear(m)` as (B, n, n), rows over z'.
-    fn switch_logits(&self, m: &Tensor) -> candle_core::Result<Tensor> {
-        self.logits.forward(m)?.reshape((m.dim(0)?, self.n, self.n))
-    }
-
-    /// π_ψ(z' | s, a, z) for features (B × feature_dim) and actions → (B, n, n), rows over z'.
-    pub fn forward(&self, feats: &Tensor, actions: &Tensor) -> candle_core::Result<Tensor> {
-        let batch = feats.dim(0)?;
-        let n = self.n;
-        let m = self.mixed(feats, actions)?;
-        let switch = candle_nn::ops::softmax(&self.switch_logits(&m)?, D::Minus1)?;
+        let m = Tensor::cat(&[&x, &h], 1)?;
+        let switch = candle_nn::ops::softmax(&self.logits.forward(&m)?.reshape((batch, n, n))?, D::Minus1)?;
         let gate =
             candle_nn::ops::sigmoid(&self.gate.forward(&m)?.affine(1.0, self.switch_bias)?)?.reshape((batch, 1, 1))?;
         let stay = gate.affine(-1.0, 1.0)?;
         let eye = Tensor::eye(n, feats.dtype(), feats.device())?.unsqueeze(0)?;
         let psi = eye.broadcast_mul(&stay)?.add(&switch.broadcast_mul(&gate)?)?;
         psi.affine(1.0 - PSI_SMOOTHING, PSI_SMOOTHING / n as f64)
-    }
-
-    /// H(softmax_{z'}(Linear(m))) per source option → (B, n): the entropy of where an option
-    /// switches to when its gate opens, whatever the gate (`options.switch_ent_coef`, §14.4).
-    pub fn switch_entropy(&self, feats: &Tensor, actions: &Tensor) -> candle_core::Result<Tensor> {
-        let log_s = candle_nn::ops::log_softmax(&self.switch_logits(&self.mixed(feats, actions)?)?, D::Minus1)?;
-        log_s.exp()?.mul(&log_s)?.sum(D::Minus1)?.neg()
     }
 
     /// The trunk, for the inference mirror.
