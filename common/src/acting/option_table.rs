@@ -124,13 +124,14 @@ pub fn option_table(
     };
     let mut index: HashMap<Vec<u32>, usize> = HashMap::new();
     let (mut out, mut step, mut obs_buf) = (ActOut::default(), VecStep::default(), Vec::new());
+    let mut key: Vec<u32> = Vec::new(); // the observation's bits, the table's index key
     let (mut zeta, mut zeta_next) = (vec![1.0 / n as f32; n], vec![0.0f32; n]);
     let (mut pi_a, mut psi, mut mix) = (vec![0.0f32; n], vec![0.0f32; n * n], vec![0.0f32; a_len]);
     // The tabulated row of the episode's first observation (None if it was not tabulated).
     let (mut at_start, mut first) = (true, None);
     while table.episodes.len() < episodes {
-        let raw = env.obs().to_vec();
-        let obs = policy_obs(normalizer, &raw, &mut obs_buf);
+        let raw = env.obs();
+        let obs = policy_obs(normalizer, raw, &mut obs_buf);
         policy.act_step(obs, &mut out)?;
         mixture(&zeta, &out.dist[..n * a_len], &mut mix);
         let a = if deterministic {
@@ -144,13 +145,14 @@ pub fn option_table(
         let action = [a as f32];
         policy.transition_after_act(&out, &action, &mut psi)?;
 
-        let key: Vec<u32> = raw.iter().map(|x| x.to_bits()).collect();
-        let row = match index.get(&key) {
+        key.clear();
+        key.extend(raw.iter().map(|x| x.to_bits()));
+        let row = match index.get(key.as_slice()) {
             Some(&i) => Some(i),
             None if table.rows.len() < MAX_OBSERVATIONS => {
-                index.insert(key, table.rows.len());
+                index.insert(key.clone(), table.rows.len());
                 table.rows.push(ObservationRow {
-                    obs: raw.clone(),
+                    obs: raw.to_vec(),
                     visits: 0,
                     pi: out.dist[..n * a_len].iter().map(|lp| lp.exp()).collect(),
                     values: out.values[..n].to_vec(),
