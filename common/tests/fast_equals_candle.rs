@@ -244,15 +244,47 @@ fn other_network_shapes_and_thread_counts_agree() {
 }
 
 /// Five clipped Adam steps (max_grad_norm 0.3) on the same minibatches: the parameters of both
-/// paths stay together, and the fast path repeats itself bit for bit.
+/// paths stay together, and the fast path repeats itself bit for bit; also with π_ψ's rate
+/// scaled (`options.transition_lr_scale`), which must move π_ψ further and nothing else.
 #[test]
 fn clipped_adam_steps_track_the_candle_path_and_are_deterministic() {
+    let plain = clipped_adam_steps_agree(1.0);
+    let scaled = clipped_adam_steps_agree(3.0);
+    let varmap = VarMap::new();
     let spec = PolicySpec::new(4, Space::Discrete(5), Space::Discrete(2));
+    OptionPolicy::new(&spec, &varmap, 3).unwrap();
+    let flat = FlatParams::new(&varmap).unwrap();
+    let norm = |d: &[f32], r: std::ops::Range<usize>| d[r].iter().map(|x| f64::from(*x).powi(2)).sum::<f64>().sqrt();
+    let (mut moved, mut others) = (0, 0);
+    for (name, r) in flat.entries() {
+        let (a, b) = (norm(&plain, r.clone()), norm(&scaled, r));
+        if name.starts_with("transition.") {
+            // Three times the rate is not three times the distance over five steps (Adam's steps
+            // change sign as the gradient does, and clipping couples the groups): 1.6-2.7 here.
+            assert!(b > 1.4 * a, "{name}: {b} against {a}");
+            moved += 1;
+        } else {
+            assert!((0.9 * a..1.1 * a).contains(&b), "{name}: {b} against {a}");
+            others += 1;
+        }
+    }
+    assert!(moved > 0 && others > 0);
+}
+
+/// The parameter change of five clipped steps with π_ψ's learning rate times `scale`, after
+/// checking that the fast path gives the candle path's change.
+fn clipped_adam_steps_agree(scale: f64) -> Vec<f32> {
+    let spec = PolicySpec::new(4, Space::Discrete(5), Space::Discrete(2));
+    let adam_for = |varmap: &VarMap| {
+        let mut adam = Adam::new(varmap, AdamConfig::default()).unwrap();
+        assert!(adam.scale_lr("transition.", scale) > 0);
+        adam
+    };
     let run_fast = |threads: usize| {
         let varmap = VarMap::new();
         let model = OptionPolicy::new(&spec, &varmap, 3).unwrap();
         let batches: Vec<_> = (0..5).map(|k| behaviour_batch(&model, Algo::Soap, 40 + k)).collect();
-        let mut adam = Adam::new(&varmap, AdamConfig::default()).unwrap();
+        let mut adam = adam_for(&varmap);
         let mut fast = FastTrainer::new(&spec, &varmap, threads).unwrap();
         fast.pull(&adam).unwrap();
         let mut norms = Vec::new();
@@ -269,7 +301,7 @@ fn clipped_adam_steps_track_the_candle_path_and_are_deterministic() {
     let model = OptionPolicy::new(&spec, &varmap, 3).unwrap();
     let init = FlatParams::new(&varmap).unwrap().values;
     let batches: Vec<_> = (0..5).map(|k| behaviour_batch(&model, Algo::Soap, 40 + k)).collect();
-    let mut adam = Adam::new(&varmap, AdamConfig::default()).unwrap();
+    let mut adam = adam_for(&varmap);
     let mut norms = Vec::new();
     for mb in &batches {
         let mut grads = soap_loss(&model, mb, &COEFS).unwrap().loss.backward().unwrap();
@@ -291,4 +323,5 @@ fn clipped_adam_steps_track_the_candle_path_and_are_deterministic() {
     assert_eq!(run_fast(2), (got.clone(), fast_norms, state), "same threads, same bits");
     let one_thread = run_fast(1).0;
     assert!(rel_l2(&delta(&one_thread), &delta(&want)) <= 1e-3);
+    delta(&want)
 }

@@ -4,7 +4,7 @@ use soap_common::candle_core::{DType, Device};
 use soap_common::candle_nn::VarMap;
 use soap_common::config::TrainConfig;
 use soap_common::env::Space;
-use soap_common::model::option_policy::LOG_STD;
+use soap_common::model::option_policy::{LOG_STD, TRANSITION};
 use soap_common::model::{InferenceNet, OptionPolicy, PolicySpec};
 use soap_common::optim::{Adam, AdamConfig};
 
@@ -47,7 +47,11 @@ impl Agent {
             eps: config.ppo.adam_eps,
             ..AdamConfig::default()
         };
-        let adam = Adam::new(&varmap, adam_config).context("cannot build Adam")?;
+        let mut adam = Adam::new(&varmap, adam_config).context("cannot build Adam")?;
+        let scale = config.options.transition_lr_scale;
+        if scale != 1.0 && adam.scale_lr(&format!("{TRANSITION}."), scale) == 0 {
+            anyhow::bail!("options.transition_lr_scale is set but this model has no transition parameters");
+        }
         Ok(Self {
             spec,
             varmap,
@@ -117,5 +121,29 @@ mod tests {
             .unwrap();
         assert_eq!(log_std, vec![-2.0; 4 * 2]);
         assert_eq!(agent.inference().unwrap().spec().n_options, 4);
+    }
+
+    /// `options.transition_lr_scale` reaches Adam as the rate of π_ψ's variables and of no other.
+    #[test]
+    fn transition_lr_scale_scales_only_the_transition_model() {
+        let config = ConfigLayers::new()
+            .flag("env", "corridor-l20")
+            .set("options.transition_lr_scale=2.5")
+            .unwrap()
+            .build()
+            .unwrap();
+        let agent = Agent::new(&config, Space::Discrete(4), Space::Discrete(2), None).unwrap();
+        let adam = &agent.adam;
+        let mut kinds = (0, 0);
+        for (name, scale) in adam.names().iter().zip(adam.lr_scales()) {
+            if name.starts_with("transition.") {
+                assert_eq!(*scale, 2.5, "{name}");
+                kinds.0 += 1;
+            } else {
+                assert_eq!(*scale, 1.0, "{name}");
+                kinds.1 += 1;
+            }
+        }
+        assert!(kinds.0 > 0 && kinds.1 > 0, "{kinds:?}");
     }
 }

@@ -149,7 +149,7 @@ pub enum Command {
 /// `learner sweep` (spec format: README.md, "Experiments").
 #[derive(Debug, clap::Args)]
 pub struct SweepArgs {
-    /// The sweep spec (TOML): envs, algos, seeds, optional total_steps, [set] and [grid].
+    /// The sweep spec (TOML): envs, algos, seeds, optional total_steps, config (a config file beside the spec), [set] and [grid].
     #[arg(value_name = "SPEC.toml")]
     pub spec: PathBuf,
     /// Runs at a time (default: the available cores).

@@ -146,6 +146,7 @@ impl From<&TrainConfig> for WireConfig {
                 transition_width: c.options.transition_width as u64,
                 transition_depth: c.options.transition_depth as u64,
                 switch_bias: Some(c.options.switch_bias),
+                transition_lr_scale: Some(c.options.transition_lr_scale),
                 ppoc_baseline: match c.options.ppoc_baseline {
                     PpocBaseline::State => WireBaseline::State,
                     PpocBaseline::Option => WireBaseline::Option,
@@ -223,6 +224,9 @@ impl TryFrom<WireConfig> for TrainConfig {
                 transition_width: size("options.transition_width", o.transition_width)?,
                 transition_depth: size("options.transition_depth", o.transition_depth)?,
                 switch_bias: o.switch_bias.unwrap_or(OptionParams::default().switch_bias),
+                transition_lr_scale: o
+                    .transition_lr_scale
+                    .unwrap_or(OptionParams::default().transition_lr_scale),
                 ppoc_baseline: match WireBaseline::try_from(o.ppoc_baseline) {
                     Ok(WireBaseline::Option) => PpocBaseline::Option,
                     Ok(WireBaseline::State | WireBaseline::Unspecified) => PpocBaseline::State,
@@ -292,6 +296,9 @@ mod tests {
             config.model.ortho_init = !config.model.ortho_init;
             config.model.action_head_gain = 0.7;
             config.options.switch_bias = -3.5;
+            if config.algo.uses_transition() {
+                config.options.transition_lr_scale = 2.5;
+            }
             config.options.ppoc_baseline = PpocBaseline::Option;
             config.model.lstm_hidden_size += 5;
             let wire = WireConfig::from(&config);
@@ -329,6 +336,10 @@ mod tests {
         let mut old = WireConfig::from(&defaults("corridor-l20", "soap").unwrap());
         old.options.as_mut().unwrap().switch_bias = None;
         assert_eq!(TrainConfig::try_from(old).unwrap().options.switch_bias, -1.0);
+        // One from before π_ψ's rate could be scaled reads the paper's single rate.
+        let mut old = WireConfig::from(&defaults("corridor-l20", "soap").unwrap());
+        old.options.as_mut().unwrap().transition_lr_scale = None;
+        assert_eq!(TrainConfig::try_from(old).unwrap().options.transition_lr_scale, 1.0);
         let mut unknown = WireConfig::from(&defaults("corridor-l3", "ppoc").unwrap());
         unknown.options.as_mut().unwrap().ppoc_baseline = 9;
         assert_eq!(
@@ -432,6 +443,14 @@ mod tests {
                     c
                 },
                 |e| matches!(e, ConfigWireError::Invalid(_)),
+            ),
+            (
+                {
+                    let mut c = good.clone();
+                    c.options.as_mut().unwrap().transition_lr_scale = Some(f64::NAN);
+                    c
+                },
+                |e| matches!(e, ConfigWireError::Invalid(m) if m.contains("transition_lr_scale")),
             ),
         ];
         for (i, (wire, expected)) in cases.into_iter().enumerate() {

@@ -304,6 +304,24 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("model.net_arch.pi") && e.contains("positive"), "{e}");
+        for bad in ["0", "-1", "0.0", "101"] {
+            let set = format!("options.transition_lr_scale={bad}");
+            let e = layers().set(&set).unwrap().build().unwrap_err().to_string();
+            assert!(
+                e.contains("transition_lr_scale") && e.contains("(0, 100]"),
+                "{bad}: {e}"
+            );
+        }
+        let ok = layers().set("options.transition_lr_scale=3").unwrap().build().unwrap();
+        assert_eq!(ok.options.transition_lr_scale, 3.0);
+        let e = layers()
+            .set("options.transition_lr_scale=3")
+            .unwrap()
+            .flag("algo", "ppo")
+            .build()
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("transition_lr_scale") && e.contains("ppo"), "{e}");
         assert!(layers().set("novalue").is_err());
     }
 

@@ -94,6 +94,12 @@ pub struct OptionParams {
     /// stickier at initialisation, so a cue latched at the start of a long corridor survives more
     /// steps before the transition has learnt to hold it.
     pub switch_bias: f64,
+    /// Multiplier of the learning rate for π_ψ's own parameters (`transition.*`: its trunk, the
+    /// feature mixer, the switch gate and the switch targets), SOAP and PPOEM only; 1 (the paper's
+    /// one rate for every parameter) by default. π_ψ learns which option a cue routes ζ into
+    /// (Eq. 6's ζ recursion); the options' answers are learnt by the policy heads at the base rate.
+    /// ARCHITECTURE.md §14.5.
+    pub transition_lr_scale: f64,
     /// PPOC's option-policy baseline: `state` (V_Ω(s), the option-critic's; default) or `option`
     /// (V(s, z_t), the authors' code). ARCHITECTURE.md §12.5.
     pub ppoc_baseline: PpocBaseline,
@@ -106,6 +112,7 @@ impl Default for OptionParams {
             transition_width: 128,
             transition_depth: 2,
             switch_bias: crate::model::transition::DEFAULT_SWITCH_BIAS,
+            transition_lr_scale: 1.0,
             ppoc_baseline: PpocBaseline::State,
         }
     }
@@ -267,6 +274,17 @@ impl TrainConfig {
         if !(bias.is_finite() && bias.abs() <= 20.0) {
             return Err(format!(
                 "options.switch_bias must be a finite number in [-20, 20], got {bias}"
+            ));
+        }
+        let scale = self.options.transition_lr_scale;
+        if !(scale.is_finite() && scale > 0.0 && scale <= 100.0) {
+            return Err(format!("options.transition_lr_scale must be in (0, 100], got {scale}"));
+        }
+        if scale != 1.0 && !self.algo.uses_transition() {
+            return Err(format!(
+                "options.transition_lr_scale scales the transition model π_ψ, which {} does not have \
+                 (soap and ppoem do)",
+                self.algo
             ));
         }
         let gain = self.model.action_head_gain;

@@ -57,6 +57,9 @@ pub struct Adam {
     config: AdamConfig,
     names: Vec<String>,
     vars: Vec<Var>,
+    /// Per-variable multiplier of the learning rate (1 unless [`Adam::scale_lr`] set it), in the
+    /// order of `names`. Hyperparameters, not state: a run sets them from its config.
+    lr_scales: Vec<f64>,
     state: AdamState,
 }
 
@@ -79,12 +82,34 @@ impl Adam {
             state.m.insert(name.clone(), vec![0.0; var.elem_count()]);
             state.v.insert(name.clone(), vec![0.0; var.elem_count()]);
         }
+        let lr_scales = vec![1.0; names.len()];
         Ok(Self {
             config,
             names,
             vars,
+            lr_scales,
             state,
         })
+    }
+
+    /// Multiplies the learning rate of every variable whose name starts with `prefix` by `scale`
+    /// (a parameter group, as in torch's `param_groups`); the schedule still sets the base rate.
+    /// Returns how many variables it applies to, so a caller can tell a prefix that matches
+    /// nothing.
+    pub fn scale_lr(&mut self, prefix: &str, scale: f64) -> usize {
+        let mut matched = 0;
+        for (name, s) in self.names.iter().zip(&mut self.lr_scales) {
+            if name.starts_with(prefix) {
+                *s = scale;
+                matched += 1;
+            }
+        }
+        matched
+    }
+
+    /// The learning-rate multipliers, one per variable in [`Adam::names`] order.
+    pub fn lr_scales(&self) -> &[f64] {
+        &self.lr_scales
     }
 
     /// The hyperparameters in use.
@@ -150,11 +175,11 @@ impl Adam {
     /// left untouched, like torch parameters whose `.grad` is `None`.
     pub fn step(&mut self, grads: &GradStore) -> Result<(), OptimError> {
         self.state.step += 1;
-        let coefs = AdamCoefs::new(&self.config, self.state.step);
-        for (name, var) in self.names.iter().zip(&self.vars) {
+        for ((name, var), &scale) in self.names.iter().zip(&self.vars).zip(&self.lr_scales) {
             let Some(grad) = grads.get(var.as_tensor()) else {
                 continue;
             };
+            let coefs = AdamCoefs::new(&self.config, self.state.step, scale);
             let g = grad.to_dtype(DType::F32)?.flatten_all()?.to_vec1::<f32>()?;
             let mut p = var.as_tensor().to_dtype(DType::F32)?.flatten_all()?.to_vec1::<f32>()?;
             let m = self
@@ -192,13 +217,14 @@ pub(crate) struct AdamCoefs {
 }
 
 impl AdamCoefs {
-    /// Constants for step `t` (1-based) of `config`.
-    pub(crate) fn new(config: &AdamConfig, t: u64) -> Self {
+    /// Constants for step `t` (1-based) of `config`, with the learning rate multiplied by
+    /// `lr_scale` (in f64, so a scale of 1 gives exactly the unscaled constants).
+    pub(crate) fn new(config: &AdamConfig, t: u64, lr_scale: f64) -> Self {
         let t = t.min(i32::MAX as u64) as i32;
         let AdamConfig { lr, beta1, beta2, eps } = *config;
         // 1 − β in f64 first, as torch does with its Python-float betas.
         Self {
-            step_size: (lr / (1.0 - beta1.powi(t))) as f32,
+            step_size: (lr * lr_scale / (1.0 - beta1.powi(t))) as f32,
             bias2_sqrt: (1.0 - beta2.powi(t)).sqrt() as f32,
             b1: beta1 as f32,
             b2: beta2 as f32,
@@ -306,6 +332,45 @@ mod tests {
             "v = {}",
             state.v["w"][0]
         );
+    }
+
+    /// Adam's first step moves a parameter by lr·g/(|g| + ε) whatever the gradient's size, so a
+    /// group with its rate scaled by 3 moves three times as far, and the others as before.
+    #[test]
+    fn a_scaled_group_steps_by_its_own_rate() {
+        let varmap = VarMap::new();
+        let mut vars = Vec::new();
+        for name in ["policy.w", "transition.gate.w", "transition.logits.w"] {
+            let var = Var::from_tensor(&Tensor::new(&[1.0f32], &Device::Cpu).unwrap()).unwrap();
+            varmap.data().lock().unwrap().insert(name.into(), var.clone());
+            vars.push(var);
+        }
+        let mut adam = Adam::new(
+            &varmap,
+            AdamConfig {
+                lr: 0.01,
+                ..AdamConfig::default()
+            },
+        )
+        .unwrap();
+        assert_eq!(adam.scale_lr("transition.", 3.0), 2);
+        assert_eq!(adam.scale_lr("nothing.", 2.0), 0);
+        assert_eq!(adam.lr_scales(), &[1.0, 3.0, 3.0]);
+        let loss = vars
+            .iter()
+            .map(|v| v.as_tensor().affine(0.5, 0.0).unwrap())
+            .reduce(|a, b| (a + b).unwrap());
+        adam.step(&loss.unwrap().sum_all().unwrap().backward().unwrap())
+            .unwrap();
+        let moved: Vec<f32> = vars
+            .iter()
+            .map(|v| 1.0 - v.as_tensor().to_vec1::<f32>().unwrap()[0])
+            .collect();
+        let unit = 0.01 * 0.5 / (0.5 + 1e-5);
+        assert!((moved[0] - unit).abs() < 1e-7, "{moved:?}");
+        for m in &moved[1..] {
+            assert!((m - 3.0 * unit).abs() < 3e-7, "{moved:?}");
+        }
     }
 
     #[test]

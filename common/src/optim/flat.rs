@@ -91,6 +91,9 @@ pub struct FlatAdam {
     step: u64,
     m: Vec<f32>,
     v: Vec<f32>,
+    /// The buffer cut into runs of variables that share a learning-rate multiplier
+    /// ([`Adam::scale_lr`]); one run over everything when no group is scaled.
+    groups: Vec<(Range<usize>, f64)>,
 }
 
 impl FlatAdam {
@@ -101,7 +104,17 @@ impl FlatAdam {
         self.step = state.step;
         self.m.resize(params.len(), 0.0);
         self.v.resize(params.len(), 0.0);
+        self.groups.clear();
         for (name, r) in params.entries() {
+            let i = adam
+                .names()
+                .binary_search_by(|n| n.as_str().cmp(name))
+                .map_err(|_| OptimError::StateMismatch(format!("Adam has no {name:?}")))?;
+            let scale = adam.lr_scales()[i];
+            match self.groups.last_mut() {
+                Some((run, s)) if *s == scale && run.end == r.start => run.end = r.end,
+                _ => self.groups.push((r.clone(), scale)),
+            }
             for (moment, map, dst) in [("m", &state.m, &mut self.m), ("v", &state.v, &mut self.v)] {
                 let src = map
                     .get(name)
@@ -126,16 +139,24 @@ impl FlatAdam {
 
     /// One Adam step on the `active` ranges of `params` (those that have a gradient; the others
     /// are left alone, as [`Adam::step`] leaves parameters without a gradient).
+    /// The update is element-wise, so cutting a range where the multiplier changes leaves every
+    /// element's arithmetic as [`Adam::step`]'s.
     pub fn step(&mut self, params: &mut [f32], grads: &[f32], active: &[Range<usize>]) {
         self.step += 1;
-        let coefs = AdamCoefs::new(&self.config, self.step);
-        for r in active {
-            coefs.apply(
-                &mut params[r.clone()],
-                &grads[r.clone()],
-                &mut self.m[r.clone()],
-                &mut self.v[r.clone()],
-            );
+        for (group, scale) in &self.groups {
+            let coefs = AdamCoefs::new(&self.config, self.step, *scale);
+            for r in active {
+                let r = r.start.max(group.start)..r.end.min(group.end);
+                if r.is_empty() {
+                    continue;
+                }
+                coefs.apply(
+                    &mut params[r.clone()],
+                    &grads[r.clone()],
+                    &mut self.m[r.clone()],
+                    &mut self.v[r.clone()],
+                );
+            }
         }
     }
 }
@@ -145,9 +166,18 @@ mod tests {
     use super::*;
     use candle_core::Device;
 
-    /// Two variables stepped through the flat buffer end where [`Adam::step`] takes them.
+    /// Two variables stepped through the flat buffer end where [`Adam::step`] takes them, with
+    /// and without a scaled learning rate on one of them, and whether the active ranges follow
+    /// the variables or run across both.
     #[test]
     fn flat_steps_equal_adam_steps() {
+        let across: Vec<Range<usize>> = std::iter::once(0..5).collect();
+        for (scale, active) in [(1.0, vec![0..3, 3..5]), (2.5, vec![0..3, 3..5]), (2.5, across)] {
+            flat_steps_equal_adam_steps_with(scale, &active);
+        }
+    }
+
+    fn flat_steps_equal_adam_steps_with(scale: f64, active: &[Range<usize>]) {
         let make = || {
             let varmap = VarMap::new();
             let mut data = varmap.data().lock().unwrap();
@@ -161,6 +191,8 @@ mod tests {
         let (map_a, map_b) = (make(), make());
         let mut reference = Adam::new(&map_a, AdamConfig::default()).unwrap();
         let mut adam_b = Adam::new(&map_b, AdamConfig::default()).unwrap();
+        assert_eq!(reference.scale_lr("b", scale), 1);
+        assert_eq!(adam_b.scale_lr("b", scale), 1);
         let mut flat = FlatParams::new(&map_b).unwrap();
         assert_eq!(flat.find("a").unwrap().0, 0..3);
         assert_eq!(flat.find("b").unwrap().0, 3..5);
@@ -187,7 +219,7 @@ mod tests {
                 .unwrap();
             reference.step(&loss.backward().unwrap()).unwrap();
             let mut values = std::mem::take(&mut flat.values);
-            opt.step(&mut values, &grads, &[0..3, 3..5]);
+            opt.step(&mut values, &grads, active);
             flat.values = values;
         }
         flat.push().unwrap();

@@ -128,7 +128,8 @@ impl Plan {
     }
 }
 
-/// `--env E --algo A --seed S [--total-steps N] --set k=v...` for one run.
+/// `--env E --algo A --seed S [--total-steps N] [--config FILE] --set k=v...` for one run
+/// (the learner layers `--set` over `--config`, so the spec's keys win over its config file's).
 fn child_args(spec: &Spec, cell: &Cell, seed: u64) -> Vec<String> {
     let mut args: Vec<String> = vec![
         "--env".into(),
@@ -140,6 +141,9 @@ fn child_args(spec: &Spec, cell: &Cell, seed: u64) -> Vec<String> {
     ];
     if let Some(n) = spec.total_steps {
         args.extend(["--total-steps".into(), n.to_string()]);
+    }
+    if let Some(config) = &spec.config {
+        args.extend(["--config".into(), config.display().to_string()]);
     }
     let sets = spec.set.iter().chain(cell.grid.iter().map(|(k, v)| (k, v)));
     for (key, value) in sets {
@@ -206,6 +210,23 @@ mod tests {
         );
         assert_eq!(plan.runs[31].config.env, "corridor-l10");
         assert_eq!(plan.runs[31].config.ppo.n_epochs, 10);
+    }
+
+    /// A spec that names the shipped preset trains the preset's keys, under its own `[set]`.
+    #[test]
+    fn a_spec_config_layers_under_set_and_grid() {
+        let mut spec =
+            Spec::parse("envs = [\"corridor-l20\"]\nalgos = [\"soap\"]\nseeds = [1]\n[set]\n\"ppo.n_epochs\" = 7\n")
+                .unwrap();
+        spec.config = Some(Path::new(env!("CARGO_MANIFEST_DIR")).join("../experiments/presets/soap-robust.toml"));
+        let run = &Plan::new(&spec, Path::new("s.toml"), Path::new("out")).unwrap().runs[0];
+        let p = &run.config.ppo;
+        assert_eq!(
+            (p.n_envs, p.batch_size, p.n_epochs),
+            (2, 64, 7),
+            "preset keys, [set] on top"
+        );
+        assert_eq!(p.ent_coef, 0.003);
     }
 
     #[test]

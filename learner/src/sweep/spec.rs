@@ -6,6 +6,7 @@
 //! algos = ["soap", "ppo"]
 //! seeds = [1, 2, 3]
 //! total_steps = 4096          # optional: default each env's paper budget
+//! config = "presets/soap-robust.toml"  # optional: as `learner --config`, beside this file
 //! [set]                       # optional: keys for every run, as `learner --set`
 //! "ppo.n_envs" = 2
 //! [grid]                      # optional: each key's values are crossed with the rest
@@ -35,6 +36,7 @@ struct RawSpec {
     algos: Vec<String>,
     seeds: Vec<u64>,
     total_steps: Option<u64>,
+    config: Option<PathBuf>,
     #[serde(default)]
     set: Table,
     #[serde(default)]
@@ -52,6 +54,10 @@ pub struct Spec {
     pub seeds: Vec<u64>,
     /// Budget of every run; `None` = each env's paper budget.
     pub total_steps: Option<u64>,
+    /// A config file every run loads under its `[set]` and `[grid]` keys (`learner --config`),
+    /// so specs that share a preset name it once instead of repeating its keys. [`Spec::load`]
+    /// makes a relative path relative to the spec's own directory.
+    pub config: Option<PathBuf>,
     /// Dotted config key → value, the same for every run.
     pub set: BTreeMap<String, Value>,
     /// Dotted config key → the values to cross, in the order given.
@@ -70,7 +76,18 @@ impl Spec {
             msg,
         };
         let text = std::fs::read_to_string(path).map_err(|e| err(format!("cannot read: {e}")))?;
-        Self::parse(&text).map_err(err)
+        let mut spec = Self::parse(&text).map_err(err)?;
+        if let Some(config) = spec.config.take() {
+            let beside = path.parent().unwrap_or(Path::new("")).join(&config);
+            if !beside.is_file() {
+                return Err(err(format!(
+                    "config {}: no such file (a relative path is read beside the spec)",
+                    beside.display()
+                )));
+            }
+            spec.config = Some(beside);
+        }
+        Ok(spec)
     }
 
     /// Validates the text of a spec.
@@ -121,6 +138,7 @@ impl Spec {
             algos: raw.algos,
             seeds: raw.seeds,
             total_steps: raw.total_steps,
+            config: raw.config,
             set,
             grid,
         })
@@ -193,6 +211,26 @@ mod tests {
             }
         }
         assert!(seen >= 6, "only {seen} specs in {}", dir.display());
+    }
+
+    /// A spec's `config` is read beside the spec, wherever the sweep is started from, and a
+    /// missing one is named before any run starts.
+    #[test]
+    fn a_spec_config_is_resolved_beside_the_spec() {
+        let dir = std::env::temp_dir().join(format!("soap-spec-config-{}", std::process::id()));
+        std::fs::create_dir_all(dir.join("presets")).unwrap();
+        std::fs::write(dir.join("presets/p.toml"), "[ppo]\nn_epochs = 3\n").unwrap();
+        let text = "envs = [\"corridor-l3\"]\nalgos = [\"soap\"]\nseeds = [1]\nconfig = \"presets/p.toml\"\n";
+        std::fs::write(dir.join("s.toml"), text).unwrap();
+        let spec = Spec::load(&dir.join("s.toml")).unwrap();
+        assert_eq!(spec.config, Some(dir.join("presets/p.toml")));
+        std::fs::write(dir.join("bad.toml"), text.replace("p.toml", "q.toml")).unwrap();
+        let e = Spec::load(&dir.join("bad.toml")).unwrap_err().to_string();
+        assert!(
+            e.contains("q.toml") && e.contains("no such file") && !e.contains('\n'),
+            "{e}"
+        );
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 
     #[test]
