@@ -301,6 +301,18 @@ mod tests {
             .unwrap()
     }
 
+    /// Adam with SB3's defaults but the learning rate `lr`.
+    fn adam_at(varmap: &VarMap, lr: f64) -> Adam {
+        Adam::new(
+            varmap,
+            AdamConfig {
+                lr,
+                ..AdamConfig::default()
+            },
+        )
+        .unwrap()
+    }
+
     #[test]
     fn two_steps_match_hand_computation() {
         // lr 0.1, ε 1e−5, g₁ = 0.5, g₂ = −1.0, w₀ = 1.
@@ -309,14 +321,7 @@ mod tests {
         //      m̂ = −0.055/0.19 = −0.289473684..., v̂ = 1.24975e−3/1.999e−3 = 0.625187593...,
         //      √v̂ = 0.790688... → w₂ = w₁ + 0.1·0.289473684/(0.790688 + 1e−5).
         let (varmap, var) = one_param_map(1.0);
-        let mut adam = Adam::new(
-            &varmap,
-            AdamConfig {
-                lr: 0.1,
-                ..AdamConfig::default()
-            },
-        )
-        .unwrap();
+        let mut adam = adam_at(&varmap, 0.1);
         adam.step(&grads_of(&var, 0.5)).unwrap();
         let w1 = var.as_tensor().to_vec1::<f32>().unwrap()[0];
         assert!((w1 - 0.900_002).abs() < 1e-6, "w1 = {w1}");
@@ -345,14 +350,7 @@ mod tests {
             varmap.data().lock().unwrap().insert(name.into(), var.clone());
             vars.push(var);
         }
-        let mut adam = Adam::new(
-            &varmap,
-            AdamConfig {
-                lr: 0.01,
-                ..AdamConfig::default()
-            },
-        )
-        .unwrap();
+        let mut adam = adam_at(&varmap, 0.01);
         assert_eq!(adam.scale_lr("transition.", 3.0), 2);
         assert_eq!(adam.scale_lr("nothing.", 2.0), 0);
         assert_eq!(adam.lr_scales(), &[1.0, 3.0, 3.0]);

@@ -111,8 +111,9 @@ impl FlatAdam {
                 .binary_search_by(|n| n.as_str().cmp(name))
                 .map_err(|_| OptimError::StateMismatch(format!("Adam has no {name:?}")))?;
             let scale = adam.lr_scales()[i];
+            // Entries tile the buffer in order, so a run grows by the next entry's range.
             match self.groups.last_mut() {
-                Some((run, s)) if *s == scale && run.end == r.start => run.end = r.end,
+                Some((run, s)) if *s == scale => run.end = r.end,
                 _ => self.groups.push((r.clone(), scale)),
             }
             for (moment, map, dst) in [("m", &state.m, &mut self.m), ("v", &state.v, &mut self.v)] {

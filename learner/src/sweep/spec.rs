@@ -77,15 +77,14 @@ impl Spec {
         };
         let text = std::fs::read_to_string(path).map_err(|e| err(format!("cannot read: {e}")))?;
         let mut spec = Self::parse(&text).map_err(err)?;
-        if let Some(config) = spec.config.take() {
-            let beside = path.parent().unwrap_or(Path::new("")).join(&config);
-            if !beside.is_file() {
+        if let Some(config) = spec.config.as_mut() {
+            *config = path.parent().unwrap_or(Path::new("")).join(&*config);
+            if !config.is_file() {
                 return Err(err(format!(
                     "config {}: no such file (a relative path is read beside the spec)",
-                    beside.display()
+                    config.display()
                 )));
             }
-            spec.config = Some(beside);
         }
         Ok(spec)
     }
