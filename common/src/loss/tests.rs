@@ -149,6 +149,7 @@ const COEFS: LossCoefs = LossCoefs {
     vf_coef: 0.5,
     norm_adv: true,
     ppoc_baseline: crate::loss::PpocBaseline::State,
+    ent_zeta_weight: false,
 };
 
 #[test]
@@ -320,6 +321,7 @@ fn soap_gradient_matches_finite_differences() {
         vf_coef: 0.5,
         norm_adv: true,
         ppoc_baseline: crate::loss::PpocBaseline::State,
+        ent_zeta_weight: false,
     };
     let grads = soap_loss(&model, &mb, &coefs).unwrap().loss.backward().unwrap();
     let data = varmap.data().lock().unwrap().clone();
