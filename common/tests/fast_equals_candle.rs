@@ -56,21 +56,13 @@ const COEFS: LossCoefs = LossCoefs {
     vf_coef: 0.5,
     norm_adv: true,
     ppoc_baseline: soap_common::loss::PpocBaseline::State,
-    ent_zeta_weight: false,
 };
 
-/// [`COEFS`] with a larger bonus weighted by the belief (`options.ent_zeta_weight`).
-const ZETA_COEFS: LossCoefs = LossCoefs {
-    ent_coef: 0.05,
-    ent_zeta_weight: true,
-    ..COEFS
-};
-
-fn candle_loss(algo: Algo, model: &OptionPolicy, mb: &Minibatch, coefs: &LossCoefs) -> LossOutput {
+fn candle_loss(algo: Algo, model: &OptionPolicy, mb: &Minibatch) -> LossOutput {
     match algo {
-        Algo::Soap => soap_loss(model, mb, coefs),
-        Algo::Ppoem => ppoem_loss(model, mb, coefs),
-        Algo::Ppo => ppo_loss(model, mb, coefs),
+        Algo::Soap => soap_loss(model, mb, &COEFS),
+        Algo::Ppoem => ppoem_loss(model, mb, &COEFS),
+        Algo::Ppo => ppo_loss(model, mb, &COEFS),
         Algo::Ppoc | Algo::Dac => unreachable!("the fast path does not cover {algo}"),
         Algo::PpoLstm => unreachable!("the fast path has no LSTM; ppo-lstm is not compared"),
     }
@@ -100,7 +92,6 @@ struct Case {
     act: Space,
     threads: usize,
     spec_edit: fn(&mut PolicySpec),
-    coefs: &'static LossCoefs,
 }
 
 fn spec_of(case: &Case) -> PolicySpec {
@@ -122,11 +113,11 @@ fn check_case(case: &Case, seed: u64) {
     // ratio moves more than SOAP's option mixture for the same noise).
     perturb(&varmap, if case.algo == Algo::Ppo { 0.07 } else { 0.3 }, seed + 3);
 
-    let out = candle_loss(case.algo, &model, &mb, case.coefs);
+    let out = candle_loss(case.algo, &model, &mb);
     let grads = out.loss.backward().unwrap();
     let mut fast = FastTrainer::new(&spec, &varmap, case.threads).unwrap();
     let got = fast
-        .loss_and_grad(case.algo, &FlatBatch::from_minibatch(&mb).unwrap(), case.coefs)
+        .loss_and_grad(case.algo, &FlatBatch::from_minibatch(&mb).unwrap(), &COEFS)
         .unwrap();
     let label = format!("{:?} {:?}/{:?} threads {}", case.algo, case.obs, case.act, case.threads);
     close(
@@ -206,7 +197,6 @@ fn losses_and_gradients_equal_the_candle_path() {
                         act: act.clone(),
                         threads,
                         spec_edit: same,
-                        coefs: &COEFS,
                     },
                     seed,
                 );
@@ -246,48 +236,8 @@ fn other_network_shapes_and_thread_counts_agree() {
                     act: boxed(3),
                     threads: 3,
                     spec_edit: edit,
-                    coefs: &COEFS,
                 },
                 100 + i as u64 * 7,
-            );
-        }
-    }
-}
-
-/// The belief-weighted bonus (`options.ent_zeta_weight`): each sample's entropy gradient times
-/// `H(ζ_t)/ln n` on the fast path equals candle's autograd of the weighted term, for SOAP and
-/// PPOEM, discrete and continuous. The weighting must matter on these minibatches, or a fast path
-/// that ignored it would pass: the weighted candle loss differs from the plain one by far more
-/// than the tolerance.
-#[test]
-fn belief_weighted_entropy_bonus_agrees() {
-    for (i, algo) in [Algo::Soap, Algo::Ppoem].into_iter().enumerate() {
-        for (j, (obs, act)) in [(Space::Discrete(5), Space::Discrete(2)), (boxed(3), boxed(2))]
-            .into_iter()
-            .enumerate()
-        {
-            let seed = 300 + 10 * (2 * i + j) as u64;
-            let case = Case {
-                algo,
-                obs,
-                act,
-                threads: 2,
-                spec_edit: same,
-                coefs: &ZETA_COEFS,
-            };
-            check_case(&case, seed);
-            let varmap = VarMap::new();
-            let model = OptionPolicy::new(&spec_of(&case), &varmap, seed).unwrap();
-            let mb = behaviour_batch(&model, algo, seed + 2);
-            let plain = LossCoefs {
-                ent_zeta_weight: false,
-                ..ZETA_COEFS
-            };
-            let scalar = |c: &LossCoefs| f64::from(candle_loss(algo, &model, &mb, c).loss.to_scalar::<f32>().unwrap());
-            let gap = (scalar(&ZETA_COEFS) - scalar(&plain)).abs();
-            assert!(
-                gap > 100.0 * TOL,
-                "{algo:?}: the weighting changes the loss by only {gap:e}"
             );
         }
     }

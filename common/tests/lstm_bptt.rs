@@ -131,7 +131,6 @@ const COEFS: LossCoefs = LossCoefs {
     vf_coef: 0.5,
     norm_adv: true,
     ppoc_baseline: soap_common::loss::PpocBaseline::State,
-    ent_zeta_weight: false,
 };
 
 fn loss(model: &OptionPolicy, b: &SequenceBatch) -> f64 {

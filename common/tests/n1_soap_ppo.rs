@@ -110,7 +110,6 @@ fn check(action_space: Space, seed: u64) {
         vf_coef: 0.5,
         norm_adv: true,
         ppoc_baseline: soap_common::loss::PpocBaseline::State,
-        ent_zeta_weight: false,
     };
 
     // Before any update the ratios are 1: the two losses must already agree.

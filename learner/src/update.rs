@@ -153,7 +153,6 @@ impl Updater {
             vf_coef: p.vf_coef,
             norm_adv: p.norm_adv,
             ppoc_baseline: config.options.ppoc_baseline,
-            ent_zeta_weight: config.options.ent_zeta_weight,
         };
         let len = rollout.shape.len();
         let mb_size = config.minibatch_size();

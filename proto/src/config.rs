@@ -147,7 +147,6 @@ impl From<&TrainConfig> for WireConfig {
                 transition_depth: c.options.transition_depth as u64,
                 switch_bias: Some(c.options.switch_bias),
                 transition_lr_scale: Some(c.options.transition_lr_scale),
-                ent_zeta_weight: c.options.ent_zeta_weight,
                 ppoc_baseline: match c.options.ppoc_baseline {
                     PpocBaseline::State => WireBaseline::State,
                     PpocBaseline::Option => WireBaseline::Option,
@@ -228,7 +227,6 @@ impl TryFrom<WireConfig> for TrainConfig {
                 transition_lr_scale: o
                     .transition_lr_scale
                     .unwrap_or(OptionParams::default().transition_lr_scale),
-                ent_zeta_weight: o.ent_zeta_weight,
                 ppoc_baseline: match WireBaseline::try_from(o.ppoc_baseline) {
                     Ok(WireBaseline::Option) => PpocBaseline::Option,
                     Ok(WireBaseline::State | WireBaseline::Unspecified) => PpocBaseline::State,
@@ -300,8 +298,6 @@ mod tests {
             config.options.switch_bias = -3.5;
             if config.algo.uses_transition() {
                 config.options.transition_lr_scale = 2.5;
-                config.options.ent_zeta_weight = true;
-                config.ppo.ent_coef = 0.003;
             }
             config.options.ppoc_baseline = PpocBaseline::Option;
             config.model.lstm_hidden_size += 5;

@@ -322,23 +322,6 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("transition_lr_scale") && e.contains("ppo"), "{e}");
-        let on = |algo: &str, ent: &str| {
-            layers()
-                .set("options.ent_zeta_weight=true")
-                .unwrap()
-                .set(&format!("ppo.ent_coef={ent}"))
-                .unwrap()
-                .flag("algo", algo)
-                .build()
-        };
-        assert!(on("soap", "0.003").unwrap().options.ent_zeta_weight);
-        assert!(on("ppoem", "0.003").unwrap().options.ent_zeta_weight);
-        for algo in ["ppo", "ppoc", "dac", "ppo-lstm"] {
-            let e = on(algo, "0.003").unwrap_err().to_string();
-            assert!(e.contains("ent_zeta_weight") && e.contains(algo), "{algo}: {e}");
-        }
-        let e = on("soap", "0").unwrap_err().to_string();
-        assert!(e.contains("ent_zeta_weight") && e.contains("ppo.ent_coef is 0"), "{e}");
         assert!(layers().set("novalue").is_err());
     }
 

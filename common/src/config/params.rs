@@ -100,12 +100,6 @@ pub struct OptionParams {
     /// (Eq. 6's ζ recursion); the options' answers are learnt by the policy heads at the base rate.
     /// ARCHITECTURE.md §14.5.
     pub transition_lr_scale: f64,
-    /// Scale each sample's entropy bonus by the normalised entropy of its belief, `H(ζ_t)/ln n`
-    /// (SOAP and PPOEM; off, the plain SB3 bonus, by default): the bonus stays whole while ζ
-    /// carries nothing, when the options' answers are at risk of collapsing together, and fades
-    /// as ζ (eq. 19) becomes decisive, so it does not cap the answers once the memory has formed.
-    /// ARCHITECTURE.md §14.6.
-    pub ent_zeta_weight: bool,
     /// PPOC's option-policy baseline: `state` (V_Ω(s), the option-critic's; default) or `option`
     /// (V(s, z_t), the authors' code). ARCHITECTURE.md §12.5.
     pub ppoc_baseline: PpocBaseline,
@@ -119,7 +113,6 @@ impl Default for OptionParams {
             transition_depth: 2,
             switch_bias: crate::model::transition::DEFAULT_SWITCH_BIAS,
             transition_lr_scale: 1.0,
-            ent_zeta_weight: false,
             ppoc_baseline: PpocBaseline::State,
         }
     }
@@ -293,22 +286,6 @@ impl TrainConfig {
                  (soap and ppoem do)",
                 self.algo
             ));
-        }
-        if self.options.ent_zeta_weight {
-            if !self.algo.uses_transition() {
-                return Err(format!(
-                    "options.ent_zeta_weight weights the entropy bonus by the belief ζ, which {} does \
-                     not track (soap and ppoem do)",
-                    self.algo
-                ));
-            }
-            if p.ent_coef == 0.0 {
-                return Err(
-                    "options.ent_zeta_weight weights the entropy bonus, but ppo.ent_coef is 0 \
-                            (set ppo.ent_coef > 0)"
-                        .to_string(),
-                );
-            }
         }
         let gain = self.model.action_head_gain;
         if !(gain.is_finite() && gain > 0.0 && gain <= 100.0) {

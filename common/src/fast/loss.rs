@@ -12,7 +12,6 @@ use std::ops::Range;
 use super::batch::FlatBatch;
 use super::net::Workspace;
 use crate::loss::normalize::NORM_EPS;
-use crate::loss::zeta_entropy::belief_weight;
 use crate::loss::LossCoefs;
 
 /// Sums over a slice, in f64; [`LossSums::add`] combines slices in a fixed order.
@@ -24,9 +23,6 @@ pub struct LossSums {
     pub value: f64,
     /// Σ of the per-sample, per-option entropies.
     pub entropy: f64,
-    /// The same Σ as the bonus rewards it: each sample's times its belief weight `w_t` when
-    /// `ent_zeta_weight` ([`crate::loss::zeta_entropy`]), else equal to `entropy`.
-    pub bonus: f64,
     /// Σ of `(r − 1) − log r` over samples.
     pub kl: f64,
     /// Samples with `|r − 1| > ε`.
@@ -39,7 +35,6 @@ impl LossSums {
         self.surrogate += o.surrogate;
         self.value += o.value;
         self.entropy += o.entropy;
-        self.bonus += o.bonus;
         self.kl += o.kl;
         self.clipped += o.clipped;
     }
@@ -91,7 +86,6 @@ struct Scale {
     inv_b: f32,
     dent: f32,
     vf: f32,
-    zeta_weighted: bool,
 }
 
 impl Scale {
@@ -100,15 +94,6 @@ impl Scale {
             inv_b: 1.0 / mb.len as f32,
             dent: -(c.ent_coef as f32) * (1.0 / (mb.len * n) as f32),
             vf: c.vf_coef as f32,
-            zeta_weighted: c.ent_zeta_weight,
-        }
-    }
-
-    /// Sample `b`'s factor on the entropy bonus: `H(ζ_b)/ln n` when belief-weighted, else 1.
-    fn belief_weight(&self, mb: &FlatBatch, b: usize, n: usize) -> f32 {
-        match self.zeta_weighted {
-            true => belief_weight(&mb.zeta[b * n..(b + 1) * n]),
-            false => 1.0,
         }
     }
 }
@@ -131,7 +116,6 @@ pub fn soap(ws: &mut Workspace, mb: &FlatBatch, adv: &[f32], rows: Range<usize>,
     for (r, b) in rows.enumerate() {
         let alpha = mb.alpha[b];
         let mut ratio = 0.0f64;
-        let w_ent = k.belief_weight(mb, b, n);
         for z in 0..n {
             let (bz, rz) = (b * n + z, r * n + z);
             let zeta = mb.zeta[bz];
@@ -150,8 +134,7 @@ pub fn soap(ws: &mut Workspace, mb: &FlatBatch, adv: &[f32], rows: Range<usize>,
             sums.value += f64::from(zeta * err * err);
             ws.dvalues[rz] = k.vf * k.inv_b * zeta * -2.0 * err;
             sums.entropy += f64::from(ws.entropy[rz]);
-            sums.bonus += f64::from(w_ent * ws.entropy[rz]);
-            ws.dentropy[rz] = k.dent * w_ent;
+            ws.dentropy[rz] = k.dent;
             ws.dlog_pi[rz] = 0.0;
         }
         ratio_stats(&mut sums, ratio / f64::from(alpha), None, eps);
@@ -165,7 +148,6 @@ pub fn ppoem(ws: &mut Workspace, mb: &FlatBatch, adv: &[f32], rows: Range<usize>
     let mut sums = LossSums::default();
     for (r, b) in rows.enumerate() {
         let mut mixture = 0.0f64;
-        let w_ent = k.belief_weight(mb, b, n);
         for z in 0..n {
             let (bz, rz) = (b * n + z, r * n + z);
             let pi_old = mb.log_pi_old[bz].exp();
@@ -185,8 +167,7 @@ pub fn ppoem(ws: &mut Workspace, mb: &FlatBatch, adv: &[f32], rows: Range<usize>
             sums.value += f64::from(err * err * option_weight);
             ws.dvalues[rz] = k.vf * k.inv_b * option_weight * -2.0 * err;
             sums.entropy += f64::from(ws.entropy[rz]);
-            sums.bonus += f64::from(w_ent * ws.entropy[rz]);
-            ws.dentropy[rz] = k.dent * w_ent;
+            ws.dentropy[rz] = k.dent;
             ws.dlog_pi[rz] = 0.0;
         }
         ratio_stats(&mut sums, mixture / f64::from(mb.alpha[b]), None, eps);
@@ -208,7 +189,6 @@ pub fn ppo(ws: &mut Workspace, mb: &FlatBatch, adv: &[f32], rows: Range<usize>, 
         sums.value += f64::from(err * err);
         ws.dvalues[r] = k.vf * k.inv_b * -2.0 * err;
         sums.entropy += f64::from(ws.entropy[r]);
-        sums.bonus += f64::from(ws.entropy[r]);
         ws.dentropy[r] = k.dent;
         ratio_stats(&mut sums, f64::from(ratio), Some(f64::from(log_ratio)), eps);
     }

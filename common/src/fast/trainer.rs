@@ -218,9 +218,8 @@ impl FastTrainer {
         let policy_loss = -sums.surrogate / bf;
         let value_loss = sums.value / bf;
         let entropy = sums.entropy / (bf * n as f64);
-        let bonus = sums.bonus / (bf * n as f64);
         Ok(FastLoss {
-            loss: (policy_loss + c.vf_coef * value_loss - c.ent_coef * bonus) as f32,
+            loss: (policy_loss + c.vf_coef * value_loss - c.ent_coef * entropy) as f32,
             policy_loss: policy_loss as f32,
             value_loss: value_loss as f32,
             entropy: entropy as f32,

@@ -63,9 +63,6 @@ pub struct LossCoefs {
     pub norm_adv: bool,
     /// PPOC's option-policy baseline (`options.ppoc_baseline`); read by no other loss.
     pub ppoc_baseline: PpocBaseline,
-    /// Weight each sample's entropy bonus by `H(ζ_t)/ln n` (`options.ent_zeta_weight`, SOAP and
-    /// PPOEM; [`super::zeta_entropy`]); false, the plain bonus, by default.
-    pub ent_zeta_weight: bool,
 }
 
 impl Default for LossCoefs {
@@ -76,7 +73,6 @@ impl Default for LossCoefs {
             vf_coef: 0.5,
             norm_adv: true,
             ppoc_baseline: PpocBaseline::State,
-            ent_zeta_weight: false,
         }
     }
 }
@@ -165,22 +161,20 @@ pub(crate) fn scalar(t: &Tensor) -> Result<f32, LossError> {
 }
 
 impl LossOutput {
-    /// `L = L_pi + vf_coef·L_v − ent_coef·bonus` (ARCHITECTURE.md §5) with its logged scalars
-    /// (`entropy_mean` is logged; `bonus` is the entropy rewarded, the same tensor unless
-    /// [`super::zeta_entropy`] weights it by the belief); the per-sample `ratio` (and the exact `log_ratio` when known, PPO) give approx_kl and clipfrac
+    /// `L = L_pi + vf_coef·L_v − ent_coef·H` (ARCHITECTURE.md §5) with its logged scalars; the
+    /// per-sample `ratio` (and the exact `log_ratio` when known, PPO) give approx_kl and clipfrac
     /// at the clip range `c.clip_coef` (§5.4). Shared by every loss of the PPO family.
     pub(crate) fn combine(
         policy_loss: &Tensor,
         value_loss: &Tensor,
         entropy_mean: &Tensor,
-        bonus: &Tensor,
         c: &LossCoefs,
         ratio: &Tensor,
         log_ratio: Option<&Tensor>,
     ) -> Result<Self, LossError> {
         let loss = policy_loss
             .add(&value_loss.affine(c.vf_coef, 0.0)?)?
-            .sub(&bonus.affine(c.ent_coef, 0.0)?)?;
+            .sub(&entropy_mean.affine(c.ent_coef, 0.0)?)?;
         let (approx_kl, clipfrac) = ratio_stats(ratio, log_ratio, c.clip_coef)?;
         Ok(Self {
             loss,

@@ -93,15 +93,7 @@ pub fn dac_terms(model: &OptionPolicy, mb: &Minibatch, c: &LossCoefs) -> Result<
         .sub(&high_entropy.affine(OPTION_ENT_COEF, 0.0)?)?;
 
     Ok(DacTerms {
-        low: LossOutput::combine(
-            &policy_loss,
-            &value_loss,
-            &entropy_mean,
-            &entropy_mean,
-            c,
-            &ratio,
-            Some(&log_ratio),
-        )?,
+        low: LossOutput::combine(&policy_loss, &value_loss, &entropy_mean, c, &ratio, Some(&log_ratio))?,
         high,
         high_policy,
     })

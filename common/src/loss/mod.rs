@@ -9,7 +9,6 @@
 //! - [`ppo`]: the PPO loss, [`ppo_loss`].
 //! - [`ppoc`]: the PPOC loss, [`ppoc_loss`] (sub-policy PPO, termination and option policy).
 //! - [`dac`]: the DAC loss, [`dac_loss`] (PPO in the low and in the high MDP).
-//! - [`zeta_entropy`]: the belief-weighted entropy bonus of `options.ent_zeta_weight`.
 //! - [`recurrent_ppo`]: `ppo-lstm`'s loss on padded sequences, [`recurrent_ppo_loss`].
 pub mod batch;
 pub mod dac;
@@ -19,7 +18,6 @@ pub mod ppoc;
 pub mod ppoem;
 pub mod recurrent_ppo;
 pub mod soap;
-pub mod zeta_entropy;
 
 #[cfg(test)]
 mod tests;

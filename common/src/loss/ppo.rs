@@ -51,13 +51,5 @@ pub fn ppo_loss_on(
     let value_loss = returns.sub(&values)?.sqr()?.mean_all()?;
     let entropy_mean = entropy.mean_all()?;
 
-    LossOutput::combine(
-        &policy_loss,
-        &value_loss,
-        &entropy_mean,
-        &entropy_mean,
-        c,
-        &ratio,
-        Some(&log_ratio),
-    )
+    LossOutput::combine(&policy_loss, &value_loss, &entropy_mean, c, &ratio, Some(&log_ratio))
 }

@@ -98,15 +98,7 @@ pub fn ppoc_terms(model: &OptionPolicy, mb: &Minibatch, c: &LossCoefs) -> Result
     let option_policy = taken(&log_omega)?.mul(&option_adv)?.mean_all()?.neg()?;
 
     Ok(PpocTerms {
-        ppo: LossOutput::combine(
-            &policy_loss,
-            &value_loss,
-            &entropy_mean,
-            &entropy_mean,
-            c,
-            &ratio,
-            Some(&log_ratio),
-        )?,
+        ppo: LossOutput::combine(&policy_loss, &value_loss, &entropy_mean, c, &ratio, Some(&log_ratio))?,
         termination,
         option_policy,
     })

@@ -9,7 +9,6 @@
 use super::batch::{batch_len, field, LossCoefs, LossError, LossOutput, Minibatch};
 use super::normalize::normalize_adv;
 use super::soap::mixture_ratio;
-use super::zeta_entropy::entropy_terms;
 use crate::model::OptionPolicy;
 
 /// PPOEM's posterior-weighted clipped surrogate, value loss and entropy bonus on one minibatch.
@@ -44,8 +43,8 @@ pub fn ppoem_loss(model: &OptionPolicy, mb: &Minibatch, c: &LossCoefs) -> Result
     let values = model.values(&feats)?;
     let option_weight = joint_post.sum(2)?;
     let value_loss = returns.sub(&values)?.sqr()?.mul(&option_weight)?.sum(1)?.mean_all()?;
-    let (entropy_mean, bonus) = entropy_terms(&entropy, &zeta, c.ent_zeta_weight)?;
+    let entropy_mean = entropy.mean_all()?;
 
     let ratio = mixture_ratio(&p_new, &zeta, &alpha)?;
-    LossOutput::combine(&policy_loss, &value_loss, &entropy_mean, &bonus, c, &ratio, None)
+    LossOutput::combine(&policy_loss, &value_loss, &entropy_mean, c, &ratio, None)
 }

@@ -11,7 +11,6 @@ use candle_core::Tensor;
 
 use super::batch::{batch_len, field, LossCoefs, LossError, LossOutput, Minibatch};
 use super::normalize::normalize_adv;
-use super::zeta_entropy::entropy_terms;
 use crate::model::OptionPolicy;
 
 /// SOAP's clipped surrogate, option-weighted value loss and entropy bonus on one minibatch.
@@ -42,11 +41,11 @@ pub fn soap_loss(model: &OptionPolicy, mb: &Minibatch, c: &LossCoefs) -> Result<
 
     let values = model.values(&feats)?;
     let value_loss = returns.sub(&values)?.sqr()?.mul(&zeta)?.sum(1)?.mean_all()?;
-    let (entropy_mean, bonus) = entropy_terms(&entropy, &zeta, c.ent_zeta_weight)?;
+    let entropy_mean = entropy.mean_all()?;
 
     // Mixture ratio per sample: Σ_z ζ[z] Σ_z' p_new[z,z'] / α = π_new(a|history) / π_old(a|history).
     let ratio = mixture_ratio(&p_new, &zeta, &alpha)?;
-    LossOutput::combine(&policy_loss, &value_loss, &entropy_mean, &bonus, c, &ratio, None)
+    LossOutput::combine(&policy_loss, &value_loss, &entropy_mean, c, &ratio, None)
 }
 
 /// `Σ_{z,z'} ζ[z]·p_new[z,z'] / α` per sample (B), detached: the diagnostics ratio of SOAP and PPOEM.

@@ -149,7 +149,6 @@ const COEFS: LossCoefs = LossCoefs {
     vf_coef: 0.5,
     norm_adv: true,
     ppoc_baseline: crate::loss::PpocBaseline::State,
-    ent_zeta_weight: false,
 };
 
 #[test]
@@ -321,7 +320,6 @@ fn soap_gradient_matches_finite_differences() {
         vf_coef: 0.5,
         norm_adv: true,
         ppoc_baseline: crate::loss::PpocBaseline::State,
-        ent_zeta_weight: false,
     };
     let grads = soap_loss(&model, &mb, &coefs).unwrap().loss.backward().unwrap();
     let data = varmap.data().lock().unwrap().clone();
