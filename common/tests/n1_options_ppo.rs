@@ -5,7 +5,8 @@
 //! parameters; after a perturbation of the shared parameters (so clipping is active on part of
 //! the batch), the PPOC/DAC sub-policy part must equal PPO's loss, every logged statistic and
 //! every shared gradient. Their own terms are then inert where they must be: PPOC's option-policy
-//! term is identically 0, its termination term reaches only `option.*`; DAC's high-MDP ratio is
+//! term (and, in the authors' form, the option policy's entropy) is identically 0, its
+//! termination term reaches only `option.*` (both forms); DAC's high-MDP ratio is
 //! identically 1, so its surrogate has no gradient at all and the full DAC loss has PPO's
 //! gradient on every `policy.*` parameter.
 
@@ -16,8 +17,9 @@ use soap_common::candle_nn::VarMap;
 use soap_common::env::Space;
 use soap_common::loss::dac::dac_terms;
 use soap_common::loss::ppoc::ppoc_terms;
-use soap_common::loss::{dac_loss, ppo_loss, ppoc_loss, LossCoefs, LossOutput, Minibatch};
-use soap_common::model::{OptionPolicy, PolicySpec, Termination};
+use soap_common::loss::ppoc_shared_beta::shared_beta_terms;
+use soap_common::loss::{dac_loss, ppo_loss, ppoc_loss, LossCoefs, LossOutput, Minibatch, PpocVariant};
+use soap_common::model::{OptionCritic, OptionPolicy, PolicySpec};
 use soap_common::optim::sorted_vars;
 
 use rand::{Rng, SeedableRng};
@@ -31,6 +33,7 @@ const COEFS: LossCoefs = LossCoefs {
     ent_coef: 0.01,
     vf_coef: 0.5,
     norm_adv: true,
+    ppoc_variant: soap_common::loss::PpocVariant::Authors,
     ppoc_baseline: soap_common::loss::PpocBaseline::State,
 };
 
@@ -38,8 +41,8 @@ fn t(v: Vec<f32>, shape: &[usize]) -> Tensor {
     Tensor::from_vec(v, shape.to_vec(), &Device::Cpu).unwrap()
 }
 
-/// A PPO net and a one-option net with `termination` heads, same seed, shared parameters equal.
-fn nets(action_space: Space, termination: Termination, seed: u64) -> (VarMap, OptionPolicy, VarMap, OptionPolicy) {
+/// A PPO net and a one-option net with the heads of `kind`, same seed, shared parameters equal.
+fn nets(action_space: Space, kind: OptionCritic, seed: u64) -> (VarMap, OptionPolicy, VarMap, OptionPolicy) {
     let obs = Space::Box {
         low: vec![-1.0; 4],
         high: vec![1.0; 4],
@@ -47,7 +50,7 @@ fn nets(action_space: Space, termination: Termination, seed: u64) -> (VarMap, Op
     let mut ppo_spec = PolicySpec::new(1, obs, action_space);
     ppo_spec.with_transition = false;
     let oc_spec = PolicySpec {
-        option_critic: Some(termination),
+        option_critic: Some(kind),
         ..ppo_spec.clone()
     };
     let (ppo_vars, oc_vars) = (VarMap::new(), VarMap::new());
@@ -56,8 +59,8 @@ fn nets(action_space: Space, termination: Termination, seed: u64) -> (VarMap, Op
     (ppo_vars, ppo, oc_vars, oc)
 }
 
-/// A batch acted by `behaviour`; DAC's fields (`adv`, `returns` B × 2 and `prev_option`) when
-/// `dac`, with the same low-MDP advantages and returns as the PPO view of the batch.
+/// A batch acted by `behaviour` as PPO, PPOC (PPO's with `prev_option`) and DAC see it (`adv`,
+/// `returns` B × 2 and `prev_option`, with the same low-MDP advantages and returns as PPO's).
 fn batches(behaviour: &OptionPolicy, rng: &mut ChaCha8Rng) -> (Minibatch, Minibatch, Minibatch) {
     let spec = behaviour.spec();
     let obs = t(randn(rng, B * spec.raw_obs_dim(), 1.0), &[B, spec.raw_obs_dim()]);
@@ -92,13 +95,17 @@ fn batches(behaviour: &OptionPolicy, rng: &mut ChaCha8Rng) -> (Minibatch, Miniba
     let pair = |a: &[f32], b: &[f32]| t(a.iter().zip(b).flat_map(|(x, y)| [*x, *y]).collect(), &[B, 2]);
     // Some samples start an episode (z_{t−1} = none), the others continue option 0.
     let prev: Vec<f32> = (0..B).map(|b| if b % 5 == 0 { 0.0 } else { 1.0 }).collect();
+    let ppoc = Minibatch {
+        prev_option: Some(t(prev.clone(), &[B, 1])),
+        ..ppo.clone()
+    };
     let dac = Minibatch {
         adv: pair(&adv, &adv_high),
         returns: pair(&returns, &ret_high),
         prev_option: Some(t(prev, &[B, 1])),
         ..ppo.clone()
     };
-    (ppo.clone(), ppo, dac)
+    (ppo, ppoc, dac)
 }
 
 /// Adds the same noise to the shared parameters of both nets.
@@ -172,31 +179,50 @@ fn spaces() -> [Space; 2] {
     ]
 }
 
+/// Both PPOC forms: the authors' (β per option, the termination reading z_{t−1}, the option
+/// entropy) and the soap-rl variant (one shared β).
 #[test]
 fn n1_ppoc_equals_ppo() {
     for (k, space) in spaces().into_iter().enumerate() {
-        let seed = 10 + k as u64;
-        let (ppo_vars, ppo, oc_vars, oc) = nets(space, Termination::Shared, seed);
-        let mut rng = ChaCha8Rng::seed_from_u64(seed + 100);
-        let (ppo_mb, ppoc_mb, _) = batches(&ppo, &mut rng);
-        perturb_shared(&ppo_vars, &oc_vars, seed + 7);
-        let want = ppo_loss(&ppo, &ppo_mb, &COEFS).unwrap();
-        assert!(want.clipfrac > 0.0 && want.clipfrac < 1.0, "clipfrac {}", want.clipfrac);
-        let terms = ppoc_terms(&oc, &ppoc_mb, &COEFS).unwrap();
-        compare_outputs(&terms.ppo, &want);
-        assert_eq!(
-            terms.option_policy.to_scalar::<f32>().unwrap(),
-            0.0,
-            "log π_Ω ≡ 0 with n = 1"
-        );
-        // The full PPOC loss (termination and option terms included) has PPO's gradient on
-        // every shared parameter: its own terms reach only option.*.
-        let full = ppoc_loss(&oc, &ppoc_mb, &COEFS).unwrap();
-        same_grads(&oc_vars, &full.loss, &ppo_vars, &want.loss, &["policy.", "value."]);
-        let g = terms.option_policy.backward().unwrap();
-        for (name, var) in sorted_vars(&oc_vars).unwrap() {
-            let m = g.get(var.as_tensor()).map_or(0.0, |t| max_abs(&v1(t)));
-            assert!(m == 0.0, "the option-policy term moves {name} by {m}");
+        for (kind, variant) in [
+            (OptionCritic::Ppoc, PpocVariant::Authors),
+            (OptionCritic::PpocSharedBeta, PpocVariant::SoapRl),
+        ] {
+            let seed = 10 + k as u64;
+            let coefs = LossCoefs {
+                ppoc_variant: variant,
+                ..COEFS
+            };
+            let (ppo_vars, ppo, oc_vars, oc) = nets(space.clone(), kind, seed);
+            let mut rng = ChaCha8Rng::seed_from_u64(seed + 100);
+            let (ppo_mb, ppoc_mb, _) = batches(&ppo, &mut rng);
+            perturb_shared(&ppo_vars, &oc_vars, seed + 7);
+            let want = ppo_loss(&ppo, &ppo_mb, &coefs).unwrap();
+            assert!(want.clipfrac > 0.0 && want.clipfrac < 1.0, "clipfrac {}", want.clipfrac);
+            let (sub_policy, option_policy) = match variant {
+                PpocVariant::Authors => {
+                    let terms = ppoc_terms(&oc, &ppoc_mb, &coefs).unwrap();
+                    let h = terms.option_entropy.to_scalar::<f32>().unwrap();
+                    assert_eq!(h, 0.0, "H(π_Ω) ≡ 0 with n = 1");
+                    (terms.ppo, terms.option_policy)
+                }
+                PpocVariant::SoapRl => {
+                    let terms = shared_beta_terms(&oc, &ppoc_mb, &coefs).unwrap();
+                    (terms.ppo, terms.option_policy)
+                }
+            };
+            compare_outputs(&sub_policy, &want);
+            let l_omega = option_policy.to_scalar::<f32>().unwrap();
+            assert_eq!(l_omega, 0.0, "{variant:?}: log π_Ω ≡ 0 with n = 1");
+            // The full PPOC loss (termination and option terms included) has PPO's gradient on
+            // every shared parameter: its own terms reach only option.*.
+            let full = ppoc_loss(&oc, &ppoc_mb, &coefs).unwrap();
+            same_grads(&oc_vars, &full.loss, &ppo_vars, &want.loss, &["policy.", "value."]);
+            let g = option_policy.backward().unwrap();
+            for (name, var) in sorted_vars(&oc_vars).unwrap() {
+                let m = g.get(var.as_tensor()).map_or(0.0, |t| max_abs(&v1(t)));
+                assert!(m == 0.0, "{variant:?}: the option-policy term moves {name} by {m}");
+            }
         }
     }
 }
@@ -205,7 +231,7 @@ fn n1_ppoc_equals_ppo() {
 fn n1_dac_equals_ppo() {
     for (k, space) in spaces().into_iter().enumerate() {
         let seed = 20 + k as u64;
-        let (ppo_vars, ppo, oc_vars, oc) = nets(space, Termination::PerOption, seed);
+        let (ppo_vars, ppo, oc_vars, oc) = nets(space, OptionCritic::Dac, seed);
         let mut rng = ChaCha8Rng::seed_from_u64(seed + 100);
         let (ppo_mb, _, dac_mb) = batches(&ppo, &mut rng);
         perturb_shared(&ppo_vars, &oc_vars, seed + 7);

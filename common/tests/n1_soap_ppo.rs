@@ -109,6 +109,7 @@ fn check(action_space: Space, seed: u64) {
         ent_coef: 0.01,
         vf_coef: 0.5,
         norm_adv: true,
+        ppoc_variant: soap_common::loss::PpocVariant::Authors,
         ppoc_baseline: soap_common::loss::PpocBaseline::State,
     };
 

@@ -1,6 +1,8 @@
 //! The terms PPOC and DAC add to PPO (ARCHITECTURE.md §12.6), each against an independent
-//! computation: PPOC's termination and option-policy gradients against their closed forms, DAC's high-MDP advantage
-//! against the λ-return sum written out over a small hand-made stream.
+//! computation: the authors' PPOC loss and its gradients on β, π_Ω and the value head against
+//! the formula and its closed-form derivatives, the soap-rl variant's termination and
+//! option-policy gradients against theirs, DAC's high-MDP advantage against the λ-return sum
+//! written out over a small hand-made stream.
 
 mod support;
 
@@ -8,9 +10,9 @@ use soap_common::candle_core::{DType, Device, Tensor};
 use soap_common::candle_nn::VarMap;
 use soap_common::config::Algo;
 use soap_common::env::Space;
-use soap_common::loss::{ppoc_loss, LossCoefs, Minibatch, PpocBaseline};
+use soap_common::loss::{ppoc_loss, LossCoefs, Minibatch, PpocBaseline, PpocVariant};
 use soap_common::model::option_critic::option_transition;
-use soap_common::model::{OptionPolicy, PolicySpec, Termination};
+use soap_common::model::{OptionCritic, OptionPolicy, PolicySpec};
 use soap_common::optim::sorted_vars;
 use soap_common::option_math::{StreamInputs, Targets};
 
@@ -19,20 +21,22 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;
 use support::v64;
 
-/// A PPOC net (3 options, f64) and a 40-sample minibatch with random advantages, returns and
-/// old values, z_t = (7i + 1) mod 3.
+/// A PPOC net (3 options, f64) with the heads of `kind` and a 40-sample minibatch with random
+/// advantages, returns and old values, z_t = (7i + 1) mod 3, and z_{t−1} = (5i + 2) mod 3 except
+/// at every fourth sample, which starts an episode (all zeros).
 struct PpocCase {
     model: OptionPolicy,
     varmap: VarMap,
     mb: Minibatch,
     n: usize,
     zs: Vec<usize>,
+    prev: Vec<f64>,
     adv: Vec<f64>,
     returns: Vec<f64>,
     values_old: Vec<f64>,
 }
 
-fn ppoc_case() -> PpocCase {
+fn ppoc_case(kind: OptionCritic) -> PpocCase {
     let (n, b) = (3usize, 40usize);
     let obs_space = Space::Box {
         low: vec![-1.0; 4],
@@ -40,7 +44,7 @@ fn ppoc_case() -> PpocCase {
     };
     let mut spec = PolicySpec::new(n, obs_space, Space::Discrete(2));
     spec.with_transition = false;
-    spec.option_critic = Some(Termination::Shared);
+    spec.option_critic = Some(kind);
     let varmap = VarMap::new();
     let model = OptionPolicy::new_with_dtype(&spec, &varmap, 5, DType::F64).unwrap();
     let mut rng = ChaCha8Rng::seed_from_u64(3);
@@ -50,6 +54,9 @@ fn ppoc_case() -> PpocCase {
     let (adv, returns, values_old) = (randn(b * n), randn(b * n), randn(b * n));
     let zs: Vec<usize> = (0..b).map(|i| (i * 7 + 1) % n).collect();
     let zeta: Vec<f64> = (0..b * n).map(|k| if zs[k / n] == k % n { 1.0 } else { 0.0 }).collect();
+    let prev: Vec<f64> = (0..b * n)
+        .map(|k| (k / n % 4 != 0 && (k / n * 5 + 2) % n == k % n) as u8 as f64)
+        .collect();
     let feats = model.features(&obs).unwrap();
     let actions = Tensor::from_vec((0..b).map(|i| (i % 2) as u32).collect::<Vec<_>>(), b, &dev).unwrap();
     let (log_pi_old, _) = model.log_prob_entropy(&feats, &actions).unwrap();
@@ -65,7 +72,7 @@ fn ppoc_case() -> PpocCase {
         values_old: t(&values_old),
         adv: t(&adv),
         joint: None,
-        prev_option: None,
+        prev_option: Some(t(&prev)),
     };
     PpocCase {
         model,
@@ -73,6 +80,7 @@ fn ppoc_case() -> PpocCase {
         mb,
         n,
         zs,
+        prev,
         adv,
         returns,
         values_old,
@@ -113,13 +121,95 @@ impl PpocCase {
     }
 }
 
-/// d L_PPOC / d b_β for the termination bias b_β: only `L_beta = mean(β(s)·Â)` depends on it
-/// (the option policy and the sub-policies do not read β), so the gradient is
-/// `mean_b σ'(·)·Â_b = mean_b β_b(1 − β_b)·Â_b`, with Â the normalised advantage of z_t.
+/// The soap-rl variant's coefficients with the option-policy baseline `baseline`.
+fn variant_coefs(ppoc_baseline: PpocBaseline) -> LossCoefs {
+    LossCoefs {
+        ppoc_variant: PpocVariant::SoapRl,
+        ppoc_baseline,
+        ..LossCoefs::default()
+    }
+}
+
+/// The authors' PPOC (`loss::ppoc`): the loss value against its formula written out here, and
+/// the gradients on the termination bias, the option-policy bias and the value-head bias against
+/// their closed forms. With ω = π_Ω(·|s), β_p = Σ_k p_k·β(s, k), V_Ω = Σ_k ω_k·Q_k and
+/// D = Q_p − V_Ω + 0.01 (Q, ω and β the current network's; p = z_{t−1}, zeros at a start):
+/// - dL/db_β[k] = mean p_k·β_k(1 − β_k)·D;
+/// - dL/db_Ω[k] = −mean (1[k = z] − ω_k)·Â − mean β_p·ω_k·(Q_k − V_Ω) + 0.01·mean ω_k·(log ω_k + H(ω)),
+///   the option policy, the termination through V_Ω, and the entropy bonus;
+/// - dL/db_V[k] = 0.5·mean 2·(Q_z − R_z)·1[k = z] + mean β_p·(p_k − ω_k), the value loss and the
+///   termination through Q (the authors do not detach it).
+#[test]
+fn ppoc_authors_loss_and_gradients_match_closed_forms() {
+    let case = ppoc_case(OptionCritic::Ppoc);
+    let (n, b) = (case.n, case.zs.len());
+    let coefs = LossCoefs::default();
+    assert_eq!(
+        coefs.ppoc_variant,
+        PpocVariant::Authors,
+        "the default PPOC is the authors'"
+    );
+    let feats = case.model.features(&case.mb.obs).unwrap();
+    let (log_omega, beta) = case.model.option_critic(&feats).unwrap();
+    let (log_omega, beta, q) = (v64(&log_omega), v64(&beta), v64(&case.model.values(&feats).unwrap()));
+    let adv = case.adv_hat();
+    let mean = |f: &dyn Fn(usize) -> f64| (0..b).map(f).sum::<f64>() / b as f64;
+    let omega = |i: usize, k: usize| log_omega[i * n + k].exp();
+    let entropy = |i: usize| -(0..n).map(|k| omega(i, k) * log_omega[i * n + k]).sum::<f64>();
+    let v_omega = |i: usize| (0..n).map(|k| omega(i, k) * q[i * n + k]).sum::<f64>();
+    let p = |i: usize, k: usize| case.prev[i * n + k];
+    let beta_p = |i: usize| (0..n).map(|k| p(i, k) * beta[i * n + k]).sum::<f64>();
+    let d = |i: usize| (0..n).map(|k| p(i, k) * q[i * n + k]).sum::<f64>() - v_omega(i) + 0.01;
+    let z = |i: usize| case.zs[i];
+
+    // The loss: L_pi (ratio 1: the behaviour is the current net) + 0.5·L_v + L_beta + L_omega − 0.01·H.
+    let want = mean(&|i| -adv[i])
+        + 0.5 * mean(&|i| (case.returns[i * n + z(i)] - q[i * n + z(i)]).powi(2))
+        + mean(&|i| beta_p(i) * d(i))
+        + mean(&|i| -log_omega[i * n + z(i)] * adv[i])
+        - 0.01 * mean(&entropy);
+    let got = ppoc_loss(&case.model, &case.mb, &coefs)
+        .unwrap()
+        .loss
+        .to_scalar::<f64>()
+        .unwrap();
+    assert!((got - want).abs() < 1e-10, "L {got} vs the formula {want}");
+
+    let close = |got: &[f64], want: &[f64], what: &str| {
+        assert!(want.iter().any(|w| w.abs() > 1e-4), "vacuous {what}: {want:?}");
+        for (g, w) in got.iter().zip(want) {
+            assert!((g - w).abs() < 1e-10, "{what}: {got:?} vs closed form {want:?}");
+        }
+    };
+    let d_beta: Vec<f64> = (0..n)
+        .map(|k| mean(&|i| p(i, k) * beta[i * n + k] * (1.0 - beta[i * n + k]) * d(i)))
+        .collect();
+    close(&case.grad("option.beta.bias", &coefs), &d_beta, "dL/db_β");
+    let d_omega: Vec<f64> = (0..n)
+        .map(|k| {
+            -mean(&|i| ((k == z(i)) as u8 as f64 - omega(i, k)) * adv[i])
+                - mean(&|i| beta_p(i) * omega(i, k) * (q[i * n + k] - v_omega(i)))
+                + 0.01 * mean(&|i| omega(i, k) * (log_omega[i * n + k] + entropy(i)))
+        })
+        .collect();
+    close(&case.grad("option.policy.bias", &coefs), &d_omega, "dL/db_Ω");
+    let d_value: Vec<f64> = (0..n)
+        .map(|k| {
+            0.5 * mean(&|i| 2.0 * (q[i * n + k] - case.returns[i * n + k]) * (k == z(i)) as u8 as f64)
+                + mean(&|i| beta_p(i) * (p(i, k) - omega(i, k)))
+        })
+        .collect();
+    close(&case.grad("value.head.bias", &coefs), &d_value, "dL/db_V");
+}
+
+/// d L_PPOC / d b_β of the soap-rl variant's one termination bias b_β: only
+/// `L_beta = mean(β(s)·Â)` depends on it (the option policy and the sub-policies do not read β),
+/// so the gradient is `mean_b σ'(·)·Â_b = mean_b β_b(1 − β_b)·Â_b`, with Â the normalised
+/// advantage of z_t.
 #[test]
 fn ppoc_termination_gradient_matches_closed_form() {
-    let case = ppoc_case();
-    let got = case.grad("option.beta.bias", &LossCoefs::default())[0];
+    let case = ppoc_case(OptionCritic::PpocSharedBeta);
+    let got = case.grad("option.beta.bias", &variant_coefs(PpocBaseline::State))[0];
     // Independently: β from the heads, Â by hand (mean, unbiased std + 1e−8).
     let (_, beta) = case
         .model
@@ -132,7 +222,8 @@ fn ppoc_termination_gradient_matches_closed_form() {
     assert!((got - want).abs() < 1e-10, "dL/db_β {got} vs closed form {want}");
 }
 
-/// d L_PPOC / d b_Ω for the option policy's bias: only `L_omega = −mean(log π_Ω(z_t|s)·Â_Ω)`
+/// d L_PPOC / d b_Ω for the soap-rl variant's option-policy bias: only
+/// `L_omega = −mean(log π_Ω(z_t|s)·Â_Ω)`
 /// reads it, and d log π_Ω(z|s)/d b_k = 1[k = z] − π_Ω(k|s), so the gradient is
 /// `−mean_b (1[k = z_b] − π_b(k))·Â_Ω,b`. With the default `state` baseline
 /// Â_Ω = (Q[z_t] − Σ_k π_Ω(k|s)·V_old(s, k)) / std (not re-centred, and the baseline carries no
@@ -142,7 +233,7 @@ fn ppoc_termination_gradient_matches_closed_form() {
 /// worth more than V_Ω.
 #[test]
 fn ppoc_option_policy_gradient_matches_closed_form() {
-    let mut case = ppoc_case();
+    let mut case = ppoc_case(OptionCritic::PpocSharedBeta);
     let (n, b) = (case.n, case.zs.len());
     let (log_omega, _) = case
         .model
@@ -165,10 +256,7 @@ fn ppoc_option_policy_gradient_matches_closed_form() {
             .collect();
         PpocCase::scaled(&raw, false)
     };
-    let coefs = |ppoc_baseline| LossCoefs {
-        ppoc_baseline,
-        ..LossCoefs::default()
-    };
+    let coefs = variant_coefs;
     let close = |got: &[f64], want: &[f64], what: &str| {
         assert!(want.iter().any(|w| w.abs() > 1e-4), "vacuous {what}: {want:?}");
         for (g, w) in got.iter().zip(want) {

@@ -152,6 +152,7 @@ impl Updater {
             ent_coef: p.ent_coef,
             vf_coef: p.vf_coef,
             norm_adv: p.norm_adv,
+            ppoc_variant: config.options.ppoc_variant,
             ppoc_baseline: config.options.ppoc_baseline,
         };
         let len = rollout.shape.len();

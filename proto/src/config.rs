@@ -6,11 +6,11 @@
 use crate::{
     schedule, Activation as WireActivation, Algo as WireAlgo, GymParams as WireGym, ModelParams as WireModel,
     NetArch as WireNetArch, OptionParams as WireOptions, PpoParams as WirePpo, PpocBaseline as WireBaseline,
-    Schedule as WireSchedule, TrainConfig as WireConfig,
+    PpocVariant as WireVariant, Schedule as WireSchedule, TrainConfig as WireConfig,
 };
 use soap_common::config::{Algo, ModelParams, NetArch, OptionParams, PpoParams, TrainConfig};
 use soap_common::env::gym::GymParams;
-use soap_common::loss::PpocBaseline;
+use soap_common::loss::{PpocBaseline, PpocVariant};
 use soap_common::model::activation::Activation;
 use soap_common::optim::Schedule;
 
@@ -29,6 +29,8 @@ pub enum ConfigWireError {
     /// PPOC's option-policy baseline is not one this build knows.
     #[error("config: unknown options.ppoc_baseline {0} (known: state, option)")]
     UnknownPpocBaseline(i32),
+    #[error("config: unknown options.ppoc_variant {0} (known: authors, soap-rl)")]
+    UnknownPpocVariant(i32),
     /// A size does not fit this machine's `usize`.
     #[error("config: {field} = {value} is too large")]
     TooLarge {
@@ -151,6 +153,10 @@ impl From<&TrainConfig> for WireConfig {
                     PpocBaseline::State => WireBaseline::State,
                     PpocBaseline::Option => WireBaseline::Option,
                 } as i32,
+                ppoc_variant: match c.options.ppoc_variant {
+                    PpocVariant::Authors => WireVariant::Authors,
+                    PpocVariant::SoapRl => WireVariant::SoapRl,
+                } as i32,
             }),
             model: Some(model_to_wire(&c.model)),
             gym: (!c.gym.is_empty()).then(|| WireGym {
@@ -232,6 +238,11 @@ impl TryFrom<WireConfig> for TrainConfig {
                     Ok(WireBaseline::State | WireBaseline::Unspecified) => PpocBaseline::State,
                     Err(_) => return Err(ConfigWireError::UnknownPpocBaseline(o.ppoc_baseline)),
                 },
+                ppoc_variant: match WireVariant::try_from(o.ppoc_variant) {
+                    Ok(WireVariant::SoapRl) => PpocVariant::SoapRl,
+                    Ok(WireVariant::Authors | WireVariant::Unspecified) => PpocVariant::Authors,
+                    Err(_) => return Err(ConfigWireError::UnknownPpocVariant(o.ppoc_variant)),
+                },
             },
             model,
             gym: match c.gym {
@@ -267,6 +278,7 @@ mod tests {
             ("CartPole-v1", "ppoem"),
             ("CartPole-v1", "ppo"),
             ("corridor-l3", "ppo-lstm"),
+            ("corridor-l3", "ppoc"),
             ("HalfCheetah-v5", "soap"),
         ] {
             let Some(mut config) = defaults(env, algo) else {
@@ -299,7 +311,10 @@ mod tests {
             if config.algo.uses_transition() {
                 config.options.transition_lr_scale = 2.5;
             }
-            config.options.ppoc_baseline = PpocBaseline::Option;
+            if config.algo == Algo::Ppoc {
+                config.options.ppoc_variant = PpocVariant::SoapRl;
+                config.options.ppoc_baseline = PpocBaseline::Option;
+            }
             config.model.lstm_hidden_size += 5;
             let wire = WireConfig::from(&config);
             assert_eq!(
@@ -345,6 +360,19 @@ mod tests {
         assert_eq!(
             TrainConfig::try_from(unknown),
             Err(ConfigWireError::UnknownPpocBaseline(9))
+        );
+        let mut unknown = WireConfig::from(&defaults("corridor-l3", "ppoc").unwrap());
+        unknown.options.as_mut().unwrap().ppoc_variant = 7;
+        assert_eq!(
+            TrainConfig::try_from(unknown),
+            Err(ConfigWireError::UnknownPpocVariant(7))
+        );
+        // A config from before the variant was on the wire trains the authors' PPOC.
+        let mut old = WireConfig::from(&defaults("corridor-l3", "ppoc").unwrap());
+        old.options.as_mut().unwrap().ppoc_variant = 0;
+        assert_eq!(
+            TrainConfig::try_from(old).unwrap().options.ppoc_variant,
+            PpocVariant::Authors
         );
         let cartpole = defaults("CartPole-v1", "soap").unwrap();
         assert!(

@@ -9,7 +9,7 @@ use super::sampled_option::{advance_option, bootstrap, bootstrap_with, choose_op
 use super::sampling::{gaussian_log_prob, mixture, sample_index, sample_option_gaussian};
 use super::EpisodeStats;
 use crate::env::{EnvError, EpisodeInfo, Space, VecEnv, VecStep};
-use crate::model::{ActOut, InferenceNet, ModelError, Termination};
+use crate::model::{ActOut, InferenceNet, ModelError};
 use crate::normalize::VecNormalize;
 use crate::option_math::zeta_step;
 use crate::trajectory::{Rollout, RolloutShape};
@@ -229,14 +229,14 @@ impl Collector {
         if games {
             self.last_game_over.resize(shape.len(), false);
         }
-        // PPOC/DAC act with a sampled option (ARCHITECTURE.md §12.2); DAC ships z_{−1} per env,
-        // ppo-lstm the LSTM states its streams start from.
+        // PPOC/DAC act with a sampled option (ARCHITECTURE.md §12.2); those that draw it before
+        // acting ship z_{−1} per env, ppo-lstm the LSTM states its streams start from.
         let sampled = policy.spec().option_critic;
         rollout.shape.state_dim = policy.spec().chunk_state_dim();
         rollout.state0.clear();
         if recurrent {
             rollout.state0.extend_from_slice(&self.lstm_state);
-        } else if sampled == Some(Termination::PerOption) {
+        } else if sampled.is_some_and(|k| k.draws_before_acting()) {
             for e in 0..e_len {
                 let prev = committed(&self.zeta[e * n..(e + 1) * n]);
                 rollout
@@ -554,13 +554,14 @@ mod tests {
         }
     }
 
-    /// PPOC and DAC (ARCHITECTURE.md §12.2): the sampled options follow the per-env RNGs, so
-    /// slices act as the whole too, ζ is always a one-hot of the acted option, and DAC's state0
-    /// (the option before each rollout, zeros at an episode start) is the whole's split by env.
+    /// PPOC (both forms) and DAC (ARCHITECTURE.md §12.2): the sampled options follow the per-env
+    /// RNGs, so slices act as the whole too, ζ is always a one-hot of the acted option, and the
+    /// state0 of those that draw before acting (the option before each rollout, zeros at an
+    /// episode start) is the whole's split by env.
     #[test]
     fn sampled_options_act_like_the_whole() {
-        use crate::model::Termination;
-        for kind in [Termination::Shared, Termination::PerOption] {
+        use crate::model::OptionCritic;
+        for kind in [OptionCritic::PpocSharedBeta, OptionCritic::Ppoc, OptionCritic::Dac] {
             let env = make_env("corridor-l4").unwrap();
             let mut spec = PolicySpec::new(3, env.observation_space(), env.action_space());
             spec.with_transition = false;
@@ -585,11 +586,11 @@ mod tests {
                     all.zeta.chunks(3).all(|z| committed(z).is_some()),
                     "{kind:?}: one-hot ζ"
                 );
-                let dac = kind == Termination::PerOption;
-                assert_eq!(all.shape.state_dim, if dac { 3 } else { 0 });
+                let before = kind.draws_before_acting();
+                assert_eq!(all.shape.state_dim, if before { 3 } else { 0 });
                 assert_eq!(all.state0.len(), all.shape.n_envs * all.shape.state_dim);
             }
-            if kind == Termination::PerOption {
+            if kind.draws_before_acting() {
                 // Episodes of 5 steps in chunks of 7: some chunk starts mid-episode.
                 assert!(all.state0.contains(&1.0));
             }

@@ -4,14 +4,13 @@
 //! the two coincide and nothing depends on the difference).
 //!
 //! Per step t of an env, with `H_t` the option transition of [`option_transition`] at s_t:
-//! - PPOC (the authors' `ppoc/`): at an episode start z_t ~ π_Ω(·|s_t); act with z_t; record
-//!   Ψ_t = H_t, then z_{t+1} ~ H_t[z_t, ·], which is the authors' "switch with probability
-//!   β(s_t), then z ~ π_Ω(·|s_t)" in one draw. Unlike their code, the start step does not force
-//!   a second switch (which would make z_1 an independent re-draw from π_Ω(·|s_0) and the first
-//!   choice worthless); ARCHITECTURE.md §12.2 has the measurement.
-//! - DAC (the authors' `dac/`): z_t ~ H_t[z_{t−1}, ·] = π_H(·|s_t, z_{t−1}) (every row is π_Ω
-//!   at a start); act with z_t; record Ψ_t = H_t. The bootstrap values are the arrival values
-//!   U(s', z) = Σ_z' H'[z, z']·V(s', z') (see [`bootstrap`]).
+//! - PPOC and DAC (the authors' final `ppoc/` and `dac/`): z_t ~ H_t[z_{t−1}, ·] (every row is
+//!   π_Ω(·|s_t) at a start: "terminate z_{t−1} with probability β(s_t, z_{t−1}), then
+//!   z ~ π_Ω(·|s_t)" in one draw); act with z_t; record Ψ_t = H_t. The bootstrap values are the
+//!   arrival values U(s', z) = Σ_z' H'[z, z']·V(s', z') (see [`bootstrap`]).
+//! - The soap-rl PPOC variant ([`OptionCritic::PpocSharedBeta`]): at an episode start
+//!   z_t ~ π_Ω(·|s_t); act with z_t; record Ψ_t = H_t, then z_{t+1} ~ H_t[z_t, ·] with the one
+//!   β(s_t); the start step does not force a second switch.
 //!
 //! Every draw uses the env's own sampling RNG, so slices of a run's envs act as the whole.
 use rand::Rng;
@@ -19,7 +18,7 @@ use rand_chacha::ChaCha8Rng;
 
 use super::sampling::sample_index;
 use crate::model::option_critic::option_transition;
-use crate::model::{ActOut, Termination};
+use crate::model::{ActOut, OptionCritic};
 
 /// The option a ζ commits to: `Some(z)` for a one-hot ζ, `None` for an episode start.
 pub fn committed(zeta: &[f32]) -> Option<usize> {
@@ -48,7 +47,7 @@ pub fn transition_of(act: &ActOut, n: usize, j: usize, start: bool, out: &mut [f
 /// and H_t into `psi`; `pick` draws an index from a distribution (a sample while training, the
 /// mode in deterministic evaluation).
 pub fn choose_option(
-    kind: Termination,
+    kind: OptionCritic,
     act: &ActOut,
     j: usize,
     zeta: &mut [f32],
@@ -58,29 +57,27 @@ pub fn choose_option(
     let n = zeta.len();
     let prev = committed(zeta);
     let start = prev.is_none();
-    // DAC's high policy switches for sure at a start (every row π_Ω); PPOC has just drawn z_t
-    // from π_Ω there and lets it persist into t+1 unless β(s_t) terminates it.
-    transition_of(act, n, j, start && kind == Termination::PerOption, psi);
-    match kind {
-        // PPOC decided z_t at the previous step; only an episode start draws from π_Ω here.
-        Termination::Shared => {
-            if start {
-                let z = pick(&act.omega[j * n..(j + 1) * n]);
-                set_one_hot(zeta, z);
-            }
-        }
-        Termination::PerOption => {
-            let row = prev.unwrap_or(0);
-            let z = pick(&psi[row * n..(row + 1) * n]);
+    if kind.draws_before_acting() {
+        // A start switches for sure (every row π_Ω), so row 0 serves there.
+        transition_of(act, n, j, start, psi);
+        let row = prev.unwrap_or(0);
+        let z = pick(&psi[row * n..(row + 1) * n]);
+        set_one_hot(zeta, z);
+    } else {
+        // The variant decided z_t at the previous step; only an episode start draws from π_Ω
+        // here, and z_t persists into t+1 unless β(s_t) terminates it.
+        transition_of(act, n, j, false, psi);
+        if start {
+            let z = pick(&act.omega[j * n..(j + 1) * n]);
             set_one_hot(zeta, z);
         }
     }
 }
 
-/// After acting with the option in `zeta`: PPOC draws z_{t+1} from H_t[z_t, ·] (`psi` is H_t);
-/// DAC keeps z_t, which is the next step's z_{t−1}.
-pub fn advance_option(kind: Termination, zeta: &mut [f32], psi: &[f32], pick: &mut impl FnMut(&[f32]) -> usize) {
-    if kind == Termination::Shared {
+/// After acting with the option in `zeta`: the soap-rl PPOC variant draws z_{t+1} from
+/// H_t[z_t, ·] (`psi` is H_t); PPOC and DAC keep z_t, which is the next step's z_{t−1}.
+pub fn advance_option(kind: OptionCritic, zeta: &mut [f32], psi: &[f32], pick: &mut impl FnMut(&[f32]) -> usize) {
+    if !kind.draws_before_acting() {
         let n = zeta.len();
         let z = committed(zeta).unwrap_or(0);
         let next = pick(&psi[z * n..(z + 1) * n]);
@@ -94,23 +91,32 @@ pub fn sampler(rng: &mut ChaCha8Rng) -> impl FnMut(&[f32]) -> usize + '_ {
 }
 
 /// The bootstrap values Vnext[z] of env `j` from the last `act_step` (at s_{t+1}, the final
-/// observation of a truncated episode, or s_T): V(s', z) except for DAC, whose learner reads
-/// the arrival value `U(s', z) = Σ_z' H'[z, z']·V(s', z')` with H' at s' (every row π_Ω(·|s')
-/// when `start`, i.e. after a done step, as the authors' forced switch does). `h` is scratch.
-pub fn bootstrap(kind: Option<Termination>, act: &ActOut, j: usize, start: bool, h: &mut Vec<f32>, out: &mut [f32]) {
+/// observation of a truncated episode, or s_T): V(s', z) except for PPOC and DAC, whose
+/// learners read the arrival value `U(s', z) = Σ_z' H'[z, z']·V(s', z')` with H' at s'.
+/// `truncated` marks the final observation of a truncated episode, where DAC's H' switches
+/// for sure (every row π_Ω(·|s'), as the authors pass the done flags as episode starts) and
+/// PPOC's goes through β(s', z) (theirs passes none). `h` is scratch.
+pub fn bootstrap(
+    kind: Option<OptionCritic>,
+    act: &ActOut,
+    j: usize,
+    truncated: bool,
+    h: &mut Vec<f32>,
+    out: &mut [f32],
+) {
     let n = out.len();
-    if kind == Some(Termination::PerOption) {
+    if let Some(kind) = kind.filter(|k| k.draws_before_acting()) {
         h.resize(n * n, 0.0);
-        transition_of(act, n, j, start, h);
+        transition_of(act, n, j, truncated && kind.forced_switch_after_truncation(), h);
     }
     bootstrap_with(kind, &act.values[j * n..(j + 1) * n], h, out);
 }
 
-/// [`bootstrap`] from the values V(s', ·) and, for DAC, an H' at s' already computed (inside a
-/// rollout that is the H_{t+1} [`choose_option`] wrote for the next step, so the actor does not
-/// evaluate it twice); `h` is not read for the other algorithms.
-pub fn bootstrap_with(kind: Option<Termination>, values: &[f32], h: &[f32], out: &mut [f32]) {
-    if kind != Some(Termination::PerOption) {
+/// [`bootstrap`] from the values V(s', ·) and, for PPOC and DAC, an H' at s' already computed
+/// (inside a rollout that is the H_{t+1} [`choose_option`] wrote for the next step, so the
+/// actor does not evaluate it twice); `h` is not read for the other algorithms.
+pub fn bootstrap_with(kind: Option<OptionCritic>, values: &[f32], h: &[f32], out: &mut [f32]) {
+    if !kind.is_some_and(|k| k.draws_before_acting()) {
         out.copy_from_slice(values);
         return;
     }

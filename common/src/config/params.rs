@@ -11,8 +11,8 @@
 use super::{Algo, ModelParams};
 use crate::env::gym::GymParams;
 use crate::env::Space;
-use crate::loss::PpocBaseline;
-use crate::model::{Features, PolicySpec, Termination};
+use crate::loss::{PpocBaseline, PpocVariant};
+use crate::model::{Features, OptionCritic, PolicySpec};
 use crate::optim::Schedule;
 use serde::{Deserialize, Deserializer, Serialize, Serializer};
 
@@ -100,8 +100,12 @@ pub struct OptionParams {
     /// (Eq. 6's ζ recursion); the options' answers are learnt by the policy heads at the base rate.
     /// ARCHITECTURE.md §14.5.
     pub transition_lr_scale: f64,
-    /// PPOC's option-policy baseline: `state` (V_Ω(s), the option-critic's; default) or `option`
-    /// (V(s, z_t), the authors' code). ARCHITECTURE.md §12.5.
+    /// Which PPOC `--algo ppoc` trains: `authors` (default), the authors' final code, or
+    /// `soap-rl`, this project's variant (one shared termination β(s), the next option drawn
+    /// after acting, per-option GAE, the option-critic baseline for π_Ω). ARCHITECTURE.md §12.
+    pub ppoc_variant: PpocVariant,
+    /// The soap-rl PPOC variant's option-policy baseline: `state` (V_Ω(s), the option-critic's;
+    /// default) or `option` (V(s, z_t)). Not read by the authors' PPOC. ARCHITECTURE.md §12.5.
     pub ppoc_baseline: PpocBaseline,
 }
 
@@ -113,6 +117,7 @@ impl Default for OptionParams {
             transition_depth: 2,
             switch_bias: crate::model::transition::DEFAULT_SWITCH_BIAS,
             transition_lr_scale: 1.0,
+            ppoc_variant: PpocVariant::Authors,
             ppoc_baseline: PpocBaseline::State,
         }
     }
@@ -213,8 +218,11 @@ impl TrainConfig {
         spec.transition_depth = self.options.transition_depth;
         spec.with_transition = self.algo.uses_transition();
         spec.option_critic = match self.algo {
-            Algo::Ppoc => Some(Termination::Shared),
-            Algo::Dac => Some(Termination::PerOption),
+            Algo::Ppoc => Some(match self.options.ppoc_variant {
+                PpocVariant::Authors => OptionCritic::Ppoc,
+                PpocVariant::SoapRl => OptionCritic::PpocSharedBeta,
+            }),
+            Algo::Dac => Some(OptionCritic::Dac),
             Algo::Soap | Algo::Ppoem | Algo::Ppo | Algo::PpoLstm => None,
         };
         spec.switch_bias = self.options.switch_bias;
@@ -285,6 +293,16 @@ impl TrainConfig {
                 "options.transition_lr_scale scales the transition model π_ψ, which {} does not have \
                  (soap and ppoem do)",
                 self.algo
+            ));
+        }
+        if self.options.ppoc_baseline != PpocBaseline::State
+            && !(self.algo == Algo::Ppoc && self.options.ppoc_variant == PpocVariant::SoapRl)
+        {
+            return Err(format!(
+                "options.ppoc_baseline sets the option-policy baseline of the soap-rl PPOC variant \
+                 (--algo ppoc with options.ppoc_variant = \"soap-rl\"), not of {} with variant {}",
+                self.algo,
+                self.options.ppoc_variant.as_str()
             ));
         }
         let gain = self.model.action_head_gain;

@@ -37,7 +37,8 @@ pub struct FlatBatch {
     pub adv: Vec<f32>,
     /// PPOEM J (B × n × n); empty otherwise.
     pub joint: Vec<f32>,
-    /// DAC z_{t−1} one-hot, zeros at an episode start (B × n); empty otherwise.
+    /// PPOC's (the authors' form) and DAC's z_{t−1} one-hot, zeros at an episode start (B × n);
+    /// empty otherwise.
     pub prev_option: Vec<f32>,
 }
 
@@ -73,6 +74,10 @@ impl FlatBatch {
             _ => self.joint.clear(),
         }
         self.prev_option.clear();
+        if algo == Algo::Ppoc && !targets.prev_option.is_empty() {
+            // PPOC as the authors run it: the termination reads z_{t−1}.
+            take(&mut self.prev_option, &targets.prev_option, n);
+        }
         if algo == Algo::Dac {
             // DAC (ARCHITECTURE.md §12.5): adv = [A_low, A_high], returns = [R_low, R_high].
             take(&mut self.prev_option, &targets.prev_option, n);
@@ -125,6 +130,7 @@ impl FlatBatch {
             },
             prev_option: match algo {
                 Algo::Dac => Some(t(&self.prev_option, &[b, n])?),
+                Algo::Ppoc if !self.prev_option.is_empty() => Some(t(&self.prev_option, &[b, n])?),
                 _ => None,
             },
         })

@@ -5,7 +5,8 @@
 //! policy (ζ, α, log π_old, ψ_old, V_old) or from the backward pass (returns, advantages), so it
 //! is constant during the epochs; the loss re-evaluates only the current parameters.
 
-use super::ppoc::PpocBaseline;
+use super::ppoc::PpocVariant;
+use super::ppoc_shared_beta::PpocBaseline;
 use candle_core::{DType, Tensor};
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
@@ -33,8 +34,9 @@ pub struct Minibatch {
     pub adv: Tensor,
     /// PPOEM posterior J_t[z,z'] (B × n × n); `None` for SOAP and PPO.
     pub joint: Option<Tensor>,
-    /// DAC: the one-hot of z_{t−1}, all zeros where step t starts an episode (B × n); `None`
-    /// for the other algorithms. (DAC's `adv` and `returns` are B × 2: low MDP, high MDP.)
+    /// PPOC (the authors' form) and DAC: the one-hot of z_{t−1}, all zeros where step t starts
+    /// an episode (B × n); `None` for the other algorithms. (DAC's `adv` and `returns` are
+    /// B × 2: low MDP, high MDP.)
     pub prev_option: Option<Tensor>,
 }
 
@@ -61,7 +63,10 @@ pub struct LossCoefs {
     pub vf_coef: f64,
     /// Normalise the advantages over the minibatch (SB3 `normalize_advantage`, true).
     pub norm_adv: bool,
-    /// PPOC's option-policy baseline (`options.ppoc_baseline`); read by no other loss.
+    /// Which PPOC `--algo ppoc` trains (`options.ppoc_variant`); read by no other loss.
+    pub ppoc_variant: PpocVariant,
+    /// The soap-rl PPOC variant's option-policy baseline (`options.ppoc_baseline`); read by no
+    /// other loss.
     pub ppoc_baseline: PpocBaseline,
 }
 
@@ -72,6 +77,7 @@ impl Default for LossCoefs {
             ent_coef: 0.0,
             vf_coef: 0.5,
             norm_adv: true,
+            ppoc_variant: PpocVariant::Authors,
             ppoc_baseline: PpocBaseline::State,
         }
     }
@@ -111,8 +117,8 @@ pub enum LossError {
     /// PPOEM needs the posterior `joint`.
     #[error("PPOEM minibatch without the posterior J (joint)")]
     MissingJoint,
-    /// DAC needs the previous options `prev_option`.
-    #[error("DAC minibatch without the previous options z_{{t-1}} (prev_option)")]
+    /// PPOC and DAC need the previous options `prev_option`.
+    #[error("PPOC/DAC minibatch without the previous options z_{{t-1}} (prev_option)")]
     MissingPrevOption,
     /// The algorithm cannot run with this number of options (PPO needs n = 1).
     #[error("{algo} needs {needed}, the model has n_options = {n}")]

@@ -7,7 +7,9 @@
 //! - [`soap`]: the SOAP loss, [`soap_loss`].
 //! - [`ppoem`]: the PPOEM loss, [`ppoem_loss`].
 //! - [`ppo`]: the PPO loss, [`ppo_loss`].
-//! - [`ppoc`]: the PPOC loss, [`ppoc_loss`] (sub-policy PPO, termination and option policy).
+//! - [`ppoc`]: the PPOC loss as the authors' final code trains it, [`ppoc_loss`] (sub-policy PPO,
+//!   option policy and its entropy, termination with a deliberation margin).
+//! - [`ppoc_shared_beta`]: this project's PPOC variant (`options.ppoc_variant = "soap-rl"`).
 //! - [`dac`]: the DAC loss, [`dac_loss`] (PPO in the low and in the high MDP).
 //! - [`recurrent_ppo`]: `ppo-lstm`'s loss on padded sequences, [`recurrent_ppo_loss`].
 pub mod batch;
@@ -15,6 +17,7 @@ pub mod dac;
 pub mod normalize;
 pub mod ppo;
 pub mod ppoc;
+pub mod ppoc_shared_beta;
 pub mod ppoem;
 pub mod recurrent_ppo;
 pub mod soap;
@@ -26,7 +29,8 @@ pub use batch::{LossCoefs, LossError, LossOutput, Minibatch};
 pub use dac::dac_loss;
 pub use normalize::normalize_adv;
 pub use ppo::{ppo_loss, ppo_loss_on};
-pub use ppoc::{ppoc_loss, PpocBaseline};
+pub use ppoc::{ppoc_loss, PpocVariant};
+pub use ppoc_shared_beta::PpocBaseline;
 pub use ppoem::ppoem_loss;
 pub use recurrent_ppo::{recurrent_ppo_loss, SequenceBatch};
 pub use soap::soap_loss;

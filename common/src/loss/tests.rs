@@ -148,6 +148,7 @@ const COEFS: LossCoefs = LossCoefs {
     ent_coef: 0.01,
     vf_coef: 0.5,
     norm_adv: true,
+    ppoc_variant: crate::loss::PpocVariant::Authors,
     ppoc_baseline: crate::loss::PpocBaseline::State,
 };
 
@@ -319,6 +320,7 @@ fn soap_gradient_matches_finite_differences() {
         ent_coef: 0.05,
         vf_coef: 0.5,
         norm_adv: true,
+        ppoc_variant: crate::loss::PpocVariant::Authors,
         ppoc_baseline: crate::loss::PpocBaseline::State,
     };
     let grads = soap_loss(&model, &mb, &coefs).unwrap().loss.backward().unwrap();

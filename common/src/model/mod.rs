@@ -37,7 +37,7 @@ mod tests;
 pub use activation::Activation;
 pub use device::{DeviceChoice, DeviceError};
 pub use infer::{ActOut, InferenceNet};
-pub use option_critic::{OptionCriticHeads, Termination};
+pub use option_critic::{OptionCritic, OptionCriticHeads};
 pub use option_policy::OptionPolicy;
 pub use spec::{ActionKind, Features, ModelError, PolicySpec};
 pub use transition::TransitionModel;

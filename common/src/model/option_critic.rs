@@ -2,17 +2,19 @@
 //! `π_Ω(z|s) = softmax(Linear(h))` and a termination `β = σ(Linear(h))` on their own trunk
 //! `h = trunk(s)` (the `transition` widths, as the authors build theirs from `net_arch.pi`).
 //!
-//! PPOC's termination is one probability per state, β(s), shared by every option (the authors'
-//! `switch_prob` is `Linear(h → 1)`); DAC's is per option, β(s, z) (`Linear(h → n)`). Together
-//! they give the option-transition matrix both algorithms act with and the learner re-evaluates:
+//! PPOC (the authors' final code) and DAC have one termination per option, β(s, z)
+//! (`Linear(h → n)`); this project's PPOC variant has one β(s) shared by every option
+//! (`Linear(h → 1)`). Together they give the option-transition matrix the algorithms act with
+//! and the learner re-evaluates:
 //!
 //! ```text
-//! H[z, z'] = (1 − b_z)·1[z' = z] + b_z·π_Ω(z'|s),  b_z = β(s[, z]), or 1 where DAC starts an episode
+//! H[z, z'] = (1 − b_z)·1[z' = z] + b_z·π_Ω(z'|s),  b_z = β(s[, z]), or 1 where an episode starts
 //! ```
 //!
-//! PPOC: row z_t of H (at s_t) is p(z_{t+1} | s_t, z_t), the next option decided after acting.
-//! DAC: row z_{t−1} of H (at s_t) is the high policy π_H(z_t | s_t, z_{t−1}) (Zhang & Whiteson
-//! 2019, eq. of the high MDP). Init: trunk gain √2, both heads gain 1.0 (the authors' gains).
+//! PPOC and DAC: row z_{t−1} of H (at s_t) is the distribution of the option z_t acted with at
+//! s_t (DAC's high policy π_H(z_t | s_t, z_{t−1}), Zhang & Whiteson 2019). The soap-rl PPOC
+//! variant: row z_t of H (at s_t) is p(z_{t+1} | s_t, z_t), the next option decided after acting.
+//! Init: trunk gain √2, both heads gain 1.0 (the authors' gains).
 //! Parameters: `option.trunk.{k}.*`, `option.policy.*`, `option.beta.*`.
 
 use candle_core::{Module, Tensor, D};
@@ -31,30 +33,49 @@ pub const OPTION_POLICY: &str = "policy";
 /// Sub-prefix of the termination layer β.
 pub const BETA: &str = "beta";
 
-/// Which termination the heads carry, i.e. which algorithm they serve.
+/// Which option-critic algorithm the heads serve: the width of β and how acting draws and
+/// bootstraps the sampled option (ARCHITECTURE.md §12.2).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Termination {
-    /// PPOC: one β(s) for every option.
-    Shared,
-    /// DAC: β(s, z) per option.
-    PerOption,
+#[serde(rename_all = "kebab-case")]
+pub enum OptionCritic {
+    /// PPOC as the authors' final code runs it: β(s, z) per option; z_t is drawn at s_t from
+    /// z_{t−1} (a forced switch where an episode starts) and acted with; a truncated episode's
+    /// bootstrap goes through β(s', z) without a forced switch.
+    Ppoc,
+    /// This project's PPOC variant (`options.ppoc_variant = "soap-rl"`): one β(s) for every
+    /// option, and z_{t+1} drawn at s_t after acting.
+    PpocSharedBeta,
+    /// DAC: as [`OptionCritic::Ppoc`], but its high policy also switches for sure in the
+    /// bootstrap after a truncated episode (the authors pass the done flags as episode starts).
+    Dac,
 }
 
-impl Termination {
+impl OptionCritic {
     /// Outputs of the β layer for n options.
     pub fn width(self, n: usize) -> usize {
         match self {
-            Termination::Shared => 1,
-            Termination::PerOption => n,
+            OptionCritic::PpocSharedBeta => 1,
+            OptionCritic::Ppoc | OptionCritic::Dac => n,
         }
+    }
+
+    /// Whether z_t is drawn at s_t from z_{t−1} before acting (PPOC, DAC), so the learner needs
+    /// z_{−1} of each stream (`state0`); false for the variant that draws z_{t+1} after acting.
+    pub fn draws_before_acting(self) -> bool {
+        self != OptionCritic::PpocSharedBeta
+    }
+
+    /// Whether the bootstrap after a truncated episode forces a switch (every row of H' is
+    /// π_Ω(·|s')), as DAC's high policy does at an episode start.
+    pub fn forced_switch_after_truncation(self) -> bool {
+        self == OptionCritic::Dac
     }
 }
 
 /// π_Ω and β in candle.
 #[derive(Clone, Debug)]
 pub struct OptionCriticHeads {
-    termination: Termination,
+    kind: OptionCritic,
     trunk: Mlp,
     policy: Linear,
     beta: Linear,
@@ -64,7 +85,7 @@ impl OptionCriticHeads {
     /// Builds the layers under `vb` (conventionally the [`OPTION`] prefix).
     pub fn new(
         spec: &PolicySpec,
-        termination: Termination,
+        kind: OptionCritic,
         factory: &ParamFactory,
         vb: &VarBuilder,
     ) -> candle_core::Result<Self> {
@@ -72,18 +93,18 @@ impl OptionCriticHeads {
         let trunk = transition_trunk(spec, factory, vb)?;
         let out = spec.transition_out();
         let policy = factory.linear(&vb.pp(OPTION_POLICY), out, n, UNIT_GAIN)?;
-        let beta = factory.linear(&vb.pp(BETA), out, termination.width(n), UNIT_GAIN)?;
+        let beta = factory.linear(&vb.pp(BETA), out, kind.width(n), UNIT_GAIN)?;
         Ok(Self {
-            termination,
+            kind,
             trunk,
             policy,
             beta,
         })
     }
 
-    /// The termination kind.
-    pub fn termination(&self) -> Termination {
-        self.termination
+    /// The algorithm the heads serve.
+    pub fn kind(&self) -> OptionCritic {
+        self.kind
     }
 
     /// `(log π_Ω(·|s)` (B, n), `β(s[, ·])` (B, 1) or (B, n)) for features (B × feature_dim).
@@ -96,7 +117,7 @@ impl OptionCriticHeads {
 }
 
 /// Fills `out` (n × n) with `H[z, z'] = (1 − b_z)·1[z' = z] + b_z·ω(z')` where `b_z = 1` when
-/// `start`, else `beta[z]` (PerOption, `beta.len() == n`) or `beta[0]` (Shared). `omega` is
+/// `start`, else `beta[z]` (per option, `beta.len() == n`) or `beta[0]` (one shared β). `omega` is
 /// π_Ω(·|s) as probabilities. Rows sum to 1 whenever ω does.
 pub fn option_transition(omega: &[f32], beta: &[f32], start: bool, out: &mut [f32]) {
     let n = omega.len();

@@ -5,7 +5,7 @@
 use candle_core::Tensor;
 
 use super::dense::{Dense, Trunk};
-use super::option_critic::{Termination, BETA, OPTION, OPTION_POLICY};
+use super::option_critic::{OptionCritic, BETA, OPTION, OPTION_POLICY};
 use super::spec::{ModelError, PolicySpec};
 
 /// π_Ω and β as plain layers.
@@ -17,11 +17,11 @@ pub(crate) struct OptionCriticMirror {
 }
 
 impl OptionCriticMirror {
-    /// Reads `option.*` for `spec` with the given termination.
+    /// Reads `option.*` for `spec` with the heads of `kind`.
     pub(crate) fn load(
         get: &dyn Fn(&str) -> Option<Tensor>,
         spec: &PolicySpec,
-        termination: Termination,
+        kind: OptionCritic,
     ) -> Result<Self, ModelError> {
         let (n, out) = (spec.n_options, spec.transition_out());
         Ok(Self {
@@ -33,7 +33,7 @@ impl OptionCriticMirror {
                 spec.activation,
             )?,
             policy: Dense::load(get, &format!("{OPTION}.{OPTION_POLICY}"), out, n)?,
-            beta: Dense::load(get, &format!("{OPTION}.{BETA}"), out, termination.width(n))?,
+            beta: Dense::load(get, &format!("{OPTION}.{BETA}"), out, kind.width(n))?,
         })
     }
 

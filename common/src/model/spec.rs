@@ -13,7 +13,7 @@ use thiserror::Error;
 
 use super::activation::Activation;
 use super::init::ACTION_HEAD_GAIN;
-use super::option_critic::Termination;
+use super::option_critic::OptionCritic;
 use super::transition::DEFAULT_SWITCH_BIAS;
 use crate::env::Space;
 
@@ -50,10 +50,11 @@ pub struct PolicySpec {
     /// Offset b_g of the switch gate's logit, `g = σ(Linear(m) + b_g)` (`options.switch_bias`).
     #[serde(default = "default_switch_bias")]
     pub switch_bias: f64,
-    /// The option-critic heads π_Ω(z|s) and β of PPOC (shared β(s)) or DAC (β(s, z)), on a trunk
-    /// of the `transition_hidden` widths (ARCHITECTURE.md §12.1); `None` for the other algorithms.
+    /// The option-critic heads π_Ω(z|s) and β of PPOC and DAC, and the algorithm they serve, on a
+    /// trunk of the `transition_hidden` widths (ARCHITECTURE.md §12.1); `None` for the other
+    /// algorithms.
     #[serde(default)]
-    pub option_critic: Option<Termination>,
+    pub option_critic: Option<OptionCritic>,
     /// Hidden size H of the actor and critic LSTMs between the features and the trunks
     /// (`ppo-lstm`, ARCHITECTURE.md §13); 0 for the feed-forward networks.
     #[serde(default)]
@@ -230,10 +231,11 @@ impl PolicySpec {
     }
 
     /// f32s of per-env acting state a chunk carries in `state0`: the LSTM states for
-    /// `ppo-lstm` ([`PolicySpec::state_dim`]), DAC's one-hot previous option (n), else 0.
+    /// `ppo-lstm` ([`PolicySpec::state_dim`]), PPOC's and DAC's one-hot previous option z_{−1}
+    /// (n; [`OptionCritic::draws_before_acting`]), else 0.
     pub fn chunk_state_dim(&self) -> usize {
         match (self.lstm_hidden_size, self.option_critic) {
-            (0, Some(Termination::PerOption)) => self.n_options,
+            (0, Some(kind)) if kind.draws_before_acting() => self.n_options,
             _ => self.state_dim(),
         }
     }

@@ -6,7 +6,8 @@
 //! SOAP:  α (from the recorded ζ) → per-option GAE with Ψ (A, Q, R)      → GOA G   advantage G
 //! PPOEM: α → posterior (B, J, C) → per-option GAE with C (A, Q, R)                advantage Q
 //! PPO:   n = 1, where the option GAE is exactly SB3's GAE                          advantage A
-//! PPOC:  per-option GAE with Ψ = the option transition H (the authors' ppoc buffer) advantage A
+//! PPOC:  scalar GAE along the sampled options (DAC's low MDP) from z_{t−1}          advantage A
+//!        (the soap-rl variant: per-option GAE with Ψ = the option transition H)    advantage A
 //! DAC:   low- and high-MDP GAE (option_math::dac) from z_{t−1} and H              advantages A_L, A_H
 //! ```
 //!
@@ -42,11 +43,12 @@ pub struct Targets<F> {
     pub joint: Vec<F>,
     /// L×n×n: PPOEM's C_t[z,z'] = p(z_t+1 | z_t, τ), the GAE weights; empty otherwise.
     pub cond: Vec<F>,
-    /// L×n: DAC's z_{t−1} one-hot (zeros at an episode start); empty otherwise.
+    /// L×n: PPOC's and DAC's z_{t−1} one-hot (zeros at an episode start); empty otherwise.
     pub prev_option: Vec<F>,
-    /// L×2: DAC's low-MDP `[A_t, R_t]`; empty otherwise.
+    /// L×2: the low-MDP `[A_t, R_t]` of PPOC and DAC (GAE along the sampled options); empty
+    /// otherwise.
     pub dac_low: Vec<F>,
-    /// L×2: DAC's high-MDP `[A_t, R_t]`; empty otherwise.
+    /// L×2: DAC's high-MDP `[A_t, R_t]` (also computed, unused, for PPOC); empty otherwise.
     pub dac_high: Vec<F>,
     algo: Option<Algo>,
 }
@@ -85,10 +87,14 @@ impl<F: Float> Targets<F> {
     }
 
     /// As [`Targets::compute`], with the rollout's per-env acting state (`Rollout::state0`,
-    /// E×state_dim): DAC reads each stream's z_{−1} from it (E×n); the others ignore it.
+    /// E×state_dim): DAC reads each stream's z_{−1} from it (E×n); so does PPOC, whose rollout
+    /// carries it exactly when it acts as the authors' final code does (the option drawn before
+    /// acting); an empty `state0` marks the soap-rl variant (`options.ppoc_variant`), which draws
+    /// the next option after acting. The others ignore it.
     ///
     /// # Panics
-    /// As [`Targets::compute`], and for DAC when `state0` is not E×n.
+    /// As [`Targets::compute`], for DAC when `state0` is not E×n, and for PPOC when it is
+    /// neither E×n nor empty.
     pub fn compute_with_state0(&mut self, algo: Algo, streams: &[StreamInputs<'_, F>], state0: &[F]) {
         let Some(first) = streams.first() else {
             return;
@@ -105,11 +111,14 @@ impl<F: Float> Targets<F> {
         fit(&mut self.joint, if ppoem { len * n * n } else { 0 });
         fit(&mut self.cond, if ppoem { len * n * n } else { 0 });
         let dac = algo == Algo::Dac;
-        fit(&mut self.prev_option, if dac { len * n } else { 0 });
-        fit(&mut self.dac_low, if dac { len * 2 } else { 0 });
-        fit(&mut self.dac_high, if dac { len * 2 } else { 0 });
-        if dac {
-            assert_eq!(state0.len(), streams.len() * n, "DAC needs state0 of E×n");
+        // PPOC from the authors' final code: GAE along the sampled options, as DAC's low MDP.
+        let ppoc_sampled = algo == Algo::Ppoc && !state0.is_empty();
+        let low_mdp = dac || ppoc_sampled;
+        fit(&mut self.prev_option, if low_mdp { len * n } else { 0 });
+        fit(&mut self.dac_low, if low_mdp { len * 2 } else { 0 });
+        fit(&mut self.dac_high, if low_mdp { len * 2 } else { 0 });
+        if low_mdp {
+            assert_eq!(state0.len(), streams.len() * n, "{algo} needs state0 of E×n");
         }
         self.algo = Some(algo);
 
@@ -133,29 +142,16 @@ impl<F: Float> Targets<F> {
                     soap_gae(inp, gae, q, returns);
                     goa(inp, alpha, gae, &mut self.goa[per(n)]);
                 }
-                // PPOC's Ψ is the option transition H_t; its per-option GAE is the authors'
-                // mixing of the per-option targets by (1 − β)·1[z' = z] + β·π_Ω(z'|s).
-                Algo::Ppo | Algo::Ppoc | Algo::PpoLstm => soap_gae(inp, gae, q, returns),
-                Algo::Dac => {
+                Algo::Ppo | Algo::PpoLstm => soap_gae(inp, gae, q, returns),
+                // The soap-rl PPOC variant: Ψ is the option transition H_t, and its per-option
+                // GAE mixes the per-option targets by (1 − β)·1[z' = z] + β·π_Ω(z'|s).
+                Algo::Ppoc if !ppoc_sampled => soap_gae(inp, gae, q, returns),
+                Algo::Ppoc | Algo::Dac => {
                     let prev = &mut self.prev_option[per(n)];
                     previous_options(inp, &state0[e * n..(e + 1) * n], prev);
                     let (low, high) = (&mut self.dac_low[per(2)], &mut self.dac_high[per(2)]);
                     dac_gae(inp, prev, low, high);
-                    // The per-option views hold the low MDP at the taken option (explained
-                    // variance; untaken options keep their own value as target).
-                    for t in 0..t_len {
-                        let z = option_of(&inp.zeta[t * n..(t + 1) * n]);
-                        for k in 0..n {
-                            let v = inp.value[t * n + k];
-                            let (a, r) = if k == z {
-                                (low[2 * t], low[2 * t + 1])
-                            } else {
-                                (F::zero(), v)
-                            };
-                            gae[t * n + k] = a;
-                            returns[t * n + k] = r;
-                        }
-                    }
+                    taken_option_views(inp, low, gae, returns);
                 }
                 Algo::Ppoem => {
                     let cond = &mut self.cond[per(n * n)];
@@ -173,7 +169,8 @@ impl<F: Float> Targets<F> {
     }
 
     /// The advantage the algorithm's loss uses, per sample: SOAP G (n), PPOEM Q (n×n), PPO A (1),
-    /// PPOC A (n), DAC the low MDP's `[A, R]` (2; the high MDP's is [`Targets::dac_high`]).
+    /// PPOC A (n; the low MDP's at the taken option unless the soap-rl variant), DAC the low
+    /// MDP's `[A, R]` (2; the high MDP's is [`Targets::dac_high`]).
     ///
     /// # Panics
     /// Before the first [`Targets::compute`].
@@ -213,6 +210,24 @@ impl<F: Float> Targets<F> {
             f64::NAN
         } else {
             1.0 - var(&resid) / var_y
+        }
+    }
+}
+
+/// The per-option views of a low-MDP pass: `A_t[z_t]`, `R_t[z_t]` at the taken option z_t, and
+/// for the untaken options advantage 0 with their own value as target (the losses read the
+/// taken entry; explained variance reads them all).
+fn taken_option_views<F: Float>(inp: &StreamInputs<'_, F>, low: &[F], gae: &mut [F], returns: &mut [F]) {
+    let n = inp.n;
+    for t in 0..inp.len() {
+        let z = option_of(&inp.zeta[t * n..(t + 1) * n]);
+        for k in 0..n {
+            let (a, r) = match k == z {
+                true => (low[2 * t], low[2 * t + 1]),
+                false => (F::zero(), inp.value[t * n + k]),
+            };
+            gae[t * n + k] = a;
+            returns[t * n + k] = r;
         }
     }
 }

@@ -17,7 +17,7 @@ use crate::serve::registry::Registry;
 use crate::serve::shm_bridge::{self, ShmBridge};
 use crate::serve::{server, Inbound, Progress, ServeOptions, Shared};
 use anyhow::{Context, Result};
-use soap_common::config::{Algo, TrainConfig};
+use soap_common::config::TrainConfig;
 use soap_common::env::{EpisodeInfo, Space, VecEnv};
 use soap_common::normalize::NormStats;
 use soap_common::trajectory::Rollout;
@@ -310,9 +310,8 @@ impl RolloutSource for Actors {
 /// What every chunk of this run must look like, given one of its envs.
 fn chunk_spec(config: &TrainConfig, probe: &VecEnv) -> ChunkSpec {
     let (obs_space, action_space) = (probe.observation_space(), probe.action_space());
-    let state_dim = config
-        .policy_spec(obs_space.clone(), action_space.clone(), probe.image_shape())
-        .chunk_state_dim();
+    let spec = config.policy_spec(obs_space.clone(), action_space.clone(), probe.image_shape());
+    let state_dim = spec.chunk_state_dim();
     ChunkSpec {
         n_options: config.n_options(),
         obs_dim: obs_space.raw_dim(),
@@ -324,7 +323,8 @@ fn chunk_spec(config: &TrainConfig, probe: &VecEnv) -> ChunkSpec {
         chunk_steps: config.ppo.n_steps,
         normalize: config.ppo.normalize,
         state_dim,
-        state_one_hot: config.algo == Algo::Dac,
+        // PPOC's and DAC's state0 is the one-hot option each env acted with before the chunk.
+        state_one_hot: spec.option_critic.is_some_and(|k| k.draws_before_acting()),
         frame_stack: probe.frame_stack(),
         games: probe.reports_games(),
     }
