@@ -8,7 +8,8 @@
 //! needs no reset inside a sequence: central finite differences of that reference must equal
 //! candle's gradient of the joined layout for every parameter. Without the reset the joined
 //! layout carries the first episode's state into the second and its gradient differs, so the
-//! check fails if the reset is removed.
+//! check fails if the reset is removed. Both critics are checked: an LSTM of its own
+//! (`enable_critic_lstm`, state 4H) and sb3-contrib's linear critic (state 2H).
 
 use soap_common::candle_core::{DType, Device, Tensor, Var};
 use soap_common::candle_nn::VarMap;
@@ -24,7 +25,7 @@ const OBS: usize = 2;
 /// Real steps: 5 in the first sequence (episode start at its index 3), 3 in the second.
 const N: usize = 8;
 
-fn policy() -> (OptionPolicy, VarMap) {
+fn policy(critic_lstm: bool) -> (OptionPolicy, VarMap) {
     let mut spec = PolicySpec::new(
         1,
         Space::Box {
@@ -39,6 +40,7 @@ fn policy() -> (OptionPolicy, VarMap) {
     spec.ortho_init = false;
     spec.with_transition = false;
     spec.lstm_hidden_size = HIDDEN;
+    spec.critic_lstm = critic_lstm;
     let varmap = VarMap::new();
     let model = OptionPolicy::new_with_dtype(&spec, &varmap, 3, DType::F64).unwrap();
     (model, varmap)
@@ -50,16 +52,18 @@ fn t(v: Vec<f64>, shape: &[usize]) -> Tensor {
 
 /// The per-step data of the N real steps and the two layouts of them.
 struct Case {
+    /// Recurrent state per sequence (4H or 2H).
+    d: usize,
     obs: Vec<Vec<f64>>,
     state0: [Vec<f64>; 2],
     steps: Minibatch,
 }
 
-fn case() -> Case {
+fn case(d: usize) -> Case {
     let mut rng = ChaCha8Rng::seed_from_u64(17);
     let mut randn = |n: usize, s: f64| -> Vec<f64> { (0..n).map(|_| s * (rng.random::<f64>() * 2.0 - 1.0)).collect() };
     let obs: Vec<Vec<f64>> = (0..N).map(|_| randn(OBS, 1.0)).collect();
-    let state0 = [randn(4 * HIDDEN, 0.8), randn(4 * HIDDEN, 0.8)];
+    let state0 = [randn(d, 0.8), randn(d, 0.8)];
     let steps = Minibatch {
         obs: t(obs.concat(), &[N, OBS]),
         actions: Tensor::from_vec(vec![0u32, 2, 1, 1, 0, 2, 2, 1], N, &Device::Cpu).unwrap(),
@@ -74,7 +78,7 @@ fn case() -> Case {
         joint: None,
         prev_option: None,
     };
-    Case { obs, state0, steps }
+    Case { d, obs, state0, steps }
 }
 
 /// Sequences given as (first real step, length, start state, episode_start flags) padded to L.
@@ -95,7 +99,7 @@ fn layout(c: &Case, seqs: &[(usize, usize, Vec<f64>, Vec<f64>)]) -> SequenceBatc
     SequenceBatch {
         obs: t(obs, &[seqs.len() * l, OBS]),
         episode_start: t(starts, &[seqs.len(), l]),
-        state0: t(state0, &[seqs.len(), 4 * HIDDEN]),
+        state0: t(state0, &[seqs.len(), c.d]),
         valid: Tensor::from_vec(valid, N, &Device::Cpu).unwrap(),
         steps: c.steps.clone(),
     }
@@ -119,7 +123,7 @@ fn split(c: &Case) -> SequenceBatch {
         c,
         &[
             (0, 3, c.state0[0].clone(), vec![0.0; 3]),
-            (3, 2, vec![0.0; 4 * HIDDEN], vec![0.0; 2]),
+            (3, 2, vec![0.0; c.d], vec![0.0; 2]),
             (5, 3, c.state0[1].clone(), vec![0.0; 3]),
         ],
     )
@@ -155,8 +159,15 @@ fn flat(t: &Tensor) -> Vec<f64> {
 
 #[test]
 fn lstm_bptt_matches_finite_differences() {
-    let (model, varmap) = policy();
-    let c = case();
+    for critic_lstm in [true, false] {
+        bptt_matches_finite_differences(critic_lstm);
+    }
+}
+
+fn bptt_matches_finite_differences(critic_lstm: bool) {
+    let (model, varmap) = policy(critic_lstm);
+    assert_eq!(model.spec().state_dim(), if critic_lstm { 4 } else { 2 } * HIDDEN);
+    let c = case(model.spec().state_dim());
     let (with_reset, without_reset, reference) = (joined(&c, true), joined(&c, false), split(&c));
     let l_joined = loss(&model, &with_reset);
     let l_split = loss(&model, &reference);
@@ -205,7 +216,17 @@ fn lstm_bptt_matches_finite_differences() {
             checked += 1;
         }
     }
-    assert!(checked > 200, "every parameter entry checked ({checked})");
+    let total: usize = vars(&varmap).iter().map(|(_, v)| v.elem_count()).sum();
+    assert!(
+        checked == total && total > 100,
+        "every parameter entry checked ({checked} of {total})"
+    );
+    let critic = if critic_lstm {
+        "lstm_critic.weight_hh_l0"
+    } else {
+        "critic.weight"
+    };
+    assert!(vars(&varmap).iter().any(|(name, _)| name == critic), "{critic} exists");
     assert!(
         worst_no_reset > 1e-3,
         "without the reset the gradient must differ from the reference (max diff {worst_no_reset})"

@@ -85,6 +85,7 @@ fn model_to_wire(m: &ModelParams) -> WireModel {
         ortho_init: m.ortho_init,
         lstm_hidden_size: m.lstm_hidden_size as u64,
         action_head_gain: Some(m.action_head_gain),
+        enable_critic_lstm: Some(m.enable_critic_lstm),
     }
 }
 
@@ -105,6 +106,7 @@ fn model_from_wire(m: WireModel) -> Result<ModelParams, ConfigWireError> {
         ortho_init: m.ortho_init,
         action_head_gain: m.action_head_gain.unwrap_or(ModelParams::default().action_head_gain),
         lstm_hidden_size: size("model.lstm_hidden_size", m.lstm_hidden_size)?,
+        enable_critic_lstm: m.enable_critic_lstm.unwrap_or(true),
     })
 }
 
@@ -164,6 +166,7 @@ impl From<&TrainConfig> for WireConfig {
                 kwargs_json: c.gym.kwargs_json(),
                 wrappers: c.gym.wrappers.clone(),
                 atari: c.gym.atari,
+                terminal_on_life_loss: c.gym.terminal_on_life_loss,
                 frame_stack: c.gym.frame_stack.map(|k| k as u64),
             }),
         }
@@ -248,6 +251,7 @@ impl TryFrom<WireConfig> for TrainConfig {
             gym: match c.gym {
                 Some(g) => GymParams {
                     atari: g.atari,
+                    terminal_on_life_loss: g.terminal_on_life_loss,
                     frame_stack: g.frame_stack.map(|k| size("gym.frame_stack", k)).transpose()?,
                     ..GymParams::from_json(g.imports, &g.kwargs_json, g.wrappers).map_err(ConfigWireError::Invalid)?
                 },
@@ -316,6 +320,7 @@ mod tests {
                 config.options.ppoc_baseline = PpocBaseline::Option;
             }
             config.model.lstm_hidden_size += 5;
+            config.model.enable_critic_lstm = !config.model.enable_critic_lstm;
             let wire = WireConfig::from(&config);
             assert_eq!(
                 TrainConfig::try_from(wire).unwrap(),

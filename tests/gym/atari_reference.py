@@ -1,7 +1,9 @@
 """Reference data for the Atari parity test (`atari_preprocessing_matches_sb3`).
 
 Runs Stable-Baselines3's own Atari pipeline, built by `make_atari_env(id, n_envs=1, seed=S)`
-(gymnasium.make, SB3's Monitor, then SB3's AtariWrapper with its defaults, inside a
+(gymnasium.make, SB3's Monitor, then SB3's AtariWrapper with its defaults or the game's
+`wrapper_kwargs` (`terminal_on_life_loss=False`) and `env_kwargs` (`frameskip=1` for an
+`ALE/*-v5` id, which the bridge sets itself), inside a
 DummyVecEnv seeded S), then `VecFrameStack(venv, 4)` and `VecTransposeImage` (channel-first),
 and records what the agent sees for a fixed, seeded sequence of random actions: every stacked
 observation (4 x 84 x 84 uint8), the clipped reward, the done flag, the terminal stack of
@@ -34,12 +36,16 @@ import types
 
 import numpy as np
 
-# (gymnasium id, seed, agent steps, action RNG seed). Breakout: random play loses its five
-# lives well within the budget, so the run has life losses (done without game over) and
-# full game resets; Pong covers a game without lives and a wider action set.
+# (gymnasium id, seed, agent steps, action RNG seed, AtariWrapper kwargs, make kwargs).
+# Breakout: random play loses its five lives well within the budget, so the run has life
+# losses (done without game over) and full game resets; again without a lost life ending the
+# episode; Pong covers a game without lives and a wider action set; ALE/Breakout-v5 a game
+# with sticky actions whose own frame skip the bridge turns off.
 GAMES = [
-    ("BreakoutNoFrameskip-v4", 3, 320, 11),
-    ("PongNoFrameskip-v4", 5, 250, 12),
+    ("BreakoutNoFrameskip-v4", 3, 320, 11, {}, {}),
+    ("PongNoFrameskip-v4", 5, 250, 12, {}, {}),
+    ("BreakoutNoFrameskip-v4", 3, 320, 11, {"terminal_on_life_loss": False}, {}),
+    ("ALE/Breakout-v5", 4, 240, 13, {}, {"frameskip": 1}),
 ]
 
 
@@ -100,11 +106,15 @@ def import_sb3():
     return make_atari_env, VecFrameStack, VecTransposeImage
 
 
-def record(make_atari_env, VecFrameStack, VecTransposeImage, env_id, seed, steps, action_seed, out_dir):
-    venv = VecTransposeImage(VecFrameStack(make_atari_env(env_id, n_envs=1, seed=seed), n_stack=4))
+def record(
+    make_atari_env, VecFrameStack, VecTransposeImage, env_id, seed, steps, action_seed, wrapper_kwargs, env_kwargs, out_dir
+):
+    made = make_atari_env(env_id, n_envs=1, seed=seed, wrapper_kwargs=wrapper_kwargs, env_kwargs=env_kwargs)
+    venv = VecTransposeImage(VecFrameStack(made, n_stack=4))
     n_actions = int(venv.action_space.n)
     actions = np.random.default_rng(action_seed).integers(0, n_actions, size=steps)
-    game = env_id.split("NoFrameskip")[0].split("/")[-1].lower()
+    life_loss = wrapper_kwargs.get("terminal_on_life_loss", True)
+    game = env_id.split("NoFrameskip")[0].split("/")[-1].lower() + ("" if life_loss else "-no-life-loss")
     obs_name, final_name = f"atari_{game}_obs.u8", f"atari_{game}_final.u8"
     obs = venv.reset()
     assert obs.shape == (1, 4, 84, 84) and obs.dtype == np.uint8, obs.shape
@@ -139,6 +149,7 @@ def record(make_atari_env, VecFrameStack, VecTransposeImage, env_id, seed, steps
     lives_lost = sum(dones) - len(episodes)
     return {
         "id": env_id,
+        "terminal_on_life_loss": life_loss,
         "seed": seed,
         "steps": steps,
         "actions": [int(a) for a in actions],
@@ -162,10 +173,12 @@ def main():
 
     gymnasium.register_envs(ale_py)
     helpers = import_sb3()
-    games = [record(*helpers, env_id, seed, steps, a_seed, out_dir) for env_id, seed, steps, a_seed in GAMES]
-    breakout = games[0]
+    games = [record(*helpers, *game, out_dir) for game in GAMES]
+    breakout, no_life_loss = games[0], games[2]
     if breakout["done_without_game_over"] < 1 or not breakout["episodes"]:
         sys.exit("the Breakout run has no life loss or no finished game: choose another seed")
+    if no_life_loss["done_without_game_over"] != 0 or not no_life_loss["episodes"]:
+        sys.exit("the Breakout run without life loss must end games only: choose another seed")
     versions = {
         name: importlib.metadata.version(name)
         for name in ["stable_baselines3", "ale_py", "gymnasium", "numpy", "opencv-python-headless"]

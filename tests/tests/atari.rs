@@ -1,4 +1,4 @@
-//! Atari through the gymnasium bridge (issue 13) against Stable-Baselines3 itself: from the same
+//! Atari through the gymnasium bridge against Stable-Baselines3 itself: from the same
 //! seed and actions, `VecEnv::new("gym:BreakoutNoFrameskip-v4", 1, seed)` must show the agent
 //! exactly what SB3's `make_atari_env` + `VecFrameStack(4)` + `VecTransposeImage` show it:
 //! byte-equal stacked frames (every observation and the terminal stack of every done step),
@@ -24,6 +24,9 @@ struct Reference {
 #[derive(Deserialize)]
 struct Game {
     id: String,
+    /// SB3's `AtariWrapper(terminal_on_life_loss)` of this run (absent in older files: on).
+    #[serde(default = "life_loss_default")]
+    terminal_on_life_loss: bool,
     seed: u64,
     steps: usize,
     actions: Vec<usize>,
@@ -47,6 +50,10 @@ struct Episode {
 }
 
 const STACK: usize = 4 * 84 * 84;
+
+fn life_loss_default() -> bool {
+    true
+}
 
 fn reference_dir() -> PathBuf {
     std::env::var_os("SOAP_GYM_REFERENCE_DIR")
@@ -89,7 +96,12 @@ fn atari_preprocessing_matches_sb3() {
     let header = read(&dir, "atari_reference.json");
     let reference: Reference = serde_json::from_slice(&header).expect("atari_reference.json parses");
     eprintln!("reference from {}", reference.versions);
-    assert!(reference.games.len() >= 2, "two games");
+    assert!(reference.games.len() >= 4, "four games (make setup writes them)");
+    assert!(
+        reference.games.iter().any(|g| !g.terminal_on_life_loss)
+            && reference.games.iter().any(|g| g.id.starts_with("ALE/")),
+        "the reference covers terminal_on_life_loss = False and an ALE/*-v5 id"
+    );
     assert!(
         reference.games[0].done_without_game_over >= 1 && !reference.games[0].episodes.is_empty(),
         "the reference must include a life loss and a finished game"
@@ -101,6 +113,11 @@ fn atari_preprocessing_matches_sb3() {
         assert_eq!(obs_all.len(), game.steps * STACK, "{id}: obs file size");
         assert_eq!(game.actions.len(), game.steps);
 
+        // SB3's wrapper flag as the config key; an ALE/*-v5 id gets frameskip=1 by itself.
+        configure(&GymParams {
+            terminal_on_life_loss: (!game.terminal_on_life_loss).then_some(false),
+            ..GymParams::default()
+        });
         let mut venv = VecEnv::new(&id, 1, game.seed).unwrap_or_else(|e| panic!("{id}: {e}"));
         assert_eq!(venv.image_shape(), Some([4, 84, 84]), "{id}");
         assert_eq!(venv.frame_stack(), 4, "{id}");
@@ -154,6 +171,8 @@ fn atari_preprocessing_matches_sb3() {
         );
     }
 
+    configure(&GymParams::default());
+
     // A checkpoint keeps the stack's shape; the restored env restarts a fresh game.
     let mut venv = VecEnv::new("gym:BreakoutNoFrameskip-v4", 1, 9).unwrap();
     let mut out = VecStep::default();
@@ -185,5 +204,19 @@ fn atari_preprocessing_matches_sb3() {
     });
     let err = VecEnv::new("gym:CartPole-v1", 1, 1).unwrap_err().to_string();
     assert!(err.contains("not an ALE game") && !err.contains('\n'), "{err}");
+    // So is the life-loss flag there, and a v5 game asked to skip frames under the
+    // preprocessing's own skip (4 × 4 frames a step).
+    configure(&GymParams {
+        terminal_on_life_loss: Some(false),
+        ..GymParams::default()
+    });
+    let err = VecEnv::new("gym:CartPole-v1", 1, 1).unwrap_err().to_string();
+    assert!(err.contains("terminal_on_life_loss") && !err.contains('\n'), "{err}");
+    configure(&GymParams {
+        kwargs: toml::from_str("frameskip = 4").unwrap(),
+        ..GymParams::default()
+    });
+    let err = VecEnv::new("gym:ALE/Breakout-v5", 1, 1).unwrap_err().to_string();
+    assert!(err.contains("frameskip = 1") && !err.contains('\n'), "{err}");
     configure(&GymParams::default());
 }

@@ -31,6 +31,8 @@ pub struct EnvDefaults {
     pub ppo: toml::Table,
     /// `[model]` keys to override.
     pub model: toml::Table,
+    /// `[gym]` keys to set (the Atari wrapper's flags; empty for every PPO-family entry here).
+    pub gym: toml::Table,
     /// Default `total_steps` (the paper's training budget for this environment).
     pub total_steps: u64,
 }
@@ -56,6 +58,7 @@ pub fn env_defaults(env_id: &str) -> EnvDefaults {
         return EnvDefaults {
             ppo: table("n_envs = 1\nn_steps = 64\nbatch_size = 256\ngae_lambda = 1.0\nent_coef = 0.0"),
             model: toml::Table::new(),
+            gym: toml::Table::new(),
             total_steps,
         };
     }
@@ -66,6 +69,7 @@ pub fn env_defaults(env_id: &str) -> EnvDefaults {
                  clip_range = \"lin_0.1\"\nvf_coef = 0.5\nent_coef = 0.01",
             ),
             model: table("net_arch = []"),
+            gym: toml::Table::new(),
             total_steps: 10_000_000,
         };
     }
@@ -76,6 +80,7 @@ pub fn env_defaults(env_id: &str) -> EnvDefaults {
                  n_epochs = 20\nent_coef = 0.0\nlearning_rate = \"lin_1e-3\"\nclip_range = \"lin_0.2\"",
             ),
             model: toml::Table::new(),
+            gym: toml::Table::new(),
             total_steps: 100_000,
         },
         "LunarLander-v3" => EnvDefaults {
@@ -84,6 +89,7 @@ pub fn env_defaults(env_id: &str) -> EnvDefaults {
                  n_epochs = 4\nent_coef = 0.01",
             ),
             model: toml::Table::new(),
+            gym: toml::Table::new(),
             total_steps: 1_000_000,
         },
         "HalfCheetah-v5" => mujoco_rl_zoo_net(
@@ -119,6 +125,7 @@ pub fn env_defaults(env_id: &str) -> EnvDefaults {
         _ => EnvDefaults {
             ppo: toml::Table::new(),
             model: toml::Table::new(),
+            gym: toml::Table::new(),
             total_steps: 1_000_000,
         },
     }
@@ -133,6 +140,7 @@ fn mujoco(overrides: &str) -> EnvDefaults {
     EnvDefaults {
         ppo,
         model: toml::Table::new(),
+        gym: toml::Table::new(),
         total_steps: 1_000_000,
     }
 }

@@ -128,6 +128,11 @@ impl ConfigLayers {
         table.insert("seed".into(), Value::Integer(0));
         table.insert("ppo".into(), Value::Table(defaults.ppo));
         table.insert("model".into(), Value::Table(defaults.model));
+        // An env's `[gym]` defaults are the Atari wrapper's flags: moot once the run turns the
+        // preprocessing off.
+        if !defaults.gym.is_empty() && gym.atari != Some(false) {
+            table.insert("gym".into(), Value::Table(defaults.gym));
+        }
         merge(&mut table, user);
         table.insert("algo".into(), Value::String(algo.as_str().into()));
 

@@ -1,6 +1,8 @@
 //! Per-environment settings of `ppo-lstm`: the entries of the paper's
 //! `benchmark/config/ppo_lstm.yml` (sb3-contrib RecurrentPPO on rl-zoo's `ppo_lstm.yml`) for
-//! every env the service supports, on top of [`env_defaults`] (ARCHITECTURE.md §13.5).
+//! every env the service supports, on top of RecurrentPPO's own class defaults where they
+//! differ from PPO's (`n_steps` 128, `batch_size` 128: every key an entry leaves out takes
+//! them) and of [`env_defaults`] (ARCHITECTURE.md §13.4).
 //!
 //! - `corridor-l{L}`: the PPO corridor settings (1 env, n_steps 64, batch 256, λ = 1, no
 //!   entropy bonus, 8k/40k/100k steps) with the paper's `policy_kwargs`: ReLU, `ortho_init =
@@ -11,8 +13,22 @@
 //!   γ 0.999, 4 epochs, ent 0.01, `normalize: True`, the same `policy_kwargs`, 1M steps.
 //! - MuJoCo v5: the yml's v3 entries are the PPO ones [`env_defaults`] already has (including
 //!   their `policy_kwargs`); they set no `lstm_hidden_size`, so it stays sb3-contrib's 256.
-//! - Any other id: [`env_defaults`] and the 256-wide LSTM.
-use super::env_defaults::{env_defaults, EnvDefaults};
+//!   Ant's entry sets only `normalize`, so it runs 128-step rollouts in minibatches of 128.
+//! - Atari: the `atari` entry, PPO's with `policy_kwargs` `enable_critic_lstm=False` (the critic
+//!   a linear layer on the CNN features), `lstm_hidden_size=128`, and
+//!   `AtariWrapper(terminal_on_life_loss=False)` (`gym.terminal_on_life_loss = false`, unless
+//!   the run turns the preprocessing off).
+//! - Any other id: [`env_defaults`], the class defaults and the 256-wide LSTM.
+use super::env_defaults::{env_defaults, is_atari_id, EnvDefaults};
+
+/// sb3-contrib `RecurrentPPO`'s class defaults that differ from PPO's.
+const RECURRENT_PPO_DEFAULTS: &str = "n_steps = 128\nbatch_size = 128";
+
+/// The `[model]` keys of the paper's recurrent Atari `policy_kwargs`.
+const ATARI_LSTM_MODEL: &str = "lstm_hidden_size = 128\nenable_critic_lstm = false";
+
+/// The `[gym]` keys of the paper's recurrent Atari `env_wrapper`.
+const ATARI_LSTM_GYM: &str = "terminal_on_life_loss = false";
 
 /// The `[model]` table of the paper's recurrent `policy_kwargs`.
 const PAPER_LSTM_MODEL: &str = "net_arch = { pi = [64], vf = [64] }\nactivation = \"relu\"\northo_init = false\n\
@@ -23,6 +39,13 @@ pub fn ppo_lstm_env_defaults(env_id: &str) -> EnvDefaults {
     let mut d = env_defaults(env_id);
     let id = crate::env::gym::gym_id(env_id).unwrap_or(env_id);
     let table = |s: &str| -> toml::Table { s.parse().expect("built-in defaults are valid TOML") };
+    for (key, value) in table(RECURRENT_PPO_DEFAULTS) {
+        d.ppo.entry(key).or_insert(value);
+    }
+    if is_atari_id(id) {
+        d.model.extend(table(ATARI_LSTM_MODEL));
+        d.gym = table(ATARI_LSTM_GYM);
+    }
     let paper_net = if id.starts_with("corridor-l") {
         true
     } else if id == "CartPole-v1" {

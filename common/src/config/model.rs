@@ -29,6 +29,10 @@ pub struct ModelParams {
     /// `lstm_hidden_size`, default 256; the paper's corridor and CartPole settings use 64).
     /// Ignored by the other algorithms.
     pub lstm_hidden_size: usize,
+    /// Whether `ppo-lstm`'s critic has an LSTM of its own (sb3-contrib's `enable_critic_lstm`,
+    /// default true); false makes the critic a linear layer from the features to H (the paper's
+    /// Atari entry). Ignored by the other algorithms.
+    pub enable_critic_lstm: bool,
 }
 
 impl Default for ModelParams {
@@ -40,6 +44,7 @@ impl Default for ModelParams {
             ortho_init: true,
             action_head_gain: crate::model::init::ACTION_HEAD_GAIN,
             lstm_hidden_size: DEFAULT_LSTM_HIDDEN,
+            enable_critic_lstm: true,
         }
     }
 }

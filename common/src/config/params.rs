@@ -228,6 +228,7 @@ impl TrainConfig {
         spec.switch_bias = self.options.switch_bias;
         if self.algo.is_recurrent() {
             spec.lstm_hidden_size = self.model.lstm_hidden_size;
+            spec.critic_lstm = self.model.enable_critic_lstm;
         }
         spec
     }

@@ -41,9 +41,10 @@ struct Scratch {
     xh: Vec<f32>,
     logits: Vec<f32>,
     gate: Vec<f32>,
-    /// LSTM gate pre-activations and a state copy (recurrent nets).
+    /// LSTM gate pre-activations, a state copy and the critic's output (recurrent nets).
     gates: Vec<f32>,
     state: Vec<f32>,
+    critic_latent: Vec<f32>,
     /// The NatureCNN's features of the whole batch (B × 512), computed once per call.
     batch_feat: Vec<f32>,
 }
@@ -172,7 +173,7 @@ impl InferenceNet {
             },
             lstm: match spec.lstm_hidden_size {
                 0 => None,
-                hidden => Some(LstmPairF32::load(get, feat, hidden)?),
+                hidden => Some(LstmPairF32::load(get, feat, hidden, spec.critic_lstm)?),
             },
             cnn: match spec.features {
                 Features::Flatten => None,
@@ -193,12 +194,16 @@ impl InferenceNet {
     }
 
     /// `ppo-lstm` acting (ARCHITECTURE.md §13.2): for each of the B observations, advances that
-    /// env's state (`state[b·4H..(b+1)·4H]`, `[h_pi, c_pi, h_vf, c_vf]`) through the actor and
-    /// critic LSTMs, then fills `out` as [`InferenceNet::act_step`] does (one option) from the
+    /// env's state (`state_dim` floats, `[h_pi, c_pi, h_vf, c_vf]` or `[h_pi, c_pi]`) through the
+    /// actor LSTM and the critic, then fills `out` as [`InferenceNet::act_step`] does (one option) from the
     /// LSTM outputs. Resetting a state at an episode start is the caller's.
     pub fn act_recurrent(&self, obs: &[f32], state: &mut [f32], out: &mut ActOut) -> Result<(), ModelError> {
         let (lstm, batch) = self.recurrent_io(obs, state.len())?;
-        let (per, d) = (self.spec.action_params(), self.spec.state_dim());
+        let (per, d, hid) = (
+            self.spec.action_params(),
+            self.spec.state_dim(),
+            self.spec.lstm_hidden_size,
+        );
         out.batch = batch;
         out.dist.resize(batch * per, 0.0);
         out.values.resize(batch, 0.0);
@@ -212,14 +217,14 @@ impl InferenceNet {
             self.features(b, &obs[b * raw..(b + 1) * raw], &s.batch_feat, &mut s.feat);
             let st = &mut state[b * d..(b + 1) * d];
             lstm.step_actor(&s.feat, st, &mut s.gates);
-            self.policy.forward(&st[..d / 4], &mut s.tmp, &mut s.hidden);
+            self.policy.forward(&st[..hid], &mut s.tmp, &mut s.hidden);
             let dist = &mut out.dist[b * per..(b + 1) * per];
             self.action_head.forward(&s.hidden, dist);
             if let ActionKind::Discrete(_) = self.spec.action_kind() {
                 log_softmax_in_place(dist);
             }
-            lstm.step_critic(&s.feat, st, &mut s.gates);
-            self.value.forward(&st[d / 2..3 * d / 4], &mut s.tmp, &mut s.hidden);
+            lstm.step_critic(&s.feat, st, &mut s.gates, &mut s.critic_latent);
+            self.value.forward(&s.critic_latent, &mut s.tmp, &mut s.hidden);
             self.value_head.forward(&s.hidden, &mut out.values[b..b + 1]);
         }
         Ok(())
@@ -245,9 +250,8 @@ impl InferenceNet {
             self.features(b, &obs[b * raw..(b + 1) * raw], &s.batch_feat, &mut s.feat);
             s.state.clear();
             s.state.extend_from_slice(&state[b * d..(b + 1) * d]);
-            lstm.step_critic(&s.feat, &mut s.state, &mut s.gates);
-            self.value
-                .forward(&s.state[d / 2..3 * d / 4], &mut s.tmp, &mut s.hidden);
+            lstm.step_critic(&s.feat, &mut s.state, &mut s.gates, &mut s.critic_latent);
+            self.value.forward(&s.critic_latent, &mut s.tmp, &mut s.hidden);
             self.value_head.forward(&s.hidden, &mut values[b..b + 1]);
         }
         Ok(())

@@ -1,14 +1,16 @@
-//! The plain-f32 mirror of `ppo-lstm`'s actor and critic LSTMs (ARCHITECTURE.md §13.1), for
-//! acting: the same equations as [`super::lstm_cell`] as loops over slices, read from the same
-//! named tensors (`lstm_actor.weight_ih_l0`, ...), so weights travel to actors unchanged.
+//! The plain-f32 mirror of `ppo-lstm`'s actor LSTM and its critic's LSTM or linear layer
+//! (ARCHITECTURE.md §13.1), for acting: the same equations as [`super::lstm_cell`] as loops over
+//! slices, read from the same named tensors (`lstm_actor.weight_ih_l0`, ...), so weights travel
+//! to actors unchanged.
 //!
 //! The weights are stored transposed (`in × 4H`, `H × 4H`) so each input adds one contiguous
 //! row to the gate pre-activations, and a zero input (one-hot features) is skipped.
 
 use candle_core::Tensor;
 
-use super::dense::read;
+use super::dense::{read, Dense};
 use super::lstm_cell::{LSTM_ACTOR, LSTM_CRITIC, LSTM_PARAMS};
+use super::lstm_policy::CRITIC_LINEAR;
 use super::spec::ModelError;
 
 /// One LSTM layer in f32.
@@ -78,23 +80,37 @@ impl LstmF32 {
     }
 }
 
-/// The actor and critic LSTMs, stepped on one env's state `[h_pi, c_pi, h_vf, c_vf]`.
+/// The critic's part in f32: its LSTM or its linear layer.
+#[derive(Clone, Debug)]
+enum CriticF32 {
+    Lstm(LstmF32),
+    Linear(Dense),
+}
+
+/// The actor LSTM and the critic, stepped on one env's state `[h_pi, c_pi, h_vf, c_vf]`
+/// (`[h_pi, c_pi]` when the critic has no LSTM).
 #[derive(Clone, Debug)]
 pub(crate) struct LstmPairF32 {
     actor: LstmF32,
-    critic: LstmF32,
+    critic: CriticF32,
 }
 
 impl LstmPairF32 {
-    /// Reads both LSTMs (`feature_dim → hidden`) by checkpoint key.
+    /// Reads the actor LSTM and the critic's LSTM (`critic_lstm`) or linear layer
+    /// (`feature_dim → hidden`) by checkpoint key.
     pub(crate) fn load(
         get: &dyn Fn(&str) -> Option<Tensor>,
         feature_dim: usize,
         hidden: usize,
+        critic_lstm: bool,
     ) -> Result<Self, ModelError> {
+        let critic = match critic_lstm {
+            true => CriticF32::Lstm(LstmF32::load(get, LSTM_CRITIC, feature_dim, hidden)?),
+            false => CriticF32::Linear(Dense::load(get, CRITIC_LINEAR, feature_dim, hidden)?),
+        };
         Ok(Self {
             actor: LstmF32::load(get, LSTM_ACTOR, feature_dim, hidden)?,
-            critic: LstmF32::load(get, LSTM_CRITIC, feature_dim, hidden)?,
+            critic,
         })
     }
 
@@ -106,11 +122,18 @@ impl LstmPairF32 {
         self.actor.step(x, h, c, gates);
     }
 
-    /// Advances the critic's `(h, c)` (the last 2H floats of `state`); its new h is the value
-    /// trunk's input.
-    pub(crate) fn step_critic(&self, x: &[f32], state: &mut [f32], gates: &mut Vec<f32>) {
-        let hid = self.critic.hidden;
-        let (h, c) = state[2 * hid..4 * hid].split_at_mut(hid);
-        self.critic.step(x, h, c, gates);
+    /// The critic's output on features `x`, the value trunk's input, into `latent` (H): the new
+    /// h of its LSTM, whose `(h, c)` (floats 2H..4H of `state`) it advances, or its linear layer.
+    pub(crate) fn step_critic(&self, x: &[f32], state: &mut [f32], gates: &mut Vec<f32>, latent: &mut Vec<f32>) {
+        let hid = self.actor.hidden;
+        latent.resize(hid, 0.0);
+        match &self.critic {
+            CriticF32::Lstm(cell) => {
+                let (h, c) = state[2 * hid..4 * hid].split_at_mut(hid);
+                cell.step(x, h, c, gates);
+                latent.copy_from_slice(h);
+            }
+            CriticF32::Linear(layer) => layer.forward(x, latent),
+        }
     }
 }

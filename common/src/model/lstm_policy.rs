@@ -1,44 +1,74 @@
 //! The recurrent part of `ppo-lstm` in candle (ARCHITECTURE.md §13.1): sb3-contrib's
-//! `RecurrentActorCriticPolicy` with `enable_critic_lstm=True`, one LSTM for the actor and a
+//! `RecurrentActorCriticPolicy`, one LSTM for the actor and, with `enable_critic_lstm=True`, a
 //! separate one for the critic, both on the same features. Their outputs replace the features
 //! as the input of the policy and value trunks of [`super::OptionPolicy`] (one option, no
 //! transition model): `features → lstm_actor → pi trunk → action head` and
-//! `features → lstm_critic → vf trunk → value head`.
+//! `features → lstm_critic → vf trunk → value head`. With `enable_critic_lstm=False` the
+//! critic is sb3-contrib's `critic = nn.Linear(features, H)` (PyTorch's default init, no
+//! nonlinearity after it): `features → critic → vf trunk → value head`, with no state.
 //!
 //! Training unrolls both LSTMs over padded sequences (S sequences × L steps, sequence-major),
 //! each from its stored state, with the state multiplied by `1 − episode_start` before every
 //! step as sb3-contrib's `_process_sequence` does, so gradients flow back through time inside
 //! a sequence but never across an episode start.
 //!
-//! Recurrent state layout per env (`state_dim = 4H` floats): `[h_pi, c_pi, h_vf, c_vf]`.
+//! Recurrent state layout per env (`state_dim = 4H` floats): `[h_pi, c_pi, h_vf, c_vf]`; without
+//! the critic LSTM `[h_pi, c_pi]` (2H).
 
-use candle_core::{Tensor, D};
-use candle_nn::VarBuilder;
+use candle_core::{Module, Tensor, D};
+use candle_nn::{Linear, VarBuilder};
 
-use super::init::ParamFactory;
+use super::init::{ParamFactory, UNIT_GAIN};
 use super::lstm_cell::{LstmCell, LSTM_ACTOR, LSTM_CRITIC};
 
-/// The actor and critic LSTMs.
+/// Prefix of the critic's linear layer when it has no LSTM (sb3-contrib `critic`).
+pub const CRITIC_LINEAR: &str = "critic";
+
+/// What the critic puts between the features and the value trunk.
+#[derive(Clone, Debug)]
+pub enum Critic {
+    /// Its own LSTM (`lstm_critic`, `enable_critic_lstm=True`).
+    Lstm(LstmCell),
+    /// A linear layer `features → H` (`critic`, `enable_critic_lstm=False`).
+    Linear(Linear),
+}
+
+/// The actor LSTM and the critic's recurrent or linear part.
 #[derive(Clone, Debug)]
 pub struct RecurrentLstms {
     /// `lstm_actor`.
     pub actor: LstmCell,
-    /// `lstm_critic`.
-    pub critic: LstmCell,
+    /// `lstm_critic`, or the `critic` layer.
+    pub critic: Critic,
 }
 
 impl RecurrentLstms {
-    /// Both LSTMs `feature_dim → hidden` under `root` (`lstm_actor.*`, `lstm_critic.*`).
+    /// The actor LSTM `feature_dim → hidden` under `root` (`lstm_actor.*`) and the critic's
+    /// LSTM (`lstm_critic.*`) when `critic_lstm`, else its linear layer (`critic.*`, PyTorch's
+    /// default init: sb3-contrib creates it after the orthogonal pass).
     pub fn new(
         factory: &ParamFactory,
         root: &VarBuilder,
         seed: u64,
         feature_dim: usize,
         hidden: usize,
+        critic_lstm: bool,
     ) -> candle_core::Result<Self> {
+        let critic = if critic_lstm {
+            Critic::Lstm(LstmCell::new(
+                factory,
+                &root.pp(LSTM_CRITIC),
+                seed,
+                feature_dim,
+                hidden,
+            )?)
+        } else {
+            let torch_init = factory.clone().with_ortho_init(false);
+            Critic::Linear(torch_init.linear(&root.pp(CRITIC_LINEAR), feature_dim, hidden, UNIT_GAIN)?)
+        };
         Ok(Self {
             actor: LstmCell::new(factory, &root.pp(LSTM_ACTOR), seed, feature_dim, hidden)?,
-            critic: LstmCell::new(factory, &root.pp(LSTM_CRITIC), seed, feature_dim, hidden)?,
+            critic,
         })
     }
 
@@ -47,9 +77,9 @@ impl RecurrentLstms {
         self.actor.hidden()
     }
 
-    /// The actor and critic LSTM outputs (each `S·L × H`, sequence-major like `feats`) for
-    /// features `feats` (`S·L × F`), reset flags `episode_start` (`S × L`, 1 where the state is
-    /// zeroed before that step) and start states `state0` (`S × 4H`, the layout above).
+    /// The actor and critic outputs (each `S·L × H`, sequence-major like `feats`) for features
+    /// `feats` (`S·L × F`), reset flags `episode_start` (`S × L`, 1 where the state is zeroed
+    /// before that step) and start states `state0` (`S × state_dim`, the layout above).
     pub fn latents(
         &self,
         feats: &Tensor,
@@ -63,7 +93,10 @@ impl RecurrentLstms {
         // keep_t = 1 − episode_start_t, as a column to scale each sequence's state.
         let keep = episode_start.affine(-1.0, 1.0)?;
         let pi = unroll(&self.actor, &feats, &keep, part(0)?, part(1)?)?;
-        let vf = unroll(&self.critic, &feats, &keep, part(2)?, part(3)?)?;
+        let vf = match &self.critic {
+            Critic::Lstm(cell) => unroll(cell, &feats, &keep, part(2)?, part(3)?)?,
+            Critic::Linear(layer) => layer.forward(&feats.reshape((n_seq * max_len, ()))?)?,
+        };
         Ok((pi, vf))
     }
 }

@@ -128,7 +128,14 @@ impl OptionPolicy {
         };
         let lstm = match spec.lstm_hidden_size {
             0 => None,
-            hidden => Some(RecurrentLstms::new(&factory, &root, seed, feat, hidden)?),
+            hidden => Some(RecurrentLstms::new(
+                &factory,
+                &root,
+                seed,
+                feat,
+                hidden,
+                spec.critic_lstm,
+            )?),
         };
         let cnn = match spec.features {
             Features::Flatten => None,

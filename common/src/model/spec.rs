@@ -59,6 +59,10 @@ pub struct PolicySpec {
     /// (`ppo-lstm`, ARCHITECTURE.md §13); 0 for the feed-forward networks.
     #[serde(default)]
     pub lstm_hidden_size: usize,
+    /// Whether the critic of a recurrent network has its own LSTM (sb3-contrib's
+    /// `enable_critic_lstm`); without it the critic is a linear layer from the features to H.
+    #[serde(default = "default_critic_lstm")]
+    pub critic_lstm: bool,
     /// How observations become the trunks' input: flattened (MlpPolicy) or a NatureCNN shared
     /// by every head (CnnPolicy, image observations).
     #[serde(default)]
@@ -86,6 +90,10 @@ fn default_switch_bias() -> f64 {
 
 fn default_action_head_gain() -> f64 {
     ACTION_HEAD_GAIN
+}
+
+fn default_critic_lstm() -> bool {
+    true
 }
 
 /// How actions are represented, derived from [`PolicySpec::action_space`].
@@ -151,6 +159,7 @@ impl PolicySpec {
             switch_bias: DEFAULT_SWITCH_BIAS,
             option_critic: None,
             lstm_hidden_size: 0,
+            critic_lstm: true,
             features: Features::Flatten,
         }
     }
@@ -224,10 +233,14 @@ impl PolicySpec {
         }
     }
 
-    /// f32s of recurrent state per env: h and c of the actor and the critic LSTM (4H), 0 for a
-    /// feed-forward network.
+    /// f32s of recurrent state per env: h and c of the actor and the critic LSTM (4H; 2H when
+    /// the critic has no LSTM), 0 for a feed-forward network.
     pub fn state_dim(&self) -> usize {
-        4 * self.lstm_hidden_size
+        if self.critic_lstm {
+            4 * self.lstm_hidden_size
+        } else {
+            2 * self.lstm_hidden_size
+        }
     }
 
     /// f32s of per-env acting state a chunk carries in `state0`: the LSTM states for

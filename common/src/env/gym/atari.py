@@ -15,7 +15,9 @@ max-pooled frame on a game over can come from an earlier agent step):
   rewards and shows the pixel-wise max of the last two raw frames; the two-frame buffer lives
   as long as the env, so a step cut short re-uses frames of earlier steps, as SB3's does;
 - losing a life ends the training episode (`terminated`); the reset after it is one NOOP agent
-  step, not a real reset, unless the game is over (or that NOOP ends it);
+  step, not a real reset, unless the game is over (or that NOOP ends it). With
+  `terminal_on_life_loss=False` (AtariWrapper's flag, which drops its EpisodicLifeEnv) a lost
+  life ends nothing and every reset is a real one;
 - when the game has FIRE, every reset is followed by FIRE and then action 2 (each agent
   steps; a step that ends the episode resets again);
 - the frame shown is the RGB screen to grayscale (OpenCV `RGB2GRAY`) resized to 84 x 84 with
@@ -54,7 +56,7 @@ def is_ale(env):
 class AtariGame:
     """One ALE env with SB3 AtariWrapper semantics; frames come out as 84 x 84 uint8 arrays."""
 
-    def __init__(self, env):
+    def __init__(self, env, terminal_on_life_loss=True):
         try:
             import cv2
         except ImportError as e:
@@ -65,6 +67,7 @@ class AtariGame:
         cv2.ocl.setUseOpenCL(False)
         self.cv2 = cv2
         self.env = env
+        self.terminal_on_life_loss = terminal_on_life_loss
         self.ale = env.unwrapped.ale
         meanings = list(env.unwrapped.get_action_meanings())
         if not meanings or meanings[0] != "NOOP":
@@ -120,13 +123,13 @@ class AtariGame:
         lives = self.ale.lives()
         # Only a drop to a positive count is a lost life: a game can sit at 0 lives for a
         # few frames before it reports the game over itself.
-        if 0 < lives < self.lives:
+        if self.terminal_on_life_loss and 0 < lives < self.lives:
             terminated = True
         self.lives = lives
         return obs, total, terminated, truncated
 
     def _life_reset(self, seed):
-        if self.game_over:
+        if self.game_over or not self.terminal_on_life_loss:
             obs = self._noop_reset(seed)
         else:
             obs, _, terminated, truncated = self._skip_step(0)

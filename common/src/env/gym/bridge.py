@@ -18,7 +18,10 @@ ALE games (any id whose env is ale_py's `AtariEnv`) get SB3's Atari preprocessin
 (`soap_gym_atari.AtariGame`, atari.py) unless the config turns it off: the observation is one
 84 x 84 grayscale frame as raw 0..255 float32 values (the CNN divides by 255; the Rust side
 stacks the frames), and `step` also returns the raw game score and whether the game ended.
-An ALE id that is not registered yet registers itself by importing ale_py.
+An ALE id that is not registered yet registers itself by importing ale_py. An id that skips
+frames itself (`ALE/*-v5`: frameskip 4) is made with `frameskip=1` under the preprocessing,
+which repeats each action for 4 frames, so an agent step stays 4 frames; its sticky actions
+stay. An explicit `frameskip` other than 1 in the kwargs is refused instead.
 """
 
 import importlib
@@ -74,21 +77,38 @@ def register_ale_if_needed(env_id):
     gymnasium.register_envs(ale_py)
 
 
+def make(env_id, kwargs, wrappers):
+    """`gymnasium.make(env_id, **kwargs)` with the wrappers applied, innermost first."""
+    env = gymnasium.make(env_id, **kwargs)
+    for path in wrappers:
+        module, _, name = path.rpartition(".")
+        env = getattr(importlib.import_module(module), name)(env)
+    return env
+
+
 class Bridge:
     """One gymnasium env behind the flat-float32 contract of the Rust `Environment` trait."""
 
-    def __init__(self, env_id, kwargs_json, wrappers, atari=None):
+    def __init__(self, env_id, kwargs_json, wrappers, atari=None, terminal_on_life_loss=None):
         kwargs = json.loads(kwargs_json)
         register_ale_if_needed(env_id)
-        self.env = gymnasium.make(env_id, **kwargs)
-        for path in wrappers:
-            module, _, name = path.rpartition(".")
-            self.env = getattr(importlib.import_module(module), name)(self.env)
+        self.env = make(env_id, kwargs, wrappers)
+        # One line for the log (once per process), or None.
+        self.note = None
         ale = soap_gym_atari.is_ale(self.env)
         if atari and not ale:
             raise soap_gym_atari.NotAtari(f"`{env_id}` is not an ALE game (its env is not ale_py's AtariEnv)")
         # None: the game's own choice (preprocess every ALE game); False: the raw screens.
-        self.game = soap_gym_atari.AtariGame(self.env) if ale and atari is not False else None
+        preprocess = ale and atari is not False
+        if terminal_on_life_loss is not None and not preprocess:
+            raise soap_gym_atari.NotAtari(
+                f"gym.terminal_on_life_loss sets SB3's Atari preprocessing, which `{env_id}` does not get"
+            )
+        if preprocess:
+            self._one_frame_per_emulator_step(env_id, kwargs, wrappers)
+        self.game = (
+            soap_gym_atari.AtariGame(self.env, terminal_on_life_loss is not False) if preprocess else None
+        )
         # (channels, height, width) of one observation when it is one preprocessed frame.
         self.frame_shape = None
         if self.game is not None:
@@ -123,6 +143,28 @@ class Bridge:
             )
         else:
             raise Unsupported(f"action space {act} is not supported (supported: {ACTION_KINDS})")
+
+    def _one_frame_per_emulator_step(self, env_id, kwargs, wrappers):
+        """Remakes an ALE env that skips frames itself with frameskip=1, so the preprocessing's
+        own 4-frame skip is the only one (SB3's AtariWrapper expects a NoFrameskip env)."""
+        skip = self.env.unwrapped._frameskip
+        if skip == 1:
+            return
+        if "frameskip" in kwargs:
+            raise soap_gym_atari.NotAtari(
+                f"`{env_id}` with frameskip={skip} under SB3's Atari preprocessing would repeat each "
+                f"action for {soap_gym_atari.SKIP} x {skip} frames: set gym.kwargs frameskip = 1 "
+                "(or gym.atari = false)"
+            )
+        self.env.close()
+        self.env = make(env_id, {**kwargs, "frameskip": 1}, wrappers)
+        made = self.env.spec.kwargs if self.env.spec is not None else {}
+        sticky = made.get("repeat_action_probability", 0.0)
+        self.note = (
+            f"{env_id}: made with frameskip=1 (it skips {skip} frames itself), since SB3's Atari "
+            f"preprocessing repeats each action for {soap_gym_atari.SKIP} frames; its sticky "
+            f"actions stay (repeat_action_probability {sticky})"
+        )
 
     def flat(self, obs):
         """The observation as flat float32 bytes (flatten, cast, images / 255)."""

@@ -78,8 +78,16 @@ impl GymEnv {
                     settings.kwargs_json(),
                     settings.wrappers.clone(),
                     settings.atari,
+                    settings.terminal_on_life_loss,
                 ))
                 .map_err(|e| fail(one_line(py, &e)))?;
+            let note: Option<String> = bridge
+                .getattr("note")
+                .and_then(|v| v.extract())
+                .map_err(|e| fail(one_line(py, &e)))?;
+            if let Some(note) = note {
+                log_once(note);
+            }
             let bounds = |low: &str, high: &str| -> PyResult<Space> {
                 Ok(Space::Box {
                     low: bridge.getattr(low)?.extract()?,
@@ -151,6 +159,15 @@ pub const ATARI_FRAME_STACK: usize = 4;
 
 /// The observation space of `depth` stacked frames of `frame` (its bounds repeated, oldest
 /// frame first) and the stack itself; no stack for depth 1.
+/// Logs a note of the bridge once per process (every env of a run would repeat it).
+fn log_once(note: String) {
+    static SEEN: std::sync::Mutex<std::collections::BTreeSet<String>> =
+        std::sync::Mutex::new(std::collections::BTreeSet::new());
+    if SEEN.lock().unwrap_or_else(|e| e.into_inner()).insert(note.clone()) {
+        tracing::info!("{note}");
+    }
+}
+
 fn stacked(frame: Space, depth: usize) -> Result<(Space, Option<FrameStack>), EnvError> {
     if depth == 1 {
         return Ok((frame, None));

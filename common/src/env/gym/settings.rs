@@ -26,6 +26,10 @@ pub struct GymParams {
     /// episodic life, fire reset, 84 x 84 grayscale, clipped rewards). None: on for every ALE
     /// game (ale_py's `AtariEnv`), off otherwise; `true` on a non-ALE env is an error.
     pub atari: Option<bool>,
+    /// Whether losing a life ends a training episode under the Atari preprocessing (SB3's
+    /// `AtariWrapper(terminal_on_life_loss)`). None: SB3's default, on; the paper's PPO-LSTM
+    /// Atari entry turns it off. An error on an env without the preprocessing.
+    pub terminal_on_life_loss: Option<bool>,
     /// Frames per observation (SB3 `VecFrameStack`, oldest first). None: 4 for a preprocessed
     /// Atari game, 1 (no stacking) otherwise. Must be at least 1. On a non-Atari env the
     /// flattened observations are concatenated (SB3's stacking only for 1-d observations).
@@ -39,6 +43,7 @@ impl GymParams {
             && self.kwargs.is_empty()
             && self.wrappers.is_empty()
             && self.atari.is_none()
+            && self.terminal_on_life_loss.is_none()
             && self.frame_stack.is_none()
     }
 
@@ -56,7 +61,7 @@ impl GymParams {
     }
 
     /// The params from their wire form (the kwargs as [`GymParams::kwargs_json`] wrote them);
-    /// `atari` and `frame_stack` are set by the caller afterwards.
+    /// `atari`, `terminal_on_life_loss` and `frame_stack` are set by the caller afterwards.
     pub fn from_json(imports: Vec<String>, kwargs_json: &str, wrappers: Vec<String>) -> Result<Self, String> {
         let kwargs = if kwargs_json.is_empty() {
             toml::Table::new()
