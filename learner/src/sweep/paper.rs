@@ -75,14 +75,15 @@ pub struct Threshold {
 }
 
 /// The success threshold of `env`, for tasks that have one: the corridor counts as solved at a
-/// return of 0.8 (the paper's count), CartPole-v1 at gymnasium's `reward_threshold` of 475.
+/// return of 0.8 (this project's count; the paper reports means only), CartPole-v1 at
+/// gymnasium's `reward_threshold` of 475.
 /// MuJoCo tasks have none here (their returns are compared with the paper's instead).
 pub fn threshold(env: &str) -> Option<Threshold> {
     let env = gym_id(env).unwrap_or(env);
     if env.starts_with("corridor-l") {
         return Some(Threshold {
             min_return: 0.8,
-            source: "corridor: return >= 0.8, as the paper counts a solved corridor",
+            source: "corridor: return >= 0.8, this project's count of a solved corridor (the paper reports means only)",
         });
     }
     match env {

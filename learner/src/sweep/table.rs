@@ -6,6 +6,10 @@ use super::grid::Plan;
 use super::paper::{paper_result, threshold, PaperResult, Threshold};
 use super::state::finished_summary;
 use anyhow::{Context, Result};
+use soap_common::config::{Algo, TrainConfig};
+use soap_common::env::gym::gym_id;
+use soap_common::env::mujoco::MujocoTask;
+use soap_common::loss::PpocVariant;
 use std::path::Path;
 
 /// One row of the table.
@@ -46,15 +50,19 @@ pub fn rows(plan: &Plan) -> Vec<TableRow> {
                 .collect();
             let have: Vec<f64> = returns.iter().flatten().copied().collect();
             let walls: Vec<f64> = summaries.iter().flatten().map(|s| s.wall_s).collect();
+            let (algo, paper) = match runs.first() {
+                Some(run) => labelled(&run.config, &cell.algo),
+                None => (cell.algo.clone(), paper_result(&cell.env, &cell.algo)),
+            };
             TableRow {
                 env: cell.env.clone(),
-                algo: cell.algo.clone(),
+                algo,
                 grid: cell.grid.iter().map(|(_, v)| v.to_string()).collect(),
                 steps: runs.first().map_or(0, |r| r.config.total_steps),
                 mean_std: mean_std(&have),
                 success: threshold(&cell.env)
                     .map(|t| (have.iter().filter(|&&r| r >= t.min_return).count(), have.len())),
-                paper: paper_result(&cell.env, &cell.algo),
+                paper,
                 wall_s: mean_std(&walls).map(|(m, _)| m),
                 returns,
             }
@@ -164,7 +172,24 @@ pub fn markdown(plan: &Plan, rows: &[TableRow]) -> String {
     for t in sources {
         md.push_str(&format!("Success: {}.\n", t.source));
     }
+    let mujoco = |env: &str| MujocoTask::from_id(gym_id(env).unwrap_or(env)).is_some();
+    if rows.iter().any(|row| mujoco(&row.env) && row.paper.is_some()) {
+        md.push_str(
+            "MuJoCo: ours are gymnasium's v5 tasks on MuJoCo 3 over the seeds shown; the paper's numbers \
+             are the v3 tasks (Reacher v2) on mujoco-py, mean over 3 seeds.\n",
+        );
+    }
     md
+}
+
+/// A cell's algorithm label and the paper's number beside it: this project's PPOC variant is
+/// named as such and never stands beside the paper's PPOC figure, which the authors' form
+/// (`--algo ppoc`'s default) reproduces.
+fn labelled(config: &TrainConfig, algo: &str) -> (String, Option<PaperResult>) {
+    if config.algo == Algo::Ppoc && config.options.ppoc_variant == PpocVariant::SoapRl {
+        return (format!("{algo} (soap-rl variant)"), None);
+    }
+    (algo.to_string(), paper_result(&config.env, algo))
 }
 
 /// A return printed to the precision its size needs: 0.93, 27.4, 4962.
@@ -196,5 +221,18 @@ mod tests {
         assert_eq!(num(-27.44), "-27.4");
         assert_eq!(num(4962.48), "4962");
         assert_eq!(num_as(0.0, 500.0), "0.0");
+    }
+
+    #[test]
+    fn the_soap_rl_ppoc_variant_is_labelled_and_has_no_paper_number() {
+        let mut config = soap_common::config::ConfigLayers::new()
+            .flag("env", "corridor-l3")
+            .flag("algo", "ppoc")
+            .build()
+            .unwrap();
+        let (label, paper) = labelled(&config, "ppoc");
+        assert_eq!((label.as_str(), paper.map(|p| p.mean_return)), ("ppoc", Some(0.76)));
+        config.options.ppoc_variant = PpocVariant::SoapRl;
+        assert_eq!(labelled(&config, "ppoc"), ("ppoc (soap-rl variant)".to_string(), None));
     }
 }
