@@ -84,27 +84,24 @@ fn acting_mirror_equals_candle_with_either_critic() {
         };
         close(&log_pi, &want_log_pi, "log π");
         close(&values, &want_values, "V");
-        // The actor's h after the last step is the last policy latent in both.
-        let last_h: Vec<f32> = pi
-            .narrow(0, STEPS - 1, 1)
-            .unwrap()
-            .flatten_all()
-            .unwrap()
-            .to_vec1()
-            .unwrap();
-        close(&state[..HIDDEN], &last_h, "h_pi");
+        // The actor's h after the last step is the last policy latent in both (and the critic's
+        // the last value latent, when it has an LSTM).
+        close(&state[..HIDDEN], &last_row(&pi), "h_pi");
         if critic_lstm {
-            let last_h_vf: Vec<f32> = vf
-                .narrow(0, STEPS - 1, 1)
-                .unwrap()
-                .flatten_all()
-                .unwrap()
-                .to_vec1()
-                .unwrap();
-            close(&state[2 * HIDDEN..3 * HIDDEN], &last_h_vf, "h_vf");
+            close(&state[2 * HIDDEN..3 * HIDDEN], &last_row(&vf), "h_vf");
         }
         assert_eq!(model.dtype(), DType::F32);
     }
+}
+
+/// The last row of a T × H tensor.
+fn last_row(t: &Tensor) -> Vec<f32> {
+    t.narrow(0, STEPS - 1, 1)
+        .unwrap()
+        .flatten_all()
+        .unwrap()
+        .to_vec1()
+        .unwrap()
 }
 
 /// Log-probabilities of the action logits (T × 1 × A or T × A), flattened.
