@@ -4,6 +4,7 @@
 mod link;
 mod session;
 mod standalone;
+mod trust;
 
 use clap::Parser;
 use std::path::PathBuf;
@@ -40,9 +41,23 @@ pub struct Cli {
     /// Name shown in the learner's status (default hostname-pid).
     #[arg(long)]
     pub name: Option<String>,
-    /// CA certificate (PEM) to verify a TLS learner.
+    /// CA certificate (PEM) to verify a TLS learner (an https:// URL).
     #[arg(long, value_name = "FILE")]
     pub tls_ca: Option<PathBuf>,
+    /// Python the learner's run may make this actor import or call although the learner is not
+    /// verified (no https:// with --tls-ca) nor on loopback: `gym:ID` for an env id, a module
+    /// for `gym.imports`, a dotted path for `gym.wrappers`, or '*' for everything. Repeatable.
+    #[arg(
+        long = "allow-learner-python",
+        value_name = "NAME",
+        env = "SOAP_ALLOW_LEARNER_PYTHON",
+        value_delimiter = ','
+    )]
+    pub allow_learner_python: Vec<String>,
+    /// Treat a learner on a loopback address as unverified too (a machine shared with other
+    /// users): its Python runs only with --allow-learner-python.
+    #[arg(long)]
+    pub distrust_loopback: bool,
     /// Give up after this many seconds without reaching the learner.
     #[arg(long, value_name = "SECS", default_value_t = 120.0)]
     pub give_up_after: f64,
@@ -83,12 +98,17 @@ fn main() -> ExitCode {
     if !(cli.give_up_after > 0.0 && cli.give_up_after.is_finite()) {
         return usage_error("--give-up-after must be a positive number of seconds");
     }
+    if cli.tls_ca.is_some() && !url.starts_with("https://") {
+        return usage_error("--tls-ca verifies a TLS learner: connect to an https:// URL");
+    }
     let token = match soap_proto::client::read_token(cli.token.as_deref(), cli.token_file.as_deref()) {
         Ok(t) => t,
         Err(e) => return usage_error(&e.to_string()),
     };
     match session::run(&url, &cli, token.as_deref(), Duration::from_secs_f64(cli.give_up_after)) {
         Ok(()) => ExitCode::SUCCESS,
+        // The learner's run needs Python this actor does not run for it: as a usage error.
+        Err(e) if e.downcast_ref::<trust::Refused>().is_some() => usage_error(&e.to_string()),
         Err(e) => {
             // One line: the cause chain joined, so a supervisor's log shows why at a glance.
             tracing::error!("{}", format!("{e:#}").replace('\n', " "));

@@ -9,6 +9,7 @@
 //! steps one [`Collector`] per slice, fresh ones seeded from the run seed and the global env
 //! index, so no env slot of the run waits for a replacement that nobody starts.
 use crate::link::Link;
+use crate::trust::PythonTrust;
 use crate::{Cli, TransportArg};
 use anyhow::{anyhow, Context, Result};
 use soap_common::acting::Collector;
@@ -87,6 +88,7 @@ pub fn run(url: &str, cli: &Cli, token: Option<&str>, give_up: Duration) -> Resu
         url,
         token,
         tls_ca: tls_ca.as_deref(),
+        trust: PythonTrust::new(url, tls_ca.is_some(), &cli.allow_learner_python, !cli.distrust_loopback),
     };
     let mut kept = Kept::default();
     let mut backoff = BACKOFF.0;
@@ -116,6 +118,8 @@ struct Target<'a> {
     url: &'a str,
     token: Option<&'a str>,
     tls_ca: Option<&'a [u8]>,
+    /// Which of the learner's Python this actor runs.
+    trust: PythonTrust,
 }
 
 /// The shm config the learner derived from the same run info.
@@ -149,37 +153,11 @@ fn session(rt: &Runtime, target: &Target, cli: &Cli, kept: &mut Kept) -> Result<
     let shm = open_shm(cli, &info)?;
     let transport = if shm.is_some() { Transport::Shm } else { Transport::Grpc };
     let reply = register(rt, &mut client, cli, &info, transport)?;
-    let run = RunSetup::new(&reply)?;
-    kept.join(&reply.run_id);
-    tracing::info!(
-        "registered as {} for envs {}..{} of {} over {}",
-        reply.actor_id,
-        reply.first_env,
-        reply.first_env + reply.n_envs,
-        reply.run_id,
-        if transport == Transport::Shm { "shm" } else { "grpc" }
-    );
-    let own = vec![(reply.first_env as usize, reply.n_envs as usize)];
-    let mut envs = kept.reconcile(&own, &run).map_err(fatal)?;
-    let mut link = match shm {
-        Some(s) => Link::shm(s),
-        None => Link::grpc(rt, &client, reply.actor_id),
-    };
-    let beat = Heartbeat::start(rt, client.clone(), reply.actor_id, reply.secret.to_vec());
-    let mut acting = Acting {
-        actor_id: reply.actor_id,
-        secret: reply.secret.clone(),
-        sync: reply.sync,
-        // Until the learner says otherwise: enough for this actor alone to fill an update.
-        per_version: (info.total_envs as usize).div_ceil(reply.n_envs.max(1) as usize).max(1),
-        policy: None,
-        seq: 0,
-    };
-    let outcome = acting.act(rt, &run, &mut link, &beat, kept, &mut envs);
-    kept.park(envs);
+    let outcome = registered(rt, target, kept, &client, shm, &reply, info.total_envs);
     if let Err(Failure::Fatal(e)) = &outcome {
-        // Stopping for good (an env raised, ...): say why, so the learner frees the slots now
-        // and Status shows the reason; best effort, the exit code says it too.
+        // Stopping for good (an env raised, the run needs Python this actor refuses, ...): say
+        // why, so the learner frees the slots now and Status shows the reason; best effort, the
+        // exit code says it too.
         let req = HeartbeatRequest {
             actor_id: reply.actor_id,
             secret: reply.secret.clone(),
@@ -190,6 +168,48 @@ fn session(rt: &Runtime, target: &Target, cli: &Cli, kept: &mut Kept) -> Result<
             tracing::warn!("could not tell the learner why this actor stops");
         }
     }
+    outcome
+}
+
+/// A registered actor's session: set up the run (the envs of `reply`'s slice out of
+/// `total_envs`), then act until it ends.
+fn registered(
+    rt: &Runtime,
+    target: &Target,
+    kept: &mut Kept,
+    client: &Client,
+    shm: Option<ShmActor>,
+    reply: &RegisterReply,
+    total_envs: u32,
+) -> Result<(), Failure> {
+    let run = RunSetup::new(reply, &target.trust)?;
+    kept.join(&reply.run_id);
+    tracing::info!(
+        "registered as {} for envs {}..{} of {} over {}",
+        reply.actor_id,
+        reply.first_env,
+        reply.first_env + reply.n_envs,
+        reply.run_id,
+        if shm.is_some() { "shm" } else { "grpc" }
+    );
+    let own = vec![(reply.first_env as usize, reply.n_envs as usize)];
+    let mut envs = kept.reconcile(&own, &run).map_err(fatal)?;
+    let mut link = match shm {
+        Some(s) => Link::shm(s),
+        None => Link::grpc(rt, client, reply.actor_id),
+    };
+    let beat = Heartbeat::start(rt, client.clone(), reply.actor_id, reply.secret.to_vec());
+    let mut acting = Acting {
+        actor_id: reply.actor_id,
+        secret: reply.secret.clone(),
+        sync: reply.sync,
+        // Until the learner says otherwise: enough for this actor alone to fill an update.
+        per_version: (total_envs as usize).div_ceil(reply.n_envs.max(1) as usize).max(1),
+        policy: None,
+        seq: 0,
+    };
+    let outcome = acting.act(rt, &run, &mut link, &beat, kept, &mut envs);
+    kept.park(envs);
     outcome
 }
 
@@ -255,12 +275,14 @@ struct RunSetup {
 }
 
 impl RunSetup {
-    fn new(reply: &RegisterReply) -> Result<Self, Failure> {
+    fn new(reply: &RegisterReply, trust: &PythonTrust) -> Result<Self, Failure> {
         let wire = reply
             .config
             .clone()
             .ok_or_else(|| fatal(anyhow!("the learner sent no config")))?;
         let config = TrainConfig::try_from(wire).map_err(|e| fatal(anyhow!("the learner's config: {e}")))?;
+        // Nothing the config names is imported before this actor agreed to run it.
+        trust.check(&config).map_err(fatal)?;
         // The run's `gym:` imports and kwargs, for every env this actor builds.
         soap_common::env::gym::configure(&config.gym);
         let probe = make_env(&config.env).map_err(fatal)?;
