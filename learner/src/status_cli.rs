@@ -100,7 +100,8 @@ pub fn table(r: &StatusReply) -> String {
          return {:.3}  length {:.1}  episodes {}\n\
          policy_loss {:.4}  value_loss {:.4}  entropy {:.4}  approx_kl {:.4}  clipfrac {:.3}  explained_variance {:.3}\n\
          queue {}  rejected {}  stale {}  lost actors {}  unauthenticated {}  checkpoints {}  mean lag {:.2}\n\n",
-        r.run_id, r.algo, r.env, r.mode, if r.finished { ", finished" } else { "" },
+        printable(&r.run_id, 128), printable(&r.algo, 32), printable(&r.env, 128), printable(&r.mode, 32),
+        if r.finished { ", finished" } else { "" },
         r.version, r.env_steps, r.total_steps, r.updates, r.sps,
         r.ep_return_mean.unwrap_or(f64::NAN), r.ep_len_mean.unwrap_or(f64::NAN), r.episodes,
         l.policy_loss, l.value_loss, l.entropy, l.approx_kl, l.clipfrac, l.explained_variance.unwrap_or(f64::NAN),
@@ -130,4 +131,36 @@ pub fn table(r: &StatusReply) -> String {
         }
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every string the learner sends is printed without its control characters: an old or
+    /// hostile learner cannot move the cursor or recolour the terminal through the run id, env,
+    /// algo, mode, actor names, hosts or leaving reasons.
+    #[test]
+    fn the_table_prints_no_control_characters_from_the_learner() {
+        let evil = "x\u{1b}[2J\u{1b}]0;owned\u{7}\r\ny";
+        let reply = StatusReply {
+            run_id: evil.into(),
+            algo: evil.into(),
+            env: evil.into(),
+            mode: evil.into(),
+            actors: vec![soap_proto::ActorRow {
+                name: evil.into(),
+                host: evil.into(),
+                left_reason: evil.into(),
+                ..Default::default()
+            }],
+            ..Default::default()
+        };
+        let out = table(&reply);
+        assert!(
+            !out.contains('\u{1b}') && !out.contains('\u{7}') && !out.contains('\r'),
+            "{out:?}"
+        );
+        assert_eq!(out.matches("x[2J]0;ownedy").count(), 7, "{out}");
+    }
 }

@@ -133,7 +133,9 @@ pub fn identify(shared: &Shared, chunk: &TrajectoryChunk, via: Transport) -> Res
         Err(e @ IdentityError::Unknown(_)) => Err(Status::failed_precondition(e.to_string())),
         Err(e @ IdentityError::Forged(_)) => Err(Status::unauthenticated(e.to_string())),
         Err(e @ IdentityError::WrongTransport(..)) => Err(Status::permission_denied(e.to_string())),
-        Err(e @ IdentityError::Replayed { .. }) => Err(Status::invalid_argument(e.to_string())),
+        Err(e @ (IdentityError::Replayed { .. } | IdentityError::SeqExhausted(..))) => {
+            Err(Status::invalid_argument(e.to_string()))
+        }
     }
 }
 

@@ -196,6 +196,10 @@ pub enum IdentityError {
     /// The chunk is for a slice the actor no longer steps (adopted slots taken back).
     #[error("actor {0} no longer holds envs {1}..{2}")]
     StaleSlice(u64, usize, usize),
+    /// `seq` is the largest u64: the next one could not be above it, so replay protection would
+    /// end (an actor counts from 0 and never gets near it).
+    #[error("chunk seq {1} of actor {0} is the largest sequence number: refused")]
+    SeqExhausted(u64, u64),
 }
 
 fn transport_name(t: Transport) -> &'static str {
@@ -482,7 +486,11 @@ impl Registry {
                     next: a.next_seq,
                 });
             }
-            a.next_seq = seq + 1;
+            let Some(next) = seq.checked_add(1) else {
+                a.rejected += 1;
+                return Err(IdentityError::SeqExhausted(id, seq));
+            };
+            a.next_seq = next;
             let wanted = Slice {
                 first: first_env,
                 n: n_envs,
@@ -703,6 +711,19 @@ mod tests {
             Err(IdentityError::Replayed { .. })
         ));
         assert_eq!(r.heartbeat(b.id, &a.secret), Err(IdentityError::Forged(b.id)));
+        // The largest seq would wrap the next one to 0 and switch replay protection off.
+        assert_eq!(
+            r.check_chunk(b.id, &b.secret, u64::MAX, Transport::Grpc, 2, 2),
+            Err(IdentityError::SeqExhausted(b.id, u64::MAX))
+        );
+        assert!(matches!(
+            r.check_chunk(b.id, &b.secret, 0, Transport::Grpc, 2, 2),
+            Ok(_)
+        ));
+        assert!(matches!(
+            r.check_chunk(b.id, &b.secret, 0, Transport::Grpc, 2, 2),
+            Err(IdentityError::Replayed { next: 1, .. })
+        ));
     }
 
     #[test]
