@@ -6,6 +6,7 @@
 //! A new checkpoint is written to `checkpoint.tmp`, then swapped in by renames; the previous one
 //! stays as `checkpoint.old`, the fallback [`load`] uses when the current one cannot be read.
 use crate::agent::Agent;
+use crate::run_file::sync_path as sync_file;
 use anyhow::{bail, Context, Result};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -246,11 +247,4 @@ pub fn restore_agent(agent: &mut Agent, loaded: &Loaded) -> Result<()> {
         .load_state(loaded.adam.clone())
         .context("cannot restore Adam")?;
     Ok(())
-}
-
-/// fsync of a file or directory (a directory's entry list, so renames in it are durable).
-fn sync_file(path: &Path) -> Result<()> {
-    fs::File::open(path)
-        .and_then(|f| f.sync_all())
-        .with_context(|| format!("cannot sync {}", path.display()))
 }

@@ -30,8 +30,10 @@ pub fn run(args: &EvalArgs) -> Result<()> {
         "deterministic": true, "return_mean": mean, "return_std": std, "len_mean": mean_len,
         "returns": episodes.iter().map(|e| e.ret).collect::<Vec<_>>(),
     });
-    std::fs::write(args.run_dir.join("eval.json"), serde_json::to_string_pretty(&report)?)
-        .context("cannot write eval.json")?;
+    crate::run_file::write_atomic(
+        &args.run_dir.join("eval.json"),
+        serde_json::to_string_pretty(&report)?.as_bytes(),
+    )?;
     println!(
         "{} {} deterministic: return {mean:.4} ± {std:.4} over {} episodes (length {mean_len:.1})",
         config.algo,

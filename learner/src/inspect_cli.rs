@@ -33,11 +33,10 @@ pub fn run(args: &InspectArgs) -> Result<()> {
         "env": config.env, "algo": config.algo.to_string(), "seed": args.seed,
         "episodes": returns.len(), "return_mean": mean, "returns": returns, "table": table,
     });
-    std::fs::write(
-        args.run_dir.join("inspect.json"),
-        serde_json::to_string_pretty(&report)?,
-    )
-    .context("cannot write inspect.json")?;
+    crate::run_file::write_atomic(
+        &args.run_dir.join("inspect.json"),
+        serde_json::to_string_pretty(&report)?.as_bytes(),
+    )?;
     let how = if args.deterministic { "argmax" } else { "sampled" };
     println!(
         "{} {}: {} episodes ({how} actions), return {mean:.4}",

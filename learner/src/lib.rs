@@ -7,7 +7,8 @@
 //! - [`update`]: epochs × minibatches of the algorithm's loss; [`recurrent`]: `ppo-lstm`'s
 //!   sequence minibatches.
 //! - [`checkpoint`]: atomic save/restore of everything a bit-exact resume needs.
-//! - [`progress`], [`summary`]: `progress.csv`, the console ETA line, `summary.json`.
+//! - [`progress`], [`summary`]: `progress.csv`, the console ETA line, `summary.json`;
+//!   [`run_file`]: how every run-dir file is written (aside, fsync, rename; no links followed).
 //! - [`run`]: the training loop, the same for every run; [`source`]: where its rollouts come
 //!   from (in-process acting or actor processes); [`shutdown`]: signals → cancellation.
 //! - [`serve`]: the distributed side: gRPC service and server, shm bridge, registry, batches.
@@ -24,6 +25,7 @@ pub mod plot;
 pub mod progress;
 pub mod recurrent;
 pub mod run;
+pub mod run_file;
 pub mod serve;
 pub mod shutdown;
 pub mod source;

@@ -10,7 +10,7 @@ use anyhow::{Context, Result};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use serde::{Deserialize, Serialize};
 use soap_common::acting::EpisodeStats;
-use std::fs::{File, OpenOptions};
+use std::fs::File;
 use std::io::IsTerminal;
 use std::path::Path;
 use std::time::{Duration, Instant};
@@ -80,9 +80,13 @@ pub const HEADER: [&str; 12] = [
     "explained_variance",
 ];
 
-/// Reads every row of a `progress.csv`.
+/// Reads every row of a `progress.csv`. A last line without its newline is a row a crash or a
+/// full disk cut short: it is dropped (rows are written whole, newline last); anything else
+/// malformed is an error.
 pub fn read(path: &Path) -> Result<Vec<ProgressRow>> {
-    let mut reader = csv::Reader::from_path(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let bytes = std::fs::read(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let whole = bytes.iter().rposition(|&b| b == b'\n').map_or(0, |i| i + 1);
+    let mut reader = csv::Reader::from_reader(&bytes[..whole]);
     reader
         .deserialize()
         .collect::<Result<Vec<ProgressRow>, _>>()
@@ -136,7 +140,9 @@ pub struct ProgressLog {
 impl ProgressLog {
     /// Opens `dir/progress.csv`. A fresh run (`updates == 0`) starts a new file; a resumed run
     /// continues its file from the checkpoint: rows past `updates` (written after the last
-    /// checkpoint by a run that then crashed) are dropped, so the file has each update once.
+    /// checkpoint by a run that then crashed) and a torn last row are dropped, so the file has
+    /// each update once. The rows kept are written aside and renamed over the file
+    /// ([`crate::run_file`]), never rewritten in place, so a crash there loses no history.
     pub fn open(
         dir: &Path,
         label: String,
@@ -151,20 +157,17 @@ impl ProgressLog {
         } else {
             Vec::new()
         };
-        let file = OpenOptions::new()
-            .create(true)
-            .write(true)
-            .truncate(true)
-            .open(&path)
-            .with_context(|| format!("cannot open {}", path.display()))?;
         // The header is written here, not by the first row, so a run that ends before its
         // first update still has one.
-        let mut csv = csv::WriterBuilder::new().has_headers(false).from_writer(file);
-        csv.write_record(HEADER).context("cannot write progress.csv")?;
+        let mut start = csv::WriterBuilder::new().has_headers(false).from_writer(Vec::new());
+        start.write_record(HEADER).context("cannot write progress.csv")?;
         for row in &kept {
-            csv.serialize(row).context("cannot write progress.csv")?;
+            start.serialize(row).context("cannot write progress.csv")?;
         }
-        csv.flush().context("cannot write progress.csv")?;
+        let start = start.into_inner().context("cannot write progress.csv")?;
+        crate::run_file::write_atomic(&path, &start)?;
+        let file = crate::run_file::append_no_follow(&path)?;
+        let csv = csv::WriterBuilder::new().has_headers(false).from_writer(file);
         let events = EventWriter::create(dir).with_context(|| format!("cannot write events in {}", dir.display()))?;
         Ok(Self {
             csv,

@@ -113,7 +113,7 @@ pub fn run(config: &TrainConfig, opts: &RunOptions, acting: &Acting) -> Result<S
         &device,
     )?;
     let (mut counters, mut updater, resumed_source) = start_or_resume(config, opts, &mut agent)?;
-    std::fs::write(run_dir.join("config.toml"), toml::to_string(config)?).context("cannot write config.toml")?;
+    crate::run_file::write_atomic(&run_dir.join("config.toml"), toml::to_string(config)?.as_bytes())?;
 
     let shutdown = CancellationToken::new();
     let signals = tokio::runtime::Builder::new_multi_thread()

@@ -65,11 +65,10 @@ impl Summary {
         }
     }
 
-    /// Writes `run_dir/summary.json`.
+    /// Writes `run_dir/summary.json` ([`crate::run_file::write_atomic`]).
     pub fn write(&self, run_dir: &std::path::Path) -> anyhow::Result<()> {
-        use anyhow::Context;
         let json = serde_json::to_string_pretty(self)?;
-        std::fs::write(run_dir.join("summary.json"), json).context("cannot write summary.json")
+        crate::run_file::write_atomic(&run_dir.join("summary.json"), json.as_bytes())
     }
 
     /// The one-line result both binaries print.

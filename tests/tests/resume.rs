@@ -84,3 +84,60 @@ fn resume_continues_bit_for_bit_ppo_lstm_cartpole() {
     // normaliser of rl-zoo's ppo_lstm entry) must survive a resume (ARCHITECTURE.md §13.2).
     resume_is_bit_exact("CartPole-v1", "ppo-lstm", "2048", "1024");
 }
+
+/// A crash can leave progress.csv with a torn last row, and a run dir may hold links planted
+/// where the learner writes: a resume drops the torn row (no row lost or duplicated against an
+/// uninterrupted run), and replaces the links with its own files instead of writing through
+/// them (ARCHITECTURE.md §9.3).
+#[test]
+fn a_resume_survives_a_torn_progress_row_and_writes_through_no_link() {
+    let base = [
+        "--env",
+        "corridor-l3",
+        "--algo",
+        "soap",
+        "--seed",
+        "5",
+        "--total-steps",
+        "8000",
+    ];
+    let straight = scratch_dir("torn-straight");
+    train(&straight, &base);
+
+    let split = scratch_dir("torn-split");
+    let mut first = base.to_vec();
+    first.extend_from_slice(&["--stop-at", "4000"]);
+    train(&split, &first);
+    // The row a crash cut short, without its newline.
+    let progress = split.join("progress.csv");
+    let mut text = std::fs::read_to_string(&progress).unwrap();
+    text.push_str("4096,64,97,0.3");
+    std::fs::write(&progress, text).unwrap();
+    let outside = scratch_dir("torn-outside");
+    for name in ["summary.json", "config.toml"] {
+        let target = outside.join(name);
+        std::fs::copy(split.join(name), &target).unwrap();
+        std::fs::remove_file(split.join(name)).unwrap();
+        std::os::unix::fs::symlink(&target, split.join(name)).unwrap();
+    }
+    let before: Vec<String> = ["summary.json", "config.toml"]
+        .iter()
+        .map(|n| std::fs::read_to_string(outside.join(n)).unwrap())
+        .collect();
+
+    train(&split, &["--resume", split.to_str().unwrap()]);
+    assert_eq!(progress_without_sps(&straight), progress_without_sps(&split));
+    for (name, was) in ["summary.json", "config.toml"].iter().zip(&before) {
+        let path = split.join(name);
+        assert!(
+            !std::fs::symlink_metadata(&path).unwrap().file_type().is_symlink(),
+            "{name} is a file now"
+        );
+        assert_eq!(
+            &std::fs::read_to_string(outside.join(name)).unwrap(),
+            was,
+            "the link's target is untouched"
+        );
+    }
+    assert!(!split.join("progress.csv.tmp").exists());
+}
