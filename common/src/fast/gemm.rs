@@ -47,9 +47,19 @@ impl<'a> View<'a> {
 
     fn check(&self) {
         if self.rows > 0 && self.cols > 0 {
-            let last = (self.rows - 1) * self.rs + (self.cols - 1) * self.cs;
-            assert!(last < self.data.len(), "matrix view exceeds its buffer");
+            // Checked: a product that wraps in release would pass as a small index.
+            let last = (self.rows - 1)
+                .checked_mul(self.rs)
+                .and_then(|r| (self.cols - 1).checked_mul(self.cs).and_then(|c| r.checked_add(c)));
+            assert!(
+                last.is_some_and(|l| l < self.data.len()),
+                "matrix view exceeds its buffer"
+            );
         }
+        assert!(
+            isize::try_from(self.rs.max(self.cs)).is_ok(),
+            "matrix view exceeds its buffer (stride beyond isize)"
+        );
     }
 }
 
@@ -67,8 +77,14 @@ impl<'a> ViewMut<'a> {
     pub fn strided(data: &'a mut [f32], rows: usize, cols: usize, rs: usize) -> Self {
         assert!(cols <= rs || rows <= 1, "row stride shorter than a row");
         if rows > 0 && cols > 0 {
-            assert!((rows - 1) * rs + cols <= data.len(), "matrix view exceeds its buffer");
+            // Checked: a product that wraps in release would pass as a small length.
+            let end = (rows - 1).checked_mul(rs).and_then(|r| r.checked_add(cols));
+            assert!(end.is_some_and(|e| e <= data.len()), "matrix view exceeds its buffer");
         }
+        assert!(
+            isize::try_from(rs).is_ok(),
+            "matrix view exceeds its buffer (stride beyond isize)"
+        );
         Self { data, rows, cols, rs }
     }
 
@@ -94,9 +110,9 @@ pub fn matmul(c: ViewMut<'_>, a: View<'_>, b: View<'_>, accumulate: bool) {
         }
         return;
     }
-    // SAFETY: every view was checked to lie inside its slice (constructors), the shapes agree
-    // (asserted above), `c` is borrowed mutably so it cannot alias `a` or `b`, and all strides
-    // fit in isize because they index existing slices.
+    // SAFETY: every view was checked to lie inside its slice with checked arithmetic and to
+    // have strides that fit in isize (constructors; a transpose swaps checked strides), the
+    // shapes agree (asserted above), and `c` is borrowed mutably so it cannot alias `a` or `b`.
     unsafe {
         gemm::gemm(
             m,
@@ -183,5 +199,29 @@ mod tests {
     fn out_of_bounds_views_are_refused() {
         let data = [0.0f32; 5];
         let _ = View::new(&data, 2, 3);
+    }
+
+    /// A view whose extent overflows usize: (rows − 1)·rs wraps to 0 in release (2·2⁶³), which
+    /// an unchecked bound would take for an index inside the buffer.
+    #[test]
+    #[should_panic(expected = "exceeds")]
+    fn a_view_whose_size_overflows_is_refused() {
+        let data = [0.0f32; 4];
+        let _ = View::strided(&data, 3, 1, 1usize << 63);
+    }
+
+    #[test]
+    #[should_panic(expected = "exceeds")]
+    fn a_writable_view_whose_size_overflows_is_refused() {
+        let mut data = [0.0f32; 4];
+        let _ = ViewMut::strided(&mut data, 3, 1, 1usize << 63);
+    }
+
+    /// One row needs no stride, but one beyond isize would still reach the kernel as negative.
+    #[test]
+    #[should_panic(expected = "isize")]
+    fn a_stride_beyond_isize_is_refused() {
+        let data = [0.0f32; 4];
+        let _ = View::strided(&data, 1, 2, usize::MAX);
     }
 }

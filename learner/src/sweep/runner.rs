@@ -19,6 +19,10 @@ use std::process::{Child, Command, ExitStatus, Stdio};
 use std::time::{Duration, Instant};
 use tokio_util::sync::CancellationToken;
 
+/// Exit code of a child that found the sweep gone before it could start (128 + SIGTERM, as if
+/// the death signal had reached it).
+const ORPHANED_EXIT: libc::c_int = 128 + libc::SIGTERM;
+
 /// How long children get to checkpoint after SIGTERM before they are killed.
 const STOP_GRACE: Duration = Duration::from_secs(120);
 /// How often children are polled.
@@ -263,15 +267,27 @@ fn spawn(exe: &Path, run: &PlannedRun, state: &RunState, threads: usize) -> Resu
     };
     cmd.arg("--threads").arg(threads.to_string());
     cmd.stdin(Stdio::null()).stdout(log.try_clone()?).stderr(log);
-    // SAFETY: prctl is async-signal-safe and touches no memory of the parent; it runs in the
-    // child between fork and exec.
+    // SAFETY: getpid is async-signal-safe.
+    die_with(&mut cmd, unsafe { libc::getpid() });
+    cmd.spawn().with_context(|| format!("cannot run {}", exe.display()))
+}
+
+/// Makes `cmd`'s child get SIGTERM when `parent` (this process, its pid read before the fork)
+/// dies. A child whose parent is already someone else when it sets PDEATHSIG (the sweep died
+/// between fork and prctl) would never get the signal, so it exits at once instead of training
+/// unwatched.
+fn die_with(cmd: &mut Command, parent: libc::pid_t) {
+    // SAFETY: prctl, getppid and _exit are async-signal-safe and touch no memory of the
+    // parent; they run in the child between fork and exec.
     unsafe {
-        cmd.pre_exec(|| {
+        cmd.pre_exec(move || {
             libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM);
+            if libc::getppid() != parent {
+                libc::_exit(ORPHANED_EXIT);
+            }
             Ok(())
         });
     }
-    cmd.spawn().with_context(|| format!("cannot run {}", exe.display()))
 }
 
 fn signal(child: &Child, sig: libc::c_int) {
@@ -294,4 +310,23 @@ fn steps_so_far(run: &PlannedRun) -> u64 {
         .ok()
         .and_then(|rows| rows.last().map(|r| r.env_steps))
         .unwrap_or(0)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A child started for a parent that is not its parent any more exits with
+    /// [`ORPHANED_EXIT`] before exec; for its real parent it runs.
+    #[test]
+    fn a_child_whose_parent_is_gone_does_not_run() {
+        let mut orphan = Command::new("true");
+        // pid 1 stands for "someone else": the child's parent is this test process.
+        die_with(&mut orphan, 1);
+        assert_eq!(orphan.status().unwrap().code(), Some(ORPHANED_EXIT));
+        let mut child = Command::new("true");
+        // SAFETY: getpid is async-signal-safe.
+        die_with(&mut child, unsafe { libc::getpid() });
+        assert!(child.status().unwrap().success());
+    }
 }
