@@ -239,6 +239,7 @@ fn status_answers_under_idle_streams_and_a_registration_flood() {
             }
         }
         let mut tasks = Vec::new();
+        let flood_started = Instant::now();
         for i in 0..30 {
             let mut c = connect(&url, None, None, 64 << 20).await.unwrap();
             tasks.push(tokio::spawn(async move {
@@ -261,9 +262,17 @@ fn status_answers_under_idle_streams_and_a_registration_flood() {
                 }
             }
         }
+        // The documented bucket (ARCHITECTURE.md §9.2): 50 a second in bursts of 200. The
+        // burst was full but for the one registration above, and refilled while the flood ran.
+        let (rate, burst) = (50.0, 200.0);
+        let allowed = burst + rate * flood_started.elapsed().as_secs_f64();
         assert!(
-            accepted < 1500,
-            "registrations are rate-limited: {accepted} of 3000 accepted"
+            f64::from(accepted) <= allowed + 1.0,
+            "registrations beyond the documented rate: {accepted} of 3000 accepted, at most {allowed:.0} allowed"
+        );
+        assert!(
+            f64::from(accepted) >= burst - 2.0,
+            "the documented burst of {burst} was not granted: {accepted} accepted"
         );
 
         let mut fresh = connect(&url, None, None, 64 << 20).await.unwrap();
