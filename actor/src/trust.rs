@@ -20,9 +20,9 @@
 //! they are not names to allow.
 use soap_common::config::TrainConfig;
 use soap_common::env::gym::gym_id;
+use soap_proto::client::is_loopback_host;
 use std::collections::BTreeSet;
 use std::fmt;
-use std::net::IpAddr;
 use tonic::codegen::http::Uri;
 
 /// Allows every name the learner's config may carry.
@@ -65,7 +65,7 @@ impl PythonTrust {
     pub fn new(url: &str, tls_ca: bool, allowed: &[String], trust_loopback: bool) -> Self {
         let uri: Option<Uri> = url.parse().ok();
         let verified = tls_ca && uri.as_ref().and_then(Uri::scheme_str) == Some("https");
-        let loopback = uri.as_ref().and_then(Uri::host).is_some_and(is_loopback);
+        let loopback = uri.as_ref().and_then(Uri::host).is_some_and(is_loopback_host);
         Self {
             url: url.to_string(),
             trusted: verified || (trust_loopback && loopback),
@@ -95,12 +95,6 @@ impl PythonTrust {
             names,
         })
     }
-}
-
-/// Whether a URL host (a name, an IPv4 address or a bracketed IPv6 one) is this machine's.
-fn is_loopback(host: &str) -> bool {
-    let host = host.trim_start_matches('[').trim_end_matches(']');
-    host.eq_ignore_ascii_case("localhost") || host.parse::<IpAddr>().is_ok_and(|ip| ip.is_loopback())
 }
 
 /// The Python a run's config would have this actor import or call, as (what, name) pairs: the

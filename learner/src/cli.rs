@@ -243,6 +243,14 @@ impl Cli {
             }
             None => {}
         }
+        if token.is_some() && !listen.ip().is_loopback() && self.tls_cert.is_none() {
+            // The token travels in clear: anyone on the path can read it and join (or feed)
+            // the run. Allowed (a private network), but said once at start.
+            tracing::warn!(
+                "--listen {listen} without TLS: actors send the run's token in clear over the network; \
+                 use --tls-cert/--tls-key unless the network is private"
+            );
+        }
         Ok(ServeSecurity {
             status_needs_token: token.is_some() && !self.public_status,
             token,

@@ -126,6 +126,22 @@ pub fn check_token_strength(token: &str) -> Result<(), TokenError> {
     Ok(())
 }
 
+/// Whether a token sent to `url` travels in clear beyond this machine: plain `http://` to a
+/// host that is not a loopback address (`127.0.0.0/8`, `::1`, `localhost`).
+pub fn token_in_clear(url: &str) -> bool {
+    let Ok(uri) = url.parse::<tonic::codegen::http::Uri>() else {
+        return false;
+    };
+    uri.scheme_str() == Some("http") && !uri.host().is_some_and(is_loopback_host)
+}
+
+/// Whether a URL host (a name, an IPv4 address or a bracketed IPv6 one) is this machine's:
+/// `localhost` or a loopback address.
+pub fn is_loopback_host(host: &str) -> bool {
+    let host = host.trim_start_matches('[').trim_end_matches(']');
+    host.eq_ignore_ascii_case("localhost") || host.parse::<std::net::IpAddr>().is_ok_and(|ip| ip.is_loopback())
+}
+
 /// `message` as a request with the client's unary deadline.
 pub fn unary<T>(message: T) -> Request<T> {
     let mut r = Request::new(message);
@@ -163,6 +179,15 @@ pub async fn connect(
         url: url.to_string(),
         source,
     })?;
+    if token.is_some() && token_in_clear(url) {
+        static SAID: std::sync::Once = std::sync::Once::new();
+        SAID.call_once(|| {
+            tracing::warn!(
+                "{url}: the run's token goes in clear over the network (http://); use https:// with --tls-ca \
+                 unless the network is private"
+            );
+        });
+    }
     let header = match token {
         Some(t) => Some(format!("Bearer {t}").parse().map_err(|_| ConnectError::Token)?),
         None => None,
@@ -175,6 +200,22 @@ pub async fn connect(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_token_goes_in_clear_only_over_http_beyond_loopback() {
+        for url in ["http://10.0.0.5:50051", "http://learner:50051", "http://[fd00::1]:1"] {
+            assert!(token_in_clear(url), "{url}");
+        }
+        for url in [
+            "http://127.0.0.1:50051",
+            "http://127.9.9.9:1",
+            "http://[::1]:50051",
+            "http://localhost:50051",
+            "https://10.0.0.5:50051",
+        ] {
+            assert!(!token_in_clear(url), "{url}");
+        }
+    }
 
     #[test]
     fn weak_and_example_tokens_are_refused() {
