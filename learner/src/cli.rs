@@ -129,6 +129,11 @@ pub struct Cli {
     /// TLS private key (PEM).
     #[arg(long, value_name = "FILE", requires = "tls_cert")]
     pub tls_key: Option<PathBuf>,
+    /// CA certificate (PEM) the `--local-actors` verify the learner's TLS certificate with
+    /// (they connect to https://localhost:PORT). Default: the certificate itself, which serves
+    /// for a self-signed one naming localhost.
+    #[arg(long, value_name = "FILE", requires = "tls_cert")]
+    pub local_actor_ca: Option<PathBuf>,
 }
 
 /// Subcommands.

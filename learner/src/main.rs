@@ -119,6 +119,7 @@ fn serve_options(cli: &Cli) -> Result<ServeOptions, Usage> {
         // sync: room for one version's chunks from many actors.
         queue_chunks: if cli.async_mode { 4 } else { 64 },
         tls: cli.tls_cert.clone().zip(cli.tls_key.clone()),
+        local_actor_ca: cli.local_actor_ca.clone().or_else(|| cli.tls_cert.clone()),
     })
 }
 

@@ -94,4 +94,13 @@ fn tls_learner_trains_with_a_verifying_actor() {
     let _actor = start_actor(&https, &["--envs", "1", "--tls-ca", cert_pem.to_str().unwrap()]);
     wait_finished(&mut learner, Duration::from_secs(120), &run);
     assert!(summary(&run)["env_steps"].as_u64().unwrap() >= 4000);
+
+    // `--local-actors` with TLS: the spawned actors connect over https and verify the same
+    // certificate (they used to dial plain HTTP and never connect).
+    let local = dir.join("local");
+    let mut args = args.clone();
+    args.extend(["--local-actors", "1"]);
+    let (mut learner, _) = start_learner(&local, "127.0.0.1:0", &args);
+    wait_finished(&mut learner, Duration::from_secs(120), &local);
+    assert!(summary(&local)["env_steps"].as_u64().unwrap() >= 4000);
 }

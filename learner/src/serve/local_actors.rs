@@ -1,5 +1,8 @@
 //! `--local-actors N`: the learner starts N `actor` processes on its own host, so one command
-//! trains a distributed run (shared memory when enabled, else loopback gRPC).
+//! trains a distributed run (shared memory when enabled, else loopback gRPC). A learner with TLS
+//! has them connect as any actor would: `https://localhost:PORT` (or the address it listens on,
+//! when that is not loopback or a wildcard), verifying its certificate with `--local-actor-ca`
+//! (default: the certificate itself).
 use super::ServeOptions;
 use anyhow::{bail, Context, Result};
 use std::net::SocketAddr;
@@ -27,7 +30,14 @@ pub fn spawn(opts: &ServeOptions, addr: SocketAddr, n_envs: usize) -> Result<Opt
         None => (n_envs / n).max(1),
     };
     let exe = actor_binary()?;
-    let url = format!("http://{}", SocketAddr::new(loopback(addr), addr.port()));
+    let local = SocketAddr::new(loopback(addr), addr.port());
+    let url = match &opts.tls {
+        // The name a certificate for this host carries; an address the learner was given
+        // explicitly stays as it is.
+        Some(_) if local.ip().is_loopback() => format!("https://localhost:{}", addr.port()),
+        Some(_) => format!("https://{local}"),
+        None => format!("http://{local}"),
+    };
     let transport = if opts.shm { "shm" } else { "grpc" };
     let mut children = Vec::with_capacity(n);
     for i in 0..n {
@@ -42,6 +52,9 @@ pub fn spawn(opts: &ServeOptions, addr: SocketAddr, n_envs: usize) -> Result<Opt
             "--name",
             &format!("local-{i}"),
         ]);
+        if let (Some(_), Some(ca)) = (&opts.tls, &opts.local_actor_ca) {
+            cmd.arg("--tls-ca").arg(ca);
+        }
         if let Some(t) = &opts.token {
             cmd.env("SOAP_TOKEN", t);
         }

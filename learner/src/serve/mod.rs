@@ -57,6 +57,8 @@ pub struct ServeOptions {
     pub queue_chunks: usize,
     /// TLS certificate and key (PEM) for the gRPC server.
     pub tls: Option<(PathBuf, PathBuf)>,
+    /// With TLS: the CA (PEM) local actors verify the learner's certificate with.
+    pub local_actor_ca: Option<PathBuf>,
 }
 
 /// A validated, decoded chunk on its way to the trainer (its episodes are computed there, by
