@@ -95,8 +95,19 @@ impl AsyncBatch {
         Offer::Taken
     }
 
+    /// Drops the waiting streams that grew older than `max_policy_lag` while they waited (the
+    /// tail of a chunk split by an earlier [`AsyncBatch::take`] is checked again here, not only
+    /// at [`AsyncBatch::offer`]); how many parts it dropped.
+    pub fn drop_stale(&mut self, current: u64) -> usize {
+        let before = self.parts.len();
+        let lag = self.max_policy_lag;
+        self.parts.retain(|p| current.saturating_sub(p.version) <= lag);
+        self.filled = self.parts.iter().map(|p| p.shape.n_envs).sum();
+        before - self.parts.len()
+    }
+
     /// A rollout of exactly `n_envs` streams when enough have arrived; its version is the
-    /// oldest that contributed.
+    /// oldest that contributed. Call [`AsyncBatch::drop_stale`] first, with the current version.
     pub fn take(&mut self) -> Option<Rollout> {
         if self.filled < self.n_envs {
             return None;
@@ -179,5 +190,23 @@ mod tests {
         assert_eq!(r.version, 5);
         assert_eq!(batch.filled(), 2);
         assert!(batch.take().is_none());
+    }
+
+    /// The tail of a split chunk ages while it waits: once it is older than the lag allows it
+    /// is dropped, not trained on with the next chunk.
+    #[test]
+    fn async_drops_a_tail_that_aged_past_the_lag() {
+        let mut batch = AsyncBatch::new(2, 2);
+        assert_eq!(batch.offer(rollout(3, 0.0, 4), 4), Offer::Taken);
+        assert_eq!(batch.drop_stale(4), 0);
+        assert_eq!(batch.take().unwrap().version, 4);
+        assert_eq!(batch.filled(), 1, "one stream of version 4 waits");
+        assert_eq!(batch.offer(rollout(1, 10.0, 7), 7), Offer::Taken);
+        assert_eq!(batch.drop_stale(7), 1, "lag 3 > 2: the tail goes");
+        assert_eq!(batch.filled(), 1);
+        assert!(batch.take().is_none());
+        assert_eq!(batch.offer(rollout(1, 20.0, 7), 7), Offer::Taken);
+        let r = batch.take().unwrap();
+        assert_eq!(r.version, 7, "only fresh streams");
     }
 }

@@ -155,8 +155,8 @@ pub enum RegisterError {
         /// Free slots now.
         free: usize,
     },
-    /// More envs than the synchronous run has at all: retrying cannot help.
-    #[error("{wanted} envs asked for, but this synchronous run has only {total}: pass --envs {total} or fewer (or omit --envs)")]
+    /// More envs than the run has at all: retrying cannot help.
+    #[error("{wanted} envs asked for, but this run has only {total}: pass --envs {total} or fewer (or omit --envs)")]
     TooMany {
         /// Envs requested.
         wanted: usize,
@@ -299,7 +299,9 @@ impl Registry {
         transport: Transport,
         n_envs: usize,
     ) -> Result<Registered, RegisterError> {
-        if self.sync && n_envs > self.total_envs {
+        // Either mode: an actor stepping more envs than the run trains on would fill every
+        // rollout alone with envs no other actor could take over.
+        if n_envs > self.total_envs {
             return Err(RegisterError::TooMany {
                 wanted: n_envs,
                 total: self.total_envs,
@@ -728,11 +730,13 @@ mod tests {
 
     #[test]
     fn async_envs_reuse_freed_ranges() {
-        let mut r = Registry::new(2, false);
+        let mut r = Registry::new(3, false);
         let a = reg(&mut r, 3).unwrap();
         let b = reg(&mut r, 3).unwrap();
         assert_eq!((a.first_env, b.first_env), (0, 3));
-        assert_eq!(reg(&mut r, 0).unwrap().n_envs, 2, "0 asks for the run's env count");
+        assert_eq!(reg(&mut r, 0).unwrap().n_envs, 3, "0 asks for the run's env count");
+        // More envs than the run trains on are refused in async mode too.
+        assert!(matches!(reg(&mut r, 4), Err(RegisterError::TooMany { total: 3, .. })));
         for _ in 0..100 {
             r.lose(a.id);
             let again = reg(&mut r, 3).unwrap();

@@ -228,6 +228,15 @@ impl RolloutSource for Actors {
             let taken = if self.opts.sync {
                 self.sync_batch.take()
             } else {
+                let stale = self.async_batch.drop_stale(self.version) as u64;
+                if stale > 0 {
+                    self.shared
+                        .registry
+                        .lock()
+                        .expect("registry lock")
+                        .counters
+                        .stale_chunks += stale;
+                }
                 self.async_batch.take()
             };
             if let Some(rollout) = taken {
