@@ -84,7 +84,7 @@ fn old_dir(run_dir: &Path) -> PathBuf {
 
 /// Whether `run_dir` holds a checkpoint (current or previous) that a fresh start would destroy.
 pub fn exists(run_dir: &Path) -> bool {
-    dir(run_dir).exists() || old_dir(run_dir).exists()
+    dir(run_dir).exists() || old_dir(run_dir).exists() || run_dir.join("checkpoint.tmp").exists()
 }
 
 /// Writes a checkpoint of `agent` and `state` into `run_dir/checkpoint`, atomically: the files
@@ -148,33 +148,44 @@ pub struct Loaded {
     pub from: PathBuf,
 }
 
-/// Reads the checkpoint of `run_dir`; when the current one is missing or unreadable (a crash
-/// between [`save`]'s renames, a truncated file, a config that no longer validates) it falls
-/// back to `checkpoint.old`, and fails naming both problems when neither can be read.
+/// Reads the checkpoint of `run_dir`. When the current one is missing (a crash between
+/// [`save`]'s two renames) a complete `checkpoint.tmp` is the newest one: its files were
+/// fsynced before the first rename, and [`load_dir`] checks every one of them. When neither
+/// can be read (a truncated file, a config that no longer validates) it falls back to
+/// `checkpoint.old`, and fails naming every problem when nothing can be read.
 pub fn load(run_dir: &Path) -> Result<Loaded> {
+    let (current, tmp, old) = (dir(run_dir), run_dir.join("checkpoint.tmp"), old_dir(run_dir));
     if !exists(run_dir) {
         bail!(
             "no checkpoint in {} (expected {}/state.json)",
             run_dir.display(),
-            dir(run_dir).display()
+            current.display()
         );
     }
-    let current = load_dir(&dir(run_dir));
-    let err = match current {
-        Ok(l) => return Ok(l),
-        Err(e) => e,
-    };
-    let old = old_dir(run_dir);
-    if !old.exists() {
-        return Err(err.context(format!("no usable checkpoint in {}", run_dir.display())));
-    }
-    match load_dir(&old) {
-        Ok(l) => {
-            tracing::warn!("{:#}; resuming from the previous checkpoint {}", err, old.display());
-            Ok(l)
+    let mut errors = Vec::new();
+    let between_renames = !current.exists() && tmp.exists();
+    let candidates = [
+        (&current, !between_renames),
+        (&tmp, between_renames),
+        (&old, old.exists()),
+    ];
+    for (d, tried) in candidates {
+        if !tried {
+            continue;
         }
-        Err(e_old) => bail!("no usable checkpoint in {}: {err:#}; and {e_old:#}", run_dir.display()),
+        match load_dir(d) {
+            Ok(l) if errors.is_empty() => return Ok(l),
+            Ok(l) => {
+                tracing::warn!("{}; resuming from the checkpoint in {}", errors.join("; "), d.display());
+                return Ok(l);
+            }
+            Err(e) => errors.push(format!("{e:#}")),
+        }
     }
+    if between_renames {
+        errors.insert(0, format!("{} is missing", current.display()));
+    }
+    bail!("no usable checkpoint in {}: {}", run_dir.display(), errors.join("; "))
 }
 
 fn load_dir(d: &Path) -> Result<Loaded> {

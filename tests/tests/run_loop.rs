@@ -184,6 +184,42 @@ fn unreadable_checkpoint_falls_back_to_the_previous_one() {
     assert_eq!(summary(&dir)["env_steps"].as_u64().unwrap(), 1024);
 }
 
+/// A crash between the two renames of a save leaves `checkpoint.old` (the previous one), no
+/// `checkpoint`, and the new one complete in `checkpoint.tmp`: the resume takes the new one, so
+/// nothing trained is lost. With `checkpoint.tmp` incomplete it falls back to `checkpoint.old`.
+#[test]
+fn a_crash_between_the_checkpoint_renames_resumes_from_the_newest_complete_one() {
+    for complete in [true, false] {
+        let dir = scratch_dir(&format!("loop-renames-{complete}"));
+        let mut a = CORRIDOR.to_vec();
+        a.extend_from_slice(&["--total-steps", "1024", "--stop-at", "448", "--checkpoint-every", "2"]);
+        assert!(learner(&args(&dir, &a)).status.success());
+        let (new_updates, old_updates) = (
+            state(&dir, "checkpoint")["updates"].as_u64().unwrap(),
+            state(&dir, "checkpoint.old")["updates"].as_u64().unwrap(),
+        );
+        assert!(new_updates > old_updates);
+        // The state between `checkpoint -> checkpoint.old` and `checkpoint.tmp -> checkpoint`.
+        std::fs::rename(dir.join("checkpoint"), dir.join("checkpoint.tmp")).unwrap();
+        if !complete {
+            std::fs::write(dir.join("checkpoint.tmp/model.safetensors"), b"torn").unwrap();
+        }
+        let out = learner(&args(&dir, &["--resume", dir.to_str().unwrap(), "--stop-at", "0"]));
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(out.status.success(), "{stderr}");
+        let resumed = state(&dir, "checkpoint")["updates"].as_u64().unwrap();
+        let want = if complete { new_updates } else { old_updates };
+        assert_eq!(
+            resumed, want,
+            "complete tmp {complete}: resumed from the newest complete checkpoint; {stderr}"
+        );
+        assert!(
+            complete || stderr.contains("checkpoint.old"),
+            "says it fell back: {stderr}"
+        );
+    }
+}
+
 /// A state.json whose config no longer validates (batch_size 0 used to panic under a lock) is
 /// refused with one line when there is nothing to fall back to.
 #[test]
