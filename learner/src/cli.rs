@@ -262,9 +262,23 @@ impl Cli {
         })
     }
 
-    /// Builds the config from the layers the user gave (not used with --resume).
+    /// Builds the config from the layers the user gave (not used with --resume). With
+    /// `--print-config` no Python runs ([`ConfigLayers::without_python`]): printing a config
+    /// imports none of the modules it names.
     pub fn train_config(&self) -> Result<TrainConfig, ConfigError> {
+        self.layers(self.print_config)
+    }
+
+    /// As [`Cli::train_config`], never running Python (sweep planning of a spec's runs).
+    pub fn planned_config(&self) -> Result<TrainConfig, ConfigError> {
+        self.layers(true)
+    }
+
+    fn layers(&self, no_python: bool) -> Result<TrainConfig, ConfigError> {
         let mut layers = ConfigLayers::new();
+        if no_python {
+            layers = layers.without_python();
+        }
         if let Some(path) = &self.config {
             layers = layers.file(path)?;
         }

@@ -173,6 +173,47 @@ fn gym_bad_envs_are_usage_errors() {
     }
 }
 
+/// Printing a config imports nothing it names: `--print-config` of a run whose module does not
+/// exist prints the config (training it is what fails, as above), and a sweep plans such a run
+/// without importing it either.
+#[test]
+fn printing_a_gym_config_runs_none_of_its_python() {
+    if venv_python("printing_a_gym_config_runs_none_of_its_python").is_none() {
+        return;
+    }
+    let args = [
+        "--env",
+        "gym:CartPole-v1",
+        "--gym-import",
+        "no_such_soap_module",
+        "--set",
+        "gym.wrappers=[\"time.sleep\"]",
+        "--print-config",
+    ];
+    let out = gym_learner(&args);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let printed = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        printed.contains("no_such_soap_module") && printed.contains("time.sleep"),
+        "{printed}"
+    );
+
+    // A sweep plans it (not a spec error, exit 2, which importing the module would give) and
+    // the run itself, the one that trains, is what fails and is reported.
+    let dir = scratch_dir("gym-plan");
+    let spec = dir.join("spec.toml");
+    std::fs::write(
+        &spec,
+        "envs = [\"gym:CartPole-v1\"]\nalgos = [\"ppo\"]\nseeds = [1]\ntotal_steps = 256\n\
+         [set]\n\"gym.imports\" = [\"no_such_soap_module\"]\n",
+    )
+    .unwrap();
+    let out = soap_tests::sweep::sweep(&spec, &dir.join("out"), &["--jobs", "1"]);
+    let err = stderr(&out);
+    assert_eq!(out.status.code(), Some(1), "planned, then the run failed: {err}");
+    assert!(err.contains("failed"), "{err}");
+}
+
 /// `--env gym:SoapFault-v0` whose env first reset with seed `fail_seed` raises in step
 /// `fail_at` (0: in reset), with the run's seed and env count.
 fn fault_args(fail_at: u32, fail_seed: u64, seed: u64, n_envs: usize) -> Vec<String> {

@@ -39,6 +39,8 @@ pub struct ConfigLayers {
     file: Table,
     sets: Table,
     flags: Table,
+    /// Build without making a `gym:` env to check its id ([`ConfigLayers::without_python`]).
+    no_python: bool,
 }
 
 impl ConfigLayers {
@@ -79,6 +81,14 @@ impl ConfigLayers {
         Ok(self)
     }
 
+    /// Builds without running any Python: a `gym:` env id is not made to check it (that would
+    /// import its module, `gym.imports` and `gym.wrappers`), so printing or planning a config
+    /// someone else wrote runs none of its code; the run that trains it checks the id.
+    pub fn without_python(mut self) -> Self {
+        self.no_python = true;
+        self
+    }
+
     /// An explicit flag (`--env`, `--algo`, `--total-steps`, `--seed`): the top layer.
     pub fn flag(mut self, key: &str, value: impl Into<Value>) -> Self {
         insert_dotted(&mut self.flags, key, value.into());
@@ -111,7 +121,9 @@ impl ConfigLayers {
             Some(other) => return Err(ConfigError::Invalid(format!("env must be a string, got {other}"))),
             None => return Err(ConfigError::MissingEnv),
         };
-        crate::env::make_env(&env).map_err(|e| ConfigError::UnknownEnv(one_line(&e.to_string())))?;
+        if !(self.no_python && crate::env::gym::gym_id(&env).is_some()) {
+            crate::env::make_env(&env).map_err(|e| ConfigError::UnknownEnv(one_line(&e.to_string())))?;
+        }
         let algo: Algo = match user.get("algo") {
             Some(Value::String(s)) => s.parse()?,
             Some(other) => return Err(ConfigError::Invalid(format!("algo must be a string, got {other}"))),

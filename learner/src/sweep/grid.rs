@@ -153,11 +153,12 @@ fn child_args(spec: &Spec, cell: &Cell, seed: u64) -> Vec<String> {
     args
 }
 
-/// The config `learner ARGS` would train.
+/// The config `learner ARGS` would train, planned without running any Python (a `gym:` id is
+/// checked by its run).
 fn planned_config(args: &[String]) -> Result<TrainConfig, String> {
     let cli = Cli::try_parse_from(std::iter::once("learner").chain(args.iter().map(String::as_str)))
         .map_err(|e| one_line(&e.to_string()))?;
-    cli.train_config().map_err(|e| e.to_string())
+    cli.planned_config().map_err(|e| e.to_string())
 }
 
 /// A value as a word: strings without their quotes.
