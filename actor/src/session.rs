@@ -193,6 +193,7 @@ fn registered(
         if shm.is_some() { "shm" } else { "grpc" }
     );
     let own = vec![(reply.first_env as usize, reply.n_envs as usize)];
+    crate::grant::check(&own, run.chunk_steps, run.obs_dim).map_err(|e| fatal(anyhow!(e)))?;
     let mut envs = kept.reconcile(&own, &run).map_err(fatal)?;
     let mut link = match shm {
         Some(s) => Link::shm(s),
@@ -485,6 +486,7 @@ impl Acting {
                 return Err(self.lost(anyhow!(e)));
             }
             if let Some(slices) = beat.take_slices().filter(|_| self.sync) {
+                crate::grant::check(&slices, run.chunk_steps, run.obs_dim).map_err(|e| fatal(anyhow!(e)))?;
                 let current = std::mem::take(envs);
                 *envs = kept.reconcile_from(current, &slices, run).map_err(fatal)?;
             }
