@@ -117,6 +117,11 @@ pub struct Cli {
     /// Seconds of silence after which an actor is lost and its envs are free.
     #[arg(long, value_name = "SECS", default_value_t = 5.0)]
     pub actor_timeout: f64,
+    /// Synchronous runs: seconds after a version is published (or an actor got its slots)
+    /// within which every slot's chunk must arrive; an actor that heartbeats but sends none (a
+    /// hung env) then loses its slots to the others.
+    #[arg(long, value_name = "SECS", default_value_t = 600.0)]
+    pub chunk_timeout: f64,
     /// Checkpoint every this many updates (and always at the end); 0 = only at the end.
     #[arg(long, value_name = "UPDATES", default_value_t = 20)]
     pub checkpoint_every: u64,

@@ -102,6 +102,9 @@ fn serve_options(cli: &Cli) -> Result<ServeOptions, Usage> {
     if !(cli.actor_timeout > 0.0 && cli.actor_timeout.is_finite()) {
         return Err(Usage("--actor-timeout must be a positive number of seconds".into()));
     }
+    if !(cli.chunk_timeout > 0.0 && cli.chunk_timeout.is_finite()) {
+        return Err(Usage("--chunk-timeout must be a positive number of seconds".into()));
+    }
     let security = cli.serve_security(listen).map_err(Usage)?;
     Ok(ServeOptions {
         listen,
@@ -114,6 +117,7 @@ fn serve_options(cli: &Cli) -> Result<ServeOptions, Usage> {
         status_needs_token: security.status_needs_token,
         shm: !cli.no_shm,
         actor_timeout: Duration::from_secs_f64(cli.actor_timeout),
+        chunk_timeout: Duration::from_secs_f64(cli.chunk_timeout),
         max_chunk_bytes: cli.max_chunk_mib << 20,
         // Async: a short queue keeps chunks fresh (every queued chunk ages while it waits);
         // sync: room for one version's chunks from many actors.

@@ -371,3 +371,60 @@ fn default_envs_fit_the_run_and_unfixable_errors_end_the_actor() {
     );
     wait_finished(&mut l, Duration::from_secs(60), &run);
 }
+
+/// A registered sync actor that heartbeats but never sends a chunk (a hung env) loses its slots
+/// after `--chunk-timeout`: a real actor adopts them and the run finishes. Its one chunk, with
+/// `seq = u64::MAX`, is refused for that seq.
+#[test]
+fn a_sync_actor_that_sends_no_chunks_loses_its_slots_and_the_run_advances() {
+    let dir = scratch_dir("chunkless");
+    let args = corridor_l3_soap(&[
+        "--total-steps",
+        "1024",
+        "--set",
+        "ppo.n_envs=2",
+        "--no-shm",
+        "--chunk-timeout",
+        "3",
+    ]);
+    let (mut l, url) = start_learner(&dir, "127.0.0.1:0", &args);
+    let runtime = rt();
+    let (hung_id, hung_secret) = runtime.block_on(async {
+        let mut client = connect(&url, None, None, 64 << 20).await.unwrap();
+        let mut req = registration("hung", Transport::Grpc);
+        req.n_envs = 1;
+        let r = client.register(req).await.unwrap().into_inner();
+        // Refused sequence numbers: the largest, and then a replay of a used one.
+        let t = 64;
+        let max = send_chunk(&mut client, chunk(r.actor_id, &r.secret, u64::MAX, t))
+            .await
+            .unwrap_err();
+        assert_eq!(max.code(), Code::InvalidArgument, "seq = u64::MAX");
+        assert!(max.message().contains("largest sequence number"), "{}", max.message());
+        (r.actor_id, r.secret)
+    });
+    // The hung actor keeps heartbeating, so only the missing chunks can reclaim its slot.
+    let beating = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(true));
+    let beats = {
+        let (url, beating) = (url.clone(), beating.clone());
+        std::thread::spawn(move || {
+            rt().block_on(async {
+                let mut client = connect(&url, None, None, 64 << 20).await.unwrap();
+                while beating.load(std::sync::atomic::Ordering::SeqCst) {
+                    let beat = HeartbeatRequest {
+                        actor_id: hung_id,
+                        secret: hung_secret.clone(),
+                        ..Default::default()
+                    };
+                    let _ = client.heartbeat(beat).await;
+                    tokio::time::sleep(Duration::from_millis(300)).await;
+                }
+            })
+        })
+    };
+    let _real = soap_tests::cluster::start_actor(&url, &["--envs", "1", "--transport", "grpc"]);
+    wait_finished(&mut l, Duration::from_secs(120), &dir);
+    beating.store(false, std::sync::atomic::Ordering::SeqCst);
+    beats.join().unwrap();
+    assert!(soap_tests::summary(&dir)["env_steps"].as_u64().unwrap() >= 1024);
+}

@@ -39,6 +39,19 @@ impl SyncBatch {
         }
     }
 
+    /// The env slots with no chunk for the current version yet.
+    pub fn missing(&self) -> Vec<usize> {
+        (0..self.n_envs)
+            .filter(|&e| {
+                !self
+                    .parts
+                    .range(..=e)
+                    .next_back()
+                    .is_some_and(|(&f, r)| e < f + r.shape.n_envs)
+            })
+            .collect()
+    }
+
     /// Offers the chunk of envs `first_env..` (non-overlapping ranges come from the registry).
     pub fn offer(&mut self, first_env: usize, rollout: Rollout) -> Offer {
         let overlaps = self

@@ -51,6 +51,8 @@ pub struct ServeOptions {
     pub shm: bool,
     /// An actor silent this long is lost.
     pub actor_timeout: Duration,
+    /// Sync mode: how long after a version (or its slots) an actor may go without a chunk.
+    pub chunk_timeout: Duration,
     /// Inbound chunk size limit (gRPC decoding and shm payloads).
     pub max_chunk_bytes: usize,
     /// Bounded queue of validated chunks waiting for the trainer.

@@ -92,6 +92,8 @@ pub struct ActorEntry {
     lost_at: Option<Instant>,
     /// Why it left, when it said so before going (its env raised, ...).
     pub left_reason: Option<String>,
+    /// When it last got slots to fill (registered, or adopted a lost actor's).
+    slots_since: Instant,
 }
 
 impl ActorEntry {
@@ -343,6 +345,7 @@ impl Registry {
             chunks: 0,
             rejected: 0,
             last_seen: Instant::now(),
+            slots_since: Instant::now(),
             policy_lag: 0,
             connected: true,
             lost_at: None,
@@ -563,6 +566,7 @@ impl Registry {
                 self.slots[s.first..s.end()].fill(adopter);
                 if let Some(a) = adopter.and_then(|aid| self.actors.get_mut(&aid)) {
                     a.adopted.push(s);
+                    a.slots_since = Instant::now();
                 }
             }
         }
@@ -583,6 +587,41 @@ impl Registry {
         for (_, id) in &lost[..lost.len() - KEEP_LOST] {
             self.actors.remove(id);
         }
+    }
+
+    /// Sync mode: loses every connected actor that holds one of the env slots in `missing`
+    /// (no chunk for the current version yet) and got its slots, like the version itself
+    /// (`published`), more than `deadline` ago: an actor that heartbeats but sends nothing (a
+    /// hung env) must not hold the run. Its slots go to the others; returns how many were lost.
+    pub fn expire_chunkless(&mut self, missing: &[usize], published: Instant, deadline: Duration) -> usize {
+        if !self.sync {
+            return 0;
+        }
+        let now = Instant::now();
+        let mut holders: Vec<u64> = missing
+            .iter()
+            .filter_map(|&e| self.slots.get(e).copied().flatten())
+            .collect();
+        holders.sort_unstable();
+        holders.dedup();
+        let late: Vec<u64> = holders
+            .into_iter()
+            .filter(|id| {
+                self.actors
+                    .get(id)
+                    .is_some_and(|a| a.connected && now.duration_since(a.slots_since.max(published)) > deadline)
+            })
+            .collect();
+        for &id in &late {
+            if let Some(a) = self.actors.get_mut(&id) {
+                a.left_reason = Some(format!(
+                    "sent no chunk for {:.0} s while holding env slots (--chunk-timeout)",
+                    deadline.as_secs_f64()
+                ));
+            }
+            self.lose(id);
+        }
+        late.len()
     }
 
     /// Loses every actor silent for longer than `timeout`; returns how many.
@@ -726,6 +765,43 @@ mod tests {
             r.check_chunk(b.id, &b.secret, 0, Transport::Grpc, 2, 2),
             Err(IdentityError::Replayed { next: 1, .. })
         ));
+    }
+
+    /// A sync actor that heartbeats but sends no chunk loses its slots once the deadline has
+    /// passed since both the version and its own slots; the adopter gets a fresh deadline.
+    #[test]
+    fn a_sync_actor_without_chunks_loses_its_slots_after_the_deadline() {
+        let mut r = Registry::new(4, true);
+        let a = reg(&mut r, 2).unwrap();
+        let b = reg(&mut r, 2).unwrap();
+        let deadline = Duration::from_millis(50);
+        let published = Instant::now();
+        assert_eq!(
+            r.expire_chunkless(&[2, 3], published, deadline),
+            0,
+            "within the deadline"
+        );
+        std::thread::sleep(Duration::from_millis(80));
+        assert_eq!(r.expire_chunkless(&[], published, deadline), 0, "every slot delivered");
+        assert_eq!(r.expire_chunkless(&[2, 3], published, deadline), 1);
+        assert!(!r.actors[&b.id].connected);
+        assert!(r.actors[&b.id]
+            .left_reason
+            .as_deref()
+            .unwrap()
+            .contains("--chunk-timeout"));
+        let held = r.heartbeat(a.id, &a.secret).unwrap();
+        assert_eq!(held.len(), 2, "a adopted b's slots: {held:?}");
+        // a just got them: not expired for b's lateness, even with the old version time.
+        assert_eq!(r.expire_chunkless(&[2, 3], published, deadline), 0);
+        let mut asynchronous = Registry::new(4, false);
+        reg(&mut asynchronous, 2).unwrap();
+        std::thread::sleep(Duration::from_millis(80));
+        assert_eq!(
+            asynchronous.expire_chunkless(&[0, 1], published, deadline),
+            0,
+            "sync only"
+        );
     }
 
     #[test]

@@ -26,7 +26,7 @@ use soap_proto::{EnvSpec, RunInfo, Weights};
 use std::path::Path;
 use std::sync::atomic::Ordering;
 use std::sync::{Arc, Mutex};
-use std::time::Duration;
+use std::time::{Duration, Instant};
 use tokio::runtime::Runtime;
 use tokio::sync::{mpsc, watch};
 use tokio::task::JoinHandle;
@@ -54,6 +54,8 @@ pub struct Actors {
     /// The run's VecNormalize statistics, merged from actor reports (`ppo.normalize` runs).
     normalizer: Option<NormStats>,
     version: u64,
+    /// When the current version was published, or slots last changed hands for lack of chunks.
+    published: Instant,
     /// Episode returns and lengths computed from the chunks' own rewards and done flags.
     tracker: EpisodeTracker,
     /// Episodes of the chunks taken since the last rollout was handed out.
@@ -149,6 +151,7 @@ impl Actors {
             children,
             normalizer,
             version,
+            published: Instant::now(),
             // A resumed run joins every env mid-episode: its first partial episodes do not count.
             tracker: if resumed {
                 EpisodeTracker::resumed()
@@ -163,11 +166,15 @@ impl Actors {
 
     /// Expires silent actors, re-announces a changed async budget, notes exited local actors.
     fn housekeeping(&mut self) {
-        self.shared
-            .registry
-            .lock()
-            .expect("registry lock")
-            .expire(self.opts.actor_timeout);
+        let mut registry = self.shared.registry.lock().expect("registry lock");
+        registry.expire(self.opts.actor_timeout);
+        if self.opts.sync
+            && registry.expire_chunkless(&self.sync_batch.missing(), self.published, self.opts.chunk_timeout) > 0
+        {
+            // The adopters get the whole deadline for the slots they just took over.
+            self.published = Instant::now();
+        }
+        drop(registry);
         let chunk_budget = self.budget();
         if !self.opts.sync && chunk_budget != self.shared.weights.borrow().chunk_budget {
             // Actors came or went: re-announce this version with the new budget, so the
@@ -266,6 +273,7 @@ impl RolloutSource for Actors {
 
     fn publish(&mut self, agent: &Agent, version: u64) -> Result<()> {
         self.version = version;
+        self.published = Instant::now();
         self.shared.version.store(version, Ordering::SeqCst);
         let w = weights_message(agent, version, &self.normalizer, false, self.budget())?;
         self.shared.weights.send_replace(Arc::new(w));
