@@ -184,6 +184,7 @@ fn registered(
 ) -> Result<(), Failure> {
     let run = RunSetup::new(reply, &target.trust)?;
     kept.join(&reply.run_id);
+    leave_if_an_env_hangs(rt, client, reply);
     tracing::info!(
         "registered as {} for envs {}..{} of {} over {}",
         reply.actor_id,
@@ -212,6 +213,32 @@ fn registered(
     let outcome = acting.act(rt, &run, &mut link, &beat, kept, &mut envs);
     kept.park(envs);
     outcome
+}
+
+/// Installs the gym watchdog's hang hook: a hung env's call cannot be interrupted, so the
+/// watchdog thread tells the learner why this actor leaves (its slots are freed at once and
+/// `Status` shows the reason), logs it and exits with the watchdog's code.
+fn leave_if_an_env_hangs(rt: &Runtime, client: &Client, reply: &RegisterReply) {
+    let (handle, client, actor_id, secret) = (
+        rt.handle().clone(),
+        client.clone(),
+        reply.actor_id,
+        reply.secret.clone(),
+    );
+    soap_common::env::gym::watchdog::set_hang_hook(Box::new(move |reason| {
+        tracing::error!("{reason}");
+        let req = HeartbeatRequest {
+            actor_id,
+            secret: secret.clone(),
+            leaving: reason.to_string(),
+        };
+        let mut client = client.clone();
+        let said = handle.block_on(async { tokio::time::timeout(LEAVING_TIMEOUT, client.heartbeat(unary(req))).await });
+        if !matches!(said, Ok(Ok(_))) {
+            tracing::warn!("could not tell the learner why this actor stops");
+        }
+        std::process::exit(soap_common::env::gym::watchdog::HUNG_EXIT);
+    }));
 }
 
 /// The transport the flags and the learner allow: shared memory when asked for (or, with

@@ -167,6 +167,7 @@ impl From<&TrainConfig> for WireConfig {
                 wrappers: c.gym.wrappers.clone(),
                 atari: c.gym.atari,
                 terminal_on_life_loss: c.gym.terminal_on_life_loss,
+                step_timeout: c.gym.step_timeout,
                 frame_stack: c.gym.frame_stack.map(|k| k as u64),
             }),
         }
@@ -252,6 +253,7 @@ impl TryFrom<WireConfig> for TrainConfig {
                 Some(g) => GymParams {
                     atari: g.atari,
                     terminal_on_life_loss: g.terminal_on_life_loss,
+                    step_timeout: g.step_timeout,
                     frame_stack: g.frame_stack.map(|k| size("gym.frame_stack", k)).transpose()?,
                     ..GymParams::from_json(g.imports, &g.kwargs_json, g.wrappers).map_err(ConfigWireError::Invalid)?
                 },
@@ -293,7 +295,7 @@ mod tests {
             config.ppo.target_kl = Some(0.015);
             if env == "CartPole-v1" && algo == "ppo" {
                 config.gym = toml::from_str(
-                    "imports = [\"minigrid\"]\nwrappers = [\"minigrid.wrappers.ImgObsWrapper\"]\natari = false\nframe_stack = 2\n[kwargs]\nsize = 11\n",
+                    "imports = [\"minigrid\"]\nwrappers = [\"minigrid.wrappers.ImgObsWrapper\"]\natari = false\nframe_stack = 2\nstep_timeout = 7.5\n[kwargs]\nsize = 11\n",
                 )
                 .unwrap();
             }

@@ -351,3 +351,64 @@ fn gym_actor_exception_exits_nonzero_and_status_shows_why() {
         })
     });
 }
+
+/// A `step` that hangs (the env sleeps for an hour at step 60) stops the run within the
+/// deadline `gym.step_timeout` gives it: in-process the learner exits 3 naming the env; an
+/// actor tells the learner why before it exits 3 (Status shows the reason long before its
+/// 30 s silence timeout).
+#[test]
+fn a_hung_gym_step_stops_the_run_at_the_deadline_naming_the_env() {
+    if venv_python("a_hung_gym_step").is_none() {
+        return;
+    }
+    let hang = ["--set", "env.kwargs.hang=true", "--set", "gym.step_timeout=2"].map(str::to_owned);
+    let dir = scratch_dir("gym-hang");
+    let mut args = fault_args(60, 0, 0, 1);
+    args.extend(hang.clone());
+    args.extend(["--run-dir".to_owned(), dir.to_str().unwrap().to_owned()]);
+    let started = std::time::Instant::now();
+    let out = gym_learner(&args.iter().map(String::as_str).collect::<Vec<_>>());
+    let err = stderr(&out);
+    assert_eq!(out.status.code(), Some(3), "{err}");
+    assert!(
+        started.elapsed() < Duration::from_secs(60),
+        "stopped at the deadline: {err}"
+    );
+    assert!(
+        err.contains("gym:SoapFault-v0") && err.contains("gym.step_timeout"),
+        "{err}"
+    );
+
+    let dir = scratch_dir("gym-hang-actor");
+    std::fs::create_dir_all(&dir).unwrap();
+    let mut args = fault_args(60, 0, 0, 1);
+    args.extend(hang);
+    args.extend(["--total-steps", "100000", "--actor-timeout", "30"].map(str::to_owned));
+    let args: Vec<&str> = args.iter().map(String::as_str).collect();
+    std::env::set_var("PYTHONPATH", workspace_root().join("tests").join("gym"));
+    let (_learner, url) = start_learner(&dir, "127.0.0.1:0", &args);
+    let log = dir.with_extension("actor.log");
+    let child = Command::new(bin("actor"))
+        .args(["--connect", &url, "--envs", "1"])
+        .env("PYTHONPATH", workspace_root().join("tests").join("gym"))
+        .stdout(Stdio::null())
+        .stderr(std::fs::File::create(&log).unwrap())
+        .spawn()
+        .expect("spawn actor");
+    let mut actor = Proc { child };
+    let code = actor.wait_exit(Duration::from_secs(60));
+    let text = std::fs::read_to_string(&log).unwrap_or_default();
+    assert_eq!(code, Some(3), "actor: {text}");
+    wait_until(Duration::from_secs(10), "the hung actor's reason in Status", || {
+        status(&url).is_some_and(|s| {
+            s["actors"].as_array().is_some_and(|rows| {
+                rows.iter().any(|r| {
+                    r["connected"] == false
+                        && r["left_reason"]
+                            .as_str()
+                            .is_some_and(|m| m.contains("gym.step_timeout"))
+                })
+            })
+        })
+    });
+}

@@ -237,6 +237,7 @@ impl Environment for GymEnv {
         }
         self.resets += 1;
         self.restart = None;
+        let _deadline = super::watchdog::guard(|| format!("reset of {} (seed {seed:?})", self.id));
         let result = Python::attach(|py| {
             let out = self
                 .bridge(py)?
@@ -284,6 +285,12 @@ impl Environment for GymEnv {
                 space: self.action_space.clone(),
             });
         }
+        let _deadline = super::watchdog::guard(|| {
+            format!(
+                "a step of {} (the env first reset with seed {:?})",
+                self.id, self.first_seed
+            )
+        });
         let result = Python::attach(|py| -> Result<StepOutcome, String> {
             let bridge = self.bridge(py)?;
             let out = match action {

@@ -7,7 +7,9 @@
 //! - [`settings`]: [`GymParams`] (the `[gym]` config: imports, make kwargs), the venv lookup.
 //! - [`python`]: the interpreter, the venv's site-packages, the bridge module (`bridge.py`).
 //! - [`gym_env`]: [`GymEnv`], the `Environment` over one gymnasium env object.
+//! - [`watchdog`]: the deadline on each call into an env (`gym.step_timeout`).
 pub mod settings;
+pub mod watchdog;
 
 #[cfg(feature = "gym")]
 pub mod gym_env;

@@ -30,6 +30,10 @@ pub struct GymParams {
     /// `AtariWrapper(terminal_on_life_loss)`). None: SB3's default, on; the paper's PPO-LSTM
     /// Atari entry turns it off. An error on an env without the preprocessing.
     pub terminal_on_life_loss: Option<bool>,
+    /// Seconds a `reset` or `step` of the env may take before the run stops (a hung env):
+    /// the process then says which env and exits 3 ([`super::watchdog`]). None: 300 s; 0:
+    /// no deadline.
+    pub step_timeout: Option<f64>,
     /// Frames per observation (SB3 `VecFrameStack`, oldest first). None: 4 for a preprocessed
     /// Atari game, 1 (no stacking) otherwise. Must be at least 1. On a non-Atari env the
     /// flattened observations are concatenated (SB3's stacking only for 1-d observations).
@@ -44,6 +48,7 @@ impl GymParams {
             && self.wrappers.is_empty()
             && self.atari.is_none()
             && self.terminal_on_life_loss.is_none()
+            && self.step_timeout.is_none()
             && self.frame_stack.is_none()
     }
 
@@ -52,11 +57,25 @@ impl GymParams {
         serde_json::to_string(&self.kwargs).unwrap_or_else(|_| "{}".to_owned())
     }
 
-    /// Checks what the types do not: a frame stack of at least one frame.
+    /// Checks what the types do not: a frame stack of at least one frame, a deadline that is
+    /// a number of seconds.
     pub fn validate(&self) -> Result<(), String> {
-        match self.frame_stack {
-            Some(0) => Err("gym.frame_stack must be at least 1 (1: no stacking)".to_owned()),
+        if self.frame_stack == Some(0) {
+            return Err("gym.frame_stack must be at least 1 (1: no stacking)".to_owned());
+        }
+        match self.step_timeout {
+            Some(t) if !(t.is_finite() && t >= 0.0) => Err(format!(
+                "gym.step_timeout must be a number of seconds >= 0 (0: no deadline), got {t}"
+            )),
             _ => Ok(()),
+        }
+    }
+
+    /// The deadline of one call into the env (None: none).
+    pub fn call_timeout(&self) -> Option<std::time::Duration> {
+        match self.step_timeout.unwrap_or(DEFAULT_STEP_TIMEOUT) {
+            0.0 => None,
+            t => Some(std::time::Duration::from_secs_f64(t)),
         }
     }
 
@@ -77,12 +96,16 @@ impl GymParams {
     }
 }
 
+/// `gym.step_timeout` when the config says nothing: generous for any real env's step or reset.
+pub const DEFAULT_STEP_TIMEOUT: f64 = 300.0;
+
 /// The params every `gym:` env of this process is built with.
 static PARAMS: Mutex<Option<GymParams>> = Mutex::new(None);
 
 /// Installs the params of the run this process serves (the learner's config, or the one an
 /// actor received); later `gym:` envs are built with them.
 pub fn configure(params: &GymParams) {
+    super::watchdog::set_timeout(params.call_timeout());
     *PARAMS.lock().unwrap_or_else(|e| e.into_inner()) = Some(params.clone());
 }
 
