@@ -86,7 +86,7 @@ fn plan(cli: &Cli) -> Result<(TrainConfig, RunOptions, Acting), Usage> {
         opts.device.open().map_err(|e| Usage(e.to_string()))?;
     }
     let acting = match cli.listen {
-        Some(_) => Acting::Actors(serve_options(cli)?),
+        Some(_) => Acting::Actors(Box::new(serve_options(cli)?)),
         None if cli.local_actors > 0 => return Err(Usage("--local-actors needs --listen ADDR".into())),
         None => Acting::InProcess,
     };

@@ -56,7 +56,7 @@ pub enum Acting {
     /// The learner steps the envs itself.
     InProcess,
     /// Actor processes connect to the learner and step them.
-    Actors(ServeOptions),
+    Actors(Box<ServeOptions>),
 }
 
 /// The config saved in a run's checkpoint, with `total_steps` optionally raised.

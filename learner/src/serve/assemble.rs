@@ -43,11 +43,10 @@ impl SyncBatch {
     pub fn missing(&self) -> Vec<usize> {
         (0..self.n_envs)
             .filter(|&e| {
-                !self
-                    .parts
+                self.parts
                     .range(..=e)
                     .next_back()
-                    .is_some_and(|(&f, r)| e < f + r.shape.n_envs)
+                    .is_none_or(|(&f, r)| e >= f + r.shape.n_envs)
             })
             .collect()
     }

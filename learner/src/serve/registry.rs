@@ -757,10 +757,7 @@ mod tests {
             r.check_chunk(b.id, &b.secret, u64::MAX, Transport::Grpc, 2, 2),
             Err(IdentityError::SeqExhausted(b.id, u64::MAX))
         );
-        assert!(matches!(
-            r.check_chunk(b.id, &b.secret, 0, Transport::Grpc, 2, 2),
-            Ok(_)
-        ));
+        assert!(r.check_chunk(b.id, &b.secret, 0, Transport::Grpc, 2, 2).is_ok());
         assert!(matches!(
             r.check_chunk(b.id, &b.secret, 0, Transport::Grpc, 2, 2),
             Err(IdentityError::Replayed { next: 1, .. })
