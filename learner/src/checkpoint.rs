@@ -176,7 +176,12 @@ pub fn load(run_dir: &Path) -> Result<Loaded> {
         match load_dir(d) {
             Ok(l) if errors.is_empty() => return Ok(l),
             Ok(l) => {
-                tracing::warn!("{}; resuming from the checkpoint in {}", errors.join("; "), d.display());
+                let which = if d == &old {
+                    "the previous checkpoint"
+                } else {
+                    "the checkpoint"
+                };
+                tracing::warn!("{}; resuming from {which} {}", errors.join("; "), d.display());
                 return Ok(l);
             }
             Err(e) => errors.push(format!("{e:#}")),

@@ -81,40 +81,108 @@ fn in_process_sigint_checkpoints_and_the_run_resumes() {
     assert_eq!(summary(&dir)["updates"].as_u64().unwrap(), saved + 3);
 }
 
-/// A full disk mid-run (progress.csv on /dev/full) is an error like any other: acting is closed
-/// (local actors exit), a checkpoint is written and the learner exits non-zero instead of
-/// hanging on its shm bridge.
+/// A filesystem of `size` mounted (tmpfs) at `dir` for the life of the guard: a disk that
+/// really fills. None when this process may not mount (not root), so the caller skips.
+struct SmallDisk {
+    dir: std::path::PathBuf,
+}
+
+impl SmallDisk {
+    fn mount(dir: &Path, size: &str) -> Option<Self> {
+        // SAFETY: geteuid has no preconditions.
+        if unsafe { libc::geteuid() } != 0 {
+            eprintln!("not root: cannot mount a small tmpfs, the disk-full test is skipped");
+            return None;
+        }
+        let ok = Command::new("mount")
+            .args([
+                "-t",
+                "tmpfs",
+                "-o",
+                &format!("size={size}"),
+                "tmpfs",
+                dir.to_str().unwrap(),
+            ])
+            .status()
+            .is_ok_and(|s| s.success());
+        assert!(ok, "mount -t tmpfs failed as root");
+        Some(Self { dir: dir.to_path_buf() })
+    }
+
+    /// Writes zeros into `dir/filler` until the filesystem is full.
+    fn fill(&self) {
+        use std::io::Write;
+        let mut f = std::fs::File::create(self.dir.join("filler")).unwrap();
+        let block = vec![0u8; 64 << 10];
+        while f.write_all(&block).and_then(|()| f.sync_all()).is_ok() {}
+    }
+
+    fn free(&self) {
+        std::fs::remove_file(self.dir.join("filler")).unwrap();
+    }
+}
+
+impl Drop for SmallDisk {
+    fn drop(&mut self) {
+        let _ = Command::new("umount").arg(&self.dir).status();
+    }
+}
+
+/// A disk that fills after several updates, in-process and distributed: the run ends with one
+/// line naming the cause (exit 1, not a hang), the local actors are stopped, the checkpoint
+/// taken before the disk filled is intact, and once there is room again `--resume` finishes
+/// the run with every progress row once (strictly increasing env steps).
 #[test]
-fn disk_full_ends_the_run_cleanly() {
+fn a_disk_that_fills_mid_run_ends_it_cleanly_and_loses_nothing_checkpointed() {
     for distributed in [false, true] {
-        let dir = scratch_dir(&format!("loop-full-{distributed}"));
-        std::os::unix::fs::symlink("/dev/full", dir.join("progress.csv")).unwrap();
+        let mount = scratch_dir(&format!("loop-full-{distributed}"));
+        let Some(disk) = SmallDisk::mount(&mount, "8m") else {
+            return;
+        };
+        let dir = mount.join("run");
         let mut a = CORRIDOR.to_vec();
-        a.extend_from_slice(&["--total-steps", "100000", "--set", "ppo.n_envs=2"]);
+        a.extend_from_slice(&[
+            "--total-steps",
+            "400000",
+            "--set",
+            "ppo.n_envs=2",
+            "--checkpoint-every",
+            "2",
+        ]);
+        let log_path = mount.with_extension("learner.log");
         let mut proc = if distributed {
             a.extend_from_slice(&["--local-actors", "2"]);
+            std::fs::create_dir_all(&dir).unwrap();
             start_learner(&dir, "127.0.0.1:0", &a).0
         } else {
             let child = Command::new(bin("learner"))
                 .args(args(&dir, &a))
                 .stdout(Stdio::null())
-                .stderr(std::fs::File::create(dir.with_extension("learner.log")).unwrap())
+                .stderr(std::fs::File::create(&log_path).unwrap())
                 .spawn()
                 .unwrap();
             Proc { child }
         };
+        wait_until(Duration::from_secs(60), "several updates and a checkpoint", || {
+            dir.join("checkpoint/state.json").exists()
+                && std::fs::read_to_string(dir.join("progress.csv")).is_ok_and(|p| p.lines().count() > 4)
+        });
+        disk.fill();
         let code = proc.wait_exit(Duration::from_secs(60));
-        let log = std::fs::read_to_string(dir.with_extension("learner.log")).unwrap();
+        let log_file = if distributed {
+            dir.with_extension("learner.log")
+        } else {
+            log_path
+        };
+        let log = std::fs::read_to_string(&log_file).unwrap();
         assert_eq!(
             code,
             Some(1),
             "distributed {distributed}: exits with an error, not a hang: {log}"
         );
         assert!(log.contains("No space left on device"), "names the cause: {log}");
-        assert!(
-            dir.join("checkpoint/state.json").exists(),
-            "a checkpoint was still written"
-        );
+        let checkpointed = state(&dir, "checkpoint")["updates"].as_u64().unwrap();
+        assert!(checkpointed >= 2, "the checkpoint before the disk filled is intact");
         if distributed {
             let url = std::fs::read_to_string(dir.join("listen.addr")).unwrap();
             let actors = std::fs::read_dir("/proc")
@@ -128,42 +196,23 @@ fn disk_full_ends_the_run_cleanly() {
                 .count();
             assert_eq!(actors, 0, "the local actors were stopped");
         }
-    }
-}
-
-/// The same mid-run: progress.csv is a pipe whose reader goes away after two rows, so the third
-/// row's write fails (EPIPE) while actors are streaming and the shm bridge is busy. The run
-/// must still close acting, checkpoint the updates it did and exit.
-#[test]
-fn io_error_mid_run_ends_a_distributed_run_cleanly() {
-    use std::io::Read;
-    let dir = scratch_dir("loop-epipe");
-    let fifo = dir.join("progress.csv");
-    assert!(Command::new("mkfifo").arg(&fifo).status().unwrap().success());
-    let reader = std::thread::spawn(move || {
-        let mut f = std::fs::File::open(&fifo).unwrap();
-        let (mut seen, mut byte) = (0, [0u8; 1]);
-        while seen < 3 && f.read(&mut byte).unwrap() == 1 {
-            seen += usize::from(byte[0] == b'\n');
+        disk.free();
+        let mut resume = vec!["--resume", dir.to_str().unwrap(), "--total-steps", "4096"];
+        if distributed {
+            resume.extend(["--listen", "127.0.0.1:0", "--local-actors", "2"]);
         }
-    });
-    let mut a = CORRIDOR.to_vec();
-    a.extend_from_slice(&[
-        "--total-steps",
-        "100000",
-        "--set",
-        "ppo.n_envs=2",
-        "--local-actors",
-        "2",
-    ]);
-    let (mut proc, _) = start_learner(&dir, "127.0.0.1:0", &a);
-    reader.join().unwrap();
-    let code = proc.wait_exit(Duration::from_secs(60));
-    let log = std::fs::read_to_string(dir.with_extension("learner.log")).unwrap();
-    assert_eq!(code, Some(1), "exits with an error, not a hang: {log}");
-    assert!(log.contains("progress.csv"), "names what failed: {log}");
-    let updates = state(&dir, "checkpoint")["updates"].as_u64().unwrap();
-    assert!(updates >= 2, "the trained updates were checkpointed: {updates}");
+        let out = learner(&args(&dir, &resume));
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        let steps: Vec<u64> = soap_tests::progress_columns(&dir)["env_steps"]
+            .iter()
+            .map(|&x| x as u64)
+            .collect();
+        assert!(
+            steps.windows(2).all(|w| w[0] < w[1]),
+            "each row once, in order: {steps:?}"
+        );
+        assert_eq!(*steps.last().unwrap(), 4096);
+    }
 }
 
 /// A crash that left the current checkpoint unreadable (here: a truncated state.json) falls
