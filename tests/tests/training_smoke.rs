@@ -66,10 +66,9 @@ fn dac_corridor_l3_three_seeds() {
     assert!(mean >= 0.8, "DAC corridor-l3 mean {mean} < 0.8 (per seed {per_seed:?})");
 }
 
-/// PPOC on corridor-l3 in 8k steps: mean ≥ 0.6 over seeds 1–3 (the paper: 0.76 over 5), with
-/// the default option-policy baseline V_Ω(s) (`options.ppoc_baseline = "state"`, ARCHITECTURE.md
-/// §12.5). Measured: 0.70, 0.92, 0.76 on seeds 1–3; the authors' `option` baseline gets 0.18,
-/// 0.28, 0.56, which is why it is not the default.
+/// PPOC (the authors' final form, `--algo ppoc`'s default) on corridor-l3 in 8k steps: mean
+/// ≥ 0.6 over seeds 1–3 (the paper: 0.76 over 5; the authors' code here: 0.78 over seeds 1–10).
+/// Measured: 0.72, 0.82, 0.82 on seeds 1–3 (docs/results/baselines.md).
 #[test]
 fn ppoc_corridor_l3_three_seeds() {
     let (mean, per_seed) = corridor_l3_mean("ppoc");
