@@ -11,7 +11,7 @@ actions the env received with the ones the policy sent. Episodes last `length` s
 `SoapFault-v0` raises `RuntimeError("soap test fault at step N")` in `step` number `fail_at`
 (or in `reset` when `fail_at` is 0) of the env whose first reset had seed `fail_seed` (any env
 when it is None), for the fault tests; with `hang=True` it sleeps there for an hour instead (a
-hung env). `SoapText-v0` has a Text observation
+hung env), with `nan=True` it returns a NaN observation instead. `SoapText-v0` has a Text observation
 space, which the bridge must refuse.
 """
 
@@ -83,8 +83,8 @@ class FaultEnv(gymnasium.Env):
     observation_space = spaces.Box(-1.0, 1.0, (2,), np.float32)
     action_space = spaces.Discrete(2)
 
-    def __init__(self, fail_at=3, fail_seed=None, hang=False):
-        self.fail_at, self.fail_seed, self.t, self.hang = fail_at, fail_seed, 0, hang
+    def __init__(self, fail_at=3, fail_seed=None, hang=False, nan=False):
+        self.fail_at, self.fail_seed, self.t, self.hang, self.nan = fail_at, fail_seed, 0, hang, nan
         self.armed = fail_seed is None
 
     def reset(self, seed=None, options=None):
@@ -100,6 +100,8 @@ class FaultEnv(gymnasium.Env):
         if self.armed and self.t == self.fail_at:
             if self.hang:
                 time.sleep(3600)
+            if self.nan:
+                return np.array([0.0, np.nan], np.float32), 0.0, False, False, {}
             raise RuntimeError(f"soap test fault at step {self.t}")
         return np.zeros(2, np.float32), 0.0, False, False, {}
 

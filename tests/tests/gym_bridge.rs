@@ -412,3 +412,30 @@ fn a_hung_gym_step_stops_the_run_at_the_deadline_naming_the_env() {
         })
     });
 }
+
+/// An env that returns a NaN observation (env #1 at its step 40) is named where it happens: the
+/// in-process run stops with one line naming the env, its index, the step and the value (exit 1,
+/// with a checkpoint), instead of training on it until the loss diverges.
+#[test]
+fn a_non_finite_env_output_is_named_where_it_happens() {
+    if venv_python("a_non_finite_env_output").is_none() {
+        return;
+    }
+    let dir = scratch_dir("gym-nan");
+    let mut args = fault_args(40, 1, 0, 2);
+    args.extend(["--set", "env.kwargs.nan=true", "--run-dir", dir.to_str().unwrap()].map(str::to_owned));
+    let out = gym_learner(&args.iter().map(String::as_str).collect::<Vec<_>>());
+    let err = stderr(&out);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("gym:SoapFault-v0")
+            && err.contains("#1")
+            && err.contains("observation[1] = NaN")
+            && err.contains("step 40"),
+        "{err}"
+    );
+    assert!(
+        dir.join("checkpoint/state.json").exists(),
+        "the state reached is checkpointed"
+    );
+}

@@ -92,6 +92,7 @@ impl VecEnv {
             if let Some(e) = env.take_error() {
                 return Err(e.at_env(i));
             }
+            check_output(id, i, 0, row, 0.0)?;
         }
         Ok(Self {
             id: id.to_owned(),
@@ -207,6 +208,8 @@ impl VecEnv {
             };
             let final_row = &mut out.final_obs[i * obs_dim..(i + 1) * obs_dim];
             let outcome = self.envs[i].step(action, final_row).map_err(|e| e.at_env(i))?;
+            let step = self.episode_len[i] + 1;
+            check_output(&self.id, i, step, final_row, outcome.reward)?;
             let obs_row = &mut self.obs[i * obs_dim..(i + 1) * obs_dim];
             out.reward[i] = outcome.reward as f32;
             out.terminated[i] = outcome.terminated;
@@ -232,12 +235,40 @@ impl VecEnv {
                 if let Some(e) = self.envs[i].take_error() {
                     return Err(e.at_env(i));
                 }
+                check_output(&self.id, i, 0, obs_row, 0.0)?;
             } else {
                 obs_row.copy_from_slice(final_row);
             }
         }
         Ok(())
     }
+}
+
+/// Largest |observation| or |reward| an env may output (the learner's chunk bounds too).
+pub const MAX_ABS_ENV_OUTPUT: f32 = 1e6;
+
+/// An env's output at `step` of its episode (0: the reset) must be finite and within
+/// ±[`MAX_ABS_ENV_OUTPUT`]: a NaN or a huge value would otherwise be trained on until the loss
+/// diverges (in-process) or make the learner refuse every chunk (distributed), without naming
+/// the env. The error names the env, its index, the step and the first bad value.
+fn check_output(id: &str, env_index: usize, step: u64, obs: &[f32], reward: f64) -> Result<(), EnvError> {
+    let bad = |v: f64| !(v.is_finite() && v.abs() <= f64::from(MAX_ABS_ENV_OUTPUT));
+    let what = match obs.iter().position(|&v| bad(f64::from(v))) {
+        Some(k) => format!("observation[{k}] = {}", obs[k]),
+        None if bad(reward) => format!("reward = {reward}"),
+        None => return Ok(()),
+    };
+    let at = if step == 0 {
+        "its reset".to_string()
+    } else {
+        format!("step {step} of its episode")
+    };
+    Err(EnvError::EnvFailed {
+        id: id.to_string(),
+        env_index,
+        during: if step == 0 { "reset" } else { "step" },
+        message: format!("{what} at {at}: env outputs must be finite and within ±{MAX_ABS_ENV_OUTPUT:e}"),
+    })
 }
 
 /// The step's contribution to the reported episode: the raw game score and the game's end
