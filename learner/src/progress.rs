@@ -168,7 +168,11 @@ impl ProgressLog {
         crate::run_file::write_atomic(&path, &start)?;
         let file = crate::run_file::append_no_follow(&path)?;
         let csv = csv::WriterBuilder::new().has_headers(false).from_writer(file);
-        let events = EventWriter::create(dir).with_context(|| format!("cannot write events in {}", dir.display()))?;
+        let events = match updates {
+            0 => EventWriter::create(dir),
+            _ => EventWriter::resume(dir, start_steps),
+        }
+        .with_context(|| format!("cannot write events in {}", dir.display()))?;
         Ok(Self {
             csv,
             events,

@@ -1,5 +1,7 @@
-//! TensorBoard event files (`events.out.tfevents.<unix secs>.<hostname>`) with scalar summaries,
-//! so dashboards built for SB3's tags read our runs unchanged.
+//! TensorBoard event files (`events.out.tfevents.<N>.<hostname>`) with scalar summaries, so
+//! dashboards built for SB3's tags read our runs unchanged. `N` is the Unix second the file was
+//! created, but always above every earlier file's of the run, so a clock set back cannot put a
+//! resumed run's file before the one it continues (readers take the files in name order).
 //!
 //! The file is a sequence of records, each `u64 length (LE)`, `u32 masked CRC-32C of the length
 //! bytes`, `data`, `u32 masked CRC-32C of data`; `data` is an `Event` protobuf. The first event
@@ -73,12 +75,13 @@ pub struct EventWriter {
 }
 
 impl EventWriter {
-    /// Creates `dir/events.out.tfevents.<unix secs>.<hostname>` and writes its version record. A
-    /// resumed run gets a new file beside the old ones; TensorBoard reads them in name order and
-    /// drops the old file's steps past the resume point when it sees the steps go back.
+    /// Creates `dir/events.out.tfevents.<N>.<hostname>` and writes its version record. A resumed
+    /// run gets a new file after the old ones ([`EventWriter::resume`] first drops their events
+    /// past the checkpoint).
     pub fn create(dir: &Path) -> io::Result<Self> {
         let secs = SystemTime::now().duration_since(UNIX_EPOCH).map_or(0, |d| d.as_secs());
-        let path = dir.join(format!("events.out.tfevents.{secs}.{}", hostname()));
+        let after = event_files(dir)?.iter().map(|(n, _)| n + 1).max().unwrap_or(0);
+        let path = dir.join(format!("events.out.tfevents.{}.{}", secs.max(after), hostname()));
         // Append, not truncate: a resume within the same second continues the file instead of
         // wiping the events written before it (a second version record is harmless).
         let file = OpenOptions::new().create(true).append(true).open(&path)?;
@@ -93,6 +96,26 @@ impl EventWriter {
             summary: None,
         })?;
         Ok(writer)
+    }
+
+    /// Drops from the run's existing event files every event past `env_steps` (written after the
+    /// checkpoint a run resumes from, by a run that then crashed) and a torn last record, each
+    /// file rewritten aside and renamed, then creates the resumed run's file.
+    pub fn resume(dir: &Path, env_steps: u64) -> io::Result<Self> {
+        for (_, path) in event_files(dir)? {
+            let bytes = std::fs::read(&path)?;
+            let mut kept = Vec::with_capacity(bytes.len());
+            for (data, raw) in records(&bytes) {
+                let past = <Event as prost::Message>::decode(data).is_ok_and(|e| e.step > env_steps as i64);
+                if !past {
+                    kept.extend_from_slice(raw);
+                }
+            }
+            if kept.len() != bytes.len() {
+                crate::run_file::write_atomic(&path, &kept).map_err(io::Error::other)?;
+            }
+        }
+        Self::create(dir)
     }
 
     /// The file written to.
@@ -128,6 +151,56 @@ fn wall_time() -> f64 {
     SystemTime::now()
         .duration_since(UNIX_EPOCH)
         .map_or(0.0, |d| d.as_secs_f64())
+}
+
+/// The run's event files with the number in their names, in name order.
+fn event_files(dir: &Path) -> io::Result<Vec<(u64, PathBuf)>> {
+    let mut files = Vec::new();
+    let entries = match std::fs::read_dir(dir) {
+        Ok(e) => e,
+        Err(e) if e.kind() == io::ErrorKind::NotFound => return Ok(files),
+        Err(e) => return Err(e),
+    };
+    for entry in entries {
+        let path = entry?.path();
+        let number = path
+            .file_name()
+            .and_then(|n| n.to_str())
+            .and_then(|n| n.strip_prefix("events.out.tfevents."))
+            .and_then(|rest| rest.split('.').next())
+            .and_then(|n| n.parse::<u64>().ok());
+        if let Some(n) = number {
+            files.push((n, path));
+        }
+    }
+    files.sort();
+    Ok(files)
+}
+
+/// The whole records of an events file as (data, the record's bytes); a torn or corrupt tail
+/// ends the list.
+fn records(bytes: &[u8]) -> Vec<(&[u8], &[u8])> {
+    let mut out = Vec::new();
+    let mut at = 0usize;
+    while bytes.len() - at >= 12 {
+        let len_bytes: [u8; 8] = bytes[at..at + 8].try_into().expect("8 bytes");
+        let Ok(len) = usize::try_from(u64::from_le_bytes(len_bytes)) else {
+            break;
+        };
+        let Some(end) = len.checked_add(at + 16).filter(|&e| e <= bytes.len()) else {
+            break;
+        };
+        let data = &bytes[at + 12..end - 4];
+        let crc = u32::from_le_bytes(bytes[end - 4..end].try_into().expect("4 bytes"));
+        if masked_crc32c(&len_bytes) != u32::from_le_bytes(bytes[at + 8..at + 12].try_into().expect("4 bytes"))
+            || masked_crc32c(data) != crc
+        {
+            break;
+        }
+        out.push((data, &bytes[at..end]));
+        at = end;
+    }
+    out
 }
 
 /// The host's name as the kernel reports it; file names must not hold a path separator.
@@ -208,6 +281,47 @@ mod tests {
         expected.extend_from_slice(&reference_mask(reference_crc32c(&expected_data)).to_le_bytes());
         assert_eq!(rec, expected);
         assert_eq!(&rec[..8], &[24, 0, 0, 0, 0, 0, 0, 0]);
+    }
+
+    /// A resume drops the events past its checkpoint and a torn last record from the old file,
+    /// and its new file sorts after the old one even when the old one's number is ahead of the
+    /// clock (a clock set back).
+    #[test]
+    fn a_resume_trims_the_old_events_and_files_come_in_order() {
+        let dir = std::env::temp_dir().join(format!("soap-tb-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        let mut w = EventWriter::create(&dir).unwrap();
+        for step in [100u64, 200, 300, 400] {
+            w.scalars(step, &[("train/value_loss", step as f32)]).unwrap();
+        }
+        let first = w.path().to_path_buf();
+        drop(w);
+        // A future-dated name, as if the clock went back since, and a torn record at its end.
+        let ahead = dir.join(format!("events.out.tfevents.{}.host", u64::MAX / 2));
+        std::fs::rename(&first, &ahead).unwrap();
+        let mut bytes = std::fs::read(&ahead).unwrap();
+        bytes.extend_from_slice(&[7, 0, 0, 0, 0, 0, 0, 0, 1, 2]);
+        std::fs::write(&ahead, &bytes).unwrap();
+
+        let resumed = EventWriter::resume(&dir, 250).unwrap();
+        let kept = std::fs::read(&ahead).unwrap();
+        let steps: Vec<i64> = records(&kept)
+            .iter()
+            .map(|(d, _)| <Event as prost::Message>::decode(*d).unwrap().step)
+            .collect();
+        assert_eq!(
+            steps,
+            [0, 100, 200],
+            "version record, then the steps up to the checkpoint"
+        );
+        let files: Vec<PathBuf> = event_files(&dir).unwrap().into_iter().map(|(_, p)| p).collect();
+        assert_eq!(
+            files,
+            [ahead.clone(), resumed.path().to_path_buf()],
+            "the new file comes last"
+        );
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 
     #[test]
