@@ -428,3 +428,63 @@ fn a_sync_actor_that_sends_no_chunks_loses_its_slots_and_the_run_advances() {
     beats.join().unwrap();
     assert!(soap_tests::summary(&dir)["env_steps"].as_u64().unwrap() >= 1024);
 }
+
+/// 2,100 silent TCP sockets (more than the 2,048-connection cap) must not lock actors out: each
+/// is closed once it has sent nothing for the first-bytes deadline, and a Register on a new
+/// connection succeeds within 5 s.
+#[test]
+fn silent_sockets_cannot_hold_the_connection_slots() {
+    let dir = scratch_dir("silent");
+    let args = corridor_l3_soap(&["--async", "--total-steps", "1000000", "--no-shm"]);
+    let (mut l, url) = start_learner(&dir, "127.0.0.1:0", &args);
+    let addr = url.trim_start_matches("http://").to_string();
+    // Room for the sockets in this process too (the learner raises its own limit).
+    let mut lim = libc::rlimit {
+        rlim_cur: 0,
+        rlim_max: 0,
+    };
+    // SAFETY: getrlimit/setrlimit read and write the one struct passed.
+    unsafe {
+        if libc::getrlimit(libc::RLIMIT_NOFILE, &mut lim) == 0 && lim.rlim_cur < 4096 {
+            lim.rlim_cur = lim.rlim_max.min(4096);
+            libc::setrlimit(libc::RLIMIT_NOFILE, &lim);
+        }
+    }
+    let silent: Vec<std::net::TcpStream> = (0..2100)
+        .filter_map(|_| std::net::TcpStream::connect(&addr).ok())
+        .collect();
+    assert!(silent.len() >= 2048, "opened {} sockets", silent.len());
+    let started = Instant::now();
+    let registered = rt().block_on(async {
+        while started.elapsed() < Duration::from_secs(5) {
+            if let Ok(mut client) = connect(&url, None, None, 64 << 20).await {
+                if client
+                    .register(registration("after-flood", Transport::Grpc))
+                    .await
+                    .is_ok()
+                {
+                    return true;
+                }
+            }
+            tokio::time::sleep(Duration::from_millis(100)).await;
+        }
+        false
+    });
+    assert!(registered, "no Register succeeded within 5 s of 2,100 silent sockets");
+    // The silent ones were closed by the learner: past what the server wrote (its HTTP/2
+    // settings), a read sees the end or a reset, not a timeout.
+    let mut first = &silent[0];
+    first.set_read_timeout(Some(Duration::from_secs(5))).unwrap();
+    let mut buf = [0u8; 256];
+    let closed = loop {
+        match std::io::Read::read(&mut first, &mut buf) {
+            Ok(0) => break true,
+            Ok(_) => continue,
+            Err(e) => break !matches!(e.kind(), std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut),
+        }
+    };
+    assert!(closed, "a silent socket is still open");
+    drop(silent);
+    l.signal("TERM");
+    assert_eq!(l.wait_exit(Duration::from_secs(20)), Some(0));
+}

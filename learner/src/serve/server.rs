@@ -3,7 +3,9 @@
 //!
 //! Limits against broken or hostile clients: the token is checked on the request headers
 //! before any body is read ([`Guard`]); unary calls have a deadline; HTTP/2 and TCP keepalives
-//! drop half-open connections; connections and concurrent calls per connection are capped.
+//! drop half-open connections; connections and concurrent calls per connection are capped, and
+//! a connection that sends nothing (no HTTP/2 preface, no TLS ClientHello) within
+//! [`FIRST_BYTES_TIMEOUT`] is closed, so silent sockets cannot hold the slots actors need.
 use super::service::LearnerService;
 use super::{ServeOptions, Shared};
 use anyhow::{Context, Result};
@@ -36,6 +38,9 @@ pub const MAX_CONNECTIONS: usize = 2048;
 pub const MAX_CALLS_PER_CONNECTION: usize = 256;
 /// Deadline of a unary call, body included: a client that trickles its request is cut off.
 pub const UNARY_TIMEOUT: Duration = Duration::from_secs(10);
+/// How long a new connection may stay silent: every real client writes its HTTP/2 preface or
+/// TLS ClientHello at once.
+pub const FIRST_BYTES_TIMEOUT: Duration = Duration::from_secs(2);
 
 /// gRPC: the learner service, health (SERVING while training) and reflection, until `stop` is
 /// cancelled.
@@ -76,10 +81,15 @@ pub async fn run_server(
     let incoming = tonic::transport::server::TcpIncoming::from(listener)
         .with_nodelay(Some(true))
         .with_keepalive(Some(TCP_KEEPALIVE));
+    raise_open_files_limit(MAX_CONNECTIONS as u64 + 256);
     let slots = Arc::new(Semaphore::new(MAX_CONNECTIONS));
     let incoming = incoming.filter_map(move |conn| match conn {
         Ok(io) => match Arc::clone(&slots).try_acquire_owned() {
-            Ok(permit) => Some(Ok(Capped { io, _permit: permit })),
+            Ok(permit) => Some(Ok(Capped {
+                io,
+                _permit: permit,
+                silent_until: Some(Box::pin(tokio::time::sleep(FIRST_BYTES_TIMEOUT))),
+            })),
             Err(_) => {
                 tracing::warn!("{MAX_CONNECTIONS} connections open: closing a new one");
                 None
@@ -162,6 +172,22 @@ where
 }
 
 /// Whether the headers carry `authorization: Bearer TOKEN` (always, when the run has none).
+/// Raises this process's soft limit of open files towards `want` (within the hard limit), so
+/// [`MAX_CONNECTIONS`] sockets fit where the default soft limit is 1024.
+fn raise_open_files_limit(want: u64) {
+    let mut lim = libc::rlimit {
+        rlim_cur: 0,
+        rlim_max: 0,
+    };
+    // SAFETY: getrlimit/setrlimit write and read the one struct passed.
+    unsafe {
+        if libc::getrlimit(libc::RLIMIT_NOFILE, &mut lim) == 0 && lim.rlim_cur < want {
+            lim.rlim_cur = want.min(lim.rlim_max);
+            libc::setrlimit(libc::RLIMIT_NOFILE, &lim);
+        }
+    }
+}
+
 fn authorized(shared: &Shared, headers: &http::HeaderMap) -> bool {
     let Some(token) = &shared.token else { return true };
     let given = headers.get("authorization").map(|v| v.as_bytes()).unwrap_or(b"");
@@ -169,10 +195,14 @@ fn authorized(shared: &Shared, headers: &http::HeaderMap) -> bool {
     super::registry::constant_time_eq(given, expected.as_bytes())
 }
 
-/// An accepted connection holding one of the [`MAX_CONNECTIONS`] permits until it closes.
+/// An accepted connection holding one of the [`MAX_CONNECTIONS`] permits until it closes,
+/// failing its reads with `TimedOut` when its first bytes do not come within
+/// [`FIRST_BYTES_TIMEOUT`].
 struct Capped {
     io: TcpStream,
     _permit: OwnedSemaphorePermit,
+    /// Armed until the first bytes arrive.
+    silent_until: Option<Pin<Box<tokio::time::Sleep>>>,
 }
 
 impl Connected for Capped {
@@ -185,7 +215,26 @@ impl Connected for Capped {
 
 impl AsyncRead for Capped {
     fn poll_read(self: Pin<&mut Self>, cx: &mut TaskContext<'_>, buf: &mut ReadBuf<'_>) -> Poll<std::io::Result<()>> {
-        Pin::new(&mut self.get_mut().io).poll_read(cx, buf)
+        let me = self.get_mut();
+        let before = buf.filled().len();
+        let read = Pin::new(&mut me.io).poll_read(cx, buf);
+        if me.silent_until.is_none() {
+            return read;
+        }
+        match read {
+            Poll::Ready(Ok(())) if buf.filled().len() == before => read,
+            Poll::Ready(_) => {
+                me.silent_until = None;
+                read
+            }
+            Poll::Pending => match me.silent_until.as_mut().map(|s| s.as_mut().poll(cx)) {
+                Some(Poll::Ready(())) => Poll::Ready(Err(std::io::Error::new(
+                    std::io::ErrorKind::TimedOut,
+                    "no bytes within the first-bytes deadline",
+                ))),
+                _ => Poll::Pending,
+            },
+        }
     }
 }
 
