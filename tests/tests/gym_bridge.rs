@@ -317,13 +317,27 @@ fn gym_actor_exception_exits_nonzero_and_status_shows_why() {
         ]
         .map(str::to_owned),
     );
+    let (code, text, url, _learner) = fault_actor(&dir, &args, "2");
+    assert!(matches!(code, Some(c) if c != 0), "actor exit {code:?}: {text}");
+    assert!(
+        text.contains("#1") && text.contains("RuntimeError: soap test fault at step 100"),
+        "{text}"
+    );
+    // Well before the 30 s silence timeout: the actor said why it left.
+    wait_left_reason(&url, "soap test fault at step 100");
+    assert_eq!(status(&url).unwrap()["lost_actors"], 1);
+}
+
+/// A learner for `args` (the SoapFault env) and one actor stepping `envs` envs of it, run
+/// until the actor exits: its exit code and log, the learner's URL and process.
+fn fault_actor(dir: &Path, args: &[String], envs: &str) -> (Option<i32>, String, String, Proc) {
     let args: Vec<&str> = args.iter().map(String::as_str).collect();
     // The learner checks the env (imports soap_test_envs) before serving.
     std::env::set_var("PYTHONPATH", workspace_root().join("tests").join("gym"));
-    let (_learner, url) = start_learner(&dir, "127.0.0.1:0", &args);
+    let (learner, url) = start_learner(dir, "127.0.0.1:0", &args);
     let log = dir.with_extension("actor.log");
     let child = Command::new(bin("actor"))
-        .args(["--connect", &url, "--envs", "2"])
+        .args(["--connect", &url, "--envs", envs])
         .env("PYTHONPATH", workspace_root().join("tests").join("gym"))
         .stdout(Stdio::null())
         .stderr(std::fs::File::create(&log).unwrap())
@@ -331,23 +345,17 @@ fn gym_actor_exception_exits_nonzero_and_status_shows_why() {
         .expect("spawn actor");
     let mut actor = Proc { child };
     let code = actor.wait_exit(Duration::from_secs(60));
-    let text = std::fs::read_to_string(&log).unwrap_or_default();
-    assert!(matches!(code, Some(c) if c != 0), "actor exit {code:?}: {text}");
-    assert!(
-        text.contains("#1") && text.contains("RuntimeError: soap test fault at step 100"),
-        "{text}"
-    );
-    // Well before the 30 s silence timeout: the actor said why it left.
+    (code, std::fs::read_to_string(&log).unwrap_or_default(), url, learner)
+}
+
+/// Waits until Status shows a lost actor whose leaving reason contains `needle`.
+fn wait_left_reason(url: &str, needle: &str) {
     wait_until(Duration::from_secs(10), "the actor's row to show why it left", || {
-        status(&url).is_some_and(|s| {
+        status(url).is_some_and(|s| {
             s["actors"].as_array().is_some_and(|rows| {
-                rows.iter().any(|r| {
-                    r["connected"] == false
-                        && r["left_reason"]
-                            .as_str()
-                            .is_some_and(|m| m.contains("soap test fault at step 100"))
-                })
-            }) && s["lost_actors"] == 1
+                rows.iter()
+                    .any(|r| r["connected"] == false && r["left_reason"].as_str().is_some_and(|m| m.contains(needle)))
+            })
         })
     });
 }
@@ -384,33 +392,9 @@ fn a_hung_gym_step_stops_the_run_at_the_deadline_naming_the_env() {
     let mut args = fault_args(60, 0, 0, 1);
     args.extend(hang);
     args.extend(["--total-steps", "100000", "--actor-timeout", "30"].map(str::to_owned));
-    let args: Vec<&str> = args.iter().map(String::as_str).collect();
-    std::env::set_var("PYTHONPATH", workspace_root().join("tests").join("gym"));
-    let (_learner, url) = start_learner(&dir, "127.0.0.1:0", &args);
-    let log = dir.with_extension("actor.log");
-    let child = Command::new(bin("actor"))
-        .args(["--connect", &url, "--envs", "1"])
-        .env("PYTHONPATH", workspace_root().join("tests").join("gym"))
-        .stdout(Stdio::null())
-        .stderr(std::fs::File::create(&log).unwrap())
-        .spawn()
-        .expect("spawn actor");
-    let mut actor = Proc { child };
-    let code = actor.wait_exit(Duration::from_secs(60));
-    let text = std::fs::read_to_string(&log).unwrap_or_default();
+    let (code, text, url, _learner) = fault_actor(&dir, &args, "1");
     assert_eq!(code, Some(3), "actor: {text}");
-    wait_until(Duration::from_secs(10), "the hung actor's reason in Status", || {
-        status(&url).is_some_and(|s| {
-            s["actors"].as_array().is_some_and(|rows| {
-                rows.iter().any(|r| {
-                    r["connected"] == false
-                        && r["left_reason"]
-                            .as_str()
-                            .is_some_and(|m| m.contains("gym.step_timeout"))
-                })
-            })
-        })
-    });
+    wait_left_reason(&url, "gym.step_timeout");
 }
 
 /// An env that returns a NaN observation (env #1 at its step 40) is named where it happens: the
