@@ -488,3 +488,66 @@ fn silent_sockets_cannot_hold_the_connection_slots() {
     l.signal("TERM");
     assert_eq!(l.wait_exit(Duration::from_secs(20)), Some(0));
 }
+
+/// The token is checked on the request headers, before any body: over raw HTTP/2, a chunk stream
+/// without a token whose first message declares 16 MiB and then sends nothing is refused
+/// UNAUTHENTICATED within a second (the learner does not wait for the body), and one that
+/// streams a 100 MB body is refused UNAUTHENTICATED too, never RESOURCE_EXHAUSTED.
+#[test]
+fn the_token_is_checked_before_any_body_is_read() {
+    const TOKEN: &str = "0123456789abcdef-before-body";
+    let dir = scratch_dir("before-body");
+    let args = corridor_l3_soap(&["--total-steps", "1000000", "--no-shm"]);
+    std::env::set_var("SOAP_TOKEN", TOKEN);
+    let (mut l, url) = start_learner(&dir, "127.0.0.1:0", &args);
+    std::env::remove_var("SOAP_TOKEN");
+    let addr = url.trim_start_matches("http://").to_string();
+    rt().block_on(async {
+        for declared_mib in [16u32, 100] {
+            let tcp = tokio::net::TcpStream::connect(&addr).await.unwrap();
+            let (mut h2, conn) = h2::client::handshake(tcp).await.unwrap();
+            tokio::spawn(conn);
+            let request = http::Request::post(format!("{url}/soap.v1.Learner/StreamTrajectories"))
+                .header("content-type", "application/grpc")
+                .header("te", "trailers")
+                .body(())
+                .unwrap();
+            let (response, mut body) = h2.send_request(request, false).unwrap();
+            // The gRPC message prefix: not compressed, then the declared length.
+            let declared = declared_mib << 20;
+            let mut prefix = vec![0u8];
+            prefix.extend_from_slice(&declared.to_be_bytes());
+            body.send_data(prefix.into(), false).unwrap();
+            if declared_mib == 100 {
+                // Stream the body in 1 MiB pieces as flow control lets through.
+                tokio::spawn(async move {
+                    let piece = prost::bytes::Bytes::from(vec![0u8; 1 << 20]);
+                    for _ in 0..100 {
+                        body.reserve_capacity(piece.len());
+                        if body.send_data(piece.clone(), false).is_err() {
+                            break;
+                        }
+                        tokio::time::sleep(Duration::from_millis(5)).await;
+                    }
+                });
+            }
+            let started = Instant::now();
+            let response = tokio::time::timeout(Duration::from_secs(1), response)
+                .await
+                .expect("refused within a second, without waiting for the body")
+                .unwrap();
+            assert!(started.elapsed() < Duration::from_secs(1));
+            let status = response
+                .headers()
+                .get("grpc-status")
+                .map(|v| v.to_str().unwrap().to_string());
+            assert_eq!(
+                status.as_deref(),
+                Some("16"),
+                "{declared_mib} MiB declared: UNAUTHENTICATED (16)"
+            );
+        }
+    });
+    l.signal("TERM");
+    assert_eq!(l.wait_exit(Duration::from_secs(20)), Some(0));
+}
