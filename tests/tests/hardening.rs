@@ -551,3 +551,52 @@ fn the_token_is_checked_before_any_body_is_read() {
     l.signal("TERM");
     assert_eq!(l.wait_exit(Duration::from_secs(20)), Some(0));
 }
+
+/// The server holds at most 2,048 connections: with that many open and live (HTTP/2 handshakes
+/// done, so the first-bytes deadline does not close them), one more is closed on accept; once
+/// some close, new connections are served again.
+#[test]
+fn the_connection_cap_holds_and_frees() {
+    let dir = scratch_dir("conn-cap");
+    let args = corridor_l3_soap(&["--async", "--total-steps", "1000000", "--no-shm"]);
+    let (mut l, url) = start_learner(&dir, "127.0.0.1:0", &args);
+    let addr = url.trim_start_matches("http://").to_string();
+    let mut lim = libc::rlimit {
+        rlim_cur: 0,
+        rlim_max: 0,
+    };
+    // SAFETY: getrlimit/setrlimit read and write the one struct passed.
+    unsafe {
+        if libc::getrlimit(libc::RLIMIT_NOFILE, &mut lim) == 0 && lim.rlim_cur < 4096 {
+            lim.rlim_cur = lim.rlim_max.min(4096);
+            libc::setrlimit(libc::RLIMIT_NOFILE, &lim);
+        }
+    }
+    rt().block_on(async {
+        let open = |addr: String| async move {
+            let tcp = tokio::net::TcpStream::connect(&addr).await.ok()?;
+            let (h2, mut conn) = h2::client::handshake(tcp).await.ok()?;
+            let mut pings = conn.ping_pong()?;
+            let task = tokio::spawn(conn);
+            // A live connection: the server answers a ping.
+            let pong = tokio::time::timeout(Duration::from_secs(2), pings.ping(h2::Ping::opaque()));
+            pong.await.ok()?.ok()?;
+            Some((h2, task))
+        };
+        let mut held = Vec::new();
+        for _ in 0..2048 {
+            held.push(open(addr.clone()).await.expect("a connection under the cap"));
+        }
+        assert!(
+            open(addr.clone()).await.is_none(),
+            "the 2,049th connection is closed on accept"
+        );
+        for (_, task) in held.drain(..10) {
+            task.abort();
+        }
+        tokio::time::sleep(Duration::from_millis(300)).await;
+        assert!(open(addr.clone()).await.is_some(), "room again once connections close");
+    });
+    l.signal("TERM");
+    assert_eq!(l.wait_exit(Duration::from_secs(20)), Some(0));
+}
