@@ -1,7 +1,7 @@
 //! An actor's data plane to the learner: chunks out, weights in, over gRPC streams or over
 //! iceoryx2 shared memory. Both carry the same protobuf messages, so the session above does
 //! not know which one it uses.
-use anyhow::{anyhow, bail, Context, Result};
+use anyhow::{anyhow, Context, Result};
 use prost::Message;
 use soap_common::transport::ShmActor;
 use soap_proto::client::Client;
@@ -18,8 +18,22 @@ const GRPC_QUEUE: usize = 2;
 /// How often a shared-memory link looks for new weights while waiting.
 const SHM_POLL: Duration = Duration::from_micros(200);
 
-/// The first failure of a background stream, for the session to report.
-type Failure = Arc<Mutex<Option<String>>>;
+/// The first failure of a background stream, for the session to report, with the learner's
+/// status code when it refused.
+type Failure = Arc<Mutex<Option<(String, Option<tonic::Code>)>>>;
+
+/// The learner refused a stream for a reason retrying cannot fix (the chunks are invalid, the
+/// token or the transport wrong): the session ends for good.
+#[derive(Debug)]
+pub struct Refused(pub String);
+
+impl std::fmt::Display for Refused {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for Refused {}
 
 /// One session's data plane.
 pub enum Link {
@@ -45,8 +59,11 @@ impl Link {
         let send_task = rt.spawn(async move {
             let outcome = up.stream_trajectories(ReceiverStream::new(chunk_rx)).await;
             let msg = match outcome {
-                Ok(_) => "the learner closed the trajectory stream".to_string(),
-                Err(s) => format!("trajectory stream: {} ({:?})", s.message(), s.code()),
+                Ok(_) => ("the learner closed the trajectory stream".to_string(), None),
+                Err(s) => (
+                    format!("trajectory stream: {} ({:?})", s.message(), s.code()),
+                    Some(s.code()),
+                ),
             };
             fail_up.lock().expect("failure lock").get_or_insert(msg);
         });
@@ -65,12 +82,20 @@ impl Link {
                                     return;
                                 }
                             }
-                            Ok(None) => break "the learner closed the weights stream".to_string(),
-                            Err(s) => break format!("weights stream: {} ({:?})", s.message(), s.code()),
+                            Ok(None) => break ("the learner closed the weights stream".to_string(), None),
+                            Err(s) => {
+                                break (
+                                    format!("weights stream: {} ({:?})", s.message(), s.code()),
+                                    Some(s.code()),
+                                )
+                            }
                         }
                     }
                 }
-                Err(s) => format!("weights subscription: {} ({:?})", s.message(), s.code()),
+                Err(s) => (
+                    format!("weights subscription: {} ({:?})", s.message(), s.code()),
+                    Some(s.code()),
+                ),
             };
             fail_down.lock().expect("failure lock").get_or_insert(msg);
         });
@@ -95,7 +120,7 @@ impl Link {
         match self {
             Link::Grpc { chunks, failure, .. } => {
                 if rt.block_on(chunks.send(chunk)).is_err() {
-                    bail!(failure_message(failure));
+                    return Err(failure_error(failure));
                 }
                 Ok(())
             }
@@ -111,7 +136,7 @@ impl Link {
                     return Ok(weights.borrow_and_update().clone());
                 }
                 if failure.lock().expect("failure lock").is_some() {
-                    bail!(failure_message(failure));
+                    return Err(failure_error(failure));
                 }
                 Ok(None)
             }
@@ -151,10 +176,45 @@ impl Drop for Link {
     }
 }
 
-fn failure_message(failure: &Failure) -> String {
-    failure
+/// The stream's failure as an error: [`Refused`] when the learner's code says retrying cannot
+/// help (as for unary calls), else a plain error the session retries.
+fn failure_error(failure: &Failure) -> anyhow::Error {
+    use tonic::Code;
+    let (message, code) = failure
         .lock()
         .expect("failure lock")
         .clone()
-        .unwrap_or_else(|| "the gRPC streams ended".to_string())
+        .unwrap_or_else(|| ("the gRPC streams ended".to_string(), None));
+    match code {
+        Some(Code::InvalidArgument | Code::Unauthenticated | Code::PermissionDenied | Code::OutOfRange) => {
+            anyhow::Error::new(Refused(message))
+        }
+        _ => anyhow::anyhow!(message),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A stream the learner refused for good (bad chunks, wrong token or transport) is final;
+    /// one it dropped or could not serve now is retried.
+    #[test]
+    fn refusals_retrying_cannot_fix_are_final() {
+        use tonic::Code;
+        for (code, refused) in [
+            (Some(Code::InvalidArgument), true),
+            (Some(Code::Unauthenticated), true),
+            (Some(Code::PermissionDenied), true),
+            (Some(Code::OutOfRange), true),
+            (Some(Code::Unavailable), false),
+            (Some(Code::FailedPrecondition), false),
+            (None, false),
+        ] {
+            let failure: Failure = Arc::new(Mutex::new(Some(("trajectory stream: no".into(), code))));
+            let error = failure_error(&failure);
+            assert_eq!(error.downcast_ref::<Refused>().is_some(), refused, "{code:?}");
+            assert!(error.to_string().contains("trajectory stream"));
+        }
+    }
 }

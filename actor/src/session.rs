@@ -500,7 +500,7 @@ impl Acting {
         envs: &mut Vec<SliceEnvs>,
     ) -> Result<(), Failure> {
         loop {
-            if let Some(w) = link.latest_weights().map_err(|e| self.lost(e))? {
+            if let Some(w) = link.latest_weights().map_err(|e| lost(e, beat))? {
                 if w.finished {
                     return Ok(());
                 }
@@ -510,7 +510,7 @@ impl Acting {
                 return Ok(());
             }
             if let Some(e) = beat.failure() {
-                return Err(self.lost(anyhow!(e)));
+                return Err(lost(anyhow!(e), beat));
             }
             if let Some(slices) = beat.take_slices().filter(|_| self.sync) {
                 crate::grant::check(&slices, run.chunk_steps, run.obs_dim).map_err(|e| fatal(anyhow!(e)))?;
@@ -529,19 +529,9 @@ impl Acting {
             slice.rollout.version = version;
             slice.collector.collect(net, &mut slice.rollout).map_err(fatal)?;
             let chunk = slice.encode(self.actor_id, self.seq, self.secret.clone());
-            let progressed = self.seq > 0;
-            link.send(rt, chunk)
-                .map_err(|error| Failure::Retry { error, progressed })?;
+            link.send(rt, chunk).map_err(|error| lost(error, beat))?;
             slice.sent(version);
             self.seq += 1;
-        }
-    }
-
-    /// A lost link is retried; `progressed` if this session got chunks through.
-    fn lost(&self, error: anyhow::Error) -> Failure {
-        Failure::Retry {
-            error,
-            progressed: self.seq > 0,
         }
     }
 
@@ -567,10 +557,25 @@ impl Acting {
     }
 }
 
+/// A failed link: final when the learner refused for good ([`crate::link::Refused`]), else
+/// retried, `progressed` when the learner accepted chunks of this session (sent chunks it
+/// refused are no progress, so `--give-up-after` still runs).
+fn lost(error: anyhow::Error, beat: &Heartbeat) -> Failure {
+    if error.downcast_ref::<crate::link::Refused>().is_some() {
+        return Failure::Fatal(error);
+    }
+    Failure::Retry {
+        error,
+        progressed: beat.accepted() > 0,
+    }
+}
+
 /// What the heartbeat task learned, for the acting loop.
 #[derive(Default)]
 struct BeatState {
     finished: bool,
+    /// Chunks the learner accepted from this actor, as its last reply said.
+    accepted: u64,
     failure: Option<String>,
     /// Slices held now, when they changed since the acting loop last looked.
     slices: Option<Vec<(usize, usize)>>,
@@ -605,6 +610,7 @@ impl Heartbeat {
                 match reply {
                     Ok(r) => {
                         let r = r.into_inner();
+                        s.accepted = r.accepted_chunks;
                         if r.finished {
                             s.finished = true;
                             return;
@@ -635,6 +641,10 @@ impl Heartbeat {
 
     fn failure(&self) -> Option<String> {
         self.state.lock().expect("heartbeat lock").failure.take()
+    }
+
+    fn accepted(&self) -> u64 {
+        self.state.lock().expect("heartbeat lock").accepted
     }
 
     fn take_slices(&self) -> Option<Vec<(usize, usize)>> {

@@ -517,7 +517,8 @@ fn the_token_is_checked_before_any_body_is_read() {
             let declared = declared_mib << 20;
             let mut prefix = vec![0u8];
             prefix.extend_from_slice(&declared.to_be_bytes());
-            body.send_data(prefix.into(), false).unwrap();
+            // The learner may refuse on the headers before this goes out (it resets the stream).
+            let _ = body.send_data(prefix.into(), false);
             if declared_mib == 100 {
                 // Stream the body in 1 MiB pieces as flow control lets through.
                 tokio::spawn(async move {

@@ -188,18 +188,19 @@ impl Learner for LearnerService {
                         finished: self.shared.finished.load(Ordering::SeqCst),
                         version: self.shared.version.load(Ordering::SeqCst),
                         slices: Vec::new(),
+                        accepted_chunks: 0,
                     }))
                 }
                 Err(e @ IdentityError::Forged(_)) => Err(Status::unauthenticated(e.to_string())),
                 Err(e) => Err(Status::not_found(e.to_string())),
             };
         }
-        let held = self
-            .shared
-            .registry
-            .lock()
-            .expect("registry lock")
-            .heartbeat(req.actor_id, &req.secret);
+        let (held, accepted_chunks) = {
+            let mut registry = self.shared.registry.lock().expect("registry lock");
+            let held = registry.heartbeat(req.actor_id, &req.secret);
+            let accepted = registry.get_mut(req.actor_id).map_or(0, |a| a.chunks);
+            (held, accepted)
+        };
         let slices = match held {
             Ok(slices) => slices,
             Err(e @ IdentityError::Forged(_)) => return Err(Status::unauthenticated(e.to_string())),
@@ -213,6 +214,7 @@ impl Learner for LearnerService {
             } else {
                 Vec::new()
             },
+            accepted_chunks,
         }))
     }
 
