@@ -6,6 +6,7 @@
 //! calling thread trains (candle blocks, so it stays off the runtime) and publishes each new
 //! weights version to a `watch` channel that every subscriber reads.
 pub mod assemble;
+pub mod decoded_budget;
 pub mod episodes;
 pub mod local_actors;
 pub mod registry;
@@ -112,6 +113,8 @@ pub struct Shared {
     pub chunks: mpsc::Sender<Inbound>,
     /// Capacity of `chunks` (for the queue depth).
     pub queue_capacity: usize,
+    /// What decoded chunks waiting for room in `chunks` may hold together.
+    pub decoded_budget: decoded_budget::DecodedBudget,
     /// Current weights, read by every subscriber.
     pub weights: watch::Sender<Arc<Weights>>,
     /// Training is over (actors exit).

@@ -139,6 +139,13 @@ impl Learner for LearnerService {
                     return Err(status);
                 }
             };
+            // Room for its decoded form among the chunks waiting for the queue, before decoding.
+            let held = self
+                .shared
+                .decoded_budget
+                .reserve(&self.shared.spec, &chunk, MAX_ACTOR_ENVS)
+                .await
+                .ok_or_else(|| Status::unavailable("the learner is shutting down"))?;
             // None: a chunk of a slice its sender just handed back, dropped and counted.
             let Some(inbound) = admit(&self.shared, chunk, Transport::Grpc)? else {
                 continue;
@@ -148,6 +155,8 @@ impl Learner for LearnerService {
                 .send(inbound)
                 .await
                 .map_err(|_| Status::unavailable("the learner is shutting down"))?;
+            // Queued: the queue's capacity bounds it from here.
+            drop(held);
             accepted += 1;
         }
     }

@@ -11,6 +11,7 @@ use super::{Collected, RolloutSource};
 use crate::agent::Agent;
 use crate::checkpoint::SourceState;
 use crate::serve::assemble::{AsyncBatch, Offer, SyncBatch};
+use crate::serve::decoded_budget::{DecodedBudget, MAX_WAITING_DECODED_BYTES};
 use crate::serve::episodes::EpisodeTracker;
 use crate::serve::local_actors::{self, LocalActors};
 use crate::serve::registry::Registry;
@@ -104,6 +105,7 @@ impl Actors {
             version: std::sync::atomic::AtomicU64::new(version),
             chunks: chunk_tx,
             queue_capacity: opts.queue_chunks,
+            decoded_budget: DecodedBudget::new(MAX_WAITING_DECODED_BYTES),
             weights: weights_tx,
             finished: std::sync::atomic::AtomicBool::new(false),
         });
