@@ -111,6 +111,9 @@ fn start_server(nodelay: bool) -> Server {
         version: AtomicU64::new(0),
         chunks: chunk_tx,
         queue_capacity: queue,
+        decoded_budget: soap_learner::serve::decoded_budget::DecodedBudget::new(
+            soap_learner::serve::decoded_budget::MAX_WAITING_DECODED_BYTES,
+        ),
         weights: weights_tx,
         finished: AtomicBool::new(false),
     });
