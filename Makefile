@@ -95,7 +95,7 @@ bench-gym: $(BUILD_DEPS)
 	$(CARGO) bench --workspace $(CARGO_FEATURES) --bench gym_steps
 	$(CARGO) bench --workspace $(CARGO_FEATURES) --bench atari_steps
 
-## bench-cluster: issue 3's distributed figures. (1) cluster_bench: end-to-end env steps/s of
+## bench-cluster: the distributed learner's figures. (1) cluster_bench: end-to-end env steps/s of
 ## learner + N local actors (N = 1, 2, 4 x 8 envs) on corridor-l20 and CartPole-v1, sync/async,
 ## shm/gRPC, against the in-process learner with the same n_envs (~9 min on 2 cores; table also in
 ## runs/bench-cluster/table.md; BENCH_STEPS sets the per-run budget). (2) the gRPC transport alone

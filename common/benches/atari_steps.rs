@@ -1,7 +1,7 @@
 //! Agent steps per second of `gym:BreakoutNoFrameskip-v4` through the bridge and the vector
 //! env (one env, one thread): SB3's Atari preprocessing in Python (4 emulator frames, max-pool,
 //! grayscale, resize) plus the Rust frame stack, auto-resets included (`make bench-gym`; cargo
-//! feature `gym`; needs ale-py and OpenCV from `make setup`). Not a test: issue 13's figure.
+//! feature `gym`; needs ale-py and OpenCV from `make setup`). Not a test: a measurement.
 use std::time::Instant;
 
 use soap_common::env::{VecEnv, VecStep};

@@ -1,6 +1,6 @@
 //! Env steps per second of `gym:CartPole-v1` through the bridge, against a plain Python loop
 //! over the same gymnasium env and against the native `CartPole-v1`, in one run
-//! (`make bench-gym`; cargo feature `gym`). Not a test: the figure of issue 9's closing note.
+//! (`make bench-gym`; cargo feature `gym`). Not a test: a measurement.
 //!
 //! Every side steps one env single-threaded with the same 0/1 action pattern (drawn before
 //! the clock starts) and resets inside the timed loop when an episode ends. The Python loop is

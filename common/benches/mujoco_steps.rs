@@ -1,5 +1,5 @@
 //! Env steps per second of every MuJoCo env, Rust vs gymnasium's own `env.step` loop, in one
-//! run (`make bench-mujoco`). Not a test: a figure for the closing note.
+//! run (`make bench-mujoco`). Not a test: a measurement.
 //!
 //! Both sides step one env single-threaded with uniformly random actions drawn before the
 //! clock starts and reset inside the timed loop whenever an episode ends. gymnasium runs

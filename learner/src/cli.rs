@@ -148,7 +148,7 @@ pub enum Command {
     Status(StatusArgs),
     /// Play a run's checkpoint with the deterministic policy (ARCHITECTURE.md §3.4).
     Eval(EvalArgs),
-    /// Tabulate what each option of a run's checkpoint does at each observation (ARCHITECTURE.md §14.2).
+    /// Tabulate what each option of a run's checkpoint does at each observation (docs/results/soap-seed-search.md part 2).
     Inspect(InspectArgs),
     /// Run a grid of training runs from a spec file, then write its table and figures.
     Sweep(SweepArgs),
@@ -343,7 +343,7 @@ mod tests {
         want.ppo.ent_coef = 0.003;
     }
 
-    /// The shipped SOAP preset (experiments/presets/soap-robust.toml, ARCHITECTURE.md §14) loads
+    /// The shipped SOAP preset (experiments/presets/soap-robust.toml, docs/results/soap-seed-search.md) loads
     /// through `--config` and changes exactly the five keys it documents; everything else stays
     /// at the paper's corridor settings (`model.action_head_gain` among them, SB3's 0.01).
     #[test]

@@ -1,4 +1,4 @@
-//! Atari end to end (issue 13): the NatureCNN option policy acting on real Breakout frames, its
+//! Atari end to end: the NatureCNN option policy acting on real Breakout frames, its
 //! rollouts through the frame-deduplicating chunk codec, and a short SOAP run over an actor
 //! process whose checkpoint `learner eval` plays.
 #![cfg(feature = "gym")]

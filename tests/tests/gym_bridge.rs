@@ -1,4 +1,4 @@
-//! The gymnasium bridge through the binaries (issue 9): `gym:CartPole-v1` trains to the same
+//! The gymnasium bridge through the binaries: `gym:CartPole-v1` trains to the same
 //! bytes as the native `CartPole-v1`, LunarLander-v3 is learned past a random policy, and the
 //! faults (unknown id, missing module, unsupported space, a Python exception in step or reset,
 //! in-process and in an actor) end with one clear line and the right exit code.

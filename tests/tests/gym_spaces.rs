@@ -1,4 +1,4 @@
-//! The gymnasium bridge's spaces against gymnasium itself (issue 9, "must show" 2): envs of our
+//! The gymnasium bridge's spaces against gymnasium itself: envs of our
 //! own (tests/gym/soap_test_envs.py) with each observation space log what they emit and the
 //! actions they receive; the bridge's observations must equal `gymnasium.spaces.flatten` of
 //! the logged ones (tests/gym/flatten_reference.py, image leaves / 255 as SB3) bit for bit, and

@@ -1,4 +1,4 @@
-//! A short HalfCheetah-v5 SOAP run beats a random policy (issue 4).
+//! A short HalfCheetah-v5 SOAP run beats a random policy.
 //!
 //! 20,480 steps (20 episodes of 1000 steps) of SOAP with four options through the learner
 //! binary, with the paper's rl-zoo settings for the env (`VecNormalize`, `log_std_init = -2`).

@@ -1,5 +1,5 @@
 //! What each option does where: a trained option policy played for some episodes, tabulated per
-//! distinct observation (ARCHITECTURE.md §14.2, `learner inspect`).
+//! distinct observation (docs/results/soap-seed-search.md part 2, `learner inspect`).
 //!
 //! For a memory task this is the diagnosis of a run: at each observation it lists every option's
 //! action distribution π_θ(·|s,z) and value V(s,z), the belief ζ_t on arrival (eq. 19) overall

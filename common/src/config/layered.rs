@@ -156,7 +156,7 @@ impl ConfigLayers {
     }
 }
 
-/// A layer's `[env]` table (`id`, `kwargs`, `imports`, the issue's `env.kwargs` spelling) as
+/// A layer's `[env]` table (`id`, `kwargs`, `imports`, the `env.kwargs` spelling) as
 /// the config's own keys: `env = id`, `[gym] kwargs`/`imports`. Per layer, so `--env gym:ID`
 /// and `--set env.kwargs.size=11` combine.
 fn env_table_form(mut layer: Table) -> Result<Table, ConfigError> {

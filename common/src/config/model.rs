@@ -22,7 +22,7 @@ pub struct ModelParams {
     pub ortho_init: bool,
     /// Orthogonal gain of the action head (SB3's `action_net` gain, 0.01, with `ortho_init`).
     /// 0.01 starts every option's sub-policy near uniform and the same as the others; a larger
-    /// gain starts the options acting differently (ARCHITECTURE.md §14.2). Unused without
+    /// gain starts the options acting differently (docs/results/soap-seed-search.md part 2). Unused without
     /// `ortho_init` (PyTorch's default init then applies to the head too).
     pub action_head_gain: f64,
     /// Hidden size of the actor and critic LSTMs of `ppo-lstm` (sb3-contrib's

@@ -98,7 +98,7 @@ pub struct OptionParams {
     /// feature mixer, the switch gate and the switch targets), SOAP and PPOEM only; 1 (the paper's
     /// one rate for every parameter) by default. π_ψ learns which option a cue routes ζ into
     /// (Eq. 6's ζ recursion); the options' answers are learnt by the policy heads at the base rate.
-    /// ARCHITECTURE.md §14.5.
+    /// docs/results/soap-seed-search.md part 5.
     pub transition_lr_scale: f64,
     /// Which PPOC `--algo ppoc` trains: `authors` (default), the authors' final code, or
     /// `soap-rl`, this project's variant (one shared termination β(s), the next option drawn

@@ -1,4 +1,4 @@
-//! End-to-end throughput of the distributed learner (issue 3, "Must show" figures).
+//! End-to-end throughput of the distributed learner.
 //!
 //! For every env × actors × mode × transport it runs
 //! `learner --listen 127.0.0.1:0 --local-actors N --actor-envs 8 --set ppo.n_envs=8N` (with
