@@ -117,3 +117,19 @@ pub fn venv_python(what: &str) -> Option<PathBuf> {
         None
     }
 }
+
+/// Raises this process's soft limit of open files to at least `want` (within the hard limit),
+/// for tests that hold thousands of sockets; children inherit it.
+pub fn raise_open_files_limit(want: u64) {
+    let mut lim = libc::rlimit {
+        rlim_cur: 0,
+        rlim_max: 0,
+    };
+    // SAFETY: getrlimit/setrlimit read and write the one struct passed.
+    unsafe {
+        if libc::getrlimit(libc::RLIMIT_NOFILE, &mut lim) == 0 && lim.rlim_cur < want {
+            lim.rlim_cur = lim.rlim_max.min(want);
+            libc::setrlimit(libc::RLIMIT_NOFILE, &lim);
+        }
+    }
+}

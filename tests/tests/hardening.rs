@@ -439,17 +439,7 @@ fn silent_sockets_cannot_hold_the_connection_slots() {
     let (mut l, url) = start_learner(&dir, "127.0.0.1:0", &args);
     let addr = url.trim_start_matches("http://").to_string();
     // Room for the sockets in this process too (the learner raises its own limit).
-    let mut lim = libc::rlimit {
-        rlim_cur: 0,
-        rlim_max: 0,
-    };
-    // SAFETY: getrlimit/setrlimit read and write the one struct passed.
-    unsafe {
-        if libc::getrlimit(libc::RLIMIT_NOFILE, &mut lim) == 0 && lim.rlim_cur < 4096 {
-            lim.rlim_cur = lim.rlim_max.min(4096);
-            libc::setrlimit(libc::RLIMIT_NOFILE, &lim);
-        }
-    }
+    soap_tests::raise_open_files_limit(4096);
     let silent: Vec<std::net::TcpStream> = (0..2100)
         .filter_map(|_| std::net::TcpStream::connect(&addr).ok())
         .collect();
@@ -562,17 +552,7 @@ fn the_connection_cap_holds_and_frees() {
     let args = corridor_l3_soap(&["--async", "--total-steps", "1000000", "--no-shm"]);
     let (mut l, url) = start_learner(&dir, "127.0.0.1:0", &args);
     let addr = url.trim_start_matches("http://").to_string();
-    let mut lim = libc::rlimit {
-        rlim_cur: 0,
-        rlim_max: 0,
-    };
-    // SAFETY: getrlimit/setrlimit read and write the one struct passed.
-    unsafe {
-        if libc::getrlimit(libc::RLIMIT_NOFILE, &mut lim) == 0 && lim.rlim_cur < 4096 {
-            lim.rlim_cur = lim.rlim_max.min(4096);
-            libc::setrlimit(libc::RLIMIT_NOFILE, &lim);
-        }
-    }
+    soap_tests::raise_open_files_limit(4096);
     rt().block_on(async {
         let open = |addr: String| async move {
             let tcp = tokio::net::TcpStream::connect(&addr).await.ok()?;

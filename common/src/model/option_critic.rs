@@ -75,7 +75,6 @@ impl OptionCritic {
 /// π_Ω and β in candle.
 #[derive(Clone, Debug)]
 pub struct OptionCriticHeads {
-    kind: OptionCritic,
     trunk: Mlp,
     policy: Linear,
     beta: Linear,
@@ -94,17 +93,7 @@ impl OptionCriticHeads {
         let out = spec.transition_out();
         let policy = factory.linear(&vb.pp(OPTION_POLICY), out, n, UNIT_GAIN)?;
         let beta = factory.linear(&vb.pp(BETA), out, kind.width(n), UNIT_GAIN)?;
-        Ok(Self {
-            kind,
-            trunk,
-            policy,
-            beta,
-        })
-    }
-
-    /// The algorithm the heads serve.
-    pub fn kind(&self) -> OptionCritic {
-        self.kind
+        Ok(Self { trunk, policy, beta })
     }
 
     /// `(log π_Ω(·|s)` (B, n), `β(s[, ·])` (B, 1) or (B, n)) for features (B × feature_dim).

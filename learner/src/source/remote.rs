@@ -170,7 +170,9 @@ impl Actors {
     fn housekeeping(&mut self) {
         let mut registry = self.shared.registry.lock().expect("registry lock");
         registry.expire(self.opts.actor_timeout);
+        // Nobody can be late before the version itself is older than the deadline.
         if self.opts.sync
+            && self.published.elapsed() > self.opts.chunk_timeout
             && registry.expire_chunkless(&self.sync_batch.missing(), self.published, self.opts.chunk_timeout) > 0
         {
             // The adopters get the whole deadline for the slots they just took over.
