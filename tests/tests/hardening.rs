@@ -581,3 +581,182 @@ fn the_connection_cap_holds_and_frees() {
     l.signal("TERM");
     assert_eq!(l.wait_exit(Duration::from_secs(20)), Some(0));
 }
+
+/// Opens an HTTP/2 session to `addr` (h2 answers the server's pings, as a live client would)
+/// and returns it with the task driving it, which ends when the server closes the connection.
+async fn h2_session(
+    addr: &str,
+) -> (
+    h2::client::SendRequest<prost::bytes::Bytes>,
+    tokio::task::JoinHandle<()>,
+) {
+    let tcp = tokio::net::TcpStream::connect(addr).await.unwrap();
+    let (h2, conn) = h2::client::handshake(tcp).await.unwrap();
+    (
+        h2,
+        tokio::spawn(async move {
+            let _ = conn.await;
+        }),
+    )
+}
+
+/// Sends one unary `Status` over `h2` (an empty request message), with `token` as the bearer,
+/// and returns its grpc-status.
+async fn h2_status(h2: &mut h2::client::SendRequest<prost::bytes::Bytes>, url: &str, token: Option<&str>) -> String {
+    let mut request = http::Request::post(format!("{url}/soap.v1.Learner/Status"))
+        .header("content-type", "application/grpc")
+        .header("te", "trailers");
+    if let Some(token) = token {
+        request = request.header("authorization", format!("Bearer {token}"));
+    }
+    let (response, mut body) = h2.send_request(request.body(()).unwrap(), false).unwrap();
+    let _ = body.send_data(prost::bytes::Bytes::from_static(&[0, 0, 0, 0, 0]), true);
+    let response = response.await.unwrap();
+    let (parts, mut body) = response.into_parts();
+    let mut status = parts
+        .headers
+        .get("grpc-status")
+        .map(|v| v.to_str().unwrap().to_string());
+    while let Some(data) = body.data().await {
+        let _ = data;
+    }
+    if let Ok(Some(trailers)) = body.trailers().await {
+        status = status.or(trailers.get("grpc-status").map(|v| v.to_str().unwrap().to_string()));
+    }
+    status.unwrap_or_default()
+}
+
+/// A connection that never shows the token is closed after the learner's 10 s deadline, even
+/// when it is a live HTTP/2 session answering pings or one whose request was refused
+/// UNAUTHENTICATED; a connection that showed the token once stays open past it.
+#[test]
+fn connections_without_the_token_are_closed_after_the_deadline() {
+    let dir = scratch_dir("unauthenticated");
+    let token_path = token_file(&dir);
+    let args = corridor_l3_soap(&[
+        "--async",
+        "--total-steps",
+        "1000000",
+        "--no-shm",
+        "--token-file",
+        &token_path,
+    ]);
+    let (mut l, url) = start_learner(&dir, "127.0.0.1:0", &args);
+    let addr = url.trim_start_matches("http://").to_string();
+    rt().block_on(async {
+        let started = Instant::now();
+        let (_idle, idle_task) = h2_session(&addr).await;
+        let (mut refused, refused_task) = h2_session(&addr).await;
+        assert_eq!(
+            h2_status(&mut refused, &url, None).await,
+            "16",
+            "no token: UNAUTHENTICATED"
+        );
+        let (mut tokened, tokened_task) = h2_session(&addr).await;
+        assert_eq!(
+            h2_status(&mut tokened, &url, Some(TOKEN)).await,
+            "0",
+            "with the token: OK"
+        );
+        for (what, task) in [("an idle session", idle_task), ("a refused session", refused_task)] {
+            tokio::time::timeout(Duration::from_secs(16), task)
+                .await
+                .unwrap_or_else(|_| panic!("{what} is still open 16 s after it connected"))
+                .unwrap();
+            let closed_after = started.elapsed();
+            assert!(
+                closed_after >= Duration::from_secs(9),
+                "{what} closed after {closed_after:?}, before the deadline"
+            );
+        }
+        assert!(!tokened_task.is_finished(), "the tokened session was closed");
+        assert_eq!(
+            h2_status(&mut tokened, &url, Some(TOKEN)).await,
+            "0",
+            "the tokened session still serves"
+        );
+    });
+    l.signal("TERM");
+    assert_eq!(l.wait_exit(Duration::from_secs(20)), Some(0));
+}
+
+/// Against a TLS learner with a token: 2,100 silent TCP sockets and 50 TLS handshakes stalled
+/// after a partial ClientHello cannot lock actors out (a tokened Register on a new connection
+/// succeeds within 5 s), and the stalled handshakes are closed within seconds.
+#[test]
+fn silent_sockets_and_stalled_tls_handshakes_cannot_hold_the_slots() {
+    let dir = scratch_dir("stalled-tls");
+    let cert = rcgen::generate_simple_self_signed(vec!["localhost".to_string()]).expect("self-signed cert");
+    let (cert_pem, key_pem) = (dir.join("cert.pem"), dir.join("key.pem"));
+    std::fs::write(&cert_pem, cert.cert.pem()).unwrap();
+    std::fs::write(&key_pem, cert.key_pair.serialize_pem()).unwrap();
+    let token_path = token_file(&dir);
+    let run = dir.join("run");
+    std::fs::create_dir_all(&run).unwrap();
+    let tls_args = [
+        "--tls-cert",
+        cert_pem.to_str().unwrap(),
+        "--tls-key",
+        key_pem.to_str().unwrap(),
+        "--token-file",
+        &token_path,
+    ];
+    let mut args = corridor_l3_soap(&["--async", "--total-steps", "1000000", "--no-shm"]);
+    args.extend(tls_args);
+    let (mut l, url) = start_learner(&run, "127.0.0.1:0", &args);
+    let addr = url.trim_start_matches("http://").to_string();
+    let https = url.replace("http://127.0.0.1", "https://localhost");
+    soap_tests::raise_open_files_limit(4096);
+    // A TLS record header announcing a 512-byte handshake message, and its first bytes only.
+    let partial_hello = [0x16u8, 0x03, 0x01, 0x02, 0x00, 0x01, 0x00, 0x01, 0xfc, 0x03, 0x03];
+    let stalled: Vec<std::net::TcpStream> = (0..50)
+        .map(|_| {
+            let mut s = std::net::TcpStream::connect(&addr).unwrap();
+            std::io::Write::write_all(&mut s, &partial_hello).unwrap();
+            s
+        })
+        .collect();
+    let silent: Vec<std::net::TcpStream> = (0..2100)
+        .filter_map(|_| std::net::TcpStream::connect(&addr).ok())
+        .collect();
+    assert!(silent.len() >= 2000, "opened {} sockets", silent.len());
+    let ca = std::fs::read(&cert_pem).unwrap();
+    let started = Instant::now();
+    let registered = rt().block_on(async {
+        while started.elapsed() < Duration::from_secs(5) {
+            if let Ok(mut client) = connect(&https, Some(TOKEN), Some(&ca), 64 << 20).await {
+                if client
+                    .register(registration("after-flood", Transport::Grpc))
+                    .await
+                    .is_ok()
+                {
+                    return true;
+                }
+            }
+            tokio::time::sleep(Duration::from_millis(100)).await;
+        }
+        false
+    });
+    assert!(
+        registered,
+        "no tokened Register over TLS within 5 s of 2,100 silent sockets and 50 stalled handshakes"
+    );
+    drop(silent);
+    // The stalled handshakes are closed by the learner (TLS handshake deadline, then the
+    // deadline for a request with the token): a read sees the end or a reset, not a timeout.
+    for mut s in &stalled {
+        s.set_read_timeout(Some(Duration::from_secs(12))).unwrap();
+        let mut buf = [0u8; 256];
+        let closed = loop {
+            match std::io::Read::read(&mut s, &mut buf) {
+                Ok(0) => break true,
+                Ok(_) => continue,
+                Err(e) => break !matches!(e.kind(), std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut),
+            }
+        };
+        assert!(closed, "a stalled TLS handshake is still open");
+    }
+    assert!(started.elapsed() < Duration::from_secs(20));
+    l.signal("TERM");
+    assert_eq!(l.wait_exit(Duration::from_secs(20)), Some(0));
+}

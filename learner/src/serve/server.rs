@@ -5,7 +5,9 @@
 //! before any body is read ([`Guard`]); unary calls have a deadline; HTTP/2 and TCP keepalives
 //! drop half-open connections; connections and concurrent calls per connection are capped, and
 //! a connection that sends nothing (no HTTP/2 preface, no TLS ClientHello) within
-//! [`FIRST_BYTES_TIMEOUT`] is closed, so silent sockets cannot hold the slots actors need.
+//! [`FIRST_BYTES_TIMEOUT`] is closed, and one that has made no request with the run's token
+//! within [`UNAUTHENTICATED_TIMEOUT`] (a stalled TLS handshake, an idle HTTP/2 session) is
+//! closed too, so strangers cannot hold the slots actors need.
 use super::service::LearnerService;
 use super::{ServeOptions, Shared};
 use anyhow::{Context, Result};
@@ -13,6 +15,7 @@ use soap_proto::learner_server::LearnerServer;
 use std::convert::Infallible;
 use std::future::Future;
 use std::pin::Pin;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::task::{Context as TaskContext, Poll};
 use std::time::Duration;
@@ -41,6 +44,12 @@ pub const UNARY_TIMEOUT: Duration = Duration::from_secs(10);
 /// How long a new connection may stay silent: every real client writes its HTTP/2 preface or
 /// TLS ClientHello at once.
 pub const FIRST_BYTES_TIMEOUT: Duration = Duration::from_secs(2);
+/// How long a connection may stay open without one request that carries the run's token (any
+/// request, when the run has none): a TLS handshake that stalls, a session that only answers
+/// pings or only asks `Status` is closed then. Actors register at once.
+pub const UNAUTHENTICATED_TIMEOUT: Duration = Duration::from_secs(10);
+/// How long a TLS handshake may take.
+const TLS_HANDSHAKE_TIMEOUT: Duration = Duration::from_secs(5);
 
 /// gRPC: the learner service, health (SERVING while training) and reflection, until `stop` is
 /// cancelled.
@@ -73,7 +82,9 @@ pub async fn run_server(
     if let Some((cert, key)) = &opts.tls {
         let cert = std::fs::read(cert).with_context(|| format!("cannot read {}", cert.display()))?;
         let key = std::fs::read(key).with_context(|| format!("cannot read {}", key.display()))?;
-        let tls = tonic::transport::ServerTlsConfig::new().identity(tonic::transport::Identity::from_pem(cert, key));
+        let tls = tonic::transport::ServerTlsConfig::new()
+            .identity(tonic::transport::Identity::from_pem(cert, key))
+            .timeout(TLS_HANDSHAKE_TIMEOUT);
         builder = builder.tls_config(tls).context("invalid TLS configuration")?;
     }
     // Small messages (weights of a small net, heartbeats) must not wait for Nagle's algorithm:
@@ -89,6 +100,8 @@ pub async fn run_server(
                 io,
                 _permit: permit,
                 silent_until: Some(Box::pin(tokio::time::sleep(FIRST_BYTES_TIMEOUT))),
+                authenticated: Arc::new(AtomicBool::new(false)),
+                unauthenticated_until: Some(Box::pin(tokio::time::sleep(UNAUTHENTICATED_TIMEOUT))),
             })),
             Err(_) => {
                 tracing::warn!("{MAX_CONNECTIONS} connections open: closing a new one");
@@ -144,7 +157,15 @@ where
     fn call(&mut self, request: http::Request<Body>) -> Self::Future {
         let path = request.uri().path().to_string();
         let exempt = self.public_status && path.ends_with("/Status");
-        if !exempt && !authorized(&self.shared, request.headers()) {
+        let authorized = authorized(&self.shared, request.headers());
+        if authorized {
+            // The connection has shown the token: it may stay open (with TLS, tonic inserts
+            // the inner connection's info as well).
+            if let Some(info) = request.extensions().get::<CappedInfo>() {
+                info.authenticated.store(true, Ordering::Relaxed);
+            }
+        }
+        if !exempt && !authorized {
             self.shared
                 .registry
                 .lock()
@@ -197,20 +218,39 @@ fn authorized(shared: &Shared, headers: &http::HeaderMap) -> bool {
 
 /// An accepted connection holding one of the [`MAX_CONNECTIONS`] permits until it closes,
 /// failing its reads with `TimedOut` when its first bytes do not come within
-/// [`FIRST_BYTES_TIMEOUT`].
+/// [`FIRST_BYTES_TIMEOUT`] or no request with the token within [`UNAUTHENTICATED_TIMEOUT`].
 struct Capped {
     io: TcpStream,
     _permit: OwnedSemaphorePermit,
     /// Armed until the first bytes arrive.
     silent_until: Option<Pin<Box<tokio::time::Sleep>>>,
+    /// Set by [`Guard`] on the connection's first request with the token.
+    authenticated: Arc<AtomicBool>,
+    /// Armed until `authenticated` is seen set.
+    unauthenticated_until: Option<Pin<Box<tokio::time::Sleep>>>,
+}
+
+/// What each request of a [`Capped`] connection carries in its extensions.
+#[derive(Clone)]
+struct CappedInfo {
+    _tcp: TcpConnectInfo,
+    authenticated: Arc<AtomicBool>,
 }
 
 impl Connected for Capped {
-    type ConnectInfo = TcpConnectInfo;
+    type ConnectInfo = CappedInfo;
 
-    fn connect_info(&self) -> TcpConnectInfo {
-        self.io.connect_info()
+    fn connect_info(&self) -> CappedInfo {
+        CappedInfo {
+            _tcp: self.io.connect_info(),
+            authenticated: Arc::clone(&self.authenticated),
+        }
     }
+}
+
+/// A read error that makes the server close the connection.
+fn timed_out(why: &str) -> Poll<std::io::Result<()>> {
+    Poll::Ready(Err(std::io::Error::new(std::io::ErrorKind::TimedOut, why.to_string())))
 }
 
 impl AsyncRead for Capped {
@@ -218,23 +258,23 @@ impl AsyncRead for Capped {
         let me = self.get_mut();
         let before = buf.filled().len();
         let read = Pin::new(&mut me.io).poll_read(cx, buf);
-        if me.silent_until.is_none() {
+        if me.unauthenticated_until.is_some() && me.authenticated.load(Ordering::Relaxed) {
+            me.unauthenticated_until = None;
+        }
+        if me.silent_until.is_some() && matches!(read, Poll::Ready(_)) && buf.filled().len() > before {
+            me.silent_until = None;
+        }
+        if !matches!(read, Poll::Pending) {
             return read;
         }
-        match read {
-            Poll::Ready(Ok(())) if buf.filled().len() == before => read,
-            Poll::Ready(_) => {
-                me.silent_until = None;
-                read
-            }
-            Poll::Pending => match me.silent_until.as_mut().map(|s| s.as_mut().poll(cx)) {
-                Some(Poll::Ready(())) => Poll::Ready(Err(std::io::Error::new(
-                    std::io::ErrorKind::TimedOut,
-                    "no bytes within the first-bytes deadline",
-                ))),
-                _ => Poll::Pending,
-            },
+        // Waiting for the peer: the deadlines still armed wake this read when they pass.
+        if let Some(Poll::Ready(())) = me.silent_until.as_mut().map(|s| s.as_mut().poll(cx)) {
+            return timed_out("no bytes within the first-bytes deadline");
         }
+        if let Some(Poll::Ready(())) = me.unauthenticated_until.as_mut().map(|s| s.as_mut().poll(cx)) {
+            return timed_out("no request with the token within the deadline");
+        }
+        Poll::Pending
     }
 }
 
