@@ -252,3 +252,91 @@ fn bad_shm_chunks_are_dropped_and_counted() {
     learner.signal("TERM");
     assert_eq!(learner.wait_exit(Duration::from_secs(20)), Some(0));
 }
+
+/// The next weights version on `weights`, within 30 s.
+async fn next(weights: &mut tonic::Streaming<soap_proto::Weights>) -> soap_proto::Weights {
+    tokio::time::timeout(Duration::from_secs(30), weights.message())
+        .await
+        .expect("new weights")
+        .unwrap()
+        .unwrap()
+}
+
+/// A normaliser report counts only with a chunk that is trained on: in a sync run that
+/// normalises, a report riding on a stale chunk (an old version, which an actor could repeat
+/// without limit) does not reach the statistics the learner broadcasts; one on a chunk that
+/// fills the batch does, with exactly its count.
+#[test]
+fn normaliser_reports_count_only_with_chunks_trained_on() {
+    let dir = scratch_dir("grpc-norm-reports");
+    let args = corridor_l3_soap(&[
+        "--seed",
+        "1",
+        "--total-steps",
+        "1000000",
+        "--no-shm",
+        "--sync",
+        "--set",
+        "ppo.normalize=true",
+        "--actor-timeout",
+        "120",
+    ]);
+    let (mut learner, url) = start_learner(&dir, "127.0.0.1:0", &args);
+    current_thread_rt().block_on(async {
+        let mut client = connect(&url, None, None, 256 << 20).await.expect("connect");
+        let info = client.get_run_info(RunInfoRequest {}).await.unwrap().into_inner();
+        let (t, obs_dim) = (info.chunk_steps as usize, info.env.unwrap().obs_dim as usize);
+        let granted = client
+            .register(registration("reporter", Transport::Grpc))
+            .await
+            .unwrap()
+            .into_inner();
+        let (id, secret) = (granted.actor_id, granted.secret);
+        let mut weights = client
+            .subscribe_weights(WeightsRequest { actor_id: id })
+            .await
+            .unwrap()
+            .into_inner();
+        let obs_count = |w: &soap_proto::Weights| w.normalizer.as_ref().unwrap().obs.as_ref().unwrap().count;
+        let initial = weights.message().await.unwrap().expect("current weights first");
+        let c0 = obs_count(&initial);
+        // A chunk of version `version` whose report counts `t` observations of mean 0.5.
+        let reported = |seq: u64, version: u64| {
+            let rms = |dim: usize| soap_proto::RunningMeanStd {
+                count: t as f64,
+                mean: vec![0.5; dim],
+                var: vec![0.25; dim],
+            };
+            TrajectoryChunk {
+                version,
+                raw_reward: vec![0.0; t],
+                normalizer_report: Some(soap_proto::NormStats {
+                    obs: Some(rms(obs_dim)),
+                    ret: Some(rms(1)),
+                }),
+                ..corridor_chunk(id, &secret, seq, t)
+            }
+        };
+        send(&mut client, reported(0, 0)).await.expect("the first chunk");
+        let v1 = next(&mut weights).await;
+        assert_eq!(v1.version, 1);
+        assert_eq!(obs_count(&v1), c0 + t as f64, "the trained chunk's report is merged");
+        // Stale: version 0 again, admitted (it is well formed) but not trained on.
+        send(&mut client, reported(1, 0))
+            .await
+            .expect("a stale chunk is admitted");
+        send(&mut client, reported(2, 0))
+            .await
+            .expect("a stale chunk is admitted");
+        send(&mut client, reported(3, 1)).await.expect("the chunk of version 1");
+        let v2 = next(&mut weights).await;
+        assert_eq!(v2.version, 2);
+        assert_eq!(
+            obs_count(&v2),
+            c0 + 2.0 * t as f64,
+            "only the two chunks trained on count, not the stale ones"
+        );
+    });
+    learner.signal("TERM");
+    assert_eq!(learner.wait_exit(Duration::from_secs(20)), Some(0));
+}

@@ -195,14 +195,10 @@ impl Actors {
     }
 
     /// Offers one admitted chunk to the batch of this mode.
-    fn offer(&mut self, inbound: Inbound) {
-        if let (Some(global), Some(report)) = (self.normalizer.as_mut(), inbound.normalizer_report.as_ref()) {
-            // Every admitted chunk's data was really seen by an env, stale or not (as SB3
-            // updates its statistics on every step).
-            global.merge(report);
-        }
+    fn offer(&mut self, mut inbound: Inbound) {
         // Every admitted chunk's steps were taken by an env, stale or not: the tracker sees all.
         let episodes = self.tracker.observe(&inbound);
+        let report = inbound.normalizer_report.take();
         let offer = if self.opts.sync {
             self.sync_batch.offer(inbound.header.first_env, inbound.rollout)
         } else {
@@ -210,7 +206,15 @@ impl Actors {
         };
         // Episodes count when their steps are trained on, so returns describe the data used.
         match offer {
-            Offer::Taken => self.pending.extend(episodes),
+            Offer::Taken => {
+                self.pending.extend(episodes);
+                // A report counts with the data trained on, so an actor's weight in the
+                // statistics is its share of the batches: reports of stale or duplicate chunks
+                // (which an actor could repeat without limit) are not merged.
+                if let (Some(global), Some(report)) = (self.normalizer.as_mut(), report.as_ref()) {
+                    global.merge(report);
+                }
+            }
             Offer::Stale => {
                 self.shared
                     .registry
