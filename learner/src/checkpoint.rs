@@ -11,13 +11,14 @@ use anyhow::{bail, Context, Result};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use soap_common::acting::{Collector, EpisodeStats};
-use soap_common::candle_core::{safetensors, Device, Tensor};
+use soap_common::candle_core::{safetensors as candle_safetensors, Device, Tensor};
 use soap_common::config::TrainConfig;
 use soap_common::normalize::NormStats;
 use soap_common::optim::AdamState;
 use std::collections::HashMap;
 use std::fs;
 use std::path::{Path, PathBuf};
+use std::sync::Mutex;
 
 /// Everything besides tensors that a resumed run needs to continue bit-for-bit.
 #[derive(Clone, Debug, Serialize, Deserialize)]
@@ -87,53 +88,103 @@ pub fn exists(run_dir: &Path) -> bool {
     dir(run_dir).exists() || old_dir(run_dir).exists() || run_dir.join("checkpoint.tmp").exists()
 }
 
-/// Writes a checkpoint of `agent` and `state` into `run_dir/checkpoint`, atomically: the files
-/// are written and fsynced in `checkpoint.tmp`, the current checkpoint becomes
-/// `checkpoint.old` (kept until the next save, so a later read error has a fallback), the new
-/// one is renamed in, and the run directory is fsynced so the renames survive a power loss.
-/// A crash at any point leaves a readable checkpoint or `checkpoint.old`.
+/// Writes a checkpoint of `agent` and `state` into `run_dir/checkpoint`, atomically (see
+/// [`Snapshot::write`]).
 pub fn save(run_dir: &Path, agent: &Agent, state: &TrainState) -> Result<()> {
-    let final_dir = dir(run_dir);
-    let tmp = run_dir.join("checkpoint.tmp");
-    let old = old_dir(run_dir);
-    if tmp.exists() {
-        fs::remove_dir_all(&tmp).with_context(|| format!("cannot clear {}", tmp.display()))?;
-    }
-    fs::create_dir_all(&tmp).with_context(|| format!("cannot create {}", tmp.display()))?;
+    Snapshot::take(agent, state)?.write(run_dir)
+}
 
-    agent
-        .varmap
-        .save(tmp.join("model.safetensors"))
-        .context("cannot write model.safetensors")?;
-    let adam = agent.adam.state();
-    let mut moments: HashMap<String, Tensor> = HashMap::new();
-    for (prefix, map) in [("m", &adam.m), ("v", &adam.v)] {
-        for (name, values) in map {
-            moments.insert(
-                format!("{prefix}.{name}"),
-                Tensor::from_slice(values, values.len(), &Device::Cpu)?,
-            );
-        }
-    }
-    safetensors::save(&moments, tmp.join("optimizer.safetensors")).context("cannot write optimizer.safetensors")?;
-    let json = serde_json::to_vec(state).context("cannot serialise the train state")?;
-    fs::write(tmp.join("state.json"), json).context("cannot write state.json")?;
-    for file in ["model.safetensors", "optimizer.safetensors", "state.json"] {
-        sync_file(&tmp.join(file))?;
-    }
-    sync_file(&tmp)?;
+/// One checkpoint writer at a time in this process: a stop that cannot wait for the training
+/// loop ([`crate::shutdown::LastBoundary`]) may write while the loop reaches its own save.
+static WRITER: Mutex<()> = Mutex::new(());
 
-    if final_dir.join("state.json").exists() {
-        if old.exists() {
-            fs::remove_dir_all(&old).with_context(|| format!("cannot remove {}", old.display()))?;
+/// A checkpoint's three files, serialised in memory: what [`save`] writes, or what is kept of
+/// the last rollout boundary for a stop that cannot wait for the loop.
+pub struct Snapshot {
+    model: Vec<u8>,
+    optimizer: Vec<u8>,
+    state: Vec<u8>,
+    /// Updates done at the snapshot.
+    pub updates: u64,
+}
+
+impl Snapshot {
+    /// Serialises `agent`'s parameters and Adam moments and `state`.
+    pub fn take(agent: &Agent, state: &TrainState) -> Result<Self> {
+        let model = {
+            let vars = agent.varmap.data().lock().expect("varmap lock");
+            safetensors::tensor::serialize(vars.iter().map(|(k, v)| (k, v.as_tensor())), None)
+                .context("cannot serialise the parameters")?
+        };
+        let adam = agent.adam.state();
+        let mut moments: HashMap<String, Tensor> = HashMap::new();
+        for (prefix, map) in [("m", &adam.m), ("v", &adam.v)] {
+            for (name, values) in map {
+                moments.insert(
+                    format!("{prefix}.{name}"),
+                    Tensor::from_slice(values, values.len(), &Device::Cpu)?,
+                );
+            }
         }
-        fs::rename(&final_dir, &old).context("cannot move the previous checkpoint aside")?;
-    } else if final_dir.exists() {
-        // A half-written directory from an older layout: nothing in it is worth keeping.
-        fs::remove_dir_all(&final_dir).with_context(|| format!("cannot remove {}", final_dir.display()))?;
+        let optimizer = safetensors::tensor::serialize(&moments, None).context("cannot serialise the Adam moments")?;
+        let state_json = serde_json::to_vec(state).context("cannot serialise the train state")?;
+        Ok(Snapshot {
+            model,
+            optimizer,
+            state: state_json,
+            updates: state.updates,
+        })
     }
-    fs::rename(&tmp, &final_dir).context("cannot move the new checkpoint in place")?;
-    sync_file(run_dir)
+
+    /// Writes the snapshot into `run_dir/checkpoint`, atomically: the files are written and
+    /// fsynced in `checkpoint.tmp`, the current checkpoint becomes `checkpoint.old` (kept until
+    /// the next save, so a later read error has a fallback), the new one is renamed in, and the
+    /// run directory is fsynced so the renames survive a power loss. A crash at any point
+    /// leaves a readable checkpoint or `checkpoint.old`.
+    pub fn write(&self, run_dir: &Path) -> Result<()> {
+        let _one_writer = WRITER.lock().unwrap_or_else(|e| e.into_inner());
+        self.write_unlocked(run_dir)
+    }
+
+    /// [`Snapshot::write`], then the process exits with `code` before any other checkpoint
+    /// writer can start (the lock is never released).
+    pub fn write_and_exit(&self, run_dir: &Path, code: i32) -> ! {
+        let _one_writer = WRITER.lock().unwrap_or_else(|e| e.into_inner());
+        if let Err(e) = self.write_unlocked(run_dir) {
+            tracing::error!("cannot write the checkpoint of update {}: {e:#}", self.updates);
+        }
+        std::process::exit(code)
+    }
+
+    fn write_unlocked(&self, run_dir: &Path) -> Result<()> {
+        let final_dir = dir(run_dir);
+        let tmp = run_dir.join("checkpoint.tmp");
+        let old = old_dir(run_dir);
+        if tmp.exists() {
+            fs::remove_dir_all(&tmp).with_context(|| format!("cannot clear {}", tmp.display()))?;
+        }
+        fs::create_dir_all(&tmp).with_context(|| format!("cannot create {}", tmp.display()))?;
+        for (file, bytes) in [
+            ("model.safetensors", &self.model),
+            ("optimizer.safetensors", &self.optimizer),
+            ("state.json", &self.state),
+        ] {
+            fs::write(tmp.join(file), bytes).with_context(|| format!("cannot write {file}"))?;
+            sync_file(&tmp.join(file))?;
+        }
+        sync_file(&tmp)?;
+        if final_dir.join("state.json").exists() {
+            if old.exists() {
+                fs::remove_dir_all(&old).with_context(|| format!("cannot remove {}", old.display()))?;
+            }
+            fs::rename(&final_dir, &old).context("cannot move the previous checkpoint aside")?;
+        } else if final_dir.exists() {
+            // A half-written directory from an older layout: nothing in it is worth keeping.
+            fs::remove_dir_all(&final_dir).with_context(|| format!("cannot remove {}", final_dir.display()))?;
+        }
+        fs::rename(&tmp, &final_dir).context("cannot move the new checkpoint in place")?;
+        sync_file(run_dir)
+    }
 }
 
 /// A loaded checkpoint.
@@ -201,12 +252,12 @@ fn load_dir(d: &Path) -> Result<Loaded> {
         .config
         .validate()
         .map_err(|e| anyhow::anyhow!("{}/state.json: invalid config: {e}", d.display()))?;
-    let params = safetensors::load(d.join("model.safetensors"), &Device::Cpu)
+    let params = candle_safetensors::load(d.join("model.safetensors"), &Device::Cpu)
         .with_context(|| format!("cannot read {}/model.safetensors", d.display()))?;
     if let Some((name, _)) = params.iter().find(|(_, t)| !all_finite(t)) {
         bail!("{}/model.safetensors: parameter {name} is not finite", d.display());
     }
-    let moments = safetensors::load(d.join("optimizer.safetensors"), &Device::Cpu)
+    let moments = candle_safetensors::load(d.join("optimizer.safetensors"), &Device::Cpu)
         .with_context(|| format!("cannot read {}/optimizer.safetensors", d.display()))?;
     let mut adam = AdamState {
         step: state.adam_step,

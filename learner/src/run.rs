@@ -7,9 +7,11 @@
 //!                 → (always, error or not) close the source → final checkpoint → summary
 //! ```
 //! SIGINT/SIGTERM cancel the run's token: the loop stops at the next rollout boundary and takes
-//! the same exit path as a finished run.
+//! the same exit path as a finished run. A loop stepping Python envs in this process also keeps
+//! the checkpoint of its last rollout boundary in memory, written when a signal or a hung env
+//! call keeps it from reaching that path ([`shutdown::LastBoundary`]).
 use crate::agent::Agent;
-use crate::checkpoint::{self, SourceState, TrainState};
+use crate::checkpoint::{self, Snapshot, SourceState, TrainState};
 use crate::engine::Backend;
 use crate::progress::{ProgressLog, ProgressRow};
 use crate::serve::{Progress, ServeOptions};
@@ -122,7 +124,16 @@ pub fn run(config: &TrainConfig, opts: &RunOptions, acting: &Acting) -> Result<S
         .thread_name("learner-signals")
         .build()
         .context("cannot start the signal watcher")?;
-    signals.spawn(shutdown::watch_signals(shutdown.clone()));
+    let boundary = python_in_process(config, acting).then(|| shutdown::LastBoundary::new(run_dir.clone()));
+    if let Some(boundary) = &boundary {
+        let on_hang = boundary.clone();
+        soap_common::env::gym::watchdog::set_hang_hook(Box::new(move |reason| {
+            on_hang.stop(reason, soap_common::env::gym::watchdog::HUNG_EXIT);
+            tracing::error!("{reason}");
+            std::process::exit(soap_common::env::gym::watchdog::HUNG_EXIT);
+        }));
+    }
+    signals.spawn(shutdown::watch_signals(shutdown.clone(), boundary.clone()));
     let mut source = open_source(
         config,
         opts,
@@ -143,12 +154,16 @@ pub fn run(config: &TrainConfig, opts: &RunOptions, acting: &Acting) -> Result<S
                 updater: &mut updater,
                 source: source.as_mut(),
                 progress: &mut progress,
+                boundary: boundary.as_ref(),
             };
             let r = parts.train(config, opts, stop, &mut counters, &shutdown, started);
             r.and(progress.flush())
         },
     );
     // Every path ends here: actors are told, threads stop, and the state reached is saved.
+    if let Some(boundary) = &boundary {
+        boundary.release();
+    }
     source.close(&agent, counters.version);
     shutdown.cancel();
     let wall_s = counters.prior_wall + started.elapsed().as_secs_f64();
@@ -260,12 +275,19 @@ fn open_source(
     })
 }
 
+/// Whether acting runs Python envs in this process (calls that cannot be interrupted).
+fn python_in_process(config: &TrainConfig, acting: &Acting) -> bool {
+    matches!(acting, Acting::InProcess) && soap_common::env::gym::gym_id(&config.env).is_some()
+}
+
 /// What the loop works on, borrowed for its duration.
 struct Loop<'a> {
     agent: &'a mut Agent,
     updater: &'a mut Updater,
     source: &'a mut dyn RolloutSource,
     progress: &'a mut ProgressLog,
+    /// Kept up to date at every rollout boundary, when the run has one.
+    boundary: Option<&'a shutdown::LastBoundary>,
 }
 
 impl Loop<'_> {
@@ -284,7 +306,18 @@ impl Loop<'_> {
             updater,
             source,
             progress,
+            boundary,
         } = self;
+        let boundary = *boundary;
+        let keep_boundary = |agent: &Agent, updater: &Updater, source: &dyn RolloutSource, c: &Counters| {
+            if let Some(boundary) = boundary {
+                let wall_s = c.prior_wall + started.elapsed().as_secs_f64();
+                let state = train_state(config, c, wall_s, agent, updater, source);
+                boundary.keep(Snapshot::take(agent, &state)?);
+            }
+            anyhow::Ok(())
+        };
+        keep_boundary(agent, updater, &**source, c)?;
         while c.env_steps < stop && !shutdown.is_cancelled() {
             let Some(collected) = source.next()? else { break };
             c.env_steps += collected.rollout.shape.len() as u64;
@@ -309,6 +342,7 @@ impl Loop<'_> {
                 )?;
                 c.checkpoints += 1;
             }
+            keep_boundary(agent, updater, &**source, c)?;
             source.report(&Progress {
                 env_steps: c.env_steps,
                 updates: c.updates,

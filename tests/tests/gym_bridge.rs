@@ -361,7 +361,8 @@ fn wait_left_reason(url: &str, needle: &str) {
 }
 
 /// A `step` that hangs (the env sleeps for an hour at step 60) stops the run within the
-/// deadline `gym.step_timeout` gives it: in-process the learner exits 3 naming the env; an
+/// deadline `gym.step_timeout` gives it: in-process the learner exits 3 naming the env, with the
+/// checkpoint of its last rollout boundary (here the start); an
 /// actor tells the learner why before it exits 3 (Status shows the reason long before its
 /// 30 s silence timeout).
 #[test]
@@ -386,6 +387,7 @@ fn a_hung_gym_step_stops_the_run_at_the_deadline_naming_the_env() {
         err.contains("gym:SoapFault-v0") && err.contains("gym.step_timeout"),
         "{err}"
     );
+    assert!(dir.join("checkpoint/state.json").exists(), "{err}");
 
     let dir = scratch_dir("gym-hang-actor");
     std::fs::create_dir_all(&dir).unwrap();
@@ -395,6 +397,75 @@ fn a_hung_gym_step_stops_the_run_at_the_deadline_naming_the_env() {
     let (code, text, url, _learner) = fault_actor(&dir, &args, "1");
     assert_eq!(code, Some(3), "actor: {text}");
     wait_left_reason(&url, "gym.step_timeout");
+}
+
+/// SIGTERM while a Python `step` hangs in an in-process run (the env sleeps for an hour at its
+/// step 300, `gym.step_timeout` is 10 minutes): the learner does not wait for the call. Within
+/// seconds it writes the checkpoint of the last rollout boundary (update 4 of 64-step rollouts)
+/// and exits 143, naming the call, and `--resume` continues from that checkpoint.
+#[test]
+fn sigterm_during_a_hung_gym_step_checkpoints_the_last_boundary() {
+    if venv_python("sigterm_during_a_hung_gym_step").is_none() {
+        return;
+    }
+    let dir = scratch_dir("gym-hang-term");
+    let mut args = fault_args(300, 0, 0, 1);
+    args.extend(
+        [
+            "--set",
+            "env.kwargs.hang=true",
+            "--set",
+            "gym.step_timeout=600",
+            "--set",
+            "ppo.n_steps=64",
+            "--set",
+            "ppo.batch_size=32",
+            "--total-steps",
+            "10000",
+            "--quiet",
+            "--run-dir",
+            dir.to_str().unwrap(),
+        ]
+        .map(str::to_owned),
+    );
+    let log = dir.with_extension("log");
+    let child = Command::new(bin("learner"))
+        .args(&args)
+        .env("RAYON_NUM_THREADS", "1")
+        .env("PYTHONPATH", workspace_root().join("tests").join("gym"))
+        .stdout(Stdio::null())
+        .stderr(std::fs::File::create(&log).unwrap())
+        .spawn()
+        .expect("spawn learner");
+    let mut learner = Proc { child };
+    let rows = || {
+        std::fs::read_to_string(dir.join("progress.csv"))
+            .map(|t| t.lines().count().saturating_sub(1))
+            .unwrap_or(0)
+    };
+    wait_until(Duration::from_secs(60), "4 updates before the hang", || rows() >= 4);
+    std::thread::sleep(Duration::from_secs(1)); // steps 257-300 take milliseconds
+    learner.signal("TERM");
+    let signalled = std::time::Instant::now();
+    let code = learner.wait_exit(Duration::from_secs(20));
+    let err = std::fs::read_to_string(&log).unwrap_or_default();
+    assert_eq!(code, Some(143), "{err}");
+    assert!(
+        signalled.elapsed() < Duration::from_secs(10),
+        "stopped within seconds: {err}"
+    );
+    assert!(
+        err.contains("SIGTERM") && err.contains("gym:SoapFault-v0") && err.contains("update 4"),
+        "{err}"
+    );
+    assert_eq!(rows(), 4, "no row past the boundary");
+    let state: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.join("checkpoint/state.json")).unwrap()).unwrap();
+    assert_eq!(state["updates"], 4, "the checkpoint is the last rollout boundary");
+    // 256 more steps end before the env's step 300.
+    let out = gym_learner(&["--resume", dir.to_str().unwrap(), "--total-steps", "512", "--quiet"]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    assert_eq!(summary(&dir)["updates"], 8);
 }
 
 /// An env that returns a NaN observation (env #1 at its step 40) is named where it happens: the

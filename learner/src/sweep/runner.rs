@@ -96,7 +96,7 @@ pub fn run_all(plan: &Plan, jobs: usize, quiet: bool) -> Result<Outcome> {
         .name("sweep-signals".into())
         .spawn({
             let stop = stop.clone();
-            move || signals.block_on(shutdown::watch_signals(stop))
+            move || signals.block_on(shutdown::watch_signals(stop, None))
         })
         .context("cannot start the signal watcher")?;
 

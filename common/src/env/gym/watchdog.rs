@@ -53,6 +53,15 @@ pub fn guard_with(what: impl FnOnce() -> String, timeout: Option<Duration>) -> G
     Guard { armed: true }
 }
 
+/// The watched call in flight, if any (what it is).
+pub fn in_flight() -> Option<String> {
+    CURRENT
+        .lock()
+        .unwrap_or_else(|e| e.into_inner())
+        .as_ref()
+        .map(|(what, _)| what.clone())
+}
+
 /// Ends the watched call when dropped.
 pub struct Guard {
     armed: bool,
@@ -115,7 +124,9 @@ mod tests {
             Some(Duration::from_millis(100)),
         );
         std::thread::sleep(Duration::from_millis(700));
+        assert_eq!(in_flight().as_deref(), Some("step of env 3 (gym:Hang-v0)"));
         drop(slow);
+        assert_eq!(in_flight(), None);
         assert_eq!(seen.load(Ordering::SeqCst), 1);
         let reason = last.lock().unwrap().clone();
         assert!(
