@@ -1,4 +1,4 @@
-# candle's CUDA backend (ARCHITECTURE.md §15, CUDA): `learner --device cuda` trains the candle model
+# candle's CUDA backend (ARCHITECTURE.md, "CUDA"): `learner --device cuda` trains the candle model
 # on a GPU in a build with `--features cuda`. Not part of `make test`: the toolkit is about 3 GB
 # and the machines the suite runs on have no GPU. `make check-cuda` proves the path builds:
 # it installs the toolkit when nvcc is missing (Debian's nvidia-cuda-toolkit, from the non-free

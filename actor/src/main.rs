@@ -1,4 +1,5 @@
-//! `actor`: steps K environments with batched inference, tracks ζ per env (ARCHITECTURE.md §3.1; paper eq. 19) and
+//! `actor`: steps K environments with batched inference, tracks ζ per env (ARCHITECTURE.md, "What ζ is"; paper eq. 19)
+//! and
 //! streams fixed-length chunks to a learner (`--connect URL`), applying new weights between
 //! chunks. Without `--connect` it measures acting throughput alone.
 mod grant;

@@ -1,4 +1,4 @@
-//! Which Python a learner may make this actor run (ARCHITECTURE.md §9.2, the trust model).
+//! Which Python a learner may make this actor run (ARCHITECTURE.md, "The trust model").
 //!
 //! A run's config travels from the learner to every actor, and a `gym:` run's config names
 //! Python: the env id (`gymnasium.make(ID)` runs the id's registered entry point, and an id of

@@ -2,7 +2,7 @@
 //!
 //! # Layout
 //! - [`config`]: hyperparameters (SB3 names, the paper's defaults) and layered loading.
-//! - [`trajectory`]: the rollout format actors record (ARCHITECTURE.md §3.3).
+//! - [`trajectory`]: the rollout format actors record (ARCHITECTURE.md, "What a step records").
 //! - [`acting`]: the acting loop: batched inference, ζ tracking, rollout collection.
 //! - [`option_math`]: the causal option forward (ζ, α), SOAP GAE per option, GOA, PPOEM posterior,
 //!   and [`option_math::Targets`], the learner's backward pass over a rollout.

@@ -84,8 +84,10 @@ pub struct Rollout {
     pub version: u64,
     /// Per-env acting state before the first step, E×state_dim (empty when `state_dim` is 0).
     /// DAC: the one-hot of the option z_{−1} each env acted with just before the rollout, or
-    /// all zeros when its first step starts an episode (ARCHITECTURE.md §12.3). `ppo-lstm`: the
-    /// LSTM states the policy fed into step 0, already reset if an episode starts there (§13.2).
+    /// all zeros when its first step starts an episode (docs/comparison-algorithms.md, "On the wire: state0").
+    /// `ppo-lstm`: the
+    /// LSTM states the policy fed into step 0, already reset if an episode starts there ("Recurrent acting and
+    /// state0").
     #[serde(default)]
     pub state0: Vec<f32>,
 }

@@ -1,4 +1,4 @@
-//! The fast learner path (`soap_common::fast`, ARCHITECTURE.md §11.2) against the candle path,
+//! The fast learner path (`soap_common::fast`, ARCHITECTURE.md, "The fast learner") against the candle path,
 //! which is the reference: on the same minibatches and parameters, the losses, the logged
 //! scalars and every parameter's gradient agree for SOAP, PPOEM and PPO, discrete and
 //! continuous, on one thread and several, and a few clipped Adam steps land on the same

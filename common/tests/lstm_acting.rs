@@ -1,4 +1,5 @@
-//! ARCHITECTURE.md §13.2: the plain-f32 acting mirror of a `ppo-lstm` network steps exactly what
+//! docs/comparison-algorithms.md, "Recurrent acting and state0": the plain-f32 acting mirror of a `ppo-lstm` network
+//! steps exactly what
 //! the candle model computes on the same sequence: with the critic's own LSTM
 //! (`enable_critic_lstm`, state `[h_pi, c_pi, h_vf, c_vf]`) and with sb3-contrib's linear critic
 //! (state `[h_pi, c_pi]`), the log-probabilities, values and carried states of every step agree,

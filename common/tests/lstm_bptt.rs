@@ -1,4 +1,5 @@
-//! ARCHITECTURE.md §13.3, §6: `ppo-lstm`'s sequence loss back-propagates through time
+//! docs/comparison-algorithms.md, "Training through time"; docs/testing.md: `ppo-lstm`'s sequence loss back-propagates
+//! through time
 //! correctly, and the LSTM state resets at an episode start inside a sequence.
 //!
 //! A small recurrent policy in f64 (tanh trunks so the loss is smooth, a clip range wide enough

@@ -1,4 +1,5 @@
-//! ARCHITECTURE.md §12.6: with one option, PPOC's and DAC's sub-policy objectives are PPO's.
+//! docs/comparison-algorithms.md, "Option-critic tests": with one option, PPOC's and DAC's sub-policy objectives are
+//! PPO's.
 //!
 //! With n = 1 the option is always 0 (ζ = 1), π_Ω ≡ 1 and every option transition is 1. A PPO
 //! net and a one-option PPOC (or DAC) net built from the same seed share their policy and value

@@ -1,4 +1,4 @@
-//! ARCHITECTURE.md §5.3, §6: with one option SOAP is PPO.
+//! ARCHITECTURE.md, "The PPO loss"; docs/testing.md: with one option SOAP is PPO.
 //!
 //! With n = 1: ζ = 1, π_ψ ≡ 1, α = π_old(a|s), the GOA is the advantage, and
 //! `−ζ/α·min(G·p_new, G·clip(p_new, (1−ε)p_old, (1+ε)p_old)) = −min(A·r, A·clip(r, 1−ε, 1+ε))`.

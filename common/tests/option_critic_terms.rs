@@ -1,4 +1,5 @@
-//! The terms PPOC and DAC add to PPO (ARCHITECTURE.md §12.6), each against an independent
+//! The terms PPOC and DAC add to PPO (docs/comparison-algorithms.md, "Option-critic tests"), each against an
+//! independent
 //! computation: the authors' PPOC loss and its gradients on β, π_Ω and the value head against
 //! the formula and its closed-form derivatives, the soap-rl variant's termination and
 //! option-policy gradients against theirs, DAC's high-MDP advantage against the λ-return sum

@@ -1,5 +1,5 @@
 //! Wall time of whole in-process training runs, the candle backend against the fast one in
-//! the same process, one after the other (ARCHITECTURE.md §11.2): SOAP for 100k env steps on
+//! the same process, one after the other (ARCHITECTURE.md, "The fast learner"): SOAP for 100k env steps on
 //! corridor-l20 and CartPole-v1 (`TRAIN_WALL_STEPS` changes the budget), seed 1, the fast path
 //! on every available core. Prints one line per run and the candle/fast ratio per env.
 //!

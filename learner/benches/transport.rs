@@ -427,7 +427,7 @@ fn breakdown(server: &Server, target: usize) {
 }
 
 fn main() {
-    // As the binaries do (ARCHITECTURE.md §11): candle single-threaded.
+    // As the binaries do (docs/performance.md): candle single-threaded.
     if std::env::var_os("RAYON_NUM_THREADS").is_none() {
         std::env::set_var("RAYON_NUM_THREADS", "1");
     }

@@ -21,13 +21,13 @@ pub struct Agent {
 }
 
 impl Agent {
-    /// Fresh parameters initialised from `config.seed` (orthogonal, ARCHITECTURE.md §2), for
+    /// Fresh parameters initialised from `config.seed` (orthogonal, ARCHITECTURE.md, "The option policy network"), for
     /// an env with these spaces (`image`: its [`soap_common::env::Environment::image_shape`]).
     pub fn new(config: &TrainConfig, obs_space: Space, action_space: Space, image: Option<[usize; 3]>) -> Result<Self> {
         Self::new_on(config, obs_space, action_space, image, &Device::Cpu)
     }
 
-    /// As [`Agent::new`] with the parameters on `device` (ARCHITECTURE.md §15, CUDA); the same seed
+    /// As [`Agent::new`] with the parameters on `device` (ARCHITECTURE.md, "CUDA"); the same seed
     /// gives the same initial parameters on every device.
     pub fn new_on(
         config: &TrainConfig,

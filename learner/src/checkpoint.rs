@@ -1,4 +1,4 @@
-//! Checkpoints (ARCHITECTURE.md §8.2): parameters, optimiser moments, counters, RNG and environment state,
+//! Checkpoints (ARCHITECTURE.md, "Checkpoints"): parameters, optimiser moments, counters, RNG and environment state,
 //! written atomically so a crash mid-write leaves the previous checkpoint intact.
 //!
 //! Layout of `RUN_DIR/checkpoint/`: `model.safetensors` (parameters by name),

@@ -146,9 +146,10 @@ pub struct Cli {
 pub enum Command {
     /// Print a running learner's Status (a table, or JSON with --json).
     Status(StatusArgs),
-    /// Play a run's checkpoint with the deterministic policy (ARCHITECTURE.md §3.4).
+    /// Play a run's checkpoint with the deterministic policy (ARCHITECTURE.md, "Deterministic evaluation").
     Eval(EvalArgs),
-    /// Tabulate what each option of a run's checkpoint does at each observation (docs/results/soap-seed-search.md part 2).
+    /// Tabulate what each option of a run's checkpoint does at each observation (docs/results/soap-seed-search.md,
+    /// "Why seeds miss").
     Inspect(InspectArgs),
     /// Run a grid of training runs from a spec file, then write its table and figures.
     Sweep(SweepArgs),

@@ -1,6 +1,6 @@
 //! The minibatch step behind [`crate::update`]: loss → gradient → clip → Adam, either by candle
-//! autograd (the reference, ARCHITECTURE.md §5.4) or by the fast path of
-//! [`soap_common::fast`] (§11.2), chosen with `--backend`.
+//! autograd (the reference, ARCHITECTURE.md, "Optimisation and logged figures") or by the fast path of
+//! [`soap_common::fast`] ("The fast learner"), chosen with `--backend`.
 //!
 //! Both take the same gathered [`FlatBatch`], so the samples, their order and the update's
 //! control flow (non-finite skips, target_kl) do not depend on the backend.
@@ -128,7 +128,8 @@ impl Engine {
         }
     }
 
-    /// `ppo-lstm`'s loss on the sequences of one minibatch (ARCHITECTURE.md §13.3): always
+    /// `ppo-lstm`'s loss on the sequences of one minibatch (docs/comparison-algorithms.md, "Training through time"):
+    /// always
     /// candle autograd, which back-propagates through the LSTMs.
     pub fn evaluate_sequences(&mut self, agent: &Agent, batch: &SequenceBatch, coefs: &LossCoefs) -> Result<FastLoss> {
         match self {

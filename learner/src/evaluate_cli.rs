@@ -1,4 +1,5 @@
-//! `learner eval --run-dir DIR`: the deterministic policy of a run's checkpoint (ARCHITECTURE.md §3.4)
+//! `learner eval --run-dir DIR`: the deterministic policy of a run's checkpoint (ARCHITECTURE.md, "Deterministic
+//! evaluation")
 //! played for a number of episodes; prints the mean return and writes `DIR/eval.json`.
 use crate::cli::EvalArgs;
 use crate::played::{load_policy, Checkpointed};

@@ -1,5 +1,6 @@
 //! `learner inspect --run-dir DIR`: what each option of a run's checkpoint does at each
-//! observation (docs/results/soap-seed-search.md part 2). Prints, for the most visited observations, every option's
+//! observation (docs/results/soap-seed-search.md, "Why seeds miss"). Prints, for the most visited observations, every
+//! option's
 //! action probabilities π_θ(a|s,z), its value V(s,z), how often ζ holds it on arrival (overall
 //! and by the episode's first observation, the cue of a memory task) and the option transition
 //! Ψ the taken actions produced; writes the whole table to `DIR/inspect.json`.

@@ -2,7 +2,7 @@
 //! TensorBoard scalars under SB3's tag names (`DIR/events.out.tfevents.*`), and on the console a
 //! progress bar when stderr is a terminal, else a periodic line with an ETA.
 //!
-//! Column names follow the issue contract; the metrics themselves are CleanRL's
+//! Column names are the ones README.md lists for progress.csv; the metrics themselves are CleanRL's
 //! (`losses/approx_kl`, `losses/clipfrac`, `losses/explained_variance`, `charts/SPS`).
 use crate::tensorboard::EventWriter;
 use crate::update::UpdateStats;

@@ -1,4 +1,5 @@
-//! `ppo-lstm`'s minibatches (ARCHITECTURE.md §13.3): sb3-contrib RecurrentPPO's sampler over
+//! `ppo-lstm`'s minibatches (docs/comparison-algorithms.md, "Training through time"): sb3-contrib RecurrentPPO's
+//! sampler over
 //! one rollout, turned into padded sequences with the LSTM state each one starts from.
 //!
 //! - **Order.** Each epoch takes the flat env-major step indices `0..E·T` rotated at a random

@@ -43,11 +43,11 @@ pub struct RunOptions {
     pub checkpoint_every: u64,
     /// No console progress.
     pub quiet: bool,
-    /// Implementation of the minibatch steps (ARCHITECTURE.md §11.2).
+    /// Implementation of the minibatch steps (ARCHITECTURE.md, "The fast learner").
     pub backend: Backend,
     /// Threads of the fast backend's minibatch steps (≥ 1).
     pub threads: usize,
-    /// Where the candle model lives (ARCHITECTURE.md §15, CUDA); off the CPU, the minibatch steps
+    /// Where the candle model lives (ARCHITECTURE.md, "CUDA"); off the CPU, the minibatch steps
     /// run on candle whatever `backend` says (`update::fast_covers`).
     pub device: DeviceChoice,
 }

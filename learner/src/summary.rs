@@ -31,7 +31,7 @@ pub struct Summary {
     /// env_steps / wall_s.
     pub sps: f64,
     /// Minibatch-step backend of the learner (`fast` or `candle`); with the thread count it
-    /// fixes the parameters a seed gives (ARCHITECTURE.md §11.2).
+    /// fixes the parameters a seed gives (ARCHITECTURE.md, "The fast learner").
     #[serde(default)]
     pub learner_backend: String,
     /// Threads of the learner's minibatch steps.

@@ -1,6 +1,6 @@
 //! One learner update, top to bottom as CleanRL writes it: backward pass → flatten →
 //! epochs × shuffled minibatches → loss → backward → clip → Adam → log. The minibatch step
-//! itself is the [`Engine`]'s (candle autograd or the fast path, ARCHITECTURE.md §11.2).
+//! itself is the [`Engine`]'s (candle autograd or the fast path, ARCHITECTURE.md, "The fast learner").
 use crate::agent::Agent;
 use crate::engine::{default_threads, Backend, Engine};
 use crate::recurrent::{rotate, Sequences};
@@ -54,13 +54,13 @@ pub struct Updater {
     pub rng: ChaCha8Rng,
     /// Non-finite minibatches in a row, across updates.
     non_finite_run: u64,
-    /// `ppo-lstm`'s replayed LSTM states and sequence batches (ARCHITECTURE.md §13.3).
+    /// `ppo-lstm`'s replayed LSTM states and sequence batches (docs/comparison-algorithms.md, "Training through time").
     sequences: Sequences,
 }
 
 /// Whether the fast path implements `algo` on `agent`'s network: not PPOC, DAC (sampled
 /// options) or `ppo-lstm`, only MLP trunks on flattened observations (no NatureCNN, no empty
-/// trunk), and only a model on the CPU (the fast path is CPU code; ARCHITECTURE.md §15, CUDA).
+/// trunk), and only a model on the CPU (the fast path is CPU code; ARCHITECTURE.md, "CUDA").
 fn fast_covers(algo: Algo, agent: &Agent) -> bool {
     let spec = &agent.spec;
     let mlp = agent.model.device().is_cpu()

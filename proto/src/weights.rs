@@ -1,4 +1,5 @@
-//! Weights on the wire: every parameter by name as safetensors bytes (ARCHITECTURE.md §8.2), serialised
+//! Weights on the wire: every parameter by name as safetensors bytes (ARCHITECTURE.md, "Weights and status"),
+//! serialised
 //! once per version and fanned out unchanged to every actor.
 use soap_common::candle_core::{self, Device, Tensor};
 use std::collections::HashMap;

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# RSS of a long asynchronous distributed run (issue 3, "peak RSS ... must be flat").
+# RSS of a long asynchronous distributed run (peak RSS must stay flat).
 #
 # Starts `learner --async --local-actors 2` with a budget it cannot finish, samples VmRSS/VmHWM of
 # the learner and of each actor (its child processes) from /proc/PID/status every INTERVAL seconds

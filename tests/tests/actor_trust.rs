@@ -1,4 +1,4 @@
-//! ARCHITECTURE.md §9.2, the trust model: an actor runs the Python a learner's config names (a
+//! ARCHITECTURE.md, "The trust model": an actor runs the Python a learner's config names (a
 //! `gym:` env id, its imports and wrappers) only for a learner it trusts. Against a learner on
 //! loopback, `--distrust-loopback` makes the actor treat it as any unverified learner: it
 //! refuses the `gym:` run before importing anything (exit 2, one line naming the flag, the

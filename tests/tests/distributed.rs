@@ -1,4 +1,4 @@
-//! Distributed training through real processes on 127.0.0.1 (ARCHITECTURE.md §6, §8.1):
+//! Distributed training through real processes on 127.0.0.1 (docs/testing.md; ARCHITECTURE.md, "Sync and async modes"):
 //! synchronous runs equal in-process training, and corridor-l10 is learned over each transport.
 use soap_tests::cluster::{max_param_diff, params, start_actor, start_learner, status, wait_finished, wait_until};
 use soap_tests::{learner, scratch_dir, summary};
@@ -20,7 +20,8 @@ fn local(dir: &std::path::Path, args: &[&str]) {
 /// parameters of in-process training with the same seed and env count, and so does
 /// `--local-actors`. Corridor (SOAP, 2 envs), CartPole (SOAP, 4 envs, 2 per actor), corridor
 /// with PPOC and with DAC, and with PPO-LSTM (2 envs: each actor carries its env's sampled option
-/// or LSTM state and ships what the learner needs as `state0`, ARCHITECTURE.md §12, §13).
+/// or LSTM state and ships what the learner needs as `state0`, docs/comparison-algorithms.md, "PPOC and DAC",
+/// "PPO-LSTM").
 #[test]
 fn sync_distributed_equals_local() {
     let cases: [(&str, &[&str], &str); 5] = [
@@ -58,7 +59,7 @@ fn sync_distributed_equals_local() {
             ],
             "2",
         ),
-        // PPOC and DAC (ARCHITECTURE.md §12): the sampled option is acting state the actors
+        // PPOC and DAC (docs/comparison-algorithms.md, "PPOC and DAC"): the sampled option is acting state the actors
         // carry across chunks; DAC also ships it in state0. Episodes of 11 steps straddle chunks.
         (
             "corridor-ppoc",

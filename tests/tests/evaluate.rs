@@ -1,4 +1,5 @@
-//! `learner eval`: the deterministic policy of a checkpoint (ARCHITECTURE.md §3.4). A SOAP agent that
+//! `learner eval`: the deterministic policy of a checkpoint (ARCHITECTURE.md, "Deterministic evaluation"). A SOAP
+//! agent that
 //! learned corridor-l3 solves every episode when it acts greedily on the mixture while still
 //! tracking ζ, i.e. it remembers the colour it saw at the start.
 use soap_tests::{bin, corridor_l3_soap, scratch_dir, train};

@@ -1,4 +1,4 @@
-//! Faults a distributed run survives (ARCHITECTURE.md §9.3), with real processes on 127.0.0.1: an actor
+//! Faults a distributed run survives (ARCHITECTURE.md, "Faults"), with real processes on 127.0.0.1: an actor
 //! killed mid-run and restarted, the learner killed and restarted with `--resume`, and
 //! SIGTERM shutting everything down with a final checkpoint.
 use serde_json::Value;

@@ -262,7 +262,8 @@ fn status_answers_under_idle_streams_and_a_registration_flood() {
                 }
             }
         }
-        // The documented bucket (ARCHITECTURE.md §9.2): 50 a second in bursts of 200. The
+        // The documented bucket (ARCHITECTURE.md, "Authentication and transport security"): 50 a second in bursts of
+        // 200. The
         // burst was full but for the one registration above, and refilled while the flood ran.
         let (rate, burst) = (50.0, 200.0);
         let allowed = burst + rate * flood_started.elapsed().as_secs_f64();

@@ -81,14 +81,15 @@ fn resume_continues_bit_for_bit_soap_hopper() {
 #[test]
 fn resume_continues_bit_for_bit_ppo_lstm_cartpole() {
     // Episodes run across chunk and checkpoint boundaries, so each env's LSTM state (and the
-    // normaliser of rl-zoo's ppo_lstm entry) must survive a resume (ARCHITECTURE.md §13.2).
+    // normaliser of rl-zoo's ppo_lstm entry) must survive a resume (docs/comparison-algorithms.md, "Recurrent acting
+    // and state0").
     resume_is_bit_exact("CartPole-v1", "ppo-lstm", "2048", "1024");
 }
 
 /// A crash can leave progress.csv with a torn last row, and a run dir may hold links planted
 /// where the learner writes: a resume drops the torn row (no row lost or duplicated against an
 /// uninterrupted run), and replaces the links with its own files instead of writing through
-/// them (ARCHITECTURE.md §9.3).
+/// them (ARCHITECTURE.md, "Faults").
 #[test]
 fn a_resume_survives_a_torn_progress_row_and_writes_through_no_link() {
     let base = [

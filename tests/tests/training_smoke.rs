@@ -31,7 +31,7 @@ fn soap_corridor_l3_seed3() {
 }
 
 /// Mean `final_return_mean` of `algo` on corridor-l3 at the paper's 8k budget over seeds 1..=3,
-/// with the per-seed values (ARCHITECTURE.md §12.7).
+/// with the per-seed values (docs/comparison-algorithms.md, "Option-critic settings").
 fn corridor_l3_mean(algo: &str) -> (f64, Vec<f64>) {
     let returns: Vec<f64> = (1..=3u64)
         .map(|seed| {
@@ -78,7 +78,7 @@ fn ppoc_corridor_l3_three_seeds() {
     );
 }
 
-/// PPO-LSTM (sb3-contrib RecurrentPPO with the paper's corridor settings, ARCHITECTURE.md §13)
+/// PPO-LSTM (sb3-contrib RecurrentPPO with the paper's corridor settings, docs/comparison-algorithms.md, "PPO-LSTM")
 /// on corridor-l3 in the paper's 8k steps, seeds 1–3: the mean of the final returns must reach
 /// 0.9 (the paper reports 0.99).
 #[test]

@@ -1,11 +1,13 @@
-//! Deterministic evaluation (ARCHITECTURE.md §3.4): discrete actions take the argmax of the mixture
+//! Deterministic evaluation (ARCHITECTURE.md, "Deterministic evaluation"): discrete actions take the argmax of the
+//! mixture
 //! Σ_z ζ(z) π(·|s, z); continuous actions take the mean action of the option argmax ζ. ζ is
 //! still tracked with the taken action, so the agent keeps its memory across the episode.
 //! PPOC/DAC carry a committed option instead, chosen and switched by the mode of its
 //! distribution (the argmax of π_Ω at a start, of the option-transition row otherwise).
 //!
 //! A recurrent (`ppo-lstm`) policy carries its LSTM state through the episode and starts the
-//! next one from zero (ARCHITECTURE.md §13.2); with one option its "mixture" is its policy.
+//! next one from zero (docs/comparison-algorithms.md, "Recurrent acting and state0"); with one option its "mixture" is
+//! its policy.
 //!
 //! Observations are normalised with the run's statistics when it has them, which stay frozen
 //! (SB3's `VecNormalize.training = False`).
@@ -44,7 +46,8 @@ pub fn evaluate(
         } else {
             policy.act_step(obs, &mut out)?;
         }
-        // PPOC/DAC (ARCHITECTURE.md §12.2): the carried option, chosen and switched by the mode.
+        // PPOC/DAC (docs/comparison-algorithms.md, "Acting with a sampled option"): the carried option, chosen and
+        // switched by the mode.
         let sampled = policy.spec().option_critic;
         if let Some(kind) = sampled {
             choose_option(kind, &out, 0, &mut zeta, &mut |w| argmax(w), &mut psi);

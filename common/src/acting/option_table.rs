@@ -1,5 +1,5 @@
 //! What each option does where: a trained option policy played for some episodes, tabulated per
-//! distinct observation (docs/results/soap-seed-search.md part 2, `learner inspect`).
+//! distinct observation (docs/results/soap-seed-search.md, "Why seeds miss", `learner inspect`).
 //!
 //! For a memory task this is the diagnosis of a run: at each observation it lists every option's
 //! action distribution π_θ(·|s,z) and value V(s,z), the belief ζ_t on arrival (eq. 19) overall
@@ -8,8 +8,8 @@
 //! that all give the same answer at the white cell, or a cue that reaches the white cell with the
 //! same ζ whichever colour it was, are the two ways a seed misses.
 //!
-//! Actions are sampled from the mixture Σ_z ζ(z)·π_θ(·|s,z) as in training (ARCHITECTURE.md §3.2)
-//! or, when asked, its argmax as `learner eval` plays (§3.4); ζ follows eq. 19 with the taken
+//! Actions are sampled from the mixture Σ_z ζ(z)·π_θ(·|s,z) as in training (ARCHITECTURE.md, "Sampling")
+//! or, when asked, its argmax as `learner eval` plays ("Deterministic evaluation"); ζ follows eq. 19 with the taken
 //! action either way and restarts at 1/n with each episode.
 use std::collections::HashMap;
 

@@ -1,4 +1,5 @@
-//! Acting with a sampled, committed option (PPOC and DAC; ARCHITECTURE.md §12.2), next to the
+//! Acting with a sampled, committed option (PPOC and DAC; docs/comparison-algorithms.md, "Acting with a sampled
+//! option"), next to the
 //! belief mode of SOAP/PPOEM: the collector's ζ of an env holds the one-hot of its option, or
 //! the uniform 1/n it is reset to after a done step, which marks an episode start (with n = 1
 //! the two coincide and nothing depends on the difference).

@@ -1,4 +1,4 @@
-//! Sampling actions from the option policy (ARCHITECTURE.md §3.2).
+//! Sampling actions from the option policy (ARCHITECTURE.md, "Sampling").
 //!
 //! Discrete: a ~ Σ_z ζ(z) π_θ(a | s, z), the mixture, so the option is never committed to.
 //! Continuous: z ~ ζ, then a ~ N(μ_z(s), σ_z²). In both cases the per-option log-probabilities
@@ -53,7 +53,7 @@ pub fn gaussian_log_prob(action: &[f32], mean: &[f32], log_std: &[f32]) -> f32 {
         .sum()
 }
 
-/// ARCHITECTURE.md §3.2 for continuous actions: `z ~ ζ`, then `a = μ_z + σ_z·ε` with ε ~ N(0, I), written
+/// ARCHITECTURE.md, "Sampling" for continuous actions: `z ~ ζ`, then `a = μ_z + σ_z·ε` with ε ~ N(0, I), written
 /// to `action` (dim); `means` and `log_std` are n×dim. Returns z. The action is the unclipped
 /// sample: the env gets it clipped to the space bounds, the log-probabilities use it as is.
 pub fn sample_option_gaussian<R: Rng>(

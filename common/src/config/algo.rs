@@ -4,7 +4,7 @@ use std::fmt;
 use std::str::FromStr;
 
 /// Which objective the learner optimises. All three share the PPO machinery; they differ in the
-/// advantage they feed it (ARCHITECTURE.md §4.5, §5).
+/// advantage they feed it (ARCHITECTURE.md, "The PPOEM posterior", "Losses").
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Algo {
@@ -15,13 +15,13 @@ pub enum Algo {
     /// Plain PPO without options (n = 1, no transition model).
     Ppo,
     /// PPO option-critic (the paper's PPOC baseline): a sampled option, a termination β(s) and
-    /// an option policy π_Ω(z|s) (ARCHITECTURE.md §12).
+    /// an option policy π_Ω(z|s) (docs/comparison-algorithms.md, "PPOC and DAC").
     Ppoc,
     /// Double Actor-Critic (Zhang & Whiteson 2019): the high MDP over options and the low MDP
-    /// over actions, each trained with PPO on the same samples (ARCHITECTURE.md §12).
+    /// over actions, each trained with PPO on the same samples (docs/comparison-algorithms.md, "PPOC and DAC").
     Dac,
     /// PPO with an LSTM after the features for the actor and another for the critic, trained on
-    /// whole sequences with BPTT (sb3-contrib's RecurrentPPO; ARCHITECTURE.md §13).
+    /// whole sequences with BPTT (sb3-contrib's RecurrentPPO; docs/comparison-algorithms.md, "PPO-LSTM").
     #[serde(rename = "ppo-lstm")]
     PpoLstm,
 }

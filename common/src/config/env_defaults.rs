@@ -21,7 +21,8 @@
 //! HalfCheetah, Hopper and Humanoid also take those entries' `policy_kwargs`: `log_std_init = -2`
 //! (`[ppo]`) and `[model]` 256×256 ReLU trunks for `pi` and `vf` without orthogonal init; the
 //! transition trunk follows `pi` as in the paper's code, and the ReLU also applies to the
-//! transition feature mixer (ARCHITECTURE.md §2). Every other env keeps [`super::ModelParams`]'s
+//! transition feature mixer (ARCHITECTURE.md, "The option policy network"). Every other env keeps
+//! [`super::ModelParams`]'s
 //! default 64×64 tanh orthogonal net.
 
 /// Overrides applied on top of [`super::PpoParams::default`] and [`super::ModelParams::default`],

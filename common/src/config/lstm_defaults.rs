@@ -2,7 +2,7 @@
 //! `benchmark/config/ppo_lstm.yml` (sb3-contrib RecurrentPPO on rl-zoo's `ppo_lstm.yml`) for
 //! every env the service supports, on top of RecurrentPPO's own class defaults where they
 //! differ from PPO's (`n_steps` 128, `batch_size` 128: every key an entry leaves out takes
-//! them) and of [`env_defaults`] (ARCHITECTURE.md §13.4).
+//! them) and of [`env_defaults`] (docs/comparison-algorithms.md, "PPO-LSTM settings").
 //!
 //! - `corridor-l{L}`: the PPO corridor settings (1 env, n_steps 64, batch 256, λ = 1, no
 //!   entropy bonus, 8k/40k/100k steps) with the paper's `policy_kwargs`: ReLU, `ortho_init =

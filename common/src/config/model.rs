@@ -1,5 +1,5 @@
 //! The `[model]` section: the network of the option policy as rl-zoo's `policy_kwargs` configure
-//! it (ARCHITECTURE.md §2): `net_arch`, `activation_fn` and `ortho_init`. `ppo.log_std_init`
+//! it (ARCHITECTURE.md, "The option policy network"): `net_arch`, `activation_fn` and `ortho_init`. `ppo.log_std_init`
 //! stays with the PPO keys, where earlier configs have it.
 //!
 //! `net_arch` takes rl-zoo's two forms: a list (`[64, 64]`, the widths of every trunk) or a
@@ -22,7 +22,7 @@ pub struct ModelParams {
     pub ortho_init: bool,
     /// Orthogonal gain of the action head (SB3's `action_net` gain, 0.01, with `ortho_init`).
     /// 0.01 starts every option's sub-policy near uniform and the same as the others; a larger
-    /// gain starts the options acting differently (docs/results/soap-seed-search.md part 2). Unused without
+    /// gain starts the options acting differently (docs/results/soap-seed-search.md, "Why seeds miss"). Unused without
     /// `ortho_init` (PyTorch's default init then applies to the head too).
     pub action_head_gain: f64,
     /// Hidden size of the actor and critic LSTMs of `ppo-lstm` (sb3-contrib's

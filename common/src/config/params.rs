@@ -89,7 +89,8 @@ pub struct OptionParams {
     pub transition_width: usize,
     /// Depth L of the transition model's feature mixer.
     pub transition_depth: usize,
-    /// Offset b_g added to the switch gate's logit, `g = σ(Linear(m) + b_g)` (ARCHITECTURE.md §2).
+    /// Offset b_g added to the switch gate's logit, `g = σ(Linear(m) + b_g)` (ARCHITECTURE.md, "The option policy
+    /// network").
     /// The paper's code uses −1 (the gate starts near 0.27); a more negative offset makes options
     /// stickier at initialisation, so a cue latched at the start of a long corridor survives more
     /// steps before the transition has learnt to hold it.
@@ -98,14 +99,16 @@ pub struct OptionParams {
     /// feature mixer, the switch gate and the switch targets), SOAP and PPOEM only; 1 (the paper's
     /// one rate for every parameter) by default. π_ψ learns which option a cue routes ζ into
     /// (Eq. 6's ζ recursion); the options' answers are learnt by the policy heads at the base rate.
-    /// docs/results/soap-seed-search.md part 5.
+    /// docs/results/soap-seed-search.md, "A learning rate of its own for π_ψ".
     pub transition_lr_scale: f64,
     /// Which PPOC `--algo ppoc` trains: `authors` (default), the authors' final code, or
     /// `soap-rl`, this project's variant (one shared termination β(s), the next option drawn
-    /// after acting, per-option GAE, the option-critic baseline for π_Ω). ARCHITECTURE.md §12.
+    /// after acting, per-option GAE, the option-critic baseline for π_Ω). docs/comparison-algorithms.md, "PPOC and
+    /// DAC".
     pub ppoc_variant: PpocVariant,
     /// The soap-rl PPOC variant's option-policy baseline: `state` (V_Ω(s), the option-critic's;
-    /// default) or `option` (V(s, z_t)). Not read by the authors' PPOC. ARCHITECTURE.md §12.5.
+    /// default) or `option` (V(s, z_t)). Not read by the authors' PPOC. docs/comparison-algorithms.md, "The
+    /// option-critic losses".
     pub ppoc_baseline: PpocBaseline,
 }
 

@@ -1,4 +1,4 @@
-//! The paper's corridor memory task, `corridor-l{L}` (ARCHITECTURE.md §7):
+//! The paper's corridor memory task, `corridor-l{L}` (ARCHITECTURE.md, "Environments"):
 //!
 //! ```text
 //!                                   [up]      obs(up)   = yellow if target up else grey

@@ -1,7 +1,7 @@
 //! Bit-exact serde for floats kept in env state: `x ↦ x.to_bits()` on the way out,
 //! `b ↦ f64::from_bits(b)` on the way in, so `deserialize(serialize(x)) == x` bit for bit.
 //!
-//! Why not plain numbers: checkpoints must restore a vector env bit-for-bit (ARCHITECTURE.md §8.2), but a
+//! Why not plain numbers: checkpoints must restore a vector env bit-for-bit (ARCHITECTURE.md, "Checkpoints"), but a
 //! decimal float written by one library and parsed by another is not guaranteed to read back
 //! as the same bits (serde_json's default parser is best-effort to within 1 ulp, and JSON
 //! cannot spell ±∞ or NaN at all). Integers always round-trip, in every serde format.

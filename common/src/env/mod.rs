@@ -1,4 +1,4 @@
-//! Environments by id, gymnasium semantics, and SB3-style vectorised stepping (ARCHITECTURE.md §7).
+//! Environments by id, gymnasium semantics, and SB3-style vectorised stepping (ARCHITECTURE.md, "Environments").
 //!
 //! `obs_0 = reset(seed)`, `(obs_{t+1}, r_t, terminated_t, truncated_t) = step(a_t)`.
 //!

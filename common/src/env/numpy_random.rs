@@ -3,7 +3,7 @@
 //!
 //! Why: gymnasium's `reset(seed=s)` builds `np.random.Generator(PCG64(SeedSequence(s)))` and
 //! CartPole draws its start state from it. Drawing from the same stream makes the native
-//! `CartPole-v1` and the bridged `gym:CartPole-v1` (ARCHITECTURE.md §7.1) produce the same
+//! `CartPole-v1` and the bridged `gym:CartPole-v1` (ARCHITECTURE.md, "The gymnasium bridge") produce the same
 //! episodes, so the two are interchangeable down to the trained parameters.
 //!
 //! The algorithms, as numpy documents them:

@@ -12,7 +12,8 @@
 //! below its Atari wrappers) reports them: the episodes reported are whole games with their
 //! raw scores, while `reward`/`terminated` stay the training signal (clipped, per life).
 //! So the observation returned for a done env is the first observation of its next episode
-//! and the learner bootstraps a truncated step from `V(final_obs_i)` (ARCHITECTURE.md §3.3, §4.1). The first
+//! and the learner bootstraps a truncated step from `V(final_obs_i)` (ARCHITECTURE.md, "What a step records",
+//! "Conventions"). The first
 //! reset seeds env i with `seed + i` (SB3's `VecEnv.seed`); every later reset continues that
 //! env's own RNG, so a run is a pure function of `(id, num_envs, seed, actions)`.
 use serde::{Deserialize, Serialize};
@@ -153,7 +154,7 @@ impl VecEnv {
 
     /// Resets the members a checkpoint restored without their state (bridged envs, whose
     /// Python state cannot be saved) with their restart seeds, and returns their indices: their
-    /// interrupted episodes are dropped and new ones start (ARCHITECTURE.md §7.1, §8.2).
+    /// interrupted episodes are dropped and new ones start (ARCHITECTURE.md, "The gymnasium bridge", "Checkpoints").
     pub fn restart_restored(&mut self) -> Result<Vec<usize>, EnvError> {
         let obs_dim = self.observation_space().raw_dim();
         let mut restarted = Vec::new();

@@ -1,7 +1,7 @@
 //! A minibatch as flat row-major f32 buffers: what the fast path reads, and what the candle
 //! [`Minibatch`] is built from, so both paths see the same gathered samples.
 //!
-//! The fields mean what they mean in [`Minibatch`] (ARCHITECTURE.md §5): behaviour quantities
+//! The fields mean what they mean in [`Minibatch`] (ARCHITECTURE.md, "Losses"): behaviour quantities
 //! and targets are constants of the update; only the current parameters are re-evaluated.
 
 use candle_core::{Device, Tensor};
@@ -79,7 +79,8 @@ impl FlatBatch {
             take(&mut self.prev_option, &targets.prev_option, n);
         }
         if algo == Algo::Dac {
-            // DAC (ARCHITECTURE.md §12.5): adv = [A_low, A_high], returns = [R_low, R_high].
+            // DAC (docs/comparison-algorithms.md, "The option-critic losses"): adv = [A_low, A_high], returns =
+            // [R_low, R_high].
             take(&mut self.prev_option, &targets.prev_option, n);
             self.adv.clear();
             self.returns.clear();

@@ -1,6 +1,6 @@
 //! A bounds-checked matrix product `C = A·B` (or `C += A·B`) over strided f32 views, on the
 //! `gemm` crate's kernels (the ones candle's CPU matmul uses, AVX-512/AVX2/FMA picked at run
-//! time), single-threaded: the fast path threads over the minibatch instead (ARCHITECTURE.md §11.2).
+//! time), single-threaded: the fast path threads over the minibatch instead (ARCHITECTURE.md, "The fast learner").
 //!
 //! Views carry a row and a column stride, so the transposes of back-propagation
 //! (`dW = dZᵀ·X`, `dX = dZ·W`) are free: nothing is copied.

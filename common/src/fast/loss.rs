@@ -1,4 +1,4 @@
-//! The SOAP, PPOEM and PPO losses of [`crate::loss`] (ARCHITECTURE.md §5.1–5.3) on one slice of
+//! The SOAP, PPOEM and PPO losses of [`crate::loss`] (ARCHITECTURE.md, "Losses") on one slice of
 //! a minibatch: their value, and their gradient with respect to the network outputs (joint p,
 //! log π, entropies, values), which [`super::net::NetPlan::backward`] takes from there.
 //!
@@ -142,7 +142,7 @@ pub fn soap(ws: &mut Workspace, mb: &FlatBatch, adv: &[f32], rows: Range<usize>,
     sums
 }
 
-/// PPOEM (ARCHITECTURE.md §5.2): `adv` is the normalised Q (B × n × n), `mb.joint` the posterior J.
+/// PPOEM (ARCHITECTURE.md, "The PPOEM loss"): `adv` is the normalised Q (B × n × n), `mb.joint` the posterior J.
 pub fn ppoem(ws: &mut Workspace, mb: &FlatBatch, adv: &[f32], rows: Range<usize>, n: usize, c: &LossCoefs) -> LossSums {
     let (k, eps, (lo, hi)) = prepare(ws, mb, rows.len(), n, c);
     let mut sums = LossSums::default();

@@ -1,4 +1,4 @@
-//! The fast learner path (ARCHITECTURE.md §11.2): the minibatch step of [`crate::loss`] on the
+//! The fast learner path (ARCHITECTURE.md, "The fast learner"): the minibatch step of [`crate::loss`] on the
 //! model of [`crate::model`] — forward, loss, backward, gradient clipping, Adam — by hand over one
 //! flat parameter buffer, on the `gemm` crate's kernels, data-parallel over the minibatch.
 //!
@@ -64,7 +64,8 @@ pub enum FastError {
     /// An algorithm the fast path does not implement (PPOC, DAC: candle only).
     #[error("the fast path covers soap, ppoem and ppo, not {0} (it trains on the candle path)")]
     Algo(crate::config::Algo),
-    /// The fast path has no LSTM: `ppo-lstm` trains on the candle path (ARCHITECTURE.md §13.3).
+    /// The fast path has no LSTM: `ppo-lstm` trains on the candle path (docs/comparison-algorithms.md, "Training
+    /// through time").
     #[error("the fast backend does not implement ppo-lstm's LSTM (it trains on candle)")]
     Recurrent,
     /// The worker threads could not be started.

@@ -4,7 +4,7 @@
 //! [`crate::model::activation::tanh_f32`].
 //!
 //! `tanh_f32` calls libm's `expf`, one scalar call per element: in the fast learner that was
-//! a quarter of the minibatch step (ARCHITECTURE.md §11.2). The two agree to a few 1e−8 (tested).
+//! a quarter of the minibatch step (ARCHITECTURE.md, "The fast learner"). The two agree to a few 1e−8 (tested).
 
 /// Cephes `expf` polynomial coefficients (e^r ≈ 1 + r + r²·P(r)).
 const P: [f32; 6] = [

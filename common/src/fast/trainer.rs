@@ -1,5 +1,5 @@
 //! [`FastTrainer`]: one minibatch step of the fast path — loss and gradient, global-norm
-//! clipping, Adam — over the flat parameter buffer (ARCHITECTURE.md §11.2).
+//! clipping, Adam — over the flat parameter buffer (ARCHITECTURE.md, "The fast learner").
 //!
 //! Data parallelism: the minibatch is cut into `threads` contiguous slices, each evaluated with
 //! its own [`Workspace`] and gradient buffer on a dedicated pool, and the gradients are summed

@@ -167,9 +167,9 @@ pub(crate) fn scalar(t: &Tensor) -> Result<f32, LossError> {
 }
 
 impl LossOutput {
-    /// `L = L_pi + vf_coef·L_v − ent_coef·H` (ARCHITECTURE.md §5) with its logged scalars; the
+    /// `L = L_pi + vf_coef·L_v − ent_coef·H` (ARCHITECTURE.md, "Losses") with its logged scalars; the
     /// per-sample `ratio` (and the exact `log_ratio` when known, PPO) give approx_kl and clipfrac
-    /// at the clip range `c.clip_coef` (§5.4). Shared by every loss of the PPO family.
+    /// at the clip range `c.clip_coef` ("Optimisation and logged figures"). Shared by every loss of the PPO family.
     pub(crate) fn combine(
         policy_loss: &Tensor,
         value_loss: &Tensor,

@@ -1,5 +1,5 @@
-//! The DAC loss (Zhang & Whiteson 2019 as the authors' `dac/ppo.py` trains it; ARCHITECTURE.md
-//! §12.5): PPO in the low MDP and PPO in the high MDP on the same minibatch, mean over samples.
+//! The DAC loss (Zhang & Whiteson 2019 as the authors' `dac/ppo.py` trains it; docs/comparison-algorithms.md,
+//! "The option-critic losses"): PPO in the low MDP and PPO in the high MDP on the same minibatch, mean over samples.
 //!
 //! With z = z_t (ζ one-hot), p = z_{t−1} (one-hot, zeros at an episode start), the high policy
 //! `π_H(·|s, p) = (1 − b)·p + b·π_Ω(·|s)` with `b = Σ_z p[z]·β(s, z) + (1 − Σ_z p[z])` (b = 1 at a

@@ -1,4 +1,5 @@
-//! Minibatch losses (paper eq. 45, ARCHITECTURE.md §5): SOAP's option-weighted clipped surrogate on the joint option
+//! Minibatch losses (paper eq. 45, ARCHITECTURE.md, "Losses"): SOAP's option-weighted clipped surrogate on the joint
+//! option
 //! policy `p = π_θ·π_ψ` with the GOA advantage, PPOEM's posterior-weighted surrogate, and PPO.
 //!
 //! # Layout

@@ -3,7 +3,8 @@
 //!
 //! The single-option case of the option policy: n = 1, no transition model needed (a one-option
 //! transition model, if present, is ignored since π_ψ ≡ 1). A is normalised over the minibatch
-//! when `norm_adv`. SOAP with n = 1 must reproduce this loss and its gradients (ARCHITECTURE.md §5.3, §6).
+//! when `norm_adv`. SOAP with n = 1 must reproduce this loss and its gradients (ARCHITECTURE.md, "The PPO loss";
+//! docs/testing.md).
 
 use super::batch::{batch_len, clipped_surrogate, field, LossCoefs, LossError, LossOutput, Minibatch};
 use super::normalize::normalize_adv;
@@ -18,7 +19,7 @@ pub fn ppo_loss(model: &OptionPolicy, mb: &Minibatch, c: &LossCoefs) -> Result<L
 
 /// [`ppo_loss`] with the policy and value trunks fed `pi_in` and `vf_in` (B rows each) instead
 /// of the observations' features: `ppo-lstm` passes its actor and critic LSTM outputs here
-/// (ARCHITECTURE.md §13.3). `mb.obs` only gives the sample count.
+/// (docs/comparison-algorithms.md, "Training through time"). `mb.obs` only gives the sample count.
 pub fn ppo_loss_on(
     model: &OptionPolicy,
     pi_in: &Tensor,

@@ -1,5 +1,6 @@
 //! The PPOC loss as the authors' final code trains it (`ppoc/ppo.py` of commit `3ec3ff9`;
-//! ARCHITECTURE.md §12.5), mean over samples, with z = z_t the option acted with (ζ one-hot),
+//! docs/comparison-algorithms.md, "The option-critic losses"), mean over samples, with z = z_t the option acted with
+//! (ζ one-hot),
 //! p = z_{t−1} (one-hot, all zeros where step t starts an episode), Â the GAE advantage along the
 //! sampled options (normalised over the minibatch when `norm_adv`), Q(s, ·) the option values
 //! and `r = exp(log π_new(a|s,z) − log π_old(a|s,z))`:

@@ -1,5 +1,5 @@
-//! The loss of this project's PPOC variant (`options.ppoc_variant = "soap-rl"`; ARCHITECTURE.md
-//! §12.5), mean over samples, with z = z_t the recorded option (ζ one-hot), Â the per-option
+//! The loss of this project's PPOC variant (`options.ppoc_variant = "soap-rl"`; docs/comparison-algorithms.md,
+//! "The option-critic losses"), mean over samples, with z = z_t the recorded option (ζ one-hot), Â the per-option
 //! GAE advantage A_t[z_t] (normalised over the minibatch when `norm_adv`) and
 //! `r = exp(log π_new(a|s,z) − log π_old(a|s,z))`:
 //!

@@ -1,4 +1,4 @@
-//! The PPOEM loss (ARCHITECTURE.md §5.2), mean over samples:
+//! The PPOEM loss (ARCHITECTURE.md, "The PPOEM loss"), mean over samples:
 //! `L_pi = − Σ_{z,z'} J[z,z']·min(Q[z,z']·r, Q[z,z']·clip(r, 1−ε, 1+ε))` with `r = p_new/p_old`,
 //! `L_v = Σ_z (Σ_z' J[z,z'])·(R[z] − V[z])²`, `L = L_pi + vf_coef·L_v − ent_coef·mean_z H`.
 //!

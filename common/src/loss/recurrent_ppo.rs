@@ -1,5 +1,6 @@
-//! `ppo-lstm`'s loss (ARCHITECTURE.md §13.3; sb3-contrib RecurrentPPO): PPO's clipped
-//! surrogate, value loss and entropy bonus (eq. 2, §5.3) on whole sequences, with the actor's
+//! `ppo-lstm`'s loss (docs/comparison-algorithms.md, "Training through time"; sb3-contrib RecurrentPPO): PPO's clipped
+//! surrogate, value loss and entropy bonus (eq. 2; ARCHITECTURE.md, "The PPO loss") on whole sequences, with the
+//! actor's
 //! and the critic's LSTM unrolled through each sequence from its stored start state
 //! (back-propagation through time).
 //!

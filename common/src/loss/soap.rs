@@ -1,4 +1,4 @@
-//! The SOAP loss (paper eqs. 45-46, ARCHITECTURE.md §5.1), mean over samples:
+//! The SOAP loss (paper eqs. 45-46, ARCHITECTURE.md, "The SOAP loss"), mean over samples:
 //! `L_pi = − Σ_{z,z'} ζ[z]/α · min(G[z']·p_new[z,z'], G[z']·clip(p_new, (1−ε)p_old, (1+ε)p_old))`,
 //! `L_v = Σ_z ζ[z]·(R[z] − V_new[z])²`, `L = L_pi + vf_coef·L_v − ent_coef·mean_z H(π_θ(·|s,z))`.
 //!

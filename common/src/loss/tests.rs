@@ -1,4 +1,4 @@
-//! Loss tests: each loss against a plain-f64 loop evaluation of its formula (ARCHITECTURE.md §5) from
+//! Loss tests: each loss against a plain-f64 loop evaluation of its formula (ARCHITECTURE.md, "Losses") from
 //! the model's outputs, and SOAP's autograd gradient against central finite differences.
 
 use candle_core::{DType, Device, Tensor};

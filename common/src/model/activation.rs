@@ -1,4 +1,5 @@
-//! The trunk activation (ARCHITECTURE.md §2): tanh (SB3's MlpPolicy default, the paper's corridor
+//! The trunk activation (ARCHITECTURE.md, "The option policy network"): tanh (SB3's MlpPolicy default, the paper's
+//! corridor
 //! and CartPole nets) or ReLU (rl-zoo's tuned MuJoCo entries, which the paper's code copies).
 //!
 //! tanh goes through one exponential, `tanh(x) = sign(x)·(1 − e)/(1 + e)` with `e = exp(−2|x|)`,

@@ -1,5 +1,5 @@
 //! Where the learner's candle model lives: the CPU (every build) or a CUDA GPU (a build with
-//! `--features cuda`; ARCHITECTURE.md §15, CUDA).
+//! `--features cuda`; ARCHITECTURE.md, "CUDA").
 //!
 //! Only the candle backend can train off the CPU; the fast backend is CPU code by design
 //! (common/src/fast). Actor processes act on the CPU: a batch of 8 observations is too small

@@ -80,7 +80,7 @@ pub struct InferenceNet {
     transition: Option<TransitionHead>,
     scratch: Mutex<Scratch>,
     option_critic: Option<OptionCriticMirror>,
-    /// `ppo-lstm`'s actor and critic LSTMs in front of the trunks (ARCHITECTURE.md §13).
+    /// `ppo-lstm`'s actor and critic LSTMs in front of the trunks (docs/comparison-algorithms.md, "PPO-LSTM").
     lstm: Option<LstmPairF32>,
     /// The image features extractor, in candle: a batch of convolutions is GEMM-bound, so
     /// candle's per-call overhead does not matter there, unlike for the small dense layers.
@@ -193,7 +193,8 @@ impl InferenceNet {
         self.lstm.is_some()
     }
 
-    /// `ppo-lstm` acting (ARCHITECTURE.md §13.2): for each of the B observations, advances that
+    /// `ppo-lstm` acting (docs/comparison-algorithms.md, "Recurrent acting and state0"): for each of the B
+    /// observations, advances that
     /// env's state (`state_dim` floats, `[h_pi, c_pi, h_vf, c_vf]` or `[h_pi, c_pi]`) through the
     /// actor LSTM and the critic, then fills `out` as [`InferenceNet::act_step`] does (one option) from the
     /// LSTM outputs. Resetting a state at an episode start is the caller's.

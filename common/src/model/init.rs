@@ -1,4 +1,5 @@
-//! Seeded parameter initialisation (ARCHITECTURE.md §2), one of two schemes for every linear layer:
+//! Seeded parameter initialisation (ARCHITECTURE.md, "The option policy network"), one of two schemes for every linear
+//! layer:
 //!
 //! - SB3's `ortho_init = True` (the default): orthogonal `W = gain · Q` (the semantics of
 //!   `torch.nn.init.orthogonal_`) with a per-layer gain and zero biases;

@@ -1,5 +1,5 @@
 //! One LSTM layer in candle, with PyTorch `nn.LSTM`'s parameters, gate order and default
-//! initialisation (ARCHITECTURE.md §13.1), stepped one time step at a time so the recurrent
+//! initialisation (docs/comparison-algorithms.md, "The LSTM network"), stepped one time step at a time so the recurrent
 //! loss can reset the state inside a sequence and back-propagate through time.
 //!
 //! With `x` the input, `(h, c)` the state and `σ` the logistic function:

@@ -1,5 +1,6 @@
 //! The plain-f32 mirror of `ppo-lstm`'s actor LSTM and its critic's LSTM or linear layer
-//! (ARCHITECTURE.md §13.1), for acting: the same equations as [`super::lstm_cell`] as loops over
+//! (docs/comparison-algorithms.md, "The LSTM network"), for acting: the same equations as [`super::lstm_cell`] as
+//! loops over
 //! slices, read from the same named tensors (`lstm_actor.weight_ih_l0`, ...), so weights travel
 //! to actors unchanged.
 //!

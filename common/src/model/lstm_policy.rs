@@ -1,4 +1,4 @@
-//! The recurrent part of `ppo-lstm` in candle (ARCHITECTURE.md §13.1): sb3-contrib's
+//! The recurrent part of `ppo-lstm` in candle (docs/comparison-algorithms.md, "The LSTM network"): sb3-contrib's
 //! `RecurrentActorCriticPolicy`, one LSTM for the actor and, with `enable_critic_lstm=True`, a
 //! separate one for the critic, both on the same features. Their outputs replace the features
 //! as the input of the policy and value trunks of [`super::OptionPolicy`] (one option, no

@@ -1,5 +1,5 @@
 //! An MLP trunk, `h_k = act(W_k·h_{k−1} + b_k)` with `h_0` the features and `act` tanh or ReLU
-//! (SB3 MlpPolicy's `mlp_extractor`; ARCHITECTURE.md §2).
+//! (SB3 MlpPolicy's `mlp_extractor`; ARCHITECTURE.md, "The option policy network").
 //!
 //! Each of the policy, value and transition networks owns one trunk, with its own widths; layer
 //! `k` is named `{prefix}.trunk.{k}.weight` / `.bias`.

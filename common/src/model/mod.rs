@@ -1,4 +1,5 @@
-//! The option policy (ARCHITECTURE.md §2; paper eq. 17): `p_Θ(a, z' | s, z) = π_θ(a | s, z) · π_ψ(z' | s, a, z)` and
+//! The option policy (ARCHITECTURE.md, "The option policy network"; paper eq. 17): `p_Θ(a, z' | s, z) = π_θ(a | s, z)
+//! · π_ψ(z' | s, a, z)` and
 //! the option values `V_φ(s, z)`, in candle for training and as a plain-f32 mirror for acting.
 //!
 //! # Layout
@@ -14,7 +15,7 @@
 //! - [`option_policy`]: [`OptionPolicy`], the candle model.
 //! - [`infer`]: [`InferenceNet`] / [`ActOut`], the allocation-free f32 forward for actors.
 //! - [`lstm_cell`], [`lstm_policy`]: `ppo-lstm`'s torch-compatible LSTM and the actor/critic
-//!   LSTM pair in candle; [`lstm_infer`]: their f32 mirror (ARCHITECTURE.md §13).
+//!   LSTM pair in candle; [`lstm_infer`]: their f32 mirror (docs/comparison-algorithms.md, "PPO-LSTM").
 pub mod activation;
 pub mod dense;
 pub mod device;

@@ -1,4 +1,5 @@
-//! The option-critic heads of PPOC and DAC (ARCHITECTURE.md §12.1): an option policy
+//! The option-critic heads of PPOC and DAC (docs/comparison-algorithms.md, "The option-critic network"): an option
+//! policy
 //! `π_Ω(z|s) = softmax(Linear(h))` and a termination `β = σ(Linear(h))` on their own trunk
 //! `h = trunk(s)` (the `transition` widths, as the authors build theirs from `net_arch.pi`).
 //!
@@ -34,7 +35,7 @@ pub const OPTION_POLICY: &str = "policy";
 pub const BETA: &str = "beta";
 
 /// Which option-critic algorithm the heads serve: the width of β and how acting draws and
-/// bootstraps the sampled option (ARCHITECTURE.md §12.2).
+/// bootstraps the sampled option (docs/comparison-algorithms.md, "Acting with a sampled option").
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum OptionCritic {

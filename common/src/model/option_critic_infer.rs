@@ -1,6 +1,6 @@
 //! The plain-f32 mirror of [`super::option_critic::OptionCriticHeads`] for actors: π_Ω(·|s) as
 //! probabilities and β(s[, z]) per sample, read by checkpoint key like the rest of
-//! [`super::InferenceNet`] (ARCHITECTURE.md §12.1).
+//! [`super::InferenceNet`] (docs/comparison-algorithms.md, "The option-critic network").
 
 use candle_core::Tensor;
 

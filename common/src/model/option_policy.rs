@@ -1,4 +1,4 @@
-//! The option policy in candle (ARCHITECTURE.md §2; paper eq. 17): the joint option policy
+//! The option policy in candle (ARCHITECTURE.md, "The option policy network"; paper eq. 17): the joint option policy
 //! `p_Θ(a, z' | s, z) = π_θ(a | s, z) · π_ψ(z' | s, a, z)` and the option values `V_φ(s, z)`.
 //!
 //! Three separate trunks on the features (policy, value, transition), each with its own widths
@@ -48,7 +48,8 @@ pub struct OptionPolicy {
     value_head: Linear,
     transition: Option<TransitionModel>,
     option_critic: Option<OptionCriticHeads>,
-    /// The actor and critic LSTMs in front of the trunks (`ppo-lstm`, ARCHITECTURE.md §13.1).
+    /// The actor and critic LSTMs in front of the trunks (`ppo-lstm`, docs/comparison-algorithms.md, "The LSTM
+    /// network").
     lstm: Option<RecurrentLstms>,
     /// The shared image features extractor (CnnPolicy); `None` for flattened observations.
     cnn: Option<NatureCnn>,
@@ -273,7 +274,7 @@ impl OptionPolicy {
     }
 
     /// PPOC/DAC: `(log π_Ω(·|s)` (B, n), `β` (B, 1) or (B, n)) from the option-critic heads
-    /// (ARCHITECTURE.md §12.1); an error for a spec without them.
+    /// (docs/comparison-algorithms.md, "The option-critic network"); an error for a spec without them.
     pub fn option_critic(&self, feats: &Tensor) -> candle_core::Result<(Tensor, Tensor)> {
         match &self.option_critic {
             Some(heads) => heads.forward(feats),

@@ -1,4 +1,5 @@
-//! The option-policy specification (ARCHITECTURE.md §2): n options, the spaces, and the layer sizes of
+//! The option-policy specification (ARCHITECTURE.md, "The option policy network"): n options, the spaces, and the
+//! layer sizes of
 //! `p_Θ(a, z' | s, z) = π_θ(a | s, z) · π_ψ(z' | s, a, z)` and `V_φ(s, z)`.
 //!
 //! Derived sizes (feature width, action-head width, action-embedding width) are computed here
@@ -51,12 +52,13 @@ pub struct PolicySpec {
     #[serde(default = "default_switch_bias")]
     pub switch_bias: f64,
     /// The option-critic heads π_Ω(z|s) and β of PPOC and DAC, and the algorithm they serve, on a
-    /// trunk of the `transition_hidden` widths (ARCHITECTURE.md §12.1); `None` for the other
+    /// trunk of the `transition_hidden` widths (docs/comparison-algorithms.md, "The option-critic network"); `None`
+    /// for the other
     /// algorithms.
     #[serde(default)]
     pub option_critic: Option<OptionCritic>,
     /// Hidden size H of the actor and critic LSTMs between the features and the trunks
-    /// (`ppo-lstm`, ARCHITECTURE.md §13); 0 for the feed-forward networks.
+    /// (`ppo-lstm`, docs/comparison-algorithms.md, "PPO-LSTM"); 0 for the feed-forward networks.
     #[serde(default)]
     pub lstm_hidden_size: usize,
     /// Whether the critic of a recurrent network has its own LSTM (sb3-contrib's

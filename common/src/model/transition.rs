@@ -1,4 +1,4 @@
-//! The option transition model (ARCHITECTURE.md §2):
+//! The option transition model (ARCHITECTURE.md, "The option policy network"):
 //! `π_ψ(·|s,a,z) = (1−1e−8)·[(1−g)·I + g·softmax_{z'}(Linear(m))] + 1e−8/n`,
 //! with the switch gate `g = σ(Linear(m → 1) + b_g)` (b_g = `options.switch_bias`, −1 by default) and the feature-mixer output
 //! `m = [x, h_L]`, `x = [trunk(s), embed(a)]`, `h_1 = act(W_1·x)`, `h_k = act(W_k·[x, h_{k−1}])`.
@@ -18,7 +18,7 @@ use super::mlp::Mlp;
 use super::spec::{ActionKind, PolicySpec};
 
 /// Default offset added to the gate logit so that switching starts unlikely (σ(−1) ≈ 0.27), as in
-/// the paper's code; `options.switch_bias` overrides it (ARCHITECTURE.md §2).
+/// the paper's code; `options.switch_bias` overrides it (ARCHITECTURE.md, "The option policy network").
 pub const DEFAULT_SWITCH_BIAS: f64 = -1.0;
 /// Weight of the uniform smoothing that keeps every π_ψ entry strictly positive.
 pub const PSI_SMOOTHING: f64 = 1e-8;
@@ -43,7 +43,7 @@ pub struct TransitionModel {
     gate: Linear,
 }
 
-/// The trunk over the features that π_ψ (and PPOC/DAC's option heads, §12.1) read: widths
+/// The trunk over the features that π_ψ (and PPOC/DAC's option heads) read: widths
 /// `transition_hidden`, the spec's activation, SB3's trunk gain.
 pub(crate) fn transition_trunk(spec: &PolicySpec, factory: &ParamFactory, vb: &VarBuilder) -> candle_core::Result<Mlp> {
     Mlp::new(

@@ -1,5 +1,5 @@
 //! Observation and reward normalisation equivalent to Stable-Baselines3's `VecNormalize`,
-//! which the paper's rl-zoo settings switch on for MuJoCo (`normalize: true`), ARCHITECTURE.md §7.
+//! which the paper's rl-zoo settings switch on for MuJoCo (`normalize: true`), ARCHITECTURE.md, "Environments".
 //!
 //! ```text
 //! o' = clip((o − μ_o) / sqrt(σ²_o + 1e−8), −10, 10)

@@ -1,7 +1,7 @@
 //! Every parameter of a [`VarMap`] in one flat f32 buffer, in sorted-name order (the order
 //! [`super::Adam`], the clipping and checkpoints use), and Adam over that buffer.
 //!
-//! The fast learner path (ARCHITECTURE.md §11.2) runs its minibatch steps on these buffers and
+//! The fast learner path (ARCHITECTURE.md, "The fast learner") runs its minibatch steps on these buffers and
 //! only copies them into the candle variables and the [`super::AdamState`] once per update, so
 //! checkpoints, weights publishing and the candle reference see the same parameters.
 

@@ -1,4 +1,5 @@
-//! DAC's backward pass (Zhang & Whiteson 2019; ARCHITECTURE.md §12.4): GAE in the low MDP
+//! DAC's backward pass (Zhang & Whiteson 2019; docs/comparison-algorithms.md, "The option-critic backward pass"): GAE
+//! in the low MDP
 //! (state (s_t, z_t), action a_t) and in the high MDP (state (s_t, z_{t−1}), action z_t), on the
 //! same stream, as the authors' `dac/buffers.py` computes them.
 //!

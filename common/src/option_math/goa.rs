@@ -1,4 +1,5 @@
-//! The generalised option advantage, GOA (paper eq. 43, ARCHITECTURE.md §4.4), backward over a chunk with Un_T = 0:
+//! The generalised option advantage, GOA (paper eq. 43, ARCHITECTURE.md, "The generalised option advantage"), backward
+//! over a chunk with Un_T = 0:
 //!
 //! ```text
 //! G_t[z']  = Σ_z A_t[z] ζ_t[z]  +  (1−done_t) · Un_{t+1}[z']

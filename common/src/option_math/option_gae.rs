@@ -1,4 +1,5 @@
-//! Per-option GAE (paper eqs. 37-39; 28-29 for PPOEM; ARCHITECTURE.md §4.3), backward over a chunk with A_T = 0:
+//! Per-option GAE (paper eqs. 37-39; 28-29 for PPOEM; ARCHITECTURE.md, "SOAP's per-option GAE"), backward over a chunk
+//! with A_T = 0:
 //!
 //! ```text
 //! Q_t[z,z'] = r_t + γ·Vnext_t[z'] + γλ(1−done_t)·A_{t+1}[z'] − V_t[z]

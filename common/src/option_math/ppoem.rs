@@ -1,4 +1,5 @@
-//! The PPOEM forward-backward posterior (paper eqs. 20, 26, 30; ARCHITECTURE.md §4.5), backward over a chunk:
+//! The PPOEM forward-backward posterior (paper eqs. 20, 26, 30; ARCHITECTURE.md, "The PPOEM posterior"), backward over
+//! a chunk:
 //!
 //! ```text
 //! B_t[z']    = 1 if done_t else β_{t+1}[z']        (β_T = 1: B at the chunk end is 1)

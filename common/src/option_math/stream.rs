@@ -11,7 +11,7 @@
 //! | `reward`     | T      | `[t]`                 | r_t                                       |
 //! | `done`       | T      | `[t]`                 | terminated_t ∨ truncated_t                |
 //! | `value`      | T×n    | `[t*n + z]`           | V(s_t, z)                                 |
-//! | `value_next` | T×n    | `[t*n + z']`          | Vnext_t[z'] (ARCHITECTURE.md §3.3)        |
+//! | `value_next` | T×n    | `[t*n + z']`          | Vnext_t[z'] (ARCHITECTURE.md, "What a step records")        |
 use num_traits::Float;
 
 use super::error::OptionMathError;

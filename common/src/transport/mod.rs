@@ -1,4 +1,5 @@
-//! Same-host data plane over iceoryx2 shared memory (ARCHITECTURE.md §1, §8, §9).
+//! Same-host data plane over iceoryx2 shared memory (ARCHITECTURE.md, "Overview", "Distribution", "Reliability and
+//! security").
 //!
 //! Payloads are opaque bytes: trajectory chunks from actors to the learner, weights from the
 //! learner to actors (encoded elsewhere). Each run has its own services,

@@ -2,7 +2,7 @@
 //!
 //! - Synchronous: one rollout per weights version, made of exactly one chunk per env slot of
 //!   that version, ordered by env index: the rollout a single process with all envs would have
-//!   collected, so the update is the same computation (ARCHITECTURE.md §6, §8.1).
+//!   collected, so the update is the same computation (docs/testing.md; ARCHITECTURE.md, "Sync and async modes").
 //! - Asynchronous: chunks of any version within `max_policy_lag`, in arrival order, until the
 //!   rollout has the run's env count of streams; a chunk that overshoots is split by env and its
 //!   rest starts the next rollout. The behaviour probabilities recorded with each chunk are the

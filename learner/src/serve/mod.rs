@@ -1,5 +1,6 @@
 //! The distributed learner (`learner --listen ADDR`): gRPC server, optional shared-memory data
-//! plane, optional local actor processes, and the training loop (ARCHITECTURE.md §1, §8, §9).
+//! plane, optional local actor processes, and the training loop (ARCHITECTURE.md, "Overview", "Distribution",
+//! "Reliability and security").
 //!
 //! Threads: a tokio runtime serves gRPC (handlers validate chunks and queue them); the shm
 //! bridge thread, when enabled, does the same for iceoryx2 and publishes weights there; the

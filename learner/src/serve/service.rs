@@ -1,5 +1,6 @@
 //! The `soap.v1.Learner` gRPC service: the control plane for every actor and the data plane
-//! for actors that are not on the learner's host (ARCHITECTURE.md §1, §8, §9).
+//! for actors that are not on the learner's host (ARCHITECTURE.md, "Overview", "Distribution", "Reliability and
+//! security").
 //!
 //! Handlers only validate and hand over: a chunk is checked and decoded here, then queued for
 //! the training thread (bounded, so a fast actor is slowed by backpressure, not buffered

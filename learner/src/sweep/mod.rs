@@ -1,6 +1,6 @@
 //! `learner sweep SPEC.toml --jobs N --out DIR`: a grid of training runs (env × algo × seed ×
 //! any config key), each its own `learner` process, then the grid's table and figures
-//! (ARCHITECTURE.md §8.4).
+//! (ARCHITECTURE.md, "Sweeps, tables and figures").
 //!
 //! - [`spec`]: the spec file; [`grid`]: its runs and their configs;
 //! - [`state`]: what a run directory already holds (done, resumable, fresh);

@@ -4,7 +4,7 @@
 //! `--resume DIR` as [`RunState`] says, its stdout and stderr appended to `DIR/learner.log`.
 //! A child that fails is reported (name, exit code, log) and the others go on. SIGINT/SIGTERM
 //! to the sweep ([`crate::shutdown`]) starts no new child and passes SIGTERM to the running
-//! ones, which checkpoint and exit (ARCHITECTURE.md §8.2); a re-run of the sweep continues
+//! ones, which checkpoint and exit (ARCHITECTURE.md, "Checkpoints"); a re-run of the sweep continues
 //! them. Children also get SIGTERM if the sweep itself dies (`PR_SET_PDEATHSIG`), so none is
 //! left training unwatched.
 use super::grid::{Plan, PlannedRun};
@@ -246,7 +246,7 @@ fn judge(run: &PlannedRun, status: ExitStatus, stopping: bool) -> Judged {
 /// Learner threads per child: the cores shared out among the `jobs` children (at least one),
 /// so that a full sweep does not oversubscribe the machine (each learner's default `--threads`
 /// is every core). Results depend on a run's thread count only in the last bits of its
-/// gradient sums (ARCHITECTURE.md §11.2); summary.json records the count.
+/// gradient sums (ARCHITECTURE.md, "The fast learner"); summary.json records the count.
 fn child_threads(jobs: usize) -> usize {
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     (cores / jobs.max(1)).max(1)

@@ -195,21 +195,23 @@ mod tests {
         assert_eq!(spec.grid["ppo.n_epochs"], vec![Value::Integer(4), Value::Integer(10)]);
     }
 
-    /// `make paper-*` runs the shipped specs: each must load (the preset directory holds
-    /// configs, not specs).
+    /// `make paper-*` runs the shipped specs, and `experiments/research/` holds the studies'
+    /// specs: each must load (the preset directory holds configs, not specs).
     #[test]
     fn every_shipped_spec_loads() {
-        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../experiments");
-        let mut seen = 0;
-        for entry in std::fs::read_dir(&dir).unwrap() {
-            let path = entry.unwrap().path();
-            if path.extension().is_some_and(|e| e == "toml") {
-                let spec = Spec::load(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-                assert!(!spec.envs.is_empty() && !spec.seeds.is_empty(), "{}", path.display());
-                seen += 1;
+        for (sub, least) in [("../experiments", 6), ("../experiments/research", 10)] {
+            let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join(sub);
+            let mut seen = 0;
+            for entry in std::fs::read_dir(&dir).unwrap() {
+                let path = entry.unwrap().path();
+                if path.extension().is_some_and(|e| e == "toml") {
+                    let spec = Spec::load(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+                    assert!(!spec.envs.is_empty() && !spec.seeds.is_empty(), "{}", path.display());
+                    seen += 1;
+                }
             }
+            assert!(seen >= least, "only {seen} specs in {}", dir.display());
         }
-        assert!(seen >= 6, "only {seen} specs in {}", dir.display());
     }
 
     /// A spec's `config` is read beside the spec, wherever the sweep is started from, and a

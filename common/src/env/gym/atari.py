@@ -1,4 +1,4 @@
-"""Atari preprocessing of the gymnasium bridge (ARCHITECTURE.md §7.1), loaded into the embedded
+"""Atari preprocessing of the gymnasium bridge (ARCHITECTURE.md, "The gymnasium bridge"), loaded into the embedded
 interpreter next to bridge.py by common/src/env/gym/python.rs.
 
 `AtariGame` drives one ALE env (ale_py's `AtariEnv` behind `gymnasium.make`) so that what the

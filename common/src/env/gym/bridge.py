@@ -1,4 +1,4 @@
-"""The Python half of the gymnasium bridge (ARCHITECTURE.md §7.1), loaded into the embedded
+"""The Python half of the gymnasium bridge (ARCHITECTURE.md, "The gymnasium bridge"), loaded into the embedded
 interpreter by common/src/env/gym/python.rs.
 
 One `Bridge` wraps one gymnasium env. It checks the spaces once, then turns every observation

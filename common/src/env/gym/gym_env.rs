@@ -1,5 +1,5 @@
 //! [`GymEnv`]: one gymnasium env object stepped through the embedded interpreter, behind the
-//! same [`Environment`] contract as the native envs (ARCHITECTURE.md §7.1).
+//! same [`Environment`] contract as the native envs (ARCHITECTURE.md, "The gymnasium bridge").
 //!
 //! Per call one Python method runs (`Bridge.reset`/`Bridge.step` of `bridge.py`) and hands
 //! back the flattened observation as float32 bytes, copied straight into the caller's buffer.

@@ -1,4 +1,4 @@
-//! The gymnasium bridge (ARCHITECTURE.md §7.1): `gym:ID` runs any gymnasium env object in the
+//! The gymnasium bridge (ARCHITECTURE.md, "The gymnasium bridge"): `gym:ID` runs any gymnasium env object in the
 //! acting loop through an embedded CPython (pyo3, cargo feature `gym`).
 //!
 //! The ids are always recognised, so a build without the feature can say what is missing.

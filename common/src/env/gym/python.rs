@@ -3,7 +3,7 @@
 //!
 //! Python lives only in the process that steps envs (the in-process learner, or an actor);
 //! one interpreter per process, so parallel stepping comes from actor processes
-//! (ARCHITECTURE.md §7.1).
+//! (ARCHITECTURE.md, "The gymnasium bridge").
 use super::settings::python_venv;
 use pyo3::prelude::*;
 use pyo3::sync::PyOnceLock;

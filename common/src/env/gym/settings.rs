@@ -5,7 +5,7 @@
 //! The params are process-wide ([`configure`]): every `make_env("gym:…")` of a run, the
 //! config check's probe, the collector's envs, a restored checkpoint's envs, builds the same
 //! env, and `make_env` keeps its one-argument contract for the native ids. The learner installs
-//! them from its config, an actor from the config the learner sends (ARCHITECTURE.md §7.1).
+//! them from its config, an actor from the config the learner sends (ARCHITECTURE.md, "The gymnasium bridge").
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
 use std::sync::Mutex;

@@ -1,4 +1,4 @@
-//! gymnasium v5 MuJoCo environments over mujoco-rs (ARCHITECTURE.md §7), bit for bit with gymnasium
+//! gymnasium v5 MuJoCo environments over mujoco-rs (ARCHITECTURE.md, "Environments"), bit for bit with gymnasium
 //! 1.4 on MuJoCo 3.17 given the same initial state and actions.
 //!
 //! The ids ([`MujocoTask`]) are always known, so a build without the `mujoco` feature can say
