@@ -9,6 +9,7 @@
 //! With the `gym` feature (the gymnasium bridge), pyo3 links the libpython of `PYO3_PYTHON`
 //! (else `python3` on PATH) without a run-time search path either; this adds an rpath to that
 //! interpreter's `LIBDIR` the same way.
+/// Emits the rpath and rerun lines described above.
 pub fn main() {
     println!("cargo::rerun-if-env-changed=PYO3_PYTHON");
     // Baked in as the default venv of the bridge (common reads it with `option_env!`).

@@ -5,16 +5,16 @@
 //! (8·2048 per iteration). Run with `cargo bench -p soap-common --bench goa`.
 use std::hint::black_box;
 
-use criterion::{criterion_group, criterion_main, Criterion, Throughput};
+use criterion::{Criterion, Throughput};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use soap_common::option_math::{alpha_from, goa, soap_gae, zeta_forward, StreamInputs};
+use soap_common::option_math::{alpha_from, goa, soap_gae, zeta_forward, StreamInputs, ZetaTrace};
 
 const N_OPTIONS: usize = 4;
 const N_ENVS: usize = 8;
 const N_STEPS: usize = 2048;
 
-/// One environment stream with the recorded fields of ARCHITECTURE.md §3.3 and preallocated outputs.
+/// One environment stream with the recorded fields of ARCHITECTURE.md, "What a step records" and preallocated outputs.
 struct Stream {
     zeta: Vec<f32>,
     alpha: Vec<f32>,
@@ -58,7 +58,18 @@ impl Stream {
             .collect();
         let (mut zeta, mut alpha, mut after) = (vec![0.0; t_len * n], vec![0.0; t_len], vec![0.0; n]);
         let zeta0 = [1.0 / n as f32; N_OPTIONS];
-        zeta_forward(n, &zeta0, &log_pi, &psi, &done, &mut zeta, &mut alpha, &mut after);
+        zeta_forward(
+            n,
+            &zeta0,
+            &log_pi,
+            &psi,
+            &done,
+            ZetaTrace {
+                zeta: &mut zeta,
+                alpha: &mut alpha,
+                zeta_after: &mut after,
+            },
+        );
         alpha_from(n, &zeta, &log_pi, &psi, &mut alpha);
         Self {
             zeta,
@@ -112,5 +123,13 @@ fn bench_soap_backward(c: &mut Criterion) {
     }
 }
 
-criterion_group!(benches, bench_soap_backward);
-criterion_main!(benches);
+/// The benchmarks, with the command line's Criterion settings.
+fn benches() {
+    let mut criterion = Criterion::default().configure_from_args();
+    bench_soap_backward(&mut criterion);
+}
+/// Runs the benchmark group (what `criterion_main!` would generate, with a doc comment).
+fn main() {
+    benches();
+    criterion::Criterion::default().configure_from_args().final_summary();
+}

@@ -1,5 +1,5 @@
 //! NatureCNN forward + backward on one Atari minibatch (256 × 4×84×84, the paper's batch size):
-//! ours (`soap_common::model::nature_cnn`, gather + GEMM, ARCHITECTURE.md §15) against the same
+//! ours (`soap_common::model::nature_cnn`, gather + GEMM, ARCHITECTURE.md, "Atari and the NatureCNN") against the same
 //! network built from candle's own `conv2d`, whose backward also runs `conv_transpose2d` for the
 //! input gradient. Both are measured in the same run; the ratio is what to read (samples/s on
 //! one machine say little about another).
@@ -10,7 +10,7 @@ use std::hint::black_box;
 
 use candle_core::{DType, Device, Module, Tensor, Var};
 use candle_nn::VarMap;
-use criterion::{criterion_group, criterion_main, Criterion, Throughput};
+use criterion::{Criterion, Throughput};
 use soap_common::model::init::ParamFactory;
 use soap_common::model::nature_cnn::{conv_names, geometry, NatureCnn, CONV_LAYERS, FEATURES};
 
@@ -114,5 +114,13 @@ fn bench(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, bench);
-criterion_main!(benches);
+/// The benchmarks, with the command line's Criterion settings.
+fn benches() {
+    let mut criterion = Criterion::default().configure_from_args();
+    bench(&mut criterion);
+}
+/// Runs the benchmark group (what `criterion_main!` would generate, with a doc comment).
+fn main() {
+    benches();
+    criterion::Criterion::default().configure_from_args().final_summary();
+}

@@ -1,4 +1,4 @@
-//! The learner's minibatch step and what bounds it (ARCHITECTURE.md §11.2) on the corridor,
+//! The learner's minibatch step and what bounds it (ARCHITECTURE.md, "The fast learner") on the corridor,
 //! CartPole and HalfCheetah-v5 nets (the latter with the default 64×64 tanh trunks and with
 //! rl-zoo's 256×256 ReLU ones), and one batch-1 actor step of the f32 inference mirror
 //! (act_step + transition_after_act).
@@ -14,7 +14,7 @@
 //! Run single-threaded for candle's sake: `RAYON_NUM_THREADS=1 cargo bench -p soap-common --bench update`.
 use std::hint::black_box;
 
-use criterion::{criterion_group, criterion_main, Criterion, Throughput};
+use criterion::{Criterion, Throughput};
 use soap_common::candle_nn::VarMap;
 use soap_common::config::Algo;
 use soap_common::env::Space;
@@ -189,5 +189,15 @@ fn bench_act(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, bench_peak, bench_update, bench_act);
-criterion_main!(benches);
+/// The benchmarks, with the command line's Criterion settings.
+fn benches() {
+    let mut criterion = Criterion::default().configure_from_args();
+    bench_peak(&mut criterion);
+    bench_update(&mut criterion);
+    bench_act(&mut criterion);
+}
+/// Runs the benchmark group (what `criterion_main!` would generate, with a doc comment).
+fn main() {
+    benches();
+    criterion::Criterion::default().configure_from_args().final_summary();
+}

@@ -1,4 +1,4 @@
-//! ARCHITECTURE.md §6 (eqs. 41-44): the GOA is the autograd gradient of the SOAP surrogate through the ζ recursion.
+//! docs/testing.md (eqs. 41-44): the GOA is the autograd gradient of the SOAP surrogate through the ζ recursion.
 //!
 //! On random short trajectories of a (perturbed, f64) option policy, with random advantages A
 //! held constant, candle autograd differentiates
@@ -13,7 +13,7 @@ use soap_common::candle_core::{DType, Device, Tensor};
 use soap_common::candle_nn::VarMap;
 use soap_common::env::Space;
 use soap_common::model::{OptionPolicy, PolicySpec};
-use soap_common::option_math::{goa, zeta_forward, StreamInputs};
+use soap_common::option_math::{goa, zeta_forward, StreamInputs, ZetaTrace};
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -163,9 +163,11 @@ fn check(spec: &PolicySpec, t_len: usize, seed: u64) {
         &log_pi,
         &psi,
         &traj.done,
-        &mut zeta_ref,
-        &mut alpha_ref,
-        &mut after,
+        ZetaTrace {
+            zeta: &mut zeta_ref,
+            alpha: &mut alpha_ref,
+            zeta_after: &mut after,
+        },
     );
     for (a, b) in zeta.iter().chain(&alpha).zip(zeta_ref.iter().chain(&alpha_ref)) {
         assert!((a - b).abs() < 1e-12 * (1.0 + b.abs()), "ζ/α recursion: {a} vs {b}");

@@ -1,4 +1,4 @@
-//! Option math against the independent reference vectors (docs/ARCHITECTURE.md §6): the ζ
+//! Option math against the independent reference vectors (docs/testing.md): the ζ
 //! forward and α (paper eqs. 18-19), SOAP's per-option GAE and value targets (eqs. 37-39), GOA
 //! (eq. 43) and PPOEM's backward feedback, posterior and GAE (eqs. 20, 26, 28-31).
 //!
@@ -12,7 +12,7 @@ use std::path::{Path, PathBuf};
 
 use serde_json::Value;
 use soap_common::config::Algo;
-use soap_common::option_math::{alpha_from, zeta_forward, StreamInputs, Targets};
+use soap_common::option_math::{alpha_from, zeta_forward, StreamInputs, Targets, ZetaTrace};
 
 /// Relative tolerance the reference vectors are specified to, in f64.
 const REL_TOL: f64 = 1e-9;
@@ -171,7 +171,18 @@ fn check_file(path: &Path) -> Result<usize, String> {
 
     // ζ from the causal forward starting at zeta0.
     let (mut zeta, mut alpha, mut zeta_after) = (vec![0.0; t_len * n], vec![0.0; t_len], vec![0.0; n]);
-    zeta_forward(n, &zeta0, &log_pi, &psi, &done, &mut zeta, &mut alpha, &mut zeta_after);
+    zeta_forward(
+        n,
+        &zeta0,
+        &log_pi,
+        &psi,
+        &done,
+        ZetaTrace {
+            zeta: &mut zeta,
+            alpha: &mut alpha,
+            zeta_after: &mut zeta_after,
+        },
+    );
 
     // The backward passes read ζ as recorded; feeding them the reference ζ keeps a forward
     // discrepancy from being reported again in every later field.

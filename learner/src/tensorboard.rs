@@ -241,16 +241,17 @@ mod tests {
         !crc
     }
 
-    /// The mask as the format's specification spells it.
-    #[allow(clippy::manual_rotate)]
+    /// The mask of the format's specification: rotated right by 15 bits, plus 0xa282ead8.
     fn reference_mask(crc: u32) -> u32 {
-        ((crc >> 15) | (crc << 17)).wrapping_add(0xa282_ead8)
+        crc.rotate_right(15).wrapping_add(0xa282_ead8)
     }
 
     #[test]
     fn the_checksum_is_crc32c_masked() {
         // The CRC-32C check value of the standard test input.
         assert_eq!(reference_crc32c(b"123456789"), 0xE306_9283);
+        // ((c >> 15) | (c << 17)) + 0xa282ead8 of that value, worked out by hand.
+        assert_eq!(masked_crc32c(b"123456789"), 0xC78A_B0E5);
         for input in [&b""[..], b"123456789", b"brain.Event:2", &[0u8; 8], &[0xffu8; 33]] {
             assert_eq!(crc32c::crc32c(input), reference_crc32c(input));
             assert_eq!(masked_crc32c(input), reference_mask(reference_crc32c(input)));

@@ -107,7 +107,6 @@ pub fn encode(
         raw_reward: raw_reward.map(<[f32]>::to_vec).unwrap_or_default(),
         state0: rollout.state0.clone(),
         secret,
-        ..Default::default()
     }
 }
 

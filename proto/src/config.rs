@@ -29,6 +29,7 @@ pub enum ConfigWireError {
     /// PPOC's option-policy baseline is not one this build knows.
     #[error("config: unknown options.ppoc_baseline {0} (known: state, option)")]
     UnknownPpocBaseline(i32),
+    /// PPOC's variant is not one this build knows.
     #[error("config: unknown options.ppoc_variant {0} (known: authors, soap-rl)")]
     UnknownPpocVariant(i32),
     /// A size does not fit this machine's `usize`.
@@ -391,7 +392,8 @@ mod tests {
     #[test]
     fn refuses_invalid_values() {
         let good = WireConfig::from(&defaults("corridor-l20", "soap").unwrap());
-        let cases: Vec<(WireConfig, fn(&ConfigWireError) -> bool)> = vec![
+        type Case = (WireConfig, fn(&ConfigWireError) -> bool);
+        let cases: Vec<Case> = vec![
             (
                 WireConfig {
                     algo: 9,

@@ -1,10 +1,9 @@
 //! The `soap.v1` wire contract (`proto/soap.proto`): generated types and stubs, plus the
 //! conversions both ends share, so a chunk, a config or a set of normalisation moments means
 //! the same on either side of either transport.
-#![allow(clippy::all)]
 
 mod generated {
-    #![allow(missing_docs)]
+    #![allow(missing_docs, clippy::all)]
     tonic::include_proto!("soap.v1");
 }
 pub mod chunk;

@@ -1,4 +1,4 @@
-//! The acting loop (ARCHITECTURE.md §3): step K environments with batched inference, track the causal
+//! The acting loop (ARCHITECTURE.md, "Acting"): step K environments with batched inference, track the causal
 //! option distribution ζ per environment, and record one [`Rollout`].
 //!
 //! Per step and env: sample a_t, record log π_θ(a_t|s_t,z) and Ψ_t, then
@@ -22,7 +22,7 @@ use serde::{Deserialize, Serialize};
 ///
 /// A collector may hold a slice `first_env..first_env + n_envs` of a run's environments. Each
 /// env has its own seed and sampling RNG keyed by its global index, so K actors holding slices
-/// of E envs act exactly as one collector of all E (ARCHITECTURE.md §6, §8.1).
+/// of E envs act exactly as one collector of all E (docs/testing.md; ARCHITECTURE.md, "Sync and async modes").
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Collector {
     envs: VecEnv,
@@ -58,7 +58,8 @@ pub struct Collector {
     #[serde(skip)]
     scratch: Scratch,
     /// `ppo-lstm`: each env's LSTM state `[h_pi, c_pi, h_vf, c_vf]` (E × state_dim), the state
-    /// the next step feeds in (zeroed after a done step; ARCHITECTURE.md §13.2). Empty for
+    /// the next step feeds in (zeroed after a done step; docs/comparison-algorithms.md, "Recurrent acting and
+    /// state0"). Empty for
     /// feed-forward policies.
     #[serde(default)]
     lstm_state: Vec<f32>,
@@ -229,7 +230,8 @@ impl Collector {
         if games {
             self.last_game_over.resize(shape.len(), false);
         }
-        // PPOC/DAC act with a sampled option (ARCHITECTURE.md §12.2); those that draw it before
+        // PPOC/DAC act with a sampled option (docs/comparison-algorithms.md, "Acting with a sampled option"); those
+        // that draw it before
         // acting ship z_{−1} per env, ppo-lstm the LSTM states its streams start from.
         let sampled = policy.spec().option_critic;
         rollout.shape.state_dim = policy.spec().chunk_state_dim();
@@ -279,16 +281,12 @@ impl Collector {
                 let zeta = &self.zeta[e * n..(e + 1) * n];
                 let action = &mut s.actions[e * act_dim..(e + 1) * act_dim];
                 let log_pi = &mut rollout.log_pi[i * n..(i + 1) * n];
-                sample_action(
-                    &action_space,
-                    e,
-                    &s.act,
-                    zeta,
-                    &mut self.rngs[e],
-                    &mut s.mix,
+                let out = Sample {
                     action,
                     log_pi,
-                );
+                    mix: &mut s.mix,
+                };
+                sample_action(&action_space, e, &s.act, zeta, &mut self.rngs[e], out);
                 rollout.actions[i * act_dim..(i + 1) * act_dim].copy_from_slice(action);
             }
 
@@ -405,20 +403,11 @@ impl Collector {
     }
 }
 
-/// Samples env `e`'s action (ARCHITECTURE.md §3.2: the mixture Σ_z ζ(z) π_θ(·|s,z) for
-/// discrete actions; z ~ ζ then that option's Gaussian for Box actions) into `action`, and
-/// records log π_θ(a|s,z) for every option into `log_pi`.
-#[allow(clippy::too_many_arguments)]
-fn sample_action(
-    space: &Space,
-    e: usize,
-    act: &ActOut,
-    zeta: &[f32],
-    rng: &mut ChaCha8Rng,
-    mix: &mut Vec<f32>,
-    action: &mut [f32],
-    log_pi: &mut [f32],
-) {
+/// Samples env `e`'s action (ARCHITECTURE.md, "Sampling": the mixture Σ_z ζ(z) π_θ(·|s,z) for
+/// discrete actions; z ~ ζ then that option's Gaussian for Box actions) into `out.action`, and
+/// records log π_θ(a|s,z) for every option into `out.log_pi`.
+fn sample_action(space: &Space, e: usize, act: &ActOut, zeta: &[f32], rng: &mut ChaCha8Rng, out: Sample<'_>) {
+    let Sample { action, log_pi, mix } = out;
     let n = zeta.len();
     match space {
         Space::Discrete(a_len) => {
@@ -441,6 +430,16 @@ fn sample_action(
             }
         }
     }
+}
+
+/// Where [`sample_action`] writes.
+struct Sample<'a> {
+    /// The action (act_dim).
+    action: &'a mut [f32],
+    /// log π_θ(a|s,z) for every option (n).
+    log_pi: &'a mut [f32],
+    /// Scratch for a discrete mixture.
+    mix: &'a mut Vec<f32>,
 }
 
 /// Writes step `t`'s rewards and flags into `rollout`; an ended episode resets its ζ to 1/n and
@@ -554,7 +553,8 @@ mod tests {
         }
     }
 
-    /// PPOC (both forms) and DAC (ARCHITECTURE.md §12.2): the sampled options follow the per-env
+    /// PPOC (both forms) and DAC (docs/comparison-algorithms.md, "Acting with a sampled option"): the sampled options
+    /// follow the per-env
     /// RNGs, so slices act as the whole too, ζ is always a one-hot of the acted option, and the
     /// state0 of those that draw before acting (the option before each rollout, zeros at an
     /// episode start) is the whole's split by env.

@@ -12,10 +12,20 @@ use toml::{Table, Value};
 pub enum ConfigError {
     /// The config file could not be read.
     #[error("cannot read config file {path}: {source}")]
-    Read { path: PathBuf, source: std::io::Error },
+    Read {
+        /// The file.
+        path: PathBuf,
+        /// What the read said.
+        source: std::io::Error,
+    },
     /// The config file is not valid TOML/YAML.
     #[error("malformed config file {path}: {msg}")]
-    Parse { path: PathBuf, msg: String },
+    Parse {
+        /// The file.
+        path: PathBuf,
+        /// What the parser said.
+        msg: String,
+    },
     /// A `--set` argument is not `key=value`.
     #[error("malformed --set '{0}': expected key=value, e.g. ppo.n_steps=128")]
     BadSet(String),

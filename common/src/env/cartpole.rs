@@ -185,10 +185,9 @@ impl Environment for CartPole {
         };
         self.integrate(push_right);
         let [x, _, theta, _] = self.state;
-        // Spelled as gymnasium spells it (a NaN state would not terminate there either).
-        #[allow(clippy::manual_range_contains)]
-        let terminated =
-            x < -X_THRESHOLD || x > X_THRESHOLD || theta < -THETA_THRESHOLD_RADIANS || theta > THETA_THRESHOLD_RADIANS;
+        // gymnasium's `x < -t or x > t`, which |x| > t equals for every float (a NaN state does
+        // not terminate in either).
+        let terminated = x.abs() > X_THRESHOLD || theta.abs() > THETA_THRESHOLD_RADIANS;
         self.elapsed_steps = self.elapsed_steps.saturating_add(1);
         let truncated = self.elapsed_steps >= CARTPOLE_MAX_EPISODE_STEPS;
         self.needs_reset = terminated || truncated;

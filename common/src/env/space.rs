@@ -38,7 +38,8 @@ impl Space {
     }
 
     /// Width of the network's input features: Discrete(k) -> k (one-hot), Box -> low.len().
-    /// Sizes the first layer of every trunk (ARCHITECTURE.md §2: flattened, one-hot for discrete).
+    /// Sizes the first layer of every trunk (ARCHITECTURE.md, "The option policy network": flattened, one-hot for
+    /// discrete).
     pub fn feature_dim(&self) -> usize {
         match self {
             Space::Discrete(n) => *n,
@@ -47,7 +48,7 @@ impl Space {
     }
 
     /// Whether this is a `Discrete` space; the actor picks mixture sampling or option sampling
-    /// (ARCHITECTURE.md §3.2) from it.
+    /// (ARCHITECTURE.md, "Sampling") from it.
     pub fn is_discrete(&self) -> bool {
         matches!(self, Space::Discrete(_))
     }
@@ -58,9 +59,7 @@ impl Space {
     /// value is not an index of the space, so bad input never panics.
     pub fn write_features(&self, raw: &[f32], out: &mut [f32]) -> bool {
         let (raw_dim, feat_dim) = (self.raw_dim(), self.feature_dim());
-        // `usize::is_multiple_of` needs Rust 1.87; the workspace supports 1.85.
-        #[allow(clippy::manual_is_multiple_of)]
-        let whole_rows = raw_dim != 0 && raw.len() % raw_dim == 0;
+        let whole_rows = raw_dim != 0 && raw.len().is_multiple_of(raw_dim);
         if !whole_rows || out.len() != raw.len() / raw_dim * feat_dim {
             return false;
         }

@@ -1,6 +1,6 @@
 //! One linear layer of the flat-parameter network, `z = x·Wᵀ + b`, `h = act(z)`, and its
 //! backward `dW = dZᵀ·X`, `db = Σ_rows dZ`, `dX = dZ·W`, with `W` (out × in) and `b` read from
-//! and their gradients written to fixed offsets of one flat buffer (ARCHITECTURE.md §11.2).
+//! and their gradients written to fixed offsets of one flat buffer (ARCHITECTURE.md, "The fast learner").
 //!
 //! Bias and activation are one pass over the GEMM output, and the activation's derivative is
 //! taken from its output (`1 − h²` for tanh, `h > 0` for ReLU), so nothing but `h` is kept.
@@ -84,6 +84,34 @@ impl pulp::WithSimd for BiasAct<'_> {
     }
 }
 
+/// Rows of a row-major matrix that start `stride` f32s apart: a column band of a wider buffer
+/// when the stride exceeds the width a layer reads or writes.
+#[derive(Clone, Copy)]
+pub struct Band<'a> {
+    data: &'a [f32],
+    stride: usize,
+}
+
+impl<'a> Band<'a> {
+    /// Rows of `data`, `stride` apart.
+    pub fn new(data: &'a [f32], stride: usize) -> Self {
+        Band { data, stride }
+    }
+}
+
+/// [`Band`] to write into.
+pub struct BandMut<'a> {
+    data: &'a mut [f32],
+    stride: usize,
+}
+
+impl<'a> BandMut<'a> {
+    /// Rows of `data`, `stride` apart.
+    pub fn new(data: &'a mut [f32], stride: usize) -> Self {
+        BandMut { data, stride }
+    }
+}
+
 /// A layer's place in the flat parameter buffer.
 #[derive(Clone, Debug)]
 pub struct Linear {
@@ -106,19 +134,9 @@ impl Linear {
         )
     }
 
-    /// `y = act(x·Wᵀ + b)` for `rows` inputs; `x` and `y` may be column bands of wider buffers
-    /// (row strides `xs`, `ys`).
-    #[allow(clippy::too_many_arguments)]
-    pub fn forward(
-        &self,
-        params: &[f32],
-        x: &[f32],
-        xs: usize,
-        y: &mut [f32],
-        ys: usize,
-        rows: usize,
-        act: Activation,
-    ) {
+    /// `y = act(x·Wᵀ + b)` for `rows` inputs; `x` and `y` may be column bands of wider buffers.
+    pub fn forward(&self, params: &[f32], x: Band<'_>, y: BandMut<'_>, rows: usize, act: Activation) {
+        let (Band { data: x, stride: xs }, BandMut { data: y, stride: ys }) = (x, y);
         if rows == 0 {
             return;
         }
@@ -136,18 +154,17 @@ impl Linear {
     }
 
     /// Writes `dW = dzᵀ·x` and `db = Σ dz` into `grads` (overwriting: each layer's gradient has
-    /// one source) and, if asked, `dx = dz·W` (`accumulate_dx` adds to it instead).
-    #[allow(clippy::too_many_arguments)]
+    /// one source) and, if asked, `dx = dz·W` (with `true` beside it, added to `dx` instead).
     pub fn backward(
         &self,
         params: &[f32],
         grads: &mut [f32],
-        x: &[f32],
-        xs: usize,
+        x: Band<'_>,
         dz: &[f32],
         rows: usize,
-        dx: Option<(&mut [f32], usize, bool)>,
+        dx: Option<(BandMut<'_>, bool)>,
     ) {
+        let Band { data: x, stride: xs } = x;
         let dz_view = View::new(&dz[..rows * self.out], rows, self.out);
         matmul(
             ViewMut::new(
@@ -164,7 +181,7 @@ impl Linear {
         for row in dz[..rows * self.out].chunks_exact(self.out) {
             db.iter_mut().zip(row).for_each(|(d, g)| *d += g);
         }
-        if let Some((dx, dxs, accumulate)) = dx {
+        if let Some((BandMut { data: dx, stride: dxs }, accumulate)) = dx {
             matmul(
                 ViewMut::strided(dx, rows, self.inp, dxs),
                 dz_view,
@@ -192,7 +209,13 @@ mod tests {
         let params: Vec<f32> = (0..inp * out + out).map(|i| ((i * 7 % 5) as f32 - 2.0) / 5.0).collect();
         let x: Vec<f32> = (0..rows * inp).map(|i| ((i * 3 % 7) as f32 - 3.0) / 3.0).collect();
         let mut y = vec![0.0; rows * out];
-        layer.forward(&params, &x, inp, &mut y, out, rows, Activation::Tanh);
+        layer.forward(
+            &params,
+            Band::new(&x, inp),
+            BandMut::new(&mut y, out),
+            rows,
+            Activation::Tanh,
+        );
         let z = |p: &[f32], r: usize, o: usize| -> f64 {
             f64::from(p[inp * out + o])
                 + (0..inp)
@@ -209,7 +232,15 @@ mod tests {
         Activation::Tanh.backward(&y, out, &mut dz, out);
         let mut grads = vec![0.0f32; params.len()];
         let mut dx = vec![0.0f32; rows * inp];
-        layer.backward(&params, &mut grads, &x, inp, &dz, rows, Some((&mut dx, inp, false)));
+        let dx_band = BandMut::new(&mut dx, inp);
+        layer.backward(
+            &params,
+            &mut grads,
+            Band::new(&x, inp),
+            &dz,
+            rows,
+            Some((dx_band, false)),
+        );
         let loss = |p: &[f32]| -> f64 { (0..rows * out).map(|ro| z(p, ro / out, ro % out).tanh()).sum() };
         for (k, g) in grads.iter().enumerate() {
             let mut hi = params.clone();

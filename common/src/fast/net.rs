@@ -1,4 +1,4 @@
-//! The option policy of [`crate::model::OptionPolicy`] (ARCHITECTURE.md §2) as a hand-written
+//! The option policy of [`crate::model::OptionPolicy`] (ARCHITECTURE.md, "The option policy network") as a hand-written
 //! forward and backward over one flat parameter buffer: the same layers, read by checkpoint key,
 //! for any trunk depth and width, so the candle model stays the definition and the reference.
 //!
@@ -6,7 +6,7 @@
 //! backward takes the loss's gradients with respect to the network outputs (joint p, log π,
 //! entropy, values; [`super::loss`]) and writes every parameter gradient once.
 
-use super::layer::{Activation, Linear};
+use super::layer::{Activation, Band, BandMut, Linear};
 use super::FastError;
 use crate::env::Space;
 use crate::model::mlp::trunk_param_names;
@@ -81,36 +81,41 @@ impl Trunk {
             let y = &mut rest[0];
             y.resize(rows * layer.out, 0.0);
             let input = if k == 0 { x } else { &done[k - 1] };
-            layer.forward(params, input, layer.inp, y, layer.out, rows, self.act);
+            layer.forward(
+                params,
+                Band::new(input, layer.inp),
+                BandMut::new(y, layer.out),
+                rows,
+                self.act,
+            );
         }
     }
 
-    /// From `dh` = dL/d(last output) (consumed), writes the trunk's parameter gradients.
-    #[allow(clippy::too_many_arguments)]
+    /// From `dh` = dL/d(last output) (consumed), writes the trunk's parameter gradients; `x`
+    /// is the trunk's input and `hs` each layer's output from [`Trunk::forward`].
     fn backward(
         &self,
         params: &[f32],
         grads: &mut [f32],
-        x: &[f32],
+        (x, hs): (&[f32], &[Vec<f32>]),
         rows: usize,
-        hs: &[Vec<f32>],
         dh: &mut Vec<f32>,
         scratch: &mut Vec<f32>,
     ) {
         for (k, layer) in self.layers.iter().enumerate().rev() {
             self.act.backward(&hs[k], layer.out, dh, layer.out);
             if k == 0 {
-                layer.backward(params, grads, x, layer.inp, dh, rows, None);
+                layer.backward(params, grads, Band::new(x, layer.inp), dh, rows, None);
             } else {
                 scratch.resize(rows * layer.inp, 0.0);
+                let dx = BandMut::new(scratch, layer.inp);
                 layer.backward(
                     params,
                     grads,
-                    &hs[k - 1],
-                    layer.inp,
+                    Band::new(&hs[k - 1], layer.inp),
                     dh,
                     rows,
-                    Some((scratch, layer.inp, false)),
+                    Some((dx, false)),
                 );
                 std::mem::swap(dh, scratch);
             }
@@ -202,7 +207,8 @@ impl NetPlan {
         spec.validate()?;
         let n = spec.n_options;
         let feat = spec.feature_dim();
-        // One activation for the trunks and the mixer, as in the candle model (ARCHITECTURE.md §2).
+        // One activation for the trunks and the mixer, as in the candle model (ARCHITECTURE.md, "The option policy
+        // network").
         let act: Activation = spec.activation.into();
         let policy = Trunk::plan(params, POLICY, feat, &spec.pi_hidden, act)?;
         let action_head = linear(
@@ -306,12 +312,11 @@ impl NetPlan {
         self.policy.forward(params, &ws.feats, rows, &mut ws.pi_h);
         let head = &self.action_head;
         ws.head.resize(rows * head.out, 0.0);
+        let y = BandMut::new(&mut ws.head, head.out);
         head.forward(
             params,
-            last(&ws.pi_h),
-            head.inp,
-            &mut ws.head,
-            head.out,
+            Band::new(last(&ws.pi_h), head.inp),
+            y,
             rows,
             Activation::Identity,
         );
@@ -357,15 +362,8 @@ impl NetPlan {
         self.value.forward(params, &ws.feats, rows, &mut ws.vf_h);
         let vh = &self.value_head;
         ws.values.resize(rows * n, 0.0);
-        vh.forward(
-            params,
-            last(&ws.vf_h),
-            vh.inp,
-            &mut ws.values,
-            vh.out,
-            rows,
-            Activation::Identity,
-        );
+        let y = BandMut::new(&mut ws.values, vh.out);
+        vh.forward(params, Band::new(last(&ws.vf_h), vh.inp), y, rows, Activation::Identity);
         ws.psi.resize(rows * n * n, 0.0);
         ws.p.resize(rows * n * n, 0.0);
         match (&self.transition, with_transition) {
@@ -418,15 +416,17 @@ impl NetPlan {
             let (done, rest) = ws.mix.split_at_mut(k);
             let out = &mut rest[0][x_dim..];
             let (input, stride): (&[f32], usize) = if k == 0 { (&ws.x0, x_dim) } else { (&done[k - 1], xw) };
-            layer.forward(params, input, stride, out, xw, rows, tr.act);
+            layer.forward(params, Band::new(input, stride), BandMut::new(out, xw), rows, tr.act);
         }
         let m = last(&ws.mix);
         ws.switch.resize(rows * n * n, 0.0);
+        let switch = BandMut::new(&mut ws.switch, n * n);
         tr.logits
-            .forward(params, m, xw, &mut ws.switch, n * n, rows, Activation::Identity);
+            .forward(params, Band::new(m, xw), switch, rows, Activation::Identity);
         ws.gate.resize(rows, 0.0);
+        let gate = BandMut::new(&mut ws.gate, 1);
         tr.gate
-            .forward(params, m, xw, &mut ws.gate, 1, rows, Activation::Identity);
+            .forward(params, Band::new(m, xw), gate, rows, Activation::Identity);
         let (keep, floor) = ((1.0 - PSI_SMOOTHING) as f32, (PSI_SMOOTHING / n as f64) as f32);
         for b in 0..rows {
             let g = 1.0 / ((-(ws.gate[b] + tr.switch_bias)).exp() + 1.0);
@@ -460,10 +460,10 @@ impl NetPlan {
         self.action_backward(params, grads, ws);
         head_backward(&self.action_head, params, grads, &ws.pi_h, &ws.head, rows, &mut ws.d1);
         self.policy
-            .backward(params, grads, &ws.feats, rows, &ws.pi_h, &mut ws.d1, &mut ws.d2);
+            .backward(params, grads, (&ws.feats, &ws.pi_h), rows, &mut ws.d1, &mut ws.d2);
         head_backward(&self.value_head, params, grads, &ws.vf_h, &ws.dvalues, rows, &mut ws.d1);
         self.value
-            .backward(params, grads, &ws.feats, rows, &ws.vf_h, &mut ws.d1, &mut ws.d2);
+            .backward(params, grads, (&ws.feats, &ws.vf_h), rows, &mut ws.d1, &mut ws.d2);
 
         if let (Some(tr), true) = (&self.transition, with_transition) {
             self.transition_backward(tr, params, grads, ws);
@@ -534,10 +534,12 @@ impl NetPlan {
         }
         let m = last(&ws.mix);
         ws.d2.resize(rows * xw, 0.0);
+        let dm = BandMut::new(&mut ws.d2, xw);
         tr.logits
-            .backward(params, grads, m, xw, &ws.switch, rows, Some((&mut ws.d2, xw, false)));
+            .backward(params, grads, Band::new(m, xw), &ws.switch, rows, Some((dm, false)));
+        let dm = BandMut::new(&mut ws.d2, xw);
         tr.gate
-            .backward(params, grads, m, xw, &ws.gate, rows, Some((&mut ws.d2, xw, true)));
+            .backward(params, grads, Band::new(m, xw), &ws.gate, rows, Some((dm, true)));
         // d2 = dL/dm = [dx | dh_L].
         ws.dx.resize(rows * x_dim, 0.0);
         ws.d1.resize(rows * width, 0.0);
@@ -548,24 +550,17 @@ impl NetPlan {
         for (k, layer) in tr.mixer.iter().enumerate().rev() {
             tr.act.backward(&ws.mix[k][x_dim..], xw, &mut ws.d1, width);
             if k == 0 {
-                layer.backward(
-                    params,
-                    grads,
-                    &ws.x0,
-                    x_dim,
-                    &ws.d1,
-                    rows,
-                    Some((&mut ws.dx, x_dim, true)),
-                );
+                let dx = BandMut::new(&mut ws.dx, x_dim);
+                layer.backward(params, grads, Band::new(&ws.x0, x_dim), &ws.d1, rows, Some((dx, true)));
             } else {
+                let dm = BandMut::new(&mut ws.d2, xw);
                 layer.backward(
                     params,
                     grads,
-                    &ws.mix[k - 1],
-                    xw,
+                    Band::new(&ws.mix[k - 1], xw),
                     &ws.d1,
                     rows,
-                    Some((&mut ws.d2, xw, false)),
+                    Some((dm, false)),
                 );
                 for b in 0..rows {
                     let row = &ws.d2[b * xw..(b + 1) * xw];
@@ -584,7 +579,7 @@ impl NetPlan {
             ws.d1[b * hid..(b + 1) * hid].copy_from_slice(&ws.dx[b * x_dim..b * x_dim + hid]);
         }
         tr.trunk
-            .backward(params, grads, &ws.feats, rows, &ws.tr_h, &mut ws.d1, &mut ws.d2);
+            .backward(params, grads, (&ws.feats, &ws.tr_h), rows, &mut ws.d1, &mut ws.d2);
     }
 
     /// Features of raw observations: one-hot for discrete (a zero row when out of range), the
@@ -619,14 +614,14 @@ fn head_backward(
 ) {
     d_trunk.resize(rows * head.inp, 0.0);
     let trunk_out = last(trunk_h);
+    let dx = BandMut::new(d_trunk, head.inp);
     head.backward(
         params,
         grads,
-        trunk_out,
-        head.inp,
+        Band::new(trunk_out, head.inp),
         dz,
         rows,
-        Some((d_trunk, head.inp, false)),
+        Some((dx, false)),
     );
 }
 

@@ -75,9 +75,7 @@ impl RunningMeanStd {
     /// batch or a length that is not a whole number of rows leaves the statistics unchanged.
     pub fn update(&mut self, batch: &[f64]) {
         let dim = self.dim();
-        // `usize::is_multiple_of` needs Rust 1.87; the workspace supports 1.85.
-        #[allow(clippy::manual_is_multiple_of)]
-        let whole_rows = dim != 0 && !batch.is_empty() && batch.len() % dim == 0;
+        let whole_rows = dim != 0 && !batch.is_empty() && batch.len().is_multiple_of(dim);
         if !whole_rows {
             return;
         }

@@ -1,4 +1,5 @@
-//! Option math of SOAP and PPOEM (ARCHITECTURE.md §4; paper eqs. 18-43): plain, allocation-free loops over slices.
+//! Option math of SOAP and PPOEM (ARCHITECTURE.md, "The backward pass"; paper eqs. 18-43): plain, allocation-free
+//! loops over slices.
 //!
 //! `P_t[z,z'] = π_θ(a_t|s_t,z)·π_ψ(z'|s_t,a_t,z)`, `α_t = Σ_{z,z'} ζ_t(z)·P_t[z,z']`,
 //! `ζ_{t+1}(z') = Σ_z ζ_t(z)·P_t[z,z'] / α_t`; then backwards over a chunk: per-option GAE,
@@ -37,4 +38,4 @@ pub use option_gae::{option_gae, soap_gae};
 pub use ppoem::ppoem_posterior;
 pub use stream::StreamInputs;
 pub use targets::Targets;
-pub use zeta::{alpha_from, zeta_forward, zeta_step};
+pub use zeta::{alpha_from, zeta_forward, zeta_step, ZetaTrace};

@@ -235,7 +235,7 @@ fn taken_option_views<F: Float>(inp: &StreamInputs<'_, F>, low: &[F], gae: &mut 
 #[cfg(test)]
 mod tests {
     use super::super::test_support::{OwnedStream, ReferenceCase};
-    use super::super::zeta::zeta_forward;
+    use super::super::zeta::{zeta_forward, ZetaTrace};
     use super::*;
 
     /// A reference case's stream in precision F, with ζ from the causal forward.
@@ -250,9 +250,11 @@ mod tests {
             &log_pi,
             &psi,
             &case.done,
-            &mut zeta,
-            &mut alpha,
-            &mut after,
+            ZetaTrace {
+                zeta: &mut zeta,
+                alpha: &mut alpha,
+                zeta_after: &mut after,
+            },
         );
         OwnedStream {
             n,

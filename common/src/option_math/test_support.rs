@@ -3,7 +3,7 @@
 //!
 //! Reference folder: `common/tests/data/option_math` (`CARGO_MANIFEST_DIR/tests/data/option_math`),
 //! the same files `tests/option_math.rs` checks field by field; the format is described in
-//! `docs/ARCHITECTURE.md` §6.
+//! `docs/testing.md`.
 use std::ops::Deref;
 use std::path::PathBuf;
 
@@ -12,7 +12,7 @@ use rand_chacha::ChaCha8Rng;
 use serde_json::Value;
 
 use super::stream::StreamInputs;
-use super::zeta::zeta_forward;
+use super::zeta::{zeta_forward, ZetaTrace};
 
 /// One stream's arrays in precision F with its γ and λ, owned by a test so that it can hand the
 /// backward passes a [`StreamInputs`] view as often as it likes.
@@ -102,7 +102,18 @@ impl RandomStream {
         let total: f64 = zeta0.iter().sum();
         zeta0.iter_mut().for_each(|x| *x /= total);
         let (mut zeta, mut alpha, mut zeta_after) = (vec![0.0; t_len * n], vec![0.0; t_len], vec![0.0; n]);
-        zeta_forward(n, &zeta0, &log_pi, &psi, &done, &mut zeta, &mut alpha, &mut zeta_after);
+        zeta_forward(
+            n,
+            &zeta0,
+            &log_pi,
+            &psi,
+            &done,
+            ZetaTrace {
+                zeta: &mut zeta,
+                alpha: &mut alpha,
+                zeta_after: &mut zeta_after,
+            },
+        );
         Self {
             stream: OwnedStream {
                 n,

@@ -1,4 +1,5 @@
-//! The causal option forward (eqs. 18-19, ARCHITECTURE.md §4.2), run online by the actor and replayed by the learner:
+//! The causal option forward (eqs. 18-19, ARCHITECTURE.md, "The causal forward: ζ and α"), run online by the actor and
+//! replayed by the learner:
 //!
 //! ```text
 //! P_t[z,z']    = π_θ(a_t|s_t,z) · Ψ_t[z,z']
@@ -58,26 +59,31 @@ pub fn zeta_step<F: Float>(zeta: &[F], pi_a: &[F], psi: &[F], zeta_next: &mut [F
     step_with(zeta, |z| pi_a[z], psi, zeta_next)
 }
 
-/// The forward over a whole stream starting from `zeta0` (n): writes ζ_t (T×n) and α_t (T),
-/// resets ζ to 1/n after a done step, and writes ζ after the last step (n) into `zeta_after`
-/// (also reset if the last step is done).
+/// What [`zeta_forward`] writes: ζ_t (T×n), α_t (T) and ζ after the last step (n), which the
+/// actor carries into the next chunk.
+pub struct ZetaTrace<'a, F> {
+    /// ζ_t for every step, T×n.
+    pub zeta: &'a mut [F],
+    /// α_t for every step, T.
+    pub alpha: &'a mut [F],
+    /// ζ after the last step, n (reset to 1/n if that step is done).
+    pub zeta_after: &'a mut [F],
+}
+
+/// The forward over a whole stream starting from `zeta0` (n): writes ζ_t and α_t into `out`,
+/// resets ζ to 1/n after a done step, and writes ζ after the last step.
 ///
-/// T is `done.len()`. `zeta_after` is what the actor carries into the next chunk.
+/// T is `done.len()`.
 ///
 /// # Panics
-/// If `zeta0`, `zeta_after` are not of length n, `log_pi`, `zeta` not T×n, `psi` not T×n×n or
-/// `alpha` not T.
-#[allow(clippy::too_many_arguments)]
-pub fn zeta_forward<F: Float>(
-    n: usize,
-    zeta0: &[F],
-    log_pi: &[F],
-    psi: &[F],
-    done: &[bool],
-    zeta: &mut [F],
-    alpha: &mut [F],
-    zeta_after: &mut [F],
-) {
+/// If `zeta0`, `out.zeta_after` are not of length n, `log_pi`, `out.zeta` not T×n, `psi` not
+/// T×n×n or `out.alpha` not T.
+pub fn zeta_forward<F: Float>(n: usize, zeta0: &[F], log_pi: &[F], psi: &[F], done: &[bool], out: ZetaTrace<'_, F>) {
+    let ZetaTrace {
+        zeta,
+        alpha,
+        zeta_after,
+    } = out;
     let t_len = done.len();
     assert_len("zeta0", "n", n, zeta0.len());
     assert_len("log_pi", "T×n", t_len * n, log_pi.len());
@@ -197,7 +203,12 @@ mod tests {
     #[test]
     fn empty_stream_passes_zeta0_through() {
         let mut after = [0.0; 2];
-        zeta_forward::<f64>(2, &[0.3, 0.7], &[], &[], &[], &mut [], &mut [], &mut after);
+        let out = ZetaTrace {
+            zeta: &mut [],
+            alpha: &mut [],
+            zeta_after: &mut after,
+        };
+        zeta_forward::<f64>(2, &[0.3, 0.7], &[], &[], &[], out);
         assert_eq!(after, [0.3, 0.7]);
     }
 

@@ -169,7 +169,8 @@ fn header_and_shape_errors_name_the_field() {
 fn value_errors_name_the_first_offender() {
     let s = spec(false, Some(2));
     type Corrupt = fn(&mut TrajectoryChunk);
-    let cases: [(Corrupt, fn(&ChunkError) -> bool); 9] = [
+    type Expect = fn(&ChunkError) -> bool;
+    let cases: [(Corrupt, Expect); 9] = [
         (
             |c| c.reward[3] = f32::NAN,
             |e| {
@@ -455,7 +456,8 @@ fn normaliser_reports_are_bounded_and_checked() {
     ));
 }
 
-/// DAC's `state0` (ARCHITECTURE.md §12.3): n floats per env, each env's the one-hot of its
+/// DAC's `state0` (docs/comparison-algorithms.md, "On the wire: state0"): n floats per env, each env's the one-hot of
+/// its
 /// previous option or all zeros at an episode start; anything else is refused with the field
 /// named, and it round-trips with the rest of the rollout.
 #[test]

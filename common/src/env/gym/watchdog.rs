@@ -123,8 +123,8 @@ mod tests {
             || "step of env 3 (gym:Hang-v0)".into(),
             Some(Duration::from_millis(100)),
         );
-        std::thread::sleep(Duration::from_millis(700));
         assert_eq!(in_flight().as_deref(), Some("step of env 3 (gym:Hang-v0)"));
+        std::thread::sleep(Duration::from_millis(700));
         drop(slow);
         assert_eq!(in_flight(), None);
         assert_eq!(seen.load(Ordering::SeqCst), 1);
