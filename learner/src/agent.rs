@@ -4,7 +4,7 @@ use soap_common::candle_core::{DType, Device};
 use soap_common::candle_nn::VarMap;
 use soap_common::config::TrainConfig;
 use soap_common::env::Space;
-use soap_common::model::option_policy::{LOG_STD, TRANSITION};
+use soap_common::model::layout::{LOG_STD, TRANSITION};
 use soap_common::model::{InferenceNet, OptionPolicy, PolicySpec};
 use soap_common::optim::{Adam, AdamConfig};
 

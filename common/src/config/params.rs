@@ -118,7 +118,7 @@ impl Default for OptionParams {
             n_options: 4,
             transition_width: 128,
             transition_depth: 2,
-            switch_bias: crate::model::transition::DEFAULT_SWITCH_BIAS,
+            switch_bias: crate::model::spec::DEFAULT_SWITCH_BIAS,
             transition_lr_scale: 1.0,
             ppoc_variant: PpocVariant::Authors,
             ppoc_baseline: PpocBaseline::State,

@@ -9,9 +9,8 @@
 use super::layer::{Activation, Band, BandMut, Linear};
 use super::FastError;
 use crate::env::Space;
-use crate::model::mlp::trunk_param_names;
-use crate::model::option_policy::{HEAD, LOG_STD, POLICY, TRANSITION, VALUE};
-use crate::model::transition::{GATE, LOGITS, MIXER, PSI_SMOOTHING};
+use crate::model::layout::{LinearLayer, NetLayout, TrunkLayout, LOG_STD, TRANSITION};
+use crate::model::transition::PSI_SMOOTHING;
 use crate::model::{ActionKind, ModelError, PolicySpec};
 use crate::optim::FlatParams;
 
@@ -33,10 +32,12 @@ fn offset(params: &FlatParams, name: &str, shape: &[usize]) -> Result<usize, Mod
     Ok(range.start)
 }
 
-fn linear(params: &FlatParams, prefix: &str, inp: usize, out: usize) -> Result<Linear, ModelError> {
+/// The place of `layer`'s weight and bias in `params`.
+fn linear(params: &FlatParams, layer: &LinearLayer) -> Result<Linear, ModelError> {
+    let (inp, out) = (layer.inp, layer.out);
     Ok(Linear {
-        weight: offset(params, &format!("{prefix}.weight"), &[out, inp])?,
-        bias: offset(params, &format!("{prefix}.bias"), &[out])?,
+        weight: offset(params, &layer.weight(), &[out, inp])?,
+        bias: offset(params, &layer.bias(), &[out])?,
         inp,
         out,
     })
@@ -50,20 +51,16 @@ struct Trunk {
 }
 
 impl Trunk {
-    fn plan(
-        params: &FlatParams,
-        prefix: &str,
-        in_dim: usize,
-        hidden: &[usize],
-        act: Activation,
-    ) -> Result<Self, ModelError> {
-        let mut layers = Vec::with_capacity(hidden.len());
-        let mut width = in_dim;
-        for ((w_name, _), &out) in trunk_param_names(prefix, hidden.len()).iter().zip(hidden) {
-            layers.push(linear(params, w_name.trim_end_matches(".weight"), width, out)?);
-            width = out;
-        }
-        Ok(Self { layers, act })
+    fn plan(params: &FlatParams, layout: &TrunkLayout) -> Result<Self, ModelError> {
+        let layers = layout
+            .layers
+            .iter()
+            .map(|l| linear(params, l))
+            .collect::<Result<Vec<_>, _>>()?;
+        Ok(Self {
+            layers,
+            act: layout.activation.into(),
+        })
     }
 
     fn out(&self) -> usize {
@@ -207,45 +204,33 @@ impl NetPlan {
         spec.validate()?;
         let n = spec.n_options;
         let feat = spec.feature_dim();
-        // One activation for the trunks and the mixer, as in the candle model (ARCHITECTURE.md, "The option policy
-        // network").
-        let act: Activation = spec.activation.into();
-        let policy = Trunk::plan(params, POLICY, feat, &spec.pi_hidden, act)?;
-        let action_head = linear(
-            params,
-            &format!("{POLICY}.{HEAD}"),
-            policy.out(),
-            n * spec.action_params(),
-        )?;
-        let log_std = match spec.action_kind() {
-            ActionKind::Discrete(_) => None,
-            ActionKind::Continuous(dim) => Some(offset(params, LOG_STD, &[n, dim])?),
+        let layout = NetLayout::of(spec);
+        let log_std = match layout.log_std {
+            None => None,
+            Some(shape) => Some(offset(params, LOG_STD, &shape)?),
         };
-        let value = Trunk::plan(params, VALUE, feat, &spec.vf_hidden, act)?;
-        let value_head = linear(params, &format!("{VALUE}.{HEAD}"), value.out(), n)?;
-        let transition = if spec.with_transition {
-            let trunk = Trunk::plan(params, TRANSITION, feat, &spec.transition_hidden, act)?;
-            let x_dim = trunk.out() + spec.action_embed_dim();
-            let width = spec.transition_width;
-            let mixer = (0..spec.transition_depth)
-                .map(|k| {
-                    let inp = if k == 0 { x_dim } else { x_dim + width };
-                    linear(params, &format!("{TRANSITION}.{MIXER}.{k}"), inp, width)
-                })
-                .collect::<Result<Vec<_>, _>>()?;
-            Some(TransitionPlan {
-                trunk,
-                mixer,
-                act,
-                logits: linear(params, &format!("{TRANSITION}.{LOGITS}"), x_dim + width, n * n)?,
-                gate: linear(params, &format!("{TRANSITION}.{GATE}"), x_dim + width, 1)?,
-                x_dim,
-                width,
+        let transition = match &layout.transition {
+            Some(t) => Some(TransitionPlan {
+                trunk: Trunk::plan(params, &t.trunk)?,
+                mixer: t
+                    .mixer
+                    .iter()
+                    .map(|l| linear(params, l))
+                    .collect::<Result<Vec<_>, _>>()?,
+                act: t.activation.into(),
+                logits: linear(params, &t.logits)?,
+                gate: linear(params, &t.gate)?,
+                x_dim: t.x_dim,
+                width: spec.transition_width,
                 switch_bias: spec.switch_bias as f32,
-            })
-        } else {
-            None
+            }),
+            None => None,
         };
+        let (policy, action_head) = (
+            Trunk::plan(params, &layout.policy)?,
+            linear(params, &layout.action_head)?,
+        );
+        let (value, value_head) = (Trunk::plan(params, &layout.value)?, linear(params, &layout.value_head)?);
         Ok(Self {
             n,
             kind: spec.action_kind(),

@@ -8,7 +8,7 @@
 use candle_core::{DType, Tensor};
 
 use super::activation::Activation;
-use super::mlp::trunk_param_names;
+use super::layout::{LinearLayer, TrunkLayout};
 use super::spec::ModelError;
 
 /// One linear layer `y = W·x + b` with `W` stored transposed.
@@ -21,14 +21,11 @@ pub(crate) struct Dense {
 }
 
 impl Dense {
-    pub(crate) fn load(
-        get: &dyn Fn(&str) -> Option<Tensor>,
-        prefix: &str,
-        in_dim: usize,
-        out_dim: usize,
-    ) -> Result<Self, ModelError> {
-        let w = read(get, &format!("{prefix}.weight"), &[out_dim, in_dim])?;
-        let bias = read(get, &format!("{prefix}.bias"), &[out_dim])?;
+    /// Reads the weights of `layer`, checked against its shape.
+    pub(crate) fn load(get: &dyn Fn(&str) -> Option<Tensor>, layer: &LinearLayer) -> Result<Self, ModelError> {
+        let (in_dim, out_dim) = (layer.inp, layer.out);
+        let w = read(get, &layer.weight(), &[out_dim, in_dim])?;
+        let bias = read(get, &layer.bias(), &[out_dim])?;
         let mut wt = vec![0.0; in_dim * out_dim];
         for o in 0..out_dim {
             for i in 0..in_dim {
@@ -75,21 +72,17 @@ pub(crate) struct Trunk {
 }
 
 impl Trunk {
-    pub(crate) fn load(
-        get: &dyn Fn(&str) -> Option<Tensor>,
-        prefix: &str,
-        in_dim: usize,
-        hidden: &[usize],
-        activation: Activation,
-    ) -> Result<Self, ModelError> {
-        let mut layers = Vec::with_capacity(hidden.len());
-        let mut width = in_dim;
-        for ((w_name, _), &out) in trunk_param_names(prefix, hidden.len()).iter().zip(hidden) {
-            let layer_prefix = w_name.trim_end_matches(".weight");
-            layers.push(Dense::load(get, layer_prefix, width, out)?);
-            width = out;
-        }
-        Ok(Self { layers, activation })
+    /// Reads the layers of `layout`.
+    pub(crate) fn load(get: &dyn Fn(&str) -> Option<Tensor>, layout: &TrunkLayout) -> Result<Self, ModelError> {
+        let layers = layout
+            .layers
+            .iter()
+            .map(|l| Dense::load(get, l))
+            .collect::<Result<Vec<_>, _>>()?;
+        Ok(Self {
+            layers,
+            activation: layout.activation,
+        })
     }
 
     /// Writes act(…act(W_0·x)…) into `out` (length = last width), using `tmp` as scratch.

@@ -13,12 +13,12 @@ use candle_core::Tensor;
 use candle_nn::VarMap;
 
 use super::dense::{read, Dense, Trunk};
+use super::layout::{NetLayout, LOG_STD};
 use super::lstm_infer::LstmPairF32;
 use super::nature_cnn::NatureCnn;
 use super::option_critic_infer::OptionCriticMirror;
-use super::option_policy::{HEAD, LOG_STD, POLICY, TRANSITION, VALUE};
 use super::spec::{ActionKind, Features, ModelError, PolicySpec};
-use super::transition::{GATE, LOGITS, MIXER, PSI_SMOOTHING};
+use super::transition::PSI_SMOOTHING;
 use crate::env::Space;
 
 /// The transition model's layers after its trunk.
@@ -122,42 +122,30 @@ impl InferenceNet {
 
     fn from_fn(spec: &PolicySpec, get: &dyn Fn(&str) -> Option<Tensor>) -> Result<Self, ModelError> {
         spec.validate()?;
-        let n = spec.n_options;
         let feat = spec.feature_dim();
-        let act = spec.activation;
-        // A recurrent net's trunks read the LSTM outputs instead of the features.
-        let trunk_in = spec.trunk_input_dim();
-        let policy = Trunk::load(get, POLICY, trunk_in, &spec.pi_hidden, act)?;
-        let action_head = Dense::load(
-            get,
-            &format!("{POLICY}.{HEAD}"),
-            spec.pi_out(),
-            n * spec.action_params(),
-        )?;
-        let log_std = match spec.action_kind() {
-            ActionKind::Discrete(_) => Vec::new(),
-            ActionKind::Continuous(dim) => read(get, LOG_STD, &[n, dim])?,
+        let layout = NetLayout::of(spec);
+        let log_std = match layout.log_std {
+            None => Vec::new(),
+            Some(shape) => read(get, LOG_STD, &shape)?,
         };
-        let value = Trunk::load(get, VALUE, trunk_in, &spec.vf_hidden, act)?;
-        let value_head = Dense::load(get, &format!("{VALUE}.{HEAD}"), spec.vf_out(), n)?;
-        let transition = if spec.with_transition {
-            let x_dim = spec.transition_out() + spec.action_embed_dim();
-            let width = spec.transition_width;
-            let mixer = (0..spec.transition_depth)
-                .map(|k| {
-                    let in_dim = if k == 0 { x_dim } else { x_dim + width };
-                    Dense::load(get, &format!("{TRANSITION}.{MIXER}.{k}"), in_dim, width)
-                })
-                .collect::<Result<Vec<_>, _>>()?;
-            Some(TransitionHead {
-                trunk: Trunk::load(get, TRANSITION, feat, &spec.transition_hidden, act)?,
-                mixer,
-                logits: Dense::load(get, &format!("{TRANSITION}.{LOGITS}"), spec.mixer_out(), n * n)?,
-                gate: Dense::load(get, &format!("{TRANSITION}.{GATE}"), spec.mixer_out(), 1)?,
-            })
-        } else {
-            None
+        let transition = match &layout.transition {
+            Some(t) => Some(TransitionHead {
+                trunk: Trunk::load(get, &t.trunk)?,
+                mixer: t
+                    .mixer
+                    .iter()
+                    .map(|l| Dense::load(get, l))
+                    .collect::<Result<Vec<_>, _>>()?,
+                logits: Dense::load(get, &t.logits)?,
+                gate: Dense::load(get, &t.gate)?,
+            }),
+            None => None,
         };
+        let (policy, action_head) = (
+            Trunk::load(get, &layout.policy)?,
+            Dense::load(get, &layout.action_head)?,
+        );
+        let (value, value_head) = (Trunk::load(get, &layout.value)?, Dense::load(get, &layout.value_head)?);
         Ok(Self {
             spec: spec.clone(),
             policy,
@@ -167,8 +155,8 @@ impl InferenceNet {
             value_head,
             transition,
             scratch: Mutex::new(Scratch::default()),
-            option_critic: match spec.option_critic {
-                Some(termination) => Some(OptionCriticMirror::load(get, spec, termination)?),
+            option_critic: match &layout.option_critic {
+                Some(oc) => Some(OptionCriticMirror::load(get, oc)?),
                 None => None,
             },
             lstm: match spec.lstm_hidden_size {

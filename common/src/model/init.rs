@@ -164,6 +164,11 @@ impl ParamFactory {
         vb.get(shape.to_vec(), name)
     }
 
+    /// The layer `layer` describes, under the root prefix (its name is the full prefix).
+    pub fn linear_layer(&self, layer: &super::layout::LinearLayer) -> candle_core::Result<Linear> {
+        self.linear(&self.var_builder().pp(&layer.name), layer.inp, layer.out, layer.gain)
+    }
+
     /// A linear layer `in_dim → out_dim` named `{prefix}.weight` / `{prefix}.bias`: an orthogonal
     /// weight of `gain` and a zero bias, or without orthogonal init PyTorch's default (weight and
     /// bias from their own streams, `gain` unused).

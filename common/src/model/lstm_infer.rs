@@ -11,7 +11,7 @@ use candle_core::Tensor;
 
 use super::dense::{read, Dense};
 use super::lstm_cell::{LSTM_ACTOR, LSTM_CRITIC, LSTM_PARAMS};
-use super::lstm_policy::CRITIC_LINEAR;
+use super::lstm_policy::critic_linear;
 use super::spec::ModelError;
 
 /// One LSTM layer in f32.
@@ -107,7 +107,7 @@ impl LstmPairF32 {
     ) -> Result<Self, ModelError> {
         let critic = match critic_lstm {
             true => CriticF32::Lstm(LstmF32::load(get, LSTM_CRITIC, feature_dim, hidden)?),
-            false => CriticF32::Linear(Dense::load(get, CRITIC_LINEAR, feature_dim, hidden)?),
+            false => CriticF32::Linear(Dense::load(get, &critic_linear(feature_dim, hidden))?),
         };
         Ok(Self {
             actor: LstmF32::load(get, LSTM_ACTOR, feature_dim, hidden)?,

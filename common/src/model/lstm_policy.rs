@@ -19,10 +19,17 @@ use candle_core::{Module, Tensor, D};
 use candle_nn::{Linear, VarBuilder};
 
 use super::init::{ParamFactory, UNIT_GAIN};
+use super::layout::LinearLayer;
 use super::lstm_cell::{LstmCell, LSTM_ACTOR, LSTM_CRITIC};
 
 /// Prefix of the critic's linear layer when it has no LSTM (sb3-contrib `critic`).
 pub const CRITIC_LINEAR: &str = "critic";
+
+/// The critic's linear layer `feature_dim → hidden` of a net without a critic LSTM (PyTorch's
+/// default init, so the gain is unused).
+pub fn critic_linear(feature_dim: usize, hidden: usize) -> LinearLayer {
+    LinearLayer::new(CRITIC_LINEAR.to_string(), feature_dim, hidden, UNIT_GAIN)
+}
 
 /// What the critic puts between the features and the value trunk.
 #[derive(Clone, Debug)]
@@ -64,7 +71,7 @@ impl RecurrentLstms {
             )?)
         } else {
             let torch_init = factory.clone().with_ortho_init(false);
-            Critic::Linear(torch_init.linear(&root.pp(CRITIC_LINEAR), feature_dim, hidden, UNIT_GAIN)?)
+            Critic::Linear(torch_init.linear_layer(&critic_linear(feature_dim, hidden))?)
         };
         Ok(Self {
             actor: LstmCell::new(factory, &root.pp(LSTM_ACTOR), seed, feature_dim, hidden)?,

@@ -1,17 +1,15 @@
 //! An MLP trunk, `h_k = act(W_k·h_{k−1} + b_k)` with `h_0` the features and `act` tanh or ReLU
 //! (SB3 MlpPolicy's `mlp_extractor`; ARCHITECTURE.md, "The option policy network").
 //!
-//! Each of the policy, value and transition networks owns one trunk, with its own widths; layer
-//! `k` is named `{prefix}.trunk.{k}.weight` / `.bias`.
+//! Each of the policy, value and transition networks owns one trunk, with its own widths; its
+//! layers and their names come from [`super::layout::TrunkLayout`].
 
 use candle_core::{Module, Tensor};
-use candle_nn::{Linear, VarBuilder};
+use candle_nn::Linear;
 
 use super::activation::Activation;
 use super::init::ParamFactory;
-
-/// Name of the trunk sub-prefix inside a network's prefix (`policy.trunk.0.weight`, ...).
-pub const TRUNK: &str = "trunk";
+use super::layout::TrunkLayout;
 
 /// A stack of linear layers, each followed by the activation.
 #[derive(Clone, Debug)]
@@ -21,24 +19,18 @@ pub struct Mlp {
 }
 
 impl Mlp {
-    /// Builds `in_dim → hidden[0] → … → hidden[last]` under `{vb}.trunk.{k}`, initialised by
-    /// `factory` (orthogonal with `gain` and zero biases, or PyTorch's default).
-    pub fn new(
-        factory: &ParamFactory,
-        vb: &VarBuilder,
-        in_dim: usize,
-        hidden: &[usize],
-        gain: f64,
-        activation: Activation,
-    ) -> candle_core::Result<Self> {
-        let vb = vb.pp(TRUNK);
-        let mut layers = Vec::with_capacity(hidden.len());
-        let mut width = in_dim;
-        for (k, &out) in hidden.iter().enumerate() {
-            layers.push(factory.linear(&vb.pp(k), width, out, gain)?);
-            width = out;
-        }
-        Ok(Self { layers, activation })
+    /// Builds the layers of `layout`, initialised by `factory` (orthogonal with each layer's
+    /// gain and zero biases, or PyTorch's default).
+    pub fn new(factory: &ParamFactory, layout: &TrunkLayout) -> candle_core::Result<Self> {
+        let layers = layout
+            .layers
+            .iter()
+            .map(|l| factory.linear_layer(l))
+            .collect::<candle_core::Result<Vec<_>>>()?;
+        Ok(Self {
+            layers,
+            activation: layout.activation,
+        })
     }
 
     /// The layers in order, for code that mirrors the forward pass.
@@ -57,18 +49,6 @@ impl Module for Mlp {
     }
 }
 
-/// Checkpoint keys of a trunk's layers: `(weight, bias)` names for `k = 0..depth`.
-pub fn trunk_param_names(prefix: &str, depth: usize) -> Vec<(String, String)> {
-    (0..depth)
-        .map(|k| {
-            (
-                format!("{prefix}.{TRUNK}.{k}.weight"),
-                format!("{prefix}.{TRUNK}.{k}.bias"),
-            )
-        })
-        .collect()
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -84,16 +64,16 @@ mod tests {
             };
             let varmap = VarMap::new();
             let factory = ParamFactory::new(&varmap, 11, DType::F64, &Device::Cpu).with_ortho_init(ortho);
-            let vb = factory.var_builder().pp("policy");
-            let mlp = Mlp::new(&factory, &vb, 3, &[4, 2], 1.0, activation)?;
+            let layout = TrunkLayout::new("policy", 3, &[4, 2], activation, 1.0);
+            let mlp = Mlp::new(&factory, &layout)?;
             let x = Tensor::new(&[[0.5f64, -1.0, 2.0]], &Device::Cpu)?;
             let got = mlp.forward(&x)?.to_vec2::<f64>()?;
             // Independent evaluation from the stored weights.
             let mut h = vec![0.5f64, -1.0, 2.0];
-            for (w_name, b_name) in trunk_param_names("policy", 2) {
+            for k in 0..2 {
                 let data = varmap.data().lock().unwrap();
-                let w = data[&w_name].as_tensor().to_vec2::<f64>()?;
-                let b = data[&b_name].as_tensor().to_vec1::<f64>()?;
+                let w = data[&format!("policy.trunk.{k}.weight")].as_tensor().to_vec2::<f64>()?;
+                let b = data[&format!("policy.trunk.{k}.bias")].as_tensor().to_vec1::<f64>()?;
                 h = w
                     .iter()
                     .zip(&b)

@@ -6,6 +6,7 @@
 //! - [`spec`]: [`PolicySpec`] (sizes, spaces), [`ActionKind`], [`ModelError`].
 //! - [`init`]: seeded orthogonal or PyTorch-default initialisation and the named-parameter factory.
 //! - [`activation`]: [`Activation`] (tanh through one `exp`, or ReLU), shared by the candle model and the mirror.
+//! - [`layout`]: [`NetLayout`], the network as named layers, read by every backend.
 //! - [`mlp`]: the MLP trunk.
 //! - [`device`]: [`DeviceChoice`], the CPU or a CUDA GPU for the learner's candle model.
 //! - [`nature_cnn`]: [`nature_cnn::NatureCnn`], the image features extractor of CnnPolicy.
@@ -21,6 +22,7 @@ pub mod dense;
 pub mod device;
 pub mod infer;
 pub mod init;
+pub mod layout;
 pub mod lstm_cell;
 pub mod lstm_infer;
 pub mod lstm_policy;
@@ -38,7 +40,8 @@ mod tests;
 pub use activation::Activation;
 pub use device::{DeviceChoice, DeviceError};
 pub use infer::{ActOut, InferenceNet};
-pub use option_critic::{OptionCritic, OptionCriticHeads};
+pub use layout::NetLayout;
+pub use option_critic::OptionCriticHeads;
 pub use option_policy::OptionPolicy;
-pub use spec::{ActionKind, Features, ModelError, PolicySpec};
+pub use spec::{ActionKind, Features, ModelError, OptionCritic, PolicySpec};
 pub use transition::TransitionModel;

@@ -19,59 +19,11 @@
 //! Parameters: `option.trunk.{k}.*`, `option.policy.*`, `option.beta.*`.
 
 use candle_core::{Module, Tensor, D};
-use candle_nn::{Linear, VarBuilder};
-use serde::{Deserialize, Serialize};
+use candle_nn::Linear;
 
-use super::init::{ParamFactory, UNIT_GAIN};
+use super::init::ParamFactory;
+use super::layout::OptionCriticLayout;
 use super::mlp::Mlp;
-use super::spec::PolicySpec;
-use super::transition::transition_trunk;
-
-/// Prefix of the option-critic heads.
-pub const OPTION: &str = "option";
-/// Sub-prefix of the option-policy layer π_Ω.
-pub const OPTION_POLICY: &str = "policy";
-/// Sub-prefix of the termination layer β.
-pub const BETA: &str = "beta";
-
-/// Which option-critic algorithm the heads serve: the width of β and how acting draws and
-/// bootstraps the sampled option (docs/comparison-algorithms.md, "Acting with a sampled option").
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum OptionCritic {
-    /// PPOC as the authors' final code runs it: β(s, z) per option; z_t is drawn at s_t from
-    /// z_{t−1} (a forced switch where an episode starts) and acted with; a truncated episode's
-    /// bootstrap goes through β(s', z) without a forced switch.
-    Ppoc,
-    /// This project's PPOC variant (`options.ppoc_variant = "soap-rl"`): one β(s) for every
-    /// option, and z_{t+1} drawn at s_t after acting.
-    PpocSharedBeta,
-    /// DAC: as [`OptionCritic::Ppoc`], but its high policy also switches for sure in the
-    /// bootstrap after a truncated episode (the authors pass the done flags as episode starts).
-    Dac,
-}
-
-impl OptionCritic {
-    /// Outputs of the β layer for n options.
-    pub fn width(self, n: usize) -> usize {
-        match self {
-            OptionCritic::PpocSharedBeta => 1,
-            OptionCritic::Ppoc | OptionCritic::Dac => n,
-        }
-    }
-
-    /// Whether z_t is drawn at s_t from z_{t−1} before acting (PPOC, DAC), so the learner needs
-    /// z_{−1} of each stream (`state0`); false for the variant that draws z_{t+1} after acting.
-    pub fn draws_before_acting(self) -> bool {
-        self != OptionCritic::PpocSharedBeta
-    }
-
-    /// Whether the bootstrap after a truncated episode forces a switch (every row of H' is
-    /// π_Ω(·|s')), as DAC's high policy does at an episode start.
-    pub fn forced_switch_after_truncation(self) -> bool {
-        self == OptionCritic::Dac
-    }
-}
 
 /// π_Ω and β in candle.
 #[derive(Clone, Debug)]
@@ -82,19 +34,13 @@ pub struct OptionCriticHeads {
 }
 
 impl OptionCriticHeads {
-    /// Builds the layers under `vb` (conventionally the [`OPTION`] prefix).
-    pub fn new(
-        spec: &PolicySpec,
-        kind: OptionCritic,
-        factory: &ParamFactory,
-        vb: &VarBuilder,
-    ) -> candle_core::Result<Self> {
-        let n = spec.n_options;
-        let trunk = transition_trunk(spec, factory, vb)?;
-        let out = spec.transition_out();
-        let policy = factory.linear(&vb.pp(OPTION_POLICY), out, n, UNIT_GAIN)?;
-        let beta = factory.linear(&vb.pp(BETA), out, kind.width(n), UNIT_GAIN)?;
-        Ok(Self { trunk, policy, beta })
+    /// Builds the layers of `layout`.
+    pub fn new(factory: &ParamFactory, layout: &OptionCriticLayout) -> candle_core::Result<Self> {
+        Ok(Self {
+            trunk: Mlp::new(factory, &layout.trunk)?,
+            policy: factory.linear_layer(&layout.policy)?,
+            beta: factory.linear_layer(&layout.beta)?,
+        })
     }
 
     /// `(log π_Ω(·|s)` (B, n), `β(s[, ·])` (B, 1) or (B, n)) for features (B × feature_dim).

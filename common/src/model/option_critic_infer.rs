@@ -5,8 +5,8 @@
 use candle_core::Tensor;
 
 use super::dense::{Dense, Trunk};
-use super::option_critic::{OptionCritic, BETA, OPTION, OPTION_POLICY};
-use super::spec::{ModelError, PolicySpec};
+use super::layout::OptionCriticLayout;
+use super::spec::ModelError;
 
 /// π_Ω and β as plain layers.
 #[derive(Clone, Debug)]
@@ -17,23 +17,12 @@ pub(crate) struct OptionCriticMirror {
 }
 
 impl OptionCriticMirror {
-    /// Reads `option.*` for `spec` with the heads of `kind`.
-    pub(crate) fn load(
-        get: &dyn Fn(&str) -> Option<Tensor>,
-        spec: &PolicySpec,
-        kind: OptionCritic,
-    ) -> Result<Self, ModelError> {
-        let (n, out) = (spec.n_options, spec.transition_out());
+    /// Reads the layers of `layout` (`option.*`).
+    pub(crate) fn load(get: &dyn Fn(&str) -> Option<Tensor>, layout: &OptionCriticLayout) -> Result<Self, ModelError> {
         Ok(Self {
-            trunk: Trunk::load(
-                get,
-                OPTION,
-                spec.feature_dim(),
-                &spec.transition_hidden,
-                spec.activation,
-            )?,
-            policy: Dense::load(get, &format!("{OPTION}.{OPTION_POLICY}"), out, n)?,
-            beta: Dense::load(get, &format!("{OPTION}.{BETA}"), out, kind.width(n))?,
+            trunk: Trunk::load(get, &layout.trunk)?,
+            policy: Dense::load(get, &layout.policy)?,
+            beta: Dense::load(get, &layout.beta)?,
         })
     }
 

@@ -4,32 +4,20 @@
 //! Three separate trunks on the features (policy, value, transition), each with its own widths
 //! and the spec's activation (tanh or ReLU). The action head is Linear(pi_out → n·|A|) logits
 //! (discrete) or Linear(pi_out → n·dim) means with a state-independent `log_std` (n, dim)
-//! (continuous); the value head is Linear(vf_out → n). Checkpoint keys:
-//! `policy.trunk.{k}.*`, `policy.head.*`, `log_std`, `value.trunk.{k}.*`, `value.head.*`,
-//! `transition.*` (see [`super::transition`]), and for PPOC/DAC `option.*` (see
-//! [`super::option_critic`]).
+//! (continuous); the value head is Linear(vf_out → n). The layers, their checkpoint keys and
+//! init gains are those of [`NetLayout`].
 
 use candle_core::{DType, Device, Module, Tensor, D};
 use candle_nn::{Linear, VarMap};
 
-use super::init::{ParamFactory, TRUNK_GAIN, UNIT_GAIN};
+use super::init::ParamFactory;
+use super::layout::{NetLayout, LOG_STD};
 use super::lstm_policy::RecurrentLstms;
 use super::mlp::Mlp;
 use super::nature_cnn::NatureCnn;
-use super::option_critic::{OptionCriticHeads, OPTION};
+use super::option_critic::OptionCriticHeads;
 use super::spec::{ActionKind, Features, PolicySpec};
 use super::transition::{continuous_actions, discrete_indices, one_hot, TransitionModel};
-
-/// Prefix of the sub-policy network π_θ.
-pub const POLICY: &str = "policy";
-/// Prefix of the option-value network V_φ.
-pub const VALUE: &str = "value";
-/// Prefix of the transition network π_ψ.
-pub const TRANSITION: &str = "transition";
-/// Sub-prefix of the action and value heads.
-pub const HEAD: &str = "head";
-/// Key of the state-independent log standard deviation (continuous actions only).
-pub const LOG_STD: &str = "log_std";
 
 /// ½·ln(2π), the Gaussian normaliser per action dimension.
 const HALF_LN_2PI: f64 = 0.918_938_533_204_672_7;
@@ -82,49 +70,23 @@ impl OptionPolicy {
         let device = device.clone();
         let factory = ParamFactory::new(varmap, seed, dtype, &device).with_ortho_init(spec.ortho_init);
         let root = factory.var_builder();
-        let n = spec.n_options;
         let feat = spec.feature_dim();
 
-        let policy_vb = root.pp(POLICY);
-        // A recurrent net's trunks read the LSTM outputs instead of the features.
-        let trunk_in = spec.trunk_input_dim();
-        let policy_trunk = Mlp::new(
-            &factory,
-            &policy_vb,
-            trunk_in,
-            &spec.pi_hidden,
-            TRUNK_GAIN,
-            spec.activation,
-        )?;
-        let action_head = factory.linear(
-            &policy_vb.pp(HEAD),
-            spec.pi_out(),
-            n * spec.action_params(),
-            spec.action_head_gain,
-        )?;
-        let log_std = match spec.action_kind() {
-            ActionKind::Discrete(_) => None,
-            ActionKind::Continuous(dim) => Some(factory.set(&root, LOG_STD, &[n, dim], vec![0.0; n * dim])?),
+        let layout = NetLayout::of(spec);
+        let policy_trunk = Mlp::new(&factory, &layout.policy)?;
+        let action_head = factory.linear_layer(&layout.action_head)?;
+        let log_std = match layout.log_std {
+            None => None,
+            Some([n, dim]) => Some(factory.set(&root, LOG_STD, &[n, dim], vec![0.0; n * dim])?),
         };
-
-        let value_vb = root.pp(VALUE);
-        let value_trunk = Mlp::new(
-            &factory,
-            &value_vb,
-            trunk_in,
-            &spec.vf_hidden,
-            TRUNK_GAIN,
-            spec.activation,
-        )?;
-        let value_head = factory.linear(&value_vb.pp(HEAD), spec.vf_out(), n, UNIT_GAIN)?;
-
-        let transition = if spec.with_transition {
-            Some(TransitionModel::new(spec, &factory, &root.pp(TRANSITION))?)
-        } else {
-            None
+        let value_trunk = Mlp::new(&factory, &layout.value)?;
+        let value_head = factory.linear_layer(&layout.value_head)?;
+        let transition = match &layout.transition {
+            Some(t) => Some(TransitionModel::new(spec, &factory, t)?),
+            None => None,
         };
-        let option_critic = match spec.option_critic {
-            Some(termination) => Some(OptionCriticHeads::new(spec, termination, &factory, &root.pp(OPTION))?),
+        let option_critic = match &layout.option_critic {
+            Some(oc) => Some(OptionCriticHeads::new(&factory, oc)?),
             None => None,
         };
         let lstm = match spec.lstm_hidden_size {

@@ -14,9 +14,51 @@ use thiserror::Error;
 
 use super::activation::Activation;
 use super::init::ACTION_HEAD_GAIN;
-use super::option_critic::OptionCritic;
-use super::transition::DEFAULT_SWITCH_BIAS;
 use crate::env::Space;
+
+/// Default offset added to the switch-gate logit so that switching starts unlikely
+/// (σ(−1) ≈ 0.27), as in the paper's code; `options.switch_bias` overrides it (ARCHITECTURE.md,
+/// "The option policy network").
+pub const DEFAULT_SWITCH_BIAS: f64 = -1.0;
+
+/// Which option-critic algorithm the heads serve: the width of β and how acting draws and
+/// bootstraps the sampled option (docs/comparison-algorithms.md, "Acting with a sampled option").
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum OptionCritic {
+    /// PPOC as the authors' final code runs it: β(s, z) per option; z_t is drawn at s_t from
+    /// z_{t−1} (a forced switch where an episode starts) and acted with; a truncated episode's
+    /// bootstrap goes through β(s', z) without a forced switch.
+    Ppoc,
+    /// This project's PPOC variant (`options.ppoc_variant = "soap-rl"`): one β(s) for every
+    /// option, and z_{t+1} drawn at s_t after acting.
+    PpocSharedBeta,
+    /// DAC: as [`OptionCritic::Ppoc`], but its high policy also switches for sure in the
+    /// bootstrap after a truncated episode (the authors pass the done flags as episode starts).
+    Dac,
+}
+
+impl OptionCritic {
+    /// Outputs of the β layer for n options.
+    pub fn width(self, n: usize) -> usize {
+        match self {
+            OptionCritic::PpocSharedBeta => 1,
+            OptionCritic::Ppoc | OptionCritic::Dac => n,
+        }
+    }
+
+    /// Whether z_t is drawn at s_t from z_{t−1} before acting (PPOC, DAC), so the learner needs
+    /// z_{−1} of each stream (`state0`); false for the variant that draws z_{t+1} after acting.
+    pub fn draws_before_acting(self) -> bool {
+        self != OptionCritic::PpocSharedBeta
+    }
+
+    /// Whether the bootstrap after a truncated episode forces a switch (every row of H' is
+    /// π_Ω(·|s')), as DAC's high policy does at an episode start.
+    pub fn forced_switch_after_truncation(self) -> bool {
+        self == OptionCritic::Dac
+    }
+}
 
 /// Everything that fixes the shape of an option policy; a restored learner or a fresh actor
 /// rebuilds exactly the same layers from it.

@@ -6,29 +6,19 @@
 //! `act` is the spec's activation, as in the trunks: the paper's code passes its one
 //! `activation_fn` to the feature mixer too, so rl-zoo's ReLU entries make the mixer ReLU.
 //! The identity term makes options sticky at initialisation (the gate starts near σ(−1)).
-//! Parameters: `transition.trunk.*`, `transition.mixer.{k}.*`, `transition.logits.*`,
-//! `transition.gate.*`.
+//! Its layers and their names: [`super::layout::TransitionLayout`].
 
 use candle_core::{DType, Module, Tensor, D};
-use candle_nn::{Linear, VarBuilder};
+use candle_nn::Linear;
 
 use super::activation::Activation;
-use super::init::{ParamFactory, TRUNK_GAIN, UNIT_GAIN};
+use super::init::ParamFactory;
+use super::layout::TransitionLayout;
 use super::mlp::Mlp;
 use super::spec::{ActionKind, PolicySpec};
 
-/// Default offset added to the gate logit so that switching starts unlikely (σ(−1) ≈ 0.27), as in
-/// the paper's code; `options.switch_bias` overrides it (ARCHITECTURE.md, "The option policy network").
-pub const DEFAULT_SWITCH_BIAS: f64 = -1.0;
 /// Weight of the uniform smoothing that keeps every π_ψ entry strictly positive.
 pub const PSI_SMOOTHING: f64 = 1e-8;
-
-/// Sub-prefix of the feature-mixer layers.
-pub const MIXER: &str = "mixer";
-/// Sub-prefix of the `n·n` transition-logit layer.
-pub const LOGITS: &str = "logits";
-/// Sub-prefix of the switch-gate layer.
-pub const GATE: &str = "gate";
 
 /// π_ψ(z' | s, a, z) as a network: its own trunk, the feature mixer and the two heads.
 #[derive(Clone, Debug)]
@@ -43,42 +33,23 @@ pub struct TransitionModel {
     gate: Linear,
 }
 
-/// The trunk over the features that π_ψ (and PPOC/DAC's option heads) read: widths
-/// `transition_hidden`, the spec's activation, SB3's trunk gain.
-pub(crate) fn transition_trunk(spec: &PolicySpec, factory: &ParamFactory, vb: &VarBuilder) -> candle_core::Result<Mlp> {
-    Mlp::new(
-        factory,
-        vb,
-        spec.feature_dim(),
-        &spec.transition_hidden,
-        TRUNK_GAIN,
-        spec.activation,
-    )
-}
-
 impl TransitionModel {
-    /// Builds the layers under `vb` (conventionally the `transition` prefix).
-    pub fn new(spec: &PolicySpec, factory: &ParamFactory, vb: &VarBuilder) -> candle_core::Result<Self> {
-        let n = spec.n_options;
-        let trunk = transition_trunk(spec, factory, vb)?;
-        let x_dim = spec.transition_out() + spec.action_embed_dim();
-        let mixer_vb = vb.pp(MIXER);
-        let mut mixer = Vec::with_capacity(spec.transition_depth);
-        for k in 0..spec.transition_depth {
-            let in_dim = if k == 0 { x_dim } else { x_dim + spec.transition_width };
-            mixer.push(factory.linear(&mixer_vb.pp(k), in_dim, spec.transition_width, UNIT_GAIN)?);
-        }
-        let logits = factory.linear(&vb.pp(LOGITS), spec.mixer_out(), n * n, UNIT_GAIN)?;
-        let gate = factory.linear(&vb.pp(GATE), spec.mixer_out(), 1, UNIT_GAIN)?;
+    /// Builds the layers of `layout` for `spec`'s options, actions and switch bias.
+    pub fn new(spec: &PolicySpec, factory: &ParamFactory, layout: &TransitionLayout) -> candle_core::Result<Self> {
+        let mixer = layout
+            .mixer
+            .iter()
+            .map(|l| factory.linear_layer(l))
+            .collect::<candle_core::Result<Vec<_>>>()?;
         Ok(Self {
-            n,
+            n: spec.n_options,
             kind: spec.action_kind(),
-            activation: spec.activation,
+            activation: layout.activation,
             switch_bias: spec.switch_bias,
-            trunk,
+            trunk: Mlp::new(factory, &layout.trunk)?,
             mixer,
-            logits,
-            gate,
+            logits: factory.linear_layer(&layout.logits)?,
+            gate: factory.linear_layer(&layout.gate)?,
         })
     }
 
