@@ -7,56 +7,35 @@
 
 use super::gemm::{matmul, View, ViewMut};
 use super::tanh::tanh_lane;
+use crate::model::Activation;
 
-/// The element-wise non-linearity after a layer.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Activation {
-    /// `tanh` through one exp, as the candle model's (here vectorised: [`tanh_lane`]).
-    Tanh,
-    /// `max(0, x)`.
-    Relu,
-    /// No activation (the heads).
-    Identity,
+/// `h = act(z + b)` in place, row by row (`b` has one entry per column); `act` is the model's
+/// activation (tanh vectorised through [`tanh_lane`]), or `None` for the heads.
+pub fn bias_act(act: Option<Activation>, z: &mut [f32], bias: &[f32], rs: usize) {
+    // Compiled for the best SIMD level the CPU has (AVX2 when present), chosen at run time.
+    pulp::Arch::new().dispatch(BiasAct { act, z, bias, rs })
 }
 
-impl From<crate::model::activation::Activation> for Activation {
-    fn from(a: crate::model::activation::Activation) -> Self {
-        match a {
-            crate::model::activation::Activation::Tanh => Activation::Tanh,
-            crate::model::activation::Activation::Relu => Activation::Relu,
+/// `dz = dh · act'(z)`, the derivative from the output `h` (rows `hs` apart), in place on the
+/// contiguous `dh` (rows of `cols`).
+pub fn act_backward(act: Activation, h: &[f32], hs: usize, dh: &mut [f32], cols: usize) {
+    for (d_row, h_row) in dh.chunks_exact_mut(cols).zip(h.chunks(hs)) {
+        let h_row = &h_row[..cols];
+        match act {
+            Activation::Tanh => d_row.iter_mut().zip(h_row).for_each(|(d, h)| *d *= 1.0 - h * h),
+            Activation::Relu => d_row.iter_mut().zip(h_row).for_each(|(d, h)| {
+                if *h <= 0.0 {
+                    *d = 0.0
+                }
+            }),
         }
     }
 }
 
-impl Activation {
-    /// `h = act(z + b)` in place, row by row (`b` has one entry per column).
-    pub fn bias_apply(self, z: &mut [f32], bias: &[f32], rs: usize) {
-        // Compiled for the best SIMD level the CPU has (AVX2 when present), chosen at run time.
-        pulp::Arch::new().dispatch(BiasAct { act: self, z, bias, rs })
-    }
-
-    /// `dz = dh · act'(z)`, the derivative from the output `h` (rows `hs` apart), in place on
-    /// the contiguous `dh` (rows of `cols`).
-    pub fn backward(self, h: &[f32], hs: usize, dh: &mut [f32], cols: usize) {
-        for (d_row, h_row) in dh.chunks_exact_mut(cols).zip(h.chunks(hs)) {
-            let h_row = &h_row[..cols];
-            match self {
-                Self::Tanh => d_row.iter_mut().zip(h_row).for_each(|(d, h)| *d *= 1.0 - h * h),
-                Self::Relu => d_row.iter_mut().zip(h_row).for_each(|(d, h)| {
-                    if *h <= 0.0 {
-                        *d = 0.0
-                    }
-                }),
-                Self::Identity => {}
-            }
-        }
-    }
-}
-
-/// The loop of [`Activation::bias_apply`] as a `pulp` kernel: its body is inlined into a
+/// The loop of [`bias_act`] as a `pulp` kernel: its body is inlined into a
 /// function compiled with the CPU's SIMD features, so the tanh runs 8 lanes at a time.
 struct BiasAct<'a> {
-    act: Activation,
+    act: Option<Activation>,
     z: &'a mut [f32],
     bias: &'a [f32],
     rs: usize,
@@ -72,13 +51,13 @@ impl pulp::WithSimd for BiasAct<'_> {
         for row in z.chunks_mut(rs) {
             let row = &mut row[..cols];
             match act {
-                Activation::Tanh => row.iter_mut().zip(bias).for_each(|(v, b)| *v = tanh_lane(*v + b)),
+                Some(Activation::Tanh) => row.iter_mut().zip(bias).for_each(|(v, b)| *v = tanh_lane(*v + b)),
                 // A select, not `max`, so a NaN stays a NaN for the non-finite check.
-                Activation::Relu => row.iter_mut().zip(bias).for_each(|(v, b)| {
+                Some(Activation::Relu) => row.iter_mut().zip(bias).for_each(|(v, b)| {
                     let t = *v + b;
                     *v = if t < 0.0 { 0.0 } else { t };
                 }),
-                Activation::Identity => row.iter_mut().zip(bias).for_each(|(v, b)| *v += b),
+                None => row.iter_mut().zip(bias).for_each(|(v, b)| *v += b),
             }
         }
     }
@@ -135,7 +114,7 @@ impl Linear {
     }
 
     /// `y = act(x·Wᵀ + b)` for `rows` inputs; `x` and `y` may be column bands of wider buffers.
-    pub fn forward(&self, params: &[f32], x: Band<'_>, y: BandMut<'_>, rows: usize, act: Activation) {
+    pub fn forward(&self, params: &[f32], x: Band<'_>, y: BandMut<'_>, rows: usize, act: Option<Activation>) {
         let (Band { data: x, stride: xs }, BandMut { data: y, stride: ys }) = (x, y);
         if rows == 0 {
             return;
@@ -146,7 +125,8 @@ impl Linear {
             self.w(params).t(),
             false,
         );
-        act.bias_apply(
+        bias_act(
+            act,
             &mut y[..(rows - 1) * ys + self.out],
             &params[self.bias..self.bias + self.out],
             ys,
@@ -214,7 +194,7 @@ mod tests {
             Band::new(&x, inp),
             BandMut::new(&mut y, out),
             rows,
-            Activation::Tanh,
+            Some(Activation::Tanh),
         );
         let z = |p: &[f32], r: usize, o: usize| -> f64 {
             f64::from(p[inp * out + o])
@@ -229,7 +209,7 @@ mod tests {
         }
         // L = Σ h: dh = 1, dz = 1 − h².
         let mut dz = vec![1.0f32; rows * out];
-        Activation::Tanh.backward(&y, out, &mut dz, out);
+        act_backward(Activation::Tanh, &y, out, &mut dz, out);
         let mut grads = vec![0.0f32; params.len()];
         let mut dx = vec![0.0f32; rows * inp];
         let dx_band = BandMut::new(&mut dx, inp);
@@ -263,10 +243,10 @@ mod tests {
     #[test]
     fn relu_derivative_is_the_output_mask() {
         let mut z = vec![-1.0f32, 0.5, 2.0, -0.1];
-        Activation::Relu.bias_apply(&mut z, &[0.5, 0.0], 2);
+        bias_act(Some(Activation::Relu), &mut z, &[0.5, 0.0], 2);
         assert_eq!(z, vec![0.0, 0.5, 2.5, 0.0]);
         let mut d = vec![1.0f32; 4];
-        Activation::Relu.backward(&z, 2, &mut d, 2);
+        act_backward(Activation::Relu, &z, 2, &mut d, 2);
         assert_eq!(d, vec![0.0, 1.0, 1.0, 0.0]);
     }
 }

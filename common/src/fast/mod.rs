@@ -25,7 +25,6 @@ pub mod tanh;
 pub mod trainer;
 
 pub use batch::FlatBatch;
-pub use layer::Activation;
 pub use net::{NetPlan, Workspace};
 pub use trainer::{FastLoss, FastTrainer};
 

@@ -6,11 +6,12 @@
 //! backward takes the loss's gradients with respect to the network outputs (joint p, log π,
 //! entropy, values; [`super::loss`]) and writes every parameter gradient once.
 
-use super::layer::{Activation, Band, BandMut, Linear};
+use super::layer::{act_backward, Band, BandMut, Linear};
 use super::FastError;
 use crate::env::Space;
 use crate::model::layout::{LinearLayer, NetLayout, TrunkLayout, LOG_STD, TRANSITION};
 use crate::model::transition::PSI_SMOOTHING;
+use crate::model::Activation;
 use crate::model::{ActionKind, ModelError, PolicySpec};
 use crate::optim::FlatParams;
 
@@ -59,7 +60,7 @@ impl Trunk {
             .collect::<Result<Vec<_>, _>>()?;
         Ok(Self {
             layers,
-            act: layout.activation.into(),
+            act: layout.activation,
         })
     }
 
@@ -83,7 +84,7 @@ impl Trunk {
                 Band::new(input, layer.inp),
                 BandMut::new(y, layer.out),
                 rows,
-                self.act,
+                Some(self.act),
             );
         }
     }
@@ -100,7 +101,7 @@ impl Trunk {
         scratch: &mut Vec<f32>,
     ) {
         for (k, layer) in self.layers.iter().enumerate().rev() {
-            self.act.backward(&hs[k], layer.out, dh, layer.out);
+            act_backward(self.act, &hs[k], layer.out, dh, layer.out);
             if k == 0 {
                 layer.backward(params, grads, Band::new(x, layer.inp), dh, rows, None);
             } else {
@@ -217,7 +218,7 @@ impl NetPlan {
                     .iter()
                     .map(|l| linear(params, l))
                     .collect::<Result<Vec<_>, _>>()?,
-                act: t.activation.into(),
+                act: t.activation,
                 logits: linear(params, &t.logits)?,
                 gate: linear(params, &t.gate)?,
                 x_dim: t.x_dim,
@@ -298,13 +299,7 @@ impl NetPlan {
         let head = &self.action_head;
         ws.head.resize(rows * head.out, 0.0);
         let y = BandMut::new(&mut ws.head, head.out);
-        head.forward(
-            params,
-            Band::new(last(&ws.pi_h), head.inp),
-            y,
-            rows,
-            Activation::Identity,
-        );
+        head.forward(params, Band::new(last(&ws.pi_h), head.inp), y, rows, None);
         ws.log_pi.resize(rows * n, 0.0);
         ws.entropy.resize(rows * n, 0.0);
         match self.kind {
@@ -348,7 +343,7 @@ impl NetPlan {
         let vh = &self.value_head;
         ws.values.resize(rows * n, 0.0);
         let y = BandMut::new(&mut ws.values, vh.out);
-        vh.forward(params, Band::new(last(&ws.vf_h), vh.inp), y, rows, Activation::Identity);
+        vh.forward(params, Band::new(last(&ws.vf_h), vh.inp), y, rows, None);
         ws.psi.resize(rows * n * n, 0.0);
         ws.p.resize(rows * n * n, 0.0);
         match (&self.transition, with_transition) {
@@ -401,17 +396,21 @@ impl NetPlan {
             let (done, rest) = ws.mix.split_at_mut(k);
             let out = &mut rest[0][x_dim..];
             let (input, stride): (&[f32], usize) = if k == 0 { (&ws.x0, x_dim) } else { (&done[k - 1], xw) };
-            layer.forward(params, Band::new(input, stride), BandMut::new(out, xw), rows, tr.act);
+            layer.forward(
+                params,
+                Band::new(input, stride),
+                BandMut::new(out, xw),
+                rows,
+                Some(tr.act),
+            );
         }
         let m = last(&ws.mix);
         ws.switch.resize(rows * n * n, 0.0);
         let switch = BandMut::new(&mut ws.switch, n * n);
-        tr.logits
-            .forward(params, Band::new(m, xw), switch, rows, Activation::Identity);
+        tr.logits.forward(params, Band::new(m, xw), switch, rows, None);
         ws.gate.resize(rows, 0.0);
         let gate = BandMut::new(&mut ws.gate, 1);
-        tr.gate
-            .forward(params, Band::new(m, xw), gate, rows, Activation::Identity);
+        tr.gate.forward(params, Band::new(m, xw), gate, rows, None);
         let (keep, floor) = ((1.0 - PSI_SMOOTHING) as f32, (PSI_SMOOTHING / n as f64) as f32);
         for b in 0..rows {
             let g = 1.0 / ((-(ws.gate[b] + tr.switch_bias)).exp() + 1.0);
@@ -533,7 +532,7 @@ impl NetPlan {
             ws.d1[b * width..(b + 1) * width].copy_from_slice(&ws.d2[b * xw + x_dim..(b + 1) * xw]);
         }
         for (k, layer) in tr.mixer.iter().enumerate().rev() {
-            tr.act.backward(&ws.mix[k][x_dim..], xw, &mut ws.d1, width);
+            act_backward(tr.act, &ws.mix[k][x_dim..], xw, &mut ws.d1, width);
             if k == 0 {
                 let dx = BandMut::new(&mut ws.dx, x_dim);
                 layer.backward(params, grads, Band::new(&ws.x0, x_dim), &ws.d1, rows, Some((dx, true)));
