@@ -164,7 +164,10 @@ pub fn run(config: &TrainConfig, opts: &RunOptions, acting: &Acting) -> Result<S
     if let Some(boundary) = &boundary {
         boundary.release();
     }
-    source.close(&agent, counters.version);
+    // Only a run that reached its budget tells actors it is over: after an error or a signal
+    // they keep reconnecting, so a restarted learner (compose, Kubernetes) finds them again.
+    let finished = trained.is_ok() && counters.env_steps >= stop;
+    source.close(&agent, counters.version, finished);
     shutdown.cancel();
     let wall_s = counters.prior_wall + started.elapsed().as_secs_f64();
     let state = train_state(config, &counters, wall_s, &agent, &updater, source.as_ref());

@@ -134,6 +134,59 @@ fn killed_learner_resumes_and_actors_reconnect() {
     assert_eq!(b.wait_exit(Duration::from_secs(15)), Some(0));
 }
 
+/// SIGTERM of a learner before its run is over: a stop is not the end, so its remote actors are
+/// not told the run is over; they keep reconnecting, the learner restarted with `--resume` on
+/// the same address gets them back and finishes, and only then do they exit 0. (They used to
+/// hear "finished" and exit, so a restarted learner, or one that stopped on a full disk, had no
+/// actors left.)
+#[test]
+fn a_stopped_learner_keeps_its_actors_for_the_restart() {
+    let dir = scratch_dir("fault-stop-restart");
+    let mut args = CARTPOLE_2_ENVS.to_vec();
+    args.extend_from_slice(&[
+        "--async",
+        "--actor-timeout",
+        "3",
+        "--total-steps",
+        "40000",
+        "--checkpoint-every",
+        "2",
+    ]);
+    let (mut l, url) = start_learner(&dir, "127.0.0.1:0", &args);
+    let addr = url.trim_start_matches("http://").to_string();
+    let mut a = start_actor(&url, &["--envs", "1", "--transport", "shm"]);
+    let mut b = start_actor(&url, &["--envs", "1", "--transport", "grpc"]);
+    wait_both_contributing(&url);
+    l.signal("TERM");
+    assert_eq!(
+        l.wait_exit(Duration::from_secs(20)),
+        Some(0),
+        "the learner stops on SIGTERM"
+    );
+    assert!(
+        summary(&dir)["env_steps"].as_u64().unwrap() < 40_000,
+        "stopped before the end"
+    );
+    std::thread::sleep(Duration::from_secs(3));
+    assert_eq!(
+        a.wait_exit(Duration::from_millis(100)),
+        None,
+        "the shm actor waits for the learner"
+    );
+    assert_eq!(
+        b.wait_exit(Duration::from_millis(100)),
+        None,
+        "the gRPC actor waits for the learner"
+    );
+
+    let (mut l2, _) = start_learner(
+        &dir,
+        &addr,
+        &["--resume", dir.to_str().unwrap(), "--async", "--actor-timeout", "3"],
+    );
+    wait_run_completes(&mut l2, &dir, 40_000, [&mut a, &mut b]);
+}
+
 /// SIGTERM: the learner stops promptly, writes a final checkpoint and its local actors exit.
 #[test]
 fn sigterm_stops_learner_and_actors_with_a_checkpoint() {

@@ -69,5 +69,5 @@ impl RolloutSource for InProcess {
         }
     }
 
-    fn close(&mut self, _agent: &Agent, _version: u64) {}
+    fn close(&mut self, _agent: &Agent, _version: u64, _finished: bool) {}
 }

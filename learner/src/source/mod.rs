@@ -40,8 +40,10 @@ pub trait RolloutSource {
     /// What a checkpoint keeps of the source.
     fn state(&self) -> SourceState;
 
-    /// Ends acting: actors hear that the run is over and every thread or process the source
-    /// started is stopped. Called once on every path out of the loop, errors included, so a
-    /// failed run never leaves a thread blocked or an actor waiting.
-    fn close(&mut self, agent: &Agent, version: u64);
+    /// Ends acting: every thread or process the source started is stopped, and when `finished`
+    /// (the run reached its step budget) actors hear that the run is over and exit. Otherwise
+    /// (an error, a signal) they only lose the connection and keep reconnecting, so a learner
+    /// that is restarted and resumes finds them again. Called once on every path out of the
+    /// loop, errors included, so a failed run never leaves a thread blocked.
+    fn close(&mut self, agent: &Agent, version: u64, finished: bool);
 }

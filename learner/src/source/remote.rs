@@ -298,22 +298,27 @@ impl RolloutSource for Actors {
         }
     }
 
-    fn close(&mut self, agent: &Agent, version: u64) {
-        // Announce the end first, so actors hear "finished" rather than a closed stream; then
-        // close the queue, which releases any sender waiting on it (a gRPC handler, the shm
-        // bridge) so shutdown cannot wait on a full queue.
-        self.shared.finished.store(true, Ordering::SeqCst);
-        match weights_message(agent, version, &self.normalizer, true, 0) {
-            Ok(w) => {
-                self.shared.weights.send_replace(Arc::new(w));
+    fn close(&mut self, agent: &Agent, version: u64, finished: bool) {
+        // A finished run announces the end first, so actors hear "finished" rather than a
+        // closed stream; then the queue closes, which releases any sender waiting on it (a gRPC
+        // handler, the shm bridge) so shutdown cannot wait on a full queue.
+        if finished {
+            self.shared.finished.store(true, Ordering::SeqCst);
+            match weights_message(agent, version, &self.normalizer, true, 0) {
+                Ok(w) => {
+                    self.shared.weights.send_replace(Arc::new(w));
+                }
+                Err(e) => tracing::error!("cannot encode the final weights: {e:#}"),
             }
-            Err(e) => tracing::error!("cannot encode the final weights: {e:#}"),
         }
         self.chunks = None;
-        // Local actors exit once they hear it; others get the same grace before the server stops.
-        match self.children.as_mut() {
-            Some(c) => c.stop(FAREWELL * 2),
-            None => std::thread::sleep(FAREWELL),
+        // Local actors exit once they hear it (else they are stopped: a restarted learner
+        // starts its own); others get the same grace before the server stops.
+        match (self.children.as_mut(), finished) {
+            (Some(c), true) => c.stop(FAREWELL * 2),
+            (Some(c), false) => c.stop(Duration::ZERO),
+            (None, true) => std::thread::sleep(FAREWELL),
+            (None, false) => {}
         }
         self.shm = None;
         self.stop_server.cancel();
