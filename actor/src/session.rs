@@ -472,8 +472,15 @@ impl Kept {
         self.reconcile_from(Vec::new(), wanted, run)
     }
 
-    /// Keeps a finished session's envs for the next one.
-    fn park(&mut self, envs: Vec<SliceEnvs>) {
+    /// Keeps a finished session's envs for the next one. What they sent is forgotten: the
+    /// next session may be with a learner restarted from an older checkpoint (in a container
+    /// its run id can repeat), whose versions start below the last one sent, and waiting for
+    /// it to pass that version would stall both.
+    fn park(&mut self, mut envs: Vec<SliceEnvs>) {
+        for s in &mut envs {
+            s.last_sent = None;
+            s.sent_on_version = 0;
+        }
         self.slices = envs;
     }
 }
@@ -655,5 +662,45 @@ impl Heartbeat {
 impl Drop for Heartbeat {
     fn drop(&mut self) {
         self.stop.cancel();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use soap_common::config::ConfigLayers;
+
+    fn corridor_run() -> RunSetup {
+        let config = ConfigLayers::new()
+            .flag("env", "corridor-l3")
+            .flag("algo", "soap")
+            .build()
+            .unwrap();
+        let env = make_env(&config.env).unwrap();
+        let spec = config.policy_spec(env.observation_space(), env.action_space(), env.image_shape());
+        RunSetup {
+            obs_dim: env.observation_space().raw_dim(),
+            chunk_steps: 16,
+            spec,
+            config,
+        }
+    }
+
+    /// A learner restarted from its checkpoint publishes versions below the last chunk sent:
+    /// envs kept for the next session send on them, sync and async, instead of waiting.
+    #[test]
+    fn parked_envs_forget_what_they_sent() {
+        let run = corridor_run();
+        let mut slice = SliceEnvs::new(0, 1, &run).unwrap();
+        slice.sent(40);
+        slice.sent(40);
+        assert!(
+            !slice.ready(30, true, 2) && !slice.ready(30, false, 2),
+            "within a session"
+        );
+        let mut kept = Kept::default();
+        kept.park(vec![slice]);
+        let back = kept.reconcile(&[(0, 1)], &run).unwrap();
+        assert!(back[0].ready(30, true, 2) && back[0].ready(30, false, 2));
     }
 }
