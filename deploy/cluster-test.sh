@@ -202,7 +202,7 @@ if [ "$done_count" -eq "${#actors[@]}" ]; then
     pass "both actors exited 0"
 else
     msg="actors exiting 0 within 20 s: $(for a in "${actors[@]}"; do printf '%s=%s ' "${a:0:12}" "$(state "$a" | tr ' ' :)"; done)"
-    # Known actor bug (deploy/README.md): an actor that reconnects after the learner finished
-    # gets FailedPrecondition "training is over" from Register and retries it instead of exiting.
-    if [ "${CLUSTER_STRICT_ACTOR_EXIT:-0}" = 1 ]; then fail "$msg"; else echo "WARN  $msg (known actor bug; CLUSTER_STRICT_ACTOR_EXIT=1 makes this a FAIL)"; fi
+    # Known issue (deploy/README.md): an actor cut off when the run ends cannot tell a learner
+    # that exited from one being restarted, and keeps reconnecting until --give-up-after.
+    if [ "${CLUSTER_STRICT_ACTOR_EXIT:-0}" = 1 ]; then fail "$msg"; else echo "WARN  $msg (known issue; CLUSTER_STRICT_ACTOR_EXIT=1 makes this a FAIL)"; fi
 fi

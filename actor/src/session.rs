@@ -152,7 +152,10 @@ fn session(rt: &Runtime, target: &Target, cli: &Cli, kept: &mut Kept) -> Result<
     }
     let shm = open_shm(cli, &info)?;
     let transport = if shm.is_some() { Transport::Shm } else { Transport::Grpc };
-    let reply = register(rt, &mut client, cli, &info, transport)?;
+    let Some(reply) = register(rt, &mut client, cli, &info, transport)? else {
+        // The run ended between the run info and the registration.
+        return Ok(());
+    };
     let outcome = registered(rt, target, kept, &client, shm, &reply, info.total_envs);
     if let Err(Failure::Fatal(e)) = &outcome {
         // Stopping for good (an env raised, the run needs Python this actor refuses, ...): say
@@ -268,7 +271,7 @@ fn register(
     cli: &Cli,
     info: &RunInfo,
     transport: Transport,
-) -> Result<RegisterReply, Failure> {
+) -> Result<Option<RegisterReply>, Failure> {
     let env = info
         .env
         .as_ref()
@@ -284,14 +287,20 @@ fn register(
         n_envs: cli.envs.unwrap_or(0) as u32,
         transport: transport as i32,
     };
-    let reply = rt
-        .block_on(client.register(unary(request)))
-        .map_err(|s| classify("register", s))?
-        .into_inner();
+    let reply = match rt.block_on(client.register(unary(request))) {
+        Ok(reply) => reply.into_inner(),
+        Err(s) if is_training_over(&s) => return Ok(None),
+        Err(s) => return Err(classify("register", s)),
+    };
     if reply.n_envs == 0 {
         return Err(fatal(anyhow!("the learner granted no envs")));
     }
-    Ok(reply)
+    Ok(Some(reply))
+}
+
+/// Whether `Register` was refused because the run is over (`None` from [`register`]).
+fn is_training_over(s: &tonic::Status) -> bool {
+    s.code() == tonic::Code::FailedPrecondition && s.message() == soap_proto::TRAINING_OVER
 }
 
 /// What the run's config fixes for every slice: env, network shape, normalisation.
@@ -684,6 +693,21 @@ mod tests {
             spec,
             config,
         }
+    }
+
+    /// A finished run's refusal of `Register` ends the actor as finished; other refusals of
+    /// that code are retried.
+    #[test]
+    fn a_finished_run_refusing_registration_is_the_end() {
+        assert!(is_training_over(&tonic::Status::failed_precondition(
+            soap_proto::TRAINING_OVER
+        )));
+        assert!(!is_training_over(&tonic::Status::failed_precondition(
+            "no free slots now"
+        )));
+        assert!(!is_training_over(&tonic::Status::unavailable(
+            soap_proto::TRAINING_OVER
+        )));
     }
 
     /// A learner restarted from its checkpoint publishes versions below the last chunk sent:

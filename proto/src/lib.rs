@@ -14,5 +14,9 @@ pub mod weights;
 
 pub use generated::*;
 
+/// The message of the `FAILED_PRECONDITION` a finished run answers `Register` with: an actor
+/// that reads it has nothing left to do and exits 0.
+pub const TRAINING_OVER: &str = "training is over";
+
 /// The encoded descriptor set, served by gRPC reflection so `grpcurl` needs no proto file.
 pub const FILE_DESCRIPTOR_SET: &[u8] = tonic::include_file_descriptor_set!("soap_descriptor");

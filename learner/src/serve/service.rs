@@ -91,7 +91,7 @@ impl Learner for LearnerService {
             }
         };
         if shared.finished.load(Ordering::SeqCst) {
-            return Err(Status::failed_precondition("training is over"));
+            return Err(Status::failed_precondition(soap_proto::TRAINING_OVER));
         }
         let granted = shared
             .registry
