@@ -127,18 +127,18 @@ fn check_case(case: &Case, seed: u64) {
         f64::from(out.loss.to_scalar::<f32>().unwrap()),
     );
     for (what, g, w) in [
-        ("policy_loss", got.policy_loss, out.policy_loss),
-        ("value_loss", got.value_loss, out.value_loss),
-        ("entropy", got.entropy, out.entropy),
-        ("approx_kl", got.approx_kl, out.approx_kl),
-        ("clipfrac", got.clipfrac, out.clipfrac),
+        ("policy_loss", got.stats.policy_loss, out.stats.policy_loss),
+        ("value_loss", got.stats.value_loss, out.stats.value_loss),
+        ("entropy", got.stats.entropy, out.stats.entropy),
+        ("approx_kl", got.stats.approx_kl, out.stats.approx_kl),
+        ("clipfrac", got.stats.clipfrac, out.stats.clipfrac),
     ] {
         close(&format!("{label} {what}"), f64::from(g), f64::from(w));
     }
     assert!(
-        out.clipfrac > 0.0 && out.clipfrac < 1.0,
+        out.stats.clipfrac > 0.0 && out.stats.clipfrac < 1.0,
         "{label}: both clip branches are exercised (clipfrac {})",
-        out.clipfrac
+        out.stats.clipfrac
     );
 
     let active: Vec<_> = fast.active().to_vec();

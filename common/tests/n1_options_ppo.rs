@@ -128,11 +128,11 @@ fn compare_outputs(got: &LossOutput, ppo: &LossOutput) {
             got.loss.to_scalar::<f32>().unwrap(),
             ppo.loss.to_scalar::<f32>().unwrap(),
         ),
-        ("policy_loss", got.policy_loss, ppo.policy_loss),
-        ("value_loss", got.value_loss, ppo.value_loss),
-        ("entropy", got.entropy, ppo.entropy),
-        ("approx_kl", got.approx_kl, ppo.approx_kl),
-        ("clipfrac", got.clipfrac, ppo.clipfrac),
+        ("policy_loss", got.stats.policy_loss, ppo.stats.policy_loss),
+        ("value_loss", got.stats.value_loss, ppo.stats.value_loss),
+        ("entropy", got.stats.entropy, ppo.stats.entropy),
+        ("approx_kl", got.stats.approx_kl, ppo.stats.approx_kl),
+        ("clipfrac", got.stats.clipfrac, ppo.stats.clipfrac),
     ];
     for (what, a, b) in pairs {
         assert!((a - b).abs() <= 1e-5 * b.abs().max(1.0), "{what}: {a} vs PPO {b}");
@@ -199,7 +199,11 @@ fn n1_ppoc_equals_ppo() {
             let (ppo_mb, ppoc_mb, _) = batches(&ppo, &mut rng);
             perturb_shared(&ppo_vars, &oc_vars, seed + 7);
             let want = ppo_loss(&ppo, &ppo_mb, &coefs).unwrap();
-            assert!(want.clipfrac > 0.0 && want.clipfrac < 1.0, "clipfrac {}", want.clipfrac);
+            assert!(
+                want.stats.clipfrac > 0.0 && want.stats.clipfrac < 1.0,
+                "clipfrac {}",
+                want.stats.clipfrac
+            );
             let (sub_policy, option_policy) = match variant {
                 PpocVariant::Authors => {
                     let terms = ppoc_terms(&oc, &ppoc_mb, &coefs).unwrap();
@@ -237,7 +241,11 @@ fn n1_dac_equals_ppo() {
         let (ppo_mb, _, dac_mb) = batches(&ppo, &mut rng);
         perturb_shared(&ppo_vars, &oc_vars, seed + 7);
         let want = ppo_loss(&ppo, &ppo_mb, &COEFS).unwrap();
-        assert!(want.clipfrac > 0.0 && want.clipfrac < 1.0, "clipfrac {}", want.clipfrac);
+        assert!(
+            want.stats.clipfrac > 0.0 && want.stats.clipfrac < 1.0,
+            "clipfrac {}",
+            want.stats.clipfrac
+        );
         let terms = dac_terms(&oc, &dac_mb, &COEFS).unwrap();
         compare_outputs(&terms.low, &want);
         same_grads(&oc_vars, &terms.low.loss, &ppo_vars, &want.loss, &["policy.", "value."]);

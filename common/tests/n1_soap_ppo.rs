@@ -72,11 +72,11 @@ fn compare_outputs(soap: &LossOutput, ppo: &LossOutput) {
         1e-5,
         "loss",
     );
-    close(soap.policy_loss, ppo.policy_loss, 1e-5, "policy_loss");
-    close(soap.value_loss, ppo.value_loss, 1e-5, "value_loss");
-    close(soap.entropy, ppo.entropy, 1e-5, "entropy");
-    close(soap.approx_kl, ppo.approx_kl, 1e-4, "approx_kl");
-    assert_eq!(soap.clipfrac, ppo.clipfrac, "clipfrac");
+    close(soap.stats.policy_loss, ppo.stats.policy_loss, 1e-5, "policy_loss");
+    close(soap.stats.value_loss, ppo.stats.value_loss, 1e-5, "value_loss");
+    close(soap.stats.entropy, ppo.stats.entropy, 1e-5, "entropy");
+    close(soap.stats.approx_kl, ppo.stats.approx_kl, 1e-4, "approx_kl");
+    assert_eq!(soap.stats.clipfrac, ppo.stats.clipfrac, "clipfrac");
 }
 
 fn check(action_space: Space, seed: u64) {
@@ -145,15 +145,15 @@ fn check(action_space: Space, seed: u64) {
     let soap_out = soap_loss(&soap_model, &mb, &coefs).unwrap();
     let ppo_out = ppo_loss(&ppo_model, &mb, &coefs).unwrap();
     assert!(
-        ppo_out.clipfrac > 0.0 && ppo_out.clipfrac < 1.0,
+        ppo_out.stats.clipfrac > 0.0 && ppo_out.stats.clipfrac < 1.0,
         "clipping must be active on some samples, clipfrac {}",
-        ppo_out.clipfrac
+        ppo_out.stats.clipfrac
     );
-    assert!(ppo_out.approx_kl > 1e-5, "the policy must have moved");
+    assert!(ppo_out.stats.approx_kl > 1e-5, "the policy must have moved");
     compare_outputs(&soap_out, &ppo_out);
     eprintln!(
         "seed {seed}: clipfrac {}, approx_kl {:.3e}",
-        ppo_out.clipfrac, ppo_out.approx_kl
+        ppo_out.stats.clipfrac, ppo_out.stats.approx_kl
     );
 
     let soap_grads = soap_out.loss.backward().unwrap();

@@ -175,11 +175,7 @@ impl Engine {
 fn keep_pending(pending: &mut Option<LossOutput>, out: LossOutput) -> FastLoss {
     let scalars = FastLoss {
         loss: out.loss.to_scalar::<f32>().unwrap_or(f32::NAN),
-        policy_loss: out.policy_loss,
-        value_loss: out.value_loss,
-        entropy: out.entropy,
-        approx_kl: out.approx_kl,
-        clipfrac: out.clipfrac,
+        stats: out.stats,
     };
     *pending = Some(out);
     scalars

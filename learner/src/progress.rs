@@ -10,6 +10,7 @@ use anyhow::{Context, Result};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use serde::{Deserialize, Serialize};
 use soap_common::acting::EpisodeStats;
+use soap_common::loss::LossStats;
 use std::fs::File;
 use std::io::IsTerminal;
 use std::path::Path;
@@ -30,16 +31,8 @@ pub struct ProgressRow {
     pub ep_len_mean: f64,
     /// Environment steps per wall-clock second since the run (or resume) started.
     pub sps: f64,
-    /// Mean policy loss over the update's minibatches.
-    pub policy_loss: f64,
-    /// Mean value loss.
-    pub value_loss: f64,
-    /// Mean per-option policy entropy.
-    pub entropy: f64,
-    /// Mean approx_kl (CleanRL's `(r − 1) − log r` estimator).
-    pub approx_kl: f64,
-    /// Fraction of samples whose ratio left [1−ε, 1+ε].
-    pub clipfrac: f64,
+    /// The loss scalars' means over the update's minibatches (five columns, in field order).
+    pub losses: LossStats,
     /// 1 − Var(R − V)/Var(R) on the rollout, with ζ-weighted option values.
     pub explained_variance: f64,
 }
@@ -54,17 +47,14 @@ impl ProgressRow {
             ep_return_mean: episodes.mean_return(),
             ep_len_mean: episodes.mean_len(),
             sps,
-            policy_loss: stats.policy_loss,
-            value_loss: stats.value_loss,
-            entropy: stats.entropy,
-            approx_kl: stats.approx_kl,
-            clipfrac: stats.clipfrac,
+            losses: stats.losses,
             explained_variance: stats.explained_variance,
         }
     }
 }
 
-/// The column names, in order (the field names of [`ProgressRow`]).
+/// The column names, in order (the field names of [`ProgressRow`], those of its
+/// [`LossStats`] in their place).
 pub const HEADER: [&str; 12] = [
     "env_steps",
     "updates",
@@ -82,15 +72,24 @@ pub const HEADER: [&str; 12] = [
 
 /// Reads every row of a `progress.csv`. A last line without its newline is a row a crash or a
 /// full disk cut short: it is dropped (rows are written whole, newline last); anything else
-/// malformed is an error.
+/// malformed is an error, a header other than [`HEADER`] too. Rows are read by position (the
+/// header fixes the positions): the columns of the embedded [`LossStats`] have no name of
+/// their own in serde's view of [`ProgressRow`].
 pub fn read(path: &Path) -> Result<Vec<ProgressRow>> {
     let bytes = std::fs::read(path).with_context(|| format!("cannot read {}", path.display()))?;
     let whole = bytes.iter().rposition(|&b| b == b'\n').map_or(0, |i| i + 1);
     let mut reader = csv::Reader::from_reader(&bytes[..whole]);
+    let malformed = || format!("malformed {}", path.display());
+    let header = reader.headers().with_context(malformed)?;
+    // An empty file has no header (and no rows).
+    if !header.is_empty() && header.iter().ne(HEADER) {
+        anyhow::bail!("{}: header {:?} is not {:?}", malformed(), header, HEADER);
+    }
     reader
-        .deserialize()
+        .records()
+        .map(|record| record?.deserialize(None))
         .collect::<Result<Vec<ProgressRow>, _>>()
-        .with_context(|| format!("malformed {}", path.display()))
+        .with_context(malformed)
 }
 
 impl ProgressRow {
@@ -105,11 +104,11 @@ impl ProgressRow {
             out.push(("rollout/ep_len_mean", self.ep_len_mean as f32));
         }
         out.extend([
-            ("train/policy_gradient_loss", self.policy_loss as f32),
-            ("train/value_loss", self.value_loss as f32),
-            ("train/entropy_loss", -self.entropy as f32),
-            ("train/approx_kl", self.approx_kl as f32),
-            ("train/clip_fraction", self.clipfrac as f32),
+            ("train/policy_gradient_loss", self.losses.policy_loss as f32),
+            ("train/value_loss", self.losses.value_loss as f32),
+            ("train/entropy_loss", -self.losses.entropy as f32),
+            ("train/approx_kl", self.losses.approx_kl as f32),
+            ("train/clip_fraction", self.losses.clipfrac as f32),
             ("train/explained_variance", self.explained_variance as f32),
             ("train/learning_rate", learning_rate as f32),
             ("time/fps", self.sps as f32),
@@ -314,11 +313,73 @@ mod tests {
         let rows = read(&dir.join("progress.csv")).unwrap();
         assert_eq!(rows.iter().map(|r| r.updates).collect::<Vec<_>>(), vec![1, 2, 3, 4]);
         assert_eq!(format_secs(75.0), "1m15s");
-        // HEADER is the struct's field order (what serde would write as the header).
-        let mut w = csv::Writer::from_writer(Vec::new());
-        w.serialize(row(1)).unwrap();
+        // HEADER is the struct's field order: a row whose fields are 1..=12 in declaration
+        // order is written as 1..=12 (what serde would write as the header follows).
+        let mut w = csv::WriterBuilder::new().has_headers(false).from_writer(Vec::new());
+        w.serialize(numbered_row()).unwrap();
         let text = String::from_utf8(w.into_inner().unwrap()).unwrap();
-        assert_eq!(text.lines().next().unwrap(), HEADER.join(","));
+        assert_eq!(text, "1,2,3,4.0,5.0,6.0,7.0,8.0,9.0,10.0,11.0,12.0\n");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    /// A row whose fields are 1, 2, … 12 in declaration order.
+    fn numbered_row() -> ProgressRow {
+        ProgressRow {
+            env_steps: 1,
+            updates: 2,
+            episodes: 3,
+            ep_return_mean: 4.0,
+            ep_len_mean: 5.0,
+            sps: 6.0,
+            losses: LossStats {
+                policy_loss: 7.0,
+                value_loss: 8.0,
+                entropy: 9.0,
+                approx_kl: 10.0,
+                clipfrac: 11.0,
+            },
+            explained_variance: 12.0,
+        }
+    }
+
+    /// progress.csv's columns are a file format (plots, sweeps and users' scripts read them by
+    /// name): the header, and how each figure is written, stay as they are.
+    #[test]
+    fn the_progress_csv_format_is_fixed() {
+        assert_eq!(
+            HEADER.join(","),
+            "env_steps,updates,episodes,ep_return_mean,ep_len_mean,sps,policy_loss,value_loss,entropy,\
+             approx_kl,clipfrac,explained_variance"
+        );
+        let row = ProgressRow {
+            ep_return_mean: f64::NAN,
+            sps: 1234.5678,
+            losses: LossStats {
+                policy_loss: -0.012_345_678_9,
+                approx_kl: 1e-7,
+                ..numbered_row().losses
+            },
+            ..numbered_row()
+        };
+        let mut w = csv::WriterBuilder::new().has_headers(false).from_writer(Vec::new());
+        w.serialize(row).unwrap();
+        let text = String::from_utf8(w.into_inner().unwrap()).unwrap();
+        assert_eq!(text, "1,2,3,NaN,5.0,1234.5678,-0.0123456789,8.0,9.0,1e-7,11.0,12.0\n");
+        let dir = std::env::temp_dir().join(format!("soap-progress-format-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("progress.csv");
+        std::fs::write(&path, format!("{}\n{text}", HEADER.join(","))).unwrap();
+        let back = read(&path).unwrap();
+        assert_eq!(back.len(), 1);
+        assert_eq!(back[0].losses, row.losses);
+        assert_eq!(
+            (back[0].sps, back[0].explained_variance),
+            (row.sps, row.explained_variance)
+        );
+        assert!(back[0].ep_return_mean.is_nan());
+        // A file with other columns is not read as if it had these.
+        std::fs::write(&path, format!("{}\n{text}", HEADER.join(",").replace("sps", "fps"))).unwrap();
+        assert!(read(&path).is_err());
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }

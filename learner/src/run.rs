@@ -329,10 +329,8 @@ impl Loop<'_> {
             c.version += 1;
             source.publish(agent, c.version)?;
             let sps = progress.sps(c.env_steps);
-            progress.record(
-                &ProgressRow::new(c.env_steps, c.updates, &c.stats, sps, &update),
-                update.learning_rate,
-            )?;
+            let row = ProgressRow::new(c.env_steps, c.updates, &c.stats, sps, &update);
+            progress.record(&row, update.learning_rate)?;
             if opts.checkpoint_every > 0 && c.updates.is_multiple_of(opts.checkpoint_every) {
                 let wall_s = c.prior_wall + started.elapsed().as_secs_f64();
                 checkpoint::save(
@@ -344,13 +342,7 @@ impl Loop<'_> {
             }
             keep_boundary(agent, updater, &**source, c)?;
             source.report(&Progress {
-                env_steps: c.env_steps,
-                updates: c.updates,
-                sps,
-                ep_return_mean: c.stats.mean_return(),
-                ep_len_mean: c.stats.mean_len(),
-                episodes: c.stats.total(),
-                losses: update,
+                row,
                 checkpoints: c.checkpoints,
                 skipped_minibatches: c.skipped_minibatches,
             });

@@ -9,7 +9,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use soap_common::config::{Algo, TrainConfig};
 use soap_common::fast::FlatBatch;
-use soap_common::loss::LossCoefs;
+use soap_common::loss::{LossCoefs, LossStats};
 use soap_common::model::Features;
 use soap_common::option_math::Targets;
 use soap_common::trajectory::Rollout;
@@ -17,16 +17,8 @@ use soap_common::trajectory::Rollout;
 /// Means over the minibatches of one update (what SB3/CleanRL log per update).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct UpdateStats {
-    /// Policy loss.
-    pub policy_loss: f64,
-    /// Value loss.
-    pub value_loss: f64,
-    /// Per-option entropy.
-    pub entropy: f64,
-    /// approx_kl.
-    pub approx_kl: f64,
-    /// clipfrac.
-    pub clipfrac: f64,
+    /// The loss scalars' means over the minibatches stepped on.
+    pub losses: LossStats,
     /// Explained variance of the rollout's values.
     pub explained_variance: f64,
     /// Learning rate used.
@@ -157,7 +149,8 @@ impl Updater {
         };
         let len = rollout.shape.len();
         let mb_size = config.minibatch_size();
-        let mut sums = UpdateStats::default();
+        let mut sums = LossStats::default();
+        let (mut grad_steps, mut skipped) = (0u64, 0u64);
         let mut minibatches = 0u64;
         let recurrent = config.algo.is_recurrent();
         if recurrent {
@@ -186,49 +179,47 @@ impl Updater {
                 // Adam's moments: such a minibatch is not stepped on nor logged, only counted,
                 // and the run stops if it persists.
                 if !out.loss.is_finite() {
-                    skip(&mut self.non_finite_run, &mut self.engine, agent, &mut sums, f64::NAN)?;
+                    skip(
+                        &mut self.non_finite_run,
+                        &mut self.engine,
+                        agent,
+                        &mut skipped,
+                        f64::NAN,
+                    )?;
                     continue;
                 }
                 minibatches += 1;
-                sums.policy_loss += out.policy_loss as f64;
-                sums.value_loss += out.value_loss as f64;
-                sums.entropy += out.entropy as f64;
-                sums.approx_kl += out.approx_kl as f64;
-                sums.clipfrac += out.clipfrac as f64;
+                sums.add(&out.stats);
                 // SB3 checks the KL before stepping on this minibatch.
-                if p.target_kl.is_some_and(|kl| out.approx_kl as f64 > 1.5 * kl) {
+                if p.target_kl.is_some_and(|kl| out.stats.approx_kl as f64 > 1.5 * kl) {
                     break 'epochs;
                 }
                 let norm = self.engine.clip(agent, p.max_grad_norm)?;
                 if !norm.is_finite() {
-                    skip(&mut self.non_finite_run, &mut self.engine, agent, &mut sums, norm)?;
+                    skip(&mut self.non_finite_run, &mut self.engine, agent, &mut skipped, norm)?;
                     continue;
                 }
                 self.non_finite_run = 0;
                 self.engine.step(agent)?;
-                sums.grad_steps += 1;
+                grad_steps += 1;
             }
         }
         self.engine.end(agent)?;
         let m = minibatches.max(1) as f64;
         Ok(UpdateStats {
-            policy_loss: sums.policy_loss / m,
-            value_loss: sums.value_loss / m,
-            entropy: sums.entropy / m,
-            approx_kl: sums.approx_kl / m,
-            clipfrac: sums.clipfrac / m,
+            losses: sums.mean(m),
             explained_variance: self.targets.explained_variance(&rollout.zeta, &rollout.value),
             learning_rate,
-            grad_steps: sums.grad_steps,
-            skipped: sums.skipped,
+            grad_steps,
+            skipped,
         })
     }
 }
 
 /// Counts a minibatch that was not stepped on; an error once [`MAX_NON_FINITE`] come in a row
 /// (the parameters of the steps taken so far are written back into the agent first).
-fn skip(run: &mut u64, engine: &mut Engine, agent: &mut Agent, sums: &mut UpdateStats, norm: f64) -> Result<()> {
-    sums.skipped += 1;
+fn skip(run: &mut u64, engine: &mut Engine, agent: &mut Agent, skipped: &mut u64, norm: f64) -> Result<()> {
+    *skipped += 1;
     *run += 1;
     if *run < MAX_NON_FINITE {
         return Ok(());
@@ -293,7 +284,7 @@ mod tests {
                 Ok(s) => {
                     assert_eq!((s.skipped, s.grad_steps), (per_update, 0));
                     assert!(
-                        s.policy_loss.is_finite() && s.value_loss.is_finite(),
+                        s.losses.policy_loss.is_finite() && s.losses.value_loss.is_finite(),
                         "skipped minibatches are not logged"
                     );
                     skipped += s.skipped;

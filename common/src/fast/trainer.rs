@@ -15,7 +15,7 @@ use super::loss::{normalize_into, ppo, ppoem, soap, LossSums};
 use super::net::{NetPlan, Workspace};
 use super::FastError;
 use crate::config::Algo;
-use crate::loss::LossCoefs;
+use crate::loss::{LossCoefs, LossStats};
 use crate::model::{ActionKind, PolicySpec};
 use crate::optim::{clip_grad_norm_flat, Adam, FlatAdam, FlatParams};
 
@@ -24,16 +24,8 @@ use crate::optim::{clip_grad_norm_flat, Adam, FlatAdam, FlatParams};
 pub struct FastLoss {
     /// `L_pi + vf_coef·L_v − ent_coef·H`.
     pub loss: f32,
-    /// `L_pi`.
-    pub policy_loss: f32,
-    /// `L_v`.
-    pub value_loss: f32,
-    /// Mean per-option entropy.
-    pub entropy: f32,
-    /// approx_kl.
-    pub approx_kl: f32,
-    /// clipfrac.
-    pub clipfrac: f32,
+    /// The logged scalars of this minibatch.
+    pub stats: LossStats<f32>,
 }
 
 /// One thread's share: its workspace, gradient buffer and sums.
@@ -220,11 +212,13 @@ impl FastTrainer {
         let entropy = sums.entropy / (bf * n as f64);
         Ok(FastLoss {
             loss: (policy_loss + c.vf_coef * value_loss - c.ent_coef * entropy) as f32,
-            policy_loss: policy_loss as f32,
-            value_loss: value_loss as f32,
-            entropy: entropy as f32,
-            approx_kl: (sums.kl / bf) as f32,
-            clipfrac: (sums.clipped / bf) as f32,
+            stats: LossStats {
+                policy_loss: policy_loss as f32,
+                value_loss: value_loss as f32,
+                entropy: entropy as f32,
+                approx_kl: (sums.kl / bf) as f32,
+                clipfrac: (sums.clipped / bf) as f32,
+            },
         })
     }
 

@@ -7,6 +7,7 @@
 
 use super::ppoc::PpocVariant;
 use super::ppoc_shared_beta::PpocBaseline;
+use super::stats::LossStats;
 use candle_core::{DType, Tensor};
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
@@ -88,16 +89,8 @@ impl Default for LossCoefs {
 pub struct LossOutput {
     /// `L_pi + vf_coef·L_v − ent_coef·H`, a scalar with gradient.
     pub loss: Tensor,
-    /// `L_pi` (`losses/policy_loss`).
-    pub policy_loss: f32,
-    /// `L_v` (`losses/value_loss`).
-    pub value_loss: f32,
-    /// Mean entropy of π_θ(·|s,z) over samples and options (`losses/entropy`).
-    pub entropy: f32,
-    /// `mean((r − 1) − log r)` (`losses/approx_kl`).
-    pub approx_kl: f32,
-    /// `mean(|r − 1| > ε)` (`losses/clipfrac`).
-    pub clipfrac: f32,
+    /// The logged scalars of this minibatch.
+    pub stats: LossStats<f32>,
 }
 
 /// Errors of the loss functions: minibatches are assembled from actor data, so shapes are
@@ -184,11 +177,13 @@ impl LossOutput {
         let (approx_kl, clipfrac) = ratio_stats(ratio, log_ratio, c.clip_coef)?;
         Ok(Self {
             loss,
-            policy_loss: scalar(policy_loss)?,
-            value_loss: scalar(value_loss)?,
-            entropy: scalar(entropy_mean)?,
-            approx_kl,
-            clipfrac,
+            stats: LossStats {
+                policy_loss: scalar(policy_loss)?,
+                value_loss: scalar(value_loss)?,
+                entropy: scalar(entropy_mean)?,
+                approx_kl,
+                clipfrac,
+            },
         })
     }
 }

@@ -4,6 +4,7 @@
 //!
 //! # Layout
 //! - [`batch`]: [`Minibatch`], [`LossCoefs`], [`LossOutput`], [`LossError`].
+//! - [`stats`]: [`LossStats`], the logged loss scalars of a minibatch or an update.
 //! - [`normalize`]: [`normalize_adv`], SB3 advantage normalisation.
 //! - [`soap`]: the SOAP loss, [`soap_loss`].
 //! - [`ppoem`]: the PPOEM loss, [`ppoem_loss`].
@@ -22,6 +23,7 @@ pub mod ppoc_shared_beta;
 pub mod ppoem;
 pub mod recurrent_ppo;
 pub mod soap;
+pub mod stats;
 
 #[cfg(test)]
 mod tests;
@@ -35,3 +37,4 @@ pub use ppoc_shared_beta::PpocBaseline;
 pub use ppoem::ppoem_loss;
 pub use recurrent_ppo::{recurrent_ppo_loss, SequenceBatch};
 pub use soap::soap_loss;
+pub use stats::LossStats;

@@ -182,11 +182,11 @@ fn soap_loss_matches_loop_reference() {
         frac > 0.0 && frac < 1.0,
         "the perturbation should clip some samples, clipfrac {frac}"
     );
-    close(out.policy_loss, pl, "policy_loss");
-    close(out.value_loss, vl, "value_loss");
-    close(out.entropy, h, "entropy");
-    close(out.approx_kl, kl, "approx_kl");
-    close(out.clipfrac, frac, "clipfrac");
+    close(out.stats.policy_loss, pl, "policy_loss");
+    close(out.stats.value_loss, vl, "value_loss");
+    close(out.stats.entropy, h, "entropy");
+    close(out.stats.approx_kl, kl, "approx_kl");
+    close(out.stats.clipfrac, frac, "clipfrac");
     close(out.loss.to_scalar::<f32>().unwrap(), pl + 0.5 * vl - 0.01 * h, "loss");
 }
 
@@ -220,11 +220,11 @@ fn ppoem_loss_matches_loop_reference() {
     }
     let h = ent.iter().sum::<f64>() / ent.len() as f64;
     let (kl, frac) = kl_stats(&ratio, 0.2);
-    close(out.policy_loss, pl, "policy_loss");
-    close(out.value_loss, vl, "value_loss");
-    close(out.entropy, h, "entropy");
-    close(out.approx_kl, kl, "approx_kl");
-    close(out.clipfrac, frac, "clipfrac");
+    close(out.stats.policy_loss, pl, "policy_loss");
+    close(out.stats.value_loss, vl, "value_loss");
+    close(out.stats.entropy, h, "entropy");
+    close(out.stats.approx_kl, kl, "approx_kl");
+    close(out.stats.clipfrac, frac, "clipfrac");
     close(out.loss.to_scalar::<f32>().unwrap(), pl + 0.5 * vl - 0.01 * h, "loss");
     let no_joint = Minibatch { joint: None, ..mb };
     assert!(matches!(
@@ -267,11 +267,11 @@ fn ppo_loss_matches_loop_reference() {
     let h = ent.iter().sum::<f64>() / B as f64;
     let (kl, frac) = kl_stats(&ratio, 0.2);
     assert!(frac > 0.0, "the perturbation should clip some samples");
-    close(out.policy_loss, pl, "policy_loss");
-    close(out.value_loss, vl, "value_loss");
-    close(out.entropy, h, "entropy");
-    close(out.approx_kl, kl, "approx_kl");
-    close(out.clipfrac, frac, "clipfrac");
+    close(out.stats.policy_loss, pl, "policy_loss");
+    close(out.stats.value_loss, vl, "value_loss");
+    close(out.stats.entropy, h, "entropy");
+    close(out.stats.approx_kl, kl, "approx_kl");
+    close(out.stats.clipfrac, frac, "clipfrac");
     close(out.loss.to_scalar::<f32>().unwrap(), pl + 0.5 * vl - 0.01 * h, "loss");
 }
 

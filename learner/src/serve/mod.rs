@@ -15,7 +15,7 @@ pub mod server;
 pub mod service;
 pub mod shm_bridge;
 
-use crate::update::UpdateStats;
+use crate::progress::ProgressRow;
 use registry::IdentityError;
 use registry::Registry;
 use soap_common::config::TrainConfig;
@@ -72,20 +72,8 @@ pub type Inbound = DecodedChunk;
 /// The trainer's figures as `Status` shows them.
 #[derive(Clone, Debug, Default)]
 pub struct Progress {
-    /// Env steps trained on.
-    pub env_steps: u64,
-    /// Updates done.
-    pub updates: u64,
-    /// Env steps per second since start.
-    pub sps: f64,
-    /// Mean return of the last 100 episodes.
-    pub ep_return_mean: f64,
-    /// Mean length of the last 100 episodes.
-    pub ep_len_mean: f64,
-    /// Episodes reported.
-    pub episodes: u64,
-    /// Last update's losses.
-    pub losses: UpdateStats,
+    /// The last update's row of progress.csv: counters, episode window, losses.
+    pub row: ProgressRow,
     /// Checkpoints written.
     pub checkpoints: u64,
     /// Minibatches not stepped on because their loss or gradient was not finite.
