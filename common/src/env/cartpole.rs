@@ -20,7 +20,8 @@
 //! ([`EnvError::NeedsReset`]) here, as it is behind gymnasium's `OrderEnforcing` for truncation.
 use serde::{Deserialize, Serialize};
 
-use super::environment::{Action, EnvError, Environment, StepOutcome};
+use super::environment::{Action, Environment, StepOutcome};
+use super::error::EnvError;
 use super::exact_float;
 use super::numpy_random::NumpyPcg64;
 use super::space::Space;

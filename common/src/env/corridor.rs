@@ -15,7 +15,8 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-use super::environment::{Action, EnvError, Environment, StepOutcome};
+use super::environment::{Action, Environment, StepOutcome};
+use super::error::EnvError;
 use super::space::Space;
 
 /// Where the agent stands.

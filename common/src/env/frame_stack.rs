@@ -8,7 +8,7 @@
 //! what SB3 hands a learner (the terminal stack in `terminal_observation`).
 use serde::{Deserialize, Serialize};
 
-use super::environment::EnvError;
+use super::error::EnvError;
 use super::exact_float;
 
 /// `depth` frames of `frame_len` values each, oldest first.

@@ -4,7 +4,9 @@
 //!
 //! # Layout
 //! - [`space`]: `Space` (Discrete / Box), raw and feature widths.
-//! - [`environment`]: the `Environment` trait, `Action`, `StepOutcome`, `EnvKind`, `make_env`, `EnvError`.
+//! - [`environment`]: the `Environment` trait, `Action`, `StepOutcome`, `GameStep`.
+//! - [`error`]: `EnvError`, and `KNOWN_ENV_IDS` its unknown-id message lists.
+//! - [`registry`]: `EnvKind` over every built-in env, and `make_env` by id.
 //! - [`corridor`]: `corridor-l{L}`, the paper's memory task.
 //! - [`cartpole`]: `CartPole-v1`, bit-exact with gymnasium 1.x.
 //! - [`mujoco`]: the gymnasium v5 MuJoCo envs (`HalfCheetah-v5`, ...; cargo feature `mujoco`).
@@ -16,17 +18,21 @@
 pub mod cartpole;
 pub mod corridor;
 pub mod environment;
+pub mod error;
 pub mod exact_float;
 pub mod frame_stack;
 pub mod gym;
 pub mod mujoco;
 pub mod numpy_random;
+pub mod registry;
 pub mod space;
 pub mod vec_env;
 
 pub use cartpole::{CartPole, CARTPOLE_MAX_EPISODE_STEPS};
 pub use corridor::{Corridor, CorridorCell};
-pub use environment::{make_env, Action, EnvError, EnvKind, Environment, GameStep, StepOutcome, KNOWN_ENV_IDS};
+pub use environment::{Action, Environment, GameStep, StepOutcome};
+pub use error::{EnvError, KNOWN_ENV_IDS};
 pub use frame_stack::FrameStack;
+pub use registry::{make_env, EnvKind};
 pub use space::{discrete_index, Space};
 pub use vec_env::{EpisodeInfo, VecEnv, VecStep};

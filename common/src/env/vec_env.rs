@@ -18,8 +18,10 @@
 //! env's own RNG, so a run is a pure function of `(id, num_envs, seed, actions)`.
 use serde::{Deserialize, Serialize};
 
-use super::environment::{make_env, Action, EnvError, EnvKind, Environment, StepOutcome};
+use super::environment::{Action, Environment, StepOutcome};
+use super::error::EnvError;
 use super::exact_float;
+use super::registry::{make_env, EnvKind};
 use super::space::{discrete_index, Space};
 
 /// One finished episode, as SB3's `Monitor` reports it in `info["episode"]`.

@@ -5,8 +5,7 @@
 //! policy (ζ, α, log π_old, ψ_old, V_old) or from the backward pass (returns, advantages), so it
 //! is constant during the epochs; the loss re-evaluates only the current parameters.
 
-use super::ppoc::PpocVariant;
-use super::ppoc_shared_beta::PpocBaseline;
+use super::ppoc_variant::{PpocBaseline, PpocVariant};
 use super::stats::LossStats;
 use candle_core::{DType, Tensor};
 use serde::{Deserialize, Serialize};

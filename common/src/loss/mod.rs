@@ -12,6 +12,8 @@
 //! - [`ppoc`]: the PPOC loss as the authors' final code trains it, [`ppoc_loss`] (sub-policy PPO,
 //!   option policy and its entropy, termination with a deliberation margin).
 //! - [`ppoc_shared_beta`]: this project's PPOC variant (`options.ppoc_variant = "soap-rl"`).
+//! - [`ppoc_variant`]: [`PpocVariant`] and [`PpocBaseline`], which PPOC loss trains.
+//! - `taken_option`: PPO on the taken option's sub-policy, the part both PPOC forms share.
 //! - [`dac`]: the DAC loss, [`dac_loss`] (PPO in the low and in the high MDP).
 //! - [`recurrent_ppo`]: `ppo-lstm`'s loss on padded sequences, [`recurrent_ppo_loss`].
 pub mod batch;
@@ -20,10 +22,12 @@ pub mod normalize;
 pub mod ppo;
 pub mod ppoc;
 pub mod ppoc_shared_beta;
+pub mod ppoc_variant;
 pub mod ppoem;
 pub mod recurrent_ppo;
 pub mod soap;
 pub mod stats;
+mod taken_option;
 
 #[cfg(test)]
 mod tests;
@@ -32,8 +36,8 @@ pub use batch::{LossCoefs, LossError, LossOutput, Minibatch};
 pub use dac::dac_loss;
 pub use normalize::normalize_adv;
 pub use ppo::{ppo_loss, ppo_loss_on};
-pub use ppoc::{ppoc_loss, PpocVariant};
-pub use ppoc_shared_beta::PpocBaseline;
+pub use ppoc::ppoc_loss;
+pub use ppoc_variant::{PpocBaseline, PpocVariant};
 pub use ppoem::ppoem_loss;
 pub use recurrent_ppo::{recurrent_ppo_loss, SequenceBatch};
 pub use soap::soap_loss;

@@ -23,97 +23,17 @@
 //! `options.ppoc_variant` ([`PpocVariant`]).
 
 use candle_core::Tensor;
-use serde::{Deserialize, Serialize};
 
-use super::batch::{batch_len, clipped_surrogate, field, LossCoefs, LossError, LossOutput, Minibatch};
+use super::batch::{batch_len, field, LossCoefs, LossError, LossOutput, Minibatch};
 use super::dac::OPTION_ENT_COEF;
-use super::normalize::normalize_adv;
 use super::ppoc_shared_beta::shared_beta_loss;
+use super::ppoc_variant::PpocVariant;
+use super::taken_option::taken_option_ppo;
 use crate::model::OptionPolicy;
 
 /// The authors' `beta_reg`: the margin by which an option must fall behind V_Ω before the
 /// termination gradient pushes β(s, z) up.
 pub const DELIBERATION_MARGIN: f64 = 0.01;
-
-/// Which PPOC `--algo ppoc` trains (`options.ppoc_variant`).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum PpocVariant {
-    /// The authors' final code: β(s, z) per option, z_t drawn at s_t before acting, GAE along
-    /// the sampled options, this module's loss. The paper's PPOC rows come from it.
-    #[default]
-    Authors,
-    /// This project's variant: one β(s), z_{t+1} drawn after acting, per-option GAE, the
-    /// option-critic baseline for π_Ω ([`super::ppoc_shared_beta`]).
-    SoapRl,
-}
-
-impl PpocVariant {
-    /// The name as written in config files.
-    pub fn as_str(self) -> &'static str {
-        match self {
-            PpocVariant::Authors => "authors",
-            PpocVariant::SoapRl => "soap-rl",
-        }
-    }
-}
-
-/// PPO on the sub-policy and value of the taken option z_t, the part both PPOC forms share.
-pub(crate) struct TakenOptionPpo {
-    /// `L_pi + vf_coef·L_v − ent_coef·H` with the logged scalars.
-    pub ppo: LossOutput,
-    /// The features the heads read (B × feature_dim).
-    pub feats: Tensor,
-    /// ζ, the one-hot of z_t (B × n).
-    pub zeta: Tensor,
-    /// Â at z_t, normalised when `norm_adv`, without gradient (B × 1).
-    pub adv: Tensor,
-    /// The current option values Q(s, ·) (B × n, with gradient).
-    pub values: Tensor,
-    /// The value targets R (B × n; the losses read the entry of z_t).
-    pub returns: Tensor,
-}
-
-impl TakenOptionPpo {
-    /// The entry of z_t of a B × n tensor, as B × 1.
-    pub fn taken(&self, t: &Tensor) -> candle_core::Result<Tensor> {
-        t.mul(&self.zeta)?.sum_keepdim(1)
-    }
-}
-
-/// The shared PPO part on one minibatch (see [`TakenOptionPpo`]).
-pub(crate) fn taken_option_ppo(
-    model: &OptionPolicy,
-    mb: &Minibatch,
-    c: &LossCoefs,
-) -> Result<TakenOptionPpo, LossError> {
-    let n = model.spec().n_options;
-    let b = batch_len(mb)?;
-    let dt = model.dtype();
-    let zeta = field(&mb.zeta, "zeta (one-hot option)", &[b, n], dt)?;
-    let log_pi_old = field(&mb.log_pi_old, "log_pi_old", &[b, n], dt)?;
-    let returns = field(&mb.returns, "returns", &[b, n], dt)?;
-    let adv = field(&mb.adv, "adv (PPOC A)", &[b, n], dt)?;
-
-    let feats = model.features(&mb.obs)?;
-    let (log_pi, entropy) = model.log_prob_entropy(&feats, &mb.actions)?;
-    let taken = |t: &Tensor| t.mul(&zeta)?.sum_keepdim(1);
-    let adv = taken(&adv)?;
-    let adv = if c.norm_adv { normalize_adv(&adv)? } else { adv.detach() };
-    let log_ratio = taken(&log_pi)?.sub(&taken(&log_pi_old)?)?;
-    let (policy_loss, ratio) = clipped_surrogate(&adv, &log_ratio, c.clip_coef)?;
-    let values = model.values(&feats)?;
-    let value_loss = taken(&returns.sub(&values)?.sqr()?)?.mean_all()?;
-    let entropy_mean = taken(&entropy)?.mean_all()?;
-    Ok(TakenOptionPpo {
-        ppo: LossOutput::combine(&policy_loss, &value_loss, &entropy_mean, c, &ratio, Some(&log_ratio))?,
-        feats,
-        zeta,
-        adv,
-        values,
-        returns,
-    })
-}
 
 /// The authors' PPOC terms on one minibatch.
 pub struct PpocTerms {

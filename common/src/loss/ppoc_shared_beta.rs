@@ -28,24 +28,12 @@
 //! exactly PPO's loss; `L_beta` then only reaches the `option.*` parameters.
 
 use candle_core::Tensor;
-use serde::{Deserialize, Serialize};
 
 use super::batch::{batch_len, field, LossCoefs, LossError, LossOutput, Minibatch};
 use super::normalize::scale_adv;
-use super::ppoc::taken_option_ppo;
+use super::ppoc_variant::PpocBaseline;
+use super::taken_option::taken_option_ppo;
 use crate::model::OptionPolicy;
-
-/// The baseline of the soap-rl PPOC variant's option-policy term (`options.ppoc_baseline`; see
-/// the module docs).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum PpocBaseline {
-    /// `A_Ω = Q_t[z_t] − Σ_z π_Ω(z|s_t)·V_old(s_t, z)`: the option-critic's advantage of z_t.
-    #[default]
-    State,
-    /// `Â = Q_t[z_t] − V_old(s_t, z_t)`, the option's own advantage.
-    Option,
-}
 
 /// The variant's terms on one minibatch: the PPO part on the taken option's sub-policy and value
 /// (`ppo.loss` = L_pi + vf_coef·L_v − ent_coef·H), and the two option-critic terms.

@@ -21,7 +21,8 @@ use serde::{Deserialize, Serialize};
 use super::simulation::Simulation;
 use super::task::{RewardInfo, Task};
 use super::MujocoTask;
-use crate::env::environment::{Action, EnvError, Environment, StepOutcome};
+use crate::env::environment::{Action, Environment, StepOutcome};
+use crate::env::error::EnvError;
 use crate::env::exact_float;
 use crate::env::space::Space;
 
