@@ -2,9 +2,16 @@
 //! and
 //! streams fixed-length chunks to a learner (`--connect URL`), applying new weights between
 //! chunks. Without `--connect` it measures acting throughput alone.
+mod acting;
+mod failure;
 mod grant;
+mod heartbeat;
+mod kept;
 mod link;
+mod registration;
+mod run_setup;
 mod session;
+mod slice_envs;
 mod standalone;
 mod trust;
 

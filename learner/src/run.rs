@@ -17,7 +17,7 @@ use crate::progress::{ProgressLog, ProgressRow};
 use crate::serve::{Progress, ServeOptions};
 use crate::shutdown;
 use crate::source::local::InProcess;
-use crate::source::remote::Actors;
+use crate::source::remote::{Actors, RunStart};
 use crate::source::RolloutSource;
 use crate::summary::Summary;
 use crate::update::Updater;
@@ -261,14 +261,17 @@ fn open_source(
                     collector.normalizer().map(soap_common::normalize::NormStats::of)
                 }
             };
+            let from = RunStart {
+                version,
+                normalizer,
+                resumed: opts.resume,
+            };
             Box::new(Actors::start(
                 config,
                 serve,
                 &opts.run_dir,
                 agent,
-                version,
-                normalizer,
-                opts.resume,
+                from,
                 shutdown.clone(),
             )?)
         }

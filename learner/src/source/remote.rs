@@ -65,97 +65,63 @@ pub struct Actors {
     shutdown: CancellationToken,
 }
 
+/// Where a distributed run's acting starts from: the weights version to serve first, the
+/// VecNormalize statistics carried over from a checkpoint, and whether the run resumes.
+#[derive(Clone, Debug, Default)]
+pub struct RunStart {
+    /// The weights version of `agent` served first.
+    pub version: u64,
+    /// The resumed run's normaliser statistics, if any.
+    pub normalizer: Option<NormStats>,
+    /// A resumed run joins every env mid-episode: its first partial episodes do not count.
+    pub resumed: bool,
+}
+
+/// The gRPC side of [`Actors`] once it listens: the runtime, the shm bridge, the server task.
+struct Serving {
+    runtime: Runtime,
+    shm: Option<ShmBridge>,
+    server: JoinHandle<Result<()>>,
+    stop_server: CancellationToken,
+    addr: std::net::SocketAddr,
+}
+
 impl Actors {
     /// Binds `opts.listen`, opens the shm services, starts `--local-actors` and begins serving
-    /// weights `version` of `agent`. `normalizer` is the resumed run's statistics, if any.
-    #[allow(clippy::too_many_arguments)]
+    /// weights `from.version` of `agent`.
     pub fn start(
         config: &TrainConfig,
         opts: &ServeOptions,
         run_dir: &Path,
         agent: &Agent,
-        version: u64,
-        normalizer: Option<NormStats>,
-        resumed: bool,
+        from: RunStart,
         shutdown: CancellationToken,
     ) -> Result<Self> {
         // A vector of one env: what the run's envs say about frame stacks and games.
         let probe = VecEnv::new(&config.env, 1, config.seed)?;
-        let normalizer = match normalizer {
+        let normalizer = match from.normalizer {
             None if config.ppo.normalize => Some(NormStats::new(probe.observation_space().raw_dim())),
             n => n,
         };
         let n_envs = config.ppo.n_envs;
-        // Shared-memory service names allow letters, digits, `-`, `_`, `.`: `gym:ID` loses its colon.
-        let env = config.env.replace(':', "_");
-        let run_id = format!("{}-{}-s{}-{}", env, config.algo, config.seed, std::process::id());
-        let spec = chunk_spec(config, &probe);
-        let info = run_info(config, opts, &spec, run_id.clone());
-        let (chunk_tx, chunk_rx) = mpsc::channel::<Inbound>(opts.queue_chunks);
-        let first = weights_message(agent, version, &normalizer, false, if opts.sync { 0 } else { 1 })?;
-        let (weights_tx, _) = watch::channel(Arc::new(first));
-        let shared = Arc::new(Shared {
-            info,
-            config: config.clone(),
-            config_wire: soap_proto::TrainConfig::from(config),
-            spec,
-            token: opts.token.clone(),
-            registry: Mutex::new(Registry::new(n_envs, opts.sync)),
-            progress: Mutex::new(Progress::default()),
-            version: std::sync::atomic::AtomicU64::new(version),
-            chunks: chunk_tx,
-            queue_capacity: opts.queue_chunks,
-            decoded_budget: DecodedBudget::new(MAX_WAITING_DECODED_BYTES),
-            weights: weights_tx,
-            finished: std::sync::atomic::AtomicBool::new(false),
-        });
-
-        let runtime = tokio::runtime::Builder::new_multi_thread()
-            .worker_threads(2)
-            .enable_all()
-            .thread_name("learner-grpc")
-            .build()
-            .context("cannot start the tokio runtime")?;
-        // Shared memory first: an actor that learns the run id from GetRunInfo must find the
-        // services already there.
-        let shm = if opts.shm {
-            Some(shm_bridge::start(Arc::clone(&shared))?)
-        } else {
-            None
-        };
-        let listener = runtime
-            .block_on(tokio::net::TcpListener::bind(opts.listen))
-            .with_context(|| format!("cannot listen on {}", opts.listen))?;
-        let addr = listener.local_addr()?;
-        std::fs::write(run_dir.join("listen.addr"), addr.to_string()).context("cannot write listen.addr")?;
-        tracing::info!(
-            "run {run_id} listening on {addr} ({} mode, {n_envs} envs)",
-            if opts.sync { "sync" } else { "async" }
-        );
-        let stop_server = CancellationToken::new();
-        let server = runtime.spawn(server::run_server(
-            Arc::clone(&shared),
-            listener,
-            opts.clone(),
-            stop_server.clone(),
-        ));
-        let children = local_actors::spawn(opts, addr, n_envs)?;
+        let (shared, chunk_rx) = shared_state(config, opts, &probe, agent, from.version, &normalizer)?;
+        let serving = serve(&shared, opts, run_dir)?;
+        let children = local_actors::spawn(opts, serving.addr, n_envs)?;
         Ok(Self {
-            sync_batch: SyncBatch::new(n_envs, version),
+            sync_batch: SyncBatch::new(n_envs, from.version),
             async_batch: AsyncBatch::new(n_envs, opts.max_policy_lag),
             shared,
             opts: opts.clone(),
-            runtime,
+            runtime: serving.runtime,
             chunks: Some(chunk_rx),
-            server: Some(server),
-            stop_server,
-            shm,
+            server: Some(serving.server),
+            stop_server: serving.stop_server,
+            shm: serving.shm,
             children,
             normalizer,
-            version,
+            version: from.version,
             published: Instant::now(),
-            // A resumed run joins every env mid-episode: its first partial episodes do not count.
-            tracker: if resumed {
+            tracker: if from.resumed {
                 EpisodeTracker::resumed()
             } else {
                 EpisodeTracker::new()
@@ -330,6 +296,85 @@ impl RolloutSource for Actors {
             }
         }
     }
+}
+
+/// The state the service, the shm bridge and the trainer share, with weights `version` of
+/// `agent` published, and the receiving end of the chunk queue.
+fn shared_state(
+    config: &TrainConfig,
+    opts: &ServeOptions,
+    probe: &VecEnv,
+    agent: &Agent,
+    version: u64,
+    normalizer: &Option<NormStats>,
+) -> Result<(Arc<Shared>, mpsc::Receiver<Inbound>)> {
+    // Shared-memory service names allow letters, digits, `-`, `_`, `.`: `gym:ID` loses its colon.
+    let env = config.env.replace(':', "_");
+    let run_id = format!("{}-{}-s{}-{}", env, config.algo, config.seed, std::process::id());
+    let spec = chunk_spec(config, probe);
+    let info = run_info(config, opts, &spec, run_id);
+    let (chunk_tx, chunk_rx) = mpsc::channel::<Inbound>(opts.queue_chunks);
+    let first = weights_message(agent, version, normalizer, false, if opts.sync { 0 } else { 1 })?;
+    let (weights_tx, _) = watch::channel(Arc::new(first));
+    let shared = Arc::new(Shared {
+        info,
+        config: config.clone(),
+        config_wire: soap_proto::TrainConfig::from(config),
+        spec,
+        token: opts.token.clone(),
+        registry: Mutex::new(Registry::new(config.ppo.n_envs, opts.sync)),
+        progress: Mutex::new(Progress::default()),
+        version: std::sync::atomic::AtomicU64::new(version),
+        chunks: chunk_tx,
+        queue_capacity: opts.queue_chunks,
+        decoded_budget: DecodedBudget::new(MAX_WAITING_DECODED_BYTES),
+        weights: weights_tx,
+        finished: std::sync::atomic::AtomicBool::new(false),
+    });
+    Ok((shared, chunk_rx))
+}
+
+/// Starts the runtime and the shm bridge, binds `opts.listen` (its address goes to
+/// `run_dir/listen.addr`) and spawns the gRPC server.
+fn serve(shared: &Arc<Shared>, opts: &ServeOptions, run_dir: &Path) -> Result<Serving> {
+    let runtime = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .thread_name("learner-grpc")
+        .build()
+        .context("cannot start the tokio runtime")?;
+    // Shared memory first: an actor that learns the run id from GetRunInfo must find the
+    // services already there.
+    let shm = if opts.shm {
+        Some(shm_bridge::start(Arc::clone(shared))?)
+    } else {
+        None
+    };
+    let listener = runtime
+        .block_on(tokio::net::TcpListener::bind(opts.listen))
+        .with_context(|| format!("cannot listen on {}", opts.listen))?;
+    let addr = listener.local_addr()?;
+    std::fs::write(run_dir.join("listen.addr"), addr.to_string()).context("cannot write listen.addr")?;
+    tracing::info!(
+        "run {} listening on {addr} ({} mode, {} envs)",
+        shared.info.run_id,
+        if opts.sync { "sync" } else { "async" },
+        shared.config.ppo.n_envs
+    );
+    let stop_server = CancellationToken::new();
+    let server = runtime.spawn(server::run_server(
+        Arc::clone(shared),
+        listener,
+        opts.clone(),
+        stop_server.clone(),
+    ));
+    Ok(Serving {
+        runtime,
+        shm,
+        server,
+        stop_server,
+        addr,
+    })
 }
 
 /// What every chunk of this run must look like, given one of its envs.

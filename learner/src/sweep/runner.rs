@@ -52,6 +52,7 @@ pub struct Outcome {
     pub interrupted: bool,
 }
 
+/// A child training one run of the plan.
 struct Running {
     index: usize,
     child: Child,
@@ -59,154 +60,24 @@ struct Running {
 
 /// Runs every unfinished run of `plan` with at most `jobs` children at once.
 pub fn run_all(plan: &Plan, jobs: usize, quiet: bool) -> Result<Outcome> {
-    let threads = child_threads(jobs);
     let exe = std::env::current_exe().context("cannot find the learner binary to run the sweep's runs")?;
-    let mut outcome = Outcome::default();
-    let mut queue = Vec::new();
-    let mut finished = vec![false; plan.runs.len()];
-    for (index, run) in plan.runs.iter().enumerate() {
-        match RunState::of(run) {
-            RunState::Done(_) => {
-                finished[index] = true;
-                outcome.skipped += 1;
-            }
-            RunState::Conflict(reason) => outcome.failed.push(Failure {
-                name: run.name.clone(),
-                reason,
-                log: log_path(run),
-            }),
-            state => queue.push((index, state)),
-        }
-    }
-    if outcome.skipped > 0 {
-        tracing::info!(
-            "[sweep] {} of {} runs finished before: skipped",
-            outcome.skipped,
-            plan.runs.len()
-        );
-    }
-    queue.reverse(); // popped from the back: runs start in plan order
-
+    let mut sweep = Sweep::new(plan, jobs, exe);
     let stop = CancellationToken::new();
-    let signals = tokio::runtime::Builder::new_current_thread()
-        .enable_all()
-        .build()
-        .context("cannot start the signal watcher")?;
-    let watcher = std::thread::Builder::new()
-        .name("sweep-signals".into())
-        .spawn({
-            let stop = stop.clone();
-            move || signals.block_on(shutdown::watch_signals(stop, None))
-        })
-        .context("cannot start the signal watcher")?;
-
+    let watcher = watch_signals(&stop)?;
     let total_steps: u64 = plan.runs.iter().map(|r| r.config.total_steps).sum();
     let mut progress = SweepProgress::new(plan.runs.len(), total_steps, quiet);
-    let mut running: Vec<Running> = Vec::new();
-    let mut live_steps = vec![0u64; plan.runs.len()];
-    let mut last_steps_read: Option<Instant> = None;
-    let mut stopping_since: Option<Instant> = None;
     loop {
-        if stop.is_cancelled() && stopping_since.is_none() {
-            stopping_since = Some(Instant::now());
-            outcome.interrupted = !(queue.is_empty() && running.is_empty());
-            if !running.is_empty() {
-                tracing::info!("[sweep] stopping: {} running runs checkpoint and exit", running.len());
-            }
-            for r in &running {
-                signal(&r.child, libc::SIGTERM);
-            }
+        if stop.is_cancelled() && sweep.stopping_since.is_none() {
+            sweep.begin_stopping();
         }
-        if let Some(since) = stopping_since {
-            if since.elapsed() > STOP_GRACE {
-                for r in &running {
-                    signal(&r.child, libc::SIGKILL);
-                }
-            }
-        }
-        let mut event = false;
-        let mut still = Vec::with_capacity(running.len());
-        for mut r in running {
-            match r.child.try_wait() {
-                Ok(None) => still.push(r),
-                Ok(Some(status)) => {
-                    event = true;
-                    let run = &plan.runs[r.index];
-                    match judge(run, status, stopping_since.is_some()) {
-                        Judged::Finished => {
-                            finished[r.index] = true;
-                            tracing::info!("[sweep] done {}", run.name);
-                        }
-                        Judged::Stopped => tracing::info!("[sweep] stopped {} (resumable)", run.name),
-                        Judged::Failed(reason) => {
-                            tracing::warn!("[sweep] FAILED {}: {reason}; log {}", run.name, log_path(run).display());
-                            outcome.failed.push(Failure {
-                                name: run.name.clone(),
-                                reason,
-                                log: log_path(run),
-                            });
-                        }
-                    }
-                }
-                Err(e) => {
-                    event = true;
-                    let run = &plan.runs[r.index];
-                    outcome.failed.push(Failure {
-                        name: run.name.clone(),
-                        reason: format!("cannot wait for the child: {e}"),
-                        log: log_path(run),
-                    });
-                }
-            }
-        }
-        running = still;
+        sweep.kill_after_grace();
+        let event = sweep.reap();
         // Started after reaping, so a finished run's slot is filled before progress is shown.
-        if stopping_since.is_none() {
-            while running.len() < jobs {
-                let Some((index, state)) = queue.pop() else { break };
-                let run = &plan.runs[index];
-                match spawn(&exe, run, &state, threads) {
-                    Ok(child) => {
-                        tracing::info!(
-                            "[sweep] start {} ({})",
-                            run.name,
-                            if state == RunState::Resume { "resumed" } else { "fresh" }
-                        );
-                        running.push(Running { index, child });
-                    }
-                    Err(e) => outcome.failed.push(Failure {
-                        name: run.name.clone(),
-                        reason: format!("cannot start: {e:#}"),
-                        log: log_path(run),
-                    }),
-                }
-            }
+        if sweep.stopping_since.is_none() {
+            sweep.fill_slots();
         }
-        if last_steps_read.is_none_or(|t| t.elapsed() >= STEPS_EVERY) || event {
-            last_steps_read = Some(Instant::now());
-            for r in &running {
-                live_steps[r.index] = steps_so_far(&plan.runs[r.index]);
-            }
-        }
-        let steps = plan
-            .runs
-            .iter()
-            .enumerate()
-            .map(|(i, run)| {
-                if finished[i] {
-                    run.config.total_steps
-                } else {
-                    live_steps[i]
-                }
-            })
-            .sum();
-        let now = Snapshot {
-            done: finished.iter().filter(|&&f| f).count(),
-            failed: outcome.failed.len(),
-            running: running.len(),
-            steps,
-        };
-        let over = running.is_empty() && (queue.is_empty() || stopping_since.is_some());
+        let now = sweep.snapshot(event);
+        let over = sweep.is_over();
         progress.show(now, event || over);
         if over {
             break;
@@ -216,7 +87,214 @@ pub fn run_all(plan: &Plan, jobs: usize, quiet: bool) -> Result<Outcome> {
     drop(progress);
     stop.cancel();
     let _ = watcher.join();
-    Ok(outcome)
+    Ok(sweep.outcome)
+}
+
+/// SIGINT/SIGTERM cancel `stop`, watched on a thread of its own (the sweep's loop sleeps).
+fn watch_signals(stop: &CancellationToken) -> Result<std::thread::JoinHandle<()>> {
+    let signals = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+        .context("cannot start the signal watcher")?;
+    std::thread::Builder::new()
+        .name("sweep-signals".into())
+        .spawn({
+            let stop = stop.clone();
+            move || signals.block_on(shutdown::watch_signals(stop, None))
+        })
+        .context("cannot start the signal watcher")
+}
+
+/// A sweep under way: the runs waiting, the children running, and what became of the others.
+struct Sweep<'a> {
+    plan: &'a Plan,
+    jobs: usize,
+    exe: PathBuf,
+    threads: usize,
+    outcome: Outcome,
+    /// Runs to start, popped from the back (so in plan order), with how to start each.
+    queue: Vec<(usize, RunState)>,
+    finished: Vec<bool>,
+    running: Vec<Running>,
+    /// The env steps of each running run's progress.csv when last read.
+    live_steps: Vec<u64>,
+    last_steps_read: Option<Instant>,
+    /// When a signal asked the sweep to stop.
+    stopping_since: Option<Instant>,
+}
+
+impl<'a> Sweep<'a> {
+    /// Sorts `plan`'s runs into finished before (skipped), in conflict (failed) and to run.
+    fn new(plan: &'a Plan, jobs: usize, exe: PathBuf) -> Self {
+        let mut outcome = Outcome::default();
+        let mut queue = Vec::new();
+        let mut finished = vec![false; plan.runs.len()];
+        for (index, run) in plan.runs.iter().enumerate() {
+            match RunState::of(run) {
+                RunState::Done(_) => {
+                    finished[index] = true;
+                    outcome.skipped += 1;
+                }
+                RunState::Conflict(reason) => outcome.failed.push(Failure {
+                    name: run.name.clone(),
+                    reason,
+                    log: log_path(run),
+                }),
+                state => queue.push((index, state)),
+            }
+        }
+        if outcome.skipped > 0 {
+            tracing::info!(
+                "[sweep] {} of {} runs finished before: skipped",
+                outcome.skipped,
+                plan.runs.len()
+            );
+        }
+        queue.reverse(); // popped from the back: runs start in plan order
+        Self {
+            plan,
+            jobs,
+            exe,
+            threads: child_threads(jobs),
+            outcome,
+            queue,
+            finished,
+            running: Vec::new(),
+            live_steps: vec![0; plan.runs.len()],
+            last_steps_read: None,
+            stopping_since: None,
+        }
+    }
+
+    /// A signal came: no new child starts, the running ones get SIGTERM to checkpoint and exit.
+    fn begin_stopping(&mut self) {
+        self.stopping_since = Some(Instant::now());
+        self.outcome.interrupted = !(self.queue.is_empty() && self.running.is_empty());
+        if !self.running.is_empty() {
+            tracing::info!(
+                "[sweep] stopping: {} running runs checkpoint and exit",
+                self.running.len()
+            );
+        }
+        for r in &self.running {
+            signal(&r.child, libc::SIGTERM);
+        }
+    }
+
+    /// Children still running [`STOP_GRACE`] after the stop get SIGKILL.
+    fn kill_after_grace(&self) {
+        if let Some(since) = self.stopping_since {
+            if since.elapsed() > STOP_GRACE {
+                for r in &self.running {
+                    signal(&r.child, libc::SIGKILL);
+                }
+            }
+        }
+    }
+
+    /// Collects the children that exited and judges each; whether any did.
+    fn reap(&mut self) -> bool {
+        let mut event = false;
+        let mut still = Vec::with_capacity(self.running.len());
+        for mut r in std::mem::take(&mut self.running) {
+            match r.child.try_wait() {
+                Ok(None) => still.push(r),
+                Ok(Some(status)) => {
+                    event = true;
+                    self.exited(r.index, status);
+                }
+                Err(e) => {
+                    event = true;
+                    let run = &self.plan.runs[r.index];
+                    self.outcome.failed.push(Failure {
+                        name: run.name.clone(),
+                        reason: format!("cannot wait for the child: {e}"),
+                        log: log_path(run),
+                    });
+                }
+            }
+        }
+        self.running = still;
+        event
+    }
+
+    /// Notes how the child of run `index` ended.
+    fn exited(&mut self, index: usize, status: ExitStatus) {
+        let run = &self.plan.runs[index];
+        match judge(run, status, self.stopping_since.is_some()) {
+            Judged::Finished => {
+                self.finished[index] = true;
+                tracing::info!("[sweep] done {}", run.name);
+            }
+            Judged::Stopped => tracing::info!("[sweep] stopped {} (resumable)", run.name),
+            Judged::Failed(reason) => {
+                tracing::warn!("[sweep] FAILED {}: {reason}; log {}", run.name, log_path(run).display());
+                self.outcome.failed.push(Failure {
+                    name: run.name.clone(),
+                    reason,
+                    log: log_path(run),
+                });
+            }
+        }
+    }
+
+    /// Starts queued runs until `jobs` children run or the queue is empty.
+    fn fill_slots(&mut self) {
+        while self.running.len() < self.jobs {
+            let Some((index, state)) = self.queue.pop() else { break };
+            let run = &self.plan.runs[index];
+            match spawn(&self.exe, run, &state, self.threads) {
+                Ok(child) => {
+                    tracing::info!(
+                        "[sweep] start {} ({})",
+                        run.name,
+                        if state == RunState::Resume { "resumed" } else { "fresh" }
+                    );
+                    self.running.push(Running { index, child });
+                }
+                Err(e) => self.outcome.failed.push(Failure {
+                    name: run.name.clone(),
+                    reason: format!("cannot start: {e:#}"),
+                    log: log_path(run),
+                }),
+            }
+        }
+    }
+
+    /// The figures of the progress line; the running runs' progress.csv files are read again
+    /// after an `event` or every [`STEPS_EVERY`].
+    fn snapshot(&mut self, event: bool) -> Snapshot {
+        if self.last_steps_read.is_none_or(|t| t.elapsed() >= STEPS_EVERY) || event {
+            self.last_steps_read = Some(Instant::now());
+            for r in &self.running {
+                self.live_steps[r.index] = steps_so_far(&self.plan.runs[r.index]);
+            }
+        }
+        let steps = self
+            .plan
+            .runs
+            .iter()
+            .enumerate()
+            .map(|(i, run)| {
+                if self.finished[i] {
+                    run.config.total_steps
+                } else {
+                    self.live_steps[i]
+                }
+            })
+            .sum();
+        Snapshot {
+            done: self.finished.iter().filter(|&&f| f).count(),
+            failed: self.outcome.failed.len(),
+            running: self.running.len(),
+            steps,
+        }
+    }
+
+    /// Nothing runs and nothing more will start.
+    fn is_over(&self) -> bool {
+        self.running.is_empty() && (self.queue.is_empty() || self.stopping_since.is_some())
+    }
 }
 
 enum Judged {

@@ -1,0 +1,98 @@
+//! [`Acting`]: the acting loop of one session, newest weights → collect one chunk per env
+//! slice → send, until training is over.
+use crate::failure::{fatal, lost, Failure};
+use crate::heartbeat::Heartbeat;
+use crate::kept::Kept;
+use crate::link::Link;
+use crate::run_setup::RunSetup;
+use crate::slice_envs::SliceEnvs;
+use anyhow::anyhow;
+use soap_common::model::InferenceNet;
+use soap_proto::Weights;
+use std::time::Duration;
+use tokio::runtime::Runtime;
+
+/// The acting loop's state within one session.
+pub(crate) struct Acting {
+    /// This actor's id in the run.
+    pub(crate) actor_id: u64,
+    /// The secret its chunks carry.
+    pub(crate) secret: prost::bytes::Bytes,
+    /// A synchronous run: one chunk per slice and version.
+    pub(crate) sync: bool,
+    /// Async budget: chunks per slice on one version.
+    pub(crate) per_version: usize,
+    /// The newest weights' version and network.
+    pub(crate) policy: Option<(u64, InferenceNet)>,
+    /// Sequence number of the next chunk.
+    pub(crate) seq: u64,
+}
+
+impl Acting {
+    /// Collects and sends chunks until training is over or the link or heartbeat fails.
+    pub(crate) fn act(
+        &mut self,
+        rt: &Runtime,
+        run: &RunSetup,
+        link: &mut Link,
+        beat: &Heartbeat,
+        kept: &mut Kept,
+        envs: &mut Vec<SliceEnvs>,
+    ) -> Result<(), Failure> {
+        loop {
+            if let Some(w) = link.latest_weights().map_err(|e| lost(e, beat))? {
+                if w.finished {
+                    return Ok(());
+                }
+                self.apply_weights(&w, run, envs)?;
+            }
+            if beat.is_finished() {
+                return Ok(());
+            }
+            if let Some(e) = beat.failure() {
+                return Err(lost(anyhow!(e), beat));
+            }
+            if let Some(slices) = beat.take_slices().filter(|_| self.sync) {
+                crate::grant::check(&slices, run.chunk_steps, run.obs_dim).map_err(|e| fatal(anyhow!(e)))?;
+                let current = std::mem::take(envs);
+                *envs = kept.reconcile_from(current, &slices, run).map_err(fatal)?;
+            }
+            let Some((version, net)) = self.policy.as_ref() else {
+                link.wait_weights(rt, Duration::from_millis(20));
+                continue;
+            };
+            let version = *version;
+            let Some(slice) = envs.iter_mut().find(|s| s.ready(version, self.sync, self.per_version)) else {
+                link.wait_weights(rt, Duration::from_millis(20));
+                continue;
+            };
+            slice.rollout.version = version;
+            slice.collector.collect(net, &mut slice.rollout).map_err(fatal)?;
+            let chunk = slice.encode(self.actor_id, self.seq, self.secret.clone());
+            link.send(rt, chunk).map_err(|error| lost(error, beat))?;
+            slice.sent(version);
+            self.seq += 1;
+        }
+    }
+
+    /// New weights: the async budget, the run's normalisation statistics, the network.
+    fn apply_weights(&mut self, w: &Weights, run: &RunSetup, envs: &mut [SliceEnvs]) -> Result<(), Failure> {
+        if w.chunk_budget > 0 {
+            self.per_version = w.chunk_budget as usize;
+        }
+        if let (Some(msg), true) = (&w.normalizer, run.config.ppo.normalize) {
+            let global = soap_proto::norm::from_wire(msg.clone())
+                .map_err(|e| fatal(anyhow!("normaliser from the learner: {e}")))?;
+            for s in envs.iter_mut() {
+                s.install_normalizer(&global);
+            }
+        }
+        if self.policy.as_ref().is_none_or(|(v, _)| *v != w.version) {
+            let tensors = soap_proto::weights::decode(&w.safetensors).map_err(fatal)?;
+            let net = InferenceNet::from_tensors(&run.spec, &tensors)
+                .map_err(|e| fatal(anyhow!("weights do not fit the network: {e}")))?;
+            self.policy = Some((w.version, net));
+        }
+        Ok(())
+    }
+}
