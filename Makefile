@@ -48,9 +48,15 @@ run: build
 	@cat $(RUN_DIR)/summary.json; echo
 
 ## test: lint, the Kubernetes manifests, then the whole suite (unit, reference-vector, gymnasium
-## parity, training smoke, black-box CLI, hostile probe).
+## parity, training smoke, black-box CLI, hostile probe), then the short fault schedule against the
+## compose cluster (make fault-schedule-short, ~2 min) when a Docker daemon is reachable.
 test: setup build lint k8s-validate
 	$(MAKE) --no-print-directory test-run
+	@if docker info >/dev/null 2>&1; then \
+	  $(MAKE) --no-print-directory fault-schedule-short; \
+	else \
+	  echo "SKIP  fault-schedule-short: no Docker daemon reachable (docker info failed)"; \
+	fi
 
 ## test-run: the suite alone. With cargo-nextest (`make tools`): one process per test and the
 ## timeouts of .config/nextest.toml. Without it: `cargo test` on the same targets nextest runs
