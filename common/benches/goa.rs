@@ -8,7 +8,7 @@ use std::hint::black_box;
 use criterion::{Criterion, Throughput};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use soap_common::option_math::{alpha_from, goa, soap_gae, zeta_forward, StreamInputs, ZetaTrace};
+use soap_common::option_math::{alpha_from, goa, soap_gae, zeta_forward_owned, StreamInputs};
 
 const N_OPTIONS: usize = 4;
 const N_ENVS: usize = 8;
@@ -56,20 +56,8 @@ impl Stream {
                 }
             })
             .collect();
-        let (mut zeta, mut alpha, mut after) = (vec![0.0; t_len * n], vec![0.0; t_len], vec![0.0; n]);
         let zeta0 = [1.0 / n as f32; N_OPTIONS];
-        zeta_forward(
-            n,
-            &zeta0,
-            &log_pi,
-            &psi,
-            &done,
-            ZetaTrace {
-                zeta: &mut zeta,
-                alpha: &mut alpha,
-                zeta_after: &mut after,
-            },
-        );
+        let (zeta, mut alpha, _) = zeta_forward_owned(n, &zeta0, &log_pi, &psi, &done);
         alpha_from(n, &zeta, &log_pi, &psi, &mut alpha);
         Self {
             zeta,

@@ -13,7 +13,7 @@ use soap_common::candle_core::{DType, Device, Tensor};
 use soap_common::candle_nn::VarMap;
 use soap_common::env::Space;
 use soap_common::model::{OptionPolicy, PolicySpec};
-use soap_common::option_math::{goa, zeta_forward, StreamInputs, ZetaTrace};
+use soap_common::option_math::{goa, zeta_forward_owned, StreamInputs};
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -156,19 +156,7 @@ fn check(spec: &PolicySpec, t_len: usize, seed: u64) {
     let psi = v1(&model.transition(&feats, &traj.actions).unwrap());
 
     // Independent check of the candle recursion against option_math's causal forward.
-    let (mut zeta_ref, mut alpha_ref, mut after) = (vec![0.0; t_len * n], vec![0.0; t_len], vec![0.0; n]);
-    zeta_forward(
-        n,
-        &vec![1.0 / n as f64; n],
-        &log_pi,
-        &psi,
-        &traj.done,
-        ZetaTrace {
-            zeta: &mut zeta_ref,
-            alpha: &mut alpha_ref,
-            zeta_after: &mut after,
-        },
-    );
+    let (zeta_ref, alpha_ref, _) = zeta_forward_owned(n, &vec![1.0 / n as f64; n], &log_pi, &psi, &traj.done);
     for (a, b) in zeta.iter().chain(&alpha).zip(zeta_ref.iter().chain(&alpha_ref)) {
         assert!((a - b).abs() < 1e-12 * (1.0 + b.abs()), "ζ/α recursion: {a} vs {b}");
     }

@@ -12,7 +12,7 @@ use std::path::{Path, PathBuf};
 
 use serde_json::Value;
 use soap_common::config::Algo;
-use soap_common::option_math::{alpha_from, zeta_forward, StreamInputs, Targets, ZetaTrace};
+use soap_common::option_math::{alpha_from, zeta_forward_owned, StreamInputs, Targets};
 
 /// Relative tolerance the reference vectors are specified to, in f64.
 const REL_TOL: f64 = 1e-9;
@@ -170,19 +170,7 @@ fn check_file(path: &Path) -> Result<usize, String> {
     }
 
     // ζ from the causal forward starting at zeta0.
-    let (mut zeta, mut alpha, mut zeta_after) = (vec![0.0; t_len * n], vec![0.0; t_len], vec![0.0; n]);
-    zeta_forward(
-        n,
-        &zeta0,
-        &log_pi,
-        &psi,
-        &done,
-        ZetaTrace {
-            zeta: &mut zeta,
-            alpha: &mut alpha,
-            zeta_after: &mut zeta_after,
-        },
-    );
+    let (zeta, alpha, zeta_after) = zeta_forward_owned(n, &zeta0, &log_pi, &psi, &done);
 
     // The backward passes read ζ as recorded; feeding them the reference ζ keeps a forward
     // discrepancy from being reported again in every later field.

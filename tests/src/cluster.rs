@@ -35,6 +35,12 @@ impl Proc {
         assert!(ok.success(), "kill -{name} failed");
     }
 
+    /// SIGTERM, then its exit code within 20 s (None if still running).
+    pub fn stop(&mut self) -> Option<i32> {
+        self.signal("TERM");
+        self.wait_exit(Duration::from_secs(20))
+    }
+
     /// Waits up to `timeout` for the process to exit; its exit code, or None if still running.
     pub fn wait_exit(&mut self, timeout: Duration) -> Option<i32> {
         let deadline = Instant::now() + timeout;

@@ -84,11 +84,9 @@ fn killed_actor_is_survived_and_a_restarted_one_contributes() {
     wait_run_completes(&mut l, &dir, 60_000, [&mut survivor, &mut replacement]);
 }
 
-/// `kill -9` of the learner: restarted with `--resume` on the same address it continues from
-/// its checkpoint, and the running actors reconnect by themselves.
-#[test]
-fn killed_learner_resumes_and_actors_reconnect() {
-    let dir = scratch_dir("fault-learner");
+/// An async 40k-step CartPole PPO run with a checkpoint every 2 updates, and one actor over
+/// each transport: the learner, its URL and address, and the shm and gRPC actors.
+fn async_run_with_two_actors(dir: &Path) -> (Proc, String, String, Proc, Proc) {
     let mut args = CARTPOLE_2_ENVS.to_vec();
     args.extend_from_slice(&[
         "--async",
@@ -99,10 +97,19 @@ fn killed_learner_resumes_and_actors_reconnect() {
         "--checkpoint-every",
         "2",
     ]);
-    let (mut l, url) = start_learner(&dir, "127.0.0.1:0", &args);
+    let (l, url) = start_learner(dir, "127.0.0.1:0", &args);
     let addr = url.trim_start_matches("http://").to_string();
-    let mut a = start_actor(&url, &["--envs", "1", "--transport", "shm"]);
-    let mut b = start_actor(&url, &["--envs", "1", "--transport", "grpc"]);
+    let a = start_actor(&url, &["--envs", "1", "--transport", "shm"]);
+    let b = start_actor(&url, &["--envs", "1", "--transport", "grpc"]);
+    (l, url, addr, a, b)
+}
+
+/// `kill -9` of the learner: restarted with `--resume` on the same address it continues from
+/// its checkpoint, and the running actors reconnect by themselves.
+#[test]
+fn killed_learner_resumes_and_actors_reconnect() {
+    let dir = scratch_dir("fault-learner");
+    let (mut l, url, addr, mut a, mut b) = async_run_with_two_actors(&dir);
     wait_until(Duration::from_secs(60), "a few checkpoints", || {
         status(&url).is_some_and(|s| s["checkpoints"].as_u64() >= Some(2))
     });
@@ -142,20 +149,7 @@ fn killed_learner_resumes_and_actors_reconnect() {
 #[test]
 fn a_stopped_learner_keeps_its_actors_for_the_restart() {
     let dir = scratch_dir("fault-stop-restart");
-    let mut args = CARTPOLE_2_ENVS.to_vec();
-    args.extend_from_slice(&[
-        "--async",
-        "--actor-timeout",
-        "3",
-        "--total-steps",
-        "40000",
-        "--checkpoint-every",
-        "2",
-    ]);
-    let (mut l, url) = start_learner(&dir, "127.0.0.1:0", &args);
-    let addr = url.trim_start_matches("http://").to_string();
-    let mut a = start_actor(&url, &["--envs", "1", "--transport", "shm"]);
-    let mut b = start_actor(&url, &["--envs", "1", "--transport", "grpc"]);
+    let (mut l, url, addr, mut a, mut b) = async_run_with_two_actors(&dir);
     wait_both_contributing(&url);
     l.signal("TERM");
     assert_eq!(

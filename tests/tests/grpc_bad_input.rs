@@ -37,21 +37,25 @@ async fn health_status(url: &str, service: &str) -> i32 {
         .status
 }
 
-#[test]
-fn bad_chunks_are_refused_counted_and_harmless() {
-    let dir = scratch_dir("grpc-bad-input");
-    let args = corridor_l3_soap(&[
+/// A corridor-l3 SOAP learner for a probing client (seed 1, a budget no test reaches, gRPC only,
+/// actors silent for two minutes before they are lost) with `extra` flags, in scratch dir `name`.
+fn probed_learner(name: &str, extra: &[&str]) -> (soap_tests::cluster::Proc, String) {
+    let mut args = corridor_l3_soap(&[
         "--seed",
         "1",
         "--total-steps",
         "1000000",
         "--no-shm",
-        "--token",
-        TOKEN,
         "--actor-timeout",
         "120",
     ]);
-    let (mut learner, url) = start_learner(&dir, "127.0.0.1:0", &args);
+    args.extend_from_slice(extra);
+    start_learner(&scratch_dir(name), "127.0.0.1:0", &args)
+}
+
+#[test]
+fn bad_chunks_are_refused_counted_and_harmless() {
+    let (mut learner, url) = probed_learner("grpc-bad-input", &["--token", TOKEN]);
     current_thread_rt().block_on(async {
         let mut client = connect(&url, Some(TOKEN), None, 256 << 20).await.expect("connect");
         let info = client.get_run_info(RunInfoRequest {}).await.unwrap().into_inner();
@@ -203,8 +207,7 @@ fn bad_chunks_are_refused_counted_and_harmless() {
         let (r, _, _) = counters(&mut client).await;
         assert_eq!(r, rejected, "the good chunk is not counted as rejected");
     });
-    learner.signal("TERM");
-    assert_eq!(learner.wait_exit(Duration::from_secs(20)), Some(0));
+    assert_eq!(learner.stop(), Some(0));
 }
 
 /// On the shared-memory path there is no caller to answer: bad payloads (undecodable bytes, a
@@ -249,8 +252,7 @@ fn bad_shm_chunks_are_dropped_and_counted() {
         }
         assert_eq!(counters(&mut client).await.0, 2);
     });
-    learner.signal("TERM");
-    assert_eq!(learner.wait_exit(Duration::from_secs(20)), Some(0));
+    assert_eq!(learner.stop(), Some(0));
 }
 
 /// The next weights version on `weights`, within 30 s.
@@ -268,20 +270,7 @@ async fn next(weights: &mut tonic::Streaming<soap_proto::Weights>) -> soap_proto
 /// fills the batch does, with exactly its count.
 #[test]
 fn normaliser_reports_count_only_with_chunks_trained_on() {
-    let dir = scratch_dir("grpc-norm-reports");
-    let args = corridor_l3_soap(&[
-        "--seed",
-        "1",
-        "--total-steps",
-        "1000000",
-        "--no-shm",
-        "--sync",
-        "--set",
-        "ppo.normalize=true",
-        "--actor-timeout",
-        "120",
-    ]);
-    let (mut learner, url) = start_learner(&dir, "127.0.0.1:0", &args);
+    let (mut learner, url) = probed_learner("grpc-norm-reports", &["--sync", "--set", "ppo.normalize=true"]);
     current_thread_rt().block_on(async {
         let mut client = connect(&url, None, None, 256 << 20).await.expect("connect");
         let info = client.get_run_info(RunInfoRequest {}).await.unwrap().into_inner();
@@ -337,6 +326,5 @@ fn normaliser_reports_count_only_with_chunks_trained_on() {
             "only the two chunks trained on count, not the stale ones"
         );
     });
-    learner.signal("TERM");
-    assert_eq!(learner.wait_exit(Duration::from_secs(20)), Some(0));
+    assert_eq!(learner.stop(), Some(0));
 }

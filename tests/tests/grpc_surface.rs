@@ -41,8 +41,7 @@ fn reflection_lists_the_learner_and_health_services() {
     for want in ["soap.v1.Learner", "grpc.health.v1.Health"] {
         assert!(names.iter().any(|n| n == want), "{want} not in {names:?}");
     }
-    learner.signal("TERM");
-    assert_eq!(learner.wait_exit(Duration::from_secs(20)), Some(0));
+    assert_eq!(learner.stop(), Some(0));
 }
 
 /// A learner with a certificate; an actor and the status CLI verify it with the CA, a client

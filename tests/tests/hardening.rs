@@ -118,8 +118,7 @@ fn forged_misrouted_and_replayed_chunks_are_refused() {
         let a_row = s.actors.iter().find(|r| r.id == a.actor_id).unwrap();
         assert_eq!(a_row.chunks, 1, "only a's own chunk was accepted");
     });
-    l.signal("TERM");
-    assert_eq!(l.wait_exit(Duration::from_secs(20)), Some(0));
+    assert_eq!(l.stop(), Some(0));
 }
 
 /// Start-up refusals: one line on stderr and exit code 2.
@@ -168,8 +167,7 @@ fn insecure_listen_and_weak_tokens_are_refused() {
     );
     // --insecure is an explicit choice; a loopback address needs no token.
     let (mut open, _) = start_learner(&run, "0.0.0.0:0", &corridor_l3_soap(&["--insecure"]));
-    open.signal("TERM");
-    assert_eq!(open.wait_exit(Duration::from_secs(20)), Some(0));
+    assert_eq!(open.stop(), Some(0));
 }
 
 fn status_cli(url: &str, extra: &[&str]) -> bool {
@@ -196,14 +194,12 @@ fn status_is_protected_when_a_token_is_set() {
     let (mut l, url) = start_learner(&run, "127.0.0.1:0", &args);
     assert!(!status_cli(&url, &[]), "status without the token");
     assert!(status_cli(&url, &["--token-file", &tf]), "status with the token file");
-    l.signal("TERM");
-    assert_eq!(l.wait_exit(Duration::from_secs(20)), Some(0));
+    assert_eq!(l.stop(), Some(0));
     let mut public = args.clone();
     public.push("--public-status");
     let (mut l, url) = start_learner(&run2, "127.0.0.1:0", &public);
     assert!(status_cli(&url, &[]), "--public-status answers without the token");
-    l.signal("TERM");
-    assert_eq!(l.wait_exit(Duration::from_secs(20)), Some(0));
+    assert_eq!(l.stop(), Some(0));
 }
 
 /// 300 idle weight streams and 3,000 registrations: registration is rate-limited, the actor
@@ -301,8 +297,7 @@ fn status_answers_under_idle_streams_and_a_registration_flood() {
         assert_eq!(row.name, "evil[2Jname", "control characters stripped");
         drop(idle);
     });
-    l.signal("TERM");
-    assert_eq!(l.wait_exit(Duration::from_secs(20)), Some(0));
+    assert_eq!(l.stop(), Some(0));
 }
 
 /// A "learner" that accepts connections and never answers (a half-open peer): the actor gives
@@ -476,8 +471,7 @@ fn silent_sockets_cannot_hold_the_connection_slots() {
     };
     assert!(closed, "a silent socket is still open");
     drop(silent);
-    l.signal("TERM");
-    assert_eq!(l.wait_exit(Duration::from_secs(20)), Some(0));
+    assert_eq!(l.stop(), Some(0));
 }
 
 /// The token is checked on the request headers, before any body: over raw HTTP/2, a chunk stream
@@ -540,8 +534,7 @@ fn the_token_is_checked_before_any_body_is_read() {
             );
         }
     });
-    l.signal("TERM");
-    assert_eq!(l.wait_exit(Duration::from_secs(20)), Some(0));
+    assert_eq!(l.stop(), Some(0));
 }
 
 /// The server holds at most 2,048 connections: with that many open and live (HTTP/2 handshakes
@@ -579,8 +572,7 @@ fn the_connection_cap_holds_and_frees() {
         tokio::time::sleep(Duration::from_millis(300)).await;
         assert!(open(addr.clone()).await.is_some(), "room again once connections close");
     });
-    l.signal("TERM");
-    assert_eq!(l.wait_exit(Duration::from_secs(20)), Some(0));
+    assert_eq!(l.stop(), Some(0));
 }
 
 /// Opens an HTTP/2 session to `addr` (h2 answers the server's pings, as a live client would)
@@ -677,8 +669,7 @@ fn connections_without_the_token_are_closed_after_the_deadline() {
             "the tokened session still serves"
         );
     });
-    l.signal("TERM");
-    assert_eq!(l.wait_exit(Duration::from_secs(20)), Some(0));
+    assert_eq!(l.stop(), Some(0));
 }
 
 /// Against a TLS learner with a token: 2,100 silent TCP sockets and 50 TLS handshakes stalled
@@ -758,6 +749,5 @@ fn silent_sockets_and_stalled_tls_handshakes_cannot_hold_the_slots() {
         assert!(closed, "a stalled TLS handshake is still open");
     }
     assert!(started.elapsed() < Duration::from_secs(20));
-    l.signal("TERM");
-    assert_eq!(l.wait_exit(Duration::from_secs(20)), Some(0));
+    assert_eq!(l.stop(), Some(0));
 }

@@ -38,4 +38,4 @@ pub use option_gae::{option_gae, soap_gae};
 pub use ppoem::ppoem_posterior;
 pub use stream::StreamInputs;
 pub use targets::Targets;
-pub use zeta::{alpha_from, zeta_forward, zeta_step, ZetaTrace};
+pub use zeta::{alpha_from, zeta_forward, zeta_forward_owned, zeta_step, ZetaTrace};

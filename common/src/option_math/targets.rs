@@ -235,27 +235,15 @@ fn taken_option_views<F: Float>(inp: &StreamInputs<'_, F>, low: &[F], gae: &mut 
 #[cfg(test)]
 mod tests {
     use super::super::test_support::{OwnedStream, ReferenceCase};
-    use super::super::zeta::{zeta_forward, ZetaTrace};
+    use super::super::zeta::zeta_forward_owned;
     use super::*;
 
     /// A reference case's stream in precision F, with ζ from the causal forward.
     fn stream_of<F: Float>(case: &ReferenceCase) -> OwnedStream<F> {
         let cast = |v: &[f64]| v.iter().map(|&x| F::from(x).expect("finite")).collect::<Vec<F>>();
-        let (n, t_len) = (case.n, case.reward.len());
+        let n = case.n;
         let (log_pi, psi) = (cast(&case.log_pi), cast(&case.psi));
-        let (mut zeta, mut alpha, mut after) = (vec![F::zero(); t_len * n], vec![F::zero(); t_len], vec![F::zero(); n]);
-        zeta_forward(
-            n,
-            &cast(&case.zeta0),
-            &log_pi,
-            &psi,
-            &case.done,
-            ZetaTrace {
-                zeta: &mut zeta,
-                alpha: &mut alpha,
-                zeta_after: &mut after,
-            },
-        );
+        let (zeta, _, _) = zeta_forward_owned(n, &cast(&case.zeta0), &log_pi, &psi, &case.done);
         OwnedStream {
             n,
             gamma: F::from(case.gamma).expect("finite"),

@@ -12,7 +12,7 @@ use rand_chacha::ChaCha8Rng;
 use serde_json::Value;
 
 use super::stream::StreamInputs;
-use super::zeta::{zeta_forward, ZetaTrace};
+use super::zeta::zeta_forward_owned;
 
 /// One stream's arrays in precision F with its γ and λ, owned by a test so that it can hand the
 /// backward passes a [`StreamInputs`] view as often as it likes.
@@ -101,19 +101,7 @@ impl RandomStream {
         let mut zeta0: Vec<f64> = (0..n).map(|_| rng.random_range(0.1..1.0)).collect();
         let total: f64 = zeta0.iter().sum();
         zeta0.iter_mut().for_each(|x| *x /= total);
-        let (mut zeta, mut alpha, mut zeta_after) = (vec![0.0; t_len * n], vec![0.0; t_len], vec![0.0; n]);
-        zeta_forward(
-            n,
-            &zeta0,
-            &log_pi,
-            &psi,
-            &done,
-            ZetaTrace {
-                zeta: &mut zeta,
-                alpha: &mut alpha,
-                zeta_after: &mut zeta_after,
-            },
-        );
+        let (zeta, alpha, zeta_after) = zeta_forward_owned(n, &zeta0, &log_pi, &psi, &done);
         Self {
             stream: OwnedStream {
                 n,

@@ -114,6 +114,26 @@ pub fn zeta_forward<F: Float>(n: usize, zeta0: &[F], log_pi: &[F], psi: &[F], do
     }
 }
 
+/// [`zeta_forward`] into new buffers: (ζ_t T×n, α_t T, ζ after the last step n).
+pub fn zeta_forward_owned<F: Float>(
+    n: usize,
+    zeta0: &[F],
+    log_pi: &[F],
+    psi: &[F],
+    done: &[bool],
+) -> (Vec<F>, Vec<F>, Vec<F>) {
+    let t_len = done.len();
+    let (mut zeta, mut alpha, mut zeta_after) =
+        (vec![F::zero(); t_len * n], vec![F::zero(); t_len], vec![F::zero(); n]);
+    let out = ZetaTrace {
+        zeta: &mut zeta,
+        alpha: &mut alpha,
+        zeta_after: &mut zeta_after,
+    };
+    zeta_forward(n, zeta0, log_pi, psi, done, out);
+    (zeta, alpha, zeta_after)
+}
+
 /// α_t = Σ_{z,z'} ζ_t(z) P_t[z,z'] from stored ζ (the learner recomputes α from what the actor
 /// recorded, so it needs no α field in the trajectory format).
 ///
