@@ -425,6 +425,26 @@ fn a_sync_actor_that_sends_no_chunks_loses_its_slots_and_the_run_advances() {
     assert!(soap_tests::summary(&dir)["env_steps"].as_u64().unwrap() >= 1024);
 }
 
+/// Whether a Register on a new connection to `url` succeeds within 5 s (tried every 100 ms).
+fn registers_within_5_s(url: &str, token: Option<&str>, ca: Option<&[u8]>) -> bool {
+    let started = Instant::now();
+    rt().block_on(async {
+        while started.elapsed() < Duration::from_secs(5) {
+            if let Ok(mut client) = connect(url, token, ca, 64 << 20).await {
+                if client
+                    .register(registration("after-flood", Transport::Grpc))
+                    .await
+                    .is_ok()
+                {
+                    return true;
+                }
+            }
+            tokio::time::sleep(Duration::from_millis(100)).await;
+        }
+        false
+    })
+}
+
 /// 2,100 silent TCP sockets (more than the 2,048-connection cap) must not lock actors out: each
 /// is closed once it has sent nothing for the first-bytes deadline, and a Register on a new
 /// connection succeeds within 5 s.
@@ -440,22 +460,7 @@ fn silent_sockets_cannot_hold_the_connection_slots() {
         .filter_map(|_| std::net::TcpStream::connect(&addr).ok())
         .collect();
     assert!(silent.len() >= 2048, "opened {} sockets", silent.len());
-    let started = Instant::now();
-    let registered = rt().block_on(async {
-        while started.elapsed() < Duration::from_secs(5) {
-            if let Ok(mut client) = connect(&url, None, None, 64 << 20).await {
-                if client
-                    .register(registration("after-flood", Transport::Grpc))
-                    .await
-                    .is_ok()
-                {
-                    return true;
-                }
-            }
-            tokio::time::sleep(Duration::from_millis(100)).await;
-        }
-        false
-    });
+    let registered = registers_within_5_s(&url, None, None);
     assert!(registered, "no Register succeeded within 5 s of 2,100 silent sockets");
     // The silent ones were closed by the learner: past what the server wrote (its HTTP/2
     // settings), a read sees the end or a reset, not a timeout.
@@ -714,21 +719,7 @@ fn silent_sockets_and_stalled_tls_handshakes_cannot_hold_the_slots() {
     assert!(silent.len() >= 2000, "opened {} sockets", silent.len());
     let ca = std::fs::read(&cert_pem).unwrap();
     let started = Instant::now();
-    let registered = rt().block_on(async {
-        while started.elapsed() < Duration::from_secs(5) {
-            if let Ok(mut client) = connect(&https, Some(TOKEN), Some(&ca), 64 << 20).await {
-                if client
-                    .register(registration("after-flood", Transport::Grpc))
-                    .await
-                    .is_ok()
-                {
-                    return true;
-                }
-            }
-            tokio::time::sleep(Duration::from_millis(100)).await;
-        }
-        false
-    });
+    let registered = registers_within_5_s(&https, Some(TOKEN), Some(&ca));
     assert!(
         registered,
         "no tokened Register over TLS within 5 s of 2,100 silent sockets and 50 stalled handshakes"
