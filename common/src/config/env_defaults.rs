@@ -1,4 +1,5 @@
-//! The paper's per-environment hyperparameters (SB3 defaults plus rl-zoo's tuned settings).
+//! The paper's per-environment hyperparameters (SB3 defaults plus rl-zoo's tuned settings), as
+//! data in `env_defaults.toml`.
 //!
 //! Corridor: the paper's settings (n_envs 1, n_steps 64, batch 256, λ = 1, no entropy bonus) and
 //! budgets 8k/40k/100k for L = 3/10/20. CartPole-v1: rl-zoo's `ppo.yml` entry. LunarLander-v3
@@ -43,118 +44,73 @@ pub fn is_atari_id(gym_id: &str) -> bool {
     gym_id.starts_with("ALE/") || gym_id.contains("NoFrameskip-v")
 }
 
+/// The entries of `env_defaults.toml`, parsed once.
+fn entries() -> &'static toml::Table {
+    static ENTRIES: std::sync::OnceLock<toml::Table> = std::sync::OnceLock::new();
+    ENTRIES.get_or_init(|| {
+        include_str!("env_defaults.toml")
+            .parse()
+            .expect("env_defaults.toml is valid TOML")
+    })
+}
+
+/// One entry of `env_defaults.toml`: its `total_steps` and its `ppo`, `model`, `gym` tables.
+fn entry(t: &toml::Table) -> EnvDefaults {
+    let table = |key: &str| t.get(key).and_then(toml::Value::as_table).cloned().unwrap_or_default();
+    EnvDefaults {
+        ppo: table("ppo"),
+        model: table("model"),
+        gym: table("gym"),
+        total_steps: steps(t.get("total_steps")),
+    }
+}
+
+fn steps(v: Option<&toml::Value>) -> u64 {
+    let steps = v
+        .and_then(toml::Value::as_integer)
+        .expect("every entry has total_steps");
+    u64::try_from(steps).expect("total_steps is positive")
+}
+
+/// The entry named `key` at the top of `env_defaults.toml`.
+fn named(key: &str) -> &'static toml::Table {
+    entries()
+        .get(key)
+        .and_then(toml::Value::as_table)
+        .expect("env_defaults.toml has the corridor, atari and default entries")
+}
+
 /// Defaults for an env id; ids without tuned settings get SB3's defaults and 1M steps.
 ///
 /// A bridged id `gym:ID` gets the settings of `ID` (so `gym:CartPole-v1` trains exactly as the
 /// native `CartPole-v1`); `LunarLander-v3` gets rl-zoo's `LunarLander-v2` entry, the paper's.
 pub fn env_defaults(env_id: &str) -> EnvDefaults {
     let env_id = crate::env::gym::gym_id(env_id).unwrap_or(env_id);
-    let table = |s: &str| -> toml::Table { s.parse().expect("built-in defaults are valid TOML") };
     if let Some(len) = env_id.strip_prefix("corridor-l").and_then(|l| l.parse::<u64>().ok()) {
-        let total_steps = match len {
-            0..=3 => 8_000,
-            4..=10 => 40_000,
-            _ => 100_000,
-        };
-        return EnvDefaults {
-            ppo: table("n_envs = 1\nn_steps = 64\nbatch_size = 256\ngae_lambda = 1.0\nent_coef = 0.0"),
-            model: toml::Table::new(),
-            gym: toml::Table::new(),
-            total_steps,
-        };
+        let corridor = named("corridor");
+        let mut d = entry(corridor);
+        let budget = corridor
+            .get("budget")
+            .and_then(toml::Value::as_array)
+            .into_iter()
+            .flatten();
+        if let Some(row) = budget.filter_map(toml::Value::as_table).find(|row| {
+            row.get("up_to")
+                .and_then(toml::Value::as_integer)
+                .is_some_and(|up_to| len as i64 <= up_to)
+        }) {
+            d.total_steps = steps(row.get("total_steps"));
+        }
+        return d;
     }
     if is_atari_id(env_id) {
-        return EnvDefaults {
-            ppo: table(
-                "n_envs = 8\nn_steps = 128\nbatch_size = 256\nn_epochs = 4\nlearning_rate = \"lin_2.5e-4\"\n\
-                 clip_range = \"lin_0.1\"\nvf_coef = 0.5\nent_coef = 0.01",
-            ),
-            model: table("net_arch = []"),
-            gym: toml::Table::new(),
-            total_steps: 10_000_000,
-        };
+        return entry(named("atari"));
     }
-    match env_id {
-        "CartPole-v1" => EnvDefaults {
-            ppo: table(
-                "n_envs = 8\nn_steps = 32\nbatch_size = 256\ngae_lambda = 0.8\ngamma = 0.98\n\
-                 n_epochs = 20\nent_coef = 0.0\nlearning_rate = \"lin_1e-3\"\nclip_range = \"lin_0.2\"",
-            ),
-            model: toml::Table::new(),
-            gym: toml::Table::new(),
-            total_steps: 100_000,
-        },
-        "LunarLander-v3" => EnvDefaults {
-            ppo: table(
-                "n_envs = 16\nn_steps = 1024\nbatch_size = 64\ngae_lambda = 0.98\ngamma = 0.999\n\
-                 n_epochs = 4\nent_coef = 0.01",
-            ),
-            model: toml::Table::new(),
-            gym: toml::Table::new(),
-            total_steps: 1_000_000,
-        },
-        "HalfCheetah-v5" => mujoco_rl_zoo_net(
-            "n_steps = 512\nbatch_size = 64\ngamma = 0.98\nlearning_rate = 2.0633e-05\n\
-             ent_coef = 0.000401762\nclip_range = 0.1\nn_epochs = 20\ngae_lambda = 0.92\n\
-             max_grad_norm = 0.8\nvf_coef = 0.58096\nlog_std_init = -2.0",
-        ),
-        "Hopper-v5" => mujoco_rl_zoo_net(
-            "n_steps = 512\nbatch_size = 32\ngamma = 0.999\nlearning_rate = 9.80828e-05\n\
-             ent_coef = 0.00229519\nclip_range = 0.2\nn_epochs = 5\ngae_lambda = 0.99\n\
-             max_grad_norm = 0.7\nvf_coef = 0.835671\nlog_std_init = -2.0",
-        ),
-        "Walker2d-v5" => mujoco(
-            "n_steps = 512\nbatch_size = 32\ngamma = 0.99\nlearning_rate = 5.05041e-05\n\
-             ent_coef = 0.000585045\nclip_range = 0.1\nn_epochs = 20\ngae_lambda = 0.95\n\
-             max_grad_norm = 1.0\nvf_coef = 0.871923",
-        ),
-        "Humanoid-v5" => mujoco_rl_zoo_net(
-            "n_steps = 512\nbatch_size = 256\ngamma = 0.95\nlearning_rate = 3.56987e-05\n\
-             ent_coef = 0.00238306\nclip_range = 0.3\nn_epochs = 5\ngae_lambda = 0.9\n\
-             max_grad_norm = 2.0\nvf_coef = 0.431892\nlog_std_init = -2.0",
-        ),
-        "Reacher-v5" => mujoco(
-            "n_steps = 512\nbatch_size = 32\ngamma = 0.9\nlearning_rate = 0.000104019\n\
-             ent_coef = 7.52585e-08\nclip_range = 0.3\nn_epochs = 5\ngae_lambda = 1.0\n\
-             max_grad_norm = 0.9\nvf_coef = 0.950368",
-        ),
-        "Ant-v5" => mujoco(""),
-        "Swimmer-v5" => mujoco(
-            "gamma = 0.9999\nn_envs = 4\nn_steps = 1024\nbatch_size = 256\nlearning_rate = 6e-4\n\
-             gae_lambda = 0.98",
-        ),
-        _ => EnvDefaults {
-            ppo: toml::Table::new(),
-            model: toml::Table::new(),
-            gym: toml::Table::new(),
-            total_steps: 1_000_000,
-        },
-    }
-}
-
-/// A MuJoCo entry: rl-zoo's `normalize: true`, one env unless the overrides say otherwise, the
-/// given overrides, the default network, 1M steps.
-fn mujoco(overrides: &str) -> EnvDefaults {
-    let mut ppo: toml::Table = overrides.parse().expect("built-in defaults are valid TOML");
-    ppo.insert("normalize".into(), toml::Value::Boolean(true));
-    ppo.entry("n_envs").or_insert(toml::Value::Integer(1));
-    EnvDefaults {
-        ppo,
-        model: toml::Table::new(),
-        gym: toml::Table::new(),
-        total_steps: 1_000_000,
-    }
-}
-
-/// A MuJoCo entry whose rl-zoo `policy_kwargs` set `net_arch=dict(pi=[256, 256], vf=[256, 256])`,
-/// `activation_fn=nn.ReLU`, `ortho_init=False` (and `log_std_init=-2`, in `overrides`).
-fn mujoco_rl_zoo_net(overrides: &str) -> EnvDefaults {
-    EnvDefaults {
-        model: "net_arch = { pi = [256, 256], vf = [256, 256] }\nactivation = \"relu\"\northo_init = false"
-            .parse()
-            .expect("built-in defaults are valid TOML"),
-        ..mujoco(overrides)
-    }
+    let listed = entries()
+        .get("env")
+        .and_then(|e| e.get(env_id))
+        .and_then(toml::Value::as_table);
+    entry(listed.unwrap_or_else(|| named("default")))
 }
 
 #[cfg(test)]

@@ -1,4 +1,4 @@
-//! Per-environment settings of `ppo-lstm`: the entries of the paper's
+//! Per-environment settings of `ppo-lstm` (data in `lstm_defaults.toml`): the entries of the paper's
 //! `benchmark/config/ppo_lstm.yml` (sb3-contrib RecurrentPPO on rl-zoo's `ppo_lstm.yml`) for
 //! every env the service supports, on top of RecurrentPPO's own class defaults where they
 //! differ from PPO's (`n_steps` 128, `batch_size` 128: every key an entry leaves out takes
@@ -21,30 +21,30 @@
 //! - Any other id: [`env_defaults`], the class defaults and the 256-wide LSTM.
 use super::env_defaults::{env_defaults, is_atari_id, EnvDefaults};
 
-/// sb3-contrib `RecurrentPPO`'s class defaults that differ from PPO's.
-const RECURRENT_PPO_DEFAULTS: &str = "n_steps = 128\nbatch_size = 128";
-
-/// The `[model]` keys of the paper's recurrent Atari `policy_kwargs`.
-const ATARI_LSTM_MODEL: &str = "lstm_hidden_size = 128\nenable_critic_lstm = false";
-
-/// The `[gym]` keys of the paper's recurrent Atari `env_wrapper`.
-const ATARI_LSTM_GYM: &str = "terminal_on_life_loss = false";
-
-/// The `[model]` table of the paper's recurrent `policy_kwargs`.
-const PAPER_LSTM_MODEL: &str = "net_arch = { pi = [64], vf = [64] }\nactivation = \"relu\"\northo_init = false\n\
-                                lstm_hidden_size = 64";
+/// The table at `path` (dotted) of `lstm_defaults.toml`.
+fn table(path: &str) -> toml::Table {
+    static FILE: std::sync::OnceLock<toml::Table> = std::sync::OnceLock::new();
+    let file = FILE.get_or_init(|| {
+        include_str!("lstm_defaults.toml")
+            .parse()
+            .expect("lstm_defaults.toml is valid TOML")
+    });
+    path.split('.')
+        .try_fold(file, |t, key| t.get(key).and_then(toml::Value::as_table))
+        .cloned()
+        .unwrap_or_else(|| panic!("lstm_defaults.toml has no [{path}]"))
+}
 
 /// Defaults of `ppo-lstm` on `env_id`.
 pub fn ppo_lstm_env_defaults(env_id: &str) -> EnvDefaults {
     let mut d = env_defaults(env_id);
     let id = crate::env::gym::gym_id(env_id).unwrap_or(env_id);
-    let table = |s: &str| -> toml::Table { s.parse().expect("built-in defaults are valid TOML") };
-    for (key, value) in table(RECURRENT_PPO_DEFAULTS) {
+    for (key, value) in table("recurrent_ppo") {
         d.ppo.entry(key).or_insert(value);
     }
     if is_atari_id(id) {
-        d.model.extend(table(ATARI_LSTM_MODEL));
-        d.gym = table(ATARI_LSTM_GYM);
+        d.model.extend(table("atari.model"));
+        d.gym = table("atari.gym");
     }
     let paper_net = if id.starts_with("corridor-l") {
         true
@@ -52,16 +52,13 @@ pub fn ppo_lstm_env_defaults(env_id: &str) -> EnvDefaults {
         d.ppo.insert("normalize".into(), toml::Value::Boolean(true));
         true
     } else if id == "LunarLander-v3" {
-        d.ppo = table(
-            "n_envs = 32\nn_steps = 512\nbatch_size = 128\ngae_lambda = 0.98\ngamma = 0.999\n\
-             n_epochs = 4\nent_coef = 0.01\nnormalize = true",
-        );
+        d.ppo = table("lunar_lander_ppo");
         true
     } else {
         false
     };
     if paper_net {
-        d.model = table(PAPER_LSTM_MODEL);
+        d.model = table("paper_model");
     }
     d
 }
