@@ -44,9 +44,19 @@ libs=$(for b in "$fs/usr/local/bin/learner" "$fs/usr/local/bin/actor" "$fs/bin/s
     ldd "$b" | awk '$2 == "=>" && $3 ~ /^\// { print $3 } $1 ~ /^\// { print $1 }'
 done | sort -u)
 [ -n "$libs" ] || die "ldd listed no libraries: are the binaries dynamically linked for this host?"
+# The libraries go to one directory on LD_LIBRARY_PATH (searched before the binaries' RUNPATH,
+# which names this build's paths: under /tmp they would sit below the containers' /tmp tmpfs);
+# the loader stays at the absolute path the binaries name as their interpreter.
+libdir=/usr/local/lib/soaprl
+mkdir -p "$fs$libdir"
 for lib in $libs; do
-    mkdir -p "$fs$(dirname "$lib")"
-    cp -L "$lib" "$fs$lib"
+    case "$lib" in
+    */ld-linux*)
+        mkdir -p "$fs$(dirname "$lib")"
+        cp -L "$lib" "$fs$lib"
+        ;;
+    *) cp -L "$lib" "$fs$libdir/$(basename "$lib")" ;;
+    esac
 done
 # MuJoCo builds (make mujoco-setup; ldd then lists libmujoco) also need the models: the
 # gymnasium MJCF assets go to /usr/local/share/soaprl/mujoco-assets (SOAP_MUJOCO_ASSETS).
@@ -99,7 +109,7 @@ id=$(docker import \
     --change "LABEL org.opencontainers.image.revision=$tag" \
     --change 'USER 10001:10001' \
     --change 'WORKDIR /var/lib/soaprl' \
-    --change "ENV PATH=/usr/local/bin:/bin RAYON_NUM_THREADS=1$assets_env" \
+    --change "ENV PATH=/usr/local/bin:/bin LD_LIBRARY_PATH=$libdir RAYON_NUM_THREADS=1$assets_env" \
     --change 'ENTRYPOINT ["/usr/local/bin/soaprl-entrypoint"]' \
     --change 'CMD ["learner"]' \
     --change 'EXPOSE 50051' \
