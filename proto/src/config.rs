@@ -276,6 +276,140 @@ mod tests {
         ConfigLayers::new().flag("env", env).flag("algo", algo).build().ok()
     }
 
+    /// Every leaf of `value` with its dotted path (arrays as leaves).
+    fn leaves(prefix: &str, value: &toml::Value, out: &mut Vec<(String, toml::Value)>) {
+        match value {
+            toml::Value::Table(t) => {
+                for (k, v) in t {
+                    let path = if prefix.is_empty() {
+                        k.clone()
+                    } else {
+                        format!("{prefix}.{k}")
+                    };
+                    leaves(&path, v, out);
+                }
+            }
+            leaf => out.push((prefix.to_string(), leaf.clone())),
+        }
+    }
+
+    /// Other values a leaf could take, most likely valid first.
+    fn perturbations(v: &toml::Value) -> Vec<toml::Value> {
+        use toml::Value as V;
+        match v {
+            V::Integer(i) => vec![V::Integer(i + 1), V::Integer(i * 2 + 2), V::Integer((i - 1).max(0))],
+            V::Float(f) => vec![V::Float(f * 0.5 + 0.125), V::Float(f + 1.0), V::Float(0.25)],
+            V::Boolean(b) => vec![V::Boolean(!b)],
+            V::String(_) => [
+                "relu", "tanh", "lin_0.25", "0.25", "authors", "soap-rl", "option", "state",
+            ]
+            .into_iter()
+            .map(|s| V::String(s.into()))
+            .collect(),
+            V::Array(a) if a.is_empty() => vec![V::Array(vec![V::Integer(8)])],
+            V::Array(a) if a.iter().all(V::is_str) => {
+                let mut more = a.clone();
+                more.push(V::String("json.decoder".into()));
+                vec![V::Array(more)]
+            }
+            V::Array(a) => vec![V::Array(
+                a.iter()
+                    .map(|x| match x {
+                        V::Integer(i) => V::Integer(i + 3),
+                        other => other.clone(),
+                    })
+                    .collect(),
+            )],
+            _ => Vec::new(),
+        }
+    }
+
+    fn set(table: &mut toml::Value, path: &str, value: toml::Value) {
+        let mut at = table;
+        let mut keys = path.split('.').peekable();
+        while let Some(k) = keys.next() {
+            let t = at.as_table_mut().expect("a table on the path");
+            if keys.peek().is_none() {
+                t.insert(k.to_string(), value);
+                return;
+            }
+            at = t.get_mut(k).expect("the path exists");
+        }
+    }
+
+    /// Each config key crosses the wire: for every leaf of each algorithm's config, a valid
+    /// config with only that value changed comes back from the wire form with the change. A
+    /// key added to the config but not to `soap.proto` (or its conversion) fails here, even when
+    /// its default equals the wire's zero.
+    #[test]
+    fn every_config_key_crosses_the_wire() {
+        let mut checked = std::collections::BTreeSet::new();
+        let mut unchanged = std::collections::BTreeSet::new();
+        let soap_rl_ppoc = |c: &mut TrainConfig| c.options.ppoc_variant = PpocVariant::SoapRl;
+        let as_is = |_: &mut TrainConfig| {};
+        let bridged = |c: &mut TrainConfig| {
+            c.env = "gym:MiniGrid-MemoryS7-v0".into();
+            c.gym = toml::from_str(
+                "imports = [\"minigrid\"]\nwrappers = [\"minigrid.wrappers.ImgObsWrapper\"]\natari = false\nframe_stack = 2\nstep_timeout = 7.5\n[kwargs]\nsize = 11\n",
+            )
+            .unwrap();
+        };
+        // (env, algo, a change to its defaults)
+        type Run<'a> = (&'a str, &'a str, &'a dyn Fn(&mut TrainConfig));
+        let runs: [Run; 8] = [
+            ("corridor-l10", "soap", &as_is),
+            ("CartPole-v1", "ppo", &as_is),
+            ("CartPole-v1", "ppo", &bridged),
+            ("corridor-l3", "ppo-lstm", &as_is),
+            ("corridor-l3", "ppoc", &as_is),
+            // options.ppoc_baseline is only accepted for this variant.
+            ("corridor-l3", "ppoc", &soap_rl_ppoc),
+            ("CartPole-v1", "dac", &as_is),
+            ("corridor-l3", "ppoem", &as_is),
+        ];
+        for (env, algo, tweak) in runs {
+            let mut config = defaults(env, algo).expect("the defaults build");
+            tweak(&mut config);
+            config.ppo.target_kl = Some(0.015);
+            let base = toml::Value::try_from(&config).unwrap();
+            let mut all = Vec::new();
+            leaves("", &base, &mut all);
+            for (path, value) in all {
+                let changed = perturbations(&value).into_iter().find_map(|v| {
+                    let mut edited = base.clone();
+                    set(&mut edited, &path, v);
+                    let c: TrainConfig = edited.try_into().ok()?;
+                    (c != config && c.validate().is_ok()).then_some(c)
+                });
+                match changed {
+                    Some(c) => {
+                        let back = TrainConfig::try_from(WireConfig::from(&c)).unwrap();
+                        assert_eq!(back, c, "{env}/{algo}: {path} changed does not survive the wire");
+                        checked.insert(path);
+                    }
+                    None => {
+                        unchanged.insert(path);
+                    }
+                }
+            }
+        }
+        // Keys no valid single change exists for in these configs (fixed by the env or algo).
+        let expected_fixed: std::collections::BTreeSet<String> =
+            ["algo", "env"].iter().map(|s| s.to_string()).collect();
+        let untested: Vec<_> = unchanged
+            .difference(&checked)
+            .filter(|k| !expected_fixed.contains(*k))
+            .collect();
+        assert!(untested.is_empty(), "keys never changed validly: {untested:?}");
+        // The walk itself: every section of the config, the gym bridge's included.
+        for section in ["ppo.", "model.", "options.", "gym."] {
+            assert!(
+                checked.iter().any(|k| k.starts_with(section)),
+                "no {section} key checked: {checked:?}"
+            );
+        }
+    }
+
     #[test]
     fn round_trip_is_lossless_for_the_real_defaults() {
         let mut seen = 0;
