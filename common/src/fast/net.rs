@@ -9,7 +9,7 @@
 use super::layer::{act_backward, Band, BandMut, Linear};
 use super::FastError;
 use crate::env::Space;
-use crate::model::layout::{LinearLayer, NetLayout, TrunkLayout, LOG_STD, TRANSITION};
+use crate::model::layout::{LinearLayer, NetLayers, NetLayout, TrunkLayout, LOG_STD, TRANSITION};
 use crate::model::transition::PSI_SMOOTHING;
 use crate::model::Activation;
 use crate::model::{ActionKind, ModelError, PolicySpec};
@@ -210,28 +210,25 @@ impl NetPlan {
             None => None,
             Some(shape) => Some(offset(params, LOG_STD, &shape)?),
         };
-        let transition = match &layout.transition {
-            Some(t) => Some(TransitionPlan {
-                trunk: Trunk::plan(params, &t.trunk)?,
-                mixer: t
-                    .mixer
-                    .iter()
-                    .map(|l| linear(params, l))
-                    .collect::<Result<Vec<_>, _>>()?,
-                act: t.activation,
-                logits: linear(params, &t.logits)?,
-                gate: linear(params, &t.gate)?,
-                x_dim: t.x_dim,
+        let NetLayers {
+            policy,
+            action_head,
+            value,
+            value_head,
+            transition,
+        } = layout.build(|t| Trunk::plan(params, t), |l| linear(params, l))?;
+        let transition = transition
+            .zip(layout.transition.as_ref())
+            .map(|(t, desc)| TransitionPlan {
+                trunk: t.trunk,
+                mixer: t.mixer,
+                act: desc.activation,
+                logits: t.logits,
+                gate: t.gate,
+                x_dim: desc.x_dim,
                 width: spec.transition_width,
                 switch_bias: spec.switch_bias as f32,
-            }),
-            None => None,
-        };
-        let (policy, action_head) = (
-            Trunk::plan(params, &layout.policy)?,
-            linear(params, &layout.action_head)?,
-        );
-        let (value, value_head) = (Trunk::plan(params, &layout.value)?, linear(params, &layout.value_head)?);
+            });
         Ok(Self {
             n,
             kind: spec.action_kind(),

@@ -13,7 +13,7 @@ use candle_core::Tensor;
 use candle_nn::VarMap;
 
 use super::dense::{read, Dense, Trunk};
-use super::layout::{NetLayout, LOG_STD};
+use super::layout::{NetLayers, NetLayout, TransitionLayers, LOG_STD};
 use super::lstm_infer::LstmPairF32;
 use super::nature_cnn::NatureCnn;
 use super::option_critic_infer::OptionCriticMirror;
@@ -21,14 +21,8 @@ use super::spec::{ActionKind, Features, ModelError, PolicySpec};
 use super::transition::PSI_SMOOTHING;
 use crate::env::Space;
 
-/// The transition model's layers after its trunk.
-#[derive(Clone, Debug)]
-struct TransitionHead {
-    trunk: Trunk,
-    mixer: Vec<Dense>,
-    logits: Dense,
-    gate: Dense,
-}
+/// The transition model's layers.
+type TransitionHead = TransitionLayers<Trunk, Dense>;
 
 /// Reusable per-call buffers.
 #[derive(Default, Debug)]
@@ -128,24 +122,13 @@ impl InferenceNet {
             None => Vec::new(),
             Some(shape) => read(get, LOG_STD, &shape)?,
         };
-        let transition = match &layout.transition {
-            Some(t) => Some(TransitionHead {
-                trunk: Trunk::load(get, &t.trunk)?,
-                mixer: t
-                    .mixer
-                    .iter()
-                    .map(|l| Dense::load(get, l))
-                    .collect::<Result<Vec<_>, _>>()?,
-                logits: Dense::load(get, &t.logits)?,
-                gate: Dense::load(get, &t.gate)?,
-            }),
-            None => None,
-        };
-        let (policy, action_head) = (
-            Trunk::load(get, &layout.policy)?,
-            Dense::load(get, &layout.action_head)?,
-        );
-        let (value, value_head) = (Trunk::load(get, &layout.value)?, Dense::load(get, &layout.value_head)?);
+        let NetLayers {
+            policy,
+            action_head,
+            value,
+            value_head,
+            transition,
+        } = layout.build(|t| Trunk::load(get, t), |l| Dense::load(get, l))?;
         Ok(Self {
             spec: spec.clone(),
             policy,

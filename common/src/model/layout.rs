@@ -158,7 +158,62 @@ pub struct NetLayout {
     pub option_critic: Option<OptionCriticLayout>,
 }
 
+/// The option policy's layers in one backend's types: trunks `T` and linear layers `L` (a
+/// candle `Linear`, the acting mirror's `Dense`, the fast trainer's offsets), as
+/// [`NetLayout::build`] makes them.
+#[derive(Clone, Debug)]
+pub struct NetLayers<T, L> {
+    /// π_θ's trunk.
+    pub policy: T,
+    /// The action head.
+    pub action_head: L,
+    /// V_φ's trunk.
+    pub value: T,
+    /// The value head.
+    pub value_head: L,
+    /// π_ψ's layers, when the spec has them.
+    pub transition: Option<TransitionLayers<T, L>>,
+}
+
+/// π_ψ's layers in one backend's types.
+#[derive(Clone, Debug)]
+pub struct TransitionLayers<T, L> {
+    /// The trunk over the features.
+    pub trunk: T,
+    /// The feature mixer.
+    pub mixer: Vec<L>,
+    /// The `n·n` transition logits.
+    pub logits: L,
+    /// The switch gate.
+    pub gate: L,
+}
+
 impl NetLayout {
+    /// Every backend's layers of the policy, value and transition networks: `trunk` builds
+    /// each trunk and `linear` each other layer, from this one description.
+    pub fn build<T, L, E>(
+        &self,
+        mut trunk: impl FnMut(&TrunkLayout) -> Result<T, E>,
+        mut linear: impl FnMut(&LinearLayer) -> Result<L, E>,
+    ) -> Result<NetLayers<T, L>, E> {
+        let transition = match &self.transition {
+            Some(t) => Some(TransitionLayers {
+                trunk: trunk(&t.trunk)?,
+                mixer: t.mixer.iter().map(&mut linear).collect::<Result<Vec<_>, E>>()?,
+                logits: linear(&t.logits)?,
+                gate: linear(&t.gate)?,
+            }),
+            None => None,
+        };
+        Ok(NetLayers {
+            policy: trunk(&self.policy)?,
+            action_head: linear(&self.action_head)?,
+            value: trunk(&self.value)?,
+            value_head: linear(&self.value_head)?,
+            transition,
+        })
+    }
+
     /// The layers `spec` describes, with SB3's gains: √2 for trunks, `action_head_gain` for the
     /// action head, 1 for the value head and every transition layer after its trunk.
     pub fn of(spec: &PolicySpec) -> Self {

@@ -11,7 +11,7 @@ use candle_core::{DType, Device, Module, Tensor, D};
 use candle_nn::{Linear, VarMap};
 
 use super::init::ParamFactory;
-use super::layout::{NetLayout, LOG_STD};
+use super::layout::{NetLayers, NetLayout, LOG_STD};
 use super::lstm_policy::RecurrentLstms;
 use super::mlp::Mlp;
 use super::nature_cnn::NatureCnn;
@@ -73,18 +73,18 @@ impl OptionPolicy {
         let feat = spec.feature_dim();
 
         let layout = NetLayout::of(spec);
-        let policy_trunk = Mlp::new(&factory, &layout.policy)?;
-        let action_head = factory.linear_layer(&layout.action_head)?;
+        let NetLayers {
+            policy: policy_trunk,
+            action_head,
+            value: value_trunk,
+            value_head,
+            transition,
+        } = layout.build(|t| Mlp::new(&factory, t), |l| factory.linear_layer(l))?;
         let log_std = match layout.log_std {
             None => None,
             Some([n, dim]) => Some(factory.set(&root, LOG_STD, &[n, dim], vec![0.0; n * dim])?),
         };
-        let value_trunk = Mlp::new(&factory, &layout.value)?;
-        let value_head = factory.linear_layer(&layout.value_head)?;
-        let transition = match &layout.transition {
-            Some(t) => Some(TransitionModel::new(spec, &factory, t)?),
-            None => None,
-        };
+        let transition = transition.map(|layers| TransitionModel::new(spec, layers));
         let option_critic = match &layout.option_critic {
             Some(oc) => Some(OptionCriticHeads::new(&factory, oc)?),
             None => None,

@@ -12,8 +12,7 @@ use candle_core::{DType, Module, Tensor, D};
 use candle_nn::Linear;
 
 use super::activation::Activation;
-use super::init::ParamFactory;
-use super::layout::TransitionLayout;
+use super::layout::TransitionLayers;
 use super::mlp::Mlp;
 use super::spec::{ActionKind, PolicySpec};
 
@@ -34,23 +33,25 @@ pub struct TransitionModel {
 }
 
 impl TransitionModel {
-    /// Builds the layers of `layout` for `spec`'s options, actions and switch bias.
-    pub fn new(spec: &PolicySpec, factory: &ParamFactory, layout: &TransitionLayout) -> candle_core::Result<Self> {
-        let mixer = layout
-            .mixer
-            .iter()
-            .map(|l| factory.linear_layer(l))
-            .collect::<candle_core::Result<Vec<_>>>()?;
-        Ok(Self {
+    /// π_ψ for `spec`'s options, actions, activation and switch bias over `layers` (built from
+    /// the spec's [`super::layout::TransitionLayout`]).
+    pub fn new(spec: &PolicySpec, layers: TransitionLayers<Mlp, Linear>) -> Self {
+        let TransitionLayers {
+            trunk,
+            mixer,
+            logits,
+            gate,
+        } = layers;
+        Self {
             n: spec.n_options,
             kind: spec.action_kind(),
-            activation: layout.activation,
+            activation: spec.activation,
             switch_bias: spec.switch_bias,
-            trunk: Mlp::new(factory, &layout.trunk)?,
+            trunk,
             mixer,
-            logits: factory.linear_layer(&layout.logits)?,
-            gate: factory.linear_layer(&layout.gate)?,
-        })
+            logits,
+            gate,
+        }
     }
 
     /// π_ψ(z' | s, a, z) for features (B × feature_dim) and actions → (B, n, n), rows over z'.
