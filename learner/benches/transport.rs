@@ -21,6 +21,7 @@ use prost::Message;
 use soap_common::config::{Algo, ConfigLayers};
 use soap_common::env::{make_env, Environment};
 use soap_learner::agent::Agent;
+use soap_learner::serve::counters::Counters;
 use soap_learner::serve::registry::Registry;
 use soap_learner::serve::service::LearnerService;
 use soap_learner::serve::{Inbound, Progress, Shared};
@@ -100,13 +101,15 @@ fn start_server(nodelay: bool) -> Server {
         finished: false,
         ..Default::default()
     }));
+    let counters = Arc::new(Counters::default());
     let shared = Arc::new(Shared {
         info,
         config: config.clone(),
         config_wire: soap_proto::TrainConfig::from(&config),
         spec,
         token: None,
-        registry: Mutex::new(Registry::new(0, false)),
+        registry: Mutex::new(Registry::new(0, false, Arc::clone(&counters))),
+        counters,
         progress: Mutex::new(Progress::default()),
         version: AtomicU64::new(0),
         chunks: chunk_tx,

@@ -7,15 +7,18 @@
 //! calling thread trains (candle blocks, so it stays off the runtime) and publishes each new
 //! weights version to a `watch` channel that every subscriber reads.
 pub mod assemble;
+pub mod counters;
 pub mod decoded_budget;
 pub mod episodes;
 pub mod local_actors;
+pub mod rate_limit;
 pub mod registry;
 pub mod server;
 pub mod service;
 pub mod shm_bridge;
 
 use crate::progress::ProgressRow;
+use counters::{ActorTally, Counters};
 use registry::IdentityError;
 use registry::Registry;
 use soap_common::config::TrainConfig;
@@ -92,8 +95,11 @@ pub struct Shared {
     pub spec: ChunkSpec,
     /// Shared token, if any.
     pub token: Option<String>,
-    /// Actors and counters.
+    /// Actors, their secrets and env slots.
     pub registry: Mutex<Registry>,
+    /// Run-wide counters for `Status`, outside the registry lock (the registry counts into
+    /// them too).
+    pub counters: Arc<Counters>,
     /// Trainer figures.
     pub progress: Mutex<Progress>,
     /// Current weights version.
@@ -110,10 +116,22 @@ pub struct Shared {
     pub finished: AtomicBool,
 }
 
+/// The sender of an identified chunk: the env slice the chunk covers and the tally its
+/// outcome is counted in.
+pub struct Identified {
+    /// Global index of the slice's first env.
+    pub first_env: usize,
+    /// Envs in the slice.
+    pub n_envs: usize,
+    /// The sender's chunk figures.
+    pub tally: Arc<ActorTally>,
+}
+
 /// Checks that `chunk` comes from the actor it names (its secret, over the transport it
-/// registered, with a fresh `seq`) and returns the env slice it covers; `Ok(None)` for a chunk
-/// of a slice its sender has just handed back (dropped and counted as stale, not an error).
-pub fn identify(shared: &Shared, chunk: &TrajectoryChunk, via: Transport) -> Result<Option<(usize, usize)>, Status> {
+/// registered, with a fresh `seq`) and returns the env slice it covers, in one registry lock;
+/// `Ok(None)` for a chunk of a slice its sender has just handed back (dropped and counted as
+/// stale, not an error).
+pub fn identify(shared: &Shared, chunk: &TrajectoryChunk, via: Transport) -> Result<Option<Identified>, Status> {
     let mut reg = shared.registry.lock().expect("registry lock");
     let checked = reg.check_chunk(
         chunk.actor_id,
@@ -124,7 +142,11 @@ pub fn identify(shared: &Shared, chunk: &TrajectoryChunk, via: Transport) -> Res
         chunk.n_envs as usize,
     );
     match checked {
-        Ok(slice) => Ok(Some((slice.first, slice.n))),
+        Ok((slice, tally)) => Ok(Some(Identified {
+            first_env: slice.first,
+            n_envs: slice.n,
+            tally,
+        })),
         Err(IdentityError::StaleSlice(..)) => Ok(None),
         Err(e @ IdentityError::Unknown(_)) => Err(Status::failed_precondition(e.to_string())),
         Err(e @ IdentityError::Forged(_)) => Err(Status::unauthenticated(e.to_string())),
@@ -137,44 +159,44 @@ pub fn identify(shared: &Shared, chunk: &TrajectoryChunk, via: Transport) -> Res
 
 /// Admits `chunk`: its sender is identified (secret, transport, fresh `seq`), then the codec
 /// decodes and validates it against the slice it covers and the run's spec, outside the
-/// registry lock; every outcome is counted and every refusal named. `Ok(None)`: a chunk of a
-/// slice its sender just handed back, dropped as stale (see [`identify`]).
+/// registry lock; every outcome is counted (in atomics, so the lock is taken once, by
+/// [`identify`]) and every refusal named. `Ok(None)`: a chunk of a slice its sender just
+/// handed back, dropped as stale (see [`identify`]).
 pub fn admit(shared: &Shared, chunk: TrajectoryChunk, via: Transport) -> Result<Option<Inbound>, Status> {
-    let Some((first_env, n_envs)) = identify(shared, &chunk, via)? else {
+    let Some(Identified {
+        first_env,
+        n_envs,
+        tally,
+    }) = identify(shared, &chunk, via)?
+    else {
         return Ok(None);
     };
     let (id, seq) = (chunk.actor_id, chunk.seq);
     let current = shared.version.load(Ordering::SeqCst);
     let envs = first_env..first_env + n_envs;
     let decoded = chunk::decode(chunk, &shared.spec, &Expect { envs, version: current });
-    count(
-        &mut shared.registry.lock().expect("registry lock"),
-        id,
-        current,
-        &decoded,
-    );
+    count(&shared.counters, &tally, current, &decoded);
     decoded
         .map(Some)
         .map_err(|e| Status::invalid_argument(format!("chunk {seq} from actor {id}: {e}")))
 }
 
-/// Counts an admitted or refused chunk of actor `id` (which may have been lost meanwhile).
-fn count(reg: &mut Registry, id: u64, current: u64, decoded: &Result<DecodedChunk, ChunkError>) {
+/// Counts an admitted or refused chunk in the run's counters and its sender's tally (not
+/// in the sender's row when it was lost meanwhile).
+fn count(counters: &Counters, tally: &ActorTally, current: u64, decoded: &Result<DecodedChunk, ChunkError>) {
     match decoded {
         Ok(d) => {
             let lag = current - d.rollout.version;
-            reg.counters.accepted_chunks += 1;
-            reg.counters.lag_sum += lag;
-            if let Some(actor) = reg.get_mut(id) {
-                actor.chunks += 1;
-                actor.steps += d.rollout.shape.len() as u64;
-                actor.policy_lag = lag;
+            counters.accepted_chunks.incr();
+            counters.lag_sum.add(lag);
+            if tally.connected() {
+                tally.accept(d.rollout.shape.len() as u64, lag);
             }
         }
         Err(_) => {
-            reg.counters.rejected_chunks += 1;
-            if let Some(actor) = reg.get_mut(id) {
-                actor.rejected += 1;
+            counters.rejected_chunks.incr();
+            if tally.connected() {
+                tally.rejected.incr();
             }
         }
     }

@@ -1,17 +1,23 @@
-//! Who is in the run: registered actors, their secrets, the env slices they step, and the
-//! counters `Status` reports. One mutex guards it; every critical section is a few field updates.
+//! Who is in the run: registered actors, their secrets and `seq`, and the env slices they step.
+//! One mutex guards it; every critical section is a few field updates. The counters `Status`
+//! reports are atomics beside it ([`super::counters`]), and so is each actor's chunk tally, so
+//! a chunk's admission takes the lock once, to identify its sender.
 //!
 //! Bounded by construction, so hostile or buggy clients cannot grow it: at most
 //! [`MAX_CONNECTED`] connected actors and [`KEEP_LOST`] lost ones, names and hosts of at most
-//! [`MAX_LABEL_CHARS`] printable characters, registrations rate-limited by a token bucket, and
+//! [`MAX_LABEL_CHARS`] printable characters, registrations rate-limited by a token bucket
+//! ([`super::rate_limit`]), and
 //! async env indices reused once their actor is gone (so `first_env` never exceeds the envs of
 //! the connected actors).
 //!
 //! Sync mode keeps every env slot of the run stepped by someone: a lost actor's slices are
 //! adopted by the connected actor with the fewest envs (it steps fresh envs for them, seeded
 //! from the run seed and the global env index), and a newcomer takes adopted slots back.
+use super::counters::{ActorTally, Counters};
+use super::rate_limit::TokenBucket;
 use soap_proto::{ActorRow, EnvSlice, Transport};
 use std::collections::BTreeMap;
+use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 /// Most actors connected at once; more registrations are refused (RESOURCE_EXHAUSTED).
@@ -22,10 +28,6 @@ pub const MAX_REASON_CHARS: usize = 1000;
 pub const KEEP_LOST: usize = 64;
 /// Longest actor name or host, in characters.
 pub const MAX_LABEL_CHARS: usize = 64;
-/// Registrations per second a learner accepts in the long run.
-pub const REGISTER_RATE: f64 = 50.0;
-/// Registrations accepted in a burst (a fleet starting at once).
-pub const REGISTER_BURST: f64 = 200.0;
 /// Taken-back slices remembered per actor, to tell its late chunks from bad ones.
 const KEEP_RELEASED: usize = 8;
 /// Bytes of an actor's secret (128 bits).
@@ -76,16 +78,10 @@ pub struct ActorEntry {
     secret: [u8; SECRET_BYTES],
     /// Smallest `seq` its next chunk may have (replays and reordering are refused).
     next_seq: u64,
-    /// Env steps it has delivered.
-    pub steps: u64,
-    /// Chunks accepted from it.
-    pub chunks: u64,
-    /// Chunks rejected from it.
-    pub rejected: u64,
+    /// Its chunks' figures (steps, accepted, rejected, lag), counted outside the lock.
+    pub tally: Arc<ActorTally>,
     /// Last message of any kind.
     pub last_seen: Instant,
-    /// Versions behind, of its last chunk.
-    pub policy_lag: u64,
     /// False once it timed out or its stream failed; its env slots are free again.
     pub connected: bool,
     /// When it was lost (for pruning the oldest lost rows).
@@ -111,24 +107,6 @@ impl ActorEntry {
     }
 }
 
-/// Run-wide counters besides the actors.
-#[derive(Clone, Debug, Default)]
-pub struct Counters {
-    /// Chunks rejected by validation or decoding (both transports).
-    pub rejected_chunks: u64,
-    /// Chunks dropped for policy lag, as duplicates of a filled sync slot, or for a slice
-    /// their sender no longer holds.
-    pub stale_chunks: u64,
-    /// Calls refused for a missing or wrong token or actor secret.
-    pub unauthenticated: u64,
-    /// Actors lost (timeout or broken stream).
-    pub lost_actors: u64,
-    /// Sum and count of the policy lag of accepted chunks.
-    pub lag_sum: u64,
-    /// Accepted chunks.
-    pub accepted_chunks: u64,
-}
-
 /// Registered actors and env slot ownership.
 #[derive(Debug)]
 pub struct Registry {
@@ -139,8 +117,8 @@ pub struct Registry {
     total_envs: usize,
     sync: bool,
     bucket: TokenBucket,
-    /// Counters for `Status`.
-    pub counters: Counters,
+    /// The run's counters (shared with the rest of the server, outside the lock).
+    counters: Arc<Counters>,
 }
 
 /// Why an actor could not join.
@@ -168,7 +146,7 @@ pub enum RegisterError {
     /// [`MAX_CONNECTED`] actors are connected.
     #[error("{MAX_CONNECTED} actors are connected already")]
     Full,
-    /// Registrations come faster than [`REGISTER_RATE`] per second.
+    /// Registrations come faster than [`super::rate_limit::REGISTER_RATE`] per second.
     #[error("too many registrations, retry in a moment")]
     RateLimited,
 }
@@ -233,35 +211,6 @@ fn new_secret() -> [u8; SECRET_BYTES] {
     s
 }
 
-/// Classic token bucket: `rate` tokens a second up to `burst`.
-#[derive(Debug)]
-struct TokenBucket {
-    tokens: f64,
-    last: Instant,
-}
-
-impl TokenBucket {
-    fn new() -> Self {
-        Self {
-            tokens: REGISTER_BURST,
-            last: Instant::now(),
-        }
-    }
-
-    fn take(&mut self) -> bool {
-        let now = Instant::now();
-        let refill = now.duration_since(self.last).as_secs_f64() * REGISTER_RATE;
-        self.tokens = (self.tokens + refill).min(REGISTER_BURST);
-        self.last = now;
-        if self.tokens >= 1.0 {
-            self.tokens -= 1.0;
-            true
-        } else {
-            false
-        }
-    }
-}
-
 /// What a successful registration hands the actor.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct Registered {
@@ -277,8 +226,8 @@ pub struct Registered {
 
 impl Registry {
     /// A registry for a run of `total_envs` env slots (sync) or of `total_envs` envs per update
-    /// (async).
-    pub fn new(total_envs: usize, sync: bool) -> Self {
+    /// (async), counting refusals and lost actors in `counters`.
+    pub fn new(total_envs: usize, sync: bool, counters: Arc<Counters>) -> Self {
         Self {
             actors: BTreeMap::new(),
             next_id: 1,
@@ -286,7 +235,7 @@ impl Registry {
             total_envs,
             sync,
             bucket: TokenBucket::new(),
-            counters: Counters::default(),
+            counters,
         }
     }
 
@@ -341,12 +290,9 @@ impl Registry {
             released: Vec::new(),
             secret,
             next_seq: 0,
-            steps: 0,
-            chunks: 0,
-            rejected: 0,
+            tally: Arc::new(ActorTally::default()),
             last_seen: Instant::now(),
             slots_since: Instant::now(),
-            policy_lag: 0,
             connected: true,
             lost_at: None,
             left_reason: None,
@@ -471,7 +417,8 @@ impl Registry {
     }
 
     /// Identity, transport, sequence and slice checks of a chunk from actor `id`; the slice it
-    /// covers. Counts every refusal. A stale slice is not the sender's fault (its slices
+    /// covers and its sender's tally (where the caller counts the chunk once decoded, after
+    /// the lock). Counts every refusal. A stale slice is not the sender's fault (its slices
     /// changed while the chunk was under way): the caller drops it without ending the stream.
     pub fn check_chunk(
         &mut self,
@@ -481,10 +428,10 @@ impl Registry {
         via: Transport,
         first_env: usize,
         n_envs: usize,
-    ) -> Result<Slice, IdentityError> {
+    ) -> Result<(Slice, Arc<ActorTally>), IdentityError> {
         let checked = self.authenticate(id, secret, Some(via)).and_then(|a| {
             if seq < a.next_seq {
-                a.rejected += 1;
+                a.tally.rejected.incr();
                 return Err(IdentityError::Replayed {
                     id,
                     seq,
@@ -492,7 +439,7 @@ impl Registry {
                 });
             }
             let Some(next) = seq.checked_add(1) else {
-                a.rejected += 1;
+                a.tally.rejected.incr();
                 return Err(IdentityError::SeqExhausted(id, seq));
             };
             a.next_seq = next;
@@ -502,18 +449,18 @@ impl Registry {
             };
             let slices = a.slices();
             if slices.contains(&wanted) {
-                return Ok(wanted);
+                return Ok((wanted, Arc::clone(&a.tally)));
             }
             if a.released.contains(&wanted) {
                 return Err(IdentityError::StaleSlice(id, first_env, first_env + n_envs));
             }
             // Never its slice: validation against its own names the mismatch precisely.
-            Ok(slices[0])
+            Ok((slices[0], Arc::clone(&a.tally)))
         });
         match &checked {
-            Err(IdentityError::Forged(_)) => self.counters.unauthenticated += 1,
-            Err(IdentityError::StaleSlice(..)) => self.counters.stale_chunks += 1,
-            Err(_) => self.counters.rejected_chunks += 1,
+            Err(IdentityError::Forged(_)) => self.counters.unauthenticated.incr(),
+            Err(IdentityError::StaleSlice(..)) => self.counters.stale_chunks.incr(),
+            Err(_) => self.counters.rejected_chunks.incr(),
             Ok(_) => {}
         }
         checked
@@ -523,7 +470,7 @@ impl Registry {
     pub fn heartbeat(&mut self, id: u64, secret: &[u8]) -> Result<Vec<Slice>, IdentityError> {
         let result = self.authenticate(id, secret, None).map(|a| a.slices());
         if matches!(result, Err(IdentityError::Forged(_))) {
-            self.counters.unauthenticated += 1;
+            self.counters.unauthenticated.incr();
         }
         result
     }
@@ -551,10 +498,11 @@ impl Registry {
             return;
         };
         a.connected = false;
+        a.tally.disconnect();
         a.lost_at = Some(Instant::now());
         let orphans = a.slices();
         a.adopted.clear();
-        self.counters.lost_actors += 1;
+        self.counters.lost_actors.incr();
         if self.sync {
             for s in orphans {
                 let adopter = self
@@ -661,12 +609,12 @@ impl Registry {
                 transport: a.transport as i32,
                 envs: a.n_envs as u32,
                 first_env: a.first_env as u32,
-                steps: a.steps,
+                steps: a.tally.steps.get(),
                 last_seen_s: now.duration_since(a.last_seen).as_secs_f64(),
-                policy_lag: a.policy_lag,
+                policy_lag: a.tally.policy_lag(),
                 connected: a.connected,
-                chunks: a.chunks,
-                rejected: a.rejected,
+                chunks: a.tally.chunks.get(),
+                rejected: a.tally.rejected.get(),
                 slices: if a.connected {
                     a.slices().into_iter().map(EnvSlice::from).collect()
                 } else {
@@ -681,6 +629,11 @@ impl Registry {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::serve::rate_limit::REGISTER_BURST;
+
+    fn registry(total_envs: usize, sync: bool) -> Registry {
+        Registry::new(total_envs, sync, Arc::default())
+    }
 
     fn reg(r: &mut Registry, n: usize) -> Result<Registered, RegisterError> {
         r.register("a".into(), "h".into(), Transport::Grpc, n)
@@ -688,14 +641,14 @@ mod tests {
 
     #[test]
     fn sync_slots_are_exclusive_and_a_lost_actors_slice_is_adopted_then_taken_back() {
-        let mut r = Registry::new(4, true);
+        let mut r = registry(4, true);
         let a = reg(&mut r, 2).unwrap();
         let b = reg(&mut r, 2).unwrap();
         assert_eq!((a.first_env, b.first_env), (0, 2));
         assert!(matches!(reg(&mut r, 1), Err(RegisterError::NoSlots { free: 0, .. })));
         assert!(matches!(reg(&mut r, 5), Err(RegisterError::TooMany { total: 4, .. })));
         r.lose(a.id);
-        assert_eq!(r.counters.lost_actors, 1);
+        assert_eq!(r.counters.lost_actors.get(), 1);
         assert!(r.get_mut(a.id).is_none());
         let held = r.heartbeat(b.id, &b.secret).unwrap();
         assert_eq!(
@@ -714,7 +667,7 @@ mod tests {
 
     #[test]
     fn a_partial_take_back_splits_the_adopted_slice() {
-        let mut r = Registry::new(4, true);
+        let mut r = registry(4, true);
         let a = reg(&mut r, 3).unwrap();
         let b = reg(&mut r, 1).unwrap();
         r.lose(a.id);
@@ -728,15 +681,15 @@ mod tests {
 
     #[test]
     fn chunks_need_the_secret_the_transport_and_a_fresh_seq() {
-        let mut r = Registry::new(2, false);
+        let mut r = registry(2, false);
         let a = reg(&mut r, 2).unwrap();
         let b = reg(&mut r, 2).unwrap();
         assert_ne!(a.secret, b.secret);
         assert_eq!(
-            r.check_chunk(a.id, &b.secret, 0, Transport::Grpc, 0, 2),
-            Err(IdentityError::Forged(a.id))
+            r.check_chunk(a.id, &b.secret, 0, Transport::Grpc, 0, 2).err(),
+            Some(IdentityError::Forged(a.id))
         );
-        assert_eq!(r.counters.unauthenticated, 1);
+        assert_eq!(r.counters.unauthenticated.get(), 1);
         assert!(matches!(
             r.check_chunk(a.id, &a.secret, 0, Transport::Shm, 0, 2),
             Err(IdentityError::WrongTransport(..))
@@ -754,8 +707,8 @@ mod tests {
         assert_eq!(r.heartbeat(b.id, &a.secret), Err(IdentityError::Forged(b.id)));
         // The largest seq would wrap the next one to 0 and switch replay protection off.
         assert_eq!(
-            r.check_chunk(b.id, &b.secret, u64::MAX, Transport::Grpc, 2, 2),
-            Err(IdentityError::SeqExhausted(b.id, u64::MAX))
+            r.check_chunk(b.id, &b.secret, u64::MAX, Transport::Grpc, 2, 2).err(),
+            Some(IdentityError::SeqExhausted(b.id, u64::MAX))
         );
         assert!(r.check_chunk(b.id, &b.secret, 0, Transport::Grpc, 2, 2).is_ok());
         assert!(matches!(
@@ -768,7 +721,7 @@ mod tests {
     /// passed since both the version and its own slots; the adopter gets a fresh deadline.
     #[test]
     fn a_sync_actor_without_chunks_loses_its_slots_after_the_deadline() {
-        let mut r = Registry::new(4, true);
+        let mut r = registry(4, true);
         let a = reg(&mut r, 2).unwrap();
         let b = reg(&mut r, 2).unwrap();
         let deadline = Duration::from_millis(50);
@@ -791,7 +744,7 @@ mod tests {
         assert_eq!(held.len(), 2, "a adopted b's slots: {held:?}");
         // a just got them: not expired for b's lateness, even with the old version time.
         assert_eq!(r.expire_chunkless(&[2, 3], published, deadline), 0);
-        let mut asynchronous = Registry::new(4, false);
+        let mut asynchronous = registry(4, false);
         reg(&mut asynchronous, 2).unwrap();
         std::thread::sleep(Duration::from_millis(80));
         assert_eq!(
@@ -803,7 +756,7 @@ mod tests {
 
     #[test]
     fn async_envs_reuse_freed_ranges() {
-        let mut r = Registry::new(3, false);
+        let mut r = registry(3, false);
         let a = reg(&mut r, 3).unwrap();
         let b = reg(&mut r, 3).unwrap();
         assert_eq!((a.first_env, b.first_env), (0, 3));
@@ -815,13 +768,13 @@ mod tests {
             let again = reg(&mut r, 3).unwrap();
             assert_eq!(again.first_env, 0, "the freed range is reused");
             r.lose(again.id);
-            r.bucket.tokens = REGISTER_BURST;
+            r.bucket = TokenBucket::new();
         }
     }
 
     #[test]
     fn lost_rows_are_pruned_connected_actors_capped_and_registration_rate_limited() {
-        let mut r = Registry::new(1, false);
+        let mut r = registry(1, false);
         for _ in 0..(KEEP_LOST + 10) {
             let a = reg(&mut r, 1).unwrap();
             r.lose(a.id);
@@ -836,9 +789,9 @@ mod tests {
             "the burst is spent"
         );
         assert!(refused > 0, "the burst minus the {} lost ones ran out", KEEP_LOST + 10);
-        r.bucket.tokens = REGISTER_BURST;
+        r.bucket = TokenBucket::new();
         while r.actors.values().filter(|a| a.connected).count() < MAX_CONNECTED {
-            r.bucket.tokens = REGISTER_BURST;
+            r.bucket = TokenBucket::new();
             reg(&mut r, 1).unwrap();
         }
         assert!(matches!(reg(&mut r, 1), Err(RegisterError::Full)));
@@ -853,7 +806,7 @@ mod tests {
 
     #[test]
     fn async_budget_covers_one_update_and_follows_the_actors() {
-        let mut r = Registry::new(16, false);
+        let mut r = registry(16, false);
         assert_eq!(r.chunk_budget(16, 1.0), 16, "no actor yet: any one may fill the update");
         let a = reg(&mut r, 8).unwrap();
         assert_eq!(r.chunk_budget(16, 1.0), 2);
@@ -866,7 +819,7 @@ mod tests {
 
     #[test]
     fn a_leaving_actor_is_lost_at_once_with_its_reason() {
-        let mut r = Registry::new(4, true);
+        let mut r = registry(4, true);
         let a = reg(&mut r, 2).unwrap();
         let b = reg(&mut r, 2).unwrap();
         assert!(r.leave(a.id, &b.secret, "forged").is_err(), "another's secret");
@@ -876,7 +829,7 @@ mod tests {
             "y".repeat(2000)
         );
         r.leave(a.id, &a.secret, &reason).unwrap();
-        assert_eq!(r.counters.lost_actors, 1);
+        assert_eq!(r.counters.lost_actors.get(), 1);
         let row = r.rows().into_iter().find(|row| row.id == a.id).unwrap();
         assert!(!row.connected);
         assert!(row

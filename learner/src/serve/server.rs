@@ -166,12 +166,7 @@ where
             }
         }
         if !exempt && !authorized {
-            self.shared
-                .registry
-                .lock()
-                .expect("registry lock")
-                .counters
-                .unauthenticated += 1;
+            self.shared.counters.unauthenticated.incr();
             let status = tonic::Status::unauthenticated(
                 "missing or wrong token: pass the run's token (--token-file or SOAP_TOKEN)",
             );

@@ -123,12 +123,7 @@ impl Learner for LearnerService {
                 Ok(None) => return Ok(Response::new(StreamSummary { accepted })),
                 Err(status) => {
                     // Undecodable or over the size limit: refused before any of it was used.
-                    self.shared
-                        .registry
-                        .lock()
-                        .expect("registry lock")
-                        .counters
-                        .rejected_chunks += 1;
+                    self.shared.counters.rejected_chunks.incr();
                     // tonic reports an oversized message as OutOfRange; gRPC's code for a
                     // message over the receiver's limit is RESOURCE_EXHAUSTED.
                     if status.code() == tonic::Code::OutOfRange {
@@ -208,7 +203,7 @@ impl Learner for LearnerService {
         let (held, accepted_chunks) = {
             let mut registry = self.shared.registry.lock().expect("registry lock");
             let held = registry.heartbeat(req.actor_id, &req.secret);
-            let accepted = registry.get_mut(req.actor_id).map_or(0, |a| a.chunks);
+            let accepted = registry.get_mut(req.actor_id).map_or(0, |a| a.tally.chunks.get());
             (held, accepted)
         };
         let slices = match held {
@@ -231,8 +226,8 @@ impl Learner for LearnerService {
     async fn status(&self, _request: Request<StatusRequest>) -> Result<Response<StatusReply>, Status> {
         let shared = &self.shared;
         let p = shared.progress.lock().expect("progress lock").clone();
-        let reg = shared.registry.lock().expect("registry lock");
-        let c = &reg.counters;
+        let actors = shared.registry.lock().expect("registry lock").rows();
+        let c = &shared.counters;
         Ok(Response::new(StatusReply {
             run_id: shared.info.run_id.clone(),
             algo: shared.config.algo.to_string(),
@@ -254,16 +249,16 @@ impl Learner for LearnerService {
                 explained_variance: finite(p.row.explained_variance),
             }),
             queue_depth: (shared.queue_capacity - shared.chunks.capacity()) as u64,
-            actors: reg.rows(),
+            actors,
             mode: if shared.info.sync { "sync" } else { "async" }.to_string(),
-            rejected_chunks: c.rejected_chunks,
-            stale_chunks: c.stale_chunks,
-            lost_actors: c.lost_actors,
+            rejected_chunks: c.rejected_chunks.get(),
+            stale_chunks: c.stale_chunks.get(),
+            lost_actors: c.lost_actors.get(),
             checkpoints: p.checkpoints,
             skipped_minibatches: p.skipped_minibatches,
             finished: shared.finished.load(Ordering::SeqCst),
-            mean_policy_lag: c.lag_sum as f64 / c.accepted_chunks.max(1) as f64,
-            unauthenticated_calls: c.unauthenticated,
+            mean_policy_lag: c.lag_sum.get() as f64 / c.accepted_chunks.get().max(1) as f64,
+            unauthenticated_calls: c.unauthenticated.get(),
         }))
     }
 }

@@ -100,13 +100,13 @@ fn bridge(learner: &ShmLearner, shared: &Shared, stop: &CancellationToken) {
 /// is enforced here too: the actor's own check is on the actor's side of the trust boundary.
 fn deliver(shared: &Shared, bytes: &[u8]) {
     if bytes.len() as u64 > shared.info.max_chunk_bytes {
-        shared.registry.lock().expect("registry lock").counters.rejected_chunks += 1;
+        shared.counters.rejected_chunks.incr();
         return;
     }
     let chunk = match TrajectoryChunk::decode(bytes) {
         Ok(c) => c,
         Err(_) => {
-            shared.registry.lock().expect("registry lock").counters.rejected_chunks += 1;
+            shared.counters.rejected_chunks.incr();
             return;
         }
     };

@@ -11,6 +11,7 @@ use super::{Collected, RolloutSource};
 use crate::agent::Agent;
 use crate::checkpoint::SourceState;
 use crate::serve::assemble::{AsyncBatch, Offer, SyncBatch};
+use crate::serve::counters::Counters;
 use crate::serve::decoded_budget::{DecodedBudget, MAX_WAITING_DECODED_BYTES};
 use crate::serve::episodes::EpisodeTracker;
 use crate::serve::local_actors::{self, LocalActors};
@@ -181,14 +182,7 @@ impl Actors {
                     global.merge(report);
                 }
             }
-            Offer::Stale => {
-                self.shared
-                    .registry
-                    .lock()
-                    .expect("registry lock")
-                    .counters
-                    .stale_chunks += 1
-            }
+            Offer::Stale => self.shared.counters.stale_chunks.incr(),
         }
     }
 
@@ -211,12 +205,7 @@ impl RolloutSource for Actors {
             } else {
                 let stale = self.async_batch.drop_stale(self.version) as u64;
                 if stale > 0 {
-                    self.shared
-                        .registry
-                        .lock()
-                        .expect("registry lock")
-                        .counters
-                        .stale_chunks += stale;
+                    self.shared.counters.stale_chunks.add(stale);
                 }
                 self.async_batch.take()
             };
@@ -321,13 +310,15 @@ fn shared_state(
     let (chunk_tx, chunk_rx) = mpsc::channel::<Inbound>(opts.queue_chunks);
     let first = weights_message(agent, version, normalizer, false, if opts.sync { 0 } else { 1 })?;
     let (weights_tx, _) = watch::channel(Arc::new(first));
+    let counters = Arc::new(Counters::default());
     let shared = Arc::new(Shared {
         info,
         config: config.clone(),
         config_wire: soap_proto::TrainConfig::from(config),
         spec,
         token: opts.token.clone(),
-        registry: Mutex::new(Registry::new(config.ppo.n_envs, opts.sync)),
+        registry: Mutex::new(Registry::new(config.ppo.n_envs, opts.sync, Arc::clone(&counters))),
+        counters,
         progress: Mutex::new(Progress::default()),
         version: std::sync::atomic::AtomicU64::new(version),
         chunks: chunk_tx,
