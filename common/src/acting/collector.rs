@@ -200,6 +200,20 @@ impl Collector {
     /// across steps and rollouts; the rollout then records the state its streams start from
     /// (`state0`, setting `shape.state_dim`), so the learner can replay the sequences.
     pub fn collect(&mut self, policy: &InferenceNet, rollout: &mut Rollout) -> Result<(), ActingError> {
+        self.begin_rollout(policy, rollout)?;
+        let action_space = self.envs.action_space();
+        for t in 0..rollout.shape.n_steps {
+            self.act(policy, &action_space, rollout, t)?;
+            self.advance_options(policy, rollout, t)?;
+            self.step_envs(&action_space, rollout, t)?;
+            self.record_outcomes(policy, rollout, t)?;
+        }
+        self.bootstrap_last(policy, rollout)
+    }
+
+    /// Before the first step: scratch sizes, the LSTM state of a first recurrent rollout, fresh
+    /// ζ for bridged envs restored from a checkpoint, and the state each stream starts from.
+    fn begin_rollout(&mut self, policy: &InferenceNet, rollout: &mut Rollout) -> Result<(), ActingError> {
         let recurrent = policy.is_recurrent();
         let lstm_dim = if recurrent { policy.spec().state_dim() } else { 0 };
         if self.lstm_state.len() != rollout.shape.n_envs * lstm_dim {
@@ -207,9 +221,7 @@ impl Collector {
             self.lstm_state = vec![0.0; rollout.shape.n_envs * lstm_dim];
         }
         let shape = rollout.shape;
-        let (n, e_len, t_len) = (self.n_options, shape.n_envs, shape.n_steps);
-        let (obs_dim, act_dim) = (shape.obs_dim, shape.act_dim);
-        let action_space = self.envs.action_space();
+        let (n, e_len, act_dim) = (self.n_options, shape.n_envs, shape.act_dim);
         let s = &mut self.scratch;
         s.actions.resize(e_len * act_dim, 0.0);
         s.pi_a.resize(n, 0.0);
@@ -247,144 +259,200 @@ impl Collector {
             }
         }
 
-        for t in 0..t_len {
-            let obs = policy_obs(self.normalizer.as_ref(), self.envs.obs(), &mut s.norm_obs);
-            if recurrent {
-                policy.act_recurrent(obs, &mut self.lstm_state, &mut s.act)?;
-            } else {
-                policy.act_step(obs, &mut s.act)?;
+        Ok(())
+    }
+
+    /// Step `t`'s forward pass, option choice (PPOC/DAC) and action sampling, recorded with the
+    /// observation, ζ and values into `rollout`.
+    fn act(
+        &mut self,
+        policy: &InferenceNet,
+        action_space: &Space,
+        rollout: &mut Rollout,
+        t: usize,
+    ) -> Result<(), ActingError> {
+        let shape = rollout.shape;
+        let (n, e_len) = (self.n_options, shape.n_envs);
+        let (obs_dim, act_dim) = (shape.obs_dim, shape.act_dim);
+        let recurrent = policy.is_recurrent();
+        let sampled = policy.spec().option_critic;
+        let s = &mut self.scratch;
+        let obs = policy_obs(self.normalizer.as_ref(), self.envs.obs(), &mut s.norm_obs);
+        if recurrent {
+            policy.act_recurrent(obs, &mut self.lstm_state, &mut s.act)?;
+        } else {
+            policy.act_step(obs, &mut s.act)?;
+        }
+        if let Some(kind) = sampled {
+            s.option_h.resize(e_len * n * n, 0.0);
+            for e in 0..e_len {
+                choose_option(
+                    kind,
+                    &s.act,
+                    e,
+                    &mut self.zeta[e * n..(e + 1) * n],
+                    &mut sampler(&mut self.rngs[e]),
+                    &mut s.option_h[e * n * n..(e + 1) * n * n],
+                );
             }
-            if let Some(kind) = sampled {
-                s.option_h.resize(e_len * n * n, 0.0);
-                for e in 0..e_len {
-                    choose_option(
-                        kind,
-                        &s.act,
-                        e,
-                        &mut self.zeta[e * n..(e + 1) * n],
-                        &mut sampler(&mut self.rngs[e]),
-                        &mut s.option_h[e * n * n..(e + 1) * n * n],
-                    );
-                }
+        }
+        for e in 0..e_len {
+            let i = rollout.index(e, t);
+            rollout.obs[i * obs_dim..(i + 1) * obs_dim].copy_from_slice(&obs[e * obs_dim..(e + 1) * obs_dim]);
+            rollout.zeta[i * n..(i + 1) * n].copy_from_slice(&self.zeta[e * n..(e + 1) * n]);
+            rollout.value[i * n..(i + 1) * n].copy_from_slice(&s.act.values[e * n..(e + 1) * n]);
+            if t > 0 && !rollout.done[i - 1] {
+                // Env e goes on, so the H_t just chosen with is the arrival transition at s_t.
+                let dst = &mut rollout.value_next[(i - 1) * n..i * n];
+                let h = s.option_h.get(e * n * n..(e + 1) * n * n).unwrap_or_default();
+                bootstrap_with(sampled, &s.act.values[e * n..(e + 1) * n], h, dst);
             }
+            let zeta = &self.zeta[e * n..(e + 1) * n];
+            let action = &mut s.actions[e * act_dim..(e + 1) * act_dim];
+            let log_pi = &mut rollout.log_pi[i * n..(i + 1) * n];
+            let out = Sample {
+                action,
+                log_pi,
+                mix: &mut s.mix,
+            };
+            sample_action(action_space, e, &s.act, zeta, &mut self.rngs[e], out);
+            rollout.actions[i * act_dim..(i + 1) * act_dim].copy_from_slice(action);
+        }
+
+        Ok(())
+    }
+
+    /// After acting: the sampled option moves on (PPOC/DAC) or ζ takes its causal step (SOAP,
+    /// PPOEM, PPO), with the transition recorded.
+    fn advance_options(&mut self, policy: &InferenceNet, rollout: &mut Rollout, t: usize) -> Result<(), ActingError> {
+        let shape = rollout.shape;
+        let (n, e_len) = (self.n_options, shape.n_envs);
+        let sampled = policy.spec().option_critic;
+        let s = &mut self.scratch;
+        if let Some(kind) = sampled {
             for e in 0..e_len {
                 let i = rollout.index(e, t);
-                rollout.obs[i * obs_dim..(i + 1) * obs_dim].copy_from_slice(&obs[e * obs_dim..(e + 1) * obs_dim]);
-                rollout.zeta[i * n..(i + 1) * n].copy_from_slice(&self.zeta[e * n..(e + 1) * n]);
-                rollout.value[i * n..(i + 1) * n].copy_from_slice(&s.act.values[e * n..(e + 1) * n]);
-                if t > 0 && !rollout.done[i - 1] {
-                    // Env e goes on, so the H_t just chosen with is the arrival transition at s_t.
-                    let dst = &mut rollout.value_next[(i - 1) * n..i * n];
-                    let h = s.option_h.get(e * n * n..(e + 1) * n * n).unwrap_or_default();
-                    bootstrap_with(sampled, &s.act.values[e * n..(e + 1) * n], h, dst);
-                }
-                let zeta = &self.zeta[e * n..(e + 1) * n];
-                let action = &mut s.actions[e * act_dim..(e + 1) * act_dim];
-                let log_pi = &mut rollout.log_pi[i * n..(i + 1) * n];
-                let out = Sample {
-                    action,
-                    log_pi,
-                    mix: &mut s.mix,
-                };
-                sample_action(&action_space, e, &s.act, zeta, &mut self.rngs[e], out);
-                rollout.actions[i * act_dim..(i + 1) * act_dim].copy_from_slice(action);
+                let h = &s.option_h[e * n * n..(e + 1) * n * n];
+                rollout.psi[i * n * n..(i + 1) * n * n].copy_from_slice(h);
+                advance_option(
+                    kind,
+                    &mut self.zeta[e * n..(e + 1) * n],
+                    h,
+                    &mut sampler(&mut self.rngs[e]),
+                );
             }
-
-            if let Some(kind) = sampled {
-                for e in 0..e_len {
-                    let i = rollout.index(e, t);
-                    let h = &s.option_h[e * n * n..(e + 1) * n * n];
-                    rollout.psi[i * n * n..(i + 1) * n * n].copy_from_slice(h);
-                    advance_option(
-                        kind,
-                        &mut self.zeta[e * n..(e + 1) * n],
-                        h,
-                        &mut sampler(&mut self.rngs[e]),
-                    );
+        } else {
+            s.psi.resize(e_len * n * n, 0.0);
+            policy.transition_after_act(&s.act, &s.actions, &mut s.psi)?;
+            for e in 0..e_len {
+                let i = rollout.index(e, t);
+                let psi = &s.psi[e * n * n..(e + 1) * n * n];
+                rollout.psi[i * n * n..(i + 1) * n * n].copy_from_slice(psi);
+                for (p, &lp) in s.pi_a.iter_mut().zip(&rollout.log_pi[i * n..(i + 1) * n]) {
+                    *p = lp.exp();
                 }
-            } else {
-                s.psi.resize(e_len * n * n, 0.0);
-                policy.transition_after_act(&s.act, &s.actions, &mut s.psi)?;
-                for e in 0..e_len {
-                    let i = rollout.index(e, t);
-                    let psi = &s.psi[e * n * n..(e + 1) * n * n];
-                    rollout.psi[i * n * n..(i + 1) * n * n].copy_from_slice(psi);
-                    for (p, &lp) in s.pi_a.iter_mut().zip(&rollout.log_pi[i * n..(i + 1) * n]) {
-                        *p = lp.exp();
-                    }
-                    zeta_step(&self.zeta[e * n..(e + 1) * n], &s.pi_a, psi, &mut s.zeta_next);
-                    self.zeta[e * n..(e + 1) * n].copy_from_slice(&s.zeta_next);
-                }
-            }
-
-            clip_actions(&action_space, &s.actions, &mut s.env_actions);
-            self.envs
-                .step(&s.env_actions, &mut s.step)
-                .map_err(|err| err.at_env(first_env))?;
-            self.env_steps += e_len as u64;
-            self.stats.extend(&s.step.episodes);
-            let first_env = self.first_env;
-            self.last_episodes.extend(s.step.episodes.iter().map(|ep| EpisodeInfo {
-                env_index: ep.env_index + first_env,
-                ..*ep
-            }));
-            // The step's score is the raw reward for an env without games, so one copy serves
-            // both the normalised runs and the game-reporting envs.
-            if !self.last_raw_reward.is_empty() {
-                for e in 0..e_len {
-                    self.last_raw_reward[rollout.index(e, t)] = s.step.score[e];
-                }
-            }
-            if games {
-                for e in 0..e_len {
-                    self.last_game_over[rollout.index(e, t)] = s.step.game_over[e];
-                }
-            }
-            if let Some(norm) = &mut self.normalizer {
-                // The rollout gets normalised rewards; the episode statistics above are raw.
-                s.norm_done.clear();
-                s.norm_done
-                    .extend((0..e_len).map(|e| s.step.terminated[e] || s.step.truncated[e]));
-                norm.observe_step(self.envs.obs(), &mut s.step.reward, &s.norm_done);
-            }
-
-            record_outcome(rollout, t, &s.step, &mut self.zeta, &mut s.final_obs);
-            if !s.final_obs.is_empty() {
-                // Truncated, not terminated: the episode would have gone on, so bootstrap from
-                // the value of its last observation (SB3 does the same through the reward).
-                let final_obs = policy_obs(self.normalizer.as_ref(), &s.final_obs, &mut s.norm_final_obs);
-                if recurrent {
-                    // The critic LSTM state that saw this episode's steps, not yet reset
-                    // (sb3-contrib bootstraps a timeout from the current LSTM states).
-                    s.final_state.clear();
-                    for e in (0..e_len).filter(|&e| s.step.truncated[e]) {
-                        s.final_state
-                            .extend_from_slice(&self.lstm_state[e * lstm_dim..(e + 1) * lstm_dim]);
-                    }
-                    s.final_values.resize(s.final_state.len() / lstm_dim, 0.0);
-                    policy.values_recurrent(final_obs, &s.final_state, &mut s.final_values)?;
-                    s.act.values.clone_from(&s.final_values);
-                } else {
-                    policy.act_step(final_obs, &mut s.act)?;
-                }
-                let mut j = 0;
-                for e in 0..e_len {
-                    if s.step.truncated[e] {
-                        let i = rollout.index(e, t);
-                        let dst = &mut rollout.value_next[i * n..(i + 1) * n];
-                        bootstrap(sampled, &s.act, j, true, &mut s.bootstrap_h, dst);
-                        j += 1;
-                    }
-                }
-            }
-            // A new episode starts from the zero LSTM state (sb3-contrib multiplies the state
-            // by 1 − episode_start before the step).
-            for e in (0..e_len).filter(|&e| rollout.done[rollout.index(e, t)]) {
-                self.lstm_state[e * lstm_dim..(e + 1) * lstm_dim].fill(0.0);
+                zeta_step(&self.zeta[e * n..(e + 1) * n], &s.pi_a, psi, &mut s.zeta_next);
+                self.zeta[e * n..(e + 1) * n].copy_from_slice(&s.zeta_next);
             }
         }
 
-        // Bootstrap V(s_T) for streams whose last step did not end an episode.
+        Ok(())
+    }
+
+    /// Steps every env with step `t`'s actions: statistics, raw rewards and game ends, the
+    /// normaliser.
+    fn step_envs(&mut self, action_space: &Space, rollout: &mut Rollout, t: usize) -> Result<(), ActingError> {
+        let e_len = rollout.shape.n_envs;
+        let first_env = self.first_env;
+        let games = self.envs.reports_games();
+        let s = &mut self.scratch;
+        clip_actions(action_space, &s.actions, &mut s.env_actions);
+        self.envs
+            .step(&s.env_actions, &mut s.step)
+            .map_err(|err| err.at_env(first_env))?;
+        self.env_steps += e_len as u64;
+        self.stats.extend(&s.step.episodes);
+        let first_env = self.first_env;
+        self.last_episodes.extend(s.step.episodes.iter().map(|ep| EpisodeInfo {
+            env_index: ep.env_index + first_env,
+            ..*ep
+        }));
+        // The step's score is the raw reward for an env without games, so one copy serves
+        // both the normalised runs and the game-reporting envs.
+        if !self.last_raw_reward.is_empty() {
+            for e in 0..e_len {
+                self.last_raw_reward[rollout.index(e, t)] = s.step.score[e];
+            }
+        }
+        if games {
+            for e in 0..e_len {
+                self.last_game_over[rollout.index(e, t)] = s.step.game_over[e];
+            }
+        }
+        if let Some(norm) = &mut self.normalizer {
+            // The rollout gets normalised rewards; the episode statistics above are raw.
+            s.norm_done.clear();
+            s.norm_done
+                .extend((0..e_len).map(|e| s.step.terminated[e] || s.step.truncated[e]));
+            norm.observe_step(self.envs.obs(), &mut s.step.reward, &s.norm_done);
+        }
+
+        Ok(())
+    }
+
+    /// Step `t`'s rewards and flags, the bootstrap of truncated episodes, and the LSTM state
+    /// reset where an episode ended.
+    fn record_outcomes(&mut self, policy: &InferenceNet, rollout: &mut Rollout, t: usize) -> Result<(), ActingError> {
+        let shape = rollout.shape;
+        let (n, e_len) = (self.n_options, shape.n_envs);
+        let sampled = policy.spec().option_critic;
+        let s = &mut self.scratch;
+        let recurrent = policy.is_recurrent();
+        let lstm_dim = if recurrent { policy.spec().state_dim() } else { 0 };
+        record_outcome(rollout, t, &s.step, &mut self.zeta, &mut s.final_obs);
+        if !s.final_obs.is_empty() {
+            // Truncated, not terminated: the episode would have gone on, so bootstrap from
+            // the value of its last observation (SB3 does the same through the reward).
+            let final_obs = policy_obs(self.normalizer.as_ref(), &s.final_obs, &mut s.norm_final_obs);
+            if recurrent {
+                // The critic LSTM state that saw this episode's steps, not yet reset
+                // (sb3-contrib bootstraps a timeout from the current LSTM states).
+                s.final_state.clear();
+                for e in (0..e_len).filter(|&e| s.step.truncated[e]) {
+                    s.final_state
+                        .extend_from_slice(&self.lstm_state[e * lstm_dim..(e + 1) * lstm_dim]);
+                }
+                s.final_values.resize(s.final_state.len() / lstm_dim, 0.0);
+                policy.values_recurrent(final_obs, &s.final_state, &mut s.final_values)?;
+                s.act.values.clone_from(&s.final_values);
+            } else {
+                policy.act_step(final_obs, &mut s.act)?;
+            }
+            let mut j = 0;
+            for e in 0..e_len {
+                if s.step.truncated[e] {
+                    let i = rollout.index(e, t);
+                    let dst = &mut rollout.value_next[i * n..(i + 1) * n];
+                    bootstrap(sampled, &s.act, j, true, &mut s.bootstrap_h, dst);
+                    j += 1;
+                }
+            }
+        }
+        // A new episode starts from the zero LSTM state (sb3-contrib multiplies the state
+        // by 1 − episode_start before the step).
+        for e in (0..e_len).filter(|&e| rollout.done[rollout.index(e, t)]) {
+            self.lstm_state[e * lstm_dim..(e + 1) * lstm_dim].fill(0.0);
+        }
+        Ok(())
+    }
+
+    /// V(s_T) for streams whose last step did not end an episode.
+    fn bootstrap_last(&mut self, policy: &InferenceNet, rollout: &mut Rollout) -> Result<(), ActingError> {
+        let shape = rollout.shape;
+        let (n, e_len, t_len) = (self.n_options, shape.n_envs, shape.n_steps);
+        let recurrent = policy.is_recurrent();
+        let sampled = policy.spec().option_critic;
+        let s = &mut self.scratch;
         let obs = policy_obs(self.normalizer.as_ref(), self.envs.obs(), &mut s.norm_obs);
         if recurrent {
             s.act.values.resize(e_len, 0.0);
