@@ -8,7 +8,7 @@ use anyhow::{bail, Context, Result};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use soap_common::config::{Algo, TrainConfig};
-use soap_common::fast::FlatBatch;
+use soap_common::fast::{FastLoss, FlatBatch};
 use soap_common::loss::{LossCoefs, LossStats};
 use soap_common::model::Features;
 use soap_common::option_math::Targets;
@@ -139,14 +139,7 @@ impl Updater {
         self.targets.compute_with_state0(config.algo, &streams, &rollout.state0);
         let learning_rate = p.learning_rate.value(progress_remaining);
         agent.adam.set_lr(learning_rate);
-        let coefs = LossCoefs {
-            clip_coef: p.clip_range.value(progress_remaining),
-            ent_coef: p.ent_coef,
-            vf_coef: p.vf_coef,
-            norm_adv: p.norm_adv,
-            ppoc_variant: config.options.ppoc_variant,
-            ppoc_baseline: config.options.ppoc_baseline,
-        };
+        let coefs = loss_coefs(config, progress_remaining);
         let len = rollout.shape.len();
         let mb_size = config.minibatch_size();
         let mut sums = LossStats::default();
@@ -166,12 +159,12 @@ impl Updater {
                 self.batch.gather(config.algo, rollout, &self.targets, idx);
                 let out = match recurrent {
                     true => {
-                        let steps = self
-                            .batch
-                            .to_minibatch(config.algo, &agent.spec.action_space, 1, agent.model.device())
-                            .context("minibatch")?;
-                        let seqs = self.sequences.batch(rollout, idx, steps)?;
-                        self.engine.evaluate_sequences(agent, &seqs, &coefs)?
+                        let mb = Minibatch {
+                            rollout,
+                            idx,
+                            coefs: &coefs,
+                        };
+                        sequence_loss(&self.batch, &mut self.sequences, &mut self.engine, agent, config, mb)?
                     }
                     false => self.engine.evaluate(agent, config.algo, &self.batch, &coefs)?,
                 };
@@ -214,6 +207,43 @@ impl Updater {
             skipped,
         })
     }
+}
+
+/// SB3's loss coefficients for `config` at `progress_remaining` (the clip range's schedule).
+fn loss_coefs(config: &TrainConfig, progress_remaining: f64) -> LossCoefs {
+    let p = &config.ppo;
+    LossCoefs {
+        clip_coef: p.clip_range.value(progress_remaining),
+        ent_coef: p.ent_coef,
+        vf_coef: p.vf_coef,
+        norm_adv: p.norm_adv,
+        ppoc_variant: config.options.ppoc_variant,
+        ppoc_baseline: config.options.ppoc_baseline,
+    }
+}
+
+/// One recurrent minibatch: the rollout, its sample indices and the loss coefficients.
+struct Minibatch<'a> {
+    rollout: &'a Rollout,
+    idx: &'a [usize],
+    coefs: &'a LossCoefs,
+}
+
+/// `ppo-lstm`'s loss on the gathered minibatch, replayed through time from each sequence's
+/// stored LSTM state.
+fn sequence_loss(
+    batch: &FlatBatch,
+    sequences: &mut Sequences,
+    engine: &mut Engine,
+    agent: &mut Agent,
+    config: &TrainConfig,
+    mb: Minibatch<'_>,
+) -> Result<FastLoss> {
+    let steps = batch
+        .to_minibatch(config.algo, &agent.spec.action_space, 1, agent.model.device())
+        .context("minibatch")?;
+    let seqs = sequences.batch(mb.rollout, mb.idx, steps)?;
+    engine.evaluate_sequences(agent, &seqs, mb.coefs)
 }
 
 /// Counts a minibatch that was not stepped on; an error once [`MAX_NON_FINITE`] come in a row
