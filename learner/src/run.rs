@@ -118,22 +118,7 @@ pub fn run(config: &TrainConfig, opts: &RunOptions, acting: &Acting) -> Result<S
     crate::run_file::write_atomic(&run_dir.join("config.toml"), toml::to_string(config)?.as_bytes())?;
 
     let shutdown = CancellationToken::new();
-    let signals = tokio::runtime::Builder::new_multi_thread()
-        .worker_threads(1)
-        .enable_all()
-        .thread_name("learner-signals")
-        .build()
-        .context("cannot start the signal watcher")?;
-    let boundary = python_in_process(config, acting).then(|| shutdown::LastBoundary::new(run_dir.clone()));
-    if let Some(boundary) = &boundary {
-        let on_hang = boundary.clone();
-        soap_common::env::gym::watchdog::set_hang_hook(Box::new(move |reason| {
-            on_hang.stop(reason, soap_common::env::gym::watchdog::HUNG_EXIT);
-            tracing::error!("{reason}");
-            std::process::exit(soap_common::env::gym::watchdog::HUNG_EXIT);
-        }));
-    }
-    signals.spawn(shutdown::watch_signals(shutdown.clone(), boundary.clone()));
+    let (_signals, boundary) = watch_for_stops(config, acting, run_dir, &shutdown)?;
     let mut source = open_source(
         config,
         opts,
@@ -188,10 +173,49 @@ pub fn run(config: &TrainConfig, opts: &RunOptions, acting: &Acting) -> Result<S
             run_dir.display()
         );
     }
+    write_summary(config, opts, &counters, &updater, wall_s)
+}
+
+/// The signal watcher on its own runtime (kept alive by the caller) and, for a run that steps
+/// Python envs in this process, the last rollout boundary that a signal or a hung env call
+/// writes when the loop cannot reach its exit path.
+fn watch_for_stops(
+    config: &TrainConfig,
+    acting: &Acting,
+    run_dir: &Path,
+    shutdown: &CancellationToken,
+) -> Result<(tokio::runtime::Runtime, Option<shutdown::LastBoundary>)> {
+    let signals = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(1)
+        .enable_all()
+        .thread_name("learner-signals")
+        .build()
+        .context("cannot start the signal watcher")?;
+    let boundary = python_in_process(config, acting).then(|| shutdown::LastBoundary::new(run_dir.to_path_buf()));
+    if let Some(boundary) = &boundary {
+        let on_hang = boundary.clone();
+        soap_common::env::gym::watchdog::set_hang_hook(Box::new(move |reason| {
+            on_hang.stop(reason, soap_common::env::gym::watchdog::HUNG_EXIT);
+            tracing::error!("{reason}");
+            std::process::exit(soap_common::env::gym::watchdog::HUNG_EXIT);
+        }));
+    }
+    signals.spawn(shutdown::watch_signals(shutdown.clone(), boundary.clone()));
+    Ok((signals, boundary))
+}
+
+/// Writes and returns the run's summary.json.
+fn write_summary(
+    config: &TrainConfig,
+    opts: &RunOptions,
+    counters: &Counters,
+    updater: &Updater,
+    wall_s: f64,
+) -> Result<Summary> {
     let mut summary = Summary::new(config, counters.env_steps, counters.updates, &counters.stats, wall_s);
     (summary.learner_backend, summary.learner_threads) = (updater.engine().0.to_string(), updater.engine().1);
     summary.learner_device = opts.device.to_string();
-    summary.write(run_dir)?;
+    summary.write(&opts.run_dir)?;
     Ok(summary)
 }
 
