@@ -21,7 +21,7 @@ use crate::norm;
 use crate::TrajectoryChunk;
 use bounds::*;
 use soap_common::normalize::{NormStats, RunningMeanStd};
-use soap_common::trajectory::{Rollout, F32_FIELDS};
+use soap_common::trajectory::{Rollout, RolloutShape, F32_FIELDS};
 
 /// Who sent a chunk and where it sits in the sender's stream.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -113,20 +113,7 @@ pub fn encode(
 /// Validates and decodes a chunk from a sender expected to hold `expect.envs`, while the
 /// learner is at `expect.version`.
 pub fn decode(chunk: TrajectoryChunk, spec: &ChunkSpec, expect: &Expect) -> Result<DecodedChunk, ChunkError> {
-    if chunk.version > expect.version {
-        return Err(ChunkError::FutureVersion {
-            version: chunk.version,
-            current: expect.version,
-        });
-    }
-    if chunk.first_env as usize != expect.envs.start || chunk.n_envs as usize != expect.envs.len() {
-        return Err(ChunkError::EnvRange {
-            first_env: chunk.first_env as u64,
-            n_envs: chunk.n_envs,
-            want: expect.envs.clone(),
-        });
-    }
-    sized("n_steps", chunk.n_steps as usize, spec.chunk_steps)?;
+    check_routing(&chunk, spec, expect)?;
     let shape = spec.shape(expect.envs.len());
     let header = Header {
         actor_id: chunk.actor_id,
@@ -136,17 +123,7 @@ pub fn decode(chunk: TrajectoryChunk, spec: &ChunkSpec, expect: &Expect) -> Resu
     let terminated = flags("terminated", &chunk.terminated, shape.len())?;
     let truncated = flags("truncated", &chunk.truncated, shape.len())?;
     let done: Vec<bool> = terminated.iter().zip(&truncated).map(|(&a, &b)| a || b).collect();
-    let obs = match (chunk.frames.is_empty(), chunk.obs.is_empty()) {
-        // f32s, checked with the other f32 fields.
-        (true, _) => chunk.obs,
-        (false, true) => frames::unpack(&chunk.frames, &done, &shape)?,
-        (false, false) => {
-            return Err(ChunkError::ObsTwice {
-                obs: chunk.obs.len(),
-                frames: chunk.frames.len(),
-            })
-        }
-    };
+    let obs = observations(chunk.obs, &chunk.frames, &done, &shape)?;
     let game_over = match spec.games {
         true => Some(game_over(&chunk.game_over, &done)?),
         false => {
@@ -200,6 +177,38 @@ pub fn decode(chunk: TrajectoryChunk, spec: &ChunkSpec, expect: &Expect) -> Resu
         game_over,
         normalizer_report,
     })
+}
+
+/// The chunk is for a version the learner has published, for exactly the envs its sender holds,
+/// and of the run's chunk length.
+fn check_routing(chunk: &TrajectoryChunk, spec: &ChunkSpec, expect: &Expect) -> Result<(), ChunkError> {
+    if chunk.version > expect.version {
+        return Err(ChunkError::FutureVersion {
+            version: chunk.version,
+            current: expect.version,
+        });
+    }
+    if chunk.first_env as usize != expect.envs.start || chunk.n_envs as usize != expect.envs.len() {
+        return Err(ChunkError::EnvRange {
+            first_env: chunk.first_env as u64,
+            n_envs: chunk.n_envs,
+            want: expect.envs.clone(),
+        });
+    }
+    sized("n_steps", chunk.n_steps as usize, spec.chunk_steps)
+}
+
+/// The observations as f32s: `obs` as sent (checked with the other f32 fields), or the frame
+/// stacks unpacked from `frames`; never both.
+fn observations(obs: Vec<f32>, frames: &[u8], done: &[bool], shape: &RolloutShape) -> Result<Vec<f32>, ChunkError> {
+    match (frames.is_empty(), obs.is_empty()) {
+        (true, _) => Ok(obs),
+        (false, true) => frames::unpack(frames, done, shape),
+        (false, false) => Err(ChunkError::ObsTwice {
+            obs: obs.len(),
+            frames: frames.len(),
+        }),
+    }
 }
 
 fn sized(field: &'static str, got: usize, want: usize) -> Result<(), ChunkError> {
