@@ -147,24 +147,7 @@ pub fn option_table(
 
         key.clear();
         key.extend(raw.iter().map(|x| x.to_bits()));
-        let row = match index.get(key.as_slice()) {
-            Some(&i) => Some(i),
-            None if table.rows.len() < MAX_OBSERVATIONS => {
-                index.insert(key.clone(), table.rows.len());
-                table.rows.push(ObservationRow {
-                    obs: raw.to_vec(),
-                    visits: 0,
-                    pi: out.dist[..n * a_len].iter().map(|lp| lp.exp()).collect(),
-                    values: out.values[..n].to_vec(),
-                    zeta: vec![0.0; n],
-                    psi: vec![0.0; n * n],
-                    zeta_by_first: Vec::new(),
-                    first_index: HashMap::new(),
-                });
-                Some(table.rows.len() - 1)
-            }
-            None => None,
-        };
+        let row = table.row_of(&mut index, &key, raw, &out);
         if at_start {
             (at_start, first) = (false, row);
         }
@@ -187,6 +170,38 @@ pub fn option_table(
         row.finish();
     }
     Ok(table)
+}
+
+impl OptionTable {
+    /// The row of the observation `raw` (its bits `key`), added with the policy's outputs `out`
+    /// at its first visit while fewer than [`MAX_OBSERVATIONS`] are tabulated; None beyond.
+    fn row_of(
+        &mut self,
+        index: &mut HashMap<Vec<u32>, usize>,
+        key: &[u32],
+        raw: &[f32],
+        out: &ActOut,
+    ) -> Option<usize> {
+        let (n, a_len) = (self.n_options, self.n_actions);
+        match index.get(key) {
+            Some(&i) => Some(i),
+            None if self.rows.len() < MAX_OBSERVATIONS => {
+                index.insert(key.to_vec(), self.rows.len());
+                self.rows.push(ObservationRow {
+                    obs: raw.to_vec(),
+                    visits: 0,
+                    pi: out.dist[..n * a_len].iter().map(|lp| lp.exp()).collect(),
+                    values: out.values[..n].to_vec(),
+                    zeta: vec![0.0; n],
+                    psi: vec![0.0; n * n],
+                    zeta_by_first: Vec::new(),
+                    first_index: HashMap::new(),
+                });
+                Some(self.rows.len() - 1)
+            }
+            None => None,
+        }
+    }
 }
 
 impl ObservationRow {
