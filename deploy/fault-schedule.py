@@ -76,7 +76,9 @@ Invariants
 Settings (flags; each also from an environment variable):
   --preset long|short     (FAULT_PRESET, long) defaults for the four below
   --seed N                (FAULT_SEED, 1) the schedule's seed (training seed: SOAP_SEED 1)
-  --seconds S             (FAULT_SECONDS; long 900, short 240) hard deadline of the whole test
+  --seconds S             (FAULT_SECONDS; long 1800, short 600) hard deadline of the whole test:
+                          about 5x the wall time measured here (364 s and 88-121 s), since
+                          machines of this kind differ by up to 4x
   --steps N               (FAULT_STEPS; long 2400000, short 800000) env steps of each run
   --faults N              (FAULT_COUNT; long 12, short 3) faults in the schedule
   --reference cluster|inprocess  (FAULT_REFERENCE; long cluster, short inprocess)
@@ -111,8 +113,8 @@ HEADER = ["env_steps", "updates", "episodes", "ep_return_mean", "ep_len_mean", "
           "value_loss", "entropy", "approx_kl", "clipfrac", "explained_variance"]
 KINDS = ("kill-actor", "kill-learner", "partition", "disk-full", "pause-actor")
 PRESETS = {
-    "long": {"seconds": 900, "steps": 2_400_000, "faults": 12, "reference": "cluster"},
-    "short": {"seconds": 240, "steps": 800_000, "faults": 3, "reference": "inprocess"},
+    "long": {"seconds": 1800, "steps": 2_400_000, "faults": 12, "reference": "cluster"},
+    "short": {"seconds": 600, "steps": 800_000, "faults": 3, "reference": "inprocess"},
 }
 TRAIN_SEED = 1
 ACTOR_TIMEOUT = 3  # the learner's --actor-timeout: a silent actor is lost after this

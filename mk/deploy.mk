@@ -40,6 +40,6 @@ fault-schedule:
 	python3 $(ROOT)/deploy/fault-schedule.py --preset long --seed $(FAULT_SEED)
 
 ## fault-schedule-short: the same with 3 faults, a shorter run and an in-process reference (~2-3 min,
-## deadline 240 s); `make test` runs it when `docker info` succeeds.
+## deadline 600 s); `make test` runs it when `docker info` succeeds.
 fault-schedule-short:
 	python3 $(ROOT)/deploy/fault-schedule.py --preset short --seed $(FAULT_SEED)
