@@ -196,8 +196,7 @@ fn watch_for_stops(
         let on_hang = boundary.clone();
         soap_common::env::gym::watchdog::set_hang_hook(Box::new(move |reason| {
             on_hang.stop(reason, soap_common::env::gym::watchdog::HUNG_EXIT);
-            tracing::error!("{reason}");
-            std::process::exit(soap_common::env::gym::watchdog::HUNG_EXIT);
+            soap_common::env::gym::watchdog::exit_hung(reason)
         }));
     }
     signals.spawn(shutdown::watch_signals(shutdown.clone(), boundary.clone()));
@@ -339,15 +338,15 @@ impl Loop<'_> {
             boundary,
         } = self;
         let boundary = *boundary;
-        let keep_boundary = |agent: &Agent, updater: &Updater, source: &dyn RolloutSource, c: &Counters| {
-            if let Some(boundary) = boundary {
-                let wall_s = c.prior_wall + started.elapsed().as_secs_f64();
-                let state = train_state(config, c, wall_s, agent, updater, source);
-                boundary.keep(Snapshot::take(agent, &state)?);
-            }
-            anyhow::Ok(())
+        // The state at a rollout boundary, serialised once for the periodic checkpoint and the
+        // boundary a stop that cannot wait writes.
+        let snapshot = |agent: &Agent, updater: &Updater, source: &dyn RolloutSource, c: &Counters| {
+            let wall_s = c.prior_wall + started.elapsed().as_secs_f64();
+            Snapshot::take(agent, &train_state(config, c, wall_s, agent, updater, source))
         };
-        keep_boundary(agent, updater, &**source, c)?;
+        if let Some(boundary) = boundary {
+            boundary.keep(snapshot(agent, updater, &**source, c)?);
+        }
         while c.env_steps < stop && !shutdown.is_cancelled() {
             let Some(collected) = source.next()? else { break };
             c.env_steps += collected.rollout.shape.len() as u64;
@@ -361,16 +360,17 @@ impl Loop<'_> {
             let sps = progress.sps(c.env_steps);
             let row = ProgressRow::new(c.env_steps, c.updates, &c.stats, sps, &update);
             progress.record(&row, update.learning_rate)?;
-            if opts.checkpoint_every > 0 && c.updates.is_multiple_of(opts.checkpoint_every) {
-                let wall_s = c.prior_wall + started.elapsed().as_secs_f64();
-                checkpoint::save(
-                    &opts.run_dir,
-                    agent,
-                    &train_state(config, c, wall_s, agent, updater, &**source),
-                )?;
-                c.checkpoints += 1;
+            let due = opts.checkpoint_every > 0 && c.updates.is_multiple_of(opts.checkpoint_every);
+            if due || boundary.is_some() {
+                let state = snapshot(agent, updater, &**source, c)?;
+                if due {
+                    state.write(&opts.run_dir)?;
+                    c.checkpoints += 1;
+                }
+                if let Some(boundary) = boundary {
+                    boundary.keep(state);
+                }
             }
-            keep_boundary(agent, updater, &**source, c)?;
             source.report(&Progress {
                 row,
                 checkpoints: c.checkpoints,

@@ -23,6 +23,12 @@ static TIMEOUT: Mutex<Option<Duration>> = Mutex::new(None);
 static HOOK: Mutex<Option<HangHook>> = Mutex::new(None);
 static THREAD: OnceLock<()> = OnceLock::new();
 
+/// The default end of a process whose env hangs: the reason logged, exit [`HUNG_EXIT`].
+pub fn exit_hung(reason: &str) -> ! {
+    tracing::error!("{reason}");
+    std::process::exit(HUNG_EXIT)
+}
+
 /// Replaces the hang hook (see the module docs).
 pub fn set_hang_hook(hook: HangHook) {
     *HOOK.lock().unwrap_or_else(|e| e.into_inner()) = Some(hook);
@@ -88,10 +94,7 @@ fn watch() {
             let reason = format!("{what} did not return within gym.step_timeout: the env hangs");
             match HOOK.lock().unwrap_or_else(|e| e.into_inner()).as_ref() {
                 Some(hook) => hook(&reason),
-                None => {
-                    tracing::error!("{reason}");
-                    std::process::exit(HUNG_EXIT);
-                }
+                None => exit_hung(&reason),
             }
             // A hook that returned: watch the next call.
             *CURRENT.lock().unwrap_or_else(|e| e.into_inner()) = None;
