@@ -364,7 +364,6 @@ impl Collector {
     fn step_envs(&mut self, action_space: &Space, rollout: &mut Rollout, t: usize) -> Result<(), ActingError> {
         let e_len = rollout.shape.n_envs;
         let first_env = self.first_env;
-        let games = self.envs.reports_games();
         let s = &mut self.scratch;
         clip_actions(action_space, &s.actions, &mut s.env_actions);
         self.envs
@@ -384,7 +383,8 @@ impl Collector {
                 self.last_raw_reward[rollout.index(e, t)] = s.step.score[e];
             }
         }
-        if games {
+        // Sized at the rollout's start exactly when the envs report games.
+        if !self.last_game_over.is_empty() {
             for e in 0..e_len {
                 self.last_game_over[rollout.index(e, t)] = s.step.game_over[e];
             }
