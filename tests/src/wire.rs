@@ -46,6 +46,16 @@ pub fn registration(name: &str, transport: Transport) -> RegisterRequest {
     }
 }
 
+/// Registers `name` over `transport` (see [`registration`]); the granted actor id and secret.
+pub async fn register(client: &mut Client, name: &str, transport: Transport) -> (u64, Bytes) {
+    let granted = client
+        .register(registration(name, transport))
+        .await
+        .expect("registration granted")
+        .into_inner();
+    (granted.actor_id, granted.secret)
+}
+
 /// Sends one chunk on a fresh trajectory stream; the call's status on refusal.
 pub async fn send_chunk(client: &mut Client, chunk: TrajectoryChunk) -> Result<(), tonic::Status> {
     client

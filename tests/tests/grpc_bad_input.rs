@@ -5,7 +5,7 @@
 use soap_proto::client::{connect, Client};
 use soap_proto::{RegisterRequest, RunInfoRequest, TrajectoryChunk, Transport, WeightsRequest};
 use soap_tests::cluster::start_learner;
-use soap_tests::wire::{corridor_chunk, counters, current_thread_rt, registration, send_chunk};
+use soap_tests::wire::{corridor_chunk, counters, current_thread_rt, register, registration, send_chunk};
 use soap_tests::{corridor_l3_soap, scratch_dir};
 use std::time::Duration;
 use tonic::Code;
@@ -225,12 +225,7 @@ fn bad_shm_chunks_are_dropped_and_counted() {
         let t = info.chunk_steps as usize;
         let shm = ShmActor::open(&ShmConfig::for_run(info.run_id.clone(), info.max_chunk_bytes as usize))
             .expect("shm on the learner's host");
-        let granted = client
-            .register(registration("shm-prober", Transport::Shm))
-            .await
-            .unwrap()
-            .into_inner();
-        let (id, secret) = (granted.actor_id, granted.secret);
+        let (id, secret) = register(&mut client, "shm-prober", Transport::Shm).await;
         shm.send_chunk(b"definitely not protobuf \xff\xff\xff").unwrap();
         let mut nan = corridor_chunk(id, &secret, 0, t);
         nan.reward[1] = f32::NAN;
@@ -275,12 +270,7 @@ fn normaliser_reports_count_only_with_chunks_trained_on() {
         let mut client = connect(&url, None, None, 256 << 20).await.expect("connect");
         let info = client.get_run_info(RunInfoRequest {}).await.unwrap().into_inner();
         let (t, obs_dim) = (info.chunk_steps as usize, info.env.unwrap().obs_dim as usize);
-        let granted = client
-            .register(registration("reporter", Transport::Grpc))
-            .await
-            .unwrap()
-            .into_inner();
-        let (id, secret) = (granted.actor_id, granted.secret);
+        let (id, secret) = register(&mut client, "reporter", Transport::Grpc).await;
         let mut weights = client
             .subscribe_weights(WeightsRequest { actor_id: id })
             .await
