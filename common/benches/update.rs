@@ -24,7 +24,7 @@ use soap_common::fast::{FastTrainer, FlatBatch};
 use soap_common::loss::{soap_loss, LossCoefs};
 use soap_common::model::activation::Activation;
 use soap_common::model::{ActOut, InferenceNet, OptionPolicy, PolicySpec};
-use soap_common::optim::{clip_grad_norm, Adam, AdamConfig};
+use soap_common::optim::{clip_grad_norm, Adam, AdamConfig, FlatParams, NormSum};
 
 const N_OPTIONS: usize = 4;
 const MAX_GRAD_NORM: f64 = 0.5;
@@ -128,8 +128,9 @@ fn bench_update(c: &mut Criterion) {
         let model = OptionPolicy::new(&spec, &varmap, 0).unwrap();
         let mb = behaviour_minibatch(&model, Algo::Soap, batch, 1).unwrap();
         let flat = FlatBatch::from_minibatch(&mb).unwrap();
-        let mut adam = Adam::new(&varmap, AdamConfig::default()).unwrap();
-        let macs = FastTrainer::new(&spec, &varmap, 1)
+        let mut params = FlatParams::new(&varmap).unwrap();
+        let mut adam = Adam::new(&params, AdamConfig::default());
+        let macs = FastTrainer::new(&spec, &params, 1)
             .unwrap()
             .plan()
             .macs_per_sample(true);
@@ -137,20 +138,22 @@ fn bench_update(c: &mut Criterion) {
         group.bench_function(format!("{name}/candle"), |b| {
             b.iter(|| {
                 let out = soap_loss(&model, &mb, &coefs).unwrap();
-                let mut grads = out.loss.backward().unwrap();
-                let norm = clip_grad_norm(&mut grads, adam.vars(), MAX_GRAD_NORM).unwrap();
-                adam.step(&grads).unwrap();
+                let store = out.loss.backward().unwrap();
+                let (mut grads, mut active) = (Vec::new(), Vec::new());
+                params.gather_grads(&store, &mut grads, &mut active).unwrap();
+                let norm = clip_grad_norm(&mut grads, &active, MAX_GRAD_NORM, NormSum::Sequential);
+                adam.step(&mut params.values, &grads, &active);
+                params.push().unwrap();
                 black_box(norm)
             })
         });
         for threads in [1, 2] {
-            let mut fast = FastTrainer::new(&spec, &varmap, threads).unwrap();
-            fast.pull(&adam).unwrap();
+            let mut fast = FastTrainer::new(&spec, &params, threads).unwrap();
             group.bench_function(format!("{name}/fast_t{threads}"), |b| {
                 b.iter(|| {
-                    let out = fast.loss_and_grad(Algo::Soap, &flat, &coefs).unwrap();
+                    let out = fast.loss_and_grad(&params.values, Algo::Soap, &flat, &coefs).unwrap();
                     let norm = fast.clip(MAX_GRAD_NORM);
-                    fast.step();
+                    adam.step(&mut params.values, fast.grads(), fast.active());
                     black_box((out.loss, norm))
                 })
             });

@@ -20,7 +20,7 @@ use soap_common::fast::synthetic::behaviour_minibatch;
 use soap_common::fast::{FastTrainer, FlatBatch};
 use soap_common::loss::{ppo_loss, ppoem_loss, soap_loss, LossCoefs, LossOutput, Minibatch};
 use soap_common::model::{OptionPolicy, PolicySpec};
-use soap_common::optim::{clip_grad_norm, sorted_vars, Adam, AdamConfig, FlatParams};
+use soap_common::optim::{clip_grad_norm, sorted_vars, Adam, AdamConfig, FlatParams, NormSum};
 
 const TOL: f64 = 1e-5;
 const B: usize = 64;
@@ -116,9 +116,15 @@ fn check_case(case: &Case, seed: u64) {
 
     let out = candle_loss(case.algo, &model, &mb);
     let grads = out.loss.backward().unwrap();
-    let mut fast = FastTrainer::new(&spec, &varmap, case.threads).unwrap();
+    let params = FlatParams::new(&varmap).unwrap();
+    let mut fast = FastTrainer::new(&spec, &params, case.threads).unwrap();
     let got = fast
-        .loss_and_grad(case.algo, &FlatBatch::from_minibatch(&mb).unwrap(), &COEFS)
+        .loss_and_grad(
+            &params.values,
+            case.algo,
+            &FlatBatch::from_minibatch(&mb).unwrap(),
+            &COEFS,
+        )
         .unwrap();
     let label = format!("{:?} {:?}/{:?} threads {}", case.algo, case.obs, case.act, case.threads);
     close(
@@ -144,7 +150,7 @@ fn check_case(case: &Case, seed: u64) {
     let active: Vec<_> = fast.active().to_vec();
     let by_range: BTreeMap<usize, &std::ops::Range<usize>> = active.iter().map(|r| (r.start, r)).collect();
     let mut compared = 0;
-    for (name, range) in fast.params().entries() {
+    for (name, range) in params.entries() {
         let var = sorted_vars(&varmap)
             .unwrap()
             .into_iter()
@@ -276,8 +282,8 @@ fn clipped_adam_steps_track_the_candle_path_and_are_deterministic() {
 /// checking that the fast path gives the candle path's change.
 fn clipped_adam_steps_agree(scale: f64) -> Vec<f32> {
     let spec = PolicySpec::new(4, Space::Discrete(5), Space::Discrete(2));
-    let adam_for = |varmap: &VarMap| {
-        let mut adam = Adam::new(varmap, AdamConfig::default()).unwrap();
+    let adam_for = |params: &FlatParams| {
+        let mut adam = Adam::new(params, AdamConfig::default());
         assert!(adam.scale_lr("transition.", scale) > 0);
         adam
     };
@@ -285,31 +291,40 @@ fn clipped_adam_steps_agree(scale: f64) -> Vec<f32> {
         let varmap = VarMap::new();
         let model = OptionPolicy::new(&spec, &varmap, 3).unwrap();
         let batches: Vec<_> = (0..5).map(|k| behaviour_batch(&model, Algo::Soap, 40 + k)).collect();
-        let mut adam = adam_for(&varmap);
-        let mut fast = FastTrainer::new(&spec, &varmap, threads).unwrap();
-        fast.pull(&adam).unwrap();
+        let mut params = FlatParams::new(&varmap).unwrap();
+        let mut adam = adam_for(&params);
+        let mut fast = FastTrainer::new(&spec, &params, threads).unwrap();
         let mut norms = Vec::new();
         for mb in &batches {
-            fast.loss_and_grad(Algo::Soap, &FlatBatch::from_minibatch(mb).unwrap(), &COEFS)
-                .unwrap();
+            fast.loss_and_grad(
+                &params.values,
+                Algo::Soap,
+                &FlatBatch::from_minibatch(mb).unwrap(),
+                &COEFS,
+            )
+            .unwrap();
             norms.push(fast.clip(MAX_NORM));
-            fast.step();
+            adam.step(&mut params.values, fast.grads(), fast.active());
         }
-        fast.push(&mut adam).unwrap();
-        (fast.params().values.clone(), norms, adam.state())
+        (params.values, norms, adam.state())
     };
     let varmap = VarMap::new();
     let model = OptionPolicy::new(&spec, &varmap, 3).unwrap();
-    let init = FlatParams::new(&varmap).unwrap().values;
+    let mut params = FlatParams::new(&varmap).unwrap();
+    let init = params.values.clone();
     let batches: Vec<_> = (0..5).map(|k| behaviour_batch(&model, Algo::Soap, 40 + k)).collect();
-    let mut adam = adam_for(&varmap);
+    let mut adam = adam_for(&params);
     let mut norms = Vec::new();
+    let (mut grads, mut active) = (Vec::new(), Vec::new());
     for mb in &batches {
-        let mut grads = soap_loss(&model, mb, &COEFS).unwrap().loss.backward().unwrap();
-        norms.push(clip_grad_norm(&mut grads, adam.vars(), MAX_NORM).unwrap());
-        adam.step(&grads).unwrap();
+        let store = soap_loss(&model, mb, &COEFS).unwrap().loss.backward().unwrap();
+        params.gather_grads(&store, &mut grads, &mut active).unwrap();
+        norms.push(clip_grad_norm(&mut grads, &active, MAX_NORM, NormSum::Sequential));
+        adam.step(&mut params.values, &grads, &active);
+        params.push().unwrap();
     }
     let want = FlatParams::new(&varmap).unwrap().values;
+    assert_eq!(want, params.values, "the candle variables are the buffer's view");
     let (got, fast_norms, state) = run_fast(2);
     assert_eq!(state.step, 5);
     for (g, w) in fast_norms.iter().zip(&norms) {

@@ -14,7 +14,7 @@ use soap_common::candle_nn::VarMap;
 use soap_common::env::Space;
 use soap_common::loss::{ppo_loss, soap_loss, LossCoefs, LossOutput, Minibatch};
 use soap_common::model::{OptionPolicy, PolicySpec};
-use soap_common::optim::{sorted_vars, Adam, AdamConfig};
+use soap_common::optim::{sorted_vars, Adam, AdamConfig, FlatParams};
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -124,14 +124,21 @@ fn check(action_space: Space, seed: u64) {
         lr: 0.01,
         ..AdamConfig::default()
     };
-    let mut soap_opt = Adam::new(&soap_vars, config).unwrap();
-    let mut ppo_opt = Adam::new(&ppo_vars, config).unwrap();
-    soap_opt
-        .step(&soap_loss(&soap_model, &mb, &coefs).unwrap().loss.backward().unwrap())
-        .unwrap();
-    ppo_opt
-        .step(&ppo_loss(&ppo_model, &mb, &coefs).unwrap().loss.backward().unwrap())
-        .unwrap();
+    let step = |vars: &VarMap, store| {
+        let mut params = FlatParams::new(vars).unwrap();
+        let (mut grads, mut active) = (Vec::new(), Vec::new());
+        params.gather_grads(&store, &mut grads, &mut active).unwrap();
+        Adam::new(&params, config).step(&mut params.values, &grads, &active);
+        params.push().unwrap();
+    };
+    step(
+        &soap_vars,
+        soap_loss(&soap_model, &mb, &coefs).unwrap().loss.backward().unwrap(),
+    );
+    step(
+        &ppo_vars,
+        ppo_loss(&ppo_model, &mb, &coefs).unwrap().loss.backward().unwrap(),
+    );
     for (name, var) in &ppo_named {
         let soap_var = &soap_named.iter().find(|(k, _)| k == name).unwrap().1;
         let (a, b) = (v1(soap_var.as_tensor()), v1(var.as_tensor()));

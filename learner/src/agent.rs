@@ -1,4 +1,5 @@
-//! The trainable state of the learner: parameters (candle VarMap), the model over them, Adam.
+//! The trainable state of the learner: the flat parameter buffer, the candle model whose
+//! variables are a view of it, and Adam.
 use anyhow::{Context, Result};
 use soap_common::candle_core::{DType, Device};
 use soap_common::candle_nn::VarMap;
@@ -6,17 +7,20 @@ use soap_common::config::TrainConfig;
 use soap_common::env::Space;
 use soap_common::model::layout::{LOG_STD, TRANSITION};
 use soap_common::model::{InferenceNet, OptionPolicy, PolicySpec};
-use soap_common::optim::{Adam, AdamConfig};
+use soap_common::optim::{Adam, AdamConfig, FlatParams};
 
 /// Parameters Θ = {θ, ψ} and φ, the model that reads them, and their optimiser.
 pub struct Agent {
     /// Layer sizes and spaces; also what actors need to rebuild the network.
     pub spec: PolicySpec,
-    /// Every parameter by stable name (`policy.*`, `value.*`, `transition.*`, `log_std`).
+    /// The candle variables by stable name (`policy.*`, `value.*`, `transition.*`,
+    /// `log_std`): a view of [`Agent::params`], written after every step.
     pub varmap: VarMap,
-    /// The candle model used for the losses.
+    /// The candle model used for the candle path's losses.
     pub model: OptionPolicy,
-    /// Adam (ε 1e-5, no weight decay) over the VarMap in sorted-name order.
+    /// Every parameter in one buffer, sorted by name: the canonical copy.
+    pub params: FlatParams,
+    /// Adam (ε 1e-5, no weight decay) over that buffer.
     pub adam: Adam,
 }
 
@@ -47,7 +51,8 @@ impl Agent {
             eps: config.ppo.adam_eps,
             ..AdamConfig::default()
         };
-        let mut adam = Adam::new(&varmap, adam_config).context("cannot build Adam")?;
+        let params = FlatParams::new(&varmap).context("cannot lay out the parameters")?;
+        let mut adam = Adam::new(&params, adam_config);
         let scale = config.options.transition_lr_scale;
         if scale != 1.0 && adam.scale_lr(&format!("{TRANSITION}."), scale) == 0 {
             anyhow::bail!("options.transition_lr_scale is set but this model has no transition parameters");
@@ -56,6 +61,7 @@ impl Agent {
             spec,
             varmap,
             model,
+            params,
             adam,
         })
     }
@@ -63,14 +69,7 @@ impl Agent {
     /// The current parameters as safetensors bytes (sorted by name: equal weights, equal bytes),
     /// the form weights travel in to actors.
     pub fn weights_bytes(&self) -> Result<Vec<u8>> {
-        let data = self
-            .varmap
-            .data()
-            .lock()
-            .map_err(|_| anyhow::anyhow!("VarMap lock poisoned"))?;
-        let tensors: std::collections::HashMap<String, _> =
-            data.iter().map(|(k, v)| (k.clone(), v.as_tensor().clone())).collect();
-        Ok(soap_proto::weights::encode(&tensors)?)
+        Ok(soap_proto::weights::encode(&self.params.tensors()?)?)
     }
 
     /// A plain-f32 copy of the current weights for acting.
@@ -135,7 +134,7 @@ mod tests {
         let agent = Agent::new(&config, Space::Discrete(4), Space::Discrete(2), None).unwrap();
         let adam = &agent.adam;
         let mut kinds = (0, 0);
-        for (name, scale) in adam.names().iter().zip(adam.lr_scales()) {
+        for (name, scale) in adam.names().zip(adam.lr_scales()) {
             if name.starts_with("transition.") {
                 assert_eq!(*scale, 2.5, "{name}");
                 kinds.0 += 1;

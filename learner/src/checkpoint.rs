@@ -111,11 +111,8 @@ pub struct Snapshot {
 impl Snapshot {
     /// Serialises `agent`'s parameters and Adam moments and `state`.
     pub fn take(agent: &Agent, state: &TrainState) -> Result<Self> {
-        let model = {
-            let vars = agent.varmap.data().lock().expect("varmap lock");
-            safetensors::tensor::serialize(vars.iter().map(|(k, v)| (k, v.as_tensor())), None)
-                .context("cannot serialise the parameters")?
-        };
+        let model = safetensors::tensor::serialize(&agent.params.tensors()?, None)
+            .context("cannot serialise the parameters")?;
         let adam = agent.adam.state();
         let mut moments: HashMap<String, Tensor> = HashMap::new();
         for (prefix, map) in [("m", &adam.m), ("v", &adam.v)] {
@@ -287,28 +284,10 @@ fn all_finite(t: &Tensor) -> bool {
 
 /// Restores parameters and optimiser state into a freshly built agent of the same spec.
 pub fn restore_agent(agent: &mut Agent, loaded: &Loaded) -> Result<()> {
-    let data = agent
-        .varmap
-        .data()
-        .lock()
-        .map_err(|_| anyhow::anyhow!("VarMap lock poisoned"))?;
-    for (name, var) in data.iter() {
-        let t = loaded
-            .params
-            .get(name)
-            .with_context(|| format!("checkpoint lacks parameter {name}"))?;
-        // Checkpoints load onto the host; the model may live on a GPU.
-        var.set(&t.to_device(var.device())?)
-            .with_context(|| format!("parameter {name} has the wrong shape in the checkpoint"))?;
-    }
-    if data.len() != loaded.params.len() {
-        bail!(
-            "checkpoint has {} parameters, the model {}",
-            loaded.params.len(),
-            data.len()
-        );
-    }
-    drop(data);
+    agent
+        .params
+        .load(&loaded.params)
+        .with_context(|| format!("cannot restore the parameters of {}", loaded.from.display()))?;
     agent
         .adam
         .load_state(loaded.adam.clone())

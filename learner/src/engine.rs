@@ -1,18 +1,20 @@
-//! The minibatch step behind [`crate::update`]: loss → gradient → clip → Adam, either by candle
-//! autograd (the reference, ARCHITECTURE.md, "Optimisation and logged figures") or by the fast path of
-//! [`soap_common::fast`] ("The fast learner"), chosen with `--backend`.
+//! The minibatch step behind [`crate::update`]: loss → gradient → clip → Adam, the gradient either
+//! by candle autograd (the reference, ARCHITECTURE.md, "Optimisation and logged figures") or by
+//! the fast path of [`soap_common::fast`] ("The fast learner"), chosen with `--backend`. Both
+//! clip and step the same flat parameter buffer with the same Adam.
 //!
 //! Both take the same gathered [`FlatBatch`], so the samples, their order and the update's
 //! control flow (non-finite skips, target_kl) do not depend on the backend.
 
+use std::ops::Range;
+
 use anyhow::{Context, Result};
-use soap_common::candle_core::backprop::GradStore;
 use soap_common::config::Algo;
 use soap_common::fast::{FastLoss, FastTrainer, FlatBatch};
 use soap_common::loss::{
     dac_loss, ppo_loss, ppoc_loss, ppoem_loss, recurrent_ppo_loss, soap_loss, LossCoefs, LossOutput, SequenceBatch,
 };
-use soap_common::optim::clip_grad_norm;
+use soap_common::optim::{clip_grad_norm, NormSum};
 
 use crate::agent::Agent;
 
@@ -43,12 +45,14 @@ pub fn default_threads() -> usize {
 
 /// The state of one backend across minibatches.
 pub enum Engine {
-    /// candle: the last loss, then its gradients.
+    /// candle: the last loss, then its gradient in the flat layout.
     Candle {
         /// The loss of the last evaluated minibatch.
         pending: Option<LossOutput>,
-        /// Its clipped gradients.
-        grads: Option<GradStore>,
+        /// Its clipped gradient, laid out as the agent's [`soap_common::optim::FlatParams`].
+        grads: Vec<f32>,
+        /// The parameter ranges that gradient covers (empty until [`Engine::clip`]).
+        active: Vec<Range<usize>>,
     },
     /// The fast path (built at the first update, when the agent is known).
     Fast {
@@ -65,7 +69,8 @@ impl Engine {
         match backend {
             Backend::Candle => Self::Candle {
                 pending: None,
-                grads: None,
+                grads: Vec::new(),
+                active: Vec::new(),
             },
             Backend::Fast => Self::Fast {
                 threads: threads.max(1),
@@ -74,24 +79,28 @@ impl Engine {
         }
     }
 
-    /// Start of an update: the fast path copies the agent's parameters and Adam moments in.
+    /// Start of an update: the fast path builds its trainer the first time.
     pub fn begin(&mut self, agent: &Agent) -> Result<()> {
-        if let Self::Fast { threads, trainer } = self {
-            let t = match trainer {
-                Some(t) => t,
-                None => trainer.insert(Box::new(
-                    FastTrainer::new(&agent.spec, &agent.varmap, *threads).context("fast learner")?,
-                )),
-            };
-            t.pull(&agent.adam).context("fast learner: read parameters")?;
+        if let Self::Fast {
+            threads,
+            trainer: trainer @ None,
+        } = self
+        {
+            *trainer = Some(Box::new(
+                FastTrainer::new(&agent.spec, &agent.params, *threads).context("fast learner")?,
+            ));
         }
         Ok(())
     }
 
-    /// End of an update: the fast path writes the parameters and moments back into the agent.
+    /// End of an update: the candle variables are brought up to the flat parameters the fast
+    /// path stepped (the candle path writes them at every step).
     pub fn end(&mut self, agent: &mut Agent) -> Result<()> {
-        if let Self::Fast { trainer: Some(t), .. } = self {
-            t.push(&mut agent.adam).context("fast learner: write parameters")?;
+        if let Self::Fast { .. } = self {
+            agent
+                .params
+                .push()
+                .context("fast learner: write the candle variables")?;
         }
         Ok(())
     }
@@ -99,8 +108,8 @@ impl Engine {
     /// The loss of `algo` on `mb` with the current parameters, and what is logged of it.
     pub fn evaluate(&mut self, agent: &Agent, algo: Algo, mb: &FlatBatch, coefs: &LossCoefs) -> Result<FastLoss> {
         match self {
-            Self::Candle { pending, grads } => {
-                *grads = None;
+            Self::Candle { pending, active, .. } => {
+                active.clear();
                 let batch = mb
                     .to_minibatch(
                         algo,
@@ -123,18 +132,17 @@ impl Engine {
             Self::Fast { trainer, .. } => trainer
                 .as_mut()
                 .context("fast learner used before begin()")?
-                .loss_and_grad(algo, mb, coefs)
+                .loss_and_grad(&agent.params.values, algo, mb, coefs)
                 .context("loss"),
         }
     }
 
-    /// `ppo-lstm`'s loss on the sequences of one minibatch (docs/comparison-algorithms.md, "Training through time"):
-    /// always
-    /// candle autograd, which back-propagates through the LSTMs.
+    /// `ppo-lstm`'s loss on the sequences of one minibatch (docs/comparison-algorithms.md,
+    /// "Training through time"): always candle autograd, which back-propagates through the LSTMs.
     pub fn evaluate_sequences(&mut self, agent: &Agent, batch: &SequenceBatch, coefs: &LossCoefs) -> Result<FastLoss> {
         match self {
-            Self::Candle { pending, grads } => {
-                *grads = None;
+            Self::Candle { pending, active, .. } => {
+                active.clear();
                 let out = recurrent_ppo_loss(&agent.model, batch, coefs).context("loss")?;
                 Ok(keep_pending(pending, out))
             }
@@ -145,12 +153,11 @@ impl Engine {
     /// Gradient of the last loss clipped to `max_norm`; returns the norm before clipping.
     pub fn clip(&mut self, agent: &Agent, max_norm: f64) -> Result<f64> {
         match self {
-            Self::Candle { pending, grads } => {
+            Self::Candle { pending, grads, active } => {
                 let out = pending.take().context("clip before evaluate")?;
-                let mut g = out.loss.backward().context("backward")?;
-                let norm = clip_grad_norm(&mut g, agent.adam.vars(), max_norm).context("grad clip")?;
-                *grads = Some(g);
-                Ok(norm)
+                let store = out.loss.backward().context("backward")?;
+                agent.params.gather_grads(&store, grads, active).context("gradient")?;
+                Ok(clip_grad_norm(grads, active, max_norm, NormSum::Sequential))
             }
             Self::Fast { trainer, .. } => Ok(trainer.as_mut().context("fast learner")?.clip(max_norm)),
         }
@@ -158,13 +165,17 @@ impl Engine {
 
     /// One Adam step with the clipped gradient.
     pub fn step(&mut self, agent: &mut Agent) -> Result<()> {
+        let Agent { params, adam, .. } = agent;
         match self {
-            Self::Candle { grads, .. } => {
-                let g = grads.take().context("step before clip")?;
-                agent.adam.step(&g).context("adam step")
+            Self::Candle { grads, active, .. } => {
+                anyhow::ensure!(!active.is_empty(), "step before clip");
+                adam.step(&mut params.values, grads, active);
+                active.clear();
+                params.push().context("write the candle variables")
             }
             Self::Fast { trainer, .. } => {
-                trainer.as_mut().context("fast learner")?.step();
+                let t = trainer.as_ref().context("fast learner")?;
+                adam.step(&mut params.values, t.grads(), t.active());
                 Ok(())
             }
         }

@@ -395,7 +395,7 @@ fn train_state(
         updates: c.updates,
         version: c.version,
         wall_s,
-        adam_step: agent.adam.state().step,
+        adam_step: agent.adam.steps(),
         updater_rng: updater.rng.clone(),
         env_steps: c.env_steps,
         stats: c.stats.clone(),

@@ -14,7 +14,8 @@
 //! - [`batch`]: [`FlatBatch`], a minibatch as flat buffers (also what candle minibatches are built from).
 //! - [`loss`]: the three losses' values and output gradients on a slice of a minibatch.
 //! - [`synthetic`]: behaviour minibatches from a model alone (tests, benches).
-//! - [`trainer`]: [`FastTrainer`], the threaded minibatch step with Adam over the flat buffer.
+//! - [`trainer`]: [`FastTrainer`], the threaded minibatch gradient over the flat buffer, and its
+//!   clipping (the step is [`crate::optim::Adam`]'s, shared with the candle path).
 pub mod batch;
 pub mod gemm;
 pub mod layer;
@@ -52,6 +53,14 @@ pub enum FastError {
         /// Values received.
         got: usize,
         /// Values the spec implies.
+        expected: usize,
+    },
+    /// A parameter buffer of another model.
+    #[error("the parameter buffer has {got} values, the model {expected}")]
+    Params {
+        /// Values given.
+        got: usize,
+        /// Values of the model the trainer was built for.
         expected: usize,
     },
     /// PPO needs a one-option model.

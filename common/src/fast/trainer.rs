@@ -1,5 +1,6 @@
-//! [`FastTrainer`]: one minibatch step of the fast path — loss and gradient, global-norm
-//! clipping, Adam — over the flat parameter buffer (ARCHITECTURE.md, "The fast learner").
+//! [`FastTrainer`]: the fast path's loss and gradient of one minibatch, and its global-norm
+//! clipping, over the flat parameter buffer (ARCHITECTURE.md, "The fast learner"); the step is
+//! the one [`crate::optim::Adam`]'s.
 //!
 //! Data parallelism: the minibatch is cut into `threads` contiguous slices, each evaluated with
 //! its own [`Workspace`] and gradient buffer on a dedicated pool, and the gradients are summed
@@ -8,8 +9,6 @@
 
 use std::ops::Range;
 
-use candle_nn::VarMap;
-
 use super::batch::FlatBatch;
 use super::loss::{normalize_into, ppo, ppoem, soap, LossSums};
 use super::net::{NetPlan, Workspace};
@@ -17,7 +16,7 @@ use super::FastError;
 use crate::config::Algo;
 use crate::loss::{LossCoefs, LossStats};
 use crate::model::{ActionKind, PolicySpec};
-use crate::optim::{clip_grad_norm_flat, Adam, FlatAdam, FlatParams};
+use crate::optim::{clip_grad_norm, FlatParams, NormSum};
 
 /// A minibatch's loss and the scalars logged per update (the fast path's [`crate::loss::LossOutput`]).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -37,12 +36,11 @@ struct Slot {
     result: Option<Result<(), FastError>>,
 }
 
-/// The fast minibatch step over a model's parameters.
+/// The fast minibatch gradient over a model's flat parameters.
 pub struct FastTrainer {
     spec: PolicySpec,
     plan: NetPlan,
-    params: FlatParams,
-    adam: FlatAdam,
+    n_params: usize,
     pool: Option<rayon::ThreadPool>,
     threads: usize,
     slots: Vec<Slot>,
@@ -60,10 +58,10 @@ impl std::fmt::Debug for FastTrainer {
 }
 
 impl FastTrainer {
-    /// A trainer over the parameters of `varmap` (built for `spec`) using `threads` threads (≥ 1).
-    pub fn new(spec: &PolicySpec, varmap: &VarMap, threads: usize) -> Result<Self, FastError> {
-        let params = FlatParams::new(varmap)?;
-        let plan = NetPlan::new(spec, &params)?;
+    /// A trainer over parameters laid out as `params` (built for `spec`) using `threads`
+    /// threads (≥ 1).
+    pub fn new(spec: &PolicySpec, params: &FlatParams, threads: usize) -> Result<Self, FastError> {
+        let plan = NetPlan::new(spec, params)?;
         let threads = threads.max(1);
         let pool = if threads > 1 {
             Some(
@@ -79,7 +77,7 @@ impl FastTrainer {
         } else {
             None
         };
-        let ranges = (plan.grad_ranges(&params, true), plan.grad_ranges(&params, false));
+        let ranges = (plan.grad_ranges(params, true), plan.grad_ranges(params, false));
         let slots = (0..threads)
             .map(|_| Slot {
                 grads: vec![0.0; params.len()],
@@ -89,8 +87,7 @@ impl FastTrainer {
         Ok(Self {
             spec: spec.clone(),
             plan,
-            params,
-            adam: FlatAdam::default(),
+            n_params: params.len(),
             pool,
             threads,
             slots,
@@ -110,27 +107,6 @@ impl FastTrainer {
         &self.plan
     }
 
-    /// The flat parameters.
-    pub fn params(&self) -> &FlatParams {
-        &self.params
-    }
-
-    /// Takes the current parameters from the candle variables and the moments from `adam`
-    /// (the start of an update).
-    pub fn pull(&mut self, adam: &Adam) -> Result<(), FastError> {
-        self.params.pull()?;
-        self.adam.pull(adam, &self.params)?;
-        Ok(())
-    }
-
-    /// Writes the parameters into the candle variables and the moments into `adam` (the end of
-    /// an update: checkpoints and weights publishing read them there).
-    pub fn push(&self, adam: &mut Adam) -> Result<(), FastError> {
-        self.params.push()?;
-        self.adam.push(adam, &self.params)?;
-        Ok(())
-    }
-
     /// The summed gradient of the last [`FastTrainer::loss_and_grad`] (parameters without a
     /// gradient for that loss hold stale values; see [`FastTrainer::active`]).
     pub fn grads(&self) -> &[f32] {
@@ -142,9 +118,15 @@ impl FastTrainer {
         &self.active
     }
 
-    /// The loss of `algo` on `mb` and its gradient (kept for [`FastTrainer::clip`] and
-    /// [`FastTrainer::step`]).
-    pub fn loss_and_grad(&mut self, algo: Algo, mb: &FlatBatch, c: &LossCoefs) -> Result<FastLoss, FastError> {
+    /// The loss of `algo` on `mb` at the flat parameters `params` and its gradient (kept for
+    /// [`FastTrainer::clip`] and the optimiser's step: [`FastTrainer::grads`]).
+    pub fn loss_and_grad(
+        &mut self,
+        params: &[f32],
+        algo: Algo,
+        mb: &FlatBatch,
+        c: &LossCoefs,
+    ) -> Result<FastLoss, FastError> {
         let n = self.plan.n_options();
         if algo.samples_options() {
             return Err(FastError::Algo(algo));
@@ -155,12 +137,18 @@ impl FastTrainer {
         if algo == Algo::Ppo && n != 1 {
             return Err(FastError::Options(n));
         }
+        if params.len() != self.n_params {
+            return Err(FastError::Params {
+                got: params.len(),
+                expected: self.n_params,
+            });
+        }
         self.check(algo, mb)?;
         let with_transition = algo != Algo::Ppo;
         normalize_into(&mb.adv, c.norm_adv, &mut self.adv);
         let b = mb.len;
         let used = self.threads.min(b);
-        let (plan, params, adv) = (&self.plan, &self.params.values, &self.adv);
+        let (plan, adv) = (&self.plan, &self.adv);
         let (raw_obs, raw_act) = (self.spec.raw_obs_dim(), self.spec.raw_action_dim());
         let work = |slot: &mut Slot, rows: Range<usize>| {
             let run = || -> Result<(), FastError> {
@@ -224,13 +212,7 @@ impl FastTrainer {
 
     /// Clips the last gradient to a global norm of `max_norm`; returns the norm before clipping.
     pub fn clip(&mut self, max_norm: f64) -> f64 {
-        clip_grad_norm_flat(&mut self.slots[0].grads, &self.active, max_norm)
-    }
-
-    /// One Adam step with the last (clipped) gradient.
-    pub fn step(&mut self) {
-        self.adam
-            .step(&mut self.params.values, &self.slots[0].grads, &self.active);
+        clip_grad_norm(&mut self.slots[0].grads, &self.active, max_norm, NormSum::Lanes)
     }
 
     /// Rejects a minibatch whose buffers do not fit the spec and `algo`.

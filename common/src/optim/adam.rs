@@ -2,19 +2,19 @@
 //! `m ← β₁m + (1−β₁)g`, `v ← β₂v + (1−β₂)g²`,
 //! `θ ← θ − (lr / (1−β₁ᵗ)) · m / (√v / √(1−β₂ᵗ) + ε)`.
 //!
-//! No weight decay (candle's `ParamsAdamW::default()` has 0.01, which is not Adam). The
-//! parameters are the named variables of a [`VarMap`] in sorted-name order, and the moments are
-//! kept by name in an [`AdamState`] that checkpoints serialise. The update runs as plain f32
-//! loops: for the few-thousand-parameter nets here that is cheaper than candle op dispatch.
+//! No weight decay (candle's `ParamsAdamW::default()` has 0.01, which is not Adam). There is one
+//! Adam for both learner paths: it steps the flat parameter buffer ([`FlatParams`]) with
+//! moments laid out like it, and gives its state by parameter name ([`AdamState`]) for
+//! checkpoints. The update runs as plain f32 loops, vectorised at run time.
 
 use std::collections::BTreeMap;
+use std::ops::Range;
 
-use candle_core::backprop::GradStore;
-use candle_core::{DType, Tensor, Var};
+use candle_core::Var;
 use candle_nn::VarMap;
 use serde::{Deserialize, Serialize};
 
-use super::OptimError;
+use super::{FlatParams, OptimError};
 
 /// Adam hyperparameters; defaults are SB3's (lr 3e-4, β 0.9/0.999, ε 1e−5).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -51,20 +51,24 @@ pub struct AdamState {
     pub v: BTreeMap<String, Vec<f32>>,
 }
 
-/// Adam over the variables of a [`VarMap`].
+/// Adam over the parameters of a [`FlatParams`] buffer: both moments laid out like it, so the
+/// fast path and the candle path step the same state with the same arithmetic.
 #[derive(Debug)]
 pub struct Adam {
     config: AdamConfig,
-    names: Vec<String>,
-    vars: Vec<Var>,
-    /// Per-variable multiplier of the learning rate (1 unless [`Adam::scale_lr`] set it), in the
-    /// order of `names`. Hyperparameters, not state: a run sets them from its config.
+    step: u64,
+    /// Parameter names and ranges in buffer order (sorted by name).
+    entries: Vec<(String, Range<usize>)>,
+    /// Per-parameter multiplier of the learning rate (1 unless [`Adam::scale_lr`] set it), in
+    /// the order of `entries`. Hyperparameters, not state: a run sets them from its config.
     lr_scales: Vec<f64>,
-    state: AdamState,
+    m: Vec<f32>,
+    v: Vec<f32>,
 }
 
 /// The variables of `varmap` sorted by name: the deterministic parameter order that the
-/// optimiser, gradient clipping and checkpoints share (`VarMap::all_vars` is in hash order).
+/// flat buffer, the optimiser, gradient clipping and checkpoints share (`VarMap::all_vars` is
+/// in hash order).
 pub fn sorted_vars(varmap: &VarMap) -> Result<Vec<(String, Var)>, OptimError> {
     let data = varmap.data().lock().map_err(|_| OptimError::Poisoned)?;
     let mut vars: Vec<(String, Var)> = data.iter().map(|(k, v)| (k.clone(), v.clone())).collect();
@@ -73,32 +77,26 @@ pub fn sorted_vars(varmap: &VarMap) -> Result<Vec<(String, Var)>, OptimError> {
 }
 
 impl Adam {
-    /// An optimiser over every variable currently in `varmap` (variables added later are not
-    /// seen), with zero moments.
-    pub fn new(varmap: &VarMap, config: AdamConfig) -> Result<Self, OptimError> {
-        let (names, vars): (Vec<String>, Vec<Var>) = sorted_vars(varmap)?.into_iter().unzip();
-        let mut state = AdamState::default();
-        for (name, var) in names.iter().zip(&vars) {
-            state.m.insert(name.clone(), vec![0.0; var.elem_count()]);
-            state.v.insert(name.clone(), vec![0.0; var.elem_count()]);
-        }
-        let lr_scales = vec![1.0; names.len()];
-        Ok(Self {
+    /// An optimiser over every parameter of `params`, with zero moments.
+    pub fn new(params: &FlatParams, config: AdamConfig) -> Self {
+        let entries: Vec<(String, Range<usize>)> = params.entries().map(|(n, r)| (n.to_string(), r)).collect();
+        Self {
             config,
-            names,
-            vars,
-            lr_scales,
-            state,
-        })
+            step: 0,
+            lr_scales: vec![1.0; entries.len()],
+            entries,
+            m: vec![0.0; params.len()],
+            v: vec![0.0; params.len()],
+        }
     }
 
-    /// Multiplies the learning rate of every variable whose name starts with `prefix` by `scale`
-    /// (a parameter group, as in torch's `param_groups`); the schedule still sets the base rate.
-    /// Returns how many variables it applies to, so a caller can tell a prefix that matches
-    /// nothing.
+    /// Multiplies the learning rate of every parameter whose name starts with `prefix` by
+    /// `scale` (a parameter group, as in torch's `param_groups`); the schedule still sets the
+    /// base rate. Returns how many parameters it applies to, so a caller can tell a prefix that
+    /// matches nothing.
     pub fn scale_lr(&mut self, prefix: &str, scale: f64) -> usize {
         let mut matched = 0;
-        for (name, s) in self.names.iter().zip(&mut self.lr_scales) {
+        for ((name, _), s) in self.entries.iter().zip(&mut self.lr_scales) {
             if name.starts_with(prefix) {
                 *s = scale;
                 matched += 1;
@@ -107,7 +105,7 @@ impl Adam {
         matched
     }
 
-    /// The learning-rate multipliers, one per variable in [`Adam::names`] order.
+    /// The learning-rate multipliers, one per parameter in [`Adam::names`] order.
     pub fn lr_scales(&self) -> &[f64] {
         &self.lr_scales
     }
@@ -127,34 +125,44 @@ impl Adam {
         self.config.lr
     }
 
-    /// The optimised variables in sorted-name order (e.g. for [`super::clip_grad_norm`]).
-    pub fn vars(&self) -> &[Var] {
-        &self.vars
+    /// Names of the optimised parameters, sorted.
+    pub fn names(&self) -> impl Iterator<Item = &str> {
+        self.entries.iter().map(|(n, _)| n.as_str())
     }
 
-    /// Names of the optimised variables, sorted.
-    pub fn names(&self) -> &[String] {
-        &self.names
+    /// Steps taken (t in the bias corrections).
+    pub fn steps(&self) -> u64 {
+        self.step
     }
 
-    /// A copy of the resumable state, for checkpoints.
+    /// A copy of the resumable state by parameter name, for checkpoints.
     pub fn state(&self) -> AdamState {
-        self.state.clone()
+        let by_name = |moment: &[f32]| {
+            self.entries
+                .iter()
+                .map(|(n, r)| (n.clone(), moment[r.clone()].to_vec()))
+                .collect()
+        };
+        AdamState {
+            step: self.step,
+            m: by_name(&self.m),
+            v: by_name(&self.v),
+        }
     }
 
     /// Restores a checkpointed state; it must name exactly this optimiser's parameters with
-    /// matching sizes, otherwise nothing is changed.
+    /// matching sizes and finite values, otherwise nothing is changed.
     pub fn load_state(&mut self, state: AdamState) -> Result<(), OptimError> {
-        for (name, var) in self.names.iter().zip(&self.vars) {
+        for (name, r) in &self.entries {
             for (moment, map) in [("m", &state.m), ("v", &state.v)] {
                 let got = map
                     .get(name)
                     .ok_or_else(|| OptimError::StateMismatch(format!("no {moment} for {name:?}")))?;
-                if got.len() != var.elem_count() {
+                if got.len() != r.len() {
                     return Err(OptimError::StateMismatch(format!(
                         "{moment} of {name:?} has {} values, the parameter has {}",
                         got.len(),
-                        var.elem_count()
+                        r.len()
                     )));
                 }
                 if got.iter().any(|x| !x.is_finite()) {
@@ -162,49 +170,53 @@ impl Adam {
                 }
             }
         }
-        if state.m.len() != self.names.len() || state.v.len() != self.names.len() {
+        if state.m.len() != self.entries.len() || state.v.len() != self.entries.len() {
             return Err(OptimError::StateMismatch(
                 "state names parameters this model does not have".into(),
             ));
         }
-        self.state = state;
+        for (name, r) in &self.entries {
+            self.m[r.clone()].copy_from_slice(&state.m[name]);
+            self.v[r.clone()].copy_from_slice(&state.v[name]);
+        }
+        self.step = state.step;
         Ok(())
     }
 
-    /// One Adam step from `grads` (e.g. `loss.backward()`); parameters without a gradient are
-    /// left untouched, like torch parameters whose `.grad` is `None`.
-    pub fn step(&mut self, grads: &GradStore) -> Result<(), OptimError> {
-        self.state.step += 1;
-        for ((name, var), &scale) in self.names.iter().zip(&self.vars).zip(&self.lr_scales) {
-            let Some(grad) = grads.get(var.as_tensor()) else {
-                continue;
-            };
-            let coefs = AdamCoefs::new(&self.config, self.state.step, scale);
-            let g = grad.to_dtype(DType::F32)?.flatten_all()?.to_vec1::<f32>()?;
-            let mut p = var.as_tensor().to_dtype(DType::F32)?.flatten_all()?.to_vec1::<f32>()?;
-            let m = self
-                .state
-                .m
-                .get_mut(name)
-                .ok_or_else(|| OptimError::StateMismatch(name.clone()))?;
-            let v = self
-                .state
-                .v
-                .get_mut(name)
-                .ok_or_else(|| OptimError::StateMismatch(name.clone()))?;
-            if g.len() != p.len() || m.len() != p.len() || v.len() != p.len() {
-                return Err(OptimError::StateMismatch(format!("sizes of {name:?} changed")));
+    /// One Adam step on the `active` ranges of `params` with the gradient `grads` (both laid
+    /// out as the [`FlatParams`] this optimiser was built for). Parameters outside `active`
+    /// have no gradient for this loss and are left untouched, like torch parameters whose
+    /// `.grad` is `None`. The update is element-wise, so cutting a range where the learning-rate
+    /// multiplier changes leaves every element's arithmetic as it is.
+    pub fn step(&mut self, params: &mut [f32], grads: &[f32], active: &[Range<usize>]) {
+        self.step += 1;
+        let mut group_start = 0;
+        while group_start < self.entries.len() {
+            let scale = self.lr_scales[group_start];
+            let mut group_end = group_start + 1;
+            while group_end < self.entries.len() && self.lr_scales[group_end] == scale {
+                group_end += 1;
             }
-            coefs.apply(&mut p, &g, m, v);
-            let updated = Tensor::from_vec(p, var.shape(), var.device())?.to_dtype(var.dtype())?;
-            var.set(&updated)?;
+            let group = self.entries[group_start].1.start..self.entries[group_end - 1].1.end;
+            let coefs = AdamCoefs::new(&self.config, self.step, scale);
+            for r in active {
+                let r = r.start.max(group.start)..r.end.min(group.end);
+                if r.is_empty() {
+                    continue;
+                }
+                coefs.apply(
+                    &mut params[r.clone()],
+                    &grads[r.clone()],
+                    &mut self.m[r.clone()],
+                    &mut self.v[r.clone()],
+                );
+            }
+            group_start = group_end;
         }
-        Ok(())
     }
 }
 
-/// The f32 constants of Adam step `t`, shared by [`Adam::step`] and the flat-buffer
-/// [`super::FlatAdam`] so both apply exactly the same arithmetic.
+/// The f32 constants of Adam step `t` (with one learning-rate multiplier).
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct AdamCoefs {
     step_size: f32,
@@ -281,36 +293,32 @@ impl pulp::WithSimd for AdamKernel<'_> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use candle_core::Device;
+    use candle_core::{Device, Tensor};
 
-    fn one_param_map(value: f32) -> (VarMap, Var) {
+    /// A flat buffer over the variables `(name, values)`.
+    fn params_of(vars: &[(&str, &[f32])]) -> FlatParams {
         let varmap = VarMap::new();
-        let var = Var::from_tensor(&Tensor::new(&[value], &Device::Cpu).unwrap()).unwrap();
-        varmap.data().lock().unwrap().insert("w".into(), var.clone());
-        (varmap, var)
+        for (name, values) in vars {
+            let var = Var::from_tensor(&Tensor::new(*values, &Device::Cpu).unwrap()).unwrap();
+            varmap.data().lock().unwrap().insert((*name).into(), var);
+        }
+        FlatParams::new(&varmap).unwrap()
     }
 
-    /// Gradient store holding `g` for `var`, built from the loss g·w.
-    fn grads_of(var: &Var, g: f32) -> GradStore {
-        var.as_tensor()
-            .affine(f64::from(g), 0.0)
-            .unwrap()
-            .sum_all()
-            .unwrap()
-            .backward()
-            .unwrap()
+    /// One active range over the first `len` values.
+    fn whole(len: usize) -> Vec<std::ops::Range<usize>> {
+        std::iter::once(0..len).collect()
     }
 
     /// Adam with SB3's defaults but the learning rate `lr`.
-    fn adam_at(varmap: &VarMap, lr: f64) -> Adam {
+    fn adam_at(params: &FlatParams, lr: f64) -> Adam {
         Adam::new(
-            varmap,
+            params,
             AdamConfig {
                 lr,
                 ..AdamConfig::default()
             },
         )
-        .unwrap()
     }
 
     #[test]
@@ -320,13 +328,13 @@ mod tests {
         // t=2: m = 0.045 − 0.1 = −0.055, v = 2.4975e−4 + 1e−3 = 1.24975e−3,
         //      m̂ = −0.055/0.19 = −0.289473684..., v̂ = 1.24975e−3/1.999e−3 = 0.625187593...,
         //      √v̂ = 0.790688... → w₂ = w₁ + 0.1·0.289473684/(0.790688 + 1e−5).
-        let (varmap, var) = one_param_map(1.0);
-        let mut adam = adam_at(&varmap, 0.1);
-        adam.step(&grads_of(&var, 0.5)).unwrap();
-        let w1 = var.as_tensor().to_vec1::<f32>().unwrap()[0];
+        let mut params = params_of(&[("w", &[1.0])]);
+        let mut adam = adam_at(&params, 0.1);
+        adam.step(&mut params.values, &[0.5], &whole(1));
+        let w1 = params.values[0];
         assert!((w1 - 0.900_002).abs() < 1e-6, "w1 = {w1}");
-        adam.step(&grads_of(&var, -1.0)).unwrap();
-        let w2 = var.as_tensor().to_vec1::<f32>().unwrap()[0];
+        adam.step(&mut params.values, &[-1.0], &whole(1));
+        let w2 = params.values[0];
         let want = 0.900_002 + 0.1 * 0.289_473_68 / (0.790_688_2 + 1e-5);
         assert!((w2 - want).abs() < 2e-6, "w2 = {w2}, want {want}");
         let state = adam.state();
@@ -343,27 +351,14 @@ mod tests {
     /// group with its rate scaled by 3 moves three times as far, and the others as before.
     #[test]
     fn a_scaled_group_steps_by_its_own_rate() {
-        let varmap = VarMap::new();
-        let mut vars = Vec::new();
-        for name in ["policy.w", "transition.gate.w", "transition.logits.w"] {
-            let var = Var::from_tensor(&Tensor::new(&[1.0f32], &Device::Cpu).unwrap()).unwrap();
-            varmap.data().lock().unwrap().insert(name.into(), var.clone());
-            vars.push(var);
-        }
-        let mut adam = adam_at(&varmap, 0.01);
+        let names = ["policy.w", "transition.gate.w", "transition.logits.w"];
+        let mut params = params_of(&names.map(|n| (n, &[1.0f32][..])));
+        let mut adam = adam_at(&params, 0.01);
         assert_eq!(adam.scale_lr("transition.", 3.0), 2);
         assert_eq!(adam.scale_lr("nothing.", 2.0), 0);
         assert_eq!(adam.lr_scales(), &[1.0, 3.0, 3.0]);
-        let loss = vars
-            .iter()
-            .map(|v| v.as_tensor().affine(0.5, 0.0).unwrap())
-            .reduce(|a, b| (a + b).unwrap());
-        adam.step(&loss.unwrap().sum_all().unwrap().backward().unwrap())
-            .unwrap();
-        let moved: Vec<f32> = vars
-            .iter()
-            .map(|v| 1.0 - v.as_tensor().to_vec1::<f32>().unwrap()[0])
-            .collect();
+        adam.step(&mut params.values, &[0.5; 3], &whole(3));
+        let moved: Vec<f32> = params.values.iter().map(|v| 1.0 - v).collect();
         let unit = 0.01 * 0.5 / (0.5 + 1e-5);
         assert!((moved[0] - unit).abs() < 1e-7, "{moved:?}");
         for m in &moved[1..] {
@@ -371,32 +366,47 @@ mod tests {
         }
     }
 
+    /// Parameters outside the active ranges (no gradient for this loss) keep their values and
+    /// moments.
+    #[test]
+    fn inactive_parameters_are_left_alone() {
+        let mut params = params_of(&[("a", &[1.0, 2.0]), ("b", &[3.0])]);
+        let mut adam = adam_at(&params, 0.1);
+        adam.step(&mut params.values, &[0.5, 0.5, 9.0], &whole(2));
+        assert_eq!(params.values[2], 3.0);
+        let state = adam.state();
+        assert_eq!((state.m["b"][0], state.v["b"][0]), (0.0, 0.0));
+        assert_ne!(params.values[0], 1.0);
+    }
+
     #[test]
     fn state_round_trips_and_resumes_identically() {
-        let (map_a, var_a) = one_param_map(2.0);
-        let mut a = Adam::new(&map_a, AdamConfig::default()).unwrap();
-        a.step(&grads_of(&var_a, 0.3)).unwrap();
+        let mut a_params = params_of(&[("w", &[2.0])]);
+        let mut a = Adam::new(&a_params, AdamConfig::default());
+        a.step(&mut a_params.values, &[0.3], &whole(1));
         let json = serde_json::to_string(&a.state()).unwrap();
-        let (map_b, var_b) = one_param_map(var_a.as_tensor().to_vec1::<f32>().unwrap()[0]);
-        let mut b = Adam::new(&map_b, AdamConfig::default()).unwrap();
+        let mut b_params = params_of(&[("w", &a_params.values.clone())]);
+        let mut b = Adam::new(&b_params, AdamConfig::default());
         b.load_state(serde_json::from_str(&json).unwrap()).unwrap();
-        a.step(&grads_of(&var_a, -0.7)).unwrap();
-        b.step(&grads_of(&var_b, -0.7)).unwrap();
-        assert_eq!(
-            var_a.as_tensor().to_vec1::<f32>().unwrap(),
-            var_b.as_tensor().to_vec1::<f32>().unwrap()
-        );
+        a.step(&mut a_params.values, &[-0.7], &whole(1));
+        b.step(&mut b_params.values, &[-0.7], &whole(1));
+        assert_eq!(a_params.values, b_params.values);
+        assert_eq!(a.state(), b.state());
     }
 
     #[test]
     fn mismatched_state_is_rejected() {
-        let (varmap, _) = one_param_map(0.0);
-        let mut adam = Adam::new(&varmap, AdamConfig::default()).unwrap();
+        let params = params_of(&[("w", &[0.0])]);
+        let mut adam = Adam::new(&params, AdamConfig::default());
         let mut bad = adam.state();
         bad.m.insert("w".into(), vec![0.0, 0.0]);
         assert!(matches!(adam.load_state(bad), Err(OptimError::StateMismatch(_))));
         let mut extra = adam.state();
         extra.m.insert("other".into(), vec![0.0]);
         assert!(adam.load_state(extra).is_err());
+        let mut nan = adam.state();
+        nan.v.insert("w".into(), vec![f32::NAN]);
+        assert!(adam.load_state(nan).is_err());
+        assert_eq!(adam.state(), Adam::new(&params, AdamConfig::default()).state());
     }
 }

@@ -2,59 +2,39 @@
 //! `‖g‖ = √(Σ_params Σ g²)`; if `‖g‖ > max_norm`, every gradient is scaled by
 //! `max_norm / (‖g‖ + 1e−6)`.
 //!
-//! PPO/SOAP clip at 0.5 (SB3 `max_grad_norm`); candle has no built-in clipping, so the
-//! [`GradStore`] entries are replaced by their scaled copies before the optimiser step.
+//! PPO/SOAP clip at 0.5 (SB3 `max_grad_norm`). The gradient is one flat buffer laid out as
+//! [`super::FlatParams`]; only its active ranges (the parameters with a gradient) count. The
+//! two learner paths sum the squares in their own fixed order ([`NormSum`]), so each keeps its
+//! own bits.
 
-use candle_core::backprop::GradStore;
-use candle_core::{DType, Var};
-
-use super::OptimError;
+use std::ops::Range;
 
 /// Added to the norm in the scale factor, as torch does, to avoid dividing by zero.
 pub const CLIP_EPS: f64 = 1e-6;
 
-/// Clips the gradients of `vars` in `grads` to a global norm of `max_norm` and returns the
-/// norm before clipping. Variables without a gradient do not count; a non-finite norm is
-/// returned as is and the gradients are left unscaled (the caller decides whether to skip).
-pub fn clip_grad_norm(grads: &mut GradStore, vars: &[Var], max_norm: f64) -> Result<f64, OptimError> {
-    let mut sum_sq = 0.0f64;
-    for var in vars {
-        if let Some(g) = grads.get(var.as_tensor()) {
-            sum_sq += match g.dtype() {
-                DType::F32 => g
-                    .flatten_all()?
-                    .to_vec1::<f32>()?
-                    .iter()
-                    .map(|&x| f64::from(x) * f64::from(x))
-                    .sum::<f64>(),
-                _ => g
-                    .to_dtype(DType::F64)?
-                    .flatten_all()?
-                    .to_vec1::<f64>()?
-                    .iter()
-                    .map(|x| x * x)
-                    .sum::<f64>(),
-            };
-        }
-    }
-    let total = sum_sq.sqrt();
-    let scale = max_norm / (total + CLIP_EPS);
-    if total.is_finite() && scale < 1.0 {
-        for var in vars {
-            if let Some(g) = grads.get(var.as_tensor()) {
-                let scaled = g.affine(scale, 0.0)?;
-                grads.insert(var.as_tensor(), scaled);
-            }
-        }
-    }
-    Ok(total)
+/// The order the squares of one range are summed in (float addition is not associative).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum NormSum {
+    /// One running sum per range, element after element (the candle path's order).
+    Sequential,
+    /// Eight interleaved partial sums per range, which vectorise (the fast path's order).
+    Lanes,
 }
 
-/// The same clipping over the `active` ranges of one flat gradient buffer (in the sorted-name
-/// order [`super::FlatParams`] lays the parameters out in; each tensor's squares are summed in
-/// eight interleaved lanes, which vectorises).
-pub fn clip_grad_norm_flat(grads: &mut [f32], active: &[std::ops::Range<usize>], max_norm: f64) -> f64 {
-    let sum_sq: f64 = active.iter().map(|r| sum_sq_lanes(&grads[r.clone()])).sum();
+/// Clips the `active` ranges of `grads` to a global norm of `max_norm` and returns the norm
+/// before clipping. A non-finite norm is returned as is and the gradients are left unscaled
+/// (the caller decides whether to skip).
+pub fn clip_grad_norm(grads: &mut [f32], active: &[Range<usize>], max_norm: f64, order: NormSum) -> f64 {
+    let mut sum_sq = 0.0f64;
+    for r in active {
+        sum_sq += match order {
+            NormSum::Sequential => grads[r.clone()]
+                .iter()
+                .map(|&x| f64::from(x) * f64::from(x))
+                .sum::<f64>(),
+            NormSum::Lanes => sum_sq_lanes(&grads[r.clone()]),
+        };
+    }
     let total = sum_sq.sqrt();
     let scale = max_norm / (total + CLIP_EPS);
     if total.is_finite() && scale < 1.0 {
@@ -83,57 +63,46 @@ fn sum_sq_lanes(x: &[f32]) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use candle_core::{Device, Tensor};
-
-    /// Grads of Σ c·w for w = (a, b): the gradient is c.
-    fn setup(c_a: &[f32], c_b: &[f32]) -> (Vec<Var>, GradStore) {
-        let a = Var::from_tensor(&Tensor::zeros(c_a.len(), DType::F32, &Device::Cpu).unwrap()).unwrap();
-        let b = Var::from_tensor(&Tensor::zeros(c_b.len(), DType::F32, &Device::Cpu).unwrap()).unwrap();
-        let loss = a
-            .as_tensor()
-            .mul(&Tensor::new(c_a, &Device::Cpu).unwrap())
-            .unwrap()
-            .sum_all()
-            .unwrap()
-            .add(
-                &b.as_tensor()
-                    .mul(&Tensor::new(c_b, &Device::Cpu).unwrap())
-                    .unwrap()
-                    .sum_all()
-                    .unwrap(),
-            )
-            .unwrap();
-        let grads = loss.backward().unwrap();
-        (vec![a, b], grads)
-    }
-
-    fn grad(grads: &GradStore, var: &Var) -> Vec<f32> {
-        grads.get(var.as_tensor()).unwrap().to_vec1::<f32>().unwrap()
-    }
 
     #[test]
     fn large_gradients_are_scaled_to_max_norm() {
-        // ‖(3, 4, 12)‖ = 13.
-        let (vars, mut grads) = setup(&[3.0, 4.0], &[12.0]);
-        let total = clip_grad_norm(&mut grads, &vars, 0.5).unwrap();
-        assert!((total - 13.0).abs() < 1e-9);
-        let scale = 0.5 / (13.0 + 1e-6);
-        let want = [3.0 * scale, 4.0 * scale, 12.0 * scale];
-        let got: Vec<f32> = grad(&grads, &vars[0])
-            .into_iter()
-            .chain(grad(&grads, &vars[1]))
-            .collect();
-        for (g, w) in got.iter().zip(want) {
-            assert!((f64::from(*g) - w).abs() < 1e-7, "{g} vs {w}");
+        // ‖(3, 4, 12)‖ = 13; the inactive entry is neither counted nor scaled.
+        for order in [NormSum::Sequential, NormSum::Lanes] {
+            let mut grads = [3.0, 4.0, 100.0, 12.0];
+            let total = clip_grad_norm(&mut grads, &[0..2, 3..4], 0.5, order);
+            assert!((total - 13.0).abs() < 1e-9);
+            let scale = 0.5 / (13.0 + 1e-6);
+            let want = [3.0 * scale, 4.0 * scale, 100.0, 12.0 * scale];
+            for (g, w) in grads.iter().zip(want) {
+                assert!((f64::from(*g) - w).abs() < 1e-7, "{g} vs {w}");
+            }
         }
     }
 
     #[test]
     fn small_gradients_are_untouched() {
-        let (vars, mut grads) = setup(&[0.1, -0.2], &[0.05]);
-        let total = clip_grad_norm(&mut grads, &vars, 0.5).unwrap();
+        let mut grads = [0.1, -0.2, 0.05];
+        let total = clip_grad_norm(&mut grads, &[0..2, 2..3], 0.5, NormSum::Sequential);
         assert!((total - (0.01f64 + 0.04 + 0.0025).sqrt()).abs() < 1e-7);
-        assert_eq!(grad(&grads, &vars[0]), vec![0.1, -0.2]);
-        assert_eq!(grad(&grads, &vars[1]), vec![0.05]);
+        assert_eq!(grads, [0.1, -0.2, 0.05]);
+    }
+
+    /// Both orders give the norm to rounding; over many values they differ in the last bits,
+    /// which is why each path keeps its own.
+    #[test]
+    fn both_orders_agree_to_rounding() {
+        let mut grads: Vec<f32> = (0..1001).map(|i| ((i * 37 % 101) as f32 - 50.0) * 1e-3).collect();
+        let mut other = grads.clone();
+        let a = clip_grad_norm(&mut grads, std::slice::from_ref(&(0..1001)), 1e9, NormSum::Sequential);
+        let b = clip_grad_norm(&mut other, std::slice::from_ref(&(0..1001)), 1e9, NormSum::Lanes);
+        assert!((a - b).abs() <= 1e-12 * a, "{a} vs {b}");
+    }
+
+    #[test]
+    fn a_non_finite_norm_leaves_the_gradient_alone() {
+        let mut grads = [f32::INFINITY, 1.0];
+        let total = clip_grad_norm(&mut grads, std::slice::from_ref(&(0..2)), 0.5, NormSum::Lanes);
+        assert!(total.is_infinite());
+        assert_eq!(grads[1], 1.0);
     }
 }

@@ -11,6 +11,9 @@ pub enum OptimError {
     /// A restored [`super::AdamState`] does not fit the parameters (names or sizes differ).
     #[error("optimiser state does not match the parameters: {0}")]
     StateMismatch(String),
+    /// Parameter values given (a checkpoint, a gradient) do not fit the model's parameters.
+    #[error("parameters do not match the model: {0}")]
+    ParamsMismatch(String),
     /// The [`candle_nn::VarMap`] lock was poisoned by a panic elsewhere.
     #[error("the VarMap mutex is poisoned")]
     Poisoned,

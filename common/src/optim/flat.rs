@@ -1,17 +1,19 @@
-//! Every parameter of a [`VarMap`] in one flat f32 buffer, in sorted-name order (the order
-//! [`super::Adam`], the clipping and checkpoints use), and Adam over that buffer.
+//! [`FlatParams`]: every parameter of a model in one flat f32 buffer, in sorted-name order, the
+//! canonical copy that Adam steps, gradient clipping reads and checkpoints and weights are
+//! serialised from (ARCHITECTURE.md, "The fast learner").
 //!
-//! The fast learner path (ARCHITECTURE.md, "The fast learner") runs its minibatch steps on these buffers and
-//! only copies them into the candle variables and the [`super::AdamState`] once per update, so
-//! checkpoints, weights publishing and the candle reference see the same parameters.
+//! The candle model keeps its own [`Var`]s, a view of this buffer: [`FlatParams::push`] writes
+//! the buffer into them (after a step, so the candle losses and the acting copy see it), and
+//! [`FlatParams::pull`] reads them back (after something set them, such as an initialiser).
 
+use std::collections::HashMap;
 use std::ops::Range;
 
-use candle_core::{DType, Tensor, Var};
+use candle_core::backprop::GradStore;
+use candle_core::{DType, Device, Tensor, Var};
 use candle_nn::VarMap;
 
-use super::adam::AdamCoefs;
-use super::{sorted_vars, Adam, AdamConfig, OptimError};
+use super::{sorted_vars, OptimError};
 
 /// The parameters of a model as one buffer, with each variable's place in it.
 #[derive(Debug)]
@@ -65,7 +67,7 @@ impl FlatParams {
             .map(|((n, _), r)| (n.as_str(), r.clone()))
     }
 
-    /// Reads the variables' current values into the buffer.
+    /// Reads the candle variables' current values into the buffer.
     pub fn pull(&mut self) -> Result<(), OptimError> {
         for ((_, var), r) in self.vars.iter().zip(&self.ranges) {
             let v = var.as_tensor().to_dtype(DType::F32)?.flatten_all()?.to_vec1::<f32>()?;
@@ -74,7 +76,7 @@ impl FlatParams {
         Ok(())
     }
 
-    /// Writes the buffer back into the variables (in their own dtype).
+    /// Writes the buffer into the candle variables (in their own dtype and device).
     pub fn push(&self) -> Result<(), OptimError> {
         for ((_, var), r) in self.vars.iter().zip(&self.ranges) {
             let t = Tensor::from_slice(&self.values[r.clone()], var.shape(), var.device())?.to_dtype(var.dtype())?;
@@ -82,151 +84,142 @@ impl FlatParams {
         }
         Ok(())
     }
-}
 
-/// Adam's moments laid out like a [`FlatParams`] buffer; the step arithmetic is [`Adam`]'s.
-#[derive(Debug, Default)]
-pub struct FlatAdam {
-    config: AdamConfig,
-    step: u64,
-    m: Vec<f32>,
-    v: Vec<f32>,
-    /// The buffer cut into runs of variables that share a learning-rate multiplier
-    /// ([`Adam::scale_lr`]); one run over everything when no group is scaled.
-    groups: Vec<(Range<usize>, f64)>,
-}
+    /// The parameters as named host tensors, the form safetensors serialises (sorted by name
+    /// there, so equal values give equal bytes).
+    pub fn tensors(&self) -> Result<HashMap<String, Tensor>, OptimError> {
+        let mut out = HashMap::with_capacity(self.vars.len());
+        for ((name, var), r) in self.vars.iter().zip(&self.ranges) {
+            let t = Tensor::from_slice(&self.values[r.clone()], var.shape(), &Device::Cpu)?;
+            out.insert(name.clone(), t);
+        }
+        Ok(out)
+    }
 
-impl FlatAdam {
-    /// Copies the hyperparameters, step count and moments of `adam` into the layout of `params`.
-    pub fn pull(&mut self, adam: &Adam, params: &FlatParams) -> Result<(), OptimError> {
-        let state = adam.state();
-        self.config = adam.config();
-        self.step = state.step;
-        self.m.resize(params.len(), 0.0);
-        self.v.resize(params.len(), 0.0);
-        self.groups.clear();
-        for (name, r) in params.entries() {
-            let i = adam
-                .names()
-                .binary_search_by(|n| n.as_str().cmp(name))
-                .map_err(|_| OptimError::StateMismatch(format!("Adam has no {name:?}")))?;
-            let scale = adam.lr_scales()[i];
-            // Entries tile the buffer in order, so a run grows by the next entry's range.
-            match self.groups.last_mut() {
-                Some((run, s)) if *s == scale => run.end = r.end,
-                _ => self.groups.push((r.clone(), scale)),
+    /// Sets every parameter from `tensors` (a checkpoint), which must name exactly these
+    /// parameters with these shapes; on an error nothing is changed. Then writes the candle
+    /// variables.
+    pub fn load(&mut self, tensors: &HashMap<String, Tensor>) -> Result<(), OptimError> {
+        let mut values = self.values.clone();
+        for ((name, var), r) in self.vars.iter().zip(&self.ranges) {
+            let t = tensors
+                .get(name)
+                .ok_or_else(|| OptimError::ParamsMismatch(format!("no parameter {name}")))?;
+            if t.dims() != var.dims() {
+                return Err(OptimError::ParamsMismatch(format!(
+                    "parameter {name} has shape {:?}, the model {:?}",
+                    t.dims(),
+                    var.dims()
+                )));
             }
-            for (moment, map, dst) in [("m", &state.m, &mut self.m), ("v", &state.v, &mut self.v)] {
-                let src = map
-                    .get(name)
-                    .filter(|s| s.len() == r.len())
-                    .ok_or_else(|| OptimError::StateMismatch(format!("{moment} of {name:?}")))?;
-                dst[r.clone()].copy_from_slice(src);
+            values[r.clone()].copy_from_slice(&t.to_dtype(DType::F32)?.flatten_all()?.to_vec1::<f32>()?);
+        }
+        if tensors.len() != self.vars.len() {
+            return Err(OptimError::ParamsMismatch(format!(
+                "{} parameters given, the model has {}",
+                tensors.len(),
+                self.vars.len()
+            )));
+        }
+        self.values = values;
+        self.push()
+    }
+
+    /// The candle gradients of `store` in this buffer's layout: `grads` gets a value for every
+    /// parameter and `active` the range of each one that has a gradient (the others, like torch
+    /// parameters whose `.grad` is `None`, are left out of clipping and the step).
+    pub fn gather_grads(
+        &self,
+        store: &GradStore,
+        grads: &mut Vec<f32>,
+        active: &mut Vec<Range<usize>>,
+    ) -> Result<(), OptimError> {
+        grads.resize(self.len(), 0.0);
+        active.clear();
+        for ((_, var), r) in self.vars.iter().zip(&self.ranges) {
+            if let Some(g) = store.get(var.as_tensor()) {
+                let g = g.to_dtype(DType::F32)?.flatten_all()?.to_vec1::<f32>()?;
+                if g.len() != r.len() {
+                    return Err(OptimError::ParamsMismatch(format!(
+                        "a gradient of {} values for a parameter of {}",
+                        g.len(),
+                        r.len()
+                    )));
+                }
+                grads[r.clone()].copy_from_slice(&g);
+                active.push(r.clone());
             }
         }
         Ok(())
-    }
-
-    /// Writes the step count and moments back into `adam`.
-    pub fn push(&self, adam: &mut Adam, params: &FlatParams) -> Result<(), OptimError> {
-        let mut state = adam.state();
-        state.step = self.step;
-        for (name, r) in params.entries() {
-            state.m.insert(name.to_string(), self.m[r.clone()].to_vec());
-            state.v.insert(name.to_string(), self.v[r.clone()].to_vec());
-        }
-        adam.load_state(state)
-    }
-
-    /// One Adam step on the `active` ranges of `params` (those that have a gradient; the others
-    /// are left alone, as [`Adam::step`] leaves parameters without a gradient).
-    /// The update is element-wise, so cutting a range where the multiplier changes leaves every
-    /// element's arithmetic as [`Adam::step`]'s.
-    pub fn step(&mut self, params: &mut [f32], grads: &[f32], active: &[Range<usize>]) {
-        self.step += 1;
-        for (group, scale) in &self.groups {
-            let coefs = AdamCoefs::new(&self.config, self.step, *scale);
-            for r in active {
-                let r = r.start.max(group.start)..r.end.min(group.end);
-                if r.is_empty() {
-                    continue;
-                }
-                coefs.apply(
-                    &mut params[r.clone()],
-                    &grads[r.clone()],
-                    &mut self.m[r.clone()],
-                    &mut self.v[r.clone()],
-                );
-            }
-        }
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use candle_core::Device;
 
-    /// Two variables stepped through the flat buffer end where [`Adam::step`] takes them, with
-    /// and without a scaled learning rate on one of them, and whether the active ranges follow
-    /// the variables or run across both.
-    #[test]
-    fn flat_steps_equal_adam_steps() {
-        let across: Vec<Range<usize>> = std::iter::once(0..5).collect();
-        for (scale, active) in [(1.0, vec![0..3, 3..5]), (2.5, vec![0..3, 3..5]), (2.5, across)] {
-            flat_steps_equal_adam_steps_with(scale, &active);
-        }
+    /// Variables `b` (2 values) and `a` (3): the buffer is in name order, `a` first.
+    fn two_vars() -> (VarMap, Var, Var) {
+        let varmap = VarMap::new();
+        let mut data = varmap.data().lock().unwrap();
+        let b = Var::from_tensor(&Tensor::new(&[1.0f32, -2.0], &Device::Cpu).unwrap()).unwrap();
+        let a = Var::from_tensor(&Tensor::new(&[[0.5f32, 0.25, -1.0]], &Device::Cpu).unwrap()).unwrap();
+        data.insert("b".into(), b.clone());
+        data.insert("a".into(), a.clone());
+        drop(data);
+        (varmap, a, b)
     }
 
-    fn flat_steps_equal_adam_steps_with(scale: f64, active: &[Range<usize>]) {
-        let make = || {
-            let varmap = VarMap::new();
-            let mut data = varmap.data().lock().unwrap();
-            for (name, v) in [("b", vec![1.0f32, -2.0]), ("a", vec![0.5f32, 0.25, -1.0])] {
-                let t = Tensor::new(v.as_slice(), &Device::Cpu).unwrap();
-                data.insert(name.into(), Var::from_tensor(&t).unwrap());
-            }
-            drop(data);
-            varmap
-        };
-        let (map_a, map_b) = (make(), make());
-        let mut reference = Adam::new(&map_a, AdamConfig::default()).unwrap();
-        let mut adam_b = Adam::new(&map_b, AdamConfig::default()).unwrap();
-        assert_eq!(reference.scale_lr("b", scale), 1);
-        assert_eq!(adam_b.scale_lr("b", scale), 1);
-        let mut flat = FlatParams::new(&map_b).unwrap();
-        assert_eq!(flat.find("a").unwrap().0, 0..3);
+    #[test]
+    fn the_buffer_is_in_name_order_and_the_variables_are_its_view() {
+        let (varmap, a, b) = two_vars();
+        let mut flat = FlatParams::new(&varmap).unwrap();
+        assert_eq!(flat.values, [0.5, 0.25, -1.0, 1.0, -2.0]);
+        assert_eq!(flat.find("a").unwrap(), (0..3, &[1usize, 3][..]));
         assert_eq!(flat.find("b").unwrap().0, 3..5);
-        let mut opt = FlatAdam::default();
-        opt.pull(&adam_b, &flat).unwrap();
-        let grads = [0.3f32, -0.1, 0.7, 2.0, -0.5];
-        for _ in 0..3 {
-            // Reference: the loss Σ g·w has gradient g.
-            let vars = reference.vars().to_vec();
-            let loss = vars[0]
-                .as_tensor()
-                .mul(&Tensor::new(&grads[..3], &Device::Cpu).unwrap())
-                .unwrap()
-                .sum_all()
-                .unwrap()
-                .add(
-                    &vars[1]
-                        .as_tensor()
-                        .mul(&Tensor::new(&grads[3..], &Device::Cpu).unwrap())
-                        .unwrap()
-                        .sum_all()
-                        .unwrap(),
-                )
-                .unwrap();
-            reference.step(&loss.backward().unwrap()).unwrap();
-            let mut values = std::mem::take(&mut flat.values);
-            opt.step(&mut values, &grads, active);
-            flat.values = values;
-        }
+        assert!(flat.find("c").is_none());
+        flat.values[4] = 7.0;
         flat.push().unwrap();
-        opt.push(&mut adam_b, &flat).unwrap();
-        assert_eq!(adam_b.state(), reference.state());
-        let read = |m: &VarMap| FlatParams::new(m).unwrap().values;
-        assert_eq!(read(&map_a), read(&map_b));
+        assert_eq!(b.as_tensor().to_vec1::<f32>().unwrap(), [1.0, 7.0]);
+        a.set(&Tensor::new(&[[9.0f32, 9.0, 9.0]], &Device::Cpu).unwrap())
+            .unwrap();
+        flat.pull().unwrap();
+        assert_eq!(flat.values, [9.0, 9.0, 9.0, 1.0, 7.0]);
+    }
+
+    /// A gradient lands at its variable's place; a variable without one is not active.
+    #[test]
+    fn candle_gradients_are_gathered_into_the_layout() {
+        let (varmap, _a, b) = two_vars();
+        let flat = FlatParams::new(&varmap).unwrap();
+        let coef = Tensor::new(&[3.0f32, 4.0], &Device::Cpu).unwrap();
+        let store = b.as_tensor().mul(&coef).unwrap().sum_all().unwrap().backward().unwrap();
+        let (mut grads, mut active) = (Vec::new(), vec![0..1, 1..2]);
+        flat.gather_grads(&store, &mut grads, &mut active).unwrap();
+        assert_eq!(active, std::slice::from_ref(&(3..5)));
+        assert_eq!(&grads[3..], [3.0, 4.0]);
+    }
+
+    /// Serialised tensors load back; a checkpoint of another shape or with a missing or extra
+    /// parameter is refused and changes nothing.
+    #[test]
+    fn tensors_round_trip_and_mismatches_are_refused_whole() {
+        let (varmap, _a, b) = two_vars();
+        let mut flat = FlatParams::new(&varmap).unwrap();
+        let saved = flat.tensors().unwrap();
+        flat.values.fill(0.0);
+        flat.load(&saved).unwrap();
+        assert_eq!(flat.values, [0.5, 0.25, -1.0, 1.0, -2.0]);
+        assert_eq!(b.as_tensor().to_vec1::<f32>().unwrap(), [1.0, -2.0]);
+        let mut wrong = saved.clone();
+        wrong.insert("a".into(), Tensor::new(&[1.0f32, 2.0, 3.0], &Device::Cpu).unwrap());
+        let mut missing = saved.clone();
+        missing.remove("b");
+        let mut extra = saved.clone();
+        extra.insert("c".into(), Tensor::new(&[1.0f32], &Device::Cpu).unwrap());
+        for bad in [wrong, missing, extra] {
+            assert!(matches!(flat.load(&bad), Err(OptimError::ParamsMismatch(_))));
+            assert_eq!(flat.values, [0.5, 0.25, -1.0, 1.0, -2.0]);
+        }
     }
 }

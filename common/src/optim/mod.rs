@@ -2,9 +2,11 @@
 //! gradient-norm clipping, and rl-zoo style hyperparameter schedules.
 //!
 //! # Layout
-//! - [`adam`]: [`Adam`], [`AdamConfig`], [`AdamState`], [`sorted_vars`].
-//! - [`clip`]: global gradient-norm clipping, [`clip_grad_norm`] (and over a flat buffer).
-//! - [`flat`]: [`FlatParams`] (every parameter in one buffer) and [`FlatAdam`], for the fast path.
+//! - [`flat`]: [`FlatParams`], every parameter in one buffer: the canonical copy, of which the
+//!   candle model's variables are a view.
+//! - [`adam`]: [`Adam`] over that buffer (both learner paths), [`AdamConfig`], [`AdamState`],
+//!   [`sorted_vars`].
+//! - [`clip`]: global gradient-norm clipping, [`clip_grad_norm`], in each path's [`NormSum`] order.
 //! - [`error`]: [`OptimError`], what the optimiser and the clipping can fail with.
 //! - [`schedule`]: [`Schedule`] (`"3e-4"`, `"lin_3e-4"`), [`ScheduleError`].
 pub mod adam;
@@ -14,7 +16,7 @@ pub mod flat;
 pub mod schedule;
 
 pub use adam::{sorted_vars, Adam, AdamConfig, AdamState};
-pub use clip::{clip_grad_norm, clip_grad_norm_flat};
+pub use clip::{clip_grad_norm, NormSum};
 pub use error::OptimError;
-pub use flat::{FlatAdam, FlatParams};
+pub use flat::FlatParams;
 pub use schedule::{Schedule, ScheduleError};
