@@ -140,73 +140,121 @@ impl Updater {
         let learning_rate = p.learning_rate.value(progress_remaining);
         agent.adam.set_lr(learning_rate);
         let coefs = loss_coefs(config, progress_remaining);
-        let len = rollout.shape.len();
-        let mb_size = config.minibatch_size();
-        let mut sums = LossStats::default();
-        let (mut grad_steps, mut skipped) = (0u64, 0u64);
-        let mut minibatches = 0u64;
-        let recurrent = config.algo.is_recurrent();
-        if recurrent {
+        let mut tally = Tally::default();
+        if config.algo.is_recurrent() {
             self.sequences.prepare(agent, rollout)?;
         }
         self.engine.begin(agent)?;
-        'epochs: for _ in 0..p.n_epochs {
-            match recurrent {
-                true => rotate(&mut self.perm, len, &mut self.rng),
-                false => shuffle(&mut self.perm, len, &mut self.rng),
-            }
-            for idx in self.perm.chunks(mb_size) {
-                self.batch.gather(config.algo, rollout, &self.targets, idx);
-                let out = match recurrent {
-                    true => {
-                        let mb = Minibatch {
-                            rollout,
-                            idx,
-                            coefs: &coefs,
-                        };
-                        sequence_loss(&self.batch, &mut self.sequences, &mut self.engine, agent, config, mb)?
-                    }
-                    false => self.engine.evaluate(agent, config.algo, &self.batch, &coefs)?,
-                };
-                // A non-finite loss or gradient would turn every parameter into NaN through
-                // Adam's moments: such a minibatch is not stepped on nor logged, only counted,
-                // and the run stops if it persists.
-                if !out.loss.is_finite() {
-                    skip(
-                        &mut self.non_finite_run,
-                        &mut self.engine,
-                        agent,
-                        &mut skipped,
-                        f64::NAN,
-                    )?;
-                    continue;
-                }
-                minibatches += 1;
-                sums.add(&out.stats);
-                // SB3 checks the KL before stepping on this minibatch.
-                if p.target_kl.is_some_and(|kl| out.stats.approx_kl as f64 > 1.5 * kl) {
-                    break 'epochs;
-                }
-                let norm = self.engine.clip(agent, p.max_grad_norm)?;
-                if !norm.is_finite() {
-                    skip(&mut self.non_finite_run, &mut self.engine, agent, &mut skipped, norm)?;
-                    continue;
-                }
-                self.non_finite_run = 0;
-                self.engine.step(agent)?;
-                grad_steps += 1;
-            }
-        }
+        let mut perm = std::mem::take(&mut self.perm);
+        let done = self.epochs(agent, config, rollout, &coefs, &mut perm, &mut tally);
+        self.perm = perm;
+        done?;
         self.engine.end(agent)?;
-        let m = minibatches.max(1) as f64;
+        let m = tally.minibatches.max(1) as f64;
         Ok(UpdateStats {
-            losses: sums.mean(m),
+            losses: tally.sums.mean(m),
             explained_variance: self.targets.explained_variance(&rollout.zeta, &rollout.value),
             learning_rate,
-            grad_steps,
-            skipped,
+            grad_steps: tally.grad_steps,
+            skipped: tally.skipped,
         })
     }
+
+    /// `n_epochs` passes over the rollout in minibatches, each pass in a new order (`perm`):
+    /// shuffled samples, or for `ppo-lstm` a rotation that keeps sequences whole.
+    fn epochs(
+        &mut self,
+        agent: &mut Agent,
+        config: &TrainConfig,
+        rollout: &Rollout,
+        coefs: &LossCoefs,
+        perm: &mut Vec<usize>,
+        tally: &mut Tally,
+    ) -> Result<()> {
+        let len = rollout.shape.len();
+        for _ in 0..config.ppo.n_epochs {
+            match config.algo.is_recurrent() {
+                true => rotate(perm, len, &mut self.rng),
+                false => shuffle(perm, len, &mut self.rng),
+            }
+            for idx in perm.chunks(config.minibatch_size()) {
+                let mb = Minibatch { rollout, idx, coefs };
+                if self.minibatch(agent, config, mb, tally)? == Flow::StopEpochs {
+                    return Ok(());
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// One minibatch: its loss, and unless that or its gradient is not finite, the clipped
+    /// Adam step; [`Flow::StopEpochs`] when `target_kl` ends the update (SB3 checks the KL
+    /// before stepping on the minibatch).
+    fn minibatch(
+        &mut self,
+        agent: &mut Agent,
+        config: &TrainConfig,
+        mb: Minibatch<'_>,
+        tally: &mut Tally,
+    ) -> Result<Flow> {
+        let p = &config.ppo;
+        self.batch.gather(config.algo, mb.rollout, &self.targets, mb.idx);
+        let out = match config.algo.is_recurrent() {
+            true => sequence_loss(&self.batch, &mut self.sequences, &mut self.engine, agent, config, mb)?,
+            false => self.engine.evaluate(agent, config.algo, &self.batch, mb.coefs)?,
+        };
+        // A non-finite loss or gradient would turn every parameter into NaN through Adam's
+        // moments: such a minibatch is not stepped on nor logged, only counted, and the run
+        // stops if it persists.
+        if !out.loss.is_finite() {
+            skip(
+                &mut self.non_finite_run,
+                &mut self.engine,
+                agent,
+                &mut tally.skipped,
+                f64::NAN,
+            )?;
+            return Ok(Flow::Next);
+        }
+        tally.minibatches += 1;
+        tally.sums.add(&out.stats);
+        if p.target_kl.is_some_and(|kl| out.stats.approx_kl as f64 > 1.5 * kl) {
+            return Ok(Flow::StopEpochs);
+        }
+        let norm = self.engine.clip(agent, p.max_grad_norm)?;
+        if !norm.is_finite() {
+            skip(
+                &mut self.non_finite_run,
+                &mut self.engine,
+                agent,
+                &mut tally.skipped,
+                norm,
+            )?;
+            return Ok(Flow::Next);
+        }
+        self.non_finite_run = 0;
+        self.engine.step(agent)?;
+        tally.grad_steps += 1;
+        Ok(Flow::Next)
+    }
+}
+
+/// What an update counts over its minibatches.
+#[derive(Default)]
+struct Tally {
+    sums: LossStats,
+    minibatches: u64,
+    grad_steps: u64,
+    skipped: u64,
+}
+
+/// Whether the update goes on after a minibatch.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Flow {
+    /// The next minibatch.
+    Next,
+    /// `target_kl` was exceeded: no more minibatches this update.
+    StopEpochs,
 }
 
 /// SB3's loss coefficients for `config` at `progress_remaining` (the clip range's schedule).

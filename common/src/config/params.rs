@@ -247,8 +247,20 @@ impl TrainConfig {
         self.ppo.batch_size.min(self.rollout_steps())
     }
 
-    /// Checks what serde cannot: positive sizes and probabilities in range.
+    /// Checks what serde cannot: positive sizes, probabilities and coefficients in range, and
+    /// keys that only some algorithms read; the first problem found is named.
     pub fn validate(&self) -> Result<(), String> {
+        self.validate_ppo()?;
+        self.validate_options()?;
+        self.validate_model()?;
+        if self.total_steps == 0 {
+            return Err("total_steps must be at least 1".into());
+        }
+        self.gym.validate()
+    }
+
+    /// The sizes, the discount and λ, and the loss and optimiser coefficients.
+    fn validate_ppo(&self) -> Result<(), String> {
         let p = &self.ppo;
         let positive = [
             ("ppo.n_envs", p.n_envs),
@@ -282,6 +294,11 @@ impl TrainConfig {
                 return Err(format!("{name} must be a finite non-negative number, got {v}"));
             }
         }
+        Ok(())
+    }
+
+    /// The option keys: the switch bias, π_ψ's learning-rate scale and PPOC's baseline.
+    fn validate_options(&self) -> Result<(), String> {
         let bias = self.options.switch_bias;
         if !(bias.is_finite() && bias.abs() <= 20.0) {
             return Err(format!(
@@ -309,6 +326,12 @@ impl TrainConfig {
                 self.options.ppoc_variant.as_str()
             ));
         }
+        Ok(())
+    }
+
+    /// The action head, the Gaussian's initial log std, the KL stop and the LSTM width.
+    fn validate_model(&self) -> Result<(), String> {
+        let p = &self.ppo;
         let gain = self.model.action_head_gain;
         if !(gain.is_finite() && gain > 0.0 && gain <= 100.0) {
             return Err(format!("model.action_head_gain must be in (0, 100], got {gain}"));
@@ -324,9 +347,6 @@ impl TrainConfig {
         if self.algo.is_recurrent() && self.model.lstm_hidden_size == 0 {
             return Err("model.lstm_hidden_size must be at least 1 for ppo-lstm".into());
         }
-        if self.total_steps == 0 {
-            return Err("total_steps must be at least 1".into());
-        }
-        self.gym.validate()
+        Ok(())
     }
 }

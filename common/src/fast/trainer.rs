@@ -127,23 +127,8 @@ impl FastTrainer {
         mb: &FlatBatch,
         c: &LossCoefs,
     ) -> Result<FastLoss, FastError> {
+        self.admit(params, algo, mb)?;
         let n = self.plan.n_options();
-        if algo.samples_options() {
-            return Err(FastError::Algo(algo));
-        }
-        if algo.is_recurrent() {
-            return Err(FastError::Recurrent);
-        }
-        if algo == Algo::Ppo && n != 1 {
-            return Err(FastError::Options(n));
-        }
-        if params.len() != self.n_params {
-            return Err(FastError::Params {
-                got: params.len(),
-                expected: self.n_params,
-            });
-        }
-        self.check(algo, mb)?;
         let with_transition = algo != Algo::Ppo;
         normalize_into(&mb.adv, c.norm_adv, &mut self.adv);
         let b = mb.len;
@@ -213,6 +198,28 @@ impl FastTrainer {
     /// Clips the last gradient to a global norm of `max_norm`; returns the norm before clipping.
     pub fn clip(&mut self, max_norm: f64) -> f64 {
         clip_grad_norm(&mut self.slots[0].grads, &self.active, max_norm, NormSum::Lanes)
+    }
+
+    /// Rejects an algorithm the fast path does not implement, parameters of another model, and
+    /// a minibatch whose buffers do not fit the spec and `algo`.
+    fn admit(&self, params: &[f32], algo: Algo, mb: &FlatBatch) -> Result<(), FastError> {
+        let n = self.plan.n_options();
+        if algo.samples_options() {
+            return Err(FastError::Algo(algo));
+        }
+        if algo.is_recurrent() {
+            return Err(FastError::Recurrent);
+        }
+        if algo == Algo::Ppo && n != 1 {
+            return Err(FastError::Options(n));
+        }
+        if params.len() != self.n_params {
+            return Err(FastError::Params {
+                got: params.len(),
+                expected: self.n_params,
+            });
+        }
+        self.check(algo, mb)
     }
 
     /// Rejects a minibatch whose buffers do not fit the spec and `algo`.
