@@ -9,6 +9,8 @@
 //! - [`env`]: environments by id (`corridor-l{L}`, `CartPole-v1`, MuJoCo v5) and vectorised stepping.
 //! - [`model`]: the candle option policy (per-option heads, option values, transition model).
 //! - [`loss`]: SOAP, PPOEM and PPO minibatch losses.
+//! - [`layers`]: the f32 linear layers and trunks of the acting mirror and the fast learner, with
+//!   their one-sample and GEMM minibatch kernels.
 //! - [`fast`]: the fast learner path: hand-written forward/backward of those losses on a flat buffer.
 //! - [`normalize`]: SB3 `VecNormalize`-equivalent observation/reward normalisation.
 //! - [`logging`]: the binaries' `tracing` subscriber (`RUST_LOG`).
@@ -18,6 +20,7 @@ pub mod acting;
 pub mod config;
 pub mod env;
 pub mod fast;
+pub mod layers;
 pub mod logging;
 pub mod loss;
 pub mod model;

@@ -1,27 +1,21 @@
 //! The fast learner path (ARCHITECTURE.md, "The fast learner"): the minibatch step of [`crate::loss`] on the
 //! model of [`crate::model`] — forward, loss, backward, gradient clipping, Adam — by hand over one
-//! flat parameter buffer, on the `gemm` crate's kernels, data-parallel over the minibatch.
+//! flat parameter buffer, on the minibatch kernels of [`crate::layers`], data-parallel over the minibatch.
 //!
 //! The candle path stays the definition, the reference and the GPU path: the layers are found
 //! by the candle model's checkpoint keys, and `tests/fast_equals_candle.rs` holds the losses and
 //! gradients of both paths equal.
 //!
 //! # Layout
-//! - [`gemm`]: bounds-checked strided matrix products.
-//! - [`layer`]: one linear layer with its activation, forward and backward.
-//! - [`tanh`]: a tanh the compiler vectorises.
 //! - [`net`]: [`NetPlan`] (where each layer lies in the buffer) and its [`Workspace`].
 //! - [`batch`]: [`FlatBatch`], a minibatch as flat buffers (also what candle minibatches are built from).
 //! - [`loss`]: the three losses' values and output gradients on a slice of a minibatch.
 //! - [`synthetic`]: behaviour minibatches from a model alone (tests, benches).
 //! - [`trainer`]: [`FastTrainer`], the threaded minibatch step with Adam over the flat buffer.
 pub mod batch;
-pub mod gemm;
-pub mod layer;
 pub mod loss;
 pub mod net;
 pub mod synthetic;
-pub mod tanh;
 pub mod trainer;
 
 pub use batch::FlatBatch;

@@ -6,10 +6,11 @@
 //! backward takes the loss's gradients with respect to the network outputs (joint p, log π,
 //! entropy, values; [`super::loss`]) and writes every parameter gradient once.
 
-use super::layer::{act_backward, Band, BandMut, Linear};
 use super::FastError;
 use crate::env::Space;
-use crate::model::layout::{LinearLayer, NetLayers, NetLayout, TrunkLayout, LOG_STD, TRANSITION};
+use crate::layers::minibatch::act_backward;
+use crate::layers::{Band, BandMut, Linear, Trunk};
+use crate::model::layout::{LinearLayer, NetLayers, NetLayout, LOG_STD, TRANSITION};
 use crate::model::transition::PSI_SMOOTHING;
 use crate::model::Activation;
 use crate::model::{ActionKind, ModelError, PolicySpec};
@@ -36,89 +37,11 @@ fn offset(params: &FlatParams, name: &str, shape: &[usize]) -> Result<usize, Mod
 /// The place of `layer`'s weight and bias in `params`.
 fn linear(params: &FlatParams, layer: &LinearLayer) -> Result<Linear, ModelError> {
     let (inp, out) = (layer.inp, layer.out);
-    Ok(Linear {
-        weight: offset(params, &layer.weight(), &[out, inp])?,
-        bias: offset(params, &layer.bias(), &[out])?,
-        inp,
-        out,
-    })
-}
-
-/// A trunk `h_k = act(W_k·h_{k−1} + b_k)`.
-#[derive(Clone, Debug)]
-struct Trunk {
-    layers: Vec<Linear>,
-    act: Activation,
-}
-
-impl Trunk {
-    fn plan(params: &FlatParams, layout: &TrunkLayout) -> Result<Self, ModelError> {
-        let layers = layout
-            .layers
-            .iter()
-            .map(|l| linear(params, l))
-            .collect::<Result<Vec<_>, _>>()?;
-        Ok(Self {
-            layers,
-            act: layout.activation,
-        })
-    }
-
-    fn out(&self) -> usize {
-        self.layers.last().map_or(0, |l| l.out)
-    }
-
-    fn macs(&self) -> usize {
-        self.layers.iter().map(|l| l.inp * l.out).sum()
-    }
-
-    fn forward(&self, params: &[f32], x: &[f32], rows: usize, hs: &mut Vec<Vec<f32>>) {
-        hs.resize_with(self.layers.len(), Vec::new);
-        for (k, layer) in self.layers.iter().enumerate() {
-            let (done, rest) = hs.split_at_mut(k);
-            let y = &mut rest[0];
-            y.resize(rows * layer.out, 0.0);
-            let input = if k == 0 { x } else { &done[k - 1] };
-            layer.forward(
-                params,
-                Band::new(input, layer.inp),
-                BandMut::new(y, layer.out),
-                rows,
-                Some(self.act),
-            );
-        }
-    }
-
-    /// From `dh` = dL/d(last output) (consumed), writes the trunk's parameter gradients; `x`
-    /// is the trunk's input and `hs` each layer's output from [`Trunk::forward`].
-    fn backward(
-        &self,
-        params: &[f32],
-        grads: &mut [f32],
-        (x, hs): (&[f32], &[Vec<f32>]),
-        rows: usize,
-        dh: &mut Vec<f32>,
-        scratch: &mut Vec<f32>,
-    ) {
-        for (k, layer) in self.layers.iter().enumerate().rev() {
-            act_backward(self.act, &hs[k], layer.out, dh, layer.out);
-            if k == 0 {
-                layer.backward(params, grads, Band::new(x, layer.inp), dh, rows, None);
-            } else {
-                scratch.resize(rows * layer.inp, 0.0);
-                let dx = BandMut::new(scratch, layer.inp);
-                layer.backward(
-                    params,
-                    grads,
-                    Band::new(&hs[k - 1], layer.inp),
-                    dh,
-                    rows,
-                    Some((dx, false)),
-                );
-                std::mem::swap(dh, scratch);
-            }
-        }
-    }
+    Ok(Linear::at(
+        layer,
+        offset(params, &layer.weight(), &[out, inp])?,
+        offset(params, &layer.bias(), &[out])?,
+    ))
 }
 
 /// π_ψ's layers after its trunk.
@@ -216,7 +139,7 @@ impl NetPlan {
             value,
             value_head,
             transition,
-        } = layout.build(|t| Trunk::plan(params, t), |l| linear(params, l))?;
+        } = layout.build(|t| Trunk::build(t, |l| linear(params, l)), |l| linear(params, l))?;
         let transition = transition
             .zip(layout.transition.as_ref())
             .map(|(t, desc)| TransitionPlan {
@@ -251,12 +174,10 @@ impl NetPlan {
 
     /// Multiply-adds per sample of the forward pass (`with_transition`: including π_ψ).
     pub fn macs_per_sample(&self, with_transition: bool) -> usize {
-        let heads = self.action_head.inp * self.action_head.out + self.value_head.inp * self.value_head.out;
+        let heads = self.action_head.macs() + self.value_head.macs();
         let tr = match (&self.transition, with_transition) {
             (Some(t), true) => {
-                t.trunk.macs()
-                    + t.mixer.iter().map(|l| l.inp * l.out).sum::<usize>()
-                    + (t.logits.out + t.gate.out) * t.logits.inp
+                t.trunk.macs() + t.mixer.iter().map(Linear::macs).sum::<usize>() + t.logits.macs() + t.gate.macs()
             }
             _ => 0,
         };

@@ -3,26 +3,28 @@
 //!
 //! Batch-1..8 candle calls cost 5–80 µs each; an actor stepping 100k+ env steps/s cannot
 //! afford them. Weights are copied out of a [`VarMap`] (or a name → tensor map decoded from
-//! safetensors) by checkpoint key into the layers of [`super::dense`]; scratch buffers are
+//! safetensors) by checkpoint key into the layers of [`crate::layers`]; scratch buffers are
 //! reused, so after warm-up a step allocates nothing.
 
+use std::cell::RefCell;
 use std::collections::HashMap;
 use std::sync::Mutex;
 
 use candle_core::Tensor;
 use candle_nn::VarMap;
 
-use super::dense::{read, Dense, Trunk};
 use super::layout::{NetLayers, NetLayout, TransitionLayers, LOG_STD};
 use super::lstm_infer::LstmPairF32;
+use super::named_tensor::read;
 use super::nature_cnn::NatureCnn;
 use super::option_critic_infer::OptionCriticMirror;
 use super::spec::{ActionKind, Features, ModelError, PolicySpec};
 use super::transition::PSI_SMOOTHING;
 use crate::env::Space;
+use crate::layers::{ActingParams, Linear, Trunk};
 
 /// The transition model's layers.
-type TransitionHead = TransitionLayers<Trunk, Dense>;
+type TransitionHead = TransitionLayers<Trunk, Linear>;
 
 /// Reusable per-call buffers.
 #[derive(Default, Debug)]
@@ -66,11 +68,13 @@ pub struct ActOut {
 #[derive(Debug)]
 pub struct InferenceNet {
     spec: PolicySpec,
+    /// Every layer's weights and biases, where the layers below point.
+    params: ActingParams,
     policy: Trunk,
-    action_head: Dense,
+    action_head: Linear,
     log_std: Vec<f32>,
     value: Trunk,
-    value_head: Dense,
+    value_head: Linear,
     transition: Option<TransitionHead>,
     scratch: Mutex<Scratch>,
     option_critic: Option<OptionCriticMirror>,
@@ -85,6 +89,7 @@ impl Clone for InferenceNet {
     fn clone(&self) -> Self {
         Self {
             spec: self.spec.clone(),
+            params: self.params.clone(),
             policy: self.policy.clone(),
             action_head: self.action_head.clone(),
             log_std: self.log_std.clone(),
@@ -122,15 +127,29 @@ impl InferenceNet {
             None => Vec::new(),
             Some(shape) => read(get, LOG_STD, &shape)?,
         };
+        let params = RefCell::new(ActingParams::default());
         let NetLayers {
             policy,
             action_head,
             value,
             value_head,
             transition,
-        } = layout.build(|t| Trunk::load(get, t), |l| Dense::load(get, l))?;
+        } = layout.build(
+            |t| params.borrow_mut().trunk(get, t),
+            |l| params.borrow_mut().linear(get, l),
+        )?;
+        let mut params = params.into_inner();
+        let option_critic = match &layout.option_critic {
+            Some(oc) => Some(OptionCriticMirror::load(get, &mut params, oc)?),
+            None => None,
+        };
+        let lstm = match spec.lstm_hidden_size {
+            0 => None,
+            hidden => Some(LstmPairF32::load(get, &mut params, feat, hidden, spec.critic_lstm)?),
+        };
         Ok(Self {
             spec: spec.clone(),
+            params,
             policy,
             action_head,
             log_std,
@@ -138,14 +157,8 @@ impl InferenceNet {
             value_head,
             transition,
             scratch: Mutex::new(Scratch::default()),
-            option_critic: match &layout.option_critic {
-                Some(oc) => Some(OptionCriticMirror::load(get, oc)?),
-                None => None,
-            },
-            lstm: match spec.lstm_hidden_size {
-                0 => None,
-                hidden => Some(LstmPairF32::load(get, feat, hidden, spec.critic_lstm)?),
-            },
+            option_critic,
+            lstm,
             cnn: match spec.features {
                 Features::Flatten => None,
                 Features::NatureCnn { shape } => Some(NatureCnn::from_tensors(get, shape, candle_core::DType::F32)?),
@@ -189,15 +202,18 @@ impl InferenceNet {
             self.features(b, &obs[b * raw..(b + 1) * raw], &s.batch_feat, &mut s.feat);
             let st = &mut state[b * d..(b + 1) * d];
             lstm.step_actor(&s.feat, st, &mut s.gates);
-            self.policy.forward(&st[..hid], &mut s.tmp, &mut s.hidden);
+            self.policy
+                .forward_sample(&self.params, &st[..hid], &mut s.tmp, &mut s.hidden);
             let dist = &mut out.dist[b * per..(b + 1) * per];
-            self.action_head.forward(&s.hidden, dist);
+            self.action_head.forward_sample(&self.params, &s.hidden, dist);
             if let ActionKind::Discrete(_) = self.spec.action_kind() {
                 log_softmax_in_place(dist);
             }
-            lstm.step_critic(&s.feat, st, &mut s.gates, &mut s.critic_latent);
-            self.value.forward(&s.critic_latent, &mut s.tmp, &mut s.hidden);
-            self.value_head.forward(&s.hidden, &mut out.values[b..b + 1]);
+            lstm.step_critic(&self.params, &s.feat, st, &mut s.gates, &mut s.critic_latent);
+            self.value
+                .forward_sample(&self.params, &s.critic_latent, &mut s.tmp, &mut s.hidden);
+            self.value_head
+                .forward_sample(&self.params, &s.hidden, &mut out.values[b..b + 1]);
         }
         Ok(())
     }
@@ -222,9 +238,11 @@ impl InferenceNet {
             self.features(b, &obs[b * raw..(b + 1) * raw], &s.batch_feat, &mut s.feat);
             s.state.clear();
             s.state.extend_from_slice(&state[b * d..(b + 1) * d]);
-            lstm.step_critic(&s.feat, &mut s.state, &mut s.gates, &mut s.critic_latent);
-            self.value.forward(&s.critic_latent, &mut s.tmp, &mut s.hidden);
-            self.value_head.forward(&s.hidden, &mut values[b..b + 1]);
+            lstm.step_critic(&self.params, &s.feat, &mut s.state, &mut s.gates, &mut s.critic_latent);
+            self.value
+                .forward_sample(&self.params, &s.critic_latent, &mut s.tmp, &mut s.hidden);
+            self.value_head
+                .forward_sample(&self.params, &s.hidden, &mut values[b..b + 1]);
         }
         Ok(())
     }
@@ -273,20 +291,25 @@ impl InferenceNet {
         self.batch_features(obs, batch, s)?;
         for b in 0..batch {
             self.features(b, &obs[b * raw..(b + 1) * raw], &s.batch_feat, &mut s.feat);
-            self.policy.forward(&s.feat, &mut s.tmp, &mut s.hidden);
+            self.policy
+                .forward_sample(&self.params, &s.feat, &mut s.tmp, &mut s.hidden);
             let dist = &mut out.dist[b * n * per..(b + 1) * n * per];
-            self.action_head.forward(&s.hidden, dist);
+            self.action_head.forward_sample(&self.params, &s.hidden, dist);
             if let ActionKind::Discrete(_) = self.spec.action_kind() {
                 dist.chunks_exact_mut(per).for_each(log_softmax_in_place);
             }
-            self.value.forward(&s.feat, &mut s.tmp, &mut s.hidden);
-            self.value_head.forward(&s.hidden, &mut out.values[b * n..(b + 1) * n]);
+            self.value
+                .forward_sample(&self.params, &s.feat, &mut s.tmp, &mut s.hidden);
+            self.value_head
+                .forward_sample(&self.params, &s.hidden, &mut out.values[b * n..(b + 1) * n]);
             if let Some(tr) = &self.transition {
-                tr.trunk.forward(&s.feat, &mut s.tmp, &mut s.hidden);
+                tr.trunk
+                    .forward_sample(&self.params, &s.feat, &mut s.tmp, &mut s.hidden);
                 out.transition_trunk[b * hid..(b + 1) * hid].copy_from_slice(&s.hidden);
             }
             if let Some(oc) = &self.option_critic {
                 oc.forward(
+                    &self.params,
                     &s.feat,
                     &mut s.tmp,
                     &mut s.hidden,
@@ -315,7 +338,8 @@ impl InferenceNet {
         let mut trunk_out = std::mem::take(&mut s.hidden);
         for b in 0..batch {
             self.features(b, &obs[b * raw..(b + 1) * raw], &s.batch_feat, &mut s.feat);
-            tr.trunk.forward(&s.feat, &mut s.tmp, &mut trunk_out);
+            tr.trunk
+                .forward_sample(&self.params, &s.feat, &mut s.tmp, &mut trunk_out);
             self.transition_head(
                 tr,
                 &trunk_out,
@@ -402,17 +426,17 @@ impl InferenceNet {
             if k > 0 {
                 s.xh.extend_from_slice(&s.h);
             }
-            s.h.resize(layer.out_dim, 0.0);
-            layer.forward(&s.xh, &mut s.h);
+            s.h.resize(layer.out, 0.0);
+            layer.forward_sample(&self.params, &s.xh, &mut s.h);
             self.spec.activation.apply_f32(&mut s.h);
         }
         s.xh.clear();
         s.xh.extend_from_slice(&s.x);
         s.xh.extend_from_slice(&s.h);
         s.logits.resize(n * n, 0.0);
-        tr.logits.forward(&s.xh, &mut s.logits);
+        tr.logits.forward_sample(&self.params, &s.xh, &mut s.logits);
         s.gate.resize(1, 0.0);
-        tr.gate.forward(&s.xh, &mut s.gate);
+        tr.gate.forward_sample(&self.params, &s.xh, &mut s.gate);
         let gate = 1.0 / (1.0 + (-(s.gate[0] + self.spec.switch_bias as f32)).exp());
         let (keep, floor) = ((1.0 - PSI_SMOOTHING) as f32, (PSI_SMOOTHING / n as f64) as f32);
         for (z, (row, logit_row)) in out.chunks_exact_mut(n).zip(s.logits.chunks_exact(n)).enumerate() {

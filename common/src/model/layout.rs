@@ -158,8 +158,8 @@ pub struct NetLayout {
     pub option_critic: Option<OptionCriticLayout>,
 }
 
-/// The option policy's layers in one backend's types: trunks `T` and linear layers `L` (a
-/// candle `Linear`, the acting mirror's `Dense`, the fast trainer's offsets), as
+/// The option policy's layers in one backend's types: trunks `T` and linear layers `L` (candle
+/// modules, or the f32 paths' [`crate::layers::Trunk`] and [`crate::layers::Linear`]), as
 /// [`NetLayout::build`] makes them.
 #[derive(Clone, Debug)]
 pub struct NetLayers<T, L> {

@@ -9,10 +9,11 @@
 
 use candle_core::Tensor;
 
-use super::dense::{read, Dense};
 use super::lstm_cell::{LSTM_ACTOR, LSTM_CRITIC, LSTM_PARAMS};
 use super::lstm_policy::critic_linear;
+use super::named_tensor::read;
 use super::spec::ModelError;
+use crate::layers::{ActingParams, Linear};
 
 /// One LSTM layer in f32.
 #[derive(Clone, Debug)]
@@ -85,7 +86,7 @@ impl LstmF32 {
 #[derive(Clone, Debug)]
 enum CriticF32 {
     Lstm(LstmF32),
-    Linear(Dense),
+    Linear(Linear),
 }
 
 /// The actor LSTM and the critic, stepped on one env's state `[h_pi, c_pi, h_vf, c_vf]`
@@ -98,16 +99,17 @@ pub(crate) struct LstmPairF32 {
 
 impl LstmPairF32 {
     /// Reads the actor LSTM and the critic's LSTM (`critic_lstm`) or linear layer
-    /// (`feature_dim → hidden`) by checkpoint key.
+    /// (`feature_dim → hidden`, into `params`) by checkpoint key.
     pub(crate) fn load(
         get: &dyn Fn(&str) -> Option<Tensor>,
+        params: &mut ActingParams,
         feature_dim: usize,
         hidden: usize,
         critic_lstm: bool,
     ) -> Result<Self, ModelError> {
         let critic = match critic_lstm {
             true => CriticF32::Lstm(LstmF32::load(get, LSTM_CRITIC, feature_dim, hidden)?),
-            false => CriticF32::Linear(Dense::load(get, &critic_linear(feature_dim, hidden))?),
+            false => CriticF32::Linear(params.linear(get, &critic_linear(feature_dim, hidden))?),
         };
         Ok(Self {
             actor: LstmF32::load(get, LSTM_ACTOR, feature_dim, hidden)?,
@@ -124,8 +126,16 @@ impl LstmPairF32 {
     }
 
     /// The critic's output on features `x`, the value trunk's input, into `latent` (H): the new
-    /// h of its LSTM, whose `(h, c)` (floats 2H..4H of `state`) it advances, or its linear layer.
-    pub(crate) fn step_critic(&self, x: &[f32], state: &mut [f32], gates: &mut Vec<f32>, latent: &mut Vec<f32>) {
+    /// h of its LSTM, whose `(h, c)` (floats 2H..4H of `state`) it advances, or its linear layer
+    /// (read from `params`).
+    pub(crate) fn step_critic(
+        &self,
+        params: &ActingParams,
+        x: &[f32],
+        state: &mut [f32],
+        gates: &mut Vec<f32>,
+        latent: &mut Vec<f32>,
+    ) {
         let hid = self.actor.hidden;
         latent.resize(hid, 0.0);
         match &self.critic {
@@ -134,7 +144,7 @@ impl LstmPairF32 {
                 cell.step(x, h, c, gates);
                 latent.copy_from_slice(h);
             }
-            CriticF32::Linear(layer) => layer.forward(x, latent),
+            CriticF32::Linear(layer) => layer.forward_sample(params, x, latent),
         }
     }
 }

@@ -10,15 +10,15 @@
 //! - [`mlp`]: the MLP trunk.
 //! - [`device`]: [`DeviceChoice`], the CPU or a CUDA GPU for the learner's candle model.
 //! - [`nature_cnn`]: [`nature_cnn::NatureCnn`], the image features extractor of CnnPolicy.
-//! - [`dense`]: plain-f32 linear layers and trunks of the inference mirror.
+//! - `named_tensor`: a checkpoint's tensors by name, checked against the spec's shapes.
 //! - [`transition`]: π_ψ with its feature mixer and switch gate; action embeddings.
 //! - [`option_critic`]: π_Ω(z|s) and the termination β of PPOC and DAC ([`OptionCriticHeads`]).
 //! - [`option_policy`]: [`OptionPolicy`], the candle model.
-//! - [`infer`]: [`InferenceNet`] / [`ActOut`], the allocation-free f32 forward for actors.
+//! - [`infer`]: [`InferenceNet`] / [`ActOut`], the allocation-free f32 forward for actors, on the
+//!   one-sample kernels of [`crate::layers`].
 //! - [`lstm_cell`], [`lstm_policy`]: `ppo-lstm`'s torch-compatible LSTM and the actor/critic
 //!   LSTM pair in candle; [`lstm_infer`]: their f32 mirror (docs/comparison-algorithms.md, "PPO-LSTM").
 pub mod activation;
-pub mod dense;
 pub mod device;
 pub mod infer;
 pub mod init;
@@ -27,6 +27,7 @@ pub mod lstm_cell;
 pub mod lstm_infer;
 pub mod lstm_policy;
 pub mod mlp;
+pub(crate) mod named_tensor;
 pub mod nature_cnn;
 pub mod option_critic;
 mod option_critic_infer;

@@ -185,7 +185,7 @@ impl NatureCnn {
         use super::ModelError;
         let geometry = geometry(shape).map_err(ModelError::InvalidSpec)?;
         let fetch = |name: &str, dims: &[usize]| -> Result<Tensor, ModelError> {
-            Ok(super::dense::fetch(get, name, dims)?.to_dtype(dtype)?)
+            Ok(super::named_tensor::fetch(get, name, dims)?.to_dtype(dtype)?)
         };
         let mut convs = Vec::with_capacity(3);
         for (k, g) in geometry.iter().enumerate() {

@@ -1,11 +1,13 @@
-//! One linear layer of the flat-parameter network, `z = x·Wᵀ + b`, `h = act(z)`, and its
-//! backward `dW = dZᵀ·X`, `db = Σ_rows dZ`, `dX = dZ·W`, with `W` (out × in) and `b` read from
-//! and their gradients written to fixed offsets of one flat buffer (ARCHITECTURE.md, "The fast learner").
+//! The minibatch kernel of a [`Linear`] layer, for training: `z = x·Wᵀ + b`, `h = act(z)` for
+//! many rows at once as one GEMM, and its backward `dW = dZᵀ·X`, `db = Σ_rows dZ`, `dX = dZ·W`,
+//! with `W` (out × in) and `b` read from and their gradients written to the layer's offsets of
+//! the flat parameter buffer (ARCHITECTURE.md, "The fast learner").
 //!
 //! Bias and activation are one pass over the GEMM output, and the activation's derivative is
 //! taken from its output (`1 − h²` for tanh, `h > 0` for ReLU), so nothing but `h` is kept.
 
 use super::gemm::{matmul, View, ViewMut};
+use super::linear::Linear;
 use super::tanh::tanh_lane;
 use crate::model::Activation;
 
@@ -91,20 +93,8 @@ impl<'a> BandMut<'a> {
     }
 }
 
-/// A layer's place in the flat parameter buffer.
-#[derive(Clone, Debug)]
-pub struct Linear {
-    /// Offset of `W` (out × in, row-major: candle's `Linear` weight).
-    pub weight: usize,
-    /// Offset of `b` (out).
-    pub bias: usize,
-    /// Input width.
-    pub inp: usize,
-    /// Output width.
-    pub out: usize,
-}
-
 impl Linear {
+    /// `W` (out × in) in the training buffer.
     fn w<'a>(&self, params: &'a [f32]) -> View<'a> {
         View::new(
             &params[self.weight..self.weight + self.out * self.inp],
