@@ -55,6 +55,33 @@ struct Server {
 /// The learner's service on 127.0.0.1:0 for corridor-l20 SOAP (async registry: any env count),
 /// with a draining "trainer".
 fn start_server(nodelay: bool) -> Server {
+    let (shared, mut chunk_rx) = shared_state();
+    let runtime = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .thread_name("learner-grpc")
+        .build()
+        .expect("runtime");
+    let url = serve(&runtime, &shared, nodelay);
+    let drained = Arc::new(AtomicU64::new(0));
+    let d = Arc::clone(&drained);
+    // The trainer's place: take each validated chunk off the queue and drop it.
+    std::thread::spawn(move || {
+        while let Some(inbound) = chunk_rx.blocking_recv() {
+            d.fetch_add(inbound.rollout.shape.len() as u64, Ordering::Relaxed);
+        }
+    });
+    Server {
+        shared,
+        url,
+        drained,
+        _runtime: runtime,
+    }
+}
+
+/// The service's shared state for corridor-l20 SOAP at version 0, and the queue its validated
+/// chunks arrive on.
+fn shared_state() -> (Arc<Shared>, mpsc::Receiver<Inbound>) {
     let config = ConfigLayers::new()
         .flag("env", "corridor-l20")
         .flag("algo", "soap")
@@ -94,7 +121,7 @@ fn start_server(nodelay: bool) -> Server {
         ..Default::default()
     };
     let queue = 8;
-    let (chunk_tx, mut chunk_rx) = mpsc::channel::<Inbound>(queue);
+    let (chunk_tx, chunk_rx) = mpsc::channel::<Inbound>(queue);
     let (weights_tx, _) = watch::channel(Arc::new(Weights {
         version: 0,
         safetensors: weights.into(),
@@ -120,17 +147,16 @@ fn start_server(nodelay: bool) -> Server {
         weights: weights_tx,
         finished: AtomicBool::new(false),
     });
-    let runtime = tokio::runtime::Builder::new_multi_thread()
-        .worker_threads(2)
-        .enable_all()
-        .thread_name("learner-grpc")
-        .build()
-        .expect("runtime");
+    (shared, chunk_rx)
+}
+
+/// Serves `shared` over gRPC on 127.0.0.1:0 on `runtime`; returns the URL.
+fn serve(runtime: &tokio::runtime::Runtime, shared: &Arc<Shared>, nodelay: bool) -> String {
     let listener = runtime
         .block_on(tokio::net::TcpListener::bind("127.0.0.1:0"))
         .expect("bind");
     let url = format!("http://{}", listener.local_addr().expect("addr"));
-    let service = LearnerServer::new(LearnerService::new(Arc::clone(&shared)))
+    let service = LearnerServer::new(LearnerService::new(Arc::clone(shared)))
         .max_decoding_message_size(MAX_MSG)
         .max_encoding_message_size(usize::MAX);
     // `nodelay == false`: accepted sockets as they come (Nagle on), as `run_server` did before
@@ -158,20 +184,7 @@ fn start_server(nodelay: bool) -> Server {
             .add_service(service)
             .serve_with_incoming(incoming),
     );
-    let drained = Arc::new(AtomicU64::new(0));
-    let d = Arc::clone(&drained);
-    // The trainer's place: take each validated chunk off the queue and drop it.
-    std::thread::spawn(move || {
-        while let Some(inbound) = chunk_rx.blocking_recv() {
-            d.fetch_add(inbound.rollout.shape.len() as u64, Ordering::Relaxed);
-        }
-    });
-    Server {
-        shared,
-        url,
-        drained,
-        _runtime: runtime,
-    }
+    url
 }
 
 /// A valid chunk of `n_envs` × CHUNK_STEPS steps for an actor registered at `first_env`.
@@ -277,6 +290,51 @@ fn throughput(server: &Server, target: usize, streams: usize) {
     );
 }
 
+/// What one subscriber saw: each version's number above `start_version` with the time it
+/// arrived, and the times it was decoded.
+type Deliveries = (Vec<(u64, Instant)>, Vec<Instant>);
+
+/// A thread subscribed to the weights stream as actor `actor_id`: once live it waits at
+/// `ready`, then records each version's arrival (and decode, with `decode`) until
+/// WEIGHT_ROUNDS versions past `start_version`.
+fn subscriber(
+    url: String,
+    actor_id: u64,
+    start_version: u64,
+    decode: bool,
+    ready: Arc<std::sync::Barrier>,
+) -> std::thread::JoinHandle<Deliveries> {
+    std::thread::spawn(move || {
+        client_runtime().block_on(async move {
+            let mut client = soap_proto::client::connect(&url, None, None, 64 << 20)
+                .await
+                .expect("connect");
+            let mut stream = client
+                .subscribe_weights(WeightsRequest { actor_id })
+                .await
+                .expect("subscribe")
+                .into_inner();
+            // The current version arrives first: the stream is live.
+            let _ = stream.message().await.expect("first weights");
+            ready.wait();
+            let mut got = Vec::with_capacity(WEIGHT_ROUNDS);
+            let mut decoded = Vec::with_capacity(WEIGHT_ROUNDS);
+            while let Some(w) = stream.message().await.expect("weights") {
+                let at = Instant::now();
+                if decode {
+                    let _ = soap_proto::weights::decode(&w.safetensors).expect("decode");
+                }
+                got.push((w.version - start_version, at));
+                decoded.push(Instant::now());
+                if w.finished || w.version - start_version >= WEIGHT_ROUNDS as u64 {
+                    break;
+                }
+            }
+            (got, decoded)
+        })
+    })
+}
+
 /// Publishes WEIGHT_ROUNDS versions of `payload` bytes (0 = the real agent's weights) to
 /// `subscribers` streams; prints publish→received percentiles over all deliveries.
 fn weights_latency(server: &Server, subscribers: usize, payload: usize) {
@@ -292,38 +350,7 @@ fn weights_latency(server: &Server, subscribers: usize, payload: usize) {
     let published: Arc<Mutex<Vec<Option<Instant>>>> = Arc::new(Mutex::new(vec![None; WEIGHT_ROUNDS + 1]));
     let ready = Arc::new(std::sync::Barrier::new(subscribers + 1));
     let handles: Vec<_> = (0..subscribers)
-        .map(|i| {
-            let (url, ready) = (server.url.clone(), Arc::clone(&ready));
-            std::thread::spawn(move || {
-                client_runtime().block_on(async move {
-                    let mut client = soap_proto::client::connect(&url, None, None, 64 << 20)
-                        .await
-                        .expect("connect");
-                    let mut stream = client
-                        .subscribe_weights(WeightsRequest { actor_id: i as u64 })
-                        .await
-                        .expect("subscribe")
-                        .into_inner();
-                    // The current version arrives first: the stream is live.
-                    let _ = stream.message().await.expect("first weights");
-                    ready.wait();
-                    let mut got = Vec::with_capacity(WEIGHT_ROUNDS);
-                    let mut decoded = Vec::with_capacity(WEIGHT_ROUNDS);
-                    while let Some(w) = stream.message().await.expect("weights") {
-                        let at = Instant::now();
-                        if decode {
-                            let _ = soap_proto::weights::decode(&w.safetensors).expect("decode");
-                        }
-                        got.push((w.version - start_version, at));
-                        decoded.push(Instant::now());
-                        if w.finished || w.version - start_version >= WEIGHT_ROUNDS as u64 {
-                            break;
-                        }
-                    }
-                    (got, decoded)
-                })
-            })
-        })
+        .map(|i| subscriber(server.url.clone(), i as u64, start_version, decode, Arc::clone(&ready)))
         .collect();
     ready.wait();
     for k in 1..=WEIGHT_ROUNDS {
