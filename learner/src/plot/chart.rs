@@ -4,6 +4,7 @@
 use super::band::Band;
 use super::font::{self, FAMILY};
 use anyhow::{anyhow, Result};
+use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 use std::path::Path;
 
@@ -47,29 +48,7 @@ fn colour(label: &str, index: usize) -> RGBColor {
 /// Writes `series` as a `width` × `height` PNG at `path`.
 pub fn draw(path: &Path, title: &str, series: &[Series], (width, height): (u32, u32)) -> Result<()> {
     let text = font::text_available();
-    let (mut x0, mut x1, mut y0, mut y1) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
-    for s in series {
-        for &x in &s.band.x {
-            (x0, x1) = (x0.min(x), x1.max(x));
-        }
-        for &y in s.band.min.iter().chain(&s.band.max) {
-            (y0, y1) = (y0.min(y), y1.max(y));
-        }
-    }
-    if !(x0.is_finite() && y0.is_finite()) {
-        (x0, x1, y0, y1) = (0.0, 1.0, 0.0, 1.0);
-    }
-    let pad = |lo: f64, hi: f64| {
-        let m = if hi > lo {
-            (hi - lo) * 0.05
-        } else {
-            lo.abs().max(1.0) * 0.05
-        };
-        (lo - m, hi + m)
-    };
-    let (y0, y1) = pad(y0, y1);
-    let x1 = if x1 > x0 { x1 } else { x0 + 1.0 };
-
+    let (x0, x1, y0, y1) = bounds(series);
     let root = BitMapBackend::new(path, (width, height)).into_drawing_area();
     let err = |e: &dyn std::fmt::Display| anyhow!("cannot draw {}: {e}", path.display());
     root.fill(&WHITE).map_err(|e| err(&e))?;
@@ -99,7 +78,44 @@ pub fn draw(path: &Path, title: &str, series: &[Series], (width, height): (u32, 
         mesh.x_labels(0).y_labels(0);
     }
     mesh.draw().map_err(|e| err(&e))?;
+    draw_series(&mut chart, series, text).map_err(|e| err(&e))?;
+    root.present().map_err(|e| err(&e))
+}
 
+/// The axes' ranges: every band's extent, the values padded by 5%; a unit square when there
+/// is nothing to show.
+fn bounds(series: &[Series]) -> (f64, f64, f64, f64) {
+    let (mut x0, mut x1, mut y0, mut y1) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
+    for s in series {
+        for &x in &s.band.x {
+            (x0, x1) = (x0.min(x), x1.max(x));
+        }
+        for &y in s.band.min.iter().chain(&s.band.max) {
+            (y0, y1) = (y0.min(y), y1.max(y));
+        }
+    }
+    if !(x0.is_finite() && y0.is_finite()) {
+        (x0, x1, y0, y1) = (0.0, 1.0, 0.0, 1.0);
+    }
+    let pad = |lo: f64, hi: f64| {
+        let m = if hi > lo {
+            (hi - lo) * 0.05
+        } else {
+            lo.abs().max(1.0) * 0.05
+        };
+        (lo - m, hi + m)
+    };
+    let (y0, y1) = pad(y0, y1);
+    let x1 = if x1 > x0 { x1 } else { x0 + 1.0 };
+    (x0, x1, y0, y1)
+}
+
+/// The series on `chart`, with a legend when text can be drawn.
+fn draw_series<'a, DB: DrawingBackend + 'a>(
+    chart: &mut ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>,
+    series: &[Series],
+    text: bool,
+) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
     // Every band first, then every mean line, so no band veils another series' line.
     for (i, s) in series.iter().enumerate() {
         let c = colour(&s.label, i);
@@ -110,19 +126,15 @@ pub fn draw(path: &Path, title: &str, series: &[Series], (width, height): (u32, 
                 .zip(b.max.iter().copied())
                 .chain(b.x.iter().copied().zip(b.min.iter().copied()).rev())
                 .collect();
-        chart
-            .draw_series(std::iter::once(Polygon::new(outline, c.mix(0.2).filled())))
-            .map_err(|e| err(&e))?;
+        chart.draw_series(std::iter::once(Polygon::new(outline, c.mix(0.2).filled())))?;
     }
     for (i, s) in series.iter().enumerate() {
         let c = colour(&s.label, i);
         let b = &s.band;
-        let line = chart
-            .draw_series(LineSeries::new(
-                b.x.iter().copied().zip(b.mean.iter().copied()),
-                c.stroke_width(2),
-            ))
-            .map_err(|e| err(&e))?;
+        let line = chart.draw_series(LineSeries::new(
+            b.x.iter().copied().zip(b.mean.iter().copied()),
+            c.stroke_width(2),
+        ))?;
         if text {
             line.label(s.label.clone())
                 .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(3)));
@@ -135,10 +147,9 @@ pub fn draw(path: &Path, title: &str, series: &[Series], (width, height): (u32, 
             .label_font((FAMILY, 15))
             .background_style(WHITE.mix(0.85))
             .border_style(BLACK.mix(0.4))
-            .draw()
-            .map_err(|e| err(&e))?;
+            .draw()?;
     }
-    root.present().map_err(|e| err(&e))
+    Ok(())
 }
 
 /// Env steps as the axis shows them: 40k, 1.5M.
