@@ -87,7 +87,8 @@ clippy: $(BUILD_DEPS)
 ## minibatch step (candle vs the fast path, 1 and 2 threads); then whole 100k-step SOAP runs on
 ## corridor-l20 and CartPole-v1, candle vs fast in the same process (learner/benches/train_wall.rs).
 bench: $(BUILD_DEPS)
-	$(CARGO) bench -p soap-common $(if $(MUJOCO_CARGO_FEATURES),--features mujoco)
+	$(CARGO) bench -p soap-common
+	$(if $(MUJOCO_CARGO_FEATURES),$(CARGO) bench -p soap-envs --features mujoco)
 	$(CARGO) bench -p soap-learner --bench train_wall
 
 ## bench-mujoco: env steps/s of every MuJoCo env, Rust vs gymnasium's env.step loop, one run.

@@ -1,9 +1,9 @@
 //! Compiles `soap.proto` with a vendored protoc, so a fresh machine needs no system protobuf,
 //! and keeps the descriptor set for gRPC server reflection. With the `mujoco` feature its tests
-//! link libmujoco (through soap-common's envs), so they get the same rpath as the other crates.
+//! link libmujoco (through soap-envs), so they get the same rpath as the other crates.
 use std::path::PathBuf;
 
-#[path = "../common/build.rs"]
+#[path = "../envs/build.rs"]
 mod mujoco_rpath;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {

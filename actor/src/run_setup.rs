@@ -3,8 +3,8 @@ use crate::failure::{fatal, Failure};
 use crate::trust::PythonTrust;
 use anyhow::anyhow;
 use soap_common::config::TrainConfig;
-use soap_common::env::{make_env, Environment};
 use soap_common::model::PolicySpec;
+use soap_envs::{make_env, Environment};
 use soap_proto::RegisterReply;
 
 /// What the run's config fixes for every slice: env, network shape, normalisation.
@@ -30,7 +30,7 @@ impl RunSetup {
         // Nothing the config names is imported before this actor agreed to run it.
         trust.check(&config).map_err(fatal)?;
         // The run's `gym:` imports and kwargs, for every env this actor builds.
-        soap_common::env::gym::configure(&config.gym);
+        soap_envs::gym::configure(&config.gym);
         let probe = make_env(&config.env).map_err(fatal)?;
         let spec = config.policy_spec(probe.observation_space(), probe.action_space(), probe.image_shape());
         Ok(Self {

@@ -173,7 +173,7 @@ fn leave_if_an_env_hangs(rt: &Runtime, client: &Client, reply: &RegisterReply) {
         reply.actor_id,
         reply.secret.clone(),
     );
-    soap_common::env::gym::watchdog::set_hang_hook(Box::new(move |reason| {
+    soap_envs::gym::watchdog::set_hang_hook(Box::new(move |reason| {
         tracing::error!("{reason}");
         let req = HeartbeatRequest {
             actor_id,
@@ -185,6 +185,6 @@ fn leave_if_an_env_hangs(rt: &Runtime, client: &Client, reply: &RegisterReply) {
         if !matches!(said, Ok(Ok(_))) {
             tracing::warn!("could not tell the learner why this actor stops");
         }
-        std::process::exit(soap_common::env::gym::watchdog::HUNG_EXIT);
+        std::process::exit(soap_envs::gym::watchdog::HUNG_EXIT);
     }));
 }

@@ -5,9 +5,9 @@
 use anyhow::{Context, Result};
 use soap_common::acting::Collector;
 use soap_common::candle_nn::VarMap;
-use soap_common::env::{make_env, Environment};
 use soap_common::model::{Features, InferenceNet, OptionPolicy, PolicySpec};
 use soap_common::trajectory::Rollout;
+use soap_envs::{make_env, Environment};
 use std::time::Instant;
 
 /// What to measure.

@@ -19,7 +19,7 @@
 //! any learner. The env's `make` kwargs are JSON values handed to the env's own constructor, so
 //! they are not names to allow.
 use soap_common::config::TrainConfig;
-use soap_common::env::gym::gym_id;
+use soap_envs::gym::gym_id;
 use soap_proto::client::is_loopback_host;
 use std::collections::BTreeSet;
 use std::fmt;

@@ -17,7 +17,6 @@ use std::hint::black_box;
 use criterion::{Criterion, Throughput};
 use soap_common::candle_nn::VarMap;
 use soap_common::config::Algo;
-use soap_common::env::Space;
 use soap_common::fast::gemm::{matmul, View, ViewMut};
 use soap_common::fast::synthetic::behaviour_minibatch;
 use soap_common::fast::{FastTrainer, FlatBatch};
@@ -25,6 +24,7 @@ use soap_common::loss::{soap_loss, LossCoefs};
 use soap_common::model::activation::Activation;
 use soap_common::model::{ActOut, InferenceNet, OptionPolicy, PolicySpec};
 use soap_common::optim::{clip_grad_norm, Adam, AdamConfig};
+use soap_envs::Space;
 
 const N_OPTIONS: usize = 4;
 const MAX_GRAD_NORM: f64 = 0.5;

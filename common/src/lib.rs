@@ -6,7 +6,6 @@
 //! - [`acting`]: the acting loop: batched inference, ζ tracking, rollout collection.
 //! - [`option_math`]: the causal option forward (ζ, α), SOAP GAE per option, GOA, PPOEM posterior,
 //!   and [`option_math::Targets`], the learner's backward pass over a rollout.
-//! - [`env`]: environments by id (`corridor-l{L}`, `CartPole-v1`, MuJoCo v5) and vectorised stepping.
 //! - [`model`]: the candle option policy (per-option heads, option values, transition model).
 //! - [`loss`]: SOAP, PPOEM and PPO minibatch losses.
 //! - [`fast`]: the fast learner path: hand-written forward/backward of those losses on a flat buffer.
@@ -16,7 +15,6 @@
 //! - [`transport`]: the iceoryx2 shared-memory data plane, both ends (learner and actor).
 pub mod acting;
 pub mod config;
-pub mod env;
 pub mod fast;
 pub mod logging;
 pub mod loss;

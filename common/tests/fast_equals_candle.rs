@@ -15,12 +15,12 @@ use rand_distr::StandardNormal;
 use soap_common::candle_core::{DType, Device, Tensor};
 use soap_common::candle_nn::VarMap;
 use soap_common::config::Algo;
-use soap_common::env::Space;
 use soap_common::fast::synthetic::behaviour_minibatch;
 use soap_common::fast::{FastTrainer, FlatBatch};
 use soap_common::loss::{ppo_loss, ppoem_loss, soap_loss, LossCoefs, LossOutput, Minibatch};
 use soap_common::model::{OptionPolicy, PolicySpec};
 use soap_common::optim::{clip_grad_norm, sorted_vars, Adam, AdamConfig, FlatParams};
+use soap_envs::Space;
 
 const TOL: f64 = 1e-5;
 const B: usize = 64;

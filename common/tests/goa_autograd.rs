@@ -11,9 +11,9 @@
 
 use soap_common::candle_core::{DType, Device, Tensor};
 use soap_common::candle_nn::VarMap;
-use soap_common::env::Space;
 use soap_common::model::{OptionPolicy, PolicySpec};
 use soap_common::option_math::{goa, zeta_forward_owned, StreamInputs};
+use soap_envs::Space;
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;

@@ -7,8 +7,8 @@
 
 use soap_common::candle_core::{DType, Device, Tensor};
 use soap_common::candle_nn::VarMap;
-use soap_common::env::Space;
 use soap_common::model::{ActOut, InferenceNet, OptionPolicy, PolicySpec};
+use soap_envs::Space;
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;

@@ -14,9 +14,9 @@
 
 use soap_common::candle_core::{DType, Device, Tensor, Var};
 use soap_common::candle_nn::VarMap;
-use soap_common::env::Space;
 use soap_common::loss::{recurrent_ppo_loss, LossCoefs, Minibatch, SequenceBatch};
 use soap_common::model::{Activation, OptionPolicy, PolicySpec};
+use soap_envs::Space;
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;

@@ -15,13 +15,13 @@ mod support;
 
 use soap_common::candle_core::{DType, Device, Tensor};
 use soap_common::candle_nn::VarMap;
-use soap_common::env::Space;
 use soap_common::loss::dac::dac_terms;
 use soap_common::loss::ppoc::ppoc_terms;
 use soap_common::loss::ppoc_shared_beta::shared_beta_terms;
 use soap_common::loss::{dac_loss, ppo_loss, ppoc_loss, LossCoefs, LossOutput, Minibatch, PpocVariant};
 use soap_common::model::{OptionCritic, OptionPolicy, PolicySpec};
 use soap_common::optim::sorted_vars;
+use soap_envs::Space;
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;

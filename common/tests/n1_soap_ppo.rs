@@ -11,10 +11,10 @@ mod support;
 
 use soap_common::candle_core::{DType, Device, Tensor};
 use soap_common::candle_nn::VarMap;
-use soap_common::env::Space;
 use soap_common::loss::{ppo_loss, soap_loss, LossCoefs, LossOutput, Minibatch};
 use soap_common::model::{OptionPolicy, PolicySpec};
 use soap_common::optim::{sorted_vars, Adam, AdamConfig};
+use soap_envs::Space;
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;

@@ -10,12 +10,12 @@ mod support;
 use soap_common::candle_core::{DType, Device, Tensor};
 use soap_common::candle_nn::VarMap;
 use soap_common::config::Algo;
-use soap_common::env::Space;
 use soap_common::loss::{ppoc_loss, LossCoefs, Minibatch, PpocBaseline, PpocVariant};
 use soap_common::model::option_critic::option_transition;
 use soap_common::model::{OptionCritic, OptionPolicy, PolicySpec};
 use soap_common::optim::sorted_vars;
 use soap_common::option_math::{StreamInputs, Targets};
+use soap_envs::Space;
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;

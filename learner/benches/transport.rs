@@ -19,7 +19,7 @@
 //! Run with `cargo bench -p soap-learner --bench transport`.
 use prost::Message;
 use soap_common::config::{Algo, ConfigLayers};
-use soap_common::env::{make_env, Environment};
+use soap_envs::{make_env, Environment};
 use soap_learner::agent::Agent;
 use soap_learner::serve::counters::Counters;
 use soap_learner::serve::registry::Registry;

@@ -3,10 +3,10 @@ use anyhow::{Context, Result};
 use soap_common::candle_core::{DType, Device};
 use soap_common::candle_nn::VarMap;
 use soap_common::config::TrainConfig;
-use soap_common::env::Space;
 use soap_common::model::layout::{LOG_STD, TRANSITION};
 use soap_common::model::{InferenceNet, OptionPolicy, PolicySpec};
 use soap_common::optim::{Adam, AdamConfig};
+use soap_envs::Space;
 
 /// Parameters Θ = {θ, ψ} and φ, the model that reads them, and their optimiser.
 pub struct Agent {
@@ -22,7 +22,7 @@ pub struct Agent {
 
 impl Agent {
     /// Fresh parameters initialised from `config.seed` (orthogonal, ARCHITECTURE.md, "The option policy network"), for
-    /// an env with these spaces (`image`: its [`soap_common::env::Environment::image_shape`]).
+    /// an env with these spaces (`image`: its [`soap_envs::Environment::image_shape`]).
     pub fn new(config: &TrainConfig, obs_space: Space, action_space: Space, image: Option<[usize; 3]>) -> Result<Self> {
         Self::new_on(config, obs_space, action_space, image, &Device::Cpu)
     }

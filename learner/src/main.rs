@@ -64,7 +64,7 @@ fn plan(cli: &Cli) -> Result<(TrainConfig, RunOptions, Acting), Usage> {
         None => cli.train_config().map_err(|e| Usage(e.to_string()))?,
     };
     // A resumed run's `gym:` envs are rebuilt with the checkpoint's imports and kwargs.
-    soap_common::env::gym::configure(&config.gym);
+    soap_envs::gym::configure(&config.gym);
     let run_dir = cli
         .resume
         .clone()

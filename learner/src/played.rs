@@ -4,9 +4,9 @@
 use crate::checkpoint;
 use anyhow::{Context, Result};
 use soap_common::config::TrainConfig;
-use soap_common::env::{make_env, Environment};
 use soap_common::model::InferenceNet;
 use soap_common::normalize::VecNormalize;
+use soap_envs::{make_env, Environment};
 use std::path::Path;
 
 /// A run's checkpoint as a playable policy: its config, the network and its frozen
@@ -25,7 +25,7 @@ pub fn load_policy(run_dir: &Path) -> Result<Checkpointed> {
     let loaded = checkpoint::load(run_dir)?;
     let config = loaded.state.config.clone();
     // A `gym:` run's envs need its imports and kwargs.
-    soap_common::env::gym::configure(&config.gym);
+    soap_envs::gym::configure(&config.gym);
     let probe = make_env(&config.env)?;
     let spec = config.policy_spec(probe.observation_space(), probe.action_space(), probe.image_shape());
     let policy = InferenceNet::from_tensors(&spec, &loaded.params)

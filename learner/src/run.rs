@@ -24,8 +24,8 @@ use crate::update::Updater;
 use anyhow::{bail, Context, Result};
 use soap_common::acting::EpisodeStats;
 use soap_common::config::TrainConfig;
-use soap_common::env::{make_env, Environment};
 use soap_common::model::DeviceChoice;
+use soap_envs::{make_env, Environment};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 use tokio_util::sync::CancellationToken;
@@ -194,9 +194,9 @@ fn watch_for_stops(
     let boundary = python_in_process(config, acting).then(|| shutdown::LastBoundary::new(run_dir.to_path_buf()));
     if let Some(boundary) = &boundary {
         let on_hang = boundary.clone();
-        soap_common::env::gym::watchdog::set_hang_hook(Box::new(move |reason| {
-            on_hang.stop(reason, soap_common::env::gym::watchdog::HUNG_EXIT);
-            soap_common::env::gym::watchdog::exit_hung(reason)
+        soap_envs::gym::watchdog::set_hang_hook(Box::new(move |reason| {
+            on_hang.stop(reason, soap_envs::gym::watchdog::HUNG_EXIT);
+            soap_envs::gym::watchdog::exit_hung(reason)
         }));
     }
     signals.spawn(shutdown::watch_signals(shutdown.clone(), boundary.clone()));
@@ -306,7 +306,7 @@ fn open_source(
 
 /// Whether acting runs Python envs in this process (calls that cannot be interrupted).
 fn python_in_process(config: &TrainConfig, acting: &Acting) -> bool {
-    matches!(acting, Acting::InProcess) && soap_common::env::gym::gym_id(&config.env).is_some()
+    matches!(acting, Acting::InProcess) && soap_envs::gym::gym_id(&config.env).is_some()
 }
 
 /// What the loop works on, borrowed for its duration.

@@ -80,7 +80,7 @@ pub async fn watch_signals(token: CancellationToken, boundary: Option<LastBounda
     token.cancel();
     let Some(boundary) = boundary else { return };
     tokio::time::sleep(GRACE).await;
-    let busy = soap_common::env::gym::watchdog::in_flight()
+    let busy = soap_envs::gym::watchdog::in_flight()
         .map(|what| format!(": {what} has not returned"))
         .unwrap_or_default();
     boundary.stop(

@@ -276,7 +276,7 @@ mod tests {
     use super::*;
     use soap_common::acting::Collector;
     use soap_common::config::ConfigLayers;
-    use soap_common::env::{make_env, Environment};
+    use soap_envs::{make_env, Environment};
 
     fn params(agent: &Agent) -> Vec<Vec<f32>> {
         let data = agent.varmap.data().lock().unwrap();

@@ -9,10 +9,10 @@ use crate::{
     PpocVariant as WireVariant, Schedule as WireSchedule, TrainConfig as WireConfig,
 };
 use soap_common::config::{Algo, ModelParams, NetArch, OptionParams, PpoParams, TrainConfig};
-use soap_common::env::gym::GymParams;
 use soap_common::loss::{PpocBaseline, PpocVariant};
 use soap_common::model::activation::Activation;
 use soap_common::optim::Schedule;
+use soap_envs::gym::GymParams;
 
 /// Why a `TrainConfig` message is not a usable config.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -270,7 +270,7 @@ impl TryFrom<WireConfig> for TrainConfig {
 mod tests {
     use super::*;
     use soap_common::config::ConfigLayers;
-    use soap_common::env::Environment;
+    use soap_envs::Environment;
 
     fn defaults(env: &str, algo: &str) -> Option<TrainConfig> {
         ConfigLayers::new().flag("env", env).flag("algo", algo).build().ok()
@@ -475,7 +475,7 @@ mod tests {
                 "the per-env network reaches actors"
             );
             assert_eq!(back.model.net_arch, NetArch::shared(vec![256, 256]));
-            let (obs, act) = soap_common::env::make_env("HalfCheetah-v5")
+            let (obs, act) = soap_envs::make_env("HalfCheetah-v5")
                 .map(|e| (e.observation_space(), e.action_space()))
                 .unwrap();
             let actor_spec = back.policy_spec(obs.clone(), act.clone(), None);

@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
 """A plain Python loop over one gymnasium env, the baseline of the bridge bench
-(common/benches/gym_steps.rs, `make bench-gym`).
+(envs/benches/gym_steps.rs, `make bench-gym`).
 
 Usage: gym_bench.py STEPS ENV_ID
 

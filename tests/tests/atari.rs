@@ -10,8 +10,8 @@
 #![cfg(feature = "gym")]
 
 use serde::Deserialize;
-use soap_common::env::gym::{configure, GymParams};
-use soap_common::env::{Space, VecEnv, VecStep};
+use soap_envs::gym::{configure, GymParams};
+use soap_envs::{Space, VecEnv, VecStep};
 use soap_tests::workspace_root;
 use std::path::PathBuf;
 

@@ -6,9 +6,9 @@
 use soap_common::acting::Collector;
 use soap_common::candle_nn::VarMap;
 use soap_common::config::ConfigLayers;
-use soap_common::env::VecEnv;
 use soap_common::model::{Features, InferenceNet, OptionPolicy};
 use soap_common::trajectory::Rollout;
+use soap_envs::VecEnv;
 use soap_proto::chunk::{self, ChunkSpec, Expect, Header};
 use soap_tests::{bin, progress_columns, scratch_dir, summary, train};
 
@@ -20,7 +20,7 @@ const BREAKOUT: &str = "gym:BreakoutNoFrameskip-v4";
 #[test]
 fn breakout_chunks_rebuild_the_actors_stacks_from_single_frames() {
     let config = ConfigLayers::new().flag("env", BREAKOUT).build().unwrap();
-    soap_common::env::gym::configure(&config.gym);
+    soap_envs::gym::configure(&config.gym);
     let probe = VecEnv::new(BREAKOUT, 1, 0).unwrap();
     assert_eq!(probe.image_shape(), Some([4, 84, 84]));
     let spec = config.policy_spec(probe.observation_space(), probe.action_space(), probe.image_shape());

@@ -5,8 +5,8 @@
 //! the actions must arrive unchanged (Discrete as start + index, Box clipped to its bounds).
 #![cfg(feature = "gym")]
 
-use soap_common::env::gym::{configure, GymParams};
-use soap_common::env::{make_env, Action, EnvError, Environment, Space};
+use soap_envs::gym::{configure, GymParams};
+use soap_envs::{make_env, Action, EnvError, Environment, Space};
 use soap_tests::{scratch_dir, venv_python, workspace_root};
 use std::process::Command;
 

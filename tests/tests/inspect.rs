@@ -2,7 +2,7 @@
 //! is tabulated per colour; the visit counts are what an episode of L + 1 steps implies, the
 //! return is (yellow − grey) / episodes, every distribution sums to 1, and the memory is visible
 //! as the two cues reaching the white cells with beliefs that answer differently.
-use soap_common::env::corridor::Corridor;
+use soap_envs::corridor::Corridor;
 use soap_tests::{corridor_l3_soap, learner, scratch_dir, train};
 
 /// The corridor's colour codes as the observation carries them.

@@ -12,7 +12,7 @@
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use soap_common::env::{make_env, Action, Environment, Space};
+use soap_envs::{make_env, Action, Environment, Space};
 use soap_tests::{scratch_dir, train};
 
 const ENV: &str = "HalfCheetah-v5";

@@ -8,7 +8,6 @@
 use super::sampled_option::{advance_option, bootstrap, bootstrap_with, choose_option, committed, sampler};
 use super::sampling::{gaussian_log_prob, mixture, sample_index, sample_option_gaussian};
 use super::EpisodeStats;
-use crate::env::{EnvError, EpisodeInfo, Space, VecEnv, VecStep};
 use crate::model::{ActOut, InferenceNet, ModelError};
 use crate::normalize::VecNormalize;
 use crate::option_math::zeta_step;
@@ -16,6 +15,7 @@ use crate::trajectory::{Rollout, RolloutShape};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
+use soap_envs::{EnvError, EpisodeInfo, Space, VecEnv, VecStep};
 
 /// Environments, their ζ, the sampling RNGs and episode statistics: everything acting carries
 /// from one rollout to the next (and into a checkpoint).
@@ -579,8 +579,8 @@ pub(crate) fn clip_actions(space: &Space, actions: &[f32], out: &mut Vec<f32>) {
 mod tests {
     use super::*;
     use crate::candle_nn::VarMap;
-    use crate::env::{make_env, Environment};
     use crate::model::{OptionPolicy, PolicySpec};
+    use soap_envs::{make_env, Environment};
 
     fn policy(env_id: &str, n: usize) -> InferenceNet {
         let env = make_env(env_id).unwrap();

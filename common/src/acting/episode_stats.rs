@@ -1,7 +1,7 @@
 //! Episode statistics as SB3 reports them: means over the last 100 finished episodes
 //! (`ep_rew_mean`, `ep_len_mean`), the figure the paper's tables quote.
-use crate::env::EpisodeInfo;
 use serde::{Deserialize, Serialize};
+use soap_envs::EpisodeInfo;
 use std::collections::VecDeque;
 
 /// How many recent episodes the means cover (SB3's `stats_window_size`).

@@ -15,10 +15,10 @@ use super::collector::{clip_actions, policy_obs};
 use super::sampled_option::{advance_option, choose_option};
 use super::sampling::{argmax, gaussian_log_prob, mixture};
 use super::ActingError;
-use crate::env::{EpisodeInfo, Space, VecEnv, VecStep};
 use crate::model::{ActOut, InferenceNet};
 use crate::normalize::VecNormalize;
 use crate::option_math::zeta_step;
+use soap_envs::{EpisodeInfo, Space, VecEnv, VecStep};
 
 /// Plays `episodes` episodes of `env_id` (first reset with `seed`) with the deterministic
 /// policy and returns them.

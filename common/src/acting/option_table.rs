@@ -20,10 +20,10 @@ use serde::Serialize;
 use super::collector::policy_obs;
 use super::sampling::{argmax, mixture, sample_index};
 use super::ActingError;
-use crate::env::{EpisodeInfo, Space, VecEnv, VecStep};
 use crate::model::{ActOut, InferenceNet};
 use crate::normalize::VecNormalize;
 use crate::option_math::zeta_step;
+use soap_envs::{EpisodeInfo, Space, VecEnv, VecStep};
 
 /// Distinct observations tabulated at most; visits to further ones are only counted, so that an
 /// env whose observations never repeat (MuJoCo) costs bounded memory.

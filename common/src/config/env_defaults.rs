@@ -85,7 +85,7 @@ fn named(key: &str) -> &'static toml::Table {
 /// A bridged id `gym:ID` gets the settings of `ID` (so `gym:CartPole-v1` trains exactly as the
 /// native `CartPole-v1`); `LunarLander-v3` gets rl-zoo's `LunarLander-v2` entry, the paper's.
 pub fn env_defaults(env_id: &str) -> EnvDefaults {
-    let env_id = crate::env::gym::gym_id(env_id).unwrap_or(env_id);
+    let env_id = soap_envs::gym::gym_id(env_id).unwrap_or(env_id);
     if let Some(len) = env_id.strip_prefix("corridor-l").and_then(|l| l.parse::<u64>().ok()) {
         let corridor = named("corridor");
         let mut d = entry(corridor);
@@ -117,8 +117,8 @@ pub fn env_defaults(env_id: &str) -> EnvDefaults {
 mod tests {
     use super::*;
     use crate::config::{ModelParams, NetArch, PpoParams};
-    use crate::env::mujoco::MujocoTask;
     use crate::model::activation::Activation;
+    use soap_envs::mujoco::MujocoTask;
 
     #[test]
     fn mujoco_envs_get_rl_zoo_settings_with_normalisation() {

@@ -3,7 +3,7 @@
 //! Layers are merged as TOML tables (deep merge, later wins) and deserialised once with unknown
 //! keys rejected, so a typo in any layer is an error naming the key, not a silent default.
 use super::{env_defaults, Algo, TrainConfig, LEGACY_NET_ARCH};
-use crate::env::gym::GymParams;
+use soap_envs::gym::GymParams;
 use std::path::{Path, PathBuf};
 use toml::{Table, Value};
 
@@ -124,15 +124,15 @@ impl ConfigLayers {
                 .map_err(|e: toml::de::Error| ConfigError::Invalid(format!("gym: {}", one_line(e.message()))))?,
             None => GymParams::default(),
         };
-        crate::env::gym::configure(&gym);
+        soap_envs::gym::configure(&gym);
 
         let env = match user.get("env") {
             Some(Value::String(s)) => s.clone(),
             Some(other) => return Err(ConfigError::Invalid(format!("env must be a string, got {other}"))),
             None => return Err(ConfigError::MissingEnv),
         };
-        if !(self.no_python && crate::env::gym::gym_id(&env).is_some()) {
-            crate::env::make_env(&env).map_err(|e| ConfigError::UnknownEnv(one_line(&e.to_string())))?;
+        if !(self.no_python && soap_envs::gym::gym_id(&env).is_some()) {
+            soap_envs::make_env(&env).map_err(|e| ConfigError::UnknownEnv(one_line(&e.to_string())))?;
         }
         let algo: Algo = match user.get("algo") {
             Some(Value::String(s)) => s.parse()?,
@@ -370,7 +370,7 @@ mod tests {
             .build()
             .unwrap();
         assert_eq!(c.model.net_arch, crate::config::NetArch::shared(vec![32, 32]));
-        let spec = c.policy_spec(crate::env::Space::Discrete(5), crate::env::Space::Discrete(2), None);
+        let spec = c.policy_spec(soap_envs::Space::Discrete(5), soap_envs::Space::Discrete(2), None);
         assert_eq!((spec.activation.as_str(), spec.ortho_init), ("relu", false));
         assert_eq!(spec.transition_hidden, vec![32, 32]);
         let c = layers()
@@ -378,7 +378,7 @@ mod tests {
             .unwrap()
             .build()
             .unwrap();
-        let spec = c.policy_spec(crate::env::Space::Discrete(5), crate::env::Space::Discrete(2), None);
+        let spec = c.policy_spec(soap_envs::Space::Discrete(5), soap_envs::Space::Discrete(2), None);
         assert_eq!(
             (spec.pi_hidden, spec.vf_hidden, spec.transition_hidden),
             (vec![8], vec![16], vec![8])

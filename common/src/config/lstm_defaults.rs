@@ -38,7 +38,7 @@ fn table(path: &str) -> toml::Table {
 /// Defaults of `ppo-lstm` on `env_id`.
 pub fn ppo_lstm_env_defaults(env_id: &str) -> EnvDefaults {
     let mut d = env_defaults(env_id);
-    let id = crate::env::gym::gym_id(env_id).unwrap_or(env_id);
+    let id = soap_envs::gym::gym_id(env_id).unwrap_or(env_id);
     for (key, value) in table("recurrent_ppo") {
         d.ppo.entry(key).or_insert(value);
     }

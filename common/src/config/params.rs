@@ -9,12 +9,12 @@
 //! config (a checkpoint's `state.json`) is read with it moved to `model.net_arch`, and with no
 //! `[model]` section it gets the defaults, which is the network those runs trained.
 use super::{Algo, ModelParams};
-use crate::env::gym::GymParams;
-use crate::env::Space;
 use crate::loss::{PpocBaseline, PpocVariant};
 use crate::model::{Features, OptionCritic, PolicySpec};
 use crate::optim::Schedule;
 use serde::{Deserialize, Deserializer, Serialize, Serializer};
+use soap_envs::gym::GymParams;
+use soap_envs::Space;
 
 /// PPO hyperparameters, named as SB3/rl-zoo name them so their config files translate 1:1.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -203,7 +203,7 @@ impl TrainConfig {
 
     /// The network this config trains for the given spaces; the learner and every actor build
     /// it from the same config, so their weights line up by name and shape. Image
-    /// observations (`image` = `[C, H, W]`, [`crate::env::Environment::image_shape`]) get a
+    /// observations (`image` = `[C, H, W]`, [`soap_envs::Environment::image_shape`]) get a
     /// NatureCNN in front of the trunks, as SB3's CnnPolicy (the paper's Atari policy).
     pub fn policy_spec(&self, obs_space: Space, action_space: Space, image: Option<[usize; 3]>) -> PolicySpec {
         let mut spec = PolicySpec::new(self.n_options(), obs_space, action_space);

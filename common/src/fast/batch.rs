@@ -7,10 +7,10 @@
 use candle_core::{Device, Tensor};
 
 use crate::config::Algo;
-use crate::env::Space;
 use crate::loss::{LossError, Minibatch};
 use crate::option_math::Targets;
 use crate::trajectory::Rollout;
+use soap_envs::Space;
 
 /// B samples; widths are per sample (n options, raw observation and action widths).
 #[derive(Clone, Debug, Default, PartialEq)]

@@ -8,12 +8,12 @@
 
 use super::layer::{act_backward, Band, BandMut, Linear};
 use super::FastError;
-use crate::env::Space;
 use crate::model::layout::{LinearLayer, NetLayers, NetLayout, TrunkLayout, LOG_STD, TRANSITION};
 use crate::model::transition::PSI_SMOOTHING;
 use crate::model::Activation;
 use crate::model::{ActionKind, ModelError, PolicySpec};
 use crate::optim::FlatParams;
+use soap_envs::Space;
 
 /// ½·ln(2π), the Gaussian normaliser per action dimension (as in the candle model).
 const HALF_LN_2PI: f32 = 0.918_938_5;

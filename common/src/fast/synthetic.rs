@@ -8,9 +8,9 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;
 
 use crate::config::Algo;
-use crate::env::Space;
 use crate::loss::Minibatch;
 use crate::model::OptionPolicy;
+use soap_envs::Space;
 
 fn randn(rng: &mut ChaCha8Rng, len: usize, scale: f32) -> Vec<f32> {
     (0..len).map(|_| scale * rng.sample::<f32, _>(StandardNormal)).collect()

@@ -8,8 +8,8 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;
 
 use super::{ppo_loss, ppoem_loss, soap_loss, LossCoefs, LossError, Minibatch};
-use crate::env::Space;
 use crate::model::{OptionPolicy, PolicySpec};
+use soap_envs::Space;
 
 const B: usize = 12;
 

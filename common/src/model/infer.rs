@@ -19,7 +19,7 @@ use super::nature_cnn::NatureCnn;
 use super::option_critic_infer::OptionCriticMirror;
 use super::spec::{ActionKind, Features, ModelError, PolicySpec};
 use super::transition::PSI_SMOOTHING;
-use crate::env::Space;
+use soap_envs::Space;
 
 /// The transition model's layers.
 type TransitionHead = TransitionLayers<Trunk, Dense>;

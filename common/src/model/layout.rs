@@ -294,7 +294,7 @@ fn transition_layout(spec: &PolicySpec) -> TransitionLayout {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::env::Space;
+    use soap_envs::Space;
 
     /// The names and shapes SB3-style checkpoints carry, for a two-layer SOAP net on a Box(4)
     /// observation with 2 discrete actions and 3 options.

@@ -155,8 +155,8 @@ impl OptionPolicy {
             return cnn.forward(&obs);
         }
         match self.spec.obs_space {
-            crate::env::Space::Discrete(k) => one_hot(&discrete_indices(&obs)?, k, self.dtype),
-            crate::env::Space::Box { .. } => obs.to_dtype(self.dtype),
+            soap_envs::Space::Discrete(k) => one_hot(&discrete_indices(&obs)?, k, self.dtype),
+            soap_envs::Space::Box { .. } => obs.to_dtype(self.dtype),
         }
     }
 

@@ -14,7 +14,7 @@ use thiserror::Error;
 
 use super::activation::Activation;
 use super::init::ACTION_HEAD_GAIN;
-use crate::env::Space;
+use soap_envs::Space;
 
 /// Default offset added to the switch-gate logit so that switching starts unlikely
 /// (σ(−1) ≈ 0.27), as in the paper's code; `options.switch_bias` overrides it (ARCHITECTURE.md,

@@ -9,7 +9,7 @@ use rand_distr::StandardNormal;
 
 use super::activation::Activation;
 use super::{ActOut, InferenceNet, OptionPolicy, PolicySpec};
-use crate::env::Space;
+use soap_envs::Space;
 
 fn corridor_spec() -> PolicySpec {
     PolicySpec::new(4, Space::Discrete(5), Space::Discrete(2))

@@ -12,7 +12,7 @@
 //! which is how a learner folds in the statistics its actors report.
 use serde::{Deserialize, Serialize};
 
-use crate::env::exact_float;
+use soap_envs::exact_float;
 
 /// SB3's initial count: a prior of weight 1e−4 on (μ = 0, σ² = 1).
 pub const INITIAL_COUNT: f64 = 1e-4;

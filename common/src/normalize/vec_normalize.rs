@@ -11,7 +11,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::RunningMeanStd;
-use crate::env::exact_float;
+use soap_envs::exact_float;
 
 /// SB3's `clip_obs`.
 pub const CLIP_OBS: f64 = 10.0;

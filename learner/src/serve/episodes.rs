@@ -8,7 +8,7 @@
 //! learner saw every one of its steps: an env whose stream the learner joins mid-episode (after
 //! a restart, when its slot changes hands, or after a gap in the sender's `seq`, i.e. a chunk
 //! that was refused or lost) is skipped up to its next episode end.
-use soap_common::env::EpisodeInfo;
+use soap_envs::EpisodeInfo;
 use soap_proto::chunk::DecodedChunk;
 use std::collections::HashMap;
 use std::ops::Range;
@@ -128,9 +128,9 @@ mod tests {
     use prost::Message;
     use soap_common::acting::Collector;
     use soap_common::candle_nn::VarMap;
-    use soap_common::env::{make_env, Environment};
     use soap_common::model::{InferenceNet, OptionPolicy, PolicySpec};
     use soap_common::trajectory::Rollout;
+    use soap_envs::{make_env, Environment};
     use soap_proto::chunk::{self, ChunkSpec, Expect, Header};
 
     const N: usize = 2;

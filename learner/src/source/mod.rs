@@ -14,8 +14,8 @@ use crate::agent::Agent;
 use crate::checkpoint::SourceState;
 use crate::serve::Progress;
 use anyhow::Result;
-use soap_common::env::EpisodeInfo;
 use soap_common::trajectory::Rollout;
+use soap_envs::EpisodeInfo;
 
 /// One rollout ready for an update, with the episodes that finished in its steps.
 pub struct Collected<'a> {

@@ -1,7 +1,7 @@
 //! The paper's published results (experiments/paper_results.csv, compiled in) and each task's
 //! success threshold: what a sweep table prints beside our numbers.
 
-use soap_common::env::gym::gym_id;
+use soap_envs::gym::gym_id;
 
 /// The paper's appendix results table, transcribed (see the file's header).
 const PAPER_RESULTS: &str = include_str!("../../../experiments/paper_results.csv");

@@ -7,9 +7,9 @@ use super::paper::{paper_result, threshold, PaperResult, Threshold};
 use super::state::finished_summary;
 use anyhow::{Context, Result};
 use soap_common::config::{Algo, TrainConfig};
-use soap_common::env::gym::gym_id;
-use soap_common::env::mujoco::MujocoTask;
 use soap_common::loss::PpocVariant;
+use soap_envs::gym::gym_id;
+use soap_envs::mujoco::MujocoTask;
 use std::path::Path;
 
 /// One row of the table.

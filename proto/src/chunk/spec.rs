@@ -27,7 +27,7 @@ pub struct ChunkSpec {
     /// 1 otherwise: chunks may then carry each frame once as bytes (`frames`) instead of the
     /// f32 stacks, and must not otherwise.
     pub frame_stack: usize,
-    /// The run's env reports games ([`soap_common::env::VecEnv::reports_games`]): chunks then
+    /// The run's env reports games ([`soap_envs::VecEnv::reports_games`]): chunks then
     /// carry the game scores (`raw_reward`) and game ends (`game_over`), and must not otherwise.
     pub games: bool,
 }

@@ -13,7 +13,7 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use serde::Deserialize;
-use soap_common::env::{make_env, Action, EnvError, EnvKind, Environment};
+use soap_envs::{make_env, Action, EnvError, EnvKind, Environment};
 
 const FILE_NAME: &str = "cartpole_reference.json";
 
@@ -40,7 +40,7 @@ struct Episode {
 fn workspace_root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
         .parent()
-        .expect("common/ lives inside the workspace")
+        .expect("envs/ lives inside the workspace")
         .to_path_buf()
 }
 

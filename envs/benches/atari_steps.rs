@@ -4,7 +4,7 @@
 //! feature `gym`; needs ale-py and OpenCV from `make setup`). Not a test: a measurement.
 use std::time::Instant;
 
-use soap_common::env::{VecEnv, VecStep};
+use soap_envs::{VecEnv, VecStep};
 
 /// Agent steps (`SOAP_BENCH_ATARI_STEPS` overrides); each is 4 emulator frames.
 const DEFAULT_STEPS: usize = 2_000;

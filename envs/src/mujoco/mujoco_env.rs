@@ -21,10 +21,10 @@ use serde::{Deserialize, Serialize};
 use super::simulation::Simulation;
 use super::task::{RewardInfo, Task};
 use super::MujocoTask;
-use crate::env::environment::{Action, Environment, StepOutcome};
-use crate::env::error::EnvError;
-use crate::env::exact_float;
-use crate::env::space::Space;
+use crate::environment::{Action, Environment, StepOutcome};
+use crate::error::EnvError;
+use crate::exact_float;
+use crate::space::Space;
 
 /// A gymnasium v5 MuJoCo env with its time limit.
 #[derive(Clone, Debug, Serialize, Deserialize)]

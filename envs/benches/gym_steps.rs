@@ -11,7 +11,7 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::Instant;
 
-use soap_common::env::{make_env, Action, Environment};
+use soap_envs::{make_env, Action, Environment};
 
 /// Steps per side (`SOAP_BENCH_STEPS` overrides).
 const DEFAULT_STEPS: usize = 100_000;

@@ -1,5 +1,5 @@
 """The Python half of the gymnasium bridge (ARCHITECTURE.md, "The gymnasium bridge"), loaded into the embedded
-interpreter by common/src/env/gym/python.rs.
+interpreter by envs/src/gym/python.rs.
 
 One `Bridge` wraps one gymnasium env. It checks the spaces once, then turns every observation
 into the flat float32 bytes the Rust side copies into its buffers, and every action from the

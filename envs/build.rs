@@ -1,4 +1,4 @@
-//! Build script shared by every package that links MuJoCo into a binary or test (common,
+//! Build script shared by every package that links MuJoCo into a binary or test (envs, common,
 //! learner, actor, tests point their `build` key here; proto's build script calls it).
 //!
 //! mujoco-rs links `libmujoco.so` from `MUJOCO_DYNAMIC_LINK_DIR` but adds no run-time search
@@ -12,7 +12,7 @@
 /// Emits the rpath and rerun lines described above.
 pub fn main() {
     println!("cargo::rerun-if-env-changed=PYO3_PYTHON");
-    // Baked in as the default venv of the bridge (common reads it with `option_env!`).
+    // Baked in as the default venv of the bridge (the envs read it with `option_env!`).
     println!("cargo::rerun-if-env-changed=SOAP_GYM_VENV");
     if std::env::var_os("CARGO_FEATURE_GYM").is_some() {
         if let Some(dir) = python_libdir() {
@@ -20,7 +20,7 @@ pub fn main() {
         }
     }
     println!("cargo::rerun-if-env-changed=MUJOCO_DYNAMIC_LINK_DIR");
-    // Baked in as the default MuJoCo assets dir (common reads it with `option_env!`).
+    // Baked in as the default MuJoCo assets dir (the envs read it with `option_env!`).
     println!("cargo::rerun-if-env-changed=SOAP_MUJOCO_ASSETS");
     if std::env::var_os("CARGO_FEATURE_MUJOCO").is_none() {
         return;

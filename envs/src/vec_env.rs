@@ -302,7 +302,7 @@ fn validate(space: &Space, row: &[f32]) -> Result<(), EnvError> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::env::Corridor;
+    use crate::Corridor;
 
     #[test]
     fn first_reset_seeds_env_i_with_seed_plus_i() {

@@ -1,5 +1,5 @@
 """Atari preprocessing of the gymnasium bridge (ARCHITECTURE.md, "The gymnasium bridge"), loaded into the embedded
-interpreter next to bridge.py by common/src/env/gym/python.rs.
+interpreter next to bridge.py by envs/src/gym/python.rs.
 
 `AtariGame` drives one ALE env (ale_py's `AtariEnv` behind `gymnasium.make`) so that what the
 agent sees equals Stable-Baselines3's `AtariWrapper` with its defaults, the pipeline every

@@ -17,10 +17,10 @@
 //! channel-first `[4, 84, 84]` observation SB3's `VecFrameStack` + `VecTransposeImage` give.
 use super::python::{bridge_class, one_line};
 use super::settings::params;
-use crate::env::environment::{Action, Environment, GameStep, StepOutcome};
-use crate::env::error::EnvError;
-use crate::env::frame_stack::FrameStack;
-use crate::env::space::Space;
+use crate::environment::{Action, Environment, GameStep, StepOutcome};
+use crate::error::EnvError;
+use crate::frame_stack::FrameStack;
+use crate::space::Space;
 use pyo3::intern;
 use pyo3::prelude::*;
 use pyo3::types::PyBytes;

@@ -76,8 +76,8 @@ mod parity {
     use std::path::{Path, PathBuf};
 
     use serde::Deserialize;
-    use soap_common::env::mujoco::{MujocoEnv, MujocoTask};
-    use soap_common::env::{Action, EnvKind, Environment};
+    use soap_envs::mujoco::{MujocoEnv, MujocoTask};
+    use soap_envs::{Action, EnvKind, Environment};
 
     #[derive(Deserialize)]
     struct Reference {

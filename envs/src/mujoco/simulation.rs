@@ -17,7 +17,7 @@ use std::sync::{Arc, Once};
 
 use mujoco_rs::prelude::{set_log_handler, MjData, MjLogMessage, MjModel, MjtLogLevel, MjtState};
 
-use crate::env::error::EnvError;
+use crate::error::EnvError;
 
 /// Environment variable naming the directory that holds gymnasium's MJCF files.
 pub const ASSETS_ENV: &str = "SOAP_MUJOCO_ASSETS";

@@ -11,8 +11,8 @@ use std::time::Instant;
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use soap_common::env::mujoco::MujocoTask;
-use soap_common::env::{make_env, Action, Environment, Space};
+use soap_envs::mujoco::MujocoTask;
+use soap_envs::{make_env, Action, Environment, Space};
 
 /// Steps per env and side (`SOAP_BENCH_STEPS` overrides).
 const DEFAULT_STEPS: usize = 20_000;
