@@ -107,12 +107,12 @@ bench-gym: $(BUILD_DEPS)
 ## shm/gRPC, against the in-process learner with the same n_envs (~9 min on 2 cores; table also in
 ## runs/bench-cluster/table.md; BENCH_STEPS sets the per-run budget). (2) the gRPC transport alone
 ## (learner/benches/transport.rs: chunk MB/s and chunks/s, weights latency to 4 subscribers) and
-## its shm counterpart (common/benches/shm.rs). RSS over a 10-minute async run: tests/bench/rss.sh.
+## its shm counterpart (proto/benches/shm.rs). RSS over a 10-minute async run: tests/bench/rss.sh.
 BENCH_STEPS ?= 100000
 bench-cluster: build
 	$(ROOT)/target/release/cluster_bench --steps $(BENCH_STEPS)
 	$(CARGO) bench -p soap-learner --bench transport
-	$(CARGO) bench -p soap-common --bench shm
+	$(CARGO) bench -p soap-proto --bench shm
 
 clean:
 	$(CARGO) clean

@@ -3,8 +3,8 @@
 //! not know which one it uses.
 use anyhow::{anyhow, Context, Result};
 use prost::Message;
-use soap_common::transport::ShmActor;
 use soap_proto::client::Client;
+use soap_proto::shm::ShmActor;
 use soap_proto::{TrajectoryChunk, Weights, WeightsRequest};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;

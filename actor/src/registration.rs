@@ -2,8 +2,8 @@
 use crate::failure::{classify, fatal, Failure};
 use crate::{Cli, TransportArg};
 use anyhow::anyhow;
-use soap_common::transport::{ShmActor, ShmConfig};
 use soap_proto::client::{unary, Client};
+use soap_proto::shm::{ShmActor, ShmConfig};
 use soap_proto::{RegisterReply, RegisterRequest, RunInfo, Transport};
 use std::time::Duration;
 use tokio::runtime::Runtime;

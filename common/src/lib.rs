@@ -12,7 +12,6 @@
 //! - [`normalize`]: SB3 `VecNormalize`-equivalent observation/reward normalisation.
 //! - [`logging`]: the binaries' `tracing` subscriber (`RUST_LOG`).
 //! - [`optim`]: Adam with a checkpointable state, gradient-norm clipping, schedules.
-//! - [`transport`]: the iceoryx2 shared-memory data plane, both ends (learner and actor).
 pub mod acting;
 pub mod config;
 pub mod fast;
@@ -23,7 +22,6 @@ pub mod normalize;
 pub mod optim;
 pub mod option_math;
 pub mod trajectory;
-pub mod transport;
 
 pub use candle_core;
 pub use candle_nn;

@@ -15,7 +15,7 @@
 //! decode on the client; "+decode" adds the actor's safetensors → tensors step.
 //!
 //! A CPU breakdown per chunk (clone, protobuf encode/decode, `admit`) shows the ceiling without
-//! the network. The shared-memory counterpart is `cargo bench -p soap-common --bench shm`.
+//! the network. The shared-memory counterpart is `cargo bench -p soap-proto --bench shm`.
 //! Run with `cargo bench -p soap-learner --bench transport`.
 use prost::Message;
 use soap_common::config::{Algo, ConfigLayers};

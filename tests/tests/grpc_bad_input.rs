@@ -215,7 +215,7 @@ fn bad_chunks_are_refused_counted_and_harmless() {
 #[test]
 fn bad_shm_chunks_are_dropped_and_counted() {
     use prost::Message;
-    use soap_common::transport::{ShmActor, ShmConfig};
+    use soap_proto::shm::{ShmActor, ShmConfig};
     let dir = scratch_dir("shm-bad-input");
     let args = corridor_l3_soap(&["--seed", "1", "--total-steps", "1000000", "--actor-timeout", "120"]);
     let (mut learner, url) = start_learner(&dir, "127.0.0.1:0", &args);

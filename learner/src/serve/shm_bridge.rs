@@ -8,7 +8,7 @@
 use super::{admit, Shared};
 use anyhow::{Context, Result};
 use prost::Message;
-use soap_common::transport::{ShmConfig, ShmLearner};
+use soap_proto::shm::{ShmConfig, ShmLearner};
 use soap_proto::{TrajectoryChunk, Transport};
 use std::sync::Arc;
 use std::thread::JoinHandle;

@@ -399,7 +399,7 @@ fn chunk_spec(config: &TrainConfig, probe: &VecEnv) -> ChunkSpec {
 /// What `GetRunInfo` tells an actor before it registers.
 fn run_info(config: &TrainConfig, opts: &ServeOptions, spec: &ChunkSpec, run_id: String) -> RunInfo {
     let shm_prefix = if opts.shm {
-        soap_common::transport::ShmConfig::for_run(run_id.clone(), opts.max_chunk_bytes).service_prefix()
+        soap_proto::shm::ShmConfig::for_run(run_id.clone(), opts.max_chunk_bytes).service_prefix()
     } else {
         String::new()
     };

@@ -7,7 +7,7 @@ use std::sync::atomic::{AtomicU32, Ordering};
 use std::thread;
 use std::time::{Duration, Instant};
 
-use soap_common::transport::{ShmActor, ShmConfig, ShmError, ShmLearner};
+use soap_proto::shm::{ShmActor, ShmConfig, ShmError, ShmLearner};
 
 /// Set in a re-executed copy of this test binary to make [`child_process_role`] act.
 const CHILD_ENV: &str = "SOAP_SHM_TEST_CHILD";

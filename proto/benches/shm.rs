@@ -4,13 +4,13 @@
 //! the sending side and the copy out on the receiving side, as the real callers pay both.
 //!
 //! A bench binary rather than criterion: throughput needs a producer thread running
-//! alongside the timed loop. Run with `cargo bench -p soap-common --bench shm`.
+//! alongside the timed loop. Run with `cargo bench -p soap-proto --bench shm`.
 use std::sync::mpsc;
 use std::sync::{Arc, Barrier};
 use std::thread;
 use std::time::{Duration, Instant};
 
-use soap_common::transport::{ShmActor, ShmConfig, ShmLearner};
+use soap_proto::shm::{ShmActor, ShmConfig, ShmLearner};
 
 /// Bytes each throughput measurement moves per actor.
 const BYTES_PER_ACTOR: usize = 1 << 30;
