@@ -8,6 +8,7 @@ mod grant;
 mod heartbeat;
 mod kept;
 mod link;
+mod logging;
 mod registration;
 mod run_setup;
 mod session;
@@ -90,7 +91,7 @@ pub enum TransportArg {
 const BENCH_ENVS: usize = 8;
 
 fn main() -> ExitCode {
-    soap_common::logging::init();
+    logging::init();
     let cli = Cli::parse();
     if cli.envs == Some(0) {
         return usage_error("--envs must be at least 1");

@@ -10,12 +10,10 @@
 //! - [`loss`]: SOAP, PPOEM and PPO minibatch losses.
 //! - [`fast`]: the fast learner path: hand-written forward/backward of those losses on a flat buffer.
 //! - [`normalize`]: SB3 `VecNormalize`-equivalent observation/reward normalisation.
-//! - [`logging`]: the binaries' `tracing` subscriber (`RUST_LOG`).
 //! - [`optim`]: Adam with a checkpointable state, gradient-norm clipping, schedules.
 pub mod acting;
 pub mod config;
 pub mod fast;
-pub mod logging;
 pub mod loss;
 pub mod model;
 pub mod normalize;

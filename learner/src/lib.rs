@@ -7,6 +7,7 @@
 //! - [`update`]: epochs × minibatches of the algorithm's loss; [`recurrent`]: `ppo-lstm`'s
 //!   sequence minibatches.
 //! - [`checkpoint`]: atomic save/restore of everything a bit-exact resume needs.
+//! - [`logging`]: the `tracing` subscriber, written around the progress bars on stderr.
 //! - [`progress`], [`summary`]: `progress.csv`, the console ETA line, `summary.json`;
 //!   [`run_file`]: how every run-dir file is written (aside, fsync, rename; no links followed).
 //! - [`run`]: the training loop, the same for every run; [`source`]: where its rollouts come
@@ -20,6 +21,7 @@ pub mod cli;
 pub mod engine;
 pub mod evaluate_cli;
 pub mod inspect_cli;
+pub mod logging;
 pub mod played;
 pub mod plot;
 pub mod progress;

@@ -22,7 +22,7 @@ fn main() -> ExitCode {
     if std::env::var_os("RAYON_NUM_THREADS").is_none() {
         std::env::set_var("RAYON_NUM_THREADS", "1");
     }
-    soap_common::logging::init();
+    soap_learner::logging::init();
     let cli = Cli::parse();
     // Read by the gymnasium bridge here and by the actors this learner starts.
     if let Some(dir) = &cli.python_venv {

@@ -250,7 +250,7 @@ impl Drop for ProgressLog {
     /// Leaves the bar's last state on screen, so log lines after training start below it.
     fn drop(&mut self) {
         if let Some(bar) = self.bar.take() {
-            soap_common::logging::set_stderr_guard(None);
+            crate::logging::set_stderr_guard(None);
             bar.abandon();
         }
     }
@@ -266,7 +266,7 @@ fn new_bar(label: &str, total_steps: u64) -> ProgressBar {
     bar.set_style(style);
     bar.set_prefix(format!("[{label}]"));
     let shown = bar.clone();
-    soap_common::logging::set_stderr_guard(Some(Box::new(move |write| shown.suspend(write))));
+    crate::logging::set_stderr_guard(Some(Box::new(move |write| shown.suspend(write))));
     bar
 }
 

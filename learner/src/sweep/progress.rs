@@ -46,7 +46,7 @@ impl SweepProgress {
                     .progress_chars("=> ");
             bar.set_style(style);
             let shown = bar.clone();
-            soap_common::logging::set_stderr_guard(Some(Box::new(move |write| shown.suspend(write))));
+            crate::logging::set_stderr_guard(Some(Box::new(move |write| shown.suspend(write))));
             bar
         });
         Self {
@@ -99,7 +99,7 @@ impl Drop for SweepProgress {
     /// Leaves the bar's last state on screen; later log lines go below it.
     fn drop(&mut self) {
         if let Some(bar) = self.bar.take() {
-            soap_common::logging::set_stderr_guard(None);
+            crate::logging::set_stderr_guard(None);
             bar.abandon();
         }
     }

@@ -1,4 +1,4 @@
-//! Log setup shared by the binaries: `tracing` events to stderr, filtered by `RUST_LOG`
+//! The learner's log setup (also `cluster_bench`'s): `tracing` events to stderr, filtered by `RUST_LOG`
 //! (default `info`), so operators choose verbosity per module (`RUST_LOG=soap_learner=debug`).
 //!
 //! A terminal progress bar on the same stderr would be torn by log lines written under it, so
