@@ -6,29 +6,23 @@
 //! - [`acting`]: the acting loop: batched inference, ζ tracking, rollout collection.
 //! - [`option_math`]: the causal option forward (ζ, α), SOAP GAE per option, GOA, PPOEM posterior,
 //!   and [`option_math::Targets`], the learner's backward pass over a rollout.
-//! - [`env`]: environments by id (`corridor-l{L}`, `CartPole-v1`, MuJoCo v5) and vectorised stepping.
 //! - [`model`]: the candle option policy (per-option heads, option values, transition model).
 //! - [`loss`]: SOAP, PPOEM and PPO minibatch losses.
 //! - [`layers`]: the f32 linear layers and trunks of the acting mirror and the fast learner, with
 //!   their one-sample and GEMM minibatch kernels.
 //! - [`fast`]: the fast learner path: hand-written forward/backward of those losses on a flat buffer.
 //! - [`normalize`]: SB3 `VecNormalize`-equivalent observation/reward normalisation.
-//! - [`logging`]: the binaries' `tracing` subscriber (`RUST_LOG`).
 //! - [`optim`]: Adam with a checkpointable state, gradient-norm clipping, schedules.
-//! - [`transport`]: the iceoryx2 shared-memory data plane, both ends (learner and actor).
 pub mod acting;
 pub mod config;
-pub mod env;
 pub mod fast;
 pub mod layers;
-pub mod logging;
 pub mod loss;
 pub mod model;
 pub mod normalize;
 pub mod optim;
 pub mod option_math;
 pub mod trajectory;
-pub mod transport;
 
 pub use candle_core;
 pub use candle_nn;

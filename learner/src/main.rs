@@ -22,7 +22,7 @@ fn main() -> ExitCode {
     if std::env::var_os("RAYON_NUM_THREADS").is_none() {
         std::env::set_var("RAYON_NUM_THREADS", "1");
     }
-    soap_common::logging::init();
+    soap_learner::logging::init();
     let cli = Cli::parse();
     // Read by the gymnasium bridge here and by the actors this learner starts.
     if let Some(dir) = &cli.python_venv {
@@ -64,7 +64,7 @@ fn plan(cli: &Cli) -> Result<(TrainConfig, RunOptions, Acting), Usage> {
         None => cli.train_config().map_err(|e| Usage(e.to_string()))?,
     };
     // A resumed run's `gym:` envs are rebuilt with the checkpoint's imports and kwargs.
-    soap_common::env::gym::configure(&config.gym);
+    soap_envs::gym::configure(&config.gym);
     let run_dir = cli
         .resume
         .clone()

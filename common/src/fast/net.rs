@@ -7,7 +7,6 @@
 //! entropy, values; [`super::loss`]) and writes every parameter gradient once.
 
 use super::FastError;
-use crate::env::Space;
 use crate::layers::minibatch::act_backward;
 use crate::layers::{Band, BandMut, Linear, Trunk};
 use crate::model::layout::{LinearLayer, NetLayers, NetLayout, LOG_STD, TRANSITION};
@@ -15,6 +14,7 @@ use crate::model::transition::PSI_SMOOTHING;
 use crate::model::Activation;
 use crate::model::{ActionKind, ModelError, PolicySpec};
 use crate::optim::FlatParams;
+use soap_envs::Space;
 
 /// ½·ln(2π), the Gaussian normaliser per action dimension (as in the candle model).
 const HALF_LN_2PI: f32 = 0.918_938_5;

@@ -20,9 +20,9 @@ use crate::serve::shm_bridge::{self, ShmBridge};
 use crate::serve::{server, Inbound, Progress, ServeOptions, Shared};
 use anyhow::{Context, Result};
 use soap_common::config::TrainConfig;
-use soap_common::env::{EpisodeInfo, Space, VecEnv};
 use soap_common::normalize::NormStats;
 use soap_common::trajectory::Rollout;
+use soap_envs::{EpisodeInfo, Space, VecEnv};
 use soap_proto::chunk::ChunkSpec;
 use soap_proto::{EnvSpec, RunInfo, Weights};
 use std::path::Path;
@@ -399,7 +399,7 @@ fn chunk_spec(config: &TrainConfig, probe: &VecEnv) -> ChunkSpec {
 /// What `GetRunInfo` tells an actor before it registers.
 fn run_info(config: &TrainConfig, opts: &ServeOptions, spec: &ChunkSpec, run_id: String) -> RunInfo {
     let shm_prefix = if opts.shm {
-        soap_common::transport::ShmConfig::for_run(run_id.clone(), opts.max_chunk_bytes).service_prefix()
+        soap_proto::shm::ShmConfig::for_run(run_id.clone(), opts.max_chunk_bytes).service_prefix()
     } else {
         String::new()
     };
