@@ -1,17 +1,17 @@
-//! The acting loop (ARCHITECTURE.md, "Acting"): step K environments with batched inference, track the causal
-//! option distribution ζ per environment, and record one [`Rollout`].
+//! The acting loop (ARCHITECTURE.md, "Acting"): step K environments with batched inference,
+//! carry each environment's acting memory (the causal option distribution ζ, a sampled option,
+//! or an LSTM state: [`super::memory`]), and record one [`Rollout`].
 //!
-//! Per step and env: sample a_t, record log π_θ(a_t|s_t,z) and Ψ_t, then
-//! ζ_{t+1}(z') = Σ_z ζ_t(z) π_θ(a_t|s_t,z) Ψ_t[z,z'] / α_t, reset to 1/n after a done step.
-//! Vnext is filled as the next values arrive: 0 when terminated, V(final_obs) when truncated,
+//! Per step and env: the memory's forward pass, sample a_t, record log π_θ(a_t|s_t,z) and Ψ_t,
+//! then the memory moves on (for ζ: ζ_{t+1}(z') = Σ_z ζ_t(z) π_θ(a_t|s_t,z) Ψ_t[z,z'] / α_t);
+//! it starts afresh after a done step. Vnext is filled as the next values arrive: 0 when terminated, V(final_obs) when truncated,
 //! V(s_{t+1}) otherwise and the bootstrap V(s_T) after the last step.
-use super::sampled_option::{advance_option, bootstrap, bootstrap_with, choose_option, committed, sampler};
+use super::memory::{memory_of, Acted, ActingMemory};
 use super::sampling::{gaussian_log_prob, mixture, sample_index, sample_option_gaussian};
 use super::EpisodeStats;
 use crate::env::{EnvError, EpisodeInfo, Space, VecEnv, VecStep};
 use crate::model::{ActOut, InferenceNet, ModelError};
 use crate::normalize::VecNormalize;
-use crate::option_math::zeta_step;
 use crate::trajectory::{Rollout, RolloutShape};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -69,12 +69,9 @@ pub struct Collector {
 #[derive(Clone, Debug, Default)]
 struct Scratch {
     act: ActOut,
-    psi: Vec<f32>,
     actions: Vec<f32>,
     env_actions: Vec<f32>,
     mix: Vec<f32>,
-    pi_a: Vec<f32>,
-    zeta_next: Vec<f32>,
     final_obs: Vec<f32>,
     step: VecStep,
     /// Normalised observations handed to the policy and the rollout, and the done flags the
@@ -82,12 +79,6 @@ struct Scratch {
     norm_obs: Vec<f32>,
     norm_final_obs: Vec<f32>,
     norm_done: Vec<bool>,
-    /// Sampled-option mode (PPOC/DAC): the option transitions H_t (E×n×n) and scratch.
-    option_h: Vec<f32>,
-    bootstrap_h: Vec<f32>,
-    /// LSTM states of the truncated envs, and their final-observation values (recurrent).
-    final_state: Vec<f32>,
-    final_values: Vec<f32>,
 }
 
 impl Collector {
@@ -200,40 +191,51 @@ impl Collector {
     /// across steps and rollouts; the rollout then records the state its streams start from
     /// (`state0`, setting `shape.state_dim`), so the learner can replay the sequences.
     pub fn collect(&mut self, policy: &InferenceNet, rollout: &mut Rollout) -> Result<(), ActingError> {
-        self.begin_rollout(policy, rollout)?;
-        let action_space = self.envs.action_space();
-        for t in 0..rollout.shape.n_steps {
-            self.act(policy, &action_space, rollout, t)?;
-            self.advance_options(policy, rollout, t)?;
-            self.step_envs(&action_space, rollout, t)?;
-            self.record_outcomes(policy, rollout, t)?;
-        }
-        self.bootstrap_last(policy, rollout)
+        let (zeta, lstm) = (std::mem::take(&mut self.zeta), std::mem::take(&mut self.lstm_state));
+        let mut memory = memory_of(policy, self.n_options, zeta, lstm);
+        let collected = self.collect_with(&mut *memory, policy, rollout);
+        (self.zeta, self.lstm_state) = memory.into_state();
+        collected
     }
 
-    /// Before the first step: scratch sizes, the LSTM state of a first recurrent rollout, fresh
-    /// ζ for bridged envs restored from a checkpoint, and the state each stream starts from.
-    fn begin_rollout(&mut self, policy: &InferenceNet, rollout: &mut Rollout) -> Result<(), ActingError> {
-        let recurrent = policy.is_recurrent();
-        let lstm_dim = if recurrent { policy.spec().state_dim() } else { 0 };
-        if self.lstm_state.len() != rollout.shape.n_envs * lstm_dim {
-            // First recurrent rollout: every env starts an episode with the zero state.
-            self.lstm_state = vec![0.0; rollout.shape.n_envs * lstm_dim];
+    /// [`Collector::collect`] with the algorithm's acting memory.
+    fn collect_with(
+        &mut self,
+        memory: &mut dyn ActingMemory,
+        policy: &InferenceNet,
+        rollout: &mut Rollout,
+    ) -> Result<(), ActingError> {
+        self.begin_rollout(memory, policy, rollout)?;
+        let action_space = self.envs.action_space();
+        for t in 0..rollout.shape.n_steps {
+            self.act(memory, &action_space, rollout, t)?;
+            let (act, actions) = (&self.scratch.act, &self.scratch.actions);
+            let rngs = &mut self.rngs;
+            memory.advance(Acted { act, actions, rngs }, rollout, t)?;
+            self.step_envs(&action_space, rollout, t)?;
+            self.record_outcomes(memory, rollout, t)?;
         }
+        self.bootstrap_last(memory, rollout)
+    }
+
+    /// Before the first step: scratch sizes, fresh memory for bridged envs restored from a
+    /// checkpoint, and the state each stream starts from.
+    fn begin_rollout(
+        &mut self,
+        memory: &mut dyn ActingMemory,
+        policy: &InferenceNet,
+        rollout: &mut Rollout,
+    ) -> Result<(), ActingError> {
         let shape = rollout.shape;
-        let (n, e_len, act_dim) = (self.n_options, shape.n_envs, shape.act_dim);
-        let s = &mut self.scratch;
-        s.actions.resize(e_len * act_dim, 0.0);
-        s.pi_a.resize(n, 0.0);
-        s.zeta_next.resize(n, 0.0);
+        let (e_len, act_dim) = (shape.n_envs, shape.act_dim);
+        self.scratch.actions.resize(e_len * act_dim, 0.0);
         self.last_episodes.clear();
         self.last_raw_reward.clear();
         self.last_game_over.clear();
-        // Bridged envs restored from a checkpoint start new episodes, so with a fresh ζ.
+        // Bridged envs restored from a checkpoint start new episodes.
         let first_env = self.first_env;
         for e in self.envs.restart_restored().map_err(|err| err.at_env(first_env))? {
-            self.zeta[e * n..(e + 1) * n].fill(1.0 / n as f32);
-            self.lstm_state[e * lstm_dim..(e + 1) * lstm_dim].fill(0.0);
+            memory.reset(e);
         }
         let games = self.envs.reports_games();
         if self.normalizer.is_some() || games {
@@ -242,31 +244,17 @@ impl Collector {
         if games {
             self.last_game_over.resize(shape.len(), false);
         }
-        // PPOC/DAC act with a sampled option (docs/comparison-algorithms.md, "Acting with a sampled option"); those
-        // that draw it before
-        // acting ship z_{−1} per env, ppo-lstm the LSTM states its streams start from.
-        let sampled = policy.spec().option_critic;
         rollout.shape.state_dim = policy.spec().chunk_state_dim();
         rollout.state0.clear();
-        if recurrent {
-            rollout.state0.extend_from_slice(&self.lstm_state);
-        } else if sampled.is_some_and(|k| k.draws_before_acting()) {
-            for e in 0..e_len {
-                let prev = committed(&self.zeta[e * n..(e + 1) * n]);
-                rollout
-                    .state0
-                    .extend((0..n).map(|z| if prev == Some(z) { 1.0 } else { 0.0 }));
-            }
-        }
-
+        memory.record_start(&mut rollout.state0);
         Ok(())
     }
 
-    /// Step `t`'s forward pass, option choice (PPOC/DAC) and action sampling, recorded with the
+    /// Step `t`'s forward pass, what each env acts with, and action sampling, recorded with the
     /// observation, ζ and values into `rollout`.
     fn act(
         &mut self,
-        policy: &InferenceNet,
+        memory: &mut dyn ActingMemory,
         action_space: &Space,
         rollout: &mut Rollout,
         t: usize,
@@ -274,40 +262,19 @@ impl Collector {
         let shape = rollout.shape;
         let (n, e_len) = (self.n_options, shape.n_envs);
         let (obs_dim, act_dim) = (shape.obs_dim, shape.act_dim);
-        let recurrent = policy.is_recurrent();
-        let sampled = policy.spec().option_critic;
         let s = &mut self.scratch;
         let obs = policy_obs(self.normalizer.as_ref(), self.envs.obs(), &mut s.norm_obs);
-        if recurrent {
-            policy.act_recurrent(obs, &mut self.lstm_state, &mut s.act)?;
-        } else {
-            policy.act_step(obs, &mut s.act)?;
-        }
-        if let Some(kind) = sampled {
-            s.option_h.resize(e_len * n * n, 0.0);
-            for e in 0..e_len {
-                choose_option(
-                    kind,
-                    &s.act,
-                    e,
-                    &mut self.zeta[e * n..(e + 1) * n],
-                    &mut sampler(&mut self.rngs[e]),
-                    &mut s.option_h[e * n * n..(e + 1) * n * n],
-                );
-            }
-        }
+        memory.act(obs, &mut s.act, &mut self.rngs)?;
         for e in 0..e_len {
             let i = rollout.index(e, t);
             rollout.obs[i * obs_dim..(i + 1) * obs_dim].copy_from_slice(&obs[e * obs_dim..(e + 1) * obs_dim]);
-            rollout.zeta[i * n..(i + 1) * n].copy_from_slice(&self.zeta[e * n..(e + 1) * n]);
+            rollout.zeta[i * n..(i + 1) * n].copy_from_slice(memory.zeta(e));
             rollout.value[i * n..(i + 1) * n].copy_from_slice(&s.act.values[e * n..(e + 1) * n]);
             if t > 0 && !rollout.done[i - 1] {
-                // Env e goes on, so the H_t just chosen with is the arrival transition at s_t.
+                // Env e goes on from its previous step.
                 let dst = &mut rollout.value_next[(i - 1) * n..i * n];
-                let h = s.option_h.get(e * n * n..(e + 1) * n * n).unwrap_or_default();
-                bootstrap_with(sampled, &s.act.values[e * n..(e + 1) * n], h, dst);
+                memory.arrival(e, &s.act.values[e * n..(e + 1) * n], dst);
             }
-            let zeta = &self.zeta[e * n..(e + 1) * n];
             let action = &mut s.actions[e * act_dim..(e + 1) * act_dim];
             let log_pi = &mut rollout.log_pi[i * n..(i + 1) * n];
             let out = Sample {
@@ -315,45 +282,8 @@ impl Collector {
                 log_pi,
                 mix: &mut s.mix,
             };
-            sample_action(action_space, e, &s.act, zeta, &mut self.rngs[e], out);
+            sample_action(action_space, e, &s.act, memory.zeta(e), &mut self.rngs[e], out);
             rollout.actions[i * act_dim..(i + 1) * act_dim].copy_from_slice(action);
-        }
-
-        Ok(())
-    }
-
-    /// After acting: the sampled option moves on (PPOC/DAC) or ζ takes its causal step (SOAP,
-    /// PPOEM, PPO), with the transition recorded.
-    fn advance_options(&mut self, policy: &InferenceNet, rollout: &mut Rollout, t: usize) -> Result<(), ActingError> {
-        let shape = rollout.shape;
-        let (n, e_len) = (self.n_options, shape.n_envs);
-        let sampled = policy.spec().option_critic;
-        let s = &mut self.scratch;
-        if let Some(kind) = sampled {
-            for e in 0..e_len {
-                let i = rollout.index(e, t);
-                let h = &s.option_h[e * n * n..(e + 1) * n * n];
-                rollout.psi[i * n * n..(i + 1) * n * n].copy_from_slice(h);
-                advance_option(
-                    kind,
-                    &mut self.zeta[e * n..(e + 1) * n],
-                    h,
-                    &mut sampler(&mut self.rngs[e]),
-                );
-            }
-        } else {
-            s.psi.resize(e_len * n * n, 0.0);
-            policy.transition_after_act(&s.act, &s.actions, &mut s.psi)?;
-            for e in 0..e_len {
-                let i = rollout.index(e, t);
-                let psi = &s.psi[e * n * n..(e + 1) * n * n];
-                rollout.psi[i * n * n..(i + 1) * n * n].copy_from_slice(psi);
-                for (p, &lp) in s.pi_a.iter_mut().zip(&rollout.log_pi[i * n..(i + 1) * n]) {
-                    *p = lp.exp();
-                }
-                zeta_step(&self.zeta[e * n..(e + 1) * n], &s.pi_a, psi, &mut s.zeta_next);
-                self.zeta[e * n..(e + 1) * n].copy_from_slice(&s.zeta_next);
-            }
         }
 
         Ok(())
@@ -400,71 +330,48 @@ impl Collector {
         Ok(())
     }
 
-    /// Step `t`'s rewards and flags, the bootstrap of truncated episodes, and the LSTM state
-    /// reset where an episode ended.
-    fn record_outcomes(&mut self, policy: &InferenceNet, rollout: &mut Rollout, t: usize) -> Result<(), ActingError> {
-        let shape = rollout.shape;
-        let (n, e_len) = (self.n_options, shape.n_envs);
-        let sampled = policy.spec().option_critic;
+    /// Step `t`'s rewards and flags, the bootstrap of truncated episodes, and a fresh memory
+    /// where an episode ended.
+    fn record_outcomes(
+        &mut self,
+        memory: &mut dyn ActingMemory,
+        rollout: &mut Rollout,
+        t: usize,
+    ) -> Result<(), ActingError> {
+        let (n, e_len) = (self.n_options, rollout.shape.n_envs);
         let s = &mut self.scratch;
-        let recurrent = policy.is_recurrent();
-        let lstm_dim = if recurrent { policy.spec().state_dim() } else { 0 };
-        record_outcome(rollout, t, &s.step, &mut self.zeta, &mut s.final_obs);
+        record_outcome(rollout, t, &s.step, &mut s.final_obs);
         if !s.final_obs.is_empty() {
             // Truncated, not terminated: the episode would have gone on, so bootstrap from
             // the value of its last observation (SB3 does the same through the reward).
             let final_obs = policy_obs(self.normalizer.as_ref(), &s.final_obs, &mut s.norm_final_obs);
-            if recurrent {
-                // The critic LSTM state that saw this episode's steps, not yet reset
-                // (sb3-contrib bootstraps a timeout from the current LSTM states).
-                s.final_state.clear();
-                for e in (0..e_len).filter(|&e| s.step.truncated[e]) {
-                    s.final_state
-                        .extend_from_slice(&self.lstm_state[e * lstm_dim..(e + 1) * lstm_dim]);
-                }
-                s.final_values.resize(s.final_state.len() / lstm_dim, 0.0);
-                policy.values_recurrent(final_obs, &s.final_state, &mut s.final_values)?;
-                s.act.values.clone_from(&s.final_values);
-            } else {
-                policy.act_step(final_obs, &mut s.act)?;
-            }
+            memory.values(final_obs, Some(&s.step.truncated), &mut s.act)?;
             let mut j = 0;
             for e in 0..e_len {
                 if s.step.truncated[e] {
                     let i = rollout.index(e, t);
-                    let dst = &mut rollout.value_next[i * n..(i + 1) * n];
-                    bootstrap(sampled, &s.act, j, true, &mut s.bootstrap_h, dst);
+                    memory.bootstrap(&s.act, j, true, &mut rollout.value_next[i * n..(i + 1) * n]);
                     j += 1;
                 }
             }
         }
-        // A new episode starts from the zero LSTM state (sb3-contrib multiplies the state
-        // by 1 − episode_start before the step).
         for e in (0..e_len).filter(|&e| rollout.done[rollout.index(e, t)]) {
-            self.lstm_state[e * lstm_dim..(e + 1) * lstm_dim].fill(0.0);
+            memory.reset(e);
         }
         Ok(())
     }
 
     /// V(s_T) for streams whose last step did not end an episode.
-    fn bootstrap_last(&mut self, policy: &InferenceNet, rollout: &mut Rollout) -> Result<(), ActingError> {
+    fn bootstrap_last(&mut self, memory: &mut dyn ActingMemory, rollout: &mut Rollout) -> Result<(), ActingError> {
         let shape = rollout.shape;
         let (n, e_len, t_len) = (self.n_options, shape.n_envs, shape.n_steps);
-        let recurrent = policy.is_recurrent();
-        let sampled = policy.spec().option_critic;
         let s = &mut self.scratch;
         let obs = policy_obs(self.normalizer.as_ref(), self.envs.obs(), &mut s.norm_obs);
-        if recurrent {
-            s.act.values.resize(e_len, 0.0);
-            policy.values_recurrent(obs, &self.lstm_state, &mut s.act.values)?;
-        } else {
-            policy.act_step(obs, &mut s.act)?;
-        }
+        memory.values(obs, None, &mut s.act)?;
         for e in 0..e_len {
             let i = rollout.index(e, t_len - 1);
             if !rollout.done[i] {
-                let dst = &mut rollout.value_next[i * n..(i + 1) * n];
-                bootstrap(sampled, &s.act, e, false, &mut s.bootstrap_h, dst);
+                memory.bootstrap(&s.act, e, false, &mut rollout.value_next[i * n..(i + 1) * n]);
             }
         }
         Ok(())
@@ -510,10 +417,10 @@ struct Sample<'a> {
     mix: &'a mut Vec<f32>,
 }
 
-/// Writes step `t`'s rewards and flags into `rollout`; an ended episode resets its ζ to 1/n and
-/// gets Vnext = 0 (terminated; a truncated one is overwritten with V(final_obs) by the caller,
-/// whose final observations are gathered into `final_obs`).
-fn record_outcome(rollout: &mut Rollout, t: usize, step: &VecStep, zeta: &mut [f32], final_obs: &mut Vec<f32>) {
+/// Writes step `t`'s rewards and flags into `rollout`; an ended episode gets Vnext = 0
+/// (terminated; a truncated one is overwritten with V(final_obs) by the caller, whose final
+/// observations are gathered into `final_obs`).
+fn record_outcome(rollout: &mut Rollout, t: usize, step: &VecStep, final_obs: &mut Vec<f32>) {
     let (n, obs_dim) = (rollout.shape.n_options, rollout.shape.obs_dim);
     final_obs.clear();
     for e in 0..rollout.shape.n_envs {
@@ -524,7 +431,6 @@ fn record_outcome(rollout: &mut Rollout, t: usize, step: &VecStep, zeta: &mut [f
         rollout.truncated[i] = trunc;
         rollout.done[i] = term || trunc;
         if term || trunc {
-            zeta[e * n..(e + 1) * n].fill(1.0 / n as f32);
             rollout.value_next[i * n..(i + 1) * n].fill(0.0);
         }
         if trunc {
@@ -577,6 +483,7 @@ pub(crate) fn clip_actions(space: &Space, actions: &[f32], out: &mut Vec<f32>) {
 
 #[cfg(test)]
 mod tests {
+    use super::super::sampled_option::committed;
     use super::*;
     use crate::candle_nn::VarMap;
     use crate::env::{make_env, Environment};

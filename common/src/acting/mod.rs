@@ -1,8 +1,11 @@
 //! Acting: the loop every actor (and the in-process learner) runs to collect rollouts.
+mod belief;
 mod collector;
 mod episode_stats;
 mod evaluate;
+mod memory;
 mod option_table;
+mod recurrent;
 mod sampled_option;
 mod sampling;
 

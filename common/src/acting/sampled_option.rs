@@ -14,12 +14,15 @@
 //!   β(s_t); the start step does not force a second switch.
 //!
 //! Every draw uses the env's own sampling RNG, so slices of a run's envs act as the whole.
+//! [`SampledOption`] is this mode as the collector's acting memory.
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 
+use super::memory::{Acted, ActingMemory, Zetas};
 use super::sampling::sample_index;
 use crate::model::option_critic::option_transition;
-use crate::model::{ActOut, OptionCritic};
+use crate::model::{ActOut, InferenceNet, ModelError, OptionCritic};
+use crate::trajectory::Rollout;
 
 /// The option a ζ commits to: `Some(z)` for a one-hot ζ, `None` for an episode start.
 pub fn committed(zeta: &[f32]) -> Option<usize> {
@@ -124,6 +127,91 @@ pub fn bootstrap_with(kind: Option<OptionCritic>, values: &[f32], h: &[f32], out
     let n = out.len();
     for (u, row) in out.iter_mut().zip(h.chunks_exact(n)) {
         *u = row.iter().zip(values).map(|(p, v)| p * v).sum();
+    }
+}
+
+/// PPOC's and DAC's acting memory: per env the committed option as a one-hot ζ (1/n at an
+/// episode start), with the option transitions H_t chosen with at the current step.
+pub(super) struct SampledOption<'a> {
+    policy: &'a InferenceNet,
+    kind: OptionCritic,
+    zeta: Zetas,
+    /// H_t of every env (E×n×n).
+    h: Vec<f32>,
+    /// H' of a bootstrap observation.
+    bootstrap_h: Vec<f32>,
+}
+
+impl<'a> SampledOption<'a> {
+    /// The options `zeta` of the envs acting with `policy`, whose heads are of `kind`.
+    pub(super) fn new(policy: &'a InferenceNet, kind: OptionCritic, zeta: Zetas) -> Self {
+        SampledOption {
+            policy,
+            kind,
+            zeta,
+            h: Vec::new(),
+            bootstrap_h: Vec::new(),
+        }
+    }
+}
+
+impl ActingMemory for SampledOption<'_> {
+    /// Those that draw before acting ship z_{−1} per env (zeros at an episode start).
+    fn record_start(&self, state0: &mut Vec<f32>) {
+        if self.kind.draws_before_acting() {
+            for zeta in self.zeta.rows() {
+                let prev = committed(zeta);
+                state0.extend((0..zeta.len()).map(|z| if prev == Some(z) { 1.0 } else { 0.0 }));
+            }
+        }
+    }
+
+    fn reset(&mut self, e: usize) {
+        self.zeta.reset(e);
+    }
+
+    fn act(&mut self, obs: &[f32], out: &mut ActOut, rngs: &mut [ChaCha8Rng]) -> Result<(), ModelError> {
+        self.policy.act_step(obs, out)?;
+        let nn = self.zeta.n() * self.zeta.n();
+        self.h.resize(self.zeta.n_envs() * nn, 0.0);
+        for (e, rng) in rngs.iter_mut().enumerate().take(self.zeta.n_envs()) {
+            let h = &mut self.h[e * nn..(e + 1) * nn];
+            choose_option(self.kind, out, e, self.zeta.row_mut(e), &mut sampler(rng), h);
+        }
+        Ok(())
+    }
+
+    /// The H_t just chosen with is the arrival transition at s_t.
+    fn arrival(&self, e: usize, values: &[f32], dst: &mut [f32]) {
+        let nn = self.zeta.n() * self.zeta.n();
+        bootstrap_with(Some(self.kind), values, &self.h[e * nn..(e + 1) * nn], dst);
+    }
+
+    fn zeta(&self, e: usize) -> &[f32] {
+        self.zeta.row(e)
+    }
+
+    fn advance(&mut self, acted: Acted<'_>, rollout: &mut Rollout, t: usize) -> Result<(), ModelError> {
+        let nn = self.zeta.n() * self.zeta.n();
+        for (e, rng) in acted.rngs.iter_mut().enumerate().take(self.zeta.n_envs()) {
+            let i = rollout.index(e, t);
+            let h = &self.h[e * nn..(e + 1) * nn];
+            rollout.psi[i * nn..(i + 1) * nn].copy_from_slice(h);
+            advance_option(self.kind, self.zeta.row_mut(e), h, &mut sampler(rng));
+        }
+        Ok(())
+    }
+
+    fn values(&mut self, obs: &[f32], _truncated: Option<&[bool]>, out: &mut ActOut) -> Result<(), ModelError> {
+        self.policy.act_step(obs, out)
+    }
+
+    fn bootstrap(&mut self, out: &ActOut, j: usize, truncated: bool, dst: &mut [f32]) {
+        bootstrap(Some(self.kind), out, j, truncated, &mut self.bootstrap_h, dst);
+    }
+
+    fn into_state(self: Box<Self>) -> (Vec<f32>, Vec<f32>) {
+        (self.zeta.into_vec(), Vec::new())
     }
 }
 
