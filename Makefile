@@ -85,11 +85,11 @@ clippy: $(BUILD_DEPS)
 
 ## bench: criterion benchmarks of the GOA backward pass, the FMA peak and GEMM rates, one SOAP
 ## minibatch step (candle vs the fast path, 1 and 2 threads); then whole 100k-step SOAP runs on
-## corridor-l20 and CartPole-v1, candle vs fast in the same process (learner/benches/train_wall.rs).
+## corridor-l20 and CartPole-v1, candle vs fast in the same process (train/benches/train_wall.rs).
 bench: $(BUILD_DEPS)
 	$(CARGO) bench -p soap-common
 	$(if $(MUJOCO_CARGO_FEATURES),$(CARGO) bench -p soap-envs --features mujoco)
-	$(CARGO) bench -p soap-learner --bench train_wall
+	$(CARGO) bench -p soap-train --bench train_wall
 
 ## bench-mujoco: env steps/s of every MuJoCo env, Rust vs gymnasium's env.step loop, one run.
 bench-mujoco: $(BUILD_DEPS)
@@ -106,12 +106,12 @@ bench-gym: $(BUILD_DEPS)
 ## learner + N local actors (N = 1, 2, 4 x 8 envs) on corridor-l20 and CartPole-v1, sync/async,
 ## shm/gRPC, against the in-process learner with the same n_envs (~9 min on 2 cores; table also in
 ## runs/bench-cluster/table.md; BENCH_STEPS sets the per-run budget). (2) the gRPC transport alone
-## (learner/benches/transport.rs: chunk MB/s and chunks/s, weights latency to 4 subscribers) and
+## (train/benches/transport.rs: chunk MB/s and chunks/s, weights latency to 4 subscribers) and
 ## its shm counterpart (proto/benches/shm.rs). RSS over a 10-minute async run: tests/bench/rss.sh.
 BENCH_STEPS ?= 100000
 bench-cluster: build
 	$(ROOT)/target/release/cluster_bench --steps $(BENCH_STEPS)
-	$(CARGO) bench -p soap-learner --bench transport
+	$(CARGO) bench -p soap-train --bench transport
 	$(CARGO) bench -p soap-proto --bench shm
 
 clean:

@@ -1,5 +1,5 @@
 # A TrueType font for the text of the learning-curve PNGs (learner plot, learner sweep). The
-# figures draw text with a font file found at run time (learner/src/plot/font.rs), first Debian's
+# figures draw text with a font file found at run time (lab/src/plot/font.rs), first Debian's
 # fonts-dejavu-core; without one they are still written, without text. `make setup` installs the
 # package with apt when no DejaVu Sans is present and apt is there (CI runs as root); elsewhere it
 # says what to install and goes on.

@@ -32,7 +32,7 @@ GYM_ENVS_STAMP := $(GYM_VENV)/.gym-envs-box2d$(GYM_BOX2D_VERSION)-popgym$(GYM_PO
 ifeq ($(GYM),1)
 export PYO3_PYTHON := $(abspath $(GYM_PY))
 export SOAP_GYM_VENV := $(abspath $(GYM_VENV))
-GYM_CARGO_FEATURES := --features soap-common/gym,soap-envs/gym,soap-proto/gym,soap-learner/gym,soap-actor/gym,soap-tests/gym
+GYM_CARGO_FEATURES := --features soap-common/gym,soap-envs/gym,soap-proto/gym,soap-train/gym,soap-lab/gym,soap-learner/gym,soap-actor/gym,soap-tests/gym
 # Atari (mk/atari.mk): ale-py and OpenCV for the bridge, the SB3 reference for its test.
 GYM_SETUP := gym-envs atari-reference
 GYM_BUILD_DEPS := $(GYM_STAMP)

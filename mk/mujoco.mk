@@ -25,7 +25,7 @@ export MUJOCO_DYNAMIC_LINK_DIR := $(MUJOCO_LIB_DIR)
 export SOAP_MUJOCO_ASSETS ?= $(MUJOCO_ASSETS_LINK)
 # Where the parity test finds gymnasium's trajectories.
 export SOAP_MUJOCO_REFERENCE ?= $(MUJOCO_REF)
-MUJOCO_CARGO_FEATURES := --features soap-common/mujoco,soap-envs/mujoco,soap-proto/mujoco,soap-learner/mujoco,soap-actor/mujoco,soap-tests/mujoco
+MUJOCO_CARGO_FEATURES := --features soap-common/mujoco,soap-envs/mujoco,soap-proto/mujoco,soap-train/mujoco,soap-lab/mujoco,soap-learner/mujoco,soap-actor/mujoco,soap-tests/mujoco
 MUJOCO_SETUP := mujoco-setup
 # What a build needs: the library to link, the assets the binaries default to.
 MUJOCO_BUILD_DEPS := mujoco-lib mujoco-gym

@@ -2,10 +2,10 @@
 //! evaluation")
 //! played for a number of episodes; prints the mean return and writes `DIR/eval.json`.
 use crate::cli::EvalArgs;
-use crate::played::{load_policy, Checkpointed};
 use anyhow::{Context, Result};
 use serde_json::json;
 use soap_common::acting::evaluate;
+use soap_train::played::{load_policy, Checkpointed};
 
 /// Evaluates the checkpoint in `args.run_dir`.
 pub fn run(args: &EvalArgs) -> Result<()> {
@@ -31,7 +31,7 @@ pub fn run(args: &EvalArgs) -> Result<()> {
         "deterministic": true, "return_mean": mean, "return_std": std, "len_mean": mean_len,
         "returns": episodes.iter().map(|e| e.ret).collect::<Vec<_>>(),
     });
-    crate::run_file::write_atomic(
+    soap_train::run_file::write_atomic(
         &args.run_dir.join("eval.json"),
         serde_json::to_string_pretty(&report)?.as_bytes(),
     )?;

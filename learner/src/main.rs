@@ -1,10 +1,15 @@
 //! `learner`: parse flags, set up logging and the thread pool, train, print the result.
+mod cli;
+mod evaluate_cli;
+mod status_cli;
+
 use clap::Parser;
+use cli::{Cli, Command};
 use soap_common::config::TrainConfig;
-use soap_learner::cli::{Cli, Command};
-use soap_learner::engine::default_threads;
-use soap_learner::run::{self, Acting, RunOptions};
-use soap_learner::serve::ServeOptions;
+use soap_train::cli::TrainArgs;
+use soap_train::engine::default_threads;
+use soap_train::run::{self, Acting, RunOptions};
+use soap_train::serve::ServeOptions;
 use std::process::ExitCode;
 use std::time::Duration;
 
@@ -22,25 +27,26 @@ fn main() -> ExitCode {
     if std::env::var_os("RAYON_NUM_THREADS").is_none() {
         std::env::set_var("RAYON_NUM_THREADS", "1");
     }
-    soap_learner::logging::init();
+    soap_train::logging::init();
     let cli = Cli::parse();
     // Read by the gymnasium bridge here and by the actors this learner starts.
-    if let Some(dir) = &cli.python_venv {
+    if let Some(dir) = &cli.train.python_venv {
         std::env::set_var("SOAP_PYTHON_VENV", dir);
     }
     if let Some(command) = &cli.command {
         let result = match command {
-            Command::Status(args) => soap_learner::status_cli::run(args),
-            Command::Eval(args) => soap_learner::evaluate_cli::run(args),
-            Command::Inspect(args) => soap_learner::inspect_cli::run(args),
+            Command::Status(args) => status_cli::run(args),
+            Command::Eval(args) => evaluate_cli::run(args),
+            Command::Inspect(args) => soap_lab::inspect_cli::run(args),
             Command::Sweep(args) => return sweep(args),
-            Command::Plot(args) => match soap_learner::plot::run(args) {
-                Err(soap_learner::plot::PlotError::Input(msg)) => return usage_error(&msg),
+            Command::Plot(args) => match soap_lab::plot::run(args) {
+                Err(soap_lab::plot::PlotError::Input(msg)) => return usage_error(&msg),
                 other => other.map_err(anyhow::Error::from),
             },
         };
         return finish(result.map(|()| None));
     }
+    let cli = cli.train;
     let (config, opts, acting) = match plan(&cli) {
         Ok(p) => p,
         Err(Usage(msg)) => return usage_error(&msg),
@@ -58,7 +64,7 @@ fn main() -> ExitCode {
 }
 
 /// What the flags ask for: the config, how to run it and where acting happens.
-fn plan(cli: &Cli) -> Result<(TrainConfig, RunOptions, Acting), Usage> {
+fn plan(cli: &TrainArgs) -> Result<(TrainConfig, RunOptions, Acting), Usage> {
     let config = match &cli.resume {
         Some(dir) => run::resume_config(dir, cli.total_steps).map_err(|e| Usage(format!("{e:#}")))?,
         None => cli.train_config().map_err(|e| Usage(e.to_string()))?,
@@ -94,7 +100,7 @@ fn plan(cli: &Cli) -> Result<(TrainConfig, RunOptions, Acting), Usage> {
 }
 
 /// The serving flags of a `--listen` run, checked.
-fn serve_options(cli: &Cli) -> Result<ServeOptions, Usage> {
+fn serve_options(cli: &TrainArgs) -> Result<ServeOptions, Usage> {
     let listen = cli.listen.expect("called with --listen");
     if !(cli.budget_slack >= 1.0 && cli.budget_slack.is_finite()) {
         return Err(Usage("--budget-slack must be a number >= 1".into()));
@@ -129,8 +135,8 @@ fn serve_options(cli: &Cli) -> Result<ServeOptions, Usage> {
 
 /// `learner sweep`: exit 0 when every run finished, 2 for a bad spec, 130 when a signal
 /// stopped it, 1 when a run failed (each reported on one line).
-fn sweep(args: &soap_learner::cli::SweepArgs) -> ExitCode {
-    use soap_learner::sweep::{self, SweepError};
+fn sweep(args: &soap_lab::cli::SweepArgs) -> ExitCode {
+    use soap_lab::sweep::{self, SweepError};
     match sweep::run(args) {
         Err(SweepError::Spec(e)) => usage_error(&e.to_string()),
         Err(SweepError::Other(e)) => finish(Err(e)),

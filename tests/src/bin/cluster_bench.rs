@@ -240,7 +240,7 @@ fn run_one(a: &Bench, env: &str, n: usize, mode: &str, transport: &str) -> Resul
 }
 
 fn main() -> Result<()> {
-    soap_learner::logging::init();
+    soap_train::logging::init();
     let args = Args::parse();
     let root = soap_tests::workspace_root();
     let a = Bench {

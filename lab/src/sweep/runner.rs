@@ -3,15 +3,15 @@
 //! Each child is this very binary (`std::env::current_exe`), started fresh or with
 //! `--resume DIR` as [`RunState`] says, its stdout and stderr appended to `DIR/learner.log`.
 //! A child that fails is reported (name, exit code, log) and the others go on. SIGINT/SIGTERM
-//! to the sweep ([`crate::shutdown`]) starts no new child and passes SIGTERM to the running
+//! to the sweep ([`soap_train::shutdown`]) starts no new child and passes SIGTERM to the running
 //! ones, which checkpoint and exit (ARCHITECTURE.md, "Checkpoints"); a re-run of the sweep continues
 //! them. Children also get SIGTERM if the sweep itself dies (`PR_SET_PDEATHSIG`), so none is
 //! left training unwatched.
 use super::grid::{Plan, PlannedRun};
 use super::progress::{Snapshot, SweepProgress};
 use super::state::{finished_summary, RunState};
-use crate::shutdown;
 use anyhow::{Context, Result};
+use soap_train::shutdown;
 use std::fs::OpenOptions;
 use std::os::unix::process::CommandExt;
 use std::path::{Path, PathBuf};
@@ -384,7 +384,7 @@ pub fn log_path(run: &PlannedRun) -> PathBuf {
 
 /// The env steps of the last row in the run's progress.csv (0 before the first).
 fn steps_so_far(run: &PlannedRun) -> u64 {
-    crate::progress::read(&run.dir.join("progress.csv"))
+    soap_train::progress::read(&run.dir.join("progress.csv"))
         .ok()
         .and_then(|rows| rows.last().map(|r| r.env_steps))
         .unwrap_or(0)

@@ -3,9 +3,9 @@
 //! very arguments its child process will get, so what is planned here (and compared with a run
 //! directory's `config.toml` on a re-run) is what the child trains.
 use super::spec::{one_line, Spec, SpecError};
-use crate::cli::Cli;
 use clap::Parser;
 use soap_common::config::TrainConfig;
+use soap_train::cli::TrainArgs;
 use std::path::{Path, PathBuf};
 use toml::Value;
 
@@ -156,7 +156,7 @@ fn child_args(spec: &Spec, cell: &Cell, seed: u64) -> Vec<String> {
 /// The config `learner ARGS` would train, planned without running any Python (a `gym:` id is
 /// checked by its run).
 fn planned_config(args: &[String]) -> Result<TrainConfig, String> {
-    let cli = Cli::try_parse_from(std::iter::once("learner").chain(args.iter().map(String::as_str)))
+    let cli = TrainArgs::try_parse_from(std::iter::once("learner").chain(args.iter().map(String::as_str)))
         .map_err(|e| one_line(&e.to_string()))?;
     cli.planned_config().map_err(|e| e.to_string())
 }

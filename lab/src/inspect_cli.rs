@@ -5,10 +5,10 @@
 //! and by the episode's first observation, the cue of a memory task) and the option transition
 //! Ψ the taken actions produced; writes the whole table to `DIR/inspect.json`.
 use crate::cli::InspectArgs;
-use crate::played::{load_policy, Checkpointed};
 use anyhow::{Context, Result};
 use serde_json::json;
 use soap_common::acting::{option_table, OptionTable};
+use soap_train::played::{load_policy, Checkpointed};
 use std::fmt::Write as _;
 
 /// Inspects the checkpoint in `args.run_dir`.
@@ -34,7 +34,7 @@ pub fn run(args: &InspectArgs) -> Result<()> {
         "env": config.env, "algo": config.algo.to_string(), "seed": args.seed,
         "episodes": returns.len(), "return_mean": mean, "returns": returns, "table": table,
     });
-    crate::run_file::write_atomic(
+    soap_train::run_file::write_atomic(
         &args.run_dir.join("inspect.json"),
         serde_json::to_string_pretty(&report)?.as_bytes(),
     )?;

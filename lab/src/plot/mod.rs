@@ -53,7 +53,7 @@ pub fn load_run(dir: &Path) -> Result<RunCurve, String> {
     })?;
     let config: TrainConfig =
         toml::from_str(&text).map_err(|e| format!("malformed {}: {}", config_path.display(), e.message()))?;
-    let rows = crate::progress::read(&dir.join("progress.csv")).map_err(|e| format!("{e:#}"))?;
+    let rows = soap_train::progress::read(&dir.join("progress.csv")).map_err(|e| format!("{e:#}"))?;
     Ok(RunCurve {
         env: config.env,
         algo: config.algo.to_string(),

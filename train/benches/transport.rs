@@ -16,18 +16,18 @@
 //!
 //! A CPU breakdown per chunk (clone, protobuf encode/decode, `admit`) shows the ceiling without
 //! the network. The shared-memory counterpart is `cargo bench -p soap-proto --bench shm`.
-//! Run with `cargo bench -p soap-learner --bench transport`.
+//! Run with `cargo bench -p soap-train --bench transport`.
 use prost::Message;
 use soap_common::config::{Algo, ConfigLayers};
 use soap_envs::{make_env, Environment};
-use soap_learner::agent::Agent;
-use soap_learner::serve::counters::Counters;
-use soap_learner::serve::registry::Registry;
-use soap_learner::serve::service::LearnerService;
-use soap_learner::serve::{Inbound, Progress, Shared};
 use soap_proto::chunk::ChunkSpec;
 use soap_proto::learner_server::LearnerServer;
 use soap_proto::{EnvSpec, RegisterRequest, RunInfo, TrajectoryChunk, Transport, Weights, WeightsRequest};
+use soap_train::agent::Agent;
+use soap_train::serve::counters::Counters;
+use soap_train::serve::registry::Registry;
+use soap_train::serve::service::LearnerService;
+use soap_train::serve::{Inbound, Progress, Shared};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
@@ -114,8 +114,8 @@ fn start_server(nodelay: bool) -> Server {
         version: AtomicU64::new(0),
         chunks: chunk_tx,
         queue_capacity: queue,
-        decoded_budget: soap_learner::serve::decoded_budget::DecodedBudget::new(
-            soap_learner::serve::decoded_budget::MAX_WAITING_DECODED_BYTES,
+        decoded_budget: soap_train::serve::decoded_budget::DecodedBudget::new(
+            soap_train::serve::decoded_budget::MAX_WAITING_DECODED_BYTES,
         ),
         weights: weights_tx,
         finished: AtomicBool::new(false),
@@ -416,7 +416,7 @@ fn breakdown(server: &Server, target: usize) {
         seq += 1;
         c.seq = seq;
         drop(std::hint::black_box(
-            soap_learner::serve::admit(&server.shared, c, Transport::Grpc).expect("admit"),
+            soap_train::serve::admit(&server.shared, c, Transport::Grpc).expect("admit"),
         ))
     }) - clone;
     let row = |name: &str, s: f64| format!("{name} {:>6.0} us ({:>5.0} MB/s)", s * 1e6, bytes as f64 / s / 1e6);

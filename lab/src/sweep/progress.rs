@@ -1,7 +1,7 @@
 //! The sweep's one progress line for the whole grid, in env steps of all its runs: an
 //! `indicatif` bar when stderr is a terminal, else a plain log line every
 //! [`PLAIN_INTERVAL`] (CI logs, containers), as the learner's own progress does
-//! ([`crate::progress`]). Events (a run started, finished, failed) are log lines, written
+//! ([`soap_train::progress`]). Events (a run started, finished, failed) are log lines, written
 //! through the bar so it is not torn.
 use indicatif::{HumanDuration, ProgressBar, ProgressDrawTarget, ProgressStyle};
 use std::io::IsTerminal;
@@ -46,7 +46,7 @@ impl SweepProgress {
                     .progress_chars("=> ");
             bar.set_style(style);
             let shown = bar.clone();
-            crate::logging::set_stderr_guard(Some(Box::new(move |write| shown.suspend(write))));
+            soap_train::logging::set_stderr_guard(Some(Box::new(move |write| shown.suspend(write))));
             bar
         });
         Self {
@@ -99,7 +99,7 @@ impl Drop for SweepProgress {
     /// Leaves the bar's last state on screen; later log lines go below it.
     fn drop(&mut self) {
         if let Some(bar) = self.bar.take() {
-            crate::logging::set_stderr_guard(None);
+            soap_train::logging::set_stderr_guard(None);
             bar.abandon();
         }
     }

@@ -3,12 +3,12 @@
 //! corridor-l20 and CartPole-v1 (`TRAIN_WALL_STEPS` changes the budget), seed 1, the fast path
 //! on every available core. Prints one line per run and the candle/fast ratio per env.
 //!
-//! `RAYON_NUM_THREADS=1 cargo bench -p soap-learner --bench train_wall`
+//! `RAYON_NUM_THREADS=1 cargo bench -p soap-train --bench train_wall`
 use std::time::Instant;
 
 use soap_common::config::ConfigLayers;
-use soap_learner::engine::{default_threads, Backend};
-use soap_learner::run::{run, Acting, RunOptions};
+use soap_train::engine::{default_threads, Backend};
+use soap_train::run::{run, Acting, RunOptions};
 
 fn main() -> anyhow::Result<()> {
     let steps: i64 = std::env::var("TRAIN_WALL_STEPS")

@@ -3,9 +3,9 @@
 //! with a checkpoint (killed, or stopped by SIGTERM) is continued with `--resume`; anything
 //! else starts afresh. A directory holding another config is never overwritten.
 use super::grid::PlannedRun;
-use crate::checkpoint;
-use crate::summary::Summary;
 use soap_common::config::TrainConfig;
+use soap_train::checkpoint;
+use soap_train::summary::Summary;
 
 /// Where a run stands before the sweep (re)starts it.
 #[derive(Clone, Debug, PartialEq)]

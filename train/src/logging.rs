@@ -1,5 +1,5 @@
 //! The learner's log setup (also `cluster_bench`'s): `tracing` events to stderr, filtered by `RUST_LOG`
-//! (default `info`), so operators choose verbosity per module (`RUST_LOG=soap_learner=debug`).
+//! (default `info`), so operators choose verbosity per module (`RUST_LOG=soap_train=debug`).
 //!
 //! A terminal progress bar on the same stderr would be torn by log lines written under it, so
 //! the bar can install a [`StderrGuard`] that each log line's write runs inside (it clears the

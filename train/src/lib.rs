@@ -1,7 +1,8 @@
-//! The soap-rl learner: backward pass, SOAP/PPOEM/PPO updates, checkpoints, training loop.
+//! soap-train, the training service: SOAP/PPOEM/PPO updates, checkpoints, the training loop and
+//! the distributed learner's server; the `learner` binary (soap-learner) drives it.
 //!
 //! # Layout
-//! - [`cli`]: the `learner` command line → a validated config.
+//! - [`cli`]: the training flags of `learner` → a validated config.
 //! - [`agent`]: parameters, model and optimiser.
 //! - [`engine`]: the minibatch step, candle autograd or the fast path (`--backend`, `--threads`).
 //! - [`update`]: epochs × minibatches of the algorithm's loss; [`recurrent`]: `ppo-lstm`'s
@@ -12,18 +13,15 @@
 //!   [`run_file`]: how every run-dir file is written (aside, fsync, rename; no links followed).
 //! - [`run`]: the training loop, the same for every run; [`source`]: where its rollouts come
 //!   from (in-process acting or actor processes); [`shutdown`]: signals → cancellation.
+//! - [`tensorboard`]: SB3's scalars as TensorBoard event files in the run directory.
 //! - [`serve`]: the distributed side: gRPC service and server, shm bridge, registry, batches.
-//! - [`status_cli`], [`evaluate_cli`]: the `learner status` and `learner eval` subcommands.
-//! - [`sweep`]: `learner sweep`, grids of runs with their table; [`plot`]: learning-curve PNGs.
+//! - [`played`]: a run's checkpoint loaded for playing (`learner eval`, `learner inspect`).
 pub mod agent;
 pub mod checkpoint;
 pub mod cli;
 pub mod engine;
-pub mod evaluate_cli;
-pub mod inspect_cli;
 pub mod logging;
 pub mod played;
-pub mod plot;
 pub mod progress;
 pub mod recurrent;
 pub mod run;
@@ -31,8 +29,6 @@ pub mod run_file;
 pub mod serve;
 pub mod shutdown;
 pub mod source;
-pub mod status_cli;
 pub mod summary;
-pub mod sweep;
 pub mod tensorboard;
 pub mod update;
