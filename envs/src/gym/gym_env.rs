@@ -138,6 +138,23 @@ impl GymEnv {
     }
 
     /// The Python object, or why there is none (a restored env not rebuilt).
+    /// Refuses an action outside the env's action space.
+    fn check_action(&self, action: Action<'_>) -> Result<(), EnvError> {
+        let valid = match (&self.action_space, action) {
+            (Space::Discrete(n), Action::Discrete(i)) => i < *n,
+            (Space::Box { low, .. }, Action::Continuous(a)) => a.len() == low.len(),
+            _ => false,
+        };
+        if valid {
+            Ok(())
+        } else {
+            Err(EnvError::InvalidAction {
+                action: format!("{action:?}"),
+                space: self.action_space.clone(),
+            })
+        }
+    }
+
     fn bridge<'py>(&self, py: Python<'py>) -> Result<Bound<'py, PyAny>, String> {
         self.bridge
             .as_ref()
@@ -187,6 +204,44 @@ fn stacked(frame: Space, depth: usize) -> Result<(Space, Option<FrameStack>), En
         },
         Some(stack),
     ))
+}
+
+/// What the bridge's `step` returns: the observation's bytes, the reward, `terminated`,
+/// `truncated`, and the game's state for envs that report games.
+type StepReturn<'py> = (Bound<'py, PyBytes>, f64, bool, bool, Option<GameStep>);
+
+/// Calls the bridge's `step` with `action` (a continuous action as the raw bytes of its f32s)
+/// and reads its return; a Python error becomes its one-line message.
+fn step_call<'py>(
+    py: Python<'py>,
+    bridge: &Bound<'py, PyAny>,
+    action: Action<'_>,
+    reports_games: bool,
+) -> Result<StepReturn<'py>, String> {
+    let out = match action {
+        Action::Discrete(i) => bridge.call_method1(intern!(py, "step"), (i,)),
+        Action::Continuous(a) => {
+            // Written straight into the Python bytes object: no Rust buffer per step.
+            let raw = PyBytes::new_with(py, std::mem::size_of_val(a), |buf| {
+                for (dst, v) in buf.chunks_exact_mut(4).zip(a) {
+                    dst.copy_from_slice(&v.to_ne_bytes());
+                }
+                Ok(())
+            })
+            .map_err(|e| one_line(py, &e))?;
+            bridge.call_method1(intern!(py, "step"), (raw,))
+        }
+    }
+    .map_err(|e| one_line(py, &e))?;
+    if reports_games {
+        let (bytes, reward, terminated, truncated, score, over): (Bound<'_, PyBytes>, f64, bool, bool, f64, bool) =
+            out.extract().map_err(|e| one_line(py, &e))?;
+        Ok((bytes, reward, terminated, truncated, Some(GameStep { score, over })))
+    } else {
+        let (bytes, reward, terminated, truncated): (Bound<'_, PyBytes>, f64, bool, bool) =
+            out.extract().map_err(|e| one_line(py, &e))?;
+        Ok((bytes, reward, terminated, truncated, None))
+    }
 }
 
 /// Copies the bridge's float32 bytes into `obs`, or says why they do not fit.
@@ -275,17 +330,7 @@ impl Environment for GymEnv {
         if self.needs_reset {
             return Err(EnvError::NeedsReset);
         }
-        let valid = match (&self.action_space, action) {
-            (Space::Discrete(n), Action::Discrete(i)) => i < *n,
-            (Space::Box { low, .. }, Action::Continuous(a)) => a.len() == low.len(),
-            _ => false,
-        };
-        if !valid {
-            return Err(EnvError::InvalidAction {
-                action: format!("{action:?}"),
-                space: self.action_space.clone(),
-            });
-        }
+        self.check_action(action)?;
         let _deadline = super::watchdog::guard(|| {
             format!(
                 "a step of {} (the env first reset with seed {:?})",
@@ -294,36 +339,7 @@ impl Environment for GymEnv {
         });
         let result = Python::attach(|py| -> Result<StepOutcome, String> {
             let bridge = self.bridge(py)?;
-            let out = match action {
-                Action::Discrete(i) => bridge.call_method1(intern!(py, "step"), (i,)),
-                Action::Continuous(a) => {
-                    // Written straight into the Python bytes object: no Rust buffer per step.
-                    let raw = PyBytes::new_with(py, std::mem::size_of_val(a), |buf| {
-                        for (dst, v) in buf.chunks_exact_mut(4).zip(a) {
-                            dst.copy_from_slice(&v.to_ne_bytes());
-                        }
-                        Ok(())
-                    })
-                    .map_err(|e| one_line(py, &e))?;
-                    bridge.call_method1(intern!(py, "step"), (raw,))
-                }
-            }
-            .map_err(|e| one_line(py, &e))?;
-            let (bytes, reward, terminated, truncated, game) = if self.reports_games {
-                let (bytes, reward, terminated, truncated, score, over): (
-                    Bound<'_, PyBytes>,
-                    f64,
-                    bool,
-                    bool,
-                    f64,
-                    bool,
-                ) = out.extract().map_err(|e| one_line(py, &e))?;
-                (bytes, reward, terminated, truncated, Some(GameStep { score, over }))
-            } else {
-                let (bytes, reward, terminated, truncated): (Bound<'_, PyBytes>, f64, bool, bool) =
-                    out.extract().map_err(|e| one_line(py, &e))?;
-                (bytes, reward, terminated, truncated, None)
-            };
+            let (bytes, reward, terminated, truncated, game) = step_call(py, &bridge, action, self.reports_games)?;
             match self.stack.as_mut() {
                 Some(stack) => {
                     copy_obs(bytes.as_bytes(), stack.shift())?;
