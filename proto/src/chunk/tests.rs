@@ -1,4 +1,6 @@
 use super::*;
+use crate::norm;
+use crate::TrajectoryChunk;
 use soap_common::trajectory::RolloutShape;
 
 fn spec(normalize: bool, n_actions: Option<usize>) -> ChunkSpec {
