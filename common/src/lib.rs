@@ -1,6 +1,7 @@
 //! soap-rl common crate: the schema-and-math crate that `actor` and `learner` share.
 //!
 //! # Layout
+//! - [`algo`]: one module per learning algorithm and the registry [`algo::of`].
 //! - [`config`]: hyperparameters (SB3 names, the paper's defaults) and layered loading.
 //! - [`trajectory`]: the rollout format actors record (ARCHITECTURE.md, "What a step records").
 //! - [`acting`]: the acting loop: batched inference, ζ tracking, rollout collection.
@@ -14,6 +15,7 @@
 //! - [`normalize`]: SB3 `VecNormalize`-equivalent observation/reward normalisation.
 //! - [`optim`]: Adam with a checkpointable state, gradient-norm clipping, schedules.
 pub mod acting;
+pub mod algo;
 pub mod config;
 pub mod fast;
 pub mod layers;

@@ -11,9 +11,7 @@ use std::ops::Range;
 use anyhow::{Context, Result};
 use soap_common::config::Algo;
 use soap_common::fast::{FastLoss, FastTrainer, FlatBatch};
-use soap_common::loss::{
-    dac_loss, ppo_loss, ppoc_loss, ppoem_loss, recurrent_ppo_loss, soap_loss, LossCoefs, LossOutput, SequenceBatch,
-};
+use soap_common::loss::{recurrent_ppo_loss, LossCoefs, LossOutput, SequenceBatch};
 use soap_common::optim::{clip_grad_norm, NormSum};
 
 use crate::agent::Agent;
@@ -118,15 +116,10 @@ impl Engine {
                         agent.model.device(),
                     )
                     .context("minibatch")?;
-                let out = match algo {
-                    Algo::Soap => soap_loss(&agent.model, &batch, coefs),
-                    Algo::Ppoem => ppoem_loss(&agent.model, &batch, coefs),
-                    Algo::Ppo => ppo_loss(&agent.model, &batch, coefs),
-                    Algo::Ppoc => ppoc_loss(&agent.model, &batch, coefs),
-                    Algo::Dac => dac_loss(&agent.model, &batch, coefs),
-                    Algo::PpoLstm => anyhow::bail!("ppo-lstm minibatches are sequences (evaluate_sequences)"),
-                }
-                .context("loss")?;
+                let Some(loss) = soap_common::algo::of(algo).candle_loss() else {
+                    anyhow::bail!("{algo} minibatches are sequences (evaluate_sequences)")
+                };
+                let out = loss(&agent.model, &batch, coefs).context("loss")?;
                 Ok(keep_pending(pending, out))
             }
             Self::Fast { trainer, .. } => trainer

@@ -10,9 +10,10 @@
 use std::ops::Range;
 
 use super::batch::FlatBatch;
-use super::loss::{normalize_into, ppo, ppoem, soap, LossSums};
+use super::loss::{normalize_into, LossSums};
 use super::net::{NetPlan, Workspace};
 use super::FastError;
+use crate::algo::{self, FastLossFn};
 use crate::config::Algo;
 use crate::loss::{LossCoefs, LossStats};
 use crate::model::{ActionKind, PolicySpec};
@@ -127,9 +128,9 @@ impl FastTrainer {
         mb: &FlatBatch,
         c: &LossCoefs,
     ) -> Result<FastLoss, FastError> {
-        self.admit(params, algo, mb)?;
+        let loss = self.admit(params, algo, mb)?;
         let n = self.plan.n_options();
-        let with_transition = algo != Algo::Ppo;
+        let with_transition = algo.uses_transition();
         normalize_into(&mb.adv, c.norm_adv, &mut self.adv);
         let b = mb.len;
         let used = self.threads.min(b);
@@ -141,12 +142,7 @@ impl FastTrainer {
                 let obs = &mb.obs[rows.start * raw_obs..rows.end * raw_obs];
                 let actions = &mb.actions[rows.start * raw_act..rows.end * raw_act];
                 plan.forward(params, ws, obs, actions, with_transition)?;
-                slot.sums = match algo {
-                    Algo::Soap => soap(ws, mb, adv, rows, n, c),
-                    Algo::Ppoem => ppoem(ws, mb, adv, rows, n, c),
-                    Algo::Ppo | Algo::PpoLstm => ppo(ws, mb, adv, rows, c),
-                    Algo::Ppoc | Algo::Dac => return Err(FastError::Algo(algo)),
-                };
+                slot.sums = loss(ws, mb, adv, rows, n, c);
                 plan.backward(params, &mut slot.grads, ws, with_transition);
                 Ok(())
             };
@@ -200,26 +196,18 @@ impl FastTrainer {
         clip_grad_norm(&mut self.slots[0].grads, &self.active, max_norm, NormSum::Lanes)
     }
 
-    /// Rejects an algorithm the fast path does not implement, parameters of another model, and
-    /// a minibatch whose buffers do not fit the spec and `algo`.
-    fn admit(&self, params: &[f32], algo: Algo, mb: &FlatBatch) -> Result<(), FastError> {
-        let n = self.plan.n_options();
-        if algo.samples_options() {
-            return Err(FastError::Algo(algo));
-        }
-        if algo.is_recurrent() {
-            return Err(FastError::Recurrent);
-        }
-        if algo == Algo::Ppo && n != 1 {
-            return Err(FastError::Options(n));
-        }
+    /// `algo`'s fast loss; rejects an algorithm the fast path does not implement, parameters of
+    /// another model, and a minibatch whose buffers do not fit the spec and `algo`.
+    fn admit(&self, params: &[f32], algo: Algo, mb: &FlatBatch) -> Result<FastLossFn, FastError> {
+        let loss = algo::of(algo).fast_loss(self.plan.n_options())?;
         if params.len() != self.n_params {
             return Err(FastError::Params {
                 got: params.len(),
                 expected: self.n_params,
             });
         }
-        self.check(algo, mb)
+        self.check(algo, mb)?;
+        Ok(loss)
     }
 
     /// Rejects a minibatch whose buffers do not fit the spec and `algo`.

@@ -1,0 +1,65 @@
+//! One module per learning algorithm: what differs between SOAP, PPOEM, PPO, PPOC, DAC and
+//! PPO-LSTM in the learner, behind the [`Algorithm`] trait, and [`of`], the registry from an
+//! [`Algo`] id to its implementation. The loss math itself lives in [`crate::loss`] (candle) and
+//! [`crate::fast::loss`] (the fast path); each algorithm's file names the functions it uses.
+
+use std::ops::Range;
+
+use crate::config::Algo;
+use crate::fast::loss::LossSums;
+use crate::fast::{FastError, FlatBatch, Workspace};
+use crate::loss::{LossCoefs, LossError, LossOutput, Minibatch};
+use crate::model::OptionPolicy;
+
+pub mod dac;
+pub mod ppo;
+pub mod ppo_lstm;
+pub mod ppoc;
+pub mod ppoem;
+pub mod soap;
+
+/// A candle loss of one flat minibatch (ARCHITECTURE.md, "Losses").
+pub type CandleLossFn = fn(&OptionPolicy, &Minibatch, &LossCoefs) -> Result<LossOutput, LossError>;
+
+/// A fast-path loss on the rows `rows` of a minibatch with the normalised advantages `adv` and
+/// `n` options: its sums, with the output gradients left in the workspace (ARCHITECTURE.md,
+/// "The fast learner").
+pub type FastLossFn = fn(&mut Workspace, &FlatBatch, &[f32], Range<usize>, usize, &LossCoefs) -> LossSums;
+
+/// What the learner does differently for one algorithm.
+pub trait Algorithm: Sync {
+    /// The algorithm's id.
+    fn id(&self) -> Algo;
+
+    /// The candle loss of a flat minibatch; `None` when the algorithm does not train on flat
+    /// minibatches (PPO-LSTM trains on sequences).
+    fn candle_loss(&self) -> Option<CandleLossFn>;
+
+    /// The fast-path loss for a model with `n_options` options, or why the fast path does not
+    /// cover this algorithm (or this model).
+    fn fast_loss(&self, n_options: usize) -> Result<FastLossFn, FastError>;
+}
+
+/// The implementation of `algo` (the registry: one line per algorithm).
+pub fn of(algo: Algo) -> &'static dyn Algorithm {
+    match algo {
+        Algo::Soap => &soap::Soap,
+        Algo::Ppoem => &ppoem::Ppoem,
+        Algo::Ppo => &ppo::Ppo,
+        Algo::Ppoc => &ppoc::Ppoc,
+        Algo::Dac => &dac::Dac,
+        Algo::PpoLstm => &ppo_lstm::PpoLstm,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn registry_maps_each_id_to_its_algorithm() {
+        for algo in Algo::ALL {
+            assert_eq!(of(algo).id(), algo);
+        }
+    }
+}

@@ -1,0 +1,25 @@
+//! PPO-LSTM (docs/comparison-algorithms.md, "PPO-LSTM"): PPO with LSTMs after the features,
+//! trained on whole sequences with BPTT by [`crate::loss::recurrent_ppo_loss`], so it has no
+//! flat-minibatch loss and no fast-path loss.
+
+use super::{Algorithm, CandleLossFn, FastLossFn};
+use crate::config::Algo;
+use crate::fast::FastError;
+
+/// PPO with an LSTM actor and critic.
+#[derive(Clone, Copy, Debug)]
+pub struct PpoLstm;
+
+impl Algorithm for PpoLstm {
+    fn id(&self) -> Algo {
+        Algo::PpoLstm
+    }
+
+    fn candle_loss(&self) -> Option<CandleLossFn> {
+        None
+    }
+
+    fn fast_loss(&self, _n_options: usize) -> Result<FastLossFn, FastError> {
+        Err(FastError::Recurrent)
+    }
+}

@@ -1,0 +1,24 @@
+//! PPOC (docs/comparison-algorithms.md, "PPOC and DAC"): a sampled option, a termination β(s)
+//! and an option policy π_Ω(z|s); candle only.
+
+use super::{Algorithm, CandleLossFn, FastLossFn};
+use crate::config::Algo;
+use crate::fast::FastError;
+
+/// PPO option-critic.
+#[derive(Clone, Copy, Debug)]
+pub struct Ppoc;
+
+impl Algorithm for Ppoc {
+    fn id(&self) -> Algo {
+        Algo::Ppoc
+    }
+
+    fn candle_loss(&self) -> Option<CandleLossFn> {
+        Some(crate::loss::ppoc_loss)
+    }
+
+    fn fast_loss(&self, _n_options: usize) -> Result<FastLossFn, FastError> {
+        Err(FastError::Algo(Algo::Ppoc))
+    }
+}
