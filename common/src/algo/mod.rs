@@ -1,15 +1,19 @@
 //! One module per learning algorithm: what differs between SOAP, PPOEM, PPO, PPOC, DAC and
 //! PPO-LSTM in the learner, behind the [`Algorithm`] trait, and [`of`], the registry from an
-//! [`Algo`] id to its implementation. The loss math itself lives in [`crate::loss`] (candle) and
-//! [`crate::fast::loss`] (the fast path); each algorithm's file names the functions it uses.
+//! [`Algo`] id to its implementation: which candle and fast loss it trains with, and which
+//! minibatch fields [`FlatBatch`] gathers for it at which widths. The loss math itself lives in
+//! [`crate::loss`] (candle) and [`crate::fast::loss`] (the fast path); each algorithm's file
+//! names the functions it uses.
 
 use std::ops::Range;
 
 use crate::config::Algo;
+use crate::fast::batch::take_rows;
 use crate::fast::loss::LossSums;
 use crate::fast::{FastError, FlatBatch, Workspace};
 use crate::loss::{LossCoefs, LossError, LossOutput, Minibatch};
 use crate::model::OptionPolicy;
+use crate::option_math::Targets;
 
 pub mod dac;
 pub mod ppo;
@@ -26,6 +30,17 @@ pub type CandleLossFn = fn(&OptionPolicy, &Minibatch, &LossCoefs) -> Result<Loss
 /// "The fast learner").
 pub type FastLossFn = fn(&mut Workspace, &FlatBatch, &[f32], Range<usize>, usize, &LossCoefs) -> LossSums;
 
+/// When a minibatch carries z_{t−1}, the one-hot of the previous option ([`FlatBatch::prev_option`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum PrevOption {
+    /// Never.
+    Never,
+    /// When the targets recorded it (PPOC as the authors run it: the termination reads z_{t−1}).
+    IfRecorded,
+    /// Always.
+    Always,
+}
+
 /// What the learner does differently for one algorithm.
 pub trait Algorithm: Sync {
     /// The algorithm's id.
@@ -38,6 +53,38 @@ pub trait Algorithm: Sync {
     /// The fast-path loss for a model with `n_options` options, or why the fast path does not
     /// cover this algorithm (or this model).
     fn fast_loss(&self, n_options: usize) -> Result<FastLossFn, FastError>;
+
+    /// The per-sample shape of a minibatch's advantages [`FlatBatch::adv`] with `n` options.
+    fn adv_shape(&self, n: usize) -> Vec<usize>;
+
+    /// The per-sample width of a minibatch's return targets [`FlatBatch::returns`].
+    fn returns_width(&self, n: usize) -> usize {
+        n
+    }
+
+    /// Whether a minibatch carries PPOEM's posterior J ([`FlatBatch::joint`]).
+    fn gathers_joint(&self) -> bool {
+        false
+    }
+
+    /// When a minibatch carries z_{t−1}.
+    fn prev_option(&self) -> PrevOption {
+        PrevOption::Never
+    }
+
+    /// Gathers the advantages and return targets of the samples `idx` into `adv` and `returns`
+    /// (cleared first): by default the rows of [`Targets::adv`] and [`Targets::returns`].
+    fn gather_targets(
+        &self,
+        targets: &Targets<f32>,
+        idx: &[usize],
+        n: usize,
+        adv: &mut Vec<f32>,
+        returns: &mut Vec<f32>,
+    ) {
+        take_rows(returns, &targets.returns, n, idx);
+        take_rows(adv, targets.adv(), self.adv_shape(n).iter().product(), idx);
+    }
 }
 
 /// The implementation of `algo` (the registry: one line per algorithm).

@@ -28,6 +28,10 @@ impl Algorithm for Ppo {
         }
         Ok(fast_ppo)
     }
+
+    fn adv_shape(&self, _n: usize) -> Vec<usize> {
+        vec![1]
+    }
 }
 
 /// [`crate::fast::loss::ppo`] in the shape of a [`FastLossFn`] (PPO has one option, so `n` is 1).

@@ -22,4 +22,8 @@ impl Algorithm for PpoLstm {
     fn fast_loss(&self, _n_options: usize) -> Result<FastLossFn, FastError> {
         Err(FastError::Recurrent)
     }
+
+    fn adv_shape(&self, _n: usize) -> Vec<usize> {
+        vec![1]
+    }
 }

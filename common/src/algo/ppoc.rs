@@ -1,7 +1,7 @@
 //! PPOC (docs/comparison-algorithms.md, "PPOC and DAC"): a sampled option, a termination β(s)
 //! and an option policy π_Ω(z|s); candle only.
 
-use super::{Algorithm, CandleLossFn, FastLossFn};
+use super::{Algorithm, CandleLossFn, FastLossFn, PrevOption};
 use crate::config::Algo;
 use crate::fast::FastError;
 
@@ -20,5 +20,13 @@ impl Algorithm for Ppoc {
 
     fn fast_loss(&self, _n_options: usize) -> Result<FastLossFn, FastError> {
         Err(FastError::Algo(Algo::Ppoc))
+    }
+
+    fn adv_shape(&self, n: usize) -> Vec<usize> {
+        vec![n]
+    }
+
+    fn prev_option(&self) -> PrevOption {
+        PrevOption::IfRecorded
     }
 }

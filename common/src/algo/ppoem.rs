@@ -21,4 +21,12 @@ impl Algorithm for Ppoem {
     fn fast_loss(&self, _n_options: usize) -> Result<FastLossFn, FastError> {
         Ok(crate::fast::loss::ppoem)
     }
+
+    fn adv_shape(&self, n: usize) -> Vec<usize> {
+        vec![n, n]
+    }
+
+    fn gathers_joint(&self) -> bool {
+        true
+    }
 }

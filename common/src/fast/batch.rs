@@ -6,6 +6,7 @@
 
 use candle_core::{Device, Tensor};
 
+use crate::algo::PrevOption;
 use crate::config::Algo;
 use crate::loss::{LossError, Minibatch};
 use crate::option_math::Targets;
@@ -47,48 +48,30 @@ impl FlatBatch {
     pub fn gather(&mut self, algo: Algo, rollout: &Rollout, targets: &Targets<f32>, idx: &[usize]) {
         let s = rollout.shape;
         let n = s.n_options;
+        let rule = crate::algo::of(algo);
         self.len = idx.len();
-        let take = |dst: &mut Vec<f32>, src: &[f32], width: usize| {
-            dst.clear();
-            for &i in idx {
-                dst.extend_from_slice(&src[i * width..(i + 1) * width]);
-            }
-        };
-        take(&mut self.obs, &rollout.obs, s.obs_dim);
-        take(&mut self.actions, &rollout.actions, s.act_dim);
-        take(&mut self.zeta, &rollout.zeta, n);
-        take(&mut self.alpha, &targets.alpha, 1);
-        take(&mut self.log_pi_old, &rollout.log_pi, n);
-        take(&mut self.psi_old, &rollout.psi, n * n);
-        take(&mut self.returns, &targets.returns, n);
-        take(&mut self.values_old, &rollout.value, n);
-        let adv_width = match algo {
-            Algo::Soap | Algo::Ppoc => n,
-            Algo::Ppo | Algo::PpoLstm => 1,
-            Algo::Ppoem => n * n,
-            Algo::Dac => 2,
-        };
-        take(&mut self.adv, targets.adv(), adv_width);
-        match algo {
-            Algo::Ppoem => take(&mut self.joint, &targets.joint, n * n),
-            _ => self.joint.clear(),
+        take_rows(&mut self.obs, &rollout.obs, s.obs_dim, idx);
+        take_rows(&mut self.actions, &rollout.actions, s.act_dim, idx);
+        take_rows(&mut self.zeta, &rollout.zeta, n, idx);
+        take_rows(&mut self.alpha, &targets.alpha, 1, idx);
+        take_rows(&mut self.log_pi_old, &rollout.log_pi, n, idx);
+        take_rows(&mut self.psi_old, &rollout.psi, n * n, idx);
+        take_rows(&mut self.values_old, &rollout.value, n, idx);
+        rule.gather_targets(targets, idx, n, &mut self.adv, &mut self.returns);
+        if rule.gathers_joint() {
+            take_rows(&mut self.joint, &targets.joint, n * n, idx);
+        } else {
+            self.joint.clear();
         }
-        self.prev_option.clear();
-        if algo == Algo::Ppoc && !targets.prev_option.is_empty() {
-            // PPOC as the authors run it: the termination reads z_{t−1}.
-            take(&mut self.prev_option, &targets.prev_option, n);
-        }
-        if algo == Algo::Dac {
-            // DAC (docs/comparison-algorithms.md, "The option-critic losses"): adv = [A_low, A_high], returns =
-            // [R_low, R_high].
-            take(&mut self.prev_option, &targets.prev_option, n);
-            self.adv.clear();
-            self.returns.clear();
-            for &i in idx {
-                let (low, high) = (&targets.dac_low[2 * i..2 * i + 2], &targets.dac_high[2 * i..2 * i + 2]);
-                self.adv.extend_from_slice(&[low[0], high[0]]);
-                self.returns.extend_from_slice(&[low[1], high[1]]);
-            }
+        let prev = match rule.prev_option() {
+            PrevOption::Never => false,
+            PrevOption::IfRecorded => !targets.prev_option.is_empty(),
+            PrevOption::Always => true,
+        };
+        if prev {
+            take_rows(&mut self.prev_option, &targets.prev_option, n, idx);
+        } else {
+            self.prev_option.clear();
         }
     }
 
@@ -102,6 +85,7 @@ impl FlatBatch {
         dev: &Device,
     ) -> candle_core::Result<Minibatch> {
         let b = self.len;
+        let rule = crate::algo::of(algo);
         let t = |v: &[f32], shape: &[usize]| Tensor::from_slice(v, shape, dev);
         let actions = match action_space {
             Space::Discrete(_) => Tensor::from_vec(self.actions.iter().map(|&a| a as u32).collect::<Vec<_>>(), b, dev)?,
@@ -114,24 +98,17 @@ impl FlatBatch {
             alpha: t(&self.alpha, &[b])?,
             log_pi_old: t(&self.log_pi_old, &[b, n])?,
             psi_old: t(&self.psi_old, &[b, n, n])?,
-            returns: match algo {
-                Algo::Dac => t(&self.returns, &[b, 2])?,
-                _ => t(&self.returns, &[b, n])?,
-            },
+            returns: t(&self.returns, &[b, rule.returns_width(n)])?,
             values_old: t(&self.values_old, &[b, n])?,
-            adv: match algo {
-                Algo::Soap | Algo::Ppoc => t(&self.adv, &[b, n])?,
-                Algo::Ppo | Algo::PpoLstm => t(&self.adv, &[b, 1])?,
-                Algo::Ppoem => t(&self.adv, &[b, n, n])?,
-                Algo::Dac => t(&self.adv, &[b, 2])?,
+            adv: t(&self.adv, &[&[b][..], &rule.adv_shape(n)].concat())?,
+            joint: if rule.gathers_joint() {
+                Some(t(&self.joint, &[b, n, n])?)
+            } else {
+                None
             },
-            joint: match algo {
-                Algo::Ppoem => Some(t(&self.joint, &[b, n, n])?),
-                _ => None,
-            },
-            prev_option: match algo {
-                Algo::Dac => Some(t(&self.prev_option, &[b, n])?),
-                Algo::Ppoc if !self.prev_option.is_empty() => Some(t(&self.prev_option, &[b, n])?),
+            prev_option: match rule.prev_option() {
+                PrevOption::Always => Some(t(&self.prev_option, &[b, n])?),
+                PrevOption::IfRecorded if !self.prev_option.is_empty() => Some(t(&self.prev_option, &[b, n])?),
                 _ => None,
             },
         })
@@ -156,5 +133,13 @@ impl FlatBatch {
             joint: mb.joint.as_ref().map(v).transpose()?.unwrap_or_default(),
             prev_option: mb.prev_option.as_ref().map(v).transpose()?.unwrap_or_default(),
         })
+    }
+}
+
+/// Replaces `dst` with the `width`-wide rows `idx` of the row-major `src`.
+pub(crate) fn take_rows(dst: &mut Vec<f32>, src: &[f32], width: usize, idx: &[usize]) {
+    dst.clear();
+    for &i in idx {
+        dst.extend_from_slice(&src[i * width..(i + 1) * width]);
     }
 }

@@ -217,13 +217,9 @@ impl FastTrainer {
             return Err(FastError::Empty);
         }
         let n = self.spec.n_options;
-        let adv = match algo {
-            Algo::Soap => n,
-            Algo::Ppo | Algo::PpoLstm => 1,
-            Algo::Ppoem => n * n,
-            Algo::Ppoc | Algo::Dac => return Err(FastError::Algo(algo)),
-        };
-        let joint = if algo == Algo::Ppoem { n * n } else { 0 };
+        let rule = algo::of(algo);
+        let adv = rule.adv_shape(n).iter().product();
+        let joint = if rule.gathers_joint() { n * n } else { 0 };
         let act = match self.spec.action_kind() {
             ActionKind::Discrete(_) => 1,
             ActionKind::Continuous(d) => d,
@@ -235,7 +231,7 @@ impl FastTrainer {
             ("alpha", mb.alpha.len(), 1),
             ("log_pi_old", mb.log_pi_old.len(), n),
             ("psi_old", mb.psi_old.len(), n * n),
-            ("returns", mb.returns.len(), n),
+            ("returns", mb.returns.len(), rule.returns_width(n)),
             ("adv", mb.adv.len(), adv),
             ("joint", mb.joint.len(), joint),
         ] {
