@@ -18,7 +18,6 @@ pub(super) struct Recurrent<'a> {
     state: Vec<f32>,
     /// The states of the truncated envs, and their final-observation values.
     final_state: Vec<f32>,
-    final_values: Vec<f32>,
 }
 
 impl<'a> Recurrent<'a> {
@@ -34,7 +33,6 @@ impl<'a> Recurrent<'a> {
             dim,
             state,
             final_state: Vec::new(),
-            final_values: Vec::new(),
         }
     }
 
@@ -76,9 +74,8 @@ impl ActingMemory for Recurrent<'_> {
                 for e in (0..truncated.len()).filter(|&e| truncated[e]) {
                     self.final_state.extend_from_slice(&self.state[e * d..(e + 1) * d]);
                 }
-                self.final_values.resize(self.final_state.len() / d, 0.0);
-                policy.values_recurrent(obs, &self.final_state, &mut self.final_values)?;
-                out.values.clone_from(&self.final_values);
+                out.values.resize(self.final_state.len() / d, 0.0);
+                policy.values_recurrent(obs, &self.final_state, &mut out.values)?;
             }
             None => {
                 out.values.resize(self.belief.n_envs(), 0.0);

@@ -1,9 +1,8 @@
 //! DAC (docs/comparison-algorithms.md, "PPOC and DAC"): the high MDP over options and the low
 //! MDP over actions, each trained with PPO on the same samples; candle only.
 
-use super::{Algorithm, CandleLossFn, FastLossFn, PrevOption};
+use super::{Algorithm, CandleLossFn, PrevOption};
 use crate::config::Algo;
-use crate::fast::FastError;
 use crate::option_math::Targets;
 
 /// Double Actor-Critic.
@@ -17,10 +16,6 @@ impl Algorithm for Dac {
 
     fn candle_loss(&self) -> Option<CandleLossFn> {
         Some(crate::loss::dac_loss)
-    }
-
-    fn fast_loss(&self, _n_options: usize) -> Result<FastLossFn, FastError> {
-        Err(FastError::Algo(Algo::Dac))
     }
 
     fn adv_shape(&self, _n: usize) -> Vec<usize> {

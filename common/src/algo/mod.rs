@@ -51,11 +51,17 @@ pub trait Algorithm: Sync {
     fn candle_loss(&self) -> Option<CandleLossFn>;
 
     /// The fast-path loss for a model with `n_options` options, or why the fast path does not
-    /// cover this algorithm (or this model).
-    fn fast_loss(&self, n_options: usize) -> Result<FastLossFn, FastError>;
+    /// cover this algorithm (or this model); by default it does not (the algorithm trains on
+    /// candle).
+    fn fast_loss(&self, _n_options: usize) -> Result<FastLossFn, FastError> {
+        Err(FastError::Algo(self.id()))
+    }
 
-    /// The per-sample shape of a minibatch's advantages [`FlatBatch::adv`] with `n` options.
-    fn adv_shape(&self, n: usize) -> Vec<usize>;
+    /// The per-sample shape of a minibatch's advantages [`FlatBatch::adv`] with `n` options; by
+    /// default one advantage per option.
+    fn adv_shape(&self, n: usize) -> Vec<usize> {
+        vec![n]
+    }
 
     /// The per-sample width of a minibatch's return targets [`FlatBatch::returns`].
     fn returns_width(&self, n: usize) -> usize {

@@ -1,9 +1,8 @@
 //! PPOC (docs/comparison-algorithms.md, "PPOC and DAC"): a sampled option, a termination β(s)
 //! and an option policy π_Ω(z|s); candle only.
 
-use super::{Algorithm, CandleLossFn, FastLossFn, PrevOption};
+use super::{Algorithm, CandleLossFn, PrevOption};
 use crate::config::Algo;
-use crate::fast::FastError;
 
 /// PPO option-critic.
 #[derive(Clone, Copy, Debug)]
@@ -16,14 +15,6 @@ impl Algorithm for Ppoc {
 
     fn candle_loss(&self) -> Option<CandleLossFn> {
         Some(crate::loss::ppoc_loss)
-    }
-
-    fn fast_loss(&self, _n_options: usize) -> Result<FastLossFn, FastError> {
-        Err(FastError::Algo(Algo::Ppoc))
-    }
-
-    fn adv_shape(&self, n: usize) -> Vec<usize> {
-        vec![n]
     }
 
     fn prev_option(&self) -> PrevOption {

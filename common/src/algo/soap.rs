@@ -21,8 +21,4 @@ impl Algorithm for Soap {
     fn fast_loss(&self, _n_options: usize) -> Result<FastLossFn, FastError> {
         Ok(crate::fast::loss::soap)
     }
-
-    fn adv_shape(&self, n: usize) -> Vec<usize> {
-        vec![n]
-    }
 }
