@@ -6,6 +6,7 @@
 //! A new checkpoint is written to `checkpoint.tmp`, then swapped in by renames; the previous one
 //! stays as `checkpoint.old`, the fallback [`load`] uses when the current one cannot be read.
 use crate::agent::Agent;
+use crate::progress::ProgressRow;
 use crate::run_file::sync_path as sync_file;
 use anyhow::{bail, Context, Result};
 use rand_chacha::ChaCha8Rng;
@@ -41,6 +42,11 @@ pub struct TrainState {
     pub stats: EpisodeStats,
     /// Where the rollouts came from, and what of it a resume needs.
     pub source: SourceState,
+    /// progress.csv's row of the last update, put back on resume when the file lacks it (its
+    /// write failed, e.g. on a full disk, and this checkpoint was saved after). Absent in
+    /// checkpoints written before it was kept.
+    #[serde(default, with = "crate::progress::as_line")]
+    pub last_row: Option<ProgressRow>,
 }
 
 /// The part of a checkpoint that depends on where acting happens.

@@ -12,7 +12,7 @@ use serde::{Deserialize, Serialize};
 use soap_common::acting::EpisodeStats;
 use soap_common::loss::LossStats;
 use std::fs::File;
-use std::io::IsTerminal;
+use std::io::{IsTerminal, Write};
 use std::path::Path;
 use std::time::{Duration, Instant};
 
@@ -93,6 +93,49 @@ pub fn read(path: &Path) -> Result<Vec<ProgressRow>> {
 }
 
 impl ProgressRow {
+    /// The row as progress.csv holds it, newline last.
+    pub fn to_line(&self) -> Result<Vec<u8>> {
+        let mut line = csv::WriterBuilder::new().has_headers(false).from_writer(Vec::new());
+        line.serialize(self).context("cannot format a progress row")?;
+        line.into_inner().context("cannot format a progress row")
+    }
+
+    /// A row from its progress.csv line.
+    pub fn from_line(line: &str) -> Result<Self> {
+        let mut reader = csv::ReaderBuilder::new()
+            .has_headers(false)
+            .from_reader(line.as_bytes());
+        let record = reader.records().next().context("an empty progress row")??;
+        record.deserialize(None).context("a malformed progress row")
+    }
+}
+
+/// serde for an optional row as its progress.csv line: JSON has no NaN (a mean return before the
+/// first episode), and the line is the file's own bytes, so a row put back equals the one lost.
+pub mod as_line {
+    use super::ProgressRow;
+    use serde::{de::Error as _, ser::Error as _, Deserialize, Deserializer, Serializer};
+
+    /// Writes `row` as its line (a string), or nothing.
+    pub fn serialize<S: Serializer>(row: &Option<ProgressRow>, s: S) -> Result<S::Ok, S::Error> {
+        match row {
+            None => s.serialize_none(),
+            Some(r) => {
+                let line = r.to_line().map_err(S::Error::custom)?;
+                s.serialize_some(std::str::from_utf8(&line).map_err(S::Error::custom)?.trim_end())
+            }
+        }
+    }
+
+    /// Reads what [`serialize`] wrote.
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Option<ProgressRow>, D::Error> {
+        Option::<String>::deserialize(d)?
+            .map(|line| ProgressRow::from_line(&line).map_err(|e| D::Error::custom(format!("{e:#}"))))
+            .transpose()
+    }
+}
+
+impl ProgressRow {
     /// The row as SB3 logs it: its tag names, `train/entropy_loss` as minus the entropy (SB3's
     /// entropy *loss*), and no episode figures before the first episode ends.
     pub fn tensorboard_scalars(&self, learning_rate: f64) -> Vec<(&'static str, f32)> {
@@ -117,10 +160,24 @@ impl ProgressRow {
     }
 }
 
+/// Where a log starts: a fresh run (all zero), or the counters of the checkpoint a run resumes
+/// with that checkpoint's own row.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Start {
+    /// Environment steps at the checkpoint.
+    pub env_steps: u64,
+    /// Updates at the checkpoint.
+    pub updates: u64,
+    /// The row of the checkpoint's last update, which the file may lack when writing it failed
+    /// (a full disk) and the checkpoint was saved after.
+    pub last_row: Option<ProgressRow>,
+}
+
 /// Writes progress rows and TensorBoard events, and shows progress on the console: a bar on a
 /// terminal, else a line at most every `interval`.
 pub struct ProgressLog {
-    csv: csv::Writer<File>,
+    /// `progress.csv`, opened to append; each row goes in with one write, unbuffered.
+    file: File,
     events: EventWriter,
     /// Shown from the first row on (log lines before training, e.g. actors registering, come
     /// first), when stderr is a terminal.
@@ -140,22 +197,22 @@ impl ProgressLog {
     /// Opens `dir/progress.csv`. A fresh run (`updates == 0`) starts a new file; a resumed run
     /// continues its file from the checkpoint: rows past `updates` (written after the last
     /// checkpoint by a run that then crashed) and a torn last row are dropped, so the file has
-    /// each update once. The rows kept are written aside and renamed over the file
-    /// ([`crate::run_file`]), never rewritten in place, so a crash there loses no history.
-    pub fn open(
-        dir: &Path,
-        label: String,
-        total_steps: u64,
-        start_steps: u64,
-        updates: u64,
-        quiet: bool,
-    ) -> Result<Self> {
+    /// each update once; the checkpoint's own row is put back when the file lacks it. The rows
+    /// kept are written aside and renamed over the file ([`crate::run_file`]), never rewritten
+    /// in place, so a crash there loses no history.
+    pub fn open(dir: &Path, label: String, total_steps: u64, from: Start, quiet: bool) -> Result<Self> {
         let path = dir.join("progress.csv");
-        let kept: Vec<ProgressRow> = if updates > 0 && path.exists() {
+        let updates = from.updates;
+        let mut kept: Vec<ProgressRow> = if updates > 0 && path.exists() {
             read(&path)?.into_iter().filter(|r| r.updates <= updates).collect()
         } else {
             Vec::new()
         };
+        if let Some(row) = from.last_row.filter(|r| r.updates == updates && updates > 0) {
+            if kept.last().is_none_or(|k| k.updates < updates) {
+                kept.push(row);
+            }
+        }
         // The header is written here, not by the first row, so a run that ends before its
         // first update still has one.
         let mut start = csv::WriterBuilder::new().has_headers(false).from_writer(Vec::new());
@@ -166,21 +223,20 @@ impl ProgressLog {
         let start = start.into_inner().context("cannot write progress.csv")?;
         crate::run_file::write_atomic(&path, &start)?;
         let file = crate::run_file::append_no_follow(&path)?;
-        let csv = csv::WriterBuilder::new().has_headers(false).from_writer(file);
         let events = match updates {
             0 => EventWriter::create(dir),
-            _ => EventWriter::resume(dir, start_steps),
+            _ => EventWriter::resume(dir, from.env_steps),
         }
         .with_context(|| format!("cannot write events in {}", dir.display()))?;
         Ok(Self {
-            csv,
+            file,
             events,
             bar: None,
             use_bar: !quiet && std::io::stderr().is_terminal(),
             label,
             total_steps,
             started: Instant::now(),
-            started_steps: start_steps,
+            started_steps: from.env_steps,
             last_print: None,
             interval: Duration::from_secs(2),
             quiet,
@@ -197,11 +253,7 @@ impl ProgressLog {
     /// learning rate); moves the bar, or prints a console line when the interval has passed or
     /// training is done.
     pub fn record(&mut self, row: &ProgressRow, learning_rate: f64) -> Result<()> {
-        // Flushed per row: a crash loses nothing that was trained, and `tail -f` works.
-        self.csv
-            .serialize(row)
-            .and_then(|()| Ok(self.csv.flush()?))
-            .context("cannot write progress.csv")?;
+        self.append(row)?;
         self.events
             .scalars(row.env_steps, &row.tensorboard_scalars(learning_rate))
             .with_context(|| format!("cannot write {}", self.events.path().display()))?;
@@ -240,9 +292,25 @@ impl ProgressLog {
         Ok(())
     }
 
-    /// Flushes the CSV (also done on drop, but errors are only visible here).
-    pub fn flush(&mut self) -> Result<()> {
-        self.csv.flush().context("cannot flush progress.csv")
+    /// Appends `row` whole or not at all: one write per row (a crash loses nothing that was
+    /// trained, and `tail -f` works), and a write cut short (a full disk) is truncated away
+    /// again, so the file never holds half a row that a later write would run into.
+    fn append(&mut self, row: &ProgressRow) -> Result<()> {
+        let line = row.to_line()?;
+        let before = self.file.metadata().context("cannot stat progress.csv")?.len();
+        if let Err(e) = self.file.write_all(&line) {
+            let undone = match self.file.set_len(before) {
+                Ok(()) => "nothing of it was kept".to_string(),
+                Err(te) => format!("and cutting the partial row off failed too: {te}"),
+            };
+            return Err(e).with_context(|| {
+                format!(
+                    "cannot write the row of update {} to progress.csv ({undone})",
+                    row.updates
+                )
+            });
+        }
+        Ok(())
     }
 }
 
@@ -296,7 +364,7 @@ mod tests {
             ep_return_mean: f64::NAN,
             ..Default::default()
         };
-        let mut log = ProgressLog::open(&dir, "t".into(), 1000, 0, 0, true).unwrap();
+        let mut log = ProgressLog::open(&dir, "t".into(), 1000, Start::default(), true).unwrap();
         for u in 1..=5 {
             log.record(&row(u), 3e-4).unwrap();
         }
@@ -308,10 +376,26 @@ mod tests {
         assert_eq!(rows[4].env_steps, 320);
         assert!(rows[0].ep_return_mean.is_nan(), "NaN before the first episode survives");
         // Resumed from a checkpoint at update 3: rows 4 and 5 were written after it.
-        let mut log = ProgressLog::open(&dir, "t".into(), 1000, 192, 3, true).unwrap();
+        let at = |u: u64, last_row| Start {
+            env_steps: 64 * u,
+            updates: u,
+            last_row,
+        };
+        let mut log = ProgressLog::open(&dir, "t".into(), 1000, at(3, Some(row(3))), true).unwrap();
         log.record(&row(4), 3e-4).unwrap();
+        drop(log);
         let rows = read(&dir.join("progress.csv")).unwrap();
         assert_eq!(rows.iter().map(|r| r.updates).collect::<Vec<_>>(), vec![1, 2, 3, 4]);
+        // A checkpoint at update 5 whose row never reached the file (the disk was full when it
+        // was written): the checkpoint's own row is put back, once.
+        let mut fifth = row(5);
+        fifth.sps = 123.25;
+        for _ in 0..2 {
+            drop(ProgressLog::open(&dir, "t".into(), 1000, at(5, Some(fifth)), true).unwrap());
+        }
+        let rows = read(&dir.join("progress.csv")).unwrap();
+        assert_eq!(rows.iter().map(|r| r.updates).collect::<Vec<_>>(), vec![1, 2, 3, 4, 5]);
+        assert_eq!(rows[4].sps, 123.25);
         assert_eq!(format_secs(75.0), "1m15s");
         // HEADER is the struct's field order: a row whose fields are 1..=12 in declaration
         // order is written as 1..=12 (what serde would write as the header follows).
@@ -320,6 +404,77 @@ mod tests {
         let text = String::from_utf8(w.into_inner().unwrap()).unwrap();
         assert_eq!(text, "1,2,3,4.0,5.0,6.0,7.0,8.0,9.0,10.0,11.0,12.0\n");
         std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    /// The row a checkpoint keeps survives JSON as its progress.csv line, NaN included.
+    #[test]
+    fn a_kept_row_round_trips_through_json_as_its_line() {
+        #[derive(Serialize, Deserialize)]
+        struct Kept {
+            #[serde(default, with = "as_line")]
+            last_row: Option<ProgressRow>,
+        }
+        let row = ProgressRow {
+            ep_return_mean: f64::NAN,
+            sps: 0.1 + 0.2,
+            ..numbered_row()
+        };
+        let json = serde_json::to_string(&Kept { last_row: Some(row) }).unwrap();
+        assert_eq!(
+            json,
+            r#"{"last_row":"1,2,3,NaN,5.0,0.30000000000000004,7.0,8.0,9.0,10.0,11.0,12.0"}"#
+        );
+        let back: Kept = serde_json::from_str(&json).unwrap();
+        let back = back.last_row.unwrap();
+        assert_eq!(back.to_line().unwrap(), row.to_line().unwrap());
+        assert!(back.ep_return_mean.is_nan());
+        for json in [r#"{}"#, r#"{"last_row":null}"#] {
+            assert!(serde_json::from_str::<Kept>(json).unwrap().last_row.is_none());
+        }
+        assert!(serde_json::from_str::<Kept>(r#"{"last_row":"1,2"}"#).is_err());
+    }
+
+    /// A row the file system refuses halfway (here a file size limit; a full disk does the same)
+    /// leaves no part of itself behind, so the next row starts on a line of its own.
+    #[test]
+    fn a_row_cut_short_is_taken_back_whole() {
+        let dir = std::env::temp_dir().join(format!("soap-progress-cut-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("progress.csv");
+        let mut log = ProgressLog::open(&dir, "t".into(), 1000, Start::default(), true).unwrap();
+        log.record(&numbered_row(), 3e-4).unwrap();
+        let before = std::fs::read(&path).unwrap();
+        let err = with_file_size_limit(before.len() as u64 + 5, || log.append(&numbered_row()).unwrap_err());
+        assert!(format!("{err:#}").contains("nothing of it was kept"), "{err:#}");
+        assert_eq!(std::fs::read(&path).unwrap(), before, "the cut row is gone");
+        log.record(&numbered_row(), 3e-4).unwrap();
+        assert_eq!(read(&path).unwrap().len(), 2);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    /// Runs `f` with writes past `bytes` refused (`RLIMIT_FSIZE`, `SIGXFSZ` ignored so the
+    /// write returns `EFBIG` after a short write), then lifts the limit again.
+    fn with_file_size_limit<T>(bytes: u64, f: impl FnOnce() -> T) -> T {
+        let mut old = libc::rlimit {
+            rlim_cur: 0,
+            rlim_max: 0,
+        };
+        // SAFETY: plain libc calls on valid pointers; the limit is put back before returning.
+        unsafe {
+            libc::signal(libc::SIGXFSZ, libc::SIG_IGN);
+            assert_eq!(libc::getrlimit(libc::RLIMIT_FSIZE, &mut old), 0);
+            let limit = libc::rlimit {
+                rlim_cur: bytes,
+                rlim_max: old.rlim_max,
+            };
+            assert_eq!(libc::setrlimit(libc::RLIMIT_FSIZE, &limit), 0);
+        }
+        let out = f();
+        // SAFETY: as above.
+        unsafe {
+            assert_eq!(libc::setrlimit(libc::RLIMIT_FSIZE, &old), 0);
+        }
+        out
     }
 
     /// A row whose fields are 1, 2, … 12 in declaration order.

@@ -13,7 +13,7 @@
 use crate::agent::Agent;
 use crate::checkpoint::{self, Snapshot, SourceState, TrainState};
 use crate::engine::Backend;
-use crate::progress::{ProgressLog, ProgressRow};
+use crate::progress::{self, ProgressLog, ProgressRow};
 use crate::serve::{Progress, ServeOptions};
 use crate::shutdown;
 use crate::source::local::InProcess;
@@ -96,6 +96,8 @@ struct Counters {
     checkpoints: u64,
     skipped_minibatches: u64,
     prior_wall: f64,
+    /// The row of the last update, kept with a checkpoint for when writing it to the file fails.
+    last_row: Option<ProgressRow>,
 }
 
 /// Trains `config` to `total_steps` (or `opts.stop_at`) acting as `acting` says; returns the
@@ -131,20 +133,21 @@ pub fn run(config: &TrainConfig, opts: &RunOptions, acting: &Acting) -> Result<S
 
     let stop = opts.stop_at.unwrap_or(config.total_steps).min(config.total_steps);
     let label = label(config, acting);
-    let (env_steps, updates) = (counters.env_steps, counters.updates);
-    let trained = ProgressLog::open(run_dir, label, config.total_steps, env_steps, updates, opts.quiet).and_then(
-        |mut progress| {
-            let mut parts = Loop {
-                agent: &mut agent,
-                updater: &mut updater,
-                source: source.as_mut(),
-                progress: &mut progress,
-                boundary: boundary.as_ref(),
-            };
-            let r = parts.train(config, opts, stop, &mut counters, &shutdown, started);
-            r.and(progress.flush())
-        },
-    );
+    let from = progress::Start {
+        env_steps: counters.env_steps,
+        updates: counters.updates,
+        last_row: counters.last_row,
+    };
+    let trained = ProgressLog::open(run_dir, label, config.total_steps, from, opts.quiet).and_then(|mut progress| {
+        let mut parts = Loop {
+            agent: &mut agent,
+            updater: &mut updater,
+            source: source.as_mut(),
+            progress: &mut progress,
+            boundary: boundary.as_ref(),
+        };
+        parts.train(config, opts, stop, &mut counters, &shutdown, started)
+    });
     // Every path ends here: actors are told, threads stop, and the state reached is saved.
     if let Some(boundary) = &boundary {
         boundary.release();
@@ -241,6 +244,7 @@ fn start_or_resume(
         env_steps: s.env_steps,
         stats: s.stats,
         prior_wall: s.wall_s,
+        last_row: s.last_row,
         ..Counters::default()
     };
     let updater = Updater::with_rng(s.updater_rng).with_engine_for(config.algo, agent, opts.backend, opts.threads);
@@ -359,6 +363,7 @@ impl Loop<'_> {
             source.publish(agent, c.version)?;
             let sps = progress.sps(c.env_steps);
             let row = ProgressRow::new(c.env_steps, c.updates, &c.stats, sps, &update);
+            c.last_row = Some(row);
             progress.record(&row, update.learning_rate)?;
             let due = opts.checkpoint_every > 0 && c.updates.is_multiple_of(opts.checkpoint_every);
             if due || boundary.is_some() {
@@ -400,5 +405,6 @@ fn train_state(
         env_steps: c.env_steps,
         stats: c.stats.clone(),
         source: source.state(),
+        last_row: c.last_row,
     }
 }
