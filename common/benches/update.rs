@@ -15,12 +15,13 @@
 use std::hint::black_box;
 
 use criterion::{Criterion, Throughput};
+use soap_common::algo::soap::soap_loss;
 use soap_common::candle_nn::VarMap;
 use soap_common::config::Algo;
 use soap_common::fast::synthetic::behaviour_minibatch;
 use soap_common::fast::{FastTrainer, FlatBatch};
 use soap_common::layers::gemm::{matmul, View, ViewMut};
-use soap_common::loss::{soap_loss, LossCoefs};
+use soap_common::loss::LossCoefs;
 use soap_common::model::activation::Activation;
 use soap_common::model::{ActOut, InferenceNet, OptionPolicy, PolicySpec};
 use soap_common::optim::{clip_grad_norm, Adam, AdamConfig, FlatParams, NormSum};

@@ -12,9 +12,10 @@
 //! check fails if the reset is removed. Both critics are checked: an LSTM of its own
 //! (`enable_critic_lstm`, state 4H) and sb3-contrib's linear critic (state 2H).
 
+use soap_common::algo::ppo_lstm::{recurrent_ppo_loss, SequenceBatch};
 use soap_common::candle_core::{DType, Device, Tensor, Var};
 use soap_common::candle_nn::VarMap;
-use soap_common::loss::{recurrent_ppo_loss, LossCoefs, Minibatch, SequenceBatch};
+use soap_common::loss::{LossCoefs, Minibatch};
 use soap_common::model::{Activation, OptionPolicy, PolicySpec};
 use soap_envs::Space;
 

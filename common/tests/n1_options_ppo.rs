@@ -13,12 +13,12 @@
 
 mod support;
 
+use soap_common::algo::dac::{dac_loss, loss::dac_terms};
+use soap_common::algo::ppo::ppo_loss;
+use soap_common::algo::ppoc::{loss::ppoc_terms, ppoc_loss, shared_beta::shared_beta_terms};
 use soap_common::candle_core::{DType, Device, Tensor};
 use soap_common::candle_nn::VarMap;
-use soap_common::loss::dac::dac_terms;
-use soap_common::loss::ppoc::ppoc_terms;
-use soap_common::loss::ppoc_shared_beta::shared_beta_terms;
-use soap_common::loss::{dac_loss, ppo_loss, ppoc_loss, LossCoefs, LossOutput, Minibatch, PpocVariant};
+use soap_common::loss::{LossCoefs, LossOutput, Minibatch, PpocVariant};
 use soap_common::model::{OptionCritic, OptionPolicy, PolicySpec};
 use soap_common::optim::sorted_vars;
 use soap_envs::Space;

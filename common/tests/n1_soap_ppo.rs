@@ -9,9 +9,10 @@
 
 mod support;
 
+use soap_common::algo::{ppo::ppo_loss, soap::soap_loss};
 use soap_common::candle_core::{DType, Device, Tensor};
 use soap_common::candle_nn::VarMap;
-use soap_common::loss::{ppo_loss, soap_loss, LossCoefs, LossOutput, Minibatch};
+use soap_common::loss::{LossCoefs, LossOutput, Minibatch};
 use soap_common::model::{OptionPolicy, PolicySpec};
 use soap_common::optim::{sorted_vars, Adam, AdamConfig, FlatParams};
 use soap_envs::Space;

@@ -7,14 +7,14 @@
 
 mod support;
 
+use soap_common::algo::ppoc::ppoc_loss;
 use soap_common::candle_core::{DType, Device, Tensor};
 use soap_common::candle_nn::VarMap;
-use soap_common::config::Algo;
-use soap_common::loss::{ppoc_loss, LossCoefs, Minibatch, PpocBaseline, PpocVariant};
+use soap_common::loss::{LossCoefs, Minibatch, PpocBaseline, PpocVariant};
 use soap_common::model::option_critic::option_transition;
 use soap_common::model::{OptionCritic, OptionPolicy, PolicySpec};
 use soap_common::optim::sorted_vars;
-use soap_common::option_math::{StreamInputs, Targets};
+use soap_common::option_math::{Backward, StreamInputs, Targets};
 use soap_envs::Space;
 
 use rand::{Rng, SeedableRng};
@@ -131,7 +131,7 @@ fn variant_coefs(ppoc_baseline: PpocBaseline) -> LossCoefs {
     }
 }
 
-/// The authors' PPOC (`loss::ppoc`): the loss value against its formula written out here, and
+/// The authors' PPOC (`algo::ppoc::loss`): the loss value against its formula written out here, and
 /// the gradients on the termination bias, the option-policy bias and the value-head bias against
 /// their closed forms. With ω = π_Ω(·|s), β_p = Σ_k p_k·β(s, k), V_Ω = Σ_k ω_k·Q_k and
 /// D = Q_p − V_Ω + 0.01 (Q, ω and β the current network's; p = z_{t−1}, zeros at a start):
@@ -394,7 +394,7 @@ fn dac_high_advantage_matches_lambda_return_sum() {
     };
     let mut targets = Targets::<f64>::default();
     let state0 = [0.0, 1.0];
-    targets.compute_with_state0(Algo::Dac, &[inp], &state0);
+    targets.compute_with_state0(Backward::TwoMdps, &[inp], &state0);
 
     let delta: Vec<f64> = (0..t_len)
         .map(|t| {

@@ -11,8 +11,7 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use serde_json::Value;
-use soap_common::config::Algo;
-use soap_common::option_math::{alpha_from, zeta_forward_owned, StreamInputs, Targets};
+use soap_common::option_math::{alpha_from, zeta_forward_owned, Backward, StreamInputs, Targets};
 
 /// Relative tolerance the reference vectors are specified to, in f64.
 const REL_TOL: f64 = 1e-9;
@@ -197,9 +196,9 @@ fn check_file(path: &Path) -> Result<usize, String> {
     alpha_from(n, stream_zeta, &log_pi, &psi, &mut alpha_recomputed);
     // The learner's own backward pass, over a rollout of this one stream.
     let mut soap = Targets::default();
-    soap.compute(Algo::Soap, &[inputs]);
+    soap.compute(Backward::Goa, &[inputs]);
     let mut ppoem = Targets::default();
-    ppoem.compute(Algo::Ppoem, &[inputs]);
+    ppoem.compute(Backward::Posterior, &[inputs]);
 
     // (expected field, what computed it, rank of the nested list, our values)
     let computed: [(&str, &str, usize, &[f64]); 14] = [

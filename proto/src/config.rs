@@ -53,15 +53,30 @@ pub enum ConfigWireError {
     Invalid(String),
 }
 
+/// Each algorithm id and its wire enum value, the one place the two are paired (a test checks
+/// that every [`Algo`] has its row and every wire value but `Unspecified` is used).
+const WIRE_ALGOS: [(Algo, WireAlgo); Algo::ALL.len()] = [
+    (Algo::Soap, WireAlgo::Soap),
+    (Algo::Ppoem, WireAlgo::Ppoem),
+    (Algo::Ppo, WireAlgo::Ppo),
+    (Algo::Ppoc, WireAlgo::Ppoc),
+    (Algo::Dac, WireAlgo::Dac),
+    (Algo::PpoLstm, WireAlgo::PpoLstm),
+];
+
 fn algo_to_wire(a: Algo) -> WireAlgo {
-    match a {
-        Algo::Soap => WireAlgo::Soap,
-        Algo::Ppoem => WireAlgo::Ppoem,
-        Algo::Ppo => WireAlgo::Ppo,
-        Algo::Ppoc => WireAlgo::Ppoc,
-        Algo::Dac => WireAlgo::Dac,
-        Algo::PpoLstm => WireAlgo::PpoLstm,
-    }
+    WIRE_ALGOS
+        .iter()
+        .find(|(algo, _)| *algo == a)
+        .map_or(WireAlgo::Unspecified, |&(_, wire)| wire)
+}
+
+fn algo_from_wire(value: i32) -> Result<Algo, ConfigWireError> {
+    WIRE_ALGOS
+        .iter()
+        .find(|(_, wire)| *wire as i32 == value && *wire != WireAlgo::Unspecified)
+        .map(|&(algo, _)| algo)
+        .ok_or(ConfigWireError::UnknownAlgo(value))
 }
 
 fn widths_to_wire(widths: &[usize]) -> Vec<u64> {
@@ -195,15 +210,7 @@ impl TryFrom<WireConfig> for TrainConfig {
     type Error = ConfigWireError;
 
     fn try_from(c: WireConfig) -> Result<Self, Self::Error> {
-        let algo = match WireAlgo::try_from(c.algo) {
-            Ok(WireAlgo::Soap) => Algo::Soap,
-            Ok(WireAlgo::Ppoem) => Algo::Ppoem,
-            Ok(WireAlgo::Ppo) => Algo::Ppo,
-            Ok(WireAlgo::Ppoc) => Algo::Ppoc,
-            Ok(WireAlgo::Dac) => Algo::Dac,
-            Ok(WireAlgo::PpoLstm) => Algo::PpoLstm,
-            Ok(WireAlgo::Unspecified) | Err(_) => return Err(ConfigWireError::UnknownAlgo(c.algo)),
-        };
+        let algo = algo_from_wire(c.algo)?;
         let p = c.ppo.ok_or(ConfigWireError::Missing("ppo"))?;
         let o = c.options.ok_or(ConfigWireError::Missing("options"))?;
         let model = model_from_wire(c.model.ok_or(ConfigWireError::Missing("model"))?)?;
@@ -271,6 +278,23 @@ mod tests {
     use super::*;
     use soap_common::config::ConfigLayers;
     use soap_envs::Environment;
+
+    #[test]
+    fn every_algorithm_has_one_wire_value_and_back() {
+        let mut wires: Vec<i32> = Algo::ALL.iter().map(|&a| algo_to_wire(a) as i32).collect();
+        for (&a, &w) in Algo::ALL.iter().zip(&wires) {
+            assert_ne!(w, WireAlgo::Unspecified as i32, "{a} has no wire value");
+            assert_eq!(algo_from_wire(w).unwrap(), a);
+        }
+        wires.sort_unstable();
+        wires.dedup();
+        assert_eq!(wires.len(), Algo::ALL.len(), "two algorithms share a wire value");
+        // Every value the wire enum defines, but Unspecified, is some algorithm's.
+        for v in -1..64 {
+            let defined = WireAlgo::try_from(v).is_ok_and(|w| w != WireAlgo::Unspecified);
+            assert_eq!(algo_from_wire(v).is_ok(), defined, "wire value {v}");
+        }
+    }
 
     fn defaults(env: &str, algo: &str) -> Option<TrainConfig> {
         ConfigLayers::new().flag("env", env).flag("algo", algo).build().ok()

@@ -9,9 +9,10 @@
 use std::ops::Range;
 
 use anyhow::{Context, Result};
+use soap_common::algo::ppo_lstm::{recurrent_ppo_loss, SequenceBatch};
 use soap_common::config::Algo;
 use soap_common::fast::{FastLoss, FastTrainer, FlatBatch};
-use soap_common::loss::{recurrent_ppo_loss, LossCoefs, LossOutput, SequenceBatch};
+use soap_common::loss::{LossCoefs, LossOutput};
 use soap_common::optim::{clip_grad_norm, NormSum};
 
 use crate::agent::Agent;

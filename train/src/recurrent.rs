@@ -19,8 +19,9 @@
 use anyhow::{Context, Result};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
+use soap_common::algo::ppo_lstm::SequenceBatch;
 use soap_common::candle_core::Tensor;
-use soap_common::loss::{Minibatch, SequenceBatch};
+use soap_common::loss::Minibatch;
 use soap_common::model::ActOut;
 use soap_common::trajectory::Rollout;
 

@@ -136,7 +136,8 @@ impl Updater {
         let streams: Vec<_> = (0..rollout.shape.n_envs)
             .map(|e| rollout.stream(e, gamma, gae_lambda))
             .collect();
-        self.targets.compute_with_state0(config.algo, &streams, &rollout.state0);
+        let backward = soap_common::algo::of(config.algo).backward(!rollout.state0.is_empty());
+        self.targets.compute_with_state0(backward, &streams, &rollout.state0);
         let learning_rate = p.learning_rate.value(progress_remaining);
         agent.adam.set_lr(learning_rate);
         let coefs = loss_coefs(config, progress_remaining);

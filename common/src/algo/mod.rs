@@ -1,9 +1,10 @@
 //! One module per learning algorithm: what differs between SOAP, PPOEM, PPO, PPOC, DAC and
 //! PPO-LSTM in the learner, behind the [`Algorithm`] trait, and [`of`], the registry from an
 //! [`Algo`] id to its implementation: which candle and fast loss it trains with, and which
-//! minibatch fields [`FlatBatch`] gathers for it at which widths. The loss math itself lives in
-//! [`crate::loss`] (candle) and [`crate::fast::loss`] (the fast path); each algorithm's file
-//! names the functions it uses.
+//! minibatch fields [`FlatBatch`] gathers for it at which widths, and which backward pass
+//! ([`Backward`]) its targets come from. Each algorithm's folder holds its candle loss
+//! (`loss.rs`); what the losses share is in [`crate::loss`], the fast path's kernels in
+//! [`crate::fast::loss`].
 
 use std::ops::Range;
 
@@ -13,7 +14,7 @@ use crate::fast::loss::LossSums;
 use crate::fast::{FastError, FlatBatch, Workspace};
 use crate::loss::{LossCoefs, LossError, LossOutput, Minibatch};
 use crate::model::OptionPolicy;
-use crate::option_math::Targets;
+use crate::option_math::{Backward, Targets};
 
 pub mod dac;
 pub mod ppo;
@@ -45,6 +46,11 @@ pub enum PrevOption {
 pub trait Algorithm: Sync {
     /// The algorithm's id.
     fn id(&self) -> Algo;
+
+    /// The backward pass over a rollout, and so which of its targets is the advantage;
+    /// `state0_recorded` says whether the rollout carries each env's acting state before its
+    /// first step (`Rollout::state0`).
+    fn backward(&self, state0_recorded: bool) -> Backward;
 
     /// The candle loss of a flat minibatch; `None` when the algorithm does not train on flat
     /// minibatches (PPO-LSTM trains on sequences).

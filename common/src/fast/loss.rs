@@ -1,13 +1,12 @@
-//! The SOAP, PPOEM and PPO losses of [`crate::loss`] (ARCHITECTURE.md, "Losses") on one slice of
-//! a minibatch: their value, and their gradient with respect to the network outputs (joint p,
-//! log π, entropies, values), which [`super::net::NetPlan::backward`] takes from there.
+//! What the fast-path losses share (ARCHITECTURE.md, "Losses"): each algorithm's fast loss (in its
+//! folder of [`crate::algo`], `fast_loss.rs`) takes one slice of a minibatch and gives its value
+//! and its gradient with respect to the network outputs (joint p, log π, entropies, values),
+//! which [`super::net::NetPlan::backward`] takes from there.
 //!
 //! Each loss is a mean over the whole minibatch, so a slice's terms are summed here and divided
 //! by the minibatch size B; slices only add up. `min`/`max` split the gradient at ties half and
 //! half, as candle's backward does (inside the clip band `p·G` and `clip(p)·G` are the same
 //! number, so this is the common case, and it sums to the full gradient there).
-
-use std::ops::Range;
 
 use super::batch::FlatBatch;
 use super::net::Workspace;
@@ -58,7 +57,7 @@ fn clamp_grad(x: f32, lo: f32, hi: f32) -> (f32, f32) {
 
 /// `min(u·k, clip·k)` for the unclipped `x` (u = x) and its derivative in x.
 #[inline]
-fn clipped_surrogate(x: f32, lo: f32, hi: f32, k: f32) -> (f32, f32) {
+pub(crate) fn clipped_surrogate(x: f32, lo: f32, hi: f32, k: f32) -> (f32, f32) {
     let (c, dc) = clamp_grad(x, lo, hi);
     let (u, v) = (x * k, c * k);
     let s = u.min(v);
@@ -82,10 +81,13 @@ pub fn normalize_into(adv: &[f32], norm: bool, out: &mut Vec<f32>) {
 }
 
 /// The shared tail: entropy bonus and diagnostics bookkeeping per sample.
-struct Scale {
-    inv_b: f32,
-    dent: f32,
-    vf: f32,
+pub(crate) struct Scale {
+    /// 1/B.
+    pub(crate) inv_b: f32,
+    /// The entropy bonus's gradient per output, −ent_coef/(B·n).
+    pub(crate) dent: f32,
+    /// vf_coef.
+    pub(crate) vf: f32,
 }
 
 impl Scale {
@@ -100,7 +102,13 @@ impl Scale {
 
 /// Sizes the output-gradient buffers for `rows` samples; the scales, ε and the clip factors
 /// `(1 − ε, 1 + ε)` in f32.
-fn prepare(ws: &mut Workspace, mb: &FlatBatch, rows: usize, n: usize, c: &LossCoefs) -> (Scale, f64, (f32, f32)) {
+pub(crate) fn prepare(
+    ws: &mut Workspace,
+    mb: &FlatBatch,
+    rows: usize,
+    n: usize,
+    c: &LossCoefs,
+) -> (Scale, f64, (f32, f32)) {
     ws.dp.resize(rows * n * n, 0.0);
     for buf in [&mut ws.dlog_pi, &mut ws.dentropy, &mut ws.dvalues] {
         buf.resize(rows * n, 0.0);
@@ -109,94 +117,8 @@ fn prepare(ws: &mut Workspace, mb: &FlatBatch, rows: usize, n: usize, c: &LossCo
     (Scale::new(mb, n, c), eps, ((1.0 - eps) as f32, (1.0 + eps) as f32))
 }
 
-/// SOAP (eqs. 45–46): `adv` is the normalised GOA G (B × n).
-pub fn soap(ws: &mut Workspace, mb: &FlatBatch, adv: &[f32], rows: Range<usize>, n: usize, c: &LossCoefs) -> LossSums {
-    let (k, eps, (lo_f, hi_f)) = prepare(ws, mb, rows.len(), n, c);
-    let mut sums = LossSums::default();
-    for (r, b) in rows.enumerate() {
-        let alpha = mb.alpha[b];
-        let mut ratio = 0.0f64;
-        for z in 0..n {
-            let (bz, rz) = (b * n + z, r * n + z);
-            let zeta = mb.zeta[bz];
-            let w = zeta / alpha;
-            let pi_old = mb.log_pi_old[bz].exp();
-            for zp in 0..n {
-                let (i, j) = (bz * n + zp, rz * n + zp);
-                let p = ws.p[j];
-                let old = mb.psi_old[i] * pi_old;
-                let (s, ds) = clipped_surrogate(p, old * lo_f, old * hi_f, adv[b * n + zp]);
-                sums.surrogate += f64::from(w * s);
-                ws.dp[j] = -k.inv_b * w * ds;
-                ratio += f64::from(zeta) * f64::from(p);
-            }
-            let err = mb.returns[bz] - ws.values[rz];
-            sums.value += f64::from(zeta * err * err);
-            ws.dvalues[rz] = k.vf * k.inv_b * zeta * -2.0 * err;
-            sums.entropy += f64::from(ws.entropy[rz]);
-            ws.dentropy[rz] = k.dent;
-            ws.dlog_pi[rz] = 0.0;
-        }
-        ratio_stats(&mut sums, ratio / f64::from(alpha), None, eps);
-    }
-    sums
-}
-
-/// PPOEM (ARCHITECTURE.md, "The PPOEM loss"): `adv` is the normalised Q (B × n × n), `mb.joint` the posterior J.
-pub fn ppoem(ws: &mut Workspace, mb: &FlatBatch, adv: &[f32], rows: Range<usize>, n: usize, c: &LossCoefs) -> LossSums {
-    let (k, eps, (lo, hi)) = prepare(ws, mb, rows.len(), n, c);
-    let mut sums = LossSums::default();
-    for (r, b) in rows.enumerate() {
-        let mut mixture = 0.0f64;
-        for z in 0..n {
-            let (bz, rz) = (b * n + z, r * n + z);
-            let pi_old = mb.log_pi_old[bz].exp();
-            let mut option_weight = 0.0f32;
-            for zp in 0..n {
-                let (i, j) = (bz * n + zp, rz * n + zp);
-                let p = ws.p[j];
-                let old = mb.psi_old[i] * pi_old;
-                let joint = mb.joint[i];
-                let (s, ds) = clipped_surrogate(p / old, lo, hi, adv[i]);
-                sums.surrogate += f64::from(s * joint);
-                ws.dp[j] = -k.inv_b * joint * ds / old;
-                option_weight += joint;
-                mixture += f64::from(mb.zeta[bz]) * f64::from(p);
-            }
-            let err = mb.returns[bz] - ws.values[rz];
-            sums.value += f64::from(err * err * option_weight);
-            ws.dvalues[rz] = k.vf * k.inv_b * option_weight * -2.0 * err;
-            sums.entropy += f64::from(ws.entropy[rz]);
-            ws.dentropy[rz] = k.dent;
-            ws.dlog_pi[rz] = 0.0;
-        }
-        ratio_stats(&mut sums, mixture / f64::from(mb.alpha[b]), None, eps);
-    }
-    sums
-}
-
-/// PPO (eq. 2) on a one-option model: `adv` is the normalised A (B).
-pub fn ppo(ws: &mut Workspace, mb: &FlatBatch, adv: &[f32], rows: Range<usize>, c: &LossCoefs) -> LossSums {
-    let (k, eps, (lo, hi)) = prepare(ws, mb, rows.len(), 1, c);
-    let mut sums = LossSums::default();
-    for (r, b) in rows.enumerate() {
-        let log_ratio = ws.log_pi[r] - mb.log_pi_old[b];
-        let ratio = log_ratio.exp();
-        let (s, ds) = clipped_surrogate(ratio, lo, hi, adv[b]);
-        sums.surrogate += f64::from(s);
-        ws.dlog_pi[r] = -k.inv_b * ds * ratio;
-        let err = mb.returns[b] - ws.values[r];
-        sums.value += f64::from(err * err);
-        ws.dvalues[r] = k.vf * k.inv_b * -2.0 * err;
-        sums.entropy += f64::from(ws.entropy[r]);
-        ws.dentropy[r] = k.dent;
-        ratio_stats(&mut sums, f64::from(ratio), Some(f64::from(log_ratio)), eps);
-    }
-    sums
-}
-
 /// approx_kl and clipfrac terms of one sample's ratio (`log_ratio` when known exactly).
-fn ratio_stats(sums: &mut LossSums, ratio: f64, log_ratio: Option<f64>, eps: f64) {
+pub(crate) fn ratio_stats(sums: &mut LossSums, ratio: f64, log_ratio: Option<f64>, eps: f64) {
     sums.kl += (ratio - 1.0) - log_ratio.unwrap_or_else(|| ratio.ln());
     if (ratio - 1.0).abs() > eps {
         sums.clipped += 1.0;

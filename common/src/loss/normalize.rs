@@ -21,7 +21,7 @@ pub fn normalize_adv(adv: &Tensor) -> candle_core::Result<Tensor> {
 }
 
 /// The advantages divided by their standard deviation (+1e−8) without re-centring, for an
-/// advantage whose baseline already centres it (PPOC's option policy, `loss/ppoc.rs`): unit
+/// advantage whose baseline already centres it (PPOC's option policy, `algo/ppoc/loss.rs`): unit
 /// scale like [`normalize_adv`], sign and zero kept. A single entry is left as is.
 pub fn scale_adv(adv: &Tensor) -> candle_core::Result<Tensor> {
     match moments(adv)? {

@@ -12,7 +12,7 @@ pub enum PpocVariant {
     #[default]
     Authors,
     /// This project's variant: one β(s), z_{t+1} drawn after acting, per-option GAE, the
-    /// option-critic baseline for π_Ω (the `ppoc_shared_beta` module).
+    /// option-critic baseline for π_Ω (`algo::ppoc::shared_beta`).
     SoapRl,
 }
 
@@ -27,7 +27,7 @@ impl PpocVariant {
 }
 
 /// The baseline of the soap-rl PPOC variant's option-policy term (`options.ppoc_baseline`; see
-/// the `ppoc_shared_beta` module).
+/// `algo::ppoc::shared_beta`).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum PpocBaseline {

@@ -7,7 +7,10 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;
 
-use super::{ppo_loss, ppoem_loss, soap_loss, LossCoefs, LossError, Minibatch};
+use super::{LossCoefs, LossError, Minibatch};
+use crate::algo::ppo::ppo_loss;
+use crate::algo::ppoem::ppoem_loss;
+use crate::algo::soap::soap_loss;
 use crate::model::{OptionPolicy, PolicySpec};
 use soap_envs::Space;
 

@@ -18,7 +18,7 @@
 //! - [`goa`](mod@goa): the GOA backward pass of SOAP ([`goa()`]).
 //! - [`ppoem`]: the PPOEM posterior (B, J, C).
 //! - [`dac`](mod@dac): DAC's low- and high-MDP GAE ([`dac_gae`]) and z_{t−1} ([`previous_options`]).
-//! - [`targets`]: [`Targets`], the backward pass of SOAP, PPOEM or PPO over a whole rollout.
+//! - [`targets`]: [`Targets`], the backward pass ([`Backward`]) an algorithm asks for, over a whole rollout.
 pub mod dac;
 pub mod error;
 pub mod goa;
@@ -37,5 +37,5 @@ pub use goa::goa;
 pub use option_gae::{option_gae, soap_gae};
 pub use ppoem::ppoem_posterior;
 pub use stream::StreamInputs;
-pub use targets::Targets;
+pub use targets::{Backward, Targets};
 pub use zeta::{alpha_from, zeta_forward, zeta_forward_owned, zeta_step, ZetaTrace};

@@ -22,7 +22,32 @@ use super::option_gae::{option_gae, soap_gae};
 use super::ppoem::ppoem_posterior;
 use super::stream::StreamInputs;
 use super::zeta::alpha_from;
-use crate::config::Algo;
+
+/// Which backward pass a rollout gets, and which of its outputs the loss takes as the
+/// advantage: what an algorithm asks of [`Targets`] (`crate::algo::Algorithm::backward`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Backward {
+    /// Per-option GAE with Ψ, then the generalised option advantage G (SOAP); advantage G (n).
+    Goa,
+    /// Per-option GAE with Ψ (PPO and PPO-LSTM with n = 1, where it is SB3's GAE; the soap-rl
+    /// PPOC variant with Ψ = the option transition H); advantage A (n).
+    OptionGae,
+    /// The posterior (B, J, C), then per-option GAE with C (PPOEM); advantage Q (n×n).
+    Posterior,
+    /// GAE along the options sampled from z_{t−1} (DAC's low and high MDP; PPOC as the authors'
+    /// final code trains it); advantage the low MDP's A at the taken option (n).
+    TakenOption,
+    /// As [`Backward::TakenOption`] (DAC); advantage the low MDP's `[A, R]` (2), the high MDP's
+    /// beside it in [`Targets::dac_high`].
+    TwoMdps,
+}
+
+impl Backward {
+    /// Whether the pass runs along sampled options (and so reads z_{−1} from `state0`).
+    fn sampled_options(self) -> bool {
+        matches!(self, Backward::TakenOption | Backward::TwoMdps)
+    }
+}
 
 /// Per-sample training targets of one rollout, and the intermediates that produced them.
 #[derive(Clone, Debug)]
@@ -50,7 +75,7 @@ pub struct Targets<F> {
     pub dac_low: Vec<F>,
     /// L×2: DAC's high-MDP `[A_t, R_t]` (also computed, unused, for PPOC); empty otherwise.
     pub dac_high: Vec<F>,
-    algo: Option<Algo>,
+    backward: Option<Backward>,
 }
 
 impl<F> Default for Targets<F> {
@@ -67,7 +92,7 @@ impl<F> Default for Targets<F> {
             prev_option: Vec::new(),
             dac_low: Vec::new(),
             dac_high: Vec::new(),
-            algo: None,
+            backward: None,
         }
     }
 }
@@ -77,50 +102,44 @@ fn fit<F: Float>(buf: &mut Vec<F>, len: usize) {
 }
 
 impl<F: Float> Targets<F> {
-    /// Runs the backward pass of `algo` over `streams` (all of the same length T).
+    /// Runs the backward pass `backward` over `streams` (all of the same length T).
     ///
     /// # Panics
     /// If a stream fails [`StreamInputs::validate`] or the streams differ in length or n: the
     /// learner only builds streams from rollouts whose shapes the chunk decoder checked.
-    pub fn compute(&mut self, algo: Algo, streams: &[StreamInputs<'_, F>]) {
-        self.compute_with_state0(algo, streams, &[]);
+    pub fn compute(&mut self, backward: Backward, streams: &[StreamInputs<'_, F>]) {
+        self.compute_with_state0(backward, streams, &[]);
     }
 
     /// As [`Targets::compute`], with the rollout's per-env acting state (`Rollout::state0`,
-    /// E×state_dim): DAC reads each stream's z_{−1} from it (E×n); so does PPOC, whose rollout
-    /// carries it exactly when it acts as the authors' final code does (the option drawn before
-    /// acting); an empty `state0` marks the soap-rl variant (`options.ppoc_variant`), which draws
-    /// the next option after acting. The others ignore it.
+    /// E×state_dim): a pass along sampled options ([`Backward::TakenOption`],
+    /// [`Backward::TwoMdps`]) reads each stream's z_{−1} from it (E×n); the others ignore it.
     ///
     /// # Panics
-    /// As [`Targets::compute`], for DAC when `state0` is not E×n, and for PPOC when it is
-    /// neither E×n nor empty.
-    pub fn compute_with_state0(&mut self, algo: Algo, streams: &[StreamInputs<'_, F>], state0: &[F]) {
+    /// As [`Targets::compute`], and for a pass along sampled options when `state0` is not E×n.
+    pub fn compute_with_state0(&mut self, backward: Backward, streams: &[StreamInputs<'_, F>], state0: &[F]) {
         let Some(first) = streams.first() else {
             return;
         };
         let (n, t_len) = (first.n, first.len());
         let len = t_len * streams.len();
-        let ppoem = algo == Algo::Ppoem;
+        let ppoem = backward == Backward::Posterior;
         fit(&mut self.alpha, len);
         fit(&mut self.gae, len * n);
         fit(&mut self.q, len * n * n);
         fit(&mut self.returns, len * n);
-        fit(&mut self.goa, if algo == Algo::Soap { len * n } else { 0 });
+        fit(&mut self.goa, if backward == Backward::Goa { len * n } else { 0 });
         fit(&mut self.beta_next, if ppoem { len * n } else { 0 });
         fit(&mut self.joint, if ppoem { len * n * n } else { 0 });
         fit(&mut self.cond, if ppoem { len * n * n } else { 0 });
-        let dac = algo == Algo::Dac;
-        // PPOC from the authors' final code: GAE along the sampled options, as DAC's low MDP.
-        let ppoc_sampled = algo == Algo::Ppoc && !state0.is_empty();
-        let low_mdp = dac || ppoc_sampled;
+        let low_mdp = backward.sampled_options();
         fit(&mut self.prev_option, if low_mdp { len * n } else { 0 });
         fit(&mut self.dac_low, if low_mdp { len * 2 } else { 0 });
         fit(&mut self.dac_high, if low_mdp { len * 2 } else { 0 });
         if low_mdp {
-            assert_eq!(state0.len(), streams.len() * n, "{algo} needs state0 of E×n");
+            assert_eq!(state0.len(), streams.len() * n, "{backward:?} needs state0 of E×n");
         }
-        self.algo = Some(algo);
+        self.backward = Some(backward);
 
         for (e, inp) in streams.iter().enumerate() {
             inp.assert_valid();
@@ -137,23 +156,22 @@ impl<F: Float> Targets<F> {
                 &mut self.q[per(n * n)],
                 &mut self.returns[per(n)],
             );
-            match algo {
-                Algo::Soap => {
+            match backward {
+                Backward::Goa => {
                     soap_gae(inp, gae, q, returns);
                     goa(inp, alpha, gae, &mut self.goa[per(n)]);
                 }
-                Algo::Ppo | Algo::PpoLstm => soap_gae(inp, gae, q, returns),
-                // The soap-rl PPOC variant: Ψ is the option transition H_t, and its per-option
-                // GAE mixes the per-option targets by (1 − β)·1[z' = z] + β·π_Ω(z'|s).
-                Algo::Ppoc if !ppoc_sampled => soap_gae(inp, gae, q, returns),
-                Algo::Ppoc | Algo::Dac => {
+                // With Ψ the option transition H_t (the soap-rl PPOC variant), the per-option GAE
+                // mixes the per-option targets by (1 − β)·1[z' = z] + β·π_Ω(z'|s).
+                Backward::OptionGae => soap_gae(inp, gae, q, returns),
+                Backward::TakenOption | Backward::TwoMdps => {
                     let prev = &mut self.prev_option[per(n)];
                     previous_options(inp, &state0[e * n..(e + 1) * n], prev);
                     let (low, high) = (&mut self.dac_low[per(2)], &mut self.dac_high[per(2)]);
                     dac_gae(inp, prev, low, high);
                     taken_option_views(inp, low, gae, returns);
                 }
-                Algo::Ppoem => {
+                Backward::Posterior => {
                     let cond = &mut self.cond[per(n * n)];
                     ppoem_posterior(
                         inp,
@@ -168,18 +186,16 @@ impl<F: Float> Targets<F> {
         }
     }
 
-    /// The advantage the algorithm's loss uses, per sample: SOAP G (n), PPOEM Q (n×n), PPO A (1),
-    /// PPOC A (n; the low MDP's at the taken option unless the soap-rl variant), DAC the low
-    /// MDP's `[A, R]` (2; the high MDP's is [`Targets::dac_high`]).
+    /// The advantage the loss uses, per sample, as [`Backward`] lists it for each pass.
     ///
     /// # Panics
     /// Before the first [`Targets::compute`].
     pub fn adv(&self) -> &[F] {
-        match self.algo.expect("Targets::adv before compute") {
-            Algo::Soap => &self.goa,
-            Algo::Ppoem => &self.q,
-            Algo::Ppo | Algo::Ppoc | Algo::PpoLstm => &self.gae,
-            Algo::Dac => &self.dac_low,
+        match self.backward.expect("Targets::adv before compute") {
+            Backward::Goa => &self.goa,
+            Backward::Posterior => &self.q,
+            Backward::OptionGae | Backward::TakenOption => &self.gae,
+            Backward::TwoMdps => &self.dac_low,
         }
     }
 
@@ -262,8 +278,8 @@ mod tests {
     fn run<F: Float>(case: &OwnedStream<F>, streams: usize) -> (Targets<F>, Targets<F>) {
         let inputs = vec![case.inputs(); streams];
         let (mut soap, mut ppoem) = (Targets::default(), Targets::default());
-        soap.compute(Algo::Soap, &inputs);
-        ppoem.compute(Algo::Ppoem, &inputs);
+        soap.compute(Backward::Goa, &inputs);
+        ppoem.compute(Backward::Posterior, &inputs);
         (soap, ppoem)
     }
 
@@ -322,11 +338,11 @@ mod tests {
         assert_eq!(three.goa, [one.goa.clone(), one.goa.clone(), one.goa.clone()].concat());
         assert_eq!(three.returns.len(), 3 * one.returns.len());
         let mut reused = three_ppoem;
-        reused.compute(Algo::Soap, &[case.inputs()]);
+        reused.compute(Backward::Goa, &[case.inputs()]);
         assert_eq!(reused.goa, one.goa);
         assert!(reused.joint.is_empty(), "PPOEM outputs cleared for SOAP");
         let ptr = reused.q.as_ptr();
-        reused.compute(Algo::Soap, &[case.inputs()]);
+        reused.compute(Backward::Goa, &[case.inputs()]);
         assert_eq!(ptr, reused.q.as_ptr(), "same size must not reallocate");
     }
 }

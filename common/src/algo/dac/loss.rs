@@ -18,8 +18,8 @@
 
 use candle_core::{Tensor, D};
 
-use super::batch::{batch_len, clipped_surrogate, field, LossCoefs, LossError, LossOutput, Minibatch};
-use super::normalize::normalize_adv;
+use crate::loss::batch::{batch_len, clipped_surrogate, field, LossCoefs, LossError, LossOutput, Minibatch};
+use crate::loss::normalize::normalize_adv;
 use crate::model::OptionPolicy;
 
 /// The authors' `option_ent_coef` default: the weight of the high policy's entropy bonus.

@@ -1,8 +1,13 @@
 //! DAC (docs/comparison-algorithms.md, "PPOC and DAC"): the high MDP over options and the low
 //! MDP over actions, each trained with PPO on the same samples; candle only.
 
+pub mod loss;
+
+pub use loss::dac_loss;
+
 use super::{Algorithm, CandleLossFn, PrevOption};
 use crate::config::Algo;
+use crate::option_math::Backward;
 use crate::option_math::Targets;
 
 /// Double Actor-Critic.
@@ -14,8 +19,12 @@ impl Algorithm for Dac {
         Algo::Dac
     }
 
+    fn backward(&self, _state0_recorded: bool) -> Backward {
+        Backward::TwoMdps
+    }
+
     fn candle_loss(&self) -> Option<CandleLossFn> {
-        Some(crate::loss::dac_loss)
+        Some(loss::dac_loss)
     }
 
     fn adv_shape(&self, _n: usize) -> Vec<usize> {

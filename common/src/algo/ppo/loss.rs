@@ -6,8 +6,8 @@
 //! when `norm_adv`. SOAP with n = 1 must reproduce this loss and its gradients (ARCHITECTURE.md, "The PPO loss";
 //! docs/testing.md).
 
-use super::batch::{batch_len, clipped_surrogate, field, LossCoefs, LossError, LossOutput, Minibatch};
-use super::normalize::normalize_adv;
+use crate::loss::batch::{batch_len, clipped_surrogate, field, LossCoefs, LossError, LossOutput, Minibatch};
+use crate::loss::normalize::normalize_adv;
 use crate::model::OptionPolicy;
 use candle_core::Tensor;
 

@@ -1,13 +1,15 @@
 //! Plain PPO without options (n = 1, no transition model), on both the candle and the fast
 //! path; the fast path refuses a model with more than one option.
 
-use std::ops::Range;
+pub mod fast_loss;
+pub mod loss;
+
+pub use loss::{ppo_loss, ppo_loss_on};
 
 use super::{Algorithm, CandleLossFn, FastLossFn};
 use crate::config::Algo;
-use crate::fast::loss::LossSums;
-use crate::fast::{FastError, FlatBatch, Workspace};
-use crate::loss::LossCoefs;
+use crate::fast::FastError;
+use crate::option_math::Backward;
 
 /// Proximal Policy Optimisation.
 #[derive(Clone, Copy, Debug)]
@@ -18,23 +20,22 @@ impl Algorithm for Ppo {
         Algo::Ppo
     }
 
+    fn backward(&self, _state0_recorded: bool) -> Backward {
+        Backward::OptionGae
+    }
+
     fn candle_loss(&self) -> Option<CandleLossFn> {
-        Some(crate::loss::ppo_loss)
+        Some(loss::ppo_loss)
     }
 
     fn fast_loss(&self, n_options: usize) -> Result<FastLossFn, FastError> {
         if n_options != 1 {
             return Err(FastError::Options(n_options));
         }
-        Ok(fast_ppo)
+        Ok(fast_loss::ppo_fast_loss)
     }
 
     fn adv_shape(&self, _n: usize) -> Vec<usize> {
         vec![1]
     }
-}
-
-/// [`crate::fast::loss::ppo`] in the shape of a [`FastLossFn`] (PPO has one option, so `n` is 1).
-fn fast_ppo(ws: &mut Workspace, mb: &FlatBatch, adv: &[f32], rows: Range<usize>, _n: usize, c: &LossCoefs) -> LossSums {
-    crate::fast::loss::ppo(ws, mb, adv, rows, c)
 }

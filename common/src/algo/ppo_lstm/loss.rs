@@ -12,8 +12,8 @@
 //! normalisation included.
 use candle_core::Tensor;
 
-use super::batch::{LossCoefs, LossError, LossOutput, Minibatch};
-use super::ppo::ppo_loss_on;
+use crate::algo::ppo::loss::ppo_loss_on;
+use crate::loss::batch::{LossCoefs, LossError, LossOutput, Minibatch};
 use crate::model::OptionPolicy;
 
 /// S sequences × L steps of one minibatch.

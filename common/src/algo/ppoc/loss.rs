@@ -19,16 +19,16 @@
 //! policy's average by more than the margin. As in their code, Q and π_Ω inside `L_beta` are the
 //! current network's, not constants, so its gradient reaches the value head and π_Ω as well; with
 //! p all zeros (an episode start) the term and its gradient vanish, their `1 − episode_start`.
-//! This project's variant is in [`super::ppoc_shared_beta`], chosen by
+//! This project's variant is in [`super::shared_beta`], chosen by
 //! `options.ppoc_variant` ([`PpocVariant`]).
 
 use candle_core::Tensor;
 
-use super::batch::{batch_len, field, LossCoefs, LossError, LossOutput, Minibatch};
-use super::dac::OPTION_ENT_COEF;
-use super::ppoc_shared_beta::shared_beta_loss;
-use super::ppoc_variant::PpocVariant;
+use super::shared_beta::shared_beta_loss;
 use super::taken_option::taken_option_ppo;
+use crate::algo::dac::loss::OPTION_ENT_COEF;
+use crate::loss::batch::{batch_len, field, LossCoefs, LossError, LossOutput, Minibatch};
+use crate::loss::ppoc_variant::PpocVariant;
 use crate::model::OptionPolicy;
 
 /// The authors' `beta_reg`: the margin by which an option must fall behind V_Ω before the

@@ -29,10 +29,10 @@
 
 use candle_core::Tensor;
 
-use super::batch::{batch_len, field, LossCoefs, LossError, LossOutput, Minibatch};
-use super::normalize::scale_adv;
-use super::ppoc_variant::PpocBaseline;
 use super::taken_option::taken_option_ppo;
+use crate::loss::batch::{batch_len, field, LossCoefs, LossError, LossOutput, Minibatch};
+use crate::loss::normalize::scale_adv;
+use crate::loss::ppoc_variant::PpocBaseline;
 use crate::model::OptionPolicy;
 
 /// The variant's terms on one minibatch: the PPO part on the taken option's sub-policy and value

@@ -1,9 +1,9 @@
 //! [`TakenOptionPpo`]: PPO on the sub-policy and value of the option acted with, the part both
-//! PPOC forms (`ppoc`, `ppoc_shared_beta`) share.
+//! PPOC forms (`loss`, `shared_beta`) share.
 use candle_core::Tensor;
 
-use super::batch::{batch_len, clipped_surrogate, field, LossCoefs, LossError, LossOutput, Minibatch};
-use super::normalize::normalize_adv;
+use crate::loss::batch::{batch_len, clipped_surrogate, field, LossCoefs, LossError, LossOutput, Minibatch};
+use crate::loss::normalize::normalize_adv;
 use crate::model::OptionPolicy;
 
 /// PPO on the sub-policy and value of the taken option z_t, the part both PPOC forms share.

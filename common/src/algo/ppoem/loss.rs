@@ -6,9 +6,9 @@
 //! (normalised over all (sample, z, z') entries when `norm_adv`); each option transition gets
 //! its own PPO ratio.
 
-use super::batch::{batch_len, field, LossCoefs, LossError, LossOutput, Minibatch};
-use super::normalize::normalize_adv;
-use super::soap::mixture_ratio;
+use crate::algo::soap::loss::mixture_ratio;
+use crate::loss::batch::{batch_len, field, LossCoefs, LossError, LossOutput, Minibatch};
+use crate::loss::normalize::normalize_adv;
 use crate::model::OptionPolicy;
 
 /// PPOEM's posterior-weighted clipped surrogate, value loss and entropy bonus on one minibatch.

@@ -1,9 +1,15 @@
 //! PPOEM (ARCHITECTURE.md, "Losses"): the forward-backward posterior J and the PPOEM GAE Q, on
 //! both the candle and the fast path.
 
+pub mod fast_loss;
+pub mod loss;
+
+pub use loss::ppoem_loss;
+
 use super::{Algorithm, CandleLossFn, FastLossFn};
 use crate::config::Algo;
 use crate::fast::FastError;
+use crate::option_math::Backward;
 
 /// PPO via Expectation Maximisation.
 #[derive(Clone, Copy, Debug)]
@@ -14,12 +20,16 @@ impl Algorithm for Ppoem {
         Algo::Ppoem
     }
 
+    fn backward(&self, _state0_recorded: bool) -> Backward {
+        Backward::Posterior
+    }
+
     fn candle_loss(&self) -> Option<CandleLossFn> {
-        Some(crate::loss::ppoem_loss)
+        Some(loss::ppoem_loss)
     }
 
     fn fast_loss(&self, _n_options: usize) -> Result<FastLossFn, FastError> {
-        Ok(crate::fast::loss::ppoem)
+        Ok(fast_loss::ppoem_fast_loss)
     }
 
     fn adv_shape(&self, n: usize) -> Vec<usize> {

@@ -9,8 +9,8 @@
 
 use candle_core::Tensor;
 
-use super::batch::{batch_len, field, LossCoefs, LossError, LossOutput, Minibatch};
-use super::normalize::normalize_adv;
+use crate::loss::batch::{batch_len, field, LossCoefs, LossError, LossOutput, Minibatch};
+use crate::loss::normalize::normalize_adv;
 use crate::model::OptionPolicy;
 
 /// SOAP's clipped surrogate, option-weighted value loss and entropy bonus on one minibatch.

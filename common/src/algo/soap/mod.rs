@@ -1,9 +1,15 @@
 //! SOAP (ARCHITECTURE.md, "The SOAP loss"): GOA advantages over causal option weights ζ/α, on
 //! both the candle and the fast path.
 
+pub mod fast_loss;
+pub mod loss;
+
+pub use loss::soap_loss;
+
 use super::{Algorithm, CandleLossFn, FastLossFn};
 use crate::config::Algo;
 use crate::fast::FastError;
+use crate::option_math::Backward;
 
 /// Sequential Option Advantage Propagation.
 #[derive(Clone, Copy, Debug)]
@@ -14,11 +20,15 @@ impl Algorithm for Soap {
         Algo::Soap
     }
 
+    fn backward(&self, _state0_recorded: bool) -> Backward {
+        Backward::Goa
+    }
+
     fn candle_loss(&self) -> Option<CandleLossFn> {
-        Some(crate::loss::soap_loss)
+        Some(loss::soap_loss)
     }
 
     fn fast_loss(&self, _n_options: usize) -> Result<FastLossFn, FastError> {
-        Ok(crate::fast::loss::soap)
+        Ok(fast_loss::soap_fast_loss)
     }
 }
