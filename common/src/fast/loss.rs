@@ -1,5 +1,5 @@
 //! What the fast-path losses share (ARCHITECTURE.md, "Losses"): each algorithm's fast loss (in its
-//! folder of [`crate::algo`], `fast_loss.rs`) takes one slice of a minibatch and gives its value
+//! folder of [`crate::algo`], `fast.rs`) takes one slice of a minibatch and gives its value
 //! and its gradient with respect to the network outputs (joint p, log π, entropies, values),
 //! which [`super::net::NetPlan::backward`] takes from there.
 //!
@@ -115,6 +115,16 @@ pub(crate) fn prepare(
     }
     let eps = c.clip_coef;
     (Scale::new(mb, n, c), eps, ((1.0 - eps) as f32, (1.0 + eps) as f32))
+}
+
+/// Option z's value-loss gradient (its weight `w`, its prediction error `err`) and entropy terms
+/// at output row `rz`, for a loss whose gradient reaches log π only through p (SOAP, PPOEM).
+#[inline]
+pub(crate) fn option_terms(ws: &mut Workspace, sums: &mut LossSums, k: &Scale, rz: usize, w: f32, err: f32) {
+    ws.dvalues[rz] = k.vf * k.inv_b * w * -2.0 * err;
+    sums.entropy += f64::from(ws.entropy[rz]);
+    ws.dentropy[rz] = k.dent;
+    ws.dlog_pi[rz] = 0.0;
 }
 
 /// approx_kl and clipfrac terms of one sample's ratio (`log_ratio` when known exactly).

@@ -9,9 +9,11 @@
 //! - [`batch`]: [`Minibatch`], [`LossCoefs`], [`LossOutput`], [`LossError`].
 //! - [`stats`]: [`LossStats`], the logged loss scalars of a minibatch or an update.
 //! - [`normalize`]: [`normalize_adv`], SB3 advantage normalisation.
+//! - [`option_fields`]: the minibatch fields SOAP's and PPOEM's losses both read.
 //! - [`ppoc_variant`]: [`PpocVariant`] and [`PpocBaseline`], which PPOC loss trains.
 pub mod batch;
 pub mod normalize;
+pub mod option_fields;
 pub mod ppoc_variant;
 pub mod stats;
 

@@ -1,7 +1,7 @@
 //! Plain PPO without options (n = 1, no transition model), on both the candle and the fast
 //! path; the fast path refuses a model with more than one option.
 
-pub mod fast_loss;
+pub mod fast;
 pub mod loss;
 
 pub use loss::{ppo_loss, ppo_loss_on};
@@ -32,7 +32,7 @@ impl Algorithm for Ppo {
         if n_options != 1 {
             return Err(FastError::Options(n_options));
         }
-        Ok(fast_loss::ppo_fast_loss)
+        Ok(fast::loss)
     }
 
     fn adv_shape(&self, _n: usize) -> Vec<usize> {

@@ -1,7 +1,7 @@
 //! PPOEM (ARCHITECTURE.md, "Losses"): the forward-backward posterior J and the PPOEM GAE Q, on
 //! both the candle and the fast path.
 
-pub mod fast_loss;
+pub mod fast;
 pub mod loss;
 
 pub use loss::ppoem_loss;
@@ -29,7 +29,7 @@ impl Algorithm for Ppoem {
     }
 
     fn fast_loss(&self, _n_options: usize) -> Result<FastLossFn, FastError> {
-        Ok(fast_loss::ppoem_fast_loss)
+        Ok(fast::loss)
     }
 
     fn adv_shape(&self, n: usize) -> Vec<usize> {

@@ -7,48 +7,41 @@
 //! clip expressed on probabilities, because the per-entry weight ζ/α already divides by the
 //! behaviour mixture. With n = 1 (ζ = 1, π_ψ = 1, α = π_old) this is exactly PPO.
 
-use candle_core::Tensor;
-
-use crate::loss::batch::{batch_len, field, LossCoefs, LossError, LossOutput, Minibatch};
+use crate::loss::batch::{field, LossCoefs, LossError, LossOutput, Minibatch};
 use crate::loss::normalize::normalize_adv;
+use crate::loss::option_fields::OptionFields;
 use crate::model::OptionPolicy;
 
 /// SOAP's clipped surrogate, option-weighted value loss and entropy bonus on one minibatch.
 pub fn soap_loss(model: &OptionPolicy, mb: &Minibatch, c: &LossCoefs) -> Result<LossOutput, LossError> {
-    let n = model.spec().n_options;
-    let b = batch_len(mb)?;
-    let dt = model.dtype();
-    let zeta = field(&mb.zeta, "zeta", &[b, n], dt)?;
-    let alpha = field(&mb.alpha, "alpha", &[b], dt)?;
-    let log_pi_old = field(&mb.log_pi_old, "log_pi_old", &[b, n], dt)?;
-    let psi_old = field(&mb.psi_old, "psi_old", &[b, n, n], dt)?;
-    let returns = field(&mb.returns, "returns", &[b, n], dt)?;
-    let goa = field(&mb.adv, "adv (GOA G)", &[b, n], dt)?;
+    let fields = OptionFields::read(model, mb)?;
+    let (n, b) = (fields.n, fields.b);
+    let goa = field(&mb.adv, "adv (GOA G)", &[b, n], model.dtype())?;
 
     let feats = model.features(&mb.obs)?;
     let (p_new, _log_pi, entropy) = model.joint(&feats, &mb.actions)?;
-    let p_old = psi_old.broadcast_mul(&log_pi_old.exp()?.unsqueeze(2)?)?;
     let goa = if c.norm_adv { normalize_adv(&goa)? } else { goa };
     let goa = goa.unsqueeze(1)?; // (B, 1, n): indexed by z'
-    let weight = zeta.broadcast_div(&alpha.unsqueeze(1)?)?.unsqueeze(2)?; // (B, n, 1): ζ[z]/α
+    let weight = fields.zeta.broadcast_div(&fields.alpha.unsqueeze(1)?)?.unsqueeze(2)?; // (B, n, 1): ζ[z]/α
 
     let eps = c.clip_coef;
     let clipped = p_new
-        .maximum(&p_old.affine(1.0 - eps, 0.0)?)?
-        .minimum(&p_old.affine(1.0 + eps, 0.0)?)?;
+        .maximum(&fields.p_old.affine(1.0 - eps, 0.0)?)?
+        .minimum(&fields.p_old.affine(1.0 + eps, 0.0)?)?;
     let surr = p_new.broadcast_mul(&goa)?.minimum(&clipped.broadcast_mul(&goa)?)?;
     let policy_loss = surr.broadcast_mul(&weight)?.sum((1, 2))?.mean_all()?.neg()?;
 
     let values = model.values(&feats)?;
-    let value_loss = returns.sub(&values)?.sqr()?.mul(&zeta)?.sum(1)?.mean_all()?;
+    let value_loss = fields
+        .returns
+        .sub(&values)?
+        .sqr()?
+        .mul(&fields.zeta)?
+        .sum(1)?
+        .mean_all()?;
     let entropy_mean = entropy.mean_all()?;
 
     // Mixture ratio per sample: Σ_z ζ[z] Σ_z' p_new[z,z'] / α = π_new(a|history) / π_old(a|history).
-    let ratio = mixture_ratio(&p_new, &zeta, &alpha)?;
+    let ratio = fields.mixture_ratio(&p_new)?;
     LossOutput::combine(&policy_loss, &value_loss, &entropy_mean, c, &ratio, None)
-}
-
-/// `Σ_{z,z'} ζ[z]·p_new[z,z'] / α` per sample (B), detached: the diagnostics ratio of SOAP and PPOEM.
-pub(crate) fn mixture_ratio(p_new: &Tensor, zeta: &Tensor, alpha: &Tensor) -> candle_core::Result<Tensor> {
-    p_new.detach().sum(2)?.mul(zeta)?.sum(1)?.div(alpha)
 }

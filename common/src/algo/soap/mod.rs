@@ -1,7 +1,7 @@
 //! SOAP (ARCHITECTURE.md, "The SOAP loss"): GOA advantages over causal option weights ζ/α, on
 //! both the candle and the fast path.
 
-pub mod fast_loss;
+pub mod fast;
 pub mod loss;
 
 pub use loss::soap_loss;
@@ -29,6 +29,6 @@ impl Algorithm for Soap {
     }
 
     fn fast_loss(&self, _n_options: usize) -> Result<FastLossFn, FastError> {
-        Ok(fast_loss::soap_fast_loss)
+        Ok(fast::loss)
     }
 }

@@ -9,14 +9,7 @@ use crate::loss::LossCoefs;
 
 /// PPO (eq. 2) on a one-option model: `adv` is the normalised A (B); `_n` is 1 (the shape of
 /// [`crate::algo::FastLossFn`]).
-pub fn ppo_fast_loss(
-    ws: &mut Workspace,
-    mb: &FlatBatch,
-    adv: &[f32],
-    rows: Range<usize>,
-    _n: usize,
-    c: &LossCoefs,
-) -> LossSums {
+pub fn loss(ws: &mut Workspace, mb: &FlatBatch, adv: &[f32], rows: Range<usize>, _n: usize, c: &LossCoefs) -> LossSums {
     let (k, eps, (lo, hi)) = prepare(ws, mb, rows.len(), 1, c);
     let mut sums = LossSums::default();
     for (r, b) in rows.enumerate() {

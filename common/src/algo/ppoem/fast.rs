@@ -3,19 +3,12 @@
 
 use std::ops::Range;
 
-use crate::fast::loss::{clipped_surrogate, prepare, ratio_stats, LossSums};
+use crate::fast::loss::{clipped_surrogate, option_terms, prepare, ratio_stats, LossSums};
 use crate::fast::{FlatBatch, Workspace};
 use crate::loss::LossCoefs;
 
 /// PPOEM (ARCHITECTURE.md, "The PPOEM loss"): `adv` is the normalised Q (B × n × n), `mb.joint` the posterior J.
-pub fn ppoem_fast_loss(
-    ws: &mut Workspace,
-    mb: &FlatBatch,
-    adv: &[f32],
-    rows: Range<usize>,
-    n: usize,
-    c: &LossCoefs,
-) -> LossSums {
+pub fn loss(ws: &mut Workspace, mb: &FlatBatch, adv: &[f32], rows: Range<usize>, n: usize, c: &LossCoefs) -> LossSums {
     let (k, eps, (lo, hi)) = prepare(ws, mb, rows.len(), n, c);
     let mut sums = LossSums::default();
     for (r, b) in rows.enumerate() {
@@ -37,10 +30,7 @@ pub fn ppoem_fast_loss(
             }
             let err = mb.returns[bz] - ws.values[rz];
             sums.value += f64::from(err * err * option_weight);
-            ws.dvalues[rz] = k.vf * k.inv_b * option_weight * -2.0 * err;
-            sums.entropy += f64::from(ws.entropy[rz]);
-            ws.dentropy[rz] = k.dent;
-            ws.dlog_pi[rz] = 0.0;
+            option_terms(ws, &mut sums, &k, rz, option_weight, err);
         }
         ratio_stats(&mut sums, mixture / f64::from(mb.alpha[b]), None, eps);
     }

@@ -3,19 +3,12 @@
 
 use std::ops::Range;
 
-use crate::fast::loss::{clipped_surrogate, prepare, ratio_stats, LossSums};
+use crate::fast::loss::{clipped_surrogate, option_terms, prepare, ratio_stats, LossSums};
 use crate::fast::{FlatBatch, Workspace};
 use crate::loss::LossCoefs;
 
 /// SOAP (eqs. 45–46): `adv` is the normalised GOA G (B × n).
-pub fn soap_fast_loss(
-    ws: &mut Workspace,
-    mb: &FlatBatch,
-    adv: &[f32],
-    rows: Range<usize>,
-    n: usize,
-    c: &LossCoefs,
-) -> LossSums {
+pub fn loss(ws: &mut Workspace, mb: &FlatBatch, adv: &[f32], rows: Range<usize>, n: usize, c: &LossCoefs) -> LossSums {
     let (k, eps, (lo_f, hi_f)) = prepare(ws, mb, rows.len(), n, c);
     let mut sums = LossSums::default();
     for (r, b) in rows.enumerate() {
@@ -37,10 +30,7 @@ pub fn soap_fast_loss(
             }
             let err = mb.returns[bz] - ws.values[rz];
             sums.value += f64::from(zeta * err * err);
-            ws.dvalues[rz] = k.vf * k.inv_b * zeta * -2.0 * err;
-            sums.entropy += f64::from(ws.entropy[rz]);
-            ws.dentropy[rz] = k.dent;
-            ws.dlog_pi[rz] = 0.0;
+            option_terms(ws, &mut sums, &k, rz, zeta, err);
         }
         ratio_stats(&mut sums, ratio / f64::from(alpha), None, eps);
     }
