@@ -8,12 +8,13 @@
 //! - [`option_math`]: the causal option forward (ζ, α), SOAP GAE per option, GOA, PPOEM posterior,
 //!   and [`option_math::Targets`], the learner's backward pass over a rollout.
 //! - [`model`]: the candle option policy (per-option heads, option values, transition model).
-//! - [`loss`]: SOAP, PPOEM and PPO minibatch losses.
+//! - [`loss`]: what the minibatch losses share (each algorithm's own is in [`algo`]).
 //! - [`layers`]: the f32 linear layers and trunks of the acting mirror and the fast learner, with
 //!   their one-sample and GEMM minibatch kernels.
 //! - [`fast`]: the fast learner path: hand-written forward/backward of those losses on a flat buffer.
 //! - [`normalize`]: SB3 `VecNormalize`-equivalent observation/reward normalisation.
 //! - [`optim`]: Adam with a checkpointable state, gradient-norm clipping, schedules.
+//! - [`timing`]: [`timing::PhaseTimes`], where a run's time goes.
 pub mod acting;
 pub mod algo;
 pub mod config;
@@ -24,6 +25,7 @@ pub mod model;
 pub mod normalize;
 pub mod optim;
 pub mod option_math;
+pub mod timing;
 pub mod trajectory;
 
 pub use candle_core;

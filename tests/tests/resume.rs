@@ -50,7 +50,13 @@ fn resume_is_bit_exact(env: &str, algo: &str, total: &str, half: &str) {
         s["env_steps"].as_u64().unwrap() < total.parse::<u64>().unwrap(),
         "stopped early"
     );
+    let acted_before = s["time"]["acting_s"].as_f64().expect("summary.json time.acting_s");
     train(&split, &["--resume", split.to_str().unwrap()]);
+    let acted_after = soap_tests::summary(&split)["time"]["acting_s"].as_f64().unwrap();
+    assert!(
+        acted_after > acted_before,
+        "the resumed run's phase times add to the checkpoint's: {acted_before} then {acted_after}"
+    );
 
     for file in ["model.safetensors", "optimizer.safetensors"] {
         let a = std::fs::read(straight.join("checkpoint").join(file)).unwrap();

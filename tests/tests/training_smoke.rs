@@ -13,6 +13,43 @@ fn soap_solves_corridor_l3(seed: u64) {
     let progress = std::fs::read_to_string(dir.join("progress.csv")).unwrap();
     assert_eq!(progress.lines().count(), 1 + 125, "header + one row per update");
     assert!(dir.join("checkpoint/model.safetensors").exists());
+    phases_add_up(&s);
+}
+
+/// summary.json's `time`: every phase measured, in-process acting split into its env and policy
+/// parts, and the phases together within the run's wall time (start-up is in none of them).
+fn phases_add_up(s: &serde_json::Value) {
+    let t = |k: &str| s["time"][k].as_f64().unwrap_or_else(|| panic!("summary.json time.{k}"));
+    let wall = s["wall_s"].as_f64().unwrap();
+    let top = [
+        "acting_s",
+        "targets_s",
+        "gather_s",
+        "forward_s",
+        "backward_s",
+        "reduce_s",
+        "optimizer_s",
+        "publish_s",
+        "logging_s",
+    ];
+    for k in [
+        "acting_s",
+        "env_s",
+        "policy_s",
+        "targets_s",
+        "gather_s",
+        "forward_s",
+        "backward_s",
+        "optimizer_s",
+    ] {
+        assert!(t(k) > 0.0, "time.{k} = {}", t(k));
+    }
+    assert!(t("env_s") + t("policy_s") <= t("acting_s"), "acting's parts exceed it");
+    let sum: f64 = top.iter().map(|k| t(k)).sum();
+    assert!(
+        sum <= wall && sum > 0.3 * wall,
+        "phases sum to {sum} s of a {wall} s run"
+    );
 }
 
 #[test]

@@ -16,6 +16,7 @@ use soap_common::candle_core::{safetensors as candle_safetensors, Device, Tensor
 use soap_common::config::TrainConfig;
 use soap_common::normalize::NormStats;
 use soap_common::optim::AdamState;
+use soap_common::timing::PhaseTimes;
 use std::collections::HashMap;
 use std::fs;
 use std::path::{Path, PathBuf};
@@ -47,6 +48,10 @@ pub struct TrainState {
     /// checkpoints written before it was kept.
     #[serde(default, with = "crate::progress::as_line")]
     pub last_row: Option<ProgressRow>,
+    /// Where the run's time went up to this checkpoint (zero in checkpoints written before it
+    /// was kept).
+    #[serde(default)]
+    pub time: PhaseTimes,
 }
 
 /// The part of a checkpoint that depends on where acting happens.

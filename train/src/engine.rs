@@ -146,14 +146,35 @@ impl Engine {
 
     /// Gradient of the last loss clipped to `max_norm`; returns the norm before clipping.
     pub fn clip(&mut self, agent: &Agent, max_norm: f64) -> Result<f64> {
+        self.backward(agent)?;
         match self {
-            Self::Candle { pending, grads, active } => {
-                let out = pending.take().context("clip before evaluate")?;
-                let store = out.loss.backward().context("backward")?;
-                agent.params.gather_grads(&store, grads, active).context("gradient")?;
+            Self::Candle { grads, active, .. } => {
+                anyhow::ensure!(!active.is_empty(), "clip before evaluate");
                 Ok(clip_grad_norm(grads, active, max_norm, NormSum::Sequential))
             }
             Self::Fast { trainer, .. } => Ok(trainer.as_mut().context("fast learner")?.clip(max_norm)),
+        }
+    }
+
+    /// Candle's backward pass of the last evaluated loss, gathered into the flat gradient
+    /// ([`Engine::clip`] runs it when this was not called); the fast path has its gradient
+    /// already.
+    pub fn backward(&mut self, agent: &Agent) -> Result<()> {
+        if let Self::Candle { pending, grads, active } = self {
+            if let Some(out) = pending.take() {
+                let store = out.loss.backward().context("backward")?;
+                agent.params.gather_grads(&store, grads, active).context("gradient")?;
+            }
+        }
+        Ok(())
+    }
+
+    /// The fast path's seconds of its last forward pass with the loss and of its backward pass
+    /// (on the first slice); `None` on candle.
+    pub fn slice_secs(&self) -> Option<(f64, f64)> {
+        match self {
+            Self::Fast { trainer: Some(t), .. } => Some(t.slice_secs()),
+            _ => None,
         }
     }
 

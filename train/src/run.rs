@@ -25,6 +25,7 @@ use anyhow::{bail, Context, Result};
 use soap_common::acting::EpisodeStats;
 use soap_common::config::TrainConfig;
 use soap_common::model::DeviceChoice;
+use soap_common::timing::{lap, PhaseTimes};
 use soap_envs::{make_env, Environment};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -98,6 +99,8 @@ struct Counters {
     prior_wall: f64,
     /// The row of the last update, kept with a checkpoint for when writing it to the file fails.
     last_row: Option<ProgressRow>,
+    /// Where the run's time went, over all invocations.
+    times: PhaseTimes,
 }
 
 /// Trains `config` to `total_steps` (or `opts.stop_at`) acting as `acting` says; returns the
@@ -217,6 +220,7 @@ fn write_summary(
     let mut summary = Summary::new(config, counters.env_steps, counters.updates, &counters.stats, wall_s);
     (summary.learner_backend, summary.learner_threads) = (updater.engine().0.to_string(), updater.engine().1);
     summary.learner_device = opts.device.to_string();
+    summary.time = counters.times;
     summary.write(&opts.run_dir)?;
     Ok(summary)
 }
@@ -245,6 +249,7 @@ fn start_or_resume(
         stats: s.stats,
         prior_wall: s.wall_s,
         last_row: s.last_row,
+        times: s.time,
         ..Counters::default()
     };
     let updater = Updater::with_rng(s.updater_rng).with_engine_for(config.algo, agent, opts.backend, opts.threads);
@@ -351,16 +356,22 @@ impl Loop<'_> {
         if let Some(boundary) = boundary {
             boundary.keep(snapshot(agent, updater, &**source, c)?);
         }
+        let mut clock = Instant::now();
         while c.env_steps < stop && !shutdown.is_cancelled() {
             let Some(collected) = source.next()? else { break };
+            c.times.acting_s += lap(&mut clock);
             c.env_steps += collected.rollout.shape.len() as u64;
             c.stats.extend(collected.episodes);
             let progress_remaining = 1.0 - c.env_steps as f64 / config.total_steps as f64;
             let update = updater.update(agent, config, collected.rollout, progress_remaining)?;
+            c.times.add(&updater.take_times());
+            c.times.add(&source.take_times());
+            lap(&mut clock);
             c.skipped_minibatches += update.skipped;
             c.updates += 1;
             c.version += 1;
             source.publish(agent, c.version)?;
+            c.times.publish_s += lap(&mut clock);
             let sps = progress.sps(c.env_steps);
             let row = ProgressRow::new(c.env_steps, c.updates, &c.stats, sps, &update);
             c.last_row = Some(row);
@@ -381,6 +392,7 @@ impl Loop<'_> {
                 checkpoints: c.checkpoints,
                 skipped_minibatches: c.skipped_minibatches,
             });
+            c.times.logging_s += lap(&mut clock);
         }
         Ok(())
     }
@@ -406,5 +418,6 @@ fn train_state(
         stats: c.stats.clone(),
         source: source.state(),
         last_row: c.last_row,
+        time: c.times,
     }
 }

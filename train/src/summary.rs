@@ -2,6 +2,7 @@
 use serde::{Deserialize, Serialize};
 use soap_common::acting::EpisodeStats;
 use soap_common::config::TrainConfig;
+use soap_common::timing::PhaseTimes;
 
 /// The figures a run ends with.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -40,6 +41,11 @@ pub struct Summary {
     /// Device of the learner's candle model (`cpu`, `cuda:N`).
     #[serde(default)]
     pub learner_device: String,
+    /// Where the wall time went, per phase (ARCHITECTURE.md, "Where the time goes"); what no
+    /// phase covers (start-up, an update's own bookkeeping) is `wall_s` minus their sum, less
+    /// `env_s` and `policy_s`, which are parts of `acting_s`.
+    #[serde(default)]
+    pub time: PhaseTimes,
 }
 
 impl Summary {
@@ -62,6 +68,7 @@ impl Summary {
             learner_backend: String::new(),
             learner_threads: 0,
             learner_device: String::new(),
+            time: PhaseTimes::default(),
         }
     }
 

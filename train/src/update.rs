@@ -12,7 +12,9 @@ use soap_common::fast::{FastLoss, FlatBatch};
 use soap_common::loss::{LossCoefs, LossStats};
 use soap_common::model::Features;
 use soap_common::option_math::Targets;
+use soap_common::timing::{lap, PhaseTimes};
 use soap_common::trajectory::Rollout;
+use std::time::Instant;
 
 /// Means over the minibatches of one update (what SB3/CleanRL log per update).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -48,6 +50,8 @@ pub struct Updater {
     non_finite_run: u64,
     /// `ppo-lstm`'s replayed LSTM states and sequence batches (docs/comparison-algorithms.md, "Training through time").
     sequences: Sequences,
+    /// Where the updates' time went since the last [`Updater::take_times`].
+    times: PhaseTimes,
 }
 
 /// Whether the fast path implements `algo` on `agent`'s network: not PPOC, DAC (sampled
@@ -84,7 +88,14 @@ impl Updater {
             rng,
             non_finite_run: 0,
             sequences: Sequences::default(),
+            times: PhaseTimes::default(),
         }
+    }
+
+    /// The seconds the updates spent per phase (targets, gather, forward, backward, reduce,
+    /// optimizer) since the last call.
+    pub fn take_times(&mut self) -> PhaseTimes {
+        std::mem::take(&mut self.times)
     }
 
     /// Runs the minibatch steps on `backend` with `threads` threads (the fast path's; ≥ 1).
@@ -132,12 +143,14 @@ impl Updater {
     ) -> Result<UpdateStats> {
         let p = &config.ppo;
         let (gamma, gae_lambda) = (p.gamma as f32, p.gae_lambda as f32);
+        let mut clock = Instant::now();
         self.candle_unless_fast(config.algo, agent);
         let streams: Vec<_> = (0..rollout.shape.n_envs)
             .map(|e| rollout.stream(e, gamma, gae_lambda))
             .collect();
         let backward = soap_common::algo::of(config.algo).backward(!rollout.state0.is_empty());
         self.targets.compute_with_state0(backward, &streams, &rollout.state0);
+        self.times.targets_s += lap(&mut clock);
         let learning_rate = p.learning_rate.value(progress_remaining);
         agent.adam.set_lr(learning_rate);
         let coefs = loss_coefs(config, progress_remaining);
@@ -199,11 +212,18 @@ impl Updater {
         tally: &mut Tally,
     ) -> Result<Flow> {
         let p = &config.ppo;
+        let mut clock = Instant::now();
         self.batch.gather(config.algo, mb.rollout, &self.targets, mb.idx);
+        self.times.gather_s += lap(&mut clock);
         let out = match config.algo.is_recurrent() {
             true => sequence_loss(&self.batch, &mut self.sequences, &mut self.engine, agent, config, mb)?,
             false => self.engine.evaluate(agent, config.algo, &self.batch, mb.coefs)?,
         };
+        let evaluated = lap(&mut clock);
+        let (forward, backward) = self.engine.slice_secs().unwrap_or((evaluated, 0.0));
+        self.times.forward_s += forward;
+        self.times.backward_s += backward;
+        self.times.reduce_s += (evaluated - forward - backward).max(0.0);
         // A non-finite loss or gradient would turn every parameter into NaN through Adam's
         // moments: such a minibatch is not stepped on nor logged, only counted, and the run
         // stops if it persists.
@@ -222,6 +242,8 @@ impl Updater {
         if p.target_kl.is_some_and(|kl| out.stats.approx_kl as f64 > 1.5 * kl) {
             return Ok(Flow::StopEpochs);
         }
+        self.engine.backward(agent)?;
+        self.times.backward_s += lap(&mut clock);
         let norm = self.engine.clip(agent, p.max_grad_norm)?;
         if !norm.is_finite() {
             skip(
@@ -235,6 +257,7 @@ impl Updater {
         }
         self.non_finite_run = 0;
         self.engine.step(agent)?;
+        self.times.optimizer_s += lap(&mut clock);
         tally.grad_steps += 1;
         Ok(Flow::Next)
     }

@@ -11,11 +11,13 @@ use super::sampling::{gaussian_log_prob, mixture, sample_index, sample_option_ga
 use super::EpisodeStats;
 use crate::model::{ActOut, InferenceNet, ModelError};
 use crate::normalize::VecNormalize;
+use crate::timing::{lap, PhaseTimes};
 use crate::trajectory::{Rollout, RolloutShape};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use soap_envs::{EnvError, EpisodeInfo, Space, VecEnv, VecStep};
+use std::time::Instant;
 
 /// Environments, their ζ, the sampling RNGs and episode statistics: everything acting carries
 /// from one rollout to the next (and into a checkpoint).
@@ -57,6 +59,9 @@ pub struct Collector {
     normalizer: Option<VecNormalize>,
     #[serde(skip)]
     scratch: Scratch,
+    /// Seconds spent stepping envs and acting since the last [`Collector::take_times`].
+    #[serde(skip)]
+    times: PhaseTimes,
     /// `ppo-lstm`: each env's LSTM state `[h_pi, c_pi, h_vf, c_vf]` (E × state_dim), the state
     /// the next step feeds in (zeroed after a done step; docs/comparison-algorithms.md, "Recurrent acting and
     /// state0"). Empty for
@@ -112,6 +117,7 @@ impl Collector {
             last_game_over: Vec::new(),
             normalizer: None,
             scratch: Scratch::default(),
+            times: PhaseTimes::default(),
             lstm_state: Vec::new(),
         })
     }
@@ -205,6 +211,7 @@ impl Collector {
         policy: &InferenceNet,
         rollout: &mut Rollout,
     ) -> Result<(), ActingError> {
+        let mut clock = Instant::now();
         self.begin_rollout(memory, policy, rollout)?;
         let action_space = self.envs.action_space();
         for t in 0..rollout.shape.n_steps {
@@ -212,10 +219,19 @@ impl Collector {
             let (act, actions) = (&self.scratch.act, &self.scratch.actions);
             let rngs = &mut self.rngs;
             memory.advance(Acted { act, actions, rngs }, rollout, t)?;
+            self.times.policy_s += lap(&mut clock);
             self.step_envs(&action_space, rollout, t)?;
+            self.times.env_s += lap(&mut clock);
             self.record_outcomes(memory, rollout, t)?;
         }
-        self.bootstrap_last(memory, rollout)
+        let done = self.bootstrap_last(memory, rollout);
+        self.times.policy_s += lap(&mut clock);
+        done
+    }
+
+    /// The seconds spent stepping envs and acting since the last call (`env_s`, `policy_s`).
+    pub fn take_times(&mut self) -> PhaseTimes {
+        std::mem::take(&mut self.times)
     }
 
     /// Before the first step: scratch sizes, fresh memory for bridged envs restored from a

@@ -8,6 +8,7 @@
 //! but on nothing else, so a seed and a thread count fix a run's parameters.
 
 use std::ops::Range;
+use std::time::Instant;
 
 use super::batch::FlatBatch;
 use super::loss::{normalize_into, LossSums};
@@ -18,6 +19,7 @@ use crate::config::Algo;
 use crate::loss::{LossCoefs, LossStats};
 use crate::model::{ActionKind, PolicySpec};
 use crate::optim::{clip_grad_norm, FlatParams, NormSum};
+use crate::timing::lap;
 
 /// A minibatch's loss and the scalars logged per update (the fast path's [`crate::loss::LossOutput`]).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -35,6 +37,8 @@ struct Slot {
     grads: Vec<f32>,
     sums: LossSums,
     result: Option<Result<(), FastError>>,
+    /// Seconds of this slice's forward pass with the loss, and of its backward pass.
+    secs: (f64, f64),
 }
 
 /// The fast minibatch gradient over a model's flat parameters.
@@ -50,6 +54,9 @@ pub struct FastTrainer {
     ranges: (Vec<Range<usize>>, Vec<Range<usize>>),
     /// Ranges of the last [`FastTrainer::loss_and_grad`].
     active: Vec<Range<usize>>,
+    /// Seconds of the last [`FastTrainer::loss_and_grad`]'s forward pass with the loss and of
+    /// its backward pass, on the first slice.
+    secs: (f64, f64),
 }
 
 impl std::fmt::Debug for FastTrainer {
@@ -95,6 +102,7 @@ impl FastTrainer {
             adv: Vec::new(),
             ranges,
             active: Vec::new(),
+            secs: (0.0, 0.0),
         })
     }
 
@@ -112,6 +120,13 @@ impl FastTrainer {
     /// gradient for that loss hold stale values; see [`FastTrainer::active`]).
     pub fn grads(&self) -> &[f32] {
         &self.slots[0].grads
+    }
+
+    /// Seconds of the last [`FastTrainer::loss_and_grad`]'s forward pass with the loss and of
+    /// its backward pass, on the first thread's slice (the slices are equal, so the others took
+    /// about as long).
+    pub fn slice_secs(&self) -> (f64, f64) {
+        self.secs
     }
 
     /// The parameter ranges the last loss has gradients for.
@@ -141,9 +156,12 @@ impl FastTrainer {
                 let ws = &mut slot.ws;
                 let obs = &mb.obs[rows.start * raw_obs..rows.end * raw_obs];
                 let actions = &mb.actions[rows.start * raw_act..rows.end * raw_act];
+                let mut clock = Instant::now();
                 plan.forward(params, ws, obs, actions, with_transition)?;
                 slot.sums = loss(ws, mb, adv, rows, n, c);
+                let forward = lap(&mut clock);
                 plan.backward(params, &mut slot.grads, ws, with_transition);
+                slot.secs = (forward, lap(&mut clock));
                 Ok(())
             };
             slot.result = Some(run());
@@ -175,6 +193,7 @@ impl FastTrainer {
                 sum.iter_mut().zip(part).for_each(|(a, g)| *a += g);
             }
         }
+        self.secs = first[0].secs;
         let bf = b as f64;
         let policy_loss = -sums.surrogate / bf;
         let value_loss = sums.value / bf;

@@ -11,7 +11,7 @@ use soap_train::summary::Summary;
 #[derive(Clone, Debug, PartialEq)]
 pub enum RunState {
     /// Finished with the planned config: nothing to do.
-    Done(Summary),
+    Done(Box<Summary>),
     /// Has a checkpoint short of the budget: `learner --resume DIR`.
     Resume,
     /// Nothing (or nothing usable) yet: a fresh `learner` run.
@@ -34,7 +34,7 @@ impl RunState {
             }
         }
         if let Some(summary) = finished_summary(run) {
-            return RunState::Done(summary);
+            return RunState::Done(Box::new(summary));
         }
         if checkpoint::exists(&run.dir) {
             RunState::Resume

@@ -10,6 +10,7 @@ use anyhow::{Context, Result};
 use soap_common::acting::Collector;
 use soap_common::config::TrainConfig;
 use soap_common::model::InferenceNet;
+use soap_common::timing::PhaseTimes;
 use soap_common::trajectory::Rollout;
 
 /// The learner's own collector and the policy it acts with.
@@ -61,6 +62,10 @@ impl RolloutSource for InProcess {
         self.policy = agent.inference()?;
         self.version = version;
         Ok(())
+    }
+
+    fn take_times(&mut self) -> PhaseTimes {
+        self.collector.take_times()
     }
 
     fn state(&self) -> SourceState {

@@ -14,6 +14,7 @@ use crate::agent::Agent;
 use crate::checkpoint::SourceState;
 use crate::serve::Progress;
 use anyhow::Result;
+use soap_common::timing::PhaseTimes;
 use soap_common::trajectory::Rollout;
 use soap_envs::EpisodeInfo;
 
@@ -36,6 +37,12 @@ pub trait RolloutSource {
 
     /// The loop's figures after an update (shown by `Status` when actors can ask for them).
     fn report(&mut self, _progress: &Progress) {}
+
+    /// The seconds acting spent per phase since the last call, where the source measures them
+    /// (in-process: `env_s` and `policy_s`); the loop itself times `acting_s`.
+    fn take_times(&mut self) -> PhaseTimes {
+        PhaseTimes::default()
+    }
 
     /// What a checkpoint keeps of the source.
     fn state(&self) -> SourceState;
