@@ -22,9 +22,11 @@ static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
 struct Usage(String);
 
 fn main() -> ExitCode {
-    // candle is fastest single-threaded at these network sizes; this must happen before its
-    // thread pool starts.
-    if std::env::var_os("RAYON_NUM_THREADS").is_none() {
+    // candle's GEMM threads (it reads RAYON_NUM_THREADS at each matrix product; rayon's pool at
+    // its start): one unless the user says otherwise, since candle is fastest single-threaded at
+    // MLP sizes; a training run on Atari raises it once its config is known (`gemm_threads`).
+    let user_threads = std::env::var_os("RAYON_NUM_THREADS").is_some();
+    if !user_threads {
         std::env::set_var("RAYON_NUM_THREADS", "1");
     }
     soap_train::logging::init();
@@ -51,6 +53,10 @@ fn main() -> ExitCode {
         Ok(p) => p,
         Err(Usage(msg)) => return usage_error(&msg),
     };
+    if !user_threads {
+        // Still one thread here: nothing has started rayon, tokio or an env.
+        std::env::set_var("RAYON_NUM_THREADS", gemm_threads(&config, &opts).to_string());
+    }
     if cli.print_config {
         return match toml::to_string(&config) {
             Ok(s) => {
@@ -61,6 +67,20 @@ fn main() -> ExitCode {
         };
     }
     finish(run::run(&config, &opts, &acting).map(|summary| Some(summary.line())))
+}
+
+/// candle's GEMM threads for a training run: `--threads` (default every core) on Atari, whose
+/// NatureCNN updates run on candle and are most of the run (2 threads were about 1.7× one on
+/// its minibatch here), else one. The products split their output blocks over the threads, so
+/// the count does not change a run's bits.
+fn gemm_threads(config: &TrainConfig, opts: &RunOptions) -> usize {
+    let atari = soap_envs::gym::gym_id(&config.env).is_some_and(soap_common::config::is_atari_id)
+        && config.gym.atari != Some(false);
+    if atari {
+        opts.threads
+    } else {
+        1
+    }
 }
 
 /// What the flags ask for: the config, how to run it and where acting happens.

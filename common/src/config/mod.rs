@@ -10,7 +10,7 @@ mod model;
 mod params;
 
 pub use algo::Algo;
-pub use env_defaults::{env_defaults, EnvDefaults};
+pub use env_defaults::{env_defaults, is_atari_id, EnvDefaults};
 pub use layered::{ConfigError, ConfigLayers};
 pub use lstm_defaults::ppo_lstm_env_defaults;
 pub use model::{ModelParams, NetArch};
