@@ -14,6 +14,7 @@ include $(ROOT)/mk/pytools.mk
 include $(ROOT)/mk/deploy.mk
 include $(ROOT)/mk/fonts.mk
 include $(ROOT)/mk/cuda.mk
+include $(ROOT)/mk/peers.mk
 
 # Cargo features and build prerequisites of the optional native parts (MuJoCo, the gymnasium bridge).
 CARGO_FEATURES := $(MUJOCO_CARGO_FEATURES) $(GYM_CARGO_FEATURES)
@@ -21,7 +22,7 @@ BUILD_DEPS := $(MUJOCO_BUILD_DEPS) $(GYM_BUILD_DEPS)
 
 RUN_DIR ?= runs/make-run
 
-.PHONY: all setup tools build run test test-run lint fmt-check clippy bench bench-cluster bench-mujoco bench-gym clean \
+.PHONY: all setup tools build run test test-run lint fmt-check clippy bench bench-cluster bench-mujoco bench-gym bench-peers clean \
   figures figures-mujoco paper-corridor paper-cartpole paper-mujoco paper-popgym paper-minigrid paper-atari
 
 all: build
