@@ -37,7 +37,7 @@ $(PEERS_STAMP):
 ## bench-peers: whole-process wall and CPU time of our PPO against SB3's PPO at identical
 ## settings (CartPole-v1 100k steps, BreakoutNoFrameskip-v4 20,480 steps, HalfCheetah-v5 50k
 ## steps), PEERS_PAIRS alternating pairs each, medians and SB3/ours into .build/peers/table.md
-## and table.json. Not part of `make test`; takes about an hour on 2 cores.
+## and table.json. Not part of `make test`; about 25 minutes on 2 cores, plus the venv the first time.
 bench-peers: build $(ATARI_STAMP) $(PEERS_STAMP)
 	$(GYM_PYTHON3) $(GYM_ROOT)/tests/bench/peers/run.py --learner $(PEERS_LEARNER) \
 		--sb3-python $(PEERS_PY) $(if $(PEERS_PAIRS),--pairs $(PEERS_PAIRS)) --out $(PEERS_OUT) $(PEERS_ARGS)

@@ -134,6 +134,7 @@ def run_ours(args, workload, budget, config_text, run_dir, pair):
         "pair": pair, "side": "ours", "wall_s": wall, "user_s": user, "sys_s": sys_s, "cpu_s": user + sys_s, "max_rss_mb": rss,
         "train_s": summary["wall_s"], "env_steps": summary["env_steps"], "final_return_mean": summary["final_return_mean"],
         "threads": summary.get("learner_threads"), "backend": summary.get("learner_backend"), "load1_start": load,
+        "phases_s": summary.get("time"),
     }
 
 
@@ -234,6 +235,7 @@ def main(argv):
     args = parse_args(argv)
     args.learner = os.path.abspath(args.learner)
     args.out = os.path.abspath(args.out)
+    args.sb3_python = os.path.abspath(args.sb3_python)
     versions = json.loads(capture([args.sb3_python, SB3_SCRIPT, "--versions"]))
     learner_version = capture([args.learner, "--version"]).strip()
     runs_dir = os.path.join(args.out, "runs")
