@@ -5,19 +5,20 @@
 //! thread count be a speed setting only.
 use candle_core::{DType, Device, Module, Tensor};
 use candle_nn::VarMap;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
 use soap_common::model::init::ParamFactory;
 use soap_common::model::nature_cnn::NatureCnn;
 
 const BATCH: usize = 32;
 const SHAPE: [usize; 3] = [4, 84, 84];
 
-/// Deterministic frames, values 0..=255 as f32.
+/// Seeded random frames, whole values 0..=255 as f32.
 fn frames() -> Tensor {
-    let per: usize = SHAPE.iter().product();
-    let data: Vec<f32> = (0..BATCH * per)
-        .map(|i| ((i * 2_654_435_761) >> 13 & 255) as f32)
-        .collect();
-    Tensor::from_vec(data, (BATCH, per), &Device::Cpu).unwrap()
+    let mut rng = ChaCha8Rng::seed_from_u64(7);
+    let len = BATCH * SHAPE.iter().product::<usize>();
+    let data: Vec<f32> = (0..len).map(|_| f32::from(rng.random::<u8>())).collect();
+    Tensor::from_vec(data, (BATCH, len / BATCH), &Device::Cpu).unwrap()
 }
 
 /// The features' bits and each parameter gradient's bits (by name), with `threads` GEMM threads.

@@ -110,54 +110,55 @@ def fail(what, log_path):
     sys.exit(f"bench-peers: {what}\n--- {log_path} (end) ---\n{tail}")
 
 
-def run_ours(args, workload, budget, config_text, run_dir, pair):
-    """One run of our learner; returns its record."""
-    cmd = [args.learner, "--env", workload.env, "--algo", "ppo", "--total-steps", str(budget), "--seed", str(args.seed),
-           "--run-dir", run_dir, "--quiet"]
+def run_child(cmd, run_dir, what):
+    """Runs one side's process into `run_dir`, failing loudly unless it exits 0 and leaves a
+    readable summary.json; returns its timings, the load at its start and that summary."""
     log = run_dir + ".log"
     load = load1()
     code, wall, user, sys_s, rss = timed(cmd, log)
     if code != 0:
-        fail(f"our run of {workload.name} exited {code}", log)
+        fail(f"{what} exited {code}", log)
     try:
         with open(os.path.join(run_dir, "summary.json")) as f:
             summary = json.load(f)
+    except (OSError, ValueError) as e:
+        fail(f"{what} left no readable summary.json: {e}", log)
+    record = {"wall_s": wall, "user_s": user, "sys_s": sys_s, "cpu_s": user + sys_s, "max_rss_mb": rss, "load1_start": load}
+    return record, summary, log
+
+
+def run_ours(args, workload, budget, config_text, run_dir, pair):
+    """One run of our learner; returns its record."""
+    cmd = [args.learner, "--env", workload.env, "--algo", "ppo", "--total-steps", str(budget), "--seed", str(args.seed),
+           "--run-dir", run_dir, "--quiet"]
+    what = f"our run of {workload.name}"
+    record, summary, log = run_child(cmd, run_dir, what)
+    try:
         with open(os.path.join(run_dir, "config.toml"), "rb") as f:
             used = tomllib.load(f)
     except (OSError, ValueError) as e:
-        fail(f"our run of {workload.name} left no readable summary.json/config.toml: {e}", log)
+        fail(f"{what} left no readable config.toml: {e}", log)
     if summary["env_steps"] != budget:
-        fail(f"our run of {workload.name} did {summary['env_steps']} env steps, not {budget}", log)
+        fail(f"{what} did {summary['env_steps']} env steps, not {budget}", log)
     if used != tomllib.loads(config_text):
-        fail(f"our run of {workload.name} trained a config other than the one given to SB3", log)
-    return {
-        "pair": pair, "side": "ours", "wall_s": wall, "user_s": user, "sys_s": sys_s, "cpu_s": user + sys_s, "max_rss_mb": rss,
-        "train_s": summary["wall_s"], "env_steps": summary["env_steps"], "final_return_mean": summary["final_return_mean"],
-        "threads": summary.get("learner_threads"), "backend": summary.get("learner_backend"), "load1_start": load,
-        "phases_s": summary.get("time"),
+        fail(f"{what} trained a config other than the one given to SB3", log)
+    return record | {
+        "pair": pair, "side": "ours", "train_s": summary["wall_s"], "env_steps": summary["env_steps"],
+        "final_return_mean": summary["final_return_mean"], "threads": summary.get("learner_threads"),
+        "backend": summary.get("learner_backend"), "phases_s": summary.get("time"),
     }
 
 
 def run_sb3(args, workload, budget, config_path, run_dir, pair):
     """One run of the SB3 script; returns its record."""
-    cmd = [args.sb3_python, SB3_SCRIPT, config_path, run_dir]
-    log = run_dir + ".log"
-    load = load1()
-    code, wall, user, sys_s, rss = timed(cmd, log)
-    if code != 0:
-        fail(f"the SB3 run of {workload.name} exited {code}", log)
-    try:
-        with open(os.path.join(run_dir, "summary.json")) as f:
-            summary = json.load(f)
-    except (OSError, ValueError) as e:
-        fail(f"the SB3 run of {workload.name} left no readable summary.json: {e}", log)
+    what = f"the SB3 run of {workload.name}"
+    record, summary, log = run_child([args.sb3_python, SB3_SCRIPT, config_path, run_dir], run_dir, what)
     if summary["num_timesteps"] != budget:
-        fail(f"the SB3 run of {workload.name} did {summary['num_timesteps']} env steps, not {budget}", log)
-    return {
-        "pair": pair, "side": "sb3", "wall_s": wall, "user_s": user, "sys_s": sys_s, "cpu_s": user + sys_s, "max_rss_mb": rss,
-        "train_s": summary["learn_s"], "env_steps": summary["num_timesteps"],
+        fail(f"{what} did {summary['num_timesteps']} env steps, not {budget}", log)
+    return record | {
+        "pair": pair, "side": "sb3", "train_s": summary["learn_s"], "env_steps": summary["num_timesteps"],
         "final_return_mean": summary["final_return_mean"], "threads": summary["versions"]["torch_threads"],
-        "backend": "torch", "load1_start": load,
+        "backend": "torch",
     }
 
 
