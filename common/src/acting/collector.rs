@@ -59,9 +59,10 @@ pub struct Collector {
     normalizer: Option<VecNormalize>,
     #[serde(skip)]
     scratch: Scratch,
-    /// Seconds spent stepping envs and acting since the last [`Collector::take_times`].
+    /// Seconds spent stepping envs and acting since the last [`Collector::take_times`], when
+    /// someone reads them ([`Collector::measure_phases`]); an actor's collector reads no clock.
     #[serde(skip)]
-    times: PhaseTimes,
+    times: Option<PhaseTimes>,
     /// `ppo-lstm`: each env's LSTM state `[h_pi, c_pi, h_vf, c_vf]` (E × state_dim), the state
     /// the next step feeds in (zeroed after a done step; docs/comparison-algorithms.md, "Recurrent acting and
     /// state0"). Empty for
@@ -117,7 +118,7 @@ impl Collector {
             last_game_over: Vec::new(),
             normalizer: None,
             scratch: Scratch::default(),
-            times: PhaseTimes::default(),
+            times: None,
             lstm_state: Vec::new(),
         })
     }
@@ -219,19 +220,31 @@ impl Collector {
             let (act, actions) = (&self.scratch.act, &self.scratch.actions);
             let rngs = &mut self.rngs;
             memory.advance(Acted { act, actions, rngs }, rollout, t)?;
-            self.times.policy_s += lap(&mut clock);
+            if let Some(times) = &mut self.times {
+                times.policy_s += lap(&mut clock);
+            }
             self.step_envs(&action_space, rollout, t)?;
-            self.times.env_s += lap(&mut clock);
+            if let Some(times) = &mut self.times {
+                times.env_s += lap(&mut clock);
+            }
             self.record_outcomes(memory, rollout, t)?;
         }
         let done = self.bootstrap_last(memory, rollout);
-        self.times.policy_s += lap(&mut clock);
+        if let Some(times) = &mut self.times {
+            times.policy_s += lap(&mut clock);
+        }
         done
     }
 
-    /// The seconds spent stepping envs and acting since the last call (`env_s`, `policy_s`).
+    /// From now on, time env stepping and acting for [`Collector::take_times`].
+    pub fn measure_phases(&mut self) {
+        self.times.get_or_insert_with(PhaseTimes::default);
+    }
+
+    /// The seconds spent stepping envs and acting since the last call (`env_s`, `policy_s`;
+    /// zero unless [`Collector::measure_phases`] was called).
     pub fn take_times(&mut self) -> PhaseTimes {
-        std::mem::take(&mut self.times)
+        self.times.as_mut().map(std::mem::take).unwrap_or_default()
     }
 
     /// Before the first step: scratch sizes, fresh memory for bridged envs restored from a

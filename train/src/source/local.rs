@@ -25,7 +25,7 @@ impl InProcess {
     /// A fresh collector for `config`, or the one a checkpoint kept; acting starts with the
     /// weights of `agent` at `version`.
     pub fn new(config: &TrainConfig, resumed: Option<Collector>, agent: &Agent, version: u64) -> Result<Self> {
-        let collector = match resumed {
+        let mut collector = match resumed {
             Some(c) => c,
             None => {
                 let c = Collector::new(&config.env, config.ppo.n_envs, config.n_options(), config.seed)?;
@@ -36,6 +36,8 @@ impl InProcess {
                 }
             }
         };
+        // The loop reports where in-process acting spends its time (summary.json's `time`).
+        collector.measure_phases();
         let rollout = Rollout::new(collector.shape(config.ppo.n_steps));
         Ok(Self {
             collector,
