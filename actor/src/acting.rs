@@ -1,5 +1,5 @@
 //! [`Acting`]: the acting loop of one session, newest weights → collect one chunk per env
-//! slice → send, until training is over.
+//! slice → send, until training is over. New weights are installed by [`crate::install`].
 use crate::failure::{fatal, lost, Failure};
 use crate::heartbeat::Heartbeat;
 use crate::kept::Kept;
@@ -8,7 +8,6 @@ use crate::run_setup::RunSetup;
 use crate::slice_envs::SliceEnvs;
 use anyhow::anyhow;
 use soap_common::model::InferenceNet;
-use soap_proto::Weights;
 use std::time::Duration;
 use tokio::runtime::Runtime;
 
@@ -44,7 +43,7 @@ impl Acting {
                 if w.finished {
                     return Ok(());
                 }
-                self.apply_weights(&w, run, envs)?;
+                self.install(&w, run, envs)?;
             }
             if beat.is_finished() {
                 return Ok(());
@@ -73,26 +72,5 @@ impl Acting {
             slice.sent(version);
             self.seq += 1;
         }
-    }
-
-    /// New weights: the async budget, the run's normalisation statistics, the network.
-    fn apply_weights(&mut self, w: &Weights, run: &RunSetup, envs: &mut [SliceEnvs]) -> Result<(), Failure> {
-        if w.chunk_budget > 0 {
-            self.per_version = w.chunk_budget as usize;
-        }
-        if let (Some(msg), true) = (&w.normalizer, run.config.ppo.normalize) {
-            let global = soap_proto::norm::from_wire(msg.clone())
-                .map_err(|e| fatal(anyhow!("normaliser from the learner: {e}")))?;
-            for s in envs.iter_mut() {
-                s.install_normalizer(&global);
-            }
-        }
-        if self.policy.as_ref().is_none_or(|(v, _)| *v != w.version) {
-            let tensors = soap_proto::weights::decode(&w.safetensors).map_err(fatal)?;
-            let net = InferenceNet::from_tensors(&run.spec, &tensors)
-                .map_err(|e| fatal(anyhow!("weights do not fit the network: {e}")))?;
-            self.policy = Some((w.version, net));
-        }
-        Ok(())
     }
 }

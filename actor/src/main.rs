@@ -6,6 +6,7 @@ mod acting;
 mod failure;
 mod grant;
 mod heartbeat;
+mod install;
 mod kept;
 mod link;
 mod logging;

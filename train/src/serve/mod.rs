@@ -7,6 +7,7 @@
 //! calling thread trains (candle blocks, so it stays off the runtime) and publishes each new
 //! weights version to a `watch` channel that every subscriber reads.
 pub mod assemble;
+mod chunks_in;
 pub mod counters;
 pub mod decoded_budget;
 pub mod episodes;
@@ -16,6 +17,7 @@ pub mod registry;
 pub mod server;
 pub mod service;
 pub mod shm_bridge;
+mod weights_out;
 
 use crate::progress::ProgressRow;
 use counters::{ActorTally, Counters};

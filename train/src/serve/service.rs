@@ -2,24 +2,22 @@
 //! for actors that are not on the learner's host (ARCHITECTURE.md, "Overview", "Distribution", "Reliability and
 //! security").
 //!
-//! Handlers only validate and hand over: a chunk is checked and decoded here, then queued for
-//! the training thread (bounded, so a fast actor is slowed by backpressure, not buffered
-//! without limit). Candle never runs on these tokio workers.
+//! The control-plane calls are handled here; the two data-plane streams are handled by
+//! [`super::chunks_in`] (trajectories in) and [`super::weights_out`] (weights out). Candle never
+//! runs on these tokio workers.
 use super::registry::{clean_label, IdentityError, RegisterError, MAX_LABEL_CHARS};
-use super::{admit, Shared};
+use super::{chunks_in, weights_out, Shared};
 use soap_proto::learner_server::Learner;
 use soap_proto::{
     EnvSlice, HeartbeatReply, HeartbeatRequest, Losses, RegisterReply, RegisterRequest, RunInfo, RunInfoRequest,
-    StatusReply, StatusRequest, StreamSummary, TrajectoryChunk, Transport, Weights, WeightsRequest,
+    StatusReply, StatusRequest, StreamSummary, TrajectoryChunk, Transport, WeightsRequest,
 };
 use std::sync::atomic::Ordering;
 use std::sync::Arc;
-use tokio::sync::mpsc;
-use tokio_stream::wrappers::ReceiverStream;
 use tonic::{Request, Response, Status, Streaming};
 
 /// Most envs one actor may ask for (a typo guard; sync runs are bounded by their slots anyway).
-const MAX_ACTOR_ENVS: u32 = 4096;
+pub(super) const MAX_ACTOR_ENVS: u32 = 4096;
 
 /// The service over the run's shared state. The token is checked in front of it
 /// ([`super::server`]), before a request body is read.
@@ -115,71 +113,18 @@ impl Learner for LearnerService {
         &self,
         request: Request<Streaming<TrajectoryChunk>>,
     ) -> Result<Response<StreamSummary>, Status> {
-        let mut stream = request.into_inner();
-        let mut accepted = 0;
-        loop {
-            let chunk = match stream.message().await {
-                Ok(Some(chunk)) => chunk,
-                Ok(None) => return Ok(Response::new(StreamSummary { accepted })),
-                Err(status) => {
-                    // Undecodable or over the size limit: refused before any of it was used.
-                    self.shared.counters.rejected_chunks.incr();
-                    // tonic reports an oversized message as OutOfRange; gRPC's code for a
-                    // message over the receiver's limit is RESOURCE_EXHAUSTED.
-                    if status.code() == tonic::Code::OutOfRange {
-                        return Err(Status::resource_exhausted(format!(
-                            "chunk refused: {}",
-                            status.message()
-                        )));
-                    }
-                    return Err(status);
-                }
-            };
-            // Room for its decoded form among the chunks waiting for the queue, before decoding.
-            let held = self
-                .shared
-                .decoded_budget
-                .reserve(&self.shared.spec, &chunk, MAX_ACTOR_ENVS)
-                .await
-                .ok_or_else(|| Status::unavailable("the learner is shutting down"))?;
-            // None: a chunk of a slice its sender just handed back, dropped and counted.
-            let Some(inbound) = admit(&self.shared, chunk, Transport::Grpc)? else {
-                continue;
-            };
-            self.shared
-                .chunks
-                .send(inbound)
-                .await
-                .map_err(|_| Status::unavailable("the learner is shutting down"))?;
-            // Queued: the queue's capacity bounds it from here.
-            drop(held);
-            accepted += 1;
-        }
+        chunks_in::receive(&self.shared, request.into_inner())
+            .await
+            .map(Response::new)
     }
 
-    type SubscribeWeightsStream = ReceiverStream<Result<Weights, Status>>;
+    type SubscribeWeightsStream = weights_out::WeightsStream;
 
     async fn subscribe_weights(
         &self,
         _request: Request<WeightsRequest>,
     ) -> Result<Response<Self::SubscribeWeightsStream>, Status> {
-        let (tx, rx) = mpsc::channel(2);
-        let mut weights = self.shared.weights.subscribe();
-        tokio::spawn(async move {
-            loop {
-                // Latest wins: a slow subscriber skips versions rather than queueing them. The
-                // clone shares the version's safetensors bytes (`Bytes`), it does not copy them.
-                let current = weights.borrow_and_update().clone();
-                let finished = current.finished;
-                if tx.send(Ok(Weights::clone(&current))).await.is_err() || finished {
-                    break;
-                }
-                if weights.changed().await.is_err() {
-                    break;
-                }
-            }
-        });
-        Ok(Response::new(ReceiverStream::new(rx)))
+        Ok(Response::new(weights_out::subscribe(&self.shared)))
     }
 
     async fn heartbeat(&self, request: Request<HeartbeatRequest>) -> Result<Response<HeartbeatReply>, Status> {

@@ -6,11 +6,15 @@
 //! bridge thread does the same for shared memory; the training thread calls [`Actors::next`],
 //! which waits on the queue, so candle never runs on a tokio worker. Synchronous runs take
 //! exactly one chunk per env slot and version ([`SyncBatch`]); asynchronous runs take recent
-//! chunks of any version ([`AsyncBatch`]).
+//! chunks of any version ([`AsyncBatch`]). Chunks come in through [`chunks_in`]; weights go out
+//! through [`weights_out`].
+mod chunks_in;
+mod weights_out;
+
 use super::{Collected, RolloutSource};
 use crate::agent::Agent;
 use crate::checkpoint::SourceState;
-use crate::serve::assemble::{AsyncBatch, Offer, SyncBatch};
+use crate::serve::assemble::{AsyncBatch, SyncBatch};
 use crate::serve::counters::Counters;
 use crate::serve::decoded_budget::{DecodedBudget, MAX_WAITING_DECODED_BYTES};
 use crate::serve::episodes::EpisodeTracker;
@@ -24,7 +28,7 @@ use soap_common::normalize::NormStats;
 use soap_common::trajectory::Rollout;
 use soap_envs::{EpisodeInfo, Space, VecEnv};
 use soap_proto::chunk::ChunkSpec;
-use soap_proto::{EnvSpec, RunInfo, Weights};
+use soap_proto::{EnvSpec, RunInfo};
 use std::path::Path;
 use std::sync::atomic::Ordering;
 use std::sync::{Arc, Mutex};
@@ -34,8 +38,6 @@ use tokio::sync::{mpsc, watch};
 use tokio::task::JoinHandle;
 use tokio_util::sync::CancellationToken;
 
-/// How often the wait for chunks wakes to expire silent actors and re-announce the budget.
-const TICK: Duration = Duration::from_millis(100);
 /// How long actors get to see the final "finished" weights before the server stops.
 const FAREWELL: Duration = Duration::from_millis(1500);
 /// Longest wait for open gRPC streams to close at shutdown.
@@ -132,115 +134,15 @@ impl Actors {
             shutdown,
         })
     }
-
-    /// Expires silent actors, re-announces a changed async budget, notes exited local actors.
-    fn housekeeping(&mut self) {
-        let mut registry = self.shared.registry.lock().expect("registry lock");
-        registry.expire(self.opts.actor_timeout);
-        // Nobody can be late before the version itself is older than the deadline.
-        if self.opts.sync
-            && self.published.elapsed() > self.opts.chunk_timeout
-            && registry.expire_chunkless(&self.sync_batch.missing(), self.published, self.opts.chunk_timeout) > 0
-        {
-            // The adopters get the whole deadline for the slots they just took over.
-            self.published = Instant::now();
-        }
-        drop(registry);
-        let chunk_budget = self.budget();
-        if !self.opts.sync && chunk_budget != self.shared.weights.borrow().chunk_budget {
-            // Actors came or went: re-announce this version with the new budget, so the
-            // others cover a lost actor's share instead of waiting for a version that needs it.
-            let w = Weights {
-                chunk_budget,
-                ..Weights::clone(&self.shared.weights.borrow())
-            };
-            self.shared.weights.send_replace(Arc::new(w));
-        }
-        if let Some(c) = self.children.as_mut() {
-            c.reap();
-        }
-    }
-
-    /// Offers one admitted chunk to the batch of this mode.
-    fn offer(&mut self, mut inbound: Inbound) {
-        // Every admitted chunk's steps were taken by an env, stale or not: the tracker sees all.
-        let episodes = self.tracker.observe(&inbound);
-        let report = inbound.normalizer_report.take();
-        let offer = if self.opts.sync {
-            self.sync_batch.offer(inbound.header.first_env, inbound.rollout)
-        } else {
-            self.async_batch.offer(inbound.rollout, self.version)
-        };
-        // Episodes count when their steps are trained on, so returns describe the data used.
-        match offer {
-            Offer::Taken => {
-                self.pending.extend(episodes);
-                // A report counts with the data trained on, so an actor's weight in the
-                // statistics is its share of the batches: reports of stale or duplicate chunks
-                // (which an actor could repeat without limit) are not merged.
-                if let (Some(global), Some(report)) = (self.normalizer.as_mut(), report.as_ref()) {
-                    global.merge(report);
-                }
-            }
-            Offer::Stale => self.shared.counters.stale_chunks.incr(),
-        }
-    }
-
-    /// The async chunk budget for the actors connected now (0 in sync mode).
-    fn budget(&self) -> u32 {
-        if self.opts.sync {
-            0
-        } else {
-            let reg = self.shared.registry.lock().expect("registry lock");
-            reg.chunk_budget(self.shared.config.ppo.n_envs, self.opts.budget_slack)
-        }
-    }
 }
 
 impl RolloutSource for Actors {
     fn next(&mut self) -> Result<Option<Collected<'_>>> {
-        loop {
-            let taken = if self.opts.sync {
-                self.sync_batch.take()
-            } else {
-                let stale = self.async_batch.drop_stale(self.version) as u64;
-                if stale > 0 {
-                    self.shared.counters.stale_chunks.add(stale);
-                }
-                self.async_batch.take()
-            };
-            if let Some(rollout) = taken {
-                self.ready = Some((rollout, std::mem::take(&mut self.pending)));
-                let (rollout, episodes) = self.ready.as_ref().expect("just set");
-                return Ok(Some(Collected { rollout, episodes }));
-            }
-            if self.shutdown.is_cancelled() {
-                return Ok(None);
-            }
-            self.housekeeping();
-            let Some(rx) = self.chunks.as_mut() else {
-                return Ok(None);
-            };
-            let shutdown = self.shutdown.clone();
-            let inbound = self.runtime.block_on(async {
-                tokio::select! {
-                    _ = shutdown.cancelled() => None,
-                    r = tokio::time::timeout(TICK, rx.recv()) => r.ok().flatten(),
-                }
-            });
-            if let Some(inbound) = inbound {
-                self.offer(inbound);
-            }
-        }
+        self.take_rollout()
     }
 
     fn publish(&mut self, agent: &Agent, version: u64) -> Result<()> {
-        self.version = version;
-        self.published = Instant::now();
-        self.shared.version.store(version, Ordering::SeqCst);
-        let w = weights_message(agent, version, &self.normalizer, false, self.budget())?;
-        self.shared.weights.send_replace(Arc::new(w));
-        Ok(())
+        self.announce(agent, version)
     }
 
     fn report(&mut self, progress: &Progress) {
@@ -259,12 +161,7 @@ impl RolloutSource for Actors {
         // handler, the shm bridge) so shutdown cannot wait on a full queue.
         if finished {
             self.shared.finished.store(true, Ordering::SeqCst);
-            match weights_message(agent, version, &self.normalizer, true, 0) {
-                Ok(w) => {
-                    self.shared.weights.send_replace(Arc::new(w));
-                }
-                Err(e) => tracing::error!("cannot encode the final weights: {e:#}"),
-            }
+            self.announce_finished(agent, version);
         }
         self.chunks = None;
         // Local actors exit once they hear it (else they are stopped: a restarted learner
@@ -308,7 +205,7 @@ fn shared_state(
     let spec = chunk_spec(config, probe);
     let info = run_info(config, opts, &spec, run_id);
     let (chunk_tx, chunk_rx) = mpsc::channel::<Inbound>(opts.queue_chunks);
-    let first = weights_message(agent, version, normalizer, false, if opts.sync { 0 } else { 1 })?;
+    let first = weights_out::weights_message(agent, version, normalizer, false, if opts.sync { 0 } else { 1 })?;
     let (weights_tx, _) = watch::channel(Arc::new(first));
     let counters = Arc::new(Counters::default());
     let shared = Arc::new(Shared {
@@ -419,21 +316,4 @@ fn run_info(config: &TrainConfig, opts: &ServeOptions, spec: &ChunkSpec, run_id:
         max_chunk_bytes: opts.max_chunk_bytes as u64,
         finished: false,
     }
-}
-
-/// One weights version as actors receive it: parameters and the statistics to normalise with.
-fn weights_message(
-    agent: &Agent,
-    version: u64,
-    normalizer: &Option<NormStats>,
-    finished: bool,
-    chunk_budget: u32,
-) -> Result<Weights> {
-    Ok(Weights {
-        version,
-        safetensors: agent.weights_bytes()?.into(),
-        finished,
-        normalizer: normalizer.as_ref().map(soap_proto::norm::to_wire),
-        chunk_budget,
-    })
 }
