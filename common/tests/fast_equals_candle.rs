@@ -19,11 +19,15 @@ use soap_common::config::Algo;
 use soap_common::fast::synthetic::behaviour_minibatch;
 use soap_common::fast::{FastTrainer, FlatBatch};
 use soap_common::loss::{LossCoefs, LossOutput, Minibatch};
-use soap_common::model::{OptionPolicy, PolicySpec};
+use soap_common::model::{Features, OptionPolicy, PolicySpec};
 use soap_common::optim::{clip_grad_norm, sorted_vars, Adam, AdamConfig, FlatParams, NormSum};
 use soap_envs::Space;
 
 const TOL: f64 = 1e-5;
+/// The L2 difference under which a gradient tensor agrees whatever its norm: one that is nearly
+/// zero (a saturated switch gate on a CnnPolicy, ‖g‖ ~ 1e-4 where the others are 1–100) has no
+/// meaningful relative error in f32.
+const ABS_FLOOR: f64 = 1e-7;
 const B: usize = 64;
 const MAX_NORM: f64 = 0.3;
 
@@ -78,6 +82,10 @@ fn close(what: &str, got: f64, want: f64) {
     );
 }
 
+fn l2(a: &[f32]) -> f64 {
+    a.iter().map(|y| f64::from(*y).powi(2)).sum::<f64>().sqrt()
+}
+
 fn rel_l2(a: &[f32], b: &[f32]) -> f64 {
     let diff: f64 = a
         .iter()
@@ -113,7 +121,14 @@ fn check_case(case: &Case, seed: u64) {
     let mb = behaviour_batch(&model, case.algo, seed + 2);
     // Enough change that some samples leave the clip band and some stay in it (PPO's single
     // ratio moves more than SOAP's option mixture for the same noise).
-    perturb(&varmap, if case.algo == Algo::Ppo { 0.07 } else { 0.3 }, seed + 3);
+    // A NatureCNN's features move far more for the same noise on every one of its weights.
+    let noise = match (spec.features, case.algo) {
+        (Features::NatureCnn { .. }, Algo::Ppo) => 0.01,
+        (Features::NatureCnn { .. }, _) => 0.02,
+        (Features::Flatten, Algo::Ppo) => 0.07,
+        (Features::Flatten, _) => 0.3,
+    };
+    perturb(&varmap, noise, seed + 3);
 
     let out = candle_loss(case.algo, &model, &mb);
     let grads = out.loss.backward().unwrap();
@@ -127,7 +142,11 @@ fn check_case(case: &Case, seed: u64) {
             &COEFS,
         )
         .unwrap();
-    let label = format!("{:?} {:?}/{:?} threads {}", case.algo, case.obs, case.act, case.threads);
+    let obs = match (&case.obs, spec.features) {
+        (_, Features::NatureCnn { shape }) => format!("image {shape:?}"),
+        (obs, Features::Flatten) => format!("{obs:?}"),
+    };
+    let label = format!("{:?} {obs}/{:?} threads {}", case.algo, case.act, case.threads);
     close(
         &format!("{label} loss"),
         f64::from(got.loss),
@@ -171,9 +190,11 @@ fn check_case(case: &Case, seed: u64) {
                     .unwrap()
                     .to_vec1()
                     .unwrap();
-                let err = rel_l2(&fast.grads()[range.clone()], &want);
+                let got = &fast.grads()[range.clone()];
+                let err = rel_l2(got, &want);
+                let abs = err * l2(&want);
                 assert!(
-                    err <= TOL,
+                    err <= TOL || abs <= ABS_FLOOR,
                     "{label}: gradient of {name} differs by {err:e} (relative L2)"
                 );
                 compared += 1;
@@ -251,15 +272,77 @@ fn other_network_shapes_and_thread_counts_agree() {
     }
 }
 
+/// A small image (2 × 36 × 36, the least NatureCNN's three convolutions take) with raw pixel
+/// values 0..=255.
+const IMAGE: [usize; 3] = [2, 36, 36];
+
+fn image_space() -> Space {
+    let len = IMAGE.iter().product();
+    Space::Box {
+        low: vec![0.0; len],
+        high: vec![255.0; len],
+    }
+}
+
+/// CnnPolicy as rl-zoo's Atari entry has it: NatureCNN features, no hidden layers after them.
+fn cnn_policy(s: &mut PolicySpec) {
+    s.features = Features::NatureCnn { shape: IMAGE };
+    s.pi_hidden = vec![];
+    s.vf_hidden = vec![];
+    s.transition_hidden = vec![];
+}
+
+/// NatureCNN features under hidden layers (the gradient of the features sums over three trunks).
+fn cnn_with_trunks(s: &mut PolicySpec) {
+    s.features = Features::NatureCnn { shape: IMAGE };
+    s.pi_hidden = vec![32];
+    s.vf_hidden = vec![16, 8];
+    s.transition_hidden = vec![24];
+}
+
+/// The NatureCNN of the fast path (im2col + GEMM per sample, /255 folded into the first
+/// convolution) against candle's: losses, scalars and every gradient, the convolutions' included.
+#[test]
+fn nature_cnn_losses_and_gradients_equal_the_candle_path() {
+    let mut seed = 300;
+    for algo in [Algo::Soap, Algo::Ppoem, Algo::Ppo] {
+        for (edit, threads) in [
+            (cnn_policy as fn(&mut PolicySpec), 1),
+            (cnn_policy, 2),
+            (cnn_with_trunks, 3),
+        ] {
+            seed += 10;
+            check_case(
+                &Case {
+                    algo,
+                    obs: image_space(),
+                    act: Space::Discrete(4),
+                    threads,
+                    spec_edit: edit,
+                },
+                seed,
+            );
+        }
+    }
+}
+
+/// Five clipped Adam steps of SOAP on a CnnPolicy: both paths land on the same parameters.
+#[test]
+fn clipped_adam_steps_on_a_nature_cnn_track_the_candle_path() {
+    let mut spec = PolicySpec::new(4, image_space(), Space::Discrete(4));
+    cnn_policy(&mut spec);
+    clipped_adam_steps_agree(&spec, 1.0);
+}
+
 /// Five clipped Adam steps (max_grad_norm 0.3) on the same minibatches: the parameters of both
 /// paths stay together, and the fast path repeats itself bit for bit; also with π_ψ's rate
 /// scaled (`options.transition_lr_scale`), which must move π_ψ further and nothing else.
 #[test]
 fn clipped_adam_steps_track_the_candle_path_and_are_deterministic() {
-    let plain = clipped_adam_steps_agree(1.0);
-    let scaled = clipped_adam_steps_agree(3.0);
-    let varmap = VarMap::new();
     let spec = PolicySpec::new(4, Space::Discrete(5), Space::Discrete(2));
+    let plain = clipped_adam_steps_agree(&spec, 1.0);
+    let scaled = clipped_adam_steps_agree(&spec, 3.0);
+    let varmap = VarMap::new();
     OptionPolicy::new(&spec, &varmap, 3).unwrap();
     let flat = FlatParams::new(&varmap).unwrap();
     let norm = |d: &[f32], r: std::ops::Range<usize>| d[r].iter().map(|x| f64::from(*x).powi(2)).sum::<f64>().sqrt();
@@ -280,9 +363,8 @@ fn clipped_adam_steps_track_the_candle_path_and_are_deterministic() {
 }
 
 /// The parameter change of five clipped steps with π_ψ's learning rate times `scale`, after
-/// checking that the fast path gives the candle path's change.
-fn clipped_adam_steps_agree(scale: f64) -> Vec<f32> {
-    let spec = PolicySpec::new(4, Space::Discrete(5), Space::Discrete(2));
+/// checking that the fast path gives the candle path's change on `spec`'s network.
+fn clipped_adam_steps_agree(spec: &PolicySpec, scale: f64) -> Vec<f32> {
     let adam_for = |params: &FlatParams| {
         let mut adam = Adam::new(params, AdamConfig::default());
         assert!(adam.scale_lr("transition.", scale) > 0);
@@ -290,11 +372,11 @@ fn clipped_adam_steps_agree(scale: f64) -> Vec<f32> {
     };
     let run_fast = |threads: usize| {
         let varmap = VarMap::new();
-        let model = OptionPolicy::new(&spec, &varmap, 3).unwrap();
+        let model = OptionPolicy::new(spec, &varmap, 3).unwrap();
         let batches: Vec<_> = (0..5).map(|k| behaviour_batch(&model, Algo::Soap, 40 + k)).collect();
         let mut params = FlatParams::new(&varmap).unwrap();
         let mut adam = adam_for(&params);
-        let mut fast = FastTrainer::new(&spec, &params, threads).unwrap();
+        let mut fast = FastTrainer::new(spec, &params, threads).unwrap();
         let mut norms = Vec::new();
         for mb in &batches {
             fast.loss_and_grad(
@@ -310,7 +392,7 @@ fn clipped_adam_steps_agree(scale: f64) -> Vec<f32> {
         (params.values, norms, adam.state())
     };
     let varmap = VarMap::new();
-    let model = OptionPolicy::new(&spec, &varmap, 3).unwrap();
+    let model = OptionPolicy::new(spec, &varmap, 3).unwrap();
     let mut params = FlatParams::new(&varmap).unwrap();
     let init = params.values.clone();
     let batches: Vec<_> = (0..5).map(|k| behaviour_batch(&model, Algo::Soap, 40 + k)).collect();

@@ -55,16 +55,18 @@ pub struct Updater {
 }
 
 /// Whether the fast path implements `algo` on `agent`'s network: not PPOC, DAC (sampled
-/// options) or `ppo-lstm`, only MLP trunks on flattened observations (no NatureCNN, no empty
-/// trunk), and only a model on the CPU (the fast path is CPU code; ARCHITECTURE.md, "CUDA").
+/// options) or `ppo-lstm`; MLP trunks on flattened observations (no empty trunk there) or a
+/// NatureCNN, and only a model on the CPU (the fast path is CPU code; ARCHITECTURE.md, "CUDA").
 fn fast_covers(algo: Algo, agent: &Agent) -> bool {
     let spec = &agent.spec;
-    let mlp = agent.model.device().is_cpu()
-        && spec.features == Features::Flatten
-        && [&spec.pi_hidden, &spec.vf_hidden, &spec.transition_hidden]
+    // Flattened inputs with hidden layers everywhere, or a NatureCNN (whose trunks may be empty).
+    let net = match spec.features {
+        Features::Flatten => [&spec.pi_hidden, &spec.vf_hidden, &spec.transition_hidden]
             .iter()
-            .all(|w| !w.is_empty());
-    mlp && !(algo.samples_options() || algo.is_recurrent())
+            .all(|w| !w.is_empty()),
+        Features::NatureCnn { .. } => true,
+    };
+    agent.model.device().is_cpu() && net && !(algo.samples_options() || algo.is_recurrent())
 }
 
 impl Updater {
@@ -107,9 +109,8 @@ impl Updater {
     }
 
     /// As [`Updater::with_engine`] for `algo` on `spec`'s network: the fast path covers SOAP,
-    /// PPOEM and PPO on MLPs only, so PPOC, DAC, `ppo-lstm` (no LSTM in the fast path) and
-    /// NatureCNN policies run on candle whatever `backend` says (and summary.json records
-    /// "candle").
+    /// PPOEM and PPO on MLPs and NatureCNNs, so PPOC, DAC and `ppo-lstm` (no LSTM in the fast
+    /// path) run on candle whatever `backend` says (and summary.json records "candle").
     pub fn with_engine_for(self, algo: Algo, agent: &Agent, backend: Backend, threads: usize) -> Self {
         let backend = if fast_covers(algo, agent) {
             backend

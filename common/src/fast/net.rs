@@ -8,11 +8,12 @@
 
 use super::FastError;
 use crate::layers::minibatch::act_backward;
-use crate::layers::{Band, BandMut, Linear, Trunk};
+use crate::layers::{Band, BandMut, Cnn, CnnWork, Conv, Linear, Trunk};
 use crate::model::layout::{LinearLayer, NetLayers, NetLayout, LOG_STD, TRANSITION};
+use crate::model::nature_cnn::{CnnLayout, ConvLayer};
 use crate::model::transition::PSI_SMOOTHING;
 use crate::model::Activation;
-use crate::model::{ActionKind, ModelError, PolicySpec};
+use crate::model::{ActionKind, Features, ModelError, PolicySpec};
 use crate::optim::FlatParams;
 use soap_envs::Space;
 
@@ -44,6 +45,16 @@ fn linear(params: &FlatParams, layer: &LinearLayer) -> Result<Linear, ModelError
     ))
 }
 
+/// The place of `layer`'s kernel and bias in `params`.
+fn conv(params: &FlatParams, layer: &ConvLayer) -> Result<Conv, ModelError> {
+    let (out, pl) = (layer.geometry.out_channels, layer.geometry.patch_len());
+    Ok(Conv::at(
+        layer,
+        offset(params, &layer.weight(), &[out, pl])?,
+        offset(params, &layer.bias(), &[out])?,
+    ))
+}
+
 /// π_ψ's layers after its trunk.
 #[derive(Clone, Debug)]
 struct TransitionPlan {
@@ -68,6 +79,8 @@ pub struct NetPlan {
     obs_space: Space,
     raw_obs: usize,
     feat: usize,
+    /// The image features extractor (CnnPolicy).
+    cnn: Option<Cnn>,
     policy: Trunk,
     action_head: Linear,
     log_std: Option<usize>,
@@ -81,6 +94,10 @@ pub struct NetPlan {
 pub struct Workspace {
     rows: usize,
     feats: Vec<f32>,
+    /// The NatureCNN's outputs and scratch.
+    cnn: CnnWork,
+    /// dL/d(features), summed over every trunk (NatureCNN only).
+    dfeats: Vec<f32>,
     pi_h: Vec<Vec<f32>>,
     vf_h: Vec<Vec<f32>>,
     tr_h: Vec<Vec<f32>>,
@@ -140,6 +157,13 @@ impl NetPlan {
             value_head,
             transition,
         } = layout.build(|t| Trunk::build(t, |l| linear(params, l)), |l| linear(params, l))?;
+        let cnn = match spec.features {
+            Features::Flatten => None,
+            Features::NatureCnn { shape } => {
+                let layout = CnnLayout::nature(shape).map_err(ModelError::InvalidSpec)?;
+                Some(Cnn::build(&layout, |c| conv(params, c), |l| linear(params, l))?)
+            }
+        };
         let transition = transition
             .zip(layout.transition.as_ref())
             .map(|(t, desc)| TransitionPlan {
@@ -158,6 +182,7 @@ impl NetPlan {
             obs_space: spec.obs_space.clone(),
             raw_obs: spec.raw_obs_dim(),
             feat,
+            cnn,
             policy,
             action_head,
             log_std,
@@ -181,7 +206,8 @@ impl NetPlan {
             }
             _ => 0,
         };
-        self.policy.macs() + self.value.macs() + heads + tr
+        let cnn = self.cnn.as_ref().map_or(0, Cnn::macs);
+        cnn + self.policy.macs() + self.value.macs() + heads + tr
     }
 
     /// Whether the spec has a transition model.
@@ -212,12 +238,21 @@ impl NetPlan {
         let rows = obs.len() / self.raw_obs;
         let n = self.n;
         ws.rows = rows;
-        self.features(obs, rows, &mut ws.feats);
+        match &self.cnn {
+            Some(cnn) => cnn.forward(params, obs, rows, &mut ws.cnn, &mut ws.feats),
+            None => self.features(obs, rows, &mut ws.feats),
+        }
         self.policy.forward(params, &ws.feats, rows, &mut ws.pi_h);
         let head = &self.action_head;
         ws.head.resize(rows * head.out, 0.0);
         let y = BandMut::new(&mut ws.head, head.out);
-        head.forward(params, Band::new(last(&ws.pi_h), head.inp), y, rows, None);
+        head.forward(
+            params,
+            Band::new(trunk_out(&ws.pi_h, &ws.feats), head.inp),
+            y,
+            rows,
+            None,
+        );
         ws.log_pi.resize(rows * n, 0.0);
         ws.entropy.resize(rows * n, 0.0);
         match self.kind {
@@ -261,7 +296,7 @@ impl NetPlan {
         let vh = &self.value_head;
         ws.values.resize(rows * n, 0.0);
         let y = BandMut::new(&mut ws.values, vh.out);
-        vh.forward(params, Band::new(last(&ws.vf_h), vh.inp), y, rows, None);
+        vh.forward(params, Band::new(trunk_out(&ws.vf_h, &ws.feats), vh.inp), y, rows, None);
         ws.psi.resize(rows * n * n, 0.0);
         ws.p.resize(rows * n * n, 0.0);
         match (&self.transition, with_transition) {
@@ -290,7 +325,7 @@ impl NetPlan {
         let xw = x_dim + width;
         tr.trunk.forward(params, &ws.feats, rows, &mut ws.tr_h);
         let hid = tr.trunk.out();
-        let trunk_out = last(&ws.tr_h);
+        let trunk_out = trunk_out(&ws.tr_h, &ws.feats);
         ws.x0.resize(rows * x_dim, 0.0);
         for (b, row) in ws.x0.chunks_exact_mut(x_dim).enumerate() {
             row[..hid].copy_from_slice(&trunk_out[b * hid..(b + 1) * hid]);
@@ -346,8 +381,9 @@ impl NetPlan {
     }
 
     /// Writes into `grads` the gradient of the loss whose output gradients the loss put in `ws`
-    /// (`dp` when `with_transition`, plus `dlog_pi`, `dentropy`, `dvalues`).
-    pub fn backward(&self, params: &[f32], grads: &mut [f32], ws: &mut Workspace, with_transition: bool) {
+    /// (`dp` when `with_transition`, plus `dlog_pi`, `dentropy`, `dvalues`); `obs` are the raw
+    /// observations of the last [`NetPlan::forward`].
+    pub fn backward(&self, params: &[f32], grads: &mut [f32], ws: &mut Workspace, obs: &[f32], with_transition: bool) {
         let (rows, n) = (ws.rows, self.n);
         if with_transition {
             // p = ψ·e with e = exp(log π): de = Σ_z' dp·ψ, dlog π = de·e, dψ = dp·e.
@@ -360,15 +396,37 @@ impl NetPlan {
             }
         }
         self.action_backward(params, grads, ws);
-        head_backward(&self.action_head, params, grads, &ws.pi_h, &ws.head, rows, &mut ws.d1);
-        self.policy
-            .backward(params, grads, (&ws.feats, &ws.pi_h), rows, &mut ws.d1, &mut ws.d2);
-        head_backward(&self.value_head, params, grads, &ws.vf_h, &ws.dvalues, rows, &mut ws.d1);
-        self.value
-            .backward(params, grads, (&ws.feats, &ws.vf_h), rows, &mut ws.d1, &mut ws.d2);
+        if self.cnn.is_some() {
+            ws.dfeats.clear();
+            ws.dfeats.resize(rows * self.feat, 0.0);
+        }
+        let want_dfeats = self.cnn.is_some();
+        let pi_out = trunk_out(&ws.pi_h, &ws.feats);
+        head_backward(&self.action_head, params, grads, pi_out, &ws.head, rows, &mut ws.d1);
+        self.policy.backward(
+            params,
+            grads,
+            (&ws.feats, &ws.pi_h),
+            rows,
+            (&mut ws.d1, &mut ws.d2),
+            want_dfeats.then_some(ws.dfeats.as_mut_slice()),
+        );
+        let vf_out = trunk_out(&ws.vf_h, &ws.feats);
+        head_backward(&self.value_head, params, grads, vf_out, &ws.dvalues, rows, &mut ws.d1);
+        self.value.backward(
+            params,
+            grads,
+            (&ws.feats, &ws.vf_h),
+            rows,
+            (&mut ws.d1, &mut ws.d2),
+            want_dfeats.then_some(ws.dfeats.as_mut_slice()),
+        );
 
         if let (Some(tr), true) = (&self.transition, with_transition) {
             self.transition_backward(tr, params, grads, ws);
+        }
+        if let Some(cnn) = &self.cnn {
+            cnn.backward(params, grads, (obs, &ws.feats), rows, &mut ws.cnn, &mut ws.dfeats);
         }
     }
 
@@ -480,8 +538,15 @@ impl NetPlan {
         for b in 0..rows {
             ws.d1[b * hid..(b + 1) * hid].copy_from_slice(&ws.dx[b * x_dim..b * x_dim + hid]);
         }
-        tr.trunk
-            .backward(params, grads, (&ws.feats, &ws.tr_h), rows, &mut ws.d1, &mut ws.d2);
+        let want_dfeats = self.cnn.is_some();
+        tr.trunk.backward(
+            params,
+            grads,
+            (&ws.feats, &ws.tr_h),
+            rows,
+            (&mut ws.d1, &mut ws.d2),
+            want_dfeats.then_some(ws.dfeats.as_mut_slice()),
+        );
     }
 
     /// Features of raw observations: one-hot for discrete (a zero row when out of range), the
@@ -509,13 +574,12 @@ fn head_backward(
     head: &Linear,
     params: &[f32],
     grads: &mut [f32],
-    trunk_h: &[Vec<f32>],
+    trunk_out: &[f32],
     dz: &[f32],
     rows: usize,
     d_trunk: &mut Vec<f32>,
 ) {
     d_trunk.resize(rows * head.inp, 0.0);
-    let trunk_out = last(trunk_h);
     let dx = BandMut::new(d_trunk, head.inp);
     head.backward(
         params,
@@ -529,6 +593,12 @@ fn head_backward(
 
 fn last(hs: &[Vec<f32>]) -> &[f32] {
     hs.last().map_or(&[], |h| h.as_slice())
+}
+
+/// A trunk's output: its last layer's, or the features themselves for an empty trunk (SB3's
+/// `net_arch=[]`, CnnPolicy's default).
+fn trunk_out<'a>(hs: &'a [Vec<f32>], feats: &'a [f32]) -> &'a [f32] {
+    hs.last().map_or(feats, |h| h.as_slice())
 }
 
 /// A discrete action index, checked.

@@ -9,7 +9,7 @@ use rand_distr::StandardNormal;
 
 use crate::config::Algo;
 use crate::loss::Minibatch;
-use crate::model::OptionPolicy;
+use crate::model::{Features, OptionPolicy};
 use soap_envs::Space;
 
 fn randn(rng: &mut ChaCha8Rng, len: usize, scale: f32) -> Vec<f32> {
@@ -36,9 +36,12 @@ pub fn behaviour_minibatch(model: &OptionPolicy, algo: Algo, b: usize, seed: u64
     let spec = model.spec().clone();
     let n = spec.n_options;
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let obs = match &spec.obs_space {
-        Space::Discrete(k) => (0..b).map(|_| rng.random_range(0..*k) as f32).collect(),
-        Space::Box { low, .. } => randn(&mut rng, b * low.len(), 1.0),
+    let obs = match (&spec.obs_space, spec.features) {
+        (_, Features::NatureCnn { shape }) => (0..b * shape.iter().product::<usize>())
+            .map(|_| rng.random_range(0..=255u8) as f32)
+            .collect(),
+        (Space::Discrete(k), _) => (0..b).map(|_| rng.random_range(0..*k) as f32).collect(),
+        (Space::Box { low, .. }, _) => randn(&mut rng, b * low.len(), 1.0),
     };
     let obs = t(obs, &[b, spec.raw_obs_dim()])?;
     let actions = match &spec.action_space {

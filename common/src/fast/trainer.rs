@@ -160,7 +160,7 @@ impl FastTrainer {
                 plan.forward(params, ws, obs, actions, with_transition)?;
                 slot.sums = loss(ws, mb, adv, rows, n, c);
                 let forward = lap(&mut clock);
-                plan.backward(params, &mut slot.grads, ws, with_transition);
+                plan.backward(params, &mut slot.grads, ws, obs, with_transition);
                 slot.secs = (forward, lap(&mut clock));
                 Ok(())
             };

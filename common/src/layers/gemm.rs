@@ -96,6 +96,12 @@ impl<'a> ViewMut<'a> {
 
 /// `c = a·b`, or `c += a·b` when `accumulate`.
 pub fn matmul(c: ViewMut<'_>, a: View<'_>, b: View<'_>, accumulate: bool) {
+    matmul_scaled(c, a, b, accumulate, 1.0);
+}
+
+/// `c = scale·a·b`, or `c += scale·a·b` when `accumulate` (the scale is the kernel's own
+/// factor on the product, so it costs nothing).
+pub fn matmul_scaled(c: ViewMut<'_>, a: View<'_>, b: View<'_>, accumulate: bool, scale: f32) {
     assert_eq!((a.rows, b.cols), (c.rows, c.cols), "matmul output shape");
     assert_eq!(a.cols, b.rows, "matmul inner dimension");
     let (m, n, k) = (c.rows, c.cols, a.cols);
@@ -129,7 +135,7 @@ pub fn matmul(c: ViewMut<'_>, a: View<'_>, b: View<'_>, accumulate: bool) {
             b.cs as isize,
             b.rs as isize,
             1.0,
-            1.0,
+            scale,
             false,
             false,
             false,

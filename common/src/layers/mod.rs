@@ -8,10 +8,14 @@
 //! # Layout
 //! - [`linear`]: [`Linear`], a layer's shape and place.
 //! - [`trunk`]: [`Trunk`], `h_k = act(W_k·h_{k−1} + b_k)`, with both kernels' passes.
+//! - [`conv`]: [`Conv`], one convolution of one sample as im2col + GEMM, and its backward.
+//! - [`cnn`]: [`Cnn`], the NatureCNN features extractor over many rows, and its backward.
 //! - [`sample`]: [`ActingParams`] (weights stored transposed) and the one-sample kernel.
 //! - [`minibatch`]: the GEMM forward and backward with its bias-and-activation pass.
 //! - [`gemm`]: bounds-checked strided matrix products.
 //! - [`tanh`]: a tanh the compiler vectorises.
+pub mod cnn;
+pub mod conv;
 pub mod gemm;
 pub mod linear;
 pub mod minibatch;
@@ -19,6 +23,8 @@ pub mod sample;
 pub mod tanh;
 pub mod trunk;
 
+pub use cnn::{Cnn, CnnWork};
+pub use conv::Conv;
 pub use linear::Linear;
 pub use minibatch::{Band, BandMut};
 pub use sample::ActingParams;

@@ -73,20 +73,29 @@ impl Trunk {
     }
 
     /// Training: from `dh` = dL/d(last output) (consumed), writes the trunk's parameter
-    /// gradients; `x` is the trunk's input and `hs` each layer's output from [`Trunk::forward`].
+    /// gradients, and adds dL/dx into `dx` when asked (the features of a NatureCNN need it);
+    /// `x` is the trunk's input and `hs` each layer's output from [`Trunk::forward`].
     pub fn backward(
         &self,
         params: &[f32],
         grads: &mut [f32],
         (x, hs): (&[f32], &[Vec<f32>]),
         rows: usize,
-        dh: &mut Vec<f32>,
-        scratch: &mut Vec<f32>,
+        (dh, scratch): (&mut Vec<f32>, &mut Vec<f32>),
+        dx: Option<&mut [f32]>,
     ) {
+        let mut dx = dx;
+        if self.layers.is_empty() {
+            if let Some(dx) = dx {
+                dx.iter_mut().zip(&dh[..rows * self.inp]).for_each(|(d, g)| *d += g);
+            }
+            return;
+        }
         for (k, layer) in self.layers.iter().enumerate().rev() {
             act_backward(self.act, &hs[k], layer.out, dh, layer.out);
             if k == 0 {
-                layer.backward(params, grads, Band::new(x, layer.inp), dh, rows, None);
+                let dx = dx.take().map(|d| (BandMut::new(d, layer.inp), true));
+                layer.backward(params, grads, Band::new(x, layer.inp), dh, rows, dx);
             } else {
                 scratch.resize(rows * layer.inp, 0.0);
                 let dx = BandMut::new(scratch, layer.inp);

@@ -29,6 +29,7 @@ use candle_core::{DType, Device, Tensor};
 use candle_nn::{Linear, Module, VarBuilder};
 
 use super::init::{ParamFactory, TRUNK_GAIN};
+use super::layout::LinearLayer;
 
 /// Prefix of the extractor's parameters (`features.conv.{k}.*`, `features.linear.*`).
 pub const FEATURES: &str = "features";
@@ -116,6 +117,75 @@ pub fn patch_index(g: &ConvGeometry) -> Vec<u32> {
     index
 }
 
+/// One convolution of the network description: its checkpoint prefix (`features.conv.{k}`),
+/// its geometry and its init gain. The kernel is stored flattened, `(out, C·k·k)`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ConvLayer {
+    /// Checkpoint prefix.
+    pub name: String,
+    /// Sizes of the convolution.
+    pub geometry: ConvGeometry,
+    /// Orthogonal-init gain of the flattened kernel.
+    pub gain: f64,
+}
+
+impl ConvLayer {
+    /// Checkpoint key of the flattened kernel.
+    pub fn weight(&self) -> String {
+        format!("{}.weight", self.name)
+    }
+
+    /// Checkpoint key of the bias.
+    pub fn bias(&self) -> String {
+        format!("{}.bias", self.name)
+    }
+
+    /// The flattened kernel as the linear layer `C·k·k → out` it is for init.
+    pub fn as_linear(&self) -> LinearLayer {
+        LinearLayer::new(
+            self.name.clone(),
+            self.geometry.patch_len(),
+            self.geometry.out_channels,
+            self.gain,
+        )
+    }
+}
+
+/// NatureCNN as data: the one description of its layers (names, shapes, gains) that the candle
+/// extractor, the acting kernels and the fast trainer all build from.
+#[derive(Clone, Debug, PartialEq)]
+pub struct CnnLayout {
+    /// The `[C, H, W]` input shape.
+    pub shape: [usize; 3],
+    /// The three convolutions, each followed by a ReLU.
+    pub convs: Vec<ConvLayer>,
+    /// The flattened features → 512, followed by a ReLU (`features.linear`).
+    pub linear: LinearLayer,
+}
+
+impl CnnLayout {
+    /// NatureCNN's layers for `[C, H, W]` images, or why the image is too small. Every layer
+    /// has SB3's features-extractor gain √2.
+    pub fn nature(shape: [usize; 3]) -> Result<Self, String> {
+        let convs = geometry(shape)?
+            .iter()
+            .enumerate()
+            .map(|(k, g)| ConvLayer {
+                name: format!("{FEATURES}.conv.{k}"),
+                geometry: *g,
+                gain: TRUNK_GAIN,
+            })
+            .collect();
+        let linear = LinearLayer::new(
+            format!("{FEATURES}.linear"),
+            flat_dim(shape)?,
+            NATURE_CNN_DIM,
+            TRUNK_GAIN,
+        );
+        Ok(Self { shape, convs, linear })
+    }
+}
+
 /// One convolution as gather + GEMM.
 #[derive(Clone, Debug)]
 struct Conv {
@@ -163,15 +233,14 @@ impl NatureCnn {
     /// `factory`: orthogonal with gain √2 and zero biases (SB3 gives the features extractor
     /// √2), or PyTorch's default init.
     pub fn new(factory: &ParamFactory, vb: &VarBuilder, shape: [usize; 3]) -> candle_core::Result<Self> {
-        let geometry = geometry(shape).map_err(candle_core::Error::Msg)?;
-        let vb = vb.pp(FEATURES);
-        let mut convs = Vec::with_capacity(3);
-        for (k, g) in geometry.iter().enumerate() {
-            let layer = factory.linear(&vb.pp("conv").pp(k), g.patch_len(), g.out_channels, TRUNK_GAIN)?;
-            convs.push((*g, layer));
+        let layout = CnnLayout::nature(shape).map_err(candle_core::Error::Msg)?;
+        let mut convs = Vec::with_capacity(layout.convs.len());
+        for conv in &layout.convs {
+            let l = conv.as_linear();
+            convs.push((conv.geometry, factory.linear(&vb.pp(&l.name), l.inp, l.out, l.gain)?));
         }
-        let flat = flat_dim(shape).map_err(candle_core::Error::Msg)?;
-        let linear = factory.linear(&vb.pp("linear"), flat, NATURE_CNN_DIM, TRUNK_GAIN)?;
+        let l = &layout.linear;
+        let linear = factory.linear(&vb.pp(&l.name), l.inp, l.out, l.gain)?;
         Self::assemble(shape, convs, linear)
     }
 
@@ -183,20 +252,20 @@ impl NatureCnn {
         dtype: DType,
     ) -> Result<Self, super::ModelError> {
         use super::ModelError;
-        let geometry = geometry(shape).map_err(ModelError::InvalidSpec)?;
+        let layout = CnnLayout::nature(shape).map_err(ModelError::InvalidSpec)?;
         let fetch = |name: &str, dims: &[usize]| -> Result<Tensor, ModelError> {
             Ok(super::named_tensor::fetch(get, name, dims)?.to_dtype(dtype)?)
         };
-        let mut convs = Vec::with_capacity(3);
-        for (k, g) in geometry.iter().enumerate() {
-            let (w, b) = conv_names(k);
-            let weight = fetch(&w, &[g.out_channels, g.patch_len()])?;
-            let bias = fetch(&b, &[g.out_channels])?;
-            convs.push((*g, Linear::new(weight, Some(bias))));
+        let mut convs = Vec::with_capacity(layout.convs.len());
+        for conv in &layout.convs {
+            let g = conv.geometry;
+            let weight = fetch(&conv.weight(), &[g.out_channels, g.patch_len()])?;
+            let bias = fetch(&conv.bias(), &[g.out_channels])?;
+            convs.push((g, Linear::new(weight, Some(bias))));
         }
-        let flat = flat_dim(shape).map_err(ModelError::InvalidSpec)?;
-        let weight = fetch(&format!("{FEATURES}.linear.weight"), &[NATURE_CNN_DIM, flat])?;
-        let bias = fetch(&format!("{FEATURES}.linear.bias"), &[NATURE_CNN_DIM])?;
+        let l = &layout.linear;
+        let weight = fetch(&l.weight(), &[l.out, l.inp])?;
+        let bias = fetch(&l.bias(), &[l.out])?;
         Ok(Self::assemble(shape, convs, Linear::new(weight, Some(bias)))?)
     }
 

@@ -1,0 +1,242 @@
+//! One convolution of a flat-parameter network, one sample at a time: `Y = act(s·W·Pᵀ + b)`,
+//! where `P` is the sample's patch matrix (im2col), `W` the flattened kernel `(out, C·k·k)` in
+//! torch's `(c, ky, kx)` order, and `s` a scale folded into the product (1/255 for raw frames).
+//! The backward pass is `dW = s·dZ·P`, `db = Σ_positions dZ`, `dP = dZᵀ·W` and col2im.
+//!
+//! Activations are channel-major per sample (`C × H × W`, torch's layout), so the output of a
+//! convolution is the next one's input and the last one's is torch's flatten order. A patch row
+//! holds one output position's `C·k·k` inputs, copied `k` contiguous values at a time.
+
+use super::gemm::{matmul_scaled, View, ViewMut};
+use crate::model::nature_cnn::{ConvGeometry, ConvLayer};
+
+/// A convolution's geometry and the offsets of its kernel and bias in a flat buffer.
+#[derive(Clone, Debug)]
+pub struct Conv {
+    /// Sizes of the convolution.
+    pub geometry: ConvGeometry,
+    /// Offset of the flattened kernel `(out, C·k·k)`.
+    pub weight: usize,
+    /// Offset of the bias (out).
+    pub bias: usize,
+}
+
+impl Conv {
+    /// `layer` with its kernel at `weight` and its bias at `bias`.
+    pub fn at(layer: &ConvLayer, weight: usize, bias: usize) -> Self {
+        Conv {
+            geometry: layer.geometry,
+            weight,
+            bias,
+        }
+    }
+
+    /// Output positions `H'·W'`.
+    pub fn positions(&self) -> usize {
+        let (h, w) = self.geometry.out_hw();
+        h * w
+    }
+
+    /// Values of one sample's input.
+    pub fn in_len(&self) -> usize {
+        self.geometry.input.iter().product()
+    }
+
+    /// Values of one sample's output.
+    pub fn out_len(&self) -> usize {
+        self.geometry.out_channels * self.positions()
+    }
+
+    /// Multiply-adds of one sample's forward.
+    pub fn macs(&self) -> usize {
+        self.out_len() * self.geometry.patch_len()
+    }
+
+    fn w<'a>(&self, params: &'a [f32]) -> View<'a> {
+        let (out, pl) = (self.geometry.out_channels, self.geometry.patch_len());
+        View::new(&params[self.weight..self.weight + out * pl], out, pl)
+    }
+
+    /// The patch matrix of one sample `x` (`C·H·W`) into `p` (positions × `C·k·k`).
+    pub fn im2col(&self, x: &[f32], p: &mut Vec<f32>) {
+        let g = &self.geometry;
+        let ([c_in, h, w], (h_out, w_out), k, s) = (g.input, g.out_hw(), g.kernel, g.stride);
+        let pl = g.patch_len();
+        p.resize(h_out * w_out * pl, 0.0);
+        for (pos, row) in p.chunks_exact_mut(pl).enumerate() {
+            let (oy, ox) = (pos / w_out, pos % w_out);
+            for c in 0..c_in {
+                for ky in 0..k {
+                    let src = (c * h + oy * s + ky) * w + ox * s;
+                    row[(c * k + ky) * k..][..k].copy_from_slice(&x[src..src + k]);
+                }
+            }
+        }
+    }
+
+    /// Adds the patch gradients `dp` (positions × `C·k·k`) back onto their inputs in `dx`.
+    fn col2im(&self, dp: &[f32], dx: &mut [f32]) {
+        let g = &self.geometry;
+        let ([c_in, h, w], (_, w_out), k, s) = (g.input, g.out_hw(), g.kernel, g.stride);
+        for (pos, row) in dp.chunks_exact(g.patch_len()).enumerate() {
+            let (oy, ox) = (pos / w_out, pos % w_out);
+            for c in 0..c_in {
+                for ky in 0..k {
+                    let dst = (c * h + oy * s + ky) * w + ox * s;
+                    let src = &row[(c * k + ky) * k..][..k];
+                    dx[dst..dst + k].iter_mut().zip(src).for_each(|(d, g)| *d += g);
+                }
+            }
+        }
+    }
+
+    /// `y = ReLU(scale·W·Pᵀ + b)` of one sample `x` (`y`: out × positions), with `p` as the
+    /// patch scratch.
+    pub fn forward(&self, params: &[f32], x: &[f32], scale: f32, p: &mut Vec<f32>, y: &mut [f32]) {
+        self.im2col(x, p);
+        let (out, pl, pos) = (self.geometry.out_channels, self.geometry.patch_len(), self.positions());
+        matmul_scaled(
+            ViewMut::new(&mut y[..out * pos], out, pos),
+            self.w(params),
+            View::new(p, pos, pl).t(),
+            false,
+            scale,
+        );
+        let bias = &params[self.bias..self.bias + out];
+        for (row, b) in y.chunks_exact_mut(pos).zip(bias) {
+            // A select, not `max`, so a NaN stays a NaN for the non-finite check.
+            row.iter_mut().for_each(|v| {
+                let t = *v + b;
+                *v = if t < 0.0 { 0.0 } else { t };
+            });
+        }
+    }
+
+    /// One sample's backward from `dy` = dL/dy (consumed: masked by the ReLU into dL/dz), with
+    /// `y` its output and `x` its input: adds `scale·dZ·P` and `Σ dZ` into the kernel's and the
+    /// bias's gradients (overwriting them when `first`), and, if asked, adds dL/dx into `dx`.
+    #[allow(clippy::too_many_arguments)]
+    pub fn backward(
+        &self,
+        params: &[f32],
+        grads: &mut [f32],
+        (x, y, scale): (&[f32], &[f32], f32),
+        dy: &mut [f32],
+        first: bool,
+        (p, dp): (&mut Vec<f32>, &mut Vec<f32>),
+        dx: Option<&mut [f32]>,
+    ) {
+        let (out, pl, pos) = (self.geometry.out_channels, self.geometry.patch_len(), self.positions());
+        dy.iter_mut().zip(y).for_each(|(d, h)| {
+            if *h <= 0.0 {
+                *d = 0.0
+            }
+        });
+        self.im2col(x, p);
+        let dz = View::new(&dy[..out * pos], out, pos);
+        matmul_scaled(
+            ViewMut::new(&mut grads[self.weight..self.weight + out * pl], out, pl),
+            dz,
+            View::new(p, pos, pl),
+            !first,
+            scale,
+        );
+        let db = &mut grads[self.bias..self.bias + out];
+        for (d, row) in db.iter_mut().zip(dy.chunks_exact(pos)) {
+            let s: f32 = row.iter().sum();
+            *d = if first { s } else { *d + s };
+        }
+        if let Some(dx) = dx {
+            dp.resize(pos * pl, 0.0);
+            matmul_scaled(ViewMut::new(dp, pos, pl), dz.t(), self.w(params), false, scale);
+            self.col2im(dp, dx);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Forward against a direct convolution and the gradients against central differences of
+    /// `L = Σ c·y` in f64, on a 2×9×8 input with a 3×3 kernel of stride 2 and a scale.
+    #[test]
+    fn one_convolution_matches_loops_and_finite_differences() {
+        let geometry = ConvGeometry {
+            input: [2, 9, 8],
+            out_channels: 3,
+            kernel: 3,
+            stride: 2,
+        };
+        let layer = ConvLayer {
+            name: "c".into(),
+            geometry,
+            gain: 1.0,
+        };
+        let pl = geometry.patch_len();
+        let conv = Conv::at(&layer, 0, 3 * pl);
+        let params: Vec<f32> = (0..3 * pl + 3).map(|i| ((i * 7 % 11) as f32 - 4.0) / 9.0).collect();
+        let x: Vec<f32> = (0..conv.in_len()).map(|i| ((i * 5 % 13) as f32 - 5.0) / 4.0).collect();
+        let c: Vec<f64> = (0..conv.out_len()).map(|i| ((i * 3 % 7) as f64 - 3.0) / 2.0).collect();
+        let scale = 0.5f32;
+        let direct = |p: &[f32], x: &[f32]| -> Vec<f64> {
+            let (h_out, w_out) = geometry.out_hw();
+            let [c_in, h, w] = geometry.input;
+            let mut y = vec![0.0; conv.out_len()];
+            for o in 0..3 {
+                for oy in 0..h_out {
+                    for ox in 0..w_out {
+                        let mut acc = 0.0f64;
+                        for ci in 0..c_in {
+                            for ky in 0..3 {
+                                for kx in 0..3 {
+                                    let wv = f64::from(p[((o * c_in + ci) * 3 + ky) * 3 + kx]);
+                                    acc += wv * f64::from(x[(ci * h + oy * 2 + ky) * w + ox * 2 + kx]);
+                                }
+                            }
+                        }
+                        y[(o * h_out + oy) * w_out + ox] = (f64::from(scale) * acc + f64::from(p[3 * pl + o])).max(0.0);
+                    }
+                }
+            }
+            y
+        };
+        let (mut p, mut dp) = (Vec::new(), Vec::new());
+        let mut y = vec![0.0f32; conv.out_len()];
+        conv.forward(&params, &x, scale, &mut p, &mut y);
+        let want = direct(&params, &x);
+        for (g, w) in y.iter().zip(&want) {
+            assert!((f64::from(*g) - w).abs() < 1e-5, "{g} vs {w}");
+        }
+        let mut dy: Vec<f32> = c.iter().map(|v| *v as f32).collect();
+        let mut grads = vec![9.0f32; params.len()];
+        let mut dx = vec![0.0f32; x.len()];
+        conv.backward(
+            &params,
+            &mut grads,
+            (&x, &y, scale),
+            &mut dy,
+            true,
+            (&mut p, &mut dp),
+            Some(&mut dx),
+        );
+        let loss = |p: &[f32], x: &[f32]| -> f64 { direct(p, x).iter().zip(&c).map(|(y, c)| y * c).sum() };
+        let fd = |f: &dyn Fn(f32) -> f64| (f(1e-2) - f(-1e-2)) / 2e-2;
+        for (k, g) in grads.iter().enumerate() {
+            let num = fd(&|d| {
+                let mut q = params.clone();
+                q[k] += d;
+                loss(&q, &x)
+            });
+            assert!((f64::from(*g) - num).abs() < 1e-3, "param {k}: {g} vs {num}");
+        }
+        for (i, g) in dx.iter().enumerate() {
+            let num = fd(&|d| {
+                let mut q = x.clone();
+                q[i] += d;
+                loss(&params, &q)
+            });
+            assert!((f64::from(*g) - num).abs() < 1e-3, "input {i}: {g} vs {num}");
+        }
+    }
+}
