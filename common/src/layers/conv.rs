@@ -60,17 +60,13 @@ impl Conv {
     /// The patch matrix of one sample `x` (`C·H·W`) into `p` (positions × `C·k·k`).
     pub fn im2col(&self, x: &[f32], p: &mut Vec<f32>) {
         let g = &self.geometry;
-        let ([c_in, h, w], (h_out, w_out), k, s) = (g.input, g.out_hw(), g.kernel, g.stride);
-        let pl = g.patch_len();
-        p.resize(h_out * w_out * pl, 0.0);
-        for (pos, row) in p.chunks_exact_mut(pl).enumerate() {
-            let (oy, ox) = (pos / w_out, pos % w_out);
-            for c in 0..c_in {
-                for ky in 0..k {
-                    let src = (c * h + oy * s + ky) * w + ox * s;
-                    row[(c * k + ky) * k..][..k].copy_from_slice(&x[src..src + k]);
-                }
-            }
+        p.resize(self.positions() * g.patch_len(), 0.0);
+        // NatureCNN's kernel sizes get a copy of known length (moves, not a memcpy call).
+        match g.kernel {
+            8 => im2col_k::<8>(g, x, p),
+            4 => im2col_k::<4>(g, x, p),
+            3 => im2col_k::<3>(g, x, p),
+            _ => im2col_any(g, x, p),
         }
     }
 
@@ -150,6 +146,35 @@ impl Conv {
             dp.resize(pos * pl, 0.0);
             matmul_scaled(ViewMut::new(dp, pos, pl), dz.t(), self.w(params), false, scale);
             self.col2im(dp, dx);
+        }
+    }
+}
+
+/// [`Conv::im2col`] for a `K × K` kernel.
+fn im2col_k<const K: usize>(g: &ConvGeometry, x: &[f32], p: &mut [f32]) {
+    let ([c_in, h, w], (_, w_out), s) = (g.input, g.out_hw(), g.stride);
+    for (pos, row) in p.chunks_exact_mut(g.patch_len()).enumerate() {
+        let (oy, ox) = (pos / w_out, pos % w_out);
+        for (run, dst) in row.chunks_exact_mut(K).enumerate() {
+            let (c, ky) = (run / K, run % K);
+            let src = (c * h + oy * s + ky) * w + ox * s;
+            let src: &[f32; K] = x[src..src + K].try_into().expect("K values");
+            let dst: &mut [f32; K] = dst.try_into().expect("K values");
+            *dst = *src;
+        }
+        debug_assert_eq!(row.len(), c_in * K * K);
+    }
+}
+
+/// [`Conv::im2col`] for any kernel size.
+fn im2col_any(g: &ConvGeometry, x: &[f32], p: &mut [f32]) {
+    let ([_, h, w], (_, w_out), k, s) = (g.input, g.out_hw(), g.kernel, g.stride);
+    for (pos, row) in p.chunks_exact_mut(g.patch_len()).enumerate() {
+        let (oy, ox) = (pos / w_out, pos % w_out);
+        for (run, dst) in row.chunks_exact_mut(k).enumerate() {
+            let (c, ky) = (run / k, run % k);
+            let src = (c * h + oy * s + ky) * w + ox * s;
+            dst.copy_from_slice(&x[src..src + k]);
         }
     }
 }

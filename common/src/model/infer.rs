@@ -13,10 +13,10 @@ use std::sync::Mutex;
 use candle_core::Tensor;
 use candle_nn::VarMap;
 
+use super::cnn_infer::CnnMirror;
 use super::layout::{NetLayers, NetLayout, TransitionLayers, LOG_STD};
 use super::lstm_infer::LstmPairF32;
 use super::named_tensor::read;
-use super::nature_cnn::NatureCnn;
 use super::option_critic_infer::OptionCriticMirror;
 use super::spec::{ActionKind, Features, ModelError, PolicySpec};
 use super::transition::PSI_SMOOTHING;
@@ -80,9 +80,8 @@ pub struct InferenceNet {
     option_critic: Option<OptionCriticMirror>,
     /// `ppo-lstm`'s actor and critic LSTMs in front of the trunks (docs/comparison-algorithms.md, "PPO-LSTM").
     lstm: Option<LstmPairF32>,
-    /// The image features extractor, in candle: a batch of convolutions is GEMM-bound, so
-    /// candle's per-call overhead does not matter there, unlike for the small dense layers.
-    cnn: Option<NatureCnn>,
+    /// The image features extractor, on the fast path's kernels.
+    cnn: Option<CnnMirror>,
 }
 
 impl Clone for InferenceNet {
@@ -161,7 +160,7 @@ impl InferenceNet {
             lstm,
             cnn: match spec.features {
                 Features::Flatten => None,
-                Features::NatureCnn { shape } => Some(NatureCnn::from_tensors(get, shape, candle_core::DType::F32)?),
+                Features::NatureCnn { shape } => Some(CnnMirror::from_tensors(get, shape)?),
             },
         })
     }
@@ -453,10 +452,7 @@ impl InferenceNet {
     /// observations).
     fn batch_features(&self, obs: &[f32], batch: usize, s: &mut Scratch) -> Result<(), ModelError> {
         if let Some(cnn) = &self.cnn {
-            let input = Tensor::from_slice(obs, (batch, self.spec.raw_obs_dim()), cnn.device())?;
-            s.batch_feat = candle_nn::Module::forward(cnn, &input)?
-                .flatten_all()?
-                .to_vec1::<f32>()?;
+            cnn.features(obs, batch, &mut s.batch_feat);
         }
         Ok(())
     }

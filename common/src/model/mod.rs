@@ -9,7 +9,8 @@
 //! - [`layout`]: [`NetLayout`], the network as named layers, read by every backend.
 //! - [`mlp`]: the MLP trunk.
 //! - [`device`]: [`DeviceChoice`], the CPU or a CUDA GPU for the learner's candle model.
-//! - [`nature_cnn`]: [`nature_cnn::NatureCnn`], the image features extractor of CnnPolicy.
+//! - [`nature_cnn`]: [`nature_cnn::NatureCnn`], the image features extractor of CnnPolicy, and
+//!   [`nature_cnn::CnnLayout`], its layers as data; `cnn_infer`: the acting mirror's extractor.
 //! - `named_tensor`: a checkpoint's tensors by name, checked against the spec's shapes.
 //! - [`transition`]: π_ψ with its feature mixer and switch gate; action embeddings.
 //! - [`option_critic`]: π_Ω(z|s) and the termination β of PPOC and DAC ([`OptionCriticHeads`]).
@@ -19,6 +20,7 @@
 //! - [`lstm_cell`], [`lstm_policy`]: `ppo-lstm`'s torch-compatible LSTM and the actor/critic
 //!   LSTM pair in candle; [`lstm_infer`]: their f32 mirror (docs/comparison-algorithms.md, "PPO-LSTM").
 pub mod activation;
+mod cnn_infer;
 pub mod device;
 pub mod infer;
 pub mod init;

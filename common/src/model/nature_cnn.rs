@@ -184,6 +184,20 @@ impl CnnLayout {
         );
         Ok(Self { shape, convs, linear })
     }
+
+    /// Every parameter's checkpoint key and shape, in layer order.
+    pub fn params(&self) -> Vec<(String, Vec<usize>)> {
+        let mut out = Vec::new();
+        for c in &self.convs {
+            let (o, pl) = (c.geometry.out_channels, c.geometry.patch_len());
+            out.push((c.weight(), vec![o, pl]));
+            out.push((c.bias(), vec![o]));
+        }
+        let l = &self.linear;
+        out.push((l.weight(), vec![l.out, l.inp]));
+        out.push((l.bias(), vec![l.out]));
+        out
+    }
 }
 
 /// One convolution as gather + GEMM.

@@ -404,6 +404,37 @@ fn inference_net_matches_candle_nature_cnn() {
     assert!(wrong.validate().unwrap_err().to_string().contains("NatureCNN"));
 }
 
+/// A sample's action distribution and values behind a NatureCNN are the same bits whatever the
+/// batch it is acted in (1, 4, 5 or 9 envs, one env's row at any place): an actor with part of
+/// the envs acts as the learner's own collector does.
+#[test]
+fn nature_cnn_acting_does_not_depend_on_the_batch() {
+    let spec = cnn_spec();
+    let varmap = VarMap::new();
+    OptionPolicy::new(&spec, &varmap, 8).unwrap();
+    perturb(&varmap, 0.3, 9);
+    let net = InferenceNet::from_varmap(&spec, &varmap).unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(11);
+    let all = random_obs(&spec, 9, &mut rng);
+    let raw = spec.raw_obs_dim();
+    let (mut full, mut part) = (ActOut::default(), ActOut::default());
+    net.act_step(&all, &mut full).unwrap();
+    let (d, v) = (full.dist.len() / 9, full.values.len() / 9);
+    for (start, len) in [(0, 1), (4, 1), (1, 4), (3, 5), (8, 1)] {
+        net.act_step(&all[start * raw..(start + len) * raw], &mut part).unwrap();
+        assert_eq!(
+            part.dist[..],
+            full.dist[start * d..(start + len) * d],
+            "dist of {start}..+{len}"
+        );
+        assert_eq!(
+            part.values[..],
+            full.values[start * v..(start + len) * v],
+            "values of {start}..+{len}"
+        );
+    }
+}
+
 #[test]
 fn inference_net_matches_candle_relu_unequal_widths() {
     for spec in [rl_zoo_like(corridor_spec()), rl_zoo_like(continuous_spec())] {
