@@ -10,6 +10,7 @@ use soap_common::model::{Features, InferenceNet, OptionPolicy};
 use soap_common::trajectory::Rollout;
 use soap_envs::VecEnv;
 use soap_proto::chunk::{self, ChunkSpec, Expect, Header};
+use soap_tests::cluster::params;
 use soap_tests::{bin, progress_columns, scratch_dir, summary, train};
 
 const BREAKOUT: &str = "gym:BreakoutNoFrameskip-v4";
@@ -114,7 +115,7 @@ fn breakout_soap_trains_over_an_actor_process_and_eval_plays_the_checkpoint() {
     let s = summary(&dir);
     assert_eq!(s["env_steps"], 1024, "{s}");
     assert_eq!(s["updates"], 4, "2 envs x 128 steps per update: {s}");
-    assert_eq!(s["learner_backend"], "candle", "the CNN trains on candle: {s}");
+    assert_eq!(s["learner_backend"], "fast", "SOAP's CNN trains on the fast path: {s}");
     let episodes = s["episodes"].as_u64().unwrap();
     assert!(episodes >= 1, "Breakout games of five lives end within 512 steps: {s}");
     let ret = s["final_return_mean"].as_f64().unwrap();
@@ -134,6 +135,38 @@ fn breakout_soap_trains_over_an_actor_process_and_eval_plays_the_checkpoint() {
     );
     assert!(ret >= 0.0 && ret.fract() == 0.0, "a whole game's raw score: {report}");
     assert!(len >= 5.0, "a game spans five lives: {report}");
+}
+
+/// A sync SOAP run on Breakout whose two envs are stepped by two actor processes (one env each)
+/// ends with exactly the parameters of the in-process run: the acting NatureCNN gives a frame the
+/// same features whatever the batch it is acted in, and the learner is the same.
+#[test]
+fn breakout_sync_local_actors_equal_in_process_bit_for_bit() {
+    let args = [
+        "--env",
+        BREAKOUT,
+        "--algo",
+        "soap",
+        "--seed",
+        "2",
+        "--total-steps",
+        "512",
+        "--set",
+        "ppo.n_envs=2",
+    ];
+    let root = scratch_dir("atari-sync-eq");
+    let local = root.join("in-process");
+    train(&local, &args);
+    let actors = root.join("local-actors");
+    let mut with_actors = args.to_vec();
+    with_actors.extend_from_slice(&["--sync", "--listen", "127.0.0.1:0", "--local-actors", "2"]);
+    train(&actors, &with_actors);
+    let (a, b) = (params(&local), params(&actors));
+    assert_eq!(a.len(), b.len());
+    for (name, values) in &a {
+        assert!(b[name] == *values, "{name} differs between the two runs");
+    }
+    assert_eq!(summary(&actors)["env_steps"], 512);
 }
 
 /// The baselines and PPOEM take the same CnnPolicy as SOAP (one NatureCNN under every head,
@@ -169,7 +202,9 @@ fn every_algorithm_trains_on_breakout_with_the_nature_cnn() {
             (Some(256), Some(2)),
             "{algo}: {s}"
         );
-        assert_eq!(s["learner_backend"], "candle", "{algo}: {s}");
+        // The fast path covers SOAP, PPOEM and PPO, NatureCNN included; the others train on candle.
+        let backend = if ["ppo", "ppoem"].contains(&algo) { "fast" } else { "candle" };
+        assert_eq!(s["learner_backend"], backend, "{algo}: {s}");
         let progress = progress_columns(&dir);
         assert_eq!(progress["updates"].len(), 2, "{algo}: {progress:?}");
         for name in ["policy_loss", "value_loss", "entropy", "approx_kl"] {
