@@ -4,6 +4,8 @@
 //! input gradient. Both are measured in the same run; the ratio is what to read (samples/s on
 //! one machine say little about another).
 //!
+//! `nature_cnn_soap_step_256` times the fast path's SOAP minibatch step on the same net.
+//!
 //! `RAYON_NUM_THREADS` sets candle's GEMM threads (the Makefile exports 1); run e.g.
 //! `RAYON_NUM_THREADS=2 cargo bench -p soap-common --bench nature_cnn`.
 use std::hint::black_box;
@@ -11,8 +13,15 @@ use std::hint::black_box;
 use candle_core::{DType, Device, Module, Tensor, Var};
 use candle_nn::VarMap;
 use criterion::{Criterion, Throughput};
+use soap_common::config::Algo;
+use soap_common::fast::synthetic::behaviour_minibatch;
+use soap_common::fast::{FastTrainer, FlatBatch};
+use soap_common::loss::LossCoefs;
 use soap_common::model::init::ParamFactory;
-use soap_common::model::nature_cnn::{conv_names, geometry, NatureCnn, CONV_LAYERS, FEATURES};
+use soap_common::model::nature_cnn::{conv_names, geometry, CnnLayout, NatureCnn, CONV_LAYERS, FEATURES};
+use soap_common::model::{Features, OptionPolicy, PolicySpec};
+use soap_common::optim::FlatParams;
+use soap_envs::Space;
 
 const BATCH: usize = 256;
 const SHAPE: [usize; 3] = [4, 84, 84];
@@ -114,10 +123,57 @@ fn bench(c: &mut Criterion) {
     group.finish();
 }
 
+/// One SOAP minibatch step of the fast path on a CnnPolicy (4 options, 4 actions, the paper's
+/// Atari net): forward, loss and backward of 256 frame stacks on 1 and 2 threads. Throughput is
+/// in FLOPs (2 per multiply-add: the forward, every layer's dW and every dX but the frames'), to
+/// read against `peak/fma_f32_avx2` of the `update` bench (one core's FMA peak).
+fn bench_fast(c: &mut Criterion) {
+    let mut spec = PolicySpec::new(
+        4,
+        Space::Box {
+            low: vec![0.0; SHAPE.iter().product()],
+            high: vec![255.0; SHAPE.iter().product()],
+        },
+        Space::Discrete(4),
+    );
+    spec.features = Features::NatureCnn { shape: SHAPE };
+    spec.pi_hidden = vec![];
+    spec.vf_hidden = vec![];
+    spec.transition_hidden = vec![];
+    let varmap = VarMap::new();
+    let model = OptionPolicy::new(&spec, &varmap, 1).unwrap();
+    let mb = FlatBatch::from_minibatch(&behaviour_minibatch(&model, Algo::Soap, BATCH, 2).unwrap()).unwrap();
+    let params = FlatParams::new(&varmap).unwrap();
+    let first = CnnLayout::nature(SHAPE).unwrap().convs[0].geometry;
+    let (h, w) = first.out_hw();
+    let frames_dx = first.out_channels * h * w * first.patch_len();
+    let mut group = c.benchmark_group("nature_cnn_soap_step_256");
+    group.sample_size(10);
+    for threads in [1, 2] {
+        let mut fast = FastTrainer::new(&spec, &params, threads).unwrap();
+        let macs = fast.plan().macs_per_sample(true);
+        group.throughput(Throughput::Elements((2 * (3 * macs - frames_dx) * BATCH) as u64));
+        group.bench_function(format!("fast_t{threads}"), |bch| {
+            bch.iter(|| black_box(fast.loss_and_grad(&params.values, Algo::Soap, &mb, &COEFS).unwrap()))
+        });
+    }
+    group.finish();
+}
+
+const COEFS: LossCoefs = LossCoefs {
+    clip_coef: 0.1,
+    ent_coef: 0.01,
+    vf_coef: 0.5,
+    norm_adv: true,
+    ppoc_variant: soap_common::loss::PpocVariant::Authors,
+    ppoc_baseline: soap_common::loss::PpocBaseline::State,
+};
+
 /// The benchmarks, with the command line's Criterion settings.
 fn benches() {
     let mut criterion = Criterion::default().configure_from_args();
     bench(&mut criterion);
+    bench_fast(&mut criterion);
 }
 /// Runs the benchmark group (what `criterion_main!` would generate, with a doc comment).
 fn main() {

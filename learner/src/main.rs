@@ -24,7 +24,7 @@ struct Usage(String);
 fn main() -> ExitCode {
     // candle's GEMM threads (it reads RAYON_NUM_THREADS at each matrix product; rayon's pool at
     // its start): one unless the user says otherwise, since candle is fastest single-threaded at
-    // MLP sizes; a training run on Atari raises it once its config is known (`gemm_threads`).
+    // MLP sizes; a training run on Atari raises it once its config is known (`rayon_threads`).
     let user_threads = std::env::var_os("RAYON_NUM_THREADS").is_some();
     if !user_threads {
         std::env::set_var("RAYON_NUM_THREADS", "1");
@@ -53,9 +53,11 @@ fn main() -> ExitCode {
         Ok(p) => p,
         Err(Usage(msg)) => return usage_error(&msg),
     };
-    if !user_threads {
-        // Still one thread here: nothing has started rayon, tokio or an env.
-        std::env::set_var("RAYON_NUM_THREADS", gemm_threads(&config, &opts).to_string());
+    if !user_threads || is_atari(&config) {
+        // Still one thread here: nothing has started rayon, tokio or an env. On Atari `--threads`
+        // sizes the pool whatever the environment says (a blanket RAYON_NUM_THREADS=1 is meant
+        // for the small MLPs' candle path).
+        std::env::set_var("RAYON_NUM_THREADS", rayon_threads(&config, &opts).to_string());
     }
     if cli.print_config {
         return match toml::to_string(&config) {
@@ -69,14 +71,12 @@ fn main() -> ExitCode {
     finish(run::run(&config, &opts, &acting).map(|summary| Some(summary.line())))
 }
 
-/// candle's GEMM threads for a training run: `--threads` (default every core) on Atari, whose
-/// NatureCNN updates run on candle and are most of the run (2 threads were about 1.7× one on
-/// its minibatch here), else one. The products split their output blocks over the threads, so
-/// the count does not change a run's bits.
-fn gemm_threads(config: &TrainConfig, opts: &RunOptions) -> usize {
-    let atari = soap_envs::gym::gym_id(&config.env).is_some_and(soap_common::config::is_atari_id)
-        && config.gym.atari != Some(false);
-    if atari {
+/// The rayon pool of a training run, which candle's GEMMs and the acting NatureCNN use:
+/// `--threads` (default every core) on Atari, whose CNN forward spreads an acting batch over it
+/// and whose PPOC, DAC and PPO-LSTM updates run on candle, else one. Neither splits a sum over
+/// the threads, so the count does not change a run's bits.
+fn rayon_threads(config: &TrainConfig, opts: &RunOptions) -> usize {
+    if is_atari(config) {
         opts.threads
     } else {
         1
@@ -117,6 +117,11 @@ fn plan(cli: &TrainArgs) -> Result<(TrainConfig, RunOptions, Acting), Usage> {
         None => Acting::InProcess,
     };
     Ok((config, opts, acting))
+}
+
+/// Whether the run's env is an Atari game with SB3's Atari preprocessing.
+fn is_atari(config: &TrainConfig) -> bool {
+    soap_envs::gym::gym_id(&config.env).is_some_and(soap_common::config::is_atari_id) && config.gym.atari != Some(false)
 }
 
 /// The serving flags of a `--listen` run, checked.

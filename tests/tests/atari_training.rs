@@ -203,7 +203,11 @@ fn every_algorithm_trains_on_breakout_with_the_nature_cnn() {
             "{algo}: {s}"
         );
         // The fast path covers SOAP, PPOEM and PPO, NatureCNN included; the others train on candle.
-        let backend = if ["ppo", "ppoem"].contains(&algo) { "fast" } else { "candle" };
+        let backend = if ["ppo", "ppoem"].contains(&algo) {
+            "fast"
+        } else {
+            "candle"
+        };
         assert_eq!(s["learner_backend"], backend, "{algo}: {s}");
         let progress = progress_columns(&dir);
         assert_eq!(progress["updates"].len(), 2, "{algo}: {progress:?}");
