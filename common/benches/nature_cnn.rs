@@ -18,7 +18,7 @@ use soap_common::fast::synthetic::behaviour_minibatch;
 use soap_common::fast::{FastTrainer, FlatBatch};
 use soap_common::loss::LossCoefs;
 use soap_common::model::init::ParamFactory;
-use soap_common::model::nature_cnn::{conv_names, geometry, CnnLayout, NatureCnn, CONV_LAYERS, FEATURES};
+use soap_common::model::nature_cnn::{CnnLayout, NatureCnn, FEATURES};
 use soap_common::model::{Features, OptionPolicy, PolicySpec};
 use soap_common::optim::FlatParams;
 use soap_envs::Space;
@@ -44,18 +44,20 @@ struct CandleConvNet {
 impl CandleConvNet {
     fn from(varmap: &VarMap) -> Self {
         let data = varmap.data().lock().unwrap();
-        let geometry = geometry(SHAPE).unwrap();
-        let kernels = geometry
+        let layout = CnnLayout::nature(SHAPE).unwrap();
+        let kernels = layout
+            .convs
             .iter()
-            .enumerate()
-            .map(|(k, g)| {
-                let (w, b) = conv_names(k);
-                let (out, kernel, stride) = CONV_LAYERS[k];
-                let w = data[&w].as_tensor().reshape((out, g.input[0], kernel, kernel)).unwrap();
+            .map(|conv| {
+                let g = conv.geometry;
+                let w = data[&conv.weight()]
+                    .as_tensor()
+                    .reshape((g.out_channels, g.input[0], g.kernel, g.kernel))
+                    .unwrap();
                 (
                     Var::from_tensor(&w).unwrap(),
-                    Var::from_tensor(data[&b].as_tensor()).unwrap(),
-                    stride,
+                    Var::from_tensor(data[&conv.bias()].as_tensor()).unwrap(),
+                    g.stride,
                 )
             })
             .collect();

@@ -53,7 +53,7 @@ pub struct TrainArgs {
     pub stop_at: Option<u64>,
     /// Threads for the learner's minibatch steps (default: every available core). With the
     /// seed, this fixes the parameters: gradients are summed over per-thread slices in order.
-    /// On Atari also candle's GEMM threads (the NatureCNN's updates), unless RAYON_NUM_THREADS is set.
+    /// On Atari also the rayon pool (the acting NatureCNN, candle's GEMMs), whatever RAYON_NUM_THREADS says.
     #[arg(long, value_name = "N", value_parser = clap::value_parser!(u16).range(1..))]
     pub threads: Option<u16>,
     /// Minibatch-step implementation: fast (hand-written, threaded) or candle (autograd, the reference).

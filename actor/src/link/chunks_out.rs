@@ -1,6 +1,6 @@
 //! The outbound leg of a [`Link`]: trajectory chunks to the learner, over a gRPC client stream
 //! fed from a bounded queue, or straight into shared memory.
-use super::{failure_error, Failure, Link};
+use super::{failure_error, status_failure, Failure, Link};
 use anyhow::{Context, Result};
 use prost::Message;
 use soap_proto::client::Client;
@@ -28,10 +28,7 @@ pub(super) fn spawn_sender(
         let outcome = up.stream_trajectories(ReceiverStream::new(chunk_rx)).await;
         let msg = match outcome {
             Ok(_) => ("the learner closed the trajectory stream".to_string(), None),
-            Err(s) => (
-                format!("trajectory stream: {} ({:?})", s.message(), s.code()),
-                Some(s.code()),
-            ),
+            Err(s) => status_failure("trajectory stream", &s),
         };
         failure.lock().expect("failure lock").get_or_insert(msg);
     });

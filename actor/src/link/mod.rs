@@ -75,6 +75,11 @@ impl Drop for Link {
     }
 }
 
+/// A stream's refusal by the learner, named by `what`, with its status code.
+fn status_failure(what: &str, s: &tonic::Status) -> (String, Option<tonic::Code>) {
+    (format!("{what}: {} ({:?})", s.message(), s.code()), Some(s.code()))
+}
+
 /// The stream's failure as an error: [`Refused`] when the learner's code says retrying cannot
 /// help (as for unary calls), else a plain error the session retries.
 fn failure_error(failure: &Failure) -> anyhow::Error {

@@ -1,6 +1,6 @@
 //! The inbound leg of a [`Link`]: weights versions from the learner, latest wins, over a gRPC
 //! server stream watched by a task or polled from shared memory.
-use super::{failure_error, Failure, Link};
+use super::{failure_error, status_failure, Failure, Link};
 use anyhow::{anyhow, Context, Result};
 use prost::Message;
 use soap_proto::client::Client;
@@ -39,19 +39,11 @@ pub(super) fn spawn_receiver(
                             }
                         }
                         Ok(None) => break ("the learner closed the weights stream".to_string(), None),
-                        Err(s) => {
-                            break (
-                                format!("weights stream: {} ({:?})", s.message(), s.code()),
-                                Some(s.code()),
-                            )
-                        }
+                        Err(s) => break status_failure("weights stream", &s),
                     }
                 }
             }
-            Err(s) => (
-                format!("weights subscription: {} ({:?})", s.message(), s.code()),
-                Some(s.code()),
-            ),
+            Err(s) => status_failure("weights subscription", &s),
         };
         failure.lock().expect("failure lock").get_or_insert(msg);
     });

@@ -220,19 +220,13 @@ impl Collector {
             let (act, actions) = (&self.scratch.act, &self.scratch.actions);
             let rngs = &mut self.rngs;
             memory.advance(Acted { act, actions, rngs }, rollout, t)?;
-            if let Some(times) = &mut self.times {
-                times.policy_s += lap(&mut clock);
-            }
+            add_lap(&mut self.times, &mut clock, |t| &mut t.policy_s);
             self.step_envs(&action_space, rollout, t)?;
-            if let Some(times) = &mut self.times {
-                times.env_s += lap(&mut clock);
-            }
+            add_lap(&mut self.times, &mut clock, |t| &mut t.env_s);
             self.record_outcomes(memory, rollout, t)?;
         }
         let done = self.bootstrap_last(memory, rollout);
-        if let Some(times) = &mut self.times {
-            times.policy_s += lap(&mut clock);
-        }
+        add_lap(&mut self.times, &mut clock, |t| &mut t.policy_s);
         done
     }
 
@@ -510,6 +504,13 @@ pub(crate) fn clip_actions(space: &Space, actions: &[f32], out: &mut Vec<f32>) {
     }
 }
 
+/// Adds the time since `clock` to the phase `part` picks, when phases are measured (the clock is
+/// read only then).
+fn add_lap(times: &mut Option<PhaseTimes>, clock: &mut Instant, part: fn(&mut PhaseTimes) -> &mut f64) {
+    if let Some(times) = times {
+        *part(times) += lap(clock);
+    }
+}
 #[cfg(test)]
 mod tests {
     use super::super::sampled_option::committed;

@@ -55,6 +55,13 @@ fn conv(params: &FlatParams, layer: &ConvLayer) -> Result<Conv, ModelError> {
     ))
 }
 
+/// The policy or the value branch of the network (a trunk and its head).
+#[derive(Clone, Copy)]
+enum Branch {
+    Policy,
+    Value,
+}
+
 /// π_ψ's layers after its trunk.
 #[derive(Clone, Debug)]
 struct TransitionPlan {
@@ -400,27 +407,8 @@ impl NetPlan {
             ws.dfeats.clear();
             ws.dfeats.resize(rows * self.feat, 0.0);
         }
-        let want_dfeats = self.cnn.is_some();
-        let pi_out = trunk_out(&ws.pi_h, &ws.feats);
-        head_backward(&self.action_head, params, grads, pi_out, &ws.head, rows, &mut ws.d1);
-        self.policy.backward(
-            params,
-            grads,
-            (&ws.feats, &ws.pi_h),
-            rows,
-            (&mut ws.d1, &mut ws.d2),
-            want_dfeats.then_some(ws.dfeats.as_mut_slice()),
-        );
-        let vf_out = trunk_out(&ws.vf_h, &ws.feats);
-        head_backward(&self.value_head, params, grads, vf_out, &ws.dvalues, rows, &mut ws.d1);
-        self.value.backward(
-            params,
-            grads,
-            (&ws.feats, &ws.vf_h),
-            rows,
-            (&mut ws.d1, &mut ws.d2),
-            want_dfeats.then_some(ws.dfeats.as_mut_slice()),
-        );
+        self.branch_backward(Branch::Policy, params, grads, ws);
+        self.branch_backward(Branch::Value, params, grads, ws);
 
         if let (Some(tr), true) = (&self.transition, with_transition) {
             self.transition_backward(tr, params, grads, ws);
@@ -428,6 +416,31 @@ impl NetPlan {
         if let Some(cnn) = &self.cnn {
             cnn.backward(params, grads, (obs, &ws.feats), rows, &mut ws.cnn, &mut ws.dfeats);
         }
+    }
+
+    /// A head and the trunk under it, backward from the head's output gradient (`ws.head` for
+    /// the policy, `ws.dvalues` for the values), adding the features' gradient into `ws.dfeats`
+    /// behind a NatureCNN.
+    fn branch_backward(&self, branch: Branch, params: &[f32], grads: &mut [f32], ws: &mut Workspace) {
+        let rows = ws.rows;
+        let Workspace {
+            feats,
+            pi_h,
+            vf_h,
+            head: logits,
+            dvalues,
+            d1,
+            d2,
+            dfeats,
+            ..
+        } = ws;
+        let (trunk, head, hs, dz) = match branch {
+            Branch::Policy => (&self.policy, &self.action_head, &*pi_h, &*logits),
+            Branch::Value => (&self.value, &self.value_head, &*vf_h, &*dvalues),
+        };
+        head_backward(head, params, grads, trunk_out(hs, feats), dz, rows, d1);
+        let dfeats = self.cnn.is_some().then_some(dfeats.as_mut_slice());
+        trunk.backward(params, grads, (feats, hs), rows, (d1, d2), dfeats);
     }
 
     /// Action distribution: turns `ws.head` into dL/dlogits (discrete) or dL/dμ (continuous)

@@ -63,10 +63,10 @@ impl Conv {
         p.resize(self.positions() * g.patch_len(), 0.0);
         // NatureCNN's kernel sizes get a copy of known length (moves, not a memcpy call).
         match g.kernel {
-            8 => im2col_k::<8>(g, x, p),
-            4 => im2col_k::<4>(g, x, p),
-            3 => im2col_k::<3>(g, x, p),
-            _ => im2col_any(g, x, p),
+            8 => gather(g, x, p, copy_k::<8>),
+            4 => gather(g, x, p, copy_k::<4>),
+            3 => gather(g, x, p, copy_k::<3>),
+            _ => gather(g, x, p, <[f32]>::copy_from_slice),
         }
     }
 
@@ -150,33 +150,26 @@ impl Conv {
     }
 }
 
-/// [`Conv::im2col`] for a `K × K` kernel.
-fn im2col_k<const K: usize>(g: &ConvGeometry, x: &[f32], p: &mut [f32]) {
-    let ([c_in, h, w], (_, w_out), s) = (g.input, g.out_hw(), g.stride);
-    for (pos, row) in p.chunks_exact_mut(g.patch_len()).enumerate() {
-        let (oy, ox) = (pos / w_out, pos % w_out);
-        for (run, dst) in row.chunks_exact_mut(K).enumerate() {
-            let (c, ky) = (run / K, run % K);
-            let src = (c * h + oy * s + ky) * w + ox * s;
-            let src: &[f32; K] = x[src..src + K].try_into().expect("K values");
-            let dst: &mut [f32; K] = dst.try_into().expect("K values");
-            *dst = *src;
-        }
-        debug_assert_eq!(row.len(), c_in * K * K);
-    }
-}
-
-/// [`Conv::im2col`] for any kernel size.
-fn im2col_any(g: &ConvGeometry, x: &[f32], p: &mut [f32]) {
+/// The patch rows of [`Conv::im2col`]: each `k`-value run of the input copied by `copy`, which
+/// for NatureCNN's kernel sizes has a length known at compile time (moves, not a memcpy call).
+#[inline(always)]
+fn gather(g: &ConvGeometry, x: &[f32], p: &mut [f32], copy: impl Fn(&mut [f32], &[f32])) {
     let ([_, h, w], (_, w_out), k, s) = (g.input, g.out_hw(), g.kernel, g.stride);
     for (pos, row) in p.chunks_exact_mut(g.patch_len()).enumerate() {
         let (oy, ox) = (pos / w_out, pos % w_out);
         for (run, dst) in row.chunks_exact_mut(k).enumerate() {
             let (c, ky) = (run / k, run % k);
             let src = (c * h + oy * s + ky) * w + ox * s;
-            dst.copy_from_slice(&x[src..src + k]);
+            copy(dst, &x[src..src + k]);
         }
     }
+}
+
+/// Copies `K` values.
+#[inline(always)]
+fn copy_k<const K: usize>(dst: &mut [f32], src: &[f32]) {
+    let dst: &mut [f32; K] = dst.try_into().expect("K values");
+    *dst = src.try_into().expect("K values");
 }
 
 #[cfg(test)]

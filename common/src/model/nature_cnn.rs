@@ -234,14 +234,6 @@ pub struct NatureCnn {
     linear: Linear,
 }
 
-/// Checkpoint keys of convolution `k`: `(weight, bias)`.
-pub fn conv_names(k: usize) -> (String, String) {
-    (
-        format!("{FEATURES}.conv.{k}.weight"),
-        format!("{FEATURES}.conv.{k}.bias"),
-    )
-}
-
 impl NatureCnn {
     /// Builds the extractor for `[C, H, W]` images under `vb` (`features.*`), initialised by
     /// `factory`: orthogonal with gain √2 and zero biases (SB3 gives the features extractor
@@ -384,12 +376,11 @@ mod tests {
             .to_vec2::<f64>()?;
         let data = varmap.data().lock().unwrap();
         let param = |name: &str| data[name].as_tensor().flatten_all().unwrap().to_vec1::<f64>().unwrap();
-        let geometry = geometry(shape).unwrap();
+        let layout = CnnLayout::nature(shape).unwrap();
         for (b, row) in got.iter().enumerate() {
             let mut x: Vec<f64> = obs[b * per..(b + 1) * per].iter().map(|v| v / 255.0).collect();
-            for (k, g) in geometry.iter().enumerate() {
-                let (w, bias) = conv_names(k);
-                x = direct_conv(&x, g, &param(&w), &param(&bias));
+            for conv in &layout.convs {
+                x = direct_conv(&x, &conv.geometry, &param(&conv.weight()), &param(&conv.bias()));
             }
             let w = param("features.linear.weight");
             let bias = param("features.linear.bias");
