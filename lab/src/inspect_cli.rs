@@ -17,6 +17,7 @@ pub fn run(args: &InspectArgs) -> Result<()> {
         config,
         policy,
         normalizer,
+        ..
     } = load_policy(&args.run_dir)?;
     let table = option_table(
         &config.env,

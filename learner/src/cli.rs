@@ -28,6 +28,8 @@ pub enum Command {
     Status(StatusArgs),
     /// Play a run's checkpoint with the deterministic policy (ARCHITECTURE.md, "Deterministic evaluation").
     Eval(EvalArgs),
+    /// Write a run's acting policy as an ONNX graph (ARCHITECTURE.md, "Exporting a policy").
+    Export(ExportArgs),
     /// Tabulate what each option of a run's checkpoint does at each observation (docs/results/soap-seed-search.md,
     /// "Why seeds miss").
     Inspect(InspectArgs),
@@ -49,6 +51,38 @@ pub struct EvalArgs {
     /// Seed of the evaluation env's first reset.
     #[arg(long, default_value_t = 1_000_003)]
     pub seed: u64,
+}
+
+/// `learner export`.
+#[derive(Debug, clap::Args)]
+pub struct ExportArgs {
+    /// The run directory whose checkpoint to export.
+    #[arg(long, value_name = "DIR")]
+    pub run_dir: PathBuf,
+    /// The format to write (ONNX is the only one).
+    #[arg(long, value_enum, default_value_t = ExportFormat::Onnx)]
+    pub format: ExportFormat,
+    /// Where to write the graph [default: DIR/policy.onnx].
+    #[arg(long, value_name = "FILE")]
+    pub out: Option<PathBuf>,
+    /// Also play the deterministic policy and write what our own inference computed at every
+    /// step (safetensors: obs, episode_start, state, the graph's outputs), to check the graph in
+    /// another runtime.
+    #[arg(long, value_name = "FILE")]
+    pub reference: Option<PathBuf>,
+    /// Steps of the reference trajectory.
+    #[arg(long, default_value_t = 500, value_parser = clap::value_parser!(u64).range(1..=1_000_000))]
+    pub reference_steps: u64,
+    /// Seed of the reference env's first reset.
+    #[arg(long, default_value_t = 1_000_003)]
+    pub seed: u64,
+}
+
+/// Formats `learner export` writes.
+#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+pub enum ExportFormat {
+    /// An ONNX model (opset 17).
+    Onnx,
 }
 
 /// `learner status`.

@@ -13,6 +13,7 @@ pub fn run(args: &EvalArgs) -> Result<()> {
         config,
         policy,
         normalizer,
+        ..
     } = load_policy(&args.run_dir)?;
     let episodes = evaluate(
         &config.env,

@@ -1,6 +1,7 @@
 //! `learner`: parse flags, set up logging and the thread pool, train, print the result.
 mod cli;
 mod evaluate_cli;
+mod export_cli;
 mod status_cli;
 
 use clap::Parser;
@@ -39,6 +40,7 @@ fn main() -> ExitCode {
         let result = match command {
             Command::Status(args) => status_cli::run(args),
             Command::Eval(args) => evaluate_cli::run(args),
+            Command::Export(args) => export_cli::run(args),
             Command::Inspect(args) => soap_lab::inspect_cli::run(args),
             Command::Sweep(args) => return sweep(args),
             Command::Plot(args) => match soap_lab::plot::run(args) {

@@ -3,10 +3,12 @@
 //! statistics of a normalised run.
 use crate::checkpoint;
 use anyhow::{Context, Result};
+use soap_common::candle_core::Tensor;
 use soap_common::config::TrainConfig;
-use soap_common::model::InferenceNet;
+use soap_common::model::{InferenceNet, PolicySpec};
 use soap_common::normalize::VecNormalize;
 use soap_envs::{make_env, Environment};
+use std::collections::HashMap;
 use std::path::Path;
 
 /// A run's checkpoint as a playable policy: its config, the network and its frozen
@@ -14,6 +16,10 @@ use std::path::Path;
 pub struct Checkpointed {
     /// The run's config, as saved with the checkpoint.
     pub config: TrainConfig,
+    /// The network's spec, from the config and the env's spaces.
+    pub spec: PolicySpec,
+    /// The checkpoint's parameters by name.
+    pub params: HashMap<String, Tensor>,
     /// The network in plain f32, as actors run it.
     pub policy: InferenceNet,
     /// The run's observation statistics, frozen (SB3's `VecNormalize.training = False`).
@@ -39,6 +45,8 @@ pub fn load_policy(run_dir: &Path) -> Result<Checkpointed> {
     });
     Ok(Checkpointed {
         config,
+        spec,
+        params: loaded.params,
         policy,
         normalizer,
     })

@@ -29,6 +29,48 @@ pub fn evaluate(
     episodes: usize,
     seed: u64,
 ) -> Result<Vec<EpisodeInfo>, ActingError> {
+    play(env_id, policy, normalizer, Until::Episodes(episodes), seed, &mut |_| {})
+}
+
+/// When [`play`] stops.
+#[derive(Clone, Copy, Debug)]
+pub enum Until {
+    /// After this many finished episodes.
+    Episodes(usize),
+    /// After this many steps.
+    Steps(usize),
+}
+
+/// One step of [`play`], as an observer sees it.
+pub struct Played<'a> {
+    /// The env's raw observation (before the normaliser).
+    pub obs: &'a [f32],
+    /// Whether `obs` is an episode's first.
+    pub episode_start: bool,
+    /// The carried state the step started from: ζ (or the committed option's one-hot, or the
+    /// uniform 1/n at a start), or the LSTM states of a recurrent policy.
+    pub state: &'a [f32],
+    /// The policy's outputs at `obs`.
+    pub out: &'a ActOut,
+    /// The option distribution acted with (after PPOC/DAC chose their option).
+    pub zeta: &'a [f32],
+    /// The action taken (an index as a float for discrete actions), unclipped.
+    pub action: &'a [f32],
+    /// The state after the step, before any reset at an episode end.
+    pub state_out: &'a [f32],
+}
+
+/// Plays the deterministic policy on one env of `env_id` (first reset with `seed`) until
+/// `until`, showing every step to `observer`; returns the finished episodes (at most the
+/// number asked for).
+pub fn play(
+    env_id: &str,
+    policy: &InferenceNet,
+    normalizer: Option<&VecNormalize>,
+    until: Until,
+    seed: u64,
+    observer: &mut dyn FnMut(&Played),
+) -> Result<Vec<EpisodeInfo>, ActingError> {
     let mut env = VecEnv::new(env_id, 1, seed)?;
     let n = policy.spec().n_options;
     let space = env.action_space();
@@ -37,13 +79,24 @@ pub fn evaluate(
     let (mut out, mut step, mut obs_buf) = (ActOut::default(), VecStep::default(), Vec::new());
     let (mut action, mut env_action, mut psi) = (vec![0.0f32; act_dim], Vec::new(), vec![0.0f32; n * n]);
     let (mut pi_a, mut zeta_next, mut mix) = (vec![0.0f32; n], vec![0.0f32; n], Vec::new());
-    let mut finished = Vec::with_capacity(episodes);
+    let mut finished = Vec::new();
     let mut lstm_state = vec![0.0f32; policy.spec().state_dim()];
-    while finished.len() < episodes {
+    let (mut state_in, mut zeta_acted, mut raw_obs) = (Vec::new(), Vec::new(), Vec::new());
+    let (mut steps, mut episode_start) = (0usize, true);
+    let done = |finished: &Vec<EpisodeInfo>, steps: usize| match until {
+        Until::Episodes(k) => finished.len() >= k,
+        Until::Steps(k) => steps >= k,
+    };
+    while !done(&finished, steps) {
+        raw_obs.clear();
+        raw_obs.extend_from_slice(env.obs());
         let obs = policy_obs(normalizer, env.obs(), &mut obs_buf);
+        state_in.clear();
         if policy.is_recurrent() {
+            state_in.extend_from_slice(&lstm_state);
             policy.act_recurrent(obs, &mut lstm_state, &mut out)?;
         } else {
+            state_in.extend_from_slice(&zeta);
             policy.act_step(obs, &mut out)?;
         }
         // PPOC/DAC (docs/comparison-algorithms.md, "Acting with a sampled option"): the carried option, chosen and
@@ -52,6 +105,7 @@ pub fn evaluate(
         if let Some(kind) = sampled {
             choose_option(kind, &out, 0, &mut zeta, &mut |w| argmax(w), &mut psi);
         }
+        zeta_acted.clone_from(&zeta);
         match &space {
             Space::Discrete(a_len) => {
                 mix.resize(*a_len, 0.0);
@@ -78,14 +132,27 @@ pub fn evaluate(
             zeta_step(&zeta, &pi_a, &psi, &mut zeta_next);
             zeta.copy_from_slice(&zeta_next);
         }
+        observer(&Played {
+            obs: &raw_obs,
+            episode_start,
+            state: &state_in,
+            out: &out,
+            zeta: &zeta_acted,
+            action: &action,
+            state_out: if policy.is_recurrent() { &lstm_state } else { &zeta },
+        });
         clip_actions(&space, &action, &mut env_action);
         env.step(&env_action, &mut step)?;
-        if step.terminated[0] || step.truncated[0] {
+        steps += 1;
+        episode_start = step.terminated[0] || step.truncated[0];
+        if episode_start {
             zeta.fill(1.0 / n as f32);
             lstm_state.fill(0.0);
         }
         finished.extend_from_slice(&step.episodes);
     }
-    finished.truncate(episodes);
+    if let Until::Episodes(k) = until {
+        finished.truncate(k);
+    }
     Ok(finished)
 }

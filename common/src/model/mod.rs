@@ -29,7 +29,7 @@ pub mod lstm_cell;
 pub mod lstm_infer;
 pub mod lstm_policy;
 pub mod mlp;
-pub(crate) mod named_tensor;
+pub mod named_tensor;
 pub mod nature_cnn;
 pub mod option_critic;
 mod option_critic_infer;

@@ -19,7 +19,7 @@ pub(crate) fn fetch(get: &dyn Fn(&str) -> Option<Tensor>, name: &str, shape: &[u
 }
 
 /// A named tensor as f32 values, checked against the shape the spec implies.
-pub(crate) fn read(get: &dyn Fn(&str) -> Option<Tensor>, name: &str, shape: &[usize]) -> Result<Vec<f32>, ModelError> {
+pub fn read(get: &dyn Fn(&str) -> Option<Tensor>, name: &str, shape: &[usize]) -> Result<Vec<f32>, ModelError> {
     Ok(fetch(get, name, shape)?
         .to_dtype(DType::F32)?
         .flatten_all()?

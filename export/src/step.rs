@@ -1,0 +1,238 @@
+//! The acting step as one graph: what the deterministic evaluation and the actors compute
+//! for one observation per env, with the sampling noise as inputs so that zero noise is the
+//! deterministic policy and drawn noise samples the policy (the Gumbel-max trick for
+//! categorical draws, `μ + σ·ε` for Gaussians).
+//!
+//! Inputs (B is the batch, one row per env):
+//! - `obs`: float32 B × obs_dim (a discrete observation as its index), or B × C × H × W frames
+//!   with values 0..255; raw: the run's observation normaliser is part of the graph.
+//! - `state`: float32 B × S, the carried memory: ζ for SOAP, PPOEM and PPO (S = n options),
+//!   the one-hot of the committed option for PPOC and DAC (S = n), the LSTM states
+//!   `[h_pi, c_pi, h_vf, c_vf]` for PPO-LSTM.
+//! - `episode_start`: bool B, true where `obs` is an episode's first: the state is reset
+//!   first (ζ = 1/n, LSTM states 0).
+//! - `action_noise`: float32 B × A of Gumbel noise (discrete actions) or B × dim of standard
+//!   normal noise (continuous actions); zeros give the mode.
+//! - `option_noise`: float32 B × 2 × n of Gumbel noise for the option draws (the option to act
+//!   with, then the soap-rl PPOC variant's next option); zeros give the modes.
+//!
+//! Outputs:
+//! - `action`: int64 B, or float32 B × dim (unclipped; clip to the action space's bounds).
+//! - `state_out`: float32 B × S, the state to pass with the next observation.
+//! - `values`: float32 B × n, V(s, z) per option (B × 1 for PPO and PPO-LSTM).
+//! - discrete actions: `log_probs` B × n × A, log π(a|s, z) per option, and `action_probs`
+//!   B × A, the mixture Σ_z ζ(z)·π(a|s, z) the action is drawn from;
+//! - continuous actions: `mean` B × n × dim and `log_std` n × dim per option;
+//! - every algorithm but PPO-LSTM: `zeta` B × n, the option distribution acted with.
+use soap_common::model::layout::NetLayout;
+use soap_common::model::{ActionKind, Features, PolicySpec};
+use soap_envs::Space;
+
+use crate::graph::{Attr, Dim, Elem, Graph};
+use crate::layers::{features, linear, normalize, one_hot, trunk, Params};
+use crate::transition::{eye, psi, zeta_next};
+use crate::{lstm, option_critic, ExportError, ObsStats};
+
+/// ln(2π)/2, as the acting loop's Gaussian log-density uses it.
+const HALF_LN_2PI: f32 = 0.918_938_5;
+
+/// Builds the acting step of `spec` with the checkpoint's tensors `p` into `g`.
+pub fn build(g: &mut Graph, p: Params, spec: &PolicySpec, norm: Option<&ObsStats>) -> Result<(), ExportError> {
+    let n = spec.n_options;
+    let recurrent = spec.lstm_hidden_size > 0;
+    let state_dim = if recurrent { spec.state_dim() } else { n };
+    let obs_dims: Vec<Dim> = match spec.features {
+        Features::NatureCnn { shape } => std::iter::once(Dim::Batch)
+            .chain(shape.iter().map(|&d| Dim::Fixed(d)))
+            .collect(),
+        Features::Flatten => vec![Dim::Batch, Dim::Fixed(spec.raw_obs_dim())],
+    };
+    let obs = g.input("obs", Elem::F32, &obs_dims, "raw observations");
+    let state = g.input(
+        "state",
+        Elem::F32,
+        &[Dim::Batch, Dim::Fixed(state_dim)],
+        "carried memory",
+    );
+    let start = g.input(
+        "episode_start",
+        Elem::Bool,
+        &[Dim::Batch],
+        "true at an episode's first observation",
+    );
+    let kind = spec.action_kind();
+    let noise_width = match kind {
+        ActionKind::Discrete(a) => a,
+        ActionKind::Continuous(d) => d,
+    };
+    let action_noise = g.input(
+        "action_noise",
+        Elem::F32,
+        &[Dim::Batch, Dim::Fixed(noise_width)],
+        "Gumbel (discrete) or standard normal (continuous) noise; zeros for the mode",
+    );
+    let option_noise = g.input(
+        "option_noise",
+        Elem::F32,
+        &[Dim::Batch, Dim::Fixed(2), Dim::Fixed(n)],
+        "Gumbel noise of the option draws; zeros for the modes",
+    );
+
+    let obs = match norm {
+        Some(stats) if matches!((spec.features, &spec.obs_space), (Features::Flatten, Space::Box { .. })) => {
+            normalize(g, &obs, &stats.mean, &stats.var)
+        }
+        Some(_) => {
+            return Err(ExportError::Unsupported(
+                "observation normalisation of image or discrete observations".into(),
+            ))
+        }
+        None => obs,
+    };
+    let feat = features(g, p, &obs, spec)?;
+    let start = g.unsqueeze(&start, &[1]);
+    let layout = NetLayout::of(spec);
+    let reset_to = if recurrent {
+        g.f32s(&[1, state_dim], vec![0.0; state_dim])
+    } else {
+        g.f32s(&[1, n], vec![1.0 / n as f32; n])
+    };
+    let state = g.op("Where", &[&start, &reset_to, &state], vec![]);
+    let noise = |g: &mut Graph, k: usize| {
+        let row = g.slice(&option_noise, 1, k, k + 1);
+        g.reshape(&row, &[-1, n as i64])
+    };
+    let noise = [noise(g, 0), noise(g, 1)];
+
+    // The policy and value inputs, and the option distribution to act with.
+    let (pi_in, vf_in, acting, lstm_state) = if recurrent {
+        let step = lstm::step(g, p, &feat, &state, spec)?;
+        let ones = g.f32s(&[1, 1], vec![1.0]);
+        (step.actor, step.critic, ones, Some(step.state))
+    } else {
+        (feat.clone(), feat.clone(), state.clone(), None)
+    };
+    let committed = match (spec.option_critic, &layout.option_critic) {
+        (Some(kind), Some(oc)) => Some(option_critic::commit(
+            g,
+            p,
+            &feat,
+            &state,
+            [&noise[0], &noise[1]],
+            kind,
+            oc,
+        )?),
+        _ => None,
+    };
+    let acting = committed.as_ref().map_or(acting, |c| c.acting.clone());
+
+    let h = trunk(g, p, &pi_in, &layout.policy)?;
+    let head = linear(g, p, &h, &layout.action_head)?;
+    let v = trunk(g, p, &vf_in, &layout.value)?;
+    let values = linear(g, p, &v, &layout.value_head)?;
+    let n_dims = Dim::Fixed(n);
+
+    let (pi_a, embed) = match kind {
+        ActionKind::Discrete(a_len) => {
+            let logits = g.reshape(&head, &[-1, n as i64, a_len as i64]);
+            let log_probs = g.op("LogSoftmax", &[&logits], vec![("axis", Attr::Int(2))]);
+            let probs = g.op("Exp", &[&log_probs], vec![]);
+            let w = g.unsqueeze(&acting, &[2]);
+            let weighted = g.bin("Mul", &w, &probs);
+            let mix = g.sum(&weighted, &[1], false);
+            let log_mix = g.op("Log", &[&mix], vec![]);
+            let score = g.bin("Add", &log_mix, &action_noise);
+            let action = g.argmax(&score, 1);
+            let hot = one_hot(g, &action, a_len);
+            let hot3 = g.unsqueeze(&hot, &[1]);
+            let taken = g.bin("Mul", &probs, &hot3);
+            let pi_a = g.sum(&taken, &[2], false);
+            let dims = [Dim::Batch, n_dims, Dim::Fixed(a_len)];
+            g.output(&log_probs, "log_probs", Elem::F32, &dims, "log π(a|s, z) per option");
+            let dims = [Dim::Batch, Dim::Fixed(a_len)];
+            g.output(&mix, "action_probs", Elem::F32, &dims, "Σ_z ζ(z)·π(a|s, z)");
+            g.output(&action, "action", Elem::I64, &[Dim::Batch], "the action");
+            (pi_a, hot)
+        }
+        ActionKind::Continuous(dim) => {
+            let mean = g.reshape(&head, &[-1, n as i64, dim as i64]);
+            let log_std = g.f32s(
+                &[n, dim],
+                soap_common::model::named_tensor::read(p, "log_std", &[n, dim])?,
+            );
+            let log_zeta = g.op("Log", &[&acting], vec![]);
+            let score = g.bin("Add", &log_zeta, &noise[0]);
+            let z = g.argmax(&score, 1);
+            let hot = one_hot(g, &z, n);
+            let hot3 = g.unsqueeze(&hot, &[2]);
+            let picked = g.bin("Mul", &mean, &hot3);
+            let mean_z = g.sum(&picked, &[1], false);
+            let ls_z = g.op("MatMul", &[&hot, &log_std], vec![]);
+            let std_z = g.op("Exp", &[&ls_z], vec![]);
+            let step = g.bin("Mul", &std_z, &action_noise);
+            let action = g.bin("Add", &mean_z, &step);
+            // log N(a; μ_z, σ_z²) per option, in the acting loop's order of operations.
+            let a3 = g.unsqueeze(&action, &[1]);
+            let diff = g.bin("Sub", &a3, &mean);
+            let neg_ls = g.op("Neg", &[&log_std], vec![]);
+            let inv_std = g.op("Exp", &[&neg_ls], vec![]);
+            let x = g.bin("Mul", &diff, &inv_std);
+            let half = g.scalar(-0.5);
+            let hx = g.bin("Mul", &half, &x);
+            let sq = g.bin("Mul", &hx, &x);
+            let t = g.bin("Sub", &sq, &log_std);
+            let c = g.scalar(HALF_LN_2PI);
+            let t = g.bin("Sub", &t, &c);
+            let lp = g.sum(&t, &[2], false);
+            let pi_a = g.op("Exp", &[&lp], vec![]);
+            g.output(
+                &mean,
+                "mean",
+                Elem::F32,
+                &[Dim::Batch, n_dims, Dim::Fixed(dim)],
+                "Gaussian means per option",
+            );
+            g.output(
+                &log_std,
+                "log_std",
+                Elem::F32,
+                &[n_dims, Dim::Fixed(dim)],
+                "log σ per option",
+            );
+            let dims = [Dim::Batch, Dim::Fixed(dim)];
+            g.output(&action, "action", Elem::F32, &dims, "the action, unclipped");
+            (pi_a, action)
+        }
+    };
+    g.output(
+        &values,
+        "values",
+        Elem::F32,
+        &[Dim::Batch, n_dims],
+        "V(s, z) per option",
+    );
+
+    let state_out = match (lstm_state, committed) {
+        (Some(s), _) => s,
+        (None, Some(c)) => c.next,
+        (None, None) => {
+            let psi = match &layout.transition {
+                Some(t) => psi(g, p, &feat, &embed, spec, t)?,
+                None => eye(g, n),
+            };
+            zeta_next(g, &acting, &pi_a, &psi, n)
+        }
+    };
+    if !recurrent {
+        g.output(
+            &acting,
+            "zeta",
+            Elem::F32,
+            &[Dim::Batch, n_dims],
+            "the option distribution acted with",
+        );
+    }
+    let dims = [Dim::Batch, Dim::Fixed(state_dim)];
+    g.output(&state_out, "state_out", Elem::F32, &dims, "the state for the next step");
+    Ok(())
+}
