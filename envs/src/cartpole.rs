@@ -24,6 +24,7 @@ use super::environment::{Action, Environment, StepOutcome};
 use super::error::EnvError;
 use super::exact_float;
 use super::numpy_random::NumpyPcg64;
+use super::render::{cartpole_frame, Frame};
 use super::space::Space;
 
 /// Gravity g (m/s²).
@@ -133,6 +134,10 @@ impl CartPole {
 }
 
 impl Environment for CartPole {
+    fn render(&mut self) -> Result<Option<Frame>, EnvError> {
+        Ok(Some(cartpole_frame(self.state[0], self.state[2])))
+    }
+
     fn observation_space(&self) -> Space {
         let high = [
             (X_THRESHOLD * 2.0) as f32,

@@ -17,6 +17,7 @@ use serde::{Deserialize, Serialize};
 
 use super::environment::{Action, Environment, StepOutcome};
 use super::error::EnvError;
+use super::render::{corridor_frame, Frame};
 use super::space::Space;
 
 /// Where the agent stands.
@@ -105,6 +106,10 @@ impl Corridor {
 }
 
 impl Environment for Corridor {
+    fn render(&mut self) -> Result<Option<Frame>, EnvError> {
+        Ok(Some(corridor_frame(self.length, self.cell, self.target_up)))
+    }
+
     fn observation_space(&self) -> Space {
         Space::Discrete(Self::NUM_COLOURS)
     }

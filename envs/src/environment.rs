@@ -7,6 +7,7 @@
 //! `terminated` means the MDP reached an absorbing state (bootstrap with 0), `truncated` means
 //! a time limit cut the episode (bootstrap with V(final obs)), exactly as gymnasium ≥ 0.26.
 use super::error::EnvError;
+use super::render::Frame;
 use super::space::Space;
 
 /// An action handed to an environment; borrowing keeps continuous actions allocation-free.
@@ -70,6 +71,11 @@ pub trait Environment {
     /// ([`EnvError::NeedsReset`]); so are invalid actions and a wrongly sized `obs`; on error
     /// the env state is unchanged.
     fn step(&mut self, action: Action<'_>, obs: &mut [f32]) -> Result<StepOutcome, EnvError>;
+    /// A picture of the current state (for evaluation videos), or None when the env has no
+    /// picture (a native MuJoCo env, a gymnasium env made without `render_mode="rgb_array"`).
+    fn render(&mut self) -> Result<Option<Frame>, EnvError> {
+        Ok(None)
+    }
     /// An error the last `reset` hit (`reset` itself cannot fail for native envs; a bridged
     /// env's Python exception is kept here for the vector env to report).
     fn take_error(&mut self) -> Option<EnvError> {

@@ -12,6 +12,7 @@
 //! - [`mujoco`]: the gymnasium v5 MuJoCo envs (`HalfCheetah-v5`, ...; cargo feature `mujoco`).
 //! - [`gym`]: `gym:ID`, any gymnasium env through an embedded CPython (cargo feature `gym`).
 //! - [`frame_stack`]: `FrameStack`, the last k frames as one observation (SB3 `VecFrameStack`).
+//! - [`render`]: `Frame`, pictures of an env's state for evaluation videos.
 //! - [`vec_env`]: `VecEnv`, auto-reset, final observations, episode statistics.
 //! - [`numpy_random`]: numpy's `PCG64(SeedSequence(seed))`, the RNG of gymnasium's resets.
 //! - [`exact_float`]: bit-exact serde for float state in checkpoints.
@@ -25,6 +26,7 @@ pub mod gym;
 pub mod mujoco;
 pub mod numpy_random;
 pub mod registry;
+pub mod render;
 pub mod space;
 pub mod vec_env;
 
@@ -34,5 +36,6 @@ pub use environment::{Action, Environment, GameStep, StepOutcome};
 pub use error::{EnvError, KNOWN_ENV_IDS};
 pub use frame_stack::FrameStack;
 pub use registry::{make_env, EnvKind};
+pub use render::Frame;
 pub use space::{discrete_index, Space};
 pub use vec_env::{EpisodeInfo, VecEnv, VecStep};

@@ -11,6 +11,7 @@ use super::gym::GymEnv;
 #[cfg(feature = "mujoco")]
 use super::mujoco::MujocoEnv;
 use super::mujoco::MujocoTask;
+use super::render::Frame;
 use super::space::Space;
 
 /// Every built-in env, so a whole vector env (including RNG state) serialises into a
@@ -86,6 +87,17 @@ impl Environment for EnvKind {
             EnvKind::Mujoco(env) => env.step(action, obs),
             #[cfg(feature = "gym")]
             EnvKind::Gym(env) => env.step(action, obs),
+        }
+    }
+
+    fn render(&mut self) -> Result<Option<Frame>, EnvError> {
+        match self {
+            EnvKind::Corridor(env) => env.render(),
+            EnvKind::CartPole(env) => env.render(),
+            #[cfg(feature = "mujoco")]
+            EnvKind::Mujoco(env) => env.render(),
+            #[cfg(feature = "gym")]
+            EnvKind::Gym(env) => env.render(),
         }
     }
 

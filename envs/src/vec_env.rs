@@ -22,6 +22,7 @@ use super::environment::{Action, Environment, StepOutcome};
 use super::error::EnvError;
 use super::exact_float;
 use super::registry::{make_env, EnvKind};
+use super::render::Frame;
 use super::space::{discrete_index, Space};
 
 /// One finished episode, as SB3's `Monitor` reports it in `info["episode"]`.
@@ -129,6 +130,11 @@ impl VecEnv {
     /// Current observations, E × raw_dim, row-major.
     pub fn obs(&self) -> &[f32] {
         &self.obs
+    }
+
+    /// A picture of env `i`'s current state (its observation's), or None when it has none.
+    pub fn render(&mut self, i: usize) -> Result<Option<Frame>, EnvError> {
+        self.envs[i].render()
     }
 
     /// The members, for inspection (e.g. a corridor's target in evaluation reports).

@@ -88,7 +88,13 @@ fn halfcheetah_soap_dac_and_ppo_lstm_graphs_reproduce_the_acting_mirror() {
         check_family(&format!("onnx-cheetah-{algo}"), "HalfCheetah-v5", algo, "2048", &short);
     }
     let one_update = ["--set", "ppo.n_steps=128", "--set", "ppo.n_epochs=1"];
-    check_family("onnx-cheetah-ppo-lstm", "HalfCheetah-v5", "ppo-lstm", "128", &one_update);
+    check_family(
+        "onnx-cheetah-ppo-lstm",
+        "HalfCheetah-v5",
+        "ppo-lstm",
+        "128",
+        &one_update,
+    );
 }
 
 /// The NatureCNN on Atari frames.

@@ -197,5 +197,15 @@ class Bridge:
         obs, reward, terminated, truncated, _info = self.env.step(action)
         return self.flat(obs), float(reward), bool(terminated), bool(truncated)
 
+    def render(self):
+        """The current picture as (height, width, RGB bytes), or None when the env was not made
+        with render_mode="rgb_array"."""
+        if self.env.render_mode != "rgb_array":
+            return None
+        frame = np.ascontiguousarray(self.env.render(), dtype=np.uint8)
+        if frame.ndim != 3 or frame.shape[2] != 3:
+            raise Unsupported(f"render() gave an array of shape {frame.shape}, not height x width x 3")
+        return frame.shape[0], frame.shape[1], frame.tobytes()
+
     def close(self):
         self.env.close()

@@ -20,6 +20,7 @@ use super::settings::params;
 use crate::environment::{Action, Environment, GameStep, StepOutcome};
 use crate::error::EnvError;
 use crate::frame_stack::FrameStack;
+use crate::render::Frame;
 use crate::space::Space;
 use pyo3::intern;
 use pyo3::prelude::*;
@@ -281,6 +282,24 @@ impl Clone for GymEnv {
 impl Environment for GymEnv {
     fn observation_space(&self) -> Space {
         self.observation_space.clone()
+    }
+
+    fn render(&mut self) -> Result<Option<Frame>, EnvError> {
+        let _deadline = super::watchdog::guard(|| format!("a render of {}", self.id));
+        Python::attach(|py| -> Result<Option<Frame>, String> {
+            let frame: Option<(usize, usize, Bound<'_, PyBytes>)> = self
+                .bridge(py)?
+                .call_method0(intern!(py, "render"))
+                .and_then(|v| v.extract())
+                .map_err(|e| one_line(py, &e))?;
+            Ok(frame.map(|(height, width, rgb)| Frame {
+                width,
+                height,
+                rgb: rgb.as_bytes().to_vec(),
+                strip: false,
+            }))
+        })
+        .map_err(|message| self.failed("render", message))
     }
 
     fn action_space(&self) -> Space {
