@@ -36,6 +36,10 @@ pub struct PlotArgs {
     /// Title (default: the runs' env ids).
     #[arg(long)]
     pub title: Option<String>,
+    /// Draw the runs' evaluations during training (eval.csv of `--eval-every`: mean reward
+    /// with a ± std band) instead of their training curves.
+    #[arg(long)]
+    pub eval: bool,
 }
 
 /// `learner inspect`.

@@ -4,7 +4,7 @@
 use crate::cli::EvalArgs;
 use anyhow::{Context, Result};
 use serde_json::json;
-use soap_common::acting::evaluate;
+use soap_common::acting::{evaluate, EvalSummary};
 use soap_train::played::{load_policy, Checkpointed};
 
 /// Evaluates the checkpoint in `args.run_dir`.
@@ -22,10 +22,11 @@ pub fn run(args: &EvalArgs) -> Result<()> {
         args.seed,
     )
     .context("evaluation")?;
-    let n = episodes.len().max(1) as f64;
-    let mean = episodes.iter().map(|e| e.ret).sum::<f64>() / n;
-    let std = (episodes.iter().map(|e| (e.ret - mean).powi(2)).sum::<f64>() / n).sqrt();
-    let mean_len = episodes.iter().map(|e| e.len as f64).sum::<f64>() / n;
+    let EvalSummary {
+        mean_return: mean,
+        std_return: std,
+        mean_len,
+    } = EvalSummary::of(&episodes);
     let report = json!({
         "env": config.env, "algo": config.algo.to_string(), "seed": args.seed, "episodes": episodes.len(),
         "deterministic": true, "return_mean": mean, "return_std": std, "len_mean": mean_len,

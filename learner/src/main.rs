@@ -105,6 +105,7 @@ fn plan(cli: &TrainArgs) -> Result<(TrainConfig, RunOptions, Acting), Usage> {
         backend: cli.backend,
         threads: cli.threads.map_or_else(default_threads, usize::from),
         device: cli.device,
+        eval: cli.eval_options(),
     };
     if !cli.print_config {
         run::check_run_dir(&opts).map_err(|e| Usage(format!("{e:#}")))?;

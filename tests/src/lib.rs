@@ -118,6 +118,24 @@ pub fn venv_python(what: &str) -> Option<PathBuf> {
     }
 }
 
+/// A run's TensorBoard scalars by tag, `(step, value)` in the order TensorBoard's own Python
+/// reader (`EventAccumulator`, `tests/gym/read_tfevents.py`) keeps them; None, with the SKIP line
+/// of [`venv_python`], when the venv is missing.
+pub fn tensorboard_scalars(dir: &Path) -> Option<HashMap<String, Vec<(i64, f64)>>> {
+    let python = venv_python("TensorBoard's reader")?;
+    let out = Command::new(&python)
+        .arg(workspace_root().join("tests").join("gym").join("read_tfevents.py"))
+        .arg(dir)
+        .output()
+        .expect("run the venv's python");
+    assert!(
+        out.status.success(),
+        "read_tfevents.py failed (is tensorboard installed? `make py-tools`): {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    Some(serde_json::from_slice(&out.stdout).expect("JSON of scalars"))
+}
+
 /// Raises this process's soft limit of open files to at least `want` (within the hard limit),
 /// for tests that hold thousands of sockets; children inherit it.
 pub fn raise_open_files_limit(want: u64) {

@@ -3,13 +3,9 @@
 //! update at step = env steps, and the values of progress.csv, for in-process and distributed
 //! runs. Without the venv the test says so and skips.
 use soap_tests::cluster::{start_learner, wait_finished};
-use soap_tests::{progress_columns, scratch_dir, train, venv_python, workspace_root};
-use std::collections::HashMap;
+use soap_tests::{progress_columns, scratch_dir, tensorboard_scalars, train};
 use std::path::Path;
-use std::process::Command;
 use std::time::Duration;
-
-type Scalars = HashMap<String, Vec<(i64, f64)>>;
 
 /// A short CartPole PPO run (rl-zoo settings: 8 envs, a linear learning-rate schedule).
 const CARTPOLE_PPO: [&str; 8] = [
@@ -43,25 +39,8 @@ fn events_files(dir: &Path) -> usize {
         .count()
 }
 
-/// TensorBoard's view of `dir`, or None when the venv is missing.
-fn read_events(dir: &Path) -> Option<Scalars> {
-    let root = workspace_root();
-    let python = venv_python("TensorBoard's reader")?;
-    let out = Command::new(&python)
-        .arg(root.join("tests").join("gym").join("read_tfevents.py"))
-        .arg(dir)
-        .output()
-        .expect("run the venv's python");
-    assert!(
-        out.status.success(),
-        "read_tfevents.py failed (is tensorboard installed? `make py-tools`): {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    Some(serde_json::from_slice(&out.stdout).expect("JSON of scalars"))
-}
-
 fn assert_matches_csv(dir: &Path, what: &str) {
-    let Some(scalars) = read_events(dir) else { return };
+    let Some(scalars) = tensorboard_scalars(dir) else { return };
     let cols = progress_columns(dir);
     let steps: Vec<i64> = cols["env_steps"].iter().map(|&s| s as i64).collect();
     assert!(steps.len() >= 2, "{what}: a few updates: {steps:?}");

@@ -36,6 +36,7 @@ fn main() -> anyhow::Result<()> {
                 backend,
                 threads,
                 device: Default::default(),
+                eval: None,
             };
             let started = Instant::now();
             let summary = run(&config, &opts, &Acting::InProcess)?;

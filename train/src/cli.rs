@@ -1,6 +1,7 @@
 //! The training flags of the `learner` binary: flags → validated [`TrainConfig`] (stage one of the
 //! two-stage configuration; [`crate::run`] builds the runtime objects).
 use crate::engine::Backend;
+use crate::evaluation::EvalOptions;
 use clap::Parser;
 use soap_common::config::{ConfigError, ConfigLayers, TrainConfig};
 use soap_common::model::DeviceChoice;
@@ -121,6 +122,14 @@ pub struct TrainArgs {
     /// Checkpoint every this many updates (and always at the end); 0 = only at the end.
     #[arg(long, value_name = "UPDATES", default_value_t = 20)]
     pub checkpoint_every: u64,
+    /// Evaluate the deterministic policy every this many env steps (all envs together), at the
+    /// first update boundary at or past each multiple, on a background thread: a row of
+    /// RUN_DIR/eval.csv, TensorBoard's eval/*, and RUN_DIR/best/ for a new best; 0 = never.
+    #[arg(long, value_name = "STEPS", default_value_t = 0)]
+    pub eval_every: u64,
+    /// Episodes per evaluation (--eval-every); the env is seeded with the run's seed + 1000003.
+    #[arg(long, value_name = "K", default_value_t = 5, value_parser = clap::value_parser!(u64).range(1..=100_000))]
+    pub eval_episodes: u64,
     /// Largest trajectory chunk accepted, in MiB (gRPC decoding limit and shm payloads).
     #[arg(long, value_name = "MIB", default_value_t = 16)]
     pub max_chunk_mib: usize,
@@ -174,6 +183,14 @@ impl TrainArgs {
         Ok(ServeSecurity {
             status_needs_token: token.is_some() && !self.public_status,
             token,
+        })
+    }
+
+    /// The evaluations during training the flags ask for; `None` without `--eval-every`.
+    pub fn eval_options(&self) -> Option<EvalOptions> {
+        (self.eval_every > 0).then_some(EvalOptions {
+            every: self.eval_every,
+            episodes: self.eval_episodes as usize,
         })
     }
 

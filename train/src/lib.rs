@@ -13,6 +13,8 @@
 //!   [`run_file`]: how every run-dir file is written (aside, fsync, rename; no links followed).
 //! - [`run`]: the training loop, the same for every run; [`source`]: where its rollouts come
 //!   from (in-process acting or actor processes); [`shutdown`]: signals → cancellation.
+//! - [`evaluation`]: the deterministic policy evaluated during training on a background thread
+//!   (`--eval-every`: eval.csv, TensorBoard's `eval/*`, the best checkpoint).
 //! - [`tensorboard`]: SB3's scalars as TensorBoard event files in the run directory.
 //! - [`serve`]: the distributed side: gRPC service and server, shm bridge, registry, batches.
 //! - [`played`]: a run's checkpoint loaded for playing (`learner eval`, `learner inspect`).
@@ -20,6 +22,7 @@ pub mod agent;
 pub mod checkpoint;
 pub mod cli;
 pub mod engine;
+pub mod evaluation;
 pub mod logging;
 pub mod played;
 pub mod progress;

@@ -5,7 +5,7 @@ use crate::checkpoint;
 use anyhow::{Context, Result};
 use soap_common::config::TrainConfig;
 use soap_common::model::InferenceNet;
-use soap_common::normalize::VecNormalize;
+use soap_common::normalize::{NormStats, VecNormalize};
 use soap_envs::{make_env, Environment};
 use std::path::Path;
 
@@ -20,6 +20,16 @@ pub struct Checkpointed {
     pub normalizer: Option<VecNormalize>,
 }
 
+/// A one-env normaliser holding a run's statistics `stats`, to play with (frozen: evaluation
+/// never updates it), for observations of `obs_dim` values and the run's discount `gamma`. The
+/// one way a checkpoint and the evaluations during training ([`crate::evaluation`]) build it,
+/// so both normalise the same observations alike.
+pub fn frozen_normalizer(stats: &NormStats, obs_dim: usize, gamma: f64) -> VecNormalize {
+    let mut norm = VecNormalize::new(obs_dim, 1, gamma);
+    stats.install(&mut norm);
+    norm
+}
+
 /// Loads the checkpoint in `run_dir` as a policy to play.
 pub fn load_policy(run_dir: &Path) -> Result<Checkpointed> {
     let loaded = checkpoint::load(run_dir)?;
@@ -32,11 +42,10 @@ pub fn load_policy(run_dir: &Path) -> Result<Checkpointed> {
         .context("the checkpoint does not fit its config's network")?;
     // The run's statistics, frozen (from the collector of an in-process run or the learner's
     // merged statistics of a distributed one).
-    let normalizer = loaded.state.normalizer().map(|stats| {
-        let mut norm = VecNormalize::new(probe.observation_space().raw_dim(), 1, config.ppo.gamma);
-        stats.install(&mut norm);
-        norm
-    });
+    let normalizer = loaded
+        .state
+        .normalizer()
+        .map(|stats| frozen_normalizer(&stats, probe.observation_space().raw_dim(), config.ppo.gamma));
     Ok(Checkpointed {
         config,
         policy,

@@ -12,7 +12,7 @@ use serde::{Deserialize, Serialize};
 use soap_common::acting::EpisodeStats;
 use soap_common::loss::LossStats;
 use std::fs::File;
-use std::io::{IsTerminal, Write};
+use std::io::IsTerminal;
 use std::path::Path;
 use std::time::{Duration, Instant};
 
@@ -76,19 +76,25 @@ pub const HEADER: [&str; 12] = [
 /// header fixes the positions): the columns of the embedded [`LossStats`] have no name of
 /// their own in serde's view of [`ProgressRow`].
 pub fn read(path: &Path) -> Result<Vec<ProgressRow>> {
+    read_rows(path, &HEADER)
+}
+
+/// Reads every row of a CSV file the learner appends to row by row (`progress.csv`, `eval.csv`)
+/// as [`read`] says, with `header` its column names in order.
+pub fn read_rows<T: serde::de::DeserializeOwned>(path: &Path, header: &[&str]) -> Result<Vec<T>> {
     let bytes = std::fs::read(path).with_context(|| format!("cannot read {}", path.display()))?;
     let whole = bytes.iter().rposition(|&b| b == b'\n').map_or(0, |i| i + 1);
     let mut reader = csv::Reader::from_reader(&bytes[..whole]);
     let malformed = || format!("malformed {}", path.display());
-    let header = reader.headers().with_context(malformed)?;
+    let found = reader.headers().with_context(malformed)?;
     // An empty file has no header (and no rows).
-    if !header.is_empty() && header.iter().ne(HEADER) {
-        anyhow::bail!("{}: header {:?} is not {:?}", malformed(), header, HEADER);
+    if !found.is_empty() && found.iter().ne(header.iter().copied()) {
+        anyhow::bail!("{}: header {:?} is not {:?}", malformed(), found, header);
     }
     reader
         .records()
         .map(|record| record?.deserialize(None))
-        .collect::<Result<Vec<ProgressRow>, _>>()
+        .collect::<Result<Vec<T>, _>>()
         .with_context(malformed)
 }
 
@@ -292,25 +298,21 @@ impl ProgressLog {
         Ok(())
     }
 
+    /// Writes TensorBoard scalars of something other than an update at `env_steps` (the
+    /// evaluations' `eval/*`, [`crate::evaluation`]) into the run's events file.
+    pub fn scalars(&mut self, env_steps: u64, values: &[(&str, f32)]) -> Result<()> {
+        self.events
+            .scalars(env_steps, values)
+            .with_context(|| format!("cannot write {}", self.events.path().display()))
+    }
+
     /// Appends `row` whole or not at all: one write per row (a crash loses nothing that was
     /// trained, and `tail -f` works), and a write cut short (a full disk) is truncated away
     /// again, so the file never holds half a row that a later write would run into.
     fn append(&mut self, row: &ProgressRow) -> Result<()> {
         let line = row.to_line()?;
-        let before = self.file.metadata().context("cannot stat progress.csv")?.len();
-        if let Err(e) = self.file.write_all(&line) {
-            let undone = match self.file.set_len(before) {
-                Ok(()) => "nothing of it was kept".to_string(),
-                Err(te) => format!("and cutting the partial row off failed too: {te}"),
-            };
-            return Err(e).with_context(|| {
-                format!(
-                    "cannot write the row of update {} to progress.csv ({undone})",
-                    row.updates
-                )
-            });
-        }
-        Ok(())
+        crate::run_file::append_whole(&mut self.file, &line)
+            .with_context(|| format!("cannot write the row of update {} to progress.csv", row.updates))
     }
 }
 

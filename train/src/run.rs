@@ -13,6 +13,7 @@
 use crate::agent::Agent;
 use crate::checkpoint::{self, Snapshot, SourceState, TrainState};
 use crate::engine::Backend;
+use crate::evaluation::{Boundary, EvalOptions, Evaluator};
 use crate::progress::{self, ProgressLog, ProgressRow};
 use crate::serve::{Progress, ServeOptions};
 use crate::shutdown;
@@ -51,6 +52,9 @@ pub struct RunOptions {
     /// Where the candle model lives (ARCHITECTURE.md, "CUDA"); off the CPU, the minibatch steps
     /// run on candle whatever `backend` says (`update::fast_covers`).
     pub device: DeviceChoice,
+    /// Evaluations of the deterministic policy during training (`--eval-every`); `None` for none.
+    /// A run option, not config: the checkpoints are the same with evaluation or without.
+    pub eval: Option<EvalOptions>,
 }
 
 /// Where acting happens.
@@ -121,6 +125,12 @@ pub fn run(config: &TrainConfig, opts: &RunOptions, acting: &Acting) -> Result<S
     )?;
     let (mut counters, mut updater, resumed_source) = start_or_resume(config, opts, &mut agent)?;
     crate::run_file::write_atomic(&run_dir.join("config.toml"), toml::to_string(config)?.as_bytes())?;
+    let resumed_at = opts.resume.then_some(counters.env_steps);
+    let obs_dim = probe.observation_space().raw_dim();
+    let mut evaluator = opts
+        .eval
+        .map(|e| Evaluator::start(e, config, obs_dim, run_dir, resumed_at, opts.quiet))
+        .transpose()?;
 
     let shutdown = CancellationToken::new();
     let (_signals, boundary) = watch_for_stops(config, acting, run_dir, &shutdown)?;
@@ -141,13 +151,16 @@ pub fn run(config: &TrainConfig, opts: &RunOptions, acting: &Acting) -> Result<S
         updates: counters.updates,
         last_row: counters.last_row,
     };
-    let trained = ProgressLog::open(run_dir, label, config.total_steps, from, opts.quiet).and_then(|mut progress| {
+    // Kept past the loop: the last evaluation's scalars are written after the final checkpoint.
+    let mut progress_log = None;
+    let trained = ProgressLog::open(run_dir, label, config.total_steps, from, opts.quiet).and_then(|progress| {
         let mut parts = Loop {
             agent: &mut agent,
             updater: &mut updater,
             source: source.as_mut(),
-            progress: &mut progress,
+            progress: progress_log.insert(progress),
             boundary: boundary.as_ref(),
+            evaluator: evaluator.as_mut(),
         };
         parts.train(config, opts, stop, &mut counters, &shutdown, started)
     });
@@ -162,7 +175,12 @@ pub fn run(config: &TrainConfig, opts: &RunOptions, acting: &Acting) -> Result<S
     shutdown.cancel();
     let wall_s = counters.prior_wall + started.elapsed().as_secs_f64();
     let state = train_state(config, &counters, wall_s, &agent, &updater, source.as_ref());
-    match (trained, checkpoint::save(run_dir, &agent, &state)) {
+    let saved = checkpoint::save(run_dir, &agent, &state);
+    // The evaluation in flight (and one waiting) ends before the summary, so its row is written.
+    if let Some(evaluator) = &mut evaluator {
+        evaluator.finish(progress_log.as_mut());
+    }
+    match (trained, saved) {
         (Err(e), Ok(())) => {
             return Err(e.context(format!("training stopped; checkpoint saved in {}", run_dir.display())))
         }
@@ -326,6 +344,8 @@ struct Loop<'a> {
     progress: &'a mut ProgressLog,
     /// Kept up to date at every rollout boundary, when the run has one.
     boundary: Option<&'a shutdown::LastBoundary>,
+    /// Evaluations during training, when the run has them.
+    evaluator: Option<&'a mut Evaluator>,
 }
 
 impl Loop<'_> {
@@ -345,6 +365,7 @@ impl Loop<'_> {
             source,
             progress,
             boundary,
+            evaluator,
         } = self;
         let boundary = *boundary;
         // The state at a rollout boundary, serialised once for the periodic checkpoint and the
@@ -392,6 +413,14 @@ impl Loop<'_> {
                 checkpoints: c.checkpoints,
                 skipped_minibatches: c.skipped_minibatches,
             });
+            if let Some(evaluator) = evaluator.as_deref_mut() {
+                evaluator.report(progress);
+                if evaluator.due(c.env_steps) {
+                    let wall_s = c.prior_wall + started.elapsed().as_secs_f64();
+                    let state = train_state(config, c, wall_s, agent, updater, &**source);
+                    evaluator.submit(Boundary::take(agent, &state)?);
+                }
+            }
             c.times.logging_s += lap(&mut clock);
         }
         Ok(())

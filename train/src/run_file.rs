@@ -1,5 +1,5 @@
 //! Files the learner writes into a run dir (`config.toml`, `summary.json`, `eval.json`,
-//! `inspect.json`, `progress.csv`), written so that a crash, a full disk or a planted link loses
+//! `inspect.json`, `progress.csv`, `eval.csv`), written so that a crash, a full disk or a planted link loses
 //! nothing: the new content goes to `NAME.tmp` (created afresh, never through a link), is
 //! fsynced, and is renamed over `NAME` (a rename replaces a link at `NAME` instead of writing
 //! through it); the directory is fsynced so the rename survives a power cut. A reader sees the
@@ -39,6 +39,21 @@ pub fn append_no_follow(path: &Path) -> Result<File> {
         .custom_flags(libc::O_NOFOLLOW)
         .open(path)
         .with_context(|| format!("cannot open {} to append (not following a link there)", path.display()))
+}
+
+/// Appends `line` with one write, whole or not at all: a write cut short (a full disk) is
+/// truncated away again, so the file never holds part of a row that a later write would run
+/// into. The error says whether the cut worked.
+pub fn append_whole(file: &mut File, line: &[u8]) -> Result<()> {
+    let before = file.metadata().context("cannot stat the file")?.len();
+    if let Err(e) = file.write_all(line) {
+        let undone = match file.set_len(before) {
+            Ok(()) => "nothing of it was kept".to_string(),
+            Err(te) => format!("and cutting the partial row off failed too: {te}"),
+        };
+        return Err(anyhow::Error::new(e).context(undone));
+    }
+    Ok(())
 }
 
 /// fsync of a file or directory (a directory's entry list, so renames in it are durable).

@@ -20,6 +20,34 @@ use crate::normalize::VecNormalize;
 use crate::option_math::zeta_step;
 use soap_envs::{EpisodeInfo, Space, VecEnv, VecStep};
 
+/// What an evaluation's episodes come to: SB3's `evaluate_policy` figures (the population
+/// std, as numpy's default), computed in one place so `learner eval` and the evaluations during
+/// training report the same numbers for the same episodes.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct EvalSummary {
+    /// Mean undiscounted return.
+    pub mean_return: f64,
+    /// Standard deviation of the returns (divided by the count).
+    pub std_return: f64,
+    /// Mean episode length in agent steps.
+    pub mean_len: f64,
+}
+
+impl EvalSummary {
+    /// The figures of `episodes` (zeros for none).
+    pub fn of(episodes: &[EpisodeInfo]) -> Self {
+        let n = episodes.len().max(1) as f64;
+        let mean = episodes.iter().map(|e| e.ret).sum::<f64>() / n;
+        let std = (episodes.iter().map(|e| (e.ret - mean).powi(2)).sum::<f64>() / n).sqrt();
+        let mean_len = episodes.iter().map(|e| e.len as f64).sum::<f64>() / n;
+        Self {
+            mean_return: mean,
+            std_return: std,
+            mean_len,
+        }
+    }
+}
+
 /// Plays `episodes` episodes of `env_id` (first reset with `seed`) with the deterministic
 /// policy and returns them.
 pub fn evaluate(

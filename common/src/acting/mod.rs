@@ -11,7 +11,7 @@ mod sampling;
 
 pub use collector::{ActingError, Collector};
 pub use episode_stats::{EpisodeStats, WINDOW};
-pub use evaluate::evaluate;
+pub use evaluate::{evaluate, EvalSummary};
 pub use option_table::{option_table, ObservationRow, OptionTable, ZetaGroup, MAX_OBSERVATIONS};
 
 pub use sampling::{gaussian_log_prob, mixture, sample_index, sample_option_gaussian};

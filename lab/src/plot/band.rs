@@ -68,6 +68,32 @@ pub fn band(curves: &[Vec<(f64, f64)>], points: usize) -> Option<Band> {
     Some(out)
 }
 
+/// The band of evaluation curves, each a list of `(env_steps, mean, std)`: the mean line is
+/// [`band`]'s of the means, the shadow reaches from the lowest `mean − std` to the highest
+/// `mean + std` over the curves, so one run shows the spread of its own episodes. Points with a
+/// non-finite value are dropped first, so the three curves share one grid.
+pub fn with_spread(curves: &[Vec<(f64, f64, f64)>], points: usize) -> Option<Band> {
+    let finite: Vec<Vec<(f64, f64, f64)>> = curves
+        .iter()
+        .map(|c| {
+            c.iter()
+                .copied()
+                .filter(|(x, m, s)| x.is_finite() && m.is_finite() && s.is_finite())
+                .collect()
+        })
+        .collect();
+    let shifted = |by: f64| -> Vec<Vec<(f64, f64)>> {
+        finite
+            .iter()
+            .map(|c| c.iter().map(|&(x, m, s)| (x, m + by * s)).collect())
+            .collect()
+    };
+    let mut out = band(&shifted(0.0), points)?;
+    out.min = band(&shifted(-1.0), points)?.min;
+    out.max = band(&shifted(1.0), points)?.max;
+    Some(out)
+}
+
 /// `curve` at `x` (within its range), linear between the rows either side.
 fn interpolate(curve: &[(f64, f64)], x: f64) -> f64 {
     let right = curve.partition_point(|&(cx, _)| cx < x);
@@ -104,6 +130,19 @@ mod tests {
             assert_eq!(band.min[i], 0.0);
             assert!((band.mean[i] - x / 20.0).abs() < 1e-12);
         }
+    }
+
+    #[test]
+    fn an_eval_band_spans_mean_minus_std_to_mean_plus_std() {
+        let a = vec![(100.0, 1.0, 0.5), (200.0, 2.0, 0.0)];
+        let b = vec![(100.0, 0.0, 1.0), (200.0, 1.0, 2.0)];
+        let band = with_spread(&[a, b], 10).unwrap();
+        assert_eq!(band.x, vec![100.0, 200.0]);
+        assert_eq!(band.mean, vec![0.5, 1.5]);
+        assert_eq!(band.min, vec![-1.0, -1.0]);
+        assert_eq!(band.max, vec![1.5, 3.0]);
+        let one = with_spread(&[vec![(50.0, 3.0, 1.0)]], 10).unwrap();
+        assert_eq!((one.x, one.min, one.max), (vec![50.0], vec![2.0], vec![4.0]));
     }
 
     #[test]

@@ -1,6 +1,6 @@
 //! Draws learning-curve bands into a PNG with plotters' bitmap backend: one colour per series
 //! (SOAP, PPOEM and PPO always in the same colours), a translucent min–max band under a solid
-//! mean line, x = env steps, y = ep_return_mean, legend, title = env id.
+//! mean line, x = env steps, y = ep_return_mean (or an evaluation's mean reward), legend, title = env id.
 use super::band::Band;
 use super::font::{self, FAMILY};
 use anyhow::{anyhow, Result};
@@ -16,6 +16,11 @@ pub struct Series {
     /// The band to draw.
     pub band: Band,
 }
+
+/// The y axis of training curves (progress.csv).
+pub const TRAINING_Y: &str = "ep_return_mean";
+/// The y axis of evaluation curves (eval.csv).
+pub const EVAL_Y: &str = "eval mean_reward";
 
 /// matplotlib's tab10 colours: the paper's figures are matplotlib's.
 const PALETTE: [RGBColor; 10] = [
@@ -45,8 +50,8 @@ fn colour(label: &str, index: usize) -> RGBColor {
     }
 }
 
-/// Writes `series` as a `width` × `height` PNG at `path`.
-pub fn draw(path: &Path, title: &str, series: &[Series], (width, height): (u32, u32)) -> Result<()> {
+/// Writes `series` as a `width` × `height` PNG at `path`, `y_desc` naming the y axis.
+pub fn draw(path: &Path, title: &str, y_desc: &str, series: &[Series], (width, height): (u32, u32)) -> Result<()> {
     let text = font::text_available();
     let (x0, x1, y0, y1) = bounds(series);
     let root = BitMapBackend::new(path, (width, height)).into_drawing_area();
@@ -69,7 +74,7 @@ pub fn draw(path: &Path, title: &str, series: &[Series], (width, height): (u32, 
     mesh.light_line_style(RGBColor(235, 235, 235));
     if text {
         mesh.x_desc("env steps")
-            .y_desc("ep_return_mean")
+            .y_desc(y_desc)
             .label_style((FAMILY, 15))
             .axis_desc_style((FAMILY, 17))
             .x_label_formatter(&|x| steps_label(*x))
