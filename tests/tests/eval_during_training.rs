@@ -38,8 +38,18 @@ where
 
 /// The rows without their wall-clock columns, which legitimately differ between runs.
 fn without_times(rows: &[HashMap<String, String>]) -> Vec<Vec<String>> {
-    let keep = ["env_steps", "updates", "mean_reward", "std_reward", "mean_ep_length", "episodes", "returns"];
-    rows.iter().map(|r| keep.iter().map(|k| r[*k].clone()).collect()).collect()
+    let keep = [
+        "env_steps",
+        "updates",
+        "mean_reward",
+        "std_reward",
+        "mean_ep_length",
+        "episodes",
+        "returns",
+    ];
+    rows.iter()
+        .map(|r| keep.iter().map(|k| r[*k].clone()).collect())
+        .collect()
 }
 
 fn model_bytes(run_dir: &Path) -> Vec<u8> {
@@ -66,41 +76,88 @@ fn an_in_process_run_writes_its_evaluations_and_the_best_checkpoint_replays_exac
             ("eval/mean_reward", "mean_reward"),
             ("eval/mean_ep_length", "mean_ep_length"),
         ] {
-            let got = scalars.get(tag).unwrap_or_else(|| panic!("{tag} missing: {:?}", scalars.keys()));
+            let got = scalars
+                .get(tag)
+                .unwrap_or_else(|| panic!("{tag} missing: {:?}", scalars.keys()));
             let want: Vec<(i64, f64)> = rows
                 .iter()
-                .map(|r| (r["env_steps"].parse().unwrap(), r[col].parse::<f64>().unwrap() as f32 as f64))
+                .map(|r| {
+                    (
+                        r["env_steps"].parse().unwrap(),
+                        r[col].parse::<f64>().unwrap() as f32 as f64,
+                    )
+                })
                 .collect();
             assert_eq!(got, &want, "{tag}: one scalar per evaluation at its env steps");
         }
     }
 
-    // best/ holds the first evaluation with the highest mean, and replays it bit for bit.
+    assert_best_replays(&dir, "3");
+}
+
+/// `best/` holds the first evaluation with the highest mean reward, and `learner eval` with the
+/// evaluation seed replays that row's episodes exactly (`episodes` of them).
+fn assert_best_replays(dir: &Path, episodes: &str) {
+    let rows = eval_rows(dir);
     let means: Vec<f64> = column(&rows, "mean_reward");
     let best = means.iter().copied().fold(f64::NEG_INFINITY, f64::max);
     let at = means.iter().position(|&m| m == best).unwrap();
     let best_dir = dir.join("best");
     let state: serde_json::Value =
         serde_json::from_slice(&std::fs::read(best_dir.join("checkpoint").join("state.json")).unwrap()).unwrap();
-    assert_eq!(state["env_steps"].as_u64(), Some(EVAL_STEPS[at]), "best/ is the best row's boundary");
+    assert_eq!(
+        state["env_steps"].as_u64(),
+        Some(rows[at]["env_steps"].parse().unwrap()),
+        "best/ is the best row's boundary"
+    );
     let out = std::process::Command::new(bin("learner"))
-        .args(["eval", "--run-dir", best_dir.to_str().unwrap(), "--episodes", "3", "--seed", EVAL_SEED])
+        .args([
+            "eval",
+            "--run-dir",
+            best_dir.to_str().unwrap(),
+            "--episodes",
+            episodes,
+            "--seed",
+            EVAL_SEED,
+        ])
         .output()
         .unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let report: serde_json::Value =
         serde_json::from_slice(&std::fs::read(best_dir.join("eval.json")).unwrap()).unwrap();
     assert_eq!(report["return_mean"].as_f64(), Some(best), "{report} vs {rows:?}");
-    assert_eq!(
-        report["returns"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .map(|v| v.as_f64().unwrap().to_string())
-            .collect::<Vec<_>>()
-            .join(" "),
-        rows[at]["returns"]
-    );
+    let returns: Vec<String> = report["returns"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_f64().unwrap().to_string())
+        .collect();
+    assert_eq!(returns.join(" "), rows[at]["returns"]);
+}
+
+/// A normalised run (rl-zoo's Hopper: VecNormalize) evaluates with the boundary's statistics,
+/// frozen, which best/ keeps: `learner eval` replays its row exactly.
+#[cfg(feature = "mujoco")]
+#[test]
+fn a_normalised_run_evaluates_with_the_statistics_best_keeps() {
+    let dir = scratch_dir("evaldt-hopper");
+    let args = [
+        "--env",
+        "Hopper-v5",
+        "--algo",
+        "soap",
+        "--seed",
+        "1",
+        "--total-steps",
+        "2048",
+        "--eval-every",
+        "1024",
+        "--eval-episodes",
+        "2",
+    ];
+    train(&dir, &args);
+    assert_eq!(column::<u64>(&eval_rows(&dir), "env_steps"), [1024, 2048]);
+    assert_best_replays(&dir, "2");
 }
 
 #[test]
@@ -134,7 +191,14 @@ fn a_resume_appends_its_evaluations_and_keeps_the_best_so_far() {
     let split = scratch_dir("evaldt-split");
     train(&split, &with_eval(&["--stop-at", "1024"]));
     assert_eq!(column::<u64>(&eval_rows(&split), "env_steps"), [512, 1024]);
-    let resume = ["--resume", split.to_str().unwrap(), "--eval-every", "500", "--eval-episodes", "3"];
+    let resume = [
+        "--resume",
+        split.to_str().unwrap(),
+        "--eval-every",
+        "500",
+        "--eval-episodes",
+        "3",
+    ];
     train(&split, &resume);
     assert_eq!(without_times(&eval_rows(&split)), without_times(&eval_rows(&straight)));
 
@@ -149,12 +213,26 @@ fn a_resume_appends_its_evaluations_and_keeps_the_best_so_far() {
     std::fs::write(&path, lines.join("\n") + "\n").unwrap();
     let best_model = planted.join("best").join("checkpoint").join("model.safetensors");
     let before = std::fs::read(&best_model).unwrap();
-    let resume = ["--resume", planted.to_str().unwrap(), "--eval-every", "500", "--eval-episodes", "3"];
+    let resume = [
+        "--resume",
+        planted.to_str().unwrap(),
+        "--eval-every",
+        "500",
+        "--eval-episodes",
+        "3",
+    ];
     train(&planted, &resume);
     let rows = eval_rows(&planted);
     assert_eq!(column::<u64>(&rows, "env_steps"), EVAL_STEPS);
-    assert_eq!(rows[0]["mean_reward"], "1000000", "the rows before the checkpoint are kept");
-    assert!(std::fs::read(&best_model).unwrap() == before, "best/ was replaced by a worse one");
+    assert_eq!(
+        rows[0]["mean_reward"].parse::<f64>().unwrap(),
+        1e6,
+        "the rows before the checkpoint are kept"
+    );
+    assert!(
+        std::fs::read(&best_model).unwrap() == before,
+        "best/ was replaced by a worse one"
+    );
 }
 
 #[test]
@@ -181,19 +259,37 @@ fn learner_plot_eval_draws_the_evaluations() {
 
     let plain = dir.join("plain");
     train(&plain, &corridor_l3_soap(&RUN));
-    let o = learner(&["plot", "--eval", plain.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    let o = learner(&[
+        "plot",
+        "--eval",
+        plain.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
     assert_eq!(o.status.code(), Some(2), "a run without evaluations");
     assert!(String::from_utf8_lossy(&o.stderr).contains("eval.csv"));
 }
 
 #[test]
 fn zero_or_bad_eval_episodes_are_refused_by_the_flag_parser() {
-    for bad in ["0", "-1", "many"] {
-        let o = learner(&corridor_l3_soap(&["--eval-every", "100", "--eval-episodes", bad]));
-        assert_eq!(o.status.code(), Some(2), "--eval-episodes {bad}");
-        assert!(String::from_utf8_lossy(&o.stderr).contains("--eval-episodes"));
+    for (flag, bad) in [
+        ("--eval-episodes", "0"),
+        ("--eval-episodes", "-1"),
+        ("--eval-episodes", "many"),
+        ("--eval-every", "-5"),
+    ] {
+        let arg = format!("{flag}={bad}");
+        let every = if flag == "--eval-every" {
+            &[][..]
+        } else {
+            &["--eval-every", "100"][..]
+        };
+        let o = learner(&corridor_l3_soap(&[every, &[arg.as_str()]].concat()));
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{arg}: {err}");
+        assert!(
+            err.contains(&format!("invalid value '{bad}' for '{flag}")),
+            "{arg}: {err}"
+        );
     }
-    let o = learner(&corridor_l3_soap(&["--eval-every", "-5"]));
-    assert_eq!(o.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&o.stderr).contains("--eval-every"));
 }

@@ -40,7 +40,9 @@ fn events_files(dir: &Path) -> usize {
 }
 
 fn assert_matches_csv(dir: &Path, what: &str) {
-    let Some(scalars) = tensorboard_scalars(dir) else { return };
+    let Some(scalars) = tensorboard_scalars(dir) else {
+        return;
+    };
     let cols = progress_columns(dir);
     let steps: Vec<i64> = cols["env_steps"].iter().map(|&s| s as i64).collect();
     assert!(steps.len() >= 2, "{what}: a few updates: {steps:?}");

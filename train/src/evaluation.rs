@@ -486,7 +486,11 @@ mod tests {
         let mut named = csv::Writer::from_writer(Vec::new());
         named.serialize(&row).unwrap();
         let named = String::from_utf8(named.into_inner().unwrap()).unwrap();
-        assert_eq!(named.lines().next(), Some(HEADER.join(",").as_str()), "HEADER is the field order");
+        assert_eq!(
+            named.lines().next(),
+            Some(HEADER.join(",").as_str()),
+            "HEADER is the field order"
+        );
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }
