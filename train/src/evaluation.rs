@@ -424,6 +424,23 @@ mod tests {
         (config, probe.observation_space().raw_dim(), agent, state)
     }
 
+    /// A boundary due while another waits takes its place; closing lets the waiting one out
+    /// first, then ends.
+    #[test]
+    fn the_queue_keeps_one_waiting_boundary_the_newest() {
+        let (_, _, agent, mut state) = corridor_boundary();
+        let queue = Queue::default();
+        assert!(queue.put(Boundary::take(&agent, &state).unwrap()).is_none());
+        state.env_steps = 128;
+        let replaced = queue
+            .put(Boundary::take(&agent, &state).unwrap())
+            .expect("one was waiting");
+        assert_eq!(replaced.env_steps, 64);
+        queue.close();
+        assert_eq!(queue.take().map(|b| b.env_steps), Some(128));
+        assert!(queue.take().is_none(), "closed and empty");
+    }
+
     /// An evaluation env that cannot be made leaves no row and no best checkpoint, and the
     /// evaluator still ends; a working one writes both.
     #[test]

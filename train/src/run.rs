@@ -180,6 +180,8 @@ pub fn run(config: &TrainConfig, opts: &RunOptions, acting: &Acting) -> Result<S
     if let Some(evaluator) = &mut evaluator {
         evaluator.finish(progress_log.as_mut());
     }
+    // The console bar ends here, before the lines below.
+    drop(progress_log);
     match (trained, saved) {
         (Err(e), Ok(())) => {
             return Err(e.context(format!("training stopped; checkpoint saved in {}", run_dir.display())))
