@@ -12,6 +12,7 @@ include $(ROOT)/mk/atari.mk
 include $(ROOT)/mk/mujoco.mk
 include $(ROOT)/mk/pytools.mk
 include $(ROOT)/mk/python.mk
+include $(ROOT)/mk/video.mk
 include $(ROOT)/mk/deploy.mk
 include $(ROOT)/mk/fonts.mk
 include $(ROOT)/mk/cuda.mk
@@ -35,7 +36,7 @@ tools:
 	@command -v cargo-nextest >/dev/null 2>&1 || $(CARGO) install cargo-nextest --locked
 
 ## setup: everything the tests need besides cargo's own fetches.
-setup: gym-reference py-tools python-package fonts $(MUJOCO_SETUP) $(GYM_SETUP)
+setup: gym-reference py-tools python-package video-tools fonts $(MUJOCO_SETUP) $(GYM_SETUP)
 
 ## build: release binaries (tests run in release too: one build of candle serves both).
 build: $(BUILD_DEPS)

@@ -51,6 +51,16 @@ pub struct EvalArgs {
     /// Seed of the evaluation env's first reset.
     #[arg(long, default_value_t = 1_000_003)]
     pub seed: u64,
+    /// Write a video of each episode into this directory (`episode-000.mp4`, …; a PNG strip for
+    /// the corridor), one picture per agent step; needs ffmpeg.
+    #[arg(long, value_name = "DIR")]
+    pub video: Option<PathBuf>,
+    /// Record only the first K episodes [default: every episode played].
+    #[arg(long, value_name = "K", requires = "video", value_parser = clap::value_parser!(u64).range(1..))]
+    pub video_episodes: Option<u64>,
+    /// Frames a second of the videos.
+    #[arg(long, default_value_t = 30, requires = "video", value_parser = clap::value_parser!(u32).range(1..=240))]
+    pub video_fps: u32,
 }
 
 /// `learner export`.

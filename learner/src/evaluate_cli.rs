@@ -1,10 +1,12 @@
 //! `learner eval --run-dir DIR`: the deterministic policy of a run's checkpoint (ARCHITECTURE.md, "Deterministic
 //! evaluation")
-//! played for a number of episodes; prints the mean return and writes `DIR/eval.json`.
+//! played for a number of episodes; prints the mean return and writes `DIR/eval.json`, and with
+//! `--video` a video of each episode (`crate::video`).
 use crate::cli::EvalArgs;
+use crate::video::{check_ffmpeg, Recorder};
 use anyhow::{Context, Result};
 use serde_json::json;
-use soap_common::acting::{evaluate, EvalSummary};
+use soap_common::acting::{play, EvalSummary, Until};
 use soap_train::played::{load_policy, Checkpointed};
 
 /// Evaluates the checkpoint in `args.run_dir`.
@@ -15,14 +17,51 @@ pub fn run(args: &EvalArgs) -> Result<()> {
         normalizer,
         ..
     } = load_policy(&args.run_dir)?;
-    let episodes = evaluate(
-        &config.env,
-        &policy,
-        normalizer.as_ref(),
-        args.episodes as usize,
-        args.seed,
-    )
-    .context("evaluation")?;
+    let until = Until::Episodes(args.episodes as usize);
+    let episodes = match &args.video {
+        None => play(
+            &config.env,
+            &policy,
+            normalizer.as_ref(),
+            until,
+            args.seed,
+            false,
+            &mut |_| {},
+        )
+        .context("evaluation")?,
+        Some(dir) => {
+            check_ffmpeg()?;
+            // gymnasium draws only in the render mode an env is made with.
+            let mut gym = config.gym.clone();
+            gym.kwargs.entry("render_mode").or_insert_with(|| "rgb_array".into());
+            soap_envs::gym::configure(&gym);
+            let limit = args.video_episodes.unwrap_or(args.episodes) as usize;
+            let mut recorder = Recorder::new(dir, args.video_fps, limit)?;
+            let mut failure = None;
+            let episodes = play(
+                &config.env,
+                &policy,
+                normalizer.as_ref(),
+                until,
+                args.seed,
+                true,
+                &mut |p| {
+                    if failure.is_none() {
+                        failure = recorder.push(p.frame, p.reported_start).err();
+                    }
+                },
+            )
+            .context("evaluation")?;
+            if let Some(e) = failure {
+                return Err(e.context("recording the video"));
+            }
+            recorder.finish()?;
+            for (path, pictures) in &recorder.written {
+                println!("{} ({pictures} pictures)", path.display());
+            }
+            episodes
+        }
+    };
     let EvalSummary {
         mean_return: mean,
         std_return: std,
@@ -32,6 +71,7 @@ pub fn run(args: &EvalArgs) -> Result<()> {
         "env": config.env, "algo": config.algo.to_string(), "seed": args.seed, "episodes": episodes.len(),
         "deterministic": true, "return_mean": mean, "return_std": std, "len_mean": mean_len,
         "returns": episodes.iter().map(|e| e.ret).collect::<Vec<_>>(),
+        "lengths": episodes.iter().map(|e| e.len).collect::<Vec<_>>(),
     });
     soap_train::run_file::write_atomic(
         &args.run_dir.join("eval.json"),

@@ -44,6 +44,7 @@ pub fn run(args: &ExportArgs) -> Result<()> {
             normalizer.as_ref(),
             Until::Steps(args.reference_steps as usize),
             args.seed,
+            false,
             &mut |p| trace.push(p, spec.action_kind()),
         )
         .context("playing the reference trajectory")?;

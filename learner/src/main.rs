@@ -3,6 +3,7 @@ mod cli;
 mod evaluate_cli;
 mod export_cli;
 mod status_cli;
+mod video;
 
 use clap::Parser;
 use cli::{Cli, Command};

@@ -18,7 +18,7 @@ use super::ActingError;
 use crate::model::{ActOut, InferenceNet};
 use crate::normalize::VecNormalize;
 use crate::option_math::zeta_step;
-use soap_envs::{EpisodeInfo, Space, VecEnv, VecStep};
+use soap_envs::{EpisodeInfo, Frame, Space, VecEnv, VecStep};
 
 /// What an evaluation's episodes come to: SB3's `evaluate_policy` figures (the population
 /// std, as numpy's default), computed in one place so `learner eval` and the evaluations during
@@ -57,7 +57,15 @@ pub fn evaluate(
     episodes: usize,
     seed: u64,
 ) -> Result<Vec<EpisodeInfo>, ActingError> {
-    play(env_id, policy, normalizer, Until::Episodes(episodes), seed, &mut |_| {})
+    play(
+        env_id,
+        policy,
+        normalizer,
+        Until::Episodes(episodes),
+        seed,
+        false,
+        &mut |_| {},
+    )
 }
 
 /// When [`play`] stops.
@@ -73,8 +81,12 @@ pub enum Until {
 pub struct Played<'a> {
     /// The env's raw observation (before the normaliser).
     pub obs: &'a [f32],
-    /// Whether `obs` is an episode's first.
+    /// Whether `obs` is an episode's first (the state was reset).
     pub episode_start: bool,
+    /// Whether `obs` starts a reported episode: the same as `episode_start`, except on envs
+    /// that report games beneath the training episodes (Atari: a lost life starts a training
+    /// episode, a game over a reported one).
+    pub reported_start: bool,
     /// The carried state the step started from: ζ (or the committed option's one-hot, or the
     /// uniform 1/n at a start), or the LSTM states of a recurrent policy.
     pub state: &'a [f32],
@@ -86,17 +98,20 @@ pub struct Played<'a> {
     pub action: &'a [f32],
     /// The state after the step, before any reset at an episode end.
     pub state_out: &'a [f32],
+    /// The env's picture of `obs` when [`play`] renders and the env has pictures.
+    pub frame: Option<&'a Frame>,
 }
 
 /// Plays the deterministic policy on one env of `env_id` (first reset with `seed`) until
-/// `until`, showing every step to `observer`; returns the finished episodes (at most the
-/// number asked for).
+/// `until`, showing every step to `observer` (with the env's picture of it when `render`);
+/// returns the finished episodes (at most the number asked for).
 pub fn play(
     env_id: &str,
     policy: &InferenceNet,
     normalizer: Option<&VecNormalize>,
     until: Until,
     seed: u64,
+    render: bool,
     observer: &mut dyn FnMut(&Played),
 ) -> Result<Vec<EpisodeInfo>, ActingError> {
     let mut env = VecEnv::new(env_id, 1, seed)?;
@@ -110,7 +125,7 @@ pub fn play(
     let mut finished = Vec::new();
     let mut lstm_state = vec![0.0f32; policy.spec().state_dim()];
     let (mut state_in, mut zeta_acted, mut raw_obs) = (Vec::new(), Vec::new(), Vec::new());
-    let (mut steps, mut episode_start) = (0usize, true);
+    let (mut steps, mut episode_start, mut reported_start) = (0usize, true, true);
     let done = |finished: &Vec<EpisodeInfo>, steps: usize| match until {
         Until::Episodes(k) => finished.len() >= k,
         Until::Steps(k) => steps >= k,
@@ -118,6 +133,7 @@ pub fn play(
     while !done(&finished, steps) {
         raw_obs.clear();
         raw_obs.extend_from_slice(env.obs());
+        let frame = if render { env.render(0)? } else { None };
         let obs = policy_obs(normalizer, env.obs(), &mut obs_buf);
         state_in.clear();
         if policy.is_recurrent() {
@@ -163,16 +179,19 @@ pub fn play(
         observer(&Played {
             obs: &raw_obs,
             episode_start,
+            reported_start,
             state: &state_in,
             out: &out,
             zeta: &zeta_acted,
             action: &action,
             state_out: if policy.is_recurrent() { &lstm_state } else { &zeta },
+            frame: frame.as_ref(),
         });
         clip_actions(&space, &action, &mut env_action);
         env.step(&env_action, &mut step)?;
         steps += 1;
         episode_start = step.terminated[0] || step.truncated[0];
+        reported_start = !step.episodes.is_empty();
         if episode_start {
             zeta.fill(1.0 / n as f32);
             lstm_state.fill(0.0);
