@@ -81,7 +81,10 @@ impl Recorder {
             return Ok(());
         }
         let Some(frame) = frame else {
-            bail!("the env has no pictures to record (a native MuJoCo env, or a gym env without an rgb_array render mode)");
+            bail!(
+                "the env has no pictures to record (a native MuJoCo env in a build without the gymnasium bridge, or a gym \
+                 env whose render mode is not rgb_array)"
+            );
         };
         if self.current.is_none() {
             self.current = Some(self.start(frame)?);

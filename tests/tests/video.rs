@@ -141,15 +141,17 @@ fn a_breakout_game_becomes_one_mp4() {
     assert_eq!(decoded_frames(&dir.join("video/episode-000.mp4")), lengths[0]);
 }
 
+/// A native MuJoCo episode, drawn by gymnasium's renderer (OSMesa) in the native env's state.
+#[cfg(all(feature = "mujoco", feature = "gym"))]
 #[test]
-fn a_native_mujoco_env_without_pictures_is_a_clear_error() {
-    if !cfg!(feature = "mujoco") || !have_ffmpeg("MuJoCo video error") {
+fn a_native_hopper_episode_becomes_an_mp4_drawn_by_gymnasium() {
+    if !have_ffmpeg("Hopper video") {
         return;
     }
-    let dir = scratch_dir("video-mujoco");
+    let dir = scratch_dir("video-hopper");
     let args = [
         "--env",
-        "HalfCheetah-v5",
+        "Hopper-v5",
         "--algo",
         "ppo",
         "--seed",
@@ -158,12 +160,6 @@ fn a_native_mujoco_env_without_pictures_is_a_clear_error() {
         "256",
     ];
     train(&dir, &[&args[..], &["--set", "ppo.n_steps=256"]].concat());
-    let out = Command::new(bin("learner"))
-        .args(["eval", "--run-dir", dir.to_str().unwrap(), "--episodes", "1", "--video"])
-        .arg(dir.join("video"))
-        .output()
-        .unwrap();
-    assert!(!out.status.success());
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert!(err.contains("no pictures"), "{err}");
+    let lengths = eval_with_video(&dir, &["--episodes", "1"]);
+    assert_eq!(decoded_frames(&dir.join("video/episode-000.mp4")), lengths[0]);
 }

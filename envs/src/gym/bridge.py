@@ -25,6 +25,7 @@ stay. An explicit `frameskip` other than 1 in the kwargs is refused instead.
 """
 
 import importlib
+import os
 import json
 
 import gymnasium
@@ -86,11 +87,43 @@ def make(env_id, kwargs, wrappers):
     return env
 
 
+def software_gl_unless_set():
+    """MuJoCo's offscreen rendering through OSMesa (a software OpenGL from Debian's libosmesa6)
+    unless the user chose a backend (MUJOCO_GL=egl on a GPU machine); read when gymnasium first
+    imports its MuJoCo renderer."""
+    os.environ.setdefault("MUJOCO_GL", "osmesa")
+    if os.environ["MUJOCO_GL"] == "osmesa":
+        os.environ.setdefault("PYOPENGL_PLATFORM", "osmesa")
+
+
+class MujocoPainter:
+    """Pictures of a native MuJoCo env's state: gymnasium's env of the same id, made with
+    render_mode="rgb_array", put in that state (`set_state(qpos, qvel)`) and rendered with its
+    own camera."""
+
+    def __init__(self, env_id):
+        software_gl_unless_set()
+        self.env = gymnasium.make(env_id, render_mode="rgb_array")
+        self.env.reset(seed=0)
+
+    def paint(self, qpos, qvel):
+        self.env.unwrapped.set_state(np.frombuffer(qpos, np.float64), np.frombuffer(qvel, np.float64))
+        frame = np.ascontiguousarray(self.env.render(), dtype=np.uint8)
+        return frame.shape[0], frame.shape[1], frame.tobytes()
+
+
 class Bridge:
     """One gymnasium env behind the flat-float32 contract of the Rust `Environment` trait."""
 
+    @staticmethod
+    def painter(env_id):
+        """A :class:`MujocoPainter` for the native MuJoCo env `env_id`."""
+        return MujocoPainter(env_id)
+
     def __init__(self, env_id, kwargs_json, wrappers, atari=None, terminal_on_life_loss=None):
         kwargs = json.loads(kwargs_json)
+        if kwargs.get("render_mode") == "rgb_array":
+            software_gl_unless_set()
         register_ale_if_needed(env_id)
         self.env = make(env_id, kwargs, wrappers)
         # One line for the log (once per process), or None.

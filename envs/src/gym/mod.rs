@@ -8,11 +8,14 @@
 //! - [`python`]: the interpreter, the venv's site-packages, the bridge module (`bridge.py`).
 //! - [`gym_env`]: [`GymEnv`], the `Environment` over one gymnasium env object.
 //! - [`watchdog`]: the deadline on each call into an env (`gym.step_timeout`).
+//! - [`mujoco_painter`]: pictures of the native MuJoCo envs, drawn by gymnasium's renderer.
 pub mod settings;
 pub mod watchdog;
 
 #[cfg(feature = "gym")]
 pub mod gym_env;
+#[cfg(all(feature = "gym", feature = "mujoco"))]
+pub mod mujoco_painter;
 #[cfg(feature = "gym")]
 pub mod python;
 

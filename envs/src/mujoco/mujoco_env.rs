@@ -24,6 +24,7 @@ use super::MujocoTask;
 use crate::environment::{Action, Environment, StepOutcome};
 use crate::error::EnvError;
 use crate::exact_float;
+use crate::render::Frame;
 use crate::space::Space;
 
 /// A gymnasium v5 MuJoCo env with its time limit.
@@ -39,6 +40,10 @@ pub struct MujocoEnv {
     position: [f64; 2],
     last_info: RewardInfo,
     rng: ChaCha8Rng,
+    /// gymnasium's renderer of this env's pictures, made at the first `render` (builds with
+    /// the gymnasium bridge only).
+    #[cfg(feature = "gym")]
+    painter: Option<std::sync::Arc<crate::gym::mujoco_painter::MujocoPainter>>,
 }
 
 impl MujocoEnv {
@@ -60,6 +65,8 @@ impl MujocoEnv {
             position,
             last_info: RewardInfo::default(),
             rng: ChaCha8Rng::seed_from_u64(0),
+            #[cfg(feature = "gym")]
+            painter: None,
         })
     }
 
@@ -120,6 +127,24 @@ impl Environment for MujocoEnv {
     fn action_space(&self) -> Space {
         let (low, high) = self.sim.ctrl_range();
         Space::Box { low, high }
+    }
+
+    /// gymnasium's picture of the current state; none in a build without the gymnasium bridge.
+    fn render(&mut self) -> Result<Option<Frame>, EnvError> {
+        #[cfg(feature = "gym")]
+        {
+            let painter = match &self.painter {
+                Some(p) => p.clone(),
+                None => {
+                    let p = std::sync::Arc::new(crate::gym::mujoco_painter::MujocoPainter::new(self.kind.id())?);
+                    self.painter.insert(p).clone()
+                }
+            };
+            let data = self.sim.data();
+            painter.paint(data.qpos(), data.qvel()).map(Some)
+        }
+        #[cfg(not(feature = "gym"))]
+        Ok(None)
     }
 
     fn reset(&mut self, seed: Option<u64>, obs: &mut [f32]) {
