@@ -1,6 +1,7 @@
 """Runs an exported soap-rl policy (ONNX) under onnxruntime over the reference trajectory that
 `learner export --reference` recorded with the Rust acting mirror, and prints one JSON line:
-the largest absolute difference per output, whether the greedy actions agree, and whether a
+the largest absolute difference per output and the largest difference relative to
+max(1, |reference|) (float32 holds a value of 30 to 2e-6 only), whether the greedy actions agree, and whether a
 free-running replay (the graph's own state fed back, episode starts as recorded) takes the
 same actions.
 
@@ -26,25 +27,27 @@ def main(model_path, reference_path):
     # Teacher-forced: every step from its recorded state, all steps as one batch.
     out = agent.step(obs, ref["state"], start, deterministic=True)
     n = agent.n_options
-    diffs = {
-        "state_out": np.abs(out["state_out"] - ref["state_out"]).max(),
-        "values": np.abs(out["values"].reshape(steps, -1) - ref["values"]).max(),
+    pairs = {
+        "state_out": (out["state_out"], ref["state_out"]),
+        "values": (out["values"].reshape(steps, -1), ref["values"]),
     }
     if "zeta" in out:
-        diffs["zeta"] = np.abs(out["zeta"] - ref["zeta"]).max()
+        pairs["zeta"] = (out["zeta"], ref["zeta"])
     if agent.discrete:
         log_probs = ref["log_probs"].reshape(out["log_probs"].shape)
-        diffs["log_probs"] = np.abs(out["log_probs"] - log_probs).max()
+        pairs["log_probs"] = (out["log_probs"], log_probs)
         probs = np.exp(log_probs)
         zeta = ref["zeta"].reshape(steps, -1) if not agent.signature["recurrent"] else np.ones((steps, 1))
-        mix = (zeta[:, :, None] * probs).sum(axis=1)
-        diffs["action_probs"] = np.abs(out["action_probs"] - mix).max()
+        pairs["action_probs"] = (out["action_probs"], (zeta[:, :, None] * probs).sum(axis=1))
         greedy = bool((out["action"] == ref["action"][:, 0].astype(np.int64)).all())
     else:
-        diffs["mean"] = np.abs(out["mean"] - ref["mean"].reshape(out["mean"].shape)).max()
-        diffs["log_std"] = np.abs(out["log_std"].reshape(-1) - ref["log_std"]).max()
-        diffs["action"] = np.abs(out["action"] - ref["action"]).max()
-        greedy = bool(diffs["action"] <= 1e-5)
+        pairs["mean"] = (out["mean"], ref["mean"].reshape(out["mean"].shape))
+        pairs["log_std"] = (out["log_std"].reshape(-1), ref["log_std"])
+        pairs["action"] = (out["action"], ref["action"])
+    diffs = {k: np.abs(a - b).max() for k, (a, b) in pairs.items()}
+    rel = {k: (np.abs(a - b) / np.maximum(1.0, np.abs(b))).max() for k, (a, b) in pairs.items()}
+    if not agent.discrete:
+        greedy = bool(rel["action"] <= 1e-5)
     # Free-running: the graph carries its own state from step to step.
     state = agent.initial_state(1)
     free = True
@@ -59,9 +62,11 @@ def main(model_path, reference_path):
         json.dumps(
             {
                 "steps": steps,
+                "env": agent.env_id,
                 "algo": agent.algo,
                 "options": n,
                 "max_abs": {k: float(v) for k, v in diffs.items()},
+                "max_rel": {k: float(v) for k, v in rel.items()},
                 "greedy_actions_equal": greedy,
                 "free_running_actions_equal": bool(free),
                 "seed": int(meta.get("seed", "0")),

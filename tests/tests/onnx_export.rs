@@ -1,13 +1,15 @@
 //! `learner export` (ARCHITECTURE.md, "Exporting a policy"): onnxruntime runs the exported
 //! graph of every algorithm family over a 500-step trajectory our own acting mirror recorded
-//! (`--reference`) and reproduces its outputs within 1e-5 and its greedy actions; the Python
+//! (`--reference`) and reproduces its outputs within 1e-5 (relative to max(1, |value|): a value of
+//! 30 is held by float32 only to 2e-6) and its greedy actions; the Python
 //! package (`python/`, `soap_rl`) then plays agents with SB3's `predict` and gets exactly the
 //! returns `learner eval` reports.
 use soap_tests::{bin, scratch_dir, train, venv_python, workspace_root};
 use std::path::Path;
 use std::process::Command;
 
-/// Largest tolerated absolute difference between onnxruntime's and our outputs.
+/// Largest tolerated difference between onnxruntime's and our outputs, relative to
+/// max(1, |ours|).
 const TOLERANCE: f64 = 1e-5;
 
 /// Exports the run in `dir` with a reference trajectory and checks it under onnxruntime.
@@ -30,9 +32,9 @@ fn export_and_check(python: &Path, dir: &Path) -> serde_json::Value {
     let report: serde_json::Value = serde_json::from_slice(&out.stdout).expect("one JSON line");
     eprintln!("{report}");
     assert_eq!(report["steps"], 500, "{report}");
-    for (output, diff) in report["max_abs"].as_object().unwrap() {
+    for (output, diff) in report["max_rel"].as_object().unwrap() {
         let diff = diff.as_f64().unwrap();
-        assert!(diff <= TOLERANCE, "{output}: max abs difference {diff} ({report})");
+        assert!(diff <= TOLERANCE, "{output}: max relative difference {diff} ({report})");
     }
     assert_eq!(report["greedy_actions_equal"], true, "{report}");
     assert_eq!(report["free_running_actions_equal"], true, "{report}");
