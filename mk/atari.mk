@@ -7,7 +7,7 @@
 # - ale-py: the Arcade Learning Environment with its ROMs (the wheel ships them), registering
 #   the `BreakoutNoFrameskip-v4` / `ALE/Pong-v5` ids with gymnasium.
 # - opencv-python-headless: the grayscale and INTER_AREA resize of the bridge's Atari
-#   preprocessing (envs/src/gym/atari.py), as SB3 does them.
+#   preprocessing (python/soap_rl/atari.py), as SB3 does them.
 # - stable-baselines3 (--no-deps) and cloudpickle: ONLY for tests/gym/atari_reference.py, which
 #   runs SB3's own Atari wrappers to produce the reference. SB3's dependencies include torch
 #   (gigabytes with its CUDA wheels); the generator stubs torch out instead (see its

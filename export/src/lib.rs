@@ -71,6 +71,9 @@ pub struct Signature {
     pub action_high: Vec<f32>,
     /// Whether the graph normalises observations with the run's frozen statistics.
     pub normalized: bool,
+    /// The run's `[gym]` section (make kwargs, Atari preprocessing, frame stack) for a `gym:`
+    /// id, so a Python user builds the env the policy was trained on; null otherwise.
+    pub gym: serde_json::Value,
 }
 
 impl Signature {
@@ -96,6 +99,7 @@ impl Signature {
             action_low,
             action_high,
             normalized,
+            gym: serde_json::Value::Null,
         }
     }
 }

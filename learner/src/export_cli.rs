@@ -25,7 +25,10 @@ pub fn run(args: &ExportArgs) -> Result<()> {
         mean: norm.obs_rms().mean().to_vec(),
         var: norm.obs_rms().var().to_vec(),
     });
-    let signature = Signature::of(&spec, &config.env, &config.algo.to_string(), stats.is_some());
+    let mut signature = Signature::of(&spec, &config.env, &config.algo.to_string(), stats.is_some());
+    if soap_envs::gym::gym_id(&config.env).is_some() {
+        signature.gym = serde_json::to_value(&config.gym)?;
+    }
     let bytes = export(&spec, &params, stats.as_ref(), &signature).context("building the ONNX graph")?;
     let out = args.out.clone().unwrap_or_else(|| args.run_dir.join("policy.onnx"));
     soap_train::run_file::write_atomic(&out, &bytes).with_context(|| format!("writing {}", out.display()))?;

@@ -41,6 +41,13 @@ class Agent:
         self.outputs = [o.name for o in self.session.get_outputs()]
         self.rng = np.random.default_rng(seed)
 
+    def make_env(self, **kwargs):
+        """The gymnasium env of the run, with the run's gym settings (an ALE game preprocessed
+        and stacked as the learner trained on it)."""
+        from .envs import make_env
+
+        return make_env(self.env_id, self.signature.get("gym"), **kwargs)
+
     def initial_state(self, n_envs=1):
         """The memory of ``n_envs`` envs at an episode start."""
         if self.signature["recurrent"]:

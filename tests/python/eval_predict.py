@@ -16,32 +16,35 @@ import soap_rl
 
 
 def evaluate(agent, episodes, seed):
-    env = soap_rl.make_env(agent.env_id)
+    """Episodes as `learner eval` counts them: an Atari game (raw scores until the game is over,
+    lives included), else the env's own episodes."""
+    env = agent.make_env()
     obs, _ = env.reset(seed=seed)
     state, start = None, True
     returns, lengths, ret, length = [], [], 0.0, 0
     while len(returns) < episodes:
         action, state = agent.predict(obs, state=state, episode_start=[start], deterministic=True)
-        obs, reward, terminated, truncated, _ = env.step(action)
-        ret += float(reward)
+        obs, reward, terminated, truncated, info = env.step(action)
+        ret += float(info.get("score", reward))
         length += 1
         start = terminated or truncated
-        if start:
+        if info.get("game_over", start):
             returns.append(ret)
             lengths.append(length)
             ret, length = 0.0, 0
+        if start:
             obs, _ = env.reset()
     return returns, lengths
 
 
-def replay(env_id, reference):
+def replay(agent, reference):
     from safetensors import safe_open
 
     with safe_open(reference, framework="numpy") as f:
         obs, actions = f.get_tensor("obs"), f.get_tensor("action")
         starts = f.get_tensor("episode_start").astype(bool)
         seed = int(f.metadata()["seed"])
-    env = soap_rl.make_env(env_id)
+    env = agent.make_env()
     o, _ = env.reset(seed=seed)
     for t in range(obs.shape[0]):
         if t > 0 and starts[t]:
@@ -59,7 +62,7 @@ def main():
     returns, lengths = evaluate(agent, episodes, seed)
     report = {"env": agent.env_id, "algo": agent.algo, "returns": returns, "lengths": lengths}
     if len(sys.argv) > 4:
-        report["replay_obs_equal"] = replay(agent.env_id, sys.argv[4])
+        report["replay_obs_equal"] = replay(agent, sys.argv[4])
     print(json.dumps(report))
 
 

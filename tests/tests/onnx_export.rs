@@ -188,6 +188,39 @@ fn python_predict_plays_exactly_the_episodes_of_learner_eval() {
     }
 }
 
+/// An Atari game from Python: `Agent.make_env` gives the learner's preprocessing (the bridge's
+/// own `AtariGame`) and frame stack, and the game scores equal `learner eval`'s.
+#[cfg(feature = "gym")]
+#[test]
+fn python_predict_plays_learner_evals_breakout_game() {
+    let Some(python) = venv_python("Python package Atari evaluation") else {
+        return;
+    };
+    let dir = scratch_dir("py-breakout-ppo");
+    let args = ["--env", "gym:BreakoutNoFrameskip-v4", "--algo", "ppo", "--seed", "1"];
+    train(
+        &dir,
+        &[&args[..], &["--total-steps", "1024", "--set", "ppo.n_envs=2"]].concat(),
+    );
+    let reference = dir.join("reference.safetensors");
+    let out = Command::new(bin("learner"))
+        .args(["export", "--run-dir", dir.to_str().unwrap()])
+        .args(["--reference", reference.to_str().unwrap(), "--reference-steps", "300"])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let (report, learner) = python_and_learner_returns(&python, &dir, "2", "7");
+    eprintln!("breakout: learner eval {learner:?}; python {report}");
+    let python_returns: Vec<f64> = report["returns"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_f64().unwrap())
+        .collect();
+    assert_eq!(python_returns, learner);
+    assert_eq!(report["replay_obs_equal"], true, "{report}");
+}
+
 #[test]
 fn export_without_a_checkpoint_names_the_problem() {
     let dir = scratch_dir("onnx-missing");

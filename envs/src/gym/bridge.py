@@ -15,7 +15,7 @@ Rust side into what the env expects:
 Anything else raises `Unsupported` with one line naming the space.
 
 ALE games (any id whose env is ale_py's `AtariEnv`) get SB3's Atari preprocessing instead
-(`soap_gym_atari.AtariGame`, atari.py) unless the config turns it off: the observation is one
+(`soap_gym_atari.AtariGame`, python/soap_rl/atari.py) unless the config turns it off: the observation is one
 84 x 84 grayscale frame as raw 0..255 float32 values (the CNN divides by 255; the Rust side
 stacks the frames), and `step` also returns the raw game score and whether the game ended.
 An ALE id that is not registered yet registers itself by importing ale_py. An id that skips
@@ -66,18 +66,6 @@ def divisors(space, what):
     raise Unsupported(f"{what} space {space} is not supported (supported: {OBSERVATION_KINDS})")
 
 
-def register_ale_if_needed(env_id):
-    """Registers ale_py's ids when `env_id` is unknown and ale_py is installed, so an ALE game
-    needs no `--gym-import`. Anything else is left to gymnasium.make's own error."""
-    if env_id in gymnasium.registry:
-        return
-    try:
-        import ale_py
-    except ImportError:
-        return
-    gymnasium.register_envs(ale_py)
-
-
 def make(env_id, kwargs, wrappers):
     """`gymnasium.make(env_id, **kwargs)` with the wrappers applied, innermost first."""
     env = gymnasium.make(env_id, **kwargs)
@@ -124,7 +112,7 @@ class Bridge:
         kwargs = json.loads(kwargs_json)
         if kwargs.get("render_mode") == "rgb_array":
             software_gl_unless_set()
-        register_ale_if_needed(env_id)
+        soap_gym_atari.register_ale_if_needed(gymnasium, env_id)
         self.env = make(env_id, kwargs, wrappers)
         # One line for the log (once per process), or None.
         self.note = None
@@ -138,7 +126,9 @@ class Bridge:
                 f"gym.terminal_on_life_loss sets SB3's Atari preprocessing, which `{env_id}` does not get"
             )
         if preprocess:
-            self._one_frame_per_emulator_step(env_id, kwargs, wrappers)
+            self.env, self.note = soap_gym_atari.one_frame_per_emulator_step(
+                self.env, lambda i, k: make(i, k, wrappers), env_id, kwargs
+            )
         self.game = (
             soap_gym_atari.AtariGame(self.env, terminal_on_life_loss is not False) if preprocess else None
         )
@@ -176,28 +166,6 @@ class Bridge:
             )
         else:
             raise Unsupported(f"action space {act} is not supported (supported: {ACTION_KINDS})")
-
-    def _one_frame_per_emulator_step(self, env_id, kwargs, wrappers):
-        """Remakes an ALE env that skips frames itself with frameskip=1, so the preprocessing's
-        own 4-frame skip is the only one (SB3's AtariWrapper expects a NoFrameskip env)."""
-        skip = self.env.unwrapped._frameskip
-        if skip == 1:
-            return
-        if "frameskip" in kwargs:
-            raise soap_gym_atari.NotAtari(
-                f"`{env_id}` with frameskip={skip} under SB3's Atari preprocessing would repeat each "
-                f"action for {soap_gym_atari.SKIP} x {skip} frames: set gym.kwargs frameskip = 1 "
-                "(or gym.atari = false)"
-            )
-        self.env.close()
-        self.env = make(env_id, {**kwargs, "frameskip": 1}, wrappers)
-        made = self.env.spec.kwargs if self.env.spec is not None else {}
-        sticky = made.get("repeat_action_probability", 0.0)
-        self.note = (
-            f"{env_id}: made with frameskip=1 (it skips {skip} frames itself), since SB3's Atari "
-            f"preprocessing repeats each action for {soap_gym_atari.SKIP} frames; its sticky "
-            f"actions stay (repeat_action_probability {sticky})"
-        )
 
     def flat(self, obs):
         """The observation as flat float32 bytes (flatten, cast, images / 255)."""

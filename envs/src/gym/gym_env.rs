@@ -11,7 +11,7 @@
 //! resets it with [`restart_seed`]`(first_seed, resets)`; the episode that was running is
 //! dropped.
 //!
-//! An ALE game (ale_py's `AtariEnv`) gets SB3's Atari preprocessing in Python (`atari.py`):
+//! An ALE game (ale_py's `AtariEnv`) gets SB3's Atari preprocessing in Python (`python/soap_rl/atari.py`, shared with the Python package):
 //! each step hands back one 84 x 84 frame plus the raw game score and whether the game ended
 //! ([`StepOutcome::game`]); the frames are stacked here ([`FrameStack`], 4 by default) into the
 //! channel-first `[4, 84, 84]` observation SB3's `VecFrameStack` + `VecTransposeImage` give.

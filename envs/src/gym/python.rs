@@ -13,7 +13,9 @@ use std::ffi::CString;
 /// The bridge's source, compiled into the binary so no Python file has to be found at run time.
 const BRIDGE_SOURCE: &str = include_str!("bridge.py");
 /// The Atari preprocessing the bridge imports (`soap_gym_atari`), compiled in the same way.
-const ATARI_SOURCE: &str = include_str!("atari.py");
+// One file for both users: the bridge's preprocessing here, `soap_rl.make_env` in the Python
+// package.
+const ATARI_SOURCE: &str = include_str!("../../../python/soap_rl/atari.py");
 
 /// The `Bridge` class, loaded once per process (or why it could not be). A `PyOnceLock`: a
 /// thread waiting for another's first load detaches from the interpreter, so they cannot

@@ -1,5 +1,5 @@
 """Atari preprocessing of the gymnasium bridge (ARCHITECTURE.md, "The gymnasium bridge"), loaded into the embedded
-interpreter next to bridge.py by envs/src/gym/python.rs.
+interpreter next to bridge.py by envs/src/gym/python.rs, and of `soap_rl.make_env` for the same games in Python.
 
 `AtariGame` drives one ALE env (ale_py's `AtariEnv` behind `gymnasium.make`) so that what the
 agent sees equals Stable-Baselines3's `AtariWrapper` with its defaults, the pipeline every
@@ -40,6 +40,43 @@ ATARI_ENTRY_POINT = "ale_py.env:AtariEnv"
 
 class NotAtari(Exception):
     """Atari preprocessing was asked for an env that cannot take it."""
+
+
+def register_ale_if_needed(gymnasium, env_id):
+    """Registers ale_py's ids when `env_id` is unknown to `gymnasium` and ale_py is installed,
+    so an ALE game needs no import of its own. Anything else is left to gymnasium.make's own
+    error."""
+    if env_id in gymnasium.registry:
+        return
+    try:
+        import ale_py
+    except ImportError:
+        return
+    gymnasium.register_envs(ale_py)
+
+
+def one_frame_per_emulator_step(env, make, env_id, kwargs):
+    """`env` as SB3's AtariWrapper expects it: an ALE env that skips frames itself is remade
+    with frameskip=1 (by `make(env_id, kwargs)`), so the preprocessing's own 4-frame skip is the
+    only one. Returns the env and a note for the log (None when nothing changed)."""
+    skip = env.unwrapped._frameskip
+    if skip == 1:
+        return env, None
+    if "frameskip" in kwargs:
+        raise NotAtari(
+            f"`{env_id}` with frameskip={skip} under SB3's Atari preprocessing would repeat each "
+            f"action for {SKIP} x {skip} frames: set gym.kwargs frameskip = 1 (or gym.atari = false)"
+        )
+    env.close()
+    env = make(env_id, {**kwargs, "frameskip": 1})
+    made = env.spec.kwargs if env.spec is not None else {}
+    sticky = made.get("repeat_action_probability", 0.0)
+    note = (
+        f"{env_id}: made with frameskip=1 (it skips {skip} frames itself), since SB3's Atari "
+        f"preprocessing repeats each action for {SKIP} frames; its sticky actions stay "
+        f"(repeat_action_probability {sticky})"
+    )
+    return env, note
 
 
 def is_ale(env):
