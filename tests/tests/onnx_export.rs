@@ -162,28 +162,7 @@ fn python_predict_plays_exactly_the_episodes_of_learner_eval() {
             &dir,
             &["--env", env, "--algo", algo, "--seed", "1", "--total-steps", steps],
         );
-        // The reference trajectory, for the env replay; no policy.onnx, so load() exports.
-        let reference = dir.join("reference.safetensors");
-        let out = Command::new(bin("learner"))
-            .args(["export", "--run-dir", dir.to_str().unwrap(), "--out"])
-            .arg(dir.join("unused.onnx"))
-            .args(["--reference", reference.to_str().unwrap()])
-            .output()
-            .unwrap();
-        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-        let (report, learner) = python_and_learner_returns(&python, &dir, "20", "7");
-        eprintln!("{env} {algo}: learner eval {learner:?}; python {report}");
-        let python_returns: Vec<f64> = report["returns"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .map(|v| v.as_f64().unwrap())
-            .collect();
-        assert_eq!(python_returns, learner, "{env} {algo}");
-        assert_eq!(
-            report["replay_obs_equal"], true,
-            "{env}: the Python env replays the Rust env ({report})"
-        );
+        python_plays_learner_evals_episodes(&python, &dir, "500", "20");
         assert!(dir.join("policy.onnx").exists(), "load() exported the run");
     }
 }
@@ -202,23 +181,34 @@ fn python_predict_plays_learner_evals_breakout_game() {
         &dir,
         &[&args[..], &["--total-steps", "1024", "--set", "ppo.n_envs=2"]].concat(),
     );
+    python_plays_learner_evals_episodes(&python, &dir, "300", "2");
+}
+
+/// Records a reference trajectory of `steps` for the env replay (the graph goes elsewhere, so
+/// `soap_rl.load` exports the run itself), then plays `episodes` from Python and with
+/// `learner eval` on seed 7: the same returns, and the Python env replays the Rust env.
+fn python_plays_learner_evals_episodes(python: &Path, dir: &Path, steps: &str, episodes: &str) {
     let reference = dir.join("reference.safetensors");
     let out = Command::new(bin("learner"))
-        .args(["export", "--run-dir", dir.to_str().unwrap()])
-        .args(["--reference", reference.to_str().unwrap(), "--reference-steps", "300"])
+        .args(["export", "--run-dir", dir.to_str().unwrap(), "--out"])
+        .arg(dir.join("unused.onnx"))
+        .args(["--reference", reference.to_str().unwrap(), "--reference-steps", steps])
         .output()
         .unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    let (report, learner) = python_and_learner_returns(&python, &dir, "2", "7");
-    eprintln!("breakout: learner eval {learner:?}; python {report}");
+    let (report, learner) = python_and_learner_returns(python, dir, episodes, "7");
+    eprintln!("{}: learner eval {learner:?}; python {report}", dir.display());
     let python_returns: Vec<f64> = report["returns"]
         .as_array()
         .unwrap()
         .iter()
         .map(|v| v.as_f64().unwrap())
         .collect();
-    assert_eq!(python_returns, learner);
-    assert_eq!(report["replay_obs_equal"], true, "{report}");
+    assert_eq!(python_returns, learner, "{report}");
+    assert_eq!(
+        report["replay_obs_equal"], true,
+        "the Python env replays the Rust env ({report})"
+    );
 }
 
 #[test]
