@@ -78,27 +78,24 @@ impl Graph {
     /// A float32 constant of shape `dims`.
     pub fn f32s(&mut self, dims: &[usize], data: Vec<f32>) -> String {
         debug_assert_eq!(dims.iter().product::<usize>(), data.len());
-        let name = self.fresh();
-        let mut t = tensor(&name, dims, DataType::FLOAT);
-        t.float_data = data;
-        self.graph.initializer.push(t);
-        name
+        self.constant(dims, DataType::FLOAT, |t| t.float_data = data)
     }
 
     /// A float64 constant of shape `dims`.
     pub fn f64s(&mut self, dims: &[usize], data: Vec<f64>) -> String {
-        let name = self.fresh();
-        let mut t = tensor(&name, dims, DataType::DOUBLE);
-        t.double_data = data;
-        self.graph.initializer.push(t);
-        name
+        self.constant(dims, DataType::DOUBLE, |t| t.double_data = data)
     }
 
     /// An int64 constant of shape `dims` (shapes, axes, indices).
     pub fn i64s(&mut self, dims: &[usize], data: Vec<i64>) -> String {
+        self.constant(dims, DataType::INT64, |t| t.int64_data = data)
+    }
+
+    /// An initializer of type `ty` and shape `dims` whose values `fill` sets.
+    fn constant(&mut self, dims: &[usize], ty: DataType, fill: impl FnOnce(&mut TensorProto)) -> String {
         let name = self.fresh();
-        let mut t = tensor(&name, dims, DataType::INT64);
-        t.int64_data = data;
+        let mut t = tensor(&name, dims, ty);
+        fill(&mut t);
         self.graph.initializer.push(t);
         name
     }

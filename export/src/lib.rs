@@ -76,14 +76,31 @@ pub struct Signature {
     pub gym: serde_json::Value,
 }
 
+/// Whether `spec`'s memory is an LSTM's (PPO-LSTM) rather than an option distribution.
+pub(crate) fn is_recurrent(spec: &PolicySpec) -> bool {
+    spec.lstm_hidden_size > 0
+}
+
+/// Width S of the graph's `state`: the LSTM states, or one entry per option.
+pub(crate) fn state_width(spec: &PolicySpec) -> usize {
+    if is_recurrent(spec) {
+        spec.state_dim()
+    } else {
+        spec.n_options
+    }
+}
+
+/// Shape of one observation as the graph takes it: `[C, H, W]` frames, or the flat raw values.
+pub(crate) fn obs_shape(spec: &PolicySpec) -> Vec<usize> {
+    match spec.features {
+        Features::NatureCnn { shape } => shape.to_vec(),
+        Features::Flatten => vec![spec.raw_obs_dim()],
+    }
+}
+
 impl Signature {
     /// The signature of `spec`'s graph for a run of `algo` on `env`.
     pub fn of(spec: &PolicySpec, env: &str, algo: &str, normalized: bool) -> Self {
-        let recurrent = spec.lstm_hidden_size > 0;
-        let obs_shape = match spec.features {
-            Features::NatureCnn { shape } => shape.to_vec(),
-            Features::Flatten => vec![spec.raw_obs_dim()],
-        };
         let (discrete_actions, action_low, action_high) = match &spec.action_space {
             Space::Discrete(a) => (Some(*a), Vec::new(), Vec::new()),
             Space::Box { low, high } => (None, low.clone(), high.clone()),
@@ -92,9 +109,9 @@ impl Signature {
             env: env.into(),
             algo: algo.into(),
             n_options: spec.n_options,
-            state_dim: if recurrent { spec.state_dim() } else { spec.n_options },
-            recurrent,
-            obs_shape,
+            state_dim: state_width(spec),
+            recurrent: is_recurrent(spec),
+            obs_shape: obs_shape(spec),
             discrete_actions,
             action_low,
             action_high,

@@ -14,4 +14,4 @@ pub use episode_stats::{EpisodeStats, WINDOW};
 pub use evaluate::{evaluate, play, EvalSummary, Played, Until};
 pub use option_table::{option_table, ObservationRow, OptionTable, ZetaGroup, MAX_OBSERVATIONS};
 
-pub use sampling::{gaussian_log_prob, mixture, sample_index, sample_option_gaussian};
+pub use sampling::{gaussian_log_prob, mixture, sample_index, sample_option_gaussian, HALF_LN_2PI};

@@ -8,7 +8,7 @@ use rand::Rng;
 use rand_distr::StandardNormal;
 
 /// ln(2π)/2, the Gaussian log-density constant per dimension.
-const HALF_LN_2PI: f32 = 0.918_938_5;
+pub const HALF_LN_2PI: f32 = 0.918_938_5;
 
 /// Index drawn from unnormalised non-negative weights with a uniform `u ∈ [0, 1)`.
 /// Falls back to the last positive weight when rounding leaves `u·Σw` past the running sum.
