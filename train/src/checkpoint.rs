@@ -111,6 +111,7 @@ static WRITER: Mutex<()> = Mutex::new(());
 
 /// A checkpoint's three files, serialised in memory: what [`save`] writes, or what is kept of
 /// the last rollout boundary for a stop that cannot wait for the loop.
+#[derive(Clone)]
 pub struct Snapshot {
     model: Vec<u8>,
     optimizer: Vec<u8>,

@@ -109,13 +109,19 @@ pub struct Boundary {
 impl Boundary {
     /// The weights of `agent` and the checkpoint of `state` (the loop's state at this boundary).
     pub fn take(agent: &Agent, state: &TrainState) -> Result<Self> {
+        Self::with_checkpoint(agent, state, Snapshot::take(agent, state)?)
+    }
+
+    /// As [`Boundary::take`], with `checkpoint` the boundary's snapshot the loop has taken
+    /// already (for its periodic checkpoint or the last boundary it keeps).
+    pub fn with_checkpoint(agent: &Agent, state: &TrainState, checkpoint: Snapshot) -> Result<Self> {
         Ok(Self {
             env_steps: state.env_steps,
             updates: state.updates,
             wall_s: state.wall_s,
             policy: agent.inference()?,
             normalizer: state.normalizer(),
-            checkpoint: Snapshot::take(agent, state)?,
+            checkpoint,
         })
     }
 }

@@ -370,14 +370,14 @@ impl Loop<'_> {
             evaluator,
         } = self;
         let boundary = *boundary;
-        // The state at a rollout boundary, serialised once for the periodic checkpoint and the
-        // boundary a stop that cannot wait writes.
-        let snapshot = |agent: &Agent, updater: &Updater, source: &dyn RolloutSource, c: &Counters| {
+        // The state at a rollout boundary, serialised once for the periodic checkpoint, the
+        // boundary a stop that cannot wait writes, and an evaluation's `best/`.
+        let state_at = |agent: &Agent, updater: &Updater, source: &dyn RolloutSource, c: &Counters| {
             let wall_s = c.prior_wall + started.elapsed().as_secs_f64();
-            Snapshot::take(agent, &train_state(config, c, wall_s, agent, updater, source))
+            train_state(config, c, wall_s, agent, updater, source)
         };
         if let Some(boundary) = boundary {
-            boundary.keep(snapshot(agent, updater, &**source, c)?);
+            boundary.keep(Snapshot::take(agent, &state_at(agent, updater, &**source, c))?);
         }
         let mut clock = Instant::now();
         while c.env_steps < stop && !shutdown.is_cancelled() {
@@ -400,14 +400,19 @@ impl Loop<'_> {
             c.last_row = Some(row);
             progress.record(&row, update.learning_rate)?;
             let due = opts.checkpoint_every > 0 && c.updates.is_multiple_of(opts.checkpoint_every);
-            if due || boundary.is_some() {
-                let state = snapshot(agent, updater, &**source, c)?;
+            let eval_due = evaluator.as_deref().is_some_and(|e| e.due(c.env_steps));
+            if due || boundary.is_some() || eval_due {
+                let state = state_at(agent, updater, &**source, c);
+                let snapshot = Snapshot::take(agent, &state)?;
                 if due {
-                    state.write(&opts.run_dir)?;
+                    snapshot.write(&opts.run_dir)?;
                     c.checkpoints += 1;
                 }
+                if let (true, Some(evaluator)) = (eval_due, evaluator.as_deref_mut()) {
+                    evaluator.submit(Boundary::with_checkpoint(agent, &state, snapshot.clone())?);
+                }
                 if let Some(boundary) = boundary {
-                    boundary.keep(state);
+                    boundary.keep(snapshot);
                 }
             }
             source.report(&Progress {
@@ -417,11 +422,6 @@ impl Loop<'_> {
             });
             if let Some(evaluator) = evaluator.as_deref_mut() {
                 evaluator.report(progress);
-                if evaluator.due(c.env_steps) {
-                    let wall_s = c.prior_wall + started.elapsed().as_secs_f64();
-                    let state = train_state(config, c, wall_s, agent, updater, &**source);
-                    evaluator.submit(Boundary::take(agent, &state)?);
-                }
             }
             c.times.logging_s += lap(&mut clock);
         }
