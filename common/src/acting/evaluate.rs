@@ -124,15 +124,13 @@ pub fn play(
     let (mut pi_a, mut zeta_next, mut mix) = (vec![0.0f32; n], vec![0.0f32; n], Vec::new());
     let mut finished = Vec::new();
     let mut lstm_state = vec![0.0f32; policy.spec().state_dim()];
-    let (mut state_in, mut zeta_acted, mut raw_obs) = (Vec::new(), Vec::new(), Vec::new());
+    let (mut state_in, mut zeta_acted) = (Vec::new(), Vec::new());
     let (mut steps, mut episode_start, mut reported_start) = (0usize, true, true);
     let done = |finished: &Vec<EpisodeInfo>, steps: usize| match until {
         Until::Episodes(k) => finished.len() >= k,
         Until::Steps(k) => steps >= k,
     };
     while !done(&finished, steps) {
-        raw_obs.clear();
-        raw_obs.extend_from_slice(env.obs());
         let frame = if render { env.render(0)? } else { None };
         let obs = policy_obs(normalizer, env.obs(), &mut obs_buf);
         state_in.clear();
@@ -177,7 +175,7 @@ pub fn play(
             zeta.copy_from_slice(&zeta_next);
         }
         observer(&Played {
-            obs: &raw_obs,
+            obs: env.obs(),
             episode_start,
             reported_start,
             state: &state_in,

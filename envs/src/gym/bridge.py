@@ -84,6 +84,14 @@ def software_gl_unless_set():
         os.environ.setdefault("PYOPENGL_PLATFORM", "osmesa")
 
 
+def rgb_picture(screen):
+    """An rgb_array render as (height, width, RGB bytes), what the Rust side reads."""
+    frame = np.ascontiguousarray(screen, dtype=np.uint8)
+    if frame.ndim != 3 or frame.shape[2] != 3:
+        raise Unsupported(f"render() gave an array of shape {frame.shape}, not height x width x 3")
+    return frame.shape[0], frame.shape[1], frame.tobytes()
+
+
 class MujocoPainter:
     """Pictures of a native MuJoCo env's state: gymnasium's env of the same id, made with
     render_mode="rgb_array", put in that state (`set_state(qpos, qvel)`) and rendered with its
@@ -96,8 +104,7 @@ class MujocoPainter:
 
     def paint(self, qpos, qvel):
         self.env.unwrapped.set_state(np.frombuffer(qpos, np.float64), np.frombuffer(qvel, np.float64))
-        frame = np.ascontiguousarray(self.env.render(), dtype=np.uint8)
-        return frame.shape[0], frame.shape[1], frame.tobytes()
+        return rgb_picture(self.env.render())
 
 
 class Bridge:
@@ -203,10 +210,7 @@ class Bridge:
         with render_mode="rgb_array"."""
         if self.env.render_mode != "rgb_array":
             return None
-        frame = np.ascontiguousarray(self.env.render(), dtype=np.uint8)
-        if frame.ndim != 3 or frame.shape[2] != 3:
-            raise Unsupported(f"render() gave an array of shape {frame.shape}, not height x width x 3")
-        return frame.shape[0], frame.shape[1], frame.tobytes()
+        return rgb_picture(self.env.render())
 
     def close(self):
         self.env.close()

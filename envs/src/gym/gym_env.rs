@@ -15,7 +15,7 @@
 //! each step hands back one 84 x 84 frame plus the raw game score and whether the game ended
 //! ([`StepOutcome::game`]); the frames are stacked here ([`FrameStack`], 4 by default) into the
 //! channel-first `[4, 84, 84]` observation SB3's `VecFrameStack` + `VecTransposeImage` give.
-use super::python::{bridge_class, one_line};
+use super::python::{bridge_class, one_line, picture};
 use super::settings::params;
 use crate::environment::{Action, Environment, GameStep, StepOutcome};
 use crate::error::EnvError;
@@ -287,17 +287,10 @@ impl Environment for GymEnv {
     fn render(&mut self) -> Result<Option<Frame>, EnvError> {
         let _deadline = super::watchdog::guard(|| format!("a render of {}", self.id));
         Python::attach(|py| -> Result<Option<Frame>, String> {
-            let frame: Option<(usize, usize, Bound<'_, PyBytes>)> = self
-                .bridge(py)?
+            self.bridge(py)?
                 .call_method0(intern!(py, "render"))
-                .and_then(|v| v.extract())
-                .map_err(|e| one_line(py, &e))?;
-            Ok(frame.map(|(height, width, rgb)| Frame {
-                width,
-                height,
-                rgb: rgb.as_bytes().to_vec(),
-                strip: false,
-            }))
+                .and_then(|v| picture(&v))
+                .map_err(|e| one_line(py, &e))
         })
         .map_err(|message| self.failed("render", message))
     }

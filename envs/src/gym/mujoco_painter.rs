@@ -6,7 +6,7 @@ use pyo3::intern;
 use pyo3::prelude::*;
 use pyo3::types::PyBytes;
 
-use super::python::{bridge_class, one_line};
+use super::python::{bridge_class, one_line, picture};
 use crate::error::EnvError;
 use crate::render::Frame;
 
@@ -40,21 +40,15 @@ impl MujocoPainter {
     pub fn paint(&self, qpos: &[f64], qvel: &[f64]) -> Result<Frame, EnvError> {
         let bytes = |v: &[f64]| v.iter().flat_map(|x| x.to_le_bytes()).collect::<Vec<u8>>();
         Python::attach(|py| {
-            let (height, width, rgb): (usize, usize, Bound<'_, PyBytes>) = self
-                .painter
+            self.painter
                 .bind(py)
                 .call_method1(
                     intern!(py, "paint"),
                     (PyBytes::new(py, &bytes(qpos)), PyBytes::new(py, &bytes(qvel))),
                 )
-                .and_then(|v| v.extract())
-                .map_err(|e| one_line(py, &e))?;
-            Ok(Frame {
-                width,
-                height,
-                rgb: rgb.as_bytes().to_vec(),
-                strip: false,
-            })
+                .and_then(|v| picture(&v))
+                .map_err(|e| one_line(py, &e))?
+                .ok_or_else(|| "gymnasium's renderer gave no picture".to_owned())
         })
         .map_err(|reason: String| EnvError::Gym {
             id: self.id.clone(),

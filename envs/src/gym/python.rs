@@ -5,9 +5,10 @@
 //! one interpreter per process, so parallel stepping comes from actor processes
 //! (ARCHITECTURE.md, "The gymnasium bridge").
 use super::settings::python_venv;
+use crate::render::Frame;
 use pyo3::prelude::*;
 use pyo3::sync::PyOnceLock;
-use pyo3::types::PyModule;
+use pyo3::types::{PyBytes, PyModule};
 use std::ffi::CString;
 
 /// The bridge's source, compiled into the binary so no Python file has to be found at run time.
@@ -38,6 +39,18 @@ pub fn one_line(py: Python<'_>, err: &PyErr) -> String {
         .split_whitespace()
         .collect::<Vec<_>>()
         .join(" ")
+}
+
+/// A picture as the bridge returns one, `(height, width, RGB bytes)` or None (`rgb_picture` in
+/// bridge.py).
+pub fn picture(value: &Bound<'_, PyAny>) -> PyResult<Option<Frame>> {
+    let picture: Option<(usize, usize, Bound<'_, PyBytes>)> = value.extract()?;
+    Ok(picture.map(|(height, width, rgb)| Frame {
+        width,
+        height,
+        rgb: rgb.as_bytes().to_vec(),
+        strip: false,
+    }))
 }
 
 /// The `Bridge` class, after adding the venv and importing `imports` (each a module that
