@@ -8,6 +8,7 @@ use anyhow::{Context, Result};
 use serde_json::json;
 use soap_common::acting::{play, EvalSummary, Until};
 use soap_train::played::{load_policy, Checkpointed};
+use std::ops::ControlFlow;
 
 /// Evaluates the checkpoint in `args.run_dir`.
 pub fn run(args: &EvalArgs) -> Result<()> {
@@ -17,18 +18,8 @@ pub fn run(args: &EvalArgs) -> Result<()> {
         normalizer,
         ..
     } = load_policy(&args.run_dir)?;
-    let until = Until::Episodes(args.episodes as usize);
-    let episodes = match &args.video {
-        None => play(
-            &config.env,
-            &policy,
-            normalizer.as_ref(),
-            until,
-            args.seed,
-            false,
-            &mut |_| {},
-        )
-        .context("evaluation")?,
+    let mut recorder = match &args.video {
+        None => None,
         Some(dir) => {
             check_ffmpeg()?;
             // gymnasium draws only in the render mode an env is made with.
@@ -36,32 +27,42 @@ pub fn run(args: &EvalArgs) -> Result<()> {
             gym.kwargs.entry("render_mode").or_insert_with(|| "rgb_array".into());
             soap_envs::gym::configure(&gym);
             let limit = args.video_episodes.unwrap_or(args.episodes) as usize;
-            let mut recorder = Recorder::new(dir, args.video_fps, limit)?;
-            let mut failure = None;
-            let episodes = play(
-                &config.env,
-                &policy,
-                normalizer.as_ref(),
-                until,
-                args.seed,
-                true,
-                &mut |p| {
-                    if failure.is_none() {
-                        failure = recorder.push(p.frame, p.reported_start).err();
-                    }
-                },
-            )
-            .context("evaluation")?;
-            if let Some(e) = failure {
-                return Err(e.context("recording the video"));
-            }
-            recorder.finish()?;
-            for (path, pictures) in &recorder.written {
-                println!("{} ({pictures} pictures)", path.display());
-            }
-            episodes
+            Some(Recorder::new(dir, args.video_fps, limit)?)
         }
     };
+    let mut failure = None;
+    let until = Until::Episodes(args.episodes as usize);
+    let render = recorder.is_some();
+    let episodes = play(
+        &config.env,
+        &policy,
+        normalizer.as_ref(),
+        until,
+        args.seed,
+        render,
+        &mut |p| {
+            let Some(recorder) = recorder.as_mut() else {
+                return ControlFlow::Continue(());
+            };
+            match recorder.push(p.frame, p.reported_start) {
+                Ok(()) => ControlFlow::Continue(()),
+                Err(e) => {
+                    failure = Some(e);
+                    ControlFlow::Break(())
+                }
+            }
+        },
+    )
+    .context("evaluation")?;
+    if let Some(e) = failure {
+        return Err(e.context("recording the video"));
+    }
+    if let Some(recorder) = &mut recorder {
+        recorder.finish()?;
+        for (path, pictures) in &recorder.written {
+            println!("{} ({pictures} pictures)", path.display());
+        }
+    }
     let EvalSummary {
         mean_return: mean,
         std_return: std,

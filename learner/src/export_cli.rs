@@ -9,6 +9,7 @@ use soap_common::model::ActionKind;
 use soap_export::{export, ObsStats, Signature};
 use soap_train::played::{load_policy, Checkpointed};
 use std::collections::HashMap;
+use std::ops::ControlFlow;
 use std::path::Path;
 
 /// Exports the checkpoint in `args.run_dir`.
@@ -48,7 +49,10 @@ pub fn run(args: &ExportArgs) -> Result<()> {
             Until::Steps(args.reference_steps as usize),
             args.seed,
             false,
-            &mut |p| trace.push(p, spec.action_kind()),
+            &mut |p| {
+                trace.push(p, spec.action_kind());
+                ControlFlow::Continue(())
+            },
         )
         .context("playing the reference trajectory")?;
         trace.write(path, &signature, args.seed)?;

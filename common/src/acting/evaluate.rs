@@ -19,6 +19,7 @@ use crate::model::{ActOut, InferenceNet};
 use crate::normalize::VecNormalize;
 use crate::option_math::zeta_step;
 use soap_envs::{EpisodeInfo, Frame, Space, VecEnv, VecStep};
+use std::ops::ControlFlow;
 
 /// What an evaluation's episodes come to: SB3's `evaluate_policy` figures (the population
 /// std, as numpy's default), computed in one place so `learner eval` and the evaluations during
@@ -64,7 +65,7 @@ pub fn evaluate(
         Until::Episodes(episodes),
         seed,
         false,
-        &mut |_| {},
+        &mut |_| ControlFlow::Continue(()),
     )
 }
 
@@ -103,8 +104,9 @@ pub struct Played<'a> {
 }
 
 /// Plays the deterministic policy on one env of `env_id` (first reset with `seed`) until
-/// `until`, showing every step to `observer` (with the env's picture of it when `render`);
-/// returns the finished episodes (at most the number asked for).
+/// `until`, showing every step to `observer` (with the env's picture of it when `render`),
+/// which can end the play early (`ControlFlow::Break`); returns the finished episodes (at
+/// most the number asked for).
 pub fn play(
     env_id: &str,
     policy: &InferenceNet,
@@ -112,7 +114,7 @@ pub fn play(
     until: Until,
     seed: u64,
     render: bool,
-    observer: &mut dyn FnMut(&Played),
+    observer: &mut dyn FnMut(&Played) -> ControlFlow<()>,
 ) -> Result<Vec<EpisodeInfo>, ActingError> {
     let mut env = VecEnv::new(env_id, 1, seed)?;
     let n = policy.spec().n_options;
@@ -174,7 +176,7 @@ pub fn play(
             zeta_step(&zeta, &pi_a, &psi, &mut zeta_next);
             zeta.copy_from_slice(&zeta_next);
         }
-        observer(&Played {
+        let seen = observer(&Played {
             obs: env.obs(),
             episode_start,
             reported_start,
@@ -185,6 +187,9 @@ pub fn play(
             state_out: if policy.is_recurrent() { &lstm_state } else { &zeta },
             frame: frame.as_ref(),
         });
+        if seen.is_break() {
+            break;
+        }
         clip_actions(&space, &action, &mut env_action);
         env.step(&env_action, &mut step)?;
         steps += 1;
