@@ -49,10 +49,8 @@ pub struct Recorder {
     dir: PathBuf,
     fps: u32,
     limit: usize,
-    /// Episodes finished so far.
-    done: usize,
     current: Option<Episode>,
-    /// The files written, with their number of pictures.
+    /// The files written (one per finished episode), with their number of pictures.
     pub written: Vec<(PathBuf, usize)>,
     frames: usize,
 }
@@ -65,7 +63,6 @@ impl Recorder {
             dir: dir.to_path_buf(),
             fps,
             limit,
-            done: 0,
             current: None,
             written: Vec::new(),
             frames: 0,
@@ -77,7 +74,7 @@ impl Recorder {
         if episode_start && self.current.is_some() {
             self.finish()?;
         }
-        if self.done >= self.limit {
+        if self.written.len() >= self.limit {
             return Ok(());
         }
         let Some(frame) = frame else {
@@ -127,12 +124,11 @@ impl Recorder {
             }
         };
         self.written.push((path, self.frames));
-        self.done += 1;
         Ok(())
     }
 
     fn path(&self, ext: &str) -> PathBuf {
-        self.dir.join(format!("episode-{:03}.{ext}", self.done))
+        self.dir.join(format!("episode-{:03}.{ext}", self.written.len()))
     }
 
     fn start(&self, frame: &Frame) -> Result<Episode> {
