@@ -4,7 +4,8 @@
 //! input gradient. Both are measured in the same run; the ratio is what to read (samples/s on
 //! one machine say little about another).
 //!
-//! `nature_cnn_soap_step_256` times the fast path's SOAP minibatch step on the same net.
+//! `nature_cnn_soap_step_256` times the fast path's SOAP minibatch step on the same net,
+//! `nature_cnn_act` the acting forward pass of a PPO CnnPolicy on a few envs' frame stacks.
 //!
 //! `RAYON_NUM_THREADS` sets candle's GEMM threads (the Makefile exports 1); run e.g.
 //! `RAYON_NUM_THREADS=2 cargo bench -p soap-common --bench nature_cnn`.
@@ -19,7 +20,7 @@ use soap_common::fast::{FastTrainer, FlatBatch};
 use soap_common::loss::LossCoefs;
 use soap_common::model::init::ParamFactory;
 use soap_common::model::nature_cnn::{CnnLayout, NatureCnn, FEATURES};
-use soap_common::model::{Features, OptionPolicy, PolicySpec};
+use soap_common::model::{ActOut, Features, InferenceNet, OptionPolicy, PolicySpec};
 use soap_common::optim::FlatParams;
 use soap_envs::Space;
 
@@ -130,18 +131,7 @@ fn bench(c: &mut Criterion) {
 /// in FLOPs (2 per multiply-add: the forward, every layer's dW and every dX but the frames'), to
 /// read against `peak/fma_f32_avx2` of the `update` bench (one core's FMA peak).
 fn bench_fast(c: &mut Criterion) {
-    let mut spec = PolicySpec::new(
-        4,
-        Space::Box {
-            low: vec![0.0; SHAPE.iter().product()],
-            high: vec![255.0; SHAPE.iter().product()],
-        },
-        Space::Discrete(4),
-    );
-    spec.features = Features::NatureCnn { shape: SHAPE };
-    spec.pi_hidden = vec![];
-    spec.vf_hidden = vec![];
-    spec.transition_hidden = vec![];
+    let spec = cnn_spec(4);
     let varmap = VarMap::new();
     let model = OptionPolicy::new(&spec, &varmap, 1).unwrap();
     let mb = FlatBatch::from_minibatch(&behaviour_minibatch(&model, Algo::Soap, BATCH, 2).unwrap()).unwrap();
@@ -162,6 +152,47 @@ fn bench_fast(c: &mut Criterion) {
     group.finish();
 }
 
+/// The acting forward pass of a NatureCNN PPO policy (`InferenceNet::act_step`, what every
+/// env step costs the actor) on batches of 1, 4 and 8 frame stacks, on the calling thread and
+/// rayon's pool (`RAYON_NUM_THREADS`).
+fn bench_acting(c: &mut Criterion) {
+    let spec = cnn_spec(1);
+    let varmap = VarMap::new();
+    OptionPolicy::new(&spec, &varmap, 1).unwrap();
+    let net = InferenceNet::from_varmap(&spec, &varmap).unwrap();
+    let obs = frames().flatten_all().unwrap().to_vec1::<f32>().unwrap();
+    let raw: usize = SHAPE.iter().product();
+    let mut out = ActOut::default();
+    let mut group = c.benchmark_group("nature_cnn_act");
+    for batch in [1, 4, 8] {
+        group.throughput(Throughput::Elements(batch as u64));
+        group.bench_function(format!("batch_{batch}"), |bch| {
+            bch.iter(|| {
+                net.act_step(&obs[..batch * raw], &mut out).unwrap();
+                black_box(&out);
+            })
+        });
+    }
+    group.finish();
+}
+
+/// A CnnPolicy spec over Atari frame stacks with `n` options and 4 actions (`net_arch = []`).
+fn cnn_spec(n: usize) -> PolicySpec {
+    let mut spec = PolicySpec::new(
+        n,
+        Space::Box {
+            low: vec![0.0; SHAPE.iter().product()],
+            high: vec![255.0; SHAPE.iter().product()],
+        },
+        Space::Discrete(4),
+    );
+    spec.features = Features::NatureCnn { shape: SHAPE };
+    spec.pi_hidden = vec![];
+    spec.vf_hidden = vec![];
+    spec.transition_hidden = vec![];
+    spec
+}
+
 const COEFS: LossCoefs = LossCoefs {
     clip_coef: 0.1,
     ent_coef: 0.01,
@@ -176,6 +207,7 @@ fn benches() {
     let mut criterion = Criterion::default().configure_from_args();
     bench(&mut criterion);
     bench_fast(&mut criterion);
+    bench_acting(&mut criterion);
 }
 /// Runs the benchmark group (what `criterion_main!` would generate, with a doc comment).
 fn main() {

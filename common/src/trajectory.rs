@@ -212,24 +212,35 @@ impl Rollout {
     /// # Panics
     /// When `parts` is empty.
     pub fn concat(parts: &[Rollout]) -> Rollout {
-        let shape = RolloutShape {
+        let mut out = Self::empty(parts[0].shape, 0);
+        out.concat_from(parts);
+        out
+    }
+
+    /// [`Rollout::concat`] into `self`, reusing its buffers: a rollout of frame stacks is large,
+    /// and fresh buffers would fault its pages in afresh every time.
+    ///
+    /// # Panics
+    /// When `parts` is empty.
+    pub fn concat_from(&mut self, parts: &[Rollout]) {
+        self.shape = RolloutShape {
             n_envs: parts.iter().map(|p| p.shape.n_envs).sum(),
             ..parts[0].shape
         };
-        let version = parts.iter().map(|p| p.version).min().unwrap_or(0);
-        let mut out = Self::empty(shape, version);
+        self.version = parts.iter().map(|p| p.version).min().unwrap_or(0);
         fn cat<T: Copy>(out: &mut Rollout, parts: &[Rollout], f: &Field<T>) {
             let len = f.len(&out.shape);
             let dst = (f.get_mut)(out);
+            dst.clear();
             dst.reserve_exact(len);
             for p in parts {
                 dst.extend_from_slice((f.get)(p));
             }
         }
-        F32_FIELDS.iter().for_each(|f| cat(&mut out, parts, f));
-        FLAG_FIELDS.iter().for_each(|f| cat(&mut out, parts, f));
-        out.state0 = parts.iter().flat_map(|p| p.state0.iter().copied()).collect();
-        out
+        F32_FIELDS.iter().for_each(|f| cat(self, parts, f));
+        FLAG_FIELDS.iter().for_each(|f| cat(self, parts, f));
+        self.state0.clear();
+        self.state0.extend(parts.iter().flat_map(|p| p.state0.iter().copied()));
     }
 
     /// The first `k` env streams and the rest.

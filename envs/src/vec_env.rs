@@ -155,6 +155,11 @@ impl VecEnv {
         self.envs[0].image_shape()
     }
 
+    /// Whether stepping runs Python (bridged members), under the interpreter's one lock.
+    pub fn steps_in_python(&self) -> bool {
+        self.envs.iter().any(EnvKind::steps_in_python)
+    }
+
     /// Frames per observation (oldest first); 1 when observations are not stacked.
     pub fn frame_stack(&self) -> usize {
         self.envs[0].frame_stack()
@@ -178,6 +183,35 @@ impl VecEnv {
             }
         }
         Ok(restarted)
+    }
+
+    /// Moves members `at..` into a vector env of their own (with their observations and
+    /// episode accumulators), to be stepped apart and taken back by [`VecEnv::append`].
+    ///
+    /// # Panics
+    /// When `at` is 0 or not below the number of envs: neither part may be empty.
+    pub fn split_off(&mut self, at: usize) -> VecEnv {
+        assert!(
+            0 < at && at < self.envs.len(),
+            "split at {at} of {} envs",
+            self.envs.len()
+        );
+        let obs_dim = self.obs.len() / self.envs.len();
+        VecEnv {
+            id: self.id.clone(),
+            envs: self.envs.split_off(at),
+            obs: self.obs.split_off(at * obs_dim),
+            episode_return: self.episode_return.split_off(at),
+            episode_len: self.episode_len.split_off(at),
+        }
+    }
+
+    /// Puts the members of `tail` (split off this vector env's end) back after its own.
+    pub fn append(&mut self, mut tail: VecEnv) {
+        self.envs.append(&mut tail.envs);
+        self.obs.append(&mut tail.obs);
+        self.episode_return.append(&mut tail.episode_return);
+        self.episode_len.append(&mut tail.episode_len);
     }
 
     /// Step every env with actions (E × action raw_dim f32, discrete as index-as-f32). Fills

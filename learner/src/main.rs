@@ -107,6 +107,7 @@ fn plan(cli: &TrainArgs) -> Result<(TrainConfig, RunOptions, Acting), Usage> {
         quiet: cli.quiet,
         backend: cli.backend,
         threads: cli.threads.map_or_else(default_threads, usize::from),
+        acting_lanes: (cli.acting_lanes.or(cli.threads)).map_or_else(default_threads, usize::from),
         device: cli.device,
         eval: cli.eval_options(),
     };

@@ -3,7 +3,7 @@
 //! process whose checkpoint `learner eval` plays.
 #![cfg(feature = "gym")]
 
-use soap_common::acting::Collector;
+use soap_common::acting::{Collector, Lanes};
 use soap_common::candle_nn::VarMap;
 use soap_common::config::ConfigLayers;
 use soap_common::model::{Features, InferenceNet, OptionPolicy};
@@ -88,6 +88,42 @@ fn breakout_chunks_rebuild_the_actors_stacks_from_single_frames() {
         "lives and games ended inside the chunks: {dones} dones, {games} games"
     );
     assert!(per_step < 9_000.0, "about one 7 KB frame per step, got {per_step}");
+}
+
+/// In-process acting in lanes on Breakout (3 envs in 2 lanes, a CNN SOAP policy): the same
+/// rollouts, raw scores, game ends and finished games, in the same order, as one collector,
+/// across lost lives and whole games.
+#[test]
+fn breakout_lanes_act_as_one_collector() {
+    let config = ConfigLayers::new().flag("env", BREAKOUT).build().unwrap();
+    soap_envs::gym::configure(&config.gym);
+    let probe = VecEnv::new(BREAKOUT, 1, 0).unwrap();
+    let spec = config.policy_spec(probe.observation_space(), probe.action_space(), probe.image_shape());
+    let varmap = VarMap::new();
+    OptionPolicy::new(&spec, &varmap, 3).unwrap();
+    let net = InferenceNet::from_varmap(&spec, &varmap).unwrap();
+    let mut alone = Collector::new(BREAKOUT, 3, spec.n_options, 5).unwrap();
+    let mut laned = Collector::new(BREAKOUT, 3, spec.n_options, 5).unwrap();
+    let mut lanes = Lanes::new(2);
+    assert_eq!(lanes.used(&laned), 2);
+    let mut want = Rollout::new(alone.shape(100));
+    let mut got = Rollout::new(laned.shape(100));
+    let (mut games, mut lives) = (0, 0);
+    for round in 0..3 {
+        alone.collect(&net, &mut want).unwrap();
+        lanes.collect(&mut laned, &net, &mut got).unwrap();
+        assert!(got == want, "round {round}: the rollouts differ");
+        assert_eq!(laned.last_raw_reward(), alone.last_raw_reward());
+        assert_eq!(laned.last_game_over(), alone.last_game_over());
+        assert_eq!(laned.last_episodes(), alone.last_episodes(), "round {round}");
+        assert_eq!(laned.stats(), alone.stats());
+        games += alone.last_episodes().len();
+        lives += want.done.iter().filter(|&&d| d).count();
+    }
+    assert!(
+        games >= 2 && lives > games,
+        "games end inside the rollouts: {games} games, {lives} lives"
+    );
 }
 
 /// SOAP with the paper's CnnPolicy on Breakout for 1024 steps, acting in one actor process over

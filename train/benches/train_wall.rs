@@ -35,6 +35,7 @@ fn main() -> anyhow::Result<()> {
                 quiet: true,
                 backend,
                 threads,
+                acting_lanes: threads,
                 device: Default::default(),
                 eval: None,
             };

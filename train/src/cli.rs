@@ -57,6 +57,12 @@ pub struct TrainArgs {
     /// On Atari also the rayon pool (the acting NatureCNN, candle's GEMMs), whatever RAYON_NUM_THREADS says.
     #[arg(long, value_name = "N", value_parser = clap::value_parser!(u16).range(1..))]
     pub threads: Option<u16>,
+    /// Lanes of in-process acting: groups of envs, each stepped, with its forward passes, on a
+    /// thread of its own (default: --threads; 1 steps every env on the training thread). A
+    /// rollout is the same bits in any number of lanes; a run that normalises observations
+    /// acts in one.
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u16).range(1..))]
+    pub acting_lanes: Option<u16>,
     /// Minibatch-step implementation: fast (hand-written, threaded) or candle (autograd, the reference).
     #[arg(long, value_enum, default_value_t = Backend::Fast)]
     pub backend: Backend,

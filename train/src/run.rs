@@ -49,6 +49,8 @@ pub struct RunOptions {
     pub backend: Backend,
     /// Threads of the fast backend's minibatch steps (≥ 1).
     pub threads: usize,
+    /// Lanes of in-process acting (`--acting-lanes`; ≥ 1): the rollout's bits do not depend on it.
+    pub acting_lanes: usize,
     /// Where the candle model lives (ARCHITECTURE.md, "CUDA"); off the CPU, the minibatch steps
     /// run on candle whatever `backend` says (`update::fast_covers`).
     pub device: DeviceChoice,
@@ -305,7 +307,7 @@ fn open_source(
                     opts.run_dir.display()
                 ),
             };
-            Box::new(InProcess::new(config, collector, agent, version)?)
+            Box::new(InProcess::new(config, collector, opts.acting_lanes, agent, version)?)
         }
         Acting::Actors(serve) => {
             // An in-process checkpoint may continue with actors: its statistics carry over.

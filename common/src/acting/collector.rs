@@ -17,6 +17,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use soap_envs::{EnvError, EpisodeInfo, Space, VecEnv, VecStep};
+use std::sync::{Arc, Mutex, PoisonError};
 use std::time::Instant;
 
 /// Environments, their ζ, the sampling RNGs and episode statistics: everything acting carries
@@ -63,6 +64,12 @@ pub struct Collector {
     /// someone reads them ([`Collector::measure_phases`]); an actor's collector reads no clock.
     #[serde(skip)]
     times: Option<PhaseTimes>,
+    /// Taken around every env step while acting lanes share the Python interpreter
+    /// ([`super::Lanes`]): one lane steps its bridged envs at a time, start to end, so the
+    /// lanes do not pass the interpreter's lock back and forth inside a step (OpenCV and numpy
+    /// release it mid-step), and the waiting lane runs its forward pass meanwhile.
+    #[serde(skip)]
+    step_gate: Option<Arc<Mutex<()>>>,
     /// `ppo-lstm`: each env's LSTM state `[h_pi, c_pi, h_vf, c_vf]` (E × state_dim), the state
     /// the next step feeds in (zeroed after a done step; docs/comparison-algorithms.md, "Recurrent acting and
     /// state0"). Empty for
@@ -119,6 +126,7 @@ impl Collector {
             normalizer: None,
             scratch: Scratch::default(),
             times: None,
+            step_gate: None,
             lstm_state: Vec::new(),
         })
     }
@@ -190,6 +198,106 @@ impl Collector {
     /// recurrent policy first acted).
     pub fn lstm_state(&self) -> &[f32] {
         &self.lstm_state
+    }
+
+    /// Envs this collector steps.
+    pub fn num_envs(&self) -> usize {
+        self.envs.num_envs()
+    }
+
+    /// Whether its envs step in Python (bridged envs).
+    pub(super) fn steps_in_python(&self) -> bool {
+        self.envs.steps_in_python()
+    }
+
+    /// Sets (or with `None` removes) the lock taken around every env step.
+    pub(super) fn set_step_gate(&mut self, gate: Option<Arc<Mutex<()>>>) {
+        self.step_gate = gate;
+    }
+
+    /// Moves envs `at..` (local indices) into a collector of their own: the collector
+    /// [`Collector::slice`] would have made of them, as it stands now (their envs, ζ, LSTM
+    /// states and sampling RNGs), with no statistics of its own. What [`super::Lanes`] steps on
+    /// another thread; [`Collector::rejoin`] takes it back.
+    ///
+    /// # Panics
+    /// When normalising (every step updates the one normaliser with every env) or when a part
+    /// would be empty.
+    pub(super) fn split_off(&mut self, at: usize) -> Collector {
+        assert!(
+            self.normalizer.is_none(),
+            "a normalising collector steps its envs together"
+        );
+        let n = self.n_options;
+        let state_dim = self.lstm_state.len() / self.envs.num_envs();
+        Collector {
+            envs: self.envs.split_off(at),
+            n_options: n,
+            zeta: self.zeta.split_off(at * n),
+            rngs: self.rngs.split_off(at),
+            stats: EpisodeStats::default(),
+            env_steps: 0,
+            first_env: self.first_env + at,
+            last_episodes: Vec::new(),
+            last_raw_reward: Vec::new(),
+            last_game_over: Vec::new(),
+            normalizer: None,
+            scratch: Scratch::default(),
+            times: self.times.as_ref().map(|_| PhaseTimes::default()),
+            step_gate: self.step_gate.clone(),
+            lstm_state: self.lstm_state.split_off(at * state_dim),
+        }
+    }
+
+    /// Takes back `tails`, split off this collector's end in order, after this collector and
+    /// each tail collected the same number of steps, joined in `rollout`: the collector is then
+    /// the one that would have collected `rollout` alone. The finished episodes are put in the
+    /// order one collector records them (by step, then env), and `stats` (the statistics from
+    /// before the rollout) gets them in that order.
+    pub(super) fn rejoin(&mut self, tails: Vec<Collector>, rollout: &Rollout, stats: EpisodeStats) {
+        let mut episodes = std::mem::take(&mut self.last_episodes);
+        for mut tail in tails {
+            self.envs.append(tail.envs);
+            self.zeta.append(&mut tail.zeta);
+            self.rngs.append(&mut tail.rngs);
+            self.lstm_state.append(&mut tail.lstm_state);
+            self.env_steps += tail.env_steps;
+            self.last_raw_reward.append(&mut tail.last_raw_reward);
+            self.last_game_over.append(&mut tail.last_game_over);
+            episodes.append(&mut tail.last_episodes);
+            if let (Some(times), Some(part)) = (&mut self.times, &tail.times) {
+                times.add(part);
+            }
+        }
+        // Per env, its episodes in the order they ended; each ended at a step whose game ended.
+        let first_env = self.first_env;
+        let mut by_env = vec![std::collections::VecDeque::new(); self.envs.num_envs()];
+        for ep in episodes {
+            by_env[ep.env_index - first_env].push_back(ep);
+        }
+        let game_over = if self.envs.reports_games() {
+            &self.last_game_over
+        } else {
+            &rollout.done
+        };
+        let shape = rollout.shape;
+        for t in 0..shape.n_steps {
+            for (e, queue) in by_env.iter_mut().enumerate() {
+                if game_over[rollout.index(e, t)] {
+                    self.last_episodes.extend(queue.pop_front());
+                }
+            }
+        }
+        // None are left unless a lane stopped early with an error; they are kept all the same.
+        self.last_episodes.extend(by_env.into_iter().flatten());
+        self.stats = stats;
+        let local: Vec<EpisodeInfo> = (self.last_episodes.iter())
+            .map(|ep| EpisodeInfo {
+                env_index: ep.env_index - first_env,
+                ..*ep
+            })
+            .collect();
+        self.stats.extend(&local);
     }
 
     /// Fills `rollout` (whose shape must come from [`Collector::shape`]) with one rollout.
@@ -319,9 +427,10 @@ impl Collector {
         let first_env = self.first_env;
         let s = &mut self.scratch;
         clip_actions(action_space, &s.actions, &mut s.env_actions);
-        self.envs
-            .step(&s.env_actions, &mut s.step)
-            .map_err(|err| err.at_env(first_env))?;
+        let turn = (self.step_gate.as_ref()).map(|gate| gate.lock().unwrap_or_else(PoisonError::into_inner));
+        let stepped = self.envs.step(&s.env_actions, &mut s.step);
+        drop(turn);
+        stepped.map_err(|err| err.at_env(first_env))?;
         self.env_steps += e_len as u64;
         self.stats.extend(&s.step.episodes);
         let first_env = self.first_env;

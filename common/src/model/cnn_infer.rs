@@ -1,6 +1,6 @@
 //! The NatureCNN of the acting mirror: the fast path's kernels ([`crate::layers::Cnn`]) over
 //! weights copied out of named tensors, run over a batch of envs in groups of [`GROUP`] rows
-//! spread over the rayon pool.
+//! spread over the rayon pool (a batch of one group runs on the calling thread).
 //!
 //! Every group has exactly [`GROUP`] rows (the last is padded), so a sample's features are the
 //! same bits whatever the batch it came in: an actor with 4 envs and the learner's own 8 envs
@@ -71,8 +71,14 @@ impl CnnMirror {
             }
             rows_out.copy_from_slice(&feats[..rows_out.len()]);
         };
-        out.par_chunks_mut(GROUP * width)
-            .zip(obs[..batch * raw].par_chunks(GROUP * raw))
-            .for_each(|rows| WORK.with_borrow_mut(|(work, feats, padded)| group(work, feats, padded, rows)));
+        let run = |rows| WORK.with_borrow_mut(|(work, feats, padded)| group(work, feats, padded, rows));
+        if batch <= GROUP {
+            // One group: on the calling thread (an acting lane's own), not handed to the pool.
+            run((&mut out[..], &obs[..batch * raw]));
+        } else {
+            out.par_chunks_mut(GROUP * width)
+                .zip(obs[..batch * raw].par_chunks(GROUP * raw))
+                .for_each(run);
+        }
     }
 }

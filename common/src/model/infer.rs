@@ -45,6 +45,49 @@ struct Scratch {
     batch_feat: Vec<f32>,
 }
 
+/// Scratch buffers for concurrent callers (acting lanes share one net): a call takes one, a
+/// fresh one when every one is in use, and gives it back when done.
+#[derive(Debug, Default)]
+struct ScratchPool(Mutex<Vec<Scratch>>);
+
+impl ScratchPool {
+    /// A scratch for the length of one call.
+    fn get(&self) -> PooledScratch<'_> {
+        let scratch = self.free().pop().unwrap_or_default();
+        PooledScratch { pool: self, scratch }
+    }
+
+    fn free(&self) -> std::sync::MutexGuard<'_, Vec<Scratch>> {
+        self.0.lock().unwrap_or_else(|p| p.into_inner())
+    }
+}
+
+/// A scratch taken from a [`ScratchPool`], returned to it when dropped.
+struct PooledScratch<'a> {
+    pool: &'a ScratchPool,
+    scratch: Scratch,
+}
+
+impl std::ops::Deref for PooledScratch<'_> {
+    type Target = Scratch;
+    fn deref(&self) -> &Scratch {
+        &self.scratch
+    }
+}
+
+impl std::ops::DerefMut for PooledScratch<'_> {
+    fn deref_mut(&mut self) -> &mut Scratch {
+        &mut self.scratch
+    }
+}
+
+impl Drop for PooledScratch<'_> {
+    fn drop(&mut self) {
+        let scratch = std::mem::take(&mut self.scratch);
+        self.pool.free().push(scratch);
+    }
+}
+
 /// Outputs of [`InferenceNet::act_step`], reused between calls.
 #[derive(Clone, Debug, Default)]
 pub struct ActOut {
@@ -76,7 +119,7 @@ pub struct InferenceNet {
     value: Trunk,
     value_head: Linear,
     transition: Option<TransitionHead>,
-    scratch: Mutex<Scratch>,
+    scratch: ScratchPool,
     option_critic: Option<OptionCriticMirror>,
     /// `ppo-lstm`'s actor and critic LSTMs in front of the trunks (docs/comparison-algorithms.md, "PPO-LSTM").
     lstm: Option<LstmPairF32>,
@@ -95,7 +138,7 @@ impl Clone for InferenceNet {
             value: self.value.clone(),
             value_head: self.value_head.clone(),
             transition: self.transition.clone(),
-            scratch: Mutex::new(Scratch::default()),
+            scratch: ScratchPool::default(),
             option_critic: self.option_critic.clone(),
             lstm: self.lstm.clone(),
             cnn: self.cnn.clone(),
@@ -155,7 +198,7 @@ impl InferenceNet {
             value,
             value_head,
             transition,
-            scratch: Mutex::new(Scratch::default()),
+            scratch: ScratchPool::default(),
             option_critic,
             lstm,
             cnn: match spec.features {
@@ -194,7 +237,7 @@ impl InferenceNet {
         out.log_std.clone_from(&self.log_std);
         out.transition_trunk.clear();
         let raw = self.spec.raw_obs_dim();
-        let mut guard = self.scratch.lock().unwrap_or_else(|p| p.into_inner());
+        let mut guard = self.scratch.get();
         let s = &mut *guard;
         self.batch_features(obs, batch, s)?;
         for b in 0..batch {
@@ -230,7 +273,7 @@ impl InferenceNet {
             });
         }
         let (raw, d) = (self.spec.raw_obs_dim(), self.spec.state_dim());
-        let mut guard = self.scratch.lock().unwrap_or_else(|p| p.into_inner());
+        let mut guard = self.scratch.get();
         let s = &mut *guard;
         self.batch_features(obs, batch, s)?;
         for b in 0..batch {
@@ -285,7 +328,7 @@ impl InferenceNet {
         out.omega
             .resize(if self.option_critic.is_some() { batch * n } else { 0 }, 0.0);
         out.beta.resize(batch * beta_width, 0.0);
-        let mut guard = self.scratch.lock().unwrap_or_else(|p| p.into_inner());
+        let mut guard = self.scratch.get();
         let s = &mut *guard;
         self.batch_features(obs, batch, s)?;
         for b in 0..batch {
@@ -330,7 +373,7 @@ impl InferenceNet {
             identity(self.spec.n_options, out);
             return Ok(());
         };
-        let mut guard = self.scratch.lock().unwrap_or_else(|p| p.into_inner());
+        let mut guard = self.scratch.get();
         let s = &mut *guard;
         let (ra, nn) = (self.spec.raw_action_dim(), self.spec.n_options * self.spec.n_options);
         self.batch_features(obs, batch, s)?;
@@ -361,7 +404,7 @@ impl InferenceNet {
             return Ok(());
         };
         let hid = self.spec.transition_out();
-        let mut guard = self.scratch.lock().unwrap_or_else(|p| p.into_inner());
+        let mut guard = self.scratch.get();
         let (ra, nn) = (self.spec.raw_action_dim(), self.spec.n_options * self.spec.n_options);
         for b in 0..batch {
             let trunk_out = &act.transition_trunk[b * hid..(b + 1) * hid];

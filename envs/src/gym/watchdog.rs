@@ -2,7 +2,9 @@
 //! that hangs cannot be interrupted from Rust, so a watchdog thread notices it instead and
 //! calls the process's hang hook with a line naming the env and the call. The default hook
 //! logs that line and exits with [`HUNG_EXIT`]; the actor installs one that first tells the
-//! learner why it leaves. One call runs at a time (the interpreter's lock), so one slot suffices.
+//! learner why it leaves. Every thread's call has its own deadline: acting lanes step envs on
+//! several threads, and a call that hangs in a sleep lets the others go on.
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Mutex, OnceLock};
 use std::time::{Duration, Instant};
 
@@ -15,8 +17,10 @@ const TICK: Duration = Duration::from_millis(200);
 /// What is called with the reason when a call overruns its deadline (it should not return).
 pub type HangHook = Box<dyn Fn(&str) + Send + Sync>;
 
-/// The call in flight: (what, deadline).
-static CURRENT: Mutex<Option<(String, Instant)>> = Mutex::new(None);
+/// The calls in flight: (guard id, what, deadline), oldest first.
+static CURRENT: Mutex<Vec<(u64, String, Instant)>> = Mutex::new(Vec::new());
+/// The id of the next guard.
+static NEXT_ID: AtomicU64 = AtomicU64::new(0);
 /// The deadline of every call of this process (`gym.step_timeout`, set by
 /// [`super::configure`]; None: no deadline).
 static TIMEOUT: Mutex<Option<Duration>> = Mutex::new(None);
@@ -47,7 +51,7 @@ pub fn guard(what: impl FnOnce() -> String) -> Guard {
 /// As [`guard`] with an explicit deadline; with `timeout` None nothing is watched.
 pub fn guard_with(what: impl FnOnce() -> String, timeout: Option<Duration>) -> Guard {
     let Some(timeout) = timeout else {
-        return Guard { armed: false };
+        return Guard { id: None };
     };
     THREAD.get_or_init(|| {
         std::thread::Builder::new()
@@ -55,28 +59,32 @@ pub fn guard_with(what: impl FnOnce() -> String, timeout: Option<Duration>) -> G
             .spawn(watch)
             .expect("cannot start the gym watchdog thread");
     });
-    *CURRENT.lock().unwrap_or_else(|e| e.into_inner()) = Some((what(), Instant::now() + timeout));
-    Guard { armed: true }
+    let id = NEXT_ID.fetch_add(1, Ordering::Relaxed);
+    let call = (id, what(), Instant::now() + timeout);
+    calls().push(call);
+    Guard { id: Some(id) }
 }
 
-/// The watched call in flight, if any (what it is).
+/// The calls in flight.
+fn calls() -> std::sync::MutexGuard<'static, Vec<(u64, String, Instant)>> {
+    CURRENT.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+/// The oldest watched call in flight, if any (what it is).
 pub fn in_flight() -> Option<String> {
-    CURRENT
-        .lock()
-        .unwrap_or_else(|e| e.into_inner())
-        .as_ref()
-        .map(|(what, _)| what.clone())
+    calls().first().map(|(_, what, _)| what.clone())
 }
 
 /// Ends the watched call when dropped.
 pub struct Guard {
-    armed: bool,
+    /// The call's id; None when it is not watched.
+    id: Option<u64>,
 }
 
 impl Drop for Guard {
     fn drop(&mut self) {
-        if self.armed {
-            *CURRENT.lock().unwrap_or_else(|e| e.into_inner()) = None;
+        if let Some(id) = self.id {
+            calls().retain(|(call, _, _)| *call != id);
         }
     }
 }
@@ -84,20 +92,18 @@ impl Drop for Guard {
 fn watch() {
     loop {
         std::thread::sleep(TICK);
-        let overdue = CURRENT
-            .lock()
-            .unwrap_or_else(|e| e.into_inner())
-            .as_ref()
-            .filter(|(_, deadline)| Instant::now() > *deadline)
-            .map(|(what, _)| what.clone());
-        if let Some(what) = overdue {
+        let now = Instant::now();
+        let overdue = (calls().iter())
+            .find(|(_, _, deadline)| now > *deadline)
+            .map(|(id, what, _)| (*id, what.clone()));
+        if let Some((id, what)) = overdue {
             let reason = format!("{what} did not return within gym.step_timeout: the env hangs");
             match HOOK.lock().unwrap_or_else(|e| e.into_inner()).as_ref() {
                 Some(hook) => hook(&reason),
                 None => exit_hung(&reason),
             }
-            // A hook that returned: watch the next call.
-            *CURRENT.lock().unwrap_or_else(|e| e.into_inner()) = None;
+            // A hook that returned: this call is not reported again.
+            calls().retain(|(call, _, _)| *call != id);
         }
     }
 }
@@ -126,6 +132,11 @@ mod tests {
             || "step of env 3 (gym:Hang-v0)".into(),
             Some(Duration::from_millis(100)),
         );
+        assert_eq!(in_flight().as_deref(), Some("step of env 3 (gym:Hang-v0)"));
+        // Another thread's call that returns leaves this one watched.
+        std::thread::spawn(|| drop(guard_with(|| "step of env 4".into(), Some(Duration::from_secs(60)))))
+            .join()
+            .unwrap();
         assert_eq!(in_flight().as_deref(), Some("step of env 3 (gym:Hang-v0)"));
         std::thread::sleep(Duration::from_millis(700));
         drop(slow);

@@ -1,13 +1,14 @@
 //! In-process acting: the learner steps `n_envs` environments itself between updates.
 //!
-//! Per iteration: collect `n_steps × n_envs` steps with the current weights, then the loop
-//! updates. The collector (envs, ζ, sampling RNGs, VecNormalize) is checkpointed whole, so a
+//! Per iteration: collect `n_steps × n_envs` steps with the current weights, in as many lanes
+//! as the learner has threads ([`Lanes`]: the same rollout, with the envs of each lane stepped
+//! on a thread of its own), then the loop updates. The collector (envs, ζ, sampling RNGs, VecNormalize) is checkpointed whole, so a
 //! resumed run continues bit for bit.
 use super::{Collected, RolloutSource};
 use crate::agent::Agent;
 use crate::checkpoint::SourceState;
 use anyhow::{Context, Result};
-use soap_common::acting::Collector;
+use soap_common::acting::{Collector, Lanes};
 use soap_common::config::TrainConfig;
 use soap_common::model::InferenceNet;
 use soap_common::timing::PhaseTimes;
@@ -16,15 +17,22 @@ use soap_common::trajectory::Rollout;
 /// The learner's own collector and the policy it acts with.
 pub struct InProcess {
     collector: Collector,
+    lanes: Lanes,
     rollout: Rollout,
     policy: InferenceNet,
     version: u64,
 }
 
 impl InProcess {
-    /// A fresh collector for `config`, or the one a checkpoint kept; acting starts with the
-    /// weights of `agent` at `version`.
-    pub fn new(config: &TrainConfig, resumed: Option<Collector>, agent: &Agent, version: u64) -> Result<Self> {
+    /// A fresh collector for `config`, or the one a checkpoint kept, acting in up to `lanes`
+    /// lanes; acting starts with the weights of `agent` at `version`.
+    pub fn new(
+        config: &TrainConfig,
+        resumed: Option<Collector>,
+        lanes: usize,
+        agent: &Agent,
+        version: u64,
+    ) -> Result<Self> {
         let mut collector = match resumed {
             Some(c) => c,
             None => {
@@ -41,6 +49,7 @@ impl InProcess {
         let rollout = Rollout::new(collector.shape(config.ppo.n_steps));
         Ok(Self {
             collector,
+            lanes: Lanes::new(lanes),
             rollout,
             policy: agent.inference()?,
             version,
@@ -51,8 +60,8 @@ impl InProcess {
 impl RolloutSource for InProcess {
     fn next(&mut self) -> Result<Option<Collected<'_>>> {
         self.rollout.version = self.version;
-        self.collector
-            .collect(&self.policy, &mut self.rollout)
+        self.lanes
+            .collect(&mut self.collector, &self.policy, &mut self.rollout)
             .context("acting")?;
         Ok(Some(Collected {
             rollout: &self.rollout,
