@@ -7,6 +7,7 @@ use crate::link::Link;
 use crate::run_setup::RunSetup;
 use crate::slice_envs::SliceEnvs;
 use anyhow::anyhow;
+use soap_common::acting::Lanes;
 use soap_common::model::InferenceNet;
 use std::time::Duration;
 use tokio::runtime::Runtime;
@@ -25,6 +26,8 @@ pub(crate) struct Acting {
     pub(crate) policy: Option<(u64, InferenceNet)>,
     /// Sequence number of the next chunk.
     pub(crate) seq: u64,
+    /// The lanes a slice's chunk is collected in.
+    pub(crate) lanes: Lanes,
 }
 
 impl Acting {
@@ -66,7 +69,9 @@ impl Acting {
                 continue;
             };
             slice.rollout.version = version;
-            slice.collector.collect(net, &mut slice.rollout).map_err(fatal)?;
+            (self.lanes)
+                .collect(&mut slice.collector, net, &mut slice.rollout)
+                .map_err(fatal)?;
             let chunk = slice.encode(self.actor_id, self.seq, self.secret.clone());
             link.send(rt, chunk).map_err(|error| lost(error, beat))?;
             slice.sent(version);

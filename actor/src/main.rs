@@ -38,6 +38,11 @@ pub struct Cli {
     /// it, 8.
     #[arg(long)]
     pub envs: Option<usize>,
+    /// Lanes of acting: the envs split into N groups, each stepped, with its forward passes, on
+    /// a thread of its own (ARCHITECTURE.md, "Acting in lanes"); the chunks are the same bits in
+    /// any number. Default 1, for one actor per core (what --local-actors starts).
+    #[arg(long, value_name = "N", default_value_t = 1, value_parser = clap::value_parser!(u16).range(1..))]
+    pub acting_lanes: u16,
     /// Data plane: shm (same host, iceoryx2), grpc, or auto (shm when the learner's services
     /// are visible from here, else grpc).
     #[arg(long, value_enum, default_value_t = TransportArg::Auto)]
@@ -98,7 +103,7 @@ fn main() -> ExitCode {
         return usage_error("--envs must be at least 1");
     }
     let Some(url) = cli.connect.clone() else {
-        return match standalone::run(&cli.bench, cli.envs.unwrap_or(BENCH_ENVS)) {
+        return match standalone::run(&cli.bench, cli.envs.unwrap_or(BENCH_ENVS), cli.acting_lanes.into()) {
             Ok(()) => ExitCode::SUCCESS,
             Err(e) => {
                 tracing::error!("{e:#}");

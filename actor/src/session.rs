@@ -18,6 +18,7 @@ use crate::run_setup::RunSetup;
 use crate::trust::PythonTrust;
 use crate::Cli;
 use anyhow::{anyhow, Context, Result};
+use soap_common::acting::Lanes;
 use soap_proto::client::{connect, unary, Client};
 use soap_proto::shm::ShmActor;
 use soap_proto::{HeartbeatRequest, RegisterReply, RunInfoRequest, Transport};
@@ -49,6 +50,7 @@ pub fn run(url: &str, cli: &Cli, token: Option<&str>, give_up: Duration) -> Resu
         token,
         tls_ca: tls_ca.as_deref(),
         trust: PythonTrust::new(url, tls_ca.is_some(), &cli.allow_learner_python, !cli.distrust_loopback),
+        lanes: usize::from(cli.acting_lanes),
     };
     let mut kept = Kept::default();
     let mut backoff = BACKOFF.0;
@@ -73,13 +75,15 @@ pub fn run(url: &str, cli: &Cli, token: Option<&str>, give_up: Duration) -> Resu
     }
 }
 
-/// Where the learner is and how to talk to it.
+/// Where the learner is, how to talk to it and how to act for it.
 struct Target<'a> {
     url: &'a str,
     token: Option<&'a str>,
     tls_ca: Option<&'a [u8]>,
     /// Which of the learner's Python this actor runs.
     trust: PythonTrust,
+    /// The lanes each chunk is collected in (`--acting-lanes`).
+    lanes: usize,
 }
 
 /// One connection to the learner, from run info to "training is over" or a failure.
@@ -157,6 +161,7 @@ fn registered(
         per_version: (total_envs as usize).div_ceil(reply.n_envs.max(1) as usize).max(1),
         policy: None,
         seq: 0,
+        lanes: Lanes::new(target.lanes),
     };
     let outcome = acting.act(rt, &run, &mut link, &beat, kept, &mut envs);
     kept.park(envs);

@@ -3,7 +3,7 @@
 //! ([`soap_common::acting::Collector`]) and reports env steps/s: the actor-side cost a
 //! distributed run pays per environment step.
 use anyhow::{Context, Result};
-use soap_common::acting::Collector;
+use soap_common::acting::{Collector, Lanes};
 use soap_common::candle_nn::VarMap;
 use soap_common::model::{Features, InferenceNet, OptionPolicy, PolicySpec};
 use soap_common::trajectory::Rollout;
@@ -30,8 +30,8 @@ pub struct BenchArgs {
     pub seed: u64,
 }
 
-/// Steps `n_envs` envs to `args.steps` and prints the throughput.
-pub fn run(args: &BenchArgs, n_envs: usize) -> Result<()> {
+/// Steps `n_envs` envs in `lanes` lanes to `args.steps` and prints the throughput.
+pub fn run(args: &BenchArgs, n_envs: usize, lanes: usize) -> Result<()> {
     let probe = make_env(&args.env)?;
     let mut spec = PolicySpec::new(args.options.max(1), probe.observation_space(), probe.action_space());
     spec.with_transition = args.options > 1;
@@ -47,16 +47,18 @@ pub fn run(args: &BenchArgs, n_envs: usize) -> Result<()> {
     let policy = InferenceNet::from_varmap(&spec, &varmap)?;
     let mut collector = Collector::new(&args.env, n_envs, spec.n_options, args.seed)?;
     let mut rollout = Rollout::new(collector.shape(args.chunk));
+    let mut lanes = Lanes::new(lanes);
     let started = Instant::now();
     while collector.env_steps() < args.steps {
-        collector.collect(&policy, &mut rollout)?;
+        lanes.collect(&mut collector, &policy, &mut rollout)?;
     }
     let secs = started.elapsed().as_secs_f64();
     println!(
-        "{}: {} envs x {} options: {} env steps in {:.2} s = {:.0} env steps/s ({} episodes)",
+        "{}: {} envs x {} options in {} lanes: {} env steps in {:.2} s = {:.0} env steps/s ({} episodes)",
         args.env,
         n_envs,
         spec.n_options,
+        lanes.used(&collector),
         collector.env_steps(),
         secs,
         collector.env_steps() as f64 / secs,

@@ -18,7 +18,8 @@ fn local(dir: &std::path::Path, args: &[&str]) {
 
 /// A learner in sync mode with one actor over shared memory and one over gRPC ends with the
 /// parameters of in-process training with the same seed and env count, and so does
-/// `--local-actors`. Corridor (SOAP, 2 envs), CartPole (SOAP, 4 envs, 2 per actor), corridor
+/// `--local-actors`. Corridor (SOAP, 2 envs), CartPole (SOAP, 4 envs, 2 per actor, the gRPC
+/// actor's in two lanes), corridor
 /// with PPOC and with DAC, and with PPO-LSTM (2 envs: each actor carries its env's sampled option
 /// or LSTM state and ships what the learner needs as `state0`, docs/comparison-algorithms.md, "PPOC and DAC",
 /// "PPO-LSTM").
@@ -120,7 +121,9 @@ fn sync_distributed_equals_local() {
         std::fs::create_dir_all(&dist).unwrap();
         let (mut l, url) = start_learner(&dist, "127.0.0.1:0", args);
         let _shm = start_actor(&url, &["--envs", per_actor, "--transport", "shm"]);
-        let _grpc = start_actor(&url, &["--envs", per_actor, "--transport", "grpc"]);
+        // Its envs in a lane each (one lane for one env): the chunks are the same.
+        let lanes = ["--envs", per_actor, "--transport", "grpc", "--acting-lanes", per_actor];
+        let _grpc = start_actor(&url, &lanes);
         wait_finished(&mut l, Duration::from_secs(240), &dist);
         let diff = max_param_diff(&reference, &params(&dist));
         assert!(diff <= 1e-5, "{tag}: shm+grpc actors differ from in-process by {diff}");
