@@ -38,15 +38,9 @@ where
 
 /// The rows without their wall-clock columns, which legitimately differ between runs.
 fn without_times(rows: &[HashMap<String, String>]) -> Vec<Vec<String>> {
-    let keep = [
-        "env_steps",
-        "updates",
-        "mean_reward",
-        "std_reward",
-        "mean_ep_length",
-        "episodes",
-        "returns",
-    ];
+    let keep: Vec<&str> = (soap_train::evaluation::HEADER.into_iter())
+        .filter(|c| !["wall_s", "eval_s"].contains(c))
+        .collect();
     rows.iter()
         .map(|r| keep.iter().map(|k| r[*k].clone()).collect())
         .collect()
