@@ -32,15 +32,6 @@ pub enum EnvKind {
 }
 
 impl EnvKind {
-    /// Whether its steps run Python (a bridged env), under the interpreter's one lock.
-    pub fn steps_in_python(&self) -> bool {
-        match self {
-            #[cfg(feature = "gym")]
-            EnvKind::Gym(_) => true,
-            _ => false,
-        }
-    }
-
     /// The id this env was built from, so a restored vector env can report what it runs.
     pub fn id(&self) -> String {
         match self {

@@ -155,11 +155,6 @@ impl VecEnv {
         self.envs[0].image_shape()
     }
 
-    /// Whether stepping runs Python (bridged members), under the interpreter's one lock.
-    pub fn steps_in_python(&self) -> bool {
-        self.envs.iter().any(EnvKind::steps_in_python)
-    }
-
     /// Frames per observation (oldest first); 1 when observations are not stacked.
     pub fn frame_stack(&self) -> usize {
         self.envs[0].frame_stack()

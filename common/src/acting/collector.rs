@@ -17,7 +17,6 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use soap_envs::{EnvError, EpisodeInfo, Space, VecEnv, VecStep};
-use std::sync::{Arc, Mutex, PoisonError};
 use std::time::Instant;
 
 /// Environments, their ζ, the sampling RNGs and episode statistics: everything acting carries
@@ -64,12 +63,6 @@ pub struct Collector {
     /// someone reads them ([`Collector::measure_phases`]); an actor's collector reads no clock.
     #[serde(skip)]
     times: Option<PhaseTimes>,
-    /// Taken around every env step while acting lanes share the Python interpreter
-    /// ([`super::Lanes`]): one lane steps its bridged envs at a time, start to end, so the
-    /// lanes do not pass the interpreter's lock back and forth inside a step (OpenCV and numpy
-    /// release it mid-step), and the waiting lane runs its forward pass meanwhile.
-    #[serde(skip)]
-    step_gate: Option<Arc<Mutex<()>>>,
     /// `ppo-lstm`: each env's LSTM state `[h_pi, c_pi, h_vf, c_vf]` (E × state_dim), the state
     /// the next step feeds in (zeroed after a done step; docs/comparison-algorithms.md, "Recurrent acting and
     /// state0"). Empty for
@@ -126,7 +119,6 @@ impl Collector {
             normalizer: None,
             scratch: Scratch::default(),
             times: None,
-            step_gate: None,
             lstm_state: Vec::new(),
         })
     }
@@ -205,16 +197,6 @@ impl Collector {
         self.envs.num_envs()
     }
 
-    /// Whether its envs step in Python (bridged envs).
-    pub(super) fn steps_in_python(&self) -> bool {
-        self.envs.steps_in_python()
-    }
-
-    /// Sets (or with `None` removes) the lock taken around every env step.
-    pub(super) fn set_step_gate(&mut self, gate: Option<Arc<Mutex<()>>>) {
-        self.step_gate = gate;
-    }
-
     /// Moves envs `at..` (local indices) into a collector of their own: the collector
     /// [`Collector::slice`] would have made of them, as it stands now (their envs, ζ, LSTM
     /// states and sampling RNGs), with no statistics of its own. What [`super::Lanes`] steps on
@@ -244,7 +226,6 @@ impl Collector {
             normalizer: None,
             scratch: Scratch::default(),
             times: self.times.as_ref().map(|_| PhaseTimes::default()),
-            step_gate: self.step_gate.clone(),
             lstm_state: self.lstm_state.split_off(at * state_dim),
         }
     }
@@ -427,10 +408,9 @@ impl Collector {
         let first_env = self.first_env;
         let s = &mut self.scratch;
         clip_actions(action_space, &s.actions, &mut s.env_actions);
-        let turn = (self.step_gate.as_ref()).map(|gate| gate.lock().unwrap_or_else(PoisonError::into_inner));
-        let stepped = self.envs.step(&s.env_actions, &mut s.step);
-        drop(turn);
-        stepped.map_err(|err| err.at_env(first_env))?;
+        self.envs
+            .step(&s.env_actions, &mut s.step)
+            .map_err(|err| err.at_env(first_env))?;
         self.env_steps += e_len as u64;
         self.stats.extend(&s.step.episodes);
         let first_env = self.first_env;

@@ -6,12 +6,11 @@
 //! rollout one collector would have recorded (the property that lets K actors hold slices of
 //! a run's envs). What lanes buy is overlap: a bridged env's step holds the Python
 //! interpreter's lock, but the policy's forward pass does not, so one lane's network runs
-//! while another lane's envs step (one lane at a time steps bridged envs, whole steps), and
-//! native envs step in parallel outright.
+//! while another lane's envs step (the bridge makes one call at a time), and native envs step
+//! in parallel outright.
 use super::collector::{ActingError, Collector};
 use crate::model::InferenceNet;
 use crate::trajectory::{Rollout, RolloutShape};
-use std::sync::Arc;
 
 /// The lanes' own rollouts, kept between rollouts so their buffers are reused.
 #[derive(Debug, Default)]
@@ -54,9 +53,6 @@ impl Lanes {
         }
         let n_envs = collector.num_envs();
         let stats = collector.stats().clone();
-        if collector.steps_in_python() {
-            collector.set_step_gate(Some(Arc::default()));
-        }
         // Lane l holds envs l·E/L .. (l+1)·E/L; the tails are split off from the end.
         let mut tails: Vec<Collector> = (1..lanes)
             .rev()
@@ -70,13 +66,10 @@ impl Lanes {
             .collect();
         self.rollouts.truncate(lanes);
         for (l, shape) in shapes.into_iter().enumerate() {
-            let fits = |r: &Rollout| (r.shape.n_envs, r.shape.n_steps) == (shape.n_envs, shape.n_steps);
-            if !self.rollouts.get(l).is_some_and(fits) {
-                let fresh = Rollout::new(shape);
-                match self.rollouts.get_mut(l) {
-                    Some(r) => *r = fresh,
-                    None => self.rollouts.push(fresh),
-                }
+            match self.rollouts.get_mut(l) {
+                Some(r) if (r.shape.n_envs, r.shape.n_steps) == (shape.n_envs, shape.n_steps) => {}
+                Some(r) => *r = Rollout::new(shape),
+                None => self.rollouts.push(Rollout::new(shape)),
             }
             self.rollouts[l].version = rollout.version;
         }
@@ -96,7 +89,6 @@ impl Lanes {
         });
         rollout.concat_from(&self.rollouts);
         collector.rejoin(tails, rollout, stats);
-        collector.set_step_gate(None);
         results.into_iter().collect()
     }
 }

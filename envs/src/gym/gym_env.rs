@@ -285,6 +285,7 @@ impl Environment for GymEnv {
     }
 
     fn render(&mut self) -> Result<Option<Frame>, EnvError> {
+        let _turn = super::python::one_call();
         let _deadline = super::watchdog::guard(|| format!("a render of {}", self.id));
         Python::attach(|py| -> Result<Option<Frame>, String> {
             self.bridge(py)?
@@ -305,6 +306,7 @@ impl Environment for GymEnv {
         }
         self.resets += 1;
         self.restart = None;
+        let _turn = super::python::one_call();
         let _deadline = super::watchdog::guard(|| format!("reset of {} (seed {seed:?})", self.id));
         let result = Python::attach(|py| {
             let out = self
@@ -343,6 +345,7 @@ impl Environment for GymEnv {
             return Err(EnvError::NeedsReset);
         }
         self.check_action(action)?;
+        let _turn = super::python::one_call();
         let _deadline = super::watchdog::guard(|| {
             format!(
                 "a step of {} (the env first reset with seed {:?})",

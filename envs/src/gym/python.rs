@@ -10,6 +10,7 @@ use pyo3::prelude::*;
 use pyo3::sync::PyOnceLock;
 use pyo3::types::{PyBytes, PyModule};
 use std::ffi::CString;
+use std::sync::{Mutex, MutexGuard, PoisonError};
 
 /// The bridge's source, compiled into the binary so no Python file has to be found at run time.
 const BRIDGE_SOURCE: &str = include_str!("bridge.py");
@@ -22,6 +23,18 @@ const ATARI_SOURCE: &str = include_str!("../../../python/soap_rl/atari.py");
 /// thread waiting for another's first load detaches from the interpreter, so they cannot
 /// deadlock on the GIL.
 static BRIDGE_CLASS: PyOnceLock<Result<Py<PyAny>, String>> = PyOnceLock::new();
+
+/// Held for the whole of every call into a bridged env, whatever thread makes it (acting lanes
+/// step envs on several): the calls then do not pass the interpreter's lock back and forth
+/// inside a step (OpenCV and numpy release it mid-step, and a thread that waits for it takes
+/// up to the 5 ms switch interval), and a waiting thread waits outside the interpreter, free to
+/// run Rust meanwhile. Taken before attaching, never while attached.
+static ONE_CALL: Mutex<()> = Mutex::new(());
+
+/// The turn of one call into a bridged env (see [`ONE_CALL`]).
+pub(super) fn one_call() -> MutexGuard<'static, ()> {
+    ONE_CALL.lock().unwrap_or_else(PoisonError::into_inner)
+}
 
 /// A Python exception as one line: `TypeName: message`.
 pub fn one_line(py: Python<'_>, err: &PyErr) -> String {

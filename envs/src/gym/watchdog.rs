@@ -2,8 +2,8 @@
 //! that hangs cannot be interrupted from Rust, so a watchdog thread notices it instead and
 //! calls the process's hang hook with a line naming the env and the call. The default hook
 //! logs that line and exits with [`HUNG_EXIT`]; the actor installs one that first tells the
-//! learner why it leaves. Every thread's call has its own deadline: acting lanes step envs on
-//! several threads, and a call that hangs in a sleep lets the others go on.
+//! learner why it leaves. Every call has a deadline of its own: acting lanes call from several
+//! threads (the bridge lets one in at a time, but nothing here relies on that).
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Mutex, OnceLock};
 use std::time::{Duration, Instant};
