@@ -107,13 +107,16 @@ pub struct Boundary {
 }
 
 impl Boundary {
-    /// The weights of `agent` and the checkpoint of `state` (the loop's state at this boundary).
-    pub fn take(agent: &Agent, state: &TrainState) -> Result<Self> {
+    /// The weights of `agent` and the checkpoint of `state` (the loop's state at this boundary),
+    /// its snapshot taken here (the loop hands over the one it took already).
+    #[cfg(test)]
+    fn take(agent: &Agent, state: &TrainState) -> Result<Self> {
         Self::with_checkpoint(agent, state, Snapshot::take(agent, state)?)
     }
 
-    /// As [`Boundary::take`], with `checkpoint` the boundary's snapshot the loop has taken
-    /// already (for its periodic checkpoint or the last boundary it keeps).
+    /// The weights of `agent` at the boundary of `state`, with `checkpoint` the boundary's
+    /// snapshot the loop has taken already (for its periodic checkpoint or the last boundary it
+    /// keeps).
     pub fn with_checkpoint(agent: &Agent, state: &TrainState, checkpoint: Snapshot) -> Result<Self> {
         Ok(Self {
             env_steps: state.env_steps,
