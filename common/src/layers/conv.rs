@@ -73,16 +73,11 @@ impl Conv {
     /// Adds the patch gradients `dp` (positions × `C·k·k`) back onto their inputs in `dx`.
     fn col2im(&self, dp: &[f32], dx: &mut [f32]) {
         let g = &self.geometry;
-        let ([c_in, h, w], (_, w_out), k, s) = (g.input, g.out_hw(), g.kernel, g.stride);
-        for (pos, row) in dp.chunks_exact(g.patch_len()).enumerate() {
-            let (oy, ox) = (pos / w_out, pos % w_out);
-            for c in 0..c_in {
-                for ky in 0..k {
-                    let dst = (c * h + oy * s + ky) * w + ox * s;
-                    let src = &row[(c * k + ky) * k..][..k];
-                    dx[dst..dst + k].iter_mut().zip(src).for_each(|(d, g)| *d += g);
-                }
-            }
+        match g.kernel {
+            8 => scatter(g, dp, dx, add_k::<8>),
+            4 => scatter(g, dp, dx, add_k::<4>),
+            3 => scatter(g, dp, dx, add_k::<3>),
+            _ => scatter(g, dp, dx, add_any),
         }
     }
 
@@ -150,19 +145,43 @@ impl Conv {
     }
 }
 
-/// The patch rows of [`Conv::im2col`]: each `k`-value run of the input copied by `copy`, which
-/// for NatureCNN's kernel sizes has a length known at compile time (moves, not a memcpy call).
+/// Calls `visit` with the input offset of each `k`-value run of a patch matrix, in the matrix's
+/// order (positions row by row; in a row, channels, then kernel rows). Nested loops rather than
+/// a division per run: the walk is a third of what the runs cost with one.
 #[inline(always)]
-fn gather(g: &ConvGeometry, x: &[f32], p: &mut [f32], copy: impl Fn(&mut [f32], &[f32])) {
-    let ([_, h, w], (_, w_out), k, s) = (g.input, g.out_hw(), g.kernel, g.stride);
-    for (pos, row) in p.chunks_exact_mut(g.patch_len()).enumerate() {
-        let (oy, ox) = (pos / w_out, pos % w_out);
-        for (run, dst) in row.chunks_exact_mut(k).enumerate() {
-            let (c, ky) = (run / k, run % k);
-            let src = (c * h + oy * s + ky) * w + ox * s;
-            copy(dst, &x[src..src + k]);
+fn runs(g: &ConvGeometry, mut visit: impl FnMut(usize)) {
+    let ([c_in, h, w], (h_out, w_out), k, s) = (g.input, g.out_hw(), g.kernel, g.stride);
+    for oy in 0..h_out {
+        for ox in 0..w_out {
+            for c in 0..c_in {
+                let corner = (c * h + oy * s) * w + ox * s;
+                for ky in 0..k {
+                    visit(corner + ky * w);
+                }
+            }
         }
     }
+}
+
+/// The patch rows of [`Conv::im2col`]: each run of the input copied by `copy`, which for
+/// NatureCNN's kernel sizes has a length known at compile time.
+#[inline(always)]
+fn gather(g: &ConvGeometry, x: &[f32], p: &mut [f32], copy: impl Fn(&mut [f32], &[f32])) {
+    let k = g.kernel;
+    let mut rows = p.chunks_exact_mut(k);
+    runs(g, |src| {
+        copy(rows.next().expect("one run per patch row"), &x[src..src + k])
+    });
+}
+
+/// The runs of [`Conv::col2im`]: each patch run added onto its input run by `add`.
+#[inline(always)]
+fn scatter(g: &ConvGeometry, dp: &[f32], dx: &mut [f32], add: impl Fn(&mut [f32], &[f32])) {
+    let k = g.kernel;
+    let mut rows = dp.chunks_exact(k);
+    runs(g, |dst| {
+        add(&mut dx[dst..dst + k], rows.next().expect("one run per patch row"))
+    });
 }
 
 /// Copies `K` values.
@@ -172,19 +191,39 @@ fn copy_k<const K: usize>(dst: &mut [f32], src: &[f32]) {
     *dst = src.try_into().expect("K values");
 }
 
+/// Adds `K` values of `src` onto `dst`.
+#[inline(always)]
+fn add_k<const K: usize>(dst: &mut [f32], src: &[f32]) {
+    let dst: &mut [f32; K] = dst.try_into().expect("K values");
+    let src: &[f32; K] = src.try_into().expect("K values");
+    dst.iter_mut().zip(src).for_each(|(d, g)| *d += g);
+}
+
+/// Adds `src` onto `dst`, any length.
+fn add_any(dst: &mut [f32], src: &[f32]) {
+    dst.iter_mut().zip(src).for_each(|(d, g)| *d += g);
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
 
     /// Forward against a direct convolution and the gradients against central differences of
-    /// `L = Σ c·y` in f64, on a 2×9×8 input with a 3×3 kernel of stride 2 and a scale.
+    /// `L = Σ c·y` in f64, on a 2×9×8 input with a scale: a 3×3 kernel of stride 2 (a size
+    /// with its own copy) and a 5×5 one of stride 1 (the general copy).
     #[test]
     fn one_convolution_matches_loops_and_finite_differences() {
+        for (kernel, stride) in [(3, 2), (5, 1)] {
+            check_against_loops(kernel, stride);
+        }
+    }
+
+    fn check_against_loops(k: usize, stride: usize) {
         let geometry = ConvGeometry {
             input: [2, 9, 8],
             out_channels: 3,
-            kernel: 3,
-            stride: 2,
+            kernel: k,
+            stride,
         };
         let layer = ConvLayer {
             name: "c".into(),
@@ -206,10 +245,10 @@ mod tests {
                     for ox in 0..w_out {
                         let mut acc = 0.0f64;
                         for ci in 0..c_in {
-                            for ky in 0..3 {
-                                for kx in 0..3 {
-                                    let wv = f64::from(p[((o * c_in + ci) * 3 + ky) * 3 + kx]);
-                                    acc += wv * f64::from(x[(ci * h + oy * 2 + ky) * w + ox * 2 + kx]);
+                            for ky in 0..k {
+                                for kx in 0..k {
+                                    let wv = f64::from(p[((o * c_in + ci) * k + ky) * k + kx]);
+                                    acc += wv * f64::from(x[(ci * h + oy * stride + ky) * w + ox * stride + kx]);
                                 }
                             }
                         }
