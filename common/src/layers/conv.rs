@@ -61,12 +61,13 @@ impl Conv {
     pub fn im2col(&self, x: &[f32], p: &mut Vec<f32>) {
         let g = &self.geometry;
         p.resize(self.positions() * g.patch_len(), 0.0);
-        // NatureCNN's kernel sizes get a copy of known length (moves, not a memcpy call).
+        // NatureCNN's kernel sizes get loops and copies of known length (moves, not a memcpy
+        // call).
         match g.kernel {
-            8 => gather(g, x, p, copy_k::<8>),
-            4 => gather(g, x, p, copy_k::<4>),
-            3 => gather(g, x, p, copy_k::<3>),
-            _ => gather(g, x, p, <[f32]>::copy_from_slice),
+            8 => gather(g, 8, x, p, copy_k::<8>),
+            4 => gather(g, 4, x, p, copy_k::<4>),
+            3 => gather(g, 3, x, p, copy_k::<3>),
+            k => gather(g, k, x, p, <[f32]>::copy_from_slice),
         }
     }
 
@@ -74,10 +75,10 @@ impl Conv {
     fn col2im(&self, dp: &[f32], dx: &mut [f32]) {
         let g = &self.geometry;
         match g.kernel {
-            8 => scatter(g, dp, dx, add_k::<8>),
-            4 => scatter(g, dp, dx, add_k::<4>),
-            3 => scatter(g, dp, dx, add_k::<3>),
-            _ => scatter(g, dp, dx, add_any),
+            8 => scatter(g, 8, dp, dx, add_k::<8>),
+            4 => scatter(g, 4, dp, dx, add_k::<4>),
+            3 => scatter(g, 3, dp, dx, add_k::<3>),
+            k => scatter(g, k, dp, dx, add_any),
         }
     }
 
@@ -145,12 +146,13 @@ impl Conv {
     }
 }
 
-/// Calls `visit` with the input offset of each `k`-value run of a patch matrix, in the matrix's
-/// order (positions row by row; in a row, channels, then kernel rows). Nested loops rather than
-/// a division per run: the walk is a third of what the runs cost with one.
+/// Calls `visit` with the input offset of each `k`-value run of a patch matrix, in the
+/// matrix's order (positions row by row; in a row, channels, then kernel rows). Nested loops
+/// rather than a division per run, and `k` passed as a literal where it is known, so the loops
+/// have fixed bounds.
 #[inline(always)]
-fn runs(g: &ConvGeometry, mut visit: impl FnMut(usize)) {
-    let ([c_in, h, w], (h_out, w_out), k, s) = (g.input, g.out_hw(), g.kernel, g.stride);
+fn runs(g: &ConvGeometry, k: usize, mut visit: impl FnMut(usize)) {
+    let ([c_in, h, w], (h_out, w_out), s) = (g.input, g.out_hw(), g.stride);
     for oy in 0..h_out {
         for ox in 0..w_out {
             for c in 0..c_in {
@@ -166,20 +168,18 @@ fn runs(g: &ConvGeometry, mut visit: impl FnMut(usize)) {
 /// The patch rows of [`Conv::im2col`]: each run of the input copied by `copy`, which for
 /// NatureCNN's kernel sizes has a length known at compile time.
 #[inline(always)]
-fn gather(g: &ConvGeometry, x: &[f32], p: &mut [f32], copy: impl Fn(&mut [f32], &[f32])) {
-    let k = g.kernel;
+fn gather(g: &ConvGeometry, k: usize, x: &[f32], p: &mut [f32], copy: impl Fn(&mut [f32], &[f32])) {
     let mut rows = p.chunks_exact_mut(k);
-    runs(g, |src| {
+    runs(g, k, |src| {
         copy(rows.next().expect("one run per patch row"), &x[src..src + k])
     });
 }
 
 /// The runs of [`Conv::col2im`]: each patch run added onto its input run by `add`.
 #[inline(always)]
-fn scatter(g: &ConvGeometry, dp: &[f32], dx: &mut [f32], add: impl Fn(&mut [f32], &[f32])) {
-    let k = g.kernel;
+fn scatter(g: &ConvGeometry, k: usize, dp: &[f32], dx: &mut [f32], add: impl Fn(&mut [f32], &[f32])) {
     let mut rows = dp.chunks_exact(k);
-    runs(g, |dst| {
+    runs(g, k, |dst| {
         add(&mut dx[dst..dst + k], rows.next().expect("one run per patch row"))
     });
 }
