@@ -105,10 +105,24 @@ impl Collector {
                 rng
             })
             .collect();
-        Ok(Self {
+        let zeta = vec![1.0 / n_options as f32; n_envs * n_options];
+        Ok(Self::of_parts(envs, first_env, n_options, zeta, rngs, Vec::new()))
+    }
+
+    /// A collector of envs `first_env..` in the given state, with nothing collected yet: no
+    /// statistics, no normaliser, no phase times.
+    fn of_parts(
+        envs: VecEnv,
+        first_env: usize,
+        n_options: usize,
+        zeta: Vec<f32>,
+        rngs: Vec<ChaCha8Rng>,
+        lstm_state: Vec<f32>,
+    ) -> Self {
+        Self {
             envs,
             n_options,
-            zeta: vec![1.0 / n_options as f32; n_envs * n_options],
+            zeta,
             rngs,
             stats: EpisodeStats::default(),
             env_steps: 0,
@@ -119,8 +133,8 @@ impl Collector {
             normalizer: None,
             scratch: Scratch::default(),
             times: None,
-            lstm_state: Vec::new(),
-        })
+            lstm_state,
+        }
     }
 
     /// Switches on SB3 `VecNormalize` with discount `gamma` (fresh statistics, updated with
@@ -212,22 +226,16 @@ impl Collector {
         );
         let n = self.n_options;
         let state_dim = self.lstm_state.len() / self.envs.num_envs();
-        Collector {
-            envs: self.envs.split_off(at),
-            n_options: n,
-            zeta: self.zeta.split_off(at * n),
-            rngs: self.rngs.split_off(at),
-            stats: EpisodeStats::default(),
-            env_steps: 0,
-            first_env: self.first_env + at,
-            last_episodes: Vec::new(),
-            last_raw_reward: Vec::new(),
-            last_game_over: Vec::new(),
-            normalizer: None,
-            scratch: Scratch::default(),
-            times: self.times.as_ref().map(|_| PhaseTimes::default()),
-            lstm_state: self.lstm_state.split_off(at * state_dim),
-        }
+        let mut tail = Self::of_parts(
+            self.envs.split_off(at),
+            self.first_env + at,
+            n,
+            self.zeta.split_off(at * n),
+            self.rngs.split_off(at),
+            self.lstm_state.split_off(at * state_dim),
+        );
+        tail.times = self.times.as_ref().map(|_| PhaseTimes::default());
+        tail
     }
 
     /// Takes back `tails`, split off this collector's end in order, after this collector and

@@ -10,7 +10,7 @@
 //! in parallel outright.
 use super::collector::{ActingError, Collector};
 use crate::model::InferenceNet;
-use crate::trajectory::{Rollout, RolloutShape};
+use crate::trajectory::Rollout;
 
 /// The lanes' own rollouts, kept between rollouts so their buffers are reused.
 #[derive(Debug, Default)]
@@ -60,12 +60,9 @@ impl Lanes {
             .collect();
         tails.reverse();
         let n_steps = rollout.shape.n_steps;
-        let shapes: Vec<RolloutShape> = std::iter::once(&*collector)
-            .chain(&tails)
-            .map(|c| c.shape(n_steps))
-            .collect();
         self.rollouts.truncate(lanes);
-        for (l, shape) in shapes.into_iter().enumerate() {
+        for (l, lane) in std::iter::once(&*collector).chain(&tails).enumerate() {
+            let shape = lane.shape(n_steps);
             match self.rollouts.get_mut(l) {
                 Some(r) if (r.shape.n_envs, r.shape.n_steps) == (shape.n_envs, shape.n_steps) => {}
                 Some(r) => *r = Rollout::new(shape),

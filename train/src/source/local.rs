@@ -1,9 +1,9 @@
 //! In-process acting: the learner steps `n_envs` environments itself between updates.
 //!
 //! Per iteration: collect `n_steps × n_envs` steps with the current weights, in as many lanes
-//! as the learner has threads ([`Lanes`]: the same rollout, with the envs of each lane stepped
-//! on a thread of its own), then the loop updates. The collector (envs, ζ, sampling RNGs, VecNormalize) is checkpointed whole, so a
-//! resumed run continues bit for bit.
+//! as `--acting-lanes` asks ([`Lanes`]: the same rollout, with the envs of each lane stepped on
+//! a thread of its own), then the loop updates. The collector (envs, ζ, sampling RNGs,
+//! VecNormalize) is checkpointed whole, so a resumed run continues bit for bit.
 use super::{Collected, RolloutSource};
 use crate::agent::Agent;
 use crate::checkpoint::SourceState;
