@@ -19,6 +19,8 @@ const PIXEL_SCALE: f32 = 1.0 / 255.0;
 pub struct Cnn {
     convs: Vec<Conv>,
     linear: Linear,
+    /// Whether `features.linear`'s weight is stored transposed ([`Cnn::store_linear_t`]).
+    linear_t: bool,
 }
 
 /// One slice's forward outputs and backward scratch, reused between calls.
@@ -26,8 +28,10 @@ pub struct Cnn {
 pub struct CnnWork {
     /// Each convolution's outputs, rows × its output length.
     ys: Vec<Vec<f32>>,
-    /// Patch matrix and its gradient, one sample at a time.
+    /// Patch matrix (or its transpose, in the forward) and its gradient, one sample at a time.
     patches: Vec<f32>,
+    /// The input split by column phase, for [`Conv::columns`].
+    phases: Vec<f32>,
     dpatches: Vec<f32>,
     /// dL/d(last convolution's outputs), rows × its output length.
     dflat: Vec<f32>,
@@ -46,7 +50,23 @@ impl Cnn {
         Ok(Self {
             convs: layout.convs.iter().map(&mut conv).collect::<Result<Vec<_>, E>>()?,
             linear: linear(&layout.linear)?,
+            linear_t: false,
         })
+    }
+
+    /// Transposes `features.linear`'s weight in `params` to `in × out` and reads it so from then
+    /// on: the acting mirror's groups of a few rows multiply 2–3× faster by it ([`Linear::forward_stored_t`]).
+    /// Training's backward reads `out × in`, so a transposed extractor has no [`Cnn::backward`].
+    pub fn store_linear_t(&mut self, params: &mut [f32]) {
+        assert!(!self.linear_t, "the linear weight is already transposed");
+        let (inp, out, at) = (self.linear.inp, self.linear.out, self.linear.weight);
+        let w = params[at..at + inp * out].to_vec();
+        for (o, row) in w.chunks_exact(inp).enumerate() {
+            for (i, v) in row.iter().enumerate() {
+                params[at + i * out + o] = *v;
+            }
+        }
+        self.linear_t = true;
     }
 
     /// Values of one raw observation.
@@ -79,18 +99,17 @@ impl Cnn {
             };
             for (b, out) in y.chunks_exact_mut(conv.out_len()).enumerate() {
                 let x = &input[b * conv.in_len()..(b + 1) * conv.in_len()];
-                conv.forward(params, x, scale, &mut work.patches, out);
+                conv.forward(params, x, scale, (&mut work.phases, &mut work.patches), out);
             }
         }
         let flat = work.ys.last().expect("NatureCNN has convolutions");
         feats.resize(rows * self.linear.out, 0.0);
-        self.linear.forward(
-            params,
-            Band::new(flat, self.linear.inp),
-            BandMut::new(feats, self.linear.out),
-            rows,
-            Some(Activation::Relu),
-        );
+        let (x, y) = (Band::new(flat, self.linear.inp), BandMut::new(feats, self.linear.out));
+        if self.linear_t {
+            self.linear.forward_stored_t(params, x, y, rows, Some(Activation::Relu));
+        } else {
+            self.linear.forward(params, x, y, rows, Some(Activation::Relu));
+        }
     }
 
     /// From `dfeats` = dL/d(features) (consumed), writes every parameter gradient of the
@@ -104,6 +123,10 @@ impl Cnn {
         work: &mut CnnWork,
         dfeats: &mut [f32],
     ) {
+        assert!(
+            !self.linear_t,
+            "an extractor with a transposed linear weight has no backward"
+        );
         let out = self.linear.out;
         act_backward(Activation::Relu, feats, out, &mut dfeats[..rows * out], out);
         let last = self.convs.len() - 1;
@@ -119,6 +142,7 @@ impl Cnn {
         let CnnWork {
             ys,
             patches,
+            phases: _,
             dpatches,
             dflat,
             dx,

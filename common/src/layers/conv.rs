@@ -4,8 +4,10 @@
 //! The backward pass is `dW = s·dZ·P`, `db = Σ_positions dZ`, `dP = dZᵀ·W` and col2im.
 //!
 //! Activations are channel-major per sample (`C × H × W`, torch's layout), so the output of a
-//! convolution is the next one's input and the last one's is torch's flatten order. A patch row
-//! holds one output position's `C·k·k` inputs, copied `k` contiguous values at a time.
+//! convolution is the next one's input and the last one's is torch's flatten order. The forward
+//! reads the patches as `Pᵀ` built row-major ([`Conv::columns`]), the backward's `dW` reads `P`
+//! row-major ([`Conv::im2col`]): the layout `gemm` multiplies fastest in each product, with the
+//! same bits as any other layout of the same matrix.
 
 use super::gemm::{matmul_scaled, View, ViewMut};
 use crate::model::nature_cnn::{ConvGeometry, ConvLayer};
@@ -71,6 +73,41 @@ impl Conv {
         }
     }
 
+    /// The transposed patch matrix `Pᵀ` of one sample `x` into `cols` (`C·k·k` × positions): row
+    /// `(c, ky, kx)` holds `x[c, oy·s + ky, ox·s + kx]` over the positions. The input's rows are
+    /// first split by column phase (column mod `s`) into `phases`, so that each row of `cols` is
+    /// runs of `W'` contiguous values. `gemm` multiplies a row-major `Pᵀ` 1.1–1.4× faster than
+    /// the transpose of a row-major `P` at NatureCNN's shapes.
+    pub fn columns(&self, x: &[f32], phases: &mut Vec<f32>, cols: &mut Vec<f32>) {
+        let g = &self.geometry;
+        let ([c_in, h, w], (h_out, w_out), s, k) = (g.input, g.out_hw(), g.stride, g.kernel);
+        let width = w.div_ceil(s);
+        phases.resize(c_in * h * s * width, 0.0);
+        for (row, split) in x.chunks_exact(w).zip(phases.chunks_exact_mut(s * width)) {
+            for (px, phase) in split.chunks_exact_mut(width).enumerate() {
+                // A phase's last value lies past the row when s does not divide W; no patch reads it.
+                phase
+                    .iter_mut()
+                    .zip(row[px..].iter().step_by(s))
+                    .for_each(|(d, v)| *d = *v);
+            }
+        }
+        cols.resize(g.patch_len() * h_out * w_out, 0.0);
+        let mut runs = cols.chunks_exact_mut(w_out);
+        for c in 0..c_in {
+            for ky in 0..k {
+                for kx in 0..k {
+                    for oy in 0..h_out {
+                        let src = ((c * h + oy * s + ky) * s + kx % s) * width + kx / s;
+                        runs.next()
+                            .expect("one run per row and output row")
+                            .copy_from_slice(&phases[src..src + w_out]);
+                    }
+                }
+            }
+        }
+    }
+
     /// Adds the patch gradients `dp` (positions × `C·k·k`) back onto their inputs in `dx`.
     fn col2im(&self, dp: &[f32], dx: &mut [f32]) {
         let g = &self.geometry;
@@ -82,15 +119,22 @@ impl Conv {
         }
     }
 
-    /// `y = ReLU(scale·W·Pᵀ + b)` of one sample `x` (`y`: out × positions), with `p` as the
-    /// patch scratch.
-    pub fn forward(&self, params: &[f32], x: &[f32], scale: f32, p: &mut Vec<f32>, y: &mut [f32]) {
-        self.im2col(x, p);
+    /// `y = ReLU(scale·W·Pᵀ + b)` of one sample `x` (`y`: out × positions), with `phases` and
+    /// `cols` as the scratch of [`Conv::columns`].
+    pub fn forward(
+        &self,
+        params: &[f32],
+        x: &[f32],
+        scale: f32,
+        (phases, cols): (&mut Vec<f32>, &mut Vec<f32>),
+        y: &mut [f32],
+    ) {
+        self.columns(x, phases, cols);
         let (out, pl, pos) = (self.geometry.out_channels, self.geometry.patch_len(), self.positions());
         matmul_scaled(
             ViewMut::new(&mut y[..out * pos], out, pos),
             self.w(params),
-            View::new(p, pos, pl).t(),
+            View::new(cols, pl, pos),
             false,
             scale,
         );
@@ -210,10 +254,11 @@ mod tests {
 
     /// Forward against a direct convolution and the gradients against central differences of
     /// `L = Σ c·y` in f64, on a 2×9×8 input with a scale: a 3×3 kernel of stride 2 (a size
-    /// with its own copy) and a 5×5 one of stride 1 (the general copy).
+    /// with its own copy), a 5×5 one of stride 1 (the general copy) and a 4×4 one of stride 3
+    /// (a stride that does not divide the width).
     #[test]
     fn one_convolution_matches_loops_and_finite_differences() {
-        for (kernel, stride) in [(3, 2), (5, 1)] {
+        for (kernel, stride) in [(3, 2), (5, 1), (4, 3)] {
             check_against_loops(kernel, stride);
         }
     }
@@ -258,9 +303,9 @@ mod tests {
             }
             y
         };
-        let (mut p, mut dp) = (Vec::new(), Vec::new());
+        let (mut p, mut dp, mut phases) = (Vec::new(), Vec::new(), Vec::new());
         let mut y = vec![0.0f32; conv.out_len()];
-        conv.forward(&params, &x, scale, &mut p, &mut y);
+        conv.forward(&params, &x, scale, (&mut phases, &mut p), &mut y);
         let want = direct(&params, &x);
         for (g, w) in y.iter().zip(&want) {
             assert!((f64::from(*g) - w).abs() < 1e-5, "{g} vs {w}");

@@ -105,6 +105,30 @@ impl Linear {
 
     /// `y = act(x·Wᵀ + b)` for `rows` inputs; `x` and `y` may be column bands of wider buffers.
     pub fn forward(&self, params: &[f32], x: Band<'_>, y: BandMut<'_>, rows: usize, act: Option<Activation>) {
+        self.forward_by(self.w(params).t(), params, x, y, rows, act);
+    }
+
+    /// [`Linear::forward`] with `W` stored transposed (`in × out`): `gemm` multiplies a few rows
+    /// by a row-major `Wᵀ` 2–3× faster than by the transpose of a row-major `W`, to the same bits.
+    pub fn forward_stored_t(&self, params: &[f32], x: Band<'_>, y: BandMut<'_>, rows: usize, act: Option<Activation>) {
+        let w_t = View::new(
+            &params[self.weight..self.weight + self.inp * self.out],
+            self.inp,
+            self.out,
+        );
+        self.forward_by(w_t, params, x, y, rows, act);
+    }
+
+    /// The forward with `w_t` as the view of `Wᵀ`.
+    fn forward_by(
+        &self,
+        w_t: View<'_>,
+        params: &[f32],
+        x: Band<'_>,
+        y: BandMut<'_>,
+        rows: usize,
+        act: Option<Activation>,
+    ) {
         let (Band { data: x, stride: xs }, BandMut { data: y, stride: ys }) = (x, y);
         if rows == 0 {
             return;
@@ -112,7 +136,7 @@ impl Linear {
         matmul(
             ViewMut::strided(y, rows, self.out, ys),
             View::strided(x, rows, self.inp, xs),
-            self.w(params).t(),
+            w_t,
             false,
         );
         bias_act(

@@ -26,7 +26,8 @@ thread_local! {
     static WORK: std::cell::RefCell<(CnnWork, Vec<f32>, Vec<f32>)> = std::cell::RefCell::default();
 }
 
-/// The extractor and its parameters in the fast path's orientation.
+/// The extractor and its parameters in the fast path's orientation, `features.linear`'s weight
+/// stored transposed for the acting groups' products.
 #[derive(Clone, Debug)]
 pub struct CnnMirror {
     cnn: Cnn,
@@ -45,11 +46,12 @@ impl CnnMirror {
             at.insert(name, params.len());
             params.extend(t.flatten_all()?.to_vec1::<f32>()?);
         }
-        let cnn = Cnn::build(
+        let mut cnn = Cnn::build(
             &layout,
             |c: &ConvLayer| Ok::<_, ModelError>(Conv::at(c, at[&c.weight()], at[&c.bias()])),
             |l: &LinearLayer| Ok(Linear::at(l, at[&l.weight()], at[&l.bias()])),
         )?;
+        cnn.store_linear_t(&mut params);
         Ok(Self { cnn, params })
     }
 
