@@ -20,7 +20,7 @@ use soap_common::timing::PhaseTimes;
 use std::collections::HashMap;
 use std::fs;
 use std::path::{Path, PathBuf};
-use std::sync::Mutex;
+use std::sync::{Arc, Mutex};
 
 /// Everything besides tensors that a resumed run needs to continue bit-for-bit.
 #[derive(Clone, Debug, Serialize, Deserialize)]
@@ -101,7 +101,7 @@ pub fn exists(run_dir: &Path) -> bool {
 
 /// Writes a checkpoint of `agent` and `state` into `run_dir/checkpoint`, atomically (see
 /// [`Snapshot::write`]).
-pub fn save(run_dir: &Path, agent: &Agent, state: &TrainState) -> Result<()> {
+pub fn save(run_dir: &Path, agent: &Agent, state: TrainState) -> Result<()> {
     Snapshot::take(agent, state)?.write(run_dir)
 }
 
@@ -109,40 +109,55 @@ pub fn save(run_dir: &Path, agent: &Agent, state: &TrainState) -> Result<()> {
 /// loop ([`crate::shutdown::LastBoundary`]) may write while the loop reaches its own save.
 static WRITER: Mutex<()> = Mutex::new(());
 
-/// A checkpoint's three files, serialised in memory: what [`save`] writes, or what is kept of
-/// the last rollout boundary for a stop that cannot wait for the loop.
+/// A checkpoint's contents at a rollout boundary, copied out of the agent: what [`save`] writes,
+/// or what is kept of the last boundary for a stop that cannot wait for the loop. The files are
+/// serialised only when written, since most kept boundaries never are.
 #[derive(Clone)]
 pub struct Snapshot {
-    model: Vec<u8>,
-    optimizer: Vec<u8>,
-    state: Vec<u8>,
+    /// Parameters by name.
+    params: HashMap<String, Tensor>,
+    /// Adam moments, `m.NAME` and `v.NAME`.
+    moments: HashMap<String, Tensor>,
+    state: Arc<TrainState>,
     /// Updates done at the snapshot.
     pub updates: u64,
 }
 
 impl Snapshot {
-    /// Serialises `agent`'s parameters and Adam moments and `state`.
-    pub fn take(agent: &Agent, state: &TrainState) -> Result<Self> {
-        let model = safetensors::tensor::serialize(&agent.params.tensors()?, None)
-            .context("cannot serialise the parameters")?;
+    /// Copies `agent`'s parameters and Adam moments, beside `state`.
+    pub fn take(agent: &Agent, state: TrainState) -> Result<Self> {
         let adam = agent.adam.state();
         let mut moments: HashMap<String, Tensor> = HashMap::new();
-        for (prefix, map) in [("m", &adam.m), ("v", &adam.v)] {
+        for (prefix, map) in [("m", adam.m), ("v", adam.v)] {
             for (name, values) in map {
-                moments.insert(
-                    format!("{prefix}.{name}"),
-                    Tensor::from_slice(values, values.len(), &Device::Cpu)?,
-                );
+                let len = values.len();
+                moments.insert(format!("{prefix}.{name}"), Tensor::from_vec(values, len, &Device::Cpu)?);
             }
         }
-        let optimizer = safetensors::tensor::serialize(&moments, None).context("cannot serialise the Adam moments")?;
-        let state_json = serde_json::to_vec(state).context("cannot serialise the train state")?;
         Ok(Snapshot {
-            model,
-            optimizer,
-            state: state_json,
+            params: agent.params.tensors()?,
+            moments,
             updates: state.updates,
+            state: Arc::new(state),
         })
+    }
+
+    /// The state at the snapshot.
+    pub fn state(&self) -> &TrainState {
+        &self.state
+    }
+
+    /// The three files' bytes: `model.safetensors`, `optimizer.safetensors`, `state.json`.
+    fn files(&self) -> Result<[(&'static str, Vec<u8>); 3]> {
+        let model = safetensors::tensor::serialize(&self.params, None).context("cannot serialise the parameters")?;
+        let optimizer =
+            safetensors::tensor::serialize(&self.moments, None).context("cannot serialise the Adam moments")?;
+        let state = serde_json::to_vec(&*self.state).context("cannot serialise the train state")?;
+        Ok([
+            ("model.safetensors", model),
+            ("optimizer.safetensors", optimizer),
+            ("state.json", state),
+        ])
     }
 
     /// Writes the snapshot into `run_dir/checkpoint`, atomically: the files are written and
@@ -166,6 +181,7 @@ impl Snapshot {
     }
 
     fn write_unlocked(&self, run_dir: &Path) -> Result<()> {
+        let files = self.files()?;
         let final_dir = dir(run_dir);
         let tmp = run_dir.join("checkpoint.tmp");
         let old = old_dir(run_dir);
@@ -173,11 +189,7 @@ impl Snapshot {
             fs::remove_dir_all(&tmp).with_context(|| format!("cannot clear {}", tmp.display()))?;
         }
         fs::create_dir_all(&tmp).with_context(|| format!("cannot create {}", tmp.display()))?;
-        for (file, bytes) in [
-            ("model.safetensors", &self.model),
-            ("optimizer.safetensors", &self.optimizer),
-            ("state.json", &self.state),
-        ] {
+        for (file, bytes) in &files {
             fs::write(tmp.join(file), bytes).with_context(|| format!("cannot write {file}"))?;
             sync_file(&tmp.join(file))?;
         }

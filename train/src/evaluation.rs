@@ -14,7 +14,7 @@
 //! a warning), so a slow evaluation never piles up snapshots. An evaluation that fails (its env,
 //! its file) is logged and leaves no row; training goes on.
 use crate::agent::Agent;
-use crate::checkpoint::{Snapshot, TrainState};
+use crate::checkpoint::Snapshot;
 use crate::played::frozen_normalizer;
 use crate::progress::{read_rows, ProgressLog};
 use crate::run_file::{append_no_follow, append_whole, write_atomic};
@@ -110,14 +110,14 @@ impl Boundary {
     /// The weights of `agent` and the checkpoint of `state` (the loop's state at this boundary),
     /// its snapshot taken here (the loop hands over the one it took already).
     #[cfg(test)]
-    fn take(agent: &Agent, state: &TrainState) -> Result<Self> {
-        Self::with_checkpoint(agent, state, Snapshot::take(agent, state)?)
+    fn take(agent: &Agent, state: &crate::checkpoint::TrainState) -> Result<Self> {
+        Self::with_checkpoint(agent, Snapshot::take(agent, state.clone())?)
     }
 
-    /// The weights of `agent` at the boundary of `state`, with `checkpoint` the boundary's
-    /// snapshot the loop has taken already (for its periodic checkpoint or the last boundary it
-    /// keeps).
-    pub fn with_checkpoint(agent: &Agent, state: &TrainState, checkpoint: Snapshot) -> Result<Self> {
+    /// The weights of `agent` at the boundary of `checkpoint`, the boundary's snapshot the loop
+    /// has taken already (for its periodic checkpoint or the last boundary it keeps).
+    pub fn with_checkpoint(agent: &Agent, checkpoint: Snapshot) -> Result<Self> {
+        let state = checkpoint.state();
         Ok(Self {
             env_steps: state.env_steps,
             updates: state.updates,
@@ -407,7 +407,7 @@ fn row_line(row: &EvalRow) -> Result<Vec<u8>> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::checkpoint::SourceState;
+    use crate::checkpoint::{SourceState, TrainState};
     use rand::SeedableRng;
     use soap_common::config::ConfigLayers;
     use soap_envs::{make_env, Environment};

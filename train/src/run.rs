@@ -177,7 +177,7 @@ pub fn run(config: &TrainConfig, opts: &RunOptions, acting: &Acting) -> Result<S
     shutdown.cancel();
     let wall_s = counters.prior_wall + started.elapsed().as_secs_f64();
     let state = train_state(config, &counters, wall_s, &agent, &updater, source.as_ref());
-    let saved = checkpoint::save(run_dir, &agent, &state);
+    let saved = checkpoint::save(run_dir, &agent, state);
     // The evaluation in flight (and one waiting) ends before the summary, so its row is written.
     if let Some(evaluator) = &mut evaluator {
         evaluator.finish(progress_log.as_mut());
@@ -379,7 +379,7 @@ impl Loop<'_> {
             train_state(config, c, wall_s, agent, updater, source)
         };
         if let Some(boundary) = boundary {
-            boundary.keep(Snapshot::take(agent, &state_at(agent, updater, &**source, c))?);
+            boundary.keep(Snapshot::take(agent, state_at(agent, updater, &**source, c))?);
         }
         let mut clock = Instant::now();
         while c.env_steps < stop && !shutdown.is_cancelled() {
@@ -404,14 +404,13 @@ impl Loop<'_> {
             let due = opts.checkpoint_every > 0 && c.updates.is_multiple_of(opts.checkpoint_every);
             let eval_due = evaluator.as_deref().is_some_and(|e| e.due(c.env_steps));
             if due || boundary.is_some() || eval_due {
-                let state = state_at(agent, updater, &**source, c);
-                let snapshot = Snapshot::take(agent, &state)?;
+                let snapshot = Snapshot::take(agent, state_at(agent, updater, &**source, c))?;
                 if due {
                     snapshot.write(&opts.run_dir)?;
                     c.checkpoints += 1;
                 }
                 if let (true, Some(evaluator)) = (eval_due, evaluator.as_deref_mut()) {
-                    evaluator.submit(Boundary::with_checkpoint(agent, &state, snapshot.clone())?);
+                    evaluator.submit(Boundary::with_checkpoint(agent, snapshot.clone())?);
                 }
                 if let Some(boundary) = boundary {
                     boundary.keep(snapshot);
