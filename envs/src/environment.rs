@@ -82,8 +82,10 @@ pub trait Environment {
         None
     }
     /// Set once on an env restored from a checkpoint without its state (a bridged env): the
-    /// seed to reset it with before its next step.
-    fn take_restart_seed(&mut self) -> Option<u64> {
+    /// seed to reset it with before its next step. `member` is its (index, size) in the vector
+    /// env it belongs to, for rebuilding it where that member lives.
+    fn take_restart_seed(&mut self, member: (usize, usize)) -> Option<u64> {
+        let _ = member;
         None
     }
     /// `[C, H, W]` of the observation when it is a channel-first image stack (an Atari env's

@@ -109,11 +109,12 @@ impl Environment for EnvKind {
         None
     }
 
-    fn take_restart_seed(&mut self) -> Option<u64> {
+    fn take_restart_seed(&mut self, member: (usize, usize)) -> Option<u64> {
         #[cfg(feature = "gym")]
         if let EnvKind::Gym(env) = self {
-            return env.take_restart_seed();
+            return env.take_restart_seed(member);
         }
+        let _ = member;
         None
     }
 
@@ -153,6 +154,12 @@ const CORRIDOR_PREFIX: &str = "corridor-l";
 /// [`EnvError::UnknownId`], whose Display is one line naming the id and listing the known
 /// ids/patterns. The env is not reset yet: call `reset` before `step`.
 pub fn make_env(id: &str) -> Result<EnvKind, EnvError> {
+    make_member(id, 0, 0)
+}
+
+/// [`make_env`] for member `index` of a vector env of `of` envs: a bridged env lives in the env
+/// host process of that member when the process hosts its envs (`gym::host`).
+pub fn make_member(id: &str, index: usize, of: usize) -> Result<EnvKind, EnvError> {
     let unknown = || EnvError::UnknownId { id: id.to_owned() };
     if id == CARTPOLE_ID {
         return Ok(EnvKind::CartPole(CartPole::new()));
@@ -164,7 +171,7 @@ pub fn make_env(id: &str) -> Result<EnvKind, EnvError> {
         if super::gym::gym_id(id).is_none() {
             return Err(unknown());
         }
-        return make_gym(id);
+        return make_gym(id, index, of);
     }
     if let Some(digits) = id.strip_prefix(CORRIDOR_PREFIX) {
         let canonical = !digits.is_empty() && digits.bytes().all(|b| b.is_ascii_digit()) && !digits.starts_with('0');
@@ -193,13 +200,13 @@ fn make_mujoco(task: MujocoTask) -> Result<EnvKind, EnvError> {
 
 /// A bridged gymnasium env (needs the `gym` feature).
 #[cfg(feature = "gym")]
-fn make_gym(id: &str) -> Result<EnvKind, EnvError> {
-    GymEnv::new(id).map(EnvKind::Gym)
+fn make_gym(id: &str, index: usize, of: usize) -> Result<EnvKind, EnvError> {
+    GymEnv::member(id, index, of).map(EnvKind::Gym)
 }
 
 /// Without the `gym` feature: a clear error naming the build.
 #[cfg(not(feature = "gym"))]
-fn make_gym(id: &str) -> Result<EnvKind, EnvError> {
+fn make_gym(id: &str, _index: usize, _of: usize) -> Result<EnvKind, EnvError> {
     Err(EnvError::GymUnavailable { id: id.to_owned() })
 }
 

@@ -21,7 +21,7 @@ use serde::{Deserialize, Serialize};
 use super::environment::{Action, Environment, StepOutcome};
 use super::error::EnvError;
 use super::exact_float;
-use super::registry::{make_env, EnvKind};
+use super::registry::{make_member, EnvKind};
 use super::render::Frame;
 use super::space::{discrete_index, Space};
 
@@ -76,6 +76,11 @@ pub struct VecEnv {
     episode_return: Vec<f64>,
     /// Running episode length per env.
     episode_len: Vec<u64>,
+    /// When this is a part split off a larger vector env ([`VecEnv::split_off`]): the index of
+    /// its first member there and that env's size, so a member rebuilt here is the member of
+    /// the whole it is (an env host process is chosen by it). None: the whole.
+    #[serde(skip)]
+    part: Option<(usize, usize)>,
 }
 
 impl VecEnv {
@@ -88,7 +93,9 @@ impl VecEnv {
             });
         }
         // Each member is built on its own: a bridged env's clone would share its Python object.
-        let mut envs = (0..num_envs).map(|_| make_env(id)).collect::<Result<Vec<_>, _>>()?;
+        let mut envs = (0..num_envs)
+            .map(|i| make_member(id, i, num_envs))
+            .collect::<Result<Vec<_>, _>>()?;
         let raw_dim = envs[0].observation_space().raw_dim();
         let mut obs = vec![0.0; num_envs * raw_dim];
         for (i, (env, row)) in envs.iter_mut().zip(obs.chunks_exact_mut(raw_dim)).enumerate() {
@@ -104,7 +111,13 @@ impl VecEnv {
             obs,
             episode_return: vec![0.0; num_envs],
             episode_len: vec![0; num_envs],
+            part: None,
         })
+    }
+
+    /// Member `i` as (its index, the size) of the whole vector env this is part of.
+    fn member(&self, i: usize) -> (usize, usize) {
+        self.part.map_or((i, self.envs.len()), |(first, of)| (first + i, of))
     }
 
     /// The env id every member was built from.
@@ -166,8 +179,10 @@ impl VecEnv {
     pub fn restart_restored(&mut self) -> Result<Vec<usize>, EnvError> {
         let obs_dim = self.observation_space().raw_dim();
         let mut restarted = Vec::new();
-        for (i, env) in self.envs.iter_mut().enumerate() {
-            if let Some(seed) = env.take_restart_seed() {
+        for i in 0..self.envs.len() {
+            let member = self.member(i);
+            let env = &mut self.envs[i];
+            if let Some(seed) = env.take_restart_seed(member) {
                 env.reset(Some(seed), &mut self.obs[i * obs_dim..(i + 1) * obs_dim]);
                 if let Some(e) = env.take_error() {
                     return Err(e.at_env(i));
@@ -192,12 +207,15 @@ impl VecEnv {
             self.envs.len()
         );
         let obs_dim = self.obs.len() / self.envs.len();
+        let (first, of) = self.member(0);
+        self.part = Some((first, of));
         VecEnv {
             id: self.id.clone(),
             envs: self.envs.split_off(at),
             obs: self.obs.split_off(at * obs_dim),
             episode_return: self.episode_return.split_off(at),
             episode_len: self.episode_len.split_off(at),
+            part: Some((first + at, of)),
         }
     }
 
@@ -337,6 +355,7 @@ fn validate(space: &Space, row: &[f32]) -> Result<(), EnvError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::make_env;
     use crate::Corridor;
 
     #[test]

@@ -71,7 +71,23 @@ fn main() -> ExitCode {
             Err(e) => usage_error(&e.to_string()),
         };
     }
-    finish(run::run(&config, &opts, &acting).map(|summary| Some(summary.line())))
+    if matches!(acting, Acting::InProcess) {
+        // Started here, on the main thread: a host lives as long as the thread that started it.
+        let hosts = cli.env_hosts.map(usize::from);
+        let auto = is_atari(&config) && !config.ppo.normalize && soap_envs::gym::python_venv().is_some();
+        let wanted = hosts.unwrap_or(if auto {
+            opts.acting_lanes.min(config.ppo.n_envs)
+        } else {
+            0
+        });
+        if let Err(e) = soap_envs::gym::host_envs(wanted) {
+            return finish(Err(anyhow::anyhow!("cannot start {wanted} env host processes: {e}")));
+        }
+    }
+    let result = run::run(&config, &opts, &acting).map(|summary| Some(summary.line()));
+    // Reaped before exiting, so the hosts' CPU time counts as this process's children's.
+    let _ = soap_envs::gym::host_envs(0);
+    finish(result)
 }
 
 /// The rayon pool of a training run, which candle's GEMMs and the acting NatureCNN use:

@@ -90,28 +90,28 @@ fn breakout_chunks_rebuild_the_actors_stacks_from_single_frames() {
     assert!(per_step < 9_000.0, "about one 7 KB frame per step, got {per_step}");
 }
 
-/// In-process acting in lanes on Breakout (3 envs in 2 lanes, a CNN SOAP policy): the same
-/// rollouts, raw scores, game ends and finished games, in the same order, as one collector,
-/// across lost lives and whole games.
-#[test]
-fn breakout_lanes_act_as_one_collector() {
+/// A CNN SOAP policy for Breakout, with the run's gym settings installed.
+fn breakout_policy() -> InferenceNet {
     let config = ConfigLayers::new().flag("env", BREAKOUT).build().unwrap();
     soap_envs::gym::configure(&config.gym);
     let probe = VecEnv::new(BREAKOUT, 1, 0).unwrap();
     let spec = config.policy_spec(probe.observation_space(), probe.action_space(), probe.image_shape());
     let varmap = VarMap::new();
     OptionPolicy::new(&spec, &varmap, 3).unwrap();
-    let net = InferenceNet::from_varmap(&spec, &varmap).unwrap();
-    let mut alone = Collector::new(BREAKOUT, 3, spec.n_options, 5).unwrap();
-    let mut laned = Collector::new(BREAKOUT, 3, spec.n_options, 5).unwrap();
+    InferenceNet::from_varmap(&spec, &varmap).unwrap()
+}
+
+/// Collects `rounds` rollouts of 100 steps with `alone` by itself and with `laned` in 2 lanes,
+/// and asserts they record the same; returns the games and the lives that ended.
+fn lanes_match(net: &InferenceNet, alone: &mut Collector, laned: &mut Collector, rounds: usize) -> (usize, usize) {
     let mut lanes = Lanes::new(2);
-    assert_eq!(lanes.used(&laned), 2);
+    assert_eq!(lanes.used(laned), 2);
     let mut want = Rollout::new(alone.shape(100));
     let mut got = Rollout::new(laned.shape(100));
     let (mut games, mut lives) = (0, 0);
-    for round in 0..3 {
-        alone.collect(&net, &mut want).unwrap();
-        lanes.collect(&mut laned, &net, &mut got).unwrap();
+    for round in 0..rounds {
+        alone.collect(net, &mut want).unwrap();
+        lanes.collect(laned, net, &mut got).unwrap();
         assert!(got == want, "round {round}: the rollouts differ");
         assert_eq!(laned.last_raw_reward(), alone.last_raw_reward());
         assert_eq!(laned.last_game_over(), alone.last_game_over());
@@ -120,10 +120,51 @@ fn breakout_lanes_act_as_one_collector() {
         games += alone.last_episodes().len();
         lives += want.done.iter().filter(|&&d| d).count();
     }
+    (games, lives)
+}
+
+/// In-process acting in lanes on Breakout (3 envs in 2 lanes, a CNN SOAP policy): the same
+/// rollouts, raw scores, game ends and finished games, in the same order, as one collector,
+/// across lost lives and whole games.
+#[test]
+fn breakout_lanes_act_as_one_collector() {
+    let net = breakout_policy();
+    let n_options = net.spec().n_options;
+    let mut alone = Collector::new(BREAKOUT, 3, n_options, 5).unwrap();
+    let mut laned = Collector::new(BREAKOUT, 3, n_options, 5).unwrap();
+    let (games, lives) = lanes_match(&net, &mut alone, &mut laned, 3);
     assert!(
         games >= 2 && lives > games,
         "games end inside the rollouts: {games} games, {lives} lives"
     );
+}
+
+/// Lanes whose envs live in two env host processes act as one collector stepping every env in
+/// this process, also after a checkpoint round trip (the restored envs are rebuilt in their
+/// lanes' hosts); a host killed mid-run is then an error that names it.
+#[test]
+fn breakout_lanes_in_env_host_processes_act_as_one_collector() {
+    let net = breakout_policy();
+    let n_options = net.spec().n_options;
+    let mut alone = Collector::new(BREAKOUT, 3, n_options, 5).unwrap();
+    soap_envs::gym::host_envs(2).unwrap();
+    let mut hosted = Collector::new(BREAKOUT, 3, n_options, 5).unwrap();
+    lanes_match(&net, &mut alone, &mut hosted, 2);
+    let restore = |c: &Collector| -> Collector { serde_json::from_str(&serde_json::to_string(c).unwrap()).unwrap() };
+    let (mut alone, mut hosted) = (restore(&alone), restore(&hosted));
+    lanes_match(&net, &mut alone, &mut hosted, 1);
+    let hosts = soap_envs::gym::host::pids();
+    assert_eq!(hosts.len(), 2, "one host per lane");
+    // SAFETY: kill has no memory effects; the pid is the second host's, a child of this process.
+    assert_eq!(unsafe { libc::kill(hosts[1] as i32, libc::SIGKILL) }, 0);
+    let mut rollout = Rollout::new(hosted.shape(100));
+    let err = Lanes::new(2).collect(&mut hosted, &net, &mut rollout).unwrap_err();
+    let message = format!("{err:#}");
+    assert!(
+        message.contains(&format!("the env host process {} was killed by signal 9", hosts[1])),
+        "{message}"
+    );
+    soap_envs::gym::host_envs(0).unwrap();
 }
 
 /// SOAP with the paper's CnnPolicy on Breakout for 1024 steps, acting in one actor process over

@@ -63,6 +63,12 @@ pub struct TrainArgs {
     /// acts in one.
     #[arg(long, value_name = "N", value_parser = clap::value_parser!(u16).range(1..))]
     pub acting_lanes: Option<u16>,
+    /// Env host processes of in-process acting on a `gym:` env: Python processes of their own,
+    /// one per acting lane, so that the lanes step their envs in parallel rather than in turns
+    /// in this process's interpreter; the same bits either way (default: one per lane on an
+    /// Atari game, none otherwise; 0 or 1: every env in this process).
+    #[arg(long, value_name = "N")]
+    pub env_hosts: Option<u16>,
     /// Minibatch-step implementation: fast (hand-written, threaded) or candle (autograd, the reference).
     #[arg(long, value_enum, default_value_t = Backend::Fast)]
     pub backend: Backend,

@@ -15,6 +15,7 @@
 //! each step hands back one 84 x 84 frame plus the raw game score and whether the game ended
 //! ([`StepOutcome::game`]); the frames are stacked here ([`FrameStack`], 4 by default) into the
 //! channel-first `[4, 84, 84]` observation SB3's `VecFrameStack` + `VecTransposeImage` give.
+use super::host::{self, Op, SharedHost};
 use super::python::{bridge_class, one_line, picture};
 use super::settings::params;
 use crate::environment::{Action, Environment, GameStep, StepOutcome};
@@ -26,15 +27,16 @@ use pyo3::intern;
 use pyo3::prelude::*;
 use pyo3::types::PyBytes;
 use serde::{Deserialize, Deserializer, Serialize, Serializer};
+use std::sync::Arc;
 
 /// One bridged env. Clones share the Python env object (a checkpoint snapshot clones the
-/// collector; nothing steps a clone), so a vector env builds each member with [`GymEnv::new`].
-#[derive(Debug)]
+/// collector; nothing steps a clone), so a vector env builds each member with [`GymEnv::member`].
+#[derive(Clone, Debug)]
 pub struct GymEnv {
     /// The id as given (`gym:LunarLander-v3`).
     id: String,
     /// The `Bridge` object; None on an env restored from a checkpoint until it is rebuilt.
-    bridge: Option<Py<PyAny>>,
+    bridge: Option<Backend>,
     observation_space: Space,
     action_space: Space,
     /// Seed of the first seeded reset (SB3: run seed + global env index).
@@ -62,74 +64,57 @@ pub fn restart_seed(first_seed: u64, resets: u64) -> u64 {
 }
 
 impl GymEnv {
-    /// `gymnasium.make(ID, **kwargs)` for `id = "gym:ID"`, after the configured imports; the
-    /// spaces are checked here, so an unsupported one fails before training starts.
+    /// `gymnasium.make(ID, **kwargs)` for `id = "gym:ID"`, after the configured imports, in this
+    /// process's interpreter; the spaces are checked here, so an unsupported one fails before
+    /// training starts.
     pub fn new(id: &str) -> Result<Self, EnvError> {
+        Self::make(id, None)
+    }
+
+    /// [`GymEnv::new`] for member `index` of a vector env of `of` envs: in its env host process
+    /// when this process hosts its envs ([`host::host_envs`]), else in this process.
+    pub fn member(id: &str, index: usize, of: usize) -> Result<Self, EnvError> {
+        Self::make(id, host::host_of(index, of))
+    }
+
+    fn make(id: &str, host: Option<SharedHost>) -> Result<Self, EnvError> {
         let gym_id = id.strip_prefix(super::GYM_PREFIX).unwrap_or(id);
         let fail = |reason: String| EnvError::Gym {
             id: id.to_owned(),
             reason,
         };
         let settings = params();
-        Python::attach(|py| {
-            let class = bridge_class(py, &settings.imports).map_err(fail)?;
-            settings.validate().map_err(fail)?;
-            let bridge = class
-                .call1((
-                    gym_id,
-                    settings.kwargs_json(),
-                    settings.wrappers.clone(),
-                    settings.atari,
-                    settings.terminal_on_life_loss,
-                ))
-                .map_err(|e| fail(one_line(py, &e)))?;
-            let note: Option<String> = bridge
-                .getattr("note")
-                .and_then(|v| v.extract())
-                .map_err(|e| fail(one_line(py, &e)))?;
-            if let Some(note) = note {
-                log_once(note);
-            }
-            let bounds = |low: &str, high: &str| -> PyResult<Space> {
-                Ok(Space::Box {
-                    low: bridge.getattr(low)?.extract()?,
-                    high: bridge.getattr(high)?.extract()?,
-                })
-            };
-            let read = || -> PyResult<(Space, Space)> {
-                let obs = bounds("obs_low", "obs_high")?;
-                let act = if bridge.getattr("discrete")?.extract()? {
-                    Space::Discrete(bridge.getattr("n")?.extract()?)
-                } else {
-                    let (low, high): (Vec<f32>, Vec<f32>) = bridge.getattr("act_bounds")?.extract()?;
-                    Space::Box { low, high }
-                };
-                Ok((obs, act))
-            };
-            let (frame_space, action_space) = read().map_err(|e| fail(one_line(py, &e)))?;
-            let frame_shape: Option<[usize; 3]> = bridge
-                .getattr("frame_shape")
-                .and_then(|v| v.extract())
-                .map_err(|e| fail(one_line(py, &e)))?;
-            let atari = frame_shape.is_some();
-            let depth = settings
-                .frame_stack
-                .unwrap_or(if atari { ATARI_FRAME_STACK } else { 1 });
-            let (observation_space, stack) = stacked(frame_space, depth).map_err(|e| fail(e.to_string()))?;
-            Ok(Self {
-                id: id.to_owned(),
-                bridge: Some(bridge.unbind()),
-                observation_space,
-                action_space,
-                first_seed: None,
-                resets: 0,
-                needs_reset: true,
-                failure: None,
-                restart: None,
-                stack,
-                frame_shape,
-                reports_games: atari,
-            })
+        settings.validate().map_err(fail)?;
+        let (bridge, described) = match host {
+            None => embedded(gym_id, &settings).map_err(fail)?,
+            Some(host) => hosted(gym_id, &settings, host).map_err(fail)?,
+        };
+        if let Some(note) = described.note.clone() {
+            log_once(note);
+        }
+        let frame_space = Space::Box {
+            low: described.obs_low.clone(),
+            high: described.obs_high.clone(),
+        };
+        let action_space = described.action_space().map_err(fail)?;
+        let atari = described.frame_shape.is_some();
+        let depth = settings
+            .frame_stack
+            .unwrap_or(if atari { ATARI_FRAME_STACK } else { 1 });
+        let (observation_space, stack) = stacked(frame_space, depth).map_err(|e| fail(e.to_string()))?;
+        Ok(Self {
+            id: id.to_owned(),
+            bridge: Some(bridge),
+            observation_space,
+            action_space,
+            first_seed: None,
+            resets: 0,
+            needs_reset: true,
+            failure: None,
+            restart: None,
+            stack,
+            frame_shape: described.frame_shape,
+            reports_games: atari,
         })
     }
 
@@ -138,7 +123,6 @@ impl GymEnv {
         &self.id
     }
 
-    /// The Python object, or why there is none (a restored env not rebuilt).
     /// Refuses an action outside the env's action space.
     fn check_action(&self, action: Action<'_>) -> Result<(), EnvError> {
         let valid = match (&self.action_space, action) {
@@ -156,13 +140,6 @@ impl GymEnv {
         }
     }
 
-    fn bridge<'py>(&self, py: Python<'py>) -> Result<Bound<'py, PyAny>, String> {
-        self.bridge
-            .as_ref()
-            .map(|b| b.bind(py).clone())
-            .ok_or_else(|| "the env restored from the checkpoint could not be rebuilt".to_owned())
-    }
-
     fn failed(&self, during: &'static str, message: String) -> EnvError {
         EnvError::EnvFailed {
             id: self.id.clone(),
@@ -172,6 +149,127 @@ impl GymEnv {
         }
     }
 }
+
+/// Where a bridged env's `Bridge` object lives.
+#[derive(Debug, Clone)]
+enum Backend {
+    /// In this process's embedded interpreter.
+    Embedded(Arc<Py<PyAny>>),
+    /// In an env host process.
+    Hosted(Arc<HostedEnv>),
+}
+
+/// An env of an env host process, closed there when its last clone drops.
+#[derive(Debug)]
+struct HostedEnv {
+    host: SharedHost,
+    env: u32,
+}
+
+impl Drop for HostedEnv {
+    fn drop(&mut self) {
+        // A host that has exited has nothing left to close.
+        let _ = host::lock(&self.host).call(Op::Close, self.env, &[]);
+    }
+}
+
+/// What a `Bridge` says of its env once made (`host.py` sends the same as JSON).
+#[derive(Debug, Deserialize)]
+struct Described {
+    note: Option<String>,
+    obs_low: Vec<f32>,
+    obs_high: Vec<f32>,
+    discrete: bool,
+    /// Actions of a discrete space.
+    n: usize,
+    /// Bounds of a continuous action.
+    act_bounds: Option<(Vec<f32>, Vec<f32>)>,
+    /// `[C, H, W]` of one preprocessed Atari frame.
+    frame_shape: Option<[usize; 3]>,
+}
+
+impl Described {
+    fn action_space(&self) -> Result<Space, String> {
+        if self.discrete {
+            return Ok(Space::Discrete(self.n));
+        }
+        let (low, high) = self.act_bounds.clone().ok_or("a continuous action without bounds")?;
+        Ok(Space::Box { low, high })
+    }
+}
+
+/// The arguments of `Bridge(...)` for `gym_id` under `settings`.
+type BridgeArgs<'a> = (&'a str, String, Vec<String>, Option<bool>, Option<bool>);
+
+fn bridge_args<'a>(gym_id: &'a str, settings: &super::GymParams) -> BridgeArgs<'a> {
+    (
+        gym_id,
+        settings.kwargs_json(),
+        settings.wrappers.clone(),
+        settings.atari,
+        settings.terminal_on_life_loss,
+    )
+}
+
+/// A `Bridge` made in this process's interpreter, and what it says of its env.
+fn embedded(gym_id: &str, settings: &super::GymParams) -> Result<(Backend, Described), String> {
+    Python::attach(|py| {
+        let class = bridge_class(py, &settings.imports)?;
+        let bridge = class
+            .call1(bridge_args(gym_id, settings))
+            .map_err(|e| one_line(py, &e))?;
+        let read = || -> PyResult<Described> {
+            let discrete: bool = bridge.getattr("discrete")?.extract()?;
+            Ok(Described {
+                note: bridge.getattr("note")?.extract()?,
+                obs_low: bridge.getattr("obs_low")?.extract()?,
+                obs_high: bridge.getattr("obs_high")?.extract()?,
+                discrete,
+                n: if discrete { bridge.getattr("n")?.extract()? } else { 0 },
+                act_bounds: if discrete {
+                    None
+                } else {
+                    Some(bridge.getattr("act_bounds")?.extract()?)
+                },
+                frame_shape: bridge.getattr("frame_shape")?.extract()?,
+            })
+        };
+        let described = read().map_err(|e| one_line(py, &e))?;
+        Ok((Backend::Embedded(Arc::new(bridge.unbind())), described))
+    })
+}
+
+/// A `Bridge` made in the env host process `host`, and what it says of its env.
+fn hosted(gym_id: &str, settings: &super::GymParams, host: SharedHost) -> Result<(Backend, Described), String> {
+    let request = serde_json::json!({
+        "imports": settings.imports,
+        "args": bridge_args(gym_id, settings),
+    })
+    .to_string();
+    let mut guard = host::lock(&host);
+    let env = guard.next_env();
+    let reply = guard.call(Op::New, env, &[request.as_bytes()])?;
+    let described: Described =
+        serde_json::from_slice(reply).map_err(|e| format!("the env host's description is malformed: {e}"))?;
+    drop(guard);
+    Ok((Backend::Hosted(Arc::new(HostedEnv { host, env })), described))
+}
+
+/// Copies one bridged observation (`bytes`, float32) into `obs`, through the frame stack when
+/// there is one: restarted by a reset, shifted by a step.
+fn fill(stack: Option<&mut FrameStack>, bytes: &[u8], obs: &mut [f32], reset: bool) -> Result<(), String> {
+    match stack {
+        Some(stack) => {
+            copy_obs(bytes, if reset { stack.restart() } else { stack.shift() })?;
+            obs.copy_from_slice(stack.as_slice());
+            Ok(())
+        }
+        None => copy_obs(bytes, obs),
+    }
+}
+
+/// Why a restored env has no `Bridge` object.
+const NOT_REBUILT: &str = "the env restored from the checkpoint could not be rebuilt";
 
 /// Frames per observation of an Atari game unless the config says otherwise (SB3, rl-zoo).
 pub const ATARI_FRAME_STACK: usize = 4;
@@ -245,6 +343,48 @@ fn step_call<'py>(
     }
 }
 
+/// Reads a host's reply to a step (`host.py`'s `STEP_HEAD`, then the observation's bytes).
+fn hosted_step(
+    reply: &[u8],
+    reports_games: bool,
+    stack: Option<&mut FrameStack>,
+    obs: &mut [f32],
+) -> Result<StepOutcome, String> {
+    let (head, bytes) = reply
+        .split_at_checked(20)
+        .ok_or("the env host's step reply is truncated")?;
+    let f64_at = |at: usize| f64::from_le_bytes(head[at..at + 8].try_into().expect("8 bytes"));
+    let (reward, terminated, truncated, game) = (f64_at(0), head[8] != 0, head[9] != 0, head[10] != 0);
+    let game = (reports_games && game).then(|| GameStep {
+        score: f64_at(11),
+        over: head[19] != 0,
+    });
+    fill(stack, bytes, obs, false)?;
+    Ok(StepOutcome {
+        reward,
+        terminated,
+        truncated,
+        game,
+    })
+}
+
+/// Reads a host's reply to a render: `0`, or `1`, height and width (u32) and the RGB bytes.
+fn hosted_picture(reply: &[u8]) -> Result<Option<Frame>, String> {
+    match reply {
+        [0] => Ok(None),
+        [1, rest @ ..] if rest.len() >= 8 => {
+            let u32_at = |at: usize| u32::from_le_bytes(rest[at..at + 4].try_into().expect("4 bytes")) as usize;
+            Ok(Some(Frame {
+                height: u32_at(0),
+                width: u32_at(4),
+                rgb: rest[8..].to_vec(),
+                strip: false,
+            }))
+        }
+        _ => Err("the env host's render reply is malformed".to_owned()),
+    }
+}
+
 /// Copies the bridge's float32 bytes into `obs`, or says why they do not fit.
 fn copy_obs(bytes: &[u8], obs: &mut [f32]) -> Result<(), String> {
     if bytes.len() != obs.len() * 4 {
@@ -260,40 +400,30 @@ fn copy_obs(bytes: &[u8], obs: &mut [f32]) -> Result<(), String> {
     Ok(())
 }
 
-impl Clone for GymEnv {
-    fn clone(&self) -> Self {
-        Self {
-            id: self.id.clone(),
-            bridge: self.bridge.as_ref().map(|b| Python::attach(|py| b.clone_ref(py))),
-            observation_space: self.observation_space.clone(),
-            action_space: self.action_space.clone(),
-            first_seed: self.first_seed,
-            resets: self.resets,
-            needs_reset: self.needs_reset,
-            failure: self.failure.clone(),
-            restart: self.restart,
-            stack: self.stack.clone(),
-            frame_shape: self.frame_shape,
-            reports_games: self.reports_games,
-        }
-    }
-}
-
 impl Environment for GymEnv {
     fn observation_space(&self) -> Space {
         self.observation_space.clone()
     }
 
     fn render(&mut self) -> Result<Option<Frame>, EnvError> {
-        let _turn = super::python::one_call();
         let _deadline = super::watchdog::guard(|| format!("a render of {}", self.id));
-        Python::attach(|py| -> Result<Option<Frame>, String> {
-            self.bridge(py)?
-                .call_method0(intern!(py, "render"))
-                .and_then(|v| picture(&v))
-                .map_err(|e| one_line(py, &e))
-        })
-        .map_err(|message| self.failed("render", message))
+        let result = match &self.bridge {
+            None => Err(NOT_REBUILT.to_owned()),
+            Some(Backend::Embedded(bridge)) => {
+                let _turn = super::python::one_call();
+                Python::attach(|py| {
+                    bridge
+                        .bind(py)
+                        .call_method0(intern!(py, "render"))
+                        .and_then(|v| picture(&v))
+                        .map_err(|e| one_line(py, &e))
+                })
+            }
+            Some(Backend::Hosted(h)) => host::lock(&h.host)
+                .call(Op::Render, h.env, &[])
+                .and_then(hosted_picture),
+        };
+        result.map_err(|message| self.failed("render", message))
     }
 
     fn action_space(&self) -> Space {
@@ -306,23 +436,28 @@ impl Environment for GymEnv {
         }
         self.resets += 1;
         self.restart = None;
-        let _turn = super::python::one_call();
         let _deadline = super::watchdog::guard(|| format!("reset of {} (seed {seed:?})", self.id));
-        let result = Python::attach(|py| {
-            let out = self
-                .bridge(py)?
-                .call_method1(intern!(py, "reset"), (seed,))
-                .map_err(|e| one_line(py, &e))?;
-            let bytes = out.cast::<PyBytes>().map_err(|e| e.to_string())?;
-            match self.stack.as_mut() {
-                Some(stack) => {
-                    copy_obs(bytes.as_bytes(), stack.restart())?;
-                    obs.copy_from_slice(stack.as_slice());
-                    Ok(())
-                }
-                None => copy_obs(bytes.as_bytes(), obs),
+        let stack = self.stack.as_mut();
+        let result = match &self.bridge {
+            None => Err(NOT_REBUILT.to_owned()),
+            Some(Backend::Embedded(bridge)) => {
+                let _turn = super::python::one_call();
+                Python::attach(|py| {
+                    let out = bridge
+                        .bind(py)
+                        .call_method1(intern!(py, "reset"), (seed,))
+                        .map_err(|e| one_line(py, &e))?;
+                    let bytes = out.cast::<PyBytes>().map_err(|e| e.to_string())?;
+                    fill(stack, bytes.as_bytes(), obs, true)
+                })
             }
-        });
+            Some(Backend::Hosted(h)) => {
+                let seed = [[u8::from(seed.is_some())].as_slice(), &seed.unwrap_or(0).to_le_bytes()].concat();
+                let mut host = host::lock(&h.host);
+                host.call(Op::Reset, h.env, &[&seed])
+                    .and_then(|bytes| fill(stack, bytes, obs, true))
+            }
+        };
         match result {
             Ok(()) => {
                 self.needs_reset = false;
@@ -345,30 +480,41 @@ impl Environment for GymEnv {
             return Err(EnvError::NeedsReset);
         }
         self.check_action(action)?;
-        let _turn = super::python::one_call();
         let _deadline = super::watchdog::guard(|| {
             format!(
                 "a step of {} (the env first reset with seed {:?})",
                 self.id, self.first_seed
             )
         });
-        let result = Python::attach(|py| -> Result<StepOutcome, String> {
-            let bridge = self.bridge(py)?;
-            let (bytes, reward, terminated, truncated, game) = step_call(py, &bridge, action, self.reports_games)?;
-            match self.stack.as_mut() {
-                Some(stack) => {
-                    copy_obs(bytes.as_bytes(), stack.shift())?;
-                    obs.copy_from_slice(stack.as_slice());
-                }
-                None => copy_obs(bytes.as_bytes(), obs)?,
+        let (stack, reports_games) = (self.stack.as_mut(), self.reports_games);
+        let result = match &self.bridge {
+            None => Err(NOT_REBUILT.to_owned()),
+            Some(Backend::Embedded(bridge)) => {
+                let _turn = super::python::one_call();
+                Python::attach(|py| -> Result<StepOutcome, String> {
+                    let (bytes, reward, terminated, truncated, game) =
+                        step_call(py, bridge.bind(py), action, reports_games)?;
+                    fill(stack, bytes.as_bytes(), obs, false)?;
+                    Ok(StepOutcome {
+                        reward,
+                        terminated,
+                        truncated,
+                        game,
+                    })
+                })
             }
-            Ok(StepOutcome {
-                reward,
-                terminated,
-                truncated,
-                game,
-            })
-        });
+            Some(Backend::Hosted(h)) => {
+                let request = match action {
+                    Action::Discrete(i) => [[0u8].as_slice(), &(i as i64).to_le_bytes()].concat(),
+                    Action::Continuous(a) => std::iter::once(1u8)
+                        .chain(a.iter().flat_map(|v| v.to_le_bytes()))
+                        .collect(),
+                };
+                let mut host = host::lock(&h.host);
+                host.call(Op::Step, h.env, &[&request])
+                    .and_then(|reply| hosted_step(reply, reports_games, stack, obs))
+            }
+        };
         match result {
             Ok(outcome) => {
                 self.needs_reset = outcome.done();
@@ -399,10 +545,10 @@ impl Environment for GymEnv {
         self.reports_games
     }
 
-    fn take_restart_seed(&mut self) -> Option<u64> {
+    fn take_restart_seed(&mut self, (index, of): (usize, usize)) -> Option<u64> {
         let seed = self.restart.take()?;
         // Rebuilt now, with the run's settings installed; a failure surfaces in the reset.
-        match GymEnv::new(&self.id) {
+        match GymEnv::member(&self.id, index, of) {
             Ok(fresh) => self.bridge = fresh.bridge,
             Err(e) => self.failure = Some(e.to_string()),
         }

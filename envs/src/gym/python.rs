@@ -2,8 +2,8 @@
 //! site-packages, and loaded once with the bridge module (`bridge.py`).
 //!
 //! Python lives only in the process that steps envs (the in-process learner, or an actor);
-//! one interpreter per process, so parallel stepping comes from actor processes
-//! (ARCHITECTURE.md, "The gymnasium bridge").
+//! one interpreter per process, so parallel stepping comes from env host processes
+//! ([`super::host`]) or actor processes (ARCHITECTURE.md, "The gymnasium bridge").
 use super::settings::python_venv;
 use crate::render::Frame;
 use pyo3::prelude::*;
@@ -13,11 +13,11 @@ use std::ffi::CString;
 use std::sync::{Mutex, MutexGuard, PoisonError};
 
 /// The bridge's source, compiled into the binary so no Python file has to be found at run time.
-const BRIDGE_SOURCE: &str = include_str!("bridge.py");
+pub(super) const BRIDGE_SOURCE: &str = include_str!("bridge.py");
 /// The Atari preprocessing the bridge imports (`soap_gym_atari`), compiled in the same way.
 // One file for both users: the bridge's preprocessing here, `soap_rl.make_env` in the Python
 // package.
-const ATARI_SOURCE: &str = include_str!("../../../python/soap_rl/atari.py");
+pub(super) const ATARI_SOURCE: &str = include_str!("../../../python/soap_rl/atari.py");
 
 /// The `Bridge` class, loaded once per process (or why it could not be). A `PyOnceLock`: a
 /// thread waiting for another's first load detaches from the interpreter, so they cannot
