@@ -4,10 +4,11 @@
 //! Every env has its own sampling RNG and acting memory, and batched inference gives a row
 //! the same bits whatever batch it is in, so the lanes' rollouts side by side are exactly the
 //! rollout one collector would have recorded (the property that lets K actors hold slices of
-//! a run's envs). What lanes buy is overlap: a bridged env's step holds the Python
-//! interpreter's lock, but the policy's forward pass does not, so one lane's network runs
-//! while another lane's envs step (the bridge makes one call at a time), and native envs step
-//! in parallel outright.
+//! a run's envs). What lanes buy is overlap: native envs step in parallel outright, and bridged
+//! envs too when each lane's live in an env host process of their own (`soap_envs::gym::host`);
+//! in the learner's own interpreter a bridged env's step holds its lock, but the policy's
+//! forward pass does not, so one lane's network runs while another lane's envs step (the bridge
+//! makes one call at a time).
 use super::collector::{ActingError, Collector};
 use crate::model::InferenceNet;
 use crate::trajectory::Rollout;
