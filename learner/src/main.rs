@@ -74,7 +74,9 @@ fn main() -> ExitCode {
     if matches!(acting, Acting::InProcess) {
         // Started here, on the main thread: a host lives as long as the thread that started it.
         let hosts = cli.env_hosts.map(usize::from);
-        let auto = is_atari(&config) && !config.ppo.normalize && soap_envs::gym::python_venv().is_some();
+        // Hosts run the venv's own interpreter; without one the envs stay in this process.
+        let venv_python = soap_envs::gym::python_venv().is_some_and(|v| v.join("bin").join("python").exists());
+        let auto = is_atari(&config) && !config.ppo.normalize && venv_python;
         let wanted = hosts.unwrap_or(if auto {
             opts.acting_lanes.min(config.ppo.n_envs)
         } else {
