@@ -83,6 +83,17 @@ pub struct VecEnv {
     part: Option<(usize, usize)>,
 }
 
+/// The first member of part `p` when `n` members are split into `parts` contiguous parts,
+/// `p·n/parts`: the split of acting lanes and of env host processes.
+pub fn part_start(p: usize, n: usize, parts: usize) -> usize {
+    p * n / parts
+}
+
+/// The part of that split (`parts` ≥ 1) that holds member `i`.
+pub fn part_of(i: usize, n: usize, parts: usize) -> usize {
+    (0..parts).rev().find(|&p| part_start(p, n, parts) <= i).unwrap_or(0)
+}
+
 impl VecEnv {
     /// `seed`: env i is reset with seed + i on the first reset (SB3 convention), later resets
     /// continue each env's RNG. Errors on an unknown id or `num_envs == 0`.

@@ -73,17 +73,9 @@ fn main() -> ExitCode {
     }
     if matches!(acting, Acting::InProcess) {
         // Started here, on the main thread: a host lives as long as the thread that started it.
-        let hosts = cli.env_hosts.map(usize::from);
-        // Hosts run the venv's own interpreter; without one the envs stay in this process.
-        let venv_python = soap_envs::gym::python_venv().is_some_and(|v| v.join("bin").join("python").exists());
-        let auto = is_atari(&config) && !config.ppo.normalize && venv_python;
-        let wanted = hosts.unwrap_or(if auto {
-            opts.acting_lanes.min(config.ppo.n_envs)
-        } else {
-            0
-        });
-        if let Err(e) = soap_envs::gym::host_envs(wanted) {
-            return finish(Err(anyhow::anyhow!("cannot start {wanted} env host processes: {e}")));
+        let hosts = env_hosts(&cli, &config, &opts);
+        if let Err(e) = soap_envs::gym::host_envs(hosts) {
+            return finish(Err(anyhow::anyhow!("cannot start {hosts} env host processes: {e}")));
         }
     }
     let result = run::run(&config, &opts, &acting).map(|summary| Some(summary.line()));
@@ -102,6 +94,22 @@ fn rayon_threads(config: &TrainConfig, opts: &RunOptions) -> usize {
     } else {
         1
     }
+}
+
+/// Env host processes of in-process acting: `--env-hosts`, else one per acting lane on an Atari
+/// game (a normalising run acts in one lane), and none when the venv's interpreter, which the
+/// hosts run, is not there.
+fn env_hosts(cli: &TrainArgs, config: &TrainConfig, opts: &RunOptions) -> usize {
+    let venv_python = soap_envs::gym::python_venv().is_some_and(|v| v.join("bin").join("python").exists());
+    let auto = is_atari(config) && !config.ppo.normalize && venv_python;
+    cli.env_hosts.map_or(
+        if auto {
+            opts.acting_lanes.min(config.ppo.n_envs)
+        } else {
+            0
+        },
+        usize::from,
+    )
 }
 
 /// What the flags ask for: the config, how to run it and where acting happens.

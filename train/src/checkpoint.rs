@@ -119,8 +119,6 @@ pub struct Snapshot {
     /// Adam moments, `m.NAME` and `v.NAME`.
     moments: HashMap<String, Tensor>,
     state: Arc<TrainState>,
-    /// Updates done at the snapshot.
-    pub updates: u64,
 }
 
 impl Snapshot {
@@ -137,7 +135,6 @@ impl Snapshot {
         Ok(Snapshot {
             params: agent.params.tensors()?,
             moments,
-            updates: state.updates,
             state: Arc::new(state),
         })
     }
@@ -175,7 +172,7 @@ impl Snapshot {
     pub fn write_and_exit(&self, run_dir: &Path, code: i32) -> ! {
         let _one_writer = WRITER.lock().unwrap_or_else(|e| e.into_inner());
         if let Err(e) = self.write_unlocked(run_dir) {
-            tracing::error!("cannot write the checkpoint of update {}: {e:#}", self.updates);
+            tracing::error!("cannot write the checkpoint of update {}: {e:#}", self.state.updates);
         }
         std::process::exit(code)
     }

@@ -56,7 +56,7 @@ impl LastBoundary {
         let Some(snapshot) = guard.as_ref() else { return };
         tracing::error!(
             "{why}: writing the checkpoint of update {} (the last rollout boundary) and exiting",
-            snapshot.updates
+            snapshot.state().updates
         );
         snapshot.write_and_exit(&self.run_dir, code)
     }

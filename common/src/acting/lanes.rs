@@ -12,6 +12,7 @@
 use super::collector::{ActingError, Collector};
 use crate::model::InferenceNet;
 use crate::trajectory::Rollout;
+use soap_envs::vec_env::part_start;
 
 /// The lanes' own rollouts, kept between rollouts so their buffers are reused.
 #[derive(Debug, Default)]
@@ -57,7 +58,7 @@ impl Lanes {
         // Lane l holds envs l·E/L .. (l+1)·E/L; the tails are split off from the end.
         let mut tails: Vec<Collector> = (1..lanes)
             .rev()
-            .map(|l| collector.split_off(l * n_envs / lanes))
+            .map(|l| collector.split_off(part_start(l, n_envs, lanes)))
             .collect();
         tails.reverse();
         let n_steps = rollout.shape.n_steps;

@@ -89,15 +89,19 @@ impl GymEnv {
             None => embedded(gym_id, &settings).map_err(fail)?,
             Some(host) => hosted(gym_id, &settings, host).map_err(fail)?,
         };
-        if let Some(note) = described.note.clone() {
+        let action_space = described.action_space().map_err(fail)?;
+        let Described {
+            note,
+            obs_low: low,
+            obs_high: high,
+            frame_shape,
+            ..
+        } = described;
+        if let Some(note) = note {
             log_once(note);
         }
-        let frame_space = Space::Box {
-            low: described.obs_low.clone(),
-            high: described.obs_high.clone(),
-        };
-        let action_space = described.action_space().map_err(fail)?;
-        let atari = described.frame_shape.is_some();
+        let frame_space = Space::Box { low, high };
+        let atari = frame_shape.is_some();
         let depth = settings
             .frame_stack
             .unwrap_or(if atari { ATARI_FRAME_STACK } else { 1 });
@@ -113,7 +117,7 @@ impl GymEnv {
             failure: None,
             restart: None,
             stack,
-            frame_shape: described.frame_shape,
+            frame_shape,
             reports_games: atari,
         })
     }
@@ -452,9 +456,9 @@ impl Environment for GymEnv {
                 })
             }
             Some(Backend::Hosted(h)) => {
-                let seed = [[u8::from(seed.is_some())].as_slice(), &seed.unwrap_or(0).to_le_bytes()].concat();
+                let (given, value) = ([u8::from(seed.is_some())], seed.unwrap_or(0).to_le_bytes());
                 let mut host = host::lock(&h.host);
-                host.call(Op::Reset, h.env, &[&seed])
+                host.call(Op::Reset, h.env, &[&given, &value])
                     .and_then(|bytes| fill(stack, bytes, obs, true))
             }
         };
@@ -504,14 +508,20 @@ impl Environment for GymEnv {
                 })
             }
             Some(Backend::Hosted(h)) => {
-                let request = match action {
-                    Action::Discrete(i) => [[0u8].as_slice(), &(i as i64).to_le_bytes()].concat(),
-                    Action::Continuous(a) => std::iter::once(1u8)
-                        .chain(a.iter().flat_map(|v| v.to_le_bytes()))
-                        .collect(),
+                // A tag byte, then the index (i64) or the f32s.
+                let (index, floats): ([u8; 8], Vec<u8>);
+                let (tag, body): (u8, &[u8]) = match action {
+                    Action::Discrete(i) => {
+                        index = (i as i64).to_le_bytes();
+                        (0, &index)
+                    }
+                    Action::Continuous(a) => {
+                        floats = a.iter().flat_map(|v| v.to_le_bytes()).collect();
+                        (1, &floats)
+                    }
                 };
                 let mut host = host::lock(&h.host);
-                host.call(Op::Step, h.env, &[&request])
+                host.call(Op::Step, h.env, &[&[tag], body])
                     .and_then(|reply| hosted_step(reply, reports_games, stack, obs))
             }
         };

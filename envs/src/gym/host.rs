@@ -10,6 +10,7 @@
 //! included, and ignore SIGINT, which the loop answers at its next rollout boundary.
 use super::python::{ATARI_SOURCE, BRIDGE_SOURCE};
 use super::settings::python_venv;
+use crate::vec_env::part_of;
 use std::io::{BufReader, BufWriter, Read, Write};
 use std::os::unix::process::{CommandExt, ExitStatusExt};
 use std::process::{Child, ChildStdin, ChildStdout, Command, Stdio};
@@ -86,13 +87,10 @@ pub fn pids() -> Vec<u32> {
 /// The host of member `index` of a vector env of `of` envs, when envs are hosted.
 pub(super) fn host_of(index: usize, of: usize) -> Option<SharedHost> {
     let hosts = HOSTS.lock().unwrap_or_else(PoisonError::into_inner);
-    let lanes = hosts.len();
-    if lanes == 0 || of == 0 {
+    if hosts.is_empty() || of == 0 {
         return None;
     }
-    // The lane whose envs l·E/L .. (l+1)·E/L hold `index`.
-    let lane = (0..lanes).rev().find(|l| l * of / lanes <= index).unwrap_or(0);
-    Some(hosts[lane].clone())
+    Some(hosts[part_of(index, of, hosts.len())].clone())
 }
 
 /// Locks a host (a panic while holding it leaves it usable: its state is the pipes').
